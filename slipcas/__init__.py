@@ -1,0 +1,48 @@
+"""slipcas: spring-mass hopper models, return maps, control and identification on CasADi.
+
+Conventions (state order, signs, units) are those of ``shared/CONVENTIONS.md``:
+apex state ``X = [z, ydot]`` (m, m/s), parameters ``p = [k, d]`` (N/m, N s/m).
+"""
+from slipcas._version import __version__
+from slipcas.errors import (
+    ApexBelowTouchdown,
+    HipHitsGround,
+    LegAngleOutOfRange,
+    NoBottom,
+    NoCompression,
+    NoLiftoff,
+    NoNextApex,
+    OutsideApproximation,
+    SolverFailed,
+    Status,
+    StepError,
+)
+
+__all__ = [
+    "__version__",
+    "Slip",
+    "TdSlip",
+    "Status",
+    "StepError",
+    "ApexBelowTouchdown",
+    "NoCompression",
+    "NoBottom",
+    "NoLiftoff",
+    "HipHitsGround",
+    "LegAngleOutOfRange",
+    "NoNextApex",
+    "SolverFailed",
+    "OutsideApproximation",
+]
+
+
+def __getattr__(name):  # lazy: importing slipcas does not build CasADi graphs
+    if name == "Slip":
+        from slipcas.slip import Slip
+
+        return Slip
+    if name == "TdSlip":
+        from slipcas.tdslip import TdSlip
+
+        return TdSlip
+    raise AttributeError(f"module 'slipcas' has no attribute {name!r}")

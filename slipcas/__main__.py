@@ -1,0 +1,5 @@
+import sys
+
+from slipcas.cli import main
+
+sys.exit(main())

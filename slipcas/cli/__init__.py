@@ -1,0 +1,54 @@
+"""The ``slipcas`` command line.
+
+Each subcommand lives in its own module of this package and exposes
+``register(subparsers)``; modules are discovered automatically, so adding a
+subcommand never touches this file.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import pkgutil
+import sys
+from typing import Sequence
+
+from slipcas import __version__
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="slipcas",
+        description=(
+            "Spring-mass hopper toolkit: SLIP / TD-SLIP return maps, deadbeat and "
+            "adaptive control, hop identification. All quantities are SI: "
+            "m, s, kg, N/m, N s/m, N m, rad."
+        ),
+    )
+    parser.add_argument("--version", action="version", version=f"slipcas {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="<subcommand>")
+    for info in sorted(pkgutil.iter_modules(__path__), key=lambda i: i.name):
+        if info.name.startswith("_"):
+            continue
+        module = importlib.import_module(f"{__name__}.{info.name}")
+        register = getattr(module, "register", None)
+        if register is not None:
+            register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 0
+    try:
+        code = args.func(args)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    return int(code or 0)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,132 @@
+"""Failure of a stride is a result, not garbage.
+
+Every CasADi return map in slipcas has a ``status`` output (an integer code from
+:class:`Status`) and a ``valid`` output (1 when ``status == 0``).  Numeric APIs such
+as :meth:`slipcas.model.HopperModel.step` turn a non-zero status into the matching
+:class:`StepError` subclass, which names the reason and carries the values involved.
+"""
+from __future__ import annotations
+
+import enum
+from typing import Any, Mapping
+
+
+class Status(enum.IntEnum):
+    """Status codes returned by the ``status`` output of every map (also in C)."""
+
+    OK = 0
+    INVALID_ARGUMENT = 1
+    APEX_BELOW_TOUCHDOWN = 2
+    NO_COMPRESSION = 3
+    NO_BOTTOM = 4
+    NO_LIFTOFF = 5
+    HIP_HITS_GROUND = 6
+    LEG_ANGLE_OUT_OF_RANGE = 7
+    NO_NEXT_APEX = 8
+    SOLVER_FAILED = 9
+    OUTSIDE_APPROXIMATION = 10
+
+
+class StepError(RuntimeError):
+    """A stride that cannot complete.
+
+    Attributes
+    ----------
+    status : Status
+        The code the map reported.
+    values : dict
+        The quantities that show why (SI units).
+    """
+
+    status: Status = Status.SOLVER_FAILED
+    reason: str = "stride failed"
+
+    def __init__(self, message: str | None = None, values: Mapping[str, Any] | None = None):
+        self.values = dict(values or {})
+        text = message or self.reason
+        if self.values:
+            shown = ", ".join(f"{k}={_fmt(v)}" for k, v in self.values.items())
+            text = f"{text} ({shown})"
+        super().__init__(text)
+
+
+def _fmt(v: Any) -> str:
+    try:
+        return f"{float(v):.6g}"
+    except (TypeError, ValueError):
+        return str(v)
+
+
+class ApexBelowTouchdown(StepError):
+    status = Status.APEX_BELOW_TOUCHDOWN
+    reason = "apex at or below the touchdown height rho_td*cos(theta_td)"
+
+
+class NoCompression(StepError):
+    status = Status.NO_COMPRESSION
+    reason = "leg does not compress at touchdown (rho_d >= 0): no stance"
+
+
+class NoBottom(StepError):
+    status = Status.NO_BOTTOM
+    reason = "no bottom (maximum compression) found in stance"
+
+
+class NoLiftoff(StepError):
+    status = Status.NO_LIFTOFF
+    reason = "no liftoff: leg force never vanishes and leg never reaches rho_lo in decompression"
+
+
+class HipHitsGround(StepError):
+    status = Status.HIP_HITS_GROUND
+    reason = "hip reaches the ground during stance"
+
+
+class LegAngleOutOfRange(StepError):
+    status = Status.LEG_ANGLE_OUT_OF_RANGE
+    reason = "leg angle leaves (-pi/2, pi/2) during stance"
+
+
+class NoNextApex(StepError):
+    status = Status.NO_NEXT_APEX
+    reason = "non-positive vertical speed at liftoff: there is no next apex"
+
+
+class SolverFailed(StepError):
+    status = Status.SOLVER_FAILED
+    reason = "event-time solver did not converge to tolerance"
+
+
+class OutsideApproximation(StepError):
+    status = Status.OUTSIDE_APPROXIMATION
+    reason = "outside the domain of the approximate map (overdamped, no real liftoff root, ...)"
+
+
+class InvalidArgumentStatus(StepError):
+    """Raised only if a map reports INVALID_ARGUMENT that Python-side checks missed."""
+
+    status = Status.INVALID_ARGUMENT
+    reason = "invalid argument"
+
+
+ERROR_BY_STATUS: dict[int, type[StepError]] = {
+    cls.status: cls
+    for cls in (
+        ApexBelowTouchdown,
+        NoCompression,
+        NoBottom,
+        NoLiftoff,
+        HipHitsGround,
+        LegAngleOutOfRange,
+        NoNextApex,
+        SolverFailed,
+        OutsideApproximation,
+        InvalidArgumentStatus,
+    )
+}
+
+
+def error_for_status(status: int, values: Mapping[str, Any] | None = None) -> StepError:
+    """The :class:`StepError` instance matching a map's ``status`` output."""
+    cls = ERROR_BY_STATUS.get(int(status), SolverFailed)
+    return cls(values=values)

@@ -1,0 +1,176 @@
+"""An independent reference stride: scipy ``solve_ivp`` in *Cartesian* coordinates.
+
+This module shares no code with the CasADi maps: the stance is written as Newton's law
+for the hip relative to the toe (leg force along the leg, hip torque as a force
+``tau/rho`` normal to it, gravity), integrated with DOP853 and terminal events, the
+torque ramp split at its end. The tests and benchmarks use it as the peer the maps
+are checked and timed against; it is also a ready-made plant for users who want a
+simulator that is not the map they control with.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from slipcas.errors import (
+    ApexBelowTouchdown,
+    NoBottom,
+    NoCompression,
+    NoLiftoff,
+    NoNextApex,
+)
+
+
+@dataclass
+class ReferenceStride:
+    """Result of :func:`reference_stride` (SI units, stance times from touchdown)."""
+
+    X_next: np.ndarray
+    t_td: float
+    t_b: float
+    t_lo: float
+    t_stride: float
+    x_b: np.ndarray  # [theta, theta_d, rho, rho_d] at bottom
+    x_lo: np.ndarray  # same at liftoff
+    E_damp: float  # J dissipated in the damper during stance
+    W_hip: float  # J of work done by the hip torque
+    nfev: int = 0
+    stance: dict = field(default_factory=dict)  # dense t, y, z, ydot, zdot (toe at y = 0)
+
+
+def _polar(s):
+    y, z, yd, zd = s[0], s[1], s[2], s[3]
+    rho = math.hypot(y, z)
+    theta = math.atan2(y, z)
+    rho_d = (y * yd + z * zd) / rho
+    theta_d = (z * yd - y * zd) / rho**2
+    return np.array([theta, theta_d, rho, rho_d])
+
+
+def reference_stride(
+    model,
+    X,
+    u,
+    p,
+    rtol: float = 1e-12,
+    atol: float = 1e-12,
+    method: str = "DOP853",
+    dense: bool = False,
+) -> ReferenceStride:
+    """One apex-to-apex stride of ``model`` (a :class:`~slipcas.Slip` or
+    :class:`~slipcas.TdSlip`), integrated by scipy.
+
+    Raises the :class:`~slipcas.StepError` subclass of a stride that cannot complete.
+    """
+    m, g, rho0 = model.m, model.g, model.rho0
+    z_a, ydot_a = float(X[0]), float(X[1])
+    k, d = float(p[0]), float(p[1])
+    theta_td = float(u[0])
+    is_slip = model.name == "slip"
+    rho_td = float(u[1]) if is_slip else rho0
+    rho_lo = float(u[2]) if is_slip else None
+    tau0, t_f = (0.0, math.inf) if is_slip else (float(u[1]), float(u[2]))
+
+    drop = z_a - rho_td * math.cos(theta_td)
+    if drop <= 0:
+        raise ApexBelowTouchdown(values={"z": z_a, "z_td": z_a - drop})
+    zdot_td = -math.sqrt(2 * g * drop)
+    t_td = math.sqrt(2 * drop / g)
+    # hip relative to the toe at touchdown
+    s0 = np.array([rho_td * math.sin(theta_td), rho_td * math.cos(theta_td), ydot_a, zdot_td, 0.0, 0.0])
+    if _polar(s0)[3] >= 0:
+        raise NoCompression(values={"rho_d_td": _polar(s0)[3]})
+
+    def rhs(t, s, torque_on):
+        y, z, yd, zd = s[0], s[1], s[2], s[3]
+        rho = math.sqrt(y * y + z * z)
+        rho_d = (y * yd + z * zd) / rho
+        theta_d = (z * yd - y * zd) / (rho * rho)
+        F = k * (rho0 - rho) - d * rho_d
+        tau = tau0 * (1 - t / t_f) if torque_on else 0.0
+        ydd = (F * y / rho + tau * z / rho**2) / m
+        zdd = (F * z / rho - tau * y / rho**2) / m - g
+        return [yd, zd, ydd, zdd, d * rho_d * rho_d, tau * theta_d]
+
+    def ev_bottom(t, s, *_):
+        return s[0] * s[2] + s[1] * s[3]
+
+    ev_bottom.terminal = True
+    ev_bottom.direction = 1
+
+    def ev_force(t, s, *_):
+        rho = math.hypot(s[0], s[1])
+        return k * (rho0 - rho) - d * (s[0] * s[2] + s[1] * s[3]) / rho
+
+    ev_force.terminal = True
+    ev_force.direction = -1
+
+    def ev_length(t, s, *_):
+        return math.hypot(s[0], s[1]) - rho_lo
+
+    ev_length.terminal = True
+    ev_length.direction = 1
+
+    def ev_ground(t, s, *_):
+        return s[1]
+
+    ev_ground.terminal = True
+    ev_ground.direction = -1
+
+    t_cap = 50 * math.pi * math.sqrt(m / k)  # many natural periods: no event -> failure
+    nfev = 0
+    pieces = []
+
+    def run(t0, s, events, t_end):
+        """Integrate from t0 until an event or t_end, splitting at the ramp's end."""
+        nonlocal nfev
+        while True:
+            on = t0 < t_f
+            stop = min(t_end, t_f) if on else t_end
+            sol = solve_ivp(rhs, (t0, stop), s, method=method, rtol=rtol, atol=atol,
+                            events=events + [ev_ground], args=(on,), dense_output=dense)
+            nfev += sol.nfev
+            if dense:
+                pieces.append(sol)
+            for i, te in enumerate(sol.t_events):
+                if len(te):
+                    return te[0], sol.y_events[i][0], i
+            t0, s = sol.t[-1], sol.y[:, -1]
+            if t0 >= t_end:
+                return t0, s, None
+
+    t_b, s_b, which = run(0.0, s0, [ev_bottom], t_cap)
+    if which != 0:
+        raise NoBottom(values={"t": t_b})
+    lo_events = [ev_force] + ([ev_length] if is_slip else [])
+    if is_slip and math.hypot(s_b[0], s_b[1]) >= rho_lo:
+        raise NoLiftoff(values={"rho_b": math.hypot(s_b[0], s_b[1]), "rho_lo": rho_lo})
+    t_lo, s_lo, which = run(t_b, s_b, lo_events, t_b + t_cap)
+    if which is None or which >= len(lo_events):
+        raise NoLiftoff(values={"t": t_lo})
+    ydot_lo, zdot_lo = s_lo[2], s_lo[3]
+    if zdot_lo <= 0:
+        raise NoNextApex(values={"zdot_lo": zdot_lo})
+    z_next = s_lo[1] + zdot_lo**2 / (2 * g)
+    stance = {}
+    if dense:
+        ts = np.concatenate([np.linspace(pc.t[0], pc.t[-1], 50) for pc in pieces])
+        ts = ts[ts <= t_lo]
+        ys = np.column_stack([next(pc for pc in pieces if pc.t[0] <= t <= pc.t[-1]).sol(t) for t in ts])
+        stance = {"t": ts, "y": ys[0], "z": ys[1], "ydot": ys[2], "zdot": ys[3]}
+    return ReferenceStride(
+        X_next=np.array([z_next, ydot_lo]),
+        t_td=t_td,
+        t_b=float(t_b),
+        t_lo=float(t_lo),
+        t_stride=t_td + float(t_lo) + zdot_lo / g,
+        x_b=_polar(s_b),
+        x_lo=_polar(s_lo),
+        E_damp=float(s_lo[4]),
+        W_hip=float(s_lo[5]),
+        nfev=nfev,
+        stance=stance,
+    )

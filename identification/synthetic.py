@@ -1,0 +1,286 @@
+"""Synthetic vertical-hop logs: the drop experiment of thesis section 4.2.1.
+
+The robot is released moving upwards (thrown up) at ``apex0 - 0.05 m`` and hops on its
+own until it stands: each stance follows (4.1); liftoff is at ``rho0`` (or by the
+force condition) with the stopper collision loss (4.3); once the rebound cannot reach
+liftoff the body stays on the ground (damped oscillation to rest).
+
+This simulator is written independently of :mod:`.hop_model` (numpy closed form of the
+stance, event times by ``scipy.optimize.brentq``), so tests can check one against the
+other.
+
+Measurement chain (the planarizer): the true height ``z`` is perturbed by Gaussian
+sensor noise (boom vibration, std ``noise`` m), converted to a boom angle
+``phi = asin((z - pivot_height)/boom_length)``, quantised by a quadrature encoder of
+``encoder_cpr`` counts per revolution with ``decoding``-times edge decoding (default
+x4, what the thesis' HCTL-2032 counter chip does) mounted on a ``1:pulley_ratio`` pulley
+(encoder turns ``pulley_ratio`` times per boom turn), and converted back to height.
+With the defaults (2048 cpr, x4, 1:6, 1.67 m boom) one count is
+``2 pi 1.67 / (2048*4*6) = 0.213 mm`` of height.
+"""
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import brentq
+
+__all__ = ["SyntheticHopLog", "synthesize_hop_log", "height_resolution", "write_hop_csv"]
+
+
+@dataclass
+class SyntheticHopLog:
+    """A simulated hop log and the truth behind it (SI units).
+
+    Attributes
+    ----------
+    t, z : numpy.ndarray
+        Sample times (s) and measured (noisy, quantised) heights (m).
+    z_true : numpy.ndarray
+        Noise-free heights at the sample times, m.
+    apexes : numpy.ndarray
+        ``(n, 2)`` true apex times (s) and heights (m), the release apex first.
+    bottoms : numpy.ndarray
+        ``(n, 2)`` true bottom times and heights, one per stance (the last one standing).
+    params : dict
+        Every argument the log was generated with.
+    path : str or None
+        The CSV written, if any.
+    """
+
+    t: np.ndarray
+    z: np.ndarray
+    z_true: np.ndarray
+    apexes: np.ndarray
+    bottoms: np.ndarray
+    params: dict = field(default_factory=dict)
+    path: str | None = None
+
+
+def height_resolution(encoder_cpr: int = 2048, decoding: int = 4, pulley_ratio: float = 6.0,
+                      boom_length: float = 1.67) -> float:
+    """Height per encoder count at a horizontal boom, m."""
+    return 2 * math.pi * boom_length / (encoder_cpr * decoding * pulley_ratio)
+
+
+class _Ballistic:
+    def __init__(self, t0, z0, v0, g):
+        self.t0, self.z0, self.v0, self.g = t0, z0, v0, g
+
+    def __call__(self, t):
+        s = t - self.t0
+        return self.z0 + self.v0 * s - 0.5 * self.g * s**2
+
+
+class _Stance:
+    def __init__(self, t0, zd_td, k, d, m, rho0, g):
+        self.t0 = t0
+        self.a = d / (2 * m)
+        self.w = math.sqrt(4 * m * k - d**2) / (2 * m)
+        self.c1 = m * g / k
+        self.c2 = (zd_td + self.a * self.c1) / self.w  # u'(0) = zd_td
+        self.base = rho0 - self.c1
+        self.k, self.d = k, d
+
+    def u(self, s):
+        return np.exp(-self.a * s) * (self.c1 * np.cos(self.w * s) + self.c2 * np.sin(self.w * s))
+
+    def ud(self, s):
+        a, w, c1, c2 = self.a, self.w, self.c1, self.c2
+        return np.exp(-a * s) * ((w * c2 - a * c1) * np.cos(w * s) - (a * c2 + w * c1) * np.sin(w * s))
+
+    def __call__(self, t):
+        return self.base + self.u(t - self.t0)
+
+
+def _simulate(k, d, m, rho0, m_leg, g, apex0, liftoff, max_hops=200):
+    """Piecewise segments ``[(t_start, fun), ...]``, apexes, bottoms, end time."""
+    if 4 * m * k <= d**2:
+        raise ValueError("overdamped stance (d**2 >= 4 m k): no hopping to simulate")
+    lift = 0.05 if apex0 - 0.05 > rho0 else 0.5 * (apex0 - rho0)
+    z0, v0 = apex0 - lift, math.sqrt(2 * g * lift)
+    segs = [(0.0, _Ballistic(0.0, z0, v0, g))]
+    apexes, bottoms = [(v0 / g, apex0)], []
+    t_seg, z_seg, v_seg = 0.0, z0, v0
+    mu = m / (m + m_leg)
+    for _ in range(max_hops):
+        t_td = t_seg + (v_seg + math.sqrt(v_seg**2 + 2 * g * (z_seg - rho0))) / g
+        zd_td = v_seg - g * (t_td - t_seg)
+        st = _Stance(t_td, zd_td, k, d, m, rho0, g)
+        segs.append((t_td, st))
+        half = math.pi / st.w
+        s_b = brentq(st.ud, 1e-12, half, xtol=1e-15, rtol=1e-15)
+        bottoms.append((t_td + s_b, st.base + st.u(s_b)))
+        if st.u(s_b + half) <= st.c1:  # cannot rise back to rho0: stands
+            return segs, np.array(apexes), np.array(bottoms), t_td + s_b + 3 * half
+        s_stop = brentq(lambda s: st.u(s) - st.c1, s_b, s_b + half, xtol=1e-15, rtol=1e-15)
+        if liftoff == "force" and d > 0:
+            force = lambda s: st.k * (st.c1 - st.u(s)) - st.d * st.ud(s)  # noqa: E731
+            s_lo = brentq(force, s_b, s_stop, xtol=1e-15, rtol=1e-15)
+            z_lo, v_lo = st.base + st.u(s_lo), st.ud(s_lo)
+            v2 = v_lo**2 - 2 * g * (rho0 - z_lo)
+            if v2 <= 0:
+                return segs, np.array(apexes), np.array(bottoms), t_td + s_lo + 0.5
+            segs.append((t_td + s_lo, _Ballistic(t_td + s_lo, z_lo, v_lo, g)))
+            t_c = t_td + s_lo + (v_lo - math.sqrt(v2)) / g
+            v_c = math.sqrt(v2)
+        else:
+            t_c, v_c = t_td + s_stop, float(st.ud(s_stop))
+        v_up = mu * v_c
+        segs.append((t_c, _Ballistic(t_c, rho0, v_up, g)))
+        apexes.append((t_c + v_up / g, rho0 + v_up**2 / (2 * g)))
+        t_seg, z_seg, v_seg = t_c, rho0, v_up
+    return segs, np.array(apexes), np.array(bottoms), t_seg + 1.0
+
+
+def write_hop_csv(path, t, z, time_unit="s", height_unit="m", meta=None) -> str:
+    """Write a hop log CSV atomically (temporary file, then rename).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        Destination.
+    t, z : array_like
+        Times (s) and heights (m); converted to ``time_unit`` / ``height_unit``.
+    time_unit : {"s", "ms", "us"}
+    height_unit : {"m", "mm"}
+    meta : dict, optional
+        Written as ``# key: value`` comment lines.
+    """
+    tscale = {"s": 1.0, "ms": 1e3, "us": 1e6}[time_unit]
+    zscale = {"m": 1.0, "mm": 1e3}[height_unit]
+    tdec = {"s": 6, "ms": 3, "us": 0}[time_unit]
+    zdec = {"m": 7, "mm": 4}[height_unit]
+    lines = [f"# {k}: {v}" for k, v in (meta or {}).items()]
+    lines.append(f"time [{time_unit}],z [{height_unit}]")
+    arr = np.column_stack([np.asarray(t) * tscale, np.asarray(z) * zscale])
+    body = "\n".join(f"{a:.{tdec}f},{b:.{zdec}f}" for a, b in arr)
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp", dir=path.parent or ".")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write("\n".join(lines) + "\n" + body + "\n")
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return str(path)
+
+
+def synthesize_hop_log(
+    path: str | Path | None = None,
+    *,
+    k: float = 2350.0,
+    d: float = 6.09,
+    m: float = 2.58,
+    rho0: float = 0.225,
+    m_leg: float = 0.5,
+    g: float = 9.81,
+    apex0: float = 0.40,
+    liftoff: str = "stopper",
+    sample_rate: float = 1000.0,
+    noise: float = 2e-4,
+    encoder_cpr: int = 2048,
+    decoding: int = 4,
+    pulley_ratio: float = 6.0,
+    boom_length: float = 1.67,
+    pivot_height: float = 0.30,
+    settle: float = 0.5,
+    seed: int | None = None,
+    time_unit: str = "s",
+    height_unit: str = "m",
+) -> SyntheticHopLog:
+    """Simulate one drop experiment and its measurement; optionally write the CSV.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path, optional
+        Where to write the CSV (format of :func:`read_hop_log`); nothing written if None.
+    k, d, m : float
+        True spring (N/m), damping (N s/m) and body mass (kg).
+    rho0 : float
+        Leg rest length, m.
+    m_leg : float
+        Leg mass picked up at liftoff (4.3), kg.
+    g : float
+        Gravity, m/s^2.
+    apex0 : float
+        Apex height of the throw, m (released 5 cm below it, moving up).
+    liftoff : {"stopper", "force"}
+        Liftoff event of the simulated robot.
+    sample_rate : float
+        Logging rate, Hz (sampling phase randomised by ``seed``).
+    noise : float
+        Standard deviation of the height noise before quantisation, m.
+    encoder_cpr, decoding, pulley_ratio, boom_length, pivot_height
+        Encoder counts per revolution, edge decoding factor (4 = x4 quadrature),
+        pulley ratio (encoder turns per boom turn), boom length (m) and the height of
+        the boom pivot (m; the boom is horizontal at this height).
+    settle : float
+        Time logged after the last liftoff failed (standing), s, at least.
+    seed : int, optional
+        Random seed for noise and sampling phase.
+    time_unit, height_unit : str
+        Units written in the CSV header.
+
+    Returns
+    -------
+    SyntheticHopLog
+    """
+    params = dict(k=k, d=d, m=m, rho0=rho0, m_leg=m_leg, g=g, apex0=apex0, liftoff=liftoff,
+                  sample_rate=sample_rate, noise=noise, encoder_cpr=encoder_cpr,
+                  decoding=decoding, pulley_ratio=pulley_ratio, boom_length=boom_length,
+                  pivot_height=pivot_height, seed=seed)
+    for name in ("k", "m", "rho0", "g", "sample_rate", "boom_length"):
+        v = params[name]
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be a positive finite number, got {v!r}")
+    if not (d >= 0 and m_leg >= 0 and noise >= 0):
+        raise ValueError("d, m_leg and noise must be >= 0")
+    if apex0 <= rho0:
+        raise ValueError(f"apex0={apex0} must be above rho0={rho0}")
+    rng = np.random.default_rng(seed)
+    segs, apexes, bottoms, t_end = _simulate(k, d, m, rho0, m_leg, g, apex0, liftoff)
+    t_end += settle
+    t0 = rng.uniform(0, 1 / sample_rate)
+    t = t0 + np.arange(int(math.floor((t_end - t0) * sample_rate)) + 1) / sample_rate
+    starts = np.array([s for s, _ in segs])
+    idx = np.searchsorted(starts, t, side="right") - 1
+    z_true = np.empty_like(t)
+    for i, (_, fun) in enumerate(segs):
+        sel = idx == i
+        if sel.any():
+            z_true[sel] = fun(t[sel])
+    z_noisy = z_true + noise * rng.standard_normal(t.size)
+    dphi = 2 * math.pi / (encoder_cpr * decoding * pulley_ratio)
+    phi = np.arcsin(np.clip((z_noisy - pivot_height) / boom_length, -1, 1))
+    z_meas = pivot_height + boom_length * np.sin(np.round(phi / dphi) * dphi)
+    out = SyntheticHopLog(t=t, z=z_meas, z_true=z_true, apexes=apexes, bottoms=bottoms,
+                          params=params)
+    if path is not None:
+        meta = {"source": "slipcas.identification.synthesize_hop_log (synthetic)"}
+        meta.update({f"true_{n}": params[n] for n in ("k", "d", "m", "rho0", "m_leg", "g")})
+        meta.update({n: params[n] for n in ("liftoff", "sample_rate", "noise", "encoder_cpr",
+                                            "decoding", "pulley_ratio", "boom_length", "seed")})
+        out.path = write_hop_csv(path, t, z_meas, time_unit, height_unit, meta)
+    return out
+
+
+#: Recipe of the shipped example logs (``identification/data``): Table 4.2 values,
+#: ``m_leg = 0.3 kg`` (our assumption), five throws from 0.36 to 0.44 m, 1 kHz, 0.2 mm noise.
+EXAMPLE_RECIPE = [dict(k=2350.0, d=6.09, m=2.58, rho0=0.225, m_leg=0.3, apex0=0.36 + 0.02 * i,
+                       seed=4200 + i) for i in range(5)]
+
+
+def write_example_logs(directory: str | Path) -> list[str]:
+    """Regenerate the shipped example logs ``hop_table42_<i>.csv`` in ``directory``."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    return [synthesize_hop_log(directory / f"hop_table42_{i}.csv", **kw).path
+            for i, kw in enumerate(EXAMPLE_RECIPE)]

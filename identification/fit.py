@@ -45,17 +45,21 @@ ZETA2_MAX = 0.9  # underdamped bound on d^2/(4 k m)
 
 @lru_cache(maxsize=None)
 def _heights_function(n: int, use_bottom: bool, liftoff: str) -> ca.Function:
-    """``(theta[3], H[n], ZB[n], HN[n], c[3]) -> r`` for n strides, built once per shape."""
+    """``(theta[3], H[n], ZB[n], HN[n], c[3], W[2]) -> r`` for n strides, built once per shape.
+
+    ``W = [w_apex, w_bottom]`` weights the two residual groups (dimensionless).
+    """
     theta = ca.MX.sym("theta", 3)
     H, ZB, HN = ca.MX.sym("H", 1, n), ca.MX.sym("ZB", 1, n), ca.MX.sym("HN", 1, n)
     c = ca.MX.sym("c", 3)
+    W = ca.MX.sym("W", 2)
     F = hop_model.stride_function(liftoff).map(n)
     zb, hn, valid = F(H, theta, c)[:3]
-    r = (hn - HN).T
+    r = W[0] * (hn - HN).T
     if use_bottom:
-        r = ca.vertcat(r, (zb - ZB).T)
-    return ca.Function("heights_residuals", [theta, H, ZB, HN, c], [r, valid.T],
-                       ["theta", "H", "ZB", "HN", "c"], ["r", "valid"])
+        r = ca.vertcat(r, W[1] * (zb - ZB).T)
+    return ca.Function("heights_residuals", [theta, H, ZB, HN, c, W], [r, valid.T],
+                       ["theta", "H", "ZB", "HN", "c", "W"], ["r", "valid"])
 
 
 @lru_cache(maxsize=None)
@@ -103,7 +107,8 @@ class Problem:
         n = len(st)
         if self.fit == "heights":
             self._f = _heights_function(n, self.use_bottom, self.liftoff)
-            self._data = [self.H, self.ZB, self.HN, self.c]
+            self.weights = np.ones(2)
+            self._data = [self.H, self.ZB, self.HN, self.c, self.weights]
         else:
             tau, zz, idx = [], [], []
             i = 0
@@ -130,6 +135,24 @@ class Problem:
         th = np.array(self.theta_fixed, dtype=float)
         th[list(self.free)] = x
         return th
+
+    def set_group_weights(self, x: Sequence[float]) -> np.ndarray:
+        """Weight apex and bottom residuals by the inverse of their group standard deviation
+        at ``x`` (normalised to the pooled one), for a two-stage weighted fit.
+
+        Apex heights come from a parabola over a whole flight phase and are several times
+        more precise than bottom heights; equal weights would waste that and overstate
+        the error bars.  Returns the group standard deviations ``[s_apex, s_bottom]`` (m).
+        """
+        if self.fit != "heights" or not self.use_bottom:
+            return np.full(2, np.nan)
+        self.weights[:] = 1.0
+        r = self.residuals(x)
+        n = len(self.H)
+        s = np.array([np.sqrt(np.mean(r[:n] ** 2)), np.sqrt(np.mean(r[n:] ** 2))])
+        s = np.maximum(s, 1e-12)
+        self.weights[:] = np.sqrt(np.mean(s**2)) / s
+        return s
 
     def residuals(self, x: Sequence[float]) -> np.ndarray:
         """Residuals (m) at the free parameters ``x`` (SI units)."""
@@ -346,9 +369,24 @@ def identify(
     if fit == "trajectory" and x0 is None:  # start from the heights fit
         hp = build_problem([s.log for s in prob.segmentations], rho0, m_leg, True, "heights",
                            m=m, g=g, liftoff=liftoff, cutoff=cutoff, min_hop=min_hop)
-        x0 = hp.solve()["x"]
-    sol = prob.solve(x0)
+        x0 = _solve_weighted(hp, None)["x"]
+    sol = _solve_weighted(prob, x0)
     return _result(prob, sol, time.perf_counter() - t_start)
+
+
+def _solve_weighted(prob: Problem, x0) -> dict:
+    """Solve; for apex + bottom fits, reweight the two groups by their residual spread and
+    solve again from there (two-stage weighted least squares)."""
+    sol = prob.solve(x0)
+    if prob.fit == "heights" and prob.use_bottom:
+        first = sol
+        group_std = prob.set_group_weights(sol["x"])
+        sol = prob.solve(sol["x"])
+        sol["iterations"] += first["iterations"]
+        sol["time"] += first["time"]
+        sol["x0"] = first["x0"]
+        sol["group_std"] = group_std
+    return sol
 
 
 def _result(prob: Problem, sol: dict, elapsed: float) -> IdentificationResult:
@@ -412,7 +450,9 @@ def _result(prob: Problem, sol: dict, elapsed: float) -> IdentificationResult:
         sigma=math.sqrt(s2), ssr=ssr, t_quantile=tq,
         solver={"status": sol["status"], "success": sol["success"], "iterations": sol["iterations"],
                 "nlp_time": sol["time"], "total_time": elapsed, "all_strides_valid": ok_valid,
-                "x0": [float(v) for v in sol["x0"]]},
+                "x0": [float(v) for v in sol["x0"]],
+                "weights_apex_bottom": [float(v) for v in getattr(prob, "weights", [1.0, 1.0])],
+                "group_std_apex_bottom": [float(v) for v in sol.get("group_std", [np.nan] * 2)]},
         strides=per, logs=[seg.log.path for seg in prob.segmentations],
         _segmentations=prob.segmentations,
     )

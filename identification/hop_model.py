@@ -91,6 +91,7 @@ def _root(fun, lo, hi):
     return s
 
 
+@lru_cache(maxsize=None)
 def _build(liftoff: str):
     if liftoff not in LIFTOFF_MODES:
         raise ValueError(f"liftoff must be one of {LIFTOFF_MODES}, got {liftoff!r}")
@@ -175,7 +176,6 @@ def _build(liftoff: str):
     return stride_f, events_f
 
 
-@lru_cache(maxsize=None)
 def stride_function(liftoff: str = "stopper") -> ca.Function:
     """The one-stride map ``(h, theta, c) -> (z_bottom, h_next, valid, t_bottom, t_stride)``.
 
@@ -197,7 +197,6 @@ def stride_function(liftoff: str = "stopper") -> ca.Function:
     return _build(liftoff)[0]
 
 
-@lru_cache(maxsize=None)
 def events_function(liftoff: str = "stopper") -> ca.Function:
     """Stride event quantities ``(h, theta, c) -> (events[10], valid)``; rows in :data:`EVENT_NAMES`."""
     return _build(liftoff)[1]

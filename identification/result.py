@@ -160,6 +160,10 @@ class IdentificationResult:
             pairs = [("k", "d", 0, 1), ("k", "m", 0, 2), ("d", "m", 1, 2)]
             txt = ", ".join(f"{a}-{b} {c[i, j]:+.3f}" for a, b, i, j in pairs if np.isfinite(c[i, j]))
             lines.append(f"  correlations: {txt}")
+        gs = self.solver.get("group_std_apex_bottom")
+        if gs and all(v is not None and math.isfinite(v) for v in gs):
+            lines.append(f"  unweighted residual std: apex {gs[0] * 1e3:.3g} mm, bottom "
+                         f"{gs[1] * 1e3:.3g} mm (groups weighted by their inverse)")
         lines.append(f"  residual std {self.sigma * 1e3:.3g} mm over {self.n_residuals} residuals; "
                      f"Ipopt: {self.solver['status']} in {self.solver['iterations']} iterations")
         if not self.solver.get("all_strides_valid", True):

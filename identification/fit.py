@@ -127,6 +127,12 @@ class Problem:
         self._jac = _jacobian_of(self._f)
 
     @property
+    def n_residuals(self) -> int:
+        if self.fit == "trajectory":
+            return int(self.TAU.size)
+        return len(self.H) * (2 if self.use_bottom else 1)
+
+    @property
     def n_free(self) -> int:
         return len(self.free)
 
@@ -407,6 +413,10 @@ def _result(prob: Problem, sol: dict, elapsed: float) -> IdentificationResult:
     cov = np.full((3, 3), np.nan)
     idx = list(prob.free)
     cov[np.ix_(idx, idx)] = cov_free
+    if not prob.ratio_mode:  # a given parameter is known exactly
+        fixed_idx = [i for i in range(3) if i not in prob.free]
+        cov[fixed_idx, :] = 0.0
+        cov[:, fixed_idx] = 0.0
     theta = prob.full_theta(x)
     theta_full = theta.copy()
     if prob.ratio_mode:  # x = [k/m, d/m] with m = 1

@@ -14,10 +14,17 @@ __all__ = ["IdentificationResult", "verdict_for", "PARAM_NAMES", "PARAM_UNITS"]
 
 PARAM_NAMES = ("k", "d", "m")
 PARAM_UNITS = {"k": "N/m", "d": "N s/m", "m": "kg", "k/m": "1/s^2", "d/m": "1/s"}
-#: Relative standard error below which a parameter counts as identified.
-REL_SE_GOOD = 0.05
-#: Relative standard error above which a parameter counts as not determined.
-REL_SE_BAD = 0.5
+#: A parameter counts as identified when its 95 % interval is within +-5 % of the estimate.
+HALF_WIDTH_GOOD = 0.05
+#: ... and as not determined by the data when the half-width exceeds 50 %.
+HALF_WIDTH_BAD = 0.5
+
+
+def prob_t(prob) -> float:
+    """Student-t 97.5 % quantile for the problem's degrees of freedom."""
+    from scipy import stats
+
+    return float(stats.t.ppf(0.975, max(prob.n_residuals - prob.n_free, 1)))
 
 
 def verdict_for(prob, theta, se, ratios, cond) -> tuple[str, dict]:
@@ -37,18 +44,18 @@ def verdict_for(prob, theta, se, ratios, cond) -> tuple[str, dict]:
         if i not in prob.free:
             ident[name] = "given"
             continue
-        rel = se[i] / abs(theta[i]) if theta[i] else math.inf
-        if not np.isfinite(rel) or cond > 1e8:
+        half = prob_t(prob) * se[i] / abs(theta[i]) if theta[i] else math.inf
+        if not np.isfinite(half) or cond > 1e8:
             ident[name] = "not identifiable (rank-deficient Jacobian)"
-        elif rel < REL_SE_GOOD:
+        elif half < HALF_WIDTH_GOOD:
             ident[name] = "identified"
-        elif rel < REL_SE_BAD:
-            ident[name] = f"poorly determined (relative standard error {100 * rel:.0f} %)"
+        elif half < HALF_WIDTH_BAD:
+            ident[name] = f"poorly determined (95 % interval +-{100 * half:.0f} %)"
         else:
-            ident[name] = f"not determined by these data (relative standard error {100 * rel:.0f} %)"
+            ident[name] = f"not determined by these data (95 % interval +-{100 * half:.0f} %)"
     bad = [n for n, v in ident.items() if v not in ("identified", "given")]
     if not bad:
-        text = "all estimated parameters identified (relative standard error < 5 %)"
+        text = "all estimated parameters identified (95 % intervals within +-5 %)"
     else:
         text = "; ".join(f"{n}: {ident[n]}" for n in bad)
         if "m" in bad and not prob.use_bottom and prob.fit == "heights":

@@ -1,0 +1,69 @@
+"""Options, variants, caching and the ``slipcas accuracy`` command."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import slipcas
+from slipcas.approx import DEFAULTS, VARIANTS, normalize_options
+
+
+@pytest.mark.parametrize("cls", [slipcas.Slip, slipcas.TdSlip])
+def test_defaults_are_the_thesis_variant(cls):
+    model = cls()
+    assert VARIANTS[model.name]["thesis"][0] == {}
+    assert normalize_options(model, {}) == DEFAULTS[model.name]
+    assert normalize_options(model, {"variant": "thesis"}) == DEFAULTS[model.name]
+    assert model.approx_map() is model.approx_map(variant="thesis")  # cached, same key
+
+
+@pytest.mark.parametrize(
+    "opts, word",
+    [
+        ({"gama": 2.0}, "gama"),
+        ({"gamma": -1.0}, "gamma"),
+        ({"gamma": "x"}, "gamma"),
+        ({"iterations": 1.5}, "iterations"),
+        ({"iterations": -1}, "iterations"),
+        ({"liftoff_newton": 99}, "liftoff_newton"),
+        ({"liftoff_momentum": "start"}, "liftoff_momentum"),
+        ({"gravity_correction": "yes"}, "gravity_correction"),
+        ({"variant": "nope"}, "variant"),
+        ({"torque_average": "ramp"}, "torque_average"),  # TD-SLIP only
+    ],
+)
+def test_bad_options_name_the_option(opts, word):
+    with pytest.raises(ValueError, match=word):
+        slipcas.Slip().approx_map(**opts)
+
+
+def test_every_variant_builds_and_is_valid_on_a_typical_stride():
+    for model, X, u, p in [
+        (slipcas.Slip(), [1.5, 2.0], [-0.15, 0.95, 1.0], [1400.0, 9.0]),
+        (slipcas.TdSlip(), [0.3, 1.5], [-0.3, 3.0, 0.09], [4800.0, 9.0]),
+    ]:
+        e = model.step(X, u, p)
+        for v in VARIANTS[model.name]:
+            a = model.evaluate(X, u, p, approx=True, variant=v)["X_next"]
+            assert np.all(np.abs(a - e) / e < 0.15), v
+
+
+def test_accuracy_command_small_run(tmp_path, capsys):
+    from slipcas.cli import main
+
+    out = tmp_path / "acc.png"
+    assert main(["accuracy", "--model", "tdslip", "--samples", "40", "--quiet",
+                 "--variant", "thesis", "--variant", "end", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "thesis" in text and "end" in text and "ydot" in text
+    assert out.stat().st_size > 10_000
+
+
+def test_accuracy_help_states_units(capsys):
+    from slipcas.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["accuracy", "--help"])
+    text = capsys.readouterr().out
+    for unit in ("N/m", "N s/m", "m/s", "rad"):
+        assert unit in text

@@ -14,7 +14,7 @@ Options (all optional; the defaults are the thesis' version):
     Freezing instant of the decay in the liftoff conditions, ``exp(-xi w0 gamma t_b)``.
 ``iterations`` : int >= 0, default 3
     Fixed number of angular-momentum updates (2.42) (TD-SLIP always; SLIP only with
-    ``gravity_correction``).
+    ``gravity_correction`` or ``radial_gravity``).
 ``gravity_correction`` : bool, default False
     Add the averaged gravity impulse (2.44) to the angular momentum.
 ``radial_gravity`` : bool, default False
@@ -27,6 +27,7 @@ Options (all optional; the defaults are the thesis' version):
     Closed-form Newton corrections of the liftoff time on the unfrozen radial solution.
 ``liftoff_state`` : ``"unfrozen"`` (default) | ``"frozen"``
     Exponential used for ``rho``, ``rho_d`` at liftoff (thesis silent; picked by accuracy).
+    With ``liftoff_newton > 0`` the unfrozen solution is always used.
 ``liftoff_rate`` : ``"momentum"`` (default) | ``"linear"``
     Liftoff ``theta_d`` as ``p/rho**2`` or from the linearised (2.32) (thesis silent;
     picked by accuracy).

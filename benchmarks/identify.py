@@ -53,8 +53,8 @@ SETS = {"table42": (2350.0, 6.09, 2.58, 0.3), "stiff_heavy": (4800.0, 10.0, 4.0,
 def recovery(reps: int) -> None:
     from slipcas.identification.log_io import HopLog
 
-    print(f"{'set':<12}{'strides':>8}  {'max |error| % (k, d, m)':<26}{'mean error %':<24}"
-          f"{'95% coverage':<18}{'apex-only: median rel. s.e. %, coverage'}")
+    print(f"{'set':<12}{'strides':>8}  {'max |error| % (k, d, m)':<26}{'mean error %':<26}"
+          f"{'95% coverage':<20}{'apex-only: median rel. s.e. %, coverage'}")
     for name, (k, d, m, ml) in SETS.items():
         truth = np.array([k, d, m])
         errs, cov, cov_a, rse_a, ns = [], [], [], [], []
@@ -74,7 +74,7 @@ def recovery(reps: int) -> None:
         e = np.array(errs)
         fmt = lambda v, p: "(" + ", ".join(f"{x:.{p}f}" for x in v) + ")"  # noqa: E731
         print(f"{name:<12}{int(np.median(ns)):>8}  {fmt(np.abs(e).max(0), 2):<26}"
-              f"{fmt(e.mean(0), 3):<24}{fmt(np.mean(cov, 0), 2):<18}"
+              f"{fmt(e.mean(0), 3):<26}{fmt(np.mean(cov, 0), 2):<20}"
               f"{fmt(np.median(rse_a, 0), 1)}, {fmt(np.mean(cov_a, 0), 2)}")
 
 

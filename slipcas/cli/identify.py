@@ -83,8 +83,7 @@ def _check_output(path: str | None, what: str) -> str | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from slipcas.identification import (
-        EXAMPLE_M_LEG, EXAMPLE_RHO0, HopLogError, example_logs, identify)
+    from slipcas.identification import EXAMPLE_M_LEG, EXAMPLE_RHO0, HopLogError, example_logs, identify
 
     logs = list(args.logs)
     if args.example:

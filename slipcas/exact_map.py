@@ -28,7 +28,11 @@ from slipcas.hybrid import cartesian_velocity, finite_all, status_chain, touchdo
 from slipcas.integrate import integrate_fixed
 
 #: fixed RK8 steps per stance segment (per torque sub-interval for TD-SLIP)
-DEFAULT_STEPS = 10
+DEFAULT_STEPS = 8
+#: RK8 steps of the short closing segment on which each event time is solved
+REFINE_STEPS = 2
+#: the closing segment may span at most this fraction of the guessed segment duration
+MAX_REFINE = 0.5
 #: rootfinder settings: stopping tolerance on the event residual, iteration cap
 NEWTON_ABSTOL = 1e-14
 NEWTON_MAX_ITER = 40
@@ -69,73 +73,125 @@ def liftoff_time_guess(model, x, u, p):
     return ca.acos(ca.fmin(ca.fmax(ratio, -0.98), 0.98)) / wd
 
 
-def stance_segment(model, steps: int) -> ca.Function:
-    """SX Function ``(x0, t0, T, u, p) -> (x_end, rho_d_max, h_min, theta_absmax, z_min)``.
+def segment_nodes(model, x0, t0, T, u, p, steps: int) -> list:
+    """Stance states at the nodes of ``[t0, t0+T]`` integrated with ``steps`` RK8 steps.
 
-    Integrates the stance over ``[t0, t0+T]``; ``rho_d_max`` and ``h_min`` are the
-    largest leg rate and the smallest liftoff residual over the *interior* nodes (used
-    to check a root is the first one); ``theta_absmax`` and ``z_min`` range over all
-    nodes.
+    If the hip torque switches off inside the interval (TD-SLIP ramp end), the
+    interval is split there and each part gets ``steps`` steps, so no step straddles
+    the kink; a part of zero length repeats its start node.
     """
+    t_switch = model.torque_end_time(u)
+    if t_switch is None:
+        return integrate_fixed(lambda t, x: model.stance_rhs(t, x, u, p), x0, t0, T, steps)
+    t_end = t0 + T
+    ts = _switch_point(t_switch, t0, t_end)
+    # torque switch of each part, from its midpoint (T may be negative: backward)
+    on1 = (t0 + ts) / 2 < t_switch
+    on2 = (ts + t_end) / 2 < t_switch
+    first = integrate_fixed(lambda t, x: model.stance_rhs(t, x, u, p, on1), x0, t0, ts - t0, steps)
+    second = integrate_fixed(lambda t, x: model.stance_rhs(t, x, u, p, on2), first[-1], ts, t_end - ts, steps)
+    return first + second[1:]
+
+
+def _switch_point(t_switch, t0, t_end):
+    """``t_switch`` clamped into the interval between ``t0`` and ``t_end`` (either order)."""
+    return ca.fmin(ca.fmax(t_switch, ca.fmin(t0, t_end)), ca.fmax(t0, t_end))
+
+
+def stance_nodes(model, steps: int) -> ca.Function:
+    """SX Function ``(x0, t0, T, u, p) -> (nodes, times)``: the stance integrated over
+    ``[t0, t0+T]``, all node states (6 x M) and their times (1 x M)."""
     x0 = ca.SX.sym("x0", 6)
     t0 = ca.SX.sym("t0")
     T = ca.SX.sym("T")
     u = ca.SX.sym("u", 3)
     p = ca.SX.sym("p", 2)
-    t_end = t0 + T
-    t_switch = model.torque_end_time(u)
-    if t_switch is None:
-        nodes = integrate_fixed(lambda t, x: model.stance_rhs(t, x, u, p), x0, t0, T, steps)
-    else:
-        ts = ca.fmin(ca.fmax(t_switch, t0), t_end)
-        on = integrate_fixed(lambda t, x: model.stance_rhs(t, x, u, p, True), x0, t0, ts - t0, steps)
-        off = integrate_fixed(
-            lambda t, x: model.stance_rhs(t, x, u, p, False), on[-1], ts, t_end - ts, steps
-        )
-        nodes = on + off[1:]
-    interior = nodes[1:-1]
-    rho_d_max = interior[0][3]
-    h_min = model.liftoff_residual(interior[0], u, p)
-    for n in interior[1:]:
-        rho_d_max = ca.fmax(rho_d_max, n[3])
-        h_min = ca.fmin(h_min, model.liftoff_residual(n, u, p))
-    theta_abs = ca.fabs(nodes[0][0])
-    z_min = nodes[0][2] * ca.cos(nodes[0][0])
-    for n in nodes[1:]:
-        theta_abs = ca.fmax(theta_abs, ca.fabs(n[0]))
-        z_min = ca.fmin(z_min, n[2] * ca.cos(n[0]))
+    nodes = segment_nodes(model, x0, t0, T, u, p, steps)
+    times = segment_times(model, t0, T, u, steps)
     return ca.Function(
-        "stance_segment",
-        [x0, t0, T, u, p],
-        [nodes[-1], rho_d_max, h_min, theta_abs, z_min],
-        ["x0", "t0", "T", "u", "p"],
-        ["x_end", "rho_d_max", "h_min", "theta_absmax", "z_min"],
+        "stance_nodes", [x0, t0, T, u, p], [ca.hcat(nodes), ca.hcat(times)],
+        ["x0", "t0", "T", "u", "p"], ["nodes", "times"],
     )
 
 
-def _event_rootfinder(name: str, segment: ca.Function, event) -> ca.Function:
-    """fast_newton on the segment duration T: event(x_end(T), u, p) = 0."""
-    T = ca.SX.sym("T")
-    par = ca.SX.sym("par", 6 + 1 + 3 + 2)
-    x0, t0, u, p = par[0:6], par[6], par[7:10], par[10:12]
-    x_end = segment(x0, t0, T, u, p)[0]
-    residual = ca.Function(f"{name}_residual", [T, par], [event(x_end, u, p)], ["T", "par"], ["r"])
-    return ca.rootfinder(
+def segment_times(model, t0, T, u, steps: int) -> list:
+    """Times (s) of the nodes returned by :func:`segment_nodes`."""
+    t_switch = model.torque_end_time(u)
+    if t_switch is None:
+        return [t0 + T * i / steps for i in range(steps + 1)]
+    ts = _switch_point(t_switch, t0, t0 + T)
+    on = [t0 + (ts - t0) * i / steps for i in range(steps + 1)]
+    return on + [ts + (t0 + T - ts) * i / steps for i in range(1, steps + 1)]
+
+
+def segment_checks(model, n_nodes: int) -> ca.Function:
+    """SX Function ``(nodes, times, t_event, u, p) -> (rho_d_max, h_min, theta_absmax, z_min)``.
+
+    ``rho_d_max`` and ``h_min`` are the largest leg rate and smallest liftoff residual
+    over the nodes strictly between the segment start and the event (a root is the
+    first one only if the event function kept its sign there); ``theta_absmax`` and
+    ``z_min`` (hip height, m) range over the nodes up to the event.
+    """
+    nodes = ca.SX.sym("nodes", 6, n_nodes)
+    times = ca.SX.sym("times", 1, n_nodes)
+    t_event = ca.SX.sym("t_event")
+    u = ca.SX.sym("u", 3)
+    p = ca.SX.sym("p", 2)
+    t0 = times[0]
+    rho_d_max = -ca.inf
+    h_min = ca.inf
+    theta_abs = ca.fabs(nodes[0, 0])
+    z_min = nodes[2, 0] * ca.cos(nodes[0, 0])
+    for i in range(1, n_nodes):
+        n = nodes[:, i]
+        inside = ca.logic_and(times[i] > t0, times[i] < t_event)
+        rho_d_max = ca.if_else(inside, ca.fmax(rho_d_max, n[3]), rho_d_max)
+        h_min = ca.if_else(inside, ca.fmin(h_min, model.liftoff_residual(n, u, p)), h_min)
+        upto = times[i] <= t_event
+        theta_abs = ca.if_else(upto, ca.fmax(theta_abs, ca.fabs(n[0])), theta_abs)
+        z_min = ca.if_else(upto, ca.fmin(z_min, n[2] * ca.cos(n[0])), z_min)
+    return ca.Function(
+        "segment_checks", [nodes, times, t_event, u, p], [rho_d_max, h_min, theta_abs, z_min],
+        ["nodes", "times", "t_event", "u", "p"], ["rho_d_max", "h_min", "theta_absmax", "z_min"],
+    )
+
+
+def _refinement(model, name: str, event, steps: int) -> tuple[ca.Function, ca.Function]:
+    """The short closing segment of an event and its rootfinder.
+
+    Returns ``(refine, rootfinder)``: ``refine(x0, t0, delta, u, p) -> x_end``
+    integrates ``[t0, t0 + delta]`` (``delta`` of either sign) in ``steps`` RK8 steps;
+    ``rootfinder(delta0, [x0; t0; u; p]) -> delta`` is ``fast_newton`` on
+    ``event(refine(...)) = 0``.
+    """
+    x0 = ca.SX.sym("x0", 6)
+    t0 = ca.SX.sym("t0")
+    delta = ca.SX.sym("delta")
+    u = ca.SX.sym("u", 3)
+    p = ca.SX.sym("p", 2)
+    x_end = segment_nodes(model, x0, t0, delta, u, p, steps)[-1]
+    refine = ca.Function(f"{name}_refine", [x0, t0, delta, u, p], [x_end],
+                         ["x0", "t0", "delta", "u", "p"], ["x_end"])
+    par = ca.vertcat(x0, t0, u, p)
+    residual = ca.Function(f"{name}_residual", [delta, par], [event(x_end, u, p)], ["delta", "par"], ["r"])
+    rf = ca.rootfinder(
         name,
         "fast_newton",
         residual,
-        {"abstol": NEWTON_ABSTOL, "abstolStep": 1e-16, "max_iter": NEWTON_MAX_ITER,
-         "error_on_fail": False},
+        {"abstol": NEWTON_ABSTOL, "abstolStep": 1e-16, "max_iter": NEWTON_MAX_ITER, "error_on_fail": False},
     )
+    return refine, rf
 
 
 def build_exact_map(model, steps: int = DEFAULT_STEPS) -> ca.Function:
     """Build the exact return map of ``model`` (see module docstring)."""
-    segment = stance_segment(model, steps)
-    rf_bottom = _event_rootfinder("bottom_time", segment, lambda x, u, p: x[3])
-    rf_liftoff = _event_rootfinder("liftoff_time", segment, model.liftoff_residual)
+    main = stance_nodes(model, steps)
+    n_nodes = main.size2_out(0)
+    checks_fn = segment_checks(model, n_nodes)
+    refine_b, rf_b = _refinement(model, "bottom_time", lambda x, u, p: x[3], REFINE_STEPS)
+    refine_lo, rf_lo = _refinement(model, "liftoff_time", model.liftoff_residual, REFINE_STEPS)
 
-    # closed-form helpers as SX Functions (inlined into the MX graph as calls)
+    # closed-form helpers as SX Functions
     Xs, us, ps = ca.SX.sym("X", 2), ca.SX.sym("u", 3), ca.SX.sym("p", 2)
     xs = ca.SX.sym("x", 6)
     x_td_s, t_td_s, drop_s = touchdown_state(model, Xs, us)
@@ -154,16 +210,25 @@ def build_exact_map(model, steps: int = DEFAULT_STEPS) -> ca.Function:
     u = ca.MX.sym("u", 3)
     p = ca.MX.sym("p", 2)
     x_td, t_td, drop = f_td(X, u)
+
+    def event(x0, t0, guess, refine, rf):
+        nodes, times = main(x0, t0, guess, u, p)
+        xa = nodes[:, -1]
+        delta = rf(0, ca.vertcat(xa, t0 + guess, u, p))
+        x_ev = refine(xa, t0 + guess, delta, u, p)
+        t_ev = t0 + guess + delta
+        return x_ev, t_ev, delta, checks_fn(nodes, times, t_ev, u, p)
+
     zero = ca.MX(0)
-    T_b = rf_bottom(f_guess_b(x_td, p), ca.vertcat(x_td, zero, u, p))
-    x_b, rho_d_max, _, th1, z1 = segment(x_td, zero, T_b, u, p)
-    T_2 = rf_liftoff(f_guess_lo(x_b, u, p), ca.vertcat(x_b, T_b, u, p))
-    x_lo, _, h_min, th2, z2 = segment(x_b, T_b, T_2, u, p)
-    t_lo = T_b + T_2
+    Tb0 = f_guess_b(x_td, p)
+    x_b, t_b, delta_b, (rho_d_max, _, th1, z1) = event(x_td, zero, Tb0, refine_b, rf_b)
+    Tl0 = f_guess_lo(x_b, u, p)
+    x_lo, t_lo, delta_lo, (_, h_min, th2, z2) = event(x_b, t_b, Tl0, refine_lo, rf_lo)
     ydot_lo, zdot_lo, z_lo = f_cart(x_lo)
     z_next = z_lo + zdot_lo**2 / (2 * model.g)
     X_next = ca.vertcat(z_next, ydot_lo)
     t_stride = t_td + t_lo + zdot_lo / model.g
+    tol_h = RESIDUAL_TOL * model.rho0
 
     checks = [
         (f_argok(X, u, p), Status.INVALID_ARGUMENT),
@@ -173,25 +238,31 @@ def build_exact_map(model, steps: int = DEFAULT_STEPS) -> ca.Function:
         (ca.logic_and(z1 > 0, z2 > 0), Status.HIP_HITS_GROUND),
         (
             ca.logic_and(
-                ca.logic_and(ca.fabs(x_b[3]) < RESIDUAL_TOL, T_b > 0), rho_d_max < RESIDUAL_TOL
+                ca.logic_and(ca.fabs(x_b[3]) < RESIDUAL_TOL, t_b > 0), rho_d_max < RESIDUAL_TOL
             ),
             Status.NO_BOTTOM,
         ),
         (
             ca.logic_and(
-                ca.logic_and(f_h(x_b, u, p) > 0, ca.fabs(f_h(x_lo, u, p)) < RESIDUAL_TOL * model.rho0),
-                ca.logic_and(ca.logic_and(T_2 > 0, h_min > -RESIDUAL_TOL * model.rho0), x_lo[3] > 0),
+                ca.logic_and(f_h(x_b, u, p) > 0, ca.fabs(f_h(x_lo, u, p)) < tol_h),
+                ca.logic_and(ca.logic_and(t_lo > t_b, h_min > -tol_h), x_lo[3] > 0),
             ),
             Status.NO_LIFTOFF,
         ),
         (zdot_lo > 0, Status.NO_NEXT_APEX),
-        (finite_all(X_next, ca.vertcat(t_stride)), Status.SOLVER_FAILED),
+        (
+            ca.logic_and(
+                ca.logic_and(ca.fabs(delta_b) <= MAX_REFINE * Tb0, ca.fabs(delta_lo) <= MAX_REFINE * Tl0),
+                finite_all(X_next, ca.vertcat(t_stride)),
+            ),
+            Status.SOLVER_FAILED,
+        ),
     ]
     valid, status = status_chain(checks)
     return ca.Function(
         f"{model.name}_exact_map",
         [X, u, p],
-        [X_next, t_td, T_b, t_lo, t_stride, x_td, x_b, x_lo, valid, status],
+        [X_next, t_td, t_b, t_lo, t_stride, x_td, x_b, x_lo, valid, status],
         ["X", "u", "p"],
         ["X_next", "t_td", "t_b", "t_lo", "t_stride", "x_td", "x_b", "x_lo", "valid", "status"],
     )

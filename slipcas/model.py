@@ -89,8 +89,9 @@ class HopperModel(abc.ABC):
     def touchdown_length(self, u):
         """Leg length at touchdown (m) as an expression of the controls."""
 
-    def torque(self, t, u, on: bool = True):
-        """Hip torque (N m) at stance time ``t`` (s since touchdown). Zero by default."""
+    def torque(self, t, u, on=1):
+        """Hip torque (N m) at stance time ``t`` (s since touchdown), times the switch
+        ``on`` (1/0, may be symbolic) that selects the ramp's active part. Zero by default."""
         return 0 * t
 
     def torque_end_time(self, u):
@@ -110,7 +111,7 @@ class HopperModel(abc.ABC):
         """Leg force along the leg, compression positive (N): ``k(rho0-rho) - d rho_d``."""
         return p[0] * (self.rho0 - x[2]) - p[1] * x[3]
 
-    def stance_rhs(self, t, x, u, p, torque_on: bool = True):
+    def stance_rhs(self, t, x, u, p, torque_on=1):
         """Time derivative of the stance state :data:`STANCE_STATE`."""
         theta, theta_d, rho, rho_d = x[0], x[1], x[2], x[3]
         k, d = p[0], p[1]

@@ -42,10 +42,8 @@ class TdSlip(HopperModel):
     def touchdown_length(self, u):
         return self.rho0 + 0 * u[0]
 
-    def torque(self, t, u, on: bool = True):
-        if not on:
-            return 0 * t
-        return u[1] * (1 - t / u[2])
+    def torque(self, t, u, on=1):
+        return on * u[1] * (1 - t / u[2])
 
     def torque_end_time(self, u):
         return u[2]

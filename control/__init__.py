@@ -1,0 +1,28 @@
+"""slipcas.control: deadbeat control by inverting a return map, deadbeat tables,
+once-per-step adaptive control (eq. 3.8) and stride-by-stride simulation.
+
+Controllers take a model and a map; simulations take any plant callable
+``(X, u) -> X_next``, so a real robot can stand in for the simulator.
+"""
+from __future__ import annotations
+
+import importlib
+
+_EXPORTS = {
+    "Deadbeat": "slipcas.control.deadbeat",
+    "DeadbeatLimits": "slipcas.control.deadbeat",
+    "InfeasibleGoal": "slipcas.control.deadbeat",
+    "DeadbeatTable": "slipcas.control.table",
+    "build_table": "slipcas.control.table",
+    "AdaptiveController": "slipcas.control.adaptive",
+    "simulate": "slipcas.control.simulate",
+    "SimulationResult": "slipcas.control.simulate",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name):
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name]), name)
+    raise AttributeError(f"module 'slipcas.control' has no attribute {name!r}")

@@ -36,6 +36,10 @@ MAX_REFINE = 0.5
 #: rootfinder settings: stopping tolerance on the event residual, iteration cap
 NEWTON_ABSTOL = 1e-14
 NEWTON_MAX_ITER = 40
+#: the leg collapsing below this fraction of rho0 puts the hip on the ground (the
+#: dynamics are singular at rho = 0); checked before the leg angle, which a collapse
+#: sends spinning
+HIP_MIN_LEG = 0.05
 #: a solved event residual above this (m/s for bottom, m for liftoff) is a failure
 RESIDUAL_TOL = 1e-9
 
@@ -125,12 +129,12 @@ def segment_times(model, t0, T, u, steps: int) -> list:
 
 
 def segment_checks(model, n_nodes: int) -> ca.Function:
-    """SX Function ``(nodes, times, t_event, u, p) -> (rho_d_max, h_min, theta_absmax, z_min)``.
+    """SX Function ``(nodes, times, t_event, u, p) -> (rho_d_max, h_min, theta_absmax, rho_min)``.
 
     ``rho_d_max`` and ``h_min`` are the largest leg rate and smallest liftoff residual
     over the nodes strictly between the segment start and the event (a root is the
     first one only if the event function kept its sign there); ``theta_absmax`` and
-    ``z_min`` (hip height, m) range over the nodes up to the event.
+    ``rho_min`` (leg length, m) range over the nodes up to the event.
     """
     nodes = ca.SX.sym("nodes", 6, n_nodes)
     times = ca.SX.sym("times", 1, n_nodes)
@@ -141,7 +145,7 @@ def segment_checks(model, n_nodes: int) -> ca.Function:
     rho_d_max = -ca.inf
     h_min = ca.inf
     theta_abs = ca.fabs(nodes[0, 0])
-    z_min = nodes[2, 0] * ca.cos(nodes[0, 0])
+    rho_min = nodes[2, 0]
     for i in range(1, n_nodes):
         n = nodes[:, i]
         inside = ca.logic_and(times[i] > t0, times[i] < t_event)
@@ -149,10 +153,10 @@ def segment_checks(model, n_nodes: int) -> ca.Function:
         h_min = ca.if_else(inside, ca.fmin(h_min, model.liftoff_residual(n, u, p)), h_min)
         upto = times[i] <= t_event
         theta_abs = ca.if_else(upto, ca.fmax(theta_abs, ca.fabs(n[0])), theta_abs)
-        z_min = ca.if_else(upto, ca.fmin(z_min, n[2] * ca.cos(n[0])), z_min)
+        rho_min = ca.if_else(upto, ca.fmin(rho_min, n[2]), rho_min)
     return ca.Function(
-        "segment_checks", [nodes, times, t_event, u, p], [rho_d_max, h_min, theta_abs, z_min],
-        ["nodes", "times", "t_event", "u", "p"], ["rho_d_max", "h_min", "theta_absmax", "z_min"],
+        "segment_checks", [nodes, times, t_event, u, p], [rho_d_max, h_min, theta_abs, rho_min],
+        ["nodes", "times", "t_event", "u", "p"], ["rho_d_max", "h_min", "theta_absmax", "rho_min"],
     )
 
 
@@ -211,19 +215,23 @@ def build_exact_map(model, steps: int = DEFAULT_STEPS) -> ca.Function:
     p = ca.MX.sym("p", 2)
     x_td, t_td, drop = f_td(X, u)
 
-    def event(x0, t0, guess, refine, rf):
+    def event(x0, t0, guess, refine, rf, residual, tol):
         nodes, times = main(x0, t0, guess, u, p)
         xa = nodes[:, -1]
         delta = rf(0, ca.vertcat(xa, t0 + guess, u, p))
         x_ev = refine(xa, t0 + guess, delta, u, p)
         t_ev = t0 + guess + delta
-        return x_ev, t_ev, delta, checks_fn(nodes, times, t_ev, u, p)
+        # if the event was not found, the whole segment is checked (a fall explains it)
+        t_check = ca.if_else(ca.fabs(residual(x_ev)) < tol, t_ev, ca.inf)
+        return x_ev, t_ev, delta, checks_fn(nodes, times, t_check, u, p)
 
     zero = ca.MX(0)
     Tb0 = f_guess_b(x_td, p)
-    x_b, t_b, delta_b, (rho_d_max, _, th1, z1) = event(x_td, zero, Tb0, refine_b, rf_b)
+    x_b, t_b, delta_b, (rho_d_max, _, th1, rho1) = event(x_td, zero, Tb0, refine_b, rf_b, lambda x: x[3], RESIDUAL_TOL)
     Tl0 = f_guess_lo(x_b, u, p)
-    x_lo, t_lo, delta_lo, (_, h_min, th2, z2) = event(x_b, t_b, Tl0, refine_lo, rf_lo)
+    x_lo, t_lo, delta_lo, (_, h_min, th2, rho2) = event(
+        x_b, t_b, Tl0, refine_lo, rf_lo, lambda x: f_h(x, u, p), RESIDUAL_TOL * model.rho0
+    )
     ydot_lo, zdot_lo, z_lo = f_cart(x_lo)
     z_next = z_lo + zdot_lo**2 / (2 * model.g)
     X_next = ca.vertcat(z_next, ydot_lo)
@@ -234,8 +242,8 @@ def build_exact_map(model, steps: int = DEFAULT_STEPS) -> ca.Function:
         (f_argok(X, u, p), Status.INVALID_ARGUMENT),
         (drop > 0, Status.APEX_BELOW_TOUCHDOWN),
         (x_td[3] < 0, Status.NO_COMPRESSION),
+        (ca.fmin(rho1, rho2) > HIP_MIN_LEG * model.rho0, Status.HIP_HITS_GROUND),
         (ca.logic_and(th1 < math.pi / 2, th2 < math.pi / 2), Status.LEG_ANGLE_OUT_OF_RANGE),
-        (ca.logic_and(z1 > 0, z2 > 0), Status.HIP_HITS_GROUND),
         (
             ca.logic_and(
                 ca.logic_and(ca.fabs(x_b[3]) < RESIDUAL_TOL, t_b > 0), rho_d_max < RESIDUAL_TOL

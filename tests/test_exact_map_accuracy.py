@@ -1,0 +1,86 @@
+"""The exact map against the independent scipy reference (Cartesian DOP853, 1e-12)."""
+import numpy as np
+import pytest
+
+import slipcas
+from slipcas.reference import reference_stride
+from slipcas.sampling import random_stride
+
+
+def _draws(model, n, seed):
+    """n strides over the Table 3.1 / 3.3 ranges that the *reference* completes."""
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < n:
+        X, u, p = random_stride(model, rng)
+        try:
+            out.append((X, u, p, reference_stride(model, X, u, p)))
+        except slipcas.StepError:
+            continue
+    return out
+
+
+@pytest.mark.parametrize("model", [slipcas.Slip(), slipcas.TdSlip()], ids=["slip", "tdslip"])
+def test_exact_map_matches_scipy_reference(model):
+    f = model.exact_map()
+    worst_X, worst_t = 0.0, 0.0
+    for X, u, p, ref in _draws(model, 200, seed=11):
+        r = f(X=X, u=u, p=p)
+        assert int(r["status"]) == 0, (X, u, p)
+        Xn = np.asarray(r["X_next"]).ravel()
+        worst_X = max(worst_X, np.max(np.abs(Xn - ref.X_next) / np.abs(ref.X_next)))
+        worst_t = max(worst_t, abs(float(r["t_lo"]) - ref.t_lo), abs(float(r["t_b"]) - ref.t_b),
+                      abs(float(r["t_stride"]) - ref.t_stride))
+        np.testing.assert_allclose(np.asarray(r["x_lo"]).ravel()[:4], ref.x_lo, rtol=1e-8, atol=1e-9)
+        np.testing.assert_allclose(float(r["x_lo"][4]), ref.E_damp, rtol=1e-7, atol=1e-9)
+        np.testing.assert_allclose(float(r["x_lo"][5]), ref.W_hip, rtol=1e-7, atol=1e-9)
+    assert worst_X <= 1e-9
+    assert worst_t <= 1e-9
+
+
+def test_torque_ramp_ending_before_and_after_liftoff(tdslip):
+    """The ramp's kink is a node in either order (t_f inside compression,
+    inside decompression, after liftoff)."""
+    X, p = [0.3, 1.5], [5000.0, 8.0]
+    f = tdslip.exact_map()
+    t_lo_seen = []
+    for t_f in (0.02, 0.06, 0.2):
+        u = [-0.3, 4.0, t_f]
+        ref = reference_stride(tdslip, X, u, p)
+        r = f(X=X, u=u, p=p)
+        np.testing.assert_allclose(np.asarray(r["X_next"]).ravel(), ref.X_next, rtol=1e-10)
+        t_lo_seen.append((t_f, ref.t_b, ref.t_lo))
+    assert t_lo_seen[0][0] < t_lo_seen[0][1]  # ends in compression
+    assert t_lo_seen[1][1] < t_lo_seen[1][0] < t_lo_seen[1][2]  # ends in decompression
+    assert t_lo_seen[2][0] > t_lo_seen[2][2]  # after liftoff
+
+
+def test_step_returns_next_apex(slip):
+    X, u, p = [1.5, 2.0], [-0.2, 0.98, 1.0], [1500.0, 8.0]
+    Xn = slip.step(X, u, p)
+    assert isinstance(Xn, np.ndarray) and Xn.shape == (2,)
+    np.testing.assert_allclose(Xn, reference_stride(slip, X, u, p).X_next, rtol=1e-10)
+
+
+def test_map_is_built_once_and_has_named_io(slip):
+    f = slip.exact_map()
+    assert f is slip.exact_map()
+    assert f.name_in() == ["X", "u", "p"]
+    assert f.name_out()[0] == "X_next"
+    assert {"t_td", "t_b", "t_lo", "x_b", "x_lo", "valid", "status"} <= set(f.name_out())
+
+
+def test_trajectory_matches_reference_and_is_continuous(tdslip):
+    X, u, p = [0.3, 1.5], [-0.3, 3.0, 0.05], [5000.0, 8.0]
+    tr = tdslip.trajectory(X, u, p)
+    ref = reference_stride(tdslip, X, u, p, dense=True)
+    assert np.all(np.diff(tr["t"]) > 0)
+    st = tr["phase"] == "stance"
+    # stance samples against the reference's dense output at the same stance times
+    t_rel = tr["t"][st] - tr["t_td"]
+    z_ref = np.interp(t_rel, ref.stance["t"], ref.stance["z"])
+    assert np.max(np.abs(tr["z"][st] - z_ref)) < 1e-5  # interpolation of the reference limits this
+    # continuity of position across the phase boundaries, ends at the next apex
+    assert np.max(np.abs(np.diff(tr["z"]))) < 0.01
+    np.testing.assert_allclose(tr["z"][-1], ref.X_next[0], rtol=1e-9)
+    np.testing.assert_allclose(tr["zdot"][-1], 0.0, atol=1e-9)

@@ -2,7 +2,8 @@
 
 Prints, per model, the time per evaluation and per Jacobian dX_next/dp for
 - ours: the CasADi map evaluated by CasADi's virtual machine, and compiled to C
-  (``slipcas.compiled.compile_function``), Jacobian by AD;
+  (CasADi codegen, gcc -O2, called through ``slipcas.compiled.NativeFunction``),
+  Jacobian by AD;
 - scipy: DOP853 with terminal events at rtol = atol = 1e-10, Jacobian by central
   finite differences (4 strides);
 with the accuracy of each against scipy at rtol = atol = 1e-12, and the ratios.
@@ -18,7 +19,7 @@ import casadi as ca
 import numpy as np
 
 import slipcas
-from slipcas.compiled import compile_function
+from slipcas.compiled import NativeFunction
 from slipcas.reference import reference_stride
 from slipcas.sampling import valid_strides
 
@@ -53,7 +54,7 @@ def main() -> None:
         X, u, p = ca.MX.sym("X", 2), ca.MX.sym("u", 3), ca.MX.sym("p", 2)
         Xn = f(X, u, p)[0]
         jac = ca.Function(f"{model.name}_exact_jac_p", [X, u, p], [Xn, ca.jacobian(Xn, p)])
-        fc, jc = compile_function(f), compile_function(jac)
+        fc, jc = NativeFunction(f), NativeFunction(jac)
         truth = [reference_stride(model, *c).X_next for c in cases]
         tight = dict(rtol=1e-10, atol=1e-10)
 

@@ -305,7 +305,19 @@ class Deadbeat:
             ["v0", "v", "u", "X_next", "err", "t_err", "min_margin", "map_status", "status"],
         )
         public = ca.Function(name, [Xm, Xgm, pm], [outs[1], outs[7]], ["X", "X_goal", "p"], ["u", "status"])
-        return dict(rf=rf, stride=stride_fn, seed=seed_fn, full=full, solve=solve, public=public)
+        fns = dict(rf=rf, stride=stride_fn, seed=seed_fn, full=full, solve=solve, public=public)
+        if m.name == "slip":
+            th = S.sym("theta")
+            fns["latch_edge"] = ca.Function("latch_edge", [X, th, p], [self._latch_edge(X, th, p)],
+                                            ["X", "theta", "p"], ["L_f"])
+        return fns
+
+    def latch_edge(self) -> ca.Function:
+        """SLIP only: ``(X, theta, p) -> L_f`` (m), the force-liftoff leg length of the
+        chosen map with the latch unused; a latch ``rho_lo >= L_f`` changes nothing."""
+        if "latch_edge" not in self._fns:
+            raise ValueError("latch_edge is defined for the SLIP model only")
+        return self._fns["latch_edge"]
 
     # ------------------------------------------------------------------ public
     def function(self) -> ca.Function:

@@ -430,7 +430,7 @@ class Deadbeat:
         ubg = [math.inf] * nm + ([0.0] if n == 3 else [])
         opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                 "ipopt.max_iter": 150, "ipopt.tol": 1e-12, "ipopt.acceptable_tol": 1e-9,
-                "error_on_fail": False}
+                "error_on_fail": False, "show_eval_warnings": False}
         if self.map_kind == "exact":
             opts["ipopt.hessian_approximation"] = "limited-memory"
         solver = ca.nlpsol(f"{m.name}_{self.map_kind}_deadbeat_nlp", "ipopt",

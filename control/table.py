@@ -220,8 +220,7 @@ class DeadbeatTable:
             data = [data[0], rho0 - data[1], rho0 - data[2]]
             names = ["theta_td", "rho0 - rho_td", "rho0 - rho_lo"]
             units = ["rad", "m", "m"]
-        cmap = matplotlib.colormaps["viridis"].copy()
-        cmap.set_bad("0.8")
+        cmap = matplotlib.colormaps["viridis"].with_extremes(bad="0.8")
         for ax, d, n, un in zip(axs, data, names, units):
             mesh = ax.pcolormesh(yg, zg, np.ma.masked_invalid(d), shading="auto", cmap=cmap)
             ax.set_xlabel("goal speed ydot* [m/s]")
@@ -284,6 +283,10 @@ def build_table(model, z=None, ydot=None, z_goal=None, ydot_goal=None, p=None, m
     if p is None:
         p = [sum(r["k"]) / 2, sum(r["d"]) / 2]
     p = as_vector("p", p, 2, ("k", "d"))
+    if p[0] <= 0:
+        raise ValueError(f"p[k] (spring, N/m) must be positive, got {p[0]}")
+    if p[1] < 0:
+        raise ValueError(f"p[d] (damping, N s/m) must be non-negative, got {p[1]}")
     db = Deadbeat(model, map=map, limits=limits, fallback=fallback, **map_options)
     shape = tuple(len(a) for a in axes)
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 4)

@@ -1,0 +1,109 @@
+"""``slipcas table``: deadbeat control tables over a grid of current and goal apexes.
+
+Exit codes: 0 written, 2 bad input (message on stderr, nothing written).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+DESCRIPTION = """\
+Build a deadbeat control table: for every cell of a 4-D grid of the current apex
+(z [m], ydot [m/s]) and the goal apex (z* [m], ydot* [m/s]) at fixed spring k [N/m]
+and damping d [N s/m], the control that makes the chosen return map land on the goal
+in one stride (thesis eq. 3.9 / 3.18).
+
+Controls: slip  theta_td [rad], rho_td [m], rho_lo [m];
+          tdslip theta_td [rad], tau0 [N m], t_f [s].
+Grids are MIN MAX COUNT; defaults are the thesis' Table 3.1 (slip) / 3.3 (tdslip)
+goal ranges with 5 points, k and d the middle of their ranges.  Model constants:
+--mass [kg], --rho0 [m], --g [m/s^2].  Limits: --theta-min/--theta-max [rad],
+--rho-min [m], --tau-max [N m], --tf-min/--tf-max [s].
+
+Writes OUT.csv (one row per cell, units in the header, infeasible cells with empty
+controls and the reason) and OUT.npz (load with slipcas.control.DeadbeatTable.load)."""
+
+EPILOG = """\
+exit codes: 0 success; 2 bad input (nothing written)
+example:    slipcas table --model tdslip --z 0.25 0.35 10 --ydot 1.2 1.8 10 \\
+              --z-goal 0.25 0.35 10 --ydot-goal 1.2 1.8 10 --out td.csv --plot td.png"""
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "table", help="deadbeat control table over current/goal apex grids (CSV + npz, SI units)",
+        description=DESCRIPTION, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--model", choices=("slip", "tdslip"), required=True, help="hopper model")
+    p.add_argument("--map", choices=("approx", "exact"), default="approx",
+                   help="map to invert (default approx, the AAS)")
+    for flag, unit in (("--z", "m"), ("--ydot", "m/s"), ("--z-goal", "m"), ("--ydot-goal", "m/s")):
+        p.add_argument(flag, nargs=3, type=float, metavar=("MIN", "MAX", "COUNT"), default=None,
+                       help=f"grid of the {'goal ' if 'goal' in flag else 'current '}apex "
+                            f"{'height' if flag.startswith('--z') else 'speed'} [{unit}]")
+    p.add_argument("--k", type=float, default=None, help="leg spring [N/m] (default: middle of the range)")
+    p.add_argument("--d", type=float, default=None, help="leg damping [N s/m] (default: middle of the range)")
+    p.add_argument("--mass", type=float, default=None, help="body mass [kg] (default: model default)")
+    p.add_argument("--rho0", type=float, default=None, help="leg rest length [m] (default: model default)")
+    p.add_argument("--g", type=float, default=9.81, help="gravity [m/s^2] (default 9.81)")
+    p.add_argument("--theta-min", type=float, default=None, help="min touchdown angle [rad] (default -pi/3)")
+    p.add_argument("--theta-max", type=float, default=None, help="max touchdown angle [rad] (default pi/6)")
+    p.add_argument("--rho-min", type=float, default=None, help="min leg length [m] (default 0.6 rho0)")
+    p.add_argument("--tau-max", type=float, default=None, help="max |hip torque| [N m] (default 20)")
+    p.add_argument("--tf-min", type=float, default=None, help="min torque ramp duration [s] (default 0.02)")
+    p.add_argument("--tf-max", type=float, default=None, help="max torque ramp duration [s] (default 0.3)")
+    p.add_argument("--no-fallback", action="store_true",
+                   help="skip the Ipopt fallback on cells where Newton fails (faster; no closest apex)")
+    p.add_argument("--out", default="deadbeat_table.csv", metavar="OUT.csv",
+                   help="output path; OUT.csv and OUT.npz are written (default deadbeat_table.csv)")
+    p.add_argument("--plot", default=None, metavar="OUT.png",
+                   help="heat maps of the controls over the goal grid at the middle current apex")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def _fail(msg: str) -> int:
+    print(f"slipcas table: error: {msg}", file=sys.stderr)
+    return 2
+
+
+def run(args) -> int:
+    from slipcas import Slip, TdSlip
+    from slipcas.control import DeadbeatLimits, build_table
+
+    cls = Slip if args.model == "slip" else TdSlip
+    kw = {"g": args.g}
+    if args.mass is not None:
+        kw["m"] = args.mass
+    if args.rho0 is not None:
+        kw["rho0"] = args.rho0
+    out = Path(args.out)
+    for path in [out] + ([Path(args.plot)] if args.plot else []):
+        if not path.resolve().parent.is_dir():
+            return _fail(f"{path}: directory {path.resolve().parent} does not exist")
+    try:
+        model = cls(**kw)
+        r = model.ranges
+        k = args.k if args.k is not None else sum(r["k"]) / 2
+        d = args.d if args.d is not None else sum(r["d"]) / 2
+        grids = []
+        for name, val in (("z", args.z), ("ydot", args.ydot), ("z_goal", args.z_goal), ("ydot_goal", args.ydot_goal)):
+            if val is not None and (val[2] != int(val[2])):
+                raise ValueError(f"--{name.replace('_', '-')} COUNT must be an integer, got {val[2]}")
+            grids.append(None if val is None else (val[0], val[1], int(val[2])))
+        limits = DeadbeatLimits(theta_min=args.theta_min, theta_max=args.theta_max, rho_min=args.rho_min,
+                                tau_max=args.tau_max, t_f_min=args.tf_min, t_f_max=args.tf_max)
+        table = build_table(model, *grids, p=(k, d), map=args.map, limits=limits,
+                            fallback=not args.no_fallback, progress=not args.quiet)
+    except ValueError as e:
+        return _fail(str(e))
+    csv_path, npz_path = table.save(out)
+    info = table.info
+    print(f"{info['cells']} cells in {table.build_seconds:.2f} s ({info['rate_cells_per_s']:.0f} cells/s): "
+          f"{info['newton']} newton, {info['nlp']} nlp fallback, {info['infeasible']} infeasible")
+    print(f"wrote {csv_path} and {npz_path}")
+    if args.plot:
+        table.plot(args.plot)
+        print(f"wrote {args.plot}")
+    return 0

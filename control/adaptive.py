@@ -1,0 +1,499 @@
+"""Once-per-step adaptive control (thesis section 3.1, eqs. (3.4)-(3.8)).
+
+:class:`AdaptiveController` keeps an estimate ``p_hat = [k_hat, d_hat]`` (N/m, N s/m).
+Each stride it
+
+1. returns the deadbeat control of the chosen map for the current estimate
+   (:meth:`AdaptiveController.control`, eq. (3.1));
+2. after the stride, compares the measured apex with the predictor's
+   ``e = X_next - g(X, u, p_hat)`` (3.4) and moves the estimate by
+   ``p_hat <- p_hat + K_e inv(dg/dp) e`` (3.8) (:meth:`AdaptiveController.observe`).
+
+The Jacobian ``dg/dp`` comes from CasADi's AD of the predictor map (exact for the
+discretised map), in one Function ``(X, u, p) -> (X_pred, J, valid)`` built once per
+model and map and cached on the model; it runs as compiled C through
+:class:`slipcas.compiled.NativeFunction` when a C compiler is present (see ``compiled``).
+
+The update is guarded: a non-finite measurement, a failed prediction or a non-finite
+Jacobian skip it; an ill-conditioned Jacobian (in relative units, ``J diag(p_hat)``)
+switches to a damped least-squares step; the step is capped relative to ``p_hat`` and the
+result is clipped to physical bounds. Every call returns an :class:`UpdateInfo` saying
+which of these happened, so ``p_hat`` never becomes NaN.
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import subprocess
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import casadi as ca
+import numpy as np
+
+from slipcas.model import as_vector
+
+__all__ = ["AdaptiveController", "CONFIGURATIONS", "UpdateInfo", "predictor_function"]
+
+#: The study configurations: name -> (predictor, deadbeat map, adapt).
+CONFIGURATIONS: dict[str, tuple[str, str, bool]] = {
+    "nonadaptive": ("approx", "approx", False),
+    "aas": ("approx", "approx", True),
+    "esm": ("exact", "approx", True),
+    "exact": ("exact", "exact", True),
+}
+#: one-line descriptions of :data:`CONFIGURATIONS`
+CONFIG_LABELS: dict[str, str] = {
+    "nonadaptive": "non-adaptive (deadbeat on the AAS map, fixed estimate)",
+    "aas": "AAS adaptive (predictor AAS, deadbeat AAS)",
+    "esm": "ESM adaptive (predictor exact map, deadbeat AAS)",
+    "exact": "exact adaptive (predictor exact map, deadbeat exact map)",
+}
+
+#: AAS options used when ``map_options`` is None. TD-SLIP takes the liftoff rate from the
+#: end-of-stance momentum: with the thesis' variant the AAS closed loop at K_e = 0.5 shows
+#: a growing period-2 oscillation (SSE_a 0.39 % after 15 adapted strides, fig3.10 setup,
+#: scipy plant), with ``"end"`` it converges (4e-4 %).
+DEFAULT_MAP_OPTIONS: dict[str, dict[str, Any]] = {"slip": {}, "tdslip": {"variant": "end"}}
+
+#: update outcomes reported in :attr:`UpdateInfo.status`
+UPDATED = "updated"
+DAMPED = "damped"
+DISABLED = "disabled"
+SKIP_MEASUREMENT = "skipped: measured apex not finite"
+SKIP_PREDICTION = "skipped: prediction failed"
+SKIP_JACOBIAN = "skipped: Jacobian not finite"
+
+
+@dataclass
+class UpdateInfo:
+    """What one :meth:`AdaptiveController.observe` did (SI units).
+
+    Attributes
+    ----------
+    status : str
+        ``"updated"`` (plain (3.8)), ``"damped"`` (damped least squares because the
+        Jacobian was ill-conditioned), ``"disabled"`` (prediction only, no update), or
+        ``"skipped: <reason>"``.
+    X_pred : numpy.ndarray (2,)
+        The predictor's apex ``g(X, u, p_hat)`` (m, m/s); NaN if the prediction failed.
+    error : numpy.ndarray (2,)
+        Prediction error ``X_next - X_pred`` (3.4) (m, m/s).
+    jacobian : numpy.ndarray (2, 2)
+        ``dg/dp``: rows ``z, ydot``, columns ``k, d`` (m/(N/m), m/(N s/m), ...).
+    cond : float
+        Condition number of the relative Jacobian ``J diag(p_hat)`` (inf if singular).
+    damping : float
+        Levenberg damping used (0 for a plain step), in the relative units.
+    step : numpy.ndarray (2,)
+        Applied change of ``[k_hat, d_hat]`` (N/m, N s/m) after capping and clipping.
+    limited : bool
+        The step was capped (``max_rel_step``) or the estimate clipped to the bounds.
+    p_before, p_after : numpy.ndarray (2,)
+        Estimate before and after the update.
+    """
+
+    status: str
+    X_pred: np.ndarray
+    error: np.ndarray
+    jacobian: np.ndarray
+    cond: float
+    damping: float
+    step: np.ndarray
+    limited: bool
+    p_before: np.ndarray
+    p_after: np.ndarray
+
+    @property
+    def skipped(self) -> bool:
+        """True when the update was skipped because of bad data."""
+        return self.status.startswith("skipped")
+
+
+def _options_key(options: dict) -> tuple:
+    return tuple(sorted(options.items()))
+
+
+def predictor_function(model, kind: str, **map_options: Any) -> ca.Function:
+    """The Function ``(X, u, p) -> (X_pred, J, valid)`` of a map, cached on ``model``.
+
+    Parameters
+    ----------
+    model : HopperModel
+        :class:`~slipcas.Slip` or :class:`~slipcas.TdSlip`.
+    kind : {"approx", "exact"}
+        ``model.approx_map(**map_options)`` (AAS) or ``model.exact_map(**map_options)``
+        (ESM).
+    **map_options
+        Passed to the map builder.
+
+    Returns
+    -------
+    casadi.Function
+        ``X_pred`` (2,), ``J = d X_pred / d p`` (2 x 2) by AD and ``valid`` (1/0).
+    """
+    if kind not in ("approx", "exact"):
+        raise ValueError(f"predictor must be 'approx' or 'exact', got {kind!r}")
+
+    def build() -> ca.Function:
+        f = model.approx_map(**map_options) if kind == "approx" else model.exact_map(**map_options)
+        X, u, p = ca.MX.sym("X", 2), ca.MX.sym("u", 3), ca.MX.sym("p", 2)
+        out = f(X=X, u=u, p=p)
+        Xn = out["X_next"]
+        return ca.Function(
+            f"{model.name}_{kind}_predictor", [X, u, p], [Xn, ca.jacobian(Xn, p), out["valid"]],
+            ["X", "u", "p"], ["X_pred", "J", "valid"],
+        )
+
+    return model.cached_function(("adaptive_predictor", kind, _options_key(map_options)), build)
+
+
+def _compiled_library_exists(f: ca.Function, flags: tuple[str, ...] = ("-O2",)) -> bool:
+    """Whether :func:`slipcas.compiled.build_library` has ``f`` in its disk cache already
+    (same hash as that function; a mismatch only means we fall back to the VM)."""
+    from slipcas.compiled import cache_dir
+
+    key = hashlib.sha1((f.serialize() + "|".join(flags)).encode()).hexdigest()[:16]
+    return (cache_dir() / f"{f.name()}_{key}.so").exists()
+
+
+class _Evaluator:
+    """Call a predictor Function through compiled C when possible, else the VM."""
+
+    def __init__(self, model, f: ca.Function, kind: str, compiled: bool | str, key: tuple):
+        self.f = f
+        self.native = None
+        self.backend = "vm"
+        if compiled not in (True, False, "auto"):
+            raise ValueError(f"compiled must be True, False or 'auto', got {compiled!r}")
+        want = compiled is True or (
+            compiled == "auto"
+            and os.environ.get("SLIPCAS_NO_COMPILE", "") in ("", "0")
+            and (kind == "approx" or _compiled_library_exists(f))
+        )
+        if want:
+            try:
+                from slipcas.compiled import NativeFunction, compiler
+
+                compiler()
+                self.native = model.cached_function(("adaptive_native",) + key, lambda: NativeFunction(f))
+                self.backend = "c"
+            except (RuntimeError, OSError, ImportError, AttributeError, subprocess.SubprocessError) as exc:
+                if compiled is True:
+                    raise RuntimeError(f"cannot compile the predictor: {exc}") from exc
+                self.native = None
+
+    def __call__(self, X, u, p):
+        if self.native is not None:
+            Xp, J, valid = self.native(X, u, p)
+            return np.array(Xp), np.array(J).reshape(2, 2, order="F"), float(valid[0])
+        Xp, J, valid = self.f(X, u, p)
+        return np.asarray(Xp.full()).ravel(), np.asarray(J.full()), float(valid)
+
+
+class AdaptiveController:
+    """Deadbeat control with once-per-step parameter adaptation (eq. (3.8)).
+
+    Parameters
+    ----------
+    model : HopperModel
+        :class:`~slipcas.Slip` or :class:`~slipcas.TdSlip` (constants ``m``, ``rho0``, ``g``).
+    p0 : array (2,)
+        Initial estimate ``[k, d]`` (N/m, N s/m).
+    predictor : {"approx", "exact"}
+        The predictor ``g`` of (3.4): ``"approx"`` the AAS map (thesis "AAS"),
+        ``"exact"`` the exact map (thesis "ESM").
+    deadbeat : {"approx", "exact"}
+        The map the deadbeat controller inverts.
+    gain : float
+        ``K_e`` of (3.8), in (0, 1]; 0.5 by default.
+    adapt : bool
+        False gives the non-adaptive controller: :meth:`observe` still predicts and
+        reports, but never changes the estimate.
+    bounds : ((k_min, k_max), (d_min, d_max)), optional
+        Box the estimate is clipped to (N/m, N s/m). Default: ``k`` in
+        ``[0.01 k0, 100 k0]``, ``d`` in ``[0, 100 max(d0, 1)]``.
+    max_rel_step : float
+        Cap on one update, relative to the current estimate (0.5: each of ``k_hat``,
+        ``d_hat`` changes by at most 50 %; ``d_hat`` by at least ``0.5`` N s/m when it is
+        small). The whole step is scaled, keeping its direction.
+    rcond : float
+        If the relative Jacobian ``J diag(p_hat)`` has ``sigma_min / sigma_max < rcond``,
+        the update is the damped least-squares step with damping ``rcond * sigma_max``.
+    limits : DeadbeatLimits, optional
+        Passed to :class:`slipcas.control.Deadbeat`.
+    compiled : True, False or "auto"
+        Evaluate the predictor and its Jacobian as compiled C. ``"auto"`` (default)
+        compiles the AAS predictor (under a second, cached on disk) and uses the exact
+        predictor compiled only if it is already in the cache (compiling it takes 10-50 s);
+        otherwise the CasADi VM (about 1 ms per exact stride). ``SLIPCAS_NO_COMPILE=1``
+        turns "auto" off.
+    deadbeat_compiled : bool
+        Passed to the deadbeat as ``compiled``.
+    map_options : dict, optional
+        AAS options (:mod:`slipcas.approx`) used by both the AAS predictor and the AAS
+        deadbeat, so that (3.17) holds for the same map. Default
+        :data:`DEFAULT_MAP_OPTIONS` of the model; ``{}`` is the thesis' map.
+    exact_options : dict, optional
+        Options of the exact map (e.g. ``{"steps": 8}``) for the predictor and deadbeat.
+
+    Attributes
+    ----------
+    p : numpy.ndarray (2,)
+        Current estimate ``[k_hat, d_hat]`` (a copy).
+    last_update : UpdateInfo or None
+        Outcome of the latest :meth:`observe`.
+    last_control : dict
+        ``{"status": "ok" | "infeasible", "message": str}`` of the latest :meth:`control`.
+
+    Examples
+    --------
+    >>> import slipcas
+    >>> from slipcas.control import AdaptiveController
+    >>> ctl = AdaptiveController(slipcas.Slip(), [1440.0, 9.6], predictor="exact")  # doctest: +SKIP
+    >>> u = ctl.control([1.5, 2.0], [1.5, 2.0])                                     # doctest: +SKIP
+    >>> info = ctl.observe([1.5, 2.0], u, X_measured)                               # doctest: +SKIP
+    """
+
+    def __init__(
+        self,
+        model,
+        p0: Sequence[float],
+        predictor: str = "approx",
+        deadbeat: str = "approx",
+        gain: float = 0.5,
+        adapt: bool = True,
+        bounds: Sequence[Sequence[float]] | None = None,
+        max_rel_step: float = 0.5,
+        rcond: float = 1e-6,
+        limits=None,
+        compiled: bool | str = "auto",
+        deadbeat_compiled: bool = False,
+        map_options: dict | None = None,
+        exact_options: dict | None = None,
+    ):
+        p0 = as_vector("p0", p0, 2, ("k", "d"))
+        if p0[0] <= 0:
+            raise ValueError(f"p0[k] (spring, N/m) must be positive, got {p0[0]}")
+        if p0[1] < 0:
+            raise ValueError(f"p0[d] (damping, N s/m) must be non-negative, got {p0[1]}")
+        if predictor not in ("approx", "exact"):
+            raise ValueError(f"predictor must be 'approx' or 'exact', got {predictor!r}")
+        if deadbeat not in ("approx", "exact"):
+            raise ValueError(f"deadbeat must be 'approx' or 'exact', got {deadbeat!r}")
+        gain = float(gain)
+        if not (math.isfinite(gain) and 0 < gain <= 1):
+            raise ValueError(f"gain (K_e) must lie in (0, 1], got {gain}")
+        if not (math.isfinite(max_rel_step) and max_rel_step > 0):
+            raise ValueError(f"max_rel_step must be positive, got {max_rel_step}")
+        if not (math.isfinite(rcond) and 0 < rcond < 1):
+            raise ValueError(f"rcond must lie in (0, 1), got {rcond}")
+        self.model = model
+        self.predictor = predictor
+        self.deadbeat_map = deadbeat
+        self.gain = gain
+        self.adapt = bool(adapt)
+        self.max_rel_step = float(max_rel_step)
+        self.rcond = float(rcond)
+        self.bounds = self._resolve_bounds(bounds, p0)
+        if map_options is None:
+            map_options = DEFAULT_MAP_OPTIONS.get(getattr(model, "name", ""), {})
+        self.map_options = dict(map_options)
+        self.exact_options = dict(exact_options or {})
+        self._p = np.clip(p0, self.bounds[:, 0], self.bounds[:, 1])
+        self.p0 = self._p.copy()
+        pred_opts = self.map_options if predictor == "approx" else self.exact_options
+        self._predict = _Evaluator(model, predictor_function(model, predictor, **pred_opts), predictor,
+                                   compiled, (predictor, _options_key(pred_opts)))
+        self._limits = limits
+        self._deadbeat_compiled = bool(deadbeat_compiled)
+        self._deadbeat = None  # built on first control(): the Deadbeat module may be slow to import
+        self.last_update: UpdateInfo | None = None
+        self.last_control: dict = {"status": "none", "message": ""}
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_config(cls, config: str, model, p0: Sequence[float], **options: Any) -> "AdaptiveController":
+        """The controller of a study configuration.
+
+        Parameters
+        ----------
+        config : {"nonadaptive", "aas", "esm", "exact"}
+            See :data:`CONFIGURATIONS`.
+        model, p0, **options
+            As for the constructor.
+        """
+        if config not in CONFIGURATIONS:
+            raise ValueError(f"config must be one of {list(CONFIGURATIONS)}, got {config!r}")
+        predictor, deadbeat, adapt = CONFIGURATIONS[config]
+        return cls(model, p0, predictor=predictor, deadbeat=deadbeat, adapt=adapt, **options)
+
+    @staticmethod
+    def _resolve_bounds(bounds, p0: np.ndarray) -> np.ndarray:
+        if bounds is None:
+            return np.array([[0.01 * p0[0], 100.0 * p0[0]], [0.0, 100.0 * max(p0[1], 1.0)]])
+        b = np.asarray(bounds, dtype=float)
+        if b.shape != (2, 2) or not np.all(np.isfinite(b)):
+            raise ValueError(f"bounds must be ((k_min, k_max), (d_min, d_max)), finite, got {bounds!r}")
+        if not (0 < b[0, 0] < b[0, 1]) or not (0 <= b[1, 0] < b[1, 1]):
+            raise ValueError(f"bounds must have 0 < k_min < k_max and 0 <= d_min < d_max, got {bounds!r}")
+        return b
+
+    @property
+    def p(self) -> np.ndarray:
+        """Current estimate ``[k_hat, d_hat]`` (N/m, N s/m)."""
+        return self._p.copy()
+
+    @p.setter
+    def p(self, value: Sequence[float]) -> None:
+        v = as_vector("p", value, 2, ("k", "d"))
+        self._p = np.clip(v, self.bounds[:, 0], self.bounds[:, 1])
+
+    @property
+    def backend(self) -> str:
+        """``"c"`` if the predictor runs compiled, else ``"vm"``."""
+        return self._predict.backend
+
+    @property
+    def deadbeat(self):
+        """The :class:`slipcas.control.Deadbeat` used by :meth:`control` (built lazily)."""
+        if self._deadbeat is None:
+            from slipcas.control.deadbeat import Deadbeat
+
+            opts = self.map_options if self.deadbeat_map == "approx" else self.exact_options
+            kw = {} if self._limits is None else {"limits": self._limits}
+            self._deadbeat = Deadbeat(self.model, map=self.deadbeat_map, compiled=self._deadbeat_compiled,
+                                      **kw, **opts)
+        return self._deadbeat
+
+    def __repr__(self) -> str:
+        return (f"AdaptiveController({self.model!r}, p={self._p.tolist()}, predictor={self.predictor!r}, "
+                f"deadbeat={self.deadbeat_map!r}, gain={self.gain}, adapt={self.adapt})")
+
+    # ------------------------------------------------------------------ control
+    def control(self, X: Sequence[float], X_goal: Sequence[float]) -> np.ndarray:
+        """The deadbeat control for the current estimate (3.1).
+
+        Parameters
+        ----------
+        X : array (2,)
+            Current apex ``[z, ydot]`` (m, m/s).
+        X_goal : array (2,)
+            Desired next apex (m, m/s).
+
+        Returns
+        -------
+        numpy.ndarray (3,)
+            The control ``u`` (``model.control_names``). When the goal is not reachable
+            within the deadbeat's limits, the control of the closest reachable apex is
+            returned and :attr:`last_control` says so; if there is none,
+            :class:`slipcas.control.InfeasibleGoal` propagates.
+        """
+        from slipcas.control.deadbeat import InfeasibleGoal
+
+        try:
+            u = self.deadbeat(X, X_goal, self._p)
+        except InfeasibleGoal as exc:
+            if exc.closest_u is None:
+                self.last_control = {"status": "failed", "message": str(exc)}
+                raise
+            self.last_control = {"status": "infeasible", "message": str(exc)}
+            return np.array(exc.closest_u, dtype=float)
+        self.last_control = {"status": "ok", "message": ""}
+        return np.asarray(u, dtype=float).copy()
+
+    # ------------------------------------------------------------------ prediction
+    def predict(self, X: Sequence[float], u: Sequence[float], p: Sequence[float] | None = None):
+        """The predictor's next apex and Jacobian.
+
+        Returns
+        -------
+        X_pred : numpy.ndarray (2,)
+            ``g(X, u, p)`` (m, m/s).
+        J : numpy.ndarray (2, 2)
+            ``dg/dp`` (rows ``z, ydot``; columns ``k, d``).
+        valid : bool
+            The map's validity flag and finiteness of both outputs.
+        """
+        p = self._p if p is None else np.asarray(p, dtype=float)
+        Xp, J, valid = self._predict(np.asarray(X, dtype=float), np.asarray(u, dtype=float), p)
+        ok = valid == 1.0 and bool(np.all(np.isfinite(Xp)))
+        return Xp, J, ok
+
+    def observe(self, X: Sequence[float], u: Sequence[float], X_next: Sequence[float],
+                update: bool = True) -> UpdateInfo:
+        """One update of (3.8) from a completed stride.
+
+        Parameters
+        ----------
+        X : array (2,)
+            Apex before the stride (m, m/s).
+        u : array (3,)
+            Control applied.
+        X_next : array (2,)
+            Measured apex after the stride (m, m/s). Non-finite values skip the update.
+        update : bool
+            False predicts and reports only (used before adaptation starts).
+
+        Returns
+        -------
+        UpdateInfo
+            What happened; also kept in :attr:`last_update`.
+        """
+        p_before = self._p.copy()
+        X = np.asarray(X, dtype=float).reshape(-1)
+        u = np.asarray(u, dtype=float).reshape(-1)
+        X_next = np.asarray(X_next, dtype=float).reshape(-1)
+        nan2 = np.full(2, np.nan)
+
+        def done(status, X_pred=nan2, error=nan2, J=np.full((2, 2), np.nan), cond=np.nan,
+                 damping=0.0, step=np.zeros(2), limited=False):
+            info = UpdateInfo(status, np.array(X_pred), np.array(error), np.array(J), float(cond),
+                              float(damping), np.array(step), bool(limited), p_before, self._p.copy())
+            self.last_update = info
+            return info
+
+        if X.size != 2 or u.size != 3 or not (np.all(np.isfinite(X)) and np.all(np.isfinite(u))):
+            return done(SKIP_PREDICTION)
+        try:
+            X_pred, J, ok = self.predict(X, u)
+        except RuntimeError:
+            return done(SKIP_PREDICTION)
+        if not ok:
+            return done(SKIP_PREDICTION, X_pred=X_pred, J=J)
+        if X_next.size != 2 or not np.all(np.isfinite(X_next)):
+            return done(SKIP_MEASUREMENT, X_pred=X_pred, J=J)
+        e = X_next - X_pred
+        if not np.all(np.isfinite(J)):
+            return done(SKIP_JACOBIAN, X_pred=X_pred, error=e, J=J)
+        scale = np.maximum(np.abs(self._p), np.array([1.0, 1.0]))  # relative units, d may be ~0
+        Js = J * scale  # J diag(scale): response to relative parameter changes
+        sv = np.linalg.svd(Js, compute_uv=False)
+        cond = sv[0] / sv[-1] if sv[-1] > 0 else math.inf
+        if not self.adapt or not update:
+            return done(DISABLED, X_pred=X_pred, error=e, J=J, cond=cond)
+        if sv[0] == 0:
+            return done(SKIP_JACOBIAN, X_pred=X_pred, error=e, J=J, cond=cond)
+        if sv[-1] >= self.rcond * sv[0]:
+            dq = np.linalg.solve(Js, e)
+            status, lam = UPDATED, 0.0
+        else:
+            lam = self.rcond * sv[0]
+            dq = np.linalg.solve(Js.T @ Js + lam**2 * np.eye(2), Js.T @ e)
+            status = DAMPED
+        step = self.gain * dq * scale
+        limited = False
+        cap = self.max_rel_step * np.maximum(np.abs(self._p), np.array([0.0, 1.0]))
+        ratio = np.max(np.abs(step) / cap)
+        if ratio > 1:
+            step = step / ratio
+            limited = True
+        new = self._p + step
+        clipped = np.clip(new, self.bounds[:, 0], self.bounds[:, 1])
+        limited = limited or bool(np.any(clipped != new))
+        if not np.all(np.isfinite(clipped)):  # cannot happen after the checks above; be safe
+            return done(SKIP_JACOBIAN, X_pred=X_pred, error=e, J=J, cond=cond)
+        self._p = clipped
+        return done(status, X_pred=X_pred, error=e, J=J, cond=cond, damping=lam,
+                    step=clipped - p_before, limited=limited)

@@ -23,13 +23,11 @@ from __future__ import annotations
 
 import enum
 import math
-import time
 from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
 import numpy as np
-
 from slipcas.control.energy import (
     apex_energy,
     neutral_angle_guess,
@@ -38,6 +36,7 @@ from slipcas.control.energy import (
     tdslip_torque_seed,
 )
 from slipcas.control.limits import DeadbeatLimits
+
 from slipcas.model import as_vector
 
 __all__ = ["Deadbeat", "DeadbeatLimits", "DeadbeatResult", "DeadbeatStatus", "InfeasibleGoal"]

@@ -7,10 +7,10 @@ import math
 
 import numpy as np
 import pytest
-
-from slipcas import Slip, TdSlip
 from slipcas.control import Deadbeat, DeadbeatLimits, InfeasibleGoal
 from slipcas.control.deadbeat import DeadbeatStatus
+
+from slipcas import Slip, TdSlip
 from slipcas.reference import reference_stride
 
 

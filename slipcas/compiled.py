@@ -75,9 +75,9 @@ class NativeFunction:
     arrays: the call costs about a microsecond of Python overhead instead of the
     tens of microseconds of ``casadi.Function.__call__``.
 
-    Call it with one array-like per input; it returns a list of dense numpy arrays
-    (shape of each output, column-major as CasADi), reused between calls — copy them
-    if you keep them. Not thread-safe; make one per thread.
+    Call it with one array-like per input; it returns a list of dense numpy arrays,
+    1-D for column vectors and 2-D (rows, cols) for matrices (fresh copies). Not
+    thread-safe; make one per thread.
     """
 
     def __init__(self, f: ca.Function, flags: tuple[str, ...] = ("-O2",)):
@@ -120,7 +120,11 @@ class NativeFunction:
             buf[:] = a if self._np.ndim(a) == 0 else self._np.ravel(a, order="F")
         if self._fn(self._arg, self._res, self._iw, self._w, self._mem) != 0:
             raise RuntimeError(f"{self.name} failed")
-        return [o if dense else self._densify(i) for i, (o, dense) in enumerate(zip(self._outs, self._dense))]
+        out = []
+        for i, (o, dense, (rows, cols)) in enumerate(zip(self._outs, self._dense, self._shapes)):
+            o = o.copy() if dense else self._densify(i)
+            out.append(o.reshape((rows, cols), order="F") if cols > 1 else o)
+        return out
 
     def _densify(self, i):
         dm = ca.DM(self._sp[i], self._outs[i])

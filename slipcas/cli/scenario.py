@@ -1,0 +1,107 @@
+"""``slipcas scenario``: the thesis' adaptive-control example simulations (Figs. 3.3-3.16)
+and ``exact-adaptive``, each as a PNG figure, a CSV of every stride and a printed table of
+the final errors.
+
+Exit codes: 0 done, 1 a run ended early (fall; outputs still written), 2 bad input.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+DESCRIPTION = """\
+Run one of the thesis' example simulations of once-per-step adaptive control (eq. 3.8)
+against a simulated plant (the exact map at 16 RK8 steps per stance segment, or the
+scipy reference with --plant reference), draw its figure and print the final errors:
+SSE_a (tracking, eq. 3.15), SSE_k, SSE_d (estimation, eqs. 3.13, 3.14), all in percent
+of |X*|, k and d. Apex states are [z (m), ydot (m/s)], parameters k (N/m), d (N s/m),
+time in s. The setups (true parameters, goals, stride counts) are listed in
+slipcas.control.scenarios and in --list."""
+
+EPILOG = """\
+exit codes: 0 success; 1 a run ended early (fall; outputs still written); 2 bad input
+example:    slipcas scenario fig3.3 --out fig3.3.png --csv fig3.3.csv"""
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "scenario", help="adaptive-control example simulations of the thesis (Figs. 3.3-3.16) with figures",
+        description=DESCRIPTION, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("name", nargs="?", help="scenario name (see --list)")
+    p.add_argument("--list", action="store_true", help="list the scenarios, one line each")
+    p.add_argument("--out", metavar="FILE.png", default=None,
+                   help="figure to write (default NAME.png in the current folder)")
+    p.add_argument("--csv", metavar="FILE.csv", default=None,
+                   help="write every stride of every run (apex m, m/s; k N/m; d N s/m; times s)")
+    p.add_argument("--plant", choices=("exact", "reference"), default="exact",
+                   help="plant: exact map at 16 RK8 steps (default) or scipy DOP853 reference")
+    p.add_argument("--strides", type=int, default=None, help="override the number of strides")
+    p.add_argument("--no-figure", action="store_true", help="do not draw the figure")
+    p.set_defaults(func=run)
+
+
+def _fail(msg: str) -> int:
+    print(f"slipcas scenario: error: {msg}", file=sys.stderr)
+    return 2
+
+
+def check_output(path: str | None, what: str) -> str | None:
+    """An error message if ``path`` cannot be written, else None."""
+    if path is None:
+        return None
+    parent = Path(path).resolve().parent
+    if not parent.is_dir():
+        return f"{what} {path}: directory {parent} does not exist"
+    if not os.access(parent, os.W_OK):
+        return f"{what} {path}: directory {parent} is not writable"
+    return None
+
+
+def list_text() -> str:
+    from slipcas.control.scenarios import SCENARIOS
+
+    width = max(len(n) for n in SCENARIOS)
+    return "\n".join(f"{n:{width}s}  {sc.title}" for n, sc in SCENARIOS.items())
+
+
+def run_and_write(name: str, out: str | None, csv_path: str | None, plant: str = "exact",
+                  strides: int | None = None, figure: bool = True, model=None):
+    """Run scenario ``name``, write the figure and CSV; return the ScenarioResult."""
+    from slipcas.control.scenarios import run_scenario
+
+    res = run_scenario(name, plant=plant, strides=strides, model=model)
+    if figure and out is not None:
+        from slipcas.control.scenario_plots import draw
+
+        draw(res, out)
+        print(f"wrote {out}")
+    if csv_path is not None:
+        res.to_csv(csv_path)
+        print(f"wrote {csv_path}")
+    return res
+
+
+def run(args: argparse.Namespace) -> int:
+    from slipcas.control.scenarios import SCENARIOS, summary_table
+
+    if args.list:
+        print(list_text())
+        return 0
+    if not args.name:
+        return _fail("give a scenario NAME or --list")
+    if args.name not in SCENARIOS:
+        return _fail(f"unknown scenario {args.name!r}; known: {', '.join(SCENARIOS)}")
+    if args.strides is not None and args.strides < 1:
+        return _fail(f"--strides must be at least 1, got {args.strides}")
+    out = None if args.no_figure else (args.out or f"{args.name}.png")
+    for path, what in ((out, "--out"), (args.csv, "--csv")):
+        msg = check_output(path, what)
+        if msg:
+            return _fail(msg)
+    res = run_and_write(args.name, out, args.csv, plant=args.plant, strides=args.strides,
+                        figure=not args.no_figure)
+    print(summary_table(res))
+    return 0 if all(r.ok for r in res.results.values()) else 1

@@ -1,0 +1,249 @@
+"""The adaptive update (3.4)-(3.8) as one code-generatable ``casadi.Function``.
+
+:func:`update_function` builds ``adaptive_update`` with the same update and the same
+guards, in the same order and with the same defaults, as
+:meth:`slipcas.control.AdaptiveController.observe`:
+
+1. ``X`` or ``u`` not finite, the predictor's ``valid`` flag 0 or its apex not finite
+   -> ``SKIP_PREDICTION``;
+2. ``X_next`` not finite -> ``SKIP_MEASUREMENT``;
+3. ``J = dg/dp`` not finite -> ``SKIP_JACOBIAN``;
+4. the relative Jacobian ``Js = J diag(max(|p_hat|, 1))`` has singular values
+   ``s_max >= s_min`` (closed form for 2 x 2); not adapting -> ``DISABLED``;
+   ``s_max == 0`` -> ``SKIP_JACOBIAN``;
+5. ``s_min >= rcond s_max``: ``dq = Js^-1 e`` (``UPDATED``), otherwise the damped
+   least-squares step ``dq = (Js'Js + lam^2 I)^-1 Js' e``, ``lam = rcond s_max``
+   (``DAMPED``);
+6. ``step = K_e dq scale``, scaled down as a whole so that no component exceeds
+   ``max_rel_step * max(|p_hat|, [0, 1])``; ``p_new = clip(p_hat + step, bounds)``.
+
+Whenever an update is skipped ``p_new = p_hat``. No Ipopt, no Python callbacks: the
+predictor maps use ``fast_newton`` only, so the Function exports to C with
+``casadi.CodeGenerator`` (see :mod:`slipcas.compiled`).
+"""
+from __future__ import annotations
+
+import enum
+import math
+from typing import Any, Sequence
+
+import casadi as ca
+import numpy as np
+
+from slipcas.control.adaptive import (
+    DAMPED,
+    DEFAULT_MAP_OPTIONS,
+    DISABLED,
+    SKIP_JACOBIAN,
+    SKIP_MEASUREMENT,
+    SKIP_PREDICTION,
+    UPDATED,
+    predictor_function,
+)
+
+__all__ = ["UpdateStatus", "STATUS_TEXT", "update_function", "default_bounds"]
+
+
+class UpdateStatus(enum.IntEnum):
+    """``status`` output of ``adaptive_update`` (the :class:`UpdateInfo` statuses)."""
+
+    UPDATED = 0
+    DAMPED = 1
+    DISABLED = 2
+    SKIP_MEASUREMENT = 3
+    SKIP_PREDICTION = 4
+    SKIP_JACOBIAN = 5
+
+
+#: status code -> :attr:`slipcas.control.adaptive.UpdateInfo.status` text
+STATUS_TEXT: dict[int, str] = {
+    UpdateStatus.UPDATED: UPDATED,
+    UpdateStatus.DAMPED: DAMPED,
+    UpdateStatus.DISABLED: DISABLED,
+    UpdateStatus.SKIP_MEASUREMENT: SKIP_MEASUREMENT,
+    UpdateStatus.SKIP_PREDICTION: SKIP_PREDICTION,
+    UpdateStatus.SKIP_JACOBIAN: SKIP_JACOBIAN,
+}
+
+
+def default_bounds(p0: Sequence[float]) -> np.ndarray:
+    """The controller's default box for an initial estimate ``p0 = [k, d]``:
+    ``k`` in ``[0.01 k0, 100 k0]`` (N/m), ``d`` in ``[0, 100 max(d0, 1)]`` (N s/m).
+
+    Returns
+    -------
+    numpy.ndarray (2, 2)
+        ``[[k_min, k_max], [d_min, d_max]]``.
+    """
+    p0 = np.asarray(p0, dtype=float).reshape(-1)
+    return np.array([[0.01 * p0[0], 100.0 * p0[0]], [0.0, 100.0 * max(p0[1], 1.0)]])
+
+
+def _finite(e: ca.MX) -> ca.MX:
+    ok = ca.MX(1)
+    for i in range(e.numel()):
+        ok = ca.logic_and(ok, ca.logic_and(e[i] == e[i], ca.fabs(e[i]) < math.inf))
+    return ok
+
+
+def _solve2(A: ca.MX, b: ca.MX) -> ca.MX:
+    """``A^-1 b`` for a 2 x 2 ``A`` by Cramer's rule."""
+    det = A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]
+    return ca.vertcat(A[1, 1] * b[0] - A[0, 1] * b[1], A[0, 0] * b[1] - A[1, 0] * b[0]) / det
+
+
+def _singular_values(A: ca.MX) -> tuple[ca.MX, ca.MX]:
+    """Closed-form singular values ``(s_max, s_min)`` of a 2 x 2 matrix."""
+    q1 = ca.sqrt((A[0, 0] + A[1, 1]) ** 2 + (A[1, 0] - A[0, 1]) ** 2)
+    q2 = ca.sqrt((A[0, 0] - A[1, 1]) ** 2 + (A[1, 0] + A[0, 1]) ** 2)
+    return (q1 + q2) / 2, ca.fabs(q1 - q2) / 2
+
+
+def update_function(
+    model,
+    predictor: str = "approx",
+    gain: float = 0.5,
+    bounds: Sequence[Sequence[float]] | None = None,
+    max_rel_step: float = 0.5,
+    rcond: float = 1e-6,
+    adapt: bool = True,
+    map_options: dict | None = None,
+    exact_options: dict | None = None,
+) -> ca.Function:
+    """The update of :meth:`AdaptiveController.observe` as a ``casadi.Function``.
+
+    Parameters
+    ----------
+    model : HopperModel
+        :class:`~slipcas.Slip` or :class:`~slipcas.TdSlip`.
+    predictor : {"approx", "exact"}
+        The predictor ``g`` of (3.4): the AAS map or the exact map (ESM).
+    gain : float
+        ``K_e`` of (3.8), in (0, 1].
+    bounds : ((k_min, k_max), (d_min, d_max)), optional
+        Box for the estimate (N/m, N s/m), built in as constants. When None (default)
+        the Function takes it as a fifth input ``bounds`` (2 x 2, rows ``k, d``, columns
+        ``min, max``), because the controller's default box depends on the initial
+        estimate (:func:`default_bounds`).
+    max_rel_step, rcond : float
+        As for :class:`~slipcas.control.AdaptiveController`.
+    adapt : bool
+        False: predict and report only (status ``DISABLED``, ``p_new = p_hat``), the
+        non-adaptive configuration.
+    map_options, exact_options : dict, optional
+        Options of the AAS map (default :data:`DEFAULT_MAP_OPTIONS` of the model) or of
+        the exact map (e.g. ``{"steps": 8}``), as for the controller.
+
+    Returns
+    -------
+    casadi.Function
+        ``adaptive_update`` with inputs ``X`` (2, m, m/s), ``u`` (3), ``X_next`` (2,
+        measured apex), ``p_hat`` (2, N/m, N s/m) [, ``bounds`` (2 x 2)] and outputs
+        ``p_new`` (2), ``e`` (2, prediction error ``X_next - X_pred``; NaN when the
+        prediction failed), ``J`` (2 x 2, ``dg/dp``), ``status`` (:class:`UpdateStatus`),
+        ``X_pred`` (2), ``cond`` (condition number of ``Js``; inf if singular),
+        ``damping`` (``lam``, 0 for a plain step), ``step`` (``p_new - p_hat``),
+        ``limited`` (1 when capped or clipped).
+    """
+    if predictor not in ("approx", "exact"):
+        raise ValueError(f"predictor must be 'approx' or 'exact', got {predictor!r}")
+    gain = float(gain)
+    if not (math.isfinite(gain) and 0 < gain <= 1):
+        raise ValueError(f"gain (K_e) must lie in (0, 1], got {gain}")
+    if not (math.isfinite(max_rel_step) and max_rel_step > 0):
+        raise ValueError(f"max_rel_step must be positive, got {max_rel_step}")
+    if not (math.isfinite(rcond) and 0 < rcond < 1):
+        raise ValueError(f"rcond must lie in (0, 1), got {rcond}")
+    if map_options is None:
+        map_options = DEFAULT_MAP_OPTIONS.get(getattr(model, "name", ""), {})
+    opts = dict(map_options) if predictor == "approx" else dict(exact_options or {})
+    if bounds is not None:
+        b = np.asarray(bounds, dtype=float)
+        if b.shape != (2, 2) or not np.all(np.isfinite(b)):
+            raise ValueError(f"bounds must be ((k_min, k_max), (d_min, d_max)), finite, got {bounds!r}")
+        if not (0 < b[0, 0] < b[0, 1]) or not (0 <= b[1, 0] < b[1, 1]):
+            raise ValueError(f"bounds must have 0 < k_min < k_max and 0 <= d_min < d_max, got {bounds!r}")
+    key = ("update_law", predictor, tuple(sorted(opts.items())), gain, None if bounds is None
+           else tuple(np.asarray(bounds, dtype=float).ravel()), float(max_rel_step), float(rcond), bool(adapt))
+
+    def build() -> ca.Function:
+        return _build(model, predictor, opts, gain, bounds, float(max_rel_step), float(rcond), bool(adapt))
+
+    return model.cached_function(key, build)
+
+
+def _build(model, predictor: str, opts: dict[str, Any], gain: float, bounds, max_rel_step: float,
+           rcond: float, adapt: bool) -> ca.Function:
+    pred = predictor_function(model, predictor, **opts)
+    X, u, Xn, p = ca.MX.sym("X", 2), ca.MX.sym("u", 3), ca.MX.sym("X_next", 2), ca.MX.sym("p_hat", 2)
+    inputs, names = [X, u, Xn, p], ["X", "u", "X_next", "p_hat"]
+    if bounds is None:
+        B = ca.MX.sym("bounds", 2, 2)
+        inputs.append(B)
+        names.append("bounds")
+    else:
+        B = ca.MX(ca.DM(np.asarray(bounds, dtype=float)))
+    lo, hi = B[:, 0], B[:, 1]
+
+    in_ok = _finite(ca.vertcat(X, u))
+    # the predictor sees finite inputs only, so a NaN never enters its Newton solves
+    Xs = ca.if_else(in_ok, X, ca.DM([1.0, 1.0]))
+    us = ca.if_else(in_ok, u, ca.DM([0.0, model.rho0, model.rho0]))
+    X_pred, J, valid = pred(Xs, us, p)
+    nan2 = ca.DM([math.nan, math.nan])
+    pred_ok = ca.logic_and(in_ok, ca.logic_and(valid == 1, _finite(X_pred)))
+    meas_ok = _finite(Xn)
+    jac_ok = _finite(ca.vec(J))
+    e = Xn - X_pred
+
+    scale = ca.fmax(ca.fabs(p), 1.0)
+    Js = ca.horzcat(J[:, 0] * scale[0], J[:, 1] * scale[1])
+    s_max, s_min = _singular_values(Js)
+    cond = ca.if_else(s_min > 0, s_max / s_min, math.inf)
+    plain = s_min >= rcond * s_max
+    lam = rcond * s_max
+    dq_plain = _solve2(Js, e)
+    dq_damped = _solve2(ca.mtimes(Js.T, Js) + lam**2 * ca.DM.eye(2), ca.mtimes(Js.T, e))
+    dq = ca.if_else(plain, dq_plain, dq_damped)
+    step = gain * dq * scale
+    cap = max_rel_step * ca.fmax(ca.fabs(p), ca.DM([0.0, 1.0]))
+    ratio = ca.mmax(ca.fabs(step) / cap)
+    capped = ratio > 1
+    step = ca.if_else(capped, step / ratio, step)
+    new = p + step
+    clipped = ca.fmin(ca.fmax(new, lo), hi)
+    was_clipped = ca.logic_or(clipped[0] != new[0], clipped[1] != new[1])
+    new_ok = _finite(clipped)
+
+    # the status chain, first failing check wins (same order as observe)
+    U, D, DIS = int(UpdateStatus.UPDATED), int(UpdateStatus.DAMPED), int(UpdateStatus.DISABLED)
+    SM, SP, SJ = (int(UpdateStatus.SKIP_MEASUREMENT), int(UpdateStatus.SKIP_PREDICTION),
+                  int(UpdateStatus.SKIP_JACOBIAN))
+    status = ca.if_else(plain, U, D)
+    status = ca.if_else(new_ok, status, SJ)
+    status = ca.if_else(s_max == 0, SJ, status)
+    if not adapt:
+        status = ca.MX(DIS)
+    status = ca.if_else(jac_ok, status, SJ)
+    status = ca.if_else(meas_ok, status, SM)
+    status = ca.if_else(pred_ok, status, SP)
+
+    applied = ca.logic_or(status == U, status == D)
+    p_new = ca.if_else(applied, clipped, p)
+    has_e = ca.logic_and(pred_ok, meas_ok)
+    has_cond = ca.logic_and(has_e, jac_ok)
+    out = [
+        p_new,
+        ca.if_else(has_e, e, nan2),
+        ca.if_else(in_ok, J, ca.DM.nan(2, 2)),
+        status,
+        ca.if_else(in_ok, X_pred, nan2),
+        ca.if_else(has_cond, cond, math.nan),
+        ca.if_else(ca.logic_and(applied, ca.logic_not(plain)), lam, 0.0),
+        p_new - p,
+        ca.if_else(applied, ca.logic_or(capped, was_clipped), 0),
+    ]
+    return ca.Function(
+        "adaptive_update", inputs, out, names,
+        ["p_new", "e", "J", "status", "X_pred", "cond", "damping", "step", "limited"],
+    )

@@ -25,17 +25,19 @@ import casadi as ca
 
 from slipcas.errors import Status
 from slipcas.hybrid import cartesian_velocity, finite_all, status_chain, touchdown_state
-from slipcas.integrate import integrate_fixed
+from slipcas.integrate import integrate_fixed, rk8_step
 
 #: fixed RK8 steps per stance segment (per torque sub-interval for TD-SLIP)
 DEFAULT_STEPS = 8
+#: evaluate the RK8 steps as a loop over one step Function (see build_exact_map)
+LOOPED = False
 #: RK8 steps of the short closing segment on which each event time is solved
 REFINE_STEPS = 2
 #: the closing segment may span at most this fraction of the guessed segment duration
 MAX_REFINE = 0.5
 #: rootfinder settings: stopping tolerance on the event residual, iteration cap
 NEWTON_ABSTOL = 1e-14
-NEWTON_MAX_ITER = 40
+NEWTON_MAX_ITER = 20
 #: the leg collapsing below this fraction of rho0 puts the hip on the ground (the
 #: dynamics are singular at rho = 0); checked before the leg angle, which a collapse
 #: sends spinning
@@ -97,20 +99,61 @@ def segment_nodes(model, x0, t0, T, u, p, steps: int) -> list:
     return first + second[1:]
 
 
+def rk8_step_function(model) -> ca.Function:
+    """SX Function ``(x, t, h, u, p, on) -> x_next``: one RK8 step of the stance, the
+    hip-torque switch ``on`` (1/0) held over the step. Cached on the model."""
+
+    def build():
+        x = ca.SX.sym("x", 6)
+        t, h, on = ca.SX.sym("t"), ca.SX.sym("h"), ca.SX.sym("on")
+        u, p = ca.SX.sym("u", 3), ca.SX.sym("p", 2)
+        x_next = rk8_step(lambda tt, xx: model.stance_rhs(tt, xx, u, p, on), x, t, h)
+        return ca.Function("stance_rk8_step", [x, t, h, u, p, on], [x_next],
+                           ["x", "t", "h", "u", "p", "on"], ["x_next"])
+
+    return model.cached_function(("stance_rk8_step",), build)
+
+
+def _looped(model, x0, t0, T, u, p, on, steps: int) -> list:
+    """``steps`` RK8 steps over ``[t0, t0+T]`` as one ``mapaccum`` call (MX)."""
+    acc = rk8_step_function(model).mapaccum("stance_steps", steps)
+    h = T / steps
+    t_row = t0 + h * ca.DM(range(steps)).T
+    out = acc(x0, t_row, ca.repmat(h, 1, steps), ca.repmat(u, 1, steps), ca.repmat(p, 1, steps),
+              ca.repmat(on, 1, steps))
+    return [x0] + ca.horzsplit(out)
+
+
+def segment_nodes_looped(model, x0, t0, T, u, p, steps: int) -> list:
+    """As :func:`segment_nodes`, with the steps as a loop over one step Function:
+    much smaller code and cheaper derivatives than the unrolled expression."""
+    t_switch = model.torque_end_time(u)
+    if t_switch is None:
+        return _looped(model, x0, t0, T, u, p, 1, steps)
+    t_end = t0 + T
+    ts = _switch_point(t_switch, t0, t_end)
+    on1 = (t0 + ts) / 2 < t_switch
+    on2 = (ts + t_end) / 2 < t_switch
+    first = _looped(model, x0, t0, ts - t0, u, p, on1, steps)
+    second = _looped(model, first[-1], ts, t_end - ts, u, p, on2, steps)
+    return first + second[1:]
+
+
 def _switch_point(t_switch, t0, t_end):
     """``t_switch`` clamped into the interval between ``t0`` and ``t_end`` (either order)."""
     return ca.fmin(ca.fmax(t_switch, ca.fmin(t0, t_end)), ca.fmax(t0, t_end))
 
 
-def stance_nodes(model, steps: int) -> ca.Function:
-    """SX Function ``(x0, t0, T, u, p) -> (nodes, times)``: the stance integrated over
+def stance_nodes(model, steps: int, looped: bool = False) -> ca.Function:
+    """Function ``(x0, t0, T, u, p) -> (nodes, times)``: the stance integrated over
     ``[t0, t0+T]``, all node states (6 x M) and their times (1 x M)."""
-    x0 = ca.SX.sym("x0", 6)
-    t0 = ca.SX.sym("t0")
-    T = ca.SX.sym("T")
-    u = ca.SX.sym("u", 3)
-    p = ca.SX.sym("p", 2)
-    nodes = segment_nodes(model, x0, t0, T, u, p, steps)
+    sym = ca.MX if looped else ca.SX
+    x0 = sym.sym("x0", 6)
+    t0 = sym.sym("t0")
+    T = sym.sym("T")
+    u = sym.sym("u", 3)
+    p = sym.sym("p", 2)
+    nodes = (segment_nodes_looped if looped else segment_nodes)(model, x0, t0, T, u, p, steps)
     times = segment_times(model, t0, T, u, steps)
     return ca.Function(
         "stance_nodes", [x0, t0, T, u, p], [ca.hcat(nodes), ca.hcat(times)],
@@ -160,7 +203,7 @@ def segment_checks(model, n_nodes: int) -> ca.Function:
     )
 
 
-def _refinement(model, name: str, event, steps: int) -> tuple[ca.Function, ca.Function]:
+def _refinement(model, name: str, event, steps: int, looped: bool = False) -> tuple[ca.Function, ca.Function]:
     """The short closing segment of an event and its rootfinder.
 
     Returns ``(refine, rootfinder)``: ``refine(x0, t0, delta, u, p) -> x_end``
@@ -168,12 +211,13 @@ def _refinement(model, name: str, event, steps: int) -> tuple[ca.Function, ca.Fu
     ``rootfinder(delta0, [x0; t0; u; p]) -> delta`` is ``fast_newton`` on
     ``event(refine(...)) = 0``.
     """
-    x0 = ca.SX.sym("x0", 6)
-    t0 = ca.SX.sym("t0")
-    delta = ca.SX.sym("delta")
-    u = ca.SX.sym("u", 3)
-    p = ca.SX.sym("p", 2)
-    x_end = segment_nodes(model, x0, t0, delta, u, p, steps)[-1]
+    sym = ca.MX if looped else ca.SX
+    x0 = sym.sym("x0", 6)
+    t0 = sym.sym("t0")
+    delta = sym.sym("delta")
+    u = sym.sym("u", 3)
+    p = sym.sym("p", 2)
+    x_end = (segment_nodes_looped if looped else segment_nodes)(model, x0, t0, delta, u, p, steps)[-1]
     refine = ca.Function(f"{name}_refine", [x0, t0, delta, u, p], [x_end],
                          ["x0", "t0", "delta", "u", "p"], ["x_end"])
     par = ca.vertcat(x0, t0, u, p)
@@ -187,13 +231,17 @@ def _refinement(model, name: str, event, steps: int) -> tuple[ca.Function, ca.Fu
     return refine, rf
 
 
-def build_exact_map(model, steps: int = DEFAULT_STEPS) -> ca.Function:
-    """Build the exact return map of ``model`` (see module docstring)."""
-    main = stance_nodes(model, steps)
+def build_exact_map(model, steps: int = DEFAULT_STEPS, looped: bool = LOOPED) -> ca.Function:
+    """Build the exact return map of ``model`` (see module docstring).
+
+    ``looped=True`` evaluates the RK8 steps as a loop over one step Function
+    (``mapaccum``) instead of one unrolled expression: same numbers, much smaller
+    generated code and faster derivatives."""
+    main = stance_nodes(model, steps, looped)
     n_nodes = main.size2_out(0)
     checks_fn = segment_checks(model, n_nodes)
-    refine_b, rf_b = _refinement(model, "bottom_time", lambda x, u, p: x[3], REFINE_STEPS)
-    refine_lo, rf_lo = _refinement(model, "liftoff_time", model.liftoff_residual, REFINE_STEPS)
+    refine_b, rf_b = _refinement(model, "bottom_time", lambda x, u, p: x[3], REFINE_STEPS, looped)
+    refine_lo, rf_lo = _refinement(model, "liftoff_time", model.liftoff_residual, REFINE_STEPS, looped)
 
     # closed-form helpers as SX Functions
     Xs, us, ps = ca.SX.sym("X", 2), ca.SX.sym("u", 3), ca.SX.sym("p", 2)

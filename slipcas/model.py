@@ -148,21 +148,33 @@ class HopperModel(abc.ABC):
         """Model-specific control checks (raise ValueError)."""
 
     # ------------------------------------------------------------------ maps
-    def exact_map(self, steps: int | None = None) -> ca.Function:
+    def exact_map(self, steps: int | None = None, looped: bool = False) -> ca.Function:
         """The exact apex-to-apex return map (the thesis' ESM) as a ``casadi.Function``.
 
         Inputs ``X`` (2), ``u`` (3), ``p`` (2); outputs ``X_next`` (2), event times
         ``t_td`` (apex to touchdown, s), ``t_b``, ``t_lo`` (from touchdown, s),
         ``t_stride`` (apex to apex, s), the stance states ``x_td``, ``x_b``, ``x_lo``
         (:data:`STANCE_STATE`), ``valid`` (1/0) and ``status`` (:class:`Status`).
-        Built once per ``steps`` and cached.
+
+        Parameters
+        ----------
+        steps : int, optional
+            RK8 steps per stance segment (default :data:`slipcas.exact_map.DEFAULT_STEPS`).
+        looped : bool
+            Build the steps as a loop over one step Function instead of one unrolled
+            expression: identical numbers, generated C ~10x smaller and compiled in
+            seconds, cheaper TD-SLIP Jacobians; the unrolled form evaluates fastest.
+
+        Built once per option set and cached.
         """
         from slipcas.exact_map import DEFAULT_STEPS, build_exact_map
 
         steps = DEFAULT_STEPS if steps is None else int(steps)
-        key = ("exact", steps)
+        if steps < 1:
+            raise ValueError(f"steps must be a positive integer, got {steps}")
+        key = ("exact", steps, bool(looped))
         if key not in self._maps:
-            self._maps[key] = build_exact_map(self, steps)
+            self._maps[key] = build_exact_map(self, steps, bool(looped))
         return self._maps[key]
 
     def approx_map(self, **options) -> ca.Function:

@@ -84,3 +84,18 @@ def test_trajectory_matches_reference_and_is_continuous(tdslip):
     assert np.max(np.abs(np.diff(tr["z"]))) < 0.01
     np.testing.assert_allclose(tr["z"][-1], ref.X_next[0], rtol=1e-9)
     np.testing.assert_allclose(tr["zdot"][-1], 0.0, atol=1e-9)
+
+
+@pytest.mark.parametrize("model", [slipcas.Slip(), slipcas.TdSlip()], ids=["slip", "tdslip"])
+def test_looped_construction_gives_the_same_map_and_jacobian(model):
+    import casadi as ca
+
+    from slipcas.sampling import valid_strides
+
+    fu, fl = model.exact_map(), model.exact_map(looped=True)
+    X, u, p = ca.MX.sym("X", 2), ca.MX.sym("u", 3), ca.MX.sym("p", 2)
+    Ju = ca.Function("Ju", [X, u, p], [ca.jacobian(fu(X, u, p)[0], p)])
+    Jl = ca.Function("Jl", [X, u, p], [ca.jacobian(fl(X, u, p)[0], p)])
+    for case in valid_strides(model, 10, seed=3):
+        np.testing.assert_allclose(np.asarray(fl(*case)[0]), np.asarray(fu(*case)[0]), rtol=1e-14, atol=1e-15)
+        np.testing.assert_allclose(np.asarray(Jl(*case)), np.asarray(Ju(*case)), rtol=1e-11, atol=1e-13)

@@ -8,6 +8,11 @@ from __future__ import annotations
 
 import importlib
 
+# Imported eagerly: the submodule and the function share the name ``simulate``; binding
+# the function here, after the submodule's first import, keeps ``slipcas.control.simulate``
+# the function for ``from slipcas.control import simulate`` and attribute access.
+from slipcas.control.simulate import SimulationResult, simulate  # noqa: F401
+
 _EXPORTS = {
     "Deadbeat": "slipcas.control.deadbeat",
     "DeadbeatLimits": "slipcas.control.deadbeat",
@@ -15,11 +20,9 @@ _EXPORTS = {
     "DeadbeatTable": "slipcas.control.table",
     "build_table": "slipcas.control.table",
     "AdaptiveController": "slipcas.control.adaptive",
-    "simulate": "slipcas.control.simulate",
-    "SimulationResult": "slipcas.control.simulate",
 }
 
-__all__ = sorted(_EXPORTS)
+__all__ = sorted([*_EXPORTS, "simulate", "SimulationResult"])
 
 
 def __getattr__(name):

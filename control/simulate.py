@@ -17,8 +17,6 @@ import csv
 import inspect
 import io
 import math
-import sys
-import types
 from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
@@ -386,14 +384,3 @@ def simulate(
             break
     return result()
 
-
-class _CallableModule(types.ModuleType):
-    """``slipcas.control.simulate`` is both this module and the function: importing the
-    submodule makes Python bind the package attribute ``simulate`` to the module,
-    shadowing the lazily exported function, so the module forwards calls to it."""
-
-    def __call__(self, *args, **kwargs) -> SimulationResult:
-        return simulate(*args, **kwargs)
-
-
-sys.modules[__name__].__class__ = _CallableModule

@@ -1,0 +1,503 @@
+"""Plain-C export of the apex-time controller through CasADi's code generator.
+
+:func:`generate` writes, for one model (``slip`` or ``tdslip``), into a folder:
+
+* ``slipcas_<model>_casadi.c/.h`` -- CasADi's generated code (standard CasADi C API:
+  ``f(arg, res, iw, w, mem)`` plus ``f_work`` etc.), no dynamic memory, only ``libm``;
+* ``slipcas_<model>.c/.h`` -- a thin documented wrapper: one comment block per
+  function (inputs, outputs, units, status codes, work-array sizes) and a convenience
+  call ``slipcas_<model>_<fn>_eval(...)`` on static work arrays that returns the status;
+* ``example_main.c`` (one adaptive stride), ``bench_main.c`` (ns per call, timed in
+  C), a ``Makefile`` and a ``README.md``.
+
+The exported functions (keys of :data:`FUNCTIONS`):
+
+``approx_map``      ``(X, u, p) -> (X_next, t_stride, status)``: the AAS map.
+``approx_jac_p``    ``(X, u, p) -> (X_next, J, status)``: the AAS map and ``dX_next/dp``.
+``deadbeat``        ``(X, X_goal, p) -> (u, status)``: the AAS inversion of
+                    :class:`slipcas.control.Deadbeat` (``fast_newton``, energy seed);
+                    a non-zero status replaces ``u`` by a finite fallback control.
+``adaptive_update`` ``(X, u, X_next, p_hat, bounds) -> (p_new, e, J, status, ...)``:
+                    :func:`slipcas.control.update_law.update_function` (AAS predictor).
+``exact_map``       ``(X, u, p) -> (X_next, t_stride, status)``: the exact map (ESM).
+``exact_jac_p``     ``(X, u, p) -> (X_next, J, status)``.
+``hop_stride``      ``(h, theta, c) -> (z_bottom, h_next, t_bottom, t_stride, status)``:
+                    the vertical-hop stride model of :mod:`slipcas.identification.hop_model`.
+``hop_jac_theta``   ``(h, theta, c) -> (y, J, status)``: ``y = [z_bottom, h_next]`` and
+                    ``dy/dtheta`` (for on-board least squares).
+"""
+from __future__ import annotations
+
+import math
+import os
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import casadi as ca
+import numpy as np
+
+__all__ = ["FUNCTIONS", "DEFAULT_FUNCTIONS", "AAS_FUNCTIONS", "Export", "build_exports", "generate",
+           "GeneratedCode", "STATUS_TABLES"]
+
+#: every exportable function, in the order they appear in the files
+FUNCTIONS = ("approx_map", "approx_jac_p", "deadbeat", "adaptive_update", "exact_map", "exact_jac_p",
+             "hop_stride", "hop_jac_theta")
+#: exported by default (all)
+DEFAULT_FUNCTIONS = FUNCTIONS
+#: the apex-time controller pieces (closed-form AAS, small and fast to compile)
+AAS_FUNCTIONS = ("approx_map", "approx_jac_p", "deadbeat", "adaptive_update")
+#: options of CasADi's code generator used for every file
+CODEGEN_OPTIONS: dict[str, Any] = {"with_header": True, "casadi_int": "int", "with_mem": False}
+
+
+@dataclass
+class Port:
+    """One input or output of an exported function.
+
+    Attributes
+    ----------
+    name : str
+        C argument name.
+    shape : (int, int)
+        Rows, columns (dense, column-major in C).
+    doc : str
+        Meaning and units.
+    """
+
+    name: str
+    shape: tuple[int, int]
+    doc: str
+
+    @property
+    def size(self) -> int:
+        return self.shape[0] * self.shape[1]
+
+
+@dataclass
+class Export:
+    """A function to export and its documentation.
+
+    Attributes
+    ----------
+    key : str
+        Short name (a key of :data:`FUNCTIONS`).
+    function : casadi.Function
+        Named ``slipcas_<model>_<key>``; dense outputs, the last one ``status``.
+    summary : str
+        One paragraph for the header comment.
+    inputs, outputs : list of Port
+        Documentation of each port (``outputs`` excludes ``status``).
+    status_table : str
+        Key of :data:`STATUS_TABLES` that the ``status`` output uses.
+    """
+
+    key: str
+    function: ca.Function
+    summary: str
+    inputs: list[Port]
+    outputs: list[Port]
+    status_table: str
+    notes: list[str] = field(default_factory=list)
+
+
+def _status_tables() -> dict[str, list[tuple[str, int, str]]]:
+    from slipcas.control.deadbeat import DeadbeatStatus
+    from slipcas.control.update_law import UpdateStatus
+    from slipcas.errors import ERROR_BY_STATUS, Status
+
+    maps = [("OK", 0, "stride completed")] + [
+        (s.name, int(s), ERROR_BY_STATUS[int(s)].reason) for s in Status if s != Status.OK
+    ]
+    db_doc = {
+        "OK": "goal reached to tolerance within the limits",
+        "INVALID_INPUT": "non-finite input, k <= 0, d < 0, z <= 0 or z_goal <= 0",
+        "NOT_FINITE": "the Newton solve produced NaN/Inf",
+        "MAP_FAILED": "the AAS map's own status is non-zero at the solution",
+        "RESIDUAL": "Newton diverged or stopped above tolerance",
+        "LIMITS": "the solution violates the deadbeat limits",
+    }
+    upd_doc = {
+        "UPDATED": "plain update (3.8) applied",
+        "DAMPED": "ill-conditioned Jacobian: damped least-squares step applied",
+        "DISABLED": "prediction only, estimate unchanged",
+        "SKIP_MEASUREMENT": "X_next not finite: estimate unchanged",
+        "SKIP_PREDICTION": "X or u not finite, or the prediction failed: estimate unchanged",
+        "SKIP_JACOBIAN": "Jacobian not finite or zero: estimate unchanged",
+    }
+    return {
+        "MAP": maps,
+        "DEADBEAT": [(s.name, int(s), db_doc.get(s.name, "")) for s in DeadbeatStatus],
+        "UPDATE": [(s.name, int(s), upd_doc.get(s.name, "")) for s in UpdateStatus],
+        "HOP": [("OK", 0, "stride completes"),
+                ("INVALID", 1, "h <= rho0, overdamped stance, no rebound to liftoff, or bad argument")],
+    }
+
+
+class _LazyTables(dict):
+    def __missing__(self, key):
+        self.update(_status_tables())
+        return dict.__getitem__(self, key)
+
+
+#: status code tables: name -> [(code name, value, meaning)]
+STATUS_TABLES: dict[str, list[tuple[str, int, str]]] = _LazyTables()
+
+#: value of ``eval`` functions when the CasADi call itself reports an error
+EVAL_FAILED = -1
+
+
+def _densify_function(name: str, f: ca.Function, in_names: Sequence[str] | None = None) -> ca.Function:
+    """``f`` renamed, with dense outputs (called through an MX wrapper)."""
+    ins = [ca.MX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
+    outs = [ca.densify(o) for o in f.call(ins)]
+    return ca.Function(name, ins, outs, list(in_names or f.name_in()), f.name_out())
+
+
+def _ports_apex(model) -> list[Port]:
+    names, units = model.control_names, model.control_units
+    udoc = ", ".join(f"{n} [{u}]" for n, u in zip(names, units))
+    return [
+        Port("X", (2, 1), "apex state [z (m), ydot (m/s)]"),
+        Port("u", (3, 1), f"controls [{udoc}]"),
+        Port("p", (2, 1), "parameters [k (N/m), d (N s/m)]"),
+    ]
+
+
+def _map_export(model, key: str, kind: str, map_options: dict, exact_options: dict) -> Export:
+    """The AAS or exact map: ``(X, u, p) -> (X_next, t_stride, status)``."""
+    sym = ca.SX if kind == "approx" else ca.MX
+    f = model.approx_map(**map_options) if kind == "approx" else model.exact_map(**exact_options)
+    X, u, p = sym.sym("X", 2), sym.sym("u", 3), sym.sym("p", 2)
+    out = f(X=X, u=u, p=p)
+    name = f"slipcas_{model.name}_{key}"
+    fun = ca.Function(name, [X, u, p], [out["X_next"], out["t_stride"], out["status"]],
+                      ["X", "u", "p"], ["X_next", "t_stride", "status"])
+    label = "approximate analytic (AAS)" if kind == "approx" else "exact (ESM, RK8 + fast_newton events)"
+    return Export(
+        key, fun,
+        f"The {label} apex-to-apex return map of the {model.name} model: next apex after one stride.",
+        _ports_apex(model),
+        [Port("X_next", (2, 1), "next apex [z (m), ydot (m/s)]"),
+         Port("t_stride", (1, 1), "apex-to-apex time (s)")],
+        "MAP",
+    )
+
+
+def _jac_export(model, key: str, kind: str, map_options: dict, exact_options: dict) -> Export:
+    """The map and its Jacobian with respect to ``p``: ``(X, u, p) -> (X_next, J, status)``."""
+    sym = ca.SX if kind == "approx" else ca.MX
+    f = model.approx_map(**map_options) if kind == "approx" else model.exact_map(**exact_options)
+    X, u, p = sym.sym("X", 2), sym.sym("u", 3), sym.sym("p", 2)
+    name = f"slipcas_{model.name}_{key}"
+    if kind == "approx":
+        out = f(X=X, u=u, p=p)
+        Xn, status = out["X_next"], out["status"]
+        J = ca.jacobian(Xn, p)
+    else:
+        # reuse the adaptive controller's cached ESM predictor so adaptive updates on the
+        # exact map share its generated code
+        from slipcas.control.adaptive import predictor_function
+
+        pred = predictor_function(model, "exact", **exact_options)
+        Xn, J, _ = pred(X, u, p)
+        status = f(X=X, u=u, p=p)["status"]
+    fun = ca.Function(name, [X, u, p], [Xn, ca.densify(J), status], ["X", "u", "p"], ["X_next", "J", "status"])
+    label = "AAS" if kind == "approx" else "exact"
+    return Export(
+        key, fun,
+        f"The {label} map of the {model.name} model and its Jacobian with respect to p (AD, exact for "
+        "the discretised map).",
+        _ports_apex(model),
+        [Port("X_next", (2, 1), "next apex [z (m), ydot (m/s)]"),
+         Port("J", (2, 2), "dX_next/dp, column-major: [dz/dk (m/(N/m)), dydot/dk ((m/s)/(N/m)), "
+                           "dz/dd (m/(N s/m)), dydot/dd ((m/s)/(N s/m))]")],
+        "MAP",
+    )
+
+
+def default_fallback_control(model) -> list[float]:
+    """The finite control ``deadbeat`` returns with a non-zero status: SLIP
+    ``[-0.2 rad, rho0, rho0]``, TD-SLIP ``[-0.25 rad, 0 N m, 0.1 s]``. A placeholder that is
+    safe to pass around, not a control to rely on: act on the status."""
+    if model.name == "slip":
+        return [-0.2, model.rho0, model.rho0]
+    return [-0.25, 0.0, 0.1]
+
+
+def _deadbeat_export(model, map_options: dict, limits, fallback_control) -> Export:
+    from slipcas.control.deadbeat import Deadbeat
+
+    db = Deadbeat(model, map="approx", limits=limits, **map_options)
+    f = db.function()
+    X, Xg, p = ca.MX.sym("X", 2), ca.MX.sym("X_goal", 2), ca.MX.sym("p", 2)
+    u, status = f(X, Xg, p)
+    fb = ca.DM(list(fallback_control if fallback_control is not None else default_fallback_control(model)))
+    u_safe = ca.if_else(status == 0, u, fb)
+    name = f"slipcas_{model.name}_deadbeat"
+    fun = ca.Function(name, [X, Xg, p], [u_safe, status], ["X", "X_goal", "p"], ["u", "status"])
+    L = db.limits
+    names, units = model.control_names, model.control_units
+    udoc = ", ".join(f"{n} [{u}]" for n, u in zip(names, units))
+    if model.name == "slip":
+        lim = (f"theta_td in [{L.theta_min:.6g}, {L.theta_max:.6g}] rad, leg lengths >= {L.rho_min:.6g} m, "
+               f"latch margin {L.latch_margin:.6g} m")
+    else:
+        lim = (f"theta_td in [{L.theta_min:.6g}, {L.theta_max:.6g}] rad, |tau0| <= {L.tau_max:.6g} N m, "
+               f"t_f in [{L.t_f_min:.6g}, {L.t_f_max:.6g}] s, bottom leg length >= {L.rho_min:.6g} m")
+    fbs = ", ".join(f"{v:.6g}" for v in np.asarray(fb).ravel())
+    return Export(
+        "deadbeat", fun,
+        f"Deadbeat control (3.1) of the {model.name} model by inverting the AAS map with fast_newton "
+        "(at most 30 iterations), seeded by the energy balance as in slipcas.control.Deadbeat.",
+        [Port("X", (2, 1), "current apex [z (m), ydot (m/s)]"),
+         Port("X_goal", (2, 1), "goal apex [z* (m), ydot* (m/s)]"),
+         Port("p", (2, 1), "parameter estimate [k (N/m), d (N s/m)]")],
+        [Port("u", (3, 1), f"control [{udoc}]; with a non-zero status the fallback [{fbs}] (never NaN)")],
+        "DEADBEAT",
+        notes=[f"Limits: {lim}.", "No Ipopt fallback (not code-generatable): act on the status."],
+    )
+
+
+def _update_export(model, map_options: dict, gain: float, max_rel_step: float, rcond: float) -> Export:
+    from slipcas.control.update_law import update_function
+
+    f = update_function(model, predictor="approx", gain=gain, bounds=None, max_rel_step=max_rel_step,
+                        rcond=rcond, map_options=map_options)
+    # put status last (the wrapper returns it), keep every other output in order
+    names = list(f.name_out())
+    ins = [ca.MX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
+    outs = dict(zip(names, [ca.densify(o) for o in f.call(ins)]))
+    order = [n for n in names if n != "status"] + ["status"]
+    fun = ca.Function(f"slipcas_{model.name}_adaptive_update", ins, [outs[n] for n in order],
+                      list(f.name_in()), order)
+    docs = {
+        "p_new": ((2, 1), "new estimate [k (N/m), d (N s/m)] (= p_hat when skipped)"),
+        "e": ((2, 1), "prediction error X_next - X_pred (3.4) [m, m/s]; NaN if no prediction"),
+        "J": ((2, 2), "dX_pred/dp at p_hat, column-major (see approx_jac_p)"),
+        "X_pred": ((2, 1), "AAS prediction g(X, u, p_hat) [m, m/s]"),
+        "cond": ((1, 1), "condition number of J diag(max(|p_hat|, 1)) (inf if singular, NaN if skipped)"),
+        "damping": ((1, 1), "Levenberg damping used (0 for a plain step), relative units"),
+        "step": ((2, 1), "applied change p_new - p_hat [N/m, N s/m]"),
+        "limited": ((1, 1), "1 if the step was capped or clipped to the bounds"),
+    }
+    outputs = [Port(n, docs[n][0], docs[n][1]) for n in order if n != "status"]
+    return Export(
+        "adaptive_update", fun,
+        f"One update (3.4)-(3.8) of the parameter estimate from a completed stride, AAS predictor, "
+        f"gain K_e = {gain:g}, step cap {max_rel_step:g} relative, rcond {rcond:g}; the same guards as "
+        "slipcas.control.AdaptiveController.observe (slipcas.control.update_law).",
+        [Port("X", (2, 1), "apex before the stride [z (m), ydot (m/s)]"),
+         Port("u", (3, 1), "control applied (as for deadbeat)"),
+         Port("X_next", (2, 1), "measured apex after the stride [z (m), ydot (m/s)]"),
+         Port("p_hat", (2, 1), "current estimate [k (N/m), d (N s/m)]"),
+         Port("bounds", (2, 2), "box of the estimate, column-major [k_min, d_min, k_max, d_max] "
+                                "(N/m, N s/m); the controller's default is k in [0.01 k0, 100 k0], "
+                                "d in [0, 100 max(d0, 1)]")],
+        outputs,
+        "UPDATE",
+    )
+
+
+def _hop_exports(liftoff: str, model_name: str) -> list[Export]:
+    from slipcas.identification.hop_model import stride_function
+
+    f = stride_function(liftoff)
+    h, th, c = ca.SX.sym("h"), ca.SX.sym("theta", 3), ca.SX.sym("c", 3)
+    zb, hn, valid, tb, ts = f(h, th, c)
+    status = ca.if_else(valid == 1, 0, 1)
+    ins = [Port("h", (1, 1), "apex height (m)"),
+           Port("theta", (3, 1), "parameters [k (N/m), d (N s/m), m (kg)]"),
+           Port("c", (3, 1), "constants [rho0 (m), m_leg (kg), g (m/s^2)]")]
+    stride = ca.Function(f"slipcas_{model_name}_hop_stride", [h, th, c], [zb, hn, tb, ts, status],
+                         ["h", "theta", "c"], ["z_bottom", "h_next", "t_bottom", "t_stride", "status"])
+    y = ca.vertcat(zb, hn)
+    jac = ca.Function(f"slipcas_{model_name}_hop_jac_theta", [h, th, c], [y, ca.densify(ca.jacobian(y, th)), status],
+                      ["h", "theta", "c"], ["y", "J", "status"])
+    what = f"liftoff = '{liftoff}'"
+    return [
+        Export("hop_stride", stride,
+               f"Vertical-hop stride model (thesis 4.2.2, {what}): apex to next apex in closed form "
+               "(bisection + Newton liftoff), for on-board identification.",
+               ins,
+               [Port("z_bottom", (1, 1), "lowest body height in stance (m)"),
+                Port("h_next", (1, 1), "next apex height (m)"),
+                Port("t_bottom", (1, 1), "touchdown to bottom (s)"),
+                Port("t_stride", (1, 1), "apex to apex (s)")],
+               "HOP"),
+        Export("hop_jac_theta", jac,
+               f"The vertical-hop stride model ({what}) and its Jacobian with respect to theta.",
+               ins,
+               [Port("y", (2, 1), "[z_bottom (m), h_next (m)]"),
+                Port("J", (2, 3), "dy/dtheta, column-major: [dz_b/dk, dh/dk, dz_b/dd, dh/dd, dz_b/dm, dh/dm]")],
+               "HOP"),
+    ]
+
+
+def build_exports(model, functions: Sequence[str] | None = None, map_options: dict | None = None,
+                  exact_options: dict | None = None, limits=None, fallback_control=None,
+                  gain: float = 0.5, max_rel_step: float = 0.5, rcond: float = 1e-6,
+                  hop_liftoff: str = "stopper") -> list[Export]:
+    """The :class:`Export` objects of ``model`` (see :func:`generate` for the arguments)."""
+    from slipcas.control.adaptive import DEFAULT_MAP_OPTIONS
+
+    keys = list(DEFAULT_FUNCTIONS if functions is None else functions)
+    unknown = [k for k in keys if k not in FUNCTIONS]
+    if unknown:
+        raise ValueError(f"functions: unknown {unknown}; known: {list(FUNCTIONS)}")
+    if not keys:
+        raise ValueError("functions must name at least one function")
+    if getattr(model, "name", None) not in ("slip", "tdslip"):
+        raise ValueError(f"model must be a Slip or TdSlip, got {model!r}")
+    if map_options is None:
+        map_options = DEFAULT_MAP_OPTIONS.get(model.name, {})
+    exact_options = dict(exact_options or {})
+    out: list[Export] = []
+    hop = None
+    for key in FUNCTIONS:
+        if key not in keys:
+            continue
+        if key in ("approx_map", "exact_map"):
+            out.append(_map_export(model, key, key.split("_")[0], map_options, exact_options))
+        elif key in ("approx_jac_p", "exact_jac_p"):
+            out.append(_jac_export(model, key, key.split("_")[0], map_options, exact_options))
+        elif key == "deadbeat":
+            out.append(_deadbeat_export(model, map_options, limits, fallback_control))
+        elif key == "adaptive_update":
+            out.append(_update_export(model, map_options, gain, max_rel_step, rcond))
+        else:
+            hop = hop or {e.key: e for e in _hop_exports(hop_liftoff, model.name)}
+            out.append(hop[key])
+    return out
+
+
+@dataclass
+class GeneratedCode:
+    """What :func:`generate` wrote.
+
+    Attributes
+    ----------
+    out_dir : pathlib.Path
+        The folder.
+    files : list of pathlib.Path
+        Every file written.
+    exports : list of Export
+        The functions, in file order.
+    work : dict
+        ``key -> (sz_arg, sz_res, sz_iw, sz_w)`` of each function (CasADi's work sizes).
+    """
+
+    out_dir: Path
+    files: list[Path]
+    exports: list[Export]
+    work: dict[str, tuple[int, int, int, int]]
+    model_name: str
+
+    @property
+    def prefix(self) -> str:
+        """C prefix of the model's symbols, ``slipcas_<model>``."""
+        return f"slipcas_{self.model_name}"
+
+    def sources(self) -> list[Path]:
+        """The two C sources of the model (wrapper, CasADi part)."""
+        return [self.out_dir / f"{self.prefix}.c", self.out_dir / f"{self.prefix}_casadi.c"]
+
+
+def generate(model, out_dir: str | os.PathLike, functions: Sequence[str] | None = None,
+             map_options: dict | None = None, exact_options: dict | None = None, limits=None,
+             fallback_control: Sequence[float] | None = None, gain: float = 0.5,
+             max_rel_step: float = 0.5, rcond: float = 1e-6, hop_liftoff: str = "stopper",
+             example: bool = True) -> GeneratedCode:
+    """Write the C export of ``model``'s controller functions into ``out_dir``.
+
+    Parameters
+    ----------
+    model : HopperModel
+        :class:`~slipcas.Slip` or :class:`~slipcas.TdSlip` (its ``m`` (kg), ``rho0`` (m) and
+        ``g`` (m/s^2) are compiled in as constants).
+    out_dir : path
+        Folder to write (created if missing; existing files of the same names are replaced).
+    functions : sequence of str, optional
+        Keys of :data:`FUNCTIONS` (default all). ``example_main.c`` needs ``deadbeat``,
+        ``adaptive_update`` and ``approx_map`` (it uses ``exact_map`` as the plant when present).
+    map_options : dict, optional
+        AAS options for the map, deadbeat and update (default: the adaptive controller's
+        :data:`~slipcas.control.adaptive.DEFAULT_MAP_OPTIONS`).
+    exact_options : dict, optional
+        Exact-map options (``steps``).
+    limits : DeadbeatLimits, optional
+        Deadbeat limits (model defaults otherwise).
+    fallback_control : sequence of 3 floats, optional
+        Control output by ``deadbeat`` when its status is non-zero
+        (:func:`default_fallback_control`).
+    gain, max_rel_step, rcond : float
+        Adaptive update settings (as :class:`~slipcas.control.AdaptiveController`).
+    hop_liftoff : {"stopper", "force"}
+        Liftoff event of the vertical-hop model.
+    example : bool
+        Also write ``example_main.c``, ``bench_main.c``, ``Makefile`` and ``README.md``.
+
+    Returns
+    -------
+    GeneratedCode
+    """
+    from slipcas import codegen_templates as T
+
+    exports = build_exports(model, functions, map_options, exact_options, limits, fallback_control, gain,
+                            max_rel_step, rcond, hop_liftoff)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    prefix = f"slipcas_{model.name}"
+    gen = ca.CodeGenerator(f"{prefix}_casadi.c", dict(CODEGEN_OPTIONS))
+    for e in exports:
+        gen.add(e.function)
+    tmp = out / f".{prefix}_tmp"
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir()
+    try:
+        gen.generate(str(tmp) + os.sep)
+        files = []
+        for ext in ("c", "h"):
+            src = tmp / f"{prefix}_casadi.{ext}"
+            dst = out / src.name
+            shutil.move(str(src), str(dst))
+            files.append(dst)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    work = {e.key: (e.function.sz_arg(), e.function.sz_res(), e.function.sz_iw(), e.function.sz_w())
+            for e in exports}
+    texts = {
+        f"{prefix}.h": T.wrapper_header(model, exports, work),
+        f"{prefix}.c": T.wrapper_source(model, exports, work),
+    }
+    keys = {e.key for e in exports}
+    if example:
+        texts["Makefile"] = T.makefile(model)
+        texts["bench_main.c"] = T.bench_main(model, exports)
+        texts["README.md"] = T.readme(model, exports, work)
+        if {"deadbeat", "adaptive_update", "approx_map"} <= keys:
+            texts["example_main.c"] = T.example_main(model, "exact_map" in keys)
+    for name, text in texts.items():
+        path = out / name
+        path.write_text(text)
+        files.append(path)
+    return GeneratedCode(out, files, exports, work, model.name)
+
+
+def example_defaults(model) -> dict[str, list[float]]:
+    """Inputs of ``example_main.c``: ``X`` (m, m/s), ``X_goal``, ``p_hat`` (the estimate),
+    ``p_true`` (the plant's parameters, N/m and N s/m)."""
+    r = model.ranges
+    mid = lambda key: 0.5 * (r[key][0] + r[key][1])  # noqa: E731
+    X = [mid("z"), mid("ydot")]
+    goal = [X[0] + 0.1 * (r["z"][1] - r["z"][0]), X[1] + 0.1 * (r["ydot"][1] - r["ydot"][0])]
+    p_true = [mid("k"), mid("d")]
+    p_hat = [0.8 * p_true[0], 1.25 * p_true[1]]
+    return {"X": X, "X_goal": goal, "p_hat": p_hat, "p_true": p_true}
+
+
+def fmt_c(values: Sequence[float]) -> str:
+    """C initializer text of doubles (round-trip precision)."""
+    return ", ".join(repr(float(v)) if math.isfinite(v) else "NAN" for v in values)

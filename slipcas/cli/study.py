@@ -1,0 +1,82 @@
+"""``slipcas study``: the Monte Carlo study of thesis Tables 3.2 / 3.4 (issue 6).
+
+Exit codes: 0 done, 2 bad input (message on stderr).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+DESCRIPTION = """\
+Run the systematic adaptive-control study: every configuration (nonadaptive, aas,
+esm, exact) over a grid of goals z* [m], ydot* [m/s], true spring k [N/m] and damping
+d [N s/m] (thesis Table 3.1 for slip, 3.3 for tdslip) and initial estimate deviations
+k_hat0/k, d_hat0/d in [0.8, 1.2].  Each run starts at the goal apex and runs until
+steady state (apex change < 1e-4 and relative estimate change < 1e-7) or the stride
+cap; it yields the steady-state errors SSE_a, SSE_k, SSE_d (thesis 3.13-3.15, percent).
+The plant is the exact map with 16 RK8 steps per stance segment; the ESM predictor
+and the exact deadbeat use 8.
+
+Sizes (points along z*, ydot*, k, d, k_dev, d_dev): smoke 2x1x2x1x2x2 = 16,
+small 3x3x3x3x5x5 = 2,025, full 7x7x9x9x9x9 = 321,489 runs per configuration.
+
+Writes OUT/runs.csv (one row per run: config, z_goal [m], ydot_goal [m/s], k [N/m],
+d [N s/m], k_dev, d_dev, sse_a, sse_k, sse_d [%], strides, status, ...), table.txt and
+table.csv (mean +- std next to the thesis' values; excluded runs by reason),
+fig_tracking.png and fig_estimation.png.  Rerunning with the same arguments resumes
+an interrupted study."""
+
+EPILOG = """\
+exit codes: 0 success; 2 bad input
+example:    slipcas study --model slip --size small --out study_slip_small
+dask:       see slipcas.control.study.run_study(executor=Client().get_executor())"""
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "study", help="adaptive-control Monte Carlo study (thesis Tables 3.2/3.4, Figs. 3.4/3.8/3.11/3.15)",
+        description=DESCRIPTION, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--model", choices=("slip", "tdslip"), required=True, help="hopper model")
+    p.add_argument("--size", choices=("smoke", "small", "full"), default="small", help="grid size (default small)")
+    p.add_argument("--configs", nargs="+", choices=("nonadaptive", "aas", "esm", "exact"), default=None,
+                   help="configurations to run (default all four)")
+    p.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores; 1 = serial)")
+    p.add_argument("--out", default=None, metavar="DIR", help="output folder (default study_<model>_<size>)")
+    p.add_argument("--max-strides", type=int, default=60, help="stride cap per run (default 60)")
+    p.add_argument("--chunk-size", type=int, default=None, help="runs per chunk (default: automatic)")
+    p.add_argument("--sample", type=int, default=None,
+                   help="run only this many grid points, drawn at random with --seed")
+    p.add_argument("--seed", type=int, default=0, help="seed of --sample (default 0)")
+    p.add_argument("--no-compile", action="store_true", help="evaluate with the CasADi VM instead of compiled C")
+    p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def _fail(msg: str) -> int:
+    print(f"slipcas study: error: {msg}", file=sys.stderr)
+    return 2
+
+
+def run(args) -> int:
+    from slipcas.control.study import run_study
+
+    if args.jobs is not None and args.jobs < 1:
+        return _fail(f"--jobs must be at least 1, got {args.jobs}")
+    if args.max_strides < 1:
+        return _fail(f"--max-strides must be at least 1, got {args.max_strides}")
+    if args.chunk_size is not None and args.chunk_size < 1:
+        return _fail(f"--chunk-size must be at least 1, got {args.chunk_size}")
+    if args.sample is not None and args.sample < 1:
+        return _fail(f"--sample must be at least 1, got {args.sample}")
+    try:
+        res = run_study(args.model, args.size, configs=args.configs, out=args.out, jobs=args.jobs,
+                        chunk_size=args.chunk_size, max_strides=args.max_strides,
+                        compiled=False if args.no_compile else "auto", sample=args.sample, seed=args.seed,
+                        progress=not args.quiet, figures=not args.no_figures)
+    except ValueError as exc:
+        return _fail(str(exc))
+    print(res.text)
+    print(f"\n{res.runs_done} runs in {res.wall_time:.1f} s; outputs in {res.out}")
+    return 0

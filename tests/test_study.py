@@ -1,0 +1,138 @@
+"""The study (issue 6): smoke end to end, the engine against simulate(), resuming a
+killed run, same seed -> same results, a Dask LocalCluster run equal to the local one."""
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from slipcas.control.adaptive import AdaptiveController
+from slipcas.control.plants import plant_from_model
+from slipcas.control.simulate import simulate
+from slipcas.control.study import COLUMNS, read_runs, run_study
+from slipcas.control.study_engine import ChunkTask, is_steady, run_chunk
+
+import slipcas
+
+TINY = (2, 2, 2, 1, 2, 2)  # 32 runs per configuration
+
+
+def _rows(path):
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    return sorted(((r["config"], int(r["index"])), {k: v for k, v in r.items() if k != "chunk"}) for r in rows)
+
+
+def test_smoke_study_end_to_end(tmp_path, capsys):
+    from slipcas.cli import main
+
+    code = main(["study", "--model", "slip", "--size", "smoke", "--jobs", "1", "--out", str(tmp_path),
+                 "--quiet", "--no-compile"])
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "6.56 ± 4.6" in printed and "Non-adaptive" in printed  # the thesis' Table 3.2 beside ours
+    rows = read_runs(tmp_path / "runs.csv")
+    with open(tmp_path / "runs.csv") as fh:
+        header = fh.readline().strip().split(",")
+    assert header == COLUMNS
+    assert len(rows["config"]) == 4 * 16
+    for name in ("table.txt", "table.csv", "fig_tracking.png", "fig_estimation.png"):
+        assert (tmp_path / name).stat().st_size > 0
+    ok = rows["status"] == "converged"
+    cfg = rows["config"]
+    # the non-adaptive estimate never moves: its SSE_k is the initial deviation of the grid
+    na = cfg == "nonadaptive"
+    np.testing.assert_allclose(rows["sse_k"][na], 100 * np.abs(rows["k_dev"][na] - 1), rtol=1e-12)
+    assert np.all(ok[cfg != "nonadaptive"])
+    assert np.all(rows["sse_a"][ok & (cfg == "aas")] < 1e-3)  # (3.17): deadbeat and predictor share the AAS
+    for c in ("esm", "exact"):
+        sel = ok & (cfg == c)
+        assert np.all(rows["sse_k"][sel] < 1e-3) and np.all(rows["sse_d"][sel] < 1e-3)
+    assert np.all(rows["sse_a"][ok & (cfg == "exact")] < 1e-3)
+    # on a real grid the non-adaptive tracking error is of percent order (thesis 6.56 %)
+    assert 0.5 < np.mean(rows["sse_a"][na]) < 20
+
+
+@pytest.mark.parametrize("model,config", [("slip", "aas"), ("slip", "esm"), ("slip", "exact"),
+                                          ("tdslip", "nonadaptive"), ("tdslip", "aas")])
+def test_engine_equals_simulate(model, config):
+    """Lock-step batched runs end where simulate() with AdaptiveController ends."""
+    m = slipcas.Slip() if model == "slip" else slipcas.TdSlip()
+    r = m.ranges
+    rng = np.random.default_rng(5)
+    n = 3
+    params = np.column_stack([rng.uniform(*r["z"], n), rng.uniform(*r["ydot"], n), rng.uniform(*r["k"], n),
+                              rng.uniform(*r["d"], n), rng.uniform(0.8, 1.2, n), rng.uniform(0.8, 1.2, n)])
+    out = run_chunk(ChunkTask(model, config, 0, np.arange(n), params, width=2, compiled=False, max_strides=60))
+    for i in range(n):
+        goal, p = params[i, :2], params[i, 2:4]
+        ctl = AdaptiveController.from_config(config, m, p * params[i, 4:6], compiled=False)
+        plant = plant_from_model(m, p, steps=16)
+        res = simulate(ctl, plant, goal, goal, 60,
+                       stop=lambda s: bool(is_steady(s.X[-2], s.X[-1], s.p_hat[-2], s.p_hat[-1])))
+        sse = res.sse()
+        assert out["strides"][i] == res.n_strides
+        for key in ("sse_a", "sse_k", "sse_d"):
+            assert out[key][i] == pytest.approx(sse[key], rel=1e-6, abs=1e-9)
+
+
+def test_resume_after_kill_gives_the_same_table(tmp_path):
+    ref = run_study("slip", TINY, configs=["nonadaptive", "aas"], out=tmp_path / "ref", jobs=1, chunk_size=4,
+                    compiled=False, progress=False, figures=False)
+    out = tmp_path / "killed"
+    code = ("from slipcas.control.study import run_study\n"
+            f"run_study('slip', {TINY!r}, configs=['nonadaptive', 'aas'], out={str(out)!r}, jobs=1, "
+            "chunk_size=4, compiled=False, progress=False, figures=False)\n")
+    proc = subprocess.Popen([sys.executable, "-c", code], env=dict(os.environ, SLIPCAS_NO_COMPILE="1"))
+    done = out / "done.txt"
+    deadline = time.time() + 120
+    while time.time() < deadline and proc.poll() is None:
+        if done.exists() and len(done.read_text().split()) >= 3:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    n_before = len(done.read_text().split())
+    assert 3 <= n_before < 16, "the run was not interrupted part way"
+    res = run_study("slip", TINY, configs=["nonadaptive", "aas"], out=out, jobs=1, chunk_size=4,
+                    compiled=False, progress=False, figures=False)
+    assert res.runs_done == 2 * 32 - 4 * n_before  # only the unfinished chunks ran again
+    assert _rows(out / "runs.csv") == _rows(tmp_path / "ref" / "runs.csv")
+    assert res.text == ref.text
+
+
+def test_same_seed_same_results(tmp_path):
+    kw = dict(configs=["aas"], jobs=1, compiled=False, progress=False, figures=False, sample=6)
+    a = run_study("tdslip", "small", out=tmp_path / "a", seed=7, **kw)
+    b = run_study("tdslip", "small", out=tmp_path / "b", seed=7, **kw)
+    c = run_study("tdslip", "small", out=tmp_path / "c", seed=8, **kw)
+    assert _rows(a.out / "runs.csv") == _rows(b.out / "runs.csv")
+    assert set(a.rows["index"]) != set(c.rows["index"])
+    assert len(a.rows["index"]) == 6 and np.all(a.rows["index"] < 2025)
+
+
+def test_bad_arguments(tmp_path):
+    with pytest.raises(ValueError, match="config"):
+        run_study("slip", "smoke", configs=["nope"], out=tmp_path)
+    with pytest.raises(ValueError, match="size"):
+        run_study("slip", "huge", out=tmp_path)
+    from slipcas.cli import main
+
+    assert main(["study", "--model", "slip", "--jobs", "0", "--out", str(tmp_path)]) == 2
+
+
+@pytest.mark.slow
+def test_dask_local_cluster_equals_local(tmp_path):
+    distributed = pytest.importorskip("distributed", reason="dask[distributed] is not installed (optional extra)")
+    kw = dict(configs=["nonadaptive", "aas"], chunk_size=8, compiled=False, progress=False, figures=False)
+    local = run_study("slip", TINY, out=tmp_path / "local", jobs=1, **kw)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        remote = run_study("slip", TINY, out=tmp_path / "dask", executor=client.get_executor(), **kw)
+    assert _rows(remote.out / "runs.csv") == _rows(local.out / "runs.csv")
+    assert remote.text == local.text

@@ -228,7 +228,8 @@ def bench_main(model, exports: Sequence[Export]) -> str:
     blocks = []
     out_decl = []
     for e in exports:
-        args = [p.name for p in e.inputs]
+        # the deadbeat runs on the estimate p_hat, as in the controller step
+        args = ["p_hat" if (e.key == "deadbeat" and p.name == "p") else p.name for p in e.inputs]
         outs = []
         for p in e.outputs:
             nm = f"o_{e.key}_{p.name}"
@@ -256,7 +257,7 @@ def bench_main(model, exports: Sequence[Export]) -> str:
         setup += f"  {prefix}_approx_map_eval(X, u, p, X_next, NULL);\n"
     return f"""/* bench_main.c -- nanoseconds per call of each exported function, timed in C.
  * Usage: bench_main [min_seconds_per_function]   (default 0.2)
- * Prints "bench <function> <ns per call> <calls>" lines.
+ * Prints "bench <function> <ns per call> <calls>" lines: the best of 5 timed loops of <calls>.
  * controller_step = deadbeat + adaptive_update (which evaluates the AAS prediction and its
  * Jacobian inside); controller_step_with_jac adds a separate approx_jac_p call.
  */
@@ -276,7 +277,8 @@ static double now_s(void) {{
 #define BENCH(NAME, STMT)                                                      \\
   do {{                                                                         \\
     long n = 1, i;                                                             \\
-    double t0, dt;                                                             \\
+    int rep;                                                                   \\
+    double t0, dt, best = 1e300;                                               \\
     for (;;) {{                                                                 \\
       t0 = now_s();                                                            \\
       for (i = 0; i < n; ++i) {{ STMT; }}                                        \\
@@ -284,7 +286,13 @@ static double now_s(void) {{
       if (dt >= min_s) break;                                                  \\
       n *= 2;                                                                  \\
     }}                                                                          \\
-    printf("bench %s %.1f %ld\\n", NAME, 1e9 * dt / (double) n, n);            \\
+    for (rep = 0; rep < 5; ++rep) {{  /* best of 5: the machine may be shared */ \\
+      t0 = now_s();                                                            \\
+      for (i = 0; i < n; ++i) {{ STMT; }}                                        \\
+      dt = now_s() - t0;                                                       \\
+      if (dt < best) best = dt;                                                \\
+    }}                                                                          \\
+    printf("bench %s %.1f %ld\\n", NAME, 1e9 * best / (double) n, n);          \\
   }} while (0)
 
 {chr(10).join(out_decl)}

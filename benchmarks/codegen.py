@@ -1,0 +1,149 @@
+"""Benchmark: the generated C functions (slipcas.codegen) against the Python call of the same
+CasADi Functions (CasADi VM), same run, same machine.
+
+For each model it generates the export, compiles it with ``gcc -std=c99 -O2 -Wall``
+(reporting the compile time), then prints for every function
+
+* ``C ns``: ns per call timed in C itself (``bench_main.c``, best of 5 loops, no Python overhead),
+* ``VM ns``: median ns per Python call of the ``casadi.Function`` (VM, includes the Python
+  call overhead of a few microseconds),
+* the ratio,
+
+for the same inputs (``slipcas.codegen.example_defaults``), plus one apex-time controller
+step ``controller_step`` = deadbeat + adaptive_update (which evaluates the AAS prediction
+and its Jacobian), and ``controller_step_with_jac`` with a separate approx_jac_p call on top;
+the Python reference for the step is ``AdaptiveController.control`` + ``observe``. Target:
+controller step under 20 microseconds compiled. It also prints the spread of the deadbeat's
+C time over 200 random goals (through ctypes, about 1 us of call overhead included) because
+the Newton iteration count varies.
+
+Run: ``python benchmarks/codegen.py [--model slip|tdslip|both] [--no-exact] [--min-time 0.2]``.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+import slipcas
+from slipcas.codegen import AAS_FUNCTIONS, FUNCTIONS, generate
+from slipcas.codegen_native import NativeExport, link_shared
+
+
+def median_ns(fn, repeat: int) -> float:
+    """Median ns of ``fn()`` over ``repeat`` calls after a warm-up."""
+    fn()
+    ts = []
+    for _ in range(repeat):
+        t0 = time.perf_counter_ns()
+        fn()
+        ts.append(time.perf_counter_ns() - t0)
+    return float(statistics.median(ts))
+
+
+def bench_inputs(model, gen) -> dict:
+    """The inputs bench_main.c uses, by port name (u and X_next computed as in C)."""
+    from slipcas.codegen_templates import _bench_inputs
+
+    vals = {k: np.array(v, dtype=float) for k, v in _bench_inputs(model).items()}
+    fns = {e.key: e.function for e in gen.exports}
+    if "deadbeat" in fns:
+        vals["u"] = np.asarray(fns["deadbeat"](vals["X"], vals["X_goal"], vals["p_hat"])[0].full()).ravel()
+    if "approx_map" in fns:
+        vals["X_next"] = np.asarray(fns["approx_map"](vals["X"], vals["u"], vals["p"])[0].full()).ravel()
+    vals["bounds"] = vals["bounds"].reshape(2, 2, order="F")
+    return vals
+
+
+def run_model(name: str, exact: bool, min_time: float, repeat: int, workdir: Path) -> None:
+    from slipcas.control import AdaptiveController
+
+    model = slipcas.Slip() if name == "slip" else slipcas.TdSlip()
+    functions = FUNCTIONS if exact else AAS_FUNCTIONS + ("hop_stride", "hop_jac_theta")
+    out = workdir / name
+    t0 = time.perf_counter()
+    gen = generate(model, out, functions=functions)
+    t_gen = time.perf_counter() - t0
+    size = (out / f"slipcas_{name}_casadi.c").stat().st_size
+    t0 = time.perf_counter()
+    subprocess.run(["make", "-C", str(out), "bench_main", "lib"], check=True, capture_output=True)
+    t_cc = time.perf_counter() - t0
+    print(f"\n== {name}: generated {size / 1e6:.2f} MB of C in {t_gen:.1f} s; "
+          f"make bench_main lib (gcc -std=c99 -O2 -Wall, objects compiled twice: plain and -fPIC) {t_cc:.1f} s")
+    r = subprocess.run([str(out / "bench_main"), str(min_time)], capture_output=True, text=True, check=True)
+    c_ns = {}
+    for ln in r.stdout.splitlines():
+        if ln.startswith("bench "):
+            _, key, ns, _ = ln.split()
+            c_ns[key] = float(ns)
+
+    vals = bench_inputs(model, gen)
+    vm_ns = {}
+    for e in gen.exports:
+        # the deadbeat in bench_main runs on the estimate p_hat, like the controller
+        args = [vals["p_hat"] if (e.key == "deadbeat" and p.name == "p") else vals[p.name] for p in e.inputs]
+        f = e.function
+        vm_ns[e.key] = median_ns(lambda f=f, args=args: f(*args), repeat if "exact" not in e.key else max(20, repeat // 10))
+    ctl = AdaptiveController(model, vals["p_hat"], predictor="approx")
+    X, Xg, Xn = vals["X"], vals["X_goal"], vals["X_next"]
+
+    def py_step():
+        ctl.p = vals["p_hat"]
+        u = ctl.control(X, Xg)
+        ctl.observe(X, u, Xn)
+
+    vm_ns["controller_step"] = median_ns(py_step, repeat)
+    print(f"{'function':<26}{'C ns/call':>12}{'Python ns/call':>16}{'ratio':>9}")
+    for key, ns in c_ns.items():
+        ref = vm_ns.get(key)
+        ref_s = f"{ref:16.0f}{ref / ns:9.1f}" if ref else f"{'':16}{'':9}"
+        print(f"{key:<26}{ns:12.0f}{ref_s}")
+    print("  (Python for controller_step: AdaptiveController.control + observe, backend "
+          f"{ctl.backend}; for the others the casadi.Function VM call)")
+
+    # deadbeat time spread over random goals (ctypes, ~1 us overhead included)
+    lib = link_shared(gen, [out / f"slipcas_{name}.pic.o", out / f"slipcas_{name}_casadi.pic.o"])
+    native = NativeExport(gen, lib)
+    fn, ptrs, ins, _ = native.raw("deadbeat")
+    rng = np.random.default_rng(0)
+    r_ = model.ranges
+    times, ok = [], 0
+    for _ in range(200):
+        ins[0][:] = [rng.uniform(*r_["z"]), rng.uniform(*r_["ydot"])]
+        ins[1][:] = [rng.uniform(*r_["z"]), rng.uniform(*r_["ydot"])]
+        ins[2][:] = [rng.uniform(*r_["k"]), rng.uniform(*r_["d"])]
+        best = None
+        for _ in range(5):  # best of 5 per input: the machine may be shared
+            t0 = time.perf_counter_ns()
+            s = fn(*ptrs)
+            dt = time.perf_counter_ns() - t0
+            best = dt if best is None else min(best, dt)
+        times.append(best)
+        ok += s == 0
+    q = np.percentile(times, [50, 90, 100])
+    print(f"deadbeat over 200 random (X, X_goal, p) in Table ranges: {ok} reached; C time "
+          f"median {q[0] / 1e3:.1f} us, p90 {q[1] / 1e3:.1f} us, max {q[2] / 1e3:.1f} us")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--model", choices=("slip", "tdslip", "both"), default="both")
+    ap.add_argument("--no-exact", action="store_true", help="skip the exact map (its -O2 compile takes 30-60 s)")
+    ap.add_argument("--min-time", type=float, default=0.2, help="seconds of C timing per function")
+    ap.add_argument("--repeat", type=int, default=300, help="Python calls per function (median)")
+    ap.add_argument("--out", default=None, help="keep the generated folders here (default: a temp dir)")
+    args = ap.parse_args()
+    models = ("slip", "tdslip") if args.model == "both" else (args.model,)
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(args.out) if args.out else Path(tmp)
+        for name in models:
+            run_model(name, not args.no_exact, args.min_time, args.repeat, work)
+
+
+if __name__ == "__main__":
+    main()

@@ -3,7 +3,7 @@ parallel (a process pool), and strides per second of the lock-step compiled engi
 against a plain Python loop over ``simulate`` with ``AdaptiveController`` on the same
 runs, all measured in this one run.
 
-    python benchmarks/study.py --model slip --config aas --runs 1024 --loop-runs 20
+    python benchmarks/study.py --model slip --config aas --runs 1024 --loop-runs 16
 
 Compilation is done (and cached on disk) before any timing.
 """
@@ -22,7 +22,7 @@ def main() -> None:
     ap.add_argument("--model", choices=("slip", "tdslip"), default="slip")
     ap.add_argument("--config", choices=("nonadaptive", "aas", "esm", "exact"), default="aas")
     ap.add_argument("--runs", type=int, default=1024, help="runs of the full grid (random sample) for the engine")
-    ap.add_argument("--loop-runs", type=int, default=20, help="runs for the plain simulate() loop")
+    ap.add_argument("--loop-runs", type=int, default=16, help="runs for the plain simulate() loop")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="workers of the parallel run")
     args = ap.parse_args()
 
@@ -54,8 +54,10 @@ def main() -> None:
     axes = grid_axes(model, "full")
     idx = np.sort(np.random.default_rng(1).choice(321489, size=args.loop_runs, replace=False))
     params = grid_params(axes, idx)
+    width = min(64, len(idx))
+    pieces(args.model, args.config, width, True)  # compile before timing
     t = time.perf_counter()
-    out = run_chunk(ChunkTask(args.model, args.config, 0, idx, params, width=min(64, len(idx)), compiled=True))
+    out = run_chunk(ChunkTask(args.model, args.config, 0, idx, params, width=width, compiled=True))
     t_engine = time.perf_counter() - t
     s_engine = int(out["strides"].sum())
     t = time.perf_counter()

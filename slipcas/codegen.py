@@ -352,7 +352,8 @@ def build_exports(model, functions: Sequence[str] | None = None, map_options: di
         raise ValueError(f"model must be a Slip or TdSlip, got {model!r}")
     if map_options is None:
         map_options = DEFAULT_MAP_OPTIONS.get(model.name, {})
-    exact_options = dict(exact_options or {})
+    # looped RK8 steps: identical numbers, ~10x less code (flash) and compile time
+    exact_options = {"looped": True, **(exact_options or {})}
     out: list[Export] = []
     hop = None
     for key in FUNCTIONS:
@@ -425,7 +426,8 @@ def generate(model, out_dir: str | os.PathLike, functions: Sequence[str] | None 
         AAS options for the map, deadbeat and update (default: the adaptive controller's
         :data:`~slipcas.control.adaptive.DEFAULT_MAP_OPTIONS`).
     exact_options : dict, optional
-        Exact-map options (``steps``).
+        Exact-map options (``steps``, ``looped``; default ``looped=True``: the RK8 steps
+        as a loop, identical results with about a tenth of the code of the unrolled map).
     limits : DeadbeatLimits, optional
         Deadbeat limits (model defaults otherwise).
     fallback_control : sequence of 3 floats, optional

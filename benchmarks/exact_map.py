@@ -6,7 +6,9 @@ Prints, per model, the time per evaluation and per Jacobian dX_next/dp for
   Jacobian by AD;
 - scipy: DOP853 with terminal events at rtol = atol = 1e-10, Jacobian by central
   finite differences (4 strides);
-with the accuracy of each against scipy at rtol = atol = 1e-12, and the ratios.
+with the accuracy of each against scipy at rtol = atol = 1e-12, and the ratios; for our
+default step count and for the fewest RK8 steps that are at least as accurate as scipy
+at 1e-10 ("at equal or better accuracy").
 
     python benchmarks/exact_map.py [--strides 40]
 """
@@ -20,6 +22,7 @@ import numpy as np
 
 import slipcas
 from slipcas.compiled import NativeFunction
+from slipcas.exact_map import DEFAULT_STEPS
 from slipcas.reference import reference_stride
 from slipcas.sampling import valid_strides
 
@@ -43,56 +46,63 @@ def fd_jacobian(model, X, u, p, rel=1e-5, **kw):
     return J
 
 
+def jacobian_function(model, steps, looped):
+    f = model.exact_map(steps, looped=looped)
+    X, u, p = ca.MX.sym("X", 2), ca.MX.sym("u", 3), ca.MX.sym("p", 2)
+    Xn = f(X, u, p)[0]
+    name = f"{model.name}_exact_jac_p_{steps}{'_looped' if looped else ''}"
+    return ca.Function(name, [X, u, p], [Xn, ca.jacobian(Xn, p)])
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--strides", type=int, default=40, help="random valid strides per model")
     args = ap.parse_args()
     rows = []
+    tight = dict(rtol=1e-10, atol=1e-10)
     for model in (slipcas.Slip(), slipcas.TdSlip()):
         cases = valid_strides(model, args.strides, seed=1)
-        f = model.exact_map()
-        X, u, p = ca.MX.sym("X", 2), ca.MX.sym("u", 3), ca.MX.sym("p", 2)
-        Xn = f(X, u, p)[0]
-        jac = ca.Function(f"{model.name}_exact_jac_p", [X, u, p], [Xn, ca.jacobian(Xn, p)])
-        Xl = model.exact_map(looped=True)(X, u, p)[0]
-        jac_l = ca.Function(f"{model.name}_exact_jac_p_looped", [X, u, p], [Xl, ca.jacobian(Xl, p)])
-        fc, jc, jlc = NativeFunction(f), NativeFunction(jac), NativeFunction(jac_l)
         truth = [reference_stride(model, *c).X_next for c in cases]
-        tight = dict(rtol=1e-10, atol=1e-10)
 
         def err(values):
             return max(np.max(np.abs(np.ravel(v) - t) / np.abs(t)) for v, t in zip(values, truth))
 
-        t_vm = per_call(lambda *c: f(*c), cases, 3)
-        t_c = per_call(lambda *c: fc(*c), cases, 20)
-        t_jvm = per_call(lambda *c: jac(*c), cases, 3)
-        t_jc = per_call(lambda *c: jc(*c), cases, 20)
-        t_jlc = per_call(lambda *c: jlc(*c), cases, 20)
         t_sp = per_call(lambda *c: reference_stride(model, *c, **tight), cases)
         t_fd = per_call(lambda *c: fd_jacobian(model, *c, **tight), cases[: max(5, len(cases) // 4)])
-        e_ours = err([np.asarray(fc(*c)[0]) for c in cases])
         e_sp = err([reference_stride(model, *c, **tight).X_next for c in cases])
-        # Jacobian accuracy: ours (AD) and scipy-1e-10 FD against FD of the 1e-12 reference
         sub = cases[:5]
         J_true = [fd_jacobian(model, *c, rel=1e-4) for c in sub]
-        e_jad = max(np.linalg.norm(np.asarray(jc(*c)[1]) - Jt) / np.linalg.norm(Jt) for c, Jt in zip(sub, J_true))
-        e_jfd = max(np.linalg.norm(fd_jacobian(model, *c, **tight) - Jt) / np.linalg.norm(Jt) for c, Jt in zip(sub, J_true))
-        rows.append((model.name, t_vm, t_c, t_sp, t_jvm, min(t_jc, t_jlc), t_fd, e_ours, e_sp, e_jad, e_jfd,
-                     t_jc, t_jlc))
+        e_jfd = max(np.linalg.norm(fd_jacobian(model, *c, **tight) - Jt) / np.linalg.norm(Jt)
+                    for c, Jt in zip(sub, J_true))
+        # our default, and the fewest steps at least as accurate as scipy at 1e-10
+        default = DEFAULT_STEPS
+        matched = next(s for s in range(3, default + 1)
+                       if err([np.asarray(model.exact_map(s)(*c)[0]) for c in cases]) <= e_sp)
+        for steps in sorted({default, matched}, reverse=True):
+            f = model.exact_map(steps)
+            fc = NativeFunction(f)
+            jacs = {lp: jacobian_function(model, steps, lp) for lp in (False, True)}
+            jcs = {lp: NativeFunction(j) for lp, j in jacs.items()}
+            t_vm = per_call(lambda *c: f(*c), cases, 3)
+            t_c = per_call(lambda *c: fc(*c), cases, 20)
+            t_jvm = per_call(lambda *c: jacs[False](*c), cases, 3)
+            t_jc = {lp: per_call(lambda *c, j=j: j(*c), cases, 20) for lp, j in jcs.items()}
+            e_ours = err([fc(*c)[0] for c in cases])
+            e_jad = max(np.linalg.norm(jcs[False](*c)[1] - Jt) / np.linalg.norm(Jt) for c, Jt in zip(sub, J_true))
+            rows.append(dict(model=model.name, steps=steps, t_vm=t_vm, t_c=t_c, t_sp=t_sp, t_jvm=t_jvm,
+                             t_jc=min(t_jc.values()), t_jc_u=t_jc[False], t_jc_l=t_jc[True], t_fd=t_fd,
+                             e_ours=e_ours, e_sp=e_sp, e_jad=e_jad, e_jfd=e_jfd))
 
     print(f"casadi {ca.__version__}; times per call in microseconds; errors relative to scipy DOP853 at 1e-12")
-    hdr = f"{'model':7} {'map VM':>8} {'map C':>8} {'scipy':>8} {'ratio C':>8} | {'jac VM':>8} {'jac C':>8} {'FD':>8} {'ratio C':>8}"
-    print(hdr)
+    print(f"{'model':7} {'steps':>5} {'map VM':>7} {'map C':>7} {'scipy':>7} {'ratio':>7} | {'jac VM':>7} "
+          f"{'jac C':>7} {'FD':>7} {'ratio':>7} | {'err ours':>9} {'err scipy':>9} {'jac err AD':>10} {'FD':>9}")
     for r in rows:
-        name, t_vm, t_c, t_sp, t_jvm, t_jc, t_fd = r[:7]
-        print(f"{name:7} {t_vm*1e6:8.0f} {t_c*1e6:8.1f} {t_sp*1e6:8.0f} {t_sp/t_c:7.1f}x | "
-              f"{t_jvm*1e6:8.0f} {t_jc*1e6:8.1f} {t_fd*1e6:8.0f} {t_fd/t_jc:7.1f}x")
-    print("jac C = the faster of the unrolled and the looped (mapaccum) construction:")
+        print(f"{r['model']:7} {r['steps']:5d} {r['t_vm']*1e6:7.0f} {r['t_c']*1e6:7.1f} {r['t_sp']*1e6:7.0f} "
+              f"{r['t_sp']/r['t_c']:6.1f}x | {r['t_jvm']*1e6:7.0f} {r['t_jc']*1e6:7.1f} {r['t_fd']*1e6:7.0f} "
+              f"{r['t_fd']/r['t_jc']:6.1f}x | {r['e_ours']:9.1e} {r['e_sp']:9.1e} {r['e_jad']:10.1e} {r['e_jfd']:9.1e}")
+    print("jac C is the faster of the unrolled and the looped (mapaccum) construction (same numbers):")
     for r in rows:
-        print(f"  {r[0]:7} unrolled {r[11]*1e6:7.1f}  looped {r[12]*1e6:7.1f}")
-    print(f"{'model':7} {'map err ours':>13} {'map err scipy1e-10':>19} {'jac err AD':>11} {'jac err FD1e-10':>16}")
-    for r in rows:
-        print(f"{r[0]:7} {r[7]:13.2e} {r[8]:19.2e} {r[9]:11.2e} {r[10]:16.2e}")
+        print(f"  {r['model']:7} {r['steps']} steps: unrolled {r['t_jc_u']*1e6:7.1f}  looped {r['t_jc_l']*1e6:7.1f}")
 
 
 if __name__ == "__main__":

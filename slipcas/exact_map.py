@@ -146,7 +146,21 @@ def _switch_point(t_switch, t0, t_end):
 
 def stance_nodes(model, steps: int, looped: bool = False) -> ca.Function:
     """Function ``(x0, t0, T, u, p) -> (nodes, times)``: the stance integrated over
-    ``[t0, t0+T]``, all node states (6 x M) and their times (1 x M)."""
+    ``[t0, t0+T]``, all node states (6 x M) and their times (1 x M).
+
+    For a model whose hip torque switches off (TD-SLIP), the unrolled form selects at
+    run time (a CasADi ``conditional``) between one part with the torque on throughout,
+    one with it off throughout, and the split at the switch, so that the common cases
+    cost one part, not two; all three lay out the same ``2*steps + 1`` nodes.
+    """
+    if looped or model.torque_end_time(ca.SX.sym("u", 3)) is None:
+        return _stance_nodes_plain(model, steps, looped)
+    parts = [_stance_nodes_single(model, steps, on) for on in (1, 0)]
+    return _switched(model, "stance_nodes", parts, _stance_nodes_plain(model, steps, False),
+                     ["nodes", "times"])
+
+
+def _stance_nodes_plain(model, steps: int, looped: bool) -> ca.Function:
     sym = ca.MX if looped else ca.SX
     x0 = sym.sym("x0", 6)
     t0 = sym.sym("t0")
@@ -156,9 +170,36 @@ def stance_nodes(model, steps: int, looped: bool = False) -> ca.Function:
     nodes = (segment_nodes_looped if looped else segment_nodes)(model, x0, t0, T, u, p, steps)
     times = segment_times(model, t0, T, u, steps)
     return ca.Function(
-        "stance_nodes", [x0, t0, T, u, p], [ca.hcat(nodes), ca.hcat(times)],
+        "stance_nodes_split" if model.torque_end_time(u) is not None else "stance_nodes",
+        [x0, t0, T, u, p], [ca.hcat(nodes), ca.hcat(times)],
         ["x0", "t0", "T", "u", "p"], ["nodes", "times"],
     )
+
+
+def _stance_nodes_single(model, steps: int, on: int) -> ca.Function:
+    """One part with the torque switch fixed, padded to the split layout."""
+    x0, t0, T = ca.SX.sym("x0", 6), ca.SX.sym("t0"), ca.SX.sym("T")
+    u, p = ca.SX.sym("u", 3), ca.SX.sym("p", 2)
+    nodes = integrate_fixed(lambda t, x: model.stance_rhs(t, x, u, p, on), x0, t0, T, steps)
+    times = [t0 + T * i / steps for i in range(steps + 1)]
+    nodes += [nodes[-1]] * steps
+    times += [times[-1]] * steps
+    return ca.Function(f"stance_nodes_{'on' if on else 'off'}", [x0, t0, T, u, p],
+                       [ca.hcat(nodes), ca.hcat(times)], ["x0", "t0", "T", "u", "p"], ["nodes", "times"])
+
+
+def _switched(model, name: str, cases: list, split: ca.Function, out_names: list) -> ca.Function:
+    """MX Function ``(x0, t0, T, u, p) -> outputs`` evaluating only one of
+    ``cases[0]`` (torque on over the whole interval), ``cases[1]`` (off) or ``split``."""
+    x0, t0, T = ca.MX.sym("x0", 6), ca.MX.sym("t0"), ca.MX.sym("T")
+    u, p = ca.MX.sym("u", 3), ca.MX.sym("p", 2)
+    t_switch = model.torque_end_time(u)
+    lo, hi = ca.fmin(t0, t0 + T), ca.fmax(t0, t0 + T)
+    index = ca.if_else(t_switch >= hi, 0, ca.if_else(t_switch <= lo, 1, 2))
+    sw = ca.Function.conditional(f"{name}_switch", cases, split)
+    out = sw(index, x0, t0, T, u, p)
+    out = out if isinstance(out, (list, tuple)) else [out]
+    return ca.Function(name, [x0, t0, T, u, p], list(out), ["x0", "t0", "T", "u", "p"], out_names)
 
 
 def segment_times(model, t0, T, u, steps: int) -> list:
@@ -220,6 +261,15 @@ def _refinement(model, name: str, event, steps: int, looped: bool = False) -> tu
     x_end = (segment_nodes_looped if looped else segment_nodes)(model, x0, t0, delta, u, p, steps)[-1]
     refine = ca.Function(f"{name}_refine", [x0, t0, delta, u, p], [x_end],
                          ["x0", "t0", "delta", "u", "p"], ["x_end"])
+    if not looped and model.torque_end_time(u) is not None:
+        cases = []
+        for on in (1, 0):
+            xe = integrate_fixed(lambda t, x: model.stance_rhs(t, x, u, p, on), x0, t0, delta, steps)[-1]
+            cases.append(ca.Function(f"{name}_refine_{'on' if on else 'off'}", [x0, t0, delta, u, p], [xe]))
+        refine = _switched(model, f"{name}_refine", cases, refine, ["x_end"])
+        x0, t0, delta = ca.MX.sym("x0", 6), ca.MX.sym("t0"), ca.MX.sym("delta")
+        u, p = ca.MX.sym("u", 3), ca.MX.sym("p", 2)
+        x_end = refine(x0, t0, delta, u, p)
     par = ca.vertcat(x0, t0, u, p)
     residual = ca.Function(f"{name}_residual", [delta, par], [event(x_end, u, p)], ["delta", "par"], ["r"])
     rf = ca.rootfinder(

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import casadi as ca
 import numpy as np
 import pytest
 from slipcas.control import Deadbeat, DeadbeatLimits, InfeasibleGoal
@@ -219,7 +220,10 @@ def test_function_status_flags_failure(model, tmp_path):
     assert int(f(X, X * [10.0, 1.0], p)[1]) != 0
     assert int(f([math.nan, X[1]], X, p)[1]) == DeadbeatStatus.INVALID_INPUT
     assert int(f(X, X, [-1.0, 1.0])[1]) == DeadbeatStatus.INVALID_INPUT
-    f.generate("deadbeat_gen.c", {"with_header": True})  # code-generatable (no Ipopt)
+    gen = ca.CodeGenerator("deadbeat_gen.c", {"with_header": True})  # code-generatable (no Ipopt)
+    gen.add(f)
+    gen.generate(str(tmp_path) + "/")
+    assert (tmp_path / "deadbeat_gen.c").stat().st_size > 0
 
 
 def test_compiled_path_matches_goal():

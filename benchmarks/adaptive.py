@@ -27,10 +27,16 @@ from slipcas.control.adaptive import CONFIGURATIONS
 from slipcas.control.plants import plant_from_model
 
 import slipcas
+from slipcas.reference import central_differences
 from slipcas.sampling import valid_strides
 
 SETUP = {"slip": (np.array([1200.0, 8.0]), np.array([1.5, 2.0])),
          "tdslip": (np.array([4800.0, 9.0]), np.array([0.30, 1.5]))}
+
+
+def _fd(f, X, u, p, rel):
+    """Central differences of a map Function wrt p (the thesis' procedure)."""
+    return central_differences(lambda q: f(X, u, q)[0], p, rel)
 
 
 class Timed:
@@ -67,17 +73,6 @@ def time_strides(model, config, strides, compiled):
                 update=obs.total / n, backend=ctl.backend, sse_k=err[0], sse_d=err[1])
 
 
-def fd_jacobian(f, X, u, p, rel):
-    J = np.zeros((2, 2))
-    for j in range(2):
-        h = rel * p[j]
-        pp, pm = p.copy(), p.copy()
-        pp[j] += h
-        pm[j] -= h
-        J[:, j] = (np.asarray(f(X, u, pp)[0]).ravel() - np.asarray(f(X, u, pm)[0]).ravel()) / (2 * h)
-    return J
-
-
 def jacobian_rows(model, cases, compiled):
     rows = []
     for kind in ("approx", "exact"):
@@ -103,14 +98,14 @@ def jacobian_rows(model, cases, compiled):
         for _ in range(reps):
             for X, u, p in cases:
                 fmap(X, u, p)
-                fd_jacobian(fmap, X, u, p, 1e-6)
+                _fd(fmap, X, u, p, 1e-6)
         t_fd = (time.perf_counter() - t0) / (reps * len(cases))
         e_ad, e_fd = [], []
         for X, u, p in cases:
-            J1, J2 = fd_jacobian(fmap, X, u, p, 1e-3), fd_jacobian(fmap, X, u, p, 5e-4)
+            J1, J2 = _fd(fmap, X, u, p, 1e-3), _fd(fmap, X, u, p, 5e-4)
             J_ref = (4 * J2 - J1) / 3  # Richardson: O(h^4)
             J_ad = ctl.predict(X, u, p)[1]
-            J_fd = fd_jacobian(fmap, X, u, p, 1e-6)
+            J_fd = _fd(fmap, X, u, p, 1e-6)
             e_ad.append(np.linalg.norm(J_ad - J_ref) / np.linalg.norm(J_ref))
             e_fd.append(np.linalg.norm(J_fd - J_ref) / np.linalg.norm(J_ref))
         rows.append((model.name, kind, ctl.backend, t_ad, t_fd, max(e_ad), max(e_fd)))

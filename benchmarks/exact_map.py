@@ -23,7 +23,7 @@ import numpy as np
 import slipcas
 from slipcas.compiled import NativeFunction
 from slipcas.exact_map import DEFAULT_STEPS
-from slipcas.reference import reference_stride
+from slipcas.reference import reference_jacobian, reference_stride
 from slipcas.sampling import valid_strides
 
 
@@ -33,17 +33,6 @@ def per_call(fn, cases, repeat=1):
         for c in cases:
             fn(*c)
     return (time.perf_counter() - t0) / (repeat * len(cases))
-
-
-def fd_jacobian(model, X, u, p, rel=1e-5, **kw):
-    J = np.zeros((2, 2))
-    for j in range(2):
-        h = rel * p[j]
-        pp, pm = p.copy(), p.copy()
-        pp[j] += h
-        pm[j] -= h
-        J[:, j] = (reference_stride(model, X, u, pp, **kw).X_next - reference_stride(model, X, u, pm, **kw).X_next) / (2 * h)
-    return J
 
 
 def jacobian_function(model, steps, looped):
@@ -68,11 +57,11 @@ def main() -> None:
             return max(np.max(np.abs(np.ravel(v) - t) / np.abs(t)) for v, t in zip(values, truth))
 
         t_sp = per_call(lambda *c: reference_stride(model, *c, **tight), cases)
-        t_fd = per_call(lambda *c: fd_jacobian(model, *c, **tight), cases[: max(5, len(cases) // 4)])
+        t_fd = per_call(lambda *c: reference_jacobian(model, *c, **tight), cases[: max(5, len(cases) // 4)])
         e_sp = err([reference_stride(model, *c, **tight).X_next for c in cases])
         sub = cases[:5]
-        J_true = [fd_jacobian(model, *c, rel=1e-4) for c in sub]
-        e_jfd = max(np.linalg.norm(fd_jacobian(model, *c, **tight) - Jt) / np.linalg.norm(Jt)
+        J_true = [reference_jacobian(model, *c, rel=1e-4) for c in sub]
+        e_jfd = max(np.linalg.norm(reference_jacobian(model, *c, **tight) - Jt) / np.linalg.norm(Jt)
                     for c, Jt in zip(sub, J_true))
         # our default, and the fewest steps at least as accurate as scipy at 1e-10
         default = DEFAULT_STEPS

@@ -174,3 +174,23 @@ def reference_stride(
         nfev=nfev,
         stance=stance,
     )
+
+
+def central_differences(fn, p, rel: float = 1e-5) -> np.ndarray:
+    """Jacobian of ``fn(p) -> X_next`` (2,) with respect to ``p`` (2,) by central
+    differences with relative steps ``rel * p[j]`` (the thesis' numerical
+    differentiation, section 3.1)."""
+    p = np.asarray(p, dtype=float)
+    J = np.zeros((2, p.size))
+    for j in range(p.size):
+        h = rel * p[j]
+        pp, pm = p.copy(), p.copy()
+        pp[j] += h
+        pm[j] -= h
+        J[:, j] = (np.ravel(np.asarray(fn(pp))) - np.ravel(np.asarray(fn(pm)))) / (2 * h)
+    return J
+
+
+def reference_jacobian(model, X, u, p, rel: float = 1e-5, **kw) -> np.ndarray:
+    """``dX_next/dp`` of :func:`reference_stride` by central differences (4 strides)."""
+    return central_differences(lambda q: reference_stride(model, X, u, q, **kw).X_next, p, rel)

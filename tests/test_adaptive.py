@@ -9,24 +9,12 @@ from slipcas.control import AdaptiveController
 from slipcas.control.adaptive import CONFIGURATIONS, DAMPED, DISABLED, UPDATED
 
 import slipcas
-from slipcas.reference import reference_stride
+from slipcas.reference import reference_jacobian, reference_stride
 
 # one valid SLIP stride (checked against the exact map in test_prediction_matches_reference)
 X = np.array([1.5, 2.0])
 U = np.array([-0.06, 0.93, 1.0])
 P_TRUE = np.array([1200.0, 8.0])
-
-
-def fd_jacobian_reference(model, X, u, p, rel=1e-5):
-    """Central differences of the scipy Cartesian stride (no CasADi)."""
-    J = np.zeros((2, 2))
-    for j in range(2):
-        h = rel * p[j]
-        pp, pm = p.copy(), p.copy()
-        pp[j] += h
-        pm[j] -= h
-        J[:, j] = (reference_stride(model, X, u, pp).X_next - reference_stride(model, X, u, pm).X_next) / (2 * h)
-    return J
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +28,7 @@ def test_prediction_and_jacobian_match_reference(slip, esm):
     assert ok
     ref = reference_stride(slip, X, U, p).X_next
     np.testing.assert_allclose(Xp, ref, rtol=1e-8)
-    np.testing.assert_allclose(J, fd_jacobian_reference(slip, X, U, p), rtol=2e-5, atol=1e-9)
+    np.testing.assert_allclose(J, reference_jacobian(slip, X, U, p), rtol=2e-5, atol=1e-9)
 
 
 def test_one_update_is_eq_3_8(slip):
@@ -50,7 +38,7 @@ def test_one_update_is_eq_3_8(slip):
     info = ctl.observe(X, U, X_next)
     assert info.status == UPDATED
     e = X_next - reference_stride(slip, X, U, p0).X_next
-    expected = p0 + 0.5 * np.linalg.solve(fd_jacobian_reference(slip, X, U, p0), e)
+    expected = p0 + 0.5 * np.linalg.solve(reference_jacobian(slip, X, U, p0), e)
     np.testing.assert_allclose(ctl.p, expected, rtol=1e-5)
     np.testing.assert_allclose(info.error, e, atol=1e-8)
     np.testing.assert_allclose(info.p_after - info.p_before, info.step)

@@ -5,7 +5,8 @@ Exit codes: 0 written, 2 bad input (message on stderr).
 from __future__ import annotations
 
 import argparse
-import sys
+
+from slipcas.cli._common import add_model_arguments, fail, model_from_args
 
 DESCRIPTION = """\
 Write plain C99 (no dynamic memory, only libm) for one hopper model into OUT:
@@ -41,38 +42,26 @@ def register(subparsers) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
     p.add_argument("--functions", default=None, metavar="F1,F2,...",
                    help="comma-separated subset of the functions above (default all)")
-    p.add_argument("--mass", type=float, default=None, help="body mass [kg] (default: model default)")
-    p.add_argument("--rho0", type=float, default=None, help="leg rest length [m] (default: model default)")
-    p.add_argument("--g", type=float, default=9.81, help="gravity [m/s^2] (default 9.81)")
+    add_model_arguments(p)
     p.add_argument("--gain", type=float, default=0.5, help="adaptation gain K_e of (3.8), in (0, 1] (default 0.5)")
     p.add_argument("--hop-liftoff", choices=("stopper", "force"), default="stopper",
                    help="liftoff event of the vertical-hop model (default stopper)")
     p.set_defaults(func=run)
 
 
-def _fail(msg: str) -> int:
-    print(f"slipcas codegen: error: {msg}", file=sys.stderr)
-    return 2
 
 
 def run(args) -> int:
-    from slipcas import Slip, TdSlip
     from slipcas.codegen import generate
 
-    cls = Slip if args.model == "slip" else TdSlip
-    kw = {"g": args.g}
-    if args.mass is not None:
-        kw["m"] = args.mass
-    if args.rho0 is not None:
-        kw["rho0"] = args.rho0
     functions = None
     if args.functions is not None:
         functions = [f.strip() for f in args.functions.split(",") if f.strip()]
     try:
-        model = cls(**kw)
+        model = model_from_args(args)
         out = generate(model, args.out, functions=functions, gain=args.gain, hop_liftoff=args.hop_liftoff)
     except (ValueError, OSError) as e:
-        return _fail(str(e))
+        return fail("codegen", str(e))
     keys = ", ".join(e.key for e in out.exports)
     size = sum(f.stat().st_size for f in out.files)
     print(f"wrote {len(out.files)} files ({size / 1024:.0f} KiB) to {out.out_dir}: {keys}")

@@ -12,6 +12,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from slipcas.cli._common import check_output, fail
+
 DESCRIPTION = """\
 Identify the leg spring k [N/m], leg damping d [N s/m] and body mass m [kg] of a
 hopping robot from vertical-hop logs (thesis section 4.2), as one Ipopt NLP over all
@@ -66,20 +68,6 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _fail(msg: str) -> int:
-    print(f"slipcas identify: error: {msg}", file=sys.stderr)
-    return 2
-
-
-def _check_output(path: str | None, what: str) -> str | None:
-    if path is None:
-        return None
-    parent = Path(path).resolve().parent
-    if not parent.is_dir():
-        return f"{what} {path}: directory {parent} does not exist"
-    if not os.access(parent, os.W_OK):
-        return f"{what} {path}: directory {parent} is not writable"
-    return None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -93,38 +81,38 @@ def run(args: argparse.Namespace) -> int:
         if args.m_leg is None:
             args.m_leg = EXAMPLE_M_LEG
     if not logs:
-        return _fail("no logs: give LOG.csv files or --example")
+        return fail("identify", "no logs: give LOG.csv files or --example")
     if args.rho0 is None:
-        return _fail("--rho0 [m] is required (leg rest length)")
+        return fail("identify", "--rho0 [m] is required (leg rest length)")
     if args.m_leg is None:
-        return _fail("--m-leg [kg] is required (0 if the leg mass is negligible)")
+        return fail("identify", "--m-leg [kg] is required (0 if the leg mass is negligible)")
     for name, v, pos in (("--rho0", args.rho0, True), ("--m-leg", args.m_leg, False),
                          ("--g", args.g, True), ("--cutoff", args.cutoff, True),
                          ("--min-hop", args.min_hop, False)):
         if not math.isfinite(v) or v < 0 or (pos and v == 0):
-            return _fail(f"{name} must be {'positive' if pos else 'non-negative'}, got {v}")
+            return fail("identify", f"{name} must be {'positive' if pos else 'non-negative'}, got {v}")
     if args.mass is not None and not (math.isfinite(args.mass) and args.mass > 0):
-        return _fail(f"--mass must be positive, got {args.mass}")
+        return fail("identify", f"--mass must be positive, got {args.mass}")
     for path, what in ((args.plot, "--plot"), (args.json, "--json")):
-        msg = _check_output(path, what)
+        msg = check_output(path, what)
         if msg:
-            return _fail(msg)
+            return fail("identify", msg)
 
     try:
         res = identify(logs, rho0=args.rho0, m_leg=args.m_leg, use_bottom=not args.no_bottom,
                        fit=args.fit, m=args.mass, g=args.g, liftoff=args.liftoff,
                        cutoff=args.cutoff, min_hop=args.min_hop)
     except HopLogError as exc:
-        return _fail(str(exc))
+        return fail("identify", str(exc))
     except ValueError as exc:
-        return _fail(str(exc))
+        return fail("identify", str(exc))
     print(res.summary())
     if not res.solver["success"]:
         print(f"slipcas identify: the NLP did not converge ({res.solver['status']}); "
               f"nothing written", file=sys.stderr)
         return 1
     if args.stride < 0 or args.stride >= res.n_strides:
-        return _fail(f"--stride {args.stride} out of range (0..{res.n_strides - 1})")
+        return fail("identify", f"--stride {args.stride} out of range (0..{res.n_strides - 1})")
     return _write_outputs(res, args.plot, args.json, args.stride)
 
 
@@ -149,7 +137,7 @@ def _write_outputs(res, plot: str | None, json_path: str | None, stride: int) ->
             print(f"wrote {final}")
         staged = []
     except OSError as exc:
-        return _fail(f"cannot write output: {exc}")
+        return fail("identify", f"cannot write output: {exc}")
     finally:
         for tmp, _ in staged:
             if os.path.exists(tmp):

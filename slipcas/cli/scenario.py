@@ -7,9 +7,8 @@ Exit codes: 0 done, 1 a run ended early (fall; outputs still written), 2 bad inp
 from __future__ import annotations
 
 import argparse
-import os
-import sys
-from pathlib import Path
+
+from slipcas.cli._common import check_output, fail
 
 DESCRIPTION = """\
 Run one of the thesis' example simulations of once-per-step adaptive control (eq. 3.8)
@@ -43,21 +42,6 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _fail(msg: str) -> int:
-    print(f"slipcas scenario: error: {msg}", file=sys.stderr)
-    return 2
-
-
-def check_output(path: str | None, what: str) -> str | None:
-    """An error message if ``path`` cannot be written, else None."""
-    if path is None:
-        return None
-    parent = Path(path).resolve().parent
-    if not parent.is_dir():
-        return f"{what} {path}: directory {parent} does not exist"
-    if not os.access(parent, os.W_OK):
-        return f"{what} {path}: directory {parent} is not writable"
-    return None
 
 
 def list_text() -> str:
@@ -91,16 +75,16 @@ def run(args: argparse.Namespace) -> int:
         print(list_text())
         return 0
     if not args.name:
-        return _fail("give a scenario NAME or --list")
+        return fail("scenario", "give a scenario NAME or --list")
     if args.name not in SCENARIOS:
-        return _fail(f"unknown scenario {args.name!r}; known: {', '.join(SCENARIOS)}")
+        return fail("scenario", f"unknown scenario {args.name!r}; known: {', '.join(SCENARIOS)}")
     if args.strides is not None and args.strides < 1:
-        return _fail(f"--strides must be at least 1, got {args.strides}")
+        return fail("scenario", f"--strides must be at least 1, got {args.strides}")
     out = None if args.no_figure else (args.out or f"{args.name}.png")
     for path, what in ((out, "--out"), (args.csv, "--csv")):
         msg = check_output(path, what)
         if msg:
-            return _fail(msg)
+            return fail("scenario", msg)
     res = run_and_write(args.name, out, args.csv, plant=args.plant, strides=args.strides,
                         figure=not args.no_figure)
     print(summary_table(res))

@@ -5,7 +5,8 @@ Exit codes: 0 done, 2 bad input (message on stderr).
 from __future__ import annotations
 
 import argparse
-import sys
+
+from slipcas.cli._common import fail
 
 DESCRIPTION = """\
 Run the systematic adaptive-control study: every configuration (nonadaptive, aas,
@@ -54,29 +55,26 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _fail(msg: str) -> int:
-    print(f"slipcas study: error: {msg}", file=sys.stderr)
-    return 2
 
 
 def run(args) -> int:
     from slipcas.control.study import run_study
 
     if args.jobs is not None and args.jobs < 1:
-        return _fail(f"--jobs must be at least 1, got {args.jobs}")
+        return fail("study", f"--jobs must be at least 1, got {args.jobs}")
     if args.max_strides < 1:
-        return _fail(f"--max-strides must be at least 1, got {args.max_strides}")
+        return fail("study", f"--max-strides must be at least 1, got {args.max_strides}")
     if args.chunk_size is not None and args.chunk_size < 1:
-        return _fail(f"--chunk-size must be at least 1, got {args.chunk_size}")
+        return fail("study", f"--chunk-size must be at least 1, got {args.chunk_size}")
     if args.sample is not None and args.sample < 1:
-        return _fail(f"--sample must be at least 1, got {args.sample}")
+        return fail("study", f"--sample must be at least 1, got {args.sample}")
     try:
         res = run_study(args.model, args.size, configs=args.configs, out=args.out, jobs=args.jobs,
                         chunk_size=args.chunk_size, max_strides=args.max_strides,
                         compiled=False if args.no_compile else "auto", sample=args.sample, seed=args.seed,
                         progress=not args.quiet, figures=not args.no_figures)
     except ValueError as exc:
-        return _fail(str(exc))
+        return fail("study", str(exc))
     print(res.text)
     print(f"\n{res.runs_done} runs in {res.wall_time:.1f} s; outputs in {res.out}")
     return 0

@@ -5,8 +5,9 @@ Exit codes: 0 written, 2 bad input (message on stderr, nothing written).
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
+
+from slipcas.cli._common import add_model_arguments, check_output, fail, model_from_args
 
 DESCRIPTION = """\
 Build a deadbeat control table: for every cell of a 4-D grid of the current apex
@@ -44,9 +45,7 @@ def register(subparsers) -> None:
                             f"{'height' if flag.startswith('--z') else 'speed'} [{unit}]")
     p.add_argument("--k", type=float, default=None, help="leg spring [N/m] (default: middle of the range)")
     p.add_argument("--d", type=float, default=None, help="leg damping [N s/m] (default: middle of the range)")
-    p.add_argument("--mass", type=float, default=None, help="body mass [kg] (default: model default)")
-    p.add_argument("--rho0", type=float, default=None, help="leg rest length [m] (default: model default)")
-    p.add_argument("--g", type=float, default=9.81, help="gravity [m/s^2] (default 9.81)")
+    add_model_arguments(p)
     p.add_argument("--theta-min", type=float, default=None, help="min touchdown angle [rad] (default -pi/3)")
     p.add_argument("--theta-max", type=float, default=None, help="max touchdown angle [rad] (default pi/6)")
     p.add_argument("--rho-min", type=float, default=None, help="min leg length [m] (default 0.6 rho0)")
@@ -63,27 +62,18 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _fail(msg: str) -> int:
-    print(f"slipcas table: error: {msg}", file=sys.stderr)
-    return 2
 
 
 def run(args) -> int:
-    from slipcas import Slip, TdSlip
     from slipcas.control import DeadbeatLimits, build_table
 
-    cls = Slip if args.model == "slip" else TdSlip
-    kw = {"g": args.g}
-    if args.mass is not None:
-        kw["m"] = args.mass
-    if args.rho0 is not None:
-        kw["rho0"] = args.rho0
     out = Path(args.out)
-    for path in [out] + ([Path(args.plot)] if args.plot else []):
-        if not path.resolve().parent.is_dir():
-            return _fail(f"{path}: directory {path.resolve().parent} does not exist")
+    for path, what in [(out, "--out")] + ([(Path(args.plot), "--plot")] if args.plot else []):
+        msg = check_output(str(path), what)
+        if msg:
+            return fail("table", msg)
     try:
-        model = cls(**kw)
+        model = model_from_args(args)
         r = model.ranges
         k = args.k if args.k is not None else sum(r["k"]) / 2
         d = args.d if args.d is not None else sum(r["d"]) / 2
@@ -97,7 +87,7 @@ def run(args) -> int:
         table = build_table(model, *grids, p=(k, d), map=args.map, limits=limits,
                             fallback=not args.no_fallback, progress=not args.quiet)
     except ValueError as e:
-        return _fail(str(e))
+        return fail("table", str(e))
     csv_path, npz_path = table.save(out)
     info = table.info
     print(f"{info['cells']} cells in {table.build_seconds:.2f} s ({info['rate_cells_per_s']:.0f} cells/s): "

@@ -30,17 +30,7 @@ from slipcas.control import Deadbeat, InfeasibleGoal, build_table
 
 from slipcas import Slip, TdSlip
 from slipcas.reference import reference_stride
-
-
-def draws(model, n, seed=0, rel=0.05):
-    rng = np.random.default_rng(seed)
-    r = model.ranges
-    out = []
-    for _ in range(n):
-        X = np.array([rng.uniform(*r["z"]), rng.uniform(*r["ydot"])])
-        p = np.array([rng.uniform(*r["k"]), rng.uniform(*r["d"])])
-        out.append((X, X * (1 + rng.uniform(-rel, rel, 2)), p))
-    return out
+from slipcas.sampling import random_goal_cases
 
 
 def rel(a, b):
@@ -113,7 +103,7 @@ class ThesisDeadbeat:
 def bench_model(model, n, compiled=True):
     print(f"\n=== {model.name}: {n} draws, goals within +-5 % of the apex (Table "
           f"{'3.1' if model.name == 'slip' else '3.3'} ranges) ===")
-    D = draws(model, n, seed=11)
+    D = random_goal_cases(model, n, seed=11)
     res = {}
     for kind in ("approx", "exact"):
         db = Deadbeat(model, map=kind)

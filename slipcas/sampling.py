@@ -39,3 +39,16 @@ def valid_strides(model, n: int, seed: int = 0, accept=None):
         if ok:
             out.append((X, u, p))
     return out
+
+
+def random_goal_cases(model, n: int, seed: int = 0, rel: float = 0.05):
+    """``n`` random ``(X, X_goal, p)`` over ``model.ranges`` (Table 3.1 / 3.3) with the
+    goal within ``+-rel`` (relative) of the current apex, for deadbeat studies."""
+    rng = np.random.default_rng(seed)
+    r = model.ranges
+    out = []
+    for _ in range(n):
+        X = np.array([rng.uniform(*r["z"]), rng.uniform(*r["ydot"])])
+        p = np.array([rng.uniform(*r["k"]), rng.uniform(*r["d"])])
+        out.append((X, X * (1 + rng.uniform(-rel, rel, 2)), p))
+    return out

@@ -13,23 +13,12 @@ from slipcas.control.deadbeat import DeadbeatStatus
 
 from slipcas import Slip, TdSlip
 from slipcas.reference import reference_stride
+from slipcas.sampling import random_goal_cases
 
 
 @pytest.fixture(scope="module", params=["slip", "tdslip"])
 def model(request):
     return Slip() if request.param == "slip" else TdSlip()
-
-
-def draws(model, n, seed=0, rel=0.05):
-    """Random (X, X_goal, p) over Table 3.1 / 3.3 with goals within +-rel of the apex."""
-    rng = np.random.default_rng(seed)
-    r = model.ranges
-    out = []
-    for _ in range(n):
-        X = np.array([rng.uniform(*r["z"]), rng.uniform(*r["ydot"])])
-        p = np.array([rng.uniform(*r["k"]), rng.uniform(*r["d"])])
-        out.append((X, X * (1 + rng.uniform(-rel, rel, 2)), p))
-    return out
 
 
 def rel_err(a, b):
@@ -47,7 +36,7 @@ def check_control_form(model, u):
 def run_approx(model, n, seed):
     db = Deadbeat(model, map="approx")
     fails = []
-    for X, Xg, p in draws(model, n, seed):
+    for X, Xg, p in random_goal_cases(model, n, seed):
         try:
             res = db.solve(X, Xg, p)
         except InfeasibleGoal as e:
@@ -65,7 +54,7 @@ def run_approx(model, n, seed):
 def run_exact(model, n, seed):
     db = Deadbeat(model, map="exact")
     fails = []
-    for X, Xg, p in draws(model, n, seed):
+    for X, Xg, p in random_goal_cases(model, n, seed):
         try:
             res = db.solve(X, Xg, p)
         except InfeasibleGoal as e:

@@ -22,11 +22,11 @@ import time
 
 import casadi as ca
 import numpy as np
+
+import slipcas
 from slipcas.control import AdaptiveController
 from slipcas.control.adaptive import CONFIGURATIONS
 from slipcas.control.plants import plant_from_model
-
-import slipcas
 from slipcas.reference import central_differences
 from slipcas.sampling import valid_strides
 

@@ -26,9 +26,9 @@ import time
 
 import numpy as np
 from scipy.optimize import minimize_scalar
-from slipcas.control import Deadbeat, InfeasibleGoal, build_table
 
 from slipcas import Slip, TdSlip
+from slipcas.control import Deadbeat, InfeasibleGoal, build_table
 from slipcas.reference import reference_stride
 from slipcas.sampling import random_goal_cases
 

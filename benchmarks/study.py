@@ -26,13 +26,12 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="workers of the parallel run")
     args = ap.parse_args()
 
+    import slipcas
     from slipcas.control.adaptive import AdaptiveController
     from slipcas.control.plants import plant_from_model
     from slipcas.control.simulate import simulate
     from slipcas.control.study import grid_axes, grid_params, run_study
     from slipcas.control.study_engine import ChunkTask, is_steady, pieces, run_chunk
-
-    import slipcas
 
     model = slipcas.Slip() if args.model == "slip" else slipcas.TdSlip()
     pieces(args.model, args.config, 64, True)  # compile before timing

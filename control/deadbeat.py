@@ -28,6 +28,7 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
+
 from slipcas.control.energy import (
     apex_energy,
     neutral_angle_guess,
@@ -36,7 +37,6 @@ from slipcas.control.energy import (
     tdslip_torque_seed,
 )
 from slipcas.control.limits import DeadbeatLimits
-
 from slipcas.model import as_vector
 
 __all__ = ["Deadbeat", "DeadbeatLimits", "DeadbeatResult", "DeadbeatStatus", "InfeasibleGoal"]

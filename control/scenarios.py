@@ -23,12 +23,12 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
+
+import slipcas
 from slipcas.control.adaptive import CONFIG_LABELS, AdaptiveController
 from slipcas.control.goals import sinusoid_goal, step_goal
 from slipcas.control.plants import plant_from_model
 from slipcas.control.simulate import simulate
-
-import slipcas
 
 __all__ = ["Scenario", "ScenarioResult", "SCENARIOS", "run_scenario", "summary_table",
            "PLANT_STEPS", "RECOVERY_TOL"]

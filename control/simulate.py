@@ -21,9 +21,9 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
 import numpy as np
+
 from slipcas.control.goals import GoalSchedule, as_goal_schedule
 from slipcas.control.plants import ModelPlant, plant_from_model
-
 from slipcas.errors import StepError
 
 __all__ = ["SimulationResult", "simulate", "plant_from_model", "ModelPlant"]

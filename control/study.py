@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
+
 from slipcas.control.study_engine import ESTIMATE_TOL, PLANT_STEPS, STEADY_TOL, ChunkTask, run_chunk
 
 __all__ = ["SIZES", "CONFIG_NAMES", "COLUMNS", "grid_axes", "grid_params", "run_study", "StudyResult"]
@@ -288,7 +289,6 @@ def run_study(
 
     from slipcas.control.study_engine import make_model
     from slipcas.control.study_report import summarize, write_outputs
-
     from slipcas.progress import Progress
 
     if model not in ("slip", "tdslip"):

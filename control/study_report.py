@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
+
 from slipcas.control.study_engine import CONVERGED
 
 __all__ = ["THESIS", "summarize", "format_table", "plot_study", "write_outputs"]

@@ -23,8 +23,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from slipcas.control.deadbeat import Deadbeat, DeadbeatLimits, DeadbeatStatus, InfeasibleGoal
 
+from slipcas.control.deadbeat import Deadbeat, DeadbeatLimits, DeadbeatStatus, InfeasibleGoal
 from slipcas.model import as_vector
 from slipcas.progress import Progress
 

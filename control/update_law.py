@@ -29,6 +29,7 @@ from typing import Any, Sequence
 
 import casadi as ca
 import numpy as np
+
 from slipcas.control.adaptive import (
     DAMPED,
     DEFAULT_MAP_OPTIONS,

@@ -14,9 +14,9 @@ from __future__ import annotations
 import sys
 
 import numpy as np
-from slipcas.control import AdaptiveController, simulate
 
 import slipcas
+from slipcas.control import AdaptiveController, simulate
 from slipcas.reference import reference_stride
 
 

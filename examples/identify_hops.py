@@ -15,8 +15,7 @@ import sys
 
 import numpy as np
 
-from slipcas.identification import (EXAMPLE_M_LEG, EXAMPLE_RHO0, EXAMPLE_TRUTH, example_logs,
-                                    identify)
+from slipcas.identification import EXAMPLE_M_LEG, EXAMPLE_RHO0, EXAMPLE_TRUTH, example_logs, identify
 
 
 def main(out: str = "identify_hops.png") -> int:

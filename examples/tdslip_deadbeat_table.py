@@ -11,9 +11,9 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-from slipcas.control import DeadbeatTable, build_table
 
 from slipcas import TdSlip
+from slipcas.control import DeadbeatTable, build_table
 from slipcas.reference import reference_stride
 
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from slipcas.control import AdaptiveController
-from slipcas.control.adaptive import CONFIGURATIONS, DAMPED, DISABLED, UPDATED
 
 import slipcas
+from slipcas.control import AdaptiveController
+from slipcas.control.adaptive import CONFIGURATIONS, DAMPED, DISABLED, UPDATED
 from slipcas.reference import reference_jacobian, reference_stride
 
 # one valid SLIP stride (checked against the exact map in test_prediction_matches_reference)

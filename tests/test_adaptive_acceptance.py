@@ -6,10 +6,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from slipcas.control import AdaptiveController, simulate
-from slipcas.control.plants import plant_from_model
 
 import slipcas
+from slipcas.control import AdaptiveController, simulate
+from slipcas.control.plants import plant_from_model
 
 CASES = {
     "slip": (slipcas.Slip, np.array([1200.0, 8.0]), np.array([1.5, 2.0])),

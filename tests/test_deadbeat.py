@@ -8,10 +8,10 @@ import math
 import casadi as ca
 import numpy as np
 import pytest
-from slipcas.control import Deadbeat, DeadbeatLimits, InfeasibleGoal
-from slipcas.control.deadbeat import DeadbeatStatus
 
 from slipcas import Slip, TdSlip
+from slipcas.control import Deadbeat, DeadbeatLimits, InfeasibleGoal
+from slipcas.control.deadbeat import DeadbeatStatus
 from slipcas.reference import reference_stride
 from slipcas.sampling import random_goal_cases
 

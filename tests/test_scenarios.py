@@ -9,9 +9,9 @@ import re
 
 import numpy as np
 import pytest
-from slipcas.control.scenarios import SCENARIOS
 
 from slipcas.cli import main
+from slipcas.control.scenarios import SCENARIOS
 
 #: breakage scenarios: the adaptive run recovers within this many strides of the breakage
 #: (error below RECOVERY_TOL = 0.1 %: SSE_a for AAS, SSE_k and SSE_d for ESM)

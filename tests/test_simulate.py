@@ -7,10 +7,10 @@ import io
 
 import numpy as np
 import pytest
+
 from slipcas.control import AdaptiveController, SimulationResult, simulate
 from slipcas.control.goals import sinusoid_goal, step_goal
 from slipcas.control.plants import plant_from_model
-
 from slipcas.errors import NoLiftoff
 
 

@@ -11,13 +11,13 @@ import time
 
 import numpy as np
 import pytest
+
+import slipcas
 from slipcas.control.adaptive import AdaptiveController
 from slipcas.control.plants import plant_from_model
 from slipcas.control.simulate import simulate
 from slipcas.control.study import COLUMNS, read_runs, run_study
 from slipcas.control.study_engine import ChunkTask, is_steady, run_chunk
-
-import slipcas
 
 TINY = (2, 2, 2, 1, 2, 2)  # 32 runs per configuration
 

@@ -6,10 +6,10 @@ import csv
 
 import numpy as np
 import pytest
-from slipcas.control import DeadbeatLimits, DeadbeatTable, InfeasibleGoal, build_table
 
 from slipcas import Slip, TdSlip
 from slipcas.cli import main
+from slipcas.control import DeadbeatLimits, DeadbeatTable, InfeasibleGoal, build_table
 from slipcas.reference import reference_stride
 
 BOXES = {

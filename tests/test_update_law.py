@@ -7,10 +7,10 @@ import math
 
 import numpy as np
 import pytest
-from slipcas.control.adaptive import AdaptiveController
-from slipcas.control.update_law import STATUS_TEXT, UpdateStatus, default_bounds, update_function
 
 import slipcas
+from slipcas.control.adaptive import AdaptiveController
+from slipcas.control.update_law import STATUS_TEXT, UpdateStatus, default_bounds, update_function
 
 
 def _strides(model, rng, n):

@@ -215,6 +215,55 @@ class SimulationResult:
                     fh.write(text)
         return text
 
+    @classmethod
+    def from_csv(cls, path) -> "SimulationResult":
+        """Read back a result written by :meth:`to_csv` (one run per file).
+
+        Every per-stride array is restored (floats round-trip exactly: they are
+        written with ``repr``). Not stored in the CSV: ``message``, ``failed_u``,
+        ``extra``; ``adapt_from`` is taken as the first adapted stride.
+
+        Raises
+        ------
+        ValueError
+            Naming the file if it holds no stride or a column is missing.
+        """
+        with open(path, newline="") as fh:
+            rows = list(csv.DictReader(fh))
+        if not rows:
+            raise ValueError(f"{path}: no stride rows")
+        cols = list(rows[0])
+        try:
+            i0, i1 = cols.index("ydot_goal") + 1, cols.index("k_hat")
+        except ValueError as exc:
+            raise ValueError(f"{path}: not a SimulationResult CSV ({exc})") from None
+        names = tuple(cols[i0:i1])
+        if len(names) != 3:
+            raise ValueError(f"{path}: expected 3 control columns, found {names}")
+
+        def col(*keys):
+            try:
+                return np.array([[float(r[k]) for k in keys] for r in rows])
+            except KeyError as exc:
+                raise ValueError(f"{path}: missing column {exc}") from None
+
+        X = np.vstack([col("z", "ydot"), col("z_next", "ydot_next")[-1:]])
+        p_hat = np.vstack([col("k_hat", "d_hat"), col("k_hat_next", "d_hat_next")[-1:]])
+        t_stride = col("t_stride")[:, 0]
+        t = col("t")[:, 0]
+        t = np.append(t, t[-1] + (t_stride[-1] if math.isfinite(t_stride[-1]) else 1.0))
+        adapted = col("adapted")[:, 0].astype(bool)
+        return cls(
+            X=X, goal=col("z_goal", "ydot_goal"), u=col(*names), p_hat=p_hat,
+            p_true=col("k_true", "d_true"), X_pred=col("z_pred", "ydot_pred"),
+            error=col("e_z", "e_ydot"), adapted=adapted,
+            update_status=[r["update"] for r in rows], control_status=[r["deadbeat"] for r in rows],
+            cond=col("cond")[:, 0], t_td=col("t_td")[:, 0], t_b=col("t_b")[:, 0],
+            t_lo=col("t_lo")[:, 0], t_stride=t_stride, t=t, status=rows[0]["run_status"],
+            adapt_from=int(np.argmax(adapted)) if adapted.any() else len(rows),
+            control_names=names, label=rows[0]["label"],
+        )
+
     def trajectory(self, model, samples: int = 60) -> dict[str, np.ndarray]:
         """The continuous hip trajectory of every completed stride, for plots.
 

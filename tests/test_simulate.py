@@ -177,3 +177,34 @@ def test_empty_result_is_well_formed():
     assert isinstance(r, SimulationResult) and r.n_strides == 0
     assert np.isnan(r.sse()["sse_a"])
     assert r.to_csv().startswith("label")
+
+
+def test_result_csv_round_trip(tmp_path):
+    """A saved run reads back with every per-stride array and the same SSEs."""
+    import slipcas
+
+    model = slipcas.Slip()
+    p_true = np.array([1200.0, 8.0])
+    ctl = AdaptiveController(model, p_true * 1.2, predictor="approx", deadbeat="approx", compiled=False)
+    res = simulate(ctl, plant_from_model(model, p_true), [1.5, 2.0], [1.5, 2.0], 6, adapt_from=2)
+    path = tmp_path / "run.csv"
+    res.to_csv(path)
+    back = SimulationResult.from_csv(path)
+    for name in ("X", "goal", "u", "p_hat", "p_true", "X_pred", "error", "adapted", "cond",
+                 "t_td", "t_b", "t_lo", "t_stride", "t"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(res, name), err_msg=name)
+    assert back.update_status == res.update_status and back.control_status == res.control_status
+    assert back.control_names == model.control_names and back.status == res.status
+    assert back.adapt_from == 2
+    assert back.sse() == res.sse()
+
+
+def test_from_csv_rejects_other_files(tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("a,b\n1,2\n")
+    with pytest.raises(ValueError, match="bad.csv"):
+        SimulationResult.from_csv(bad)
+    empty = tmp_path / "empty.csv"
+    empty.write_text("")
+    with pytest.raises(ValueError, match="no stride"):
+        SimulationResult.from_csv(empty)

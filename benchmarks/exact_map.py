@@ -2,7 +2,7 @@
 
 Prints, per model, the time per evaluation and per Jacobian dX_next/dp for
 - ours: the CasADi map evaluated by CasADi's virtual machine, and compiled to C
-  (CasADi codegen, gcc -O2, called through ``slipcas.compiled.NativeFunction``),
+  (CasADi codegen, gcc -O3 -march=native, called through ``slipcas.compiled.NativeFunction``),
   Jacobian by AD;
 - scipy: DOP853 with terminal events at rtol = atol = 1e-10, Jacobian by central
   finite differences (4 strides);
@@ -23,6 +23,7 @@ import numpy as np
 import slipcas
 from slipcas.compiled import NativeFunction
 from slipcas.exact_map import DEFAULT_STEPS
+from slipcas.inline import inline_call
 from slipcas.reference import reference_jacobian, reference_stride
 from slipcas.sampling import valid_strides
 
@@ -38,7 +39,7 @@ def per_call(fn, cases, repeat=1):
 def jacobian_function(model, steps, looped):
     f = model.exact_map(steps, looped=looped)
     X, u, p = ca.MX.sym("X", 2), ca.MX.sym("u", 3), ca.MX.sym("p", 2)
-    Xn = f(X, u, p)[0]
+    Xn = inline_call(f, [X, u, p])[0]  # inlined: the derivative reuses the nominal values
     name = f"{model.name}_exact_jac_p_{steps}{'_looped' if looped else ''}"
     return ca.Function(name, [X, u, p], [Xn, ca.jacobian(Xn, p)])
 

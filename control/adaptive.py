@@ -22,7 +22,6 @@ which of these happened, so ``p_hat`` never becomes NaN.
 """
 from __future__ import annotations
 
-import hashlib
 import math
 import os
 import subprocess
@@ -32,6 +31,7 @@ from typing import Any, Sequence
 import casadi as ca
 import numpy as np
 
+from slipcas.inline import inline_call
 from slipcas.model import as_vector
 
 __all__ = ["AdaptiveController", "CONFIGURATIONS", "UpdateInfo", "predictor_function"]
@@ -139,7 +139,7 @@ def predictor_function(model, kind: str, **map_options: Any) -> ca.Function:
     def build() -> ca.Function:
         f = model.approx_map(**map_options) if kind == "approx" else model.exact_map(**map_options)
         X, u, p = ca.MX.sym("X", 2), ca.MX.sym("u", 3), ca.MX.sym("p", 2)
-        out = f(X=X, u=u, p=p)
+        out = dict(zip(f.name_out(), inline_call(f, [X, u, p])))
         Xn = out["X_next"]
         return ca.Function(
             f"{model.name}_{kind}_predictor", [X, u, p], [Xn, ca.jacobian(Xn, p), out["valid"]],
@@ -149,13 +149,11 @@ def predictor_function(model, kind: str, **map_options: Any) -> ca.Function:
     return model.cached_function(("adaptive_predictor", kind, _options_key(map_options)), build)
 
 
-def _compiled_library_exists(f: ca.Function, flags: tuple[str, ...] = ("-O2",)) -> bool:
-    """Whether :func:`slipcas.compiled.build_library` has ``f`` in its disk cache already
-    (same hash as that function; a mismatch only means we fall back to the VM)."""
-    from slipcas.compiled import cache_dir
+def _compiled_library_exists(f: ca.Function) -> bool:
+    """Whether :func:`slipcas.compiled.build_library` has ``f`` in its disk cache already."""
+    from slipcas.compiled import library_path
 
-    key = hashlib.sha1((f.serialize() + "|".join(flags)).encode()).hexdigest()[:16]
-    return (cache_dir() / f"{f.name()}_{key}.so").exists()
+    return library_path(f).exists()
 
 
 class _Evaluator:

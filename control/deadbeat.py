@@ -37,6 +37,7 @@ from slipcas.control.energy import (
     tdslip_torque_seed,
 )
 from slipcas.control.limits import DeadbeatLimits
+from slipcas.inline import inline_call
 from slipcas.model import as_vector
 
 __all__ = ["Deadbeat", "DeadbeatLimits", "DeadbeatResult", "DeadbeatStatus", "InfeasibleGoal"]
@@ -193,7 +194,7 @@ class Deadbeat:
         m = self.model
         if self.map_kind == "approx":
             return _approx_latch_edge(m, self.map_fn, self.map_options)(X, theta, p)
-        out = self.map_fn(X, ca.vertcat(theta, m.rho0, m.rho0), p)
+        out = inline_call(self.map_fn, [X, ca.vertcat(theta, m.rho0, m.rho0), p])
         return ca.fmin(out[7][2], m.rho0)
 
     def _controls(self, v, X, p):
@@ -206,7 +207,7 @@ class Deadbeat:
         """Controls, map outputs, scaled residual and limit margins of unknowns ``v``."""
         m, L = self.model, self.limits
         u = self._controls(v, X, p)
-        out = self.map_fn(X, u, p)
+        out = inline_call(self.map_fn, [X, u, p])
         X_next, t_lo, x_b, status = out[0], out[3], out[6], out[9]
         scale = ca.norm_2(Xg)
         r = (X_next - Xg) / scale
@@ -231,11 +232,11 @@ class Deadbeat:
             base = lambda th: ca.vertcat(th, m.rho0, m.rho0)  # noqa: E731
         else:
             base = lambda th: ca.vertcat(th, 0, t_s)  # noqa: E731
-        out0 = self.map_fn(X, base(th0), p)
+        out0 = inline_call(self.map_fn, [X, base(th0), p])
         sweep0 = out0[7][0] - out0[5][0]
         th1 = -sweep0 / 2
         th1 = ca.if_else(ca.logic_and(out0[9] == 0, ca.logic_and(th1 < 0, th1 > -1.2)), th1, th0)
-        out1 = self.map_fn(X, base(th1), p)
+        out1 = inline_call(self.map_fn, [X, base(th1), p])
         ok1 = out1[9] == 0
         dE = apex_energy(m, Xg) - apex_energy(m, out1[0])
         if m.name == "slip":

@@ -18,6 +18,26 @@ import casadi as ca
 
 _LOADED: dict[str, ca.Function] = {}
 
+#: compiler flags of compiled evaluation: ``-march=native`` lets gcc use the machine's
+#: FMA/AVX instructions, which makes the exact map's Jacobian 1.5-2x faster than
+#: ``-O2`` (``benchmarks/exact_map.py``); libraries built with it are keyed to the CPU
+#: (:func:`host_tag`), so a cache folder shared by different machines stays safe.
+DEFAULT_FLAGS: tuple[str, ...] = ("-O3", "-march=native")
+
+
+def host_tag() -> str:
+    """An identifier of this machine's CPU model and instruction-set flags."""
+    import platform
+
+    info = platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            lines = [ln for ln in fh if ln.startswith(("model name", "flags", "Features"))]
+        info += "".join(sorted(set(lines)))
+    except OSError:
+        info += platform.processor()
+    return hashlib.sha1(info.encode()).hexdigest()[:8]
+
 
 def cache_dir() -> Path:
     """The folder that holds compiled libraries."""
@@ -35,7 +55,7 @@ def compiler() -> str:
     raise RuntimeError("no C compiler found: set CC or install gcc to use compiled evaluation")
 
 
-def compile_function(f: ca.Function, flags: tuple[str, ...] = ("-O2",)) -> ca.Function:
+def compile_function(f: ca.Function, flags: tuple[str, ...] = DEFAULT_FLAGS) -> ca.Function:
     """Return ``f`` compiled to native code (same name, inputs and outputs).
 
     Parameters
@@ -52,11 +72,17 @@ def compile_function(f: ca.Function, flags: tuple[str, ...] = ("-O2",)) -> ca.Fu
     return _LOADED[key]
 
 
-def build_library(f: ca.Function, flags: tuple[str, ...] = ("-O2",)) -> Path:
+def library_path(f: ca.Function, flags: tuple[str, ...] = DEFAULT_FLAGS) -> Path:
+    """Where :func:`build_library` keeps ``f`` compiled with ``flags`` (it may not exist)."""
+    tag = host_tag() if any(fl.startswith(("-march=native", "-mcpu=native")) for fl in flags) else ""
+    key = hashlib.sha1((f.serialize() + "|".join(flags) + tag).encode()).hexdigest()[:16]
+    return cache_dir() / f"{f.name()}_{key}.so"
+
+
+def build_library(f: ca.Function, flags: tuple[str, ...] = DEFAULT_FLAGS) -> Path:
     """Compile ``f`` to a shared library in the cache; return its path."""
-    key = hashlib.sha1((f.serialize() + "|".join(flags)).encode()).hexdigest()[:16]
     name = f.name()
-    lib = cache_dir() / f"{name}_{key}.so"
+    lib = library_path(f, flags)
     if not lib.exists():
         with tempfile.TemporaryDirectory() as tmp:
             cfile = os.path.join(tmp, f"{name}.c")
@@ -80,7 +106,7 @@ class NativeFunction:
     thread-safe; make one per thread.
     """
 
-    def __init__(self, f: ca.Function, flags: tuple[str, ...] = ("-O2",)):
+    def __init__(self, f: ca.Function, flags: tuple[str, ...] = DEFAULT_FLAGS):
         import ctypes
 
         import numpy as np

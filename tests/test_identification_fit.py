@@ -58,6 +58,7 @@ def test_apex_only_leaves_mass_poorly_determined(case):
     width_b = np.diff(with_b.ci95, axis=1).ravel()
     width_a = np.diff(apex.ci95, axis=1).ravel()
     assert rel_a[2] > 0.03  # m uncertain by several percent from apex heights alone
+    assert rel_b[2] < rel_a[2] / 3  # the bottom states pin it down
     assert np.all(width_a > 4 * width_b)  # every interval several times wider
     assert "m" in apex.verdict and apex.identifiable["m"] != "identified"
 

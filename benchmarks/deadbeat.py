@@ -11,7 +11,8 @@ within +-5 % of the current apex:
   plant :func:`slipcas.reference.reference_stride`;
 * the approx deadbeat's control applied to the exact plant (scipy reference): the
   one-stride error of the non-adaptive controller (thesis' error source), distribution;
-* time per solve: approx (CasADi VM, and compiled through ``NativeFunction``), exact;
+* time per solve: approx and exact, each by the CasADi VM and compiled through
+  ``NativeFunction``;
 * the thesis' procedure ((3.10)/(3.22) energy balance, then 1-D minimisation (3.11)/(3.23)
   of the speed error with scipy, damping loss (3.12) added, repeated once) on the same
   draws: time and the apex error it leaves on ``approx_map``;
@@ -178,7 +179,18 @@ def bench_model(model, n, compiled=True):
             dbe.solve(X, Xg, p)
         except InfeasibleGoal:
             pass
-    print(f"exact solve: VM {1e3 * (time.perf_counter() - t0) / min(30, len(ok_draws)):.2f} ms")
+    line = f"exact solve: VM {1e3 * (time.perf_counter() - t0) / min(30, len(ok_draws)):.2f} ms"
+    if compiled:
+        try:
+            dbc = Deadbeat(model, map="exact", compiled=True)
+            dbc.solve(*ok_draws[0])  # compile (up to a minute, once; cached on disk) / load
+            t0 = time.perf_counter()
+            for X, Xg, p in ok_draws:
+                dbc.solve(X, Xg, p)
+            line += f", compiled (NativeFunction) {1e3 * (time.perf_counter() - t0) / len(ok_draws):.3f} ms"
+        except RuntimeError as e:  # no compiler
+            line += f", compiled: unavailable ({e})"
+    print(line)
     # thesis' procedure
     th = ThesisDeadbeat(model)
     t0 = time.perf_counter()

@@ -130,8 +130,12 @@ def test_dask_local_cluster_equals_local(tmp_path):
     distributed = pytest.importorskip("distributed", reason="dask[distributed] is not installed (optional extra)")
     kw = dict(configs=["nonadaptive", "aas"], chunk_size=8, compiled=False, progress=False, figures=False)
     local = run_study("slip", TINY, out=tmp_path / "local", jobs=1, **kw)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+    try:
+        cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                           dashboard_address=None)
+    except (OSError, TimeoutError) as e:  # the machine forbids local sockets: not our code
+        pytest.skip(f"cannot start a Dask LocalCluster here: {e}")
+    with cluster, distributed.Client(cluster) as client:
         remote = run_study("slip", TINY, out=tmp_path / "dask", executor=client.get_executor(), **kw)
     assert _rows(remote.out / "runs.csv") == _rows(local.out / "runs.csv")
     assert remote.text == local.text

@@ -6,8 +6,8 @@ reverse derivative Function, which takes only ``f``'s inputs and outputs and so 
 evaluate ``f``'s intermediate values (its event times, its stance segments, its
 Newton iterations) a second time. Inlining the call copies ``f``'s expression graph
 into the outer one instead: the nominal values are computed once and the derivative
-reuses them. For the exact map this makes a Jacobian about 25 % cheaper, and every
-Newton iteration of a deadbeat solve over it about half as expensive (measured in
+reuses them. For the exact map this makes a Jacobian about 25 % cheaper, and a deadbeat
+solve over it 20-40 % cheaper (its Newton iterations differentiate the map; measured with
 ``benchmarks/exact_map.py`` and ``benchmarks/deadbeat.py``).
 """
 from __future__ import annotations

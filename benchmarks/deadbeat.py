@@ -101,6 +101,31 @@ class ThesisDeadbeat:
         return u, self._eval(X, u, p)[0]
 
 
+def ms_per_solve(db, draws) -> float:
+    """Milliseconds per ``db.solve`` over ``draws`` (an infeasible goal counts as a solve)."""
+    t0 = time.perf_counter()
+    for X, Xg, p in draws:
+        try:
+            db.solve(X, Xg, p)
+        except InfeasibleGoal:
+            pass
+    return 1e3 * (time.perf_counter() - t0) / len(draws)
+
+
+def solve_times(model, kind, db_vm, draws, compiled, vm_draws=None) -> str:
+    """``VM x ms, compiled (NativeFunction) y ms`` for the ``kind`` deadbeat on ``draws``
+    (the VM on the first ``vm_draws`` only, when given: the exact VM is slow)."""
+    line = f"VM {ms_per_solve(db_vm, draws[:vm_draws]):.3f} ms"
+    if compiled:
+        try:
+            dbc = Deadbeat(model, map=kind, compiled=True)
+            dbc.solve(*draws[0])  # compile (exact: up to a minute, once; cached on disk) / load
+            line += f", compiled (NativeFunction) {ms_per_solve(dbc, draws):.3f} ms"
+        except RuntimeError as e:  # no compiler
+            line += f", compiled: unavailable ({e})"
+    return line
+
+
 def bench_model(model, n, compiled=True):
     print(f"\n=== {model.name}: {n} draws, goals within +-5 % of the apex (Table "
           f"{'3.1' if model.name == 'slip' else '3.3'} ranges) ===")
@@ -153,44 +178,10 @@ def bench_model(model, n, compiled=True):
     print(f"        |X-X*|/|X*| {pct(e_n)}")
     print(f"        z: {pct(e_z)};  ydot: {pct(e_y)}")
     # timing of the Newton path alone (repeat the same solves)
-    db = res["approx"][0]
     ok_draws = [d for d, u in zip(D, res["approx"][1]) if u is not None][:100]
-    t0 = time.perf_counter()
-    for X, Xg, p in ok_draws:
-        db.solve(X, Xg, p)
-    t_vm = (time.perf_counter() - t0) / len(ok_draws)
-    line = f"approx solve (Newton path, Python call incl. checks): VM {1e3 * t_vm:.3f} ms"
-    if compiled:
-        try:
-            dbc = Deadbeat(model, map="approx", compiled=True)
-            dbc.solve(*ok_draws[0])  # compile / load once
-            t0 = time.perf_counter()
-            for X, Xg, p in ok_draws:
-                dbc.solve(X, Xg, p)
-            t_c = (time.perf_counter() - t0) / len(ok_draws)
-            line += f", compiled (NativeFunction) {1e3 * t_c:.3f} ms"
-        except RuntimeError as e:  # no compiler
-            line += f", compiled: unavailable ({e})"
-    print(line)
-    dbe = res["exact"][0]
-    t0 = time.perf_counter()
-    for X, Xg, p in ok_draws[:30]:
-        try:
-            dbe.solve(X, Xg, p)
-        except InfeasibleGoal:
-            pass
-    line = f"exact solve: VM {1e3 * (time.perf_counter() - t0) / min(30, len(ok_draws)):.2f} ms"
-    if compiled:
-        try:
-            dbc = Deadbeat(model, map="exact", compiled=True)
-            dbc.solve(*ok_draws[0])  # compile (up to a minute, once; cached on disk) / load
-            t0 = time.perf_counter()
-            for X, Xg, p in ok_draws:
-                dbc.solve(X, Xg, p)
-            line += f", compiled (NativeFunction) {1e3 * (time.perf_counter() - t0) / len(ok_draws):.3f} ms"
-        except RuntimeError as e:  # no compiler
-            line += f", compiled: unavailable ({e})"
-    print(line)
+    print("approx solve (Newton path, Python call incl. checks): "
+          + solve_times(model, "approx", res["approx"][0], ok_draws, compiled))
+    print("exact solve: " + solve_times(model, "exact", res["exact"][0], ok_draws, compiled, vm_draws=30))
     # thesis' procedure
     th = ThesisDeadbeat(model)
     t0 = time.perf_counter()

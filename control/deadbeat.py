@@ -232,11 +232,11 @@ class Deadbeat:
             base = lambda th: ca.vertcat(th, m.rho0, m.rho0)  # noqa: E731
         else:
             base = lambda th: ca.vertcat(th, 0, t_s)  # noqa: E731
-        out0 = inline_call(self.map_fn, [X, base(th0), p])
+        out0 = self.map_fn(X, base(th0), p)  # not differentiated: a plain call
         sweep0 = out0[7][0] - out0[5][0]
         th1 = -sweep0 / 2
         th1 = ca.if_else(ca.logic_and(out0[9] == 0, ca.logic_and(th1 < 0, th1 > -1.2)), th1, th0)
-        out1 = inline_call(self.map_fn, [X, base(th1), p])
+        out1 = self.map_fn(X, base(th1), p)
         ok1 = out1[9] == 0
         dE = apex_energy(m, Xg) - apex_energy(m, out1[0])
         if m.name == "slip":

@@ -7,6 +7,7 @@ is compiled once per machine (``SLIPCAS_CACHE`` overrides the folder, default
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import shutil
@@ -25,6 +26,7 @@ _LOADED: dict[str, ca.Function] = {}
 DEFAULT_FLAGS: tuple[str, ...] = ("-O3", "-march=native")
 
 
+@functools.lru_cache(maxsize=None)
 def host_tag() -> str:
     """An identifier of this machine's CPU model and instruction-set flags."""
     import platform

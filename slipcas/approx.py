@@ -31,6 +31,20 @@ Options (all optional; the defaults are the thesis' version):
 ``liftoff_rate`` : ``"momentum"`` (default) | ``"linear"``
     Liftoff ``theta_d`` as ``p/rho**2`` or from the linearised (2.32) (thesis silent;
     picked by accuracy).
+``energy_tolerance`` : float > 0 or inf, default 0.1 (SLIP), 0.5 (TD-SLIP)
+    Self-check of the energy bookkeeping, in units of ``m g rho0``: the apex energy
+    change must equal the energy the approximation says entered (SLIP (3.10): released
+    pre-load minus the energy left in the leg; TD-SLIP: its predicted hip work) minus its
+    damping loss (3.12). Its largest disagreement over deadbeat strides of the thesis'
+    ranges is 0.031 (SLIP, Table 3.1), 0.37 (TD-SLIP thesis variant) and 0.13 (``end``)
+    (Table 3.3); the exact map meets it to 0.01. A stride beyond it is
+    ``OUTSIDE_APPROXIMATION``. ``inf`` switches the check off.
+``momentum_tolerance`` : float > 0 or inf, default 0.05
+    Self-check of the momentum fixed point (2.42) (dimensionless momentum
+    ``p = rho**2 theta_d`` in units of ``rho0 sqrt(g rho0)``): after ``iterations``
+    updates, ``p_hat`` must be this close to the value one more update gives (0 to
+    1e-3 in the thesis' range; 0.17 to 0.97 for hip torques of 200 to 1000 N m, where
+    the iteration diverges). Only where the momentum is iterated.
 ``torque_average`` : ``"ramp"`` (default) | ``"thesis"``  (TD-SLIP only)
     Torque correction of the momentum: the exact stance average of the ramp's impulse
     for any ``t_f`` (equal to (2.43) ``tau0 t_lo/3`` when ``t_f = t_lo``), or (2.43)
@@ -54,8 +68,9 @@ COMMON_DEFAULTS: dict[str, Any] = {
     "liftoff_rate": "momentum",
 }
 DEFAULTS: dict[str, dict[str, Any]] = {
-    "slip": dict(COMMON_DEFAULTS),
-    "tdslip": dict(COMMON_DEFAULTS, torque_average="ramp"),
+    "slip": dict(COMMON_DEFAULTS, energy_tolerance=0.1, momentum_tolerance=0.05),
+    "tdslip": dict(COMMON_DEFAULTS, torque_average="ramp", energy_tolerance=0.5,
+                   momentum_tolerance=0.05),
 }
 _CHOICES = {
     "liftoff_momentum": ("average", "end"),
@@ -162,6 +177,13 @@ def normalize_options(model, options: dict[str, Any]) -> dict[str, Any]:
                 raise ValueError(f"option gamma must be a positive number, got {v!r}") from None
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"option gamma must be a positive number, got {v!r}")
+        elif name in ("energy_tolerance", "momentum_tolerance"):
+            try:
+                v = float(v)
+            except (TypeError, ValueError):
+                raise ValueError(f"option {name} must be a positive number or inf, got {v!r}") from None
+            if not v > 0:  # also refuses NaN; inf switches the check off
+                raise ValueError(f"option {name} must be a positive number or inf, got {v!r}")
         elif name == "iterations":
             v = _as_int(name, v, 0, 20)
         elif name == "liftoff_newton":

@@ -284,12 +284,43 @@ def to_si(model, lam, estar, th, thd, rho, rhod, E_damp, W_hip):
     return ca.vertcat(th, thd / lam, rho * r0, rhod * r0 / lam, E_damp * estar, W_hip * estar)
 
 
+def apex_energy(model, X):
+    """Mechanical energy at an apex ``[z, ydot]`` (J): ``m g z + m ydot**2/2``."""
+    return model.m * (model.g * X[0] + X[1] ** 2 / 2)
+
+
+def self_consistency(model, X, X_next, energy_in, x_lo, p_hat, p_next, opts: dict):
+    """The AAS' checks on itself (1 = consistent), see :mod:`slipcas.approx`.
+
+    * energy: the apex energy change must equal the energy the approximation itself
+      says entered the body (``energy_in``: spring pre-load release minus the energy
+      left in the leg for SLIP (3.10), the hip work for TD-SLIP) minus its damping loss
+      (3.12), within ``energy_tolerance * m g rho0``. The exact map meets this identity
+      to 1e-2 m g rho0 (its hip work is the integral on its own nodes); the AAS' apex
+      and its work terms come from different parts of the approximation, so their
+      disagreement is a lower bound of its own energy error.
+    * momentum: ``p_hat`` (2.42) after the fixed number of iterations must be within
+      ``momentum_tolerance`` (dimensionless, ``m rho0 sqrt(g rho0)``) of the value one
+      more update gives; far from it the fixed-point iteration has not converged and
+      the stance time it produced means nothing.
+    """
+    residual = apex_energy(model, X_next) - apex_energy(model, X) - (energy_in - x_lo[4])
+    e_ok = ca.fabs(residual) <= opts["energy_tolerance"] * model.m * model.g * model.rho0
+    p_ok = ca.fabs(p_next - p_hat) <= opts["momentum_tolerance"]
+    return ca.logic_and(e_ok, p_ok), residual
+
+
 def finish_map(model, name, X, u, p, x_td, t_td, drop, x_b, x_lo, t_b, t_lo, domain_ok,
-               extra_checks=()):
-    """Flight to apex, statuses and the Function, shared by SLIP and TD-SLIP AAS maps."""
+               extra_checks=(), consistency=None):
+    """Flight to apex, statuses and the Function, shared by SLIP and TD-SLIP AAS maps.
+
+    ``consistency(X_next)`` returns the self-consistency flag (see
+    :func:`self_consistency`); None skips it.
+    """
     ydot_lo, zdot_lo, z_lo = cartesian_velocity(x_lo)
     X_next = ca.vertcat(z_lo + zdot_lo**2 / (2 * model.g), ydot_lo)
     t_stride = t_td + t_lo + zdot_lo / model.g
+    consistent = 1 if consistency is None else consistency(X_next)
     argok = ca.logic_and(ca.logic_and(model.argument_ok(u, p), X[0] > 0), finite_all(X, u, p))
     checks = [
         (argok, Status.INVALID_ARGUMENT),
@@ -302,6 +333,7 @@ def finish_map(model, name, X, u, p, x_td, t_td, drop, x_b, x_lo, t_b, t_lo, dom
         (ca.logic_and(x_b[2] * ca.cos(x_b[0]) > 0, z_lo > 0), Status.HIP_HITS_GROUND),
         (zdot_lo > 0, Status.NO_NEXT_APEX),
         (finite_all(X_next, x_lo, ca.vertcat(t_stride)), Status.OUTSIDE_APPROXIMATION),
+        (consistent, Status.OUTSIDE_APPROXIMATION),
     ]
     valid, status = status_chain(checks)
     return ca.Function(
@@ -351,6 +383,13 @@ def solve_stance(kappa, c, p0, rho_td, rhod_td, th_td, rho_lo_cmd, opts: dict,
     s, t_lo, t1, t2, ok = solve(p_hat, gz)
     domain = ca.logic_and(ca.logic_and(domain, ok), t_lo > s["t_b"])
     rho_lo, rhod_lo = liftoff_radial(s, t_lo, opts)
+    # the momentum one more update would give: its distance to p_hat says how far the
+    # fixed number of iterations is from the self-consistent (2.42)
+    p_next = p0
+    if iterations > 0 and impulse_average is not None:
+        p_next += impulse_average(t_lo)
+    if iterations > 0 and opts["gravity_correction"]:
+        p_next += gravity_impulse_average(t_lo, rho_td, th_td, rho_lo, theta_at(s, t_lo, th_td))
     p_rate = p_hat
     if opts["liftoff_momentum"] == "end":
         p_rate = p0
@@ -359,7 +398,7 @@ def solve_stance(kappa, c, p0, rho_td, rhod_td, th_td, rho_lo_cmd, opts: dict,
         if opts["gravity_correction"]:
             p_rate += gravity_impulse_total(t_lo, rho_td, th_td, rho_lo, theta_at(s, t_lo, th_td))
     return dict(s=s, t_lo=t_lo, t_c1=t1, t_c2=t2, rho_lo=rho_lo, rhod_lo=rhod_lo,
-                p_hat=p_hat, p_rate=p_rate, domain=domain)
+                p_hat=p_hat, p_next=p_next, p_rate=p_rate, domain=domain)
 
 
 def slip_stance(model, X, u, p, opts: dict) -> dict:
@@ -395,8 +434,13 @@ def build_slip_approx_map(model, **opts) -> ca.Function:
     # the latch length below the predicted bottom: no liftoff (as in the exact map);
     # overdamped solutions are left to the OUTSIDE_APPROXIMATION check
     extra = [(ca.logic_or(s["xi"] >= 1, q["rho_lo_cmd"] > rho_at(s, t_b)), Status.NO_LIFTOFF)]
+    # (3.10): the released pre-load minus what the leg keeps at its liftoff length
+    energy_in = p[0] / 2 * ((model.rho0 - u[1]) ** 2 - (model.rho0 - x_lo[2]) ** 2)
+    consistency = lambda X_next: self_consistency(  # noqa: E731
+        model, X, X_next, energy_in, x_lo, q["p_hat"], q["p_next"], opts)[0]
     return finish_map(model, f"{model.name}_approx_map", X, u, p, q["x_td"], q["t_td"],
-                      q["drop"], x_b, x_lo, t_b * lam, t_lo * lam, q["domain"], extra)
+                      q["drop"], x_b, x_lo, t_b * lam, t_lo * lam, q["domain"], extra,
+                      consistency)
 
 
 def slip_liftoff_times(model, **opts) -> ca.Function:

@@ -39,6 +39,7 @@ from slipcas.approx_slip import (
     finish_map,
     osc_integrals,
     scales,
+    self_consistency,
     solve_stance,
     stance_state,
     to_si,
@@ -102,6 +103,9 @@ def build_tdslip_approx_map(model, **opts) -> ca.Function:
     lo = stance_state(s, t_lo, th_td, opts, q["p_rate"], rho_d=q["rhod_lo"], rho=q["rho_lo"])
     x_lo = to_si(model, lam, estar, *lo, c * damping_integral(s, t_lo),
                  ramp_work(s, q["tau0"], q["t_f"], t_lo))
+    consistency = lambda X_next: self_consistency(  # noqa: E731
+        model, X, X_next, x_lo[5], x_lo, q["p_hat"], q["p_next"], opts)[0]
     return finish_map(model, f"{model.name}_approx_map", X, u, p, q["x_td"], q["t_td"],
-                      q["drop"], x_b, x_lo, t_b * lam, t_lo * lam, q["domain"])
+                      q["drop"], x_b, x_lo, t_b * lam, t_lo * lam, q["domain"],
+                      consistency=consistency)
 

@@ -17,7 +17,14 @@ guards, in the same order and with the same defaults, as
 6. ``step = K_e dq scale``, scaled down as a whole so that no component exceeds
    ``max_rel_step * max(|p_hat|, [0, 1])``; ``p_new = clip(p_hat + step, bounds)``.
 
-Whenever an update is skipped ``p_new = p_hat``. No Ipopt, no Python callbacks: the
+Before all of these, the checks :class:`~slipcas.control.AdaptiveController` makes when it
+is constructed (where it raises ``ValueError``), so that generated C gets them too:
+
+0. ``bounds`` not finite, or not ``0 < k_min < k_max`` and ``0 <= d_min < d_max``
+   -> ``INVALID_BOUNDS``; ``p_hat`` not finite or outside the bounds (the controller's
+   estimate always lies inside them) -> ``INVALID_ESTIMATE``.
+
+Whenever an update is skipped or refused ``p_new = p_hat``. No Ipopt, no Python callbacks: the
 predictor maps use ``fast_newton`` only, so the Function exports to C with
 ``casadi.CodeGenerator`` (see :mod:`slipcas.compiled`).
 """
@@ -53,6 +60,14 @@ class UpdateStatus(enum.IntEnum):
     SKIP_MEASUREMENT = 3
     SKIP_PREDICTION = 4
     SKIP_JACOBIAN = 5
+    INVALID_BOUNDS = 6
+    INVALID_ESTIMATE = 7
+
+
+#: texts of the statuses the Python controller has no counterpart for (it raises
+#: ``ValueError`` at construction instead)
+INVALID_BOUNDS = "invalid_bounds"
+INVALID_ESTIMATE = "invalid_estimate"
 
 
 #: status code -> :attr:`slipcas.control.adaptive.UpdateInfo.status` text
@@ -63,6 +78,8 @@ STATUS_TEXT: dict[int, str] = {
     UpdateStatus.SKIP_MEASUREMENT: SKIP_MEASUREMENT,
     UpdateStatus.SKIP_PREDICTION: SKIP_PREDICTION,
     UpdateStatus.SKIP_JACOBIAN: SKIP_JACOBIAN,
+    UpdateStatus.INVALID_BOUNDS: INVALID_BOUNDS,
+    UpdateStatus.INVALID_ESTIMATE: INVALID_ESTIMATE,
 }
 
 
@@ -184,6 +201,16 @@ def _build(model, predictor: str, opts: dict[str, Any], gain: float, bounds, max
     else:
         B = ca.MX(ca.DM(np.asarray(bounds, dtype=float)))
     lo, hi = B[:, 0], B[:, 1]
+    # the constructor's checks of AdaptiveController (_resolve_bounds, p0), as statuses
+    bounds_ok = ca.logic_and(
+        _finite(ca.vec(B)),
+        ca.logic_and(ca.logic_and(0 < B[0, 0], B[0, 0] < B[0, 1]),
+                     ca.logic_and(0 <= B[1, 0], B[1, 0] < B[1, 1])),
+    )
+    estimate_ok = ca.logic_and(
+        _finite(p),
+        ca.logic_and(ca.logic_and(lo[0] <= p[0], p[0] <= hi[0]), ca.logic_and(lo[1] <= p[1], p[1] <= hi[1])),
+    )
 
     in_ok = _finite(ca.vertcat(X, u))
     # the predictor sees finite inputs only, so a NaN never enters its Newton solves
@@ -227,6 +254,8 @@ def _build(model, predictor: str, opts: dict[str, Any], gain: float, bounds, max
     status = ca.if_else(jac_ok, status, SJ)
     status = ca.if_else(meas_ok, status, SM)
     status = ca.if_else(pred_ok, status, SP)
+    status = ca.if_else(estimate_ok, status, int(UpdateStatus.INVALID_ESTIMATE))
+    status = ca.if_else(bounds_ok, status, int(UpdateStatus.INVALID_BOUNDS))
 
     applied = ca.logic_or(status == U, status == D)
     p_new = ca.if_else(applied, clipped, p)

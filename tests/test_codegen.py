@@ -406,3 +406,34 @@ def test_cli_writes_and_refuses(tmp_path, capsys):
     assert main(["codegen", "--model", "slip", "--out", str(tmp_path / "x"), "--functions", "nope"]) == 2
     assert "unknown" in capsys.readouterr().err
     assert main(["codegen", "--model", "tdslip", "--out", str(tmp_path / "y"), "--gain", "3"]) == 2
+
+
+# ---------------------------------------------------------------------------- issue 12 (3, 5)
+def test_c_flags_absurd_approx_stride_and_bad_bounds(aas):
+    """The AAS self-checks and the update's bounds checks are in the Function, so in C."""
+    from slipcas.control.update_law import UpdateStatus, default_bounds
+    from slipcas.errors import Status
+
+    model, _, native, _ = aas
+    if model.name == "tdslip":  # tau0 = 1000 N m: before, valid with a 2,500 J energy gain
+        X, u, p = [0.3, 1.5], [-0.3, 1000.0, 0.1], [4800.0, 9.0]
+    else:  # before, valid with apex [0.563 m, -3.83 m/s]; the exact map: no next apex
+        X, u, p = [1.732, 0.794], [-0.713, 0.898, 0.893], [771.0, 11.0]
+    _, s = native.call("approx_map", X, u, p)
+    assert s == Status.OUTSIDE_APPROXIMATION
+    X, u, p_true = random_stride(model, np.random.default_rng(1))
+    f = model.approx_map(**_map_options(model))
+    while int(f(X, u, p_true)[9]) != 0:
+        X, u, p_true = random_stride(model, np.random.default_rng(int(X[0] * 1e6)))
+    Xn = np.asarray(f(X, u, p_true)[0]).ravel()
+    b = default_bounds(p_true)
+    bad = b.copy()
+    bad[0, 1] = -1.0  # k_max < 0: before, status 0 and k_new = -1
+    outs, s = native.call("adaptive_update", X, u, Xn, p_true, bad)
+    assert s == UpdateStatus.INVALID_BOUNDS
+    np.testing.assert_array_equal(outs[0], p_true)
+    bad = b.copy()
+    bad[1, 1] = -1.0
+    assert native.call("adaptive_update", X, u, Xn, p_true, bad)[1] == UpdateStatus.INVALID_BOUNDS
+    outs, s = native.call("adaptive_update", X, u, Xn, p_true * [-1, 1], b)
+    assert s == UpdateStatus.INVALID_ESTIMATE

@@ -130,3 +130,42 @@ def test_bad_options_raise(slip):
         update_function(slip, predictor="nope")
     with pytest.raises(ValueError, match="bounds"):
         update_function(slip, bounds=[[1.0, 0.5], [0.0, 1.0]])
+
+
+#: bounds the Python controller refuses (ValueError) and the Function reports as
+#: INVALID_BOUNDS; rows k, d; columns min, max
+_BAD_BOUNDS = [
+    [[100.0, -1.0], [0.0, 50.0]],  # k_max < 0 (before: status 0, k_new = -1)
+    [[100.0, 5000.0], [0.0, -1.0]],  # d_max < 0
+    [[0.0, 5000.0], [0.0, 50.0]],  # k_min = 0
+    [[6000.0, 5000.0], [0.0, 50.0]],  # k_min > k_max
+    [[100.0, 5000.0], [-1.0, 50.0]],  # d_min < 0
+    [[100.0, 5000.0], [20.0, 20.0]],  # d_min = d_max
+    [[100.0, math.inf], [0.0, 50.0]],  # not finite
+    [[100.0, 5000.0], [math.nan, 50.0]],
+]
+
+
+@pytest.mark.parametrize("bounds", _BAD_BOUNDS)
+def test_invalid_bounds_status_like_the_controller_refuses(slip, bounds):
+    X, u, X_next, p_hat = _strides(slip, np.random.default_rng(8), 1)[0]
+    with pytest.raises(ValueError, match="bounds"):
+        AdaptiveController(slip, p_hat, bounds=bounds, compiled=False)
+    with pytest.raises(ValueError, match="bounds"):
+        update_function(slip, bounds=bounds)
+    f = update_function(slip, "approx")  # bounds as an input, as exported to C
+    res = f(X, u, X_next, p_hat, np.array(bounds))
+    assert int(res[3]) == UpdateStatus.INVALID_BOUNDS
+    np.testing.assert_array_equal(np.asarray(res[0]).ravel(), p_hat)  # estimate unchanged
+    assert STATUS_TEXT[int(res[3])] == "invalid_bounds"
+
+
+@pytest.mark.parametrize("p_bad", [[math.nan, 5.0], [-100.0, 5.0], [1e9, 5.0], [1000.0, -1.0]])
+def test_estimate_outside_bounds_is_refused(slip, p_bad):
+    X, u, X_next, p_hat = _strides(slip, np.random.default_rng(8), 1)[0]
+    f = update_function(slip, "approx")
+    res = f(X, u, X_next, np.array(p_bad), default_bounds(p_hat))
+    assert int(res[3]) == UpdateStatus.INVALID_ESTIMATE
+    got = np.asarray(res[0]).ravel()
+    np.testing.assert_array_equal(np.isnan(got), np.isnan(p_bad))
+    np.testing.assert_array_equal(got[~np.isnan(got)], np.array(p_bad)[~np.isnan(got)])

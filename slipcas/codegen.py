@@ -7,8 +7,13 @@
 * ``slipcas_<model>.c/.h`` -- a thin documented wrapper: one comment block per
   function (inputs, outputs, units, status codes, work-array sizes) and a convenience
   call ``slipcas_<model>_<fn>_eval(...)`` on static work arrays that returns the status;
-* ``example_main.c`` (one adaptive stride), ``bench_main.c`` (ns per call, timed in
-  C), a ``Makefile`` and a ``README.md``.
+* ``example_main.c`` (calls every exported function once on the export's own example
+  inputs; with ``deadbeat``, ``adaptive_update`` and ``approx_map`` one adaptive stride),
+  ``bench_main.c`` (ns per call, timed in C), a ``Makefile`` that builds both, and a
+  ``README.md``;
+* ``slipcas_manifest.txt`` -- the files slipcas wrote. A later export into the same
+  folder removes the files of the earlier one that it does not write again (and only
+  those: files slipcas did not write are never deleted).
 
 The exported functions (keys of :data:`FUNCTIONS`):
 
@@ -39,7 +44,7 @@ import casadi as ca
 import numpy as np
 
 __all__ = ["FUNCTIONS", "DEFAULT_FUNCTIONS", "AAS_FUNCTIONS", "Export", "build_exports", "generate",
-           "GeneratedCode", "STATUS_TABLES"]
+           "GeneratedCode", "STATUS_TABLES", "MANIFEST", "example_defaults", "check_fallback_control"]
 
 #: every exportable function, in the order they appear in the files
 FUNCTIONS = ("approx_map", "approx_jac_p", "deadbeat", "adaptive_update", "exact_map", "exact_jac_p",
@@ -48,6 +53,8 @@ FUNCTIONS = ("approx_map", "approx_jac_p", "deadbeat", "adaptive_update", "exact
 DEFAULT_FUNCTIONS = FUNCTIONS
 #: the apex-time controller pieces (closed-form AAS, small and fast to compile)
 AAS_FUNCTIONS = ("approx_map", "approx_jac_p", "deadbeat", "adaptive_update")
+#: the list of files an export wrote, in its folder
+MANIFEST = "slipcas_manifest.txt"
 #: options of CasADi's code generator used for every file
 CODEGEN_OPTIONS: dict[str, Any] = {"with_header": True, "casadi_int": "int", "with_mem": False}
 
@@ -125,6 +132,9 @@ def _status_tables() -> dict[str, list[tuple[str, int, str]]]:
         "SKIP_MEASUREMENT": "X_next not finite: estimate unchanged",
         "SKIP_PREDICTION": "X or u not finite, or the prediction failed: estimate unchanged",
         "SKIP_JACOBIAN": "Jacobian not finite or zero: estimate unchanged",
+        "INVALID_BOUNDS": "bounds not finite or not 0 < k_min < k_max, 0 <= d_min < d_max: estimate "
+                          "unchanged",
+        "INVALID_ESTIMATE": "p_hat not finite or outside the bounds: estimate unchanged",
     }
     return {
         "MAP": maps,
@@ -226,6 +236,38 @@ def default_fallback_control(model) -> list[float]:
     return [-0.25, 0.0, 0.1]
 
 
+def check_fallback_control(model, fallback_control) -> list[float]:
+    """``fallback_control`` as 3 floats, checked: finite, ``|theta_td| < pi/2`` rad; SLIP
+    ``0 < rho_td, rho_lo <= rho0`` (m); TD-SLIP ``t_f > 0`` (s). None: the default.
+
+    Raises
+    ------
+    ValueError
+        Naming ``fallback_control`` and the entry.
+    """
+    if fallback_control is None:
+        return default_fallback_control(model)
+    try:
+        v = [float(x) for x in fallback_control]
+    except (TypeError, ValueError):
+        raise ValueError(f"fallback_control must be 3 numbers, got {fallback_control!r}") from None
+    names = list(model.control_names)
+    if len(v) != 3:
+        raise ValueError(f"fallback_control must be 3 numbers ({', '.join(names)}), got {len(v)}")
+    for n, x, unit in zip(names, v, model.control_units):
+        if not math.isfinite(x):
+            raise ValueError(f"fallback_control {n} ({unit}) must be finite, got {x}")
+    if not abs(v[0]) < math.pi / 2:
+        raise ValueError(f"fallback_control theta_td (rad) must lie in (-pi/2, pi/2), got {v[0]}")
+    if model.name == "slip":
+        for n, x in zip(names[1:], v[1:]):
+            if not 0 < x <= model.rho0:
+                raise ValueError(f"fallback_control {n} (m) must lie in (0, rho0 = {model.rho0}], got {x}")
+    elif not v[2] > 0:
+        raise ValueError(f"fallback_control t_f (s) must be positive, got {v[2]}")
+    return v
+
+
 def _deadbeat_export(model, map_options: dict, limits, fallback_control) -> Export:
     from slipcas.control.deadbeat import Deadbeat
 
@@ -233,7 +275,7 @@ def _deadbeat_export(model, map_options: dict, limits, fallback_control) -> Expo
     f = db.function()
     X, Xg, p = ca.MX.sym("X", 2), ca.MX.sym("X_goal", 2), ca.MX.sym("p", 2)
     u, status = f(X, Xg, p)
-    fb = ca.DM(list(fallback_control if fallback_control is not None else default_fallback_control(model)))
+    fb = ca.DM(check_fallback_control(model, fallback_control))
     u_safe = ca.if_else(status == 0, u, fb)
     name = f"slipcas_{model.name}_deadbeat"
     fun = ca.Function(name, [X, Xg, p], [u_safe, status], ["X", "X_goal", "p"], ["u", "status"])
@@ -387,6 +429,10 @@ class GeneratedCode:
         The functions, in file order.
     work : dict
         ``key -> (sz_arg, sz_res, sz_iw, sz_w)`` of each function (CasADi's work sizes).
+    model_name : str
+    example : dict or None
+        The inputs compiled into ``example_main.c`` / ``bench_main.c``
+        (:func:`example_inputs`).
     """
 
     out_dir: Path
@@ -394,6 +440,7 @@ class GeneratedCode:
     exports: list[Export]
     work: dict[str, tuple[int, int, int, int]]
     model_name: str
+    example: dict | None = None
 
     @property
     def prefix(self) -> str:
@@ -409,7 +456,7 @@ def generate(model, out_dir: str | os.PathLike, functions: Sequence[str] | None 
              map_options: dict | None = None, exact_options: dict | None = None, limits=None,
              fallback_control: Sequence[float] | None = None, gain: float = 0.5,
              max_rel_step: float = 0.5, rcond: float = 1e-6, hop_liftoff: str = "stopper",
-             example: bool = True) -> GeneratedCode:
+             example: bool = True, example_p: Sequence[float] | None = None) -> GeneratedCode:
     """Write the C export of ``model``'s controller functions into ``out_dir``.
 
     Parameters
@@ -418,10 +465,13 @@ def generate(model, out_dir: str | os.PathLike, functions: Sequence[str] | None 
         :class:`~slipcas.Slip` or :class:`~slipcas.TdSlip` (its ``m`` (kg), ``rho0`` (m) and
         ``g`` (m/s^2) are compiled in as constants).
     out_dir : path
-        Folder to write (created if missing; existing files of the same names are replaced).
+        Folder to write (created if missing; existing files of the same names are replaced;
+        files an earlier export listed in its :data:`MANIFEST` and this one does not write
+        are removed; no other file is touched).
     functions : sequence of str, optional
-        Keys of :data:`FUNCTIONS` (default all). ``example_main.c`` needs ``deadbeat``,
-        ``adaptive_update`` and ``approx_map`` (it uses ``exact_map`` as the plant when present).
+        Keys of :data:`FUNCTIONS` (default all). Any subset builds with its ``Makefile``;
+        with ``deadbeat``, ``adaptive_update`` and ``approx_map`` the example runs one
+        adaptive stride (``exact_map`` as the plant when present).
     map_options : dict, optional
         AAS options for the map, deadbeat and update (default: the adaptive controller's
         :data:`~slipcas.control.adaptive.DEFAULT_MAP_OPTIONS`).
@@ -439,6 +489,14 @@ def generate(model, out_dir: str | os.PathLike, functions: Sequence[str] | None 
         Liftoff event of the vertical-hop model.
     example : bool
         Also write ``example_main.c``, ``bench_main.c``, ``Makefile`` and ``README.md``.
+    example_p : sequence of 2 floats, optional
+        ``[k (N/m), d (N s/m)]`` of the example's plant (:func:`example_defaults`).
+
+    Raises
+    ------
+    ValueError
+        For a bad argument (naming it), before anything is written; also when ``out_dir``
+        is an existing file.
 
     Returns
     -------
@@ -446,58 +504,165 @@ def generate(model, out_dir: str | os.PathLike, functions: Sequence[str] | None 
     """
     from slipcas import codegen_templates as T
 
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"out_dir {out} is a file, not a folder")
+    _check_settings(model, gain, max_rel_step, rcond, hop_liftoff, limits)
     exports = build_exports(model, functions, map_options, exact_options, limits, fallback_control, gain,
                             max_rel_step, rcond, hop_liftoff)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    ex = example_inputs(model, exports, example_p, fallback_control, map_options, limits) if example else None
     prefix = f"slipcas_{model.name}"
     gen = ca.CodeGenerator(f"{prefix}_casadi.c", dict(CODEGEN_OPTIONS))
     for e in exports:
         gen.add(e.function)
-    tmp = out / f".{prefix}_tmp"
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    tmp.mkdir()
-    try:
-        gen.generate(str(tmp) + os.sep)
-        files = []
-        for ext in ("c", "h"):
-            src = tmp / f"{prefix}_casadi.{ext}"
-            dst = out / src.name
-            shutil.move(str(src), str(dst))
-            files.append(dst)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
     work = {e.key: (e.function.sz_arg(), e.function.sz_res(), e.function.sz_iw(), e.function.sz_w())
             for e in exports}
     texts = {
         f"{prefix}.h": T.wrapper_header(model, exports, work),
         f"{prefix}.c": T.wrapper_source(model, exports, work),
     }
-    keys = {e.key for e in exports}
     if example:
+        texts["example_main.c"] = T.example_main(model, exports, ex)
+        texts["bench_main.c"] = T.bench_main(model, exports, ex)
         texts["Makefile"] = T.makefile(model)
-        texts["bench_main.c"] = T.bench_main(model, exports)
         texts["README.md"] = T.readme(model, exports, work)
-        if {"deadbeat", "adaptive_update", "approx_map"} <= keys:
-            texts["example_main.c"] = T.example_main(model, "exact_map" in keys)
+    previous = read_manifest(out)
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = out / f".{prefix}_tmp"
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir()
+    files = []
+    try:
+        gen.generate(str(tmp) + os.sep)
+        for ext in ("c", "h"):
+            src = tmp / f"{prefix}_casadi.{ext}"
+            dst = out / src.name
+            os.replace(src, dst)
+            files.append(dst)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
     for name, text in texts.items():
         path = out / name
         path.write_text(text)
         files.append(path)
-    return GeneratedCode(out, files, exports, work, model.name)
+    written = {f.name for f in files}
+    for name in sorted(previous - written - {MANIFEST}):
+        stale = out / name
+        if stale.is_file() and not stale.is_symlink():
+            stale.unlink()
+    manifest = out / MANIFEST
+    manifest.write_text("# files written by `slipcas codegen` (a later export removes those it does not\n"
+                        "# write again; nothing else in this folder is touched)\n"
+                        + "".join(f"{n}\n" for n in sorted(written)))
+    files.append(manifest)
+    return GeneratedCode(out, files, exports, work, model.name, ex)
 
 
-def example_defaults(model) -> dict[str, list[float]]:
-    """Inputs of ``example_main.c``: ``X`` (m, m/s), ``X_goal``, ``p_hat`` (the estimate),
-    ``p_true`` (the plant's parameters, N/m and N s/m)."""
+def read_manifest(out_dir: str | os.PathLike) -> set[str]:
+    """File names listed in ``out_dir``'s :data:`MANIFEST` (empty if none). Names with a
+    path separator or starting with a dot are ignored: an export writes plain names only."""
+    path = Path(out_dir) / MANIFEST
+    if not path.is_file():
+        return set()
+    names = set()
+    for line in path.read_text(errors="replace").splitlines():
+        name = line.strip()
+        if name and not name.startswith(("#", ".")) and "/" not in name and "\\" not in name:
+            names.add(name)
+    return names
+
+
+def _check_settings(model, gain, max_rel_step, rcond, hop_liftoff, limits) -> None:
+    """The scalar settings, checked before any work (ValueError naming the argument)."""
+    if getattr(model, "name", None) not in ("slip", "tdslip"):
+        raise ValueError(f"model must be a Slip or TdSlip, got {model!r}")
+    for name, v, ok, what in (
+        ("gain", gain, lambda x: 0 < x <= 1, "lie in (0, 1]"),
+        ("max_rel_step", max_rel_step, lambda x: x > 0, "be positive"),
+        ("rcond", rcond, lambda x: 0 < x < 1, "lie in (0, 1)"),
+    ):
+        try:
+            x = float(v)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name} must be a number, got {v!r}") from None
+        if not (math.isfinite(x) and ok(x)):
+            raise ValueError(f"{name} must {what}, got {v!r}")
+    if hop_liftoff not in ("stopper", "force"):
+        raise ValueError(f"hop_liftoff must be 'stopper' or 'force', got {hop_liftoff!r}")
+    if limits is not None:
+        limits.resolved(model)
+
+
+def example_defaults(model, p: Sequence[float] | None = None) -> dict[str, list[float]]:
+    """Inputs of ``example_main.c`` for this model: ``X`` (m, m/s), ``X_goal``, ``p_hat``
+    (the estimate), ``p_true`` (the plant's parameters, N/m and N s/m).
+
+    Without ``p`` the thesis' reference ranges (Table 3.1 / 3.3, for the class' default
+    ``m``, ``rho0``, ``g``) are carried over to this model's constants in the AAS'
+    dimensionless units (lengths / rho0, speeds / sqrt(g rho0), ``k rho0/(m g)``,
+    ``d sqrt(rho0/g)/m``): mid-range plant, a goal 10 % of the range away, an estimate
+    off by -20 % (k) and +25 % (d). With ``p = [k, d]`` the plant is ``p`` itself.
+    """
     r = model.ranges
+    ref = type(model)()
+    z_s = model.rho0 / ref.rho0
+    v_s = math.sqrt(model.g * model.rho0 / (ref.g * ref.rho0))
+    k_s = (model.m * model.g / model.rho0) / (ref.m * ref.g / ref.rho0)
+    d_s = (model.m * math.sqrt(model.g / model.rho0)) / (ref.m * math.sqrt(ref.g / ref.rho0))
     mid = lambda key: 0.5 * (r[key][0] + r[key][1])  # noqa: E731
-    X = [mid("z"), mid("ydot")]
-    goal = [X[0] + 0.1 * (r["z"][1] - r["z"][0]), X[1] + 0.1 * (r["ydot"][1] - r["ydot"][0])]
-    p_true = [mid("k"), mid("d")]
+    span = lambda key: r[key][1] - r[key][0]  # noqa: E731
+    X = [mid("z") * z_s, mid("ydot") * v_s]
+    goal = [X[0] + 0.1 * span("z") * z_s, X[1] + 0.1 * span("ydot") * v_s]
+    if p is None:
+        p_true = [mid("k") * k_s, mid("d") * d_s]
+    else:
+        p_true = [float(v) for v in p]
+        if len(p_true) != 2 or not all(math.isfinite(v) for v in p_true) or p_true[0] <= 0 or p_true[1] < 0:
+            raise ValueError(f"example_p must be [k > 0 (N/m), d >= 0 (N s/m)], finite, got {p!r}")
     p_hat = [0.8 * p_true[0], 1.25 * p_true[1]]
     return {"X": X, "X_goal": goal, "p_hat": p_hat, "p_true": p_true}
+
+
+def example_inputs(model, exports: Sequence[Export], p: Sequence[float] | None = None,
+                   fallback_control: Sequence[float] | None = None, map_options: dict | None = None,
+                   limits=None) -> dict[str, list[float]]:
+    """Every input ``example_main.c`` and ``bench_main.c`` use (:func:`example_defaults`
+    plus ``bounds`` (the controller's default box for ``p_hat``, column-major), ``u0``
+    (the control used when ``deadbeat`` is not exported: the Python AAS deadbeat's, else
+    the fallback control), ``X_next0`` (the apex used when no map is exported) and the
+    vertical-hop inputs ``h``, ``theta``, ``c``)."""
+    d = example_defaults(model, p)
+    ph = d["p_hat"]
+    d["bounds"] = [0.01 * ph[0], 0.0, 100.0 * ph[0], 100.0 * max(ph[1], 1.0)]
+    keys = {e.key for e in exports}
+    u0 = check_fallback_control(model, fallback_control)
+    X_next0 = list(d["X_goal"])
+    needs_u = {"approx_map", "approx_jac_p", "exact_map", "exact_jac_p", "adaptive_update"}
+    if keys & needs_u and "deadbeat" not in keys:
+        from slipcas.control.deadbeat import Deadbeat
+
+        try:
+            db = Deadbeat(model, map="approx", limits=limits, **_aas_options(model, map_options))
+            u0 = [float(v) for v in db(d["X"], d["X_goal"], ph)]
+        except (ValueError, RuntimeError):  # InfeasibleGoal, StepError: keep the fallback
+            pass
+    if "adaptive_update" in keys and not keys & {"approx_map", "exact_map"}:
+        out = model.approx_map(**_aas_options(model, map_options))(d["X"], u0, d["p_true"])
+        if int(out[9]) == 0:
+            X_next0 = [float(v) for v in np.asarray(out[0]).ravel()]
+    d["u0"], d["X_next0"] = u0, X_next0
+    rho0 = model.rho0
+    d["h"] = [1.3 * rho0]
+    d["theta"] = [d["p_true"][0], d["p_true"][1], model.m]
+    d["c"] = [rho0, 0.0, model.g]
+    return d
+
+
+def _aas_options(model, map_options: dict | None) -> dict:
+    from slipcas.control.adaptive import DEFAULT_MAP_OPTIONS
+
+    return dict(DEFAULT_MAP_OPTIONS.get(model.name, {}) if map_options is None else map_options)
 
 
 def fmt_c(values: Sequence[float]) -> str:

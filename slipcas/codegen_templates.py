@@ -6,7 +6,7 @@ from __future__ import annotations
 import textwrap
 from typing import Sequence
 
-from slipcas.codegen import EVAL_FAILED, STATUS_TABLES, Export, example_defaults, fmt_c
+from slipcas.codegen import EVAL_FAILED, STATUS_TABLES, Export, fmt_c
 
 
 def _wrap(text: str, indent: str = " *   ", width: int = 96) -> str:
@@ -148,15 +148,88 @@ def _init(name: str, values) -> str:
     return f"  casadi_real {name}[{len(values)}] = {{{fmt_c(values)}}};"
 
 
-def example_main(model, exact_plant: bool) -> str:
-    """``example_main.c``: one adaptive stride, deadbeat -> plant -> update, printed."""
+def _print_outputs(e: Export, names: Sequence[str]) -> list[str]:
+    """printf lines ``<key>.<port> v...`` of an export's outputs (C variable names ``names``)."""
+    lines = []
+    for port, var in zip(e.outputs, names):
+        fmt = " ".join(["%.17g"] * port.size)
+        vals = ", ".join(f"{var}[{i}]" for i in range(port.size))
+        lines.append(f'  printf("{e.key}.{port.name} {fmt}\\n", {vals});')
+    return lines
+
+
+def example_main(model, exports: Sequence[Export], ex: dict) -> str:
+    """``example_main.c`` for exactly the functions of this export, on the inputs ``ex``
+    (:func:`slipcas.codegen.example_inputs`). With ``deadbeat``, ``adaptive_update`` and a
+    map: one adaptive stride, deadbeat -> plant -> update; every other exported function is
+    called once on the same inputs and printed."""
     prefix = f"slipcas_{model.name}"
-    d = example_defaults(model)
-    plant = "exact_map" if exact_plant else "approx_map"
-    return f"""/* example_main.c -- one adaptive stride of the {model.name} controller:
- *   u      = deadbeat(X, X_goal, p_hat)          (AAS inversion)
- *   X_next = plant(X, u, p_true)                 (pretend plant: the {plant.replace('_', ' ')})
- *   p_new  = adaptive_update(X, u, X_next, p_hat, bounds)
+    by = {e.key: e for e in exports}
+    keys = set(by)
+    plant = "exact_map" if "exact_map" in keys else ("approx_map" if "approx_map" in keys else None)
+    stride = {"deadbeat", "adaptive_update"} <= keys and plant is not None
+    decl, body = [], []
+    decl += [_init("X", ex["X"]), _init("X_goal", ex["X_goal"]), _init("p_hat", ex["p_hat"]),
+             _init("p_true", ex["p_true"]), _init("u", ex["u0"]), _init("X_next", ex["X_next0"])]
+    decl += [_init("h", ex["h"]), _init("theta", ex["theta"]), _init("c", ex["c"])]
+    decl.append("  casadi_real bounds[4];")
+    decl.append("  int s, failed = 0, i;")
+    for e in exports:
+        if e.key == "deadbeat":  # writes u itself
+            continue
+        for port in e.outputs:
+            decl.append(f"  casadi_real o_{e.key}_{port.name}[{port.size}];")
+    body.append("  /* the controller's default box for an initial estimate p_hat (column-major 2 x 2) */")
+    body += ["  bounds[0] = 0.01 * p_hat[0];", "  bounds[1] = 0.0;", "  bounds[2] = 100.0 * p_hat[0];",
+             "  bounds[3] = 100.0 * fmax(p_hat[1], 1.0);"]
+    if "deadbeat" in keys:
+        body.append(f"  s = {prefix}_deadbeat_eval(X, X_goal, p_hat, u);")
+        body.append('  printf("deadbeat_status %d\\n", s);')
+    else:
+        body.append("  /* no deadbeat in this export: u is the control slipcas computed for these inputs */")
+    body.append('  printf("u %.17g %.17g %.17g\\n", u[0], u[1], u[2]);')
+    args = {"X": "X", "u": "u", "p": "p_true", "X_goal": "X_goal", "X_next": "X_next", "p_hat": "p_hat",
+            "bounds": "bounds", "h": "h", "theta": "theta", "c": "c"}
+    for e in exports:
+        if e.key in ("deadbeat", "adaptive_update"):
+            continue
+        outs = [f"o_{e.key}_{p.name}" for p in e.outputs]
+        ins = [args[p.name] for p in e.inputs]
+        body.append(f"  s = {prefix}_{e.key}_eval({', '.join(ins + outs)});")
+        body.append(f'  printf("{e.key}_status %d\\n", s);')
+        body.append("  if (s < 0) failed = 1;")
+        body += _print_outputs(e, outs)
+        if e.key == plant:
+            body.append(f'  printf("plant {plant}\\n");')
+            body.append('  printf("plant_status %d\\n", s);')
+            body.append(f"  for (i = 0; i < 2; ++i) X_next[i] = o_{plant}_X_next[i];")
+            body.append('  printf("X_next %.17g %.17g\\n", X_next[0], X_next[1]);')
+            if stride:
+                body.append("  if (s != SLIPCAS_MAP_OK) return 1;")
+    if "adaptive_update" in keys:
+        e = by["adaptive_update"]
+        outs = [f"o_adaptive_update_{p.name}" for p in e.outputs]
+        body.append(f"  s = {prefix}_adaptive_update_eval(X, u, X_next, p_hat, bounds, {', '.join(outs)});")
+        body.append('  printf("update_status %d\\n", s);')
+        body.append("  if (s < 0) failed = 1;")
+        short = {"X_pred": 2, "e": 2, "J": 4, "p_new": 2}
+        for name, n in short.items():
+            fmt = " ".join(["%.17g"] * n)
+            vals = ", ".join(f"o_adaptive_update_{name}[{i}]" for i in range(n))
+            body.append(f'  printf("{name} {fmt}\\n", {vals});')
+        body.append('  printf("limited %d\\n", (int) o_adaptive_update_limited[0]);')
+    what = ("one adaptive stride of the {m} controller:\n"
+            " *   u      = deadbeat(X, X_goal, p_hat)          (AAS inversion)\n"
+            " *   X_next = plant(X, u, p_true)                 (pretend plant: the {pl})\n"
+            " *   p_new  = adaptive_update(X, u, X_next, p_hat, bounds)").format(
+                m=model.name, pl=(plant or "").replace("_", " ")) if stride else (
+            f"one call of each function of this {model.name} export")
+    funcs = ", ".join(e.key for e in exports)
+    return f"""/* example_main.c -- {what}
+ * Functions in this export: {funcs}.
+ * Inputs (this export's own, see slipcas.codegen.example_inputs): X = [{fmt_c(ex['X'])}],
+ * X_goal = [{fmt_c(ex['X_goal'])}], p_hat = [{fmt_c(ex['p_hat'])}], p_true = [{fmt_c(ex['p_true'])}]
+ * (m, m/s, N/m, N s/m).
  * Usage: example_main [z ydot z_goal ydot_goal k_hat d_hat k_true d_true]  (m, m/s, N/m, N s/m)
  * Prints one "name value..." line per quantity with 17 significant digits.
  */
@@ -167,13 +240,9 @@ def example_main(model, exact_plant: bool) -> str:
 #include "{prefix}.h"
 
 int main(int argc, char** argv) {{
-{_init("X", d["X"])}
-{_init("X_goal", d["X_goal"])}
-{_init("p_hat", d["p_hat"])}
-{_init("p_true", d["p_true"])}
-  casadi_real u[3], X_next[2], t_stride, bounds[4];
-  casadi_real p_new[2], e[2], J[4], X_pred[2], cond, damping, step[2], limited;
-  int s_db, s_plant, s_upd, i;
+{chr(10).join(decl)}
+  (void) X; (void) X_goal; (void) p_hat; (void) p_true; (void) u; (void) X_next; (void) bounds;
+  (void) h; (void) theta; (void) c; (void) i; (void) s;
   if (argc == 9) {{
     casadi_real* dst[8] = {{&X[0], &X[1], &X_goal[0], &X_goal[1], &p_hat[0], &p_hat[1], &p_true[0], &p_true[1]}};
     for (i = 0; i < 8; ++i) *dst[i] = strtod(argv[i + 1], NULL);
@@ -181,48 +250,30 @@ int main(int argc, char** argv) {{
     fprintf(stderr, "usage: %s [z ydot z_goal ydot_goal k_hat d_hat k_true d_true]\\n", argv[0]);
     return 2;
   }}
-  /* the controller's default box for an initial estimate p_hat (column-major 2 x 2) */
-  bounds[0] = 0.01 * p_hat[0];
-  bounds[1] = 0.0;
-  bounds[2] = 100.0 * p_hat[0];
-  bounds[3] = 100.0 * fmax(p_hat[1], 1.0);
-
-  s_db = {prefix}_deadbeat_eval(X, X_goal, p_hat, u);
-  printf("deadbeat_status %d\\n", s_db);
-  printf("u %.17g %.17g %.17g\\n", u[0], u[1], u[2]);
-  s_plant = {prefix}_{plant}_eval(X, u, p_true, X_next, &t_stride);
-  printf("plant {plant}\\n");
-  printf("plant_status %d\\n", s_plant);
-  printf("X_next %.17g %.17g\\n", X_next[0], X_next[1]);
-  if (s_plant != SLIPCAS_MAP_OK) return 1;
-  s_upd = {prefix}_adaptive_update_eval(X, u, X_next, p_hat, bounds, p_new, e, J, X_pred, &cond, &damping,
-                                         step, &limited);
-  printf("update_status %d\\n", s_upd);
-  printf("X_pred %.17g %.17g\\n", X_pred[0], X_pred[1]);
-  printf("e %.17g %.17g\\n", e[0], e[1]);
-  printf("J %.17g %.17g %.17g %.17g\\n", J[0], J[1], J[2], J[3]);
-  printf("p_new %.17g %.17g\\n", p_new[0], p_new[1]);
-  printf("limited %d\\n", (int) limited);
-  return 0;
+{chr(10).join(body)}
+  return failed;
 }}
 """
 
 
-def _bench_inputs(model) -> dict[str, list[float]]:
-    d = example_defaults(model)
-    b = [0.01 * d["p_hat"][0], 0.0, 100.0 * d["p_hat"][0], 100.0 * max(d["p_hat"][1], 1.0)]
-    rho0 = model.rho0
+def _bench_inputs(model, ex: dict | None = None) -> dict[str, list[float]]:
+    """The inputs of ``bench_main.c``: ``ex`` (:func:`slipcas.codegen.example_inputs`) or,
+    without it, the model's :func:`~slipcas.codegen.example_defaults`."""
+    if ex is None:
+        from slipcas.codegen import example_inputs
+
+        ex = example_inputs(model, [])
     return {
-        "X": d["X"], "X_goal": d["X_goal"], "p": d["p_true"], "p_hat": d["p_hat"], "bounds": b,
-        "h": [1.3 * rho0], "theta": [d["p_true"][0], d["p_true"][1], model.m], "c": [rho0, 0.0, model.g],
+        "X": ex["X"], "X_goal": ex["X_goal"], "p": ex["p_true"], "p_hat": ex["p_hat"], "bounds": ex["bounds"],
+        "h": ex["h"], "theta": ex["theta"], "c": ex["c"],
     }
 
 
-def bench_main(model, exports: Sequence[Export]) -> str:
+def bench_main(model, exports: Sequence[Export], ex: dict | None = None) -> str:
     """``bench_main.c``: ns per call of each ``*_eval`` and of one apex-time controller step,
     timed in C with ``clock_gettime``."""
     prefix = f"slipcas_{model.name}"
-    vals = _bench_inputs(model)
+    vals = _bench_inputs(model, ex)
     decl = "\n".join(_init(k, v) for k, v in vals.items())
     keys = {e.key for e in exports}
     blocks = []
@@ -376,11 +427,16 @@ clean:
 """
 
 
+def _cell(text: str) -> str:
+    """``text`` safe inside a Markdown table cell (whole, never cut)."""
+    return " ".join(text.split()).replace("|", "\\|")
+
+
 def readme(model, exports: Sequence[Export], work: dict) -> str:
     """``README.md`` of the generated folder."""
     prefix = f"slipcas_{model.name}"
     rows = "\n".join(
-        f"| `{prefix}_{e.key}_eval` | {e.summary.split(':')[0].split('.')[0]} | `{e.status_table}` | "
+        f"| `{prefix}_{e.key}_eval` | {_cell(e.summary)} | `{e.status_table}` | "
         f"{work[e.key][3]} |" for e in exports
     )
     return f"""# slipcas C export: `{model.name}`
@@ -393,9 +449,10 @@ rho0 = {model.rho0} m, g = {model.g} m/s^2. SI units everywhere; matrices dense,
 |---|---|
 | `{prefix}.h` / `{prefix}.c` | documented API: status codes, one comment block per function, `*_eval` calls on static work arrays |
 | `{prefix}_casadi.h` / `{prefix}_casadi.c` | CasADi's generated code (raw API `f(arg, res, iw, w, mem)`, `f_work`, `*_SZ_W` macros) |
-| `example_main.c` | one adaptive stride: deadbeat -> plant -> adaptive update, printed |
+| `example_main.c` | calls every function of this export once on its own example inputs (with deadbeat, adaptive_update and a map: one adaptive stride, deadbeat -> plant -> update), printed |
 | `bench_main.c` | ns per call of every function, timed in C |
 | `Makefile` | `make`, `make run`, `make lib`, `make cortex-m4` |
+| `slipcas_manifest.txt` | the files slipcas wrote here; a later export removes those it does not write again, nothing else |
 
 ## Functions
 

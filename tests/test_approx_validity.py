@@ -38,13 +38,15 @@ def test_tdslip_absurd_torque_is_outside_approximation():
     assert int(loose[9]) == 0 and float(loose[0][1]) > 20
 
 
-def _tau_sweep(variant: str):
+def _tau_sweep(variant: str, full: bool):
     f, fe = TD.approx_map(variant=variant), TD.exact_map()
     taus = np.linspace(0.0, 1000.0, 41)
+    states = ([0.25, 1.2], [0.3, 1.5], [0.35, 1.8]) if full else ([0.25, 1.2], [0.35, 1.8])
+    params = ([4200.0, 3.0], [4800.0, 9.0], [5400.0, 15.0]) if full else ([4200.0, 15.0], [5400.0, 3.0])
     cols = []
-    for X in ([0.25, 1.2], [0.3, 1.5], [0.35, 1.8]):
+    for X in states:
         for th in (-0.45, -0.3, -0.15):
-            for p in ([4200.0, 3.0], [4800.0, 9.0], [5400.0, 15.0]):
+            for p in params:
                 for t_f in (0.05, 0.15, 0.3, None):
                     cols.append((X, th, p, t_f))
     n = len(cols) * taus.size
@@ -63,9 +65,16 @@ def _tau_sweep(variant: str):
     return tau, np.array(a[0]), np.array(a[9]).ravel(), np.array(e[0]), np.array(e[9]).ravel()
 
 
-@pytest.mark.parametrize("variant", ["thesis", "end"])
-def test_tdslip_torque_sweep_0_to_1000_against_exact(variant):
-    tau, Xa, sa, Xe, se = _tau_sweep(variant)
+@pytest.mark.parametrize("variant,full", [
+    ("thesis", False),
+    pytest.param("thesis", True, marks=pytest.mark.slow),
+    pytest.param("end", True, marks=pytest.mark.slow),
+])
+def test_tdslip_torque_sweep_0_to_1000_against_exact(variant, full):
+    """41 torques from 0 to 1000 N m x 3 touchdown angles x 4 ramp durations (0.05,
+    0.15, 0.3 s and t_f = t_lo as the deadbeat uses) x states x parameters of Table 3.3
+    (2 x 2 by default, 3 x 3 in the slow run)."""
+    tau, Xa, sa, Xe, se = _tau_sweep(variant, full)
     valid = sa == 0
     both = valid & (se == 0)
     only_approx = valid & (se != 0)
@@ -74,7 +83,7 @@ def test_tdslip_torque_sweep_0_to_1000_against_exact(variant):
     print(f"{variant}: {tau.size} strides, approx valid {valid.sum()}, both valid {both.sum()}, "
           f"approx valid / exact failed {only_approx.sum()}, max |dz| {dz.max():.4f} m, "
           f"max |dydot| {dy.max():.3f} m/s, largest valid tau0 {tau[valid].max():.0f} N m")
-    assert both.sum() >= 100  # small torques stay valid (measured 132 / 172)
+    assert both.sum() >= (100 if full else 40)  # small torques stay valid (measured 132 / 172 full)
     assert dz.max() <= TD_DZ and dy.max() <= TD_DYDOT
     assert only_approx.sum() <= 0.01 * valid.sum()  # boundary strides only
     assert not np.any(valid & (tau >= 100))  # absurd torques are flagged

@@ -400,7 +400,7 @@ def test_cli_writes_and_refuses(tmp_path, capsys):
     assert main(["codegen", "--model", "slip", "--out", str(out), "--functions", "approx_map,hop_stride"]) == 0
     assert (out / "slipcas_slip.h").exists() and (out / "slipcas_slip_casadi.c").exists()
     assert (out / "Makefile").exists() and (out / "README.md").exists()
-    assert not (out / "example_main.c").exists()  # needs deadbeat and adaptive_update
+    assert (out / "example_main.c").exists()  # every export has its example (issue 12, point 8)
     header = (out / "slipcas_slip.h").read_text()
     assert "slipcas_slip_approx_map_eval" in header and "N s/m" in header and "SLIPCAS_MAP_NO_LIFTOFF" in header
     assert main(["codegen", "--model", "slip", "--out", str(tmp_path / "x"), "--functions", "nope"]) == 2

@@ -1,18 +1,27 @@
 """``slipcas codegen``: export the apex-time controller as plain C (CasADi code generator).
 
-Exit codes: 0 written, 2 bad input (message on stderr).
+Every argument is checked before any work; a bad one exits with code 2 and one line
+naming it, and nothing is written. Exit codes: 0 written, 2 bad input.
 """
 from __future__ import annotations
 
 import argparse
+import math
+import os
+import sys
+import tempfile
+from pathlib import Path
 
 from slipcas.cli._common import add_model_arguments, fail, model_from_args
 
 DESCRIPTION = """\
 Write plain C99 (no dynamic memory, only libm) for one hopper model into OUT:
 slipcas_<model>.c/.h (documented API with status codes and static work arrays),
-slipcas_<model>_casadi.c/.h (CasADi's generated code), example_main.c (one adaptive
-stride), bench_main.c (timing in C), a Makefile and a README.md.
+slipcas_<model>_casadi.c/.h (CasADi's generated code), example_main.c (calls every
+exported function once on this export's own inputs; with deadbeat, adaptive_update and a
+map one adaptive stride), bench_main.c (timing in C), a Makefile that builds both for any
+subset of functions, a README.md and slipcas_manifest.txt (what was written: a later
+export into OUT removes the files of this one it does not write again, nothing else).
 
 Functions (--functions, comma separated, default all):
   approx_map       (X, u, p) -> X_next, t_stride, status          AAS map
@@ -26,11 +35,48 @@ Functions (--functions, comma separated, default all):
 Units: X = [z (m), ydot (m/s)], p = [k (N/m), d (N s/m)]; slip u = [theta_td (rad),
 rho_td (m), rho_lo (m)], tdslip u = [theta_td (rad), tau0 (N m), t_f (s)];
 theta = [k (N/m), d (N s/m), m (kg)], c = [rho0 (m), m_leg (kg), g (m/s^2)].
-Model constants: --mass [kg], --rho0 [m], --g [m/s^2]; update gain K_e --gain."""
+Model constants: --mass [kg], --rho0 [m], --g [m/s^2]; update gain K_e --gain.
+Deadbeat limits (model defaults if not given) and the fallback control it outputs with a
+non-zero status are compiled in; --k/--d set the example's plant."""
 
 EPILOG = """\
-exit codes: 0 success; 2 bad input
-example:    slipcas codegen --model slip --out build/slip_c && make -C build/slip_c && build/slip_c/example_main"""
+exit codes: 0 success; 2 bad input (nothing written)
+example:    slipcas codegen --model slip --out build/slip_c && make -C build/slip_c && build/slip_c/example_main
+            slipcas codegen --model tdslip --out build/td --tau-max 15 --fallback-control -0.25 0 0.12"""
+
+#: option -> (DeadbeatLimits field, unit, models it applies to)
+LIMIT_OPTIONS = {
+    "--theta-min": ("theta_min", "rad", ("slip", "tdslip")),
+    "--theta-max": ("theta_max", "rad", ("slip", "tdslip")),
+    "--rho-min": ("rho_min", "m", ("slip", "tdslip")),
+    "--latch-margin": ("latch_margin", "m", ("slip",)),
+    "--tau-max": ("tau_max", "N m", ("tdslip",)),
+    "--t-f-min": ("t_f_min", "s", ("tdslip",)),
+    "--t-f-max": ("t_f_max", "s", ("tdslip",)),
+}
+_LIMIT_HELP = {
+    "theta_min": "smallest touchdown angle theta_td [rad] (default -pi/3)",
+    "theta_max": "largest touchdown angle theta_td [rad] (default pi/6)",
+    "rho_min": "shortest leg length: commanded lengths and at bottom [m] (default 0.6 rho0)",
+    "latch_margin": "slip: latch length rho_lo above the bottom length by at least [m] (default 0.01 rho0)",
+    "tau_max": "tdslip: largest |tau0| [N m] (default 20)",
+    "t_f_min": "tdslip: shortest torque ramp t_f [s] (default 0.02)",
+    "t_f_max": "tdslip: longest torque ramp t_f [s] (default 0.3)",
+}
+
+
+class _BadArgument(ValueError):
+    pass
+
+
+def _number(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text}")
+    return v
 
 
 def register(subparsers) -> None:
@@ -43,23 +89,131 @@ def register(subparsers) -> None:
     p.add_argument("--functions", default=None, metavar="F1,F2,...",
                    help="comma-separated subset of the functions above (default all)")
     add_model_arguments(p)
-    p.add_argument("--gain", type=float, default=0.5, help="adaptation gain K_e of (3.8), in (0, 1] (default 0.5)")
+    p.add_argument("--gain", type=_number, default=0.5,
+                   help="adaptation gain K_e of (3.8), in (0, 1] (default 0.5)")
+    p.add_argument("--max-rel-step", type=_number, default=0.5,
+                   help="cap of one update step, relative to max(|p_hat|, [0, 1 N s/m]) (default 0.5)")
     p.add_argument("--hop-liftoff", choices=("stopper", "force"), default="stopper",
                    help="liftoff event of the vertical-hop model (default stopper)")
+    g = p.add_argument_group("deadbeat limits and fallback (compiled into the deadbeat function)")
+    for opt, (field, unit, _models) in LIMIT_OPTIONS.items():
+        g.add_argument(opt, type=_number, default=None, metavar=unit.replace(" ", "_").upper(),
+                       dest=field, help=_LIMIT_HELP[field])
+    g.add_argument("--fallback-control", type=_number, nargs=3, default=None, metavar=("THETA", "U2", "U3"),
+                   help="control output with a non-zero deadbeat status: slip theta_td [rad] rho_td [m] "
+                        "rho_lo [m] (default -0.2 rho0 rho0), tdslip theta_td [rad] tau0 [N m] t_f [s] "
+                        "(default -0.25 0 0.1); finite, |theta_td| < pi/2")
+    e = p.add_argument_group("example inputs (example_main.c, bench_main.c)")
+    e.add_argument("--k", type=_number, default=None,
+                   help="plant spring stiffness of the example [N/m] (default: mid Table 3.1/3.3 range, "
+                        "scaled to --mass, --rho0, --g)")
+    e.add_argument("--d", type=_number, default=None,
+                   help="plant damping of the example [N s/m] (default likewise)")
     p.set_defaults(func=run)
 
+    def one_line_error(message: str):  # argparse's own errors: one line too, exit 2
+        print(f"{p.prog}: error: {message} (see {p.prog} --help)", file=sys.stderr)
+        raise SystemExit(2)
 
+    p.error = one_line_error
+
+
+def _check_out(text: str) -> Path:
+    """The output folder: not a file; it or its nearest existing ancestor a folder we can
+    write into (tried by creating a temporary file: os.access lies for root)."""
+    out = Path(text)
+    if text == "":
+        raise _BadArgument("--out: empty folder name")
+    if out.exists() and not out.is_dir():
+        raise _BadArgument(f"--out {text}: is a file, not a folder")
+    anc = out if out.exists() else out.absolute().parent
+    while not anc.exists():
+        anc = anc.parent
+    if not anc.is_dir():
+        raise _BadArgument(f"--out {text}: {anc} is a file, not a folder")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".slipcas-probe-", dir=anc)
+    except OSError as exc:
+        raise _BadArgument(f"--out {text}: cannot write into {anc}: {exc.strerror or exc}") from None
+    os.close(fd)
+    os.unlink(tmp)
+    return out
+
+
+def _checked(args):
+    """Everything ``generate`` needs, checked (``_BadArgument`` naming the option)."""
+    from slipcas.codegen import FUNCTIONS, check_fallback_control
+    from slipcas.control.limits import DeadbeatLimits
+
+    functions = None
+    if args.functions is not None:
+        functions = [f.strip() for f in args.functions.split(",") if f.strip()]
+        unknown = [f for f in functions if f not in FUNCTIONS]
+        if unknown:
+            raise _BadArgument(f"--functions: unknown {', '.join(unknown)}; known: {', '.join(FUNCTIONS)}")
+        if not functions:
+            raise _BadArgument("--functions: name at least one function")
+    out = _check_out(args.out)
+    for opt, name in (("--mass", "mass"), ("--rho0", "rho0"), ("--g", "g")):
+        v = getattr(args, name)
+        if v is not None and not (math.isfinite(v) and v > 0):
+            raise _BadArgument(f"{opt}: must be a positive finite number, got {v}")
+    try:
+        model = model_from_args(args)
+    except ValueError as exc:
+        raise _BadArgument(f"model constants (--mass, --rho0, --g): {exc}") from None
+    if not 0 < args.gain <= 1:
+        raise _BadArgument(f"--gain: must lie in (0, 1], got {args.gain}")
+    if not args.max_rel_step > 0:
+        raise _BadArgument(f"--max-rel-step: must be positive, got {args.max_rel_step}")
+    given = {}
+    for opt, (field, unit, models) in LIMIT_OPTIONS.items():
+        v = getattr(args, field)
+        if v is None:
+            continue
+        if model.name not in models:
+            raise _BadArgument(f"{opt}: applies to {' and '.join(models)} only, not {model.name}")
+        given[field] = v
+    limits = DeadbeatLimits(**given)
+    try:
+        limits.resolved(model)
+    except ValueError as exc:  # "limits.theta_min ..." -> the option's name
+        msg = str(exc)
+        for opt, (field, _u, _m) in LIMIT_OPTIONS.items():
+            msg = msg.replace(f"limits.{field}", opt)
+        raise _BadArgument(msg) from None
+    fallback = None
+    if args.fallback_control is not None:
+        try:
+            fallback = check_fallback_control(model, args.fallback_control)
+        except ValueError as exc:
+            raise _BadArgument(f"--fallback-control: {exc}") from None
+    example_p = None
+    if args.k is not None or args.d is not None:
+        k = args.k if args.k is not None else None
+        if k is not None and not k > 0:
+            raise _BadArgument(f"--k: spring stiffness must be positive (N/m), got {k}")
+        if args.d is not None and args.d < 0:
+            raise _BadArgument(f"--d: damping must be non-negative (N s/m), got {args.d}")
+        from slipcas.codegen import example_defaults
+
+        base = example_defaults(model)["p_true"]
+        example_p = [k if k is not None else base[0], args.d if args.d is not None else base[1]]
+    return dict(model=model, out=out, functions=functions, limits=limits, fallback=fallback,
+                example_p=example_p)
 
 
 def run(args) -> int:
     from slipcas.codegen import generate
 
-    functions = None
-    if args.functions is not None:
-        functions = [f.strip() for f in args.functions.split(",") if f.strip()]
     try:
-        model = model_from_args(args)
-        out = generate(model, args.out, functions=functions, gain=args.gain, hop_liftoff=args.hop_liftoff)
+        c = _checked(args)
+    except _BadArgument as exc:
+        return fail("codegen", str(exc))
+    try:
+        out = generate(c["model"], c["out"], functions=c["functions"], gain=args.gain,
+                       max_rel_step=args.max_rel_step, hop_liftoff=args.hop_liftoff, limits=c["limits"],
+                       fallback_control=c["fallback"], example_p=c["example_p"])
     except (ValueError, OSError) as e:
         return fail("codegen", str(e))
     keys = ", ".join(e.key for e in out.exports)

@@ -37,8 +37,9 @@ from slipcas.control.energy import (
     tdslip_torque_seed,
 )
 from slipcas.control.limits import DeadbeatLimits
+from slipcas.errors import SlipcasError
 from slipcas.inline import inline_call
-from slipcas.model import as_vector
+from slipcas.model import as_vector, options_key
 
 __all__ = ["Deadbeat", "DeadbeatLimits", "DeadbeatResult", "DeadbeatStatus", "InfeasibleGoal"]
 
@@ -64,7 +65,7 @@ class DeadbeatStatus(enum.IntEnum):
     LIMITS = 5  # the solution violates the DeadbeatLimits
 
 
-class InfeasibleGoal(ValueError):
+class InfeasibleGoal(SlipcasError, ValueError):
     """The goal apex is not reachable in one stride within the limits.
 
     A ``ValueError`` because the ``X_goal`` argument is outside the reachable set
@@ -182,7 +183,7 @@ class Deadbeat:
         self.n = 2 if model.name == "slip" else 3
         self._native = None
         self._nlp = None
-        key = ("deadbeat", map, tuple(sorted(self.map_options.items())), self.limits)
+        key = ("deadbeat", map, options_key(model, map, self.map_options), self.limits)
         self._fns = model.cached_function(key, self._build)
 
     # ------------------------------------------------------------------ symbolic

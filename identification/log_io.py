@@ -22,6 +22,8 @@ from typing import Union
 
 import numpy as np
 
+from slipcas.errors import SlipcasError
+
 __all__ = ["HopLog", "HopLogError", "read_hop_log", "TIME_UNITS", "HEIGHT_UNITS"]
 
 PathLike = Union[str, Path]
@@ -35,7 +37,7 @@ HEIGHT_ALIASES = ("z", "height")
 MAX_PLAUSIBLE_HEIGHT_M = 5.0
 
 
-class HopLogError(ValueError):
+class HopLogError(SlipcasError, ValueError):
     """A hop log that cannot be used.
 
     Attributes

@@ -6,6 +6,8 @@ apex state ``X = [z, ydot]`` (m, m/s), parameters ``p = [k, d]`` (N/m, N s/m).
 from slipcas._version import __version__
 from slipcas.errors import (
     ApexBelowTouchdown,
+    ArgumentError,
+    CompileError,
     HipHitsGround,
     LegAngleOutOfRange,
     NoBottom,
@@ -13,9 +15,11 @@ from slipcas.errors import (
     NoLiftoff,
     NoNextApex,
     OutsideApproximation,
+    SlipcasError,
     SolverFailed,
     Status,
     StepError,
+    UnsafeCacheError,
 )
 
 __all__ = [
@@ -23,6 +27,10 @@ __all__ = [
     "Slip",
     "TdSlip",
     "Status",
+    "SlipcasError",
+    "ArgumentError",
+    "CompileError",
+    "UnsafeCacheError",
     "StepError",
     "ApexBelowTouchdown",
     "NoCompression",

@@ -27,7 +27,22 @@ class Status(enum.IntEnum):
     OUTSIDE_APPROXIMATION = 10
 
 
-class StepError(RuntimeError):
+class SlipcasError(Exception):
+    """Base class of every error slipcas raises on purpose.
+
+    Each subclass also keeps a built-in base that says what kind of error it is
+    (``StepError`` is a ``RuntimeError``, ``InfeasibleGoal`` and ``ArgumentError`` are
+    ``ValueError``s, ``UnsafeCacheError`` is a ``PermissionError``), so code that catches
+    the built-in class keeps working; ``except slipcas.SlipcasError`` catches them all.
+    """
+
+
+class ArgumentError(SlipcasError, ValueError):
+    """An argument that cannot be used: wrong size or shape, not numbers, NaN/Inf, out of
+    range. The message names the argument and what was expected."""
+
+
+class StepError(SlipcasError, RuntimeError):
     """A stride that cannot complete.
 
     Attributes
@@ -130,3 +145,14 @@ def error_for_status(status: int, values: Mapping[str, Any] | None = None) -> St
     """The :class:`StepError` instance matching a map's ``status`` output."""
     cls = ERROR_BY_STATUS.get(int(status), SolverFailed)
     return cls(values=values)
+
+
+class UnsafeCacheError(SlipcasError, PermissionError):
+    """The compiled-library cache cannot be trusted: loading a library runs its code, so a
+    cache folder that other users can write to, or a library (or its record) owned by
+    another user, is refused (as ssh refuses a world-writable key folder)."""
+
+
+class CompileError(SlipcasError, RuntimeError):
+    """Building a compiled library failed (compiler error, full disk, unreadable result);
+    the message holds the command and the end of the compiler's output."""

@@ -31,8 +31,9 @@ from typing import Any, Sequence
 import casadi as ca
 import numpy as np
 
+from slipcas.errors import ArgumentError
 from slipcas.inline import inline_call
-from slipcas.model import as_vector
+from slipcas.model import as_vector, options_key
 
 __all__ = ["AdaptiveController", "CONFIGURATIONS", "UpdateInfo", "predictor_function"]
 
@@ -111,8 +112,8 @@ class UpdateInfo:
         return self.status.startswith("skipped")
 
 
-def _options_key(options: dict) -> tuple:
-    return tuple(sorted(options.items()))
+def _options_key(model, kind: str, options: dict) -> tuple:
+    return options_key(model, kind, options)
 
 
 def predictor_function(model, kind: str, **map_options: Any) -> ca.Function:
@@ -146,7 +147,7 @@ def predictor_function(model, kind: str, **map_options: Any) -> ca.Function:
             ["X", "u", "p"], ["X_pred", "J", "valid"],
         )
 
-    return model.cached_function(("adaptive_predictor", kind, _options_key(map_options)), build)
+    return model.cached_function(("adaptive_predictor", kind, _options_key(model, kind, map_options)), build)
 
 
 def _compiled_library_exists(f: ca.Function) -> bool:
@@ -211,7 +212,8 @@ class AdaptiveController:
         reports, but never changes the estimate.
     bounds : ((k_min, k_max), (d_min, d_max)), optional
         Box the estimate is clipped to (N/m, N s/m). Default: ``k`` in
-        ``[0.01 k0, 100 k0]``, ``d`` in ``[0, 100 max(d0, 1)]``.
+        ``[0.01 k0, 100 k0]``, ``d`` in ``[0, 100 max(d0, 1)]``. A ``p0`` outside the
+        box raises :class:`~slipcas.ArgumentError` (a ``ValueError``), it is not clipped.
     max_rel_step : float
         Cap on one update, relative to the current estimate (0.5: each of ``k_hat``,
         ``d_hat`` changes by at most 50 %; ``d_hat`` by at least ``0.5`` N s/m when it is
@@ -299,11 +301,18 @@ class AdaptiveController:
             map_options = DEFAULT_MAP_OPTIONS.get(getattr(model, "name", ""), {})
         self.map_options = dict(map_options)
         self.exact_options = dict(exact_options or {})
-        self._p = np.clip(p0, self.bounds[:, 0], self.bounds[:, 1])
+        for i, (label, unit) in enumerate((("k", "N/m"), ("d", "N s/m"))):
+            lo, hi = self.bounds[i]
+            if not lo <= p0[i] <= hi:
+                raise ArgumentError(
+                    f"p0[{label}] = {p0[i]:g} {unit} lies outside bounds[{label}] = [{lo:g}, {hi:g}] {unit}: "
+                    "give a start estimate inside the bounds, or wider bounds"
+                )
+        self._p = p0.copy()
         self.p0 = self._p.copy()
         pred_opts = self.map_options if predictor == "approx" else self.exact_options
         self._predict = _Evaluator(model, predictor_function(model, predictor, **pred_opts), predictor,
-                                   compiled, (predictor, _options_key(pred_opts)))
+                                   compiled, (predictor, _options_key(model, predictor, pred_opts)))
         self._limits = limits
         self._deadbeat_compiled = bool(deadbeat_compiled)
         self._deadbeat = None  # built on first control(): the Deadbeat module may be slow to import

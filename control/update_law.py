@@ -40,6 +40,7 @@ from slipcas.control.adaptive import (
     UPDATED,
     predictor_function,
 )
+from slipcas.model import options_key
 
 __all__ = ["UpdateStatus", "STATUS_TEXT", "update_function", "default_bounds"]
 
@@ -163,7 +164,7 @@ def update_function(
             raise ValueError(f"bounds must be ((k_min, k_max), (d_min, d_max)), finite, got {bounds!r}")
         if not (0 < b[0, 0] < b[0, 1]) or not (0 <= b[1, 0] < b[1, 1]):
             raise ValueError(f"bounds must have 0 < k_min < k_max and 0 <= d_min < d_max, got {bounds!r}")
-    key = ("update_law", predictor, tuple(sorted(opts.items())), gain, None if bounds is None
+    key = ("update_law", predictor, options_key(model, predictor, opts), gain, None if bounds is None
            else tuple(np.asarray(bounds, dtype=float).ravel()), float(max_rel_step), float(rcond), bool(adapt))
 
     def build() -> ca.Function:

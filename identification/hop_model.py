@@ -36,6 +36,8 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
+from slipcas.errors import ArgumentError
+
 __all__ = [
     "LIFTOFF_MODES",
     "EVENT_NAMES",
@@ -157,6 +159,8 @@ def _build(liftoff: str):
         ca.logic_and(ca.logic_and(k > 0, m > 0), ca.logic_and(rebound_ok, fly_ok)),
     )
     valid = ca.logic_and(valid, ca.logic_and(d >= 0, m_leg >= 0))
+    # constants out of range (rho0 <= 0, an infinite leg mass, g <= 0) are not a stride
+    valid = ca.logic_and(valid, ca.logic_and(ca.logic_and(rho0 > 0, m_leg < ca.inf), g > 0))
     events = ca.vertcat(t_fall, t_lo, z_lo, zd_lo, s_c, zd_plus, a, w, c1, c2)
     t_stride = t_fall + t_lo + s_c + zd_plus / g
     stride_f = ca.Function(
@@ -231,6 +235,22 @@ def sample_function() -> ca.Function:
     return ca.Function("vertical_sample", [tau, h, ev, c], [z], ["tau", "h", "events", "c"], ["z"])
 
 
+def check_constants(rho0: float, m_leg: float, g: float) -> tuple[float, float, float]:
+    """``(rho0, m_leg, g)`` as floats, or :class:`~slipcas.ArgumentError` (a ``ValueError``)
+    naming the argument: ``rho0`` (m) and ``g`` (m/s^2) finite and positive, ``m_leg`` (kg)
+    finite and non-negative."""
+    from slipcas.model import _finite_float
+
+    rho0, m_leg, g = _finite_float("rho0", rho0), _finite_float("m_leg", m_leg), _finite_float("g", g)
+    if rho0 <= 0:
+        raise ArgumentError(f"rho0 (leg rest length, m) must be positive, got {rho0}")
+    if m_leg < 0:
+        raise ArgumentError(f"m_leg (leg mass, kg) must be non-negative, got {m_leg}")
+    if g <= 0:
+        raise ArgumentError(f"g (gravity, m/s^2) must be positive, got {g}")
+    return rho0, m_leg, g
+
+
 def stride(
     h: float,
     k: float,
@@ -262,7 +282,14 @@ def stride(
     -------
     dict
         ``z_bottom``, ``h_next`` (m), ``valid`` (bool), ``t_bottom``, ``t_stride`` (s).
+
+    Raises
+    ------
+    ArgumentError
+        A ``ValueError`` naming ``rho0``, ``m_leg`` or ``g`` when it is not finite, or
+        ``rho0 <= 0``, ``m_leg < 0``, ``g <= 0``.
     """
+    rho0, m_leg, g = check_constants(rho0, m_leg, g)
     out = stride_function(liftoff)(h, [k, d, m], [rho0, m_leg, g])
     names = stride_function(liftoff).name_out()
     res = {n: float(v) for n, v in zip(names, out)}
@@ -279,8 +306,11 @@ def sample_stride(
 ) -> np.ndarray:
     """Dense model heights (m) at times ``tau`` (s) after an apex of height ``h`` (m).
 
-    ``theta = [k, d, m]``, ``c = [rho0, m_leg, g]``.
+    ``theta = [k, d, m]``, ``c = [rho0, m_leg, g]`` (checked as in :func:`stride`).
     """
+    from slipcas.model import as_vector
+
+    c = np.array(check_constants(*as_vector("c", c, 3, ("rho0", "m_leg", "g"))))
     tau = np.atleast_1d(np.asarray(tau, dtype=float))
     ev, _ = events_function(liftoff)(h, theta, c)
     f = sample_function().map(tau.size)

@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import abc
 import math
+import numbers
+import threading
 from typing import Any, ClassVar, Sequence
 
 import casadi as ca
 import numpy as np
 
-from slipcas.errors import Status, error_for_status
+from slipcas.errors import ArgumentError, Status, error_for_status
 
 ArrayLike = Sequence[float] | np.ndarray
 
@@ -25,24 +27,56 @@ STANCE_STATE = ("theta", "theta_d", "rho", "rho_d", "E_damp", "W_hip")
 
 
 def _finite_float(name: str, value: Any) -> float:
+    if isinstance(value, (str, bytes)):
+        raise ArgumentError(f"{name} must be a real number, got the text {value!r}")
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number, got {value!r}") from None
+        raise ArgumentError(f"{name} must be a real number, got {value!r}") from None
     if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {v}")
+        raise ArgumentError(f"{name} must be finite, got {v}")
     return v
 
 
+def _short(value: Any, limit: int = 80) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def as_vector(name: str, value: Any, size: int, labels: Sequence[str]) -> np.ndarray:
-    """A finite float vector of the given size, or ValueError naming the argument."""
-    arr = np.asarray(value, dtype=float).reshape(-1)
+    """A finite float vector of the given size, or :class:`~slipcas.ArgumentError`
+    (a ``ValueError``) naming the argument.
+
+    Text (``"1.5"``, ``["1", "2"]``), ragged nesting (``[[1.5], [2, 3]]``), objects that are
+    not numbers and a wrong number of entries are refused; a nested sequence of the right
+    total size (``[[1.5, 2.0]]``) is flattened.
+    """
+    expected = f"{size} real numbers {list(labels)}"
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError):  # ragged nesting on numpy >= 1.24
+        raise ArgumentError(f"{name} must be {expected}, got a ragged sequence {_short(value)}") from None
+    if raw.dtype == object:
+        raise ArgumentError(f"{name} must be {expected}, got a ragged or non-numeric {_short(value)}")
+    if raw.dtype.kind in "USa":
+        raise ArgumentError(f"{name} must be {expected}, got text {_short(value)}")
+    if raw.dtype.kind not in "biuf":  # complex, dates, ...
+        raise ArgumentError(f"{name} must be {expected}, got {raw.dtype.name} values {_short(value)}")
+    arr = raw.astype(float).reshape(-1)
     if arr.size != size:
-        raise ValueError(f"{name} must have {size} entries {list(labels)}, got {arr.size}")
+        raise ArgumentError(f"{name} must have {size} entries {list(labels)}, got {arr.size}")
     for lab, v in zip(labels, arr):
         if not math.isfinite(v):
-            raise ValueError(f"{name}[{lab}] must be finite, got {v}")
+            raise ArgumentError(f"{name}[{lab}] must be finite, got {v}")
     return arr
+
+
+def options_key(model: Any, kind: str, options: dict | None) -> tuple:
+    """A cache key for map ``options``: sorted ``(name, value)`` pairs with every default made
+    explicit (:meth:`HopperModel.map_options`), so equal maps get equal keys."""
+    normalize = getattr(model, "map_options", None)
+    opts = normalize(kind, options) if normalize is not None else dict(options or {})
+    return tuple(sorted(opts.items()))
 
 
 class HopperModel(abc.ABC):
@@ -63,18 +97,44 @@ class HopperModel(abc.ABC):
     ranges: ClassVar[dict[str, tuple[float, float]]]
     #: whether the stance right-hand side depends explicitly on time (hip torque ramp)
     time_varying: ClassVar[bool] = False
+    #: physical constants fixed at construction: every cached map and compiled library
+    #: has them built in, so they cannot be assigned afterwards (build a new model)
+    constants: ClassVar[tuple[str, ...]] = ("m", "rho0", "g")
 
     def __init__(self, m: float, rho0: float, g: float = 9.81):
-        self.m = _finite_float("m", m)
-        self.rho0 = _finite_float("rho0", rho0)
-        self.g = _finite_float("g", g)
-        if self.m <= 0:
-            raise ValueError(f"m must be positive (kg), got {self.m}")
-        if self.rho0 <= 0:
-            raise ValueError(f"rho0 must be positive (m), got {self.rho0}")
-        if self.g <= 0:
-            raise ValueError(f"g must be positive (m/s^2), got {self.g}")
-        self._maps: dict[tuple, ca.Function] = {}
+        m = _finite_float("m", m)
+        rho0 = _finite_float("rho0", rho0)
+        g = _finite_float("g", g)
+        if m <= 0:
+            raise ArgumentError(f"m must be positive (kg), got {m}")
+        if rho0 <= 0:
+            raise ArgumentError(f"rho0 must be positive (m), got {rho0}")
+        if g <= 0:
+            raise ArgumentError(f"g must be positive (m/s^2), got {g}")
+        object.__setattr__(self, "m", m)
+        object.__setattr__(self, "rho0", rho0)
+        object.__setattr__(self, "g", g)
+        self._maps: dict[tuple, Any] = {}
+        self._maps_lock = threading.RLock()
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name in type(self).constants:
+            raise AttributeError(
+                f"{type(self).__name__}.{name} is fixed at construction: the cached maps and "
+                f"compiled libraries have {name}={getattr(self, name, None)!r} built in. Build a new "
+                f"model instead, e.g. {type(self).__name__}({self._constants_text(name, value)})"
+            )
+        object.__setattr__(self, name, value)
+
+    def __delattr__(self, name: str) -> None:
+        if name in type(self).constants:
+            raise AttributeError(f"{type(self).__name__}.{name} is fixed at construction and cannot be deleted")
+        object.__delattr__(self, name)
+
+    def _constants_text(self, name: str, value: Any) -> str:
+        vals = {c: getattr(self, c, None) for c in type(self).constants}
+        vals[name] = value
+        return ", ".join(f"{c}={v!r}" for c, v in vals.items())
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(m={self.m!r}, rho0={self.rho0!r}, g={self.g!r})"
@@ -82,7 +142,12 @@ class HopperModel(abc.ABC):
     def __getstate__(self):  # CasADi Functions are rebuilt after unpickling
         state = dict(self.__dict__)
         state["_maps"] = {}
+        state.pop("_maps_lock", None)
         return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self.__dict__["_maps_lock"] = threading.RLock()
 
     # ------------------------------------------------------------------ symbolic
     @abc.abstractmethod
@@ -134,13 +199,13 @@ class HopperModel(abc.ABC):
         u = as_vector("u", u, 3, self.control_names)
         p = as_vector("p", p, 2, ("k", "d"))
         if X[0] <= 0:
-            raise ValueError(f"X[z] (apex height, m) must be positive, got {X[0]}")
+            raise ArgumentError(f"X[z] (apex height, m) must be positive, got {X[0]}")
         if p[0] <= 0:
-            raise ValueError(f"p[k] (spring, N/m) must be positive, got {p[0]}")
+            raise ArgumentError(f"p[k] (spring, N/m) must be positive, got {p[0]}")
         if p[1] < 0:
-            raise ValueError(f"p[d] (damping, N s/m) must be non-negative, got {p[1]}")
+            raise ArgumentError(f"p[d] (damping, N s/m) must be non-negative, got {p[1]}")
         if not -math.pi / 2 < u[0] < math.pi / 2:
-            raise ValueError(f"u[theta_td] (rad) must lie in (-pi/2, pi/2), got {u[0]}")
+            raise ArgumentError(f"u[theta_td] (rad) must lie in (-pi/2, pi/2), got {u[0]}")
         self._check_controls(u)
         return X, u, p
 
@@ -148,6 +213,48 @@ class HopperModel(abc.ABC):
         """Model-specific control checks (raise ValueError)."""
 
     # ------------------------------------------------------------------ maps
+    def map_options(self, kind: str, options: dict | None = None) -> dict[str, Any]:
+        """The complete, validated options of a map, every default made explicit.
+
+        Use ``tuple(sorted(model.map_options(kind, opts).items()))`` in cache keys of
+        Functions derived from a map, so that ``{}`` and ``{"steps": 8}`` (the default
+        written out) share one Function and one compiled library.
+
+        Parameters
+        ----------
+        kind : {"exact", "approx"}
+            :meth:`exact_map` (options ``steps``, ``looped``) or :meth:`approx_map`
+            (see :mod:`slipcas.approx`; a ``variant`` is expanded).
+        options : dict, optional
+            The caller's options.
+
+        Raises
+        ------
+        ArgumentError
+            A ``ValueError`` naming an unknown option or a bad value.
+        """
+        options = dict(options or {})
+        if kind == "approx":
+            from slipcas.approx import normalize_options
+
+            return normalize_options(self, options)
+        if kind != "exact":
+            raise ArgumentError(f"kind must be 'exact' or 'approx', got {kind!r}")
+        from slipcas.exact_map import DEFAULT_STEPS
+
+        unknown = sorted(set(options) - {"steps", "looped"})
+        if unknown:
+            raise ArgumentError(f"unknown option(s) {unknown} for the exact map (known: ['looped', 'steps'])")
+        steps = options.get("steps")
+        steps = DEFAULT_STEPS if steps is None else steps
+        if (isinstance(steps, bool) or not isinstance(steps, numbers.Real) or not float(steps).is_integer()
+                or steps < 1):
+            raise ArgumentError(f"steps must be a positive integer, got {steps!r}")
+        looped = options.get("looped", False)
+        if looped not in (True, False):
+            raise ArgumentError(f"looped must be True or False, got {looped!r}")
+        return {"steps": int(steps), "looped": bool(looped)}
+
     def exact_map(self, steps: int | None = None, looped: bool = False) -> ca.Function:
         """The exact apex-to-apex return map (the thesis' ESM) as a ``casadi.Function``.
 
@@ -167,32 +274,29 @@ class HopperModel(abc.ABC):
 
         Built once per option set and cached.
         """
-        from slipcas.exact_map import DEFAULT_STEPS, build_exact_map
+        from slipcas.exact_map import build_exact_map
 
-        steps = DEFAULT_STEPS if steps is None else int(steps)
-        if steps < 1:
-            raise ValueError(f"steps must be a positive integer, got {steps}")
-        key = ("exact", steps, bool(looped))
-        if key not in self._maps:
-            self._maps[key] = build_exact_map(self, steps, bool(looped))
-        return self._maps[key]
+        opts = self.map_options("exact", {"steps": steps, "looped": looped})
+        key = ("exact", opts["steps"], opts["looped"])
+        return self.cached_function(key, lambda: build_exact_map(self, opts["steps"], opts["looped"]))
 
     def approx_map(self, **options) -> ca.Function:
         """The approximate analytic return map (the thesis' AAS), same signature as
         :meth:`exact_map`. Options are model specific (see :mod:`slipcas.approx`)."""
-        from slipcas.approx import build_approx_map, normalize_options
+        from slipcas.approx import build_approx_map
 
-        opts = normalize_options(self, options)
+        opts = self.map_options("approx", options)
         key = ("approx",) + tuple(sorted(opts.items()))
-        if key not in self._maps:
-            self._maps[key] = build_approx_map(self, **opts)
-        return self._maps[key]
+        return self.cached_function(key, lambda: build_approx_map(self, **opts))
 
-    def cached_function(self, key: tuple, builder) -> ca.Function:
-        """Cache any Function derived from this model (used by controllers)."""
-        if key not in self._maps:
-            self._maps[key] = builder()
-        return self._maps[key]
+    def cached_function(self, key: tuple, builder) -> Any:
+        """Cache any Function (or other object) derived from this model, built once by
+        ``builder()`` (used by controllers). Thread-safe: concurrent callers with the same
+        key get the same object."""
+        with self._maps_lock:
+            if key not in self._maps:
+                self._maps[key] = builder()
+            return self._maps[key]
 
     # ------------------------------------------------------------------ numeric
     def evaluate(self, X: ArrayLike, u: ArrayLike, p: ArrayLike, approx: bool = False, **options) -> dict:

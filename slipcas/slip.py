@@ -4,6 +4,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from slipcas.errors import ArgumentError
 from slipcas.model import HopperModel
 
 
@@ -59,6 +60,6 @@ class Slip(HopperModel):
     def _check_controls(self, u: np.ndarray) -> None:
         for i, label in ((1, "rho_td"), (2, "rho_lo")):
             if not 0 < u[i] <= self.rho0:
-                raise ValueError(
+                raise ArgumentError(
                     f"u[{label}] (m) must lie in (0, rho0={self.rho0}], got {u[i]}"
                 )

@@ -4,6 +4,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from slipcas.errors import ArgumentError
 from slipcas.model import HopperModel
 
 
@@ -59,4 +60,4 @@ class TdSlip(HopperModel):
 
     def _check_controls(self, u: np.ndarray) -> None:
         if not u[2] > 0:
-            raise ValueError(f"u[t_f] (torque ramp duration, s) must be positive, got {u[2]}")
+            raise ArgumentError(f"u[t_f] (torque ramp duration, s) must be positive, got {u[2]}")

@@ -308,9 +308,13 @@ def sample_stride(
 
     ``theta = [k, d, m]``, ``c = [rho0, m_leg, g]`` (checked as in :func:`stride`).
     """
-    from slipcas.model import as_vector
-
-    c = np.array(check_constants(*as_vector("c", c, 3, ("rho0", "m_leg", "g"))))
+    try:
+        cv = np.asarray(c, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ArgumentError(f"c must be 3 real numbers [rho0, m_leg, g], got {c!r}") from None
+    if cv.size != 3:
+        raise ArgumentError(f"c must be 3 real numbers [rho0, m_leg, g], got {cv.size}")
+    c = np.array(check_constants(*cv))
     tau = np.atleast_1d(np.asarray(tau, dtype=float))
     ev, _ = events_function(liftoff)(h, theta, c)
     f = sample_function().map(tau.size)

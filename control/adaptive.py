@@ -25,13 +25,14 @@ from __future__ import annotations
 import math
 import os
 import subprocess
+import warnings
 from dataclasses import dataclass
 from typing import Any, Sequence
 
 import casadi as ca
 import numpy as np
 
-from slipcas.errors import ArgumentError
+from slipcas.errors import ArgumentError, SlipcasError
 from slipcas.inline import inline_call
 from slipcas.model import as_vector, options_key
 
@@ -151,10 +152,17 @@ def predictor_function(model, kind: str, **map_options: Any) -> ca.Function:
 
 
 def _compiled_library_exists(f: ca.Function) -> bool:
-    """Whether :func:`slipcas.compiled.build_library` has ``f`` in its disk cache already."""
-    from slipcas.compiled import library_path
+    """Whether :func:`slipcas.compiled.build_library` has ``f`` in its disk cache already,
+    complete and matching its record (an unrecorded or damaged one would be rebuilt, which
+    "auto" must not start). An unsafe cache folder counts as "no" with a warning."""
+    from slipcas.compiled import library_ok, library_path
+    from slipcas.errors import UnsafeCacheError
 
-    return library_path(f).exists()
+    try:
+        return library_ok(library_path(f))
+    except UnsafeCacheError as exc:
+        warnings.warn(f"compiled predictor not used: {exc}", RuntimeWarning, stacklevel=3)
+        return False
 
 
 class _Evaluator:
@@ -180,7 +188,11 @@ class _Evaluator:
                 self.backend = "c"
             except (RuntimeError, OSError, ImportError, AttributeError, subprocess.SubprocessError) as exc:
                 if compiled is True:
+                    if isinstance(exc, SlipcasError):
+                        raise
                     raise RuntimeError(f"cannot compile the predictor: {exc}") from exc
+                if isinstance(exc, SlipcasError):  # unsafe cache, failed build: say why "auto" fell back
+                    warnings.warn(f"compiled predictor not used: {exc}", RuntimeWarning, stacklevel=3)
                 self.native = None
 
     def __call__(self, X, u, p):

@@ -362,3 +362,17 @@ def test_model_constants_cannot_go_stale():
         assert model.approx_map() is f
         other = type(model)(m=2 * model.m)
         assert other.m == 2 * model.m and other.approx_map() is not f
+
+
+def test_controller_on_unsafe_cache_falls_back_loudly(cache, slip):
+    """``compiled="auto"`` does not load from a folder others can write to: it warns and
+    runs the VM; ``compiled=True`` raises the refusal itself."""
+    from slipcas.control import AdaptiveController
+
+    cache.mkdir()
+    os.chmod(cache, 0o777)
+    with pytest.warns(RuntimeWarning, match="writable by"):
+        ctl = AdaptiveController(slip, [1400.0, 9.0], predictor="approx", compiled="auto")
+    assert ctl.backend == "vm"
+    with pytest.raises(PermissionError, match="writable by"):
+        AdaptiveController(slip, [1400.0, 9.0], predictor="approx", compiled=True)

@@ -343,6 +343,7 @@ def _build_into(f: ca.Function, flags: tuple[str, ...], lib: Path) -> None:
             json.dump({"size": size, "sha256": sha, "function": name, "flags": list(flags)}, fh)
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(rec_tmp, 0o644)  # whatever the umask: the loader refuses group-writable files
         fd = os.open(out, os.O_RDONLY)
         try:
             os.fsync(fd)

@@ -265,6 +265,21 @@ def test_cache_folder_writable_by_others_is_refused(cache, mode):
     assert not list(cache.glob("*.so"))
 
 
+def test_cache_built_under_a_group_writable_umask_is_accepted(cache):
+    """With umask 002 (common with per-user groups) the folder, library and record are
+    still created private or read-only for others, so the cache accepts its own files."""
+    from slipcas.compiled import build_library, cache_dir, library_ok, record_path
+
+    old = os.umask(0o002)
+    try:
+        lib = build_library(make_function("cache_probe_umask"))
+    finally:
+        os.umask(old)
+    assert library_ok(lib)
+    for path in (cache_dir(), lib, record_path(lib)):
+        assert not path.stat().st_mode & 0o022, f"{path} is group/other-writable"
+
+
 @pytest.mark.skipif(not hasattr(os, "geteuid") or os.geteuid() != 0, reason="chown needs root")
 def test_cache_folder_or_library_of_another_user_is_refused(cache):
     from slipcas.compiled import build_library
@@ -376,3 +391,43 @@ def test_controller_on_unsafe_cache_falls_back_loudly(cache, slip):
     assert ctl.backend == "vm"
     with pytest.raises(PermissionError, match="writable by"):
         AdaptiveController(slip, [1400.0, 9.0], predictor="approx", compiled=True)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not os.access("/dev/shm", os.W_OK), reason="no writable /dev/shm")
+def test_two_processes_compile_the_real_exact_map_on_dev_shm(tmp_path):
+    """The reported case with a real map: two processes compile the exact SLIP map (looped
+    form, a few seconds of gcc) into one cache on /dev/shm and evaluate it; both agree with
+    the CasADi VM to 1e-12 and the compiler ran once."""
+    import shutil
+    import tempfile
+
+    base = Path(tempfile.mkdtemp(prefix="slipcas-test-", dir="/dev/shm"))
+    try:
+        cc, log = _counting_compiler(tmp_path, delay=0.5)
+        code = textwrap.dedent(
+            """
+            import sys, numpy as np, slipcas
+            from slipcas.compiled import NativeFunction
+            m = slipcas.Slip()
+            f = m.exact_map(looped=True)
+            nf = NativeFunction(f)
+            worst = 0.0
+            for z in np.linspace(1.3, 1.7, 40):
+                args = ([z, 2.0], [-0.2, 0.97, 1.0], [1400.0, 9.0])
+                a = nf(*args)[0]
+                b = np.asarray(f(*args)[0]).ravel()
+                worst = max(worst, float(np.max(np.abs(a - b))))
+            print("OK", worst)
+            """
+        )
+        env = dict(os.environ, SLIPCAS_CACHE=str(base / "libs"), CC=str(cc))
+        procs = [subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE,
+                                  stderr=subprocess.PIPE, text=True) for _ in range(2)]
+        outs = [p.communicate(timeout=600) for p in procs]
+        for p, (out, err) in zip(procs, outs):
+            assert p.returncode == 0, f"rc {p.returncode}: {err[-2000:]}"
+            assert out.startswith("OK") and float(out.split()[1]) < 1e-12, out
+        assert len(log.read_text().split()) == 1
+    finally:
+        shutil.rmtree(base, ignore_errors=True)

@@ -32,6 +32,7 @@ import os
 import shutil
 import stat
 import subprocess
+import sys
 import tempfile
 import threading
 from pathlib import Path
@@ -333,7 +334,7 @@ def _build_into(f: ca.Function, flags: tuple[str, ...], lib: Path) -> None:
         with open(out, "rb") as fh:
             head = fh.read(4)
         size, sha = _digest(out)
-        if head != _ELF_MAGIC and os.uname().sysname == "Linux":
+        if head != _ELF_MAGIC and sys.platform.startswith("linux"):
             raise CompileError(f"the compiler's output {out} is not a shared library ({size} bytes)")
         if size == 0:
             raise CompileError(f"the compiler's output {out} is empty")

@@ -379,10 +379,14 @@ def test_model_constants_cannot_go_stale():
         assert other.m == 2 * model.m and other.approx_map() is not f
 
 
-def test_controller_on_unsafe_cache_falls_back_loudly(cache, slip):
+def test_controller_on_unsafe_cache_falls_back_loudly(cache):
     """``compiled="auto"`` does not load from a folder others can write to: it warns and
-    runs the VM; ``compiled=True`` raises the refusal itself."""
+    runs the VM; ``compiled=True`` raises the refusal itself. (A fresh model: one that
+    already holds the compiled predictor in memory keeps using it.)"""
+    import slipcas
     from slipcas.control import AdaptiveController
+
+    slip = slipcas.Slip()
 
     cache.mkdir()
     os.chmod(cache, 0o777)

@@ -25,14 +25,16 @@ from __future__ import annotations
 import math
 import os
 import subprocess
+import warnings
 from dataclasses import dataclass
 from typing import Any, Sequence
 
 import casadi as ca
 import numpy as np
 
+from slipcas.errors import ArgumentError, SlipcasError
 from slipcas.inline import inline_call
-from slipcas.model import as_vector
+from slipcas.model import as_vector, options_key
 
 __all__ = ["AdaptiveController", "CONFIGURATIONS", "UpdateInfo", "predictor_function"]
 
@@ -111,8 +113,8 @@ class UpdateInfo:
         return self.status.startswith("skipped")
 
 
-def _options_key(options: dict) -> tuple:
-    return tuple(sorted(options.items()))
+def _options_key(model, kind: str, options: dict) -> tuple:
+    return options_key(model, kind, options)
 
 
 def predictor_function(model, kind: str, **map_options: Any) -> ca.Function:
@@ -146,14 +148,21 @@ def predictor_function(model, kind: str, **map_options: Any) -> ca.Function:
             ["X", "u", "p"], ["X_pred", "J", "valid"],
         )
 
-    return model.cached_function(("adaptive_predictor", kind, _options_key(map_options)), build)
+    return model.cached_function(("adaptive_predictor", kind, _options_key(model, kind, map_options)), build)
 
 
 def _compiled_library_exists(f: ca.Function) -> bool:
-    """Whether :func:`slipcas.compiled.build_library` has ``f`` in its disk cache already."""
-    from slipcas.compiled import library_path
+    """Whether :func:`slipcas.compiled.build_library` has ``f`` in its disk cache already,
+    complete and matching its record (an unrecorded or damaged one would be rebuilt, which
+    "auto" must not start). An unsafe cache folder counts as "no" with a warning."""
+    from slipcas.compiled import library_ok, library_path
+    from slipcas.errors import UnsafeCacheError
 
-    return library_path(f).exists()
+    try:
+        return library_ok(library_path(f))
+    except UnsafeCacheError as exc:
+        warnings.warn(f"compiled predictor not used: {exc}", RuntimeWarning, stacklevel=3)
+        return False
 
 
 class _Evaluator:
@@ -179,7 +188,11 @@ class _Evaluator:
                 self.backend = "c"
             except (RuntimeError, OSError, ImportError, AttributeError, subprocess.SubprocessError) as exc:
                 if compiled is True:
+                    if isinstance(exc, SlipcasError):
+                        raise
                     raise RuntimeError(f"cannot compile the predictor: {exc}") from exc
+                if isinstance(exc, SlipcasError):  # unsafe cache, failed build: say why "auto" fell back
+                    warnings.warn(f"compiled predictor not used: {exc}", RuntimeWarning, stacklevel=3)
                 self.native = None
 
     def __call__(self, X, u, p):
@@ -211,7 +224,8 @@ class AdaptiveController:
         reports, but never changes the estimate.
     bounds : ((k_min, k_max), (d_min, d_max)), optional
         Box the estimate is clipped to (N/m, N s/m). Default: ``k`` in
-        ``[0.01 k0, 100 k0]``, ``d`` in ``[0, 100 max(d0, 1)]``.
+        ``[0.01 k0, 100 k0]``, ``d`` in ``[0, 100 max(d0, 1)]``. A ``p0`` outside the
+        box raises :class:`~slipcas.ArgumentError` (a ``ValueError``), it is not clipped.
     max_rel_step : float
         Cap on one update, relative to the current estimate (0.5: each of ``k_hat``,
         ``d_hat`` changes by at most 50 %; ``d_hat`` by at least ``0.5`` N s/m when it is
@@ -299,11 +313,18 @@ class AdaptiveController:
             map_options = DEFAULT_MAP_OPTIONS.get(getattr(model, "name", ""), {})
         self.map_options = dict(map_options)
         self.exact_options = dict(exact_options or {})
-        self._p = np.clip(p0, self.bounds[:, 0], self.bounds[:, 1])
+        for i, (label, unit) in enumerate((("k", "N/m"), ("d", "N s/m"))):
+            lo, hi = self.bounds[i]
+            if not lo <= p0[i] <= hi:
+                raise ArgumentError(
+                    f"p0[{label}] = {p0[i]:g} {unit} lies outside bounds[{label}] = [{lo:g}, {hi:g}] {unit}: "
+                    "give a start estimate inside the bounds, or wider bounds"
+                )
+        self._p = p0.copy()
         self.p0 = self._p.copy()
         pred_opts = self.map_options if predictor == "approx" else self.exact_options
         self._predict = _Evaluator(model, predictor_function(model, predictor, **pred_opts), predictor,
-                                   compiled, (predictor, _options_key(pred_opts)))
+                                   compiled, (predictor, _options_key(model, predictor, pred_opts)))
         self._limits = limits
         self._deadbeat_compiled = bool(deadbeat_compiled)
         self._deadbeat = None  # built on first control(): the Deadbeat module may be slow to import

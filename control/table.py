@@ -12,6 +12,15 @@ quantity to interpolate across the inject/remove boundary. The table also stores
 ``rho_lo_eff = L_f + min(s, 0)`` (``L_f`` the map's force-liftoff length, where a latch
 starts to act), continuous across the boundary; the lookup returns ``rho_lo = rho0``
 when all 16 surrounding cells inject and the interpolated ``rho_lo_eff`` otherwise.
+
+Next to an infeasible cell the lookup interpolates over the feasible corners only
+(weights renormalised), or with ``refine=True`` solves the deadbeat exactly on the
+table's map; :attr:`DeadbeatTable.last_lookup` (a :class:`LookupInfo`) says which.
+
+The default map is the exact one: a table is built offline, so the cost of the exact
+map is paid once. ``map="approx"`` (the AAS) builds faster, but its controls miss the
+goal on the exact map by the AAS error; every build checks a few feasible grid cells on
+the exact map and stores the largest miss in ``info["exact_miss"]``.
 """
 from __future__ import annotations
 
@@ -28,11 +37,41 @@ from slipcas.control.deadbeat import Deadbeat, DeadbeatLimits, DeadbeatStatus, I
 from slipcas.model import as_vector
 from slipcas.progress import Progress
 
-__all__ = ["DeadbeatTable", "build_table"]
+__all__ = ["DeadbeatTable", "LookupInfo", "TableFileError", "build_table"]
 
 AXES = ("z", "ydot", "z_goal", "ydot_goal")
 AXIS_UNITS = ("m", "m/s", "m", "m/s")
 _CHUNK = 2000
+#: feasible cells checked on the exact map after a build (``info["exact_miss"]``)
+MISS_CHECK_CELLS = 8
+METHODS = ("newton", "nlp", "infeasible")
+
+
+class TableFileError(ValueError):
+    """A table file that cannot be loaded: unreadable, truncated, a missing field or a
+    field with impossible values. The message names the file and the field."""
+
+
+@dataclass(frozen=True)
+class LookupInfo:
+    """How the last lookup of a :class:`DeadbeatTable` was answered.
+
+    Attributes
+    ----------
+    method : {"interpolated", "feasible_corners", "refined"}
+        ``"interpolated"``: multilinear over every surrounding cell; ``"feasible_corners"``:
+        some surrounding cells are infeasible, interpolated over the feasible ones only
+        (weights renormalised; less accurate); ``"refined"``: the deadbeat solved on the
+        table's map (``refine=True`` next to an infeasible cell).
+    corners : int
+        Surrounding cells with non-zero weight.
+    infeasible_corners : int
+        Of these, how many are infeasible.
+    """
+
+    method: str
+    corners: int
+    infeasible_corners: int
 
 
 @dataclass
@@ -66,6 +105,12 @@ class DeadbeatTable:
         Empty for solved cells, the failure reason otherwise.
     rho_lo_eff : numpy.ndarray or None
         SLIP: continuous latch length for interpolation (see module docstring).
+    info : dict
+        Build counts, limits and ``exact_miss``: ``points`` feasible grid cells checked on
+        the exact map, ``z_max``, ``ydot_max`` the largest relative miss of the goal height
+        and speed there (fractions; about 1e-10 for an exact table, percent for an AAS one).
+    last_lookup : LookupInfo or None
+        How the last call was answered (see :class:`LookupInfo`).
     """
 
     model_name: str
@@ -81,6 +126,7 @@ class DeadbeatTable:
     rho_lo_eff: np.ndarray | None = None
     build_seconds: float = 0.0
     info: dict = field(default_factory=dict)
+    last_lookup: LookupInfo | None = field(default=None, repr=False, compare=False)
 
     # ------------------------------------------------------------------ io
     @property
@@ -103,6 +149,11 @@ class DeadbeatTable:
         stem = path.with_suffix("") if path.suffix in (".csv", ".npz") else path
         csv_path, npz_path = stem.with_suffix(".csv"), stem.with_suffix(".npz")
         self.write_csv(csv_path)
+        self.write_npz(npz_path)
+        return csv_path, npz_path
+
+    def write_npz(self, path: str | Path) -> None:
+        """Write the table to ``path`` (``.npz``, loadable with :meth:`load`)."""
         arrays = dict(u=self.u, X_reached=self.X_reached, residual=self.residual,
                       method=self.method.astype(str), reason=self.reason.astype(str), p=self.p,
                       **{f"axis_{a}": ax for a, ax in zip(AXES, self.axes)})
@@ -110,8 +161,8 @@ class DeadbeatTable:
             arrays["rho_lo_eff"] = self.rho_lo_eff
         meta = dict(model=self.model_name, constants=self.constants, map=self.map_kind,
                     build_seconds=self.build_seconds, info=self.info)
-        np.savez_compressed(npz_path, meta=json.dumps(meta), **arrays)
-        return csv_path, npz_path
+        with open(path, "wb") as fh:  # an open file: numpy would otherwise append ".npz" to the name
+            np.savez_compressed(fh, meta=json.dumps(meta), **arrays)
 
     def write_csv(self, path: str | Path) -> None:
         names = [f"{a} [{u}]" for a, u in zip(AXES, AXIS_UNITS)]
@@ -131,19 +182,142 @@ class DeadbeatTable:
 
     @classmethod
     def load(cls, path: str | Path) -> "DeadbeatTable":
-        """Load a table from its ``.npz`` (a ``.csv`` path loads its ``.npz`` sibling)."""
+        """Load a table from its ``.npz`` (a ``.csv`` path loads its ``.npz`` sibling).
+
+        Every field is checked (see :meth:`validate`).
+
+        Raises
+        ------
+        FileNotFoundError
+            No such file.
+        TableFileError
+            (a ``ValueError``) the file is not a readable table (truncated, empty, not an
+            ``.npz``), lacks a field, or a field has an impossible shape or value; the
+            message names the file and the field.
+        """
+        import zipfile
+
         path = Path(path)
         if path.suffix != ".npz":
             path = path.with_suffix(".npz")
-        with np.load(path, allow_pickle=False) as z:
-            meta = json.loads(str(z["meta"]))
-            return cls(
-                model_name=meta["model"], constants=meta["constants"], p=z["p"], map_kind=meta["map"],
-                axes=[z[f"axis_{a}"] for a in AXES], u=z["u"], X_reached=z["X_reached"],
-                residual=z["residual"], method=z["method"], reason=z["reason"],
-                rho_lo_eff=z["rho_lo_eff"] if "rho_lo_eff" in z.files else None,
-                build_seconds=meta.get("build_seconds", 0.0), info=meta.get("info", {}),
-            )
+        if not path.exists():
+            raise FileNotFoundError(f"deadbeat table {path} does not exist")
+        try:
+            z = np.load(path, allow_pickle=False)
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+            raise TableFileError(f"{path}: not a readable deadbeat table (.npz): {exc}") from None
+        if not hasattr(z, "files"):
+            raise TableFileError(f"{path}: not a deadbeat table (.npz archive), it holds one array")
+
+        def get(name: str, required: bool = True):
+            if name not in z.files:
+                if not required:
+                    return None
+                raise TableFileError(f"{path}: field {name!r} is missing")
+            try:
+                return z[name]
+            except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
+                raise TableFileError(f"{path}: field {name!r} is unreadable (truncated file?): {exc}") from None
+
+        with z:
+            try:
+                meta = json.loads(str(get("meta")))
+            except json.JSONDecodeError as exc:
+                raise TableFileError(f"{path}: field 'meta' is not valid JSON: {exc}") from None
+            if not isinstance(meta, dict):
+                raise TableFileError(f"{path}: field 'meta' must be a JSON object")
+            for key in ("model", "constants", "map"):
+                if key not in meta:
+                    raise TableFileError(f"{path}: field 'meta' lacks {key!r}")
+            arrays = {name: get(name) for name in ("p", "u", "X_reached", "residual", "method", "reason")}
+            axes = [get(f"axis_{a}") for a in AXES]
+            rho_lo_eff = get("rho_lo_eff", required=False)
+        table = cls(
+            model_name=meta["model"], constants=meta["constants"], p=arrays["p"], map_kind=meta["map"],
+            axes=axes, u=arrays["u"], X_reached=arrays["X_reached"], residual=arrays["residual"],
+            method=arrays["method"], reason=arrays["reason"], rho_lo_eff=rho_lo_eff,
+            build_seconds=meta.get("build_seconds", 0.0), info=meta.get("info", {}),
+        )
+        table.validate(str(path))
+        return table
+
+    def validate(self, source: str = "table") -> None:
+        """Check every field; :class:`TableFileError` ``"SOURCE: field ...: problem"``.
+
+        Model name and map kind known; constants ``m``, ``rho0``, ``g`` positive finite;
+        ``p = [k > 0, d >= 0]``; axes 1-D, finite, strictly increasing (heights positive);
+        array shapes consistent with the axes; controls either all finite or all NaN per
+        cell, NaN exactly in the cells marked infeasible, inside the physical ranges (leg
+        angle in (-pi/2, pi/2) rad; SLIP lengths in (0, rho0] m; TD-SLIP ``t_f > 0`` s).
+        """
+
+        def bad(name: str, msg: str) -> TableFileError:
+            return TableFileError(f"{source}: field {name!r}: {msg}")
+
+        if self.model_name not in ("slip", "tdslip"):
+            raise bad("meta.model", f"must be 'slip' or 'tdslip', got {self.model_name!r}")
+        if self.map_kind not in ("approx", "exact"):
+            raise bad("meta.map", f"must be 'approx' or 'exact', got {self.map_kind!r}")
+        if not isinstance(self.constants, dict):
+            raise bad("meta.constants", "must be a mapping of m, rho0, g")
+        for key, unit in (("m", "kg"), ("rho0", "m"), ("g", "m/s^2")):
+            v = self.constants.get(key)
+            if not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise bad(f"meta.constants.{key}", f"must be a positive number [{unit}], got {v!r}")
+        p = np.asarray(self.p)
+        if p.shape != (2,) or p.dtype.kind not in "fi" or not np.all(np.isfinite(p)) or p[0] <= 0 or p[1] < 0:
+            raise bad("p", f"must be [k > 0 N/m, d >= 0 N s/m], got {p!r}")
+        shape = []
+        for name, unit, ax in zip(AXES, AXIS_UNITS, self.axes):
+            ax = np.asarray(ax)
+            if ax.ndim != 1 or ax.size < 1 or ax.dtype.kind not in "fi" or not np.all(np.isfinite(ax)):
+                raise bad(f"axis_{name}", f"must be a non-empty 1-D array of finite values [{unit}]")
+            if ax.size > 1 and not np.all(np.diff(ax) > 0):
+                raise bad(f"axis_{name}", f"must be strictly increasing [{unit}], got {ax}")
+            if name.startswith("z") and ax[0] <= 0:
+                raise bad(f"axis_{name}", f"apex heights must be positive [m], got {ax[0]}")
+            shape.append(ax.size)
+        shape = tuple(shape)
+        for name, arr, tail in (("u", self.u, (3,)), ("X_reached", self.X_reached, (2,)),
+                                ("residual", self.residual, ()), ("method", self.method, ()),
+                                ("reason", self.reason, ())):
+            arr = np.asarray(arr)
+            if arr.shape != shape + tail:
+                raise bad(name, f"shape {arr.shape} does not match the axes, expected {shape + tail}")
+            if name in ("method", "reason") and arr.dtype.kind != "U":
+                raise bad(name, f"must hold strings, got dtype {arr.dtype}")
+            if name in ("u", "X_reached", "residual") and arr.dtype.kind != "f":
+                raise bad(name, f"must hold floats, got dtype {arr.dtype}")
+        u = np.asarray(self.u)
+        if np.any(np.isinf(u)):
+            raise bad("u", "holds an infinite control")
+        nan = np.isnan(u)
+        if np.any(nan.any(axis=-1) != nan.all(axis=-1)):
+            raise bad("u", "a cell has some controls NaN and others not")
+        unknown = set(np.unique(self.method)) - set(METHODS)
+        if unknown:
+            raise bad("method", f"unknown values {sorted(unknown)}; expected {METHODS}")
+        if np.any(nan.all(axis=-1) != (np.asarray(self.method) == "infeasible")):
+            raise bad("u", "NaN controls must be exactly the cells whose method is 'infeasible'")
+        ok = ~nan.all(axis=-1)
+        uf = u[ok]
+        if uf.size:
+            if not np.all(np.abs(uf[:, 0]) < math.pi / 2):
+                raise bad("u", "touchdown angle theta_td outside (-pi/2, pi/2) rad")
+            rho0 = float(self.constants["rho0"])
+            if self.model_name == "slip":
+                if not (np.all(uf[:, 1:] > 0) and np.all(uf[:, 1:] <= rho0 * (1 + 1e-12))):
+                    raise bad("u", f"leg lengths rho_td, rho_lo outside (0, rho0 = {rho0:g}] m")
+            elif not np.all(uf[:, 2] > 0):
+                raise bad("u", "torque ramp duration t_f must be positive [s]")
+        if self.model_name == "slip":
+            if self.rho_lo_eff is None:
+                raise bad("rho_lo_eff", "is missing (required for a SLIP table)")
+            lo = np.asarray(self.rho_lo_eff)
+            if lo.shape != shape or lo.dtype.kind != "f":
+                raise bad("rho_lo_eff", f"shape {lo.shape} does not match the axes, expected {shape}")
+            if np.any(~np.isfinite(lo[ok])):
+                raise bad("rho_lo_eff", "not finite in a feasible cell")
 
     # ------------------------------------------------------------------ lookup
     def _corners(self, q: np.ndarray):
@@ -163,14 +337,42 @@ class DeadbeatTable:
             wts.append(float(np.clip((v - ax[i]) / (ax[i + 1] - ax[i]), 0.0, 1.0)))
         return idx, wts
 
-    def __call__(self, X, X_goal) -> np.ndarray:
-        """The interpolated control ``u`` (3,) for apex ``X`` and goal ``X_goal`` (m, m/s)."""
+    def __call__(self, X, X_goal, refine: bool = False) -> np.ndarray:
+        """The interpolated control ``u`` (3,) for apex ``X`` and goal ``X_goal`` (m, m/s).
+
+        Next to an infeasible cell: interpolated over the feasible surrounding cells, or
+        with ``refine=True`` the deadbeat solved on the table's map. How it was answered
+        is stored in :attr:`last_lookup` (see :meth:`lookup`, which also returns it).
+        """
+        u, self.last_lookup = self.lookup(X, X_goal, refine=refine)
+        return u
+
+    def lookup(self, X, X_goal, refine: bool = False) -> tuple[np.ndarray, LookupInfo]:
+        """The control ``u`` (3,) for apex ``X`` and goal ``X_goal`` (m, m/s), and how it
+        was found (:class:`LookupInfo`).
+
+        Parameters
+        ----------
+        X, X_goal : array_like (2,)
+            Current apex and goal ``[z (m), ydot (m/s)]``, inside the grid.
+        refine : bool
+            Next to an infeasible cell, solve the deadbeat on the table's map (with the
+            table's limits) instead of interpolating over the feasible cells. Costs one
+            deadbeat solve (milliseconds on the AAS, more on the exact map; the first
+            call builds the solver).
+
+        Raises
+        ------
+        ValueError
+            ``X`` or ``X_goal`` outside the grid or not finite.
+        InfeasibleGoal
+            Every surrounding cell is infeasible (without ``refine``), or the refined
+            solve finds the goal unreachable; the message states the values with units.
+        """
         X = as_vector("X", X, 2, ("z", "ydot"))
         X_goal = as_vector("X_goal", X_goal, 2, ("z", "ydot"))
         idx, wts = self._corners(np.concatenate([X, X_goal]))
-        acc = np.zeros(3)
-        acc_lo = 0.0
-        all_inject = True
+        cells, weights = [], []
         for bits in itertools.product((0, 1), repeat=4):
             w = 1.0
             cell = []
@@ -182,12 +384,30 @@ class DeadbeatTable:
                     continue
                 w *= t if b else 1 - t
                 cell.append(i + b)
-            if w == 0.0:
+            if w > 0.0:
+                cells.append(tuple(cell))
+                weights.append(w)
+        feas = [bool(np.all(np.isfinite(self.u[c]))) for c in cells]
+        n_bad = feas.count(False)
+        where = (f"apex z = {X[0]:.6g} m, ydot = {X[1]:.6g} m/s, goal z* = {X_goal[0]:.6g} m, "
+                 f"ydot* = {X_goal[1]:.6g} m/s")
+        if n_bad and refine:
+            u = self._refine(X, X_goal, where)
+            return u, LookupInfo("refined", len(cells), n_bad)
+        if n_bad == len(cells):
+            reasons = sorted({str(self.reason[c]) for c in cells})
+            raise InfeasibleGoal(
+                f"every surrounding table cell is infeasible ({where}; {len(cells)} cells, reason: "
+                f"{'; '.join(reasons)}); try refine=True to solve the deadbeat exactly", X_goal)
+        acc = np.zeros(3)
+        acc_lo = 0.0
+        all_inject = True
+        total = sum(w for w, f in zip(weights, feas) if f)
+        for c, w, f in zip(cells, weights, feas):
+            if not f:
                 continue
-            c = tuple(cell)
+            w = w / total
             uc = self.u[c]
-            if not np.all(np.isfinite(uc)):
-                raise InfeasibleGoal(f"table cell {c} is infeasible: {self.reason[c]}", X_goal)
             acc += w * uc
             if self.rho_lo_eff is not None:
                 acc_lo += w * self.rho_lo_eff[c]
@@ -196,7 +416,27 @@ class DeadbeatTable:
             rho0 = self.constants["rho0"]
             acc[1] = min(acc[1], rho0)
             acc[2] = rho0 if all_inject else min(acc_lo, rho0)
-        return acc
+        return acc, LookupInfo("feasible_corners" if n_bad else "interpolated", len(cells), n_bad)
+
+    def model(self):
+        """The :class:`~slipcas.Slip` / :class:`~slipcas.TdSlip` the table was built for."""
+        from slipcas import Slip, TdSlip
+
+        cls = Slip if self.model_name == "slip" else TdSlip
+        return cls(**{k: float(self.constants[k]) for k in ("m", "rho0", "g")})
+
+    def _refine(self, X, X_goal, where: str) -> np.ndarray:
+        db = getattr(self, "_deadbeat", None)
+        if db is None:
+            lim = {k: v for k, v in dict(self.info.get("limits", {})).items() if v is not None}
+            db = Deadbeat(self.model(), map=self.map_kind, limits=DeadbeatLimits(**lim),
+                          **dict(self.info.get("map_options", {})))
+            object.__setattr__(self, "_deadbeat", db)
+        try:
+            return np.asarray(db(X, X_goal, self.p), dtype=float)
+        except InfeasibleGoal as exc:
+            raise InfeasibleGoal(f"refined deadbeat solve failed ({where}): {exc.reason}", X_goal,
+                                 exc.closest_X, exc.closest_u, exc.error) from None
 
     # ------------------------------------------------------------------ plot
     def plot(self, path: str | Path, X=None):
@@ -252,7 +492,7 @@ def _axis(name: str, spec) -> np.ndarray:
     return np.linspace(lo, hi, n) if n > 1 else np.array([lo])
 
 
-def build_table(model, z=None, ydot=None, z_goal=None, ydot_goal=None, p=None, map: str = "approx",
+def build_table(model, z=None, ydot=None, z_goal=None, ydot_goal=None, p=None, map: str = "exact",
                 limits: DeadbeatLimits | None = None, fallback: bool = True, progress: bool = True,
                 **map_options) -> DeadbeatTable:
     """Solve the deadbeat control on every cell of a 4-D grid.
@@ -266,8 +506,11 @@ def build_table(model, z=None, ydot=None, z_goal=None, ydot_goal=None, p=None, m
         ``model.ranges`` (Table 3.1 / 3.3) with 5 points each.
     p : (k, d), optional
         Spring (N/m) and damping (N s/m); default the middle of ``model.ranges``.
-    map : {"approx", "exact"}
-        The map inverted.
+    map : {"exact", "approx"}
+        The map inverted. Default ``"exact"``: the table is built offline, so its
+        controls land on the goal of the exact map at every grid cell. ``"approx"`` (the
+        AAS) builds several times faster, but its controls miss the goal on the exact map
+        by the AAS error (percent; measured at build time into ``info["exact_miss"]``).
     limits : DeadbeatLimits, optional
         Actuator limits.
     fallback : bool
@@ -275,6 +518,12 @@ def build_table(model, z=None, ydot=None, z_goal=None, ydot_goal=None, p=None, m
         closest reachable apex of infeasible cells).
     progress : bool
         Progress bar on stderr.
+
+    Returns
+    -------
+    DeadbeatTable
+        With ``info["exact_miss"]``: the largest relative miss of the goal height and
+        speed on the exact map at up to :data:`MISS_CHECK_CELLS` feasible grid cells.
     """
     r = model.ranges
     specs = [z, ydot, z_goal, ydot_goal]
@@ -349,10 +598,57 @@ def build_table(model, z=None, ydot=None, z_goal=None, ydot_goal=None, p=None, m
     seconds = time.perf_counter() - t0
     info = dict(cells=n, newton=int((method == "newton").sum()), nlp=int((method == "nlp").sum()),
                 infeasible=int((method == "infeasible").sum()), rate_cells_per_s=n / seconds if seconds else 0.0,
-                limits={k: getattr(db.limits, k) for k in db.limits.__dataclass_fields__})
+                limits={k: getattr(db.limits, k) for k in db.limits.__dataclass_fields__},
+                exact_miss=exact_miss(model, grid, u, p))
+    if _jsonable(map_options):
+        info["map_options"] = dict(map_options)
     return DeadbeatTable(
         model_name=model.name, constants=dict(m=model.m, rho0=model.rho0, g=model.g), p=p, map_kind=map,
         axes=axes, u=u.reshape(shape + (3,)), X_reached=Xr.reshape(shape + (2,)), residual=res.reshape(shape),
         method=method.reshape(shape).astype(str), reason=reason.reshape(shape).astype(str),
         rho_lo_eff=rho_lo_eff, build_seconds=seconds, info=info,
     )
+
+
+def _jsonable(obj) -> bool:
+    try:
+        json.dumps(obj)
+        return True
+    except (TypeError, ValueError):
+        return False
+
+
+def exact_miss(model, grid: np.ndarray, u: np.ndarray, p: np.ndarray, cells: int = MISS_CHECK_CELLS) -> dict:
+    """How far table controls miss their goals on the exact map.
+
+    Parameters
+    ----------
+    model : HopperModel
+    grid : array (n, 4)
+        Cells ``[z, ydot, z*, ydot*]`` (m, m/s).
+    u : array (n, 3)
+        Their controls (NaN rows are skipped).
+    p : array (2,)
+        ``[k, d]`` (N/m, N s/m).
+    cells : int
+        Number of feasible cells checked, spread evenly over the feasible ones.
+
+    Returns
+    -------
+    dict
+        ``points`` (cells checked), ``z_max``, ``ydot_max`` (largest ``|z_next - z*| / z*``
+        and ``|ydot_next - ydot*| / |ydot*|``, fractions; inf when the exact stride fails),
+        ``map`` = ``"exact"``.
+    """
+    ok = np.flatnonzero(np.all(np.isfinite(u), axis=1))
+    if ok.size == 0:
+        return dict(points=0, z_max=None, ydot_max=None, map="exact")
+    pick = ok[np.unique(np.linspace(0, ok.size - 1, min(cells, ok.size)).round().astype(int))]
+    f = model.exact_map().map(len(pick))
+    out = f(X=grid[pick, :2].T, u=u[pick].T, p=np.tile(np.asarray(p, float)[:, None], (1, len(pick))))
+    Xn = np.asarray(out["X_next"]).T
+    good = np.asarray(out["status"]).ravel() == 0
+    rel = np.abs(Xn - grid[pick, 2:]) / np.abs(grid[pick, 2:])
+    rel[~good | ~np.all(np.isfinite(Xn), axis=1)] = np.inf
+    z_max, y_max = (float(v) for v in rel.max(axis=0))
+    return dict(points=int(len(pick)), z_max=z_max, ydot_max=y_max, map="exact")

@@ -30,14 +30,15 @@ import math
 import os
 import sys
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any, Callable, Iterable, Iterator
 
 __all__ = [
     "CliError", "Parser", "fail", "check",
     "positive_int", "nonneg_int", "finite_float", "positive_float", "nonneg_float", "choice",
     "input_file", "output_file", "output_dir", "writable_dir_problem",
-    "check_output", "check_output_dir", "add_model_arguments", "model_from_args",
+    "check_output", "check_output_dir", "staged", "add_model_arguments", "model_from_args",
 ]
 
 
@@ -234,6 +235,45 @@ def check_output_dir(path: str | None, what: str) -> str | None:
     except argparse.ArgumentTypeError as exc:
         return f"{what}: {exc}"
     return None
+
+
+@contextmanager
+def staged(*paths: str | os.PathLike | None) -> Iterator[list[str | None]]:
+    """Write outputs all-or-nothing: yield one temporary path per final path (same
+    folder and suffix, hidden; None stays None), and on success ``os.replace`` each onto
+    its final path. On any error the temporaries are removed and nothing is written; an
+    ``OSError`` (disk full, read-only file system) becomes :class:`CliError`
+    ``"cannot write PATH: reason"``.
+
+    Example::
+
+        with staged(args.out) as (tmp,):
+            fig.savefig(tmp)
+    """
+    temps: list[str | None] = []
+    try:
+        for p in paths:
+            if p is None:
+                temps.append(None)
+                continue
+            p = Path(p)
+            fd, tmp = tempfile.mkstemp(prefix=f".{p.stem}-", suffix=p.suffix, dir=p.resolve().parent)
+            os.close(fd)
+            temps.append(tmp)
+        yield temps
+        for tmp, p in zip(temps, paths):
+            if tmp is not None:
+                os.replace(tmp, p)
+                temps[temps.index(tmp)] = None
+    except OSError as exc:
+        finals = [str(p) for p in paths if p is not None]
+        name = next((str(f) for t, f in zip(temps, paths) if t is not None and str(t) == str(exc.filename)),
+                    " and ".join(finals) or "output")
+        raise CliError(f"cannot write {name}: {exc.strerror or exc}") from None
+    finally:
+        for tmp in temps:
+            if tmp is not None and os.path.exists(tmp):
+                os.unlink(tmp)
 
 
 # ---------------------------------------------------------------- model constants

@@ -11,14 +11,18 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
-import casadi as ca
 import numpy as np
 
-from slipcas.approx import VARIANTS
+from slipcas.cli._common import CliError, nonneg_int, output_file, positive_int, staged
+
+if TYPE_CHECKING:  # casadi and the maps are imported only once the arguments are checked
+    import casadi as ca
 
 _BATCH = 500
+#: file types of --out (matplotlib infers the format from the suffix)
+PLOT_SUFFIXES = (".png", ".pdf", ".svg")
 
 
 def sample_candidates(model, n: int, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
@@ -42,7 +46,7 @@ def sample_candidates(model, n: int, rng: np.random.Generator) -> tuple[np.ndarr
     return X, u, p
 
 
-def _eval(f: ca.Function, X, u, p) -> dict:
+def _eval(f: "ca.Function", X, u, p) -> dict:
     """Evaluate ``f`` on rows through ``Function.map``; return X_next (n,2), valid (n,)."""
     fm = f.map(X.shape[0])
     res = fm(X=X.T, u=u.T, p=p.T)
@@ -54,6 +58,8 @@ def sample_strides(model, n: int, seed: int = 0, progress: bool = True) -> dict:
 
     Returns a dict of arrays ``X, u, p`` (rows) and ``X_exact`` (exact next apex).
     """
+    if int(n) < 1:
+        raise ValueError(f"n (number of strides) must be at least 1, got {n}")
     rng = np.random.default_rng(seed)
     fe = model.exact_map()
     r = model.ranges
@@ -136,15 +142,23 @@ def plot(model, strides: dict, errors: dict, path: str, bins: int = 12) -> None:
 
 def run(model_name: str, samples: int, variants: Sequence[str] | None, out: str | None,
         seed: int = 0, progress: bool = True) -> dict:
-    """Sample, compare, print a table; return ``{variant: errors}``."""
+    """Sample, compare, print a table; return ``{variant: errors}``.
+
+    Raises ``ValueError`` for an unknown model or variant or ``samples < 1`` (before any work).
+    """
+    from slipcas.approx import VARIANTS
     from slipcas.slip import Slip
     from slipcas.tdslip import TdSlip
 
-    model = Slip() if model_name == "slip" else TdSlip()
-    names = list(variants) if variants else list(VARIANTS[model.name])
+    if model_name not in ("slip", "tdslip"):
+        raise ValueError(f"model must be 'slip' or 'tdslip', got {model_name!r}")
+    if int(samples) < 1:
+        raise ValueError(f"samples must be at least 1, got {samples}")
+    names = list(variants) if variants else list(VARIANTS[model_name])
     for v in names:
-        if v not in VARIANTS[model.name]:
-            raise SystemExit(f"unknown variant {v!r} for {model.name}; known: {list(VARIANTS[model.name])}")
+        if v not in VARIANTS[model_name]:
+            raise ValueError(f"unknown variant {v!r} for {model_name}; known: {', '.join(VARIANTS[model_name])}")
+    model = Slip() if model_name == "slip" else TdSlip()
     if progress:
         print(f"{model!r}: sampling {samples} strides over {model.ranges}", file=sys.stderr)
     strides = sample_strides(model, samples, seed=seed, progress=progress)
@@ -162,7 +176,8 @@ def run(model_name: str, samples: int, variants: Sequence[str] | None, out: str 
     for v in names:
         print(f"  {v}: {VARIANTS[model.name][v][1]}")
     if out:
-        plot(model, strides, errors, out)
+        with staged(out) as (tmp,):  # all or nothing: a full disk leaves no half-written figure
+            plot(model, strides, errors, tmp)
         print(f"wrote {out}")
     return errors
 
@@ -184,15 +199,22 @@ def register(subparsers) -> None:
         ),
     )
     p.add_argument("--model", choices=("slip", "tdslip"), default="slip")
-    p.add_argument("--samples", type=int, default=2000, help="number of valid strides (default 2000)")
+    p.add_argument("--samples", type=positive_int, default=2000, help="number of valid strides (default 2000)")
     p.add_argument("--variant", action="append", default=None,
-                   help="AAS variant (repeatable; default: all of slipcas.approx.VARIANTS)")
-    p.add_argument("--out", default=None, help="PNG path for the error plot (vs theta_td in deg, k in N/m)")
-    p.add_argument("--seed", type=int, default=0, help="random seed")
+                   help="AAS variant (repeatable; default: all of slipcas.approx.VARIANTS for the model)")
+    p.add_argument("--out", type=output_file(*PLOT_SUFFIXES), default=None, metavar="FILE.png",
+                   help="error plot (vs theta_td in deg, k in N/m); .png, .pdf or .svg")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="random seed (non-negative integer)")
     p.add_argument("--quiet", action="store_true", help="no progress output on stderr")
     p.set_defaults(func=_main)
 
 
 def _main(args: argparse.Namespace) -> int:
+    from slipcas.approx import VARIANTS
+
+    for v in args.variant or ():
+        if v not in VARIANTS[args.model]:
+            raise CliError(f"argument --variant: unknown variant {v!r} for {args.model}; "
+                           f"choose from {', '.join(VARIANTS[args.model])}")
     run(args.model, args.samples, args.variant, args.out, seed=args.seed, progress=not args.quiet)
     return 0

@@ -1,13 +1,27 @@
 """``slipcas table``: deadbeat control tables over a grid of current and goal apexes.
 
-Exit codes: 0 written, 2 bad input (message on stderr, nothing written).
+Exit codes: 0 written, 2 bad input (one line on stderr naming the argument; nothing written).
 """
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-from slipcas.cli._common import add_model_arguments, check_output, fail, model_from_args
+from slipcas.cli._common import (
+    CliError,
+    add_model_arguments,
+    check_output,
+    fail,
+    finite_float,
+    model_from_args,
+    nonneg_float,
+    output_file,
+    positive_float,
+    staged,
+)
+
+#: file types of --plot (matplotlib infers the format from the suffix)
+PLOT_SUFFIXES = (".png", ".pdf", ".svg")
 
 DESCRIPTION = """\
 Build a deadbeat control table: for every cell of a 4-D grid of the current apex
@@ -37,63 +51,96 @@ def register(subparsers) -> None:
         description=DESCRIPTION, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--model", choices=("slip", "tdslip"), required=True, help="hopper model")
-    p.add_argument("--map", choices=("approx", "exact"), default="approx",
-                   help="map to invert (default approx, the AAS)")
+    p.add_argument("--map", choices=("exact", "approx"), default="exact",
+                   help="map to invert (default exact: a table is built offline, so it inverts the exact "
+                        "map; approx inverts the AAS, much faster to build, and its controls miss the goal "
+                        "on the exact map by the AAS error, typically a few percent; the build measures "
+                        "this miss and prints it and stores it in the table's info)")
     for flag, unit in (("--z", "m"), ("--ydot", "m/s"), ("--z-goal", "m"), ("--ydot-goal", "m/s")):
-        p.add_argument(flag, nargs=3, type=float, metavar=("MIN", "MAX", "COUNT"), default=None,
+        p.add_argument(flag, nargs=3, type=finite_float, metavar=("MIN", "MAX", "COUNT"), default=None,
                        help=f"grid of the {'goal ' if 'goal' in flag else 'current '}apex "
                             f"{'height' if flag.startswith('--z') else 'speed'} [{unit}]")
-    p.add_argument("--k", type=float, default=None, help="leg spring [N/m] (default: middle of the range)")
-    p.add_argument("--d", type=float, default=None, help="leg damping [N s/m] (default: middle of the range)")
+    p.add_argument("--k", type=positive_float, default=None,
+                   help="leg spring [N/m] (default: middle of the range)")
+    p.add_argument("--d", type=nonneg_float, default=None,
+                   help="leg damping [N s/m] (default: middle of the range)")
     add_model_arguments(p)
-    p.add_argument("--theta-min", type=float, default=None, help="min touchdown angle [rad] (default -pi/3)")
-    p.add_argument("--theta-max", type=float, default=None, help="max touchdown angle [rad] (default pi/6)")
-    p.add_argument("--rho-min", type=float, default=None, help="min leg length [m] (default 0.6 rho0)")
-    p.add_argument("--tau-max", type=float, default=None, help="max |hip torque| [N m] (default 20)")
-    p.add_argument("--tf-min", type=float, default=None, help="min torque ramp duration [s] (default 0.02)")
-    p.add_argument("--tf-max", type=float, default=None, help="max torque ramp duration [s] (default 0.3)")
+    p.add_argument("--theta-min", type=finite_float, default=None, help="min touchdown angle [rad] (default -pi/3)")
+    p.add_argument("--theta-max", type=finite_float, default=None, help="max touchdown angle [rad] (default pi/6)")
+    p.add_argument("--rho-min", type=positive_float, default=None, help="min leg length [m] (default 0.6 rho0)")
+    p.add_argument("--tau-max", type=positive_float, default=None, help="max |hip torque| [N m] (default 20)")
+    p.add_argument("--tf-min", type=positive_float, default=None,
+                   help="min torque ramp duration [s] (default 0.02)")
+    p.add_argument("--tf-max", type=positive_float, default=None,
+                   help="max torque ramp duration [s] (default 0.3)")
     p.add_argument("--no-fallback", action="store_true",
                    help="skip the Ipopt fallback on cells where Newton fails (faster; no closest apex)")
-    p.add_argument("--out", default="deadbeat_table.csv", metavar="OUT.csv",
-                   help="output path; OUT.csv and OUT.npz are written (default deadbeat_table.csv)")
-    p.add_argument("--plot", default=None, metavar="OUT.png",
-                   help="heat maps of the controls over the goal grid at the middle current apex")
+    p.add_argument("--out", type=output_file(".csv"), default="deadbeat_table.csv", metavar="OUT.csv",
+                   help="output path ending in .csv; OUT.csv and OUT.npz are written (default deadbeat_table.csv)")
+    p.add_argument("--plot", type=output_file(*PLOT_SUFFIXES), default=None, metavar="OUT.png",
+                   help="heat maps of the controls over the goal grid at the middle current apex "
+                        "(.png, .pdf or .svg)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
 
+def grid_arguments(args) -> list:
+    """The four ``MIN MAX COUNT`` grids as ``(min, max, count)`` or None; CliError naming
+    the argument for a COUNT that is not a positive integer, MAX < MIN, a single point
+    with MAX != MIN, or a non-positive height."""
+    grids = []
+    for name in ("z", "ydot", "z_goal", "ydot_goal"):
+        val = getattr(args, name)
+        flag = "--" + name.replace("_", "-")
+        if val is None:
+            grids.append(None)
+            continue
+        lo, hi, n = val
+        if n != int(n) or n < 1:
+            raise CliError(f"argument {flag}: COUNT must be a positive integer, got {n:g}")
+        if hi < lo or (n > 1 and hi == lo):
+            raise CliError(f"argument {flag}: MAX must be above MIN, got {lo:g} {hi:g}")
+        if name.startswith("z") and lo <= 0:
+            raise CliError(f"argument {flag}: apex heights must be positive [m], got MIN {lo:g}")
+        grids.append((lo, hi, int(n)))
+    return grids
 
 
 def run(args) -> int:
+    grids = grid_arguments(args)
+    out = Path(args.out)
+    npz = out.with_suffix(".npz")
+    msg = check_output(str(npz), "--out")
+    if msg:
+        return fail("table", msg)
     from slipcas.control import DeadbeatLimits, build_table
 
-    out = Path(args.out)
-    for path, what in [(out, "--out")] + ([(Path(args.plot), "--plot")] if args.plot else []):
-        msg = check_output(str(path), what)
-        if msg:
-            return fail("table", msg)
     try:
         model = model_from_args(args)
         r = model.ranges
         k = args.k if args.k is not None else sum(r["k"]) / 2
         d = args.d if args.d is not None else sum(r["d"]) / 2
-        grids = []
-        for name, val in (("z", args.z), ("ydot", args.ydot), ("z_goal", args.z_goal), ("ydot_goal", args.ydot_goal)):
-            if val is not None and (val[2] != int(val[2])):
-                raise ValueError(f"--{name.replace('_', '-')} COUNT must be an integer, got {val[2]}")
-            grids.append(None if val is None else (val[0], val[1], int(val[2])))
         limits = DeadbeatLimits(theta_min=args.theta_min, theta_max=args.theta_max, rho_min=args.rho_min,
                                 tau_max=args.tau_max, t_f_min=args.tf_min, t_f_max=args.tf_max)
         table = build_table(model, *grids, p=(k, d), map=args.map, limits=limits,
                             fallback=not args.no_fallback, progress=not args.quiet)
     except ValueError as e:
         return fail("table", str(e))
-    csv_path, npz_path = table.save(out)
+    with staged(out, npz, args.plot) as (tmp_csv, tmp_npz, tmp_plot):
+        table.write_csv(tmp_csv)
+        table.write_npz(tmp_npz)
+        if args.plot:
+            import matplotlib.pyplot as plt
+
+            plt.close(table.plot(tmp_plot))
     info = table.info
     print(f"{info['cells']} cells in {table.build_seconds:.2f} s ({info['rate_cells_per_s']:.0f} cells/s): "
           f"{info['newton']} newton, {info['nlp']} nlp fallback, {info['infeasible']} infeasible")
-    print(f"wrote {csv_path} and {npz_path}")
+    miss = info.get("exact_miss")
+    if miss:
+        print(f"{table.map_kind} table checked on the exact map at {miss['points']} grid cells: misses the goal "
+              f"by up to {100 * miss['z_max']:.3g} % in height and {100 * miss['ydot_max']:.3g} % in speed")
+    print(f"wrote {out} and {npz}")
     if args.plot:
-        table.plot(args.plot)
         print(f"wrote {args.plot}")
     return 0

@@ -13,13 +13,27 @@ Work is split into chunks (:class:`~slipcas.control.study_engine.ChunkTask`) run
 finished chunk is appended to ``runs.csv`` and recorded in ``done.txt``; a rerun with the
 same arguments skips finished chunks (an interrupted study resumes where it stopped) and
 gives the same table, because the table is computed from the rows sorted by run.
+
+Resuming trusts nothing: a chunk counts as done only if ``done.txt`` lists it *and*
+``runs.csv`` holds exactly its runs, each once and complete. Rows of other chunks,
+duplicates, a truncated last line (no newline) and malformed rows are dropped, and
+chunks whose rows are missing (``runs.csv`` deleted or truncated) are computed again.
+
+One study at a time per folder: ``run_study`` holds an exclusive ``fcntl.flock`` on
+``OUT/.lock`` while it runs (released when the process ends, even if killed); a second
+study on the same folder raises :class:`StudyFolderBusy` at once. A worker process that
+dies (killed, out of memory) raises :class:`StudyWorkerDied` after the finished chunks
+are saved; its message holds the command that resumes.
 """
 from __future__ import annotations
 
 import concurrent.futures as cf
 import csv
+import errno
+import fcntl
 import json
 import os
+import shlex
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
@@ -28,7 +42,8 @@ import numpy as np
 
 from slipcas.control.study_engine import ESTIMATE_TOL, PLANT_STEPS, STEADY_TOL, ChunkTask, run_chunk
 
-__all__ = ["SIZES", "CONFIG_NAMES", "COLUMNS", "grid_axes", "grid_params", "run_study", "StudyResult"]
+__all__ = ["SIZES", "CONFIG_NAMES", "COLUMNS", "grid_axes", "grid_params", "run_study", "StudyResult",
+           "StudyFolderBusy", "StudyWorkerDied", "resume_command"]
 
 #: grid sizes: points along z*, ydot*, k, d, k_dev, d_dev
 SIZES: dict[str, tuple[int, int, int, int, int, int]] = {
@@ -44,6 +59,25 @@ COLUMNS = ["config", "index", "chunk", "z_goal", "ydot_goal", "k", "d", "k_dev",
 RUNS_CSV = "runs.csv"
 DONE = "done.txt"
 META = "study.json"
+LOCK = ".lock"
+
+
+class StudyFolderBusy(RuntimeError):
+    """Another process runs a study in the same output folder (it holds ``OUT/.lock``)."""
+
+
+class StudyWorkerDied(RuntimeError):
+    """A worker process died (killed, out of memory); finished chunks are saved.
+
+    Attributes
+    ----------
+    command : str
+        The ``slipcas study ...`` command that resumes the study.
+    """
+
+    def __init__(self, message: str, command: str):
+        super().__init__(message)
+        self.command = command
 
 
 def grid_axes(model, size: str | Sequence[int]) -> list[np.ndarray]:
@@ -158,37 +192,116 @@ def _append_chunk(out: Path, task: ChunkTask, res: dict) -> int:
     return len(lines)
 
 
-def _resume(out: Path, meta: dict) -> set[str]:
-    """Finished chunk keys of an earlier run with the same arguments; rewrite runs.csv
-    without rows of unfinished chunks (a run killed while writing)."""
+def _read_meta(out: Path) -> dict | None:
+    path = out / META
+    if not path.exists():
+        return None
+    try:
+        old = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path} is damaged ({exc}); remove the folder {out} or use another --out") from None
+    if not isinstance(old, dict):
+        raise ValueError(f"{path} is damaged (not a JSON object); remove the folder {out} or use another --out")
+    return old
+
+
+def _complete_lines(path: Path) -> list[str]:
+    """Lines of a text file, without a last line cut short (no final newline)."""
+    if not path.exists():
+        return []
+    text = path.read_text(errors="replace")
+    lines = text.split("\n")
+    return lines[:-1]  # the part after the last newline is empty or a truncated line
+
+
+def _valid_row(row: list[str]) -> bool:
+    """Every field of a runs.csv row parses as its column's type."""
+    if len(row) != len(COLUMNS):
+        return False
+    try:
+        for name, v in zip(COLUMNS, row):
+            if name in ("config", "status"):
+                continue
+            if name in ("index", "chunk", "strides", "infeasible", "damped", "skipped"):
+                int(v)
+            elif v != "":
+                float(v)
+    except ValueError:
+        return False
+    return row[0] in CONFIG_NAMES
+
+
+def _resume(out: Path, meta: dict, tasks: Sequence[ChunkTask]) -> set[str]:
+    """Finished chunk keys of an earlier run with the same arguments, checked against
+    ``runs.csv``: a chunk is done only if ``done.txt`` lists it and ``runs.csv`` holds
+    each of its runs exactly once. Rewrites ``runs.csv`` with the rows of those chunks
+    only (one per run) and ``done.txt`` with their keys."""
+    old = _read_meta(out)
     meta_path = out / META
-    if meta_path.exists():
-        old = json.loads(meta_path.read_text())
-        if old != meta:
-            raise ValueError(f"{out} holds a study with other arguments ({old}); use another --out or remove it")
-    else:
+    if old is not None and old != meta:
+        raise ValueError(f"{out} holds a study with other arguments ({old}); use another --out or remove it")
+    if old is None:
         for name in (RUNS_CSV, DONE):
             if (out / name).exists():
                 (out / name).unlink()
-        meta_path.write_text(json.dumps(meta, indent=1))
-    done = set()
-    if (out / DONE).exists():
-        done = {line.strip() for line in (out / DONE).read_text().splitlines() if line.strip()}
+        tmp = meta_path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(meta, indent=1))
+        os.replace(tmp, meta_path)
+    expected = {_chunk_key(t.config, t.chunk): {int(i) for i in t.index} for t in tasks}
+    listed = {line.strip() for line in _complete_lines(out / DONE) if line.strip()} & set(expected)
+    rows: dict[str, dict[int, list[str]]] = {key: {} for key in listed}
     path = out / RUNS_CSV
-    if path.exists():
-        with open(path, newline="") as fh:
-            rows = list(csv.reader(fh))
-        keep = [r for r in rows[1:] if len(r) == len(COLUMNS) and _chunk_key(r[0], int(r[2])) in done]
-        tmp = path.with_suffix(".tmp")
-        with open(tmp, "w", newline="") as fh:
-            w = csv.writer(fh, lineterminator="\n")
-            w.writerow(COLUMNS)
-            w.writerows(keep)
-        os.replace(tmp, path)
-    else:
-        with open(path, "w", newline="") as fh:
-            csv.writer(fh, lineterminator="\n").writerow(COLUMNS)
+    for row in csv.reader(_complete_lines(path)[1:]):
+        if not _valid_row(row):
+            continue
+        key = _chunk_key(row[0], int(row[2]))
+        i = int(row[1])
+        if key in rows and i in expected[key]:
+            rows[key].setdefault(i, row)  # a duplicated run keeps its first row
+    done = {key for key in listed if set(rows[key]) == expected[key]}
+    tmp = path.with_suffix(".tmp")
+    with open(tmp, "w", newline="") as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(COLUMNS)
+        for key in sorted(done):
+            w.writerows(rows[key][i] for i in sorted(rows[key]))
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+    tmp = (out / DONE).with_suffix(".tmp")
+    tmp.write_text("".join(f"{key}\n" for key in sorted(done)))
+    os.replace(tmp, out / DONE)
     return done
+
+
+def _lock(out: Path):
+    """Take the folder's exclusive lock (an open file; closing it releases the lock)."""
+    fh = open(out / LOCK, "a+")
+    try:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as exc:
+        fh.close()
+        if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+            raise StudyFolderBusy(f"another study is running in {out} (it holds {out / LOCK}); "
+                                  "wait for it to finish or use another --out") from None
+        raise
+    return fh
+
+
+def resume_command(meta: dict, out: Path) -> str:
+    """The ``slipcas study`` command line that resumes the study of ``meta`` in ``out``
+    (``--chunk-size`` explicit, so a different ``--jobs`` resumes the same chunks)."""
+    if not isinstance(meta["size"], str):
+        return (f"run_study({meta['model']!r}, {meta['size']!r}, configs={meta['configs']!r}, out={str(out)!r}, "
+                f"chunk_size={meta['chunk_size']}, max_strides={meta['max_strides']}, sample={meta['sample']!r}, "
+                f"seed={meta['seed']})")
+    parts = ["slipcas", "study", "--model", meta["model"], "--size", meta["size"], "--out", str(out),
+             "--chunk-size", str(meta["chunk_size"]), "--max-strides", str(meta["max_strides"])]
+    if list(meta["configs"]) != list(CONFIG_NAMES):
+        parts += ["--configs", *meta["configs"]]
+    if meta["sample"] is not None:
+        parts += ["--sample", str(meta["sample"]), "--seed", str(meta["seed"])]
+    return shlex.join(parts)
 
 
 def read_runs(path) -> dict[str, np.ndarray]:
@@ -284,12 +397,18 @@ def run_study(
     Returns
     -------
     StudyResult
-    """
-    import time
 
+    Raises
+    ------
+    ValueError
+        Bad arguments; ``out`` is a file, or holds a study with other arguments.
+    StudyFolderBusy
+        Another process runs a study in ``out`` (checked before any work).
+    StudyWorkerDied
+        A worker process of the pool died; finished chunks are saved, the message (and
+        ``.command``) gives the command that resumes.
+    """
     from slipcas.control.study_engine import make_model
-    from slipcas.control.study_report import summarize, write_outputs
-    from slipcas.progress import Progress
 
     if model not in ("slip", "tdslip"):
         raise ValueError(f"model must be 'slip' or 'tdslip', got {model!r}")
@@ -316,17 +435,35 @@ def run_study(
             compiled = False
     compiled = bool(compiled)
     out = Path(out or f"study_{model}_{size if isinstance(size, str) else 'custom'}")
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"out {out} is a file, not a folder")
     out.mkdir(parents=True, exist_ok=True)
+    lock = _lock(out)
+    try:
+        return _run_locked(out, model, size, configs, axes, runs, jobs, executor, chunk_size, width, max_strides,
+                           compiled, sample, seed, tol, estimate_tol, gain, progress, figures, max_chunks)
+    finally:
+        lock.close()
+
+
+def _run_locked(out, model, size, configs, axes, runs, jobs, executor, chunk_size, width, max_strides, compiled,
+                sample, seed, tol, estimate_tol, gain, progress, figures, max_chunks) -> StudyResult:
+    import time
+
+    from slipcas.control.study_report import summarize, write_outputs
+    from slipcas.progress import Progress
+
     meta = _meta(model, size, configs, max_strides, chunk_size, width, sample, seed, tol, estimate_tol, gain)
-    done = _resume(out, meta)
     opts = dict(max_strides=int(max_strides), width=width, compiled=compiled, tol=tol, estimate_tol=estimate_tol,
                 gain=gain)
-    tasks = [t for t in _tasks(model, configs, axes, runs, chunk_size, opts)
-             if _chunk_key(t.config, t.chunk) not in done]
+    all_tasks = _tasks(model, configs, axes, runs, chunk_size, opts)
+    done = _resume(out, meta, all_tasks)
+    tasks = [t for t in all_tasks if _chunk_key(t.config, t.chunk) not in done]
     if max_chunks is not None:
         tasks = tasks[:max_chunks]
     todo = sum(len(t.index) for t in tasks)
-    resumed = len(runs) * len(configs) - todo
+    resumed = len(runs) * len(configs) - sum(len(t.index) for t in all_tasks
+                                             if _chunk_key(t.config, t.chunk) not in done)
     t0 = time.perf_counter()
     runs_done = 0
     label = f"study {model} {size if isinstance(size, str) else 'custom'}"
@@ -349,12 +486,25 @@ def run_study(
                 else:
                     futures = {executor.submit(run_chunk, t): t for t in tasks}
                     pending = set(futures)
+                    broken = None
                     while pending:
                         finished, pending = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
                         for fut in finished:
-                            n = _append_chunk(out, futures[fut], fut.result())
+                            try:
+                                result = fut.result()
+                            except cf.process.BrokenProcessPool as exc:
+                                broken = exc
+                                continue
+                            n = _append_chunk(out, futures[fut], result)
                             runs_done += n
                             bar.update(n)
+                    if broken is not None:
+                        saved = resumed + runs_done
+                        total = len(runs) * len(configs)
+                        cmd = resume_command(meta, out)
+                        raise StudyWorkerDied(
+                            f"a worker process died (killed or out of memory?); {saved} of {total} runs are "
+                            f"saved in {out}; resume with: {cmd}", cmd) from None
             finally:
                 if own is not None:
                     own.shutdown(wait=True, cancel_futures=True)

@@ -7,6 +7,8 @@ import sys
 import time
 from pathlib import Path
 
+from slipcas.cli._common import output_dir
+
 DEMO_SCENARIOS = ("fig3.3", "fig3.7", "exact-adaptive")
 
 DESCRIPTION = """\
@@ -22,8 +24,9 @@ def register(subparsers) -> None:
         "demo", help="headline adaptive-control scenarios: figures and an error table",
         description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--out", metavar="DIR", default="slipcas-demo",
-                   help="folder for the figures and CSVs (created; default ./slipcas-demo)")
+    p.add_argument("--out", type=output_dir, metavar="DIR", default="slipcas-demo",
+                   help="folder for the figures and CSVs (created; default ./slipcas-demo); checked "
+                        "before anything runs")
     p.set_defaults(func=run)
 
 
@@ -45,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        print(f"slipcas demo: error: cannot create {out}: {exc}", file=sys.stderr)
+        print(f"slipcas demo: error: argument --out: cannot create {out}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     t0 = time.perf_counter()
     model = slipcas.Slip()

@@ -2,13 +2,17 @@
 and ``exact-adaptive``, each as a PNG figure, a CSV of every stride and a printed table of
 the final errors.
 
-Exit codes: 0 done, 1 a run ended early (fall; outputs still written), 2 bad input.
+Exit codes: 0 done, 1 a run ended early (fall; outputs still written), 2 bad input (one
+line on stderr naming the argument; nothing run, nothing written).
 """
 from __future__ import annotations
 
 import argparse
 
-from slipcas.cli._common import check_output, fail
+from slipcas.cli._common import check_output, fail, output_file, positive_int, staged
+
+#: file types of --out (matplotlib infers the format from the suffix)
+FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
 
 DESCRIPTION = """\
 Run one of the thesis' example simulations of once-per-step adaptive control (eq. 3.8)
@@ -31,13 +35,13 @@ def register(subparsers) -> None:
     )
     p.add_argument("name", nargs="?", help="scenario name (see --list)")
     p.add_argument("--list", action="store_true", help="list the scenarios, one line each")
-    p.add_argument("--out", metavar="FILE.png", default=None,
-                   help="figure to write (default NAME.png in the current folder)")
-    p.add_argument("--csv", metavar="FILE.csv", default=None,
+    p.add_argument("--out", type=output_file(*FIGURE_SUFFIXES), metavar="FILE.png", default=None,
+                   help="figure to write, .png, .pdf or .svg (default NAME.png in the current folder)")
+    p.add_argument("--csv", type=output_file(".csv"), metavar="FILE.csv", default=None,
                    help="write every stride of every run (apex m, m/s; k N/m; d N s/m; times s)")
     p.add_argument("--plant", choices=("exact", "reference"), default="exact",
                    help="plant: exact map at 16 RK8 steps (default) or scipy DOP853 reference")
-    p.add_argument("--strides", type=int, default=None, help="override the number of strides")
+    p.add_argument("--strides", type=positive_int, default=None, help="override the number of strides")
     p.add_argument("--no-figure", action="store_true", help="do not draw the figure")
     p.set_defaults(func=run)
 
@@ -53,18 +57,22 @@ def list_text() -> str:
 
 def run_and_write(name: str, out: str | None, csv_path: str | None, plant: str = "exact",
                   strides: int | None = None, figure: bool = True, model=None):
-    """Run scenario ``name``, write the figure and CSV; return the ScenarioResult."""
+    """Run scenario ``name``, write the figure and CSV (all or nothing; an unwritable
+    output raises :class:`~slipcas.cli._common.CliError`); return the ScenarioResult."""
     from slipcas.control.scenarios import run_scenario
 
     res = run_scenario(name, plant=plant, strides=strides, model=model)
-    if figure and out is not None:
-        from slipcas.control.scenario_plots import draw
+    fig_path = out if figure else None
+    with staged(fig_path, csv_path) as (tmp_fig, tmp_csv):
+        if tmp_fig is not None:
+            from slipcas.control.scenario_plots import draw
 
-        draw(res, out)
-        print(f"wrote {out}")
-    if csv_path is not None:
-        res.to_csv(csv_path)
-        print(f"wrote {csv_path}")
+            draw(res, tmp_fig)
+        if tmp_csv is not None:
+            res.to_csv(tmp_csv)
+    for path in (fig_path, csv_path):
+        if path is not None:
+            print(f"wrote {path}")
     return res
 
 
@@ -78,11 +86,9 @@ def run(args: argparse.Namespace) -> int:
         return fail("scenario", "give a scenario NAME or --list")
     if args.name not in SCENARIOS:
         return fail("scenario", f"unknown scenario {args.name!r}; known: {', '.join(SCENARIOS)}")
-    if args.strides is not None and args.strides < 1:
-        return fail("scenario", f"--strides must be at least 1, got {args.strides}")
     out = None if args.no_figure else (args.out or f"{args.name}.png")
-    for path, what in ((out, "--out"), (args.csv, "--csv")):
-        msg = check_output(path, what)
+    for path, what, suffixes in ((out, "--out", FIGURE_SUFFIXES), (args.csv, "--csv", (".csv",))):
+        msg = check_output(path, what, suffixes)
         if msg:
             return fail("scenario", msg)
     res = run_and_write(args.name, out, args.csv, plant=args.plant, strides=args.strides,

@@ -5,6 +5,8 @@ import argparse
 
 import numpy as np
 
+from slipcas.cli._common import CliError, finite_float
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -17,9 +19,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         ),
     )
     p.add_argument("--model", choices=("slip", "tdslip"), default="slip")
-    p.add_argument("--X", nargs=2, type=float, metavar=("Z", "YDOT"), help="apex [m, m/s] (default: mid-range)")
-    p.add_argument("--u", nargs=3, type=float, metavar=("U1", "U2", "U3"), help="controls (see above)")
-    p.add_argument("--p", nargs=2, type=float, metavar=("K", "D"), help="[k N/m, d N s/m] (default: mid-range)")
+    p.add_argument("--X", nargs=2, type=finite_float, metavar=("Z", "YDOT"), help="apex [m, m/s] (default: mid-range)")
+    p.add_argument("--u", nargs=3, type=finite_float, metavar=("U1", "U2", "U3"), help="controls (see above)")
+    p.add_argument("--p", nargs=2, type=finite_float, metavar=("K", "D"), help="[k N/m, d N s/m] (default: mid-range)")
     p.add_argument("--approx", action="store_true", help="use the approximate analytic map (AAS)")
     p.set_defaults(func=run)
 
@@ -27,6 +29,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args) -> int:
     import sys
 
+    if args.X is not None and args.X[0] <= 0:
+        raise CliError(f"argument --X: apex height Z must be positive [m], got {args.X[0]:g}")
+    if args.p is not None and (args.p[0] <= 0 or args.p[1] < 0):
+        raise CliError(f"argument --p: need K > 0 [N/m] and D >= 0 [N s/m], got {args.p[0]:g} {args.p[1]:g}")
     import slipcas
 
     model = slipcas.Slip() if args.model == "slip" else slipcas.TdSlip()
@@ -37,7 +43,7 @@ def run(args) -> int:
     try:
         r = model.evaluate(X, u, p, approx=args.approx)
     except (ValueError, slipcas.StepError) as exc:
-        print(f"slipcas step: {type(exc).__name__}: {exc}", file=sys.stderr)
+        print(f"slipcas step: {type(exc).__name__}: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     names = ", ".join(f"{n}={v:g}" for n, v in zip(model.control_names, u))
     print(f"{type(model).__name__} {'approximate (AAS)' if args.approx else 'exact'} stride")

@@ -1,12 +1,14 @@
 """``slipcas study``: the Monte Carlo study of thesis Tables 3.2 / 3.4 (issue 6).
 
-Exit codes: 0 done, 2 bad input (message on stderr).
+Exit codes: 0 done; 1 a worker process died (finished runs saved; the message holds the
+command that resumes); 2 bad input or the folder is in use by another study (one line on
+stderr, nothing computed).
 """
 from __future__ import annotations
 
 import argparse
 
-from slipcas.cli._common import fail
+from slipcas.cli._common import fail, nonneg_int, output_dir, positive_int
 
 DESCRIPTION = """\
 Run the systematic adaptive-control study: every configuration (nonadaptive, aas,
@@ -25,10 +27,12 @@ Writes OUT/runs.csv (one row per run: config, z_goal [m], ydot_goal [m/s], k [N/
 d [N s/m], k_dev, d_dev, sse_a, sse_k, sse_d [%], strides, status, ...), table.txt and
 table.csv (mean +- std next to the thesis' values; excluded runs by reason),
 fig_tracking.png and fig_estimation.png.  Rerunning with the same arguments resumes
-an interrupted study."""
+an interrupted study: runs.csv is checked against done.txt and whatever is missing or
+cut short is computed again.  One study at a time per folder (a lock, OUT/.lock): a
+second study on the same folder stops at once with exit code 2."""
 
 EPILOG = """\
-exit codes: 0 success; 2 bad input
+exit codes: 0 success; 1 a worker died (resume command printed); 2 bad input or folder busy
 example:    slipcas study --model slip --size small --out study_slip_small
 dask:       see slipcas.control.study.run_study(executor=Client().get_executor())"""
 
@@ -42,13 +46,15 @@ def register(subparsers) -> None:
     p.add_argument("--size", choices=("smoke", "small", "full"), default="small", help="grid size (default small)")
     p.add_argument("--configs", nargs="+", choices=("nonadaptive", "aas", "esm", "exact"), default=None,
                    help="configurations to run (default all four)")
-    p.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores; 1 = serial)")
-    p.add_argument("--out", default=None, metavar="DIR", help="output folder (default study_<model>_<size>)")
-    p.add_argument("--max-strides", type=int, default=60, help="stride cap per run (default 60)")
-    p.add_argument("--chunk-size", type=int, default=None, help="runs per chunk (default: automatic)")
-    p.add_argument("--sample", type=int, default=None,
+    p.add_argument("--jobs", type=positive_int, default=None,
+                   help="worker processes (default: all cores; 1 = serial)")
+    p.add_argument("--out", type=output_dir, default=None, metavar="DIR",
+                   help="output folder (created; default study_<model>_<size>)")
+    p.add_argument("--max-strides", type=positive_int, default=60, help="stride cap per run (default 60)")
+    p.add_argument("--chunk-size", type=positive_int, default=None, help="runs per chunk (default: automatic)")
+    p.add_argument("--sample", type=positive_int, default=None,
                    help="run only this many grid points, drawn at random with --seed")
-    p.add_argument("--seed", type=int, default=0, help="seed of --sample (default 0)")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="seed of --sample (default 0)")
     p.add_argument("--no-compile", action="store_true", help="evaluate with the CasADi VM instead of compiled C")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -58,23 +64,26 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from slipcas.control.study import run_study
+    from slipcas.cli._common import check_output_dir
+    from slipcas.control.study import StudyFolderBusy, StudyWorkerDied, run_study
 
-    if args.jobs is not None and args.jobs < 1:
-        return fail("study", f"--jobs must be at least 1, got {args.jobs}")
-    if args.max_strides < 1:
-        return fail("study", f"--max-strides must be at least 1, got {args.max_strides}")
-    if args.chunk_size is not None and args.chunk_size < 1:
-        return fail("study", f"--chunk-size must be at least 1, got {args.chunk_size}")
-    if args.sample is not None and args.sample < 1:
-        return fail("study", f"--sample must be at least 1, got {args.sample}")
+    out = args.out or f"study_{args.model}_{args.size}"
+    msg = check_output_dir(out, "--out")
+    if msg:
+        return fail("study", msg)
     try:
-        res = run_study(args.model, args.size, configs=args.configs, out=args.out, jobs=args.jobs,
+        res = run_study(args.model, args.size, configs=args.configs, out=out, jobs=args.jobs,
                         chunk_size=args.chunk_size, max_strides=args.max_strides,
                         compiled=False if args.no_compile else "auto", sample=args.sample, seed=args.seed,
                         progress=not args.quiet, figures=not args.no_figures)
-    except ValueError as exc:
+    except (ValueError, StudyFolderBusy) as exc:
         return fail("study", str(exc))
+    except StudyWorkerDied as exc:
+        fail("study", str(exc))
+        return 1
+    except OSError as exc:
+        fail("study", f"cannot write into {out}: {exc.strerror or exc}")
+        return 1
     print(res.text)
     print(f"\n{res.runs_done} runs in {res.wall_time:.1f} s; outputs in {res.out}")
     return 0

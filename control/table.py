@@ -14,7 +14,7 @@ starts to act), continuous across the boundary; the lookup returns ``rho_lo = rh
 when all 16 surrounding cells inject and the interpolated ``rho_lo_eff`` otherwise.
 
 Next to an infeasible cell the lookup interpolates over the feasible corners only
-(weights renormalised), or with ``refine=True`` solves the deadbeat exactly on the
+(the missing corners filled by an affine fit over the feasible ones), or with ``refine=True`` solves the deadbeat exactly on the
 table's map; :attr:`DeadbeatTable.last_lookup` (a :class:`LookupInfo`) says which.
 
 The default map is the exact one: a table is built offline, so the cost of the exact
@@ -60,9 +60,10 @@ class LookupInfo:
     ----------
     method : {"interpolated", "feasible_corners", "refined"}
         ``"interpolated"``: multilinear over every surrounding cell; ``"feasible_corners"``:
-        some surrounding cells are infeasible, interpolated over the feasible ones only
-        (weights renormalised; less accurate); ``"refined"``: the deadbeat solved on the
-        table's map (``refine=True`` next to an infeasible cell).
+        some surrounding cells are infeasible, interpolated from the feasible ones only
+        (the infeasible corners' values from an affine least-squares fit over the
+        feasible corners; less accurate than a full cell); ``"refined"``: the deadbeat
+        solved on the table's map (``refine=True`` next to an infeasible cell).
     corners : int
         Surrounding cells with non-zero weight.
     infeasible_corners : int
@@ -372,7 +373,7 @@ class DeadbeatTable:
         X = as_vector("X", X, 2, ("z", "ydot"))
         X_goal = as_vector("X_goal", X_goal, 2, ("z", "ydot"))
         idx, wts = self._corners(np.concatenate([X, X_goal]))
-        cells, weights = [], []
+        cells, weights, corner_bits = [], [], []
         for bits in itertools.product((0, 1), repeat=4):
             w = 1.0
             cell = []
@@ -387,51 +388,69 @@ class DeadbeatTable:
             if w > 0.0:
                 cells.append(tuple(cell))
                 weights.append(w)
-        feas = [bool(np.all(np.isfinite(self.u[c]))) for c in cells]
-        n_bad = feas.count(False)
-        where = (f"apex z = {X[0]:.6g} m, ydot = {X[1]:.6g} m/s, goal z* = {X_goal[0]:.6g} m, "
-                 f"ydot* = {X_goal[1]:.6g} m/s")
+                corner_bits.append(bits)
+        feas = np.array([bool(np.all(np.isfinite(self.u[c]))) for c in cells])
+        n_bad = int((~feas).sum())
+        where = f"from apex z = {X[0]:.6g} m, ydot = {X[1]:.6g} m/s"  # InfeasibleGoal states the goal
         if n_bad and refine:
             u = self._refine(X, X_goal, where)
             return u, LookupInfo("refined", len(cells), n_bad)
         if n_bad == len(cells):
             reasons = sorted({str(self.reason[c]) for c in cells})
             raise InfeasibleGoal(
-                f"every surrounding table cell is infeasible ({where}; {len(cells)} cells, reason: "
+                f"every surrounding table cell is infeasible ({where}; {len(cells)} cell(s), reason: "
                 f"{'; '.join(reasons)}); try refine=True to solve the deadbeat exactly", X_goal)
-        acc = np.zeros(3)
-        acc_lo = 0.0
-        all_inject = True
-        total = sum(w for w, f in zip(weights, feas) if f)
-        for c, w, f in zip(cells, weights, feas):
-            if not f:
-                continue
-            w = w / total
-            uc = self.u[c]
-            acc += w * uc
-            if self.rho_lo_eff is not None:
-                acc_lo += w * self.rho_lo_eff[c]
-                all_inject &= bool(uc[2] >= self.constants["rho0"])
+        w = np.array(weights)
+        vals = np.array([self.u[c] for c in cells])  # (n, 3)
+        if self.rho_lo_eff is not None:
+            vals = np.column_stack([vals, [self.rho_lo_eff[c] for c in cells]])
+        if n_bad:
+            vals = self._fill_corners(vals, feas, np.array(corner_bits, dtype=float), w)
+        acc = w @ vals[:, :3]
         if self.rho_lo_eff is not None:
             rho0 = self.constants["rho0"]
+            all_inject = bool(np.all(vals[feas, 2] >= rho0))
             acc[1] = min(acc[1], rho0)
-            acc[2] = rho0 if all_inject else min(acc_lo, rho0)
+            acc[2] = rho0 if all_inject else min(float(w @ vals[:, 3]), rho0)
         return acc, LookupInfo("feasible_corners" if n_bad else "interpolated", len(cells), n_bad)
 
+    @staticmethod
+    def _fill_corners(vals: np.ndarray, feas: np.ndarray, bits: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """Values of the infeasible corners from an affine least-squares fit over the
+        feasible ones (in the corners' 0/1 coordinates), so the multilinear interpolation
+        stays first-order accurate; with too few feasible corners for the fit, the
+        feasible corners' weights are renormalised instead."""
+        active = [a for a in range(bits.shape[1]) if np.ptp(bits[:, a]) > 0]
+        A = np.column_stack([np.ones(len(bits)), bits[:, active]])
+        out = vals.copy()
+        if feas.sum() >= A.shape[1] and np.linalg.matrix_rank(A[feas]) == A.shape[1]:
+            coef, *_ = np.linalg.lstsq(A[feas], vals[feas], rcond=None)
+            out[~feas] = A[~feas] @ coef
+        else:
+            wf = np.where(feas, w, 0.0)
+            est = (wf @ np.where(feas[:, None], vals, 0.0)) / wf.sum()
+            out[~feas] = est  # the feasible corners' weighted mean: renormalised weights
+        return out
+
     def model(self):
-        """The :class:`~slipcas.Slip` / :class:`~slipcas.TdSlip` the table was built for."""
+        """The :class:`~slipcas.Slip` / :class:`~slipcas.TdSlip` the table was built for
+        (the builder's own instance, whose maps are already built, when there is one)."""
+        built = self.__dict__.get("_model")
+        if built is not None:
+            return built
         from slipcas import Slip, TdSlip
 
         cls = Slip if self.model_name == "slip" else TdSlip
-        return cls(**{k: float(self.constants[k]) for k in ("m", "rho0", "g")})
+        self.__dict__["_model"] = cls(**{k: float(self.constants[k]) for k in ("m", "rho0", "g")})
+        return self.__dict__["_model"]
 
     def _refine(self, X, X_goal, where: str) -> np.ndarray:
-        db = getattr(self, "_deadbeat", None)
+        db = self.__dict__.get("_deadbeat")
         if db is None:
             lim = {k: v for k, v in dict(self.info.get("limits", {})).items() if v is not None}
             db = Deadbeat(self.model(), map=self.map_kind, limits=DeadbeatLimits(**lim),
                           **dict(self.info.get("map_options", {})))
-            object.__setattr__(self, "_deadbeat", db)
+            self.__dict__["_deadbeat"] = db
         try:
             return np.asarray(db(X, X_goal, self.p), dtype=float)
         except InfeasibleGoal as exc:
@@ -602,12 +621,16 @@ def build_table(model, z=None, ydot=None, z_goal=None, ydot_goal=None, p=None, m
                 exact_miss=exact_miss(model, grid, u, p))
     if _jsonable(map_options):
         info["map_options"] = dict(map_options)
-    return DeadbeatTable(
+    table = DeadbeatTable(
         model_name=model.name, constants=dict(m=model.m, rho0=model.rho0, g=model.g), p=p, map_kind=map,
         axes=axes, u=u.reshape(shape + (3,)), X_reached=Xr.reshape(shape + (2,)), residual=res.reshape(shape),
-        method=method.reshape(shape).astype(str), reason=reason.reshape(shape).astype(str),
+        method=method.reshape(shape).astype("<U10"), reason=reason.reshape(shape).astype(str),
         rho_lo_eff=rho_lo_eff, build_seconds=seconds, info=info,
     )
+    table.__dict__["_model"] = model  # refine=True reuses its built maps
+    if not map_options and fallback:
+        table.__dict__["_deadbeat"] = db
+    return table
 
 
 def _jsonable(obj) -> bool:

@@ -74,7 +74,7 @@ def test_lookup_outside_grid_raises(built):
 def test_infeasible_cells_marked_and_refused(tmp_path):
     m = TdSlip()
     tab = build_table(m, z=(0.3, 0.3, 1), ydot=(1.5, 1.5, 1), z_goal=(0.3, 0.34, 2), ydot_goal=(1.5, 1.5, 1),
-                      limits=DeadbeatLimits(tau_max=2.0), progress=False)
+                      limits=DeadbeatLimits(tau_max=2.0), progress=False, map="approx")
     bad = ~tab.feasible
     assert bad.any() and all(r for r in tab.reason[bad])
     csv_path, _ = tab.save(tmp_path / "t.csv")
@@ -87,7 +87,7 @@ def test_infeasible_cells_marked_and_refused(tmp_path):
 def test_cli_table_and_plot(tmp_path, capsys):
     out = tmp_path / "td.csv"
     png = tmp_path / "td.png"
-    code = main(["table", "--model", "tdslip", "--z", "0.28", "0.32", "3", "--ydot", "1.4", "1.6", "3",
+    code = main(["table", "--model", "tdslip", "--map", "approx", "--z", "0.28", "0.32", "3", "--ydot", "1.4", "1.6", "3",
                  "--z-goal", "0.28", "0.32", "4", "--ydot-goal", "1.4", "1.6", "4", "--quiet",
                  "--out", str(out), "--plot", str(png)])
     assert code == 0
@@ -96,6 +96,14 @@ def test_cli_table_and_plot(tmp_path, capsys):
     assert main(["table", "--model", "slip", "--k", "-1", "--out", str(tmp_path / "x.csv")]) == 2
     assert not (tmp_path / "x.csv").exists()
     assert main(["table", "--model", "slip", "--out", str(tmp_path / "nodir" / "x.csv")]) == 2
+
+
+def test_cli_bad_plot_extension_writes_nothing(tmp_path, capsys):
+    """a196c83: --plot p.xyz failed with rc 1 after the CSV and NPZ were written."""
+    out = tmp_path / "t.csv"
+    assert main(["table", "--model", "slip", "--out", str(out), "--plot", str(tmp_path / "p.xyz")]) == 2
+    assert "--plot" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_cli_help_states_units(capsys):

@@ -43,7 +43,7 @@ AXES = ("z", "ydot", "z_goal", "ydot_goal")
 AXIS_UNITS = ("m", "m/s", "m", "m/s")
 _CHUNK = 2000
 #: feasible cells checked on the exact map after a build (``info["exact_miss"]``)
-MISS_CHECK_CELLS = 8
+MISS_CHECK_CELLS = 32
 METHODS = ("newton", "nlp", "infeasible")
 
 
@@ -457,6 +457,13 @@ class DeadbeatTable:
             raise InfeasibleGoal(f"refined deadbeat solve failed ({where}): {exc.reason}", X_goal,
                                  exc.closest_X, exc.closest_u, exc.error) from None
 
+    def _miss_note(self) -> str:
+        miss = self.info.get("exact_miss") or {}
+        if self.map_kind != "approx" or miss.get("z_max") is None:
+            return ""
+        return (f"\nAAS table: on the exact map its controls miss the goal by up to {100 * miss['z_max']:.2g} % "
+                f"in z and {100 * miss['ydot_max']:.2g} % in ydot ({miss['points']} cells checked)")
+
     # ------------------------------------------------------------------ plot
     def plot(self, path: str | Path, X=None):
         """Heat maps of the controls over the goal grid ``(z*, ydot*)`` for the current
@@ -492,7 +499,7 @@ class DeadbeatTable:
         fig.suptitle(
             f"{self.model_name} deadbeat table ({self.map_kind} map): current apex z = {self.axes[0][iz]:.3g} m, "
             f"ydot = {self.axes[1][iy]:.3g} m/s; k = {self.p[0]:.4g} N/m, d = {self.p[1]:.3g} N s/m; "
-            f"grey: infeasible ({n_bad} goals)"
+            f"grey: infeasible ({n_bad} goals)" + self._miss_note()
         )
         fig.savefig(path, dpi=110)
         return fig
@@ -661,7 +668,7 @@ def exact_miss(model, grid: np.ndarray, u: np.ndarray, p: np.ndarray, cells: int
     dict
         ``points`` (cells checked), ``z_max``, ``ydot_max`` (largest ``|z_next - z*| / z*``
         and ``|ydot_next - ydot*| / |ydot*|``, fractions; inf when the exact stride fails),
-        ``map`` = ``"exact"``.
+        ``z_median``, ``ydot_median`` and ``map`` = ``"exact"``.
     """
     ok = np.flatnonzero(np.all(np.isfinite(u), axis=1))
     if ok.size == 0:
@@ -674,4 +681,6 @@ def exact_miss(model, grid: np.ndarray, u: np.ndarray, p: np.ndarray, cells: int
     rel = np.abs(Xn - grid[pick, 2:]) / np.abs(grid[pick, 2:])
     rel[~good | ~np.all(np.isfinite(Xn), axis=1)] = np.inf
     z_max, y_max = (float(v) for v in rel.max(axis=0))
-    return dict(points=int(len(pick)), z_max=z_max, ydot_max=y_max, map="exact")
+    z_med, y_med = (float(v) for v in np.median(rel, axis=0))
+    return dict(points=int(len(pick)), z_max=z_max, ydot_max=y_max, z_median=z_med, ydot_median=y_med,
+                map="exact")

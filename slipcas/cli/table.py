@@ -36,8 +36,17 @@ goal ranges with 5 points, k and d the middle of their ranges.  Model constants:
 --mass [kg], --rho0 [m], --g [m/s^2].  Limits: --theta-min/--theta-max [rad],
 --rho-min [m], --tau-max [N m], --tf-min/--tf-max [s].
 
+Map: --map exact (default) inverts the exact return map, so every grid cell lands on
+its goal (a table is built offline: 5 s for the default slip grid, 15-35 s for tdslip).
+--map approx inverts the AAS (10-20x faster to build), but its controls miss the goal
+on the exact map by the AAS error; measured on the default grids (32 cells each):
+slip up to 0.8 % in height and 11 % in speed, tdslip (m = 3 or 4 kg) up to 7.6 % and
+23 %.  Every build checks cells on the exact map, prints the miss and stores it in the
+table's info["exact_miss"].
+
 Writes OUT.csv (one row per cell, units in the header, infeasible cells with empty
-controls and the reason) and OUT.npz (load with slipcas.control.DeadbeatTable.load)."""
+controls and the reason) and OUT.npz (load with slipcas.control.DeadbeatTable.load).
+Arguments are checked before anything is built; outputs are written all or nothing."""
 
 EPILOG = """\
 exit codes: 0 success; 2 bad input (nothing written)
@@ -52,10 +61,8 @@ def register(subparsers) -> None:
     )
     p.add_argument("--model", choices=("slip", "tdslip"), required=True, help="hopper model")
     p.add_argument("--map", choices=("exact", "approx"), default="exact",
-                   help="map to invert (default exact: a table is built offline, so it inverts the exact "
-                        "map; approx inverts the AAS, much faster to build, and its controls miss the goal "
-                        "on the exact map by the AAS error, typically a few percent; the build measures "
-                        "this miss and prints it and stores it in the table's info)")
+                   help="map to invert (default exact; approx builds faster but misses the goal on the "
+                        "exact map by up to several percent, see above)")
     for flag, unit in (("--z", "m"), ("--ydot", "m/s"), ("--z-goal", "m"), ("--ydot-goal", "m/s")):
         p.add_argument(flag, nargs=3, type=finite_float, metavar=("MIN", "MAX", "COUNT"), default=None,
                        help=f"grid of the {'goal ' if 'goal' in flag else 'current '}apex "
@@ -139,7 +146,8 @@ def run(args) -> int:
     miss = info.get("exact_miss")
     if miss:
         print(f"{table.map_kind} table checked on the exact map at {miss['points']} grid cells: misses the goal "
-              f"by up to {100 * miss['z_max']:.3g} % in height and {100 * miss['ydot_max']:.3g} % in speed")
+              f"by up to {100 * miss['z_max']:.3g} % in height and {100 * miss['ydot_max']:.3g} % in speed "
+              f"(median {100 * miss['z_median']:.3g} %, {100 * miss['ydot_median']:.3g} %)")
     print(f"wrote {out} and {npz}")
     if args.plot:
         print(f"wrote {args.plot}")

@@ -198,7 +198,7 @@ def bench_table(model):
     r = model.ranges
     t0 = time.perf_counter()
     tab = build_table(model, z=(*r["z"], 10), ydot=(*r["ydot"], 10), z_goal=(*r["z"], 10),
-                      ydot_goal=(*r["ydot"], 10), progress=False)
+                      ydot_goal=(*r["ydot"], 10), map="approx", progress=False)
     dt = time.perf_counter() - t0
     i = tab.info
     print(f"{model.name} table 10x10x10x10 = {i['cells']} cells (approx, full Table ranges, defaults k, d): "

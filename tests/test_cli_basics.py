@@ -36,3 +36,35 @@ def test_step_help_states_units(capsys):
         pass
     text = capsys.readouterr().out
     assert "[m/s]" in text and "[N/m]" in text and "[rad]" in text
+
+
+def test_usage_errors_are_one_line_and_returned(capsys):
+    """A bad argument: main() returns 2 (no SystemExit), one stderr line naming it; --help
+    still exits 0 through SystemExit as argparse does."""
+    assert main(["step", "--X", "1.5", "abc"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--X" in err[0] and err[0].startswith("slipcas step: error:")
+    try:
+        main(["--help"])
+    except SystemExit as exc:
+        assert exc.code == 0
+    else:
+        raise AssertionError("--help did not exit")
+
+
+def test_validators_of_common():
+    import argparse
+
+    import pytest
+
+    from slipcas.cli import _common as c
+
+    assert c.positive_int("3") == 3 and c.nonneg_int("0") == 0 and c.finite_float("-1.5") == -1.5
+    for f, bad in ((c.positive_int, "0"), (c.positive_int, "1.5"), (c.nonneg_int, "-1"),
+                   (c.finite_float, "nan"), (c.finite_float, "-inf"), (c.positive_float, "0"),
+                   (c.nonneg_float, "-0.1"), (c.choice("a", "b"), "c")):
+        with pytest.raises(argparse.ArgumentTypeError):
+            f(bad)
+    with pytest.raises(c.CliError, match="--n: must be a positive integer"):
+        c.check(c.positive_int, -2, "--n")
+    assert c.check(c.positive_int, None, "--n") is None

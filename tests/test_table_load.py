@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import subprocess
-import zipfile
 
 import numpy as np
 import pytest
@@ -219,4 +218,3 @@ def test_cli_write_failure_after_build_leaves_nothing(full_tmpfs, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "cannot write" in err[0] and "Traceback" not in err[0]
     assert sorted(p.name for p in full_tmpfs.iterdir()) == ["filler"]  # a196c83: a partial t.csv
-    assert zipfile  # (module used by the truncated-file case)

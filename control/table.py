@@ -327,12 +327,13 @@ class DeadbeatTable:
         for a, (name, unit, ax, v) in enumerate(zip(AXES, AXIS_UNITS, self.axes, q)):
             if len(ax) == 1:
                 if abs(v - ax[0]) > 1e-12 * max(1.0, abs(ax[0])):
-                    raise ValueError(f"{name} = {v} {unit} is off the one-point table axis {ax[0]}")
+                    raise ValueError(f"{name} = {v:.6g} {unit} is off the one-point table axis {ax[0]:.6g} {unit}")
                 idx.append(0)
                 wts.append(0.0)
                 continue
             if not ax[0] - 1e-12 <= v <= ax[-1] + 1e-12:
-                raise ValueError(f"{name} = {v} {unit} is outside the table range [{ax[0]}, {ax[-1]}]")
+                raise ValueError(f"{name} = {v:.6g} {unit} is outside the table range "
+                                 f"[{ax[0]:.6g}, {ax[-1]:.6g}] {unit}")
             i = int(np.clip(np.searchsorted(ax, v, side="right") - 1, 0, len(ax) - 2))
             idx.append(i)
             wts.append(float(np.clip((v - ax[i]) / (ax[i + 1] - ax[i]), 0.0, 1.0)))

@@ -159,6 +159,8 @@ def test_all_corners_infeasible_message_in_values(table):
     assert "(1, 1, 1, 1)" not in msg and "MAP_FAILED" in msg
     t(X, Xg, refine=True)  # the goal itself is reachable
     assert t.last_lookup.method == "refined"
+    with pytest.raises(ValueError, match=r"z = 0.4 m is outside the table range \[0.29, 0.31\] m"):
+        t([0.4, 1.5], Xg)
 
 
 def test_default_map_is_exact_and_aas_miss_is_measured():

@@ -38,7 +38,7 @@ goal ranges with 5 points, k and d the middle of their ranges.  Model constants:
 
 Map: --map exact (default) inverts the exact return map, so every grid cell lands on
 its goal (a table is built offline: 5 s for the default slip grid, 15-35 s for tdslip).
---map approx inverts the AAS (10-20x faster to build), but its controls miss the goal
+--map approx inverts the AAS (10-30x faster to build), but its controls miss the goal
 on the exact map by the AAS error; measured on the default grids (32 cells each):
 slip up to 0.8 % in height and 11 % in speed, tdslip (m = 3 or 4 kg) up to 7.6 % and
 23 %.  Every build checks cells on the exact map, prints the miss and stores it in the

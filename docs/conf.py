@@ -40,6 +40,7 @@ templates_path = ["_templates"]
 exclude_patterns = ["_build", "**.ipynb_checkpoints", "auto_examples/*.py", "auto_examples/*.ipynb",
                     "auto_examples/*.zip", "auto_examples/*.json", "auto_examples/*.md5"]
 root_doc = "index"
+smartquotes = False  # keep "--out" and quotes as typed: this is a manual of commands
 default_role = "literal"  # `x` in prose is code, as in the README it came from
 nitpicky = False
 
@@ -87,6 +88,9 @@ sphinx_gallery_conf = {
     "capture_repr": (),
     "matplotlib_animations": False,
     "write_computation_times": False,
+    # an example whose source did not change is not run again, unless this is set (the
+    # slow docs test sets it, so that every example runs)
+    "run_stale_examples": os.environ.get("SLIPCAS_DOCS_RUN_ALL_EXAMPLES") == "1",
 }
 
 # ---------------------------------------------------------------- html

@@ -12,6 +12,7 @@
 """
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import subprocess
@@ -48,7 +49,7 @@ def _out_dir(src_file: str) -> Path:
 def example_argv(gallery_conf, script_vars) -> list[str]:
     """``reset_argv``: the example's arguments, pointing its output into the build."""
     src = script_vars["src_file"]
-    out = _out_dir(src)
+    out = os.path.relpath(_out_dir(src), Path(src).parent)  # examples run in examples/
     return [a.format(out=out) for a in EXAMPLE_ARGS.get(Path(src).name, [])]
 
 
@@ -99,7 +100,7 @@ def _make_figures(app) -> None:
     if pngs and stamp.exists() and stamp.stat().st_mtime >= script.stat().st_mtime:
         return
     subprocess.run([sys.executable, str(script), str(FIGURES)], check=True,
-                   env={**__import__("os").environ, "MPLBACKEND": "Agg"})
+                   env={**os.environ, "MPLBACKEND": "Agg"})
     stamp.touch()
 
 
@@ -172,8 +173,35 @@ def _fix_docstrings(app, what, name, obj, options, lines) -> None:
                 break
 
 
+def _cache_numpydoc_template() -> None:
+    """numpydoc builds a new jinja environment and compiles its docstring template for
+    every docstring (``numpydoc.docscrape_sphinx.get_doc_object``): about 10 ms each, most
+    of this site's build time. Compile it once per builder instead; same output."""
+    import numpydoc.numpydoc as nd
+    from numpydoc import docscrape_sphinx as ds
+
+    if getattr(nd.get_doc_object, "_slipcas_cached", False):
+        return
+    templates: dict[int, object] = {}
+
+    def get_doc_object(obj, what=None, doc=None, config=None, builder=None):
+        config = {} if config is None else config
+        key = id(builder)
+        if key not in templates:
+            holder: dict = {}
+            ds.get_doc_object(None, what="object", doc="", config=holder, builder=builder)
+            templates[key] = holder["template"]
+        config["template"] = templates[key]
+        return ds.get_doc_object_orig(obj, what=what, doc=doc, config=config, class_doc=ds.SphinxClassDoc,
+                                      func_doc=ds.SphinxFunctionDoc, obj_doc=ds.SphinxObjDoc)
+
+    get_doc_object._slipcas_cached = True
+    nd.get_doc_object = get_doc_object
+
+
 def setup(app):
     _patch_system_exit()
+    _cache_numpydoc_template()
     _stub_main_modules()
     app.connect("config-inited", _write_exports)
     app.connect("builder-inited", _make_figures)

@@ -48,7 +48,7 @@ def geometry(out: Path) -> None:
         hip = toe + rho * np.array([math.sin(theta), math.cos(theta)])
         ax.axhline(0, color="k", lw=1.2)
         ax.fill_between([-1.0, 1.0], -0.08, 0, color="0.85")
-        ax.plot([0, 0], [0, 1.12], color=GREY, ls="--", lw=1)  # the vertical
+        ax.plot([0, 0], [0, 1.0], color=GREY, ls="--", lw=1)  # the vertical
         ax.text(0.02 if theta < 0 else -0.02, 0.42, "vertical", color=GREY, fontsize=9,
                 ha="left" if theta < 0 else "right")
         ax.plot(*zip(toe, hip), color=LEG, lw=3)
@@ -56,7 +56,8 @@ def geometry(out: Path) -> None:
         ax.plot(*toe, "^", color=LEG, ms=9)
         ax.annotate("toe $(y_{toe}, 0)$", toe, (0.12, -0.045), fontsize=9, va="center")
         ax.annotate("hip $(y_{toe} + \\rho\\sin\\theta,\\ \\rho\\cos\\theta)$", hip,
-                    (hip[0] - 0.45 if theta < 0 else hip[0] - 0.85, hip[1] + 0.15), fontsize=9)
+                    (-0.9, 1.3), fontsize=9, arrowprops=dict(arrowstyle="-", color="0.55", lw=0.8,
+                                                             shrinkB=8))
         # the angle, from the vertical to the leg
         t1, t2 = sorted([90.0, 90.0 - math.degrees(theta)])
         ax.add_patch(Arc((0, 0), 0.7, 0.7, theta1=t1, theta2=t2, color=LEG, lw=1.5))
@@ -67,8 +68,12 @@ def geometry(out: Path) -> None:
         # direction of increasing theta (= positive tau) at the hip: e_theta = (cos, -sin)
         e_th = np.array([math.cos(theta), -math.sin(theta)])
         _arrow(ax, hip, hip + 0.38 * e_th, TORQUE)
-        ax.text(*(hip + 0.42 * e_th), "  $+\\theta$, $+\\tau$", color=TORQUE, fontsize=11, ha="left",
-                va="center")
+        if theta < 0:
+            ax.text(*(hip + 0.38 * e_th + np.array([0.0, 0.08])), "$+\\theta$, $+\\tau$", color=TORQUE,
+                    fontsize=11, ha="center", va="center")
+        else:
+            ax.text(*(hip + 0.42 * e_th), "  $+\\theta$, $+\\tau$", color=TORQUE, fontsize=11, ha="left",
+                    va="center")
         # the body's velocity (down and forward at touchdown, up and forward at liftoff)
         v_end = hip + np.array([0.42, -0.16 if theta < 0 else 0.16]) + np.array([0.0, -0.14 if theta < 0 else 0.1])
         v_start = hip + np.array([0.12, -0.14 if theta < 0 else 0.1])
@@ -82,8 +87,8 @@ def geometry(out: Path) -> None:
         ax.set_yticks([])
         for s in ax.spines.values():
             s.set_visible(False)
-    _arrow(axes[0], (-0.9, 1.33), (-0.5, 1.33), "k", lw=1.2)
-    axes[0].text(-0.9, 1.24, "travel: $+y$, $\\dot y > 0$", fontsize=9)
+    _arrow(axes[0], (-0.9, 0.3), (-0.5, 0.3), "k", lw=1.2)
+    axes[0].text(-0.9, 0.2, "travel: $+y$, $\\dot y > 0$", fontsize=9)
     fig.suptitle("Leg angle $\\theta$ from the vertical, positive with the hip ahead of the toe; "
                  "$\\theta$ grows in stance", fontsize=11)
     fig.tight_layout()

@@ -156,7 +156,8 @@ def test_positive_torque_pushes_forward():
 
     model = slipcas.TdSlip()
     X, p, theta_td, t_f = [0.30, 1.5], [4800.0, 9.0], -0.3, 0.06
-    runs = {tau0: reference_stride(model, X, [theta_td, tau0, t_f], p, dense=True) for tau0 in (-3.0, 0.0, 3.0)}
+    runs = {tau0: reference_stride(model, X, [theta_td, tau0, t_f], p, dense=True)
+            for tau0 in (-3.0, 0.0, 3.0)}
     speeds = [runs[t].X_next[1] for t in (-3.0, 0.0, 3.0)]
     assert speeds[0] < speeds[1] - 0.1 and speeds[2] > speeds[1] + 0.1, speeds
     assert runs[3.0].W_hip > 0.3 and runs[-3.0].W_hip < -0.3 and runs[0.0].W_hip == 0.0

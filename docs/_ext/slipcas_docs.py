@@ -107,14 +107,28 @@ def _make_figures(app) -> None:
 _HEADING = re.compile(r"^(\S.*)\n([=\-~^\"'`#*+])\2{2,}\s*$", re.MULTILINE)
 
 
+_THUMB_TITLE = re.compile(r'(:doc:`/auto_examples/(\w+)`\s*\.\. raw:: html\s*<div class="sphx-glr-thumbnail-title">)'
+                          r'(.*?)(</div>)', re.DOTALL)
+_THUMB_TIP = re.compile(r'tooltip="[^"]*"(>\s*\.\. only:: html\s*\.\. image:: '
+                        r'/auto_examples/images/thumb/sphx_glr_(\w+)_thumb)')
+
+
+def _example_title(stem: str) -> str:
+    return EXAMPLE_TITLES.get(stem, stem.replace("_", " ").capitalize())
+
+
 def _title_examples(app, docname: str, source: list[str]) -> None:
-    if not docname.startswith("auto_examples/") or docname.endswith("index"):
+    if docname == "auto_examples/index":  # thumbnails: the page titles, not a cut first line
+        text = _THUMB_TITLE.sub(lambda m: m.group(1) + _example_title(m.group(2)) + m.group(4), source[0])
+        source[0] = _THUMB_TIP.sub(lambda m: f'tooltip="{_example_title(m.group(2))}"' + m.group(1), text)
+        return
+    if not docname.startswith("auto_examples/"):
         return
     text = source[0]
     if _HEADING.search(text):
         return
     stem = docname.split("/", 1)[1]
-    title = EXAMPLE_TITLES.get(stem, stem.replace("_", " ").capitalize())
+    title = _example_title(stem)
     label = f".. _sphx_glr_auto_examples_{stem}.py:\n"
     heading = f"{title}\n{'=' * len(title)}\n\n``examples/{stem}.py``\n"
     if label in text:

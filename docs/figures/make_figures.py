@@ -75,8 +75,8 @@ def geometry(out: Path) -> None:
             ax.text(*(hip + 0.42 * e_th), "  $+\\theta$, $+\\tau$", color=TORQUE, fontsize=11, ha="left",
                     va="center")
         # the body's velocity (down and forward at touchdown, up and forward at liftoff)
-        v_end = hip + np.array([0.42, -0.16 if theta < 0 else 0.16]) + np.array([0.0, -0.14 if theta < 0 else 0.1])
         v_start = hip + np.array([0.12, -0.14 if theta < 0 else 0.1])
+        v_end = v_start + np.array([0.3, -0.16 if theta < 0 else 0.16])
         _arrow(ax, v_start, v_end, "k", lw=1.2)
         ax.text(*(v_end + np.array([0.03, 0.0])), "$v$", fontsize=11, va="center")
         ax.set_title(name, fontsize=11)
@@ -221,7 +221,8 @@ def architecture(out: Path) -> None:
     ax.set_xlim(-0.1, 10.1)
     ax.set_ylim(-0.1, len(LAYERS) * (h + gap))
     ax.axis("off")
-    ax.set_title("slipcas layers as the code is now (arrows: uses; exceptions on the design page)", fontsize=11)
+    ax.set_title("slipcas layers as the code is now (arrows: uses; exceptions on the design page)",
+                 fontsize=11)
     fig.tight_layout()
     fig.savefig(out / "architecture.png", dpi=110)
     plt.close(fig)

@@ -13,10 +13,11 @@ import sys
 from typing import Sequence
 
 from slipcas import __version__
+from slipcas.cli._common import CliError, Parser, fail
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="slipcas",
         description=(
             "Spring-mass hopper toolkit: SLIP / TD-SLIP return maps, deadbeat and "
@@ -37,13 +38,23 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``slipcas ARGV``; return the exit code (0 ok, 1 a run failed, 2 bad argument).
+
+    Usage errors (argparse, :class:`~slipcas.cli._common.CliError`) print one line on
+    stderr and return 2 instead of raising ``SystemExit``, so tests can call this in-process.
+    """
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version, or a usage error (already printed)
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
     try:
         code = args.func(args)
+    except CliError as exc:
+        return fail(args.command, str(exc))
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

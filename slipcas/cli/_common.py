@@ -1,36 +1,249 @@
 """Pieces shared by the subcommands (a leading underscore keeps this module out of the
-subcommand discovery)."""
+subcommand discovery).
+
+Argument validation
+-------------------
+Every argument is checked before any work is done, so a bad argument costs nothing and
+writes nothing. Two ways to use the checks:
+
+* as argparse ``type=`` callables (``positive_int``, ``nonneg_int``, ``finite_float``,
+  ``positive_float``, ``nonneg_float``, ``choice(...)``, ``input_file``,
+  ``output_file(".png", ...)``, ``output_dir``). They raise
+  :class:`argparse.ArgumentTypeError`, which the ``slipcas`` parser (:class:`Parser`)
+  prints as ONE line ``slipcas SUB: error: argument --x: MESSAGE`` and exit code 2;
+* after parsing, for values that depend on each other or are optional: call the same
+  checks through :func:`check` (``check(positive_int, args.n, "--n")`` raises
+  :class:`CliError`) or the message-returning :func:`check_output` /
+  :func:`check_output_dir`, and return :func:`fail` (prints the one line, returns 2).
+
+A subcommand's ``run(args)`` may also simply ``raise CliError("--x: ...")``:
+:func:`slipcas.cli.main` turns it into the one-line message and exit code 2.
+
+Writability is tested by creating and removing a temporary file in the folder (not with
+``os.access``): root may write into a read-only folder anyway, and a full or read-only
+file system is only found by trying.
+"""
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
+import tempfile
 from pathlib import Path
+from typing import Any, Callable, Iterable
+
+__all__ = [
+    "CliError", "Parser", "fail", "check",
+    "positive_int", "nonneg_int", "finite_float", "positive_float", "nonneg_float", "choice",
+    "input_file", "output_file", "output_dir", "writable_dir_problem",
+    "check_output", "check_output_dir", "add_model_arguments", "model_from_args",
+]
+
+
+class CliError(ValueError):
+    """A bad command-line argument; the message names it (``--out x.xyz: ...``).
+    :func:`slipcas.cli.main` prints it on one line and exits with code 2."""
+
+
+class Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors are one line on stderr (exit code 2):
+    ``slipcas SUB: error: argument --x: MESSAGE (see slipcas SUB --help)``."""
+
+    def error(self, message: str):  # noqa: D401 - argparse API
+        print(f"{self.prog}: error: {message} (see {self.prog} --help)", file=sys.stderr)
+        self.exit(2)
 
 
 def fail(command: str, msg: str) -> int:
-    """Print ``slipcas COMMAND: error: MSG`` on stderr; return exit code 2."""
+    """Print ``slipcas COMMAND: error: MSG`` on stderr (one line); return exit code 2."""
+    msg = " ".join(str(msg).split())  # one line, whatever the message
     print(f"slipcas {command}: error: {msg}", file=sys.stderr)
     return 2
 
 
-def check_output(path: str | None, what: str) -> str | None:
-    """An error message if ``path`` cannot be written (missing or read-only folder), else None."""
-    if path is None:
+def check(validator: Callable[[str], Any], value: Any, name: str) -> Any:
+    """Apply a ``type=`` validator after parsing; :class:`CliError` ``"NAME: message"``.
+
+    ``None`` passes through (an optional argument not given)."""
+    if value is None:
         return None
-    parent = Path(path).resolve().parent
-    if not parent.is_dir():
-        return f"{what} {path}: directory {parent} does not exist"
-    if not os.access(parent, os.W_OK):
-        return f"{what} {path}: directory {parent} is not writable"
+    try:
+        return validator(str(value))
+    except argparse.ArgumentTypeError as exc:
+        raise CliError(f"{name}: {exc}") from None
+
+
+# ---------------------------------------------------------------- numbers and choices
+def _number(text: str, kind: type) -> float | int:
+    try:
+        return kind(text)
+    except (TypeError, ValueError):
+        what = "an integer" if kind is int else "a number"
+        raise argparse.ArgumentTypeError(f"must be {what}, got {text!r}") from None
+
+
+def positive_int(text: str) -> int:
+    """An integer >= 1."""
+    v = _number(text, int)
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {v}")
+    return v
+
+
+def nonneg_int(text: str) -> int:
+    """An integer >= 0."""
+    v = _number(text, int)
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {v}")
+    return v
+
+
+def finite_float(text: str) -> float:
+    """A finite float (no ``nan``, ``inf``)."""
+    v = _number(text, float)
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
+    return v
+
+
+def positive_float(text: str) -> float:
+    """A finite float > 0."""
+    v = finite_float(text)
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {text}")
+    return v
+
+
+def nonneg_float(text: str) -> float:
+    """A finite float >= 0."""
+    v = finite_float(text)
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be non-negative, got {text}")
+    return v
+
+
+def choice(*options: str) -> Callable[[str], str]:
+    """A ``type=`` callable accepting one of ``options`` (for lists built at run time,
+    e.g. variants; static lists can use argparse ``choices=``)."""
+    opts = tuple(options)
+
+    def _choice(text: str) -> str:
+        if text not in opts:
+            raise argparse.ArgumentTypeError(f"unknown choice {text!r}; choose from {', '.join(opts)}")
+        return text
+
+    _choice.__name__ = "choice"
+    return _choice
+
+
+# ---------------------------------------------------------------- paths
+def input_file(text: str) -> str:
+    """An existing, readable regular file."""
+    p = Path(text)
+    if not p.exists():
+        raise argparse.ArgumentTypeError(f"file {text} does not exist")
+    if p.is_dir():
+        raise argparse.ArgumentTypeError(f"{text} is a folder, not a file")
+    try:
+        with open(p, "rb"):
+            pass
+    except OSError as exc:
+        raise argparse.ArgumentTypeError(f"cannot read {text}: {exc.strerror or exc}") from None
+    return text
+
+
+def writable_dir_problem(folder: Path) -> str | None:
+    """Why files cannot be created in ``folder`` (missing, a file, not writable), or None.
+
+    Tries it: creates and removes a temporary file (``os.access`` lies for root)."""
+    if not folder.exists():
+        return f"folder {folder} does not exist"
+    if not folder.is_dir():
+        return f"{folder} is a file, not a folder"
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".slipcas-probe-", dir=folder)
+    except OSError as exc:
+        return f"cannot write into folder {folder}: {exc.strerror or exc}"
+    os.close(fd)
+    os.unlink(tmp)
     return None
 
 
+def _output_file_problem(text: str, suffixes: Iterable[str]) -> str | None:
+    suffixes = tuple(s.lower() for s in suffixes)
+    p = Path(text)
+    if text == "" or p.name == "":
+        return "empty file name"
+    if p.is_dir():
+        return f"{text} is a folder; give a file name" + (f" ending in {'/'.join(suffixes)}" if suffixes else "")
+    if suffixes and p.suffix.lower() not in suffixes:
+        return f"{text}: file name must end in {' or '.join(suffixes)}"
+    msg = writable_dir_problem(p.resolve().parent)
+    return f"{text}: {msg}" if msg else None
+
+
+def output_file(*suffixes: str) -> Callable[[str], str]:
+    """A ``type=`` callable for an output file: not an existing folder, ending in one of
+    ``suffixes`` (case-insensitive; none given = any), in an existing writable folder."""
+
+    def _output_file(text: str) -> str:
+        msg = _output_file_problem(text, suffixes)
+        if msg:
+            raise argparse.ArgumentTypeError(msg)
+        return text
+
+    _output_file.__name__ = "output_file"
+    return _output_file
+
+
+def output_dir(text: str) -> str:
+    """An output folder: an existing writable folder, or a path whose nearest existing
+    ancestor is a writable folder (it is created later). Never an existing file."""
+    p = Path(text)
+    if text == "":
+        raise argparse.ArgumentTypeError("empty folder name")
+    if p.exists():
+        msg = writable_dir_problem(p)
+    else:
+        anc = p.resolve().parent
+        while not anc.exists():
+            anc = anc.parent
+        msg = writable_dir_problem(anc)
+        if msg and anc.is_file():
+            msg = f"{text}: {anc} is a file, not a folder"
+    if msg:
+        raise argparse.ArgumentTypeError(msg)
+    return text
+
+
+def check_output(path: str | None, what: str, suffixes: Iterable[str] = ()) -> str | None:
+    """Post-parse form of :func:`output_file`: ``"WHAT: message"`` or None (also for None)."""
+    if path is None:
+        return None
+    msg = _output_file_problem(str(path), suffixes)
+    return f"{what}: {msg}" if msg else None
+
+
+def check_output_dir(path: str | None, what: str) -> str | None:
+    """Post-parse form of :func:`output_dir`: ``"WHAT: message"`` or None (also for None)."""
+    if path is None:
+        return None
+    try:
+        output_dir(str(path))
+    except argparse.ArgumentTypeError as exc:
+        return f"{what}: {exc}"
+    return None
+
+
+# ---------------------------------------------------------------- model constants
 def add_model_arguments(p: argparse.ArgumentParser) -> None:
-    """``--mass`` [kg], ``--rho0`` [m], ``--g`` [m/s^2] overriding the model's constants."""
-    p.add_argument("--mass", type=float, default=None, help="body mass [kg] (default: model default)")
-    p.add_argument("--rho0", type=float, default=None, help="leg rest length [m] (default: model default)")
-    p.add_argument("--g", type=float, default=9.81, help="gravity [m/s^2] (default 9.81)")
+    """``--mass`` [kg], ``--rho0`` [m], ``--g`` [m/s^2] overriding the model's constants
+    (each a positive finite number)."""
+    p.add_argument("--mass", type=positive_float, default=None, help="body mass [kg] (default: model default)")
+    p.add_argument("--rho0", type=positive_float, default=None,
+                   help="leg rest length [m] (default: model default)")
+    p.add_argument("--g", type=positive_float, default=9.81, help="gravity [m/s^2] (default 9.81)")
 
 
 def model_from_args(args: argparse.Namespace):

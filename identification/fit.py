@@ -1,114 +1,281 @@
-"""``identify()``: k, d, m from vertical-hop logs as one Ipopt NLP over all strides.
+"""``identify()``: k, d, m from vertical-hop logs, on what the heights can determine.
 
-Residuals (model minus measurement, m), for every stride ``h_n -> h_{n+1}`` of every log:
+What the data determine
+-----------------------
+The stride model (:mod:`.hop_model`) depends on the parameters only through
+
+- ``kappa = k/m`` (1/s^2) and ``delta = d/m`` (1/s), which set the stance (4.1)-(4.2), and
+- the liftoff velocity ratio ``r = m/(m + m_leg)`` of the stopper collision (4.3).
+
+Heights alone therefore determine ``k/m``, ``d/m`` and ``r``; absolute ``k``, ``d``,
+``m`` need one mass in kg.  The fit estimates the logarithms
+
+    phi = [log(k/m), log(d/m), log(m/m_leg)]        (log(m/m_leg) = logit r)
+
+(``phi[2]`` is dropped when ``m_leg = 0``: then ``r = 1`` exactly) and maps them to
+absolute values with the given mass:
+
+- ``m_leg`` given (kg, optionally with a standard deviation): ``log m = phi[2] + log m_leg``;
+- ``m`` given: ``log m`` is the given value;
+
+and ``log k = phi[0] + log m``, ``log d = phi[1] + log m``.  These maps are linear in
+the logs, so the covariance of ``[log k, log d, log m]`` follows exactly from the
+Gauss-Newton covariance of ``phi`` and the variance ``(sd/value)^2`` of the log of the
+given mass (first-order delta method for that relative sd).  95 % intervals are
+``exp(log x -+ t_0.975 se(log x))`` with the Student-t quantile of the fit's degrees of
+freedom: intervals of positive quantities stay positive (``d`` never below zero) and a
+10 % uncertain leg mass widens the absolute intervals by the same 10 % while leaving
+those of ``k/m``, ``d/m`` and ``r`` unchanged.
+
+Residuals (model minus measurement, m), for every stride ``h_n -> h_{n+1}``:
 
 - ``fit="heights"``: next apex ``h_next(h_n) - h_{n+1}`` and, with ``use_bottom=True``,
-  bottom ``z_bottom(h_n) - z_b,n`` (thesis Tables 4.1 and 4.2);
-- ``fit="trajectory"``: the model height at every raw sample between the two apexes
-  minus the measured height (the model starts from the measured apex).
+  bottom ``z_bottom(h_n) - z_b,n`` (thesis Tables 4.1 and 4.2), the two groups weighted
+  by the inverse of their spread after a first solve (two-stage weighted least squares);
+- ``fit="trajectory"``: the model height at every raw sample between the two apexes.
 
-The NLP ``min 0.5 sum (r/1 mm)^2`` over ``theta = [k, d, m]`` (scaled by the initial
-guess) has bounds ``theta > 0`` and the underdamped-stance constraint
-``d^2/(4 k m) <= 0.9``; it is solved by Ipopt through ``casadi.nlpsol`` with exact
-derivatives.  The covariance is the Gauss-Newton one at the optimum,
-``s^2 (J^T J)^-1`` with ``s^2 = SSR/(n_residuals - n_parameters)``.
+Solver: bounded Levenberg-Marquardt (:mod:`.lm`) on one CasADi Function that returns the
+residuals and their exact Jacobian, Gauss-Newton covariance ``s^2 (J^T J)^-1`` with
+``s^2 = SSR/(n - p)``.  ``solver="ipopt"`` solves the same problem with Ipopt
+(``casadi.nlpsol``, exact Hessian) instead.
 
-When ``m_leg = 0`` the model depends on ``k/m`` and ``d/m`` only, so ``k``, ``d`` and
-``m`` are not identifiable separately: the fit then estimates the two ratios and the
-result says so (``k``, ``d``, ``m`` are NaN) unless the mass is given with ``m=``.
+Verdict
+-------
+A fit that cannot be trusted is reported as **not identified**, with every reason
+(the numbers are kept for diagnosis): the solver did not converge (Ipopt's
+"Solved_To_Acceptable_Level" counts as not converged), a parameter at a bound of the
+search box, the model failing a stride at the optimum, fewer than :data:`MIN_STRIDES`
+strides, apex residuals far above the noise level that the flight parabolas show
+(:data:`NOISE_RATIO_MAX`), a single stride far off (:data:`OUTLIER_SD`), or implausible
+values (see :func:`_checks`).
 """
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import Iterable, Sequence, Union
+from typing import Any, Iterable, Sequence, Union
 
 import casadi as ca
 import numpy as np
 from scipy import stats
 
 from . import hop_model
+from .lm import levenberg_marquardt
 from .log_io import HopLog, HopLogError, read_hop_log
-from .result import IdentificationResult, verdict_for
+from .result import IdentificationResult, assess_labels
 from .segmentation import Segmentation, segment
 
-__all__ = ["identify", "Problem", "build_problem", "FITS"]
+__all__ = ["identify", "Problem", "build_problem", "FITS", "SOLVERS", "PHI_NAMES",
+           "MIN_STRIDES", "NOISE_RATIO_MAX", "OUTLIER_SD", "PHI_BOUNDS"]
 
 FITS = ("heights", "trajectory")
-LogLike = Union[str, Path, HopLog]
-RESIDUAL_SCALE = 1e-3  # m: the objective is in mm^2
-ZETA2_MAX = 0.9  # underdamped bound on d^2/(4 k m)
+SOLVERS = ("lm", "ipopt")
+LogLike = Union[str, Path, HopLog, Any]
+RESIDUAL_SCALE = 1e-3  # m: the Ipopt objective is in mm^2
+#: Names of the fitted log-parameters.
+PHI_NAMES = ("log(k/m)", "log(d/m)", "log(m/m_leg)")
+#: Search box of ``[k/m (1/s^2), d/m (1/s), m/m_leg]``; a solution on it is not identified.
+PHI_BOUNDS = ((1.0, 1e7), (1e-6, 1e4), (1e-3, 1e4))
+#: Fewer strides than this give verdict "not identified".
+MIN_STRIDES = 3
+#: Apex residuals with an rms above this multiple of the noise level expected from the
+#: flight parabolas give verdict "not identified".
+NOISE_RATIO_MAX = 3.0
+#: A stride whose apex residual exceeds this many expected standard deviations is an outlier.
+OUTLIER_SD = 6.0
+#: Plausible range of ``m/m_leg`` (r from 0.02 to 0.998).
+MASS_RATIO_PLAUSIBLE = (0.02, 500.0)
+#: Largest plausible damping ratio ``d / (2 sqrt(k m))``.
+ZETA_PLAUSIBLE = 0.9
+#: Largest plausible relative mismatch between model and measured stance durations.
+STANCE_TIME_MISMATCH = 0.3
+#: A ratio whose 95 % interval spans more than this factor is not determined by the data.
+RATIO_SPAN_MAX = 3.0
+
+
+# -- residual Functions ------------------------------------------------------------------
+def _model_args(phi, c2, fit_r: bool):
+    """``theta`` and ``c`` of :mod:`.hop_model` in ratio form: ``[k/m, d/m, 1]`` and a leg
+    mass ``1/rho`` (per kg of body) that gives the same ``r = rho/(1+rho)``."""
+    theta = ca.vertcat(ca.exp(phi[0]), ca.exp(phi[1]), 1)
+    m_leg_rel = ca.exp(-phi[2]) if fit_r else 0
+    return theta, ca.vertcat(c2[0], m_leg_rel, c2[1])
 
 
 @lru_cache(maxsize=None)
-def _heights_function(n: int, use_bottom: bool, liftoff: str) -> ca.Function:
-    """``(theta[3], H[n], ZB[n], HN[n], c[3], W[2]) -> r`` for n strides, built once per shape.
-
-    ``W = [w_apex, w_bottom]`` weights the two residual groups (dimensionless).
-    """
-    theta = ca.MX.sym("theta", 3)
+def _heights_functions(n: int, use_bottom: bool, liftoff: str, fit_r: bool):
+    """``(phi[3], H, ZB, HN, c2=[rho0, g], W=[w_apex, w_bottom]) -> r`` and ``-> (r, J, valid)``."""
+    phi = ca.MX.sym("phi", 3)
     H, ZB, HN = ca.MX.sym("H", 1, n), ca.MX.sym("ZB", 1, n), ca.MX.sym("HN", 1, n)
-    c = ca.MX.sym("c", 3)
-    W = ca.MX.sym("W", 2)
-    F = hop_model.stride_function(liftoff).map(n)
-    zb, hn, valid = F(H, theta, c)[:3]
+    c2, W = ca.MX.sym("c", 2), ca.MX.sym("W", 2)
+    theta, c = _model_args(phi, c2, fit_r)
+    zb, hn, valid = hop_model.stride_function(liftoff).map(n)(H, theta, c)[:3]
     r = W[0] * (hn - HN).T
     if use_bottom:
         r = ca.vertcat(r, W[1] * (zb - ZB).T)
-    return ca.Function("heights_residuals", [theta, H, ZB, HN, c, W], [r, valid.T],
-                       ["theta", "H", "ZB", "HN", "c", "W"], ["r", "valid"])
+    ins, names = [phi, H, ZB, HN, c2, W], ["phi", "H", "ZB", "HN", "c", "W"]
+    f = ca.Function("heights_residuals", ins, [r, valid.T], names, ["r", "valid"])
+    fj = ca.Function("heights_residuals_jac", ins, [r, ca.jacobian(r, phi), ca.mmin(valid)],
+                     names, ["r", "J", "valid"])
+    return f, fj
 
 
 @lru_cache(maxsize=None)
-def _trajectory_function(n: int, ns: int, idx: tuple, liftoff: str) -> ca.Function:
-    """``(theta, H[n], TAU[ns], Z[ns], c) -> r`` with sample j belonging to stride idx[j]."""
-    theta = ca.MX.sym("theta", 3)
+def _trajectory_functions(n: int, ns: int, idx: tuple, liftoff: str, fit_r: bool):
+    """``(phi, H[n], TAU[ns], Z[ns], c2) -> r`` (sample j in stride idx[j]) and ``(r, J, valid)``."""
+    phi = ca.MX.sym("phi", 3)
     H = ca.MX.sym("H", 1, n)
     TAU, Z = ca.MX.sym("TAU", 1, ns), ca.MX.sym("Z", 1, ns)
-    c = ca.MX.sym("c", 3)
+    c2 = ca.MX.sym("c", 2)
+    theta, c = _model_args(phi, c2, fit_r)
     ev, valid = hop_model.events_function(liftoff).map(n)(H, theta, c)
     sel = list(idx)
     zs = hop_model.sample_function().map(ns)(TAU, H[0, sel], ev[:, sel], c)
-    return ca.Function("trajectory_residuals", [theta, H, TAU, Z, c], [(zs - Z).T, valid.T],
-                       ["theta", "H", "TAU", "Z", "c"], ["r", "valid"])
+    r = (zs - Z).T
+    ins, names = [phi, H, TAU, Z, c2], ["phi", "H", "TAU", "Z", "c"]
+    f = ca.Function("trajectory_residuals", ins, [r, valid.T], names, ["r", "valid"])
+    fj = ca.Function("trajectory_residuals_jac", ins, [r, ca.jacobian(r, phi), ca.mmin(valid)],
+                     names, ["r", "J", "valid"])
+    return f, fj
+
+
+# -- mass specifications -----------------------------------------------------------------
+def _mass_spec(name: str, v, allow_zero: bool) -> tuple[float, float] | None:
+    """``None``, a value or ``(value, sd)`` (kg) -> ``(value, sd)``; ValueError naming ``name``."""
+    if v is None:
+        return None
+    if isinstance(v, (tuple, list, np.ndarray)):
+        if len(v) != 2:
+            raise ValueError(f"{name} must be a value or (value, sd) in kg, got {v!r}")
+        val, sd = (float(x) for x in v)
+    else:
+        try:
+            val, sd = float(v), 0.0
+        except (TypeError, ValueError):
+            raise ValueError(f"{name} must be a number of kg or (value, sd), got {v!r}") from None
+    if not math.isfinite(val) or val < 0 or (val == 0 and not allow_zero):
+        raise ValueError(f"{name} must be {'>= 0' if allow_zero else 'positive'} and finite "
+                         f"(kg), got {val!r}")
+    if not (math.isfinite(sd) and sd >= 0):
+        raise ValueError(f"{name} standard deviation must be >= 0 and finite (kg), got {sd!r}")
+    if val == 0 and sd > 0:
+        raise ValueError(f"{name} = 0 cannot have a standard deviation ({sd!r}): a leg of no "
+                         f"mass is exact")
+    return val, sd
+
+
+# -- logs --------------------------------------------------------------------------------
+def _is_single_log(obj) -> bool:
+    """True if ``obj`` is one log rather than a collection of logs."""
+    if isinstance(obj, (str, Path, HopLog)) or hasattr(obj, "columns"):
+        return True
+    if hasattr(obj, "t") and hasattr(obj, "z"):  # SyntheticHopLog and look-alikes
+        return True
+    if isinstance(obj, tuple) and len(obj) == 2 and all(
+            isinstance(a, np.ndarray) or (isinstance(a, list) and a and
+                                          isinstance(a[0], (int, float, np.number)))
+            for a in obj):
+        return True
+    return False
+
+
+def _to_hop_log(obj, index: int, read_options: dict) -> HopLog:
+    """One log as :class:`HopLog` (uses ``log_io.as_hop_log`` when available)."""
+    try:
+        from .log_io import as_hop_log
+    except ImportError:  # pragma: no cover - until the data side lands
+        as_hop_log = None
+    if as_hop_log is not None:
+        if isinstance(obj, tuple) and len(obj) == 2 and not read_options.get("name"):
+            return as_hop_log(obj, name=f"array log {index}", **read_options)
+        return as_hop_log(obj, **read_options)
+    if isinstance(obj, HopLog):
+        return obj
+    if isinstance(obj, (str, Path)):
+        return read_hop_log(obj, **read_options)
+    if hasattr(obj, "t") and hasattr(obj, "z"):
+        t, z = np.asarray(obj.t, float), np.asarray(obj.z, float)
+        name = getattr(obj, "path", None) or f"synthetic log {index}"
+    elif isinstance(obj, tuple) and len(obj) == 2:
+        t, z = (np.asarray(a, float) for a in obj)
+        name = f"array log {index}"
+    else:
+        raise ValueError(f"logs[{index}]: cannot use a {type(obj).__name__} as a hop log "
+                         f"(give a path, HopLog, SyntheticHopLog, (t, z) arrays or a DataFrame)")
+    return HopLog(path=str(name), t=t, z=z, rows=np.arange(t.size) + 1)
+
+
+def _segment(log: HopLog, rho0: float, cutoff: float, min_hop: float, g: float) -> Segmentation:
+    try:
+        return segment(log, rho0, cutoff=cutoff, min_hop=min_hop, g=g)
+    except TypeError:  # segmentation without a g argument
+        return segment(log, rho0, cutoff=cutoff, min_hop=min_hop)
+
+
+# -- noise level from the flight parabolas -----------------------------------------------
+def _apex_stderr(t: np.ndarray, z: np.ndarray, i_apex: int, rho0: float) -> tuple[float, float]:
+    """Standard error of the apex height (m) of the flight around sample ``i_apex`` from a
+    least-squares parabola through its raw samples, and the samples' residual std (m)."""
+    n = z.size
+    lo = hi = int(i_apex)
+    while lo > 0 and z[lo - 1] > rho0:
+        lo -= 1
+    while hi < n - 1 and z[hi + 1] > rho0:
+        hi += 1
+    lo, hi = lo + 1, hi - 1  # the samples at the ends straddle touchdown / liftoff
+    if hi - lo < 5:
+        return math.nan, math.nan
+    tc = t[i_apex]
+    tt, zz = t[lo:hi + 1] - tc, z[lo:hi + 1]
+    V = np.vander(tt, 3)
+    coef, *_ = np.linalg.lstsq(V, zz, rcond=None)
+    res = zz - V @ coef
+    s2 = float(res @ res) / max(tt.size - 3, 1)
+    c2, c1, _ = coef
+    if c2 >= 0:
+        return math.nan, math.sqrt(s2)
+    grad = np.array([c1**2 / (4 * c2**2), -c1 / (2 * c2), 1.0])
+    cov = s2 * np.linalg.inv(V.T @ V)
+    return float(math.sqrt(max(grad @ cov @ grad, 0.0))), math.sqrt(s2)
 
 
 @dataclass
 class Problem:
-    """The least-squares problem behind :func:`identify`; ``residuals(theta)`` is public
-    so other solvers (``scipy.optimize.least_squares``) can be run on the same residuals.
+    """The least-squares problem behind :func:`identify`.
 
-    ``free`` lists which of ``[k, d, m]`` are estimated; fixed entries take
-    ``theta_fixed``.  In ratio mode (``m_leg = 0``, mass unknown) ``m`` is fixed to 1 kg
-    so that the estimated ``k`` and ``d`` are ``k/m`` and ``d/m``.
+    The free parameters ``x`` are the entries :attr:`free` of
+    ``phi = [log(k/m), log(d/m), log(m/m_leg)]``; ``residuals(x)``, ``jacobian(x)`` and
+    :meth:`bounds` are public so other solvers (``scipy.optimize.least_squares``) can be
+    run on the very same residuals.
     """
 
     segmentations: list
     rho0: float
-    m_leg: float
     g: float
     use_bottom: bool
     fit: str
     liftoff: str
-    free: tuple
-    theta_fixed: np.ndarray
-    ratio_mode: bool
+    fit_r: bool
+    m_leg: tuple | None = None
+    m: tuple | None = None
+    weights: np.ndarray = field(default_factory=lambda: np.ones(2))
 
     def __post_init__(self):
         st = [s for seg in self.segmentations for s in seg.strides]
         self.strides = st
+        self.stride_log = [seg.log.path for seg in self.segmentations for _ in seg.strides]
         self.H = np.array([s.h for s in st])
         self.ZB = np.array([s.z_bottom for s in st])
         self.HN = np.array([s.h_next for s in st])
-        self.c = np.array([self.rho0, self.m_leg, self.g])
+        self.c2 = np.array([self.rho0, self.g])
+        self.free = (0, 1, 2) if self.fit_r else (0, 1)
         n = len(st)
         if self.fit == "heights":
-            self._f = _heights_function(n, self.use_bottom, self.liftoff)
-            self.weights = np.ones(2)
-            self._data = [self.H, self.ZB, self.HN, self.c, self.weights]
+            self._f, self._fj = _heights_functions(n, self.use_bottom, self.liftoff, self.fit_r)
+            self._data = [self.H, self.ZB, self.HN, self.c2, self.weights]
         else:
             tau, zz, idx = [], [], []
             i = 0
@@ -122,10 +289,11 @@ class Problem:
                     i += 1
             self.TAU, self.Z = np.concatenate(tau), np.concatenate(zz)
             self.sample_stride = np.array(idx)
-            self._f = _trajectory_function(n, len(self.TAU), tuple(idx), self.liftoff)
-            self._data = [self.H, self.TAU, self.Z, self.c]
-        self._jac = _jacobian_of(self._f)
+            self._f, self._fj = _trajectory_functions(n, len(self.TAU), tuple(idx),
+                                                      self.liftoff, self.fit_r)
+            self._data = [self.H, self.TAU, self.Z, self.c2]
 
+    # -- sizes and parameters -----------------------------------------------------------
     @property
     def n_residuals(self) -> int:
         if self.fit == "trajectory":
@@ -136,11 +304,53 @@ class Problem:
     def n_free(self) -> int:
         return len(self.free)
 
-    def full_theta(self, x: Sequence[float]) -> np.ndarray:
-        """``[k, d, m]`` (N/m, N s/m, kg) from the free parameters."""
-        th = np.array(self.theta_fixed, dtype=float)
-        th[list(self.free)] = x
-        return th
+    def full_phi(self, x: Sequence[float]) -> np.ndarray:
+        """``phi`` (3) from the free parameters (``log(m/m_leg) = inf`` when ``m_leg = 0``)."""
+        phi = np.full(3, np.inf)
+        phi[list(self.free)] = x
+        return phi
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper bounds of the free parameters (:data:`PHI_BOUNDS`, in logs)."""
+        b = np.log(np.array(PHI_BOUNDS))[list(self.free)]
+        return b[:, 0], b[:, 1]
+
+    def _phi_in(self, x) -> np.ndarray:
+        phi = np.zeros(3)
+        phi[list(self.free)] = x
+        return phi
+
+    # -- residuals --------------------------------------------------------------------------
+    def residuals(self, x: Sequence[float]) -> np.ndarray:
+        """Weighted residuals (m) at the free parameters ``x``."""
+        return np.asarray(self._f(self._phi_in(x), *self._data)[0]).ravel()
+
+    def jacobian(self, x: Sequence[float]) -> np.ndarray:
+        """Exact Jacobian of :meth:`residuals` with respect to ``x``."""
+        J = np.asarray(self._fj(self._phi_in(x), *self._data)[1])
+        return J[:, list(self.free)]
+
+    def residuals_and_jacobian(self, x: Sequence[float]) -> tuple[np.ndarray, np.ndarray, bool]:
+        """``(r, J, valid)`` in one evaluation; ``valid`` if the model completes every stride."""
+        r, J, v = self._fj(self._phi_in(x), *self._data)
+        return (np.asarray(r).ravel(), np.asarray(J)[:, list(self.free)], float(v) > 0.5)
+
+    def valid(self, x: Sequence[float]) -> np.ndarray:
+        """Per-stride validity flags of the model at ``x``."""
+        return np.asarray(self._f(self._phi_in(x), *self._data)[1]).ravel() > 0.5
+
+    def model_theta(self, x: Sequence[float]) -> tuple[np.ndarray, float]:
+        """``([k/m, d/m, 1], m_leg/m)``: :mod:`.hop_model` arguments per kg of body mass."""
+        phi = self.full_phi(x)
+        return np.array([math.exp(phi[0]), math.exp(phi[1]), 1.0]), (
+            math.exp(-phi[2]) if self.fit_r else 0.0)
+
+    def stride_heights(self, x: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+        """Model ``(z_bottom, h_next)`` (m) of every stride at the free parameters ``x``."""
+        theta, ml = self.model_theta(x)
+        F = hop_model.stride_function(self.liftoff).map(len(self.H))
+        zb, hn = F(self.H.reshape(1, -1), theta, [self.rho0, ml, self.g])[:2]
+        return np.asarray(zb).ravel(), np.asarray(hn).ravel()
 
     def set_group_weights(self, x: Sequence[float]) -> np.ndarray:
         """Weight apex and bottom residuals by the inverse of their group standard deviation
@@ -160,28 +370,27 @@ class Problem:
         self.weights[:] = np.sqrt(np.mean(s**2)) / s
         return s
 
-    def residuals(self, x: Sequence[float]) -> np.ndarray:
-        """Residuals (m) at the free parameters ``x`` (SI units)."""
-        return np.asarray(self._f(self.full_theta(x), *self._data)[0]).ravel()
+    # -- noise level ------------------------------------------------------------------------
+    def apex_noise(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """Per stride: standard error of ``h`` and of ``h_next`` (m) from the flight
+        parabolas, and the median raw-sample noise std of the flights (m)."""
+        se_h, se_n, s_samp = [], [], []
+        for seg in self.segmentations:
+            t, z = seg.log.t, seg.log.z
+            for s in seg.strides:
+                a, sa = _apex_stderr(t, z, s.i_apex, self.rho0)
+                b, sb = _apex_stderr(t, z, s.i_next, self.rho0)
+                se_h.append(a)
+                se_n.append(b)
+                s_samp += [sa, sb]
+        s_samp = np.array(s_samp)
+        s_samp = s_samp[np.isfinite(s_samp)]
+        return np.array(se_h), np.array(se_n), float(np.median(s_samp)) if s_samp.size else math.nan
 
-    def jacobian(self, x: Sequence[float]) -> np.ndarray:
-        """Exact Jacobian of :meth:`residuals` with respect to ``x``."""
-        J = np.asarray(self._jac(self.full_theta(x), *self._data))
-        return J[:, list(self.free)]
-
-    def valid(self, x: Sequence[float]) -> np.ndarray:
-        """Per-stride validity flags of the model at ``x``."""
-        return np.asarray(self._f(self.full_theta(x), *self._data)[1]).ravel() > 0.5
-
-    def stride_heights(self, theta: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
-        """Model ``(z_bottom, h_next)`` (m) of every stride at full ``theta``."""
-        F = hop_model.stride_function(self.liftoff).map(len(self.H))
-        zb, hn = F(self.H.reshape(1, -1), np.asarray(theta, float), self.c)[:2]
-        return np.asarray(zb).ravel(), np.asarray(hn).ravel()
-
-    # -- initial guess --------------------------------------------------------------
+    # -- initial guess ----------------------------------------------------------------------
     def initial_guess(self) -> np.ndarray:
-        """Free parameters from stance durations and a coarse grid (SI units)."""
+        """Free parameters from stance durations and a coarse grid over ``k/m``, the damping
+        ratio and ``r``."""
         g = self.g
         T = np.median([s.t_stance for s in self.strides])
         vtd = np.median(np.sqrt(2 * g * np.maximum(self.H - self.rho0, 1e-6)))
@@ -194,159 +403,159 @@ class Problem:
         sub = np.unique(np.linspace(0, len(self.H) - 1, min(len(self.H), 16)).round().astype(int))
         zetas = np.geomspace(1e-3, 0.5, 14)
         kap = kappa0 * np.array([0.95, 1.0, 1.05])
-        m_free = 2 in self.free
-        if m_free:
-            mus = np.linspace(0.3, 0.99, 16)
-            masses = mus * self.m_leg / (1 - mus)
-        else:
-            masses = np.array([self.theta_fixed[2]])
-        K, Z, M = np.meshgrid(kap, zetas, masses, indexing="ij")
-        K, Z, M = K.ravel(), Z.ravel(), M.ravel()
-        th = np.vstack([K * M, 2 * Z * np.sqrt(K) * M, M])
+        rs = np.linspace(0.3, 0.99, 16) if self.fit_r else np.array([1.0])
+        K, Z, R = (a.ravel() for a in np.meshgrid(kap, zetas, rs, indexing="ij"))
+        th = np.vstack([K, 2 * Z * np.sqrt(K), np.ones_like(K)])
+        mleg = np.where(R < 1, (1 - R) / R, 0.0)
         ng, ns = th.shape[1], sub.size
         F = hop_model.stride_function(self.liftoff).map(ng * ns)
-        Hs = np.tile(self.H[sub], ng)
+        C = np.vstack([np.full(ng, self.rho0), mleg, np.full(ng, g)])
         zb, hn, valid = (np.asarray(v).reshape(ng, ns) for v in
-                         F(Hs.reshape(1, -1), np.repeat(th, ns, axis=1), self.c)[:3])
+                         F(np.tile(self.H[sub], ng).reshape(1, -1), np.repeat(th, ns, axis=1),
+                           np.repeat(C, ns, axis=1))[:3])
         ssr = ((hn - self.HN[sub]) ** 2).sum(1)
         if self.use_bottom or self.fit == "trajectory":
             ssr += ((zb - self.ZB[sub]) ** 2).sum(1)
         ssr[(valid < 0.5).any(1)] = np.inf
-        best = th[:, int(np.argmin(ssr))]
-        return best[list(self.free)]
+        b = int(np.argmin(ssr))
+        phi = np.array([math.log(K[b]), math.log(th[1, b]), math.log(R[b] / (1 - R[b]))
+                        if R[b] < 1 else 0.0])
+        return phi[list(self.free)]
 
-    # -- the NLP ----------------------------------------------------------------------
-    def solve(self, x0: Sequence[float] | None = None, tol: float = 1e-12,
-              max_iter: int = 200) -> dict:
-        """Solve the NLP with Ipopt; returns ``x`` (SI), ``status``, ``iterations``, ``time``."""
+    # -- solving ----------------------------------------------------------------------------
+    def solve(self, x0: Sequence[float] | None = None, solver: str = "lm",
+              max_iter: int = 100) -> dict:
+        """Solve from ``x0``; returns ``x``, ``status``, ``success``, ``iterations``, ``time``.
+
+        ``solver="lm"``: :func:`.lm.levenberg_marquardt`; ``"ipopt"``: Ipopt, where only
+        ``Solve_Succeeded`` counts as success.
+        """
         x0 = np.asarray(self.initial_guess() if x0 is None else x0, dtype=float)
+        lb, ub = self.bounds()
+        if solver == "lm":
+            res = levenberg_marquardt(self.residuals_and_jacobian, x0, lb, ub, max_iter=max_iter)
+            return {"x": res.x, "x0": x0, "status": res.status, "success": res.success,
+                    "iterations": res.iterations, "evaluations": res.evaluations,
+                    "time": res.time, "solver": "lm"}
+        if solver != "ipopt":
+            raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
         t0 = time.perf_counter()
-        solver = _nlp_solver(self._f, len(self.free), tuple(self.free), tol, max_iter)
-        p = np.concatenate([x0, np.nan_to_num(self.theta_fixed)] + [np.ravel(a) for a in self._data])
-        ng = 1 if self.free == (0, 1, 2) else 0
-        sol = solver(x0=np.ones(len(x0)), p=p, lbx=1e-6, ubx=np.inf,
-                     **({"lbg": -np.inf, "ubg": ZETA2_MAX} if ng else {}))
-        stats_ = solver.stats()
-        x = np.asarray(sol["x"]).ravel() * x0
-        return {"x": x, "x0": x0, "status": stats_["return_status"],
-                "success": bool(stats_["success"]), "iterations": int(stats_["iter_count"]),
-                "time": time.perf_counter() - t0}
+        nlp = _ipopt_solver(self._f, self.free, max_iter)
+        p = np.concatenate([np.ravel(a) for a in self._data])
+        kw = {"lbg": -np.inf, "ubg": math.log(4 * ZETA_PLAUSIBLE**2)} if 1 in self.free else {}
+        sol = nlp(x0=np.clip(x0, lb, ub), p=p, lbx=lb, ubx=ub, **kw)
+        st = nlp.stats()
+        return {"x": np.asarray(sol["x"]).ravel(), "x0": x0, "status": st["return_status"],
+                "success": st["return_status"] == "Solve_Succeeded",
+                "iterations": int(st["iter_count"]), "time": time.perf_counter() - t0,
+                "solver": "ipopt"}
 
 
 @lru_cache(maxsize=None)
-def _jacobian_of(f: ca.Function) -> ca.Function:
-    """Exact residual Jacobian ``d r / d theta`` of a residual Function (cached)."""
-    return f.factory(f"{f.name()}_jacobian", f.name_in(), ["jac:r:theta"])
-
-
-@lru_cache(maxsize=None)
-def _nlp_solver(f: ca.Function, n_free: int, free: tuple, tol: float, max_iter: int):
-    """Ipopt solver for residual Function ``f``; parameters = [scale, theta_fixed, data]."""
-    y = ca.MX.sym("y", n_free)  # theta_free / scale
-    scale = ca.MX.sym("scale", n_free)
-    fixed = ca.MX.sym("fixed", 3)
-    data = [ca.MX.sym(f.name_in(i), f.size_in(i)) for i in range(1, f.n_in())]
-    x = y * scale
-    theta = [fixed[i] for i in range(3)]
+def _ipopt_solver(f: ca.Function, free: tuple, max_iter: int):
+    """Ipopt on residual Function ``f``; NLP parameters = the data inputs of ``f``."""
+    x = ca.MX.sym("x", len(free))
+    phi = [ca.MX(0)] * 3
     for j, i in enumerate(free):
-        theta[i] = x[j]
-    theta = ca.vertcat(*theta)
-    r = f(theta, *data)[0] / RESIDUAL_SCALE
-    nlp = {"x": y, "p": ca.vertcat(scale, fixed, *[ca.vec(d) for d in data]),
-           "f": 0.5 * ca.sumsqr(r) / r.numel()}
-    if free == (0, 1, 2):
-        nlp["g"] = theta[1] ** 2 / (4 * theta[0] * theta[2])
+        phi[i] = x[j]
+    data = [ca.MX.sym(f.name_in(i), f.size_in(i)) for i in range(1, f.n_in())]
+    r = f(ca.vertcat(*phi), *data)[0] / RESIDUAL_SCALE
+    nlp = {"x": x, "p": ca.vertcat(*[ca.vec(d) for d in data]), "f": 0.5 * ca.sumsqr(r) / r.numel(),
+           "g": 2 * phi[1] - phi[0]}  # log(d^2/(4 k m)) + log 4 <= log(4 zeta_max^2)
     opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
-            "ipopt.tol": tol, "ipopt.max_iter": max_iter}
+            "ipopt.tol": 1e-12, "ipopt.max_iter": max_iter}
     return ca.nlpsol("hop_identification", "ipopt", nlp, opts)
-
-
-def _as_segmentation(log: LogLike, rho0: float, cutoff: float, min_hop: float) -> Segmentation:
-    if not isinstance(log, HopLog):
-        log = read_hop_log(log)
-    return segment(log, rho0, cutoff=cutoff, min_hop=min_hop)
 
 
 def build_problem(
     logs: LogLike | Iterable[LogLike],
     rho0: float,
-    m_leg: float,
+    m_leg: float | tuple | None = None,
     use_bottom: bool = True,
     fit: str = "heights",
     *,
-    m: float | None = None,
+    m: float | tuple | None = None,
     g: float = 9.81,
     liftoff: str = "stopper",
     cutoff: float = 30.0,
     min_hop: float = 0.005,
+    **read_options,
 ) -> Problem:
-    """Read, segment and set up the least-squares problem (arguments as :func:`identify`)."""
-    for name, v in (("rho0", rho0), ("g", g)):
-        if not (math.isfinite(v) and v > 0):
+    """Check the arguments, read and segment the logs, set up the least-squares problem
+    (arguments as :func:`identify`).  Every argument is checked before any log is read."""
+    for name, v in (("rho0", rho0), ("g", g), ("cutoff", cutoff)):
+        if not (isinstance(v, (int, float, np.number)) and math.isfinite(v) and v > 0):
             raise ValueError(f"{name} must be positive and finite, got {v!r}")
-    if not (math.isfinite(m_leg) and m_leg >= 0):
-        raise ValueError(f"m_leg must be >= 0 and finite, got {m_leg!r}")
-    if m is not None and not (math.isfinite(m) and m > 0):
-        raise ValueError(f"m must be positive and finite, got {m!r}")
+    if not (isinstance(min_hop, (int, float, np.number)) and math.isfinite(min_hop)
+            and min_hop >= 0):
+        raise ValueError(f"min_hop must be >= 0 and finite (m), got {min_hop!r}")
+    ml = _mass_spec("m_leg", m_leg, allow_zero=True)
+    mm = _mass_spec("m", m, allow_zero=False)
+    if ml is None and mm is None:
+        raise ValueError("give m_leg (leg mass, kg; 0 if negligible) or m (body mass, kg): "
+                         "heights alone determine only k/m, d/m and r = m/(m + m_leg)")
     if fit not in FITS:
         raise ValueError(f"fit must be one of {FITS}, got {fit!r}")
     if liftoff not in hop_model.LIFTOFF_MODES:
         raise ValueError(f"liftoff must be one of {hop_model.LIFTOFF_MODES}, got {liftoff!r}")
-    if isinstance(logs, (str, Path, HopLog)):
+    if _is_single_log(logs):
         logs = [logs]
-    segs = [_as_segmentation(lg, rho0, cutoff, min_hop) for lg in logs]
-    if not segs:
+    logs = list(logs)
+    if not logs:
         raise ValueError("no logs given")
-    ratio_mode = m is None and m_leg == 0
-    if m is not None:
-        free, fixed = (0, 1), np.array([np.nan, np.nan, m])
-    elif ratio_mode:
-        free, fixed = (0, 1), np.array([np.nan, np.nan, 1.0])
-    else:
-        free, fixed = (0, 1, 2), np.full(3, np.nan)
+    hop_logs = [_to_hop_log(lg, i, read_options) for i, lg in enumerate(logs)]
+    segs = [_segment(lg, rho0, cutoff, min_hop, g) for lg in hop_logs]
+    fit_r = not (ml is not None and ml[0] == 0.0)
+    n_free = 3 if fit_r else 2
     n_res_per = 2 if (use_bottom and fit == "heights") else 1
     n_strides = sum(len(s.strides) for s in segs)
-    if fit == "heights" and n_strides * n_res_per <= len(free):
+    if fit == "heights" and n_strides * n_res_per <= n_free:
         raise HopLogError(
             segs[0].log.path, None,
             f"{n_strides} stride(s) give {n_strides * n_res_per} residual(s), fewer than the "
-            f"{len(free) + 1} needed to estimate {len(free)} parameters with error bars",
+            f"{n_free + 1} needed to estimate {n_free} parameters with error bars",
         )
-    return Problem(segs, rho0, m_leg, g, use_bottom, fit, liftoff, free, fixed, ratio_mode)
+    return Problem(segs, float(rho0), float(g), bool(use_bottom), fit, liftoff, fit_r,
+                   m_leg=ml, m=mm)
 
 
 def identify(
     logs: LogLike | Iterable[LogLike],
     rho0: float,
-    m_leg: float,
+    m_leg: float | tuple[float, float] | None = None,
     use_bottom: bool = True,
     fit: str = "heights",
     *,
-    m: float | None = None,
+    m: float | tuple[float, float] | None = None,
     g: float = 9.81,
     liftoff: str = "stopper",
     cutoff: float = 30.0,
     min_hop: float = 0.005,
     x0: Sequence[float] | None = None,
+    solver: str = "lm",
+    **read_options,
 ) -> IdentificationResult:
-    """Identify spring ``k`` (N/m), damping ``d`` (N s/m) and mass ``m`` (kg) from hop logs.
+    """Identify ``k/m``, ``d/m``, ``r`` and, with one mass, ``k`` (N/m), ``d`` (N s/m), ``m`` (kg).
 
     Parameters
     ----------
-    logs : path, HopLog or a sequence of them
-        Vertical-hop logs (see :func:`read_hop_log`).
+    logs : log or sequence of logs
+        Each a CSV path (see :func:`read_hop_log`), a :class:`HopLog`, a
+        ``SyntheticHopLog``, a ``(t, z)`` pair of arrays (s, m) or a DataFrame.
     rho0 : float
         Leg rest length, m (touchdown and liftoff height).
-    m_leg : float
-        Leg mass picked up by the stopper at liftoff (4.3), kg.  With ``m_leg = 0`` only
-        ``k/m`` and ``d/m`` are identifiable.
+    m_leg : float or (float, float), optional
+        Leg mass picked up by the stopper at liftoff (4.3), kg, optionally with its
+        standard deviation (kg), which is propagated into the intervals of ``k``, ``d``
+        and ``m``.  ``0`` means no collision loss (``r = 1``): then only ``k/m`` and
+        ``d/m`` are determined and absolute values need ``m``.
     use_bottom : bool
         Also fit the bottom heights (Table 4.2); False fits apex heights only (Table 4.1).
-        Ignored for ``fit="trajectory"`` (the whole stride is fitted).
     fit : {"heights", "trajectory"}
         Fit the apex (and bottom) heights, or every raw sample of every stride.
-    m : float, optional
-        Known body mass, kg; then only ``k`` and ``d`` are estimated.
+    m : float or (float, float), optional
+        Known body mass, kg (optionally with sd, kg): the absolute scale instead of ``m_leg``.
+        ``r`` is still estimated from the data unless ``m_leg = 0``.
     g : float
         Gravity, m/s^2.
     liftoff : {"stopper", "force"}
@@ -356,113 +565,255 @@ def identify(
     min_hop : float
         Smallest apex above ``rho0`` used as a stride end, m.
     x0 : sequence of float, optional
-        Initial guess of the estimated parameters (SI); default from the data.
+        Initial guess of the free entries of ``phi = [log(k/m), log(d/m), log(m/m_leg)]``.
+    solver : {"lm", "ipopt"}
+        Bounded Levenberg-Marquardt (default) or Ipopt.
+    **read_options
+        Passed to the log reader: ``time_column``, ``height_column``, ``time_unit``,
+        ``height_unit``, ``counts_per_m``, ``height_offset``.
 
     Returns
     -------
     IdentificationResult
+        ``identified`` False (verdict "not identified ...", ``reasons`` listed) when the
+        fit cannot be trusted; the numbers are still there for diagnosis.
 
     Raises
     ------
     HopLogError
-        A log cannot be read or segmented (names file, row and reason).
+        A log cannot be read or segmented, or its units fail the physics check.
     ValueError
         Invalid arguments.
     """
     t_start = time.perf_counter()
+    if solver not in SOLVERS:
+        raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
     prob = build_problem(logs, rho0, m_leg, use_bottom, fit, m=m, g=g, liftoff=liftoff,
-                         cutoff=cutoff, min_hop=min_hop)
-    if fit == "trajectory" and x0 is None:  # start from the heights fit
-        hp = build_problem([s.log for s in prob.segmentations], rho0, m_leg, True, "heights",
-                           m=m, g=g, liftoff=liftoff, cutoff=cutoff, min_hop=min_hop)
-        x0 = _solve_weighted(hp, None)["x"]
-    sol = _solve_weighted(prob, x0)
+                         cutoff=cutoff, min_hop=min_hop, **read_options)
+    if fit == "trajectory" and x0 is None:  # start from the heights fit on the same strides
+        hp = Problem(prob.segmentations, prob.rho0, prob.g, True, "heights", prob.liftoff,
+                     prob.fit_r, m_leg=prob.m_leg, m=prob.m)
+        x0 = _solve_weighted(hp, None, solver)["x"]
+    sol = _solve_weighted(prob, x0, solver)
     return _result(prob, sol, time.perf_counter() - t_start)
 
 
-def _solve_weighted(prob: Problem, x0) -> dict:
+def _solve_weighted(prob: Problem, x0, solver: str) -> dict:
     """Solve; for apex + bottom fits, reweight the two groups by their residual spread and
     solve again from there (two-stage weighted least squares)."""
-    sol = prob.solve(x0)
+    sol = prob.solve(x0, solver)
     if prob.fit == "heights" and prob.use_bottom:
         first = sol
         group_std = prob.set_group_weights(sol["x"])
-        sol = prob.solve(sol["x"])
+        sol = prob.solve(sol["x"], solver)
         sol["iterations"] += first["iterations"]
         sol["time"] += first["time"]
         sol["x0"] = first["x0"]
         sol["group_std"] = group_std
+        if not first["success"] and sol["success"]:
+            sol["first_stage_status"] = first["status"]
     return sol
+
+
+def _interval(logv: float, se: float, tq: float) -> list[float]:
+    if not math.isfinite(se):
+        return [math.nan, math.nan]
+    with np.errstate(over="ignore"):
+        return [float(np.exp(logv - tq * se)), float(np.exp(logv + tq * se))]
 
 
 def _result(prob: Problem, sol: dict, elapsed: float) -> IdentificationResult:
     x = sol["x"]
-    r = prob.residuals(x)
-    J = prob.jacobian(x)
+    r, J, all_valid = prob.residuals_and_jacobian(x)
     n, p = r.size, prob.n_free
     dof = max(n - p, 1)
     ssr = float(r @ r)
     s2 = ssr / dof
-    # Gauss-Newton covariance, via SVD of the column-scaled Jacobian
-    scale = np.abs(x)
-    U, sv, Vt = np.linalg.svd(J * scale, full_matrices=False)
+    U, sv, Vt = np.linalg.svd(J, full_matrices=False)
     cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf
-    inv = (Vt.T / sv**2) @ Vt if sv[-1] > 0 else np.full((p, p), np.inf)
-    cov_free = s2 * inv * np.outer(scale, scale)
+    cov_free = s2 * (Vt.T / sv**2) @ Vt if sv[-1] > 0 else np.full((p, p), np.inf)
     tq = float(stats.t.ppf(0.975, dof))
-    cov = np.full((3, 3), np.nan)
-    idx = list(prob.free)
-    cov[np.ix_(idx, idx)] = cov_free
-    if not prob.ratio_mode:  # a given parameter is known exactly
-        fixed_idx = [i for i in range(3) if i not in prob.free]
-        cov[fixed_idx, :] = 0.0
-        cov[:, fixed_idx] = 0.0
-    theta = prob.full_theta(x)
-    theta_full = theta.copy()
-    if prob.ratio_mode:  # x = [k/m, d/m] with m = 1
-        ratios = {"k/m": (x[0], math.sqrt(cov_free[0, 0])), "d/m": (x[1], math.sqrt(cov_free[1, 1]))}
-        theta_full = np.full(3, np.nan)
-        cov = np.full((3, 3), np.nan)
+    phi = prob.full_phi(x)
+    cov_phi = np.zeros((3, 3))
+    cov_phi[np.ix_(prob.free, prob.free)] = cov_free
+
+    # identifiable quantities: k/m, d/m (logs are phi[0], phi[1]) and r
+    ratios = {}
+    for i, name in ((0, "k/m"), (1, "d/m")):
+        se = math.sqrt(max(cov_phi[i, i], 0.0))
+        ratios[name] = [math.exp(phi[i]), math.exp(phi[i]) * se, *_interval(phi[i], se, tq)]
+    if prob.fit_r:
+        rho = math.exp(phi[2])
+        se_l = math.sqrt(max(cov_phi[2, 2], 0.0))
+        rv = rho / (1 + rho)
+        lo, hi = _interval(phi[2], se_l, tq)
+        ratios["r"] = [rv, rv * (1 - rv) * se_l, lo / (1 + lo),
+                       hi / (1 + hi) if math.isfinite(hi) else 1.0]
     else:
-        k, d, m = theta
-        gk = np.array([1 / m, 0, -k / m**2])
-        gd = np.array([0, 1 / m, -d / m**2])
-        c3 = np.nan_to_num(cov)
-        ratios = {"k/m": (k / m, math.sqrt(max(gk @ c3 @ gk, 0))),
-                  "d/m": (d / m, math.sqrt(max(gd @ c3 @ gd, 0)))}
-    se = np.sqrt(np.abs(np.diag(cov)))
+        ratios["r"] = [1.0, 0.0, 1.0, 1.0]
+
+    # absolute values: u = [phi0, phi1, phi2, log(given mass)], linear maps in the logs
+    cov_u = np.zeros((4, 4))
+    cov_u[:3, :3] = cov_phi
+    m_leg_model = None
+    if prob.m is not None:
+        ref, mass_ref = "m", prob.m
+        A = np.array([[1, 0, 0, 1], [0, 1, 0, 1], [0, 0, 0, 1]], float)
+    elif prob.m_leg is not None and prob.m_leg[0] > 0:
+        ref, mass_ref = "m_leg", prob.m_leg
+        A = np.array([[1, 0, 1, 1], [0, 1, 1, 1], [0, 0, 1, 1]], float)
+    else:
+        ref, mass_ref, A = None, None, None
+    if A is not None:
+        cov_u[3, 3] = (mass_ref[1] / mass_ref[0]) ** 2
+        u = np.array([phi[0], phi[1], phi[2] if prob.fit_r else 0.0, math.log(mass_ref[0])])
+        logabs = A @ u
+        cov_log = A @ cov_u @ A.T
+        theta = np.exp(logabs)
+        se_log = np.sqrt(np.maximum(np.diag(cov_log), 0.0))
+        ci95 = np.array([_interval(lv, s, tq) for lv, s in zip(logabs, se_log)])
+        stderr = theta * se_log
+        cov = cov_log * np.outer(theta, theta)
+        m_leg_model = (theta[2] / math.exp(phi[2]) if prob.fit_r else 0.0)
+    else:
+        theta = np.full(3, np.nan)
+        cov_log = np.full((3, 3), np.nan)
+        se_log = stderr = np.full(3, np.nan)
+        ci95 = np.full((3, 2), np.nan)
+        cov = np.full((3, 3), np.nan)
+        m_leg_model = 0.0
     with np.errstate(invalid="ignore", divide="ignore"):
-        corr = cov / np.outer(se, se)
-    zb, hn = prob.stride_heights(theta)
+        corr = cov_log / np.outer(se_log, se_log)
+
+    zb, hn = prob.stride_heights(x)
     per = []
     for i, s in enumerate(prob.strides):
-        per.append({"h": s.h, "h_next": s.h_next, "z_bottom": s.z_bottom,
-                    "h_next_fit": float(hn[i]), "z_bottom_fit": float(zb[i]),
-                    "r_apex": float(hn[i] - s.h_next), "r_bottom": float(zb[i] - s.z_bottom)})
+        per.append({"log": prob.stride_log[i], "t_apex": float(s.t_apex), "h": s.h,
+                    "h_next": s.h_next, "z_bottom": s.z_bottom, "h_next_fit": float(hn[i]),
+                    "z_bottom_fit": float(zb[i]), "r_apex": float(hn[i] - s.h_next),
+                    "r_bottom": float(zb[i] - s.z_bottom)})
     if prob.fit == "trajectory":
-        per_rms = np.sqrt(np.bincount(prob.sample_stride, r**2) / np.bincount(prob.sample_stride))
+        cnt = np.bincount(prob.sample_stride)
+        per_rms = np.sqrt(np.bincount(prob.sample_stride, r**2) / np.maximum(cnt, 1))
         for i, q in enumerate(per):
             q["rms_trajectory"] = float(per_rms[i])
-    stride_logs = [seg.log.path for seg in prob.segmentations for _ in seg.strides]
-    for q, lp in zip(per, stride_logs):
-        q["log"] = lp
-    verdict, ident = verdict_for(prob, theta_full, se, ratios, cond)
-    ok_valid = bool(prob.valid(x).all())
+
+    noise, reasons = _checks(prob, sol, x, r, per, ratios, ci95, all_valid, theta)
+    labels = assess_labels(prob, theta, ci95, ratios, cond, ref, mass_ref)
+    excluded = []
+    for seg in prob.segmentations:
+        for e in getattr(seg, "excluded", None) or []:
+            excluded.append({"log": seg.log.path, "t_start": float(e.t_start),
+                             "t_end": float(e.t_end), "reason": str(e.reason)})
     return IdentificationResult(
-        k=float(theta_full[0]), d=float(theta_full[1]), m=float(theta_full[2]),
-        stderr=se, ci95=np.column_stack([theta_full - tq * se, theta_full + tq * se]),
-        cov=cov, corr=corr, ratios={k_: [float(v[0]), float(v[1])] for k_, v in ratios.items()},
-        identifiable=ident, verdict=verdict, condition_number=cond,
-        rho0=prob.rho0, m_leg=prob.m_leg, g=prob.g, use_bottom=prob.use_bottom,
-        fit=prob.fit, liftoff=prob.liftoff, m_given=None if 2 in prob.free or prob.ratio_mode
-        else float(prob.theta_fixed[2]),
+        k=float(theta[0]), d=float(theta[1]), m=float(theta[2]),
+        stderr=stderr, ci95=ci95, cov=cov, corr=corr, ratios=ratios,
+        identifiable=labels, verdict="", condition_number=cond,
+        rho0=prob.rho0, m_leg=float(m_leg_model), g=prob.g, use_bottom=prob.use_bottom,
+        fit=prob.fit, liftoff=prob.liftoff,
+        m_given=None if prob.m is None else float(prob.m[0]),
         n_logs=len(prob.segmentations), n_strides=len(prob.strides), n_residuals=n,
         sigma=math.sqrt(s2), ssr=ssr, t_quantile=tq,
-        solver={"status": sol["status"], "success": sol["success"], "iterations": sol["iterations"],
-                "nlp_time": sol["time"], "total_time": elapsed, "all_strides_valid": ok_valid,
-                "x0": [float(v) for v in sol["x0"]],
-                "weights_apex_bottom": [float(v) for v in getattr(prob, "weights", [1.0, 1.0])],
+        solver={"name": sol.get("solver", "lm"), "status": sol["status"],
+                "success": sol["success"], "iterations": sol["iterations"],
+                "nlp_time": sol["time"], "total_time": elapsed, "all_strides_valid": all_valid,
+                "x0": [float(v) for v in sol["x0"]], "x": [float(v) for v in x],
+                "weights_apex_bottom": [float(v) for v in prob.weights],
                 "group_std_apex_bottom": [float(v) for v in sol.get("group_std", [np.nan] * 2)]},
         strides=per, logs=[seg.log.path for seg in prob.segmentations],
+        identified=not reasons, reasons=reasons, excluded=excluded, noise=noise,
+        mass_reference=ref, m_leg_given=None if prob.m_leg is None else list(prob.m_leg),
+        m_sd=None if prob.m is None else float(prob.m[1]),
+        phi=[float(v) for v in phi], cov_phi=cov_phi,
         _segmentations=prob.segmentations,
-    )
+    ).with_verdict()
+
+
+def _checks(prob: Problem, sol: dict, x, r, per, ratios, ci95, all_valid, theta):
+    """Noise levels (dict) and the list of reasons why the fit cannot be trusted."""
+    reasons: list[str] = []
+    name = sol.get("solver", "lm")
+    if not sol["success"]:
+        if sol["status"] == "Solved_To_Acceptable_Level":
+            reasons.append("Ipopt reached only its relaxed 'acceptable' tolerances "
+                           "(Solved_To_Acceptable_Level), not convergence")
+        else:
+            reasons.append(f"the {name} solver did not converge (status {sol['status']})")
+    lb, ub = prob.bounds()
+    for j, i in enumerate(prob.free):
+        qn = ("k/m [1/s^2]", "d/m [1/s]", "m/m_leg")[i]
+        if x[j] <= lb[j] + 1e-6 or x[j] >= ub[j] - 1e-6:
+            reasons.append(f"{qn} = {math.exp(x[j]):.4g} is at the bound of the search box "
+                           f"[{math.exp(lb[j]):.3g}, {math.exp(ub[j]):.3g}]")
+    if not all_valid:
+        reasons.append("the fitted model does not complete every stride")
+    if len(prob.strides) < MIN_STRIDES:
+        reasons.append(f"only {len(prob.strides)} stride(s); need at least {MIN_STRIDES}")
+
+    se_h, se_n, s_samp = prob.apex_noise()
+    r_apex = np.array([q["r_apex"] for q in per])
+    ratio_d = np.array([(q["h_next"] - prob.rho0) / max(q["h"] - prob.rho0, 1e-9) for q in per])
+    sd_exp = np.sqrt(se_n**2 + (ratio_d * se_h) ** 2)
+    ok = np.isfinite(sd_exp) & (sd_exp > 0)
+    noise = {"sample_std": s_samp, "apex_expected_std": float(np.sqrt(np.mean(sd_exp[ok]**2)))
+             if ok.any() else math.nan, "apex_rms": float(np.sqrt(np.mean(r_apex**2)))}
+    if ok.sum() >= 2:
+        z = r_apex[ok] / sd_exp[ok]
+        ratio = float(np.sqrt(np.mean(z**2)))
+        noise["apex_ratio"] = ratio
+        if ratio > NOISE_RATIO_MAX:
+            reasons.append(
+                f"apex residuals {noise['apex_rms'] * 1e3:.3g} mm rms are {ratio:.1f} x the "
+                f"{noise['apex_expected_std'] * 1e3:.3g} mm the flight parabolas' noise explains "
+                f"(limit {NOISE_RATIO_MAX:g} x): the model does not describe these strides")
+        worst = int(np.argmax(np.abs(z)))
+        if abs(z[worst]) > OUTLIER_SD:
+            q = [p_ for p_, o in zip(per, ok) if o][worst]
+            reasons.append(
+                f"stride at t = {q['t_apex']:.3f} s of {q['log']} misses its next apex by "
+                f"{q['r_apex'] * 1e3:+.3g} mm = {z[worst]:+.1f} expected sd (limit "
+                f"{OUTLIER_SD:g}): an unexcluded disturbance or a wrong segmentation")
+    if prob.fit == "trajectory" and math.isfinite(s_samp) and s_samp > 0:
+        rms = float(np.sqrt(np.mean(r**2)))
+        noise["trajectory_rms"] = rms
+        noise["trajectory_ratio"] = rms / s_samp
+        if rms / s_samp > NOISE_RATIO_MAX:
+            reasons.append(
+                f"trajectory residuals {rms * 1e3:.3g} mm rms are {rms / s_samp:.1f} x the "
+                f"{s_samp * 1e3:.3g} mm sample noise of the flights (limit {NOISE_RATIO_MAX:g} x)")
+
+    # plausibility
+    kappa, delta = ratios["k/m"][0], ratios["d/m"][0]
+    zeta = delta / (2 * math.sqrt(kappa))
+    if zeta >= ZETA_PLAUSIBLE:
+        reasons.append(f"damping ratio d/(2 sqrt(k m)) = {zeta:.3g} >= {ZETA_PLAUSIBLE:g} is "
+                       f"implausible for a hopping leg")
+    if prob.fit_r:
+        rho = math.exp(x[prob.free.index(2)])
+        if not (MASS_RATIO_PLAUSIBLE[0] <= rho <= MASS_RATIO_PLAUSIBLE[1]):
+            reasons.append(f"m/m_leg = {rho:.4g} (r = {ratios['r'][0]:.6g}) is implausible "
+                           f"(outside [{MASS_RATIO_PLAUSIBLE[0]:g}, {MASS_RATIO_PLAUSIBLE[1]:g}])")
+    try:
+        theta_rel, ml = prob.model_theta(x)
+        ev, _ = hop_model.events_function(prob.liftoff).map(len(prob.H))(
+            prob.H.reshape(1, -1), theta_rel, [prob.rho0, ml, prob.g])
+        t_model = np.asarray(ev)[1] + np.asarray(ev)[4]  # touchdown -> back at rho0
+        t_meas = np.array([s.t_stance for s in prob.strides])
+        mis = float(np.median(np.abs(t_model - t_meas) / t_meas))
+        noise["stance_time_mismatch"] = mis
+        if mis > STANCE_TIME_MISMATCH:
+            reasons.append(f"model stance durations differ from the measured ones by "
+                           f"{100 * mis:.0f} % (median; limit {100 * STANCE_TIME_MISMATCH:.0f} %)")
+    except Exception:  # noqa: BLE001 - a diagnostic only
+        pass
+    for nm in ("k/m", "d/m", "r"):
+        v, _, lo, hi = ratios[nm]
+        if nm == "r" and not prob.fit_r:
+            continue
+        span = hi / lo if lo > 0 else math.inf
+        if nm == "r":  # span of m/m_leg
+            span = (hi / (1 - hi)) / (lo / (1 - lo)) if 0 < lo and hi < 1 else math.inf
+        if not math.isfinite(span) or span > RATIO_SPAN_MAX:
+            reasons.append(f"{nm} is not determined by these data (95 % interval "
+                           f"[{lo:.4g}, {hi:.4g}])")
+    return noise, reasons

@@ -1,4 +1,4 @@
-"""The result of :func:`slipcas.identification.identify`: estimates, error bars, verdict."""
+"""The result of :func:`slipcas.identification.identify`: estimates, intervals, verdict."""
 from __future__ import annotations
 
 import json
@@ -10,57 +10,54 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["IdentificationResult", "verdict_for", "PARAM_NAMES", "PARAM_UNITS"]
+__all__ = ["IdentificationResult", "assess_labels", "PARAM_NAMES", "PARAM_UNITS",
+           "RATIO_NAMES"]
 
 PARAM_NAMES = ("k", "d", "m")
-PARAM_UNITS = {"k": "N/m", "d": "N s/m", "m": "kg", "k/m": "1/s^2", "d/m": "1/s"}
+RATIO_NAMES = ("k/m", "d/m", "r")
+PARAM_UNITS = {"k": "N/m", "d": "N s/m", "m": "kg", "k/m": "1/s^2", "d/m": "1/s", "r": "-"}
 #: A parameter counts as identified when its 95 % interval is within +-5 % of the estimate.
 HALF_WIDTH_GOOD = 0.05
 #: ... and as not determined by the data when the half-width exceeds 50 %.
 HALF_WIDTH_BAD = 0.5
 
 
-def prob_t(prob) -> float:
-    """Student-t 97.5 % quantile for the problem's degrees of freedom."""
-    from scipy import stats
+def _half_width(v: float, lo: float, hi: float) -> float:
+    """Largest relative distance of an interval end from the estimate."""
+    if not (math.isfinite(v) and v and math.isfinite(lo) and math.isfinite(hi)):
+        return math.inf
+    return max(v - lo, hi - v) / abs(v)
 
-    return float(stats.t.ppf(0.975, max(prob.n_residuals - prob.n_free, 1)))
 
+def assess_labels(prob, theta, ci95, ratios, cond, ref, mass_ref) -> dict:
+    """Per-quantity labels: ``identified`` (95 % interval within +-5 %), ``poorly
+    determined``, ``not determined by these data`` (beyond +-50 %), ``given``,
+    ``not identifiable`` (no mass given with ``m_leg = 0``)."""
+    def label(v, lo, hi):
+        half = _half_width(v, lo, hi)
+        if not math.isfinite(half) or cond > 1e8:
+            return "not identifiable (rank-deficient Jacobian)"
+        if half < HALF_WIDTH_GOOD:
+            return "identified"
+        if half < HALF_WIDTH_BAD:
+            return f"poorly determined (95 % interval +-{100 * half:.0f} %)"
+        return f"not determined by these data (95 % interval +-{100 * half:.0f} %)"
 
-def verdict_for(prob, theta, se, ratios, cond) -> tuple[str, dict]:
-    """Identifiability verdict (text) and per-parameter labels."""
-    if prob.ratio_mode:
-        why = ("not identifiable: with m_leg = 0 the stride model depends on k/m and d/m "
-               "only; give the mass (m=...) or a nonzero m_leg")
-        ident = {"k": why, "d": why, "m": why}
-        rk, rd = ratios["k/m"], ratios["d/m"]
-        text = (f"k, d and m are not separately identifiable (m_leg = 0): only "
-                f"k/m = {rk[0]:.6g} +/- {rk[1]:.2g} 1/s^2 and d/m = {rd[0]:.6g} +/- "
-                f"{rd[1]:.2g} 1/s are. Give the mass with m=... (CLI --mass) or use a nonzero "
-                f"m_leg.")
-        return text, ident
-    ident = {}
+    out = {}
+    for name in RATIO_NAMES:
+        v, _, lo, hi = ratios[name]
+        out[name] = "given (m_leg = 0)" if name == "r" and not prob.fit_r else label(v, lo, hi)
+    if ref is None:
+        why = ("not identifiable: with m_leg = 0 the heights determine k/m and d/m only; "
+               "give the body mass (m=..., CLI --mass)")
+        out.update({"k": why, "d": why, "m": why})
+        return out
     for i, name in enumerate(PARAM_NAMES):
-        if i not in prob.free:
-            ident[name] = "given"
-            continue
-        half = prob_t(prob) * se[i] / abs(theta[i]) if theta[i] else math.inf
-        if not np.isfinite(half) or cond > 1e8:
-            ident[name] = "not identifiable (rank-deficient Jacobian)"
-        elif half < HALF_WIDTH_GOOD:
-            ident[name] = "identified"
-        elif half < HALF_WIDTH_BAD:
-            ident[name] = f"poorly determined (95 % interval +-{100 * half:.0f} %)"
+        if name == "m" and ref == "m":
+            out[name] = "given" if mass_ref[1] == 0 else f"given (+- {mass_ref[1]:g} kg)"
         else:
-            ident[name] = f"not determined by these data (95 % interval +-{100 * half:.0f} %)"
-    bad = [n for n, v in ident.items() if v not in ("identified", "given")]
-    if not bad:
-        text = "all estimated parameters identified (95 % intervals within +-5 %)"
-    else:
-        text = "; ".join(f"{n}: {ident[n]}" for n in bad)
-        if "m" in bad and not prob.use_bottom and prob.fit == "heights":
-            text += ". Apex heights alone determine m poorly; fit with bottom heights."
-    return text, ident
+            out[name] = label(theta[i], *ci95[i])
+    return out
 
 
 def _jsonable(v):
@@ -88,15 +85,28 @@ def _unjson(v):
     return v
 
 
+def _nan_list(v):
+    return [math.nan if x is None else x for x in v]
+
+
 @dataclass
 class IdentificationResult:
-    """Estimates of ``[k, d, m]`` (N/m, N s/m, kg) with Gauss-Newton error bars.
+    """Estimates with 95 % intervals and a verdict.
 
-    ``k``, ``d``, ``m`` are NaN when not identifiable (``m_leg = 0``, mass not given);
-    ``ratios`` then holds ``k/m`` and ``d/m`` as ``[value, stderr]``.  ``stderr``,
-    ``ci95`` (``(3, 2)``, 95 % Student-t intervals), ``cov`` and ``corr`` are in the order
-    ``k, d, m``; a given mass has zero standard error.  ``strides`` holds, per stride,
-    the measured and fitted bottom and next-apex heights and their residuals (m).
+    What the heights determine is in :attr:`ratios`: ``"k/m"`` (1/s^2), ``"d/m"`` (1/s)
+    and ``"r"`` = m/(m + m_leg) (-), each ``[value, stderr, lo95, hi95]``.  Absolute
+    ``k`` (N/m), ``d`` (N s/m), ``m`` (kg) use the given mass (:attr:`mass_reference`
+    ``"m_leg"`` or ``"m"``; its standard deviation is in the intervals) and are NaN when
+    no mass is given and ``m_leg = 0``.  ``stderr``, ``ci95`` (``(3, 2)``; from the
+    log-parameters, so always positive and asymmetric), ``cov`` and ``corr`` (of the
+    logs) are in the order ``k, d, m``.
+
+    :attr:`identified` is False when the fit cannot be trusted; :attr:`reasons` then
+    says why and :attr:`verdict` starts with ``"not identified"``.  :attr:`excluded`
+    lists the spans of the logs the segmentation left out (``log``, ``t_start``,
+    ``t_end`` in s, ``reason``).  ``strides`` holds per stride the measured and fitted
+    bottom and next-apex heights and their residuals (m).  :attr:`m_leg` is the leg mass
+    the model uses (given, or implied by a given ``m`` and the fitted ``r``).
     """
 
     k: float
@@ -126,11 +136,20 @@ class IdentificationResult:
     solver: dict
     strides: list
     logs: list
+    identified: bool = True
+    reasons: list = field(default_factory=list)
+    excluded: list = field(default_factory=list)
+    noise: dict = field(default_factory=dict)
+    mass_reference: str | None = None
+    m_leg_given: list | None = None
+    m_sd: float | None = None
+    phi: list = field(default_factory=list)
+    cov_phi: np.ndarray | None = None
     _segmentations: list | None = field(default=None, repr=False, compare=False)
 
     @property
     def theta(self) -> np.ndarray:
-        """``[k, d, m]``."""
+        """``[k, d, m]`` (N/m, N s/m, kg)."""
         return np.array([self.k, self.d, self.m])
 
     @property
@@ -138,44 +157,100 @@ class IdentificationResult:
         """``(n_strides, 2)`` per-stride (apex, bottom) residuals, model minus measured, m."""
         return np.array([[s["r_apex"], s["r_bottom"]] for s in self.strides])
 
+    def model_theta(self) -> tuple[np.ndarray, float]:
+        """``([k/m, d/m, 1], m_leg/m)``: the fitted model per kg of body (always defined)."""
+        r = self.ratios["r"][0]
+        return (np.array([self.ratios["k/m"][0], self.ratios["d/m"][0], 1.0]),
+                (1 - r) / r if r < 1 else 0.0)
+
+    def with_verdict(self) -> "IdentificationResult":
+        """Set :attr:`verdict` from :attr:`reasons` and :attr:`identifiable`; returns self."""
+        if self.reasons:
+            self.verdict = "not identified: " + "; ".join(self.reasons)
+            return self
+        labels = self.identifiable
+        if self.mass_reference is None:
+            rk, rd = self.ratios["k/m"], self.ratios["d/m"]
+            self.verdict = (
+                f"identified k/m = {rk[0]:.6g} 1/s^2 and d/m = {rd[0]:.6g} 1/s only: k, d and m "
+                f"are not separately identifiable (m_leg = 0). Give the mass with m=... "
+                f"(CLI --mass).")
+            return self
+        bad = [n for n in (*PARAM_NAMES, "k/m", "d/m", "r")
+               if not labels[n].startswith(("identified", "given"))]
+        if not bad:
+            self.verdict = "identified: all 95 % intervals within +-5 %"
+        else:
+            self.verdict = "identified, but " + "; ".join(f"{n}: {labels[n]}" for n in bad)
+            if "m" in bad and not self.use_bottom and self.fit == "heights":
+                self.verdict += ". Apex heights alone determine m poorly; fit with bottom heights."
+            if self.mass_reference == "m_leg" and self.m_leg_given and self.m_leg_given[1] > 0:
+                self.verdict += (f" (k, d, m include the +- {self.m_leg_given[1]:g} kg "
+                                 f"uncertainty of m_leg)")
+        return self
+
     def summary(self) -> str:
-        """A human-readable table of estimates, intervals and the verdict."""
+        """A human-readable table of estimates, intervals, excluded spans and the verdict."""
         mode = ("trajectory (all samples)" if self.fit == "trajectory" else
                 "apex + bottom heights" if self.use_bottom else "apex heights only")
+        if self.mass_reference == "m_leg":
+            ml = self.m_leg_given
+            mass = f"m_leg = {ml[0]:g}" + (f" +- {ml[1]:g}" if ml[1] else "") + " kg (given)"
+        elif self.mass_reference == "m":
+            mass = (f"m = {self.m_given:g}" + (f" +- {self.m_sd:g}" if self.m_sd else "")
+                    + f" kg (given), implied m_leg = {self.m_leg:.4g} kg")
+        else:
+            mass = "m_leg = 0 (no mass given)"
         lines = [
             f"Vertical-hop identification: {self.n_strides} strides from {self.n_logs} log(s), "
             f"fit: {mode}",
-            f"  rho0 = {self.rho0:g} m, m_leg = {self.m_leg:g} kg, g = {self.g:g} m/s^2, "
-            f"liftoff = {self.liftoff}",
-            f"  {'param':<6}{'estimate':>12}{'std.err':>11}{'95 % interval':>26}  unit",
+            f"  rho0 = {self.rho0:g} m, {mass}, g = {self.g:g} m/s^2, liftoff = {self.liftoff}",
+            f"  {'quantity':<9}{'estimate':>12}{'std.err':>11}{'95 % interval':>26}  unit",
+            "  determined by the heights:",
         ]
-        for i, n in enumerate(PARAM_NAMES):
+
+        def row(n, v, se, lo, hi, label):
             u = PARAM_UNITS[n]
-            v = self.theta[i]
             if not math.isfinite(v):
-                lines.append(f"  {n:<6}{'--':>12}{'--':>11}{'not identifiable':>26}  {u}")
-            elif self.identifiable.get(n) == "given":
-                lines.append(f"  {n:<6}{v:>12.6g}{'(given)':>11}{'':>26}  {u}")
-            else:
-                lo, hi = self.ci95[i]
-                lines.append(f"  {n:<6}{v:>12.6g}{self.stderr[i]:>11.3g}"
-                             f"{f'[{lo:.5g}, {hi:.5g}]':>26}  {u}")
-        for n, (v, s) in self.ratios.items():
-            lines.append(f"  {n:<6}{v:>12.6g}{s:>11.3g}{'':>26}  {PARAM_UNITS[n]}")
-        if math.isfinite(self.k) and all(np.isfinite(self.corr[np.ix_([0, 1], [0, 1])]).ravel()):
+                return f"  {n:<9}{'--':>12}{'--':>11}{'not identifiable':>26}  {u}"
+            if label.startswith("given") and se == 0:
+                return f"  {n:<9}{v:>12.6g}{'(given)':>11}{'':>26}  {u}"
+            return f"  {n:<9}{v:>12.6g}{se:>11.3g}{f'[{lo:.5g}, {hi:.5g}]':>26}  {u}"
+
+        for n in RATIO_NAMES:
+            lines.append(row(n, *self.ratios[n], self.identifiable.get(n, "")))
+        lines.append("  absolute (scaled by the given mass):")
+        for i, n in enumerate(PARAM_NAMES):
+            lines.append(row(n, self.theta[i], self.stderr[i], *self.ci95[i],
+                             self.identifiable.get(n, "")))
+        if math.isfinite(self.k) and np.all(np.isfinite(self.corr[:2, :2])):
             c = self.corr
             pairs = [("k", "d", 0, 1), ("k", "m", 0, 2), ("d", "m", 1, 2)]
             txt = ", ".join(f"{a}-{b} {c[i, j]:+.3f}" for a, b, i, j in pairs if np.isfinite(c[i, j]))
-            lines.append(f"  correlations: {txt}")
+            lines.append(f"  correlations (of the logs): {txt}")
         gs = self.solver.get("group_std_apex_bottom")
         if gs and all(v is not None and math.isfinite(v) for v in gs):
             lines.append(f"  unweighted residual std: apex {gs[0] * 1e3:.3g} mm, bottom "
                          f"{gs[1] * 1e3:.3g} mm (groups weighted by their inverse)")
+        ne = self.noise.get("apex_expected_std")
+        if ne is not None and math.isfinite(ne):
+            lines.append(f"  apex residuals {self.noise['apex_rms'] * 1e3:.3g} mm rms vs "
+                         f"{ne * 1e3:.3g} mm expected from the flight-parabola noise")
         lines.append(f"  residual std {self.sigma * 1e3:.3g} mm over {self.n_residuals} residuals; "
-                     f"Ipopt: {self.solver['status']} in {self.solver['iterations']} iterations")
+                     f"{self.solver.get('name', 'lm')}: {self.solver['status']} in "
+                     f"{self.solver['iterations']} iterations")
+        if self.excluded:
+            lines.append(f"  excluded from the fit ({len(self.excluded)} span(s)):")
+            for e in self.excluded:
+                lines.append(f"    {Path(str(e['log'])).name}: {e['t_start']:.3f}-{e['t_end']:.3f} s"
+                             f"  {e['reason']}")
         if not self.solver.get("all_strides_valid", True):
             lines.append("  WARNING: the fitted model does not complete every stride")
-        lines.append(f"  verdict: {self.verdict}")
+        if self.identified:
+            lines.append(f"  verdict: {self.verdict}")
+        else:
+            lines.append("  verdict: NOT IDENTIFIED (numbers above for diagnosis only):")
+            lines.extend(f"    - {r}" for r in self.reasons)
         return "\n".join(lines)
 
     # -- JSON -----------------------------------------------------------------------
@@ -190,32 +265,82 @@ class IdentificationResult:
         return text
 
     @classmethod
-    def from_json(cls, text: str) -> "IdentificationResult":
+    def from_json(cls, text: str | Path) -> "IdentificationResult":
         """Inverse of :meth:`to_json` (text, or a path to a JSON file)."""
-        if not text.lstrip().startswith("{"):
+        if isinstance(text, Path) or not str(text).lstrip().startswith("{"):
             text = Path(text).read_text()
         d = json.loads(text)
         d.pop("units", None)
-        for key in ("stderr", "ci95", "cov", "corr"):
-            d[key] = _unjson(d[key])
-        for key in ("k", "d", "m", "condition_number", "sigma", "ssr"):
+        for key in ("stderr", "ci95", "cov", "corr", "cov_phi"):
+            if d.get(key) is not None:
+                d[key] = _unjson(d[key])
+        for key in ("k", "d", "m", "condition_number", "sigma", "ssr", "m_leg"):
             d[key] = math.nan if d[key] is None else float(d[key])
-        return cls(**{f.name: d[f.name] for f in fields(cls) if not f.name.startswith("_")})
+        d["ratios"] = {k: _nan_list(v) for k, v in d["ratios"].items()}
+        d["noise"] = {k: (math.nan if v is None else v) for k, v in d.get("noise", {}).items()}
+        if d.get("phi") is not None:
+            d["phi"] = _nan_list(d["phi"])
+        return cls(**{f.name: d[f.name] for f in fields(cls)
+                      if not f.name.startswith("_") and f.name in d})
 
     # -- plot -----------------------------------------------------------------------
-    def plot(self, path: str | Path, stride: int = 0):
-        """Measured vs fitted heights over one stride, apex and bottom marked (Fig. 4.10/4.11).
+    def plot(self, path: str | Path, stride: int = 0, overview: bool = True) -> list[str]:
+        """Measured vs fitted heights over one stride (Fig. 4.10/4.11) and, beside it, the
+        whole-log overview of every log (``<stem>_overview.png``, or
+        ``<stem>_overview_<i>.png`` with several logs).
 
         Parameters
         ----------
         path : str or pathlib.Path
-            PNG (or any matplotlib format) to write; written atomically.
+            PNG (or any matplotlib format) of the stride plot; written atomically.
         stride : int
             Index into :attr:`strides`.
+        overview : bool
+            Also write the overview plots.
+
+        Returns
+        -------
+        list of str
+            The files written, the stride plot first.
         """
         from .plotting import plot_stride
 
-        return plot_stride(self, path, stride)
+        if not 0 <= stride < self.n_strides:
+            raise IndexError(f"stride {stride} out of range (0..{self.n_strides - 1})")
+        out = [plot_stride(self, path, stride)]
+        if overview:
+            out += self.plot_overview(path)
+        return out
+
+    def overview_paths(self, path: str | Path) -> list[Path]:
+        """Where :meth:`plot` writes the overview plots for stride plot ``path``."""
+        p = Path(path)
+        suffix = p.suffix or ".png"
+        if self.n_logs == 1:
+            return [p.with_name(f"{p.stem}_overview{suffix}")]
+        return [p.with_name(f"{p.stem}_overview_{i}{suffix}") for i in range(self.n_logs)]
+
+    def plot_overview(self, path: str | Path) -> list[str]:
+        """Write the whole-log overview plot of every log with the fitted model overlaid."""
+        from . import plotting
+
+        segs = self._ensure_segmentations()
+        theta, ml = self.model_theta()
+        out = []
+        for seg, target in zip(segs, self.overview_paths(path)):
+            fn = getattr(plotting, "plot_overview", None)
+            if fn is None:  # pragma: no cover - until the data side lands
+                continue
+            out.append(str(fn(seg, target, theta=theta, m_leg=ml, g=self.g, rho0=self.rho0)))
+        return out
+
+    def _ensure_segmentations(self) -> list:
+        if self._segmentations is None:  # e.g. after from_json: re-read and segment the logs
+            from .log_io import read_hop_log
+            from .segmentation import segment
+
+            self._segmentations = [segment(read_hop_log(p), self.rho0) for p in self.logs]
+        return self._segmentations
 
 
 def _atomic_write_text(path: Path, text: str) -> None:

@@ -78,7 +78,7 @@ def test_trajectory_fit_equals_least_squares_and_recovers():
     k, d, m, m_leg = SETS["table42"]
     logs = make_logs(k, d, m, m_leg, n_logs=4, seed=3)
     prob = build_problem(logs, RHO0, m_leg, fit="trajectory")
-    x0 = np.array([2300.0, 6.3, 2.5])
+    x0 = np.log([2300.0 / 2.5, 6.3 / 2.5, 2.5 / m_leg])  # phi = log(k/m, d/m, m/m_leg)
     nlp = prob.solve(x0)
     ls = least_squares(prob.residuals, x0, jac=prob.jacobian, method="trf", x_scale="jac",
                        xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=500)
@@ -92,26 +92,39 @@ def test_trajectory_fit_equals_least_squares_and_recovers():
 def test_jacobian_matches_finite_differences():
     k, d, m, m_leg = SETS["table42"]
     prob = build_problem(make_logs(k, d, m, m_leg, n_logs=2, seed=1), RHO0, m_leg)
-    x = np.array([k, d, m])
+    x = np.log([k / m, d / m, m / m_leg])
     J = prob.jacobian(x)
     for i in range(3):
         e = np.zeros(3)
-        e[i] = 1e-6 * x[i]
+        e[i] = 1e-6
         fd = (prob.residuals(x + e) - prob.residuals(x - e)) / (2 * e[i])
         np.testing.assert_allclose(J[:, i], fd, rtol=1e-4, atol=1e-10)
 
 
 def test_covariance_is_gauss_newton():
+    """The covariance of k, d, m equals s^2 (J^T J)^-1 with J = d r / d(k, d, m) taken by
+    finite differences in the physical parameters (the log-reparametrisation is exact to
+    first order, so the Gauss-Newton covariance must not depend on it)."""
     k, d, m, m_leg = SETS["table42"]
     logs = make_logs(k, d, m, m_leg, n_logs=3, seed=2)
     res = identify(logs, rho0=RHO0, m_leg=m_leg)
     prob = build_problem(logs, RHO0, m_leg)
     prob.weights[:] = res.solver["weights_apex_bottom"]
-    r, J = prob.residuals(res.theta), prob.jacobian(res.theta)
+
+    def r_nat(th):
+        return prob.residuals(np.log([th[0] / th[2], th[1] / th[2], th[2] / m_leg]))
+
+    th = res.theta
+    J = np.empty((prob.n_residuals, 3))
+    for i in range(3):
+        e = np.zeros(3)
+        e[i] = 1e-6 * th[i]
+        J[:, i] = (r_nat(th + e) - r_nat(th - e)) / (2 * e[i])
+    r = r_nat(th)
     s2 = r @ r / (r.size - 3)
     cov = s2 * np.linalg.inv(J.T @ J)
-    np.testing.assert_allclose(res.cov, cov, rtol=1e-5)
-    np.testing.assert_allclose(res.stderr, np.sqrt(np.diag(cov)), rtol=1e-5)
+    np.testing.assert_allclose(res.cov, cov, rtol=1e-4)
+    np.testing.assert_allclose(res.stderr, np.sqrt(np.diag(cov)), rtol=1e-4)
     np.testing.assert_allclose(np.diag(res.corr), 1.0)
 
 
@@ -152,7 +165,7 @@ def test_json_roundtrip_summary_and_plot(tmp_path):
     text = res.summary()
     for word in ("N/m", "N s/m", "kg", "95 %", "verdict"):
         assert word in text
-    out = back.plot(tmp_path / "fit.png", stride=1)  # from JSON: re-reads the logs
+    out = back.plot(tmp_path / "fit.png", stride=1)[0]  # from JSON: re-reads the logs
     data = open(out, "rb").read()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20000
 

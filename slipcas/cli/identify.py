@@ -1,73 +1,149 @@
-"""``slipcas identify``: k, d, m of a hopping robot from vertical-hop logs.
+"""``slipcas identify``: k/m, d/m, r and (with one mass) k, d, m from vertical-hop logs.
 
-Exit codes: 0 fitted, 1 the NLP did not converge (result still printed, nothing
-written), 2 bad input (message on stderr naming file, row and reason; nothing written).
+Exit codes: 0 identified; 1 not identified (the fit cannot be trusted: reasons on
+stderr, the numbers printed and the outputs written for diagnosis, marked
+``"identified": false``); 2 bad argument or input, unit error (one line on stderr
+naming the argument, file/row or unit; nothing written).
 """
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 import tempfile
 from pathlib import Path
 
-from slipcas.cli._common import check_output, fail
+from slipcas.cli._common import (
+    CliError, check_output, fail, finite_float, input_file, nonneg_float, nonneg_int,
+    positive_float,
+)
 
 DESCRIPTION = """\
-Identify the leg spring k [N/m], leg damping d [N s/m] and body mass m [kg] of a
-hopping robot from vertical-hop logs (thesis section 4.2), as one Ipopt NLP over all
-strides of all logs, with standard errors and 95 % intervals.
+Identify a hopping robot's leg from vertical-hop (drop-test) logs (thesis section 4.2).
 
-Log format (CSV): optional '#' comment lines, a header, numeric rows.  Time column
-'time', 't' or 'timestamp' with unit [s], [ms] or [us]; height column 'z' or 'height'
-(height of the body above the ground) with unit [m] or [mm]; SI (s, m) when no unit is
-given.  Example header:  time [ms],z [mm]
+Heights alone determine k/m [1/s^2], d/m [1/s] and the liftoff velocity ratio
+r = m/(m + m_leg) [-] of the stopper collision (4.3); these are always reported with
+95 % intervals.  Absolute k [N/m], d [N s/m] and m [kg] need one mass: the leg mass
+--m-leg [kg] or the body mass --mass [kg], each optionally with a standard deviation
+(--m-leg-sd, --mass-sd [kg]) that is propagated into their intervals.  Intervals come
+from the log-parameters, so they are always positive.
 
-Units of the options: --rho0 and --min-hop in m, --m-leg and --mass in kg, --g in
-m/s^2, --cutoff in Hz.  Output: k in N/m, d in N s/m, m in kg."""
+Log format (CSV): optional '#' comment lines, a header, numeric rows.  The time
+column ('time', 't' or 'timestamp') and height column ('z' or 'height': height of the
+body above the ground) are found by name or given with --time-col/--height-col; units
+from the header ('time [ms]', 'z [mm]') or --time-unit s|ms|us and --height-unit
+m|mm|counts (counts need --counts-per-m); height [m] = value [unit] + --height-offset [m].
+Held, resting, hand-lift and glitch parts of the log are excluded by physics and listed.
+
+Units of the options: --rho0, --min-hop and --height-offset in m, --m-leg, --m-leg-sd,
+--mass and --mass-sd in kg, --g in m/s^2, --cutoff in Hz, --counts-per-m in counts/m.
+Output: k in N/m, d in N s/m, m in kg, k/m in 1/s^2, d/m in 1/s."""
 
 EPILOG = """\
-exit codes: 0 success; 1 the NLP did not converge (nothing written);
-            2 bad input (message names file, row and reason; nothing written)
-example:    slipcas identify --example --plot fit.png --json fit.json"""
+exit codes: 0 identified; 1 not identified (reasons printed; outputs written for
+            diagnosis with "identified": false); 2 bad argument, bad log or unit error
+            (one line naming it; nothing written)
+examples:   slipcas identify --example --plot fit.png --json fit.json
+            slipcas identify rig.csv --rho0 0.225 --m-leg 0.30 --m-leg-sd 0.02 \\
+                --time-col stamp --time-unit ms --height-col enc --height-unit counts \\
+                --counts-per-m 5000 --height-offset 0.2"""
+
+
+def _png(text: str) -> str:
+    msg = check_output(text, "--plot", (".png",))
+    if msg:
+        raise argparse.ArgumentTypeError(msg.split(": ", 1)[1])
+    return text
+
+
+def _json(text: str) -> str:
+    msg = check_output(text, "--json", (".json",))
+    if msg:
+        raise argparse.ArgumentTypeError(msg.split(": ", 1)[1])
+    return text
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        "identify", help="identify k [N/m], d [N s/m], m [kg] from vertical-hop CSV logs",
+        "identify", help="identify k/m, d/m, r and k [N/m], d [N s/m], m [kg] from hop CSV logs",
         description=DESCRIPTION, epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("logs", nargs="*", metavar="LOG.csv", help="hop logs (see format above)")
+    p.add_argument("logs", nargs="*", metavar="LOG.csv", type=input_file,
+                   help="hop logs (see format above)")
     p.add_argument("--example", action="store_true",
                    help="use the shipped synthetic logs (thesis Table 4.2 values: k=2350 N/m, "
                         "d=6.09 N s/m, m=2.58 kg; rho0=0.225 m, m_leg=0.3 kg)")
-    p.add_argument("--rho0", type=float, default=None,
+    p.add_argument("--rho0", type=positive_float, default=None,
                    help="leg rest length = touchdown/liftoff height [m] (0.225 with --example)")
-    p.add_argument("--m-leg", type=float, default=None, dest="m_leg",
+    p.add_argument("--m-leg", type=nonneg_float, default=None, dest="m_leg",
                    help="leg mass picked up by the stopper at liftoff, eq. (4.3) [kg] "
-                        "(0.3 with --example); 0 makes only k/m and d/m identifiable")
-    p.add_argument("--mass", type=float, default=None,
-                   help="known body mass [kg]; then only k and d are estimated")
+                        "(0.3 with --example); 0: no collision loss, then absolute values "
+                        "need --mass")
+    p.add_argument("--m-leg-sd", type=nonneg_float, default=None, dest="m_leg_sd",
+                   help="standard deviation of --m-leg [kg] (default 0: exact)")
+    p.add_argument("--mass", type=positive_float, default=None,
+                   help="known body mass [kg]: the absolute scale instead of --m-leg")
+    p.add_argument("--mass-sd", type=nonneg_float, default=None, dest="mass_sd",
+                   help="standard deviation of --mass [kg] (default 0: exact)")
+    g = p.add_argument_group("log columns and units")
+    g.add_argument("--time-col", default=None, dest="time_column", metavar="NAME",
+                   help="name of the time column (default: time, t or timestamp)")
+    g.add_argument("--height-col", default=None, dest="height_column", metavar="NAME",
+                   help="name of the height column (default: z or height)")
+    g.add_argument("--time-unit", choices=("s", "ms", "us"), default=None, dest="time_unit",
+                   help="unit of the time column: [s], [ms] or [us] (default: from the header, else s)")
+    g.add_argument("--height-unit", choices=("m", "mm", "counts"), default=None,
+                   dest="height_unit",
+                   help="unit of the height column: [m], [mm] or encoder counts (default: "
+                        "from the header, else m)")
+    g.add_argument("--counts-per-m", type=positive_float, default=None, dest="counts_per_m",
+                   help="encoder counts per metre of height [1/m] (with --height-unit counts)")
+    g.add_argument("--height-offset", type=finite_float, default=None, dest="height_offset",
+                   help="added to every height after the unit conversion [m] (default 0)")
     p.add_argument("--no-bottom", action="store_true",
                    help="fit apex heights only (thesis Table 4.1) instead of apex + bottom")
     p.add_argument("--fit", choices=("heights", "trajectory"), default="heights",
                    help="fit apex/bottom heights (default) or every sample of every stride")
     p.add_argument("--liftoff", choices=("stopper", "force"), default="stopper",
                    help="model liftoff: body back at rho0 (default, thesis) or leg force zero")
-    p.add_argument("--g", type=float, default=9.81, help="gravity [m/s^2] (default 9.81)")
-    p.add_argument("--cutoff", type=float, default=30.0,
+    p.add_argument("--solver", choices=("lm", "ipopt"), default="lm",
+                   help="bounded Levenberg-Marquardt (default) or Ipopt")
+    p.add_argument("--g", type=positive_float, default=9.81, help="gravity [m/s^2] (default 9.81)")
+    p.add_argument("--cutoff", type=positive_float, default=30.0,
                    help="Butterworth low-pass cut-off for segmentation [Hz] (default 30)")
-    p.add_argument("--min-hop", type=float, default=0.005, dest="min_hop",
+    p.add_argument("--min-hop", type=nonneg_float, default=0.005, dest="min_hop",
                    help="smallest apex above rho0 counted as a hop [m] (default 0.005)")
-    p.add_argument("--plot", metavar="OUT.png", default=None,
-                   help="write measured vs fitted heights of one stride")
-    p.add_argument("--stride", type=int, default=0, help="stride index for --plot (default 0)")
-    p.add_argument("--json", metavar="OUT.json", default=None, help="write the full result")
+    p.add_argument("--plot", metavar="OUT.png", type=_png, default=None,
+                   help="write measured vs fitted heights of one stride to OUT.png and the "
+                        "whole-log overview(s) beside it (OUT_overview.png)")
+    p.add_argument("--stride", type=nonneg_int, default=0, help="stride index for --plot (default 0)")
+    p.add_argument("--json", metavar="OUT.json", type=_json, default=None,
+                   help="write the full result")
     p.set_defaults(func=run)
 
 
+def _check(args: argparse.Namespace) -> None:
+    """Checks between arguments (after parsing, before any work); CliError naming one."""
+    if not args.logs and not args.example:
+        raise CliError("LOG.csv: no logs given; give LOG.csv files or --example")
+    if args.rho0 is None:
+        raise CliError("--rho0: required (leg rest length [m])")
+    if args.m_leg is None and args.mass is None:
+        raise CliError("--m-leg: required (leg mass [kg]; 0 if negligible) unless --mass [kg] "
+                       "is given")
+    if args.m_leg_sd is not None and args.m_leg is None:
+        raise CliError("--m-leg-sd: needs --m-leg")
+    if args.m_leg_sd and args.m_leg == 0:
+        raise CliError("--m-leg-sd: a leg mass of 0 is exact; drop --m-leg-sd")
+    if args.mass_sd is not None and args.mass is None:
+        raise CliError("--mass-sd: needs --mass")
+    if args.height_unit == "counts" and args.counts_per_m is None:
+        raise CliError("--counts-per-m: required with --height-unit counts")
+    if args.counts_per_m is not None and args.height_unit != "counts":
+        raise CliError("--counts-per-m: only with --height-unit counts")
+    if args.plot and args.json and Path(args.plot).resolve() == Path(args.json).resolve():
+        raise CliError("--json: same file as --plot")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -78,42 +154,30 @@ def run(args: argparse.Namespace) -> int:
         logs += [str(p) for p in example_logs()]
         if args.rho0 is None:
             args.rho0 = EXAMPLE_RHO0
-        if args.m_leg is None:
+        if args.m_leg is None and args.mass is None:
             args.m_leg = EXAMPLE_M_LEG
-    if not logs:
-        return fail("identify", "no logs: give LOG.csv files or --example")
-    if args.rho0 is None:
-        return fail("identify", "--rho0 [m] is required (leg rest length)")
-    if args.m_leg is None:
-        return fail("identify", "--m-leg [kg] is required (0 if the leg mass is negligible)")
-    for name, v, pos in (("--rho0", args.rho0, True), ("--m-leg", args.m_leg, False),
-                         ("--g", args.g, True), ("--cutoff", args.cutoff, True),
-                         ("--min-hop", args.min_hop, False)):
-        if not math.isfinite(v) or v < 0 or (pos and v == 0):
-            return fail("identify", f"{name} must be {'positive' if pos else 'non-negative'}, got {v}")
-    if args.mass is not None and not (math.isfinite(args.mass) and args.mass > 0):
-        return fail("identify", f"--mass must be positive, got {args.mass}")
-    for path, what in ((args.plot, "--plot"), (args.json, "--json")):
-        msg = check_output(path, what)
-        if msg:
-            return fail("identify", msg)
-
+    _check(args)
+    m_leg = None if args.m_leg is None else (args.m_leg, args.m_leg_sd or 0.0)
+    mass = None if args.mass is None else (args.mass, args.mass_sd or 0.0)
+    read = {k: getattr(args, k) for k in ("time_column", "height_column", "time_unit",
+                                          "height_unit", "counts_per_m", "height_offset")
+            if getattr(args, k) is not None}
     try:
-        res = identify(logs, rho0=args.rho0, m_leg=args.m_leg, use_bottom=not args.no_bottom,
-                       fit=args.fit, m=args.mass, g=args.g, liftoff=args.liftoff,
-                       cutoff=args.cutoff, min_hop=args.min_hop)
-    except HopLogError as exc:
-        return fail("identify", str(exc))
-    except ValueError as exc:
+        res = identify(logs, rho0=args.rho0, m_leg=m_leg, use_bottom=not args.no_bottom,
+                       fit=args.fit, m=mass, g=args.g, liftoff=args.liftoff,
+                       cutoff=args.cutoff, min_hop=args.min_hop, solver=args.solver, **read)
+    except (HopLogError, ValueError) as exc:  # bad log, unit error, bad combination
         return fail("identify", str(exc))
     print(res.summary())
-    if not res.solver["success"]:
-        print(f"slipcas identify: the NLP did not converge ({res.solver['status']}); "
-              f"nothing written", file=sys.stderr)
+    if args.plot is not None and args.stride >= res.n_strides:
+        return fail("identify", f"--stride: {args.stride} out of range (0..{res.n_strides - 1})")
+    code = _write_outputs(res, args.plot, args.json, args.stride)
+    if code:
+        return code
+    if not res.identified:
+        print("slipcas identify: not identified: " + "; ".join(res.reasons), file=sys.stderr)
         return 1
-    if args.stride < 0 or args.stride >= res.n_strides:
-        return fail("identify", f"--stride {args.stride} out of range (0..{res.n_strides - 1})")
-    return _write_outputs(res, args.plot, args.json, args.stride)
+    return 0
 
 
 def _write_outputs(res, plot: str | None, json_path: str | None, stride: int) -> int:
@@ -121,11 +185,12 @@ def _write_outputs(res, plot: str | None, json_path: str | None, stride: int) ->
     staged: list[tuple[str, str]] = []
     try:
         if plot is not None:
-            fd, tmp = tempfile.mkstemp(prefix=".slipcas-", suffix=Path(plot).suffix or ".png",
-                                       dir=Path(plot).resolve().parent)
-            os.close(fd)
-            staged.append((tmp, plot))
-            res.plot(tmp, stride=stride)
+            folder = Path(plot).resolve().parent
+            tmp_dir = tempfile.mkdtemp(prefix=".slipcas-", dir=folder)
+            tmp_plot = str(Path(tmp_dir) / Path(plot).name)
+            written = res.plot(tmp_plot, stride=stride)
+            for w in written:
+                staged.append((w, str(Path(plot).parent / Path(w).name)))
         if json_path is not None:
             fd, tmp = tempfile.mkstemp(prefix=".slipcas-", suffix=".json",
                                        dir=Path(json_path).resolve().parent)
@@ -142,4 +207,8 @@ def _write_outputs(res, plot: str | None, json_path: str | None, stride: int) ->
         for tmp, _ in staged:
             if os.path.exists(tmp):
                 os.unlink(tmp)
+        if plot is not None and "tmp_dir" in locals() and os.path.isdir(tmp_dir):
+            for f in os.listdir(tmp_dir):
+                os.unlink(os.path.join(tmp_dir, f))
+            os.rmdir(tmp_dir)
     return 0

@@ -17,7 +17,7 @@ from importlib import resources
 from pathlib import Path
 
 from .fit import identify
-from .log_io import HopLog, HopLogError, read_hop_log
+from .log_io import HopLog, HopLogError, UnitError, as_hop_log, as_hop_logs, read_hop_log
 from .result import IdentificationResult
 from .synthetic import synthesize_hop_log
 
@@ -28,6 +28,9 @@ __all__ = [
     "IdentificationResult",
     "HopLogError",
     "HopLog",
+    "UnitError",
+    "as_hop_log",
+    "as_hop_logs",
     "example_logs",
     "EXAMPLE_TRUTH",
     "EXAMPLE_M_LEG",

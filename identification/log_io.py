@@ -1,16 +1,23 @@
-"""Reading vertical-hop CSV logs.
+"""Reading vertical-hop logs: CSV files from real loggers, arrays and data frames.
 
-Format: optional ``#`` comment lines, one header line, then numeric rows.  The
-delimiter is a comma (a semicolon or tab is accepted if the header uses it).
-Columns are found by name, case-insensitive:
+CSV format: optional ``#`` comment lines, one header line, then numeric rows.  The
+delimiter is a comma (a semicolon or tab is accepted if the header uses it); other
+columns are ignored.  Columns are found by name, case-insensitive, or given with
+``time_column`` / ``height_column``:
 
-- time: ``time``, ``t`` or ``timestamp``, unit ``[s]``, ``[ms]`` or ``[us]`` (SI ``s``
-  when absent);
-- height: ``z`` or ``height``, unit ``[m]`` or ``[mm]`` (``m`` when absent).
+- time: ``time``, ``t`` or ``timestamp``; unit ``s``, ``ms`` or ``us``;
+- height: ``z`` or ``height``; unit ``m``, ``mm`` or ``counts`` (encoder counts, which
+  need ``counts_per_m``).
 
-Units may also be written in parentheses, ``time (ms)``.  Comment lines of the form
-``# key: value`` are returned as metadata.  Every problem raises :class:`HopLogError`
-naming the file, the (1-based) line number and the reason.
+The unit is written in the header in brackets or parentheses (``time [ms]``,
+``z (mm)``), or given with ``time_unit`` / ``height_unit``, which override the header.
+Without either, SI (``s``, ``m``) is assumed.  Heights are converted as
+``z = value * scale + height_offset`` (m), with ``scale = 1/counts_per_m`` for counts.
+Comment lines ``# key: value`` are returned as metadata.
+
+Every problem raises :class:`HopLogError` (a ``ValueError``) naming the file, the
+1-based line number (``row``; for arrays: the 1-based ``sample``) and the reason.
+Heights that cannot be metres raise its subclass :class:`UnitError`.
 """
 from __future__ import annotations
 
@@ -18,18 +25,33 @@ import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Union
+from typing import Any, Union
 
 import numpy as np
 
-__all__ = ["HopLog", "HopLogError", "read_hop_log", "TIME_UNITS", "HEIGHT_UNITS"]
+__all__ = [
+    "HopLog",
+    "HopLogError",
+    "UnitError",
+    "read_hop_log",
+    "as_hop_log",
+    "as_hop_logs",
+    "TIME_UNITS",
+    "HEIGHT_UNITS",
+    "MIN_SAMPLES",
+]
 
 PathLike = Union[str, Path]
 
+#: Seconds per unit of the time column.
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6}
-HEIGHT_UNITS = {"m": 1.0, "mm": 1e-3}
+#: Metres per unit of the height column (``counts`` use ``1/counts_per_m``).
+HEIGHT_UNITS = {"m": 1.0, "mm": 1e-3, "counts": None}
+_COUNT_NAMES = ("counts", "count", "cnt", "ticks")
 TIME_ALIASES = ("time", "t", "timestamp")
 HEIGHT_ALIASES = ("z", "height")
+#: A log needs at least this many samples.
+MIN_SAMPLES = 2
 
 #: Heights above this in a metre column are taken as millimetres written as metres.
 MAX_PLAUSIBLE_HEIGHT_M = 5.0
@@ -41,19 +63,24 @@ class HopLogError(ValueError):
     Attributes
     ----------
     path : str
-        The file.
+        The file (or the name given to arrays).
     row : int or None
-        1-based line number in the file (None when the problem is the whole file).
+        1-based line number in the file, or 1-based sample number for arrays (None when
+        the problem is the whole log).
     reason : str
         What is wrong and, where possible, what to do.
     """
 
-    def __init__(self, path: PathLike, row: int | None, reason: str):
+    def __init__(self, path: PathLike, row: int | None, reason: str, row_label: str = "row"):
         self.path = str(path)
         self.row = row
         self.reason = reason
-        where = f"{self.path}: row {row}" if row is not None else self.path
+        where = f"{self.path}: {row_label} {row}" if row is not None else self.path
         super().__init__(f"{where}: {reason}")
+
+
+class UnitError(HopLogError):
+    """The numbers cannot be in the units assumed (e.g. a millimetre column read as metres)."""
 
 
 @dataclass
@@ -63,15 +90,18 @@ class HopLog:
     Attributes
     ----------
     path : str
-        Source file.
+        Source file, or the name of an array log (``HopLog.from_arrays(..., name=)``).
     t : numpy.ndarray
         Sample times, s, strictly increasing.
     z : numpy.ndarray
         Measured heights, m.
     rows : numpy.ndarray
-        1-based line number in the file of each sample (for error messages).
+        1-based line number in the file (arrays: 1-based sample number) of each sample,
+        for error messages.
     meta : dict
-        ``# key: value`` comment metadata.
+        ``# key: value`` comment metadata, plus ``time_unit``/``height_unit`` read.
+    row_label : str
+        ``"row"`` (file lines) or ``"sample"`` (arrays), used in error messages.
     """
 
     path: str
@@ -79,13 +109,173 @@ class HopLog:
     z: np.ndarray
     rows: np.ndarray
     meta: dict = field(default_factory=dict)
+    row_label: str = "row"
+
+    @property
+    def name(self) -> str:
+        """The file name or the array log's name."""
+        return self.path
 
     @property
     def sample_rate(self) -> float:
         """Median sample rate, Hz."""
         return float(1.0 / np.median(np.diff(self.t)))
 
+    def error(self, index: int | None, reason: str, cls: type = HopLogError) -> HopLogError:
+        """An error about sample ``index`` (0-based; None for the whole log)."""
+        row = None if index is None else int(self.rows[index])
+        return cls(self.path, row, reason, self.row_label)
 
+    @classmethod
+    def from_arrays(
+        cls,
+        t: Any,
+        z: Any,
+        name: str = "<arrays>",
+        *,
+        time_unit: str = "s",
+        height_unit: str = "m",
+        counts_per_m: float | None = None,
+        height_offset: float = 0.0,
+    ) -> "HopLog":
+        """A log from sample times and heights.
+
+        Parameters
+        ----------
+        t, z : array_like
+            Sample times and heights (1-D, same length), in ``time_unit`` and
+            ``height_unit``.
+        name : str
+            Name used in error messages and results.
+        time_unit : {"s", "ms", "us"}
+        height_unit : {"m", "mm", "counts"}
+        counts_per_m : float, optional
+            Encoder counts per metre of height (required for ``height_unit="counts"``).
+        height_offset : float
+            Added to the converted heights, m.
+
+        Raises
+        ------
+        HopLogError
+            Not 1-D numeric arrays of equal length, fewer than :data:`MIN_SAMPLES`
+            samples, NaN/Inf, time not strictly increasing, bad units or scale (the
+            message names the 1-based sample).
+        """
+        name = str(name)
+        tscale = _time_scale(name, None, time_unit, "time_unit", "sample")
+        zscale = _height_scale(name, None, height_unit, counts_per_m, "height_unit", "sample")
+        offset = _check_offset(name, height_offset)
+        arrs = []
+        for what, v in (("t", t), ("z", z)):
+            try:
+                a = np.asarray(v, dtype=float)
+            except (TypeError, ValueError):
+                raise HopLogError(name, None, f"{what} must be a 1-D array of numbers, got "
+                                  f"{type(v).__name__}", "sample") from None
+            if a.ndim != 1:
+                raise HopLogError(name, None, f"{what} must be 1-D, got shape {a.shape}", "sample")
+            arrs.append(a.copy())
+        ta, za = arrs
+        if ta.size != za.size:
+            raise HopLogError(name, None, f"t and z differ in length ({ta.size} vs {za.size})",
+                              "sample")
+        rows = np.arange(1, ta.size + 1)
+        meta = {"time_unit": time_unit, "height_unit": height_unit}
+        return _finish(name, ta, za, rows, tscale, zscale, offset, height_unit, meta, "sample",
+                       "z")
+
+
+# ------------------------------------------------------------------------ units
+def _norm_unit(u: str | None) -> str | None:
+    if u is None:
+        return None
+    u = u.strip().lower()
+    if u in _COUNT_NAMES:
+        return "counts"
+    return u
+
+
+def _time_scale(path, row, unit, arg, row_label="row") -> float:
+    u = _norm_unit(unit)
+    if u not in TIME_UNITS:
+        src = f"{arg}={unit!r}" if arg else f"[{unit}]"
+        raise HopLogError(path, row, f"unknown time unit {src}; use s, ms or us", row_label)
+    return TIME_UNITS[u]
+
+
+def _height_scale(path, row, unit, counts_per_m, arg, row_label="row") -> float:
+    u = _norm_unit(unit)
+    if u not in HEIGHT_UNITS:
+        src = f"{arg}={unit!r}" if arg else f"[{unit}]"
+        raise HopLogError(path, row, f"unknown height unit {src}; use m, mm or counts", row_label)
+    if u == "counts":
+        if counts_per_m is None:
+            raise HopLogError(path, row, "height is in encoder counts: give counts_per_m "
+                              "(counts per metre of height; CLI --counts-per-m)", row_label)
+        try:
+            c = float(counts_per_m)
+        except (TypeError, ValueError):
+            c = math.nan
+        if not (math.isfinite(c) and c > 0):
+            raise HopLogError(path, None, f"counts_per_m must be a positive finite number, got "
+                              f"{counts_per_m!r}", row_label)
+        return 1.0 / c
+    if counts_per_m is not None:
+        raise HopLogError(path, None, f"counts_per_m={counts_per_m!r} given but the height unit "
+                          f"is {u!r}, not counts (set height_unit='counts')", row_label)
+    return HEIGHT_UNITS[u]
+
+
+def _check_offset(path, height_offset) -> float:
+    try:
+        off = float(height_offset)
+    except (TypeError, ValueError):
+        off = math.nan
+    if not math.isfinite(off):
+        raise HopLogError(path, None, f"height_offset must be a finite number (m), got "
+                          f"{height_offset!r}")
+    return off
+
+
+def _finish(path, t, z, rows, tscale, zscale, offset, z_unit, meta, row_label, zname) -> HopLog:
+    """Validate raw numbers, convert to SI and build the log."""
+    n = t.size
+    if n < MIN_SAMPLES:
+        raise HopLogError(path, int(rows[0]) if n else None,
+                          f"only {n} sample(s): a log needs at least {MIN_SAMPLES}", row_label)
+    for vals, what in ((t, "time"), (z, "height")):
+        nonfinite = np.flatnonzero(~np.isfinite(vals))
+        if nonfinite.size:
+            j = int(nonfinite[0])
+            raise HopLogError(path, int(rows[j]), f"{what} value is {vals[j]} (NaN/Inf not allowed)",
+                              row_label)
+    t = t * tscale
+    z = z * zscale + offset
+    dt = np.diff(t)
+    bad = np.flatnonzero(dt <= 0)
+    if bad.size:
+        j = int(bad[0]) + 1
+        what = "time not increasing (duplicate time)" if dt[j - 1] == 0 else "time not increasing"
+        raise HopLogError(
+            path, int(rows[j]),
+            f"{what}: {t[j]:.9g} s after {t[j - 1]:.9g} s ({row_label} {rows[j - 1]}); "
+            f"sample times must be strictly increasing", row_label,
+        )
+    if z_unit == "m":
+        big = np.flatnonzero(np.abs(z - offset) > MAX_PLAUSIBLE_HEIGHT_M)
+        if big.size:
+            j = int(big[0])
+            raise UnitError(
+                path, int(rows[j]),
+                f"height {z[j]:.6g} m is implausible for a hopping robot (> "
+                f"{MAX_PLAUSIBLE_HEIGHT_M:g} m): is the height column in mm? The values look like "
+                f"millimetres; label the column '{zname} [mm]' or give height_unit='mm'",
+                row_label,
+            )
+    return HopLog(path=str(path), t=t, z=z, rows=np.asarray(rows), meta=meta, row_label=row_label)
+
+
+# ------------------------------------------------------------------------ CSV
 _UNIT_RE = re.compile(r"^\s*([^\[\(]*?)\s*(?:[\[\(]\s*([^\]\)]*?)\s*[\]\)])?\s*$")
 
 
@@ -98,11 +288,11 @@ def _split_header(name: str) -> tuple[str, str | None]:
 
 
 def _find_column(
-    path: PathLike, row: int, headers: list[tuple[str, str | None]], raw: list[str],
+    path: PathLike, row: int | None, headers: list[tuple[str, str | None]], raw: list[str],
     override: str | None, aliases: tuple[str, ...], what: str,
 ) -> int:
     if override is not None:
-        want = override.strip().lower()
+        want = str(override).strip().lower()
         for i, (base, _) in enumerate(headers):
             if base == want or raw[i].strip().lower() == want:
                 return i
@@ -114,7 +304,7 @@ def _find_column(
     raise HopLogError(
         path, row,
         f"missing {what} column: expected one of {list(aliases)} (optionally with a unit "
-        f"such as '{aliases[0]} [..]'), header has {raw}",
+        f"such as '{aliases[0]} [..]') or give {what}_column=..., header has {raw}",
     )
 
 
@@ -122,6 +312,10 @@ def read_hop_log(
     path: PathLike,
     time_column: str | None = None,
     height_column: str | None = None,
+    time_unit: str | None = None,
+    height_unit: str | None = None,
+    counts_per_m: float | None = None,
+    height_offset: float = 0.0,
 ) -> HopLog:
     """Read a vertical-hop CSV log.
 
@@ -130,20 +324,34 @@ def read_hop_log(
     path : str or pathlib.Path
         CSV file.
     time_column, height_column : str, optional
-        Column names overriding the aliases (``time``/``t``/``timestamp`` and
-        ``z``/``height``); units are still read from the header.
+        Column names (with or without their bracket unit) overriding the aliases
+        ``time``/``t``/``timestamp`` and ``z``/``height``.
+    time_unit : {"s", "ms", "us"}, optional
+        Unit of the time column; overrides the header's bracket unit (default: the
+        header's, else s).
+    height_unit : {"m", "mm", "counts"}, optional
+        Unit of the height column; overrides the header's (default: the header's, else m).
+    counts_per_m : float, optional
+        Encoder counts per metre of height; required when the height is in counts.
+    height_offset : float
+        Added to every converted height, m (e.g. the height at which the encoder was
+        zeroed).
 
     Returns
     -------
     HopLog
-        Times in s and heights in m.
+        Times in s, heights in m; ``meta["time_unit"]``/``meta["height_unit"]`` say which
+        units were used.
 
     Raises
     ------
     HopLogError
-        File missing or empty, missing columns, unknown units, non-numeric, NaN or Inf
-        values, time not strictly increasing, heights that look like millimetres in a
-        metre column.  The message names file, row and reason.
+        File missing, unreadable or empty, no data rows, missing columns, unknown units,
+        counts without a valid ``counts_per_m``, non-numeric, NaN or Inf values, a
+        truncated last line, duplicate or decreasing times, fewer than
+        :data:`MIN_SAMPLES` samples.  The message names file, row and reason.
+    UnitError
+        Heights that cannot be metres (they look like millimetres).
     """
     path = Path(path)
     try:
@@ -180,12 +388,15 @@ def read_hop_log(
     parsed = [_split_header(h) for h in header]
     it = _find_column(path, header_row, parsed, header, time_column, TIME_ALIASES, "time")
     iz = _find_column(path, header_row, parsed, header, height_column, HEIGHT_ALIASES, "height")
-    t_unit = parsed[it][1] or "s"
-    z_unit = parsed[iz][1] or "m"
-    if t_unit.lower() not in TIME_UNITS:
-        raise HopLogError(path, header_row, f"unknown time unit [{t_unit}]; use [s], [ms] or [us]")
-    if z_unit.lower() not in HEIGHT_UNITS:
-        raise HopLogError(path, header_row, f"unknown height unit [{z_unit}]; use [m] or [mm]")
+    t_unit = _norm_unit(time_unit) if time_unit is not None else _norm_unit(parsed[it][1] or "s")
+    z_unit = _norm_unit(height_unit) if height_unit is not None else _norm_unit(parsed[iz][1] or "m")
+    t_row = None if time_unit is not None else header_row
+    z_row = None if height_unit is not None else header_row
+    tscale = _time_scale(path, t_row, t_unit if time_unit is None else time_unit,
+                         "time_unit" if time_unit is not None else None)
+    zscale = _height_scale(path, z_row, z_unit if height_unit is None else height_unit,
+                           counts_per_m, "height_unit" if height_unit is not None else None)
+    offset = _check_offset(path, height_offset)
     if not data_lines:
         raise HopLogError(path, header_row + 1, "no data rows after the header")
 
@@ -195,55 +406,158 @@ def read_hop_log(
         arr = np.loadtxt([s for _, s in data_lines], delimiter=delim, usecols=(it, iz),
                          ndmin=2, dtype=float)
         t, z = arr[:, 0].copy(), arr[:, 1].copy()
-    except ValueError:
-        t, z = _slow_parse(path, data_lines, delim, it, iz)
-    for vals, name in ((t, "time"), (z, "height")):
-        nonfinite = np.flatnonzero(~np.isfinite(vals))
-        if nonfinite.size:
-            j = int(nonfinite[0])
-            raise HopLogError(path, int(rows[j]), f"{name} value is {vals[j]} (NaN/Inf not allowed)")
-
-    t *= TIME_UNITS[t_unit.lower()]
-    z *= HEIGHT_UNITS[z_unit.lower()]
-    if n < 2:
-        raise HopLogError(path, int(rows[0]), "only one sample")
-    dt = np.diff(t)
-    bad = np.flatnonzero(dt <= 0)
-    if bad.size:
-        j = int(bad[0]) + 1
-        raise HopLogError(
-            path, int(rows[j]),
-            f"time not increasing: {t[j]:.6g} s after {t[j - 1]:.6g} s (row {rows[j - 1]})",
-        )
-    if HEIGHT_UNITS[z_unit.lower()] == 1.0:
-        big = np.flatnonzero(np.abs(z) > MAX_PLAUSIBLE_HEIGHT_M)
-        if big.size:
-            j = int(big[0])
-            raise HopLogError(
-                path, int(rows[j]),
-                f"height {z[j]:.6g} m is implausible for a hopping robot (> "
-                f"{MAX_PLAUSIBLE_HEIGHT_M:g} m): the values look like millimetres; "
-                f"label the column '{parsed[iz][0]} [mm]'",
-            )
-    return HopLog(path=str(path), t=t, z=z, rows=rows, meta=meta)
+    except (ValueError, IndexError):
+        t, z = _slow_parse(path, data_lines, delim, it, iz, len(header), text.endswith("\n"))
+    meta.update(time_unit=t_unit, height_unit=z_unit)
+    return _finish(path, t, z, rows, tscale, zscale, offset, z_unit, meta, "row", parsed[iz][0])
 
 
-def _slow_parse(path, data_lines, delim, it, iz):
+def _slow_parse(path, data_lines, delim, it, iz, n_header, ends_with_newline):
     n = len(data_lines)
     t = np.empty(n)
     z = np.empty(n)
     ncol = max(it, iz) + 1
     for j, (lineno, s) in enumerate(data_lines):
         cells = s.split(delim)
-        if len(cells) < ncol:
+        last = j == n - 1
+        if len(cells) < ncol or (last and len(cells) < n_header):
+            if last:
+                raise HopLogError(
+                    path, lineno,
+                    f"truncated last line {s!r} ({len(cells)} of {n_header} columns"
+                    f"{'' if ends_with_newline else ', no final newline'}): the logger "
+                    f"stopped mid-write; delete this line",
+                )
             raise HopLogError(path, lineno, f"expected at least {ncol} columns, found {len(cells)}")
         for col, dest, name in ((it, t, "time"), (iz, z, "height")):
             cell = cells[col].strip()
             try:
                 v = float(cell)
             except ValueError:
+                if last and not ends_with_newline:
+                    raise HopLogError(path, lineno, f"truncated last line {s!r} ({name} value "
+                                      f"{cell!r}, no final newline): the logger stopped "
+                                      f"mid-write; delete this line") from None
                 raise HopLogError(path, lineno, f"{name} value {cell!r} is not a number") from None
             if not math.isfinite(v):
                 raise HopLogError(path, lineno, f"{name} value is {cell} (NaN/Inf not allowed)")
             dest[j] = v
     return t, z
+
+
+# ------------------------------------------------------------------------ coercion
+_READ_OPTIONS = ("time_column", "height_column", "time_unit", "height_unit", "counts_per_m",
+                 "height_offset")
+
+
+def _is_synthetic(obj) -> bool:
+    from .synthetic import SyntheticHopLog
+
+    return isinstance(obj, SyntheticHopLog)
+
+
+def _is_pair(obj) -> bool:
+    if not isinstance(obj, (tuple, list)) or len(obj) != 2:
+        return False
+    a, b = obj
+    if isinstance(a, (str, Path, HopLog)) or isinstance(b, (str, Path, HopLog)):
+        return False
+    return np.ndim(a) == 1 and np.ndim(b) == 1 and np.size(a) > 2
+
+
+def _from_frame(df, opts: dict) -> HopLog:
+    name = opts.pop("name", "<DataFrame>")
+    raw = [str(c) for c in df.columns]
+    parsed = [_split_header(h) for h in raw]
+    it = _find_column(name, None, parsed, raw, opts.get("time_column"), TIME_ALIASES, "time")
+    iz = _find_column(name, None, parsed, raw, opts.get("height_column"), HEIGHT_ALIASES, "height")
+    tu = opts.get("time_unit") or parsed[it][1] or "s"
+    zu = opts.get("height_unit") or parsed[iz][1] or "m"
+    cols = list(df.columns)
+    try:
+        t = np.asarray(df[cols[it]].to_numpy(), dtype=float)
+        z = np.asarray(df[cols[iz]].to_numpy(), dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise HopLogError(name, None, f"columns {raw[it]!r}/{raw[iz]!r} are not numeric: {exc}",
+                          "sample") from None
+    return HopLog.from_arrays(t, z, name=name, time_unit=tu, height_unit=zu,
+                              counts_per_m=opts.get("counts_per_m"),
+                              height_offset=opts.get("height_offset", 0.0))
+
+
+def as_hop_log(obj: Any, **read_options) -> HopLog:
+    """Coerce one log-like object to a :class:`HopLog` (SI units).
+
+    Parameters
+    ----------
+    obj : str, pathlib.Path, HopLog, SyntheticHopLog, (t, z) pair, (n, 2) array or DataFrame
+        A CSV path (read with :func:`read_hop_log`); a ``HopLog`` (returned as is); a
+        ``SyntheticHopLog`` (its samples); two 1-D arrays ``(t, z)`` or an ``(n, 2)``
+        array (converted with :meth:`HopLog.from_arrays`); or a data frame (anything with
+        ``.columns`` and ``df[col].to_numpy()``, e.g. pandas, which is never imported
+        here), whose columns are found like a CSV header's.
+    **read_options
+        ``time_column``, ``height_column`` (files and data frames), ``time_unit``,
+        ``height_unit``, ``counts_per_m``, ``height_offset`` (files, arrays, data
+        frames); ``name`` (arrays and data frames).  ``None`` values are ignored.
+
+    Raises
+    ------
+    TypeError
+        ``obj`` is none of these (the message names its type), or read options were
+        given for a log that is already in SI units (``HopLog``, ``SyntheticHopLog``).
+    HopLogError
+        The data are not a usable log.
+    """
+    opts = {k: v for k, v in read_options.items() if v is not None}
+    if opts.get("height_offset") == 0.0:
+        opts.pop("height_offset")
+    unknown = set(opts) - set(_READ_OPTIONS) - {"name"}
+    if unknown:
+        raise TypeError(f"unknown read option(s) {sorted(unknown)}; expected {list(_READ_OPTIONS)}")
+    if isinstance(obj, HopLog) or _is_synthetic(obj):
+        given = sorted(k for k in opts if k != "name")
+        if given:
+            raise TypeError(f"read options {given} apply to files, arrays and data frames, but a "
+                            f"{type(obj).__name__} is already in SI units")
+        if isinstance(obj, HopLog):
+            return obj
+        return HopLog.from_arrays(obj.t, obj.z, name=opts.get("name", obj.path or "<synthetic>"))
+    if isinstance(obj, (str, Path)):
+        opts.pop("name", None)
+        return read_hop_log(obj, **opts)
+    if hasattr(obj, "columns") and not isinstance(obj, np.ndarray):
+        return _from_frame(obj, opts)
+    for col in ("time_column", "height_column"):
+        if col in opts:
+            raise TypeError(f"{col} applies to files and data frames, not to arrays")
+    if isinstance(obj, np.ndarray) and obj.ndim == 2 and obj.shape[1] == 2:
+        return HopLog.from_arrays(obj[:, 0], obj[:, 1], **opts)
+    if _is_pair(obj):
+        return HopLog.from_arrays(obj[0], obj[1], **opts)
+    if isinstance(obj, (tuple, list)) and len(obj) == 2:
+        raise TypeError(f"got a {type(obj).__name__} of two {type(obj[0]).__name__}s: pass (t, z) "
+                        f"as two 1-D arrays of more than 2 samples, or several logs as a list")
+    raise TypeError(f"cannot use a {type(obj).__name__} as a hop log: give a CSV path, a HopLog, "
+                    f"a SyntheticHopLog, a (t, z) pair of arrays or a DataFrame")
+
+
+def as_hop_logs(logs: Any, **read_options) -> list[HopLog]:
+    """Coerce one log-like object or a sequence of them to a list of :class:`HopLog`.
+
+    A ``(t, z)`` pair of numeric arrays counts as one log; any other list or tuple as
+    several.  Options as :func:`as_hop_log` (applied to every log).
+    """
+    single = (str, Path, HopLog)
+    if isinstance(logs, single) or _is_synthetic(logs) or _is_pair(logs) or (
+            hasattr(logs, "columns") and not isinstance(logs, np.ndarray)) or (
+            isinstance(logs, np.ndarray) and logs.ndim == 2):
+        return [as_hop_log(logs, **read_options)]
+    try:
+        items = list(logs)
+    except TypeError:
+        raise TypeError(f"cannot use a {type(logs).__name__} as hop logs: give a CSV path, a HopLog, "
+                        f"a SyntheticHopLog, a (t, z) pair, a DataFrame or a list of them") from None
+    if not items:
+        raise ValueError("no logs given")
+    return [as_hop_log(x, **read_options) for x in items]

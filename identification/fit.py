@@ -64,7 +64,7 @@ from scipy import stats
 
 from . import hop_model
 from .lm import levenberg_marquardt
-from .log_io import HopLog, HopLogError, read_hop_log
+from .log_io import HopLog, HopLogError, as_hop_logs
 from .result import IdentificationResult, assess_labels
 from .segmentation import Segmentation, segment
 
@@ -168,44 +168,18 @@ def _mass_spec(name: str, v, allow_zero: bool) -> tuple[float, float] | None:
 
 
 # -- logs --------------------------------------------------------------------------------
-def _is_single_log(obj) -> bool:
-    """True if ``obj`` is one log rather than a collection of logs."""
-    if isinstance(obj, (str, Path, HopLog)) or hasattr(obj, "columns"):
-        return True
-    if hasattr(obj, "t") and hasattr(obj, "z"):  # SyntheticHopLog and look-alikes
-        return True
-    if isinstance(obj, tuple) and len(obj) == 2 and all(
-            isinstance(a, np.ndarray) or (isinstance(a, list) and a and
-                                          isinstance(a[0], (int, float, np.number)))
-            for a in obj):
-        return True
-    return False
-
-
-def _to_hop_log(obj, index: int, read_options: dict) -> HopLog:
-    """One log as :class:`HopLog` (uses ``log_io.as_hop_log`` when available)."""
+def _coerce_logs(logs, read_options: dict) -> list[HopLog]:
+    """Every log as :class:`HopLog` (:func:`.log_io.as_hop_logs`); array logs without a
+    name are called ``logs[i]`` so excluded spans and strides can be traced back."""
     try:
-        from .log_io import as_hop_log
-    except ImportError:  # pragma: no cover - until the data side lands
-        as_hop_log = None
-    if as_hop_log is not None:
-        if isinstance(obj, tuple) and len(obj) == 2 and not read_options.get("name"):
-            return as_hop_log(obj, name=f"array log {index}", **read_options)
-        return as_hop_log(obj, **read_options)
-    if isinstance(obj, HopLog):
-        return obj
-    if isinstance(obj, (str, Path)):
-        return read_hop_log(obj, **read_options)
-    if hasattr(obj, "t") and hasattr(obj, "z"):
-        t, z = np.asarray(obj.t, float), np.asarray(obj.z, float)
-        name = getattr(obj, "path", None) or f"synthetic log {index}"
-    elif isinstance(obj, tuple) and len(obj) == 2:
-        t, z = (np.asarray(a, float) for a in obj)
-        name = f"array log {index}"
-    else:
-        raise ValueError(f"logs[{index}]: cannot use a {type(obj).__name__} as a hop log "
-                         f"(give a path, HopLog, SyntheticHopLog, (t, z) arrays or a DataFrame)")
-    return HopLog(path=str(name), t=t, z=z, rows=np.arange(t.size) + 1)
+        hop_logs = as_hop_logs(logs, **read_options)
+    except TypeError as exc:
+        raise ValueError(f"logs: {exc}") from None
+    if isinstance(logs, (list, tuple)) and len(hop_logs) > 1:
+        for i, lg in enumerate(hop_logs):
+            if lg.path in ("<arrays>", "<synthetic>", "<DataFrame>"):
+                lg.path = f"logs[{i}] {lg.path}"
+    return hop_logs
 
 
 def _segment(log: HopLog, rho0: float, cutoff: float, min_hop: float, g: float) -> Segmentation:
@@ -498,12 +472,7 @@ def build_problem(
         raise ValueError(f"fit must be one of {FITS}, got {fit!r}")
     if liftoff not in hop_model.LIFTOFF_MODES:
         raise ValueError(f"liftoff must be one of {hop_model.LIFTOFF_MODES}, got {liftoff!r}")
-    if _is_single_log(logs):
-        logs = [logs]
-    logs = list(logs)
-    if not logs:
-        raise ValueError("no logs given")
-    hop_logs = [_to_hop_log(lg, i, read_options) for i, lg in enumerate(logs)]
+    hop_logs = _coerce_logs(logs, read_options)
     segs = [_segment(lg, rho0, cutoff, min_hop, g) for lg in hop_logs]
     fit_r = not (ml is not None and ml[0] == 0.0)
     n_free = 3 if fit_r else 2

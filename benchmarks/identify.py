@@ -1,124 +1,118 @@
-"""Time the full identification pipeline on 150 synthetic hop logs: Ipopt NLP vs scipy.
+"""Time the identification pipeline end to end on 150 realistic drop-test logs: ours vs scipy.
 
-    python benchmarks/identify.py [--logs 150] [--seed 0]
+    python benchmarks/identify.py [--logs 150] [--seed 0] [--source reference|synthetic]
 
-Generates ``--logs`` drop experiments (thesis Table 4.2 values, m_leg = 0.3 kg, default
-measurement chain) into a temporary directory (not timed), then times
+Generates ``--logs`` CSV logs into a temporary folder (not timed).  ``reference``
+(default): the independent solve_ivp generator of ``tests/hoplog_reference.py``, cycling
+through its realistic cases (held then released, several drops with hand lifts, a
+sensor glitch, ms/mm columns, encoder counts in us, 500 Hz with jitter and a gap,
+resting at the end), each with the read options its file needs; ``synthetic``: the
+package's ``synthesize_hop_log`` (thrown-up starts, 1 kHz).
 
-- ours:  ``identify()`` = read CSV + filter/segment + two-stage weighted Ipopt NLP;
-- scipy: the same reading, segmentation, initial guess and two-stage weighting, with
-  ``scipy.optimize.least_squares(method="trf")`` (lsqcurvefit's algorithm) on the same
-  residuals and exact Jacobian instead of Ipopt.
+Then times, per log as an engineer would call it, ``identify(path, rho0, m_leg,
+**read_options)`` = read CSV + segment + two-stage weighted fit + intervals + checks,
+with three solvers on the very same residual Functions and initial guesses:
 
-Prints both times, their ratio and the largest relative difference of the estimates.
-Target: ours under 5 s for 150 logs.
+- ``lm``     ours: bounded Levenberg-Marquardt on one CasADi call returning residuals
+  and exact Jacobian (Gauss-Newton Hessian);
+- ``scipy``  ``scipy.optimize.least_squares(method="trf")`` with the same residuals
+  and exact Jacobian (separate calls), tolerances ``xtol=1e-10, ftol=1e-12, gtol=1e-10``;
+- ``ipopt``  Ipopt with the exact Hessian (the previous default).
 
-    python benchmarks/identify.py --recovery 40
-
-instead repeats, for three parameter sets, 40 independent experiments of 5 logs each and
-prints the worst and mean recovery errors and how often the 95 % intervals cover the truth
-(with and without bottom heights).
+Each is run twice (cold: first call, building the CasADi Functions of each stride count;
+warm: second round).  Prints times, the ratio scipy/ours, and the largest relative
+difference of the estimates between the solvers.  Targets: 150 logs in <= 5 s, ours no
+slower than scipy.
 """
 from __future__ import annotations
 
 import argparse
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from slipcas.identification import identify, synthesize_hop_log
-from slipcas.identification.fit import build_problem
 
-TRUTH = dict(k=2350.0, d=6.09, m=2.58)
+ROOT = Path(__file__).resolve().parents[1]
+TRUTH = np.array([2350.0, 6.09, 2.58])
 M_LEG, RHO0 = 0.3, 0.225
 
 
-def scipy_pipeline(paths):
-    prob = build_problem(paths, RHO0, M_LEG)
-    x = prob.initial_guess()
-    kw = dict(jac=prob.jacobian, method="trf", x_scale="jac", xtol=1e-15, ftol=1e-15,
-              gtol=1e-15, bounds=(1e-6, np.inf))
-    x = least_squares(prob.residuals, x, **kw).x
-    prob.set_group_weights(x)
-    return least_squares(prob.residuals, x, **kw).x
+def make_logs(n: int, seed: int, source: str, folder: Path) -> list[tuple[str, dict]]:
+    """``n`` (path, read_options) pairs."""
+    out = []
+    if source == "reference":
+        sys.path.insert(0, str(ROOT / "tests"))
+        from hoplog_reference import CASES, make_case
+
+        for i in range(n):
+            path, truth = make_case(CASES[i % len(CASES)], seed * 10000 + i, directory=folder)
+            out.append((str(path), dict(truth.read_options)))
+    else:
+        for i in range(n):
+            s = synthesize_hop_log(folder / f"log{i:03d}.csv", m_leg=M_LEG,
+                                   apex0=0.34 + 0.1 * ((i * 7919) % 100) / 100,
+                                   seed=seed * 10000 + i)
+            out.append((s.path, {}))
+    return out
 
 
-SETS = {"table42": (2350.0, 6.09, 2.58, 0.3), "stiff_heavy": (4800.0, 10.0, 4.0, 0.5),
-        "soft_light": (1500.0, 3.0, 1.8, 0.25)}
-
-
-def recovery(reps: int) -> None:
-    from slipcas.identification.log_io import HopLog
-
-    print(f"{'set':<12}{'strides':>8}  {'max |error| % (k, d, m)':<26}{'mean error %':<26}"
-          f"{'95% coverage':<20}{'apex-only: median rel. s.e. %, coverage'}")
-    for name, (k, d, m, ml) in SETS.items():
-        truth = np.array([k, d, m])
-        errs, cov, cov_a, rse_a, ns = [], [], [], [], []
-        for rep in range(reps):
-            logs = []
-            for i in range(5):
-                s = synthesize_hop_log(k=k, d=d, m=m, m_leg=ml, apex0=0.36 + 0.02 * i,
-                                       seed=1000 * rep + i)
-                logs.append(HopLog(path=f"mem{i}", t=s.t, z=s.z, rows=np.arange(s.t.size) + 2))
-            r = identify(logs, rho0=RHO0, m_leg=ml)
-            a = identify(logs, rho0=RHO0, m_leg=ml, use_bottom=False)
-            ns.append(r.n_strides)
-            errs.append((r.theta - truth) / truth * 100)
-            cov.append((r.ci95[:, 0] <= truth) & (truth <= r.ci95[:, 1]))
-            cov_a.append((a.ci95[:, 0] <= truth) & (truth <= a.ci95[:, 1]))
-            rse_a.append(a.stderr / a.theta * 100)
-        e = np.array(errs)
-        fmt = lambda v, p: "(" + ", ".join(f"{x:.{p}f}" for x in v) + ")"  # noqa: E731
-        print(f"{name:<12}{int(np.median(ns)):>8}  {fmt(np.abs(e).max(0), 2):<26}"
-              f"{fmt(e.mean(0), 3):<26}{fmt(np.mean(cov, 0), 2):<20}"
-              f"{fmt(np.median(rse_a, 0), 1)}, {fmt(np.mean(cov_a, 0), 2)}")
+def run(logs, solver: str):
+    t0 = time.perf_counter()
+    res = [identify(p, rho0=RHO0, m_leg=M_LEG, solver=solver, **opts) for p, opts in logs]
+    return time.perf_counter() - t0, res
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--logs", type=int, default=150)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--recovery", type=int, default=0, metavar="N",
-                    help="run the recovery study with N repetitions instead of the timing")
+    ap.add_argument("--source", choices=("reference", "synthetic"), default="reference")
     args = ap.parse_args()
-    if args.recovery:
-        recovery(args.recovery)
-        return
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        paths = [synthesize_hop_log(Path(tmp) / f"log{i:03d}.csv", m_leg=M_LEG, **TRUTH,
-                                    apex0=0.34 + 0.1 * ((i * 7919) % 100) / 100,
-                                    seed=args.seed * 10000 + i).path for i in range(args.logs)]
-        print(f"generated {args.logs} logs in {time.perf_counter() - t0:.2f} s (not timed)")
-        identify(paths[:2], rho0=RHO0, m_leg=M_LEG)  # warm-up: imports, small CasADi builds
-        times = {"ours": [], "scipy": []}
-        for _ in range(2):  # first round cold (builds the CasADi Functions), second warm
-            t0 = time.perf_counter()
-            res = identify(paths, rho0=RHO0, m_leg=M_LEG)
-            times["ours"].append(time.perf_counter() - t0)
-            t0 = time.perf_counter()
-            x_scipy = scipy_pipeline(paths)
-            times["scipy"].append(time.perf_counter() - t0)
-    truth = np.array([TRUTH["k"], TRUTH["d"], TRUTH["m"]])
-    err = (res.theta - truth) / truth * 100
-    print(f"{res.n_strides} strides from {res.n_logs} logs")
-    (o_cold, o_warm), (s_cold, s_warm) = times["ours"], times["scipy"]
-    print("times, s (cold = first call incl. building the CasADi Functions for this size; "
-          "scipy's cold call already reuses the residual Functions ours built)")
-    print(f"  ours  (read + segment + Ipopt NLP):          cold {o_cold:6.3f}  warm {o_warm:6.3f}"
-          f"  (warm NLP {res.solver['nlp_time']:.3f} s, {res.solver['iterations']} Ipopt iterations)")
-    print(f"  scipy (read + segment + least_squares trf):  cold {s_cold:6.3f}  warm {s_warm:6.3f}")
-    print(f"  ratio scipy / ours (warm): {s_warm / o_warm:.2f}")
-    t_ours = o_cold
-    print(f"max relative difference of the estimates: "
-          f"{np.max(np.abs(res.theta - x_scipy) / np.abs(x_scipy)):.2e}")
-    print(f"estimates k={res.k:.1f} N/m, d={res.d:.4f} N s/m, m={res.m:.4f} kg; "
-          f"errors vs truth {err[0]:+.2f} %, {err[1]:+.2f} %, {err[2]:+.2f} %")
-    print(f"target (< 5 s for 150 logs): {'met' if t_ours < 5 else 'MISSED'}")
+        logs = make_logs(args.logs, args.seed, args.source, Path(tmp))
+        print(f"generated {len(logs)} {args.source} logs in {time.perf_counter() - t0:.1f} s "
+              f"(not timed)")
+        identify(logs[0][0], rho0=RHO0, m_leg=M_LEG, **logs[0][1])  # imports, first builds
+        times, results = {}, {}
+        for rnd in ("cold", "warm"):
+            for solver in ("lm", "scipy", "ipopt"):
+                dt, res = run(logs, solver)
+                times[solver, rnd] = dt
+                results[solver] = res
+    ours = results["lm"]
+    th = np.array([r.theta for r in ours])
+    ok = np.array([r.identified for r in ours])
+    n_str = sum(r.n_strides for r in ours)
+    print(f"{n_str} strides from {len(ours)} logs; {ok.sum()} identified, "
+          f"{(~ok).sum()} not identified")
+    if ok.any():
+        err = np.abs(th[ok] / TRUTH - 1) * 100
+        print(f"identified logs: max |error| k {err[:, 0].max():.2f} %, d {err[:, 1].max():.2f} %, "
+              f"m {err[:, 2].max():.2f} %")
+    for solver in ("scipy", "ipopt"):
+        other = np.array([r.theta for r in results[solver]])
+        both = np.isfinite(other).all(1) & np.isfinite(th).all(1)
+        diff = np.max(np.abs(other[both] - th[both]) / np.abs(th[both]))
+        same = sum(a.identified == b.identified for a, b in zip(ours, results[solver]))
+        print(f"  {solver}: max relative difference of the estimates vs ours {diff:.1e}; "
+              f"same verdict on {same}/{len(ours)} logs")
+    nlp = {s: sum(r.solver["nlp_time"] for r in results[s]) for s in results}
+    print("times for all logs, s (end to end: read + segment + fit + intervals + checks)")
+    for solver, label in (("lm", "ours  (bounded LM, one r+J call)"),
+                          ("scipy", "scipy (least_squares trf)       "),
+                          ("ipopt", "ipopt (exact Hessian)           ")):
+        print(f"  {label}  cold {times[solver, 'cold']:6.3f}  warm {times[solver, 'warm']:6.3f}"
+              f"   of which solver (warm) {nlp[solver]:.3f}")
+    print(f"  ratio scipy / ours (warm, end to end): {times['scipy', 'warm'] / times['lm', 'warm']:.2f}"
+          f";  solver time only: {nlp['scipy'] / nlp['lm']:.2f}")
+    t_ours = times["lm", "cold"]
+    print(f"target (<= 5 s for {len(ours)} logs, cold): {'met' if t_ours <= 5 else 'MISSED'} "
+          f"({t_ours:.2f} s)")
 
 
 if __name__ == "__main__":

@@ -72,7 +72,7 @@ __all__ = ["identify", "Problem", "build_problem", "FITS", "SOLVERS", "PHI_NAMES
            "MIN_STRIDES", "NOISE_RATIO_MAX", "OUTLIER_SD", "PHI_BOUNDS"]
 
 FITS = ("heights", "trajectory")
-SOLVERS = ("lm", "ipopt")
+SOLVERS = ("lm", "ipopt", "scipy")
 LogLike = Union[str, Path, HopLog, Any]
 RESIDUAL_SCALE = 1e-3  # m: the Ipopt objective is in mm^2
 #: Names of the fitted log-parameters.
@@ -94,6 +94,26 @@ ZETA_PLAUSIBLE = 0.9
 STANCE_TIME_MISMATCH = 0.3
 #: A ratio whose 95 % interval spans more than this factor is not determined by the data.
 RATIO_SPAN_MAX = 3.0
+
+
+#: Grid of the initial guess: multiples of the stance-time estimate of k/m, damping
+#: ratios, and the number of strides (spread over the data) it is evaluated on.
+GRID_KAPPA = np.array([0.9, 0.95, 1.0, 1.05, 1.1])
+GRID_ZETA = np.geomspace(1e-3, 0.5, 14)
+GRID_STRIDES = 16
+
+
+@lru_cache(maxsize=None)
+def _grid_function(liftoff: str) -> ca.Function:
+    """The stride map over the whole initial-guess grid (one fixed size, built once)."""
+    return hop_model.stride_function(liftoff).map(GRID_KAPPA.size * GRID_ZETA.size * GRID_STRIDES)
+
+
+@lru_cache(maxsize=64)
+def _mapped(kind: str, liftoff: str, n: int) -> ca.Function:
+    """``stride_function`` or ``events_function`` mapped over n strides (cached)."""
+    f = hop_model.stride_function(liftoff) if kind == "stride" else hop_model.events_function(liftoff)
+    return f.map(n)
 
 
 # -- residual Functions ------------------------------------------------------------------
@@ -322,7 +342,7 @@ class Problem:
     def stride_heights(self, x: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
         """Model ``(z_bottom, h_next)`` (m) of every stride at the free parameters ``x``."""
         theta, ml = self.model_theta(x)
-        F = hop_model.stride_function(self.liftoff).map(len(self.H))
+        F = _mapped("stride", self.liftoff, len(self.H))
         zb, hn = F(self.H.reshape(1, -1), theta, [self.rho0, ml, self.g])[:2]
         return np.asarray(zb).ravel(), np.asarray(hn).ravel()
 
@@ -363,8 +383,13 @@ class Problem:
 
     # -- initial guess ----------------------------------------------------------------------
     def initial_guess(self) -> np.ndarray:
-        """Free parameters from stance durations and a coarse grid over ``k/m``, the damping
-        ratio and ``r``."""
+        """Free parameters from stance durations and a coarse grid over ``k/m`` and the
+        damping ratio; ``r`` in closed form for each grid point.
+
+        With the stopper collision the next apex is ``rho0 + r^2 q`` where ``q`` is the
+        rise height without the loss (``r = 1``), so for given ``k/m, d/m`` the best
+        ``r^2`` on the apex residuals is a one-parameter linear least squares.
+        """
         g = self.g
         T = np.median([s.t_stance for s in self.strides])
         vtd = np.median(np.sqrt(2 * g * np.maximum(self.H - self.rho0, 1e-6)))
@@ -374,26 +399,27 @@ class Problem:
             M = math.hypot(c1, vtd / w)
             w = (math.pi + 2 * math.asin(min(c1 / M, 1.0))) / T
         kappa0 = w**2
-        sub = np.unique(np.linspace(0, len(self.H) - 1, min(len(self.H), 16)).round().astype(int))
-        zetas = np.geomspace(1e-3, 0.5, 14)
-        kap = kappa0 * np.array([0.95, 1.0, 1.05])
-        rs = np.linspace(0.3, 0.99, 16) if self.fit_r else np.array([1.0])
-        K, Z, R = (a.ravel() for a in np.meshgrid(kap, zetas, rs, indexing="ij"))
+        sub = np.linspace(0, len(self.H) - 1, GRID_STRIDES).round().astype(int)
+        K, Z = (a.ravel() for a in np.meshgrid(kappa0 * GRID_KAPPA, GRID_ZETA, indexing="ij"))
         th = np.vstack([K, 2 * Z * np.sqrt(K), np.ones_like(K)])
-        mleg = np.where(R < 1, (1 - R) / R, 0.0)
         ng, ns = th.shape[1], sub.size
-        F = hop_model.stride_function(self.liftoff).map(ng * ns)
-        C = np.vstack([np.full(ng, self.rho0), mleg, np.full(ng, g)])
-        zb, hn, valid = (np.asarray(v).reshape(ng, ns) for v in
-                         F(np.tile(self.H[sub], ng).reshape(1, -1), np.repeat(th, ns, axis=1),
-                           np.repeat(C, ns, axis=1))[:3])
-        ssr = ((hn - self.HN[sub]) ** 2).sum(1)
+        zb, hn, valid = (np.asarray(v).reshape(ng, ns) for v in _grid_function(self.liftoff)(
+            np.tile(self.H[sub], ng).reshape(1, -1), np.repeat(th, ns, axis=1),
+            [self.rho0, 0.0, g])[:3])
+        q = hn - self.rho0  # rise without the collision loss
+        y = self.HN[sub] - self.rho0
+        if self.fit_r:
+            r2 = np.clip((q * y).sum(1) / np.maximum((q * q).sum(1), 1e-300), 1e-4, 0.999**2)
+        else:
+            r2 = np.ones(ng)
+        ssr = ((r2[:, None] * q - y) ** 2).sum(1)
         if self.use_bottom or self.fit == "trajectory":
             ssr += ((zb - self.ZB[sub]) ** 2).sum(1)
         ssr[(valid < 0.5).any(1)] = np.inf
         b = int(np.argmin(ssr))
-        phi = np.array([math.log(K[b]), math.log(th[1, b]), math.log(R[b] / (1 - R[b]))
-                        if R[b] < 1 else 0.0])
+        rb = math.sqrt(r2[b])
+        phi = np.array([math.log(K[b]), math.log(th[1, b]),
+                        math.log(rb / (1 - rb)) if self.fit_r else 0.0])
         return phi[list(self.free)]
 
     # -- solving ----------------------------------------------------------------------------
@@ -402,7 +428,8 @@ class Problem:
         """Solve from ``x0``; returns ``x``, ``status``, ``success``, ``iterations``, ``time``.
 
         ``solver="lm"``: :func:`.lm.levenberg_marquardt`; ``"ipopt"``: Ipopt, where only
-        ``Solve_Succeeded`` counts as success.
+        ``Solve_Succeeded`` counts as success; ``"scipy"``: ``least_squares(method="trf")``
+        on :meth:`residuals` and :meth:`jacobian`.
         """
         x0 = np.asarray(self.initial_guess() if x0 is None else x0, dtype=float)
         lb, ub = self.bounds()
@@ -411,6 +438,17 @@ class Problem:
             return {"x": res.x, "x0": x0, "status": res.status, "success": res.success,
                     "iterations": res.iterations, "evaluations": res.evaluations,
                     "time": res.time, "solver": "lm"}
+        if solver == "scipy":  # the peer, for benchmarks/identify.py
+            from scipy.optimize import least_squares
+
+            t0 = time.perf_counter()
+            ls = least_squares(self.residuals, np.clip(x0, lb, ub), jac=self.jacobian,
+                               method="trf", bounds=(lb, ub), x_scale="jac", xtol=1e-10,
+                               ftol=1e-12, gtol=1e-10, max_nfev=max_iter)
+            return {"x": ls.x, "x0": x0, "status": f"least_squares status {ls.status}",
+                    "success": ls.status > 0, "iterations": int(ls.nfev),
+                    "evaluations": int(ls.nfev + (ls.njev or 0)),
+                    "time": time.perf_counter() - t0, "solver": "scipy"}
         if solver != "ipopt":
             raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
         t0 = time.perf_counter()
@@ -535,8 +573,9 @@ def identify(
         Smallest apex above ``rho0`` used as a stride end, m.
     x0 : sequence of float, optional
         Initial guess of the free entries of ``phi = [log(k/m), log(d/m), log(m/m_leg)]``.
-    solver : {"lm", "ipopt"}
-        Bounded Levenberg-Marquardt (default) or Ipopt.
+    solver : {"lm", "ipopt", "scipy"}
+        Bounded Levenberg-Marquardt (default), Ipopt, or ``scipy.optimize.least_squares``
+        (trf; the peer of ``benchmarks/identify.py``).
     **read_options
         Passed to the log reader: ``time_column``, ``height_column``, ``time_unit``,
         ``height_unit``, ``counts_per_m``, ``height_offset``.
@@ -764,7 +803,7 @@ def _checks(prob: Problem, sol: dict, x, r, per, ratios, ci95, all_valid, theta)
                            f"(outside [{MASS_RATIO_PLAUSIBLE[0]:g}, {MASS_RATIO_PLAUSIBLE[1]:g}])")
     try:
         theta_rel, ml = prob.model_theta(x)
-        ev, _ = hop_model.events_function(prob.liftoff).map(len(prob.H))(
+        ev, _ = _mapped("events", prob.liftoff, len(prob.H))(
             prob.H.reshape(1, -1), theta_rel, [prob.rho0, ml, prob.g])
         t_model = np.asarray(ev)[1] + np.asarray(ev)[4]  # touchdown -> back at rho0
         t_meas = np.array([s.t_stance for s in prob.strides])

@@ -1,35 +1,91 @@
-"""Segmenting a hop log into strides: filtering, apex and bottom detection.
+"""Segmenting a hop log into strides by physics: flights are ballistic, the rest is excluded.
 
-1. Zero-phase low-pass: 4th-order Butterworth run forwards and backwards
-   (``scipy.signal.filtfilt``, as the thesis), cut-off ``cutoff`` Hz.
-2. Flight phases: runs of the filtered height above ``rho0``.  The apex of a flight
-   phase is located at the downward zero crossing of the filtered velocity and refined
-   by a least-squares parabola through the *raw* samples of that flight phase (flight is
-   ballistic, so the parabola is the exact model and the refinement is unbiased).
-3. Stance phases: runs below ``rho0`` between two flight phases.  The bottom is refined
-   by a least-squares quartic through the raw samples near the filtered minimum (those
-   within 30 % of the compression depth of it).
-4. A stride is apex -> stance -> apex.  Hops lower than ``min_hop`` above ``rho0`` end
-   the usable part of the log (the robot is settling).
+A real drop-test log holds more than hops: the robot held still before it is let go,
+carried up by hand between drops, resting on its leg at the end, sensor glitches.
+:func:`segment` keeps only what the stride model describes and reports the rest.
+
+1. **Noise and outliers.**  The noise level ``sigma`` (m) is estimated from the second
+   differences of the raw heights (median absolute deviation).  A sample is an outlier
+   when it departs from the running median of its 11 neighbours by more than
+   ``10 sigma + a_max * (3 dt)**2 / 2`` (``a_max`` = :data:`MAX_ACCELERATION`, far
+   beyond the stance acceleration of a hopper), i.e. by more than any physical motion
+   can explain.  Runs of outliers are reported as glitches and replaced by interpolation
+   for the low-pass filter; they never enter a fit.
+2. **Units.**  The curvature of the log's flights is measured without assuming units
+   (:func:`flight_curvature`: concave peaks whose top fits a parabola to the noise
+   level).  If it disagrees with ``g`` by more than 10 % the units are wrong and
+   :class:`~.log_io.UnitError` names the likely error ("is the time column in ms?").
+   Otherwise the measured curvature ``g_eff`` is used as the flights' curvature below.
+3. **Flights.**  Each run of the (zero-phase Butterworth, ``cutoff`` Hz) filtered height
+   above the touchdown height ``rho0`` is tested: a flight is a span whose raw samples fit
+   ``z = h - g_eff/2 (t - t_apex)**2`` to the noise level (RMS and largest residual) and
+   whose free-curvature parabola agrees with ``g_eff``.  When the whole run fails (held
+   then released, carried and dropped), the ballistic part is grown from the touchdown
+   end backwards (and from the liftoff end forwards) while the samples still fit.  The
+   apex ``(t_apex, h)`` is the vertex of the fixed-curvature parabola.
+4. **Stances** are the runs below ``rho0`` between a flight that ends there (touchdown)
+   and one that starts there (liftoff).  The bottom is refined by a quartic through the
+   raw samples near the filtered minimum.
+5. **Strides** are apex -> stance -> apex with both apexes at least ``min_hop`` above
+   ``rho0``; a stride containing an outlier or a sample gap in its stance is dropped.
+   Hopping bouts separated by excluded parts are numbered ``Stride.sequence``.
+6. **Everything else is excluded** and reported in :attr:`Segmentation.excluded` with
+   its time span and reason: held still, hand lift / hand motion (with its curvature),
+   resting on the leg, hops lower than ``min_hop``, glitches, dropped strides.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.signal import butter, filtfilt
+from scipy.ndimage import median_filter
+from scipy.signal import butter, filtfilt, find_peaks
 
-from .log_io import HopLog, HopLogError
+from .log_io import HopLog, HopLogError, TIME_UNITS, UnitError
 
-__all__ = ["Stride", "Segmentation", "lowpass", "segment", "MIN_STANCE_SAMPLES"]
+__all__ = [
+    "Stride",
+    "Flight",
+    "Exclusion",
+    "Segmentation",
+    "lowpass",
+    "segment",
+    "noise_level",
+    "find_outliers",
+    "flight_curvature",
+    "check_units",
+    "MIN_STANCE_SAMPLES",
+    "MAX_ACCELERATION",
+    "CURVATURE_TOLERANCE",
+]
 
 #: A stance must span at least this many samples to be resolved.
 MIN_STANCE_SAMPLES = 10
+#: Largest acceleration a sample may imply relative to its neighbours, m/s^2 (about 10 g;
+#: the thesis robot's stance peaks near 6 g).  Beyond it a sample is an outlier.
+MAX_ACCELERATION = 100.0
+#: Relative disagreement of the flights' curvature with g that is taken as a unit error.
+CURVATURE_TOLERANCE = 0.10
+_MEDIAN_WIDTH = 11  # running median for outliers: glitches up to 5 samples long
+_SEED = 12  # samples next to touchdown/liftoff that seed the ballistic growth
+_RESID_RMS = 2.0  # flight residual RMS limit, in sigma
+_RESID_MAX = 5.5  # flight largest residual limit, in sigma
+_GROW_BAD = 4.0  # a sample departs from the flight parabola beyond this many sigma
+_STILL_SPEED = 0.03  # m/s: slower than this (filtered) counts as still
+_MIN_PART = 0.05  # s: shorter excluded sub-parts are merged into their neighbours
 
 
 @dataclass
 class Stride:
-    """One measured stride (SI units; indices into the log's samples)."""
+    """One measured stride (SI units; indices into the log's samples).
+
+    ``t_apex``, ``h``: start apex (s, m); ``t_bottom``, ``z_bottom``: the stance's lowest
+    point; ``t_next``, ``h_next``: next apex; ``t_touchdown``, ``t_liftoff``: filtered
+    height crossing ``rho0``; ``i_apex``, ``i_next``: first sample at or after each
+    apex / last sample at or before the next apex; ``sequence``: the hopping bout (drop)
+    it belongs to, 0, 1, ... in the order of the log.
+    """
 
     t_apex: float
     h: float
@@ -41,6 +97,7 @@ class Stride:
     t_liftoff: float
     i_apex: int
     i_next: int
+    sequence: int = 0
 
     @property
     def t_stance(self) -> float:
@@ -48,17 +105,101 @@ class Stride:
         return self.t_liftoff - self.t_touchdown
 
 
+@dataclass(frozen=True)
+class Exclusion:
+    """A part of the log that no stride uses, or a dropped stride.
+
+    Attributes
+    ----------
+    t_start, t_end : float
+        Time span, s.
+    reason : str
+        Human-readable reason, e.g. ``"held still (no ballistic motion)"``.
+    kind : str
+        One of ``held``, ``lift``, ``motion``, ``rest``, ``small_hops``, ``no_apex``,
+        ``glitch``, ``stride`` (a dropped stride), ``no_stride``.
+    """
+
+    t_start: float
+    t_end: float
+    reason: str
+    kind: str = ""
+
+
+@dataclass
+class Flight:
+    """A ballistic span of the log (indices ``[i0, i1)``, SI units).
+
+    ``t_apex``, ``h``: vertex of the fitted parabola of curvature ``g_eff``;
+    ``curvature``: free-fit curvature magnitude (m/s^2) and its standard error
+    ``curvature_se``; ``rms``: residual RMS of the fixed-curvature fit, m;
+    ``touchdown``/``liftoff``: the span reaches the stance that follows / starts at the
+    stance before; ``has_apex``: the vertex lies within the span.
+    """
+
+    i0: int
+    i1: int
+    t_start: float
+    t_end: float
+    t_apex: float
+    h: float
+    curvature: float
+    curvature_se: float
+    rms: float
+    touchdown: bool
+    liftoff: bool
+    has_apex: bool
+
+
 @dataclass
 class Segmentation:
-    """Result of :func:`segment`."""
+    """Result of :func:`segment`.
+
+    Attributes
+    ----------
+    log : HopLog
+    z_filtered, zd_filtered : numpy.ndarray
+        Low-passed height (m) and its derivative (m/s), outliers interpolated.
+    strides : list of Stride
+        The usable strides.
+    cutoff : float
+        Low-pass cut-off, Hz.
+    excluded : list of Exclusion
+        Every excluded part and dropped stride, sorted by start time.
+    flights : list of Flight
+        Every ballistic span found.
+    outliers : numpy.ndarray
+        Indices of the samples removed as outliers.
+    noise : float
+        Estimated measurement noise, m.
+    g_eff : float
+        Measured curvature of the flights used for segmentation, m/s^2 (``g`` when no
+        flight could be measured).
+    rho0, g, min_hop : float
+        The arguments.
+    """
 
     log: HopLog
     z_filtered: np.ndarray
     zd_filtered: np.ndarray
     strides: list
     cutoff: float
+    excluded: list = field(default_factory=list)
+    flights: list = field(default_factory=list)
+    outliers: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    noise: float = math.nan
+    g_eff: float = math.nan
+    rho0: float = math.nan
+    g: float = 9.81
+    min_hop: float = 0.005
+
+    @property
+    def n_sequences(self) -> int:
+        """Number of hopping bouts that gave strides."""
+        return len({s.sequence for s in self.strides})
 
 
+# ------------------------------------------------------------------------ basics
 def lowpass(t: np.ndarray, z: np.ndarray, cutoff: float = 30.0, order: int = 4) -> np.ndarray:
     """Zero-phase Butterworth low-pass of ``z`` (any unit) sampled at times ``t`` (s).
 
@@ -74,7 +215,18 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """Half-open index ranges ``[i0, i1)`` where ``mask`` is True."""
     m = np.concatenate([[False], mask, [False]]).astype(np.int8)
     dm = np.diff(m)
-    return list(zip(np.flatnonzero(dm == 1), np.flatnonzero(dm == -1)))
+    return list(zip(np.flatnonzero(dm == 1).tolist(), np.flatnonzero(dm == -1).tolist()))
+
+
+def _merge_runs(runs: list[tuple[int, int]], gap: int) -> list[tuple[int, int]]:
+    """Merge index runs separated by at most ``gap`` samples."""
+    out: list[list[int]] = []
+    for a, b in runs:
+        if out and a - out[-1][1] <= gap:
+            out[-1][1] = b
+        else:
+            out.append([a, b])
+    return [(a, b) for a, b in out]
 
 
 def _crossing(t, zf, i, level):
@@ -86,25 +238,250 @@ def _crossing(t, zf, i, level):
     return float(t[i - 1] + frac * (t[i] - t[i - 1]))
 
 
-def _apex(t, z, zf, zdf, i0, i1):
-    """Refined apex ``(t_apex, h, i_apex)`` of the flight run ``[i0, i1)`` or None."""
-    j = np.flatnonzero((zdf[i0:i1 - 1] > 0) & (zdf[i0 + 1:i1] <= 0))
-    if j.size == 0:
-        return None
-    ja = i0 + int(j[np.argmax(zf[i0 + j])])
-    lo, hi = i0 + 1, i1 - 1  # drop the transition samples at both ends
-    if hi - lo < 5 or not (lo < ja < hi - 1):
-        return None
-    tc = t[ja]
-    c2, c1, c0 = np.polyfit(t[lo:hi] - tc, z[lo:hi], 2)
-    if c2 >= 0:
-        return None
-    ta = -c1 / (2 * c2)
-    if not (t[lo] - tc <= ta <= t[hi - 1] - tc):
-        return None
-    return float(tc + ta), float(c0 - c1**2 / (4 * c2)), ja
+def noise_level(z: np.ndarray) -> float:
+    """Measurement noise (same unit as ``z``) from the MAD of second differences.
+
+    Floored by the quantisation step (smallest height change / sqrt(12)).
+    """
+    d2 = z[2:] - 2 * z[1:-1] + z[:-2]
+    s = 1.4826 * float(np.median(np.abs(d2 - np.median(d2)))) / math.sqrt(6.0)
+    dz = np.abs(np.diff(z))
+    scale = float(np.median(np.abs(z))) or 1.0
+    step = dz[dz > 1e-9 * scale]
+    q = float(step.min()) if step.size else 0.0
+    return max(s, q / math.sqrt(12.0), 1e-12 * scale)
 
 
+def find_outliers(t: np.ndarray, z: np.ndarray, sigma: float,
+                  max_acceleration: float = MAX_ACCELERATION) -> np.ndarray:
+    """Boolean mask of samples inconsistent with their neighbours beyond any physical motion.
+
+    A sample is an outlier when it departs from the running median of
+    :data:`_MEDIAN_WIDTH` samples by more than ``10 sigma + a dt3**2 / 2``, with
+    ``dt3`` the time to its third neighbour (so gaps widen the allowance).
+    """
+    n = z.size
+    if n < _MEDIAN_WIDTH:
+        return np.zeros(n, bool)
+    med = median_filter(z, size=_MEDIAN_WIDTH, mode="nearest")
+    r = np.abs(z - med)
+    k = 3
+    tp = np.concatenate([np.full(k, t[0]), t, np.full(k, t[-1])])
+    span = np.maximum(tp[2 * k:] - t, t - tp[:n])
+    thr = 10.0 * sigma + 0.5 * max_acceleration * span**2
+    return r > thr
+
+
+# ------------------------------------------------------------------------ units
+def flight_curvature(t: np.ndarray, z: np.ndarray, sigma: float) -> tuple[float, int]:
+    """Median curvature magnitude of the log's flights, in the log's units (z/t^2).
+
+    Unit-free: concave peaks (prominence > 20 sigma) whose top 60 % fits a parabola to
+    the noise level.  Returns ``(curvature, number of peaks used)`` (NaN, 0 if none).
+    """
+    n = z.size
+    if n < 20:
+        return math.nan, 0
+    zs = median_filter(z, size=5, mode="nearest")
+    prom = max(20.0 * sigma, 0.02 * float(np.ptp(zs)))
+    peaks, props = find_peaks(zs, prominence=prom)
+    if peaks.size:  # the large hops: small peaks may be stance oscillations (resting)
+        keep = props["prominences"] >= 0.25 * props["prominences"].max()
+        peaks = peaks[keep]
+        props = {k: v[keep] for k, v in props.items()}
+    curv, weight = [], []
+    for p, P, lb, rb in zip(peaks, props["prominences"], props["left_bases"], props["right_bases"]):
+        level = zs[p] - 0.6 * P
+        lo = p
+        while lo > lb and zs[lo - 1] > level:
+            lo -= 1
+        hi = p
+        while hi < rb and zs[hi + 1] > level:
+            hi += 1
+        sel = slice(lo, hi + 1)
+        if hi - lo + 1 < 9:
+            continue
+        tt = t[sel] - t[p]
+        c = np.polyfit(tt, z[sel], 2)
+        res = z[sel] - np.polyval(c, tt)
+        if c[0] >= 0 or np.sqrt(np.mean(res**2)) > 3.0 * sigma:
+            continue
+        curv.append(-2.0 * c[0])
+        weight.append(P)
+    if not curv:
+        return math.nan, 0
+    order = np.argsort(curv)
+    cw = np.cumsum(np.asarray(weight)[order])
+    return float(np.asarray(curv)[order][np.searchsorted(cw, 0.5 * cw[-1])]), len(curv)
+
+
+_T_NAMES = {1.0: "s", 1e-3: "ms", 1e-6: "us"}
+_Z_NAMES = {1.0: "m", 1e-3: "mm"}
+
+
+def _unit_diagnosis(a: float, g: float, t_unit: str, z_unit: str) -> str:
+    """Which factor of 1e+-3 / 1e+-6 on time or height explains curvature ``a`` vs ``g``."""
+    ratio = g / a  # needed fz / ft**2
+    ts = TIME_UNITS.get(t_unit, 1.0)
+    zs = {"m": 1.0, "mm": 1e-3}.get(z_unit)
+    found = []
+    for ft in (1.0, 1e-3, 1e-6, 1e3, 1e6):
+        for fz in (1.0, 1e-3, 1e3):
+            if ft == 1.0 and fz == 1.0:
+                continue
+            if abs(fz / ft**2 / ratio - 1) <= CURVATURE_TOLERANCE:
+                found.append((ft != 1.0) + (fz != 1.0), ft, fz)
+    if not found:
+        return ("no factor of 1000 on the time or height column explains it; check both "
+                "columns' units and scale (counts_per_m) and that the log holds free flights")
+    found.sort()
+    best = found[0][0]
+    parts = []
+    for _, ft, fz in (f for f in found if f[0] == best):
+        bits = []
+        if ft != 1.0:
+            real = _T_NAMES.get(round(ts * ft, 12))
+            bits.append(f"is the time column in {real} (read as {t_unit})?" if real else
+                        f"is the time column scaled by {ft:g}?")
+        if fz != 1.0:
+            real = _Z_NAMES.get(round(zs * fz, 12)) if zs else None
+            bits.append(f"is the height column in {real} (read as {z_unit})?" if real else
+                        f"is the height column scaled by {fz:g} (counts_per_m)?")
+        parts.append(" and ".join(bits))
+    return " Or: ".join(parts)
+
+
+def check_units(log: HopLog, g: float = 9.81, sigma: float | None = None) -> tuple[float, int]:
+    """Raise :class:`UnitError` if the flights' curvature disagrees with ``g`` by > 10 %.
+
+    Returns ``(curvature m/s^2, number of flights measured)``; ``(nan, 0)`` when no
+    flight can be measured (nothing is checked then).
+    """
+    sigma = noise_level(log.z) if sigma is None else sigma
+    a, n = flight_curvature(log.t, log.z, sigma)
+    if n == 0 or abs(a / g - 1) <= CURVATURE_TOLERANCE:
+        return a, n
+    t_unit = log.meta.get("time_unit", "s")
+    z_unit = log.meta.get("height_unit", "m")
+    why = _unit_diagnosis(a, g, t_unit, z_unit)
+    raise UnitError(
+        log.path, None,
+        f"flights curve at {a:.3g} m/s², not g = {g:g} m/s² ({n} flight(s) measured, "
+        f"{100 * (a / g - 1):+.0f} %): {why} Set the unit (time_unit=/height_unit=, CLI "
+        f"--time-unit/--height-unit) or label the column, e.g. 'time [ms]'.",
+        log.row_label,
+    )
+
+
+# ------------------------------------------------------------------------ flights
+def _fixed_fit(tt, zz, g):
+    """Fit ``z = A + B s - g s^2/2`` (s = t - mean): returns A, B, tc, residuals."""
+    tc = float(tt.mean())
+    s = tt - tc
+    y = zz + 0.5 * g * s**2
+    B, A = np.polyfit(s, y, 1) if s.size > 1 else (0.0, float(y[0]))
+    return A, B, tc, y - (A + B * s)
+
+
+def _free_curvature(tt, zz):
+    """Free parabola curvature magnitude (m/s^2) and its standard error."""
+    s = tt - tt.mean()
+    if s.size < 5:
+        return math.nan, math.inf
+    X = np.column_stack([s**2, s, np.ones_like(s)])
+    coef, res, *_ = np.linalg.lstsq(X, zz, rcond=None)
+    r = zz - X @ coef
+    dof = max(s.size - 3, 1)
+    s2 = float(r @ r) / dof
+    try:
+        cov = s2 * np.linalg.inv(X.T @ X)
+    except np.linalg.LinAlgError:
+        return math.nan, math.inf
+    return float(-2 * coef[0]), float(2 * math.sqrt(max(cov[0, 0], 0.0)))
+
+
+def _grow(t, z, idx, g, sigma, backward):
+    """Ballistic part of ``idx`` grown from its end (``backward``) or start; index array or None."""
+    m = idx.size
+    if m < 6:
+        return None
+    k = min(_SEED, m)
+    lo, hi = (m - k, m) if backward else (0, k)
+    for _ in range(60):
+        sel = idx[lo:hi]
+        A, B, tc, res = _fixed_fit(t[sel], z[sel], g)
+        if lo == 0 and hi == m:
+            break
+        other = idx[:lo][::-1] if backward else idx[hi:]
+        s = t[other] - tc
+        bad = np.abs(z[other] - (A + B * s - 0.5 * g * s**2)) > _GROW_BAD * sigma
+        cnt = bad[:-2].astype(int) + bad[1:-1] + bad[2:] if bad.size >= 3 else bad.astype(int) * 2
+        stop = np.flatnonzero(cnt >= 2)
+        ok = int(stop[0]) if stop.size else other.size
+        ok = min(ok, hi - lo + 8)  # grow at most by doubling per refit
+        if ok == 0:
+            break
+        if backward:
+            lo -= ok
+        else:
+            hi += ok
+    sel = idx[lo:hi]
+    A, B, tc, res = _fixed_fit(t[sel], z[sel], g)
+    if np.sqrt(np.mean(res**2)) > _RESID_RMS * sigma or np.max(np.abs(res)) > _RESID_MAX * sigma:
+        return None
+    return sel
+
+
+def _flight_from(t, z, sel, g, sigma, touchdown, liftoff) -> Flight | None:
+    tt, zz = t[sel], z[sel]
+    A, B, tc, res = _fixed_fit(tt, zz, g)
+    rms = float(np.sqrt(np.mean(res**2)))
+    if rms > _RESID_RMS * sigma or float(np.max(np.abs(res))) > _RESID_MAX * sigma:
+        return None
+    a, se = _free_curvature(tt, zz)
+    if math.isfinite(a) and abs(a - g) > 5 * se + 0.03 * g:
+        return None
+    ta = tc + B / g
+    h = A + B**2 / (2 * g)
+    tol = 0.025
+    has_apex = bool(tt[0] - tol <= ta <= tt[-1] + tol)
+    return Flight(i0=int(sel[0]), i1=int(sel[-1]) + 1, t_start=float(tt[0]), t_end=float(tt[-1]),
+                  t_apex=float(ta), h=float(h), curvature=a, curvature_se=se, rms=rms,
+                  touchdown=touchdown, liftoff=liftoff, has_apex=has_apex)
+
+
+def _flights_in_run(t, z, good, i0, i1, n, g, sigma) -> list[Flight]:
+    """Ballistic spans of the above-rho0 run ``[i0, i1)``."""
+    idx = np.arange(i0, i1)
+    idx = idx[good[i0:i1]]
+    starts_at_stance = i0 > 0
+    ends_at_stance = i1 < n
+    # drop the transition samples at rho0 (filter smear), not at the ends of the log
+    inner = idx[int(starts_at_stance):idx.size - int(ends_at_stance)] if idx.size > 4 else idx
+    if inner.size < 6:
+        return []
+    f = _flight_from(t, z, inner, g, sigma, ends_at_stance, starts_at_stance)
+    if f is not None:
+        return [f]
+    out = []
+    pre = _grow(t, z, inner, g, sigma, backward=False) if starts_at_stance else None
+    suf = _grow(t, z, inner, g, sigma, backward=True) if ends_at_stance else None
+    if pre is not None and suf is not None and pre[-1] >= suf[0]:
+        pre, suf = None, np.union1d(pre, suf)
+        f = _flight_from(t, z, suf, g, sigma, True, True)
+        return [f] if f is not None else []
+    if pre is not None:
+        f = _flight_from(t, z, pre, g, sigma, pre[-1] == inner[-1] and ends_at_stance, True)
+        if f is not None:
+            out.append(f)
+    if suf is not None:
+        f = _flight_from(t, z, suf, g, sigma, True, suf[0] == inner[0] and starts_at_stance)
+        if f is not None:
+            out.append(f)
+    return out
+
+
+# ------------------------------------------------------------------------ bottoms
 def _bottom(t, z, zf, i0, i1, rho0):
     """Refined bottom ``(t_bottom, z_bottom)`` of the stance run ``[i0, i1)``."""
     jm = i0 + int(np.argmin(zf[i0:i1]))
@@ -119,7 +496,6 @@ def _bottom(t, z, zf, i0, i1, rho0):
     dense = np.linspace(tt[0], tt[-1], 2001)
     vals = np.polyval(p, dense)
     q = int(np.argmin(vals))
-    # polish the dense-grid minimum with Newton on p'
     dp, ddp = np.polyder(p), np.polyder(p, 2)
     s = dense[q]
     for _ in range(3):
@@ -133,24 +509,99 @@ def _bottom(t, z, zf, i0, i1, rho0):
     return float(tc + s), float(np.polyval(p, s))
 
 
+# ------------------------------------------------------------------------ exclusions
+def _fmt_t(x: float) -> str:
+    return f"{x:.3f} s"
+
+
+def _classify(t, z, zf, zdf, a, b, rho0, sigma, final_touchdown: bool) -> list[Exclusion]:
+    """Split the excluded sample range ``[a, b)`` into held / lift / motion / rest parts."""
+    if b <= a:
+        return []
+    below = zf[a:b] < rho0
+    still = np.abs(zdf[a:b]) < _STILL_SPEED
+    # labels: 0 rest (below rho0), 1 held (still above), 2 moving above
+    lab = np.where(below, 0, np.where(still, 1, 2))
+    # merge parts shorter than _MIN_PART into the previous part
+    parts = []
+    start = 0
+    for j in range(1, b - a + 1):
+        if j == b - a or lab[j] != lab[start]:
+            parts.append([start, j, int(lab[start])])
+            start = j
+    merged = []
+    for p in parts:
+        dur = t[a + p[1] - 1] - t[a + p[0]]
+        if merged and (dur < _MIN_PART or merged[-1][2] == p[2]):
+            merged[-1][1] = p[1]
+        else:
+            merged.append(p)
+    if len(merged) > 1 and t[a + merged[0][1] - 1] - t[a + merged[0][0]] < _MIN_PART:
+        merged[1][0] = merged[0][0]
+        merged.pop(0)
+    out = []
+    for k, (p0, p1, lb) in enumerate(merged):
+        i, j = a + p0, a + p1
+        t0, t1 = float(t[i]), float(t[j - 1])
+        if lb == 0:
+            why = ("resting on the leg (no liftoff)" if final_touchdown and k == 0 else
+                   "resting on the leg")
+            out.append(Exclusion(t0, t1, why, "rest"))
+        elif lb == 1:
+            out.append(Exclusion(t0, t1, "held still (no ballistic motion)", "held"))
+        else:
+            a_fit, _ = _free_curvature(t[i:j], z[i:j]) if j - i >= 5 else (math.nan, 0)
+            rise = float(zf[j - 1] - zf[i])
+            what = "hand lift" if rise > 0.01 else "lowered by hand" if rise < -0.01 else \
+                "moved by hand"
+            curv = f"curvature {-a_fit:+.2g} m/s² ≠ -g" if math.isfinite(a_fit) else "not ballistic"
+            out.append(Exclusion(t0, t1, f"{what} ({curv}, {1e3 * rise:+.0f} mm)",
+                                 "lift" if what == "hand lift" else "motion"))
+    return out
+
+
+def _glitches(t, z, med_ref, mask) -> list[Exclusion]:
+    out = []
+    dt = float(np.median(np.diff(t)))
+    for i0, i1 in _runs(mask):
+        jump = float(np.max(np.abs(z[i0:i1] - med_ref[i0:i1])))
+        n = i1 - i0
+        out.append(Exclusion(float(t[i0]), float(t[i1 - 1]),
+                             f"glitch: {jump:.3g} m jump for {1e3 * n * dt:.0f} ms ({n} sample"
+                             f"{'s' if n > 1 else ''}) at t={t[i0]:.3f} s", "glitch"))
+    return out
+
+
+# ------------------------------------------------------------------------ segment
 def segment(
     log: HopLog,
     rho0: float,
     cutoff: float = 30.0,
     min_hop: float = 0.005,
+    *,
+    g: float = 9.81,
+    check: bool = True,
+    max_acceleration: float = MAX_ACCELERATION,
 ) -> Segmentation:
-    """Find the strides of a hop log.
+    """Find the strides of a hop log and report everything excluded.
 
     Parameters
     ----------
     log : HopLog
-        From :func:`read_hop_log`.
+        From :func:`~.log_io.read_hop_log` or :meth:`~.log_io.HopLog.from_arrays`.
     rho0 : float
         Leg rest length = touchdown and liftoff height, m.
     cutoff : float
         Low-pass cut-off, Hz.
     min_hop : float
         Smallest usable apex above ``rho0``, m.
+    g : float
+        Gravity, m/s^2.
+    check : bool
+        Check the units by the flights' curvature (raise :class:`UnitError`).
+    max_acceleration : float
+        A sample implying a larger acceleration against its neighbours is an outlier,
+        m/s^2.
 
     Returns
     -------
@@ -158,59 +609,183 @@ def segment(
 
     Raises
     ------
+    UnitError
+        The flights curve at more than 10 % from ``g`` (the message names the likely
+        unit error).
     HopLogError
-        Every apex below ``rho0``; a sample rate too low to resolve a stance
-        (fewer than :data:`MIN_STANCE_SAMPLES` samples); no complete stride.
+        Fewer than 20 samples; every apex below ``rho0``; a sample rate too low to
+        resolve a stance (fewer than :data:`MIN_STANCE_SAMPLES` samples); no complete
+        stride (the message lists what was excluded).
     """
-    t, z = log.t, log.z
-    if len(t) < 20:
-        raise HopLogError(log.path, None, f"only {len(t)} samples: no complete stride")
+    t, z_raw = log.t, log.z
+    n = len(t)
+    if n < 20:
+        raise log.error(None, f"only {n} samples: no complete stride")
+    sigma = noise_level(z_raw)
+    out_mask = find_outliers(t, z_raw, sigma, max_acceleration)
+    good = ~out_mask
+    med_ref = median_filter(z_raw, size=_MEDIAN_WIDTH, mode="nearest")
+    z = z_raw.copy()
+    if out_mask.any():
+        z[out_mask] = np.interp(t[out_mask], t[good], z_raw[good])
+    g_eff = g
+    if check:
+        a, n_fl = check_units(HopLog(log.path, t, z, log.rows, log.meta, log.row_label), g, sigma)
+        if n_fl:
+            g_eff = a
     zf = lowpass(t, z, cutoff)
     zdf = np.gradient(zf, t)
     fs = log.sample_rate
+    sig_t = max(sigma, 1e-6)
 
-    flights = [r for r in _runs(zf > rho0) if r[1] - r[0] >= 3]
-    if not flights:
+    above = _runs(zf > rho0)
+    if not above:
         j = int(np.argmax(zf))
-        raise HopLogError(
-            log.path, int(log.rows[j]),
-            f"apex below rho0: the highest point of the log is z={zf[j]:.4g} m, below "
-            f"rho0={rho0:g} m, so the robot never leaves the ground (wrong rho0 or a "
-            f"height offset in the log?)",
-        )
-    apexes = []
-    for i0, i1 in flights:
-        a = _apex(t, z, zf, zdf, i0, i1)
-        if a is not None and a[1] - rho0 < min_hop:
-            a = None
-        apexes.append(a)
+        raise log.error(
+            j, f"apex below rho0: the highest point of the log is z={zf[j]:.4g} m, below "
+               f"rho0={rho0:g} m, so the robot never leaves the ground (wrong rho0 or a "
+               f"height offset in the log?)")
+    flights: list[Flight] = []
+    for i0, i1 in above:
+        flights.extend(_flights_in_run(t, z_raw, good, i0, i1, n, g_eff, sig_t))
+    flights.sort(key=lambda f: f.t_start)
 
-    strides = []
-    for n in range(len(flights) - 1):
-        s0, s1 = flights[n][1], flights[n + 1][0]
-        if apexes[n] is None or apexes[n + 1] is None:
+    # stances: a below-rho0 run between a flight ending at it and one starting at it
+    below = _runs(zf <= rho0)
+    by_end = {}
+    by_start = {}
+    for f in flights:
+        if f.touchdown:
+            by_end[f.i1] = f
+        if f.liftoff:
+            by_start[f.i0] = f
+    run_end_flight = {}
+    run_start_flight = {}
+    for i0, i1 in above:
+        cands = [f for f in flights if i0 <= f.i0 < i1]
+        if cands:
+            last, first = cands[-1], cands[0]
+            if last.touchdown:
+                run_end_flight[i1] = last
+            if first.liftoff:
+                run_start_flight[i0] = first
+    stances = []  # (j0, j1, f_before, f_after)
+    for j0, j1 in below:
+        fb, fa = run_end_flight.get(j0), run_start_flight.get(j1)
+        if fb is not None and fa is not None:
+            stances.append((j0, j1, fb, fa))
+
+    def usable(f):
+        return f.has_apex and f.h - rho0 >= min_hop
+
+    excluded: list[Exclusion] = []
+    strides: list[Stride] = []
+    stance_used = np.zeros(n, bool)
+    dt_med = float(np.median(np.diff(t)))
+    out_idx = np.flatnonzero(out_mask)
+    for j0, j1, fb, fa in stances:
+        if not (usable(fb) and usable(fa)):
             continue
-        if s1 - s0 < MIN_STANCE_SAMPLES:
-            raise HopLogError(
-                log.path, int(log.rows[s0]),
-                f"sample rate {fs:.4g} Hz too low to resolve stance: the stance starting "
-                f"here spans only {s1 - s0} samples (need >= {MIN_STANCE_SAMPLES}); log at "
-                f"a higher rate",
-            )
-        tb, zb = _bottom(t, z, zf, s0, s1, rho0)
-        ta, h, ia = apexes[n]
-        tn, hn, inx = apexes[n + 1]
+        if j1 - j0 < MIN_STANCE_SAMPLES:
+            raise log.error(
+                j0, f"sample rate {fs:.4g} Hz too low to resolve stance: the stance starting "
+                    f"here spans only {j1 - j0} samples (need >= {MIN_STANCE_SAMPLES}); log at "
+                    f"a higher rate")
+        ta, tn = fb.t_apex, fa.t_apex
+        bad_out = out_idx[(t[out_idx] >= ta) & (t[out_idx] <= tn)]
+        gaps = np.flatnonzero(np.diff(t[max(j0 - 1, 0):j1 + 1]) > 3 * dt_med)
+        if bad_out.size:
+            excluded.append(Exclusion(ta, tn, f"stride dropped: contains outlier at "
+                                      f"t={t[bad_out[0]]:.3f} s", "stride"))
+            continue
+        if gaps.size:
+            k = max(j0 - 1, 0) + int(gaps[0])
+            excluded.append(Exclusion(ta, tn, f"stride dropped: {1e3 * (t[k + 1] - t[k]):.0f} ms "
+                                      f"sample gap in stance at t={t[k]:.3f} s", "stride"))
+            continue
+        tb, zb = _bottom(t, z, zf, j0, j1, rho0)
         strides.append(Stride(
-            t_apex=ta, h=h, t_bottom=tb, z_bottom=zb, t_next=tn, h_next=hn,
-            t_touchdown=_crossing(t, zf, s0, rho0), t_liftoff=_crossing(t, zf, s1, rho0),
-            i_apex=ia, i_next=inx,
+            t_apex=ta, h=fb.h, t_bottom=tb, z_bottom=zb, t_next=tn, h_next=fa.h,
+            t_touchdown=_crossing(t, zf, j0, rho0), t_liftoff=_crossing(t, zf, j1, rho0),
+            i_apex=int(np.searchsorted(t, ta)), i_next=int(np.searchsorted(t, tn, side="right")) - 1,
         ))
+        stance_used[j0:j1] = True
+
+    # -- label samples: in use (flight with a usable apex, or a used stance), dropped, other
+    in_use = stance_used.copy()
+    for f in flights:
+        if usable(f):
+            in_use[f.i0:f.i1] = True
+    for ex in excluded:  # dropped strides are reported as such, not classified again
+        in_use[(t >= ex.t_start) & (t <= ex.t_end)] = True
+    # small hops: flights below min_hop and the stances between them
+    small = np.zeros(n, bool)
+    for f in flights:
+        if not usable(f) and f.has_apex:
+            small[f.i0:f.i1] = True
+    for j0, j1, fb, fa in stances:
+        if not stance_used[j0:j1].any() and (not usable(fb) or not usable(fa)):
+            small[j0:j1] = True
+    # a stance after the last usable flight leading into small hops is part of them
+    small &= ~in_use
+    other = ~in_use & ~small
+    # the ends of a ballistic flight up to the rho0 crossing belong to that flight
+    for f in flights:
+        lo = f.i0
+        while lo > 0 and other[lo - 1] and zf[lo - 1] > rho0 and f.liftoff:
+            lo -= 1
+            other[lo] = False
+        hi = f.i1
+        while hi < n and other[hi] and zf[hi] > rho0 and f.touchdown:
+            other[hi] = False
+            hi += 1
+    for i0, i1 in _merge_runs(_runs(small), 3):
+        excluded.append(Exclusion(float(t[i0]), float(t[i1 - 1]),
+                                  f"hops lower than min_hop = {1e3 * min_hop:g} mm above rho0 "
+                                  f"(settling)", "small_hops"))
+    touchdown_ends = {f.i1 for f in flights if f.touchdown}
+    flight_starts = {f.i0: f for f in flights}
+    for i0, i1 in _runs(other):
+        if i1 - i0 < 3 or t[i1 - 1] - t[i0] < 0.01:  # flight edge samples, not a part
+            continue
+        # a ballistic flight that begins where the held part ends: the release is its apex
+        parts = _classify(t, z, zf, zdf, i0, i1, rho0, sigma,
+                          final_touchdown=any(abs(i0 - e) <= 3 for e in touchdown_ends))
+        nxt = flight_starts.get(i1)
+        if (parts and parts[-1].kind == "held" and nxt is not None and nxt.has_apex
+                and parts[-1].t_end < nxt.t_apex <= nxt.t_end):
+            last = parts[-1]
+            parts[-1] = Exclusion(last.t_start, nxt.t_apex, last.reason, last.kind)
+        excluded.extend(parts)
+    for f in flights:
+        if not f.has_apex:
+            excluded.append(Exclusion(f.t_start, f.t_end, "ballistic but no apex in the span "
+                                      "(thrown or pushed down; not usable as a stride end)",
+                                      "no_apex"))
+    excluded.extend(_glitches(t, z_raw, med_ref, out_mask))
+    excluded.sort(key=lambda e: (e.t_start, e.t_end))
+
+    # sequences: strides chained apex to apex belong to one bout; an excluded
+    # non-hopping part (held, lift, motion, rest) between two strides starts a new one
+    breaks = sorted(e.t_start for e in excluded if e.kind in ("held", "lift", "motion", "rest",
+                                                              "no_apex"))
+    seq, prev = 0, None
+    for s in strides:
+        if prev is not None and any(prev.t_next <= b <= s.t_apex for b in breaks):
+            seq += 1
+        s.sequence = seq
+        prev = s
+
+    seg = Segmentation(log=log, z_filtered=zf, zd_filtered=zdf, strides=strides, cutoff=cutoff,
+                       excluded=excluded, flights=flights, outliers=np.flatnonzero(out_mask),
+                       noise=sigma, g_eff=g_eff, rho0=rho0, g=g, min_hop=min_hop)
     if not strides:
-        n_ok = sum(a is not None for a in apexes)
-        raise HopLogError(
-            log.path, None,
-            f"no complete stride (apex, stance, apex) in rows {log.rows[0]}-{log.rows[-1]}: "
-            f"{len(flights)} flight phase(s) above rho0={rho0:g} m, {n_ok} with an apex at "
-            f"least {min_hop * 1e3:g} mm above rho0",
-        )
-    return Segmentation(log=log, z_filtered=zf, zd_filtered=zdf, strides=strides, cutoff=cutoff)
+        n_ok = sum(usable(f) for f in flights)
+        summary = "; ".join(f"{e.reason} [{e.t_start:.2f}-{e.t_end:.2f} s]" for e in excluded[:6])
+        raise log.error(
+            None,
+            f"no complete stride (apex, stance, apex) in {log.row_label}s {log.rows[0]}-{log.rows[-1]}: "
+            f"{len(flights)} ballistic flight(s) above rho0={rho0:g} m, {n_ok} with an apex at "
+            f"least {min_hop * 1e3:g} mm above rho0, {len(stances)} stance(s) between flights"
+            + (f"; excluded: {summary}" if summary else ""))
+    return seg

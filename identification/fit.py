@@ -203,37 +203,44 @@ def _coerce_logs(logs, read_options: dict) -> list[HopLog]:
 
 
 def _segment(log: HopLog, rho0: float, cutoff: float, min_hop: float, g: float) -> Segmentation:
-    try:
-        return segment(log, rho0, cutoff=cutoff, min_hop=min_hop, g=g)
-    except TypeError:  # segmentation without a g argument
-        return segment(log, rho0, cutoff=cutoff, min_hop=min_hop)
+    return segment(log, rho0, cutoff=cutoff, min_hop=min_hop, g=g)
 
 
 # -- noise level from the flight parabolas -----------------------------------------------
-def _apex_stderr(t: np.ndarray, z: np.ndarray, i_apex: int, rho0: float) -> tuple[float, float]:
-    """Standard error of the apex height (m) of the flight around sample ``i_apex`` from a
-    least-squares parabola through its raw samples, and the samples' residual std (m)."""
-    n = z.size
-    lo = hi = int(i_apex)
+def _apex_stderr(t: np.ndarray, z: np.ndarray, sel: np.ndarray, g: float) -> tuple[float, float]:
+    """Standard error (m) of a flight's apex height and the residual std (m) of its raw
+    samples ``sel``, for the segmentation's estimator: the vertex ``h = A + B^2/(2 g)`` of
+    the least-squares parabola ``z = A + B s - g s^2/2`` of fixed curvature ``g``."""
+    if sel.size < 5:
+        return math.nan, math.nan
+    s = t[sel] - t[sel].mean()
+    y = z[sel] + 0.5 * g * s**2
+    X = np.column_stack([np.ones_like(s), s])
+    coef, *_ = np.linalg.lstsq(X, y, rcond=None)
+    res = y - X @ coef
+    s2 = float(res @ res) / max(s.size - 2, 1)
+    cov = s2 * np.linalg.inv(X.T @ X)
+    grad = np.array([1.0, coef[1] / g])
+    return float(math.sqrt(max(grad @ cov @ grad, 0.0))), math.sqrt(s2)
+
+
+def _flight_samples(seg, t_apex: float, rho0: float) -> np.ndarray:
+    """Indices of the raw samples of the flight whose apex is at ``t_apex`` (s)."""
+    t, z = seg.log.t, seg.log.z
+    flights = getattr(seg, "flights", None)
+    if flights:
+        f = min(flights, key=lambda f: abs(f.t_apex - t_apex))
+        if abs(f.t_apex - t_apex) < 1e-6:
+            sel = np.arange(f.i0, f.i1)
+            out = getattr(seg, "outliers", None)
+            return np.setdiff1d(sel, out) if out is not None and len(out) else sel
+    i = int(np.clip(np.searchsorted(t, t_apex), 0, t.size - 1))
+    lo = hi = i
     while lo > 0 and z[lo - 1] > rho0:
         lo -= 1
-    while hi < n - 1 and z[hi + 1] > rho0:
+    while hi < t.size - 1 and z[hi + 1] > rho0:
         hi += 1
-    lo, hi = lo + 1, hi - 1  # the samples at the ends straddle touchdown / liftoff
-    if hi - lo < 5:
-        return math.nan, math.nan
-    tc = t[i_apex]
-    tt, zz = t[lo:hi + 1] - tc, z[lo:hi + 1]
-    V = np.vander(tt, 3)
-    coef, *_ = np.linalg.lstsq(V, zz, rcond=None)
-    res = zz - V @ coef
-    s2 = float(res @ res) / max(tt.size - 3, 1)
-    c2, c1, _ = coef
-    if c2 >= 0:
-        return math.nan, math.sqrt(s2)
-    grad = np.array([c1**2 / (4 * c2**2), -c1 / (2 * c2), 1.0])
-    cov = s2 * np.linalg.inv(V.T @ V)
-    return float(math.sqrt(max(grad @ cov @ grad, 0.0))), math.sqrt(s2)
+    return np.arange(lo + 1, hi)
 
 
 @dataclass
@@ -371,9 +378,10 @@ class Problem:
         se_h, se_n, s_samp = [], [], []
         for seg in self.segmentations:
             t, z = seg.log.t, seg.log.z
+            g_fl = getattr(seg, "g_eff", None) or self.g
             for s in seg.strides:
-                a, sa = _apex_stderr(t, z, s.i_apex, self.rho0)
-                b, sb = _apex_stderr(t, z, s.i_next, self.rho0)
+                a, sa = _apex_stderr(t, z, _flight_samples(seg, s.t_apex, self.rho0), g_fl)
+                b, sb = _apex_stderr(t, z, _flight_samples(seg, s.t_next, self.rho0), g_fl)
                 se_h.append(a)
                 se_n.append(b)
                 s_samp += [sa, sb]

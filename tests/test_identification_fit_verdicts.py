@@ -231,14 +231,19 @@ def test_residuals_far_above_noise_are_not_identified():
 
 
 def test_single_outlier_stride_is_not_identified(logs):
+    """One flight 1 % higher than ballistic from its liftoff (a push the segmentation
+    cannot see: continuous at rho0, curvature within tolerance): the stride is named."""
     s = logs[0]
     z = s.z.copy()
-    ap = s.apexes[2, 0]
-    sel = np.abs(s.t - ap) < 0.05  # one apex pushed up 3 mm around its top
-    z[sel] += 3e-3
+    i = lo = hi = int(np.searchsorted(s.t, s.apexes[2, 0]))
+    while z[lo - 1] > RHO0:
+        lo -= 1
+    while z[hi + 1] > RHO0:
+        hi += 1
+    z[lo:hi + 1] = RHO0 + (z[lo:hi + 1] - RHO0) * 1.01
     res = identify([(s.t, z)] + [(x.t, x.z) for x in logs[1:]], rho0=RHO0, m_leg=M_LEG)
     assert not res.identified
-    assert any("misses its next apex" in r for r in res.reasons), res.reasons
+    assert any("misses its next apex" in r and "sd" in r for r in res.reasons), res.reasons
 
 
 def test_too_few_strides_is_not_identified():

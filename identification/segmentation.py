@@ -72,6 +72,8 @@ _SEED = 12  # samples next to touchdown/liftoff that seed the ballistic growth
 _RESID_RMS = 2.0  # flight residual RMS limit, in sigma
 _RESID_MAX = 5.5  # flight largest residual limit, in sigma
 _GROW_BAD = 4.0  # a sample departs from the flight parabola beyond this many sigma
+_MIN_FLIGHT_SAMPLES = 8  # a flight must span this many samples ...
+_MIN_FLIGHT_TIME = 0.015  # ... and this long, s
 _STILL_SPEED = 0.03  # m/s: slower than this (filtered) counts as still
 _MIN_PART = 0.05  # s: shorter excluded sub-parts are merged into their neighbours
 
@@ -330,7 +332,7 @@ def _unit_diagnosis(a: float, g: float, t_unit: str, z_unit: str) -> str:
             if ft == 1.0 and fz == 1.0:
                 continue
             if abs(fz / ft**2 / ratio - 1) <= CURVATURE_TOLERANCE:
-                found.append((ft != 1.0) + (fz != 1.0), ft, fz)
+                found.append(((ft != 1.0) + (fz != 1.0), ft, fz))
     if not found:
         return ("no factor of 1000 on the time or height column explains it; check both "
                 "columns' units and scale (counts_per_m) and that the log holds free flights")
@@ -366,8 +368,8 @@ def check_units(log: HopLog, g: float = 9.81, sigma: float | None = None) -> tup
     why = _unit_diagnosis(a, g, t_unit, z_unit)
     raise UnitError(
         log.path, None,
-        f"flights curve at {a:.3g} m/s², not g = {g:g} m/s² ({n} flight(s) measured, "
-        f"{100 * (a / g - 1):+.0f} %): {why} Set the unit (time_unit=/height_unit=, CLI "
+        f"flights curve at {a:.3g} m/s², not g = {g:g} m/s² ({a / g:.3g} g, {n} flight(s) "
+        f"measured): {why} Set the unit (time_unit=/height_unit=, CLI "
         f"--time-unit/--height-unit) or label the column, e.g. 'time [ms]'.",
         log.row_label,
     )
@@ -458,7 +460,7 @@ def _flights_in_run(t, z, good, i0, i1, n, g, sigma) -> list[Flight]:
     ends_at_stance = i1 < n
     # drop the transition samples at rho0 (filter smear), not at the ends of the log
     inner = idx[int(starts_at_stance):idx.size - int(ends_at_stance)] if idx.size > 4 else idx
-    if inner.size < 6:
+    if inner.size < _MIN_FLIGHT_SAMPLES or t[inner[-1]] - t[inner[0]] < _MIN_FLIGHT_TIME:
         return []
     f = _flight_from(t, z, inner, g, sigma, ends_at_stance, starts_at_stance)
     if f is not None:
@@ -672,11 +674,16 @@ def segment(
     stances = []  # (j0, j1, f_before, f_after)
     for j0, j1 in below:
         fb, fa = run_end_flight.get(j0), run_start_flight.get(j1)
-        if fb is not None and fa is not None:
+        if fb is None or fa is None:
+            continue
+        # one compression, one rebound: a single minimum (resting oscillates several times)
+        n_min = int(np.sum((zdf[j0:j1 - 1] < 0) & (zdf[j0 + 1:j1] >= 0)))
+        if n_min <= 1:
             stances.append((j0, j1, fb, fa))
+    in_chain = {id(f) for _, _, fb, fa in stances for f in (fb, fa)}
 
     def usable(f):
-        return f.has_apex and f.h - rho0 >= min_hop
+        return f.has_apex and f.h - rho0 >= min_hop and id(f) in in_chain
 
     excluded: list[Exclusion] = []
     strides: list[Stride] = []
@@ -721,14 +728,16 @@ def segment(
     # small hops: flights below min_hop and the stances between them
     small = np.zeros(n, bool)
     for f in flights:
-        if not usable(f) and f.has_apex:
+        if not usable(f) and f.has_apex and id(f) in in_chain:
             small[f.i0:f.i1] = True
     for j0, j1, fb, fa in stances:
         if not stance_used[j0:j1].any() and (not usable(fb) or not usable(fa)):
             small[j0:j1] = True
-    # a stance after the last usable flight leading into small hops is part of them
     small &= ~in_use
     other = ~in_use & ~small
+    for f in flights:  # reported as ballistic without an apex, below
+        if not f.has_apex:
+            other[f.i0:f.i1] = False
     # the ends of a ballistic flight up to the rho0 crossing belong to that flight
     for f in flights:
         lo = f.i0

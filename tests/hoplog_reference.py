@@ -70,6 +70,7 @@ class Truth:
     read_options: dict = field(default_factory=dict)
     noise: float = 0.0
     resolution: float = 0.0  # m per count
+    gaps: tuple = ()  # (t, duration) of dropped samples, s
 
     def spans_of(self, kind: str) -> list:
         return [s for s in self.spans if s.kind == kind]
@@ -271,7 +272,8 @@ def build(sc: Scenario, seed: int = 0):
     spans.sort(key=lambda s: s.t_start)
     return Truth(params=dict(p), spans=spans, apexes=np.array(apexes), release_apex=np.array(release),
                  bottoms=np.array(bottoms), touchdowns=np.array(tds), liftoffs=np.array(los),
-                 drops=drops, t=ts, z=z, z_true=z_true, noise=sc.noise, resolution=sc.resolution)
+                 drops=drops, t=ts, z=z, z_true=z_true, noise=sc.noise, resolution=sc.resolution,
+                 gaps=tuple(sc.gaps))
 
 
 def _ode_z(sol):
@@ -331,7 +333,8 @@ def write_csv(path, truth: Truth, time_unit="s", height_unit="m", counts_per_m=N
 
 
 # --------------------------------------------------------------------------- cases
-CASES = ("held_release", "multi_drop", "glitch", "ms_mm", "counts", "jitter_gap", "rest_end")
+CASES = ("held_release", "multi_drop", "glitch", "ms_mm", "counts", "jitter_gap", "rest_end",
+         "gap_in_stance")
 
 
 def _scenario(name: str, rng) -> tuple[Scenario, dict]:
@@ -353,6 +356,8 @@ def _scenario(name: str, rng) -> tuple[Scenario, dict]:
             time_column="timestamp", height_column="encoder", brackets=False)
     if name == "jitter_gap":
         return Scenario(drops=(h,), hold_first=0.5, rate=500.0, jitter=5e-5), {"gap": True}
+    if name == "gap_in_stance":
+        return Scenario(drops=(h,), hold_first=0.5, rate=500.0, jitter=5e-5), {"gap_stance": True}
     if name == "rest_end":
         return Scenario(drops=(h,), hold_first=0.0, rest_end=2.5), {}
     raise ValueError(f"unknown case {name!r}; one of {CASES}")
@@ -367,7 +372,8 @@ def make_case(name: str, seed: int = 0, directory=None, write: bool = True):
     sc, opts = _scenario(name, rng)
     glitch = opts.pop("glitch", False)
     gap = opts.pop("gap", False)
-    if glitch or gap:
+    gap_stance = opts.pop("gap_stance", False)
+    if glitch or gap or gap_stance:
         # place it in the hopping part: simulate once to know when the hops are
         probe = build(sc, seed)
         fl = [(a, b) for a, b in zip(probe.liftoffs[:-1], probe.touchdowns[1:]) if b > a]
@@ -379,6 +385,9 @@ def make_case(name: str, seed: int = 0, directory=None, write: bool = True):
             a, b = fl[2]
             tg = a + float(rng.uniform(0.1, 0.6)) * (b - a)
             sc.gaps = ((tg, 0.02),)
+        if gap_stance:
+            a, b = probe.touchdowns[1], probe.liftoffs[1]
+            sc.gaps = ((a + float(rng.uniform(0.3, 0.6)) * (b - a), 0.012),)
     truth = build(sc, seed)
     if not write:
         return (truth.t, truth.z), truth

@@ -569,7 +569,7 @@ def _glitches(t, z, med_ref, mask) -> list[Exclusion]:
         jump = float(np.max(np.abs(z[i0:i1] - med_ref[i0:i1])))
         n = i1 - i0
         out.append(Exclusion(float(t[i0]), float(t[i1 - 1]),
-                             f"glitch: {jump:.3g} m jump for {1e3 * n * dt:.0f} ms ({n} sample"
+                             f"glitch: {jump:.2g} m jump for {1e3 * n * dt:.0f} ms ({n} sample"
                              f"{'s' if n > 1 else ''}) at t={t[i0]:.3f} s", "glitch"))
     return out
 

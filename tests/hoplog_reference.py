@@ -96,7 +96,7 @@ def _stance_rhs(t, x, k, d, m, rho0, g):
     return [x[1], (k * (rho0 - x[0]) - d * x[1]) / m - g]
 
 
-def simulate_hops(t0, z0, v0, t_stop, k, d, m, rho0, m_leg, g):
+def simulate_hops(t0, z0, v0, t_stop, k, d, m, rho0, m_leg, g, rest_for=math.inf):
     """Hop from ``(z0, v0)`` at ``t0`` until ``t_stop``.
 
     Returns ``pieces`` (list of ``(t_a, t_b, sol)`` with ``sol(t) -> [z, zd]``), apexes
@@ -152,6 +152,7 @@ def simulate_hops(t0, z0, v0, t_stop, k, d, m, rho0, m_leg, g):
             if t_rest is None and len(sol.t_events) > 2 and sol.t_events[2].size:
                 t_rest = tds[-1]
                 t, x = float(sol.t_events[2][0]), sol.y_events[2][0].copy()
+                t_stop = min(t_stop, t_rest + rest_for)
                 continue
             if sol.status != 1:
                 break
@@ -228,8 +229,11 @@ def build(sc: Scenario, seed: int = 0):
             spans.append(Span(t, t + sc.hold, "held"))
             t += sc.hold
             z0, v0 = h, 0.0
-        t_stop = t + sc.hop_time + sc.rest + sc.lift + sc.rest_end
-        pieces, ap, bt, td, lo, t_rest = simulate_hops(t, z0, v0, t_stop, k, d, m, rho0, m_leg, g)
+        last = i == len(sc.drops) - 1
+        rest_for = (sc.rest_end if last else sc.rest + sc.lift) + 0.01
+        t_stop = t + sc.hop_time + rest_for
+        pieces, ap, bt, td, lo, t_rest = simulate_hops(t, z0, v0, t_stop, k, d, m, rho0, m_leg, g,
+                                                       rest_for)
         if t_rest is None:
             raise RuntimeError(f"drop {i} still hops after {t_stop - t:.1f} s")
         drops.append(dict(t_release=t, h_release=h, t_rest=t_rest, apex_index=len(apexes)))

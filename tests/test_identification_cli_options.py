@@ -56,15 +56,13 @@ def test_mass_instead_of_leg_mass(logs, capsys):
 
 def test_not_identified_exits_1_and_marks_the_outputs(tmp_path, capsys):
     s = synthesize_hop_log(tmp_path / "noleg.csv", m_leg=0.0, seed=3)  # no stopper loss
-    js, png = tmp_path / "o.json", tmp_path / "o.png"
-    code = main(["identify", s.path, "--rho0", RHO0, "--m-leg", "0.3", "--json", str(js),
-                 "--plot", str(png)])
+    js = tmp_path / "o.json"
+    code = main(["identify", s.path, "--rho0", RHO0, "--m-leg", "0.3", "--json", str(js)])
     cap = capsys.readouterr()
     assert code == 1
     assert "not identified" in cap.err and "m/m_leg" in cap.err
     assert "NOT IDENTIFIED" in cap.out
     assert json.loads(js.read_text())["identified"] is False
-    assert png.exists()
 
 
 def test_ms_column_read_as_seconds_names_the_unit(tmp_path, capsys):

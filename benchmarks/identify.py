@@ -19,8 +19,9 @@ with three solvers on the very same residual Functions and initial guesses:
   and exact Jacobian (separate calls), tolerances ``xtol=1e-10, ftol=1e-12, gtol=1e-10``;
 - ``ipopt``  Ipopt with the exact Hessian (the previous default).
 
-Each is run twice (cold: first call, building the CasADi Functions of each stride count;
-warm: second round).  Prints times, the ratio scipy/ours, and the largest relative
+The three are run in ``--rounds`` interleaved rounds (the first is cold: it builds the
+CasADi Functions of each stride count; the best of the later rounds is reported, the
+machine being shared).  Prints times, the ratio scipy/ours, and the largest relative
 difference of the estimates between the solvers.  Targets: 150 logs in <= 5 s, ours no
 slower than scipy.
 """
@@ -71,6 +72,7 @@ def main() -> None:
     ap.add_argument("--logs", type=int, default=150)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--source", choices=("reference", "synthetic"), default="reference")
+    ap.add_argument("--rounds", type=int, default=3, help="timing rounds (first = cold)")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
@@ -79,10 +81,10 @@ def main() -> None:
               f"(not timed)")
         identify(logs[0][0], rho0=RHO0, m_leg=M_LEG, **logs[0][1])  # imports, first builds
         times, results = {}, {}
-        for rnd in ("cold", "warm"):
+        for rnd in range(args.rounds):  # interleaved, so load changes hit all three alike
             for solver in ("lm", "scipy", "ipopt"):
                 dt, res = run(logs, solver)
-                times[solver, rnd] = dt
+                times.setdefault(solver, []).append(dt)
                 results[solver] = res
     ours = results["lm"]
     th = np.array([r.theta for r in ours])
@@ -102,15 +104,19 @@ def main() -> None:
         print(f"  {solver}: max relative difference of the estimates vs ours {diff:.1e}; "
               f"same verdict on {same}/{len(ours)} logs")
     nlp = {s: sum(r.solver["nlp_time"] for r in results[s]) for s in results}
-    print("times for all logs, s (end to end: read + segment + fit + intervals + checks)")
+    status = {s: sorted({r.solver["status"] for r in results[s]}) for s in results}
+    print(f"  solver statuses: {status}")
+    best = {s: min(v[1:]) if len(v) > 1 else v[0] for s, v in times.items()}
+    print(f"times for all {len(ours)} logs, s (end to end: read + segment + fit + intervals + "
+          f"checks); cold = first round, best = fastest later round of {args.rounds}")
     for solver, label in (("lm", "ours  (bounded LM, one r+J call)"),
                           ("scipy", "scipy (least_squares trf)       "),
                           ("ipopt", "ipopt (exact Hessian)           ")):
-        print(f"  {label}  cold {times[solver, 'cold']:6.3f}  warm {times[solver, 'warm']:6.3f}"
-              f"   of which solver (warm) {nlp[solver]:.3f}")
-    print(f"  ratio scipy / ours (warm, end to end): {times['scipy', 'warm'] / times['lm', 'warm']:.2f}"
-          f";  solver time only: {nlp['scipy'] / nlp['lm']:.2f}")
-    t_ours = times["lm", "cold"]
+        print(f"  {label}  cold {times[solver][0]:6.3f}  best {best[solver]:6.3f}"
+              f"   of which solver (last round) {nlp[solver]:.3f}")
+    print(f"  ratio scipy / ours (best, end to end): {best['scipy'] / best['lm']:.2f};  "
+          f"solver time only: {nlp['scipy'] / nlp['lm']:.2f}")
+    t_ours = times["lm"][0]
     print(f"target (<= 5 s for {len(ours)} logs, cold): {'met' if t_ours <= 5 else 'MISSED'} "
           f"({t_ours:.2f} s)")
 

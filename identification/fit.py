@@ -104,16 +104,20 @@ GRID_STRIDES = 16
 
 
 @lru_cache(maxsize=None)
-def _grid_function(liftoff: str) -> ca.Function:
-    """The stride map over the whole initial-guess grid (one fixed size, built once)."""
-    return hop_model.stride_function(liftoff).map(GRID_KAPPA.size * GRID_ZETA.size * GRID_STRIDES)
+def _grid_function(liftoff: str):
+    """The stride map over the whole initial-guess grid (one fixed size, built once;
+    compiled like :func:`_chunk_evaluator`)."""
+    f = hop_model.stride_function(liftoff).map(GRID_KAPPA.size * GRID_ZETA.size * GRID_STRIDES)
+    ins = f.mx_in()
+    f = ca.Function(f"{f.name()}_grid", ins, f.call(ins)[:3], f.name_in(), f.name_out()[:3])
+    if COMPILE:
+        try:
+            from slipcas.compiled import NativeFunction
 
-
-@lru_cache(maxsize=64)
-def _mapped(kind: str, liftoff: str, n: int) -> ca.Function:
-    """``stride_function`` or ``events_function`` mapped over n strides (cached)."""
-    f = hop_model.stride_function(liftoff) if kind == "stride" else hop_model.events_function(liftoff)
-    return f.map(n)
+            return NativeFunction(f)
+        except Exception:  # noqa: BLE001 - no compiler: the CasADi VM
+            pass
+    return f
 
 
 # -- residual Functions ------------------------------------------------------------------
@@ -123,6 +127,55 @@ def _model_args(phi, c2, fit_r: bool):
     theta = ca.vertcat(ca.exp(phi[0]), ca.exp(phi[1]), 1)
     m_leg_rel = ca.exp(-phi[2]) if fit_r else 0
     return theta, ca.vertcat(c2[0], m_leg_rel, c2[1])
+
+
+#: Strides per call of the chunked heights Functions (padded): one Function serves every
+#: number of strides, so no CasADi graph is built per log.
+CHUNK = 32
+
+
+@lru_cache(maxsize=None)
+def _heights_chunk(liftoff: str, fit_r: bool, with_jac: bool) -> ca.Function:
+    """``(phi[3], H[1, CHUNK], c2=[rho0, g]) -> (z_bottom, h_next, valid[, dz_bottom/dphi,
+    dh_next/dphi])`` for :data:`CHUNK` strides."""
+    phi = ca.MX.sym("phi", 3)
+    H = ca.MX.sym("H", 1, CHUNK)
+    c2 = ca.MX.sym("c", 2)
+    theta, c = _model_args(phi, c2, fit_r)
+    zb, hn, valid = hop_model.stride_function(liftoff).map(CHUNK)(H, theta, c)[:3]
+    outs, names = [zb.T, hn.T, valid.T], ["z_bottom", "h_next", "valid"]
+    if with_jac:
+        outs += [ca.jacobian(zb.T, phi), ca.jacobian(hn.T, phi)]
+        names += ["J_bottom", "J_next"]
+    return ca.Function(f"heights_chunk{'_jac' if with_jac else ''}", [phi, H, c2], outs,
+                       ["phi", "H", "c"], names)
+
+
+@lru_cache(maxsize=None)
+def _chunk_evaluator(liftoff: str, fit_r: bool, with_jac: bool):
+    """:func:`_heights_chunk` compiled to native code (:class:`slipcas.compiled.NativeFunction`,
+    built once per machine and cached on disk, about 3x faster per call than the CasADi
+    virtual machine), or the CasADi Function itself when no C compiler works."""
+    f = _heights_chunk(liftoff, fit_r, with_jac)
+    if COMPILE:
+        try:
+            from slipcas.compiled import NativeFunction
+
+            return NativeFunction(f)
+        except Exception:  # noqa: BLE001 - no compiler, no write access: use the VM
+            pass
+    return f
+
+
+#: Compile the heights residual chunks with the system C compiler (falls back to CasADi's
+#: virtual machine if that fails).
+COMPILE = True
+
+
+@lru_cache(maxsize=None)
+def _events_chunk(liftoff: str) -> ca.Function:
+    """:func:`.hop_model.events_function` mapped over :data:`CHUNK` strides."""
+    return hop_model.events_function(liftoff).map(CHUNK)
 
 
 @lru_cache(maxsize=None)
@@ -274,8 +327,11 @@ class Problem:
         self.c2 = np.array([self.rho0, self.g])
         self.free = (0, 1, 2) if self.fit_r else (0, 1)
         n = len(st)
+        n_chunks = max(-(-n // CHUNK), 1)
+        Hp = np.full(n_chunks * CHUNK, self.H[0] if n else self.rho0 + 0.1)
+        Hp[:n] = self.H
+        self._H_chunks = Hp.reshape(n_chunks, 1, CHUNK)
         if self.fit == "heights":
-            self._f, self._fj = _heights_functions(n, self.use_bottom, self.liftoff, self.fit_r)
             self._data = [self.H, self.ZB, self.HN, self.c2, self.weights]
         else:
             tau, zz, idx = [], [], []
@@ -290,8 +346,6 @@ class Problem:
                     i += 1
             self.TAU, self.Z = np.concatenate(tau), np.concatenate(zz)
             self.sample_stride = np.array(idx)
-            self._f, self._fj = _trajectory_functions(n, len(self.TAU), tuple(idx),
-                                                      self.liftoff, self.fit_r)
             self._data = [self.H, self.TAU, self.Z, self.c2]
 
     # -- sizes and parameters -----------------------------------------------------------
@@ -322,23 +376,53 @@ class Problem:
         return phi
 
     # -- residuals --------------------------------------------------------------------------
+    def _strides_at(self, x, with_jac: bool):
+        """Model ``z_bottom, h_next, valid`` (and their ``phi`` Jacobians) of every stride."""
+        f = _chunk_evaluator(self.liftoff, self.fit_r, with_jac)
+        phi = self._phi_in(x)
+        outs = [f(phi, Hc, self.c2) for Hc in self._H_chunks]
+        n = len(self.H)
+        cat = [np.concatenate([np.asarray(o[i]).reshape(CHUNK, -1) for o in outs])[:n]
+               for i in range(len(outs[0]))]
+        return cat
+
+    def _heights_rj(self, x, with_jac: bool):
+        zb, hn, v, *J = self._strides_at(x, with_jac)
+        w = self.weights
+        parts = [w[0] * (hn.ravel() - self.HN)]
+        if self.use_bottom:
+            parts.append(w[1] * (zb.ravel() - self.ZB))
+        r = np.concatenate(parts)
+        if not with_jac:
+            return r, None, v.ravel() > 0.5
+        Jz, Jh = J
+        Js = [w[0] * Jh] + ([w[1] * Jz] if self.use_bottom else [])
+        return r, np.vstack(Js)[:, list(self.free)], v.ravel() > 0.5
+
     def residuals(self, x: Sequence[float]) -> np.ndarray:
         """Weighted residuals (m) at the free parameters ``x``."""
+        if self.fit == "heights":
+            return self._heights_rj(x, False)[0]
         return np.asarray(self._f(self._phi_in(x), *self._data)[0]).ravel()
 
     def jacobian(self, x: Sequence[float]) -> np.ndarray:
         """Exact Jacobian of :meth:`residuals` with respect to ``x``."""
+        if self.fit == "heights":
+            return self._heights_rj(x, True)[1]
         J = np.asarray(self._fj(self._phi_in(x), *self._data)[1])
         return J[:, list(self.free)]
 
     def residuals_and_jacobian(self, x: Sequence[float]) -> tuple[np.ndarray, np.ndarray, bool]:
         """``(r, J, valid)`` in one evaluation; ``valid`` if the model completes every stride."""
+        if self.fit == "heights":
+            r, J, v = self._heights_rj(x, True)
+            return r, J, bool(v.all())
         r, J, v = self._fj(self._phi_in(x), *self._data)
         return (np.asarray(r).ravel(), np.asarray(J)[:, list(self.free)], float(v) > 0.5)
 
     def valid(self, x: Sequence[float]) -> np.ndarray:
         """Per-stride validity flags of the model at ``x``."""
-        return np.asarray(self._f(self._phi_in(x), *self._data)[1]).ravel() > 0.5
+        return self._strides_at(x, False)[2].ravel() > 0.5
 
     def model_theta(self, x: Sequence[float]) -> tuple[np.ndarray, float]:
         """``([k/m, d/m, 1], m_leg/m)``: :mod:`.hop_model` arguments per kg of body mass."""
@@ -348,10 +432,32 @@ class Problem:
 
     def stride_heights(self, x: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
         """Model ``(z_bottom, h_next)`` (m) of every stride at the free parameters ``x``."""
+        zb, hn, _ = self._strides_at(x, False)
+        return zb.ravel(), hn.ravel()
+
+    def stance_times(self, x: Sequence[float]) -> np.ndarray:
+        """Model touchdown-to-back-at-rho0 time of every stride (s)."""
         theta, ml = self.model_theta(x)
-        F = _mapped("stride", self.liftoff, len(self.H))
-        zb, hn = F(self.H.reshape(1, -1), theta, [self.rho0, ml, self.g])[:2]
-        return np.asarray(zb).ravel(), np.asarray(hn).ravel()
+        f = _events_chunk(self.liftoff)
+        ev = np.hstack([np.asarray(f(Hc, theta, [self.rho0, ml, self.g])[0])
+                        for Hc in self._H_chunks])[:, :len(self.H)]
+        return ev[1] + ev[4]
+
+    @property
+    def _f(self):
+        """Full-size residual Function (Ipopt; the trajectory fit)."""
+        return self._functions()[0]
+
+    @property
+    def _fj(self):
+        return self._functions()[1]
+
+    def _functions(self):
+        n = len(self.H)
+        if self.fit == "heights":
+            return _heights_functions(n, self.use_bottom, self.liftoff, self.fit_r)
+        return _trajectory_functions(n, len(self.TAU), tuple(self.sample_stride.tolist()),
+                                     self.liftoff, self.fit_r)
 
     def set_group_weights(self, x: Sequence[float]) -> np.ndarray:
         """Weight apex and bottom residuals by the inverse of their group standard deviation
@@ -413,7 +519,7 @@ class Problem:
         ng, ns = th.shape[1], sub.size
         zb, hn, valid = (np.asarray(v).reshape(ng, ns) for v in _grid_function(self.liftoff)(
             np.tile(self.H[sub], ng).reshape(1, -1), np.repeat(th, ns, axis=1),
-            [self.rho0, 0.0, g])[:3])
+            np.tile([[self.rho0], [0.0], [g]], (1, ng * ns)))[:3])
         q = hn - self.rho0  # rise without the collision loss
         y = self.HN[sub] - self.rho0
         if self.fit_r:
@@ -810,10 +916,7 @@ def _checks(prob: Problem, sol: dict, x, r, per, ratios, ci95, all_valid, theta)
             reasons.append(f"m/m_leg = {rho:.4g} (r = {ratios['r'][0]:.6g}) is implausible "
                            f"(outside [{MASS_RATIO_PLAUSIBLE[0]:g}, {MASS_RATIO_PLAUSIBLE[1]:g}])")
     try:
-        theta_rel, ml = prob.model_theta(x)
-        ev, _ = _mapped("events", prob.liftoff, len(prob.H))(
-            prob.H.reshape(1, -1), theta_rel, [prob.rho0, ml, prob.g])
-        t_model = np.asarray(ev)[1] + np.asarray(ev)[4]  # touchdown -> back at rho0
+        t_model = prob.stance_times(x)
         t_meas = np.array([s.t_stance for s in prob.strides])
         mis = float(np.median(np.abs(t_model - t_meas) / t_meas))
         noise["stance_time_mismatch"] = mis

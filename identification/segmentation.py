@@ -15,7 +15,8 @@ carried up by hand between drops, resting on its leg at the end, sensor glitches
    (:func:`flight_curvature`: concave peaks whose top fits a parabola to the noise
    level).  If it disagrees with ``g`` by more than 10 % the units are wrong and
    :class:`~.log_io.UnitError` names the likely error ("is the time column in ms?").
-   Otherwise the measured curvature ``g_eff`` is used as the flights' curvature below.
+   Otherwise ``g`` is the flights' curvature below, or the measured one (``g_eff``) if it
+   differs from ``g`` by more than 1 % (a counterweighted boom, say).
 3. **Flights.**  Each run of the (zero-phase Butterworth, ``cutoff`` Hz) filtered height
    above the touchdown height ``rho0`` is tested: a flight is a span whose raw samples fit
    ``z = h - g_eff/2 (t - t_apex)**2`` to the noise level (RMS and largest residual) and
@@ -175,8 +176,11 @@ class Segmentation:
     noise : float
         Estimated measurement noise, m.
     g_eff : float
-        Measured curvature of the flights used for segmentation, m/s^2 (``g`` when no
-        flight could be measured).
+        Curvature the flights are fitted with, m/s^2: ``g``, or the measured one when
+        it differs from ``g`` by more than 1 %.
+    curvature_measured : float
+        Median curvature of the log's flights as measured by the unit check, m/s^2
+        (NaN when none could be measured or ``check=False``).
     rho0, g, min_hop : float
         The arguments.
     """
@@ -194,6 +198,7 @@ class Segmentation:
     rho0: float = math.nan
     g: float = 9.81
     min_hop: float = 0.005
+    curvature_measured: float = math.nan
 
     @property
     def n_sequences(self) -> int:
@@ -435,6 +440,25 @@ def _grow(t, z, idx, g, sigma, backward):
 
 
 def _flight_from(t, z, sel, g, sigma, touchdown, liftoff) -> Flight | None:
+    """The flight on samples ``sel``, or None if they are not ballistic.
+
+    A flight that does not start at a liftoff (released from the hand) is ballistic only
+    after its apex: samples before it are trimmed, else the held samples next to the
+    release, within noise of the parabola but all above it, would bias the apex up.
+    Likewise after the apex for a flight that does not end at a touchdown (caught).
+    """
+    for _ in range(4):
+        tt, zz = t[sel], z[sel]
+        A, B, tc, res = _fixed_fit(tt, zz, g)
+        ta = tc + B / g
+        keep = np.ones(sel.size, bool)
+        if not liftoff:
+            keep &= tt >= ta
+        if not touchdown:
+            keep &= tt <= ta
+        if keep.all() or keep.sum() < _MIN_FLIGHT_SAMPLES:
+            break
+        sel = sel[keep]
     tt, zz = t[sel], z[sel]
     A, B, tc, res = _fixed_fit(tt, zz, g)
     rms = float(np.sqrt(np.mean(res**2)))
@@ -630,10 +654,10 @@ def segment(
     z = z_raw.copy()
     if out_mask.any():
         z[out_mask] = np.interp(t[out_mask], t[good], z_raw[good])
-    g_eff = g
+    g_eff, a = g, math.nan
     if check:
         a, n_fl = check_units(HopLog(log.path, t, z, log.rows, log.meta, log.row_label), g, sigma)
-        if n_fl:
+        if n_fl and abs(a / g - 1) > 0.01:  # the rig's flights really curve differently
             g_eff = a
     zf = lowpass(t, z, cutoff)
     zdf = np.gradient(zf, t)
@@ -787,7 +811,8 @@ def segment(
 
     seg = Segmentation(log=log, z_filtered=zf, zd_filtered=zdf, strides=strides, cutoff=cutoff,
                        excluded=excluded, flights=flights, outliers=np.flatnonzero(out_mask),
-                       noise=sigma, g_eff=g_eff, rho0=rho0, g=g, min_hop=min_hop)
+                       noise=sigma, g_eff=g_eff, rho0=rho0, g=g, min_hop=min_hop,
+                       curvature_measured=a)
     if not strides:
         n_ok = sum(usable(f) for f in flights)
         summary = "; ".join(f"{e.reason} [{e.t_start:.2f}-{e.t_end:.2f} s]" for e in excluded[:6])

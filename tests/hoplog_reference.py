@@ -367,13 +367,21 @@ def _scenario(name: str, rng) -> tuple[Scenario, dict]:
     raise ValueError(f"unknown case {name!r}; one of {CASES}")
 
 
-def make_case(name: str, seed: int = 0, directory=None, write: bool = True):
+def make_case(name: str, seed: int = 0, directory=None, write: bool = True,
+              drops: int | None = None):
     """One reference log: ``(csv_path, truth)`` (or ``((t, z), truth)`` with ``write=False``).
 
     ``truth.read_options`` are the keyword arguments ``read_hop_log`` needs for the file.
+    ``drops`` makes the log hold that many drops (hand lifts between; default 1, and 3
+    for ``multi_drop``): one drop gives about 5 strides.
     """
     rng = np.random.default_rng([seed, CASES.index(name) if name in CASES else 99])
     sc, opts = _scenario(name, rng)
+    if drops is not None and drops != len(sc.drops):
+        if drops < 1:
+            raise ValueError(f"drops must be >= 1, got {drops}")
+        extra = tuple(float(v) for v in rng.uniform(0.36, 0.44, max(drops - len(sc.drops), 0)))
+        sc.drops = (tuple(sc.drops) + extra)[:drops]
     glitch = opts.pop("glitch", False)
     gap = opts.pop("gap", False)
     gap_stance = opts.pop("gap_stance", False)

@@ -442,23 +442,13 @@ def _grow(t, z, idx, g, sigma, backward):
 def _flight_from(t, z, sel, g, sigma, touchdown, liftoff) -> Flight | None:
     """The flight on samples ``sel``, or None if they are not ballistic.
 
-    A flight that does not start at a liftoff (released from the hand) is ballistic only
-    after its apex: samples before it are trimmed, else the held samples next to the
-    release, within noise of the parabola but all above it, would bias the apex up.
-    Likewise after the apex for a flight that does not end at a touchdown (caught).
+    The residual and curvature tests use all of ``sel``.  The apex is then fitted on the
+    ballistic samples only: a flight that does not start at a liftoff (released from
+    the hand) is surely ballistic only after its apex, so samples before it are left out
+    of the apex fit (held samples next to the release are within noise of the parabola
+    but all above it, and would bias the apex up); likewise after the apex for a flight
+    that does not end at a touchdown (caught).
     """
-    for _ in range(4):
-        tt, zz = t[sel], z[sel]
-        A, B, tc, res = _fixed_fit(tt, zz, g)
-        ta = tc + B / g
-        keep = np.ones(sel.size, bool)
-        if not liftoff:
-            keep &= tt >= ta
-        if not touchdown:
-            keep &= tt <= ta
-        if keep.all() or keep.sum() < _MIN_FLIGHT_SAMPLES:
-            break
-        sel = sel[keep]
     tt, zz = t[sel], z[sel]
     A, B, tc, res = _fixed_fit(tt, zz, g)
     rms = float(np.sqrt(np.mean(res**2)))
@@ -467,6 +457,18 @@ def _flight_from(t, z, sel, g, sigma, touchdown, liftoff) -> Flight | None:
     a, se = _free_curvature(tt, zz)
     if math.isfinite(a) and abs(a - g) > 5 * se + 0.03 * g:
         return None
+    fit = sel
+    for _ in range(4):
+        ta = tc + B / g
+        keep = np.ones(fit.size, bool)
+        if not liftoff:
+            keep &= t[fit] >= ta
+        if not touchdown:
+            keep &= t[fit] <= ta
+        if keep.all() or keep.sum() < _MIN_FLIGHT_SAMPLES:
+            break
+        fit = fit[keep]
+        A, B, tc, _ = _fixed_fit(t[fit], z[fit], g)
     ta = tc + B / g
     h = A + B**2 / (2 * g)
     tol = 0.025

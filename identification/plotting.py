@@ -10,7 +10,7 @@ import numpy as np
 
 from . import hop_model
 
-__all__ = ["plot_stride"]
+__all__ = ["plot_stride", "plot_overview", "OVERVIEW_FORMATS"]
 
 
 def _locate(result, stride: int):
@@ -113,3 +113,212 @@ def plot_stride(result, path: str | Path, stride: int = 0) -> str:
     finally:
         plt.close(fig)
     return str(path)
+
+
+OVERVIEW_FORMATS = (".png", ".pdf", ".svg")
+_KIND_STYLE = {  # colour, short label
+    "held": ("#f5a623", "held"),
+    "lift": ("#7ed321", "hand lift"),
+    "motion": ("#b8e986", "hand motion"),
+    "rest": ("#d0021b", "resting"),
+    "small_hops": ("#9b9b9b", "small hops"),
+    "no_apex": ("#8b572a", "no apex"),
+    "stride": ("#4a4a4a", "dropped stride"),
+    "glitch": ("#000000", "glitch"),
+    "no_stride": ("#9013fe", "excluded"),
+}
+
+
+def _check_plot_path(path) -> Path:
+    p = Path(path)
+    if p.suffix.lower() not in OVERVIEW_FORMATS:
+        raise ValueError(f"path {str(path)!r}: the plot format is taken from the extension; use one of "
+                         f"{', '.join(OVERVIEW_FORMATS)}")
+    if p.parent and not p.parent.exists():
+        raise ValueError(f"path {str(path)!r}: directory {str(p.parent)!r} does not exist")
+    return p
+
+
+#: Seconds of log per row of the overview plot (long logs wrap onto several rows).
+ROW_SECONDS = 15.0
+#: At most this many rows; longer logs get longer rows.
+MAX_ROWS = 8
+
+
+def _overview_row(ax, seg, t, z, ta, model, th, rho0, window, ylim, first):
+    """Draw the part of the overview in ``window`` (s) on ``ax``."""
+    w0, w1 = window
+    ymin, ymax, pad = ylim
+    inw = (t >= w0) & (t <= w1)
+    ax.plot(t[inw], z[inw], ".", ms=1.2, color="0.55", label="measured height (raw) [m]", zorder=2)
+    lab_fl = "ballistic flight [m]"
+    for f in seg.flights:
+        if f.t_end < w0 or f.t_start > w1:
+            continue
+        zz = z[f.i0:f.i1].copy()
+        bad = seg.outliers[(seg.outliers >= f.i0) & (seg.outliers < f.i1)] - f.i0
+        zz[bad] = np.nan  # the line skips removed outliers
+        ax.plot(t[f.i0:f.i1], zz, "-", lw=1.0, color="C0", label=lab_fl, zorder=3)
+        lab_fl = None
+    lab_st = "stance (used)"
+    for s in seg.strides:
+        if s.t_liftoff < w0 or s.t_touchdown > w1:
+            continue
+        ax.axvspan(s.t_touchdown, s.t_liftoff, color="#4a90e2", alpha=0.13, lw=0, label=lab_st, zorder=1)
+        lab_st = None
+    seen = set()
+    span = w1 - w0
+    for e in seg.excluded:
+        if e.kind == "glitch" or e.t_end < w0 or e.t_start > w1:
+            continue
+        col, lab = _KIND_STYLE.get(e.kind, ("#9013fe", e.kind or "excluded"))
+        hatch = "///" if e.kind == "stride" else None
+        ax.axvspan(e.t_start, max(e.t_end, e.t_start + 1e-3), color=col,
+                   alpha=0.16 if hatch is None else 0.08, hatch=hatch, lw=0, zorder=0,
+                   label=f"excluded: {lab}" if lab not in seen else None)
+        seen.add(lab)
+        narrow = (e.t_end - e.t_start) < 0.06 * span
+        xm = 0.5 * (max(e.t_start, w0) + min(e.t_end, w1))
+        if narrow:
+            ax.text(xm, ymax + 2.9 * pad, lab, rotation=90, ha="center", va="top", fontsize=6,
+                    color=col, clip_on=True)
+        else:
+            ax.text(xm, ymax + 0.6 * pad, lab, ha="center", va="bottom", fontsize=7, color=col,
+                    clip_on=True)
+    out = seg.outliers[(t[seg.outliers] >= w0) & (t[seg.outliers] <= w1)] if seg.outliers.size else []
+    if len(out):
+        ax.plot(t[out], z[out], "x", ms=7, mew=1.5, color="k", label="outlier (removed) [m]", zorder=5)
+        for i in out:
+            ax.annotate(f"glitch {z[i] - seg.z_filtered[i]:+.3f} m", (t[i], min(z[i], ymax + 2 * pad)),
+                        xytext=(4, -10), textcoords="offset points", fontsize=7)
+    tav = [(a, b) for a, b in ta if w0 <= a <= w1]
+    if tav:
+        ax.plot([a for a, _ in tav], [b for _, b in tav], "^", ms=6, mfc="none", mec="C3", mew=1.3,
+                label="apex (measured) [m]", zorder=6)
+    bots = [(s.t_bottom, s.z_bottom) for s in seg.strides if w0 <= s.t_bottom <= w1]
+    if bots:
+        ax.plot([a for a, _ in bots], [b for _, b in bots], "v", ms=6, mfc="none", mec="C2", mew=1.3,
+                label="bottom (measured) [m]", zorder=6)
+    lab_m = None if th is None else (f"model (k={th[0]:.0f} N/m, d={th[1]:.2f} N s/m, "
+                                     f"m={th[2]:.3f} kg) from each measured apex [m]")
+    for tm, zm in model:
+        if tm[-1] < w0 or tm[0] > w1:
+            continue
+        ax.plot(tm, zm, "--", lw=1.0, color="C3", zorder=4, label=lab_m)
+        lab_m = None
+    ax.axhline(rho0, ls=":", lw=0.9, color="0.25")
+    ax.annotate(f"ρ0 = {rho0:g} m (touchdown)", (w0, rho0), xytext=(3, 2), textcoords="offset points",
+                fontsize=7, color="0.25", va="bottom")
+    ax.set_ylim(ymin - pad, ymax + 3.0 * pad)
+    ax.set_xlim(w0, w1)
+    ax.grid(alpha=0.25)
+
+
+def plot_overview(segmentation, path: str | Path, theta=None, m_leg: float | None = None,
+                  g: float = 9.81, rho0: float | None = None, liftoff: str = "stopper") -> str:
+    """Whole-log overview: height vs time with flights, stances, apexes, bottoms and exclusions.
+
+    Parameters
+    ----------
+    segmentation : Segmentation
+        From :func:`~.segmentation.segment`.
+    path : str or pathlib.Path
+        Output file, ``.png``, ``.pdf`` or ``.svg`` (checked before any work).
+    theta : sequence of 3 floats, optional
+        Fitted ``[k, d, m]`` (N/m, N s/m, kg): the model is overlaid on every stride,
+        simulated from the stride's measured apex.
+    m_leg : float, optional
+        Leg mass (kg), required with ``theta``.
+    g : float
+        Gravity, m/s^2.
+    rho0 : float, optional
+        Touchdown height, m (default: the segmentation's).
+    liftoff : {"stopper", "force"}
+        Liftoff model of the overlay.
+
+    Returns
+    -------
+    str
+        The path written.
+
+    Raises
+    ------
+    ValueError
+        Unsupported extension or missing directory; ``theta`` without ``m_leg`` or not
+        three positive numbers.
+    """
+    p = _check_plot_path(path)
+    rho0 = float(segmentation.rho0 if rho0 is None else rho0)
+    if theta is not None:
+        th = np.asarray(theta, dtype=float).ravel()
+        if th.size != 3 or not np.all(np.isfinite(th)) or np.any(th[[0, 2]] <= 0) or th[1] < 0:
+            raise ValueError(f"theta must be [k, d, m] with k, m > 0 and d >= 0, got {theta!r}")
+        if m_leg is None or not (math.isfinite(m_leg) and m_leg >= 0):
+            raise ValueError(f"m_leg (kg, >= 0) is required with theta, got {m_leg!r}")
+    import matplotlib
+
+    if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "ps", "cairo"):
+        matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    seg = segmentation
+    t, z = seg.log.t, seg.log.z
+    dur = float(t[-1] - t[0])
+    n_rows = int(min(max(math.ceil(dur / ROW_SECONDS - 0.15), 1), MAX_ROWS))
+    row_len = dur / n_rows
+    fig = plt.figure(figsize=(16, 2.9 * n_rows + 1.9))
+    gs = fig.add_gridspec(n_rows + 1, 1, height_ratios=[2.9] * n_rows + [1.6])
+    axes = [fig.add_subplot(gs[i]) for i in range(n_rows)]
+    axl = fig.add_subplot(gs[n_rows])
+    ymin, ymax = float(np.min(z)), float(np.max(z))
+    pad = 0.08 * (ymax - ymin)
+    model = []
+    if theta is not None:
+        c = [rho0, float(m_leg), g]
+        for s in seg.strides:
+            tau = np.linspace(0.0, s.t_next - s.t_apex, 200)
+            model.append((s.t_apex + tau, hop_model.sample_stride(tau, s.h, th, c, liftoff)))
+    ta = sorted({(s.t_apex, s.h) for s in seg.strides} | {(s.t_next, s.h_next) for s in seg.strides})
+    for r, ax in enumerate(axes):
+        w0 = t[0] + r * row_len
+        w1 = t[-1] if r == n_rows - 1 else w0 + row_len
+        _overview_row(ax, seg, t, z, ta, model, th if theta is not None else None, rho0,
+                      (w0 - 0.01 * row_len, w1 + 0.01 * row_len), (ymin, ymax, pad), first=(r == 0))
+        ax.set_ylabel("height z [m]")
+        if r == n_rows - 1:
+            ax.set_xlabel("time t [s]")
+    handles, labels = axes[0].get_legend_handles_labels()
+    nseq = seg.n_sequences
+    axes[0].set_title(f"{Path(seg.log.path).name}: {len(seg.strides)} strides in {nseq} sequence"
+                      f"{'s' if nseq != 1 else ''}, {len(seg.excluded)} exclusions; noise "
+                      f"{1e3 * seg.noise:.2f} mm, {seg.log.sample_rate:.0f} Hz", fontsize=10)
+    # reasons, one line each (grouped by kind when there are many)
+    axl.axis("off")
+    lines = [f"{e.t_start:7.3f}–{e.t_end:7.3f} s  {e.reason}" for e in seg.excluded]
+    if len(lines) > 8:
+        groups: dict = {}
+        for e in seg.excluded:
+            key = _KIND_STYLE.get(e.kind, ("", e.kind))[1]
+            groups.setdefault(key, []).append(e)
+        lines = [f"{k}: {len(v)} span(s), {sum(x.t_end - x.t_start for x in v):.2f} s in total; "
+                 f"e.g. {v[0].reason} at {v[0].t_start:.3f} s" for k, v in groups.items()]
+    axl.text(0.0, 1.0, "excluded:\n" + ("\n".join(lines) or "nothing"), transform=axl.transAxes,
+             va="top", ha="left", fontsize=7, family="monospace")
+    # one legend entry per label (rows repeat them)
+    uniq = dict(zip(labels, handles))
+    axl.legend(list(uniq.values()), list(uniq.keys()), loc="upper right", fontsize=7, ncol=2,
+               framealpha=0.9)
+    fig.tight_layout()
+    fd, tmp = tempfile.mkstemp(prefix=p.stem, suffix=p.suffix, dir=p.parent or ".")
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=110)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, p)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    finally:
+        plt.close(fig)
+    return str(p)

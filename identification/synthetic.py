@@ -25,6 +25,7 @@ import os
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 from scipy.optimize import brentq
@@ -50,6 +51,11 @@ class SyntheticHopLog:
         Every argument the log was generated with.
     path : str or None
         The CSV written, if any.
+    excluded : list of (t_start, t_end, kind)
+        True non-hopping parts (s, s, ``held``/``lift``/``rest``/``glitch``); ``rest``
+        starts at the touchdown that no liftoff follows.
+    read_options : dict
+        Keyword arguments :func:`read_hop_log` needs for the CSV (encoder counts).
     """
 
     t: np.ndarray
@@ -59,6 +65,15 @@ class SyntheticHopLog:
     bottoms: np.ndarray
     params: dict = field(default_factory=dict)
     path: str | None = None
+    excluded: list = field(default_factory=list)
+    read_options: dict = field(default_factory=dict)
+
+    @property
+    def log(self):
+        """The measured samples as a :class:`~.log_io.HopLog` (SI units)."""
+        from .log_io import HopLog
+
+        return HopLog.from_arrays(self.t, self.z, name=self.path or "<synthetic>")
 
 
 def height_resolution(encoder_cpr: int = 2048, decoding: int = 4, pulley_ratio: float = 6.0,
@@ -97,15 +112,22 @@ class _Stance:
         return self.base + self.u(t - self.t0)
 
 
-def _simulate(k, d, m, rho0, m_leg, g, apex0, liftoff, max_hops=200):
-    """Piecewise segments ``[(t_start, fun), ...]``, apexes, bottoms, end time."""
+def _simulate(k, d, m, rho0, m_leg, g, apex0, liftoff, max_hops=200, t0=0.0, thrown=True):
+    """Piecewise segments ``[(t_start, fun), ...]``, apexes, bottoms, end time, last touchdown.
+
+    ``thrown``: released moving up 5 cm below ``apex0`` (the thesis' experiment);
+    else released from rest at ``apex0`` at ``t0``.
+    """
     if 4 * m * k <= d**2:
         raise ValueError("overdamped stance (d**2 >= 4 m k): no hopping to simulate")
-    lift = 0.05 if apex0 - 0.05 > rho0 else 0.5 * (apex0 - rho0)
-    z0, v0 = apex0 - lift, math.sqrt(2 * g * lift)
-    segs = [(0.0, _Ballistic(0.0, z0, v0, g))]
-    apexes, bottoms = [(v0 / g, apex0)], []
-    t_seg, z_seg, v_seg = 0.0, z0, v0
+    if thrown:
+        lift = 0.05 if apex0 - 0.05 > rho0 else 0.5 * (apex0 - rho0)
+        z0, v0 = apex0 - lift, math.sqrt(2 * g * lift)
+    else:
+        z0, v0 = apex0, 0.0
+    segs = [(t0, _Ballistic(t0, z0, v0, g))]
+    apexes, bottoms = [(t0 + v0 / g, apex0)], []
+    t_seg, z_seg, v_seg = t0, z0, v0
     mu = m / (m + m_leg)
     for _ in range(max_hops):
         t_td = t_seg + (v_seg + math.sqrt(v_seg**2 + 2 * g * (z_seg - rho0))) / g
@@ -116,7 +138,7 @@ def _simulate(k, d, m, rho0, m_leg, g, apex0, liftoff, max_hops=200):
         s_b = brentq(st.ud, 1e-12, half, xtol=1e-15, rtol=1e-15)
         bottoms.append((t_td + s_b, st.base + st.u(s_b)))
         if st.u(s_b + half) <= st.c1:  # cannot rise back to rho0: stands
-            return segs, np.array(apexes), np.array(bottoms), t_td + s_b + 3 * half
+            return segs, np.array(apexes), np.array(bottoms), t_td + s_b + 3 * half, t_td
         s_stop = brentq(lambda s: st.u(s) - st.c1, s_b, s_b + half, xtol=1e-15, rtol=1e-15)
         if liftoff == "force" and d > 0:
             force = lambda s: st.k * (st.c1 - st.u(s)) - st.d * st.ud(s)  # noqa: E731
@@ -124,7 +146,7 @@ def _simulate(k, d, m, rho0, m_leg, g, apex0, liftoff, max_hops=200):
             z_lo, v_lo = st.base + st.u(s_lo), st.ud(s_lo)
             v2 = v_lo**2 - 2 * g * (rho0 - z_lo)
             if v2 <= 0:
-                return segs, np.array(apexes), np.array(bottoms), t_td + s_lo + 0.5
+                return segs, np.array(apexes), np.array(bottoms), t_td + s_lo + 0.5, t_td
             segs.append((t_td + s_lo, _Ballistic(t_td + s_lo, z_lo, v_lo, g)))
             t_c = t_td + s_lo + (v_lo - math.sqrt(v2)) / g
             v_c = math.sqrt(v2)
@@ -134,10 +156,31 @@ def _simulate(k, d, m, rho0, m_leg, g, apex0, liftoff, max_hops=200):
         segs.append((t_c, _Ballistic(t_c, rho0, v_up, g)))
         apexes.append((t_c + v_up / g, rho0 + v_up**2 / (2 * g)))
         t_seg, z_seg, v_seg = t_c, rho0, v_up
-    return segs, np.array(apexes), np.array(bottoms), t_seg + 1.0
+    return segs, np.array(apexes), np.array(bottoms), t_seg + 1.0, t_seg
 
 
-def write_hop_csv(path, t, z, time_unit="s", height_unit="m", meta=None) -> str:
+class _Hold:
+    def __init__(self, h):
+        self.h = h
+
+    def __call__(self, t):
+        return np.full(np.shape(t), self.h, dtype=float)
+
+
+class _HandLift:
+    """Minimum-jerk blend from the resting motion ``f_from`` to height ``h`` over ``dur`` s."""
+
+    def __init__(self, f_from, t0, dur, h):
+        self.f_from, self.t0, self.dur, self.h = f_from, t0, dur, h
+
+    def __call__(self, t):
+        s = np.clip((t - self.t0) / self.dur, 0.0, 1.0)
+        b = s**3 * (10 - 15 * s + 6 * s**2)
+        return (1 - b) * self.f_from(t) + b * self.h
+
+
+def write_hop_csv(path, t, z, time_unit="s", height_unit="m", meta=None, counts_per_m=None,
+                  height_offset=0.0) -> str:
     """Write a hop log CSV atomically (temporary file, then rename).
 
     Parameters
@@ -147,18 +190,28 @@ def write_hop_csv(path, t, z, time_unit="s", height_unit="m", meta=None) -> str:
     t, z : array_like
         Times (s) and heights (m); converted to ``time_unit`` / ``height_unit``.
     time_unit : {"s", "ms", "us"}
-    height_unit : {"m", "mm"}
+    height_unit : {"m", "mm", "counts"}
     meta : dict, optional
         Written as ``# key: value`` comment lines.
+    counts_per_m, height_offset : float
+        For ``height_unit="counts"``: written counts are ``round((z - height_offset) *
+        counts_per_m)``.
     """
     tscale = {"s": 1.0, "ms": 1e3, "us": 1e6}[time_unit]
-    zscale = {"m": 1.0, "mm": 1e3}[height_unit]
     tdec = {"s": 6, "ms": 3, "us": 0}[time_unit]
-    zdec = {"m": 7, "mm": 4}[height_unit]
     lines = [f"# {k}: {v}" for k, v in (meta or {}).items()]
     lines.append(f"time [{time_unit}],z [{height_unit}]")
-    arr = np.column_stack([np.asarray(t) * tscale, np.asarray(z) * zscale])
-    body = "\n".join(f"{a:.{tdec}f},{b:.{zdec}f}" for a, b in arr)
+    tt = np.asarray(t) * tscale
+    if height_unit == "counts":
+        if not counts_per_m:
+            raise ValueError("height_unit='counts' needs counts_per_m")
+        cc = np.round((np.asarray(z) - height_offset) * counts_per_m).astype(np.int64)
+        body = "\n".join(f"{a:.{tdec}f},{c:d}" for a, c in zip(tt, cc))
+    else:
+        zscale = {"m": 1.0, "mm": 1e3}[height_unit]
+        zdec = {"m": 7, "mm": 4}[height_unit]
+        arr = np.column_stack([tt, np.asarray(z) * zscale])
+        body = "\n".join(f"{a:.{tdec}f},{b:.{zdec}f}" for a, b in arr)
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp", dir=path.parent or ".")
     try:
@@ -173,6 +226,16 @@ def write_hop_csv(path, t, z, time_unit="s", height_unit="m", meta=None) -> str:
     return str(path)
 
 
+def _check_pairs(name, v, width):
+    out = []
+    for item in v:
+        vals = tuple(float(x) for x in item)
+        if len(vals) != width or not all(math.isfinite(x) for x in vals):
+            raise ValueError(f"{name} entries must be {width} finite numbers, got {item!r}")
+        out.append(vals)
+    return tuple(out)
+
+
 def synthesize_hop_log(
     path: str | Path | None = None,
     *,
@@ -182,7 +245,7 @@ def synthesize_hop_log(
     rho0: float = 0.225,
     m_leg: float = 0.5,
     g: float = 9.81,
-    apex0: float = 0.40,
+    apex0: float | Sequence[float] = 0.40,
     liftoff: str = "stopper",
     sample_rate: float = 1000.0,
     noise: float = 2e-4,
@@ -195,8 +258,21 @@ def synthesize_hop_log(
     seed: int | None = None,
     time_unit: str = "s",
     height_unit: str = "m",
+    hold: float = 0.0,
+    rest: float = 0.8,
+    lift: float = 0.8,
+    glitches: int | Sequence[tuple[float, float, float]] = (),
+    jitter: float = 0.0,
+    gaps: int | Sequence[tuple[float, float]] = (),
+    counts_per_m: float | None = None,
 ) -> SyntheticHopLog:
-    """Simulate one drop experiment and its measurement; optionally write the CSV.
+    """Simulate a drop-test session and its measurement; optionally write the CSV.
+
+    By default one throw as in the thesis (released moving up 5 cm below ``apex0``).
+    Realistic sessions: ``hold > 0`` holds the robot still at ``apex0`` for ``hold`` s
+    and releases it from rest; a sequence ``apex0`` gives several drops in one log, the
+    robot resting ``rest`` s on its leg, carried up by hand for ``lift`` s (smooth, not
+    ballistic) and held (``hold`` s, at least 0.3 s) before each further release.
 
     Parameters
     ----------
@@ -210,8 +286,8 @@ def synthesize_hop_log(
         Leg mass picked up at liftoff (4.3), kg.
     g : float
         Gravity, m/s^2.
-    apex0 : float
-        Apex height of the throw, m (released 5 cm below it, moving up).
+    apex0 : float or sequence of float
+        Release (apex) height of each drop, m.
     liftoff : {"stopper", "force"}
         Liftoff event of the simulated robot.
     sample_rate : float
@@ -225,14 +301,38 @@ def synthesize_hop_log(
     settle : float
         Time logged after the last liftoff failed (standing), s, at least.
     seed : int, optional
-        Random seed for noise and sampling phase.
-    time_unit, height_unit : str
-        Units written in the CSV header.
+        Random seed for noise, sampling phase, jitter and random glitches/gaps.
+    time_unit : {"s", "ms", "us"}
+        Unit of the CSV's time column.
+    height_unit : {"m", "mm", "counts"}
+        Unit of the CSV's height column.  ``"counts"`` writes the counts of a linear
+        encoder of ``counts_per_m`` (default ``1/height_resolution(...)``) zeroed at
+        ``pivot_height`` (read back with ``counts_per_m=..., height_offset=pivot_height``);
+        the heights are then quantised linearly instead of through the boom geometry.
+    hold : float
+        Held still before each release, s (0: the first drop is thrown).
+    rest : float
+        Resting on the leg before the hand lift to the next drop, s.
+    lift : float
+        Duration of each hand lift, s.
+    glitches : int or sequence of (t, duration, jump)
+        Sensor glitches added to the measured height: ``(s, s, m)`` tuples, or a number of
+        +0.11 m, 1 ms glitches placed at random in flights.
+    jitter : float
+        Standard deviation of the sample-time jitter, s.
+    gaps : int or sequence of (t, duration)
+        Dropped samples: ``(s, s)`` tuples, or a number of 20 ms gaps placed at random in
+        flights.
+    counts_per_m : float, optional
+        Encoder scale for ``height_unit="counts"``, counts per m.
 
     Returns
     -------
     SyntheticHopLog
+        With the true excluded spans in ``excluded`` and the options
+        :func:`read_hop_log` needs in ``read_options``.
     """
+    heights = tuple(float(h) for h in np.atleast_1d(np.asarray(apex0, dtype=float)))
     params = dict(k=k, d=d, m=m, rho0=rho0, m_leg=m_leg, g=g, apex0=apex0, liftoff=liftoff,
                   sample_rate=sample_rate, noise=noise, encoder_cpr=encoder_cpr,
                   decoding=decoding, pulley_ratio=pulley_ratio, boom_length=boom_length,
@@ -243,32 +343,119 @@ def synthesize_hop_log(
             raise ValueError(f"{name} must be a positive finite number, got {v!r}")
     if not (d >= 0 and m_leg >= 0 and noise >= 0):
         raise ValueError("d, m_leg and noise must be >= 0")
-    if apex0 <= rho0:
-        raise ValueError(f"apex0={apex0} must be above rho0={rho0}")
+    if not heights:
+        raise ValueError("apex0 must hold at least one height")
+    for h in heights:
+        if not (math.isfinite(h) and h > rho0):
+            raise ValueError(f"apex0={h} must be above rho0={rho0}")
+    for name, v in (("hold", hold), ("rest", rest), ("lift", lift), ("jitter", jitter)):
+        if not (math.isfinite(v) and v >= 0):
+            raise ValueError(f"{name} must be >= 0 (s), got {v!r}")
+    if len(heights) > 1 and (rest <= 0 or lift <= 0):
+        raise ValueError("several drops need rest > 0 and lift > 0 (s)")
+    if time_unit not in ("s", "ms", "us"):
+        raise ValueError(f"time_unit must be 's', 'ms' or 'us', got {time_unit!r}")
+    if height_unit not in ("m", "mm", "counts"):
+        raise ValueError(f"height_unit must be 'm', 'mm' or 'counts', got {height_unit!r}")
+    if counts_per_m is not None and not (math.isfinite(counts_per_m) and counts_per_m > 0):
+        raise ValueError(f"counts_per_m must be positive, got {counts_per_m!r}")
     rng = np.random.default_rng(seed)
-    segs, apexes, bottoms, t_end = _simulate(k, d, m, rho0, m_leg, g, apex0, liftoff)
+
+    # -- the session: (held) release, hops, rest, hand lift, held, release, ...
+    segs, apexes, bottoms, excluded, hop_apexes = [], [], [], [], []
+    t = 0.0
+    t_rest = t_end = None
+    for i, h in enumerate(heights):
+        thrown = i == 0 and hold <= 0
+        if i > 0:
+            t_lift = t_rest + rest
+            excluded.append((t_rest, t_lift, "rest"))
+            segs.append((t_lift, _HandLift(segs[-1][1], t_lift, lift, h)))
+            excluded.append((t_lift, t_lift + lift, "lift"))
+            t = t_lift + lift
+        if not thrown:
+            dur = hold if i == 0 else max(hold, 0.3)
+            segs.append((t, _Hold(h)))
+            excluded.append((t, t + dur, "held"))
+            t += dur
+        sg, ap, bt, t_end, t_rest = _simulate(k, d, m, rho0, m_leg, g, h, liftoff, t0=t,
+                                              thrown=thrown)
+        segs.extend(sg)
+        apexes.append(ap)
+        bottoms.append(bt)
+        hop_apexes.extend(ap[1:])  # apexes between two stances (not the release)
     t_end += settle
+    excluded.append((t_rest, t_end, "rest"))
+    apexes, bottoms = np.vstack(apexes), np.vstack(bottoms)
+
     t0 = rng.uniform(0, 1 / sample_rate)
-    t = t0 + np.arange(int(math.floor((t_end - t0) * sample_rate)) + 1) / sample_rate
-    starts = np.array([s for s, _ in segs])
-    idx = np.searchsorted(starts, t, side="right") - 1
-    z_true = np.empty_like(t)
+    ts = t0 + np.arange(int(math.floor((t_end - t0) * sample_rate)) + 1) / sample_rate
+    if jitter > 0:
+        ts = np.sort(ts + rng.normal(0.0, jitter, ts.size))
+        ts = ts[(ts >= 0) & (ts <= t_end)]
+    # flights (apex +- 40 % of the fall) for random glitches and gaps
+    flights = [(a - 0.4 * math.sqrt(2 * (hh - rho0) / g), a + 0.4 * math.sqrt(2 * (hh - rho0) / g))
+               for a, hh in hop_apexes if hh - rho0 > 0.02]
+    if isinstance(gaps, (int, np.integer)):
+        picks = rng.choice(len(flights), size=min(int(gaps), len(flights)), replace=False)
+        gaps = [(float(rng.uniform(*flights[j])), 0.02) for j in sorted(picks)]
+    gaps = _check_pairs("gaps", gaps, 2)
+    keep = np.ones(ts.size, bool)
+    for tg, dur in gaps:
+        keep &= ~((ts >= tg) & (ts < tg + dur))
+    ts = ts[keep]
+    starts = np.array([st for st, _ in segs])
+    idx = np.searchsorted(starts, ts, side="right") - 1
+    z_true = np.empty_like(ts)
     for i, (_, fun) in enumerate(segs):
         sel = idx == i
         if sel.any():
-            z_true[sel] = fun(t[sel])
-    z_noisy = z_true + noise * rng.standard_normal(t.size)
-    dphi = 2 * math.pi / (encoder_cpr * decoding * pulley_ratio)
-    phi = np.arcsin(np.clip((z_noisy - pivot_height) / boom_length, -1, 1))
-    z_meas = pivot_height + boom_length * np.sin(np.round(phi / dphi) * dphi)
-    out = SyntheticHopLog(t=t, z=z_meas, z_true=z_true, apexes=apexes, bottoms=bottoms,
-                          params=params)
+            z_true[sel] = fun(ts[sel])
+    z_noisy = z_true + noise * rng.standard_normal(ts.size)
+    if isinstance(glitches, (int, np.integer)):
+        picks = rng.choice(len(flights), size=min(int(glitches), len(flights)), replace=False)
+        glitches = []
+        for j in sorted(picks):  # on a sample, so that the glitch is in the data
+            i = min(int(np.searchsorted(ts, rng.uniform(*flights[j]))), ts.size - 1)
+            glitches.append((float(ts[i]) - 1e-7, 1e-3, 0.11))
+    glitches = _check_pairs("glitches", glitches, 3)
+    for tg, dur, jump in glitches:
+        z_noisy[(ts >= tg) & (ts < tg + max(dur, 1e-9))] += jump
+        excluded.append((tg, tg + dur, "glitch"))
+    read_options: dict = {}
+    if height_unit == "counts":
+        cpm = counts_per_m or 1.0 / height_resolution(encoder_cpr, decoding, pulley_ratio, boom_length)
+        counts = np.round((z_noisy - pivot_height) * cpm)
+        z_meas = counts / cpm + pivot_height
+        read_options = {"counts_per_m": float(cpm), "height_offset": float(pivot_height)}
+        params.update(counts_per_m=float(cpm))
+    else:
+        dphi = 2 * math.pi / (encoder_cpr * decoding * pulley_ratio)
+        phi = np.arcsin(np.clip((z_noisy - pivot_height) / boom_length, -1, 1))
+        z_meas = pivot_height + boom_length * np.sin(np.round(phi / dphi) * dphi)
+    params.update(hold=hold, rest=rest, lift=lift, jitter=jitter, gaps=gaps, glitches=glitches)
+    out = SyntheticHopLog(t=ts, z=z_meas, z_true=z_true, apexes=apexes, bottoms=bottoms,
+                          params=params, excluded=sorted(excluded), read_options=read_options)
     if path is not None:
         meta = {"source": "slipcas.identification.synthesize_hop_log (synthetic)"}
         meta.update({f"true_{n}": params[n] for n in ("k", "d", "m", "rho0", "m_leg", "g")})
         meta.update({n: params[n] for n in ("liftoff", "sample_rate", "noise", "encoder_cpr",
                                             "decoding", "pulley_ratio", "boom_length", "seed")})
-        out.path = write_hop_csv(path, t, z_meas, time_unit, height_unit, meta)
+        if len(heights) > 1 or hold > 0:
+            meta.update(drops=len(heights), hold=hold)
+        if glitches:
+            meta["glitches"] = "; ".join(f"t={a:.4f} s {c:+.3f} m for {1e3 * b:.1f} ms"
+                                         for a, b, c in glitches)
+        if gaps:
+            meta["gaps"] = "; ".join(f"t={a:.4f} s for {1e3 * b:.1f} ms" for a, b in gaps)
+        if jitter:
+            meta["jitter"] = jitter
+        if height_unit == "counts":
+            meta.update(counts_per_m=read_options["counts_per_m"],
+                        height_offset=read_options["height_offset"])
+        out.path = write_hop_csv(path, ts, z_meas, time_unit, height_unit, meta,
+                                 counts_per_m=read_options.get("counts_per_m"),
+                                 height_offset=read_options.get("height_offset", 0.0))
     return out
 
 

@@ -57,7 +57,9 @@ def test_apex_only_leaves_mass_poorly_determined(case):
     rel_a = apex.stderr / apex.theta
     width_b = np.diff(with_b.ci95, axis=1).ravel()
     width_a = np.diff(apex.ci95, axis=1).ravel()
-    assert rel_a[2] > 0.03  # m uncertain by several percent from apex heights alone
+    # m uncertain by several percent from apex heights alone (>= 2.5 %: the apexes from
+    # parabolas of known curvature g, issue 11, are more precise than free-curvature ones)
+    assert rel_a[2] > 0.025
     assert rel_b[2] < rel_a[2] / 3  # the bottom states pin it down
     assert np.all(width_a > 4 * width_b)  # every interval several times wider
     assert "m" in apex.verdict and apex.identifiable["m"] != "identified"

@@ -3,9 +3,17 @@
 Drop the robot on its leg, log the height, and get spring ``k`` (N/m), damping ``d``
 (N s/m) and body mass ``m`` (kg) with error bars::
 
-    from slipcas.identification import identify, example_logs
-    res = identify(example_logs(), rho0=0.225, m_leg=EXAMPLE_M_LEG)
+    from slipcas.identification import EXAMPLE_M_LEG, EXAMPLE_RHO0, example_logs, identify
+    res = identify(example_logs(), rho0=EXAMPLE_RHO0, m_leg=EXAMPLE_M_LEG)
     print(res.summary())
+
+A raw logger file (held still, let go, carried up again; encoder counts) is segmented by
+physics first; what is not free flight or stance is excluded and reported::
+
+    from slipcas.identification import EXAMPLE_READ_OPTIONS, read_hop_log, segment
+    path = example_logs("raw")[1]   # raw_encoder_counts.csv
+    seg = segment(read_hop_log(path, **EXAMPLE_READ_OPTIONS[path.name]), rho0=EXAMPLE_RHO0)
+    print(len(seg.strides), [e.reason for e in seg.excluded][:2])
 
 Modules: :mod:`.hop_model` (CasADi stride model), :mod:`.log_io` (CSV logs),
 :mod:`.segmentation` (filtering, apexes, bottoms), :mod:`.fit` (the Ipopt NLP),
@@ -19,7 +27,8 @@ from pathlib import Path
 from .fit import identify
 from .log_io import HopLog, HopLogError, UnitError, as_hop_log, as_hop_logs, read_hop_log
 from .result import IdentificationResult
-from .synthetic import synthesize_hop_log
+from .segmentation import Exclusion, Segmentation, segment
+from .synthetic import RAW_EXAMPLE_RECIPE, synthesize_hop_log
 
 __all__ = [
     "read_hop_log",
@@ -32,6 +41,10 @@ __all__ = [
     "as_hop_log",
     "as_hop_logs",
     "example_logs",
+    "segment",
+    "Segmentation",
+    "Exclusion",
+    "EXAMPLE_READ_OPTIONS",
     "EXAMPLE_TRUTH",
     "EXAMPLE_M_LEG",
     "EXAMPLE_RHO0",
@@ -45,7 +58,33 @@ EXAMPLE_RHO0 = 0.225
 EXAMPLE_TRUTH = {"k": 2350.0, "d": 6.09, "m": 2.58}
 
 
-def example_logs() -> list[Path]:
-    """Paths of the shipped synthetic hop logs (Table 4.2 values, ``m_leg = 0.3 kg``)."""
+#: ``read_hop_log`` options each shipped raw-logger example needs (by file name).
+EXAMPLE_READ_OPTIONS = {
+    "raw_drops_500hz.csv": {},  # units in its header: time [ms], z [mm]
+    "raw_encoder_counts.csv": {"height_column": "encoder", "counts_per_m": 5000.0,
+                               "height_offset": 0.30},
+}
+
+EXAMPLE_KINDS = ("thesis", "raw", "all")
+
+
+def example_logs(kind: str = "thesis") -> list[Path]:
+    """Paths of the shipped synthetic hop logs (Table 4.2 values, ``m_leg = 0.3 kg``).
+
+    Parameters
+    ----------
+    kind : {"thesis", "raw", "all"}
+        ``"thesis"``: five clean throws, ``hop_table42_<i>.csv`` (s, m); ``"raw"``: files
+        as a real drop rig logs them (``raw_drops_500hz.csv``: 500 Hz, ms and mm, four
+        hand-held drops, jitter, a gap, a glitch; ``raw_encoder_counts.csv``: us and raw
+        encoder counts, read with :data:`EXAMPLE_READ_OPTIONS`).
+    """
+    if kind not in EXAMPLE_KINDS:
+        raise ValueError(f"kind must be one of {EXAMPLE_KINDS}, got {kind!r}")
     base = resources.files(__name__) / "data"
-    return sorted(Path(str(p)) for p in base.iterdir() if p.name.endswith(".csv"))
+    paths = sorted(Path(str(p)) for p in base.iterdir() if p.name.endswith(".csv"))
+    if kind == "thesis":
+        return [p for p in paths if p.name.startswith("hop_table42_")]
+    if kind == "raw":
+        return [p for p in paths if p.name.startswith("raw_")]
+    return paths

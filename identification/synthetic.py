@@ -180,7 +180,7 @@ class _HandLift:
 
 
 def write_hop_csv(path, t, z, time_unit="s", height_unit="m", meta=None, counts_per_m=None,
-                  height_offset=0.0) -> str:
+                  height_offset=0.0, columns=("time", "z")) -> str:
     """Write a hop log CSV atomically (temporary file, then rename).
 
     Parameters
@@ -196,11 +196,13 @@ def write_hop_csv(path, t, z, time_unit="s", height_unit="m", meta=None, counts_
     counts_per_m, height_offset : float
         For ``height_unit="counts"``: written counts are ``round((z - height_offset) *
         counts_per_m)``.
+    columns : (str, str)
+        Names of the time and height columns (the unit is appended in brackets).
     """
     tscale = {"s": 1.0, "ms": 1e3, "us": 1e6}[time_unit]
     tdec = {"s": 6, "ms": 3, "us": 0}[time_unit]
     lines = [f"# {k}: {v}" for k, v in (meta or {}).items()]
-    lines.append(f"time [{time_unit}],z [{height_unit}]")
+    lines.append(f"{columns[0]} [{time_unit}],{columns[1]} [{height_unit}]")
     tt = np.asarray(t) * tscale
     if height_unit == "counts":
         if not counts_per_m:
@@ -265,6 +267,7 @@ def synthesize_hop_log(
     jitter: float = 0.0,
     gaps: int | Sequence[tuple[float, float]] = (),
     counts_per_m: float | None = None,
+    columns: tuple[str, str] = ("time", "z"),
 ) -> SyntheticHopLog:
     """Simulate a drop-test session and its measurement; optionally write the CSV.
 
@@ -325,6 +328,9 @@ def synthesize_hop_log(
         flights.
     counts_per_m : float, optional
         Encoder scale for ``height_unit="counts"``, counts per m.
+    columns : (str, str)
+        Names of the CSV's time and height columns (``read_options`` then names them
+        when they are not the default aliases).
 
     Returns
     -------
@@ -428,6 +434,10 @@ def synthesize_hop_log(
         counts = np.round((z_noisy - pivot_height) * cpm)
         z_meas = counts / cpm + pivot_height
         read_options = {"counts_per_m": float(cpm), "height_offset": float(pivot_height)}
+    if columns[0].lower() not in ("time", "t", "timestamp"):
+        read_options["time_column"] = columns[0]
+    if columns[1].lower() not in ("z", "height"):
+        read_options["height_column"] = columns[1]
         params.update(counts_per_m=float(cpm))
     else:
         dphi = 2 * math.pi / (encoder_cpr * decoding * pulley_ratio)
@@ -455,7 +465,8 @@ def synthesize_hop_log(
                         height_offset=read_options["height_offset"])
         out.path = write_hop_csv(path, ts, z_meas, time_unit, height_unit, meta,
                                  counts_per_m=read_options.get("counts_per_m"),
-                                 height_offset=read_options.get("height_offset", 0.0))
+                                 height_offset=read_options.get("height_offset", 0.0),
+                                 columns=columns)
     return out
 
 
@@ -464,10 +475,30 @@ def synthesize_hop_log(
 EXAMPLE_RECIPE = [dict(k=2350.0, d=6.09, m=2.58, rho0=0.225, m_leg=0.3, apex0=0.36 + 0.02 * i,
                        seed=4200 + i) for i in range(5)]
 
+#: Recipe of the shipped raw-logger examples: the same robot dropped by hand as on a real
+#: rig - held still, let go, resting, carried up again; a glitch, jitter, a gap.
+RAW_EXAMPLE_RECIPE = {
+    # 500 Hz logger, ms and mm columns, 4 drops, 50 us jitter, a 20 ms gap, one glitch
+    "raw_drops_500hz.csv": dict(k=2350.0, d=6.09, m=2.58, rho0=0.225, m_leg=0.3,
+                                apex0=(0.40, 0.37, 0.43, 0.39), hold=0.6, sample_rate=500.0,
+                                jitter=5e-5, gaps=1, glitches=1, time_unit="ms",
+                                height_unit="mm", seed=4300),
+    # 1 kHz, microsecond timestamps, raw encoder counts (5000 counts/m, zero at 0.30 m)
+    "raw_encoder_counts.csv": dict(k=2350.0, d=6.09, m=2.58, rho0=0.225, m_leg=0.3,
+                                   apex0=(0.41, 0.38, 0.42), hold=0.8, sample_rate=1000.0,
+                                   glitches=1, time_unit="us", height_unit="counts",
+                                   counts_per_m=5000.0, columns=("timestamp", "encoder"),
+                                   seed=4301),
+}
 
-def write_example_logs(directory: str | Path) -> list[str]:
-    """Regenerate the shipped example logs ``hop_table42_<i>.csv`` in ``directory``."""
+
+def write_example_logs(directory: str | Path, raw: bool = True) -> list[str]:
+    """Regenerate the shipped example logs in ``directory``: ``hop_table42_<i>.csv`` and
+    (``raw=True``) the raw-logger files of :data:`RAW_EXAMPLE_RECIPE`."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    return [synthesize_hop_log(directory / f"hop_table42_{i}.csv", **kw).path
-            for i, kw in enumerate(EXAMPLE_RECIPE)]
+    out = [synthesize_hop_log(directory / f"hop_table42_{i}.csv", **kw).path
+           for i, kw in enumerate(EXAMPLE_RECIPE)]
+    if raw:
+        out += [synthesize_hop_log(directory / name, **kw).path for name, kw in RAW_EXAMPLE_RECIPE.items()]
+    return out

@@ -1,21 +1,30 @@
-"""Identify k, d, m of the thesis robot from the shipped synthetic drop experiments.
+"""Identify k, d, m of the thesis robot from shipped drop-test logs.
 
     MPLBACKEND=Agg python examples/identify_hops.py [OUT.png]
 
-Fits the shipped logs (generated with the thesis' Table 4.2 values k = 2350 N/m,
-d = 6.09 N s/m, m = 2.58 kg, rho0 = 0.225 m, m_leg = 0.3 kg) twice: apex heights only
-(as the thesis' first fit, Table 4.1) and apex + bottom heights (Table 4.2).  Checks
-that the second recovers every parameter within 2 % with intervals covering the truth
-and that the first determines the mass much less precisely, then writes the plot of
-one stride (measured vs fitted, apex and bottom marked).  Exits non-zero on failure.
+1. The five clean throws (thesis Table 4.2 values k = 2350 N/m, d = 6.09 N s/m,
+   m = 2.58 kg, rho0 = 0.225 m, m_leg = 0.3 kg) fitted twice: apex heights only (the
+   thesis' first fit, Table 4.1) and apex + bottom heights (Table 4.2).  Checks that the
+   second recovers every parameter within 2 % with intervals covering the truth and that
+   the first determines the mass much less precisely; writes the plot of one stride.
+2. A raw logger file as a drop rig writes it: microsecond timestamps and raw encoder
+   counts, the robot held still, let go, resting, carried up by hand twice, a sensor
+   glitch.  It is read with the column/unit options, segmented by physics (everything
+   that is not free flight or stance is excluded and listed), fitted, and the whole-log
+   overview is written to ``OUT_overview.png``.  Checks k, d, m within 2 %.
+
+Exits non-zero on failure.
 """
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import numpy as np
 
-from slipcas.identification import EXAMPLE_M_LEG, EXAMPLE_RHO0, EXAMPLE_TRUTH, example_logs, identify
+from slipcas.identification import (EXAMPLE_M_LEG, EXAMPLE_READ_OPTIONS, EXAMPLE_RHO0,
+                                    EXAMPLE_TRUTH, example_logs, identify, read_hop_log)
+from slipcas.identification.plotting import plot_overview
 
 
 def main(out: str = "identify_hops.png") -> int:
@@ -33,6 +42,24 @@ def main(out: str = "identify_hops.png") -> int:
     ok = bool(np.all(err < 0.02) and covered.all() and wider > 4)
     full.plot(out, stride=1)
     print(f"wrote {out}")
+
+    # -- a raw logger CSV: read with the options its columns need
+    raw = next(p for p in example_logs("raw") if p.name == "raw_encoder_counts.csv")
+    opts = EXAMPLE_READ_OPTIONS[raw.name]
+    print(f"\n{raw.name}: read_hop_log(path, {', '.join(f'{k}={v!r}' for k, v in opts.items())})")
+    log = read_hop_log(raw, **opts)
+    res = identify(log, rho0=EXAMPLE_RHO0, m_leg=EXAMPLE_M_LEG)
+    seg = res._segmentations[0]
+    print(f"{len(seg.strides)} strides in {seg.n_sequences} drops; excluded:")
+    for e in seg.excluded:
+        print(f"  {e.t_start:7.3f} - {e.t_end:7.3f} s  {e.reason}")
+    err_raw = np.abs(res.theta - truth) / truth
+    print(f"raw log: k = {res.k:.0f} N/m, d = {res.d:.2f} N s/m, m = {res.m:.3f} kg, "
+          f"errors {np.round(100 * err_raw, 2)} %")
+    ok = ok and bool(np.all(err_raw < 0.02)) and seg.n_sequences == 3
+    over = str(Path(out).with_name(Path(out).stem + "_overview.png"))
+    plot_overview(seg, over, theta=res.theta, m_leg=EXAMPLE_M_LEG, g=res.g)
+    print(f"wrote {over}")
     print("OK" if ok else "FAILED")
     return 0 if ok else 1
 

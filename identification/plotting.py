@@ -191,6 +191,13 @@ def _overview_row(ax, seg, t, z, ta, model, th, rho0, window, ylim, first):
         for i in out:
             ax.annotate(f"glitch {z[i] - seg.z_filtered[i]:+.3f} m", (t[i], min(z[i], ymax + 2 * pad)),
                         xytext=(4, -10), textcoords="offset points", fontsize=7)
+    lab_gap = "sample gap"
+    for g0, g1 in getattr(seg, "gaps", []):
+        if w0 <= g0 <= w1:
+            ax.axvspan(g0, g1, color="#bd10e0", alpha=0.5, lw=0, label=lab_gap, zorder=1)
+            ax.annotate(f"gap {1e3 * (g1 - g0):.0f} ms", (g1, ymin), xytext=(2, 2),
+                        textcoords="offset points", fontsize=7, color="#bd10e0")
+            lab_gap = None
     tav = [(a, b) for a, b in ta if w0 <= a <= w1]
     if tav:
         ax.plot([a for a, _ in tav], [b for _, b in tav], "^", ms=6, mfc="none", mec="C3", mew=1.3,

@@ -181,6 +181,8 @@ class Segmentation:
     curvature_measured : float
         Median curvature of the log's flights as measured by the unit check, m/s^2
         (NaN when none could be measured or ``check=False``).
+    gaps : list of (float, float)
+        Sample gaps longer than 3 median sample intervals: ``(t_before, t_after)``, s.
     rho0, g, min_hop : float
         The arguments.
     """
@@ -199,6 +201,7 @@ class Segmentation:
     g: float = 9.81
     min_hop: float = 0.005
     curvature_measured: float = math.nan
+    gaps: list = field(default_factory=list)
 
     @property
     def n_sequences(self) -> int:
@@ -551,12 +554,8 @@ def _classify(t, z, zf, zdf, a, b, rho0, sigma, final_touchdown: bool) -> list[E
     # labels: 0 rest (below rho0), 1 held (still above), 2 moving above
     lab = np.where(below, 0, np.where(still, 1, 2))
     # merge parts shorter than _MIN_PART into the previous part
-    parts = []
-    start = 0
-    for j in range(1, b - a + 1):
-        if j == b - a or lab[j] != lab[start]:
-            parts.append([start, j, int(lab[start])])
-            start = j
+    cuts = np.concatenate([[0], np.flatnonzero(np.diff(lab)) + 1, [b - a]])
+    parts = [[int(c0), int(c1), int(lab[c0])] for c0, c1 in zip(cuts[:-1], cuts[1:])]
     merged = []
     for p in parts:
         dur = t[a + p[1] - 1] - t[a + p[0]]
@@ -814,7 +813,9 @@ def segment(
     seg = Segmentation(log=log, z_filtered=zf, zd_filtered=zdf, strides=strides, cutoff=cutoff,
                        excluded=excluded, flights=flights, outliers=np.flatnonzero(out_mask),
                        noise=sigma, g_eff=g_eff, rho0=rho0, g=g, min_hop=min_hop,
-                       curvature_measured=a)
+                       curvature_measured=a,
+                       gaps=[(float(t[i]), float(t[i + 1]))
+                             for i in np.flatnonzero(np.diff(t) > 3 * dt_med)])
     if not strides:
         n_ok = sum(usable(f) for f in flights)
         summary = "; ".join(f"{e.reason} [{e.t_start:.2f}-{e.t_end:.2f} s]" for e in excluded[:6])

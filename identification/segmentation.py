@@ -343,22 +343,29 @@ def _unit_diagnosis(a: float, g: float, t_unit: str, z_unit: str) -> str:
                 found.append(((ft != 1.0) + (fz != 1.0), ft, fz))
     if not found:
         return ("no factor of 1000 on the time or height column explains it; check both "
-                "columns' units and scale (counts_per_m) and that the log holds free flights")
+                "columns' units and scale (counts_per_m) and that the log holds free flights. "
+                "Set the units with time_unit=/height_unit= (CLI --time-unit/--height-unit).")
     found.sort()
     best = found[0][0]
-    parts = []
+    parts, fixes = [], []
     for _, ft, fz in (f for f in found if f[0] == best):
         bits = []
         if ft != 1.0:
             real = _T_NAMES.get(round(ts * ft, 12))
             bits.append(f"is the time column in {real} (read as {t_unit})?" if real else
                         f"is the time column scaled by {ft:g}?")
+            if real:
+                fixes.append((f"time_unit='{real}' (CLI --time-unit {real})", f"'time [{real}]'"))
         if fz != 1.0:
             real = _Z_NAMES.get(round(zs * fz, 12)) if zs else None
             bits.append(f"is the height column in {real} (read as {z_unit})?" if real else
                         f"is the height column scaled by {fz:g} (counts_per_m)?")
+            if real:
+                fixes.append((f"height_unit='{real}' (CLI --height-unit {real})", f"'z [{real}]'"))
         parts.append(" and ".join(bits))
-    return " Or: ".join(parts)
+    fix = (f" Then give {' and '.join(a for a, _ in fixes)} or write the unit in the column "
+           f"header, e.g. {fixes[0][1]}." if fixes else " Check the scale (counts_per_m).")
+    return " Or: ".join(parts) + fix
 
 
 def check_units(log: HopLog, g: float = 9.81, sigma: float | None = None) -> tuple[float, int]:
@@ -377,8 +384,7 @@ def check_units(log: HopLog, g: float = 9.81, sigma: float | None = None) -> tup
     raise UnitError(
         log.path, None,
         f"flights curve at {a:.3g} m/s², not g = {g:g} m/s² ({a / g:.3g} g, {n} flight(s) "
-        f"measured): {why} Set the unit (time_unit=/height_unit=, CLI "
-        f"--time-unit/--height-unit) or label the column, e.g. 'time [ms]'.",
+        f"measured): {why}",
         log.row_label,
     )
 

@@ -28,7 +28,7 @@ from .fit import identify
 from .log_io import HopLog, HopLogError, UnitError, as_hop_log, as_hop_logs, read_hop_log
 from .result import IdentificationResult
 from .segmentation import Exclusion, Segmentation, segment
-from .synthetic import RAW_EXAMPLE_RECIPE, synthesize_hop_log
+from .synthetic import synthesize_hop_log
 
 __all__ = [
     "read_hop_log",

@@ -56,6 +56,8 @@ __all__ = [
     "find_outliers",
     "flight_curvature",
     "check_units",
+    "HopLogError",
+    "UnitError",
     "MIN_STANCE_SAMPLES",
     "MAX_ACCELERATION",
     "CURVATURE_TOLERANCE",
@@ -685,13 +687,6 @@ def segment(
 
     # stances: a below-rho0 run between a flight ending at it and one starting at it
     below = _runs(zf <= rho0)
-    by_end = {}
-    by_start = {}
-    for f in flights:
-        if f.touchdown:
-            by_end[f.i1] = f
-        if f.liftoff:
-            by_start[f.i0] = f
     run_end_flight = {}
     run_start_flight = {}
     for i0, i1 in above:

@@ -15,7 +15,8 @@ carried up by hand between drops, resting on its leg at the end, sensor glitches
    (:func:`flight_curvature`: concave peaks whose top fits a parabola to the noise
    level).  If it disagrees with ``g`` by more than 10 % the units are wrong and
    :class:`~.log_io.UnitError` names the likely error ("is the time column in ms?").
-   Otherwise the measured curvature ``g_eff`` is used as the flights' curvature below.
+   Otherwise ``g`` is the flights' curvature below, or the measured one (``g_eff``) if it
+   differs from ``g`` by more than 1 % (a counterweighted boom, say).
 3. **Flights.**  Each run of the (zero-phase Butterworth, ``cutoff`` Hz) filtered height
    above the touchdown height ``rho0`` is tested: a flight is a span whose raw samples fit
    ``z = h - g_eff/2 (t - t_apex)**2`` to the noise level (RMS and largest residual) and
@@ -55,6 +56,8 @@ __all__ = [
     "find_outliers",
     "flight_curvature",
     "check_units",
+    "HopLogError",
+    "UnitError",
     "MIN_STANCE_SAMPLES",
     "MAX_ACCELERATION",
     "CURVATURE_TOLERANCE",
@@ -175,8 +178,13 @@ class Segmentation:
     noise : float
         Estimated measurement noise, m.
     g_eff : float
-        Measured curvature of the flights used for segmentation, m/s^2 (``g`` when no
-        flight could be measured).
+        Curvature the flights are fitted with, m/s^2: ``g``, or the measured one when
+        it differs from ``g`` by more than 1 %.
+    curvature_measured : float
+        Median curvature of the log's flights as measured by the unit check, m/s^2
+        (NaN when none could be measured or ``check=False``).
+    gaps : list of (float, float)
+        Sample gaps longer than 3 median sample intervals: ``(t_before, t_after)``, s.
     rho0, g, min_hop : float
         The arguments.
     """
@@ -194,6 +202,8 @@ class Segmentation:
     rho0: float = math.nan
     g: float = 9.81
     min_hop: float = 0.005
+    curvature_measured: float = math.nan
+    gaps: list = field(default_factory=list)
 
     @property
     def n_sequences(self) -> int:
@@ -335,22 +345,29 @@ def _unit_diagnosis(a: float, g: float, t_unit: str, z_unit: str) -> str:
                 found.append(((ft != 1.0) + (fz != 1.0), ft, fz))
     if not found:
         return ("no factor of 1000 on the time or height column explains it; check both "
-                "columns' units and scale (counts_per_m) and that the log holds free flights")
+                "columns' units and scale (counts_per_m) and that the log holds free flights. "
+                "Set the units with time_unit=/height_unit= (CLI --time-unit/--height-unit).")
     found.sort()
     best = found[0][0]
-    parts = []
+    parts, fixes = [], []
     for _, ft, fz in (f for f in found if f[0] == best):
         bits = []
         if ft != 1.0:
             real = _T_NAMES.get(round(ts * ft, 12))
             bits.append(f"is the time column in {real} (read as {t_unit})?" if real else
                         f"is the time column scaled by {ft:g}?")
+            if real:
+                fixes.append((f"time_unit='{real}' (CLI --time-unit {real})", f"'time [{real}]'"))
         if fz != 1.0:
             real = _Z_NAMES.get(round(zs * fz, 12)) if zs else None
             bits.append(f"is the height column in {real} (read as {z_unit})?" if real else
                         f"is the height column scaled by {fz:g} (counts_per_m)?")
+            if real:
+                fixes.append((f"height_unit='{real}' (CLI --height-unit {real})", f"'z [{real}]'"))
         parts.append(" and ".join(bits))
-    return " Or: ".join(parts)
+    fix = (f" Then give {' and '.join(a for a, _ in fixes)} or write the unit in the column "
+           f"header, e.g. {fixes[0][1]}." if fixes else " Check the scale (counts_per_m).")
+    return " Or: ".join(parts) + fix
 
 
 def check_units(log: HopLog, g: float = 9.81, sigma: float | None = None) -> tuple[float, int]:
@@ -369,8 +386,7 @@ def check_units(log: HopLog, g: float = 9.81, sigma: float | None = None) -> tup
     raise UnitError(
         log.path, None,
         f"flights curve at {a:.3g} m/s², not g = {g:g} m/s² ({a / g:.3g} g, {n} flight(s) "
-        f"measured): {why} Set the unit (time_unit=/height_unit=, CLI "
-        f"--time-unit/--height-unit) or label the column, e.g. 'time [ms]'.",
+        f"measured): {why}",
         log.row_label,
     )
 
@@ -435,6 +451,15 @@ def _grow(t, z, idx, g, sigma, backward):
 
 
 def _flight_from(t, z, sel, g, sigma, touchdown, liftoff) -> Flight | None:
+    """The flight on samples ``sel``, or None if they are not ballistic.
+
+    The residual and curvature tests use all of ``sel``.  The apex is then fitted on the
+    ballistic samples only: a flight that does not start at a liftoff (released from
+    the hand) is surely ballistic only after its apex, so samples before it are left out
+    of the apex fit (held samples next to the release are within noise of the parabola
+    but all above it, and would bias the apex up); likewise after the apex for a flight
+    that does not end at a touchdown (caught).
+    """
     tt, zz = t[sel], z[sel]
     A, B, tc, res = _fixed_fit(tt, zz, g)
     rms = float(np.sqrt(np.mean(res**2)))
@@ -443,6 +468,18 @@ def _flight_from(t, z, sel, g, sigma, touchdown, liftoff) -> Flight | None:
     a, se = _free_curvature(tt, zz)
     if math.isfinite(a) and abs(a - g) > 5 * se + 0.03 * g:
         return None
+    fit = sel
+    for _ in range(4):
+        ta = tc + B / g
+        keep = np.ones(fit.size, bool)
+        if not liftoff:
+            keep &= t[fit] >= ta
+        if not touchdown:
+            keep &= t[fit] <= ta
+        if keep.all() or keep.sum() < _MIN_FLIGHT_SAMPLES:
+            break
+        fit = fit[keep]
+        A, B, tc, _ = _fixed_fit(t[fit], z[fit], g)
     ta = tc + B / g
     h = A + B**2 / (2 * g)
     tol = 0.025
@@ -525,12 +562,8 @@ def _classify(t, z, zf, zdf, a, b, rho0, sigma, final_touchdown: bool) -> list[E
     # labels: 0 rest (below rho0), 1 held (still above), 2 moving above
     lab = np.where(below, 0, np.where(still, 1, 2))
     # merge parts shorter than _MIN_PART into the previous part
-    parts = []
-    start = 0
-    for j in range(1, b - a + 1):
-        if j == b - a or lab[j] != lab[start]:
-            parts.append([start, j, int(lab[start])])
-            start = j
+    cuts = np.concatenate([[0], np.flatnonzero(np.diff(lab)) + 1, [b - a]])
+    parts = [[int(c0), int(c1), int(lab[c0])] for c0, c1 in zip(cuts[:-1], cuts[1:])]
     merged = []
     for p in parts:
         dur = t[a + p[1] - 1] - t[a + p[0]]
@@ -630,10 +663,10 @@ def segment(
     z = z_raw.copy()
     if out_mask.any():
         z[out_mask] = np.interp(t[out_mask], t[good], z_raw[good])
-    g_eff = g
+    g_eff, a = g, math.nan
     if check:
         a, n_fl = check_units(HopLog(log.path, t, z, log.rows, log.meta, log.row_label), g, sigma)
-        if n_fl:
+        if n_fl and abs(a / g - 1) > 0.01:  # the rig's flights really curve differently
             g_eff = a
     zf = lowpass(t, z, cutoff)
     zdf = np.gradient(zf, t)
@@ -654,13 +687,6 @@ def segment(
 
     # stances: a below-rho0 run between a flight ending at it and one starting at it
     below = _runs(zf <= rho0)
-    by_end = {}
-    by_start = {}
-    for f in flights:
-        if f.touchdown:
-            by_end[f.i1] = f
-        if f.liftoff:
-            by_start[f.i0] = f
     run_end_flight = {}
     run_start_flight = {}
     for i0, i1 in above:
@@ -787,7 +813,10 @@ def segment(
 
     seg = Segmentation(log=log, z_filtered=zf, zd_filtered=zdf, strides=strides, cutoff=cutoff,
                        excluded=excluded, flights=flights, outliers=np.flatnonzero(out_mask),
-                       noise=sigma, g_eff=g_eff, rho0=rho0, g=g, min_hop=min_hop)
+                       noise=sigma, g_eff=g_eff, rho0=rho0, g=g, min_hop=min_hop,
+                       curvature_measured=a,
+                       gaps=[(float(t[i]), float(t[i + 1]))
+                             for i in np.flatnonzero(np.diff(t) > 3 * dt_med)])
     if not strides:
         n_ok = sum(usable(f) for f in flights)
         summary = "; ".join(f"{e.reason} [{e.t_start:.2f}-{e.t_end:.2f} s]" for e in excluded[:6])

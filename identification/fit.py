@@ -636,8 +636,12 @@ def build_problem(
             f"{n_strides} stride(s) give {n_strides * n_res_per} residual(s), fewer than the "
             f"{n_free + 1} needed to estimate {n_free} parameters with error bars",
         )
-    return Problem(segs, float(rho0), float(g), bool(use_bottom), fit, liftoff, fit_r,
+    prob = Problem(segs, float(rho0), float(g), bool(use_bottom), fit, liftoff, fit_r,
                    m_leg=ml, m=mm)
+    prob.read_options = {k: v for k, v in read_options.items()
+                         if v is not None and k != "name"}
+    prob.segment_options = {"cutoff": float(cutoff), "min_hop": float(min_hop)}
+    return prob
 
 
 def identify(
@@ -847,6 +851,8 @@ def _result(prob: Problem, sol: dict, elapsed: float) -> IdentificationResult:
         mass_reference=ref, m_leg_given=None if prob.m_leg is None else list(prob.m_leg),
         m_sd=None if prob.m is None else float(prob.m[1]),
         phi=[float(v) for v in phi], cov_phi=cov_phi,
+        read_options=dict(getattr(prob, "read_options", {})),
+        segment_options=dict(getattr(prob, "segment_options", {})),
         _segmentations=prob.segmentations,
     ).with_verdict()
 

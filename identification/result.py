@@ -145,6 +145,8 @@ class IdentificationResult:
     m_sd: float | None = None
     phi: list = field(default_factory=list)
     cov_phi: np.ndarray | None = None
+    read_options: dict = field(default_factory=dict)
+    segment_options: dict = field(default_factory=dict)
     _segmentations: list | None = field(default=None, repr=False, compare=False)
 
     @property
@@ -305,6 +307,7 @@ class IdentificationResult:
         """
         from .plotting import plot_stride
 
+        self._ensure_segmentations()
         if not 0 <= stride < self.n_strides:
             raise IndexError(f"stride {stride} out of range (0..{self.n_strides - 1})")
         out = [plot_stride(self, path, stride)]
@@ -325,21 +328,34 @@ class IdentificationResult:
         from . import plotting
 
         segs = self._ensure_segmentations()
-        theta, ml = self.model_theta()
+        if np.all(np.isfinite(self.theta)):  # absolute values: the same model curves
+            theta, ml = self.theta, self.m_leg
+        else:  # ratios only (m_leg = 0, no mass): per kg of body mass
+            theta, ml = self.model_theta()
         out = []
         for seg, target in zip(segs, self.overview_paths(path)):
             fn = getattr(plotting, "plot_overview", None)
             if fn is None:  # pragma: no cover - until the data side lands
                 continue
-            out.append(str(fn(seg, target, theta=theta, m_leg=ml, g=self.g, rho0=self.rho0)))
+            out.append(str(fn(seg, target, theta=theta, m_leg=ml, g=self.g, rho0=self.rho0,
+                              liftoff=self.liftoff)))
         return out
 
     def _ensure_segmentations(self) -> list:
-        if self._segmentations is None:  # e.g. after from_json: re-read and segment the logs
+        """The segmentations (re-read and re-segmented from the log files after
+        :meth:`from_json`, with the same read and segmentation options)."""
+        if self._segmentations is None:
             from .log_io import read_hop_log
             from .segmentation import segment
 
-            self._segmentations = [segment(read_hop_log(p), self.rho0) for p in self.logs]
+            segs = []
+            for p in self.logs:
+                if not Path(str(p)).is_file():
+                    raise ValueError(f"cannot re-read log {p!r} to plot: it was not a file "
+                                     f"(arrays or data frames are not stored in the JSON)")
+                segs.append(segment(read_hop_log(p, **self.read_options), self.rho0, g=self.g,
+                                    **self.segment_options))
+            self._segmentations = segs
         return self._segmentations
 
 

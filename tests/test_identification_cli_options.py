@@ -33,11 +33,14 @@ RAW_OPTS = ["--time-col", "stamp", "--time-unit", "us", "--height-col", "enc",
 
 
 def test_raw_logger_csv_with_every_read_option(logs, tmp_path, capsys):
-    js = tmp_path / "r.json"
+    js, png = tmp_path / "r.json", tmp_path / "fit.png"
     code = main(["identify", logs["raw"], "--rho0", RHO0, "--m-leg", "0.30", "--m-leg-sd",
-                 "0.02", *RAW_OPTS, "--json", str(js)])
+                 "0.02", *RAW_OPTS, "--json", str(js), "--plot", str(png)])
     out = capsys.readouterr().out
     assert code == 0, out
+    for f in (png, tmp_path / "fit_overview.png"):  # the stride and, beside it, the whole log
+        assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f.stat().st_size > 20000
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fit.png", "fit_overview.png", "r.json"]
     d = json.loads(js.read_text())
     assert d["identified"] is True
     assert d["k"] == pytest.approx(2350, rel=0.03)

@@ -138,6 +138,23 @@ def test_json_round_trip_keeps_verdict_and_ratios(exact, tmp_path):
     assert back.excluded == exact.excluded
 
 
+def test_excluded_spans_in_result_summary_and_json():
+    (t, z), truth = make_case("glitch", 3, write=False)
+    res = identify((t, z), rho0=RHO0, m_leg=M_LEG)
+    assert res.excluded, "the held start and the glitch must be reported"
+    kinds = " ".join(e["reason"] for e in res.excluded)
+    assert "held" in kinds and "glitch" in kinds
+    for e in res.excluded:
+        assert e["log"] == res.logs[0] and e["t_start"] <= e["t_end"]
+    text = res.summary()
+    assert "excluded from the fit" in text and "glitch" in text
+    back = IdentificationResult.from_json(res.to_json())
+    assert back.excluded == res.excluded and back.summary() == text
+    g = [e for e in res.excluded if "glitch" in e["reason"]][0]
+    tg = truth.spans_of("glitch")[0]
+    assert abs(g["t_start"] - tg.t_start) < 0.02
+
+
 def test_ipopt_and_lm_reach_the_same_optimum(logs, exact):
     ip = identify(logs, rho0=RHO0, m_leg=M_LEG, solver="ipopt")
     assert ip.solver["status"] == "Solve_Succeeded" and ip.identified

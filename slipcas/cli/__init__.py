@@ -41,13 +41,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run ``slipcas ARGV``; return the exit code (0 ok, 1 a run failed, 2 bad argument).
 
     Usage errors (argparse, :class:`~slipcas.cli._common.CliError`) print one line on
-    stderr and return 2 instead of raising ``SystemExit``, so tests can call this in-process.
+    stderr and return 2 instead of raising ``SystemExit``, so tests can call this in-process;
+    ``--help`` and ``--version`` still raise ``SystemExit(0)`` as argparse does.
     """
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
-    except SystemExit as exc:  # --help, --version, or a usage error (already printed)
-        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    except SystemExit as exc:  # a usage error (already printed on one line), or --help/--version
+        if exc.code in (0, None):
+            raise
+        return exc.code if isinstance(exc.code, int) else 2
     if not getattr(args, "func", None):
         parser.print_help()
         return 0

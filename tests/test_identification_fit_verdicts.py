@@ -283,3 +283,19 @@ def test_bad_arguments_name_themselves(logs, kw, match):
     args.update(kw)
     with pytest.raises(ValueError, match=match):
         identify(logs[:1], **args)
+
+
+@pytest.mark.parametrize("limit,value,words", [
+    ("ZETA_PLAUSIBLE", 1e-3, "damping ratio"),
+    ("STANCE_TIME_MISMATCH", 0.0, "stance durations"),
+    ("RATIO_SPAN_MAX", 1.0 + 1e-9, "not determined by these data"),
+    ("MASS_RATIO_PLAUSIBLE", (0.02, 5.0), "m/m_leg"),
+    ("MIN_STRIDES", 1000, "stride(s); need at least"),
+])
+def test_each_plausibility_check_can_fire(logs, monkeypatch, limit, value, words):
+    """The checks that good data pass, each with its limit tightened until it must fire
+    (true damping ratio 0.024, m/m_leg 8.6, measured and model stance times within 1 %)."""
+    monkeypatch.setattr(fitmod, limit, value)
+    res = identify(logs, rho0=RHO0, m_leg=M_LEG)
+    assert not res.identified
+    assert any(words in r for r in res.reasons), res.reasons

@@ -156,15 +156,14 @@ def _chunk_evaluator(liftoff: str, fit_r: bool, with_jac: bool):
     """:func:`_heights_chunk` compiled to native code (:class:`slipcas.compiled.NativeFunction`,
     built once per machine and cached on disk, about 3x faster per call than the CasADi
     virtual machine), or the CasADi Function itself when no C compiler works."""
-    f = _heights_chunk(liftoff, fit_r, with_jac)
-    if COMPILE:
+    if COMPILE:  # one library (with the Jacobian) serves both kinds of call
         try:
             from slipcas.compiled import NativeFunction
 
-            return NativeFunction(f)
+            return NativeFunction(_heights_chunk(liftoff, fit_r, True))
         except Exception:  # noqa: BLE001 - no compiler, no write access: use the VM
             pass
-    return f
+    return _heights_chunk(liftoff, fit_r, with_jac)
 
 
 #: Compile the heights residual chunks with the system C compiler (falls back to CasADi's
@@ -382,9 +381,9 @@ class Problem:
         phi = self._phi_in(x)
         outs = [f(phi, Hc, self.c2) for Hc in self._H_chunks]
         n = len(self.H)
-        cat = [np.concatenate([np.asarray(o[i]).reshape(CHUNK, -1) for o in outs])[:n]
-               for i in range(len(outs[0]))]
-        return cat
+        k = 5 if with_jac else 3
+        return [np.concatenate([np.asarray(o[i]).reshape(CHUNK, -1) for o in outs])[:n]
+                for i in range(k)]
 
     def _heights_rj(self, x, with_jac: bool):
         zb, hn, v, *J = self._strides_at(x, with_jac)

@@ -156,14 +156,15 @@ def _chunk_evaluator(liftoff: str, fit_r: bool, with_jac: bool):
     """:func:`_heights_chunk` compiled to native code (:class:`slipcas.compiled.NativeFunction`,
     built once per machine and cached on disk, about 3x faster per call than the CasADi
     virtual machine), or the CasADi Function itself when no C compiler works."""
-    if COMPILE:  # one library (with the Jacobian) serves both kinds of call
+    f = _heights_chunk(liftoff, fit_r, with_jac)
+    if COMPILE:  # residual-only calls (scipy's fun, diagnostics) get their own library
         try:
             from slipcas.compiled import NativeFunction
 
-            return NativeFunction(_heights_chunk(liftoff, fit_r, True))
+            return NativeFunction(f)
         except Exception:  # noqa: BLE001 - no compiler, no write access: use the VM
             pass
-    return _heights_chunk(liftoff, fit_r, with_jac)
+    return f
 
 
 #: Compile the heights residual chunks with the system C compiler (falls back to CasADi's

@@ -70,6 +70,7 @@ def levenberg_marquardt(
     ub: np.ndarray,
     *,
     xtol: float = 1e-10,
+    ftol: float = 1e-12,
     gtol: float = 1e-10,
     max_iter: int = 100,
 ) -> LMResult:
@@ -83,13 +84,16 @@ def levenberg_marquardt(
     x0, lb, ub : numpy.ndarray
         Start and bounds ``(p,)``; ``x0`` is clipped into the box.
     xtol : float
-        Converged when the undamped Gauss-Newton step of the free parameters is below
-        ``xtol`` in every component (units of ``x``; on log-parameters a relative change).
+        Converged when an accepted step moves every component by less than ``xtol``
+        (units of ``x``; on log-parameters a relative change) ...
+    ftol : float
+        ... or reduces the cost by less than ``ftol`` relative (the residuals' round-off
+        floor is reached) ...
     gtol : float
         ... or when the projected gradient, scaled by the Jacobian column norms and the
         residual norm, is below ``gtol``.
     max_iter : int
-        Largest number of steps (accepted or rejected).
+        Largest number of steps tried (accepted or rejected).
 
     Returns
     -------
@@ -104,57 +108,55 @@ def levenberg_marquardt(
         return LMResult(x, np.inf, "invalid_start", False, 0, nev, np.zeros(x.size, bool),
                         time.perf_counter() - t0)
     cost = 0.5 * float(r @ r)
-    lam = 1e-4
+    lam, nu = 1e-3, 2.0  # damping relative to diag(J^T J); Nielsen's update
     status = "max_iter"
     it = 0
+    fresh = True  # J and the gradient belong to the current x
     while it < max_iter:
-        g = J.T @ r
-        A = J.T @ J
-        at_lo = (x <= lb) & (g > 0)
-        at_hi = (x >= ub) & (g < 0)
-        free = ~(at_lo | at_hi)
-        colnorm = np.sqrt(np.maximum(np.diag(A), 1e-300))
-        rn = max(np.sqrt(2 * cost), 1e-300)
-        if not free.any() or np.max(np.abs(g[free]) / (colnorm[free] * rn)) < gtol:
-            status = STATUS_CONVERGED
-            break
-        Af, gf = A[np.ix_(free, free)], g[free]
-        try:
-            gn = np.linalg.solve(Af, -gf)
-        except np.linalg.LinAlgError:
-            gn = np.full(gf.size, np.inf)
-        if np.all(np.abs(gn) < xtol) and np.all(np.clip(x[free] + gn, lb[free], ub[free])
-                                                == x[free] + gn):
-            status = STATUS_CONVERGED
-            break
-        while it < max_iter:
-            it += 1
+        if fresh:
+            g = J.T @ r
+            A = J.T @ J
+            at_lo = (x <= lb) & (g > 0)
+            at_hi = (x >= ub) & (g < 0)
+            free = ~(at_lo | at_hi)
+            colnorm = np.sqrt(np.maximum(np.diag(A), 1e-300))
+            rn = max(np.sqrt(2 * cost), 1e-300)
+            if not free.any() or np.max(np.abs(g[free]) / (colnorm[free] * rn)) < gtol:
+                status = STATUS_CONVERGED
+                break
+            Af, gf = A[np.ix_(free, free)], g[free]
             D = np.diag(np.diag(Af))
-            try:
-                step = np.linalg.solve(Af + lam * D, -gf)
-            except np.linalg.LinAlgError:
-                step = None
-            if step is not None:
-                x_new = x.copy()
-                x_new[free] = np.clip(x[free] + step, lb[free], ub[free])
-                r_new, J_new, ok_new = fun(x_new)
-                nev += 1
-                c_new = 0.5 * float(r_new @ r_new) if ok_new else np.inf
-                if np.isfinite(c_new) and c_new <= cost:
-                    moved = np.max(np.abs(x_new - x))
-                    x, r, J, cost = x_new, r_new, J_new, c_new
-                    lam = max(lam / 5, 1e-12)
-                    if moved < xtol:
-                        status = STATUS_CONVERGED
-                        it = max_iter + 1  # leave both loops
-                    break
-            lam *= 8
+            fresh = False
+        try:
+            step = np.linalg.solve(Af + lam * D, -gf)
+        except np.linalg.LinAlgError:
+            step = np.full(gf.size, np.nan)
+        if not np.all(np.isfinite(step)):
+            status = "stalled"
+            break
+        x_new = x.copy()
+        x_new[free] = np.clip(x[free] + step, lb[free], ub[free])
+        dx = x_new[free] - x[free]
+        pred = -(gf @ dx + 0.5 * dx @ Af @ dx)  # decrease the Gauss-Newton model predicts
+        if pred <= ftol * cost or np.max(np.abs(dx), initial=0.0) < xtol:
+            status = STATUS_CONVERGED  # nothing left that round-off would not swamp
+            break
+        it += 1
+        r_new, J_new, ok_new = fun(x_new)
+        nev += 1
+        c_new = 0.5 * float(r_new @ r_new) if ok_new else np.inf
+        rho = (cost - c_new) / pred if np.isfinite(c_new) else -np.inf
+        if rho > 0:
+            x, r, J, cost = x_new, r_new, J_new, c_new
+            lam *= max(1 / 3, 1 - (2 * rho - 1) ** 3)
+            nu = 2.0
+            fresh = True
+        else:
+            lam *= nu
+            nu *= 2
             if lam > 1e12:
                 status = "stalled"
-                it = max_iter + 1
                 break
-        if it > max_iter:
-            break
     active = (x <= lb) | (x >= ub)
-    return LMResult(x, cost, status, status == STATUS_CONVERGED, min(it, max_iter), nev,
-                    active, time.perf_counter() - t0)
+    return LMResult(x, cost, status, status == STATUS_CONVERGED, it, nev, active,
+                    time.perf_counter() - t0)

@@ -19,9 +19,10 @@ with three solvers on the very same residual Functions and initial guesses:
   and exact Jacobian (separate calls), tolerances ``xtol=1e-10, ftol=1e-12, gtol=1e-10``;
 - ``ipopt``  Ipopt with the exact Hessian (the previous default).
 
-The three are run in ``--rounds`` interleaved rounds (the first is cold: it builds the
-CasADi Functions of each stride count; the best of the later rounds is reported, the
-machine being shared).  Prints times, the ratio scipy/ours, and the largest relative
+Each log goes through the three pipelines back to back, in ``--rounds`` rounds (the
+first is cold: the first calls build the CasADi Functions and, on a fresh cache, compile
+them); reported are the cold sums and, per log, the fastest of the later rounds, summed
+(the machine is shared: this is the least disturbed time).  Prints times, the ratio scipy/ours, and the largest relative
 difference of the estimates between the solvers.  Targets: 150 logs in <= 5 s, ours no
 slower than scipy.
 """
@@ -61,10 +62,20 @@ def make_logs(n: int, seed: int, source: str, folder: Path) -> list[tuple[str, d
     return out
 
 
-def run(logs, solver: str):
-    t0 = time.perf_counter()
-    res = [identify(p, rho0=RHO0, m_leg=M_LEG, solver=solver, **opts) for p, opts in logs]
-    return time.perf_counter() - t0, res
+SOLVERS = ("lm", "scipy", "ipopt")
+
+
+def run_round(logs):
+    """One round: every log through the three pipelines back to back (interleaved, so a
+    change of machine load hits all three alike); per-solver times (s) per log."""
+    t = {s: np.empty(len(logs)) for s in SOLVERS}
+    res = {s: [] for s in SOLVERS}
+    for i, (p, opts) in enumerate(logs):
+        for s in SOLVERS:
+            t0 = time.perf_counter()
+            res[s].append(identify(p, rho0=RHO0, m_leg=M_LEG, solver=s, **opts))
+            t[s][i] = time.perf_counter() - t0
+    return t, res
 
 
 def main() -> None:
@@ -80,12 +91,12 @@ def main() -> None:
         print(f"generated {len(logs)} {args.source} logs in {time.perf_counter() - t0:.1f} s "
               f"(not timed)")
         identify(logs[0][0], rho0=RHO0, m_leg=M_LEG, **logs[0][1])  # imports, first builds
-        times, results = {}, {}
-        for rnd in range(args.rounds):  # interleaved, so load changes hit all three alike
-            for solver in ("lm", "scipy", "ipopt"):
-                dt, res = run(logs, solver)
-                times.setdefault(solver, []).append(dt)
-                results[solver] = res
+        rounds = [run_round(logs) for _ in range(args.rounds)]
+    results = rounds[-1][1]
+    cold = {s: rounds[0][0][s].sum() for s in SOLVERS}
+    # per log the fastest of the later rounds, summed: the least disturbed time per log
+    best = {s: np.min([r[0][s] for r in rounds[1:]] or [rounds[0][0][s]], axis=0).sum()
+            for s in SOLVERS}
     ours = results["lm"]
     th = np.array([r.theta for r in ours])
     ok = np.array([r.identified for r in ours])
@@ -106,19 +117,18 @@ def main() -> None:
     nlp = {s: sum(r.solver["nlp_time"] for r in results[s]) for s in results}
     status = {s: sorted({r.solver["status"] for r in results[s]}) for s in results}
     print(f"  solver statuses: {status}")
-    best = {s: min(v[1:]) if len(v) > 1 else v[0] for s, v in times.items()}
     print(f"times for all {len(ours)} logs, s (end to end: read + segment + fit + intervals + "
-          f"checks); cold = first round, best = fastest later round of {args.rounds}")
+          f"checks); cold = first round; best = per log the fastest of rounds 2..{args.rounds}, "
+          f"summed")
     for solver, label in (("lm", "ours  (bounded LM, one r+J call)"),
                           ("scipy", "scipy (least_squares trf)       "),
                           ("ipopt", "ipopt (exact Hessian)           ")):
-        print(f"  {label}  cold {times[solver][0]:6.3f}  best {best[solver]:6.3f}"
+        print(f"  {label}  cold {cold[solver]:6.3f}  best {best[solver]:6.3f}"
               f"   of which solver (last round) {nlp[solver]:.3f}")
     print(f"  ratio scipy / ours (best, end to end): {best['scipy'] / best['lm']:.2f};  "
           f"solver time only: {nlp['scipy'] / nlp['lm']:.2f}")
-    t_ours = times["lm"][0]
-    print(f"target (<= 5 s for {len(ours)} logs, cold): {'met' if t_ours <= 5 else 'MISSED'} "
-          f"({t_ours:.2f} s)")
+    print(f"target (<= 5 s for {len(ours)} logs, cold): {'met' if cold['lm'] <= 5 else 'MISSED'} "
+          f"({cold['lm']:.2f} s)")
 
 
 if __name__ == "__main__":

@@ -21,8 +21,8 @@ from slipcas.identification.segmentation import Exclusion, segment
 RHO0 = ref.ROBOT["rho0"]
 
 
-def seg_of(name, seed, tmp_path):
-    path, truth = ref.make_case(name, seed, directory=tmp_path)
+def seg_of(name, seed, tmp_path, drops=None):
+    path, truth = ref.make_case(name, seed, directory=tmp_path, drops=drops)
     return segment(read_hop_log(path, **truth.read_options), RHO0), truth
 
 
@@ -178,11 +178,12 @@ def test_unit_check_can_be_disabled(arrays):
 
 # ---------------------------------------------------------------- 40 seeds
 @pytest.mark.slow
+@pytest.mark.parametrize("drops", [None, 4])
 @pytest.mark.parametrize("name", ref.CASES)
-def test_case_40_seeds(name, tmp_path):
+def test_case_40_seeds(name, drops, tmp_path):
     bad = {}
     for seed in range(40):
-        seg, truth = seg_of(name, seed, tmp_path)
+        seg, truth = seg_of(name, seed, tmp_path, drops)
         p = problems(seg, truth)
         if p:
             bad[seed] = p

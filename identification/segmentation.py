@@ -79,6 +79,8 @@ _MIN_FLIGHT_SAMPLES = 8  # a flight must span this many samples ...
 _MIN_FLIGHT_TIME = 0.015  # ... and this long, s
 _STILL_SPEED = 0.03  # m/s: slower than this (filtered) counts as still
 _MIN_PART = 0.05  # s: shorter excluded sub-parts are merged into their neighbours
+_REST_MIN = 0.25  # s: a dip below rho0 at least this long (or oscillating) is resting
+_LIFT_MIN = 0.2  # s: shorter motions above rho0 are pushes, not hand lifts
 
 
 @dataclass
@@ -88,8 +90,10 @@ class Stride:
     ``t_apex``, ``h``: start apex (s, m); ``t_bottom``, ``z_bottom``: the stance's lowest
     point; ``t_next``, ``h_next``: next apex; ``t_touchdown``, ``t_liftoff``: filtered
     height crossing ``rho0``; ``i_apex``, ``i_next``: first sample at or after each
-    apex / last sample at or before the next apex; ``sequence``: the hopping bout (drop)
-    it belongs to, 0, 1, ... in the order of the log.
+    apex / last sample at or before the next apex; ``sequence``: the hopping bout it
+    belongs to, 0, 1, ... in the order of the log - a new one starts after every held,
+    hand-moved, pushed or resting part, so each drop is its own sequence (a dropped
+    stride does not start a new one).
     """
 
     t_apex: float
@@ -578,20 +582,26 @@ def _classify(t, z, zf, zdf, a, b, rho0, sigma, final_touchdown: bool) -> list[E
     for k, (p0, p1, lb) in enumerate(merged):
         i, j = a + p0, a + p1
         t0, t1 = float(t[i]), float(t[j - 1])
-        if lb == 0:
+        n_min = int(np.sum((zdf[i:j - 1] < 0) & (zdf[i + 1:j] >= 0)))
+        if lb == 0 and (t1 - t0 >= _REST_MIN or n_min > 1):
             why = ("resting on the leg (no liftoff)" if final_touchdown and k == 0 else
                    "resting on the leg")
             out.append(Exclusion(t0, t1, why, "rest"))
+        elif lb == 0:  # one short dip: a stance whose neighbouring flight is not ballistic
+            out.append(Exclusion(t0, t1, "stance next to a non-ballistic flight", "motion"))
         elif lb == 1:
             out.append(Exclusion(t0, t1, "held still (no ballistic motion)", "held"))
         else:
             a_fit, _ = _free_curvature(t[i:j], z[i:j]) if j - i >= 5 else (math.nan, 0)
             rise = float(zf[j - 1] - zf[i])
-            what = "hand lift" if rise > 0.01 else "lowered by hand" if rise < -0.01 else \
-                "moved by hand"
+            if t1 - t0 < _LIFT_MIN:
+                what, kind = "pushed or not ballistic", "motion"
+            else:
+                what = ("hand lift" if rise > 0.01 else "lowered by hand" if rise < -0.01 else
+                        "moved by hand")
+                kind = "lift" if what == "hand lift" else "motion"
             curv = f"curvature {-a_fit:+.2g} m/s² ≠ -g" if math.isfinite(a_fit) else "not ballistic"
-            out.append(Exclusion(t0, t1, f"{what} ({curv}, {1e3 * rise:+.0f} mm)",
-                                 "lift" if what == "hand lift" else "motion"))
+            out.append(Exclusion(t0, t1, f"{what} ({curv}, {1e3 * rise:+.0f} mm)", kind))
     return out
 
 

@@ -96,6 +96,20 @@ def test_resting_at_the_end(tmp_path):
     assert seg.strides[-1].t_next < rest[-1].t_start
 
 
+def test_push_in_flight_is_excluded():
+    # a 4 mm push during the second flight: that flight is not ballistic
+    (t, z), truth = ref.make_case("held_release", 2, write=False)
+    lo, td = truth.liftoffs[1], truth.touchdowns[2]
+    tp = lo + 0.3 * (td - lo)
+    z = z + 0.004 * np.exp(-0.5 * ((t - tp) / 0.015) ** 2)
+    seg = segment(HopLog.from_arrays(t, z, name="push"), RHO0)
+    assert not any(s.t_apex - 0.01 <= tp <= s.t_next for s in seg.strides)
+    pushed = [e for e in seg.excluded if e.reason.startswith("pushed or not ballistic")]
+    assert len(pushed) == 1 and pushed[0].t_start <= tp <= pushed[0].t_end + 0.03
+    # the other strides survive; the push breaks the chain: a new sequence after it
+    assert [s.sequence for s in seg.strides] == [0, 1, 1, 1]
+
+
 def test_exclusion_is_a_small_frozen_dataclass():
     e = Exclusion(1.0, 2.0, "held still (no ballistic motion)", "held")
     assert [f.name for f in dataclasses.fields(e)][:3] == ["t_start", "t_end", "reason"]

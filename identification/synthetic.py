@@ -3,7 +3,10 @@
 The robot is released moving upwards (thrown up) at ``apex0 - 0.05 m`` and hops on its
 own until it stands: each stance follows (4.1); liftoff is at ``rho0`` (or by the
 force condition) with the stopper collision loss (4.3); once the rebound cannot reach
-liftoff the body stays on the ground (damped oscillation to rest).
+liftoff the body stays on the ground (damped oscillation to rest).  Options make the
+session look like a real drop test: held still and released from rest (``hold``),
+several drops with the robot resting and carried up by hand between them (``apex0`` a
+sequence), sensor glitches, sample-time jitter, dropped samples, encoder-count output.
 
 This simulator is written independently of :mod:`.hop_model` (numpy closed form of the
 stance, event times by ``scipy.optimize.brentq``), so tests can check one against the

@@ -23,7 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from slipcas.identification import (EXAMPLE_M_LEG, EXAMPLE_READ_OPTIONS, EXAMPLE_RHO0,
-                                    EXAMPLE_TRUTH, example_logs, identify, read_hop_log)
+                                    EXAMPLE_TRUTH, example_logs, identify, read_hop_log,
+                                    segment)
 from slipcas.identification.plotting import plot_overview
 
 
@@ -48,8 +49,8 @@ def main(out: str = "identify_hops.png") -> int:
     opts = EXAMPLE_READ_OPTIONS[raw.name]
     print(f"\n{raw.name}: read_hop_log(path, {', '.join(f'{k}={v!r}' for k, v in opts.items())})")
     log = read_hop_log(raw, **opts)
+    seg = segment(log, rho0=EXAMPLE_RHO0)
     res = identify(log, rho0=EXAMPLE_RHO0, m_leg=EXAMPLE_M_LEG)
-    seg = res._segmentations[0]
     print(f"{len(seg.strides)} strides in {seg.n_sequences} drops; excluded:")
     for e in seg.excluded:
         print(f"  {e.t_start:7.3f} - {e.t_end:7.3f} s  {e.reason}")

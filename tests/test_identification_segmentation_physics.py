@@ -21,8 +21,8 @@ from slipcas.identification.segmentation import Exclusion, segment
 RHO0 = ref.ROBOT["rho0"]
 
 
-def seg_of(name, seed, tmp_path):
-    path, truth = ref.make_case(name, seed, directory=tmp_path)
+def seg_of(name, seed, tmp_path, drops=None):
+    path, truth = ref.make_case(name, seed, directory=tmp_path, drops=drops)
     return segment(read_hop_log(path, **truth.read_options), RHO0), truth
 
 
@@ -94,6 +94,20 @@ def test_resting_at_the_end(tmp_path):
     assert rest[-1].reason.startswith("resting on the leg")
     assert abs(rest[-1].t_end - truth.t[-1]) < SPAN_TOL
     assert seg.strides[-1].t_next < rest[-1].t_start
+
+
+def test_push_in_flight_is_excluded():
+    # a 4 mm push during the second flight: that flight is not ballistic
+    (t, z), truth = ref.make_case("held_release", 2, write=False)
+    lo, td = truth.liftoffs[1], truth.touchdowns[2]
+    tp = lo + 0.3 * (td - lo)
+    z = z + 0.004 * np.exp(-0.5 * ((t - tp) / 0.015) ** 2)
+    seg = segment(HopLog.from_arrays(t, z, name="push"), RHO0)
+    assert not any(s.t_apex - 0.01 <= tp <= s.t_next for s in seg.strides)
+    pushed = [e for e in seg.excluded if e.reason.startswith("pushed or not ballistic")]
+    assert len(pushed) == 1 and pushed[0].t_start <= tp <= pushed[0].t_end + 0.03
+    # the other strides survive; the push breaks the chain: a new sequence after it
+    assert [s.sequence for s in seg.strides] == [0, 1, 1, 1]
 
 
 def test_exclusion_is_a_small_frozen_dataclass():
@@ -178,11 +192,12 @@ def test_unit_check_can_be_disabled(arrays):
 
 # ---------------------------------------------------------------- 40 seeds
 @pytest.mark.slow
+@pytest.mark.parametrize("drops", [None, 4])
 @pytest.mark.parametrize("name", ref.CASES)
-def test_case_40_seeds(name, tmp_path):
+def test_case_40_seeds(name, drops, tmp_path):
     bad = {}
     for seed in range(40):
-        seg, truth = seg_of(name, seed, tmp_path)
+        seg, truth = seg_of(name, seed, tmp_path, drops)
         p = problems(seg, truth)
         if p:
             bad[seed] = p

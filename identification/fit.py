@@ -34,10 +34,13 @@ Residuals (model minus measurement, m), for every stride ``h_n -> h_{n+1}``:
   by the inverse of their spread after a first solve (two-stage weighted least squares);
 - ``fit="trajectory"``: the model height at every raw sample between the two apexes.
 
-Solver: bounded Levenberg-Marquardt (:mod:`.lm`) on one CasADi Function that returns the
-residuals and their exact Jacobian, Gauss-Newton covariance ``s^2 (J^T J)^-1`` with
-``s^2 = SSR/(n - p)``.  ``solver="ipopt"`` solves the same problem with Ipopt
-(``casadi.nlpsol``, exact Hessian) instead.
+Solver: bounded Levenberg-Marquardt (:mod:`.lm`, Gauss-Newton Hessian) on one call that
+returns the residuals and their exact Jacobian; the heights residuals are evaluated in
+fixed chunks of :data:`CHUNK` strides by a CasADi Function compiled to native code once per
+machine (:mod:`slipcas.compiled`; CasADi's virtual machine without a C compiler), so no
+graph is built per log.  Gauss-Newton covariance ``s^2 (J^T J)^-1`` with
+``s^2 = SSR/(n - p)``.  ``solver="ipopt"`` (``casadi.nlpsol``, exact Hessian) and
+``solver="scipy"`` (``least_squares``, trf) solve the very same problem.
 
 Verdict
 -------

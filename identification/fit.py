@@ -922,8 +922,11 @@ def _checks(prob: Problem, sol: dict, x, r, per, ratios, ci95, all_valid, theta)
     if prob.fit_r:
         rho = math.exp(x[prob.free.index(2)])
         if not (MASS_RATIO_PLAUSIBLE[0] <= rho <= MASS_RATIO_PLAUSIBLE[1]):
+            hint = ("; the data show no stopper loss: if the leg is massless give m_leg = 0"
+                    if rho > MASS_RATIO_PLAUSIBLE[1] else "")
             reasons.append(f"m/m_leg = {rho:.4g} (r = {ratios['r'][0]:.6g}) is implausible "
-                           f"(outside [{MASS_RATIO_PLAUSIBLE[0]:g}, {MASS_RATIO_PLAUSIBLE[1]:g}])")
+                           f"(outside [{MASS_RATIO_PLAUSIBLE[0]:g}, {MASS_RATIO_PLAUSIBLE[1]:g}])"
+                           f"{hint}")
     try:
         t_model = prob.stance_times(x)
         t_meas = np.array([s.t_stance for s in prob.strides])

@@ -226,6 +226,14 @@ def test_no_leg_loss_in_the_data_is_not_identified():
     res = identify(synth(3, seed=9, m_leg=0.0), rho0=RHO0, m_leg=M_LEG)
     assert not res.identified
     assert any("m/m_leg" in r for r in res.reasons)
+    assert any("give m_leg = 0" in r for r in res.reasons)
+
+
+def test_overview_file_names(exact, tmp_path):
+    assert exact.overview_paths(tmp_path / "fit.png") == [
+        tmp_path / f"fit_overview_{i}.png" for i in range(exact.n_logs)]
+    with pytest.raises(IndexError, match="stride"):
+        exact.plot(tmp_path / "fit.png", stride=exact.n_strides)
 
 
 def test_residuals_far_above_noise_are_not_identified():

@@ -28,8 +28,6 @@ import pytest
 
 from slipcas.cli import main
 
-XFAIL_OTHERS = "fixed on branch ident-fit/approx-codegen"
-
 # (subcommand, class, argv after the subcommand, text the error line must contain)
 CASES = [
     # accuracy
@@ -126,22 +124,6 @@ CASES = [
     ("codegen", "unknown choice", ["--model", "slip", "--out", "c", "--hop-liftoff", "bogus"], "--hop-liftoff"),
 ]
 
-#: rows (subcommand, argv) that fail on this branch because that subcommand's code is
-#: another helper's (from a run on this branch; xfail(strict=False), so they pass once
-#: that branch is merged)
-KNOWN_ELSEWHERE: set[tuple[str, str]] = {
-    ("identify", "--example --stride -1"),
-    ("identify", "nolog.csv --rho0 0.225 --m-leg 0.3"),
-    ("identify", "adir --rho0 0.225 --m-leg 0.3"),
-    ("identify", "--example --plot x.xyz"),
-    ("identify", "--example --json x.xyz"),
-    ("codegen", "--model slip --out c --gain -1"),
-    ("codegen", "--model slip --out c --gain nan"),
-    ("codegen", "--model slip --out afile.txt"),
-    ("codegen", "--model slip --out afile.txt/sub"),
-    ("codegen", "--model slip --out c --functions bogus"),
-    ("codegen", "read-only"),
-}
 
 
 def _snapshot(root: Path) -> dict:
@@ -196,10 +178,7 @@ def _check_bad(argv, expect, root, capsys):
 
 def _params():
     for sub, cls, argv, expect in CASES:
-        marks = []
-        if (sub, " ".join(argv)) in KNOWN_ELSEWHERE:
-            marks = [pytest.mark.xfail(strict=False, reason=XFAIL_OTHERS)]
-        yield pytest.param(sub, argv, expect, id=f"{sub}-{cls}-{' '.join(argv) or 'none'}", marks=marks)
+        yield pytest.param(sub, argv, expect, id=f"{sub}-{cls}-{' '.join(argv) or 'none'}")
 
 
 @pytest.mark.parametrize("sub,argv,expect", list(_params()))
@@ -239,12 +218,6 @@ def readonly_dir(tmp_path):
 ], ids=lambda v: " ".join(v) if isinstance(v, list) else v)
 def test_read_only_folder(argv, expect, readonly_dir, workdir, traps, capsys):
     argv = [a.format(ro=readonly_dir) for a in argv]
-    if (argv[0], "read-only") in KNOWN_ELSEWHERE:
-        try:
-            _check_bad(argv, expect, workdir, capsys)
-        except (AssertionError, WorkStarted) as exc:
-            pytest.xfail(f"{XFAIL_OTHERS}: {exc}")
-        return
     _check_bad(argv, expect, workdir, capsys)
 
 

@@ -22,9 +22,16 @@ from pathlib import Path
 
 import numpy as np
 
-from slipcas.identification import (EXAMPLE_M_LEG, EXAMPLE_READ_OPTIONS, EXAMPLE_RHO0,
-                                    EXAMPLE_TRUTH, example_logs, identify, read_hop_log,
-                                    segment)
+from slipcas.identification import (
+    EXAMPLE_M_LEG,
+    EXAMPLE_READ_OPTIONS,
+    EXAMPLE_RHO0,
+    EXAMPLE_TRUTH,
+    example_logs,
+    identify,
+    read_hop_log,
+    segment,
+)
 from slipcas.identification.plotting import plot_overview
 
 

@@ -43,7 +43,7 @@ import numpy as np
 from scipy.ndimage import median_filter
 from scipy.signal import butter, filtfilt, find_peaks
 
-from .log_io import HopLog, HopLogError, TIME_UNITS, UnitError
+from .log_io import TIME_UNITS, HopLog, HopLogError, UnitError
 
 __all__ = [
     "Stride",

@@ -218,9 +218,9 @@ def test_cli_limits_and_fallback_reach_the_export(tmp_path, capsys):
     assert "p_true[2] = {5000.0, 7.0}" in example
     # the deadbeat Function itself carries the limit and the fallback: a goal that needs
     # more than 15 N m is refused and answered with the fallback
+    from slipcas.codegen import build_exports
     from slipcas.control.deadbeat import DeadbeatStatus
     from slipcas.control.limits import DeadbeatLimits
-    from slipcas.codegen import build_exports
 
     e = build_exports(slipcas.TdSlip(), ["deadbeat"], limits=DeadbeatLimits(tau_max=15.0),
                       fallback_control=[-0.3, 0.0, 0.12])[0]

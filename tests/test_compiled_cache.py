@@ -19,7 +19,6 @@ import threading
 import time
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
 import pytest
 

@@ -5,8 +5,7 @@ import numpy as np
 import pytest
 
 import slipcas.identification as ident
-from slipcas.identification import (EXAMPLE_READ_OPTIONS, example_logs, read_hop_log,
-                                    synthesize_hop_log)
+from slipcas.identification import EXAMPLE_READ_OPTIONS, example_logs, read_hop_log, synthesize_hop_log
 from slipcas.identification.synthetic import EXAMPLE_RECIPE, RAW_EXAMPLE_RECIPE
 
 

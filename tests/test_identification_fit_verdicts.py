@@ -260,7 +260,7 @@ def test_single_outlier_stride_is_not_identified(logs):
     cannot see: continuous at rho0, curvature within tolerance): the stride is named."""
     s = logs[0]
     z = s.z.copy()
-    i = lo = hi = int(np.searchsorted(s.t, s.apexes[2, 0]))
+    lo = hi = int(np.searchsorted(s.t, s.apexes[2, 0]))
     while z[lo - 1] > RHO0:
         lo -= 1
     while z[hi + 1] > RHO0:

@@ -8,13 +8,12 @@ named.  The 40-seed versions are marked slow.
 """
 import dataclasses
 
+import hoplog_reference as ref
 import numpy as np
 import pytest
-
-import hoplog_reference as ref
 from segmentation_checks import SPAN_TOL, problems
-from slipcas.identification import HopLog, HopLogError, read_hop_log
-from slipcas.identification import hop_model
+
+from slipcas.identification import HopLog, HopLogError, hop_model, read_hop_log
 from slipcas.identification.log_io import UnitError
 from slipcas.identification.segmentation import Exclusion, segment
 

@@ -1,8 +1,8 @@
 """plot_overview: validated before any work, writes every format, draws what it says."""
+import hoplog_reference as ref
 import matplotlib
 import pytest
 
-import hoplog_reference as ref
 from slipcas.identification import read_hop_log
 from slipcas.identification.plotting import plot_overview
 from slipcas.identification.segmentation import segment

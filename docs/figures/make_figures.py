@@ -108,7 +108,6 @@ def _stride():
 def stride(out: Path, model, ref) -> None:
     """One stride, apex to apex: flight, touchdown, stance, liftoff, flight."""
     g, (z0, yd0), theta_td = model.g, X0, U[0]
-    z_td = model.rho0 * math.cos(theta_td)
     t_td = ref.t_td
     tf = np.linspace(0, t_td, 40)
     y_toe = yd0 * t_td - model.rho0 * math.sin(theta_td)  # apex at y = 0

@@ -14,7 +14,13 @@ import tempfile
 from pathlib import Path
 
 from slipcas.cli._common import (
-    CliError, check_output, fail, finite_float, input_file, nonneg_float, nonneg_int,
+    CliError,
+    check_output,
+    fail,
+    finite_float,
+    input_file,
+    nonneg_float,
+    nonneg_int,
     positive_float,
 )
 

@@ -5,7 +5,9 @@
 Writes ``geometry.png`` (state, leg angle and torque signs), ``stride.png`` (one TD-SLIP
 stride, apex to apex, from the scipy reference integration), ``torque_ramp.png``
 (the TD-SLIP hip-torque ramp against time from touchdown) and ``architecture.png`` (the
-layers of the package, for the design page). The stride is computed, not
+layers of the package, for the design page) and ``identification_overview.png`` (the
+whole-log overview of the shipped raw logger file ``raw_encoder_counts.csv``, segmented
+and fitted as on the identification page). The stride is computed, not
 sketched: ``slipcas.reference.reference_stride`` integrates the Cartesian equations with
 scipy, independently of the CasADi maps.
 """
@@ -227,6 +229,29 @@ def architecture(out: Path) -> None:
     plt.close(fig)
 
 
+def identification_overview(out: Path) -> None:
+    """The overview plot of the raw encoder-count log, read, segmented and fitted as the
+    identification page shows (``slipcas identify ... --plot`` writes the same figure)."""
+    from slipcas.identification import (
+        EXAMPLE_M_LEG,
+        EXAMPLE_READ_OPTIONS,
+        EXAMPLE_RHO0,
+        example_logs,
+        identify,
+        read_hop_log,
+        segment,
+    )
+    from slipcas.identification.plotting import plot_overview
+
+    raw = next(p for p in example_logs("raw") if p.name == "raw_encoder_counts.csv")
+    log = read_hop_log(raw, **EXAMPLE_READ_OPTIONS[raw.name])
+    seg = segment(log, rho0=EXAMPLE_RHO0)
+    res = identify(log, rho0=EXAMPLE_RHO0, m_leg=EXAMPLE_M_LEG)
+    plot_overview(seg, str(out / "identification_overview.png"), theta=res.theta,
+                  m_leg=EXAMPLE_M_LEG, g=res.g)
+    plt.close("all")
+
+
 def main(out_dir: str = ".") -> int:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -235,6 +260,7 @@ def main(out_dir: str = ".") -> int:
     model, ref = _stride()
     stride(out, model, ref)
     torque_ramp(out, model, ref)
+    identification_overview(out)
     return 0
 
 

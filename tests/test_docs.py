@@ -44,7 +44,8 @@ def test_docs_build_without_warnings(tmp_path):
                  "guide/index", "auto_examples/index", "api/slipcas.control.deadbeat.Deadbeat"):
         assert (tmp_path / "html" / f"{page}.html").is_file(), page
     # the figures of the conventions page are drawn at build time and embedded
-    for png in ("geometry.png", "stride.png", "torque_ramp.png", "architecture.png"):
+    for png in ("geometry.png", "stride.png", "torque_ramp.png", "architecture.png",
+                "identification_overview.png"):
         assert (tmp_path / "html" / "_images" / png).stat().st_size > 10_000, png
     # the firmware page answers the four questions of a firmware author
     firmware = (tmp_path / "html" / "firmware.html").read_text(encoding="utf-8")
@@ -85,9 +86,9 @@ def test_firmware_page_lists_every_status_code():
 #: text that points outside the repository: the shared folder of the development machines,
 #: absolute paths of a machine, and web addresses (the repository must stand on its own)
 OUTSIDE = re.compile(r"\.\./shared|\bshared/(?:CONVENTIONS|seeds)|(?<![\w.])/(?:work|root|home)/|https?://")
-#: files that still point outside, to be mended (README.md is being rewritten to link to
-#: docs/conventions.rst; the package docstring names the shared conventions file)
-KNOWN_OUTSIDE = {"README.md", "slipcas/__init__.py"}
+#: files that still point outside, to be mended (the package docstring names the shared
+#: conventions file)
+KNOWN_OUTSIDE = {"slipcas/__init__.py"}
 TEXT_SUFFIXES = {".py", ".md", ".rst", ".txt", ".toml", ".cfg", ".ini", ".c", ".h", ".csv", ".json", ".yml",
                  ".yaml", ""}
 
@@ -138,12 +139,28 @@ def test_no_reference_points_outside_the_repository():
     assert not found, "references outside the repository:\n" + "\n".join(found)
 
 
-@pytest.mark.xfail(strict=True, reason="README.md links ../shared/CONVENTIONS.md and ../shared/seeds/, "
-                   "slipcas/__init__.py's docstring names shared/CONVENTIONS.md: point them at "
-                   "docs/conventions.rst, then drop this marker and KNOWN_OUTSIDE")
+@pytest.mark.xfail(strict=True, reason="slipcas/__init__.py's docstring names shared/CONVENTIONS.md: "
+                   "point it at docs/conventions.rst, then drop this marker and KNOWN_OUTSIDE")
 def test_known_files_no_longer_point_outside():
     found = [hit for f in sorted(KNOWN_OUTSIDE) for hit in _outside_references(f)]
     assert not found, "references outside the repository:\n" + "\n".join(found)
+
+
+def test_readme_is_short_starts_with_the_two_commands_and_links_inside():
+    """README.md: at most 200 lines, the two commands verbatim before any other code, and
+    every Markdown link names a file or folder of the repository."""
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert len(text.splitlines()) <= 200
+    commands = ('python -m pip install -e . && slipcas demo --out slipcas-demo',
+                'python -m pip install -e ".[test,dask]" && python -m pytest -m "not slow" -q')
+    first_block = text.split("```")[1]
+    for command in commands:
+        assert command in first_block.splitlines(), command
+    links = [t.split("#", 1)[0] for t in _MD_LINK.findall(text)]
+    assert links and all((ROOT / t).exists() for t in links), [t for t in links if not (ROOT / t).exists()]
+    # the documentation pages README links to are the ones the docs build
+    for page in ("docs/guide/identification.rst", "docs/guide/errors.rst", "docs/guide/limits.rst"):
+        assert page in links, page
 
 
 # ------------------------------------------------------------------ what the conventions page says

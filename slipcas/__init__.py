@@ -1,6 +1,7 @@
 """slipcas: spring-mass hopper models, return maps, control and identification on CasADi.
 
-Conventions (state order, signs, units) are those of ``shared/CONVENTIONS.md``:
+Conventions (state order, signs, units) are on the documentation's conventions page
+(``docs/conventions.rst``):
 apex state ``X = [z, ydot]`` (m, m/s), parameters ``p = [k, d]`` (N/m, N s/m).
 """
 from slipcas._version import __version__

@@ -88,7 +88,6 @@ def test_firmware_page_lists_every_status_code():
 OUTSIDE = re.compile(r"\.\./shared|\bshared/(?:CONVENTIONS|seeds)|(?<![\w.])/(?:work|root|home)/|https?://")
 #: files that still point outside, to be mended (the package docstring names the shared
 #: conventions file)
-KNOWN_OUTSIDE = {"slipcas/__init__.py"}
 TEXT_SUFFIXES = {".py", ".md", ".rst", ".txt", ".toml", ".cfg", ".ini", ".c", ".h", ".csv", ".json", ".yml",
                  ".yaml", ""}
 
@@ -133,16 +132,9 @@ def _outside_references(name: str) -> list[str]:
 
 
 def test_no_reference_points_outside_the_repository():
-    files = [f for f in _repository_files() if f not in KNOWN_OUTSIDE]
+    files = _repository_files()
     assert len(files) > 50
     found = [hit for f in files for hit in _outside_references(f)]
-    assert not found, "references outside the repository:\n" + "\n".join(found)
-
-
-@pytest.mark.xfail(strict=True, reason="slipcas/__init__.py's docstring names shared/CONVENTIONS.md: "
-                   "point it at docs/conventions.rst, then drop this marker and KNOWN_OUTSIDE")
-def test_known_files_no_longer_point_outside():
-    found = [hit for f in sorted(KNOWN_OUTSIDE) for hit in _outside_references(f)]
     assert not found, "references outside the repository:\n" + "\n".join(found)
 
 

@@ -41,6 +41,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from slipcas.control.study_engine import ESTIMATE_TOL, PLANT_STEPS, STEADY_TOL, ChunkTask, run_chunk
+from slipcas.errors import SlipcasError
 
 __all__ = ["SIZES", "CONFIG_NAMES", "COLUMNS", "grid_axes", "grid_params", "run_study", "StudyResult",
            "StudyFolderBusy", "StudyWorkerDied", "resume_command"]
@@ -62,11 +63,11 @@ META = "study.json"
 LOCK = ".lock"
 
 
-class StudyFolderBusy(RuntimeError):
+class StudyFolderBusy(SlipcasError, RuntimeError):
     """Another process runs a study in the same output folder (it holds ``OUT/.lock``)."""
 
 
-class StudyWorkerDied(RuntimeError):
+class StudyWorkerDied(SlipcasError, RuntimeError):
     """A worker process died (killed, out of memory); finished chunks are saved.
 
     Attributes

@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from slipcas.control.deadbeat import Deadbeat, DeadbeatLimits, DeadbeatStatus, InfeasibleGoal
+from slipcas.errors import SlipcasError
 from slipcas.model import as_vector
 from slipcas.progress import Progress
 
@@ -47,7 +48,7 @@ MISS_CHECK_CELLS = 32
 METHODS = ("newton", "nlp", "infeasible")
 
 
-class TableFileError(ValueError):
+class TableFileError(SlipcasError, ValueError):
     """A table file that cannot be loaded: unreadable, truncated, a missing field or a
     field with impossible values. The message names the file and the field."""
 

@@ -19,14 +19,20 @@ P_SLIP = [1400.0, 9.0]
 
 def _package_error_classes():
     """Every exception class defined in a module of the package (any depth)."""
+    import slipcas.control
+    import slipcas.identification
+
     found = {}
-    for info in pkgutil.walk_packages(slipcas.__path__, "slipcas."):
-        if info.name.startswith("slipcas.__main__"):
-            continue
-        mod = importlib.import_module(info.name)
-        for _, obj in inspect.getmembers(mod, inspect.isclass):
-            if issubclass(obj, BaseException) and obj.__module__ == mod.__name__:
-                found[f"{obj.__module__}.{obj.__qualname__}"] = obj
+    # slipcas.control and slipcas.identification live in their own folders
+    # (package-dir), so walk each package's own path
+    for pkg in (slipcas, slipcas.control, slipcas.identification):
+        for info in pkgutil.walk_packages(pkg.__path__, pkg.__name__ + "."):
+            if info.name.startswith("slipcas.__main__"):
+                continue
+            mod = importlib.import_module(info.name)
+            for _, obj in inspect.getmembers(mod, inspect.isclass):
+                if issubclass(obj, BaseException) and obj.__module__ == mod.__name__:
+                    found[f"{obj.__module__}.{obj.__qualname__}"] = obj
     return found
 
 

@@ -34,6 +34,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator
 
+from slipcas.errors import SlipcasError
+
 __all__ = [
     "CliError", "Parser", "fail", "check",
     "positive_int", "nonneg_int", "finite_float", "positive_float", "nonneg_float", "choice",
@@ -42,7 +44,7 @@ __all__ = [
 ]
 
 
-class CliError(ValueError):
+class CliError(SlipcasError, ValueError):
     """A bad command-line argument; the message names it (``--out x.xyz: ...``).
     :func:`slipcas.cli.main` prints it on one line and exits with code 2."""
 

@@ -13,6 +13,7 @@ import tempfile
 from pathlib import Path
 
 from slipcas.cli._common import add_model_arguments, fail, model_from_args
+from slipcas.errors import SlipcasError
 
 DESCRIPTION = """\
 Write plain C99 (no dynamic memory, only libm) for one hopper model into OUT:
@@ -65,8 +66,8 @@ _LIMIT_HELP = {
 }
 
 
-class _BadArgument(ValueError):
-    pass
+class _BadArgument(SlipcasError, ValueError):
+    """A bad codegen option (the message names it)."""
 
 
 def _number(text: str) -> float:

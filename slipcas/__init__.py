@@ -13,6 +13,7 @@ from slipcas.errors import (
     NoLiftoff,
     NoNextApex,
     OutsideApproximation,
+    Overdamped,
     SolverFailed,
     Status,
     StepError,
@@ -33,6 +34,7 @@ __all__ = [
     "NoNextApex",
     "SolverFailed",
     "OutsideApproximation",
+    "Overdamped",
 ]
 
 

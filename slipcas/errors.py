@@ -25,6 +25,7 @@ class Status(enum.IntEnum):
     NO_NEXT_APEX = 8
     SOLVER_FAILED = 9
     OUTSIDE_APPROXIMATION = 10
+    OVERDAMPED = 11
 
 
 class StepError(RuntimeError):
@@ -130,3 +131,14 @@ def error_for_status(status: int, values: Mapping[str, Any] | None = None) -> St
     """The :class:`StepError` instance matching a map's ``status`` output."""
     cls = ERROR_BY_STATUS.get(int(status), SolverFailed)
     return cls(values=values)
+
+
+class Overdamped(StepError):
+    """The leg force never falls to zero while the leg extends after bottom: the leg
+    stops extending (or creeps, damping ratio ``d/(2 sqrt(k m)) >= 1``) without lifting off."""
+
+    status = Status.OVERDAMPED
+    reason = "overdamped stance: the leg force never vanishes while the leg extends, no liftoff"
+
+
+ERROR_BY_STATUS[Overdamped.status] = Overdamped

@@ -44,6 +44,20 @@ NEWTON_MAX_ITER = 20
 HIP_MIN_LEG = 0.05
 #: a solved event residual above this (m/s for bottom, m for liftoff) is a failure
 RESIDUAL_TOL = 1e-9
+#: fixed-point iterations of the damped linear-oscillator liftoff-time guess
+LIFTOFF_GUESS_ITER = 6
+#: interior points (fractions of a step) at which the cubic Hermite interpolant of an
+#: event function, built from its values and rates at the two nodes, is checked for a
+#: dip below zero between nodes
+DIP_POINTS = (0.25, 0.5, 0.75)
+#: bisection steps on that cubic that seed Newton inside the bracket
+SEED_BISECTIONS = 12
+#: RK8 steps (of the main segment's step length) of the continuation searched, only
+#: when needed, past a liftoff segment that ends with the leg still extending and no
+#: liftoff: a slow, heavily damped extension that lifts off late (usually falling)
+CONTINUATION_STEPS = 256
+#: a Newton root counts as inside its bracket within this fraction of the bracket's step
+BRACKET_SLACK = 1e-6
 
 
 def _oscillator(model, x, p):
@@ -69,14 +83,36 @@ def bottom_time_guess(model, x, p):
     return ca.atan2(-C, D) / wd
 
 
+def _rise_time(sigma, wd, a, b, q, iterations: int = LIFTOFF_GUESS_ITER):
+    """First ``t > 0`` at which ``exp(-sigma t) (a cos(wd t) + b sin(wd t))`` rises to
+    ``q`` (fixed-point iteration on the phase), capped at its first maximum."""
+    R = ca.fmax(ca.sqrt(a**2 + b**2), 1e-300)
+    phi = ca.atan2(b, -a)
+    t = 0 * sigma
+    for _ in range(iterations):
+        c = ca.fmin(ca.fmax(-q / R * ca.exp(sigma * t), -1), 1)
+        t = (ca.acos(c) - phi) / wd
+    return ca.fmax(t, 0)
+
+
 def liftoff_time_guess(model, x, u, p):
-    """Time (s) from bottom until the leg regains its liftoff length (linear oscillator)."""
+    """Time (s) from bottom to liftoff of the damped linear radial oscillator about the
+    bottom state ``x``: the leg force falling to zero, or (SLIP) the leg reaching
+    ``rho_lo``, whichever is first; at most the time of the force's first minimum."""
     sigma, wd, e = _oscillator(model, x, p)
-    target = model.rho0 - (model.rho0 - model.touchdown_length(u)) * 0  # rest length
+    k, d = p[0], p[1]
+    # xi = rho - (rho_b + e) = exp(-sigma t) (A cos + B sin); xi' = exp(-sigma t) (C cos + D sin)
+    A = -e
+    B = (x[3] + sigma * A) / wd
+    C = x[3]
+    D = -sigma * B - wd * A
+    rho_eq = x[2] + e
+    # force residual (rho0 - rho) - d/k rho_d = 0  <=>  xi + d/k xi' = rho0 - rho_eq
+    t_force = _rise_time(sigma, wd, A + d / k * C, B + d / k * D, model.rho0 - rho_eq)
     if model.name == "slip":
-        target = ca.fmin(u[2], model.rho0)
-    ratio = (x[2] + e - target) / ca.fmax(e, 1e-12)
-    return ca.acos(ca.fmin(ca.fmax(ratio, -0.98), 0.98)) / wd
+        t_len = _rise_time(sigma, wd, A, B, ca.fmin(u[2], model.rho0) - rho_eq)
+        t_force = ca.fmin(t_force, t_len)
+    return ca.fmax(t_force, 0.05 * math.pi / wd)
 
 
 def segment_nodes(model, x0, t0, T, u, p, steps: int) -> list:
@@ -212,35 +248,122 @@ def segment_times(model, t0, T, u, steps: int) -> list:
     return on + [ts + (t0 + T - ts) * i / steps for i in range(1, steps + 1)]
 
 
-def segment_checks(model, n_nodes: int) -> ca.Function:
-    """SX Function ``(nodes, times, t_event, u, p) -> (rho_d_max, h_min, theta_absmax, rho_min)``.
+def _hermite(g0, m0, g1, m1, s):
+    """Cubic Hermite interpolant on ``s in [0, 1]`` of values ``g0``, ``g1`` and slopes
+    ``m0``, ``m1`` (already multiplied by the step length)."""
+    s2 = s * s
+    s3 = s2 * s
+    return (2 * s3 - 3 * s2 + 1) * g0 + (s3 - 2 * s2 + s) * m0 + (3 * s2 - 2 * s3) * g1 + (s3 - s2) * m1
 
-    ``rho_d_max`` and ``h_min`` are the largest leg rate and smallest liftoff residual
-    over the nodes strictly between the segment start and the event (a root is the
-    first one only if the event function kept its sign there); ``theta_absmax`` and
-    ``rho_min`` (leg length, m) range over the nodes up to the event.
+
+def first_crossing(model, name: str, g, n_nodes: int, stop=None) -> ca.Function:
+    """SX Function bracketing the *first* zero of an event function over a segment's nodes.
+
+    ``g(x, u, p)`` is positive from the segment's start until the event. Over each step
+    between two nodes, ``g`` is represented by the cubic Hermite interpolant of its
+    values and time rates (``dg/dx * f(x)``) at the nodes; a step contains a crossing if
+    ``g`` is non-positive at its end node or the cubic dips to zero at one of
+    :data:`DIP_POINTS`. The first such step is the bracket; bisection on the cubic
+    inside it gives the Newton seed.
+
+    ``(nodes, times, u, p) -> (found, x_a, t_a, h_a, seed, index, stop_before, t_stop)``:
+    ``x_a``, ``t_a`` the bracket's start node and time, ``h_a`` its length (s),
+    ``seed`` the seed offset from ``t_a`` (s), ``index`` the bracket's step (or
+    ``n_nodes - 1``). With ``stop(x, u, p)`` (positive, falling through zero when the
+    segment ends without the event: the leg stops extending), ``stop_before`` is 1 if it
+    crosses in a step before the bracket and ``t_stop`` is the end time of that step.
     """
     nodes = ca.SX.sym("nodes", 6, n_nodes)
     times = ca.SX.sym("times", 1, n_nodes)
-    t_event = ca.SX.sym("t_event")
-    u = ca.SX.sym("u", 3)
-    p = ca.SX.sym("p", 2)
-    t0 = times[0]
-    rho_d_max = -ca.inf
-    h_min = ca.inf
+    u, p = ca.SX.sym("u", 3), ca.SX.sym("p", 2)
+    xs = ca.SX.sym("x", 6)
+    gx = g(xs, u, p)
+    f_g = ca.Function(f"{name}_g", [xs, u, p], [gx, ca.jtimes(gx, xs, model.stance_rhs(0, xs, u, p, 0))])
+    gv = [f_g(nodes[:, i], u, p) for i in range(n_nodes)]
+    none = n_nodes - 1
+    index = ca.SX(none)
+    sel = ca.SX.zeros(12)
+    found = ca.SX(0)
+    for i in reversed(range(n_nodes - 1)):
+        h = times[i + 1] - times[i]
+        g0, m0 = gv[i][0], h * gv[i][1]
+        g1, m1 = gv[i + 1][0], h * gv[i + 1][1]
+        c = g1 <= 0
+        for sj in DIP_POINTS:
+            c = ca.logic_or(c, _hermite(g0, m0, g1, m1, sj) <= 0)
+        sel = ca.if_else(c, ca.vertcat(nodes[:, i], times[i], h, g0, m0, g1, m1), sel)
+        index = ca.if_else(c, i, index)
+        found = ca.logic_or(found, c)
+    x_a, t_a, h_a = sel[:6], sel[6], sel[7]
+    g0, m0, g1, m1 = sel[8], sel[9], sel[10], sel[11]
+    # sub-bracket [sa, sb] of the cubic: first interior point (or the end) where it is <= 0
+    pts = (0.0,) + tuple(DIP_POINTS) + (1.0,)
+    sa, sb = ca.SX(pts[-2]), ca.SX(1.0)
+    for j in reversed(range(1, len(pts))):
+        c = _hermite(g0, m0, g1, m1, pts[j]) <= 0
+        sa = ca.if_else(c, pts[j - 1], sa)
+        sb = ca.if_else(c, pts[j], sb)
+    for _ in range(SEED_BISECTIONS):
+        mid = (sa + sb) / 2
+        pos = _hermite(g0, m0, g1, m1, mid) > 0
+        sa = ca.if_else(pos, mid, sa)
+        sb = ca.if_else(pos, sb, mid)
+    seed = (sa + sb) / 2 * h_a
+    stop_before, t_stop = ca.SX(0), ca.SX(ca.inf)
+    if stop is not None:
+        sx = stop(xs, u, p)
+        f_s = ca.Function(f"{name}_stop", [xs, u, p], [sx, ca.jtimes(sx, xs, model.stance_rhs(0, xs, u, p, 0))])
+        sv = [f_s(nodes[:, i], u, p) for i in range(n_nodes)]
+        s_index = ca.SX(none)
+        for i in reversed(range(n_nodes - 1)):
+            h = times[i + 1] - times[i]
+            g0, m0 = sv[i][0], h * sv[i][1]
+            g1, m1 = sv[i + 1][0], h * sv[i + 1][1]
+            c = g1 <= 0
+            for sj in DIP_POINTS:
+                c = ca.logic_or(c, _hermite(g0, m0, g1, m1, sj) <= 0)
+            s_index = ca.if_else(c, i, s_index)
+            t_stop = ca.if_else(c, times[i + 1], t_stop)
+        stop_before = s_index < index
+    return ca.Function(
+        name, [nodes, times, u, p], [found, x_a, t_a, h_a, seed, index, stop_before, t_stop],
+        ["nodes", "times", "u", "p"], ["found", "x_a", "t_a", "h_a", "seed", "index", "stop_before", "t_stop"],
+    )
+
+
+def segment_checks(model, n_nodes: int) -> ca.Function:
+    """SX Function ``(nodes, times, t_check, x_a, x_ev, delta, use_ev) -> (theta_absmax, rho_min)``.
+
+    The largest ``|theta|`` (rad) and smallest leg length (m) over the nodes up to
+    ``t_check``, the cubic Hermite midpoint of every step between them (a fall between
+    nodes), and, if ``use_ev``, the event state ``x_ev`` and the midpoint of the closing
+    segment from node ``x_a`` to it (length ``delta``, s).
+    """
+    nodes = ca.SX.sym("nodes", 6, n_nodes)
+    times = ca.SX.sym("times", 1, n_nodes)
+    t_check = ca.SX.sym("t_check")
+    x_a, x_ev = ca.SX.sym("x_a", 6), ca.SX.sym("x_ev", 6)
+    delta, use_ev = ca.SX.sym("delta"), ca.SX.sym("use_ev")
+
+    def midpoint(xa, xb, h):
+        th = (xa[0] + xb[0]) / 2 + h * (xa[1] - xb[1]) / 8
+        rho = (xa[2] + xb[2]) / 2 + h * (xa[3] - xb[3]) / 8
+        return th, rho
+
     theta_abs = ca.fabs(nodes[0, 0])
     rho_min = nodes[2, 0]
     for i in range(1, n_nodes):
         n = nodes[:, i]
-        inside = ca.logic_and(times[i] > t0, times[i] < t_event)
-        rho_d_max = ca.if_else(inside, ca.fmax(rho_d_max, n[3]), rho_d_max)
-        h_min = ca.if_else(inside, ca.fmin(h_min, model.liftoff_residual(n, u, p)), h_min)
-        upto = times[i] <= t_event
-        theta_abs = ca.if_else(upto, ca.fmax(theta_abs, ca.fabs(n[0])), theta_abs)
-        rho_min = ca.if_else(upto, ca.fmin(rho_min, n[2]), rho_min)
+        upto = times[i] <= t_check
+        th_m, rho_m = midpoint(nodes[:, i - 1], n, times[i] - times[i - 1])
+        theta_abs = ca.if_else(upto, ca.fmax(theta_abs, ca.fmax(ca.fabs(n[0]), ca.fabs(th_m))), theta_abs)
+        rho_min = ca.if_else(upto, ca.fmin(rho_min, ca.fmin(n[2], rho_m)), rho_min)
+    th_m, rho_m = midpoint(x_a, x_ev, delta)
+    theta_abs = ca.if_else(use_ev, ca.fmax(theta_abs, ca.fmax(ca.fabs(x_ev[0]), ca.fabs(th_m))), theta_abs)
+    rho_min = ca.if_else(use_ev, ca.fmin(rho_min, ca.fmin(x_ev[2], rho_m)), rho_min)
     return ca.Function(
-        "segment_checks", [nodes, times, t_event, u, p], [rho_d_max, h_min, theta_abs, rho_min],
-        ["nodes", "times", "t_event", "u", "p"], ["rho_d_max", "h_min", "theta_absmax", "rho_min"],
+        "segment_checks", [nodes, times, t_check, x_a, x_ev, delta, use_ev], [theta_abs, rho_min],
+        ["nodes", "times", "t_check", "x_a", "x_ev", "delta", "use_ev"], ["theta_absmax", "rho_min"],
     )
 
 
@@ -281,6 +404,51 @@ def _refinement(model, name: str, event, steps: int, looped: bool = False) -> tu
     return refine, rf
 
 
+def liftoff_continuation(model, search_fn, checks_fn) -> ca.Function:
+    """MX Function searching a long continuation of the liftoff segment.
+
+    ``(x0, t0, h, u, p) -> (found, x_a, t_a, h_a, seed, stop_before, t_stop, theta_absmax, rho_min)``:
+    :data:`CONTINUATION_STEPS` RK8 steps of length ``h`` from ``x0`` at ``t0`` (one step
+    Function in a loop: small code), the first liftoff bracket over them as
+    :func:`first_crossing`, and the fall checks over the nodes before the bracket.
+    """
+    n = CONTINUATION_STEPS
+    x0, t0, h = ca.MX.sym("x0", 6), ca.MX.sym("t0"), ca.MX.sym("h")
+    u, p = ca.MX.sym("u", 3), ca.MX.sym("p", 2)
+    acc = rk8_step_function(model).mapaccum("liftoff_continuation_steps", n)
+    t_row = t0 + h * ca.DM(range(n)).T
+    t_switch = model.torque_end_time(u)
+    on = 1 if t_switch is None else (t_row + h / 2) < t_switch
+    out = acc(x0, t_row, ca.repmat(h, 1, n), ca.repmat(u, 1, n), ca.repmat(p, 1, n),
+              on if t_switch is not None else ca.DM.ones(1, n))
+    nodes = ca.horzcat(x0, out)
+    times = t0 + h * ca.DM(range(n + 1)).T
+    found, x_a, t_a, h_a, seed, _, stop_before, t_stop = search_fn(nodes, times, u, p)
+    t_pre = ca.if_else(found, t_a, ca.if_else(stop_before, t_stop, ca.inf))
+    th, rho_min = checks_fn(nodes, times, t_pre, x_a, x_a, 0, 0)
+    return ca.Function(
+        "liftoff_continuation", [x0, t0, h, u, p],
+        [found, x_a, t_a, h_a, seed, stop_before, t_stop, th, rho_min],
+        ["x0", "t0", "h", "u", "p"],
+        ["found", "x_a", "t_a", "h_a", "seed", "stop_before", "t_stop", "theta_absmax", "rho_min"],
+    )
+
+
+def _continued(model, cont: ca.Function) -> ca.Function:
+    """``(need, x0, t0, h, u, p, found, x_a, t_a, h_a, seed, stop_before, t_stop)``: the
+    search results passed through (need = 0) or those of ``cont`` (need = 1), as a
+    CasADi ``conditional``, so that the continuation costs nothing when not needed."""
+    x0, t0, h = ca.MX.sym("x0", 6), ca.MX.sym("t0"), ca.MX.sym("h")
+    u, p = ca.MX.sym("u", 3), ca.MX.sym("p", 2)
+    found, x_a, t_a, h_a, seed = ca.MX.sym("found"), ca.MX.sym("x_a", 6), ca.MX.sym("t_a"), ca.MX.sym("h_a"), ca.MX.sym("seed")
+    stop_before, t_stop = ca.MX.sym("stop_before"), ca.MX.sym("t_stop")
+    ins = [x0, t0, h, u, p, found, x_a, t_a, h_a, seed, stop_before, t_stop]
+    skip = ca.Function("liftoff_no_continuation", ins,
+                       [found, x_a, t_a, h_a, seed, stop_before, t_stop, ca.MX(0), ca.MX(model.rho0)])
+    run = ca.Function("liftoff_run_continuation", ins, cont(x0, t0, h, u, p))
+    return ca.Function.conditional("liftoff_continued", [skip, run], skip)
+
+
 def build_exact_map(model, steps: int = DEFAULT_STEPS, looped: bool = LOOPED) -> ca.Function:
     """Build the exact return map of ``model`` (see module docstring).
 
@@ -288,10 +456,17 @@ def build_exact_map(model, steps: int = DEFAULT_STEPS, looped: bool = LOOPED) ->
     (``mapaccum``) instead of one unrolled expression: same numbers, much smaller
     generated code and faster derivatives."""
     main = stance_nodes(model, steps, looped)
-    n_nodes = main.size2_out(0)
+    n_nodes = main.size2_out(0) + 1  # + the probe node past the segment's end
     checks_fn = segment_checks(model, n_nodes)
     refine_b, rf_b = _refinement(model, "bottom_time", lambda x, u, p: x[3], REFINE_STEPS, looped)
     refine_lo, rf_lo = _refinement(model, "liftoff_time", model.liftoff_residual, REFINE_STEPS, looped)
+    search_b = first_crossing(model, "bottom_bracket", lambda x, u, p: -x[3], n_nodes)
+    search_lo = first_crossing(model, "liftoff_bracket", model.liftoff_residual, n_nodes,
+                               stop=lambda x, u, p: x[3])
+    continued = _continued(model, liftoff_continuation(
+        model, first_crossing(model, "liftoff_continuation_bracket", model.liftoff_residual,
+                              CONTINUATION_STEPS + 1, stop=lambda x, u, p: x[3]),
+        segment_checks(model, CONTINUATION_STEPS + 1)))
 
     # closed-form helpers as SX Functions
     Xs, us, ps = ca.SX.sym("X", 2), ca.SX.sym("u", 3), ca.SX.sym("p", 2)
@@ -313,56 +488,74 @@ def build_exact_map(model, steps: int = DEFAULT_STEPS, looped: bool = LOOPED) ->
     p = ca.MX.sym("p", 2)
     x_td, t_td, drop = f_td(X, u)
 
-    def event(x0, t0, guess, refine, rf, residual, tol):
+    def event(x0, t0, guess, refine, rf, search, residual, tol, continue_search=False):
+        """Nodes over the guessed duration and a probe past it; Newton inside the first
+        bracket; the fall checks up to the event (or the segment's natural end)."""
         nodes, times = main(x0, t0, guess, u, p)
-        xa = nodes[:, -1]
-        delta = rf(0, ca.vertcat(xa, t0 + guess, u, p))
-        x_ev = refine(xa, t0 + guess, delta, u, p)
-        t_ev = t0 + guess + delta
-        # if the event was not found, the whole segment is checked (a fall explains it)
-        t_check = ca.if_else(ca.fabs(residual(x_ev)) < tol, t_ev, ca.inf)
-        return x_ev, t_ev, delta, checks_fn(nodes, times, t_check, u, p)
+        t_end = t0 + guess
+        x_end = nodes[:, -1]
+        d_probe = MAX_REFINE * guess
+        x_probe = refine(x_end, t_end, d_probe, u, p)
+        nodes = ca.horzcat(nodes, x_probe)
+        times = ca.horzcat(times, t_end + d_probe)
+        found, x_a, t_a, h_a, seed, _, stop_before, t_stop = search(nodes, times, u, p)
+        th_more, rho_more = ca.MX(0), ca.MX(model.rho0)
+        if continue_search:
+            need = ca.logic_and(ca.logic_not(ca.logic_or(found, stop_before)), x_probe[3] > 0)
+            h_main = guess / steps
+            # from the last main node: the long probe step is searched again finely
+            found, x_a, t_a, h_a, seed, stop_before, t_stop, th_more, rho_more = continued(
+                need, x_end, t_end, h_main, u, p, found, x_a, t_a, h_a, seed, stop_before, t_stop)
+        delta = rf(seed, ca.vertcat(x_a, t_a, u, p))
+        x_ev = refine(x_a, t_a, delta, u, p)
+        t_ev = t_a + delta
+        slack = BRACKET_SLACK * h_a
+        inside = ca.logic_and(delta >= -slack, delta <= h_a + slack)
+        converged = ca.logic_and(ca.fabs(residual(x_ev)) < tol, inside)
+        accepted = ca.logic_and(ca.logic_and(found, ca.logic_not(stop_before)), converged)
+        # if no event, the segment is checked up to its natural end (a fall explains it)
+        t_check = ca.if_else(accepted, t_ev, ca.if_else(stop_before, t_stop, ca.inf))
+        th, rho_min = checks_fn(nodes, times, t_check, x_a, x_ev, delta, accepted)
+        th, rho_min = ca.fmax(th, th_more), ca.fmin(rho_min, rho_more)
+        return dict(x=x_ev, t=t_ev, found=found, converged=converged, accepted=accepted,
+                    stop_before=stop_before, theta=th, rho_min=rho_min)
 
     zero = ca.MX(0)
     Tb0 = f_guess_b(x_td, p)
-    x_b, t_b, delta_b, (rho_d_max, _, th1, rho1) = event(x_td, zero, Tb0, refine_b, rf_b, lambda x: x[3], RESIDUAL_TOL)
+    ev_b = event(x_td, zero, Tb0, refine_b, rf_b, search_b, lambda x: x[3], RESIDUAL_TOL)
+    x_b, t_b = ev_b["x"], ev_b["t"]
     Tl0 = f_guess_lo(x_b, u, p)
-    x_lo, t_lo, delta_lo, (_, h_min, th2, rho2) = event(
-        x_b, t_b, Tl0, refine_lo, rf_lo, lambda x: f_h(x, u, p), RESIDUAL_TOL * model.rho0
-    )
+    ev_lo = event(x_b, t_b, Tl0, refine_lo, rf_lo, search_lo, lambda x: f_h(x, u, p), RESIDUAL_TOL * model.rho0,
+                  continue_search=True)
+    x_lo, t_lo = ev_lo["x"], ev_lo["t"]
     ydot_lo, zdot_lo, z_lo = f_cart(x_lo)
     z_next = z_lo + zdot_lo**2 / (2 * model.g)
     X_next = ca.vertcat(z_next, ydot_lo)
     t_stride = t_td + t_lo + zdot_lo / model.g
-    tol_h = RESIDUAL_TOL * model.rho0
+    b_ok = ev_b["accepted"]
+    fall_free_b = ca.logic_and(ev_b["rho_min"] > HIP_MIN_LEG * model.rho0, 1)
+    # the liftoff segment's checks mean something only once the bottom is found
+    rho_lo_min = ca.if_else(b_ok, ev_lo["rho_min"], model.rho0)
+    th_lo_max = ca.if_else(b_ok, ev_lo["theta"], 0)
+    overdamped = ca.logic_or(
+        ev_lo["stop_before"],
+        ca.logic_and(ca.logic_not(ev_lo["found"]), p[1] ** 2 >= 4 * p[0] * model.m),
+    )
 
     checks = [
         (f_argok(X, u, p), Status.INVALID_ARGUMENT),
         (drop > 0, Status.APEX_BELOW_TOUCHDOWN),
         (x_td[3] < 0, Status.NO_COMPRESSION),
-        (ca.fmin(rho1, rho2) > HIP_MIN_LEG * model.rho0, Status.HIP_HITS_GROUND),
-        (ca.logic_and(th1 < math.pi / 2, th2 < math.pi / 2), Status.LEG_ANGLE_OUT_OF_RANGE),
-        (
-            ca.logic_and(
-                ca.logic_and(ca.fabs(x_b[3]) < RESIDUAL_TOL, t_b > 0), rho_d_max < RESIDUAL_TOL
-            ),
-            Status.NO_BOTTOM,
-        ),
-        (
-            ca.logic_and(
-                ca.logic_and(f_h(x_b, u, p) > 0, ca.fabs(f_h(x_lo, u, p)) < tol_h),
-                ca.logic_and(ca.logic_and(t_lo > t_b, h_min > -tol_h), x_lo[3] > 0),
-            ),
-            Status.NO_LIFTOFF,
-        ),
+        (ca.logic_and(fall_free_b, rho_lo_min > HIP_MIN_LEG * model.rho0), Status.HIP_HITS_GROUND),
+        (ca.logic_and(ev_b["theta"] < math.pi / 2, th_lo_max < math.pi / 2), Status.LEG_ANGLE_OUT_OF_RANGE),
+        (ev_b["found"], Status.NO_BOTTOM),
+        (ca.logic_and(ev_b["converged"], t_b > 0), Status.SOLVER_FAILED),
+        (f_h(x_b, u, p) > 0, Status.NO_LIFTOFF),
+        (ca.logic_or(ev_lo["accepted"], ca.logic_not(overdamped)), Status.OVERDAMPED),
+        (ev_lo["found"], Status.NO_LIFTOFF),
+        (ca.logic_and(ca.logic_and(ev_lo["converged"], t_lo > t_b), x_lo[3] > 0), Status.SOLVER_FAILED),
         (zdot_lo > 0, Status.NO_NEXT_APEX),
-        (
-            ca.logic_and(
-                ca.logic_and(ca.fabs(delta_b) <= MAX_REFINE * Tb0, ca.fabs(delta_lo) <= MAX_REFINE * Tl0),
-                finite_all(X_next, ca.vertcat(t_stride)),
-            ),
-            Status.SOLVER_FAILED,
-        ),
+        (finite_all(X_next, ca.vertcat(t_stride)), Status.SOLVER_FAILED),
     ]
     valid, status = status_chain(checks)
     return ca.Function(

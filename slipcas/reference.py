@@ -17,11 +17,16 @@ from scipy.integrate import solve_ivp
 
 from slipcas.errors import (
     ApexBelowTouchdown,
+    HipHitsGround,
     NoBottom,
     NoCompression,
     NoLiftoff,
     NoNextApex,
+    Overdamped,
 )
+
+#: the leg collapsing below this fraction of rho0 counts as the hip reaching the ground
+COLLAPSE_FRACTION = 0.05
 
 
 @dataclass
@@ -120,6 +125,19 @@ def reference_stride(
     ev_ground.terminal = True
     ev_ground.direction = -1
 
+    def ev_collapse(t, s, *_):
+        return math.hypot(s[0], s[1]) - COLLAPSE_FRACTION * rho0
+
+    ev_collapse.terminal = True
+    ev_collapse.direction = -1
+
+    def ev_extension_end(t, s, *_):
+        return s[0] * s[2] + s[1] * s[3]  # rho*rho_d: the leg stops extending
+
+    ev_extension_end.terminal = True
+    ev_extension_end.direction = -1
+    falls = [ev_ground, ev_collapse]
+
     t_cap = 50 * math.pi * math.sqrt(m / k)  # many natural periods: no event -> failure
     nfev = 0
     pieces = []
@@ -131,7 +149,7 @@ def reference_stride(
             on = t0 < t_f
             stop = min(t_end, t_f) if on else t_end
             sol = solve_ivp(rhs, (t0, stop), s, method=method, rtol=rtol, atol=atol,
-                            events=events + [ev_ground], args=(on,), dense_output=dense)
+                            events=events + falls, args=(on,), dense_output=dense)
             nfev += sol.nfev
             if dense:
                 pieces.append(sol)
@@ -143,17 +161,27 @@ def reference_stride(
                 return t0, s, None
 
     t_b, s_b, which = run(0.0, s0, [ev_bottom], t_cap)
+    if which is not None and which >= 1:
+        raise HipHitsGround(values={"t": t_b, "z": s_b[1], "rho": math.hypot(s_b[0], s_b[1])})
     if which != 0:
         raise NoBottom(values={"t": t_b})
     lo_events = [ev_force] + ([ev_length] if is_slip else [])
     if is_slip and math.hypot(s_b[0], s_b[1]) >= rho_lo:
         raise NoLiftoff(values={"rho_b": math.hypot(s_b[0], s_b[1]), "rho_lo": rho_lo})
-    t_lo, s_lo, which = run(t_b, s_b, lo_events, t_b + t_cap)
-    if which is None or which >= len(lo_events):
+    t_lo, s_lo, which = run(t_b, s_b, lo_events + [ev_extension_end], t_b + t_cap)
+    overdamped = d * d >= 4 * k * m
+    if which is not None and which > len(lo_events):
+        if overdamped:
+            raise Overdamped(values={"t": t_lo, "damping_ratio": d / (2 * math.sqrt(k * m))})
+        raise HipHitsGround(values={"t": t_lo, "z": s_lo[1], "rho": math.hypot(s_lo[0], s_lo[1])})
+    if which == len(lo_events) or (which is None and overdamped):
+        # the leg stopped extending (or creeps overdamped) before its force vanished
+        raise Overdamped(values={"t": t_lo, "damping_ratio": d / (2 * math.sqrt(k * m))})
+    if which is None:
         raise NoLiftoff(values={"t": t_lo})
     ydot_lo, zdot_lo = s_lo[2], s_lo[3]
     if zdot_lo <= 0:
-        raise NoNextApex(values={"zdot_lo": zdot_lo})
+        raise NoNextApex(values={"zdot_lo": zdot_lo, "t_lo": float(t_lo), "theta_lo": math.atan2(s_lo[0], s_lo[1])})
     z_next = s_lo[1] + zdot_lo**2 / (2 * g)
     stance = {}
     if dense:

@@ -109,17 +109,31 @@ def test_issue_stride_under_heavy_damping_completes(slip, d):
     assert abs(float(r["t_lo"]) - ref.t_lo) < 1e-8
 
 
-def test_overdamped_stride_has_its_own_status(slip):
-    X, u = [1.5, 2.0], [-0.2, 0.97, 1.0]
-    p = [1400.0, 2.2 * math.sqrt(1400.0)]  # damping ratio 1.1
-    r = slip.exact_map()(X=X, u=u, p=p)
+def test_leg_that_stops_extending_without_liftoff_is_overdamped(tdslip):
+    """Damping ratio 0.85: the leg force never vanishes while the leg extends; the leg
+    stops extending (rho_d dips to -1e-4 m/s between nodes) before the body vaults over
+    the toe. Its own status, and the reference says the same."""
+    X, u, p = [0.25, 1.2], [-0.45263157894736844, 5.0, 0.06], [4800.0, 235.55890982936734]
+    r = tdslip.exact_map()(X=X, u=u, p=p)
     assert int(r["status"]) == Status.OVERDAMPED == 11
     with pytest.raises(slipcas.Overdamped) as info:
-        slip.step(X, u, p)
+        tdslip.step(X, u, p)
     assert isinstance(info.value, slipcas.StepError)
-    with pytest.raises(slipcas.StepError) as ref_info:
-        reference_stride(slip, X, u, p)
-    assert ref_info.value.status == Status.OVERDAMPED
+    assert reference_status(tdslip, X, u, p)[0] == Status.OVERDAMPED
+
+
+@pytest.mark.parametrize("zeta", [1.0, 1.5])
+def test_overdamped_damping_ratio_agrees_with_reference(slip, zeta):
+    """Damping ratio >= 1: the leg creeps, the body vaults over the toe and lifts off
+    falling (no next apex) -- or, with a pre-loaded leg, completes: as the reference."""
+    X = [1.5, 2.0]
+    for u in ([-0.2, 1.0, 1.0], [-0.2, 0.97, 1.0]):
+        p = [1400.0, 2 * zeta * math.sqrt(1400.0)]
+        rs, ref = reference_status(slip, X, u, p)
+        r = slip.exact_map()(X=X, u=u, p=p)
+        assert int(r["status"]) == rs
+        if rs == 0:
+            np.testing.assert_allclose(np.ravel(r["X_next"]), ref.X_next, rtol=1e-8)
 
 
 def test_fall_just_before_liftoff_is_a_fall(tdslip):
@@ -147,11 +161,10 @@ def test_fall_just_before_liftoff_is_a_fall(tdslip):
     ids=["t_lo-negative", "t_lo-nan"],
 )
 def test_just_above_touchdown_height_status_matches_reference(tdslip, X, u, p):
-    """Apex 1e-12 .. 1e-6 m above the touchdown height: the map reported NoLiftoff with
-    a negative or NaN liftoff time, the reference finds no next apex."""
+    """Apex 1e-12 .. 1e-6 m above the touchdown height (little energy): the map
+    reported NoLiftoff with a negative or NaN liftoff time where the leg rebounds
+    without lifting off; both now report the stopped extension."""
     rs, _ = reference_status(tdslip, X, u, p)
     r = tdslip.exact_map()(X=X, u=u, p=p)
-    ms = int(r["status"])
-    assert ms == rs == Status.NO_NEXT_APEX
-    assert float(r["t_lo"]) > float(r["t_b"]) > 0
-    assert np.all(np.isfinite(np.ravel(r["x_lo"])))
+    assert int(r["status"]) == rs == Status.OVERDAMPED
+    assert float(r["t_b"]) > 0

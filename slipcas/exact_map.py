@@ -404,13 +404,58 @@ def _refinement(model, name: str, event, steps: int, looped: bool = False) -> tu
     return refine, rf
 
 
-def liftoff_continuation(model, search_fn, checks_fn) -> ca.Function:
+def _interval_flags(model, name: str, g, stop) -> ca.Function:
+    """SX Function over one step ``(x0, x1, t0, t1, u, p) -> (c, c_stop, v, theta_abs, rho_min)``:
+    the crossing flags of :func:`first_crossing` for the event ``g`` and ``stop``, the
+    bracket data ``v = [x0; t0; h; g0; m0; g1; m1]``, and the fall-check values of the
+    end node and the step's Hermite midpoint."""
+    x0, x1 = ca.SX.sym("x0", 6), ca.SX.sym("x1", 6)
+    t0, t1 = ca.SX.sym("t0"), ca.SX.sym("t1")
+    u, p = ca.SX.sym("u", 3), ca.SX.sym("p", 2)
+    h = t1 - t0
+    flags = []
+    for fn in (g, stop):
+        a, b = fn(x0, u, p), fn(x1, u, p)
+        ma = h * ca.jtimes(a, x0, model.stance_rhs(0, x0, u, p, 0))
+        mb = h * ca.jtimes(b, x1, model.stance_rhs(0, x1, u, p, 0))
+        c = b <= 0
+        for sj in DIP_POINTS:
+            c = ca.logic_or(c, _hermite(a, ma, b, mb, sj) <= 0)
+        flags.append((c, a, ma, b, mb))
+    (c, g0, m0, g1, m1), (c_stop, *_) = flags
+    th_m = (x0[0] + x1[0]) / 2 + h * (x0[1] - x1[1]) / 8
+    rho_m = (x0[2] + x1[2]) / 2 + h * (x0[3] - x1[3]) / 8
+    return ca.Function(
+        name, [x0, x1, t0, t1, u, p],
+        [c, c_stop, ca.vertcat(x0, t0, h, g0, m0, g1, m1), ca.fmax(ca.fabs(x1[0]), ca.fabs(th_m)), ca.fmin(x1[2], rho_m)],
+    )
+
+
+def _bracket_seed(name: str) -> ca.Function:
+    """SX Function ``(g0, m0, g1, m1, h) -> seed`` (s): bisection on the Hermite cubic."""
+    g0, m0, g1, m1, h = (ca.SX.sym(n) for n in ("g0", "m0", "g1", "m1", "h"))
+    pts = (0.0,) + tuple(DIP_POINTS) + (1.0,)
+    sa, sb = ca.SX(pts[-2]), ca.SX(1.0)
+    for j in reversed(range(1, len(pts))):
+        c = _hermite(g0, m0, g1, m1, pts[j]) <= 0
+        sa = ca.if_else(c, pts[j - 1], sa)
+        sb = ca.if_else(c, pts[j], sb)
+    for _ in range(SEED_BISECTIONS):
+        mid = (sa + sb) / 2
+        pos = _hermite(g0, m0, g1, m1, mid) > 0
+        sa = ca.if_else(pos, mid, sa)
+        sb = ca.if_else(pos, sb, mid)
+    return ca.Function(name, [g0, m0, g1, m1, h], [(sa + sb) / 2 * h])
+
+
+def liftoff_continuation(model) -> ca.Function:
     """MX Function searching a long continuation of the liftoff segment.
 
     ``(x0, t0, h, u, p) -> (found, x_a, t_a, h_a, seed, stop_before, t_stop, theta_absmax, rho_min)``:
     :data:`CONTINUATION_STEPS` RK8 steps of length ``h`` from ``x0`` at ``t0`` (one step
-    Function in a loop: small code), the first liftoff bracket over them as
-    :func:`first_crossing`, and the fall checks over the nodes before the bracket.
+    Function in a loop), the first liftoff bracket over them as :func:`first_crossing`
+    (the steps' flags evaluated by one mapped Function, the first one picked by a
+    minimum over indices), and the fall checks over the nodes before the bracket.
     """
     n = CONTINUATION_STEPS
     x0, t0, h = ca.MX.sym("x0", 6), ca.MX.sym("t0"), ca.MX.sym("h")
@@ -418,14 +463,26 @@ def liftoff_continuation(model, search_fn, checks_fn) -> ca.Function:
     acc = rk8_step_function(model).mapaccum("liftoff_continuation_steps", n)
     t_row = t0 + h * ca.DM(range(n)).T
     t_switch = model.torque_end_time(u)
-    on = 1 if t_switch is None else (t_row + h / 2) < t_switch
-    out = acc(x0, t_row, ca.repmat(h, 1, n), ca.repmat(u, 1, n), ca.repmat(p, 1, n),
-              on if t_switch is not None else ca.DM.ones(1, n))
+    on = ca.DM.ones(1, n) if t_switch is None else (t_row + h / 2) < t_switch
+    out = acc(x0, t_row, ca.repmat(h, 1, n), ca.repmat(u, 1, n), ca.repmat(p, 1, n), on)
     nodes = ca.horzcat(x0, out)
     times = t0 + h * ca.DM(range(n + 1)).T
-    found, x_a, t_a, h_a, seed, _, stop_before, t_stop = search_fn(nodes, times, u, p)
+    flags = _interval_flags(model, "liftoff_continuation_step", model.liftoff_residual, lambda x, u, p: x[3]).map(n)
+    c, c_stop, v, th_row, rho_row = flags(nodes[:, :-1], nodes[:, 1:], times[:, :-1], times[:, 1:],
+                                          ca.repmat(u, 1, n), ca.repmat(p, 1, n))
+    idx = ca.DM(range(n)).T
+    index = ca.mmin(ca.if_else(c, idx, n))
+    s_index = ca.mmin(ca.if_else(c_stop, idx, n))
+    found = index < n
+    stop_before = s_index < index
+    sel = ca.mtimes(ca.if_else(ca.repmat(idx == index, 12, 1), v, 0), ca.DM.ones(n, 1))
+    x_a, t_a, h_a = sel[:6], sel[6], sel[7]
+    seed = _bracket_seed("liftoff_continuation_seed")(sel[8], sel[9], sel[10], sel[11], h_a)
+    t_stop = ca.if_else(stop_before, ca.mtimes(ca.if_else(idx == s_index, times[:, 1:], 0), ca.DM.ones(n, 1)), ca.inf)
     t_pre = ca.if_else(found, t_a, ca.if_else(stop_before, t_stop, ca.inf))
-    th, rho_min = checks_fn(nodes, times, t_pre, x_a, x_a, 0, 0)
+    upto = times[:, 1:] <= t_pre
+    th = ca.fmax(ca.fabs(x0[0]), ca.mmax(ca.if_else(upto, th_row, 0)))
+    rho_min = ca.fmin(x0[2], ca.mmin(ca.if_else(upto, rho_row, model.rho0)))
     return ca.Function(
         "liftoff_continuation", [x0, t0, h, u, p],
         [found, x_a, t_a, h_a, seed, stop_before, t_stop, th, rho_min],
@@ -463,10 +520,7 @@ def build_exact_map(model, steps: int = DEFAULT_STEPS, looped: bool = LOOPED) ->
     search_b = first_crossing(model, "bottom_bracket", lambda x, u, p: -x[3], n_nodes)
     search_lo = first_crossing(model, "liftoff_bracket", model.liftoff_residual, n_nodes,
                                stop=lambda x, u, p: x[3])
-    continued = _continued(model, liftoff_continuation(
-        model, first_crossing(model, "liftoff_continuation_bracket", model.liftoff_residual,
-                              CONTINUATION_STEPS + 1, stop=lambda x, u, p: x[3]),
-        segment_checks(model, CONTINUATION_STEPS + 1)))
+    continued = _continued(model, liftoff_continuation(model))
 
     # closed-form helpers as SX Functions
     Xs, us, ps = ca.SX.sym("X", 2), ca.SX.sym("u", 3), ca.SX.sym("p", 2)

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
 
 from slipcas.errors import (
     ApexBelowTouchdown,
@@ -138,6 +139,26 @@ def reference_stride(
     ev_extension_end.direction = -1
     falls = [ev_ground, ev_collapse]
 
+    def radial_rate(t, s, on):
+        """d(rho*rho_d)/dt = rho_d**2 + rho*rho_dd."""
+        a = rhs(t, s, on)
+        return s[2] ** 2 + s[3] ** 2 + s[0] * a[2] + s[1] * a[3]
+
+    def force_rate(t, s, on):
+        """dF/dt = -k rho_d - d rho_dd."""
+        rho = math.hypot(s[0], s[1])
+        rho_d = (s[0] * s[2] + s[1] * s[3]) / rho
+        rho_dd = (radial_rate(t, s, on) - rho_d**2) / rho
+        return -k * rho_d - d * rho_dd
+
+    # a terminal event is found only where its function changes sign between two steps;
+    # a dip below zero inside one step is caught at the function's local minimum
+    # (its rate rising through zero), and its first root then solved on the dense output
+    dip_guards = {ev_force: force_rate, ev_extension_end: radial_rate}
+    for ev, rate in dip_guards.items():
+        rate.terminal = False
+        rate.direction = 1
+
     t_cap = 50 * math.pi * math.sqrt(m / k)  # many natural periods: no event -> failure
     nfev = 0
     pieces = []
@@ -145,17 +166,37 @@ def reference_stride(
     def run(t0, s, events, t_end):
         """Integrate from t0 until an event or t_end, splitting at the ramp's end."""
         nonlocal nfev
+        guards = [(events.index(ev), rate) for ev, rate in dip_guards.items() if ev in events]
+        n_term = len(events) + len(falls)
         while True:
             on = t0 < t_f
             stop = min(t_end, t_f) if on else t_end
             sol = solve_ivp(rhs, (t0, stop), s, method=method, rtol=rtol, atol=atol,
-                            events=events + falls, args=(on,), dense_output=dense)
+                            events=events + falls + [rate for _, rate in guards], args=(on,), dense_output=dense)
             nfev += sol.nfev
+            hit = [(te[0], i) for i, te in enumerate(sol.t_events[:n_term]) if len(te)]
+            t_hit = min(hit)[0] if hit else math.inf
+            # the first local minimum of a guarded event function at or below zero
+            dips = [(te, g) for g, (j, _) in enumerate(guards)
+                    for te, ye in zip(sol.t_events[n_term + g], sol.y_events[n_term + g])
+                    if te < t_hit and events[j](te, ye) <= 0]
+            if dips and events[guards[min(dips)[1]][0]](t0, s) > 0:
+                te, g = min(dips)
+                j = guards[g][0]
+                fine = solve_ivp(rhs, (t0, te), s, method=method, rtol=rtol, atol=atol, args=(on,),
+                                 dense_output=True)
+                t_root = brentq(lambda tt: events[j](tt, fine.sol(tt)), t0, te, xtol=1e-15, rtol=1e-15)
+                again = solve_ivp(rhs, (t0, t_root), s, method=method, rtol=rtol, atol=atol,
+                                  args=(on,), dense_output=dense)
+                nfev += fine.nfev + again.nfev
+                if dense:
+                    pieces.append(again)
+                return t_root, again.y[:, -1], j
             if dense:
                 pieces.append(sol)
-            for i, te in enumerate(sol.t_events):
-                if len(te):
-                    return te[0], sol.y_events[i][0], i
+            if hit:
+                te, i = min(hit)
+                return te, sol.y_events[i][0], i
             t0, s = sol.t[-1], sol.y[:, -1]
             if t0 >= t_end:
                 return t0, s, None

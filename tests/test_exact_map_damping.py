@@ -83,17 +83,19 @@ def run_sweep(model, zetas, n_theta, apex_index):
     return counts, problems
 
 
-@pytest.mark.parametrize("model", [slipcas.Slip(), slipcas.TdSlip()], ids=["slip", "tdslip"])
-def test_damping_sweep_subset_agrees_with_reference(model):
+@pytest.mark.parametrize("name", ["slip", "tdslip"])
+def test_damping_sweep_subset_agrees_with_reference(request, name):
+    model = request.getfixturevalue(name)  # the session's models: their maps are built once
     counts, problems = run_sweep(model, [0.0, 0.3, 0.6, 0.67, 0.75, 0.85, 0.95], 5, [1])
     assert not problems
     assert counts["valid in both"] >= 10
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("model", [slipcas.Slip(), slipcas.TdSlip()], ids=["slip", "tdslip"])
-def test_damping_sweep_full_agrees_with_reference(model):
+@pytest.mark.parametrize("name", ["slip", "tdslip"])
+def test_damping_sweep_full_agrees_with_reference(request, name):
     """Damping ratio 0 .. 0.95 (20 values) x 20 touchdown angles x 3 apex states."""
+    model = request.getfixturevalue(name)
     counts, problems = run_sweep(model, np.linspace(0.0, 0.95, 20), 20, [0, 1, 2])
     assert sum(counts.values()) == 1200
     assert not problems

@@ -18,7 +18,10 @@ FAILURES = [
     (SLIP, [0.97, 3.0], [0.3, 0.98, 1.0], [1500, 8], slipcas.NoCompression),
     (SLIP, [1.5, 2.0], [-0.2, 0.98, 0.5], [1500, 8], slipcas.NoLiftoff),
     (SLIP, [5.0, 0.5], [-0.05, 1.0, 1.0], [30, 1], slipcas.HipHitsGround),
-    (SLIP, [1.0, 0.5], [1.2, 1.0, 1.0], [300, 40], slipcas.LegAngleOutOfRange),
+    # lifts off at theta = 1.34 falling (the reference agrees); a196c83 reported the leg
+    # angle of nodes past liftoff
+    (SLIP, [1.0, 0.5], [1.2, 1.0, 1.0], [300, 40], slipcas.NoNextApex),
+    (SLIP, [1.583, 0.442], [-1.258, 0.968, 1.0], [555.1, 6.3], slipcas.LegAngleOutOfRange),
     (TDSLIP, [0.3, 0.2], [-1.2, 0.0, 0.1], [500, 30], slipcas.LegAngleOutOfRange),
     (SLIP, [1.2, 0.1], [-1.3, 1.0, 1.0], [1500, 8], slipcas.NoNextApex),
     (TDSLIP, [0.2, 1.5], [-0.3, 3.0, 0.05], [5000, 8], slipcas.ApexBelowTouchdown),
@@ -115,3 +118,54 @@ def test_random_tdslip_inputs_never_give_a_silent_nan(z, ydot, theta, tau0, t_f,
     except (ValueError, slipcas.StepError):
         return
     assert np.all(np.isfinite(Xn))
+
+
+#: TD-SLIP strides whose leg force has more than one zero after bottom; the map took a
+#: later one on a196c83 (status 0, ydot 2 % off; with steps=16 NO_LIFTOFF), or missed a
+#: dip of the force below zero (-0.09 N for ~5 ms) between its nodes
+FIRST_ROOT_CASES = [
+    ([0.2720832702513942, 2.586839182660139], [-0.822578121352159, -4.510523273502289, 0.18349337885170836],
+     [5163.688630425915, 226.38641737636078]),
+    ([0.3378368987044067, 1.8665723942761847], [-0.7638226996199667, 12.68258429972591, 0.14587819380719655],
+     [4870.959355891596, 211.1553988007815]),
+]
+
+
+def _first_force_zero(model, X, u, p, t_b, x_b, t_end, samples=20001):
+    """First zero of the leg force after bottom on a fine grid of an independent
+    scipy integration (polar, DOP853 at 1e-12): the ground truth the map must find."""
+    from scipy.integrate import solve_ivp
+    import casadi as ca
+
+    xs, ts = ca.SX.sym("x", 6), ca.SX.sym("t")
+    f = [ca.Function("f", [ts, xs], [model.stance_rhs(ts, xs, u, p, on)]) for on in (0, 1)]
+    sol = solve_ivp(lambda t, x: np.ravel(f[int(t < u[2])](t, x)), (t_b, t_end), x_b, rtol=1e-12, atol=1e-12,
+                    dense_output=True, method="DOP853")
+    t = np.linspace(t_b, t_end, samples)
+    x = sol.sol(t)
+    F = p[0] * (model.rho0 - x[2]) - p[1] * x[3]
+    return t[np.argmax(F <= 0)]
+
+
+@pytest.mark.parametrize("X,u,p", FIRST_ROOT_CASES, ids=["second-zero", "grazing-dip"])
+def test_tdslip_liftoff_is_the_first_zero_of_the_leg_force(tdslip, X, u, p):
+    from slipcas.reference import reference_stride
+
+    r = tdslip.exact_map()(X=X, u=u, p=p)
+    assert int(r["status"]) == 0
+    t_first = _first_force_zero(tdslip, X, u, p, float(r["t_b"]), np.ravel(r["x_b"]), float(r["t_lo"]) + 0.05)
+    assert abs(float(r["t_lo"]) - t_first) < 1e-5  # the grid's resolution
+    ref = reference_stride(tdslip, X, u, p)
+    np.testing.assert_allclose(np.ravel(r["X_next"]), ref.X_next, rtol=1e-8)
+    assert abs(float(r["t_lo"]) - ref.t_lo) < 1e-8
+
+
+@pytest.mark.slow
+def test_tdslip_first_zero_with_more_steps(tdslip):
+    """On a196c83 the same stride with steps=16 reported NO_LIFTOFF."""
+    from slipcas.reference import reference_stride
+
+    X, u, p = FIRST_ROOT_CASES[0]
+    r = tdslip.exact_map(16)(X=X, u=u, p=p)
+    assert int(r["status"]) == 0
+    np.testing.assert_allclose(np.ravel(r["X_next"]), reference_stride(tdslip, X, u, p).X_next, rtol=1e-8)

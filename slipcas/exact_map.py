@@ -9,12 +9,24 @@ Construction (see README, "How the exact map works"):
    condition (:meth:`~slipcas.model.HopperModel.liftoff_residual`);
 4. liftoff -> apex in closed form.
 
-Each rootfinder is seeded from the closed-form damped linear oscillator about the
-segment's start, so it converges to the first (positive-time) root; the segment's
-interior nodes are then checked to make sure no earlier crossing was skipped. A segment
-in which the hip torque ramp ends is split at the ramp's end, so the integrator never
-steps across the kink. Derivatives with respect to ``X``, ``u`` and ``p`` come from
-CasADi's AD through the rootfinders (implicit function theorem), hence are exact for
+Each event is found with a *first-root guarantee*. The segment is integrated over
+the duration the damped linear oscillator about its start predicts, plus one probe
+step of half that past its end. On every step between two nodes the event function
+(positive before the event) is represented by the cubic Hermite interpolant of its
+values and rates at the nodes; the first step whose end node is non-positive, or whose
+cubic dips to zero at one of :data:`DIP_POINTS`, brackets the event. Bisection on the
+cubic seeds ``fast_newton`` on a short closing segment from the bracket's start node,
+and a root outside the bracket is rejected (``SOLVER_FAILED``), never accepted. The
+liftoff search also brackets the end of the leg's extension (``rho_d`` falling to 0):
+if that comes first the stance ends without liftoff (``OVERDAMPED``). A liftoff segment
+that ends with the leg still extending is continued (a CasADi ``conditional``: no cost
+otherwise) over :data:`CONTINUATION_STEPS` more steps. The fall checks (leg length,
+leg angle) cover every node up to the event, the Hermite midpoint of every step, the
+closing segment and the event state. A segment in which the hip torque ramp ends is
+split at the ramp's end, so the integrator never steps across the kink. Derivatives
+with respect to ``X``, ``u`` and ``p`` come from CasADi's AD through the rootfinders
+(implicit function theorem; the bracket selection and seed are piecewise constant in
+them), hence are exact for
 the discretised map. Everything here can be exported with CasADi's C code generator.
 """
 from __future__ import annotations
@@ -33,7 +45,7 @@ DEFAULT_STEPS = 8
 LOOPED = False
 #: RK8 steps of the short closing segment on which each event time is solved
 REFINE_STEPS = 2
-#: the closing segment may span at most this fraction of the guessed segment duration
+#: length of the probe step past the guessed segment end, as a fraction of the guess
 MAX_REFINE = 0.5
 #: rootfinder settings: stopping tolerance on the event residual, iteration cap
 NEWTON_ABSTOL = 1e-14
@@ -52,10 +64,15 @@ LIFTOFF_GUESS_ITER = 6
 DIP_POINTS = (0.25, 0.5, 0.75)
 #: bisection steps on that cubic that seed Newton inside the bracket
 SEED_BISECTIONS = 12
-#: RK8 steps (of the main segment's step length) of the continuation searched, only
-#: when needed, past a liftoff segment that ends with the leg still extending and no
-#: liftoff: a slow, heavily damped extension that lifts off late (usually falling)
-CONTINUATION_STEPS = 256
+#: RK8 steps of the continuation searched, only when needed, past a liftoff segment
+#: that ends with the leg still extending and no liftoff (a slow, heavily damped
+#: extension that lifts off late, usually falling), and their length in steps of the
+#: main segment: it covers 32 guessed liftoff durations. (Its cost, even untaken, grows
+#: with its length: its derivative's Switch in the Jacobian.)
+CONTINUATION_STEPS = 128
+CONTINUATION_STRIDE = 2
+#: ... evaluated as a loop of CONTINUATION_STEPS / CONTINUATION_CHUNK loops of this many
+CONTINUATION_CHUNK = 16
 #: a Newton root counts as inside its bracket within this fraction of the bracket's step
 BRACKET_SLACK = 1e-6
 
@@ -448,62 +465,75 @@ def _bracket_seed(name: str) -> ca.Function:
     return ca.Function(name, [g0, m0, g1, m1, h], [(sa + sb) / 2 * h])
 
 
+def _continuation_step(model) -> ca.Function:
+    """SX Function ``(acc, h, u, p) -> acc``: one RK8 step of the liftoff continuation and
+    the bookkeeping of :func:`first_crossing` on it, carried in ``acc`` = ``[x (6), t,
+    found, x_a (6), t_a, h_a, g0, m0, g1, m1, stopped, t_stop, theta_absmax, rho_min]``."""
+    acc = ca.SX.sym("acc", 24)
+    h = ca.SX.sym("h")
+    u, p = ca.SX.sym("u", 3), ca.SX.sym("p", 2)
+    x, t, found, stopped, th, rho = acc[:6], acc[6], acc[7], acc[20], acc[22], acc[23]
+    t_switch = model.torque_end_time(u)
+    on = 1 if t_switch is None else t + h / 2 < t_switch
+    x1 = rk8_step(lambda tt, xx: model.stance_rhs(tt, xx, u, p, on), x, t, h)
+    c, c_stop, v, th1, rho1 = _interval_flags(model, "liftoff_continuation_flags", model.liftoff_residual,
+                                              lambda x, u, p: x[3])(x, x1, t, t + h, u, p)
+    searching = ca.logic_not(ca.logic_or(found, stopped))
+    hit = ca.logic_and(searching, c)
+    stop = ca.logic_and(ca.logic_and(searching, ca.logic_not(c)), c_stop)
+    # the step's end node and midpoint count for the fall checks unless the event is in it
+    upto = ca.logic_and(searching, ca.logic_not(c))
+    out = ca.vertcat(
+        x1, t + h, ca.logic_or(found, hit), ca.if_else(hit, v, acc[8:20]),
+        ca.logic_or(stopped, stop), ca.if_else(stop, t + h, acc[21]),
+        ca.if_else(upto, ca.fmax(th, th1), th), ca.if_else(upto, ca.fmin(rho, rho1), rho),
+    )
+    return ca.Function("liftoff_continuation_step", [acc, h, u, p], [out], ["acc", "h", "u", "p"], ["acc_next"])
+
+
 def liftoff_continuation(model) -> ca.Function:
     """MX Function searching a long continuation of the liftoff segment.
 
     ``(x0, t0, h, u, p) -> (found, x_a, t_a, h_a, seed, stop_before, t_stop, theta_absmax, rho_min)``:
-    :data:`CONTINUATION_STEPS` RK8 steps of length ``h`` from ``x0`` at ``t0`` (one step
-    Function in a loop), the first liftoff bracket over them as :func:`first_crossing`
-    (the steps' flags evaluated by one mapped Function, the first one picked by a
-    minimum over indices), and the fall checks over the nodes before the bracket.
+    :data:`CONTINUATION_STEPS` RK8 steps of length ``h`` from ``x0`` at ``t0`` as one
+    ``fold`` over a step Function (small code and work memory), with the first liftoff
+    bracket over them as in :func:`first_crossing` and the fall checks over the nodes
+    before the bracket.
     """
     n = CONTINUATION_STEPS
     x0, t0, h = ca.MX.sym("x0", 6), ca.MX.sym("t0"), ca.MX.sym("h")
     u, p = ca.MX.sym("u", 3), ca.MX.sym("p", 2)
-    acc = rk8_step_function(model).mapaccum("liftoff_continuation_steps", n)
-    t_row = t0 + h * ca.DM(range(n)).T
-    t_switch = model.torque_end_time(u)
-    on = ca.DM.ones(1, n) if t_switch is None else (t_row + h / 2) < t_switch
-    out = acc(x0, t_row, ca.repmat(h, 1, n), ca.repmat(u, 1, n), ca.repmat(p, 1, n), on)
-    nodes = ca.horzcat(x0, out)
-    times = t0 + h * ca.DM(range(n + 1)).T
-    flags = _interval_flags(model, "liftoff_continuation_step", model.liftoff_residual, lambda x, u, p: x[3]).map(n)
-    c, c_stop, v, th_row, rho_row = flags(nodes[:, :-1], nodes[:, 1:], times[:, :-1], times[:, 1:],
-                                          ca.repmat(u, 1, n), ca.repmat(p, 1, n))
-    idx = ca.DM(range(n)).T
-    index = ca.mmin(ca.if_else(c, idx, n))
-    s_index = ca.mmin(ca.if_else(c_stop, idx, n))
-    found = index < n
-    stop_before = s_index < index
-    sel = ca.mtimes(ca.if_else(ca.repmat(idx == index, 12, 1), v, 0), ca.DM.ones(n, 1))
-    x_a, t_a, h_a = sel[:6], sel[6], sel[7]
-    seed = _bracket_seed("liftoff_continuation_seed")(sel[8], sel[9], sel[10], sel[11], h_a)
-    t_stop = ca.if_else(stop_before, ca.mtimes(ca.if_else(idx == s_index, times[:, 1:], 0), ca.DM.ones(n, 1)), ca.inf)
-    t_pre = ca.if_else(found, t_a, ca.if_else(stop_before, t_stop, ca.inf))
-    upto = times[:, 1:] <= t_pre
-    th = ca.fmax(ca.fabs(x0[0]), ca.mmax(ca.if_else(upto, th_row, 0)))
-    rho_min = ca.fmin(x0[2], ca.mmin(ca.if_else(upto, rho_row, model.rho0)))
+    acc0 = ca.vertcat(x0, t0, 0, ca.MX.zeros(12), 0, ca.inf, ca.fabs(x0[0]), x0[2])
+    # a fold of folds: the work memory of the derivatives grows with the sum, not the
+    # product, of the two loop lengths (it is reserved even when the branch is not taken)
+    inner_n = CONTINUATION_CHUNK
+    inner = _continuation_step(model).fold(inner_n)
+    a, hh, uu, pp = ca.MX.sym("acc", 24), ca.MX.sym("h"), ca.MX.sym("u", 3), ca.MX.sym("p", 2)
+    chunk = ca.Function("liftoff_continuation_chunk", [a, hh, uu, pp],
+                        [inner(a, ca.repmat(hh, 1, inner_n), ca.repmat(uu, 1, inner_n), ca.repmat(pp, 1, inner_n))])
+    m = n // inner_n
+    acc = chunk.fold(m)(acc0, ca.repmat(h, 1, m), ca.repmat(u, 1, m), ca.repmat(p, 1, m))
+    found, x_a, t_a, h_a = acc[7], acc[8:14], acc[14], acc[15]
+    seed = _bracket_seed("liftoff_continuation_seed")(acc[16], acc[17], acc[18], acc[19], h_a)
+    stop_before = acc[20]
     return ca.Function(
         "liftoff_continuation", [x0, t0, h, u, p],
-        [found, x_a, t_a, h_a, seed, stop_before, t_stop, th, rho_min],
+        [found, x_a, t_a, h_a, seed, stop_before, acc[21], acc[22], acc[23]],
         ["x0", "t0", "h", "u", "p"],
         ["found", "x_a", "t_a", "h_a", "seed", "stop_before", "t_stop", "theta_absmax", "rho_min"],
     )
 
 
 def _continued(model, cont: ca.Function) -> ca.Function:
-    """``(need, x0, t0, h, u, p, found, x_a, t_a, h_a, seed, stop_before, t_stop)``: the
-    search results passed through (need = 0) or those of ``cont`` (need = 1), as a
-    CasADi ``conditional``, so that the continuation costs nothing when not needed."""
+    """``(need, x0, t0, h, u, p)``: the outputs of ``cont`` if ``need``, else constants,
+    as a CasADi ``conditional``, so that the continuation costs nothing when not needed
+    (the caller selects between these and the main search's results)."""
     x0, t0, h = ca.MX.sym("x0", 6), ca.MX.sym("t0"), ca.MX.sym("h")
     u, p = ca.MX.sym("u", 3), ca.MX.sym("p", 2)
-    found, x_a, t_a, h_a, seed = ca.MX.sym("found"), ca.MX.sym("x_a", 6), ca.MX.sym("t_a"), ca.MX.sym("h_a"), ca.MX.sym("seed")
-    stop_before, t_stop = ca.MX.sym("stop_before"), ca.MX.sym("t_stop")
-    ins = [x0, t0, h, u, p, found, x_a, t_a, h_a, seed, stop_before, t_stop]
-    skip = ca.Function("liftoff_no_continuation", ins,
-                       [found, x_a, t_a, h_a, seed, stop_before, t_stop, ca.MX(0), ca.MX(model.rho0)])
-    run = ca.Function("liftoff_run_continuation", ins, cont(x0, t0, h, u, p))
-    return ca.Function.conditional("liftoff_continued", [skip, run], skip)
+    ins = [x0, t0, h, u, p]
+    zeros = [ca.MX.zeros(cont.sparsity_out(i)) for i in range(cont.n_out())]
+    skip = ca.Function("liftoff_no_continuation", ins, zeros)
+    return ca.Function.conditional("liftoff_continued", [skip, cont], skip)
 
 
 def build_exact_map(model, steps: int = DEFAULT_STEPS, looped: bool = LOOPED) -> ca.Function:
@@ -556,10 +586,13 @@ def build_exact_map(model, steps: int = DEFAULT_STEPS, looped: bool = LOOPED) ->
         th_more, rho_more = ca.MX(0), ca.MX(model.rho0)
         if continue_search:
             need = ca.logic_and(ca.logic_not(ca.logic_or(found, stop_before)), x_probe[3] > 0)
-            h_main = guess / steps
+            h_cont = CONTINUATION_STRIDE * guess / steps
             # from the last main node: the long probe step is searched again finely
-            found, x_a, t_a, h_a, seed, stop_before, t_stop, th_more, rho_more = continued(
-                need, x_end, t_end, h_main, u, p, found, x_a, t_a, h_a, seed, stop_before, t_stop)
+            more = continued(need, x_end, t_end, h_cont, u, p)
+            main_out = [found, x_a, t_a, h_a, seed, stop_before, t_stop]
+            found, x_a, t_a, h_a, seed, stop_before, t_stop = (
+                ca.if_else(need, a, b) for a, b in zip(more[:7], main_out))
+            th_more, rho_more = ca.if_else(need, more[7], 0), ca.if_else(need, more[8], model.rho0)
         delta = rf(seed, ca.vertcat(x_a, t_a, u, p))
         x_ev = refine(x_a, t_a, delta, u, p)
         t_ev = t_a + delta
@@ -587,7 +620,7 @@ def build_exact_map(model, steps: int = DEFAULT_STEPS, looped: bool = LOOPED) ->
     X_next = ca.vertcat(z_next, ydot_lo)
     t_stride = t_td + t_lo + zdot_lo / model.g
     b_ok = ev_b["accepted"]
-    fall_free_b = ca.logic_and(ev_b["rho_min"] > HIP_MIN_LEG * model.rho0, 1)
+    fall_free_b = ev_b["rho_min"] > HIP_MIN_LEG * model.rho0
     # the liftoff segment's checks mean something only once the bottom is found
     rho_lo_min = ca.if_else(b_ok, ev_lo["rho_min"], model.rho0)
     th_lo_max = ca.if_else(b_ok, ev_lo["theta"], 0)

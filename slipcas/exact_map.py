@@ -308,6 +308,7 @@ def first_crossing(model, name: str, g, n_nodes: int, stop=None) -> ca.Function:
         c = g1 <= 0
         for sj in DIP_POINTS:
             c = ca.logic_or(c, _hermite(g0, m0, g1, m1, sj) <= 0)
+        c = ca.logic_and(c, h > 0)  # a repeated node (empty torque part) is no step
         sel = ca.if_else(c, ca.vertcat(nodes[:, i], times[i], h, g0, m0, g1, m1), sel)
         index = ca.if_else(c, i, index)
         found = ca.logic_or(found, c)
@@ -339,6 +340,7 @@ def first_crossing(model, name: str, g, n_nodes: int, stop=None) -> ca.Function:
             c = g1 <= 0
             for sj in DIP_POINTS:
                 c = ca.logic_or(c, _hermite(g0, m0, g1, m1, sj) <= 0)
+            c = ca.logic_and(c, h > 0)  # a repeated node (empty torque part) is no step
             s_index = ca.if_else(c, i, s_index)
             t_stop = ca.if_else(c, times[i + 1], t_stop)
         stop_before = s_index < index
@@ -435,9 +437,9 @@ def _interval_flags(model, name: str, g, stop) -> ca.Function:
         a, b = fn(x0, u, p), fn(x1, u, p)
         ma = h * ca.jtimes(a, x0, model.stance_rhs(0, x0, u, p, 0))
         mb = h * ca.jtimes(b, x1, model.stance_rhs(0, x1, u, p, 0))
-        c = b <= 0
+        c = ca.logic_and(b <= 0, h > 0)
         for sj in DIP_POINTS:
-            c = ca.logic_or(c, _hermite(a, ma, b, mb, sj) <= 0)
+            c = ca.logic_or(c, ca.logic_and(_hermite(a, ma, b, mb, sj) <= 0, h > 0))
         flags.append((c, a, ma, b, mb))
     (c, g0, m0, g1, m1), (c_stop, *_) = flags
     th_m = (x0[0] + x1[0]) / 2 + h * (x0[1] - x1[1]) / 8

@@ -69,7 +69,13 @@ def reference_stride(
     """One apex-to-apex stride of ``model`` (a :class:`~slipcas.Slip` or
     :class:`~slipcas.TdSlip`), integrated by scipy.
 
-    Raises the :class:`~slipcas.StepError` subclass of a stride that cannot complete.
+    Raises the :class:`~slipcas.StepError` subclass of a stride that cannot complete:
+    the hip reaching the ground (``z = 0``, i.e. the leg angle at +-pi/2) or the leg
+    collapsing below 5 % of ``rho0`` is :class:`~slipcas.HipHitsGround`; a leg that
+    stops extending (``rho_d`` back to 0) before its force vanishes, or an overdamped
+    leg (``d >= 2 sqrt(k m)``) that never lifts off, is :class:`~slipcas.Overdamped`.
+    An event function that dips below zero inside one integrator step (a grazing
+    liftoff force) is caught at its local minimum and its first root solved there.
     """
     m, g, rho0 = model.m, model.g, model.rho0
     z_a, ydot_a = float(X[0]), float(X[1])

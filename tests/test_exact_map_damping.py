@@ -170,3 +170,18 @@ def test_just_above_touchdown_height_status_matches_reference(tdslip, X, u, p):
     r = tdslip.exact_map()(X=X, u=u, p=p)
     assert int(r["status"]) == rs == Status.OVERDAMPED
     assert float(r["t_b"]) > 0
+
+
+@pytest.mark.parametrize("name", ["slip", "tdslip"])
+def test_looped_map_reports_the_same_statuses(request, name):
+    """The looped construction (exported to C by default) lays out the torque parts
+    differently (an empty part repeats the start node): same statuses and numbers."""
+    model = request.getfixturevalue(name)
+    fu, fl = model.exact_map(), model.exact_map(looped=True)
+    X, u, p = [0.27355165, 1.39187079], [-0.27276525, 2.36194128, 0.04159899], [5159.85543127, 9.08481767]
+    cases = list(sweep_cases(model, [0.0, 0.6, 0.95], 4, [0, 2])) + ([(X, u, p)] if name == "tdslip" else [])
+    for X, u, p in cases:
+        ru, rl = fu(X=X, u=u, p=p), fl(X=X, u=u, p=p)
+        assert int(ru["status"]) == int(rl["status"]), (X, u, p)
+        if int(ru["status"]) == 0:
+            np.testing.assert_allclose(np.ravel(rl["X_next"]), np.ravel(ru["X_next"]), rtol=1e-12)

@@ -506,8 +506,8 @@ def liftoff_continuation(model) -> ca.Function:
     x0, t0, h = ca.MX.sym("x0", 6), ca.MX.sym("t0"), ca.MX.sym("h")
     u, p = ca.MX.sym("u", 3), ca.MX.sym("p", 2)
     acc0 = ca.vertcat(x0, t0, 0, ca.MX.zeros(12), 0, ca.inf, ca.fabs(x0[0]), x0[2])
-    # a fold of folds: the work memory of the derivatives grows with the sum, not the
-    # product, of the two loop lengths (it is reserved even when the branch is not taken)
+    # a loop over chunks of CONTINUATION_CHUNK steps; the torque switch is held per step
+    # (t_f inside a continuation step costs accuracy there, not correctness of the status)
     inner_n = CONTINUATION_CHUNK
     inner = _continuation_step(model).fold(inner_n)
     a, hh, uu, pp = ca.MX.sym("acc", 24), ca.MX.sym("h"), ca.MX.sym("u", 3), ca.MX.sym("p", 2)

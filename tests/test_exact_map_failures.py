@@ -134,8 +134,8 @@ FIRST_ROOT_CASES = [
 def _first_force_zero(model, X, u, p, t_b, x_b, t_end, samples=20001):
     """First zero of the leg force after bottom on a fine grid of an independent
     scipy integration (polar, DOP853 at 1e-12): the ground truth the map must find."""
-    from scipy.integrate import solve_ivp
     import casadi as ca
+    from scipy.integrate import solve_ivp
 
     xs, ts = ca.SX.sym("x", 6), ca.SX.sym("t")
     f = [ca.Function("f", [ts, xs], [model.stance_rhs(ts, xs, u, p, on)]) for on in (0, 1)]

@@ -46,6 +46,9 @@ LOOPED = False
 #: RK8 steps of the short closing segment on which each event time is solved
 REFINE_STEPS = 2
 #: length of the probe step past the guessed segment end, as a fraction of the guess
+#: (the SLIP liftoff guess falls short by more in ~0.5 % of Table 3.1 strides, up to a
+#: factor 2.1: those take the continuation; a longer probe makes the Hermite dip test
+#: on it too coarse)
 MAX_REFINE = 0.5
 #: rootfinder settings: stopping tolerance on the event residual, iteration cap
 NEWTON_ABSTOL = 1e-14

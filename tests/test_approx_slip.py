@@ -154,7 +154,8 @@ def test_outside_domain_no_real_liftoff_root(model):
     length conditions have arccos arguments above 1 (no liftoff in the AAS; the exact
     hopper does not lift off either, it settles on its spring)."""
     X, u, p = [1.0005, 0.0], [0.0, 1.0, 1.0], [1400.0, 9.0]
-    assert int(model.exact_map()(X=X, u=u, p=p)["status"]) == slipcas.Status.NO_LIFTOFF
+    # the leg stops extending before its force vanishes (the scipy reference agrees)
+    assert int(model.exact_map()(X=X, u=u, p=p)["status"]) == slipcas.Status.OVERDAMPED
     res = model.approx_map()(X=X, u=u, p=p)
     assert int(res["status"]) == slipcas.Status.OUTSIDE_APPROXIMATION
     with pytest.raises(slipcas.OutsideApproximation):

@@ -70,8 +70,8 @@ SEED_BISECTIONS = 12
 #: RK8 steps of the continuation searched, only when needed, past a liftoff segment
 #: that ends with the leg still extending and no liftoff (a slow, heavily damped
 #: extension that lifts off late, usually falling), and their length in steps of the
-#: main segment: it covers 32 guessed liftoff durations. (Its cost, even untaken, grows
-#: with its length: its derivative's Switch in the Jacobian.)
+#: main segment: it covers 32 guessed liftoff durations. A stride that takes it costs
+#: about 13x an ordinary one (222 us against 17 us for the compiled SLIP Jacobian).
 CONTINUATION_STEPS = 128
 CONTINUATION_STRIDE = 2
 #: ... evaluated as a loop of CONTINUATION_STEPS / CONTINUATION_CHUNK loops of this many

@@ -16,6 +16,7 @@ from slipcas.errors import (
     NoLiftoff,
     NoNextApex,
     OutsideApproximation,
+    Overdamped,
     SlipcasError,
     SolverFailed,
     Status,
@@ -42,6 +43,7 @@ __all__ = [
     "NoNextApex",
     "SolverFailed",
     "OutsideApproximation",
+    "Overdamped",
 ]
 
 

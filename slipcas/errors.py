@@ -25,6 +25,7 @@ class Status(enum.IntEnum):
     NO_NEXT_APEX = 8
     SOLVER_FAILED = 9
     OUTSIDE_APPROXIMATION = 10
+    OVERDAMPED = 11
 
 
 class SlipcasError(Exception):
@@ -124,6 +125,14 @@ class InvalidArgumentStatus(StepError):
     reason = "invalid argument"
 
 
+class Overdamped(StepError):
+    """The leg force never falls to zero while the leg extends after bottom: the leg
+    stops extending (or creeps, damping ratio ``d/(2 sqrt(k m)) >= 1``) without lifting off."""
+
+    status = Status.OVERDAMPED
+    reason = "overdamped stance: the leg force never vanishes while the leg extends, no liftoff"
+
+
 ERROR_BY_STATUS: dict[int, type[StepError]] = {
     cls.status: cls
     for cls in (
@@ -137,6 +146,7 @@ ERROR_BY_STATUS: dict[int, type[StepError]] = {
         SolverFailed,
         OutsideApproximation,
         InvalidArgumentStatus,
+        Overdamped,
     )
 }
 

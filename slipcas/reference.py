@@ -14,14 +14,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
 
 from slipcas.errors import (
     ApexBelowTouchdown,
+    HipHitsGround,
     NoBottom,
     NoCompression,
     NoLiftoff,
     NoNextApex,
+    Overdamped,
 )
+
+#: the leg collapsing below this fraction of rho0 counts as the hip reaching the ground
+COLLAPSE_FRACTION = 0.05
 
 
 @dataclass
@@ -63,7 +69,13 @@ def reference_stride(
     """One apex-to-apex stride of ``model`` (a :class:`~slipcas.Slip` or
     :class:`~slipcas.TdSlip`), integrated by scipy.
 
-    Raises the :class:`~slipcas.StepError` subclass of a stride that cannot complete.
+    Raises the :class:`~slipcas.StepError` subclass of a stride that cannot complete:
+    the hip reaching the ground (``z = 0``, i.e. the leg angle at +-pi/2) or the leg
+    collapsing below 5 % of ``rho0`` is :class:`~slipcas.HipHitsGround`; a leg that
+    stops extending (``rho_d`` back to 0) before its force vanishes, or an overdamped
+    leg (``d >= 2 sqrt(k m)``) that never lifts off, is :class:`~slipcas.Overdamped`.
+    An event function that dips below zero inside one integrator step (a grazing
+    liftoff force) is caught at its local minimum and its first root solved there.
     """
     m, g, rho0 = model.m, model.g, model.rho0
     z_a, ydot_a = float(X[0]), float(X[1])
@@ -120,6 +132,39 @@ def reference_stride(
     ev_ground.terminal = True
     ev_ground.direction = -1
 
+    def ev_collapse(t, s, *_):
+        return math.hypot(s[0], s[1]) - COLLAPSE_FRACTION * rho0
+
+    ev_collapse.terminal = True
+    ev_collapse.direction = -1
+
+    def ev_extension_end(t, s, *_):
+        return s[0] * s[2] + s[1] * s[3]  # rho*rho_d: the leg stops extending
+
+    ev_extension_end.terminal = True
+    ev_extension_end.direction = -1
+    falls = [ev_ground, ev_collapse]
+
+    def radial_rate(t, s, on):
+        """d(rho*rho_d)/dt = rho_d**2 + rho*rho_dd."""
+        a = rhs(t, s, on)
+        return s[2] ** 2 + s[3] ** 2 + s[0] * a[2] + s[1] * a[3]
+
+    def force_rate(t, s, on):
+        """dF/dt = -k rho_d - d rho_dd."""
+        rho = math.hypot(s[0], s[1])
+        rho_d = (s[0] * s[2] + s[1] * s[3]) / rho
+        rho_dd = (radial_rate(t, s, on) - rho_d**2) / rho
+        return -k * rho_d - d * rho_dd
+
+    # a terminal event is found only where its function changes sign between two steps;
+    # a dip below zero inside one step is caught at the function's local minimum
+    # (its rate rising through zero), and its first root then solved on the dense output
+    dip_guards = {ev_force: force_rate, ev_extension_end: radial_rate}
+    for ev, rate in dip_guards.items():
+        rate.terminal = False
+        rate.direction = 1
+
     t_cap = 50 * math.pi * math.sqrt(m / k)  # many natural periods: no event -> failure
     nfev = 0
     pieces = []
@@ -127,33 +172,63 @@ def reference_stride(
     def run(t0, s, events, t_end):
         """Integrate from t0 until an event or t_end, splitting at the ramp's end."""
         nonlocal nfev
+        guards = [(events.index(ev), rate) for ev, rate in dip_guards.items() if ev in events]
+        n_term = len(events) + len(falls)
         while True:
             on = t0 < t_f
             stop = min(t_end, t_f) if on else t_end
             sol = solve_ivp(rhs, (t0, stop), s, method=method, rtol=rtol, atol=atol,
-                            events=events + [ev_ground], args=(on,), dense_output=dense)
+                            events=events + falls + [rate for _, rate in guards], args=(on,), dense_output=dense)
             nfev += sol.nfev
+            hit = [(te[0], i) for i, te in enumerate(sol.t_events[:n_term]) if len(te)]
+            t_hit = min(hit)[0] if hit else math.inf
+            # the first local minimum of a guarded event function at or below zero
+            dips = [(te, g) for g, (j, _) in enumerate(guards)
+                    for te, ye in zip(sol.t_events[n_term + g], sol.y_events[n_term + g])
+                    if te < t_hit and events[j](te, ye) <= 0]
+            if dips and events[guards[min(dips)[1]][0]](t0, s) > 0:
+                te, g = min(dips)
+                j = guards[g][0]
+                fine = solve_ivp(rhs, (t0, te), s, method=method, rtol=rtol, atol=atol, args=(on,),
+                                 dense_output=True)
+                t_root = brentq(lambda tt: events[j](tt, fine.sol(tt)), t0, te, xtol=1e-15, rtol=1e-15)
+                again = solve_ivp(rhs, (t0, t_root), s, method=method, rtol=rtol, atol=atol,
+                                  args=(on,), dense_output=dense)
+                nfev += fine.nfev + again.nfev
+                if dense:
+                    pieces.append(again)
+                return t_root, again.y[:, -1], j
             if dense:
                 pieces.append(sol)
-            for i, te in enumerate(sol.t_events):
-                if len(te):
-                    return te[0], sol.y_events[i][0], i
+            if hit:
+                te, i = min(hit)
+                return te, sol.y_events[i][0], i
             t0, s = sol.t[-1], sol.y[:, -1]
             if t0 >= t_end:
                 return t0, s, None
 
     t_b, s_b, which = run(0.0, s0, [ev_bottom], t_cap)
+    if which is not None and which >= 1:
+        raise HipHitsGround(values={"t": t_b, "z": s_b[1], "rho": math.hypot(s_b[0], s_b[1])})
     if which != 0:
         raise NoBottom(values={"t": t_b})
     lo_events = [ev_force] + ([ev_length] if is_slip else [])
     if is_slip and math.hypot(s_b[0], s_b[1]) >= rho_lo:
         raise NoLiftoff(values={"rho_b": math.hypot(s_b[0], s_b[1]), "rho_lo": rho_lo})
-    t_lo, s_lo, which = run(t_b, s_b, lo_events, t_b + t_cap)
-    if which is None or which >= len(lo_events):
+    t_lo, s_lo, which = run(t_b, s_b, lo_events + [ev_extension_end], t_b + t_cap)
+    overdamped = d * d >= 4 * k * m
+    if which is not None and which > len(lo_events):
+        if overdamped:
+            raise Overdamped(values={"t": t_lo, "damping_ratio": d / (2 * math.sqrt(k * m))})
+        raise HipHitsGround(values={"t": t_lo, "z": s_lo[1], "rho": math.hypot(s_lo[0], s_lo[1])})
+    if which == len(lo_events) or (which is None and overdamped):
+        # the leg stopped extending (or creeps overdamped) before its force vanished
+        raise Overdamped(values={"t": t_lo, "damping_ratio": d / (2 * math.sqrt(k * m))})
+    if which is None:
         raise NoLiftoff(values={"t": t_lo})
     ydot_lo, zdot_lo = s_lo[2], s_lo[3]
     if zdot_lo <= 0:
-        raise NoNextApex(values={"zdot_lo": zdot_lo})
+        raise NoNextApex(values={"zdot_lo": zdot_lo, "t_lo": float(t_lo), "theta_lo": math.atan2(s_lo[0], s_lo[1])})
     z_next = s_lo[1] + zdot_lo**2 / (2 * g)
     stance = {}
     if dense:

@@ -14,6 +14,7 @@ import pytest
 
 import slipcas
 from slipcas.errors import OutsideApproximation, Status
+from slipcas.reference import reference_stride
 
 TD = slipcas.TdSlip()
 SL = slipcas.Slip()
@@ -26,16 +27,23 @@ TD_DZ, TD_DYDOT = 0.05, 0.5
 
 def test_tdslip_absurd_torque_is_outside_approximation():
     # tau0 = 1000 N m: before, valid with apex [4.32 m, 34.7 m/s] (energy gain 2,500 J
-    # against a predicted hip work of 46 J); the exact map: leg angle out of range
+    # against a predicted hip work of 46 J). The stride itself completes (the hip swings
+    # the leg through in 12 ms): the exact map and the scipy reference both give an apex
+    # of about [0.233 m, 14.6 m/s] (a196c83's exact map had called it a leg-angle failure,
+    # a missed root), nothing like the AAS' answer.
     X, u, p = [0.3, 1.5], [-0.3, 1000.0, 0.1], [4800.0, 9.0]
     out = TD.approx_map()(X, u, p)
     assert int(out[9]) == Status.OUTSIDE_APPROXIMATION and int(out[8]) == 0
-    assert int(TD.exact_map()(X, u, p)[9]) != Status.OK
+    exact = TD.exact_map()(X, u, p)
+    ref = reference_stride(TD, X, u, p)
+    assert int(exact[9]) == Status.OK
+    np.testing.assert_allclose(np.array(exact[0]).ravel(), ref.X_next, rtol=1e-6)
     with pytest.raises(OutsideApproximation):
         TD.step(X, u, p, approx=True)
     # with the checks switched off the old, absurd answer comes back
     loose = TD.approx_map(energy_tolerance=math.inf, momentum_tolerance=math.inf)(X, u, p)
     assert int(loose[9]) == 0 and float(loose[0][1]) > 20
+    assert abs(float(loose[0][1]) - ref.X_next[1]) > 5.0  # m/s: the absurd answer is wrong
 
 
 def _tau_sweep(variant: str, full: bool):

@@ -2,11 +2,11 @@
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from slipcas.atomic import replacing
 
 from . import hop_model
 
@@ -100,16 +100,9 @@ def plot_stride(result, path: str | Path, stride: int = 0) -> str:
     fig.tight_layout()
 
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=path.stem, suffix=path.suffix or ".png", dir=path.parent or ".")
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=130)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+        with replacing(path if path.suffix else path.with_suffix(".png")) as tmp:
+            fig.savefig(tmp, dpi=130)
     finally:
         plt.close(fig)
     return str(path)
@@ -316,16 +309,9 @@ def plot_overview(segmentation, path: str | Path, theta=None, m_leg: float | Non
     axl.legend(list(uniq.values()), list(uniq.keys()), loc="upper right", fontsize=7, ncol=2,
                framealpha=0.9)
     fig.tight_layout()
-    fd, tmp = tempfile.mkstemp(prefix=p.stem, suffix=p.suffix, dir=p.parent or ".")
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=110)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, p)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+        with replacing(p) as tmp:
+            fig.savefig(tmp, dpi=110)
     finally:
         plt.close(fig)
     return str(p)

@@ -24,14 +24,14 @@ With the defaults (2048 cpr, x4, 1:6, 1.67 m boom) one count is
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 from scipy.optimize import brentq
+
+from slipcas.atomic import replacing
 
 __all__ = ["SyntheticHopLog", "synthesize_hop_log", "height_resolution", "write_hop_csv"]
 
@@ -218,16 +218,8 @@ def write_hop_csv(path, t, z, time_unit="s", height_unit="m", meta=None, counts_
         arr = np.column_stack([tt, np.asarray(z) * zscale])
         body = "\n".join(f"{a:.{tdec}f},{b:.{zdec}f}" for a, b in arr)
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp", dir=path.parent or ".")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write("\n".join(lines) + "\n" + body + "\n")
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with replacing(path) as tmp:
+        Path(tmp).write_text("\n".join(lines) + "\n" + body + "\n")
     return str(path)
 
 

@@ -276,6 +276,26 @@ def _hermite(g0, m0, g1, m1, s):
     return (2 * s3 - 3 * s2 + 1) * g0 + (s3 - 2 * s2 + s) * m0 + (3 * s2 - 2 * s3) * g1 + (s3 - s2) * m1
 
 
+def _cubic_first_root(g0, m0, g1, m1):
+    """First root of the Hermite cubic of a bracketing step, as a fraction of the step.
+
+    Sub-bracket: the first of the dip points (or the end) where the cubic is <= 0, then
+    ``SEED_BISECTIONS`` bisections inside it (fixed count: code-generatable).
+    """
+    pts = (0.0,) + tuple(DIP_POINTS) + (1.0,)
+    sa, sb = ca.SX(pts[-2]), ca.SX(1.0)
+    for j in reversed(range(1, len(pts))):
+        c = _hermite(g0, m0, g1, m1, pts[j]) <= 0
+        sa = ca.if_else(c, pts[j - 1], sa)
+        sb = ca.if_else(c, pts[j], sb)
+    for _ in range(SEED_BISECTIONS):
+        mid = (sa + sb) / 2
+        pos = _hermite(g0, m0, g1, m1, mid) > 0
+        sa = ca.if_else(pos, mid, sa)
+        sb = ca.if_else(pos, sb, mid)
+    return (sa + sb) / 2
+
+
 def first_crossing(model, name: str, g, n_nodes: int, stop=None) -> ca.Function:
     """SX Function bracketing the *first* zero of an event function over a segment's nodes.
 
@@ -317,19 +337,7 @@ def first_crossing(model, name: str, g, n_nodes: int, stop=None) -> ca.Function:
         found = ca.logic_or(found, c)
     x_a, t_a, h_a = sel[:6], sel[6], sel[7]
     g0, m0, g1, m1 = sel[8], sel[9], sel[10], sel[11]
-    # sub-bracket [sa, sb] of the cubic: first interior point (or the end) where it is <= 0
-    pts = (0.0,) + tuple(DIP_POINTS) + (1.0,)
-    sa, sb = ca.SX(pts[-2]), ca.SX(1.0)
-    for j in reversed(range(1, len(pts))):
-        c = _hermite(g0, m0, g1, m1, pts[j]) <= 0
-        sa = ca.if_else(c, pts[j - 1], sa)
-        sb = ca.if_else(c, pts[j], sb)
-    for _ in range(SEED_BISECTIONS):
-        mid = (sa + sb) / 2
-        pos = _hermite(g0, m0, g1, m1, mid) > 0
-        sa = ca.if_else(pos, mid, sa)
-        sb = ca.if_else(pos, sb, mid)
-    seed = (sa + sb) / 2 * h_a
+    seed = _cubic_first_root(g0, m0, g1, m1) * h_a
     stop_before, t_stop = ca.SX(0), ca.SX(ca.inf)
     if stop is not None:
         sx = stop(xs, u, p)
@@ -456,18 +464,7 @@ def _interval_flags(model, name: str, g, stop) -> ca.Function:
 def _bracket_seed(name: str) -> ca.Function:
     """SX Function ``(g0, m0, g1, m1, h) -> seed`` (s): bisection on the Hermite cubic."""
     g0, m0, g1, m1, h = (ca.SX.sym(n) for n in ("g0", "m0", "g1", "m1", "h"))
-    pts = (0.0,) + tuple(DIP_POINTS) + (1.0,)
-    sa, sb = ca.SX(pts[-2]), ca.SX(1.0)
-    for j in reversed(range(1, len(pts))):
-        c = _hermite(g0, m0, g1, m1, pts[j]) <= 0
-        sa = ca.if_else(c, pts[j - 1], sa)
-        sb = ca.if_else(c, pts[j], sb)
-    for _ in range(SEED_BISECTIONS):
-        mid = (sa + sb) / 2
-        pos = _hermite(g0, m0, g1, m1, mid) > 0
-        sa = ca.if_else(pos, mid, sa)
-        sb = ca.if_else(pos, sb, mid)
-    return ca.Function(name, [g0, m0, g1, m1, h], [(sa + sb) / 2 * h])
+    return ca.Function(name, [g0, m0, g1, m1, h], [_cubic_first_root(g0, m0, g1, m1) * h])
 
 
 def _continuation_step(model) -> ca.Function:

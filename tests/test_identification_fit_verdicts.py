@@ -134,7 +134,9 @@ def test_json_round_trip_keeps_verdict_and_ratios(exact, tmp_path):
     back = IdentificationResult.from_json(exact.to_json(tmp_path / "r.json"))
     assert back.summary() == exact.summary()
     assert back.identified == exact.identified and back.reasons == exact.reasons
-    assert back.ratios == pytest.approx(exact.ratios)
+    assert back.ratios.keys() == exact.ratios.keys()
+    for name, row in exact.ratios.items():  # [value, stderr, lo95, hi95]
+        np.testing.assert_allclose(back.ratios[name], row, rtol=1e-12, err_msg=name)
     assert back.excluded == exact.excluded
 
 

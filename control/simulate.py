@@ -17,7 +17,7 @@ import csv
 import inspect
 import io
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -94,7 +94,6 @@ class SimulationResult:
     control_names: tuple = ("u0", "u1", "u2")
     label: str = ""
     failed_u: np.ndarray | None = None
-    extra: dict = field(default_factory=dict)
 
     # ------------------------------------------------------------------ summaries
     @property
@@ -220,8 +219,8 @@ class SimulationResult:
         """Read back a result written by :meth:`to_csv` (one run per file).
 
         Every per-stride array is restored (floats round-trip exactly: they are
-        written with ``repr``). Not stored in the CSV: ``message``, ``failed_u``,
-        ``extra``; ``adapt_from`` is taken as the first adapted stride.
+        written with ``repr``). Not stored in the CSV: ``message`` and ``failed_u``;
+        ``adapt_from`` is taken as the first adapted stride.
 
         Raises
         ------

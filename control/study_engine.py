@@ -22,8 +22,7 @@ shared by the configurations.
 """
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
@@ -104,7 +103,6 @@ class ChunkTask:
     tol: float = STEADY_TOL
     estimate_tol: float = ESTIMATE_TOL
     gain: float = 0.5
-    options: dict = field(default_factory=dict)
 
 
 _CACHE: dict[tuple, Any] = {}
@@ -310,8 +308,3 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray | list]:
     out: dict[str, Any] = {"index": np.asarray(task.index), "status": status}
     out.update(res)
     return out
-
-
-def nan_to_str(v: float) -> str:
-    """CSV text of a float (``repr``; empty for NaN)."""
-    return "" if not math.isfinite(v) else repr(float(v))

@@ -29,3 +29,8 @@ def __getattr__(name):
     if name in _EXPORTS:
         return getattr(importlib.import_module(_EXPORTS[name]), name)
     raise AttributeError(f"module 'slipcas.control' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    """Every public name, also the lazily imported ones (for ``dir()`` and tab completion)."""
+    return sorted(set(globals()) | set(__all__))

@@ -47,6 +47,10 @@ __all__ = [
 ]
 
 
+#: Subpackages reachable as attributes (``slipcas.control``) without an explicit import.
+_SUBPACKAGES = ("control", "identification")
+
+
 def __getattr__(name):  # lazy: importing slipcas does not build CasADi graphs
     if name == "Slip":
         from slipcas.slip import Slip
@@ -56,4 +60,13 @@ def __getattr__(name):  # lazy: importing slipcas does not build CasADi graphs
         from slipcas.tdslip import TdSlip
 
         return TdSlip
+    if name in _SUBPACKAGES:
+        import importlib
+
+        return importlib.import_module(f"slipcas.{name}")
     raise AttributeError(f"module 'slipcas' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    """Every public name, also the lazily imported ones (for ``dir()`` and tab completion)."""
+    return sorted(set(globals()) | set(__all__) | set(_SUBPACKAGES))

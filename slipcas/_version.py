@@ -1,1 +1,2 @@
+"""The package version, in one place: ``pyproject.toml`` reads it (``dynamic = ["version"]``)."""
 __version__ = "0.1.0"

@@ -1,14 +1,36 @@
-"""A dependency-free progress bar for long work (tables, studies): count, rate and time
-left on stderr, redrawn at most a few times per second; silent when ``enabled`` is
-False or stderr is not a terminal and ``force`` is not set."""
+"""Progress bars for long work (tables, studies), drawn by tqdm on stderr.
+
+Silent unless stderr is a terminal, or ``force`` is set (for logs: then one plain line
+per redraw, no carriage returns). :class:`Progress` is the small interface the callers
+use; tqdm does the counting, rate, time left and redraw throttling.
+"""
 from __future__ import annotations
 
 import sys
 import time
+from typing import IO
+
+from tqdm import tqdm
+
+
+class _LineStream:
+    """File-like wrapper for a log: each tqdm redraw (``"\\r" + text + padding``) becomes
+    one line ``text + "\\n"``."""
+
+    def __init__(self, stream: IO[str]):
+        self._stream = stream
+
+    def write(self, s: str) -> None:
+        text = s.replace("\r", "").rstrip()
+        if text:
+            self._stream.write(text + "\n")
+
+    def flush(self) -> None:
+        self._stream.flush()
 
 
 class Progress:
-    """Use as a context manager; call :meth:`update` with the number of items done.
+    """A progress bar; use as a context manager and call :meth:`update` with items done.
 
     Parameters
     ----------
@@ -19,21 +41,26 @@ class Progress:
     enabled : bool
         Turn the bar off entirely.
     force : bool
-        Draw even when stderr is not a terminal (one line per redraw).
+        Draw even when the stream is not a terminal (one line per redraw, for logs).
+    stream : file-like, optional
+        Where to draw; default ``sys.stderr``.
+    min_interval : float
+        Least time between redraws, s.
     """
 
     def __init__(self, total: int, label: str = "", enabled: bool = True, force: bool = False,
-                 stream=None, min_interval: float = 0.25):
+                 stream: IO[str] | None = None, min_interval: float = 0.25):
         self.total = max(int(total), 0)
         self.label = label
         self.stream = stream or sys.stderr
-        tty = getattr(self.stream, "isatty", lambda: False)()
-        self.enabled = enabled and (tty or force)
-        self._tty = tty
+        tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.enabled = bool(enabled and (tty or force))
         self.done = 0
         self.start = time.perf_counter()
-        self._last = 0.0
-        self.min_interval = min_interval
+        self._bar = tqdm(total=self.total, desc=label or None, file=self.stream if tty else _LineStream(self.stream),
+                         disable=not self.enabled, mininterval=min_interval,
+                         maxinterval=max(10.0, min_interval), dynamic_ncols=tty, ncols=None if tty else 100,
+                         unit="it", leave=True)
 
     def __enter__(self) -> "Progress":
         return self
@@ -42,39 +69,15 @@ class Progress:
         self.close()
 
     def update(self, n: int = 1) -> None:
+        """Count ``n`` more items done (redraws at most every ``min_interval`` s)."""
         self.done += n
-        now = time.perf_counter()
-        if self.enabled and (now - self._last >= self.min_interval or self.done >= self.total):
-            self._last = now
-            self._draw(now)
+        self._bar.update(n)
 
     def rate(self) -> float:
         """Items per second so far."""
         elapsed = time.perf_counter() - self.start
         return self.done / elapsed if elapsed > 0 else 0.0
 
-    def _draw(self, now: float) -> None:
-        elapsed = now - self.start
-        rate = self.done / elapsed if elapsed > 0 else 0.0
-        left = (self.total - self.done) / rate if rate > 0 else float("inf")
-        frac = self.done / self.total if self.total else 1.0
-        width = 30
-        bar = "#" * int(frac * width) + "-" * (width - int(frac * width))
-        eta = _hms(left) if left != float("inf") else "?"
-        text = (f"{self.label} [{bar}] {self.done}/{self.total} "
-                f"{rate:,.1f}/s elapsed {_hms(elapsed)} left {eta}")
-        end = "\r" if self._tty else "\n"
-        self.stream.write(text + end)
-        self.stream.flush()
-
     def close(self) -> None:
-        if self.enabled and self._tty:
-            self.stream.write("\n")
-            self.stream.flush()
-
-
-def _hms(seconds: float) -> str:
-    s = int(round(seconds))
-    h, rem = divmod(s, 3600)
-    m, s = divmod(rem, 60)
-    return f"{h:d}:{m:02d}:{s:02d}" if h else f"{m:02d}:{s:02d}"
+        """Draw the final state and end the bar's line (idempotent)."""
+        self._bar.close()

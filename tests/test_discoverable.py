@@ -2,6 +2,7 @@
 long work shows progress, first-time compilation says so, results plot themselves."""
 from __future__ import annotations
 
+import io
 import subprocess
 import sys
 from pathlib import Path
@@ -51,3 +52,36 @@ def test_version_lives_in_one_place():
     attr = project["tool"]["setuptools"]["dynamic"]["version"]["attr"]
     assert attr == "slipcas._version.__version__"
     assert slipcas.__version__.count(".") == 2
+
+
+class _Tty(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def _draw(stream, n=5, **kw) -> str:
+    from slipcas.progress import Progress
+
+    with Progress(n, label="study slip", stream=stream, min_interval=0.0, **kw) as bar:
+        for _ in range(n):
+            bar.update(1)
+    assert bar.done == n and bar.rate() > 0
+    return stream.getvalue()
+
+
+def test_progress_is_tqdm_on_a_terminal_only_unless_forced():
+    """Terminal: tqdm redraws in place (carriage returns); a log (not a terminal) gets
+    nothing, or with ``force`` one plain line per redraw; ``enabled=False`` wins."""
+    from tqdm import tqdm
+
+    from slipcas.progress import Progress
+
+    assert isinstance(Progress(1, stream=io.StringIO())._bar, tqdm)
+    tty = _draw(_Tty())
+    assert "\r" in tty and "study slip: 100%" in tty and "5/5" in tty and tty.endswith("\n")
+    assert _draw(io.StringIO()) == ""
+    assert _draw(io.StringIO(), force=True, enabled=False) == ""
+    log = _draw(io.StringIO(), force=True)
+    lines = log.splitlines()
+    assert "\r" not in log and len(lines) >= 2
+    assert all(line.startswith("study slip:") for line in lines) and "5/5" in lines[-1]

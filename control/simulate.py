@@ -154,6 +154,35 @@ class SimulationResult:
         r = int(above[-1]) + 1
         return r if after + r < len(err) else None
 
+    # ------------------------------------------------------------------ figure
+    def plot(self, path=None, figsize: tuple[float, float] = (6.4, 7.2), dpi: int = 130):
+        """Apex height and forward speed against the goals, and the estimate ``k_hat``,
+        ``d_hat`` against the plant's true values (when the plant reports them), per stride.
+
+        Parameters
+        ----------
+        path : str or path-like, optional
+            File to write (``.png``, ``.pdf`` or ``.svg``; checked before drawing), written
+            all-or-nothing. Without it the figure is returned, e.g. for ``plt.show()``.
+        figsize : (float, float)
+            Figure size, inches.
+        dpi : int
+            Resolution of a written raster file.
+
+        Returns
+        -------
+        matplotlib.figure.Figure or str
+            The figure (no ``path``), or the path written.
+
+        Raises
+        ------
+        ValueError
+            Naming ``path`` if its extension is not a figure format or its folder does not exist.
+        """
+        from slipcas.control.result_plot import plot_result
+
+        return plot_result(self, path, figsize=figsize, dpi=dpi)
+
     # ------------------------------------------------------------------ export
     def rows(self) -> list[dict[str, Any]]:
         """One dict per stride (see :meth:`to_csv` for the columns)."""

@@ -85,3 +85,83 @@ def test_progress_is_tqdm_on_a_terminal_only_unless_forced():
     lines = log.splitlines()
     assert "\r" not in log and len(lines) >= 2
     assert all(line.startswith("study slip:") for line in lines) and "5/5" in lines[-1]
+
+
+def _result(n=6, p_true=(1200.0, 8.0), adapt_from=2):
+    """A SimulationResult built by hand (no simulator): known numbers to find in the plot."""
+    import numpy as np
+
+    from slipcas.control import SimulationResult
+
+    s = np.arange(n + 1, dtype=float)
+    X = np.column_stack([1.5 - 0.04 * 0.5 ** s, 2.0 + 0.07 * 0.5 ** s])
+    goal = np.tile([1.5, 2.0], (n, 1))
+    p_hat = np.column_stack([1440.0 - 30 * s, 9.6 - 0.2 * s])
+    nan = np.full(n, np.nan)
+    return SimulationResult(
+        X=X, goal=goal, u=np.zeros((n, 3)), p_hat=p_hat, p_true=np.tile(p_true, (n, 1)),
+        X_pred=np.full((n, 2), np.nan), error=np.full((n, 2), np.nan), adapted=s[:-1] >= adapt_from,
+        update_status=["ok"] * n, control_status=["ok"] * n, cond=nan, t_td=nan, t_b=nan, t_lo=nan,
+        t_stride=nan, t=s, adapt_from=adapt_from, label="hand-made")
+
+
+def test_simulation_plot_returns_the_figure_with_the_data_and_units():
+    import numpy as np
+
+    res = _result()
+    fig = res.plot()
+    try:
+        axes = fig.axes
+        assert len(axes) == 4
+        labels = [ax.get_ylabel() for ax in axes]
+        assert labels == ["apex height z [m]", "forward speed ẏ [m/s]", "spring k [N/m]", "damping d [N s/m]"]
+        for ax, col in zip(axes[:2], (0, 1)):
+            reached, goal = ax.get_lines()[:2]
+            np.testing.assert_array_equal(reached.get_ydata(), res.X[:, col])
+            np.testing.assert_array_equal(goal.get_ydata(), res.goal[:, col])
+            np.testing.assert_array_equal(goal.get_xdata(), np.arange(1, res.n_strides + 1))  # goal[n] -> apex n+1
+        for ax, col in zip(axes[2:], (0, 1)):
+            np.testing.assert_array_equal(ax.get_lines()[0].get_ydata(), res.p_hat[:, col])
+            truth = ax.patches[0]  # the true value, one step per stride
+            assert "true (plant)" == truth.get_label()
+            np.testing.assert_array_equal(truth.get_data().values, res.p_true[:, col])
+        assert [t.get_text() for t in axes[0].get_legend().get_texts()][-1] == "adapting from stride 2"
+    finally:
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+    unknown = _result(p_true=(np.nan, np.nan)).plot()  # plant that does not report its truth
+    assert all(not ax.patches for ax in unknown.axes)
+    plt.close(unknown)
+
+
+def test_simulation_plot_writes_all_or_nothing(tmp_path, monkeypatch):
+    from matplotlib.figure import Figure
+
+    res = _result()
+    out = tmp_path / "run.png"
+    assert res.plot(out) == str(out)
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert res.plot(tmp_path / "run.svg").endswith("run.svg") and (tmp_path / "run.svg").stat().st_size > 1000
+    before = out.read_bytes()
+
+    def broken(self, *a, **k):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(Figure, "savefig", broken)
+    with pytest.raises(OSError, match="disk full"):
+        res.plot(out)
+    assert out.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.png", "run.svg"]  # no temporary left
+
+
+@pytest.mark.parametrize("name,match", [("run.txt", "extension"), ("run", "extension"),
+                                        ("missing/run.png", "does not exist")])
+def test_simulation_plot_checks_the_path_first(tmp_path, monkeypatch, name, match):
+    import slipcas.control.result_plot as rp
+
+    monkeypatch.setattr(rp, "draw_result", lambda *a: pytest.fail("drew before checking the path"))
+    with pytest.raises(ValueError, match=match) as err:
+        _result().plot(tmp_path / name)
+    assert name.split("/")[-1] in str(err.value) or "missing" in str(err.value)
+    assert list(tmp_path.iterdir()) == []

@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -89,7 +90,6 @@ def test_progress_is_tqdm_on_a_terminal_only_unless_forced():
 
 def _result(n=6, p_true=(1200.0, 8.0), adapt_from=2):
     """A SimulationResult built by hand (no simulator): known numbers to find in the plot."""
-    import numpy as np
 
     from slipcas.control import SimulationResult
 
@@ -106,7 +106,6 @@ def _result(n=6, p_true=(1200.0, 8.0), adapt_from=2):
 
 
 def test_simulation_plot_returns_the_figure_with_the_data_and_units():
-    import numpy as np
 
     res = _result()
     fig = res.plot()
@@ -165,3 +164,34 @@ def test_simulation_plot_checks_the_path_first(tmp_path, monkeypatch, name, matc
         _result().plot(tmp_path / name)
     assert name.split("/")[-1] in str(err.value) or "missing" in str(err.value)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_first_compilation_says_what_and_how_long_once(tmp_path, monkeypatch, capfd):
+    """A real build of a tiny Function prints one stderr line (name, estimate, folder); loading
+    the cached library, in this process or after forgetting it, prints nothing."""
+    import casadi as ca
+
+    import slipcas.compiled as comp
+
+    folder = tmp_path / "libs"
+    monkeypatch.setenv("SLIPCAS_CACHE", str(folder))
+    x = ca.SX.sym("x")
+    f = ca.Function("discover_tiny", [x], [ca.sin(x) * 3])
+    lib = comp.build_library(f)
+    err = capfd.readouterr().err.splitlines()
+    assert len(err) == 1, err
+    assert err[0].startswith("slipcas: compiling discover_tiny (") and "first use on this machine, about 1 s" in err[0]
+    assert err[0].endswith(f"cached in {folder})")
+    assert comp.build_library(f) == lib
+    monkeypatch.setattr(comp, "_VERIFIED", {})  # as a new process: verify the cached file again
+    assert np.ravel(comp.NativeFunction(f)(0.5))[0] == pytest.approx(3 * np.sin(0.5), rel=1e-15)
+    assert capfd.readouterr().err == ""
+
+
+def test_compile_time_estimate_matches_the_measured_table():
+    """The estimate behind the message, against the timings it was fitted to (C size, s)."""
+    from slipcas.compiled import _about, compile_time_estimate
+
+    for c_bytes, measured in [(2_035_735, 42.2), (106_314, 0.73), (52_957, 0.57)]:
+        assert compile_time_estimate(c_bytes) == pytest.approx(measured, rel=0.5)
+    assert [_about(s) for s in (0.2, 4.4, 42.0, 300.0)] == ["about 1 s", "about 4 s", "about 40 s", "about 5 min"]

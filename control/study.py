@@ -121,6 +121,8 @@ class StudyResult:
     runs_done : int
         Runs computed in this call.
     figures : list of pathlib.Path
+    model : str
+        The model's name (``"slip"``, ``"tdslip"``).
     """
 
     out: Path
@@ -130,6 +132,35 @@ class StudyResult:
     wall_time: float
     runs_done: int
     figures: list
+    model: str = ""
+
+    def plot(self, folder: str | Path | None = None) -> list[Path]:
+        """Draw the study's figures (Fig. 3.4/3.8, 3.11/3.15): steady-state tracking and
+        estimation errors (%) against the initial ``k`` and ``d`` deviation, mean ± std over
+        converged runs; ``fig_tracking.png`` and ``fig_estimation.png``, each written
+        all-or-nothing.
+
+        Parameters
+        ----------
+        folder : str or path-like, optional
+            Where to write them; default :attr:`out`. It must exist.
+
+        Returns
+        -------
+        list of pathlib.Path
+            The files written.
+
+        Raises
+        ------
+        ValueError
+            Naming ``folder`` if it is not an existing folder.
+        """
+        from slipcas.control.study_report import plot_study
+
+        target = Path(self.out if folder is None else folder)
+        if not target.is_dir():
+            raise ValueError(f"folder {str(target)!r}: not an existing folder")
+        return plot_study(target, self.model, self.rows, [e["config"] for e in self.table])
 
 
 def _meta(model_name: str, size, configs, max_strides, chunk_size, width, sample, seed, tol, estimate_tol,
@@ -513,4 +544,5 @@ def _run_locked(out, model, size, configs, axes, runs, jobs, executor, chunk_siz
     rows = read_runs(out / RUNS_CSV)
     table = summarize(rows, configs)
     text, figs = write_outputs(out, model, size, rows, table, figures=figures, total_runs=len(runs))
-    return StudyResult(out=out, rows=rows, table=table, text=text, wall_time=wall, runs_done=runs_done, figures=figs)
+    return StudyResult(out=out, rows=rows, table=table, text=text, wall_time=wall, runs_done=runs_done, figures=figs,
+                       model=model)

@@ -13,6 +13,7 @@ from typing import Sequence
 
 import numpy as np
 
+from slipcas.atomic import replacing
 from slipcas.control.study_engine import CONVERGED
 
 __all__ = ["THESIS", "summarize", "format_table", "plot_study", "write_outputs"]
@@ -137,8 +138,11 @@ def plot_study(out: Path, model: str, rows: dict, configs: Sequence[str]) -> lis
         axes[0].set_title(f"{title}: steady-state {what} error (mean ± std over converged runs)", fontsize=9)
         fig.tight_layout()
         path = out / f"fig_{name}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        try:
+            with replacing(path) as tmp:
+                fig.savefig(tmp, dpi=110)
+        finally:
+            plt.close(fig)
         paths.append(path)
     return paths
 

@@ -195,3 +195,31 @@ def test_compile_time_estimate_matches_the_measured_table():
     for c_bytes, measured in [(2_035_735, 42.2), (106_314, 0.73), (52_957, 0.57)]:
         assert compile_time_estimate(c_bytes) == pytest.approx(measured, rel=0.5)
     assert [_about(s) for s in (0.2, 4.4, 42.0, 300.0)] == ["about 1 s", "about 4 s", "about 40 s", "about 5 min"]
+
+
+def _study_result(tmp_path):
+    """A StudyResult by hand: 2 configurations x 3 k deviations x 2 d deviations."""
+    from slipcas.control.study import StudyResult
+    from slipcas.control.study_engine import CONVERGED
+
+    k_dev, d_dev = np.meshgrid([0.8, 1.0, 1.2], [0.9, 1.1])
+    k_dev, d_dev = np.tile(k_dev.ravel(), 2), np.tile(d_dev.ravel(), 2)
+    config = np.array(["nonadaptive"] * 6 + ["aas"] * 6)
+    err = np.abs(k_dev - 1) + np.abs(d_dev - 1) + 0.01
+    rows = {"config": config, "status": np.array([CONVERGED] * 12), "k_dev": k_dev, "d_dev": d_dev,
+            "sse_a": err, "sse_k": 10 * err, "sse_d": 20 * err}
+    table = [{"config": "nonadaptive"}, {"config": "aas"}]
+    return StudyResult(out=tmp_path, rows=rows, table=table, text="", wall_time=0.0, runs_done=12,
+                       figures=[], model="slip")
+
+
+def test_study_plot_writes_both_figures(tmp_path):
+    res = _study_result(tmp_path)
+    other = tmp_path / "figs"
+    other.mkdir()
+    paths = res.plot(other)
+    assert [p.name for p in paths] == ["fig_tracking.png", "fig_estimation.png"]
+    assert all(p.parent == other and p.read_bytes()[:4] == b"\x89PNG" for p in paths)
+    assert sorted(p.name for p in other.iterdir()) == ["fig_estimation.png", "fig_tracking.png"]  # no temporaries
+    with pytest.raises(ValueError, match="missing"):
+        res.plot(tmp_path / "missing")

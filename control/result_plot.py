@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from slipcas.atomic import replacing
+from slipcas.errors import ArgumentError
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
@@ -20,13 +21,13 @@ FIGURE_FORMATS = (".png", ".pdf", ".svg")
 
 def check_figure_path(path) -> Path:
     """``path`` as a Path after checking, before any work, that its extension is a figure
-    format and its folder exists (ValueError naming the path otherwise)."""
+    format and its folder exists (:class:`~slipcas.ArgumentError`, a ValueError, naming the path otherwise)."""
     p = Path(path)
     if p.suffix.lower() not in FIGURE_FORMATS:
-        raise ValueError(f"path {str(path)!r}: the figure format is taken from the extension; use one of "
+        raise ArgumentError(f"path {str(path)!r}: the figure format is taken from the extension; use one of "
                          f"{', '.join(FIGURE_FORMATS)}")
     if not p.parent.is_dir():
-        raise ValueError(f"path {str(path)!r}: folder {str(p.parent)!r} does not exist")
+        raise ArgumentError(f"path {str(path)!r}: folder {str(p.parent)!r} does not exist")
     return p
 
 

@@ -176,8 +176,8 @@ class SimulationResult:
 
         Raises
         ------
-        ValueError
-            Naming ``path`` if its extension is not a figure format or its folder does not exist.
+        slipcas.ArgumentError
+            A ValueError naming ``path`` if its extension is not a figure format or its folder does not exist.
         """
         from slipcas.control.result_plot import plot_result
 

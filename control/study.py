@@ -41,7 +41,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from slipcas.control.study_engine import ESTIMATE_TOL, PLANT_STEPS, STEADY_TOL, ChunkTask, run_chunk
-from slipcas.errors import SlipcasError
+from slipcas.errors import ArgumentError, SlipcasError
 
 __all__ = ["SIZES", "CONFIG_NAMES", "COLUMNS", "grid_axes", "grid_params", "run_study", "StudyResult",
            "StudyFolderBusy", "StudyWorkerDied", "resume_command"]
@@ -152,14 +152,14 @@ class StudyResult:
 
         Raises
         ------
-        ValueError
-            Naming ``folder`` if it is not an existing folder.
+        slipcas.ArgumentError
+            A ValueError naming ``folder`` if it is not an existing folder.
         """
         from slipcas.control.study_report import plot_study
 
         target = Path(self.out if folder is None else folder)
         if not target.is_dir():
-            raise ValueError(f"folder {str(target)!r}: not an existing folder")
+            raise ArgumentError(f"folder {str(target)!r}: not an existing folder")
         return plot_study(target, self.model, self.rows, [e["config"] for e in self.table])
 
 

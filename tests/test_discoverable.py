@@ -160,7 +160,9 @@ def test_simulation_plot_checks_the_path_first(tmp_path, monkeypatch, name, matc
     import slipcas.control.result_plot as rp
 
     monkeypatch.setattr(rp, "draw_result", lambda *a: pytest.fail("drew before checking the path"))
-    with pytest.raises(ValueError, match=match) as err:
+    from slipcas import ArgumentError
+
+    with pytest.raises(ArgumentError, match=match) as err:
         _result().plot(tmp_path / name)
     assert name.split("/")[-1] in str(err.value) or "missing" in str(err.value)
     assert list(tmp_path.iterdir()) == []
@@ -221,5 +223,7 @@ def test_study_plot_writes_both_figures(tmp_path):
     assert [p.name for p in paths] == ["fig_tracking.png", "fig_estimation.png"]
     assert all(p.parent == other and p.read_bytes()[:4] == b"\x89PNG" for p in paths)
     assert sorted(p.name for p in other.iterdir()) == ["fig_estimation.png", "fig_tracking.png"]  # no temporaries
-    with pytest.raises(ValueError, match="missing"):
+    from slipcas import ArgumentError
+
+    with pytest.raises(ArgumentError, match="missing"):
         res.plot(tmp_path / "missing")

@@ -303,7 +303,8 @@ def build_library(f: ca.Function, flags: tuple[str, ...] = DEFAULT_FLAGS) -> Pat
 #: Rough compile time of generated C with :data:`DEFAULT_FLAGS`, s: start-up plus a power
 #: of the C size (gcc's time grows faster than the size on the maps' long functions).
 #: Fitted to gcc 12 on a 2-core machine under load: AAS predictors (53 kB, 106 kB of C)
-#: 0.6 s and 0.7 s, the SLIP exact predictor (2.0 MB) 42 s.
+#: 0.6 s and 0.7 s, the SLIP exact predictor (2.0 MB) 42 s; checked on the TD-SLIP exact
+#: predictor (6.8 MB): 220 s measured, 222 s estimated.
 COMPILE_SECONDS_FIXED = 0.3
 COMPILE_SECONDS_PER_MB = 16.0
 COMPILE_SIZE_EXPONENT = 1.37

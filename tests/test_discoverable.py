@@ -194,7 +194,7 @@ def test_compile_time_estimate_matches_the_measured_table():
     """The estimate behind the message, against the timings it was fitted to (C size, s)."""
     from slipcas.compiled import _about, compile_time_estimate
 
-    for c_bytes, measured in [(2_035_735, 42.2), (106_314, 0.73), (52_957, 0.57)]:
+    for c_bytes, measured in [(6_809_051, 220.1), (2_035_735, 42.2), (106_314, 0.73), (52_957, 0.57)]:
         assert compile_time_estimate(c_bytes) == pytest.approx(measured, rel=0.5)
     assert [_about(s) for s in (0.2, 4.4, 42.0, 300.0)] == ["about 1 s", "about 4 s", "about 40 s", "about 5 min"]
 

@@ -17,7 +17,7 @@ import csv
 import inspect
 import io
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -94,7 +94,6 @@ class SimulationResult:
     control_names: tuple = ("u0", "u1", "u2")
     label: str = ""
     failed_u: np.ndarray | None = None
-    extra: dict = field(default_factory=dict)
 
     # ------------------------------------------------------------------ summaries
     @property
@@ -154,6 +153,35 @@ class SimulationResult:
             return 0
         r = int(above[-1]) + 1
         return r if after + r < len(err) else None
+
+    # ------------------------------------------------------------------ figure
+    def plot(self, path=None, figsize: tuple[float, float] = (6.4, 7.2), dpi: int = 130):
+        """Apex height and forward speed against the goals, and the estimate ``k_hat``,
+        ``d_hat`` against the plant's true values (when the plant reports them), per stride.
+
+        Parameters
+        ----------
+        path : str or path-like, optional
+            File to write (``.png``, ``.pdf`` or ``.svg``; checked before drawing), written
+            all-or-nothing. Without it the figure is returned, e.g. for ``plt.show()``.
+        figsize : (float, float)
+            Figure size, inches.
+        dpi : int
+            Resolution of a written raster file.
+
+        Returns
+        -------
+        matplotlib.figure.Figure or str
+            The figure (no ``path``), or the path written.
+
+        Raises
+        ------
+        slipcas.ArgumentError
+            A ValueError naming ``path`` if its extension is not a figure format or its folder does not exist.
+        """
+        from slipcas.control.result_plot import plot_result
+
+        return plot_result(self, path, figsize=figsize, dpi=dpi)
 
     # ------------------------------------------------------------------ export
     def rows(self) -> list[dict[str, Any]]:
@@ -220,8 +248,8 @@ class SimulationResult:
         """Read back a result written by :meth:`to_csv` (one run per file).
 
         Every per-stride array is restored (floats round-trip exactly: they are
-        written with ``repr``). Not stored in the CSV: ``message``, ``failed_u``,
-        ``extra``; ``adapt_from`` is taken as the first adapted stride.
+        written with ``repr``). Not stored in the CSV: ``message`` and ``failed_u``;
+        ``adapt_from`` is taken as the first adapted stride.
 
         Raises
         ------

@@ -18,11 +18,13 @@ The update is guarded: a non-finite measurement, a failed prediction or a non-fi
 Jacobian skip it; an ill-conditioned Jacobian (in relative units, ``J diag(p_hat)``)
 switches to a damped least-squares step; the step is capped relative to ``p_hat`` and the
 result is clipped to physical bounds. Every call returns an :class:`UpdateInfo` saying
-which of these happened, so ``p_hat`` never becomes NaN.
+which of these happened, so ``p_hat`` never becomes NaN. The law and its guards exist
+once, as a CasADi Function in :mod:`slipcas.control.update_law`: :meth:`observe` calls the
+predictor, then evaluates that Function (compiled C when the predictor is compiled, else
+the VM) and maps its status code to the text of :attr:`UpdateInfo.status`.
 """
 from __future__ import annotations
 
-import math
 import os
 import subprocess
 import warnings
@@ -32,8 +34,23 @@ from typing import Any, Sequence
 import casadi as ca
 import numpy as np
 
+from slipcas.control.update_law import (  # noqa: F401  (re-exported: the names of this module's API)
+    DAMPED,
+    DEFAULT_MAP_OPTIONS,
+    DISABLED,
+    SKIP_JACOBIAN,
+    SKIP_MEASUREMENT,
+    SKIP_PREDICTION,
+    STATUS_TEXT,
+    UPDATED,
+    check_bounds,
+    check_predictor,
+    check_settings,
+    default_bounds,
+    packed_law_function,
+    predictor_function,
+)
 from slipcas.errors import ArgumentError, SlipcasError
-from slipcas.inline import inline_call
 from slipcas.model import as_vector, options_key
 
 __all__ = ["AdaptiveController", "CONFIGURATIONS", "UpdateInfo", "predictor_function"]
@@ -52,21 +69,6 @@ CONFIG_LABELS: dict[str, str] = {
     "esm": "ESM adaptive (predictor exact map, deadbeat AAS)",
     "exact": "exact adaptive (predictor exact map, deadbeat exact map)",
 }
-
-#: AAS options used when ``map_options`` is None. TD-SLIP takes the liftoff rate from the
-#: end-of-stance momentum: with the thesis' variant the AAS closed loop at K_e = 0.5 shows
-#: a growing period-2 oscillation (SSE_a 0.39 % after 15 adapted strides, fig3.10 setup,
-#: scipy plant), with ``"end"`` it converges (4e-4 %).
-DEFAULT_MAP_OPTIONS: dict[str, dict[str, Any]] = {"slip": {}, "tdslip": {"variant": "end"}}
-
-#: update outcomes reported in :attr:`UpdateInfo.status`
-UPDATED = "updated"
-DAMPED = "damped"
-DISABLED = "disabled"
-SKIP_MEASUREMENT = "skipped: measured apex not finite"
-SKIP_PREDICTION = "skipped: prediction failed"
-SKIP_JACOBIAN = "skipped: Jacobian not finite"
-
 
 @dataclass
 class UpdateInfo:
@@ -111,44 +113,6 @@ class UpdateInfo:
     def skipped(self) -> bool:
         """True when the update was skipped because of bad data."""
         return self.status.startswith("skipped")
-
-
-def _options_key(model, kind: str, options: dict) -> tuple:
-    return options_key(model, kind, options)
-
-
-def predictor_function(model, kind: str, **map_options: Any) -> ca.Function:
-    """The Function ``(X, u, p) -> (X_pred, J, valid)`` of a map, cached on ``model``.
-
-    Parameters
-    ----------
-    model : HopperModel
-        :class:`~slipcas.Slip` or :class:`~slipcas.TdSlip`.
-    kind : {"approx", "exact"}
-        ``model.approx_map(**map_options)`` (AAS) or ``model.exact_map(**map_options)``
-        (ESM).
-    **map_options
-        Passed to the map builder.
-
-    Returns
-    -------
-    casadi.Function
-        ``X_pred`` (2,), ``J = d X_pred / d p`` (2 x 2) by AD and ``valid`` (1/0).
-    """
-    if kind not in ("approx", "exact"):
-        raise ValueError(f"predictor must be 'approx' or 'exact', got {kind!r}")
-
-    def build() -> ca.Function:
-        f = model.approx_map(**map_options) if kind == "approx" else model.exact_map(**map_options)
-        X, u, p = ca.MX.sym("X", 2), ca.MX.sym("u", 3), ca.MX.sym("p", 2)
-        out = dict(zip(f.name_out(), inline_call(f, [X, u, p])))
-        Xn = out["X_next"]
-        return ca.Function(
-            f"{model.name}_{kind}_predictor", [X, u, p], [Xn, ca.jacobian(Xn, p), out["valid"]],
-            ["X", "u", "p"], ["X_pred", "J", "valid"],
-        )
-
-    return model.cached_function(("adaptive_predictor", kind, _options_key(model, kind, map_options)), build)
 
 
 def _compiled_library_exists(f: ca.Function) -> bool:
@@ -240,7 +204,8 @@ class AdaptiveController:
         compiles the AAS predictor (under a second, cached on disk) and uses the exact
         predictor compiled only if it is already in the cache (compiling it takes 10-50 s);
         otherwise the CasADi VM (about 1 ms per exact stride). ``SLIPCAS_NO_COMPILE=1``
-        turns "auto" off.
+        turns "auto" off. The update law (:func:`~slipcas.control.update_law.law_function`)
+        runs on the same backend as the predictor.
     deadbeat_compiled : bool
         Passed to the deadbeat as ``compiled``.
     map_options : dict, optional
@@ -290,25 +255,17 @@ class AdaptiveController:
             raise ValueError(f"p0[k] (spring, N/m) must be positive, got {p0[0]}")
         if p0[1] < 0:
             raise ValueError(f"p0[d] (damping, N s/m) must be non-negative, got {p0[1]}")
-        if predictor not in ("approx", "exact"):
-            raise ValueError(f"predictor must be 'approx' or 'exact', got {predictor!r}")
-        if deadbeat not in ("approx", "exact"):
-            raise ValueError(f"deadbeat must be 'approx' or 'exact', got {deadbeat!r}")
-        gain = float(gain)
-        if not (math.isfinite(gain) and 0 < gain <= 1):
-            raise ValueError(f"gain (K_e) must lie in (0, 1], got {gain}")
-        if not (math.isfinite(max_rel_step) and max_rel_step > 0):
-            raise ValueError(f"max_rel_step must be positive, got {max_rel_step}")
-        if not (math.isfinite(rcond) and 0 < rcond < 1):
-            raise ValueError(f"rcond must lie in (0, 1), got {rcond}")
+        check_predictor(predictor)
+        check_predictor(deadbeat, "deadbeat")
+        gain, max_rel_step, rcond = check_settings(gain, max_rel_step, rcond)
         self.model = model
         self.predictor = predictor
         self.deadbeat_map = deadbeat
         self.gain = gain
         self.adapt = bool(adapt)
-        self.max_rel_step = float(max_rel_step)
-        self.rcond = float(rcond)
-        self.bounds = self._resolve_bounds(bounds, p0)
+        self.max_rel_step = max_rel_step
+        self.rcond = rcond
+        self.bounds = default_bounds(p0) if bounds is None else check_bounds(bounds)
         if map_options is None:
             map_options = DEFAULT_MAP_OPTIONS.get(getattr(model, "name", ""), {})
         self.map_options = dict(map_options)
@@ -324,7 +281,8 @@ class AdaptiveController:
         self.p0 = self._p.copy()
         pred_opts = self.map_options if predictor == "approx" else self.exact_options
         self._predict = _Evaluator(model, predictor_function(model, predictor, **pred_opts), predictor,
-                                   compiled, (predictor, _options_key(model, predictor, pred_opts)))
+                                   compiled, (predictor, options_key(model, predictor, pred_opts)))
+        self._law = _law_evaluator(model, self._predict.backend == "c")
         self._limits = limits
         self._deadbeat_compiled = bool(deadbeat_compiled)
         self._deadbeat = None  # built on first control(): the Deadbeat module may be slow to import
@@ -347,17 +305,6 @@ class AdaptiveController:
             raise ValueError(f"config must be one of {list(CONFIGURATIONS)}, got {config!r}")
         predictor, deadbeat, adapt = CONFIGURATIONS[config]
         return cls(model, p0, predictor=predictor, deadbeat=deadbeat, adapt=adapt, **options)
-
-    @staticmethod
-    def _resolve_bounds(bounds, p0: np.ndarray) -> np.ndarray:
-        if bounds is None:
-            return np.array([[0.01 * p0[0], 100.0 * p0[0]], [0.0, 100.0 * max(p0[1], 1.0)]])
-        b = np.asarray(bounds, dtype=float)
-        if b.shape != (2, 2) or not np.all(np.isfinite(b)):
-            raise ValueError(f"bounds must be ((k_min, k_max), (d_min, d_max)), finite, got {bounds!r}")
-        if not (0 < b[0, 0] < b[0, 1]) or not (0 <= b[1, 0] < b[1, 1]):
-            raise ValueError(f"bounds must have 0 < k_min < k_max and 0 <= d_min < d_max, got {bounds!r}")
-        return b
 
     @property
     def p(self) -> np.ndarray:
@@ -464,55 +411,51 @@ class AdaptiveController:
         X = np.asarray(X, dtype=float).reshape(-1)
         u = np.asarray(u, dtype=float).reshape(-1)
         X_next = np.asarray(X_next, dtype=float).reshape(-1)
-        nan2 = np.full(2, np.nan)
+        # wrong sizes count as not finite: the law (update_law.law_function) then skips
+        X = X if X.size == 2 else np.full(2, np.nan)
+        u = u if u.size == 3 else np.full(3, np.nan)
+        X_next = X_next if X_next.size == 2 else np.full(2, np.nan)
+        X_pred, J, valid = np.full(2, np.nan), np.full((2, 2), np.nan), 0.0
+        if np.all(np.isfinite(X)) and np.all(np.isfinite(u)):  # else the law ignores the prediction
+            try:
+                X_pred, J, valid = self._predict(X, u, self._p)
+            except RuntimeError:
+                pass  # valid = 0: the law reports SKIP_PREDICTION
+        p_new, e, J, status, X_pred, cond, damping, step, limited = self._law(
+            X, u, X_pred, J, valid, X_next, self._p, self.bounds, self.gain, self.max_rel_step, self.rcond,
+            1.0 if (self.adapt and update) else 0.0)
+        self._p = p_new
+        info = UpdateInfo(STATUS_TEXT[int(status)], X_pred, e, J, float(cond), float(damping), step,
+                          bool(limited), p_before, p_new.copy())
+        self.last_update = info
+        return info
 
-        def done(status, X_pred=nan2, error=nan2, J=np.full((2, 2), np.nan), cond=np.nan,
-                 damping=0.0, step=np.zeros(2), limited=False):
-            info = UpdateInfo(status, np.array(X_pred), np.array(error), np.array(J), float(cond),
-                              float(damping), np.array(step), bool(limited), p_before, self._p.copy())
-            self.last_update = info
-            return info
 
-        if X.size != 2 or u.size != 3 or not (np.all(np.isfinite(X)) and np.all(np.isfinite(u))):
-            return done(SKIP_PREDICTION)
+def _law_evaluator(model, compiled: bool):
+    """:func:`~slipcas.control.update_law.law_function` as ``f(*args) -> 9 outputs`` (numpy
+    vectors, the 2 x 2 ``J`` and floats): compiled C when ``compiled`` (one library for
+    every setting, built in under a second and cached on disk), else the CasADi VM."""
+    f = packed_law_function()
+
+    def evaluate(x):
+        return np.asarray(f(x)).ravel()
+
+    if compiled:
         try:
-            X_pred, J, ok = self.predict(X, u)
-        except RuntimeError:
-            return done(SKIP_PREDICTION)
-        if not ok:
-            return done(SKIP_PREDICTION, X_pred=X_pred, J=J)
-        if X_next.size != 2 or not np.all(np.isfinite(X_next)):
-            return done(SKIP_MEASUREMENT, X_pred=X_pred, J=J)
-        e = X_next - X_pred
-        if not np.all(np.isfinite(J)):
-            return done(SKIP_JACOBIAN, X_pred=X_pred, error=e, J=J)
-        scale = np.maximum(np.abs(self._p), np.array([1.0, 1.0]))  # relative units, d may be ~0
-        Js = J * scale  # J diag(scale): response to relative parameter changes
-        sv = np.linalg.svd(Js, compute_uv=False)
-        cond = sv[0] / sv[-1] if sv[-1] > 0 else math.inf
-        if not self.adapt or not update:
-            return done(DISABLED, X_pred=X_pred, error=e, J=J, cond=cond)
-        if sv[0] == 0:
-            return done(SKIP_JACOBIAN, X_pred=X_pred, error=e, J=J, cond=cond)
-        if sv[-1] >= self.rcond * sv[0]:
-            dq = np.linalg.solve(Js, e)
-            status, lam = UPDATED, 0.0
+            from slipcas.compiled import NativeFunction
+
+            native = model.cached_function(("adaptive_law_native",), lambda: NativeFunction(f))
+        except (RuntimeError, OSError, subprocess.SubprocessError) as exc:
+            warnings.warn(f"compiled update law not used: {exc}", RuntimeWarning, stacklevel=3)
         else:
-            lam = self.rcond * sv[0]
-            dq = np.linalg.solve(Js.T @ Js + lam**2 * np.eye(2), Js.T @ e)
-            status = DAMPED
-        step = self.gain * dq * scale
-        limited = False
-        cap = self.max_rel_step * np.maximum(np.abs(self._p), np.array([0.0, 1.0]))
-        ratio = np.max(np.abs(step) / cap)
-        if ratio > 1:
-            step = step / ratio
-            limited = True
-        new = self._p + step
-        clipped = np.clip(new, self.bounds[:, 0], self.bounds[:, 1])
-        limited = limited or bool(np.any(clipped != new))
-        if not np.all(np.isfinite(clipped)):  # cannot happen after the checks above; be safe
-            return done(SKIP_JACOBIAN, X_pred=X_pred, error=e, J=J, cond=cond)
-        self._p = clipped
-        return done(status, X_pred=X_pred, error=e, J=J, cond=cond, damping=lam,
-                    step=clipped - p_before, limited=limited)
+            def evaluate(x):  # noqa: F811  (the compiled replacement of the VM call)
+                return native(x)[0]
+
+    def call(X, u, X_pred, J, valid, X_next, p, bounds, gain, max_rel_step, rcond, adapt):
+        x = np.concatenate([X, u, X_pred, np.asarray(J, dtype=float).ravel(order="F"), [valid], X_next, p,
+                            bounds.ravel(order="F"), [gain, max_rel_step, rcond, adapt]])
+        r = evaluate(x)
+        return (r[0:2], r[2:4], r[4:8].reshape(2, 2, order="F"), r[8], r[9:11], r[11], r[12], r[13:15],
+                r[15])
+
+    return call

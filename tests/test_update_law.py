@@ -1,6 +1,13 @@
-"""``adaptive_update`` (control/update_law.py) equals ``AdaptiveController.observe`` on
-random strides and on every guard: ill-conditioned Jacobian (damped step), step cap,
-bound clipping, non-finite measurement and state, disabled adaptation."""
+"""The update law (3.8) of control/update_law.py, the one copy that ``adaptive_update``
+(study engine, C export) and ``AdaptiveController.observe`` both evaluate, against
+references written apart from it:
+
+* the law by hand in numpy (LAPACK SVD and solve, not the closed forms of the Function) on
+  a Jacobian by central differences of the predictor map: of the scipy reference stride
+  for the exact predictor, of the AAS map evaluated numerically for the AAS predictor;
+* damped least squares in closed form from a constructed SVD;
+* each guard triggered by a constructed input, with the expected outcome worked out by
+  hand (tests/test_update_law_reference.py)."""
 from __future__ import annotations
 
 import math
@@ -10,7 +17,14 @@ import pytest
 
 import slipcas
 from slipcas.control.adaptive import AdaptiveController
-from slipcas.control.update_law import STATUS_TEXT, UpdateStatus, default_bounds, update_function
+from slipcas.control.update_law import (
+    DEFAULT_MAP_OPTIONS,
+    STATUS_TEXT,
+    UpdateStatus,
+    default_bounds,
+    update_function,
+)
+from slipcas.reference import central_differences, reference_jacobian, reference_stride
 
 
 def _strides(model, rng, n):
@@ -35,66 +49,117 @@ def _strides(model, rng, n):
     return out
 
 
-def _compare(model, predictor, cases, **options):
+def _hand_law(X_pred, J, X_next, p, bounds, gain=0.5, max_rel_step=0.5, rcond=1e-6):
+    """(3.8) with the guards' step handling, by hand: LAPACK SVD, numpy solve."""
+    e = X_next - X_pred
+    scale = np.maximum(np.abs(p), 1.0)
+    Js = J * scale
+    s = np.linalg.svd(Js, compute_uv=False)
+    if s[1] >= rcond * s[0]:
+        dq, lam, status = np.linalg.solve(Js, e), 0.0, UpdateStatus.UPDATED
+    else:
+        lam = rcond * s[0]
+        dq, status = np.linalg.solve(Js.T @ Js + lam**2 * np.eye(2), Js.T @ e), UpdateStatus.DAMPED
+    step = gain * dq * scale
+    ratio = np.max(np.abs(step) / (max_rel_step * np.maximum(np.abs(p), [0.0, 1.0])))
+    limited = ratio > 1
+    step = step / ratio if limited else step
+    new = np.clip(p + step, bounds[:, 0], bounds[:, 1])
+    limited = limited or bool(np.any(new != p + step))
+    return {"status": status, "p_new": new, "e": e, "cond": s[0] / s[1], "damping": lam, "limited": limited}
+
+
+def _check(model, predictor, cases, reference, rtol_p, **options):
+    """observe() and adaptive_update, each against ``reference(X, u, p) -> (X_pred, J)``
+    pushed through :func:`_hand_law`. The tolerance on ``p_new`` follows from the finite
+    differences' accuracy (a Jacobian error ``dJ`` moves the step by ``dJ/J`` of itself)."""
     f = update_function(model, predictor, **options)
     for X, u, X_next, p_hat in cases:
-        ctl = AdaptiveController(model, p_hat, predictor=predictor, compiled=False,
-                                 **{k: v for k, v in options.items() if k != "adapt"},
-                                 adapt=options.get("adapt", True))
+        bounds = np.asarray(options.get("bounds", default_bounds(p_hat)), dtype=float)
+        X_pred_ref, J_ref = reference(X, u, p_hat)
+        law = {k: v for k, v in options.items() if k in ("gain", "max_rel_step", "rcond")}
+        want = _hand_law(X_pred_ref, J_ref, X_next, p_hat, bounds, **law)
+        ctl = AdaptiveController(model, p_hat, predictor=predictor, compiled=False, **options)
         info = ctl.observe(X, u, X_next)
-        args = [X, u, X_next, p_hat]
-        if "bounds" not in options:
-            args.append(default_bounds(p_hat))
+        args = [X, u, X_next, p_hat] + ([] if "bounds" in options else [bounds])
         res = f(*args)
-        p_new, e, J, status = (np.asarray(v.full()).ravel() if i != 2 else np.asarray(v.full())
-                               for i, v in enumerate(res[:4]))
-        cond, lam, limited = float(res[5]), float(res[6]), bool(float(res[8]))
-        assert STATUS_TEXT[int(status[0])] == info.status
-        np.testing.assert_allclose(p_new, info.p_after, rtol=1e-9, atol=1e-12)
-        np.testing.assert_allclose(e, info.error, rtol=1e-7, atol=1e-13, equal_nan=True)
-        if np.all(np.isfinite(info.jacobian)):
-            np.testing.assert_allclose(J, info.jacobian, rtol=1e-8, atol=1e-14)
-        if math.isfinite(info.cond):
-            assert cond == pytest.approx(info.cond, rel=1e-6)
-        assert lam == pytest.approx(info.damping, rel=1e-9, abs=1e-15)
-        assert limited == info.limited
+        got_fn = {"status": int(res[3]), "p_new": np.asarray(res[0]).ravel(), "e": np.asarray(res[1]).ravel(),
+                  "J": np.asarray(res[2]), "cond": float(res[5]), "damping": float(res[6]),
+                  "limited": bool(float(res[8]))}
+        got_obs = {"status": info.status, "p_new": info.p_after, "e": info.error, "J": info.jacobian,
+                   "cond": info.cond, "damping": info.damping, "limited": info.limited}
+        for got, status in ((got_fn, int(want["status"])), (got_obs, STATUS_TEXT[want["status"]])):
+            assert got["status"] == status
+            np.testing.assert_allclose(got["p_new"], want["p_new"], rtol=rtol_p, atol=1e-12)
+            np.testing.assert_allclose(got["e"], want["e"], rtol=1e-6, atol=1e-9)
+            np.testing.assert_allclose(got["J"], J_ref, rtol=2e-5, atol=1e-9)
+            assert got["cond"] == pytest.approx(want["cond"], rel=1e-4)
+            assert got["damping"] == pytest.approx(want["damping"], rel=1e-4, abs=1e-15)
+            assert got["limited"] == want["limited"]
+        np.testing.assert_allclose(info.p_after - info.p_before, info.step, rtol=1e-12, atol=1e-12)
     return f
 
 
+def _aas_reference(model):
+    """The AAS map evaluated numerically; its Jacobian by central differences."""
+    amap = model.approx_map(**DEFAULT_MAP_OPTIONS[model.name])
+
+    def g(X, u, p):
+        return np.asarray(amap(X=X, u=u, p=p)["X_next"]).ravel()
+
+    return lambda X, u, p: (g(X, u, p), central_differences(lambda q: g(X, u, q), p, 1e-6))
+
+
+def _scipy_reference(model):
+    """The scipy ``solve_ivp`` stride at tight tolerance; its Jacobian by central differences."""
+    return lambda X, u, p: (reference_stride(model, X, u, p).X_next, reference_jacobian(model, X, u, p))
+
+
 @pytest.mark.parametrize("name", ["slip", "tdslip"])
-def test_random_strides_match_observe(name):
+def test_aas_update_is_eq_3_8_on_finite_difference_jacobian(name):
     model = slipcas.Slip() if name == "slip" else slipcas.TdSlip()
     cases = _strides(model, np.random.default_rng(1), 12)
-    _compare(model, "approx", cases)
+    _check(model, "approx", cases, _aas_reference(model), rtol_p=1e-6)
 
 
-def test_exact_predictor_matches_observe(slip):
+def test_exact_update_is_eq_3_8_on_scipy_reference(slip):
     cases = _strides(slip, np.random.default_rng(2), 4)
-    _compare(slip, "exact", cases)
+    _check(slip, "exact", cases, _scipy_reference(slip), rtol_p=1e-5)
 
 
-def test_guards_match_observe(slip):
+def test_guards_on_real_strides(slip):
+    """adaptive_update and observe on real strides, each guard triggered, the expected
+    outcome from the hand law (or, for skips, the unchanged estimate)."""
     rng = np.random.default_rng(3)
     base = _strides(slip, rng, 4)
+    ref = _aas_reference(slip)
     X, u, Xn, p = base[0]
-    cases_nan = [(X, u, np.array([np.nan, Xn[1]]), p), (X, u, np.array([Xn[0], np.inf]), p),
-                 (np.array([np.nan, X[1]]), u, Xn, p), (X, np.array([u[0], np.nan, u[2]]), Xn, p)]
-    f = _compare(slip, "approx", cases_nan)
-    codes = [int(f(X_, u_, Xn_, p_, default_bounds(p_))[3]) for X_, u_, Xn_, p_ in cases_nan]
-    assert codes == [UpdateStatus.SKIP_MEASUREMENT] * 2 + [UpdateStatus.SKIP_PREDICTION] * 2
-    for X_, u_, Xn_, p_ in cases_nan:  # skipped: the estimate is untouched, never NaN
-        np.testing.assert_array_equal(np.asarray(f(X_, u_, Xn_, p_, default_bounds(p_))[0]).ravel(), p_)
+    f = update_function(slip, "approx")
+    cases_nan = [(X, u, np.array([np.nan, Xn[1]]), p, UpdateStatus.SKIP_MEASUREMENT),
+                 (X, u, np.array([Xn[0], np.inf]), p, UpdateStatus.SKIP_MEASUREMENT),
+                 (np.array([np.nan, X[1]]), u, Xn, p, UpdateStatus.SKIP_PREDICTION),
+                 (X, np.array([u[0], np.nan, u[2]]), Xn, p, UpdateStatus.SKIP_PREDICTION)]
+    for X_, u_, Xn_, p_, code in cases_nan:  # skipped: the estimate is untouched, never NaN
+        res = f(X_, u_, Xn_, p_, default_bounds(p_))
+        assert int(res[3]) == code
+        np.testing.assert_array_equal(np.asarray(res[0]).ravel(), p_)
+        assert np.all(np.isnan(np.asarray(res[1])))  # no prediction error without both apexes
+        info = AdaptiveController(slip, p_, compiled=False).observe(X_, u_, Xn_)
+        assert info.status == STATUS_TEXT[code] and info.skipped
+        np.testing.assert_array_equal(info.p_after, p_)
     # ill-conditioned Jacobian: any J is "ill-conditioned" at rcond = 0.9 -> damped step
-    f = _compare(slip, "approx", base, rcond=0.9)
+    _check(slip, "approx", base, ref, rtol_p=1e-6, rcond=0.9)
+    f = update_function(slip, "approx", rcond=0.9)
     assert {int(f(*c, default_bounds(c[3]))[3]) for c in base} == {UpdateStatus.DAMPED}
     # step cap: a large measurement error with a tiny max_rel_step
     big = [(X_, u_, Xn_ + np.array([0.05, -0.1]), p_) for X_, u_, Xn_, p_ in base]
-    f = _compare(slip, "approx", big, max_rel_step=0.01)
+    _check(slip, "approx", big, ref, rtol_p=1e-6, max_rel_step=0.01)
+    f = update_function(slip, "approx", max_rel_step=0.01)
     assert all(float(f(*c, default_bounds(c[3]))[8]) == 1 for c in big)
     # bound clipping: a tight box around each estimate (constants built into the Function)
     for X_, u_, Xn_, p_ in big:
         b = [[p_[0] * 0.999, p_[0] * 1.001], [p_[1] * 0.999, p_[1] * 1.001]]
-        f = _compare(slip, "approx", [(X_, u_, Xn_, p_)], bounds=b)
+        f = _check(slip, "approx", [(X_, u_, Xn_, p_)], ref, rtol_p=1e-9, bounds=b)
         p_new = np.asarray(f(X_, u_, Xn_, p_)[0]).ravel()
         assert np.all(p_new >= np.array(b)[:, 0]) and np.all(p_new <= np.array(b)[:, 1])
         assert np.any(np.isclose(p_new, np.array(b)[:, 0]) | np.isclose(p_new, np.array(b)[:, 1]))
@@ -102,11 +167,20 @@ def test_guards_match_observe(slip):
 
 def test_disabled_reports_without_updating(tdslip):
     cases = _strides(tdslip, np.random.default_rng(4), 3)
-    f = _compare(tdslip, "approx", cases, adapt=False)
-    for c in cases:
-        res = f(*c, default_bounds(c[3]))
+    ref = _aas_reference(tdslip)
+    f = update_function(tdslip, "approx", adapt=False)
+    for X, u, Xn, p in cases:
+        X_pred, J = ref(X, u, p)
+        res = f(X, u, Xn, p, default_bounds(p))
         assert int(res[3]) == UpdateStatus.DISABLED
-        np.testing.assert_array_equal(np.asarray(res[0]).ravel(), c[3])
+        np.testing.assert_array_equal(np.asarray(res[0]).ravel(), p)
+        np.testing.assert_allclose(np.asarray(res[1]).ravel(), Xn - X_pred, rtol=1e-6, atol=1e-9)
+        s = np.linalg.svd(J * np.maximum(np.abs(p), 1.0), compute_uv=False)
+        assert float(res[5]) == pytest.approx(s[0] / s[1], rel=1e-4)
+        assert float(res[6]) == 0.0 and float(res[8]) == 0.0
+        info = AdaptiveController(tdslip, p, adapt=False, compiled=False).observe(X, u, Xn)
+        assert info.status == "disabled" and info.cond == pytest.approx(s[0] / s[1], rel=1e-4)
+        np.testing.assert_array_equal(info.p_after, p)
 
 
 def test_code_generates_without_callbacks(slip, tmp_path):

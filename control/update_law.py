@@ -44,7 +44,8 @@ from slipcas.inline import inline_call
 from slipcas.model import options_key
 
 __all__ = [
-    "UpdateStatus", "STATUS_TEXT", "update_function", "law_function", "default_bounds", "check_bounds",
+    "UpdateStatus", "STATUS_TEXT", "update_function", "law_function", "packed_law_function", "default_bounds",
+    "check_bounds", "check_predictor",
     "check_settings", "predictor_function", "DEFAULT_MAP_OPTIONS",
 ]
 

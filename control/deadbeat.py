@@ -29,17 +29,11 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from slipcas.control.energy import (
-    apex_energy,
-    neutral_angle_guess,
-    slip_command_seed,
-    slip_controls,
-    tdslip_torque_seed,
-)
+from slipcas.control.energy import apex_energy, neutral_angle_guess
 from slipcas.control.limits import DeadbeatLimits
 from slipcas.errors import SlipcasError
 from slipcas.inline import inline_call
-from slipcas.model import as_vector, options_key
+from slipcas.model import HopperModel, as_vector, options_key
 
 __all__ = ["Deadbeat", "DeadbeatLimits", "DeadbeatResult", "DeadbeatStatus", "InfeasibleGoal"]
 
@@ -168,8 +162,8 @@ class Deadbeat:
                  compiled: bool = False, fallback: bool = True, **map_options: Any):
         if map not in ("approx", "exact"):
             raise ValueError(f"map must be 'approx' or 'exact', got {map!r}")
-        if getattr(model, "name", None) not in ("slip", "tdslip"):
-            raise ValueError(f"model must be a Slip or TdSlip, got {model!r}")
+        if not isinstance(model, HopperModel):
+            raise ValueError(f"model must be a HopperModel (e.g. Slip or TdSlip), got {model!r}")
         if limits is not None and not isinstance(limits, DeadbeatLimits):
             raise ValueError(f"limits must be a DeadbeatLimits, got {limits!r}")
         self.model = model
@@ -180,7 +174,7 @@ class Deadbeat:
         self.tol = TOLERANCE[map]
         self.compiled = bool(compiled)
         self.fallback = bool(fallback)
-        self.n = 2 if model.name == "slip" else 3
+        self.n = len(model.deadbeat_unknowns)
         self._native = None
         self._nlp = None
         key = ("deadbeat", map, options_key(model, map, self.map_options), self.limits)
@@ -195,14 +189,12 @@ class Deadbeat:
         m = self.model
         if self.map_kind == "approx":
             return _approx_latch_edge(m, self.map_fn, self.map_options)(X, theta, p)
-        out = inline_call(self.map_fn, [X, ca.vertcat(theta, m.rho0, m.rho0), p])
+        out = inline_call(self.map_fn, [X, m.passive_controls(theta, math.pi * ca.sqrt(m.m / p[0])), p])
         return ca.fmin(out[7][2], m.rho0)
 
     def _controls(self, v, X, p):
         m = self.model
-        if m.name == "slip":
-            return slip_controls(m, v[0], v[1], self._latch_edge(X, v[0], p))
-        return ca.vertcat(v[0], v[1], v[2])
+        return m.deadbeat_controls(v, lambda theta: self._latch_edge(X, theta, p))
 
     def _stride(self, v, X, Xg, p):
         """Controls, map outputs, scaled residual and limit margins of unknowns ``v``."""
@@ -212,14 +204,10 @@ class Deadbeat:
         X_next, t_lo, x_b, status = out[0], out[3], out[6], out[9]
         scale = ca.norm_2(Xg)
         r = (X_next - Xg) / scale
-        tscale = math.sqrt(m.rho0 / m.g)
         margins = [v[0] - L.theta_min, L.theta_max - v[0], x_b[2] - L.rho_min]
-        if m.name == "slip":
-            margins += [u[1] - L.rho_min, u[2] - L.rho_min, u[2] - x_b[2] - L.latch_margin]
-            r_t = None
-        else:
-            margins += [L.tau_max - ca.fabs(v[1]), v[2] - L.t_f_min, L.t_f_max - v[2]]
-            r_t = (v[2] - t_lo) / tscale
+        extra, r_t = m.deadbeat_margins(v, u, t_lo, x_b, L)
+        margins += list(extra)
+        if r_t is not None:
             r = ca.vertcat(r, r_t)
         return dict(u=u, X_next=X_next, r=r, r_t=r_t, margins=ca.vertcat(*margins), status=status,
                     t_lo=t_lo, x_lo=out[7], x_td=out[5])
@@ -229,10 +217,7 @@ class Deadbeat:
         m = self.model
         th0 = neutral_angle_guess(m, X, p)
         t_s = math.pi * ca.sqrt(m.m / p[0])
-        if m.name == "slip":
-            base = lambda th: ca.vertcat(th, m.rho0, m.rho0)  # noqa: E731
-        else:
-            base = lambda th: ca.vertcat(th, 0, t_s)  # noqa: E731
+        base = lambda th: m.passive_controls(th, t_s)  # noqa: E731
         out0 = self.map_fn(X, base(th0), p)  # not differentiated: a plain call
         sweep0 = out0[7][0] - out0[5][0]
         th1 = -sweep0 / 2
@@ -240,14 +225,8 @@ class Deadbeat:
         out1 = self.map_fn(X, base(th1), p)
         ok1 = out1[9] == 0
         dE = apex_energy(m, Xg) - apex_energy(m, out1[0])
-        if m.name == "slip":
-            edge = self._latch_edge(X, th1, p)
-            s = slip_command_seed(m, p[0], dE, edge)
-            return ca.vertcat(th1, ca.if_else(ok1, s, 0))
         sweep1 = out1[7][0] - out1[5][0]
-        tau0 = tdslip_torque_seed(dE, sweep1)
-        t_lo1 = out1[3]
-        return ca.vertcat(th1, ca.if_else(ok1, tau0, 0), ca.if_else(ok1, t_lo1, t_s))
+        return m.deadbeat_seed(th1, ok1, dE, sweep1, out1[3], t_s, p, lambda theta: self._latch_edge(X, theta, p))
 
     def _build(self) -> dict:
         m, n = self.model, self.n
@@ -307,17 +286,18 @@ class Deadbeat:
         )
         public = ca.Function(name, [Xm, Xgm, pm], [outs[1], outs[7]], ["X", "X_goal", "p"], ["u", "status"])
         fns = dict(rf=rf, stride=stride_fn, seed=seed_fn, full=full, solve=solve, public=public)
-        if m.name == "slip":
+        if m.has_latch:
             th = S.sym("theta")
             fns["latch_edge"] = ca.Function("latch_edge", [X, th, p], [self._latch_edge(X, th, p)],
                                             ["X", "theta", "p"], ["L_f"])
         return fns
 
     def latch_edge(self) -> ca.Function:
-        """SLIP only: ``(X, theta, p) -> L_f`` (m), the force-liftoff leg length of the
-        chosen map with the latch unused; a latch ``rho_lo >= L_f`` changes nothing."""
+        """Models with a latch (``model.has_latch``, e.g. SLIP) only: ``(X, theta, p) -> L_f``
+        (m), the force-liftoff leg length of the chosen map with the latch unused; a latch
+        ``rho_lo >= L_f`` changes nothing."""
         if "latch_edge" not in self._fns:
-            raise ValueError("latch_edge is defined for the SLIP model only")
+            raise ValueError("latch_edge is defined for the SLIP model only (models with a latch)")
         return self._fns["latch_edge"]
 
     # ------------------------------------------------------------------ public
@@ -436,12 +416,7 @@ class Deadbeat:
             opts["ipopt.hessian_approximation"] = "limited-memory"
         solver = ca.nlpsol(f"{m.name}_{self.map_kind}_deadbeat_nlp", "ipopt",
                            {"x": v, "p": ca.vertcat(X, Xg, p), "f": f, "g": g}, opts)
-        if m.name == "slip":
-            lbx = [L.theta_min, L.rho_min - m.rho0]
-            ubx = [L.theta_max, m.rho0 - L.rho_min]
-        else:
-            lbx = [L.theta_min, -L.tau_max, L.t_f_min]
-            ubx = [L.theta_max, L.tau_max, L.t_f_max]
+        lbx, ubx = m.deadbeat_bounds(L)
         return dict(solver=solver, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
 
     def _fallback(self, X, X_goal, p, v0, newton_reason: str) -> DeadbeatResult:
@@ -503,7 +478,7 @@ def _approx_latch_edge(model, map_fn: ca.Function, options: dict) -> ca.Function
 
     def build() -> ca.Function:
         X, th, p = ca.SX.sym("X", 2), ca.SX.sym("theta"), ca.SX.sym("p", 2)
-        u = ca.vertcat(th, model.rho0, model.rho0)
+        u = model.passive_controls(th, math.pi * ca.sqrt(model.m / p[0]))
         q = slip_stance(model, X, u, p, opts)
         s = q["s"]
         if opts["liftoff_newton"] == 0:

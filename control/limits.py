@@ -45,15 +45,7 @@ class DeadbeatLimits:
         ValueError
             Naming the field for a non-finite or inconsistent value.
         """
-        defaults = dict(
-            theta_min=-math.pi / 3,
-            theta_max=math.pi / 6,
-            rho_min=0.6 * model.rho0,
-            latch_margin=0.01 * model.rho0,
-            tau_max=20.0,
-            t_f_min=0.02,
-            t_f_max=0.3,
-        )
+        defaults = model.deadbeat_limit_defaults()
         values = {}
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)

@@ -114,7 +114,8 @@ VARIANTS: dict[str, dict[str, tuple[dict[str, Any], str]]] = {
 
 
 def _model_key(model) -> str:
-    name = getattr(model, "name", None)
+    # the model's AAS family (a subclass of Slip with its own name keeps SLIP's AAS)
+    name = getattr(model, "approx_family", None) or getattr(model, "name", None)
     if name not in DEFAULTS:
         raise ValueError(f"no approximate map for model {name!r} (known: {sorted(DEFAULTS)})")
     return name

@@ -129,8 +129,9 @@ def liftoff_time_guess(model, x, u, p):
     rho_eq = x[2] + e
     # force residual (rho0 - rho) - d/k rho_d = 0  <=>  xi + d/k xi' = rho0 - rho_eq
     t_force = _rise_time(sigma, wd, A + d / k * C, B + d / k * D, model.rho0 - rho_eq)
-    if model.name == "slip":
-        t_len = _rise_time(sigma, wd, A, B, ca.fmin(u[2], model.rho0) - rho_eq)
+    latch = model.latch_length(u)
+    if latch is not None:
+        t_len = _rise_time(sigma, wd, A, B, ca.fmin(latch, model.rho0) - rho_eq)
         t_force = ca.fmin(t_force, t_len)
     return ca.fmax(t_force, 0.05 * math.pi / wd)
 

@@ -185,6 +185,91 @@ class HopperModel(abc.ABC):
         rho_dd = rho * theta_d**2 - self.g * ca.cos(theta) + (k * (self.rho0 - rho) - d * rho_d) / self.m
         return ca.vertcat(theta_d, theta_dd, rho_d, rho_dd, d * rho_d**2, tau * theta_d)
 
+    # ------------------------------------------------------------------ model hooks
+    # What controllers, tables and code generation need to know about a model lives here,
+    # so that they never branch on ``name`` (see docs/design.rst, "Model hooks").
+
+    #: names of the deadbeat solve's unknowns (their number is the size of the Newton system)
+    deadbeat_unknowns: ClassVar[tuple[str, ...]] = ("theta_td", "u1", "u2")
+    #: whether a control latches the leg during decompression (SLIP's ``rho_lo``): then
+    #: :meth:`latch_length` is not None and deadbeat exposes the map's latch edge
+    has_latch: ClassVar[bool] = False
+    #: which approximate analytic map (AAS) of :mod:`slipcas.approx` the model uses
+    #: (``"slip"`` or ``"tdslip"``; None: the model's ``name``)
+    approx_family: ClassVar[str | None] = None
+    #: control ranges (SI, by control name) that give valid strides over :attr:`ranges`
+    #: (random strides for tests, benchmarks and accuracy studies)
+    typical_controls: ClassVar[dict[str, tuple[float, float]]] = {}
+
+    def typical_control_ranges(self) -> dict[str, tuple[float, float]]:
+        """:attr:`typical_controls` in SI units for this instance (by control name)."""
+        return dict(self.typical_controls)
+
+    def latch_length(self, u):
+        """Leg length (m) at which the leg latches and lifts off before its force vanishes,
+        as an expression of the controls, or None when the model has no latch."""
+        return None
+
+    def passive_controls(self, theta, t_s):
+        """Controls (3) at touchdown angle ``theta`` (rad) that inject and remove no actuator
+        energy (the deadbeat seed's reference stride); ``t_s`` (s) is a stance-time guess."""
+        raise NotImplementedError(f"{type(self).__name__} defines no passive controls")
+
+    def deadbeat_controls(self, v, latch_edge):
+        """Controls (3) from the deadbeat unknowns ``v``; ``latch_edge(theta)`` gives the
+        force-liftoff leg length (m) of the inverted map (built only when called).
+        Default: the unknowns are the controls."""
+        return ca.vertcat(*[v[i] for i in range(3)])
+
+    def deadbeat_margins(self, v, u, t_lo, x_b, limits):
+        """Model-specific limit margins (each >= 0 when respected, in its own unit) and the
+        extra residual of the deadbeat system (None when the unknowns are just the two apex
+        equations' worth). ``t_lo`` (s) and ``x_b`` (stance state at bottom) are the map's."""
+        return [], None
+
+    def deadbeat_seed(self, theta, ok, dE, sweep, t_lo, t_s, latch_edge):
+        """Energy-balance seed of the deadbeat unknowns at touchdown angle ``theta`` (rad):
+        ``dE`` (J) is the energy the stride must gain relative to the passive stride, which
+        sweeps ``sweep`` (rad) in stance and lifts off after ``t_lo`` (s); ``ok`` (1/0) says
+        that stride completed; ``t_s`` (s) is the stance-time guess."""
+        raise NotImplementedError(f"{type(self).__name__} defines no deadbeat seed")
+
+    def deadbeat_bounds(self, limits) -> tuple[list[float], list[float]]:
+        """Lower and upper bounds of the deadbeat unknowns for the Ipopt fallback."""
+        raise NotImplementedError(f"{type(self).__name__} defines no deadbeat bounds")
+
+    def deadbeat_limit_defaults(self) -> dict[str, float]:
+        """Default :class:`~slipcas.control.DeadbeatLimits` fields: touchdown angle in
+        ``[-pi/3, pi/6]`` rad, leg length >= ``0.6 rho0`` m, latch margin ``0.01 rho0`` m,
+        ``|tau0| <= 20`` N m, ``t_f`` in ``[0.02, 0.3]`` s."""
+        return dict(theta_min=-math.pi / 3, theta_max=math.pi / 6, rho_min=0.6 * self.rho0,
+                    latch_margin=0.01 * self.rho0, tau_max=20.0, t_f_min=0.02, t_f_max=0.3)
+
+    def deadbeat_limits_text(self, limits) -> str:
+        """One line naming the limits a deadbeat control of this model respects (for docs of
+        generated code)."""
+        return (f"theta_td in [{limits.theta_min:.6g}, {limits.theta_max:.6g}] rad, "
+                f"bottom leg length >= {limits.rho_min:.6g} m")
+
+    def fallback_control(self) -> list[float]:
+        """A finite, admissible control (3) to hand on when a controller fails: a placeholder
+        that is safe to pass around, not a control to rely on."""
+        raise NotImplementedError(f"{type(self).__name__} defines no fallback control")
+
+    def control_range_problem(self, u: np.ndarray) -> str | None:
+        """For rows of controls ``u`` (n, 3) with ``|theta_td| < pi/2``: None when every row
+        is inside the model's physical ranges, else a sentence naming what is outside."""
+        return None
+
+    def check_control_entries(self, argument: str, v: Sequence[float]) -> None:
+        """Raise ``ValueError`` naming ``argument`` and the entry when the finite controls
+        ``v`` (3, ``|theta_td| < pi/2`` checked) break a model-specific range."""
+
+    def display_controls(self, u: list) -> tuple[list, list[str], list[str]]:
+        """Control fields (a list of 3 arrays) as shown in plots, with their names and units.
+        Default: as they are."""
+        return list(u), list(self.control_names), list(self.control_units)
+
     # ------------------------------------------------------------------ checks
     def check_arguments(self, X: ArrayLike, u: ArrayLike, p: ArrayLike):
         """Validate numeric arguments; return them as float arrays.

@@ -8,6 +8,29 @@ from slipcas.errors import ArgumentError
 from slipcas.model import HopperModel
 
 
+def slip_controls(model, theta, s, latch_edge):
+    """SLIP controls ``[theta_td, rho_td, rho_lo]`` (rad, m, m) from the signed command
+    ``s`` (m) and the force-liftoff leg length ``latch_edge`` (m)."""
+    rho0 = model.rho0
+    rho_td = ca.if_else(s >= 0, rho0 - s, rho0)
+    rho_lo = ca.if_else(s >= 0, rho0, latch_edge + s)
+    return ca.vertcat(theta, rho_td, rho_lo)
+
+
+def slip_command_seed(model, k, dE, latch_edge):
+    """Signed leg command (m) from the energy balance (3.10): ``dE`` (J) is the energy
+    the stride must gain relative to the same stride with ``s = 0`` (which already
+    pays the damping loss (3.12) and the spring energy left at force liftoff).
+
+    Inject ``k s**2/2 = dE``; remove by latching shorter than ``latch_edge``, leaving
+    ``k((rho0-rho_lo)**2 - (rho0-latch_edge)**2)/2 = -dE`` in the leg.
+    """
+    inject = ca.sqrt(2 * ca.fmax(dE, 0) / k)
+    a = model.rho0 - latch_edge
+    remove = a - ca.sqrt(a**2 + 2 * ca.fmax(-dE, 0) / k)
+    return ca.if_else(dE >= 0, inject, remove)
+
+
 class Slip(HopperModel):
     """Damped SLIP with leg-length control.
 
@@ -63,3 +86,64 @@ class Slip(HopperModel):
                 raise ArgumentError(
                     f"u[{label}] (m) must lie in (0, rho0={self.rho0}], got {u[i]}"
                 )
+
+    # ------------------------------------------------------------------ model hooks
+    approx_family = "slip"
+    deadbeat_unknowns = ("theta_td", "s")
+    has_latch = True
+    typical_controls = {"theta_td": (-0.4, -0.05), "rho_td": (0.9, 1.0), "rho_lo": (0.9, 1.0)}
+
+    def typical_control_ranges(self) -> dict[str, tuple[float, float]]:
+        """:attr:`typical_controls` with the leg lengths scaled by ``rho0`` (m)."""
+        c = dict(self.typical_controls)
+        for name in ("rho_td", "rho_lo"):
+            c[name] = (c[name][0] * self.rho0, c[name][1] * self.rho0)
+        return c
+
+    def latch_length(self, u):
+        return u[2]
+
+    def passive_controls(self, theta, t_s):
+        return ca.vertcat(theta, self.rho0, self.rho0)
+
+    def deadbeat_controls(self, v, latch_edge):
+        """Unknowns ``[theta_td, s]``: the signed leg command ``s`` (m) of
+        :func:`slip_controls`."""
+        return slip_controls(self, v[0], v[1], latch_edge(v[0]))
+
+    def deadbeat_margins(self, v, u, t_lo, x_b, limits):
+        L = limits
+        return [u[1] - L.rho_min, u[2] - L.rho_min, u[2] - x_b[2] - L.latch_margin], None
+
+    def deadbeat_seed(self, theta, ok, dE, sweep, t_lo, t_s, p, latch_edge):
+        s = slip_command_seed(self, p[0], dE, latch_edge(theta))
+        return ca.vertcat(theta, ca.if_else(ok, s, 0))
+
+    def deadbeat_bounds(self, limits):
+        L = limits
+        return [L.theta_min, L.rho_min - self.rho0], [L.theta_max, self.rho0 - L.rho_min]
+
+    def deadbeat_limits_text(self, limits) -> str:
+        L = limits
+        return (f"theta_td in [{L.theta_min:.6g}, {L.theta_max:.6g}] rad, leg lengths >= {L.rho_min:.6g} m, "
+                f"latch margin {L.latch_margin:.6g} m")
+
+    def fallback_control(self) -> list[float]:
+        """``[-0.2 rad, rho0, rho0]``: a neutral leg, neither shortened nor latched."""
+        return [-0.2, self.rho0, self.rho0]
+
+    def control_range_problem(self, u: np.ndarray) -> str | None:
+        if not (np.all(u[:, 1:] > 0) and np.all(u[:, 1:] <= self.rho0 * (1 + 1e-12))):
+            return f"leg lengths rho_td, rho_lo outside (0, rho0 = {self.rho0:g}] m"
+        return None
+
+    def check_control_entries(self, argument: str, v) -> None:
+        for n, x in zip(self.control_names[1:], v[1:]):
+            if not 0 < x <= self.rho0:
+                raise ValueError(f"{argument} {n} (m) must lie in (0, rho0 = {self.rho0}], got {x}")
+
+    def display_controls(self, u: list):
+        """The signed leg command: ``rho0 - rho_td`` and ``rho0 - rho_lo`` (one picture for
+        both branches)."""
+        return [u[0], self.rho0 - u[1], self.rho0 - u[2]], ["theta_td", "rho0 - rho_td", "rho0 - rho_lo"], \
+            ["rad", "m", "m"]

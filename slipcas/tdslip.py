@@ -1,11 +1,21 @@
 """The torque-actuated dissipative SLIP (TD-SLIP)."""
 from __future__ import annotations
 
+import math
+
 import casadi as ca
 import numpy as np
 
 from slipcas.errors import ArgumentError
 from slipcas.model import HopperModel
+
+
+def tdslip_torque_seed(dE, dtheta):
+    """Ramp amplitude (N m) from (3.22): the ramp ``tau0 (1 - t/t_f)`` with ``t_f = t_lo``
+    does work ``~ tau0 dtheta/2`` at a constant leg rate over the stance sweep
+    ``dtheta`` (rad); ``dE`` (J) is the energy to supply beyond the unactuated stride
+    (whose losses are (3.19)-(3.21))."""
+    return 2 * dE / ca.fmax(dtheta, 0.05)
 
 
 class TdSlip(HopperModel):
@@ -61,3 +71,51 @@ class TdSlip(HopperModel):
     def _check_controls(self, u: np.ndarray) -> None:
         if not u[2] > 0:
             raise ArgumentError(f"u[t_f] (torque ramp duration, s) must be positive, got {u[2]}")
+
+    # ------------------------------------------------------------------ model hooks
+    approx_family = "tdslip"
+    deadbeat_unknowns = ("theta_td", "tau0", "t_f")
+    typical_controls = {"theta_td": (-0.45, -0.1), "tau0": (0.0, 10.0), "t_f": (0.04, 0.15)}
+
+    def typical_control_ranges(self) -> dict[str, tuple[float, float]]:
+        return dict(self.typical_controls)
+
+    def passive_controls(self, theta, t_s):
+        return ca.vertcat(theta, 0, t_s)
+
+    def deadbeat_controls(self, v, latch_edge):
+        """Unknowns ``[theta_td, tau0, t_f]`` are the controls."""
+        return ca.vertcat(v[0], v[1], v[2])
+
+    def deadbeat_margins(self, v, u, t_lo, x_b, limits):
+        """Torque and ramp-duration limits; the third equation ``t_f = t_lo`` (the ramp ends
+        at liftoff) in units of ``sqrt(rho0/g)``."""
+        L = limits
+        tscale = math.sqrt(self.rho0 / self.g)
+        return [L.tau_max - ca.fabs(v[1]), v[2] - L.t_f_min, L.t_f_max - v[2]], (v[2] - t_lo) / tscale
+
+    def deadbeat_seed(self, theta, ok, dE, sweep, t_lo, t_s, p, latch_edge):
+        tau0 = tdslip_torque_seed(dE, sweep)
+        return ca.vertcat(theta, ca.if_else(ok, tau0, 0), ca.if_else(ok, t_lo, t_s))
+
+    def deadbeat_bounds(self, limits):
+        L = limits
+        return [L.theta_min, -L.tau_max, L.t_f_min], [L.theta_max, L.tau_max, L.t_f_max]
+
+    def deadbeat_limits_text(self, limits) -> str:
+        L = limits
+        return (f"theta_td in [{L.theta_min:.6g}, {L.theta_max:.6g}] rad, |tau0| <= {L.tau_max:.6g} N m, "
+                f"t_f in [{L.t_f_min:.6g}, {L.t_f_max:.6g}] s, bottom leg length >= {L.rho_min:.6g} m")
+
+    def fallback_control(self) -> list[float]:
+        """``[-0.25 rad, 0 N m, 0.1 s]``: no hip torque."""
+        return [-0.25, 0.0, 0.1]
+
+    def control_range_problem(self, u: np.ndarray) -> str | None:
+        if not np.all(u[:, 2] > 0):
+            return "torque ramp duration t_f must be positive [s]"
+        return None
+
+    def check_control_entries(self, argument: str, v) -> None:
+        if not v[2] > 0:
+            raise ValueError(f"{argument} t_f (s) must be positive, got {v[2]}")

@@ -86,7 +86,7 @@ class DeadbeatTable:
     Attributes
     ----------
     model_name : str
-        ``"slip"`` or ``"tdslip"``.
+        The model's ``name`` (``"slip"``, ``"tdslip"`` or another in :data:`slipcas.registry.MODELS`).
     constants : dict
         ``m`` (kg), ``rho0`` (m), ``g`` (m/s^2).
     p : numpy.ndarray
@@ -131,13 +131,24 @@ class DeadbeatTable:
     last_lookup: LookupInfo | None = field(default=None, repr=False, compare=False)
 
     # ------------------------------------------------------------------ io
+    def _model_class(self):
+        """The table's model class: the builder's model's, else the registered one."""
+        built = self.__dict__.get("_model")
+        if built is not None:
+            return type(built)
+        from slipcas.registry import model_class
+
+        return model_class(self.model_name)
+
     @property
     def control_names(self) -> tuple[str, str, str]:
-        return ("theta_td", "rho_td", "rho_lo") if self.model_name == "slip" else ("theta_td", "tau0", "t_f")
+        """Names of the 3 controls (the model's ``control_names``)."""
+        return tuple(self._model_class().control_names)
 
     @property
     def control_units(self) -> tuple[str, str, str]:
-        return ("rad", "m", "m") if self.model_name == "slip" else ("rad", "N m", "s")
+        """Units of the 3 controls (the model's ``control_units``)."""
+        return tuple(self._model_class().control_units)
 
     @property
     def feasible(self) -> np.ndarray:
@@ -256,8 +267,10 @@ class DeadbeatTable:
         def bad(name: str, msg: str) -> TableFileError:
             return TableFileError(f"{source}: field {name!r}: {msg}")
 
-        if self.model_name not in ("slip", "tdslip"):
-            raise bad("meta.model", f"must be 'slip' or 'tdslip', got {self.model_name!r}")
+        from slipcas.registry import MODELS
+
+        if self.__dict__.get("_model") is None and self.model_name not in MODELS:
+            raise bad("meta.model", f"must be one of {' or '.join(repr(n) for n in MODELS)}, got {self.model_name!r}")
         if self.map_kind not in ("approx", "exact"):
             raise bad("meta.map", f"must be 'approx' or 'exact', got {self.map_kind!r}")
         if not isinstance(self.constants, dict):
@@ -306,13 +319,10 @@ class DeadbeatTable:
         if uf.size:
             if not np.all(np.abs(uf[:, 0]) < math.pi / 2):
                 raise bad("u", "touchdown angle theta_td outside (-pi/2, pi/2) rad")
-            rho0 = float(self.constants["rho0"])
-            if self.model_name == "slip":
-                if not (np.all(uf[:, 1:] > 0) and np.all(uf[:, 1:] <= rho0 * (1 + 1e-12))):
-                    raise bad("u", f"leg lengths rho_td, rho_lo outside (0, rho0 = {rho0:g}] m")
-            elif not np.all(uf[:, 2] > 0):
-                raise bad("u", "torque ramp duration t_f must be positive [s]")
-        if self.model_name == "slip":
+            problem = self.model().control_range_problem(uf)
+            if problem is not None:
+                raise bad("u", problem)
+        if self._model_class().has_latch:
             if self.rho_lo_eff is None:
                 raise bad("rho_lo_eff", "is missing (required for a SLIP table)")
             lo = np.asarray(self.rho_lo_eff)
@@ -440,10 +450,7 @@ class DeadbeatTable:
         built = self.__dict__.get("_model")
         if built is not None:
             return built
-        from slipcas import Slip, TdSlip
-
-        cls = Slip if self.model_name == "slip" else TdSlip
-        self.__dict__["_model"] = cls(**{k: float(self.constants[k]) for k in ("m", "rho0", "g")})
+        self.__dict__["_model"] = self._model_class()(**{k: float(self.constants[k]) for k in ("m", "rho0", "g")})
         return self.__dict__["_model"]
 
     def _refine(self, X, X_goal, where: str) -> np.ndarray:
@@ -480,14 +487,7 @@ class DeadbeatTable:
         iy = len(self.axes[1]) // 2 if X is None else int(np.argmin(abs(self.axes[1] - X[1])))
         zg, yg = self.axes[2], self.axes[3]
         fig, axs = plt.subplots(1, 3, figsize=(14, 4.4), constrained_layout=True)
-        names = list(self.control_names)
-        units = list(self.control_units)
-        data = [self.u[iz, iy, :, :, j] for j in range(3)]
-        if self.model_name == "slip":  # show the signed leg command: one picture for both branches
-            rho0 = self.constants["rho0"]
-            data = [data[0], rho0 - data[1], rho0 - data[2]]
-            names = ["theta_td", "rho0 - rho_td", "rho0 - rho_lo"]
-            units = ["rad", "m", "m"]
+        data, names, units = self.model().display_controls([self.u[iz, iy, :, :, j] for j in range(3)])
         cmap = matplotlib.colormaps["viridis"].with_extremes(bad="0.8")
         for ax, d, n, un in zip(axs, data, names, units):
             mesh = ax.pcolormesh(yg, zg, np.ma.masked_invalid(d), shading="auto", cmap=cmap)
@@ -615,7 +615,7 @@ def build_table(model, z=None, ydot=None, z_goal=None, ydot_goal=None, p=None, m
         if bad and fallback:
             bar_fb.close()
     rho_lo_eff = None
-    if model.name == "slip":
+    if model.has_latch:
         edge = db.latch_edge()
         ok = np.all(np.isfinite(u), axis=1)
         L = np.full(n, np.nan)

@@ -228,12 +228,11 @@ def _jac_export(model, key: str, kind: str, map_options: dict, exact_options: di
 
 
 def default_fallback_control(model) -> list[float]:
-    """The finite control ``deadbeat`` returns with a non-zero status: SLIP
-    ``[-0.2 rad, rho0, rho0]``, TD-SLIP ``[-0.25 rad, 0 N m, 0.1 s]``. A placeholder that is
-    safe to pass around, not a control to rely on: act on the status."""
-    if model.name == "slip":
-        return [-0.2, model.rho0, model.rho0]
-    return [-0.25, 0.0, 0.1]
+    """The finite control ``deadbeat`` returns with a non-zero status (the model's
+    ``fallback_control()``): SLIP ``[-0.2 rad, rho0, rho0]``, TD-SLIP ``[-0.25 rad, 0 N m,
+    0.1 s]``. A placeholder that is safe to pass around, not a control to rely on: act on
+    the status."""
+    return list(model.fallback_control())
 
 
 def check_fallback_control(model, fallback_control) -> list[float]:
@@ -259,12 +258,7 @@ def check_fallback_control(model, fallback_control) -> list[float]:
             raise ValueError(f"fallback_control {n} ({unit}) must be finite, got {x}")
     if not abs(v[0]) < math.pi / 2:
         raise ValueError(f"fallback_control theta_td (rad) must lie in (-pi/2, pi/2), got {v[0]}")
-    if model.name == "slip":
-        for n, x in zip(names[1:], v[1:]):
-            if not 0 < x <= model.rho0:
-                raise ValueError(f"fallback_control {n} (m) must lie in (0, rho0 = {model.rho0}], got {x}")
-    elif not v[2] > 0:
-        raise ValueError(f"fallback_control t_f (s) must be positive, got {v[2]}")
+    model.check_control_entries("fallback_control", v)
     return v
 
 
@@ -282,12 +276,7 @@ def _deadbeat_export(model, map_options: dict, limits, fallback_control) -> Expo
     L = db.limits
     names, units = model.control_names, model.control_units
     udoc = ", ".join(f"{n} [{u}]" for n, u in zip(names, units))
-    if model.name == "slip":
-        lim = (f"theta_td in [{L.theta_min:.6g}, {L.theta_max:.6g}] rad, leg lengths >= {L.rho_min:.6g} m, "
-               f"latch margin {L.latch_margin:.6g} m")
-    else:
-        lim = (f"theta_td in [{L.theta_min:.6g}, {L.theta_max:.6g}] rad, |tau0| <= {L.tau_max:.6g} N m, "
-               f"t_f in [{L.t_f_min:.6g}, {L.t_f_max:.6g}] s, bottom leg length >= {L.rho_min:.6g} m")
+    lim = model.deadbeat_limits_text(L)
     fbs = ", ".join(f"{v:.6g}" for v in np.asarray(fb).ravel())
     return Export(
         "deadbeat", fun,

@@ -201,9 +201,9 @@ class HopperModel(abc.ABC):
     #: (random strides for tests, benchmarks and accuracy studies)
     typical_controls: ClassVar[dict[str, tuple[float, float]]] = {}
 
-    def typical_control_ranges(self) -> dict[str, tuple[float, float]]:
-        """:attr:`typical_controls` in SI units for this instance (by control name)."""
-        return dict(self.typical_controls)
+    def typical_control_scale(self) -> tuple[float, float, float]:
+        """Factors by which :attr:`typical_controls` are multiplied for this instance (SI)."""
+        return (1.0, 1.0, 1.0)
 
     def latch_length(self, u):
         """Leg length (m) at which the leg latches and lifts off before its force vanishes,

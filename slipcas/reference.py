@@ -81,10 +81,12 @@ def reference_stride(
     z_a, ydot_a = float(X[0]), float(X[1])
     k, d = float(p[0]), float(p[1])
     theta_td = float(u[0])
-    is_slip = model.name == "slip"
-    rho_td = float(u[1]) if is_slip else rho0
-    rho_lo = float(u[2]) if is_slip else None
-    tau0, t_f = (0.0, math.inf) if is_slip else (float(u[1]), float(u[2]))
+    uf = [float(v) for v in u]
+    rho_td = float(model.touchdown_length(uf))
+    latch = model.latch_length(uf)  # SLIP's rho_lo; None without a latch
+    rho_lo = None if latch is None else float(latch)
+    t_end = model.torque_end_time(uf)
+    t_f = math.inf if t_end is None else float(t_end)
 
     drop = z_a - rho_td * math.cos(theta_td)
     if drop <= 0:
@@ -102,7 +104,7 @@ def reference_stride(
         rho_d = (y * yd + z * zd) / rho
         theta_d = (z * yd - y * zd) / (rho * rho)
         F = k * (rho0 - rho) - d * rho_d
-        tau = tau0 * (1 - t / t_f) if torque_on else 0.0
+        tau = float(model.torque(t, uf)) if torque_on else 0.0
         ydd = (F * y / rho + tau * z / rho**2) / m
         zdd = (F * z / rho - tau * y / rho**2) / m - g
         return [yd, zd, ydd, zdd, d * rho_d * rho_d, tau * theta_d]
@@ -212,8 +214,8 @@ def reference_stride(
         raise HipHitsGround(values={"t": t_b, "z": s_b[1], "rho": math.hypot(s_b[0], s_b[1])})
     if which != 0:
         raise NoBottom(values={"t": t_b})
-    lo_events = [ev_force] + ([ev_length] if is_slip else [])
-    if is_slip and math.hypot(s_b[0], s_b[1]) >= rho_lo:
+    lo_events = [ev_force] + ([ev_length] if rho_lo is not None else [])
+    if rho_lo is not None and math.hypot(s_b[0], s_b[1]) >= rho_lo:
         raise NoLiftoff(values={"rho_b": math.hypot(s_b[0], s_b[1]), "rho_lo": rho_lo})
     t_lo, s_lo, which = run(t_b, s_b, lo_events + [ev_extension_end], t_b + t_cap)
     overdamped = d * d >= 4 * k * m

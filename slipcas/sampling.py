@@ -4,26 +4,26 @@ from __future__ import annotations
 
 import numpy as np
 
-#: control ranges that give valid strides over the reference goal/parameter ranges
-CONTROL_RANGES = {
-    "slip": {"theta_td": (-0.4, -0.05), "rho_td": (0.9, 1.0), "rho_lo": (0.9, 1.0)},
-    "tdslip": {"theta_td": (-0.45, -0.1), "tau0": (0.0, 10.0), "t_f": (0.04, 0.15)},
-}
+from slipcas.registry import MODELS
+
+#: control ranges that give valid strides over the reference goal/parameter ranges, by model
+#: name (each model's ``typical_controls``; SLIP's leg lengths in units of ``rho0``)
+CONTROL_RANGES = {name: dict(cls.typical_controls) for name, cls in MODELS.items()}
 
 
 def random_stride(model, rng: np.random.Generator):
-    """One random ``(X, u, p)`` over ``model.ranges`` and :data:`CONTROL_RANGES`.
+    """One random ``(X, u, p)`` over ``model.ranges`` and ``model.typical_controls``
+    (:data:`CONTROL_RANGES`) times ``model.typical_control_scale()`` (SLIP's leg lengths
+    scaled by ``rho0``).
 
-    Leg lengths are scaled by ``model.rho0`` for SLIP. The stride is not guaranteed to
-    be valid; callers keep the ones the map accepts.
+    The stride is not guaranteed to be valid; callers keep the ones the map accepts.
     """
     r = model.ranges
     X = np.array([rng.uniform(*r["z"]), rng.uniform(*r["ydot"])])
     p = np.array([rng.uniform(*r["k"]), rng.uniform(*r["d"])])
-    c = CONTROL_RANGES[model.name]
+    c = model.typical_controls
     u = np.array([rng.uniform(*c[name]) for name in model.control_names])
-    if model.name == "slip":
-        u[1:] *= model.rho0
+    u *= np.asarray(model.typical_control_scale(), dtype=float)
     return X, u, p
 
 

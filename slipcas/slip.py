@@ -93,12 +93,9 @@ class Slip(HopperModel):
     has_latch = True
     typical_controls = {"theta_td": (-0.4, -0.05), "rho_td": (0.9, 1.0), "rho_lo": (0.9, 1.0)}
 
-    def typical_control_ranges(self) -> dict[str, tuple[float, float]]:
-        """:attr:`typical_controls` with the leg lengths scaled by ``rho0`` (m)."""
-        c = dict(self.typical_controls)
-        for name in ("rho_td", "rho_lo"):
-            c[name] = (c[name][0] * self.rho0, c[name][1] * self.rho0)
-        return c
+    def typical_control_scale(self) -> tuple[float, float, float]:
+        """Leg lengths in :attr:`typical_controls` are in units of ``rho0``."""
+        return (1.0, self.rho0, self.rho0)
 
     def latch_length(self, u):
         return u[2]

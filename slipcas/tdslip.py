@@ -77,9 +77,6 @@ class TdSlip(HopperModel):
     deadbeat_unknowns = ("theta_td", "tau0", "t_f")
     typical_controls = {"theta_td": (-0.45, -0.1), "tau0": (0.0, 10.0), "t_f": (0.04, 0.15)}
 
-    def typical_control_ranges(self) -> dict[str, tuple[float, float]]:
-        return dict(self.typical_controls)
-
     def passive_controls(self, theta, t_s):
         return ca.vertcat(theta, 0, t_s)
 

@@ -86,7 +86,7 @@ class DeadbeatTable:
     Attributes
     ----------
     model_name : str
-        The model's ``name`` (``"slip"``, ``"tdslip"`` or another in :data:`slipcas.registry.MODELS`).
+        The model's ``name`` (``"slip"``, ``"tdslip"`` or another in :func:`slipcas.registry.model_names`).
     constants : dict
         ``m`` (kg), ``rho0`` (m), ``g`` (m/s^2).
     p : numpy.ndarray
@@ -267,10 +267,10 @@ class DeadbeatTable:
         def bad(name: str, msg: str) -> TableFileError:
             return TableFileError(f"{source}: field {name!r}: {msg}")
 
-        from slipcas.registry import MODELS
+        from slipcas.registry import model_names
 
-        if self.__dict__.get("_model") is None and self.model_name not in MODELS:
-            raise bad("meta.model", f"must be one of {' or '.join(repr(n) for n in MODELS)}, got {self.model_name!r}")
+        if self.__dict__.get("_model") is None and self.model_name not in model_names():
+            raise bad("meta.model", f"must be {' or '.join(repr(n) for n in model_names())}, got {self.model_name!r}")
         if self.map_kind not in ("approx", "exact"):
             raise bad("meta.map", f"must be 'approx' or 'exact', got {self.map_kind!r}")
         if not isinstance(self.constants, dict):

@@ -205,6 +205,16 @@ class HopperModel(abc.ABC):
         """Factors by which :attr:`typical_controls` are multiplied for this instance (SI)."""
         return (1.0, 1.0, 1.0)
 
+    def sample_typical_controls(self, theta: np.ndarray, p: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Random controls (n, 3) around typical strides for touchdown angles ``theta`` (n,)
+        (rad) and parameters ``p`` (n, 2) (for accuracy studies)."""
+        raise NotImplementedError(f"{type(self).__name__} defines no typical-control sampler")
+
+    def example_control(self) -> list[float]:
+        """One control (3) that gives a valid stride from the reference apex ranges (the
+        CLI's default for ``slipcas step``)."""
+        raise NotImplementedError(f"{type(self).__name__} defines no example control")
+
     def latch_length(self, u):
         """Leg length (m) at which the leg latches and lifts off before its force vanishes,
         as an expression of the controls, or None when the model has no latch."""

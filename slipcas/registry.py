@@ -1,24 +1,37 @@
 """The model registry: every hopper model by its ``name``, for whatever picks a model from
 text (the CLI, saved tables, studies, benchmarks).
 
+Importing this module is cheap (the built-in models are imported on first use, so the CLI's
+``--help`` does not load CasADi).
+
 >>> from slipcas.registry import model_from_name
 >>> model_from_name("tdslip", m=4.0).name
 'tdslip'
 """
 from __future__ import annotations
 
-from typing import Any
+import importlib
+from typing import TYPE_CHECKING, Any
 
 from slipcas.errors import ArgumentError
-from slipcas.model import HopperModel
 
-__all__ = ["MODELS", "model_class", "model_from_name", "register_model"]
+if TYPE_CHECKING:
+    from slipcas.model import HopperModel
 
-#: model classes by ``name``; :func:`register_model` adds one
-MODELS: dict[str, type[HopperModel]] = {}
+__all__ = ["MODELS", "model_class", "model_from_name", "model_names", "register_model"]
+
+#: the built-in models: name -> "module:Class", imported on first use
+_BUILTIN = {"slip": "slipcas.slip:Slip", "tdslip": "slipcas.tdslip:TdSlip"}
+#: registered model classes by ``name`` (the built-ins once :func:`model_class` loaded them)
+MODELS: dict[str, type] = {}
 
 
-def register_model(cls: type[HopperModel]) -> type[HopperModel]:
+def model_names() -> tuple[str, ...]:
+    """Names of every registered model, built-ins first (``("slip", "tdslip", ...)``)."""
+    return tuple(_BUILTIN) + tuple(n for n in MODELS if n not in _BUILTIN)
+
+
+def register_model(cls: type) -> type:
     """Register a :class:`~slipcas.model.HopperModel` subclass under its ``name`` (usable as a
     class decorator); returns ``cls``.
 
@@ -27,16 +40,20 @@ def register_model(cls: type[HopperModel]) -> type[HopperModel]:
     ArgumentError
         ``cls`` is not a HopperModel subclass with a ``name``, or another class has the name.
     """
+    from slipcas.model import HopperModel
+
     if not (isinstance(cls, type) and issubclass(cls, HopperModel)) or not isinstance(getattr(cls, "name", None), str):
         raise ArgumentError(f"cls must be a HopperModel subclass with a name, got {cls!r}")
     other = MODELS.get(cls.name)
+    if other is None and cls.name in _BUILTIN:
+        other = model_class(cls.name)
     if other is not None and other is not cls:
         raise ArgumentError(f"model name {cls.name!r} is already registered for {other.__name__}")
     MODELS[cls.name] = cls
     return cls
 
 
-def model_class(name: str) -> type[HopperModel]:
+def model_class(name: str) -> "type[HopperModel]":
     """The model class registered as ``name``.
 
     Raises
@@ -44,24 +61,16 @@ def model_class(name: str) -> type[HopperModel]:
     ArgumentError
         A ``ValueError`` naming the model and listing the known names.
     """
+    if isinstance(name, str) and name not in MODELS and name in _BUILTIN:
+        module, attr = _BUILTIN[name].split(":")
+        MODELS[name] = getattr(importlib.import_module(module), attr)
     cls = MODELS.get(name) if isinstance(name, str) else None
     if cls is None:
-        raise ArgumentError(f"model must be one of {', '.join(repr(n) for n in MODELS)}, got {name!r}")
+        raise ArgumentError(f"model must be {' or '.join(repr(n) for n in model_names())}, got {name!r}")
     return cls
 
 
-def model_from_name(name: str, **constants: Any) -> HopperModel:
+def model_from_name(name: str, **constants: Any) -> "HopperModel":
     """A model instance ``model_class(name)(**constants)`` (constants ``m``, ``rho0``, ``g``
     in kg, m, m/s^2; the model's defaults for those not given)."""
     return model_class(name)(**constants)
-
-
-def _register_builtin() -> None:
-    from slipcas.slip import Slip
-    from slipcas.tdslip import TdSlip
-
-    register_model(Slip)
-    register_model(TdSlip)
-
-
-_register_builtin()

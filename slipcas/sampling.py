@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from slipcas.registry import MODELS
+from slipcas.registry import model_class, model_names
 
 #: control ranges that give valid strides over the reference goal/parameter ranges, by model
 #: name (each model's ``typical_controls``; SLIP's leg lengths in units of ``rho0``)
-CONTROL_RANGES = {name: dict(cls.typical_controls) for name, cls in MODELS.items()}
+CONTROL_RANGES = {name: dict(model_class(name).typical_controls) for name in model_names()}
 
 
 def random_stride(model, rng: np.random.Generator):

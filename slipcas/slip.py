@@ -97,6 +97,18 @@ class Slip(HopperModel):
         """Leg lengths in :attr:`typical_controls` are in units of ``rho0``."""
         return (1.0, self.rho0, self.rho0)
 
+    def sample_typical_controls(self, theta, p, rng):
+        """One of ``rho_td`` / ``rho_lo`` shortened by up to 15 % / 5 % of ``rho0``."""
+        n = len(theta)
+        delta = rng.uniform(-0.05, 0.15, n) * self.rho0
+        rho_td = np.where(delta > 0, self.rho0 - delta, self.rho0)
+        rho_lo = np.where(delta < 0, self.rho0 + delta, self.rho0)
+        return np.column_stack([theta, rho_td, rho_lo])
+
+    def example_control(self) -> list[float]:
+        """``[-0.2 rad, 0.97 rho0, rho0]``."""
+        return [-0.2, 0.97 * self.rho0, self.rho0]
+
     def latch_length(self, u):
         return u[2]
 

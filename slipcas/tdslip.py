@@ -77,6 +77,18 @@ class TdSlip(HopperModel):
     deadbeat_unknowns = ("theta_td", "tau0", "t_f")
     typical_controls = {"theta_td": (-0.45, -0.1), "tau0": (0.0, 10.0), "t_f": (0.04, 0.15)}
 
+    def sample_typical_controls(self, theta, p, rng):
+        """``tau0`` in [0, 10] N m and ``t_f`` within +-25 % of the half natural period
+        ``pi sqrt(m/k)``."""
+        n = len(theta)
+        tau0 = rng.uniform(0.0, 10.0, n)
+        t_f = np.pi * np.sqrt(self.m / p[:, 0]) * rng.uniform(0.75, 1.25, n)
+        return np.column_stack([theta, tau0, t_f])
+
+    def example_control(self) -> list[float]:
+        """``[-0.3 rad, 3 N m, 0.09 s]``."""
+        return [-0.3, 3.0, 0.09]
+
     def passive_controls(self, theta, t_s):
         return ca.vertcat(theta, 0, t_s)
 

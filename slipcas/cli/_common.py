@@ -291,9 +291,9 @@ def add_model_arguments(p: argparse.ArgumentParser) -> None:
 def model_from_args(args: argparse.Namespace):
     """The :class:`~slipcas.Slip` or :class:`~slipcas.TdSlip` named by ``args.model`` with
     the constants of :func:`add_model_arguments` (ValueError for bad values)."""
-    from slipcas import Slip, TdSlip
+    from slipcas.registry import model_class
 
-    cls = Slip if args.model == "slip" else TdSlip
+    cls = model_class(args.model)
     kw = {"g": args.g}
     if args.mass is not None:
         kw["m"] = args.mass

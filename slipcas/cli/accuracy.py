@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Sequence
 import numpy as np
 
 from slipcas.cli._common import CliError, nonneg_int, output_file, positive_int, staged
+from slipcas.registry import model_class, model_names
 
 if TYPE_CHECKING:  # casadi and the maps are imported only once the arguments are checked
     import casadi as ca
@@ -34,15 +35,7 @@ def sample_candidates(model, n: int, rng: np.random.Generator) -> tuple[np.ndarr
     X = np.column_stack([rng.uniform(*r["z"], n), rng.uniform(*r["ydot"], n)])
     p = np.column_stack([rng.uniform(*r["k"], n), rng.uniform(*r["d"], n)])
     th = rng.uniform(-0.5, 0.0, n)
-    if model.name == "slip":
-        delta = rng.uniform(-0.05, 0.15, n) * model.rho0
-        rho_td = np.where(delta > 0, model.rho0 - delta, model.rho0)
-        rho_lo = np.where(delta < 0, model.rho0 + delta, model.rho0)
-        u = np.column_stack([th, rho_td, rho_lo])
-    else:
-        tau0 = rng.uniform(0.0, 10.0, n)
-        t_f = np.pi * np.sqrt(model.m / p[:, 0]) * rng.uniform(0.75, 1.25, n)
-        u = np.column_stack([th, tau0, t_f])
+    u = model.sample_typical_controls(th, p, rng)
     return X, u, p
 
 
@@ -147,18 +140,15 @@ def run(model_name: str, samples: int, variants: Sequence[str] | None, out: str 
     Raises ``ValueError`` for an unknown model or variant or ``samples < 1`` (before any work).
     """
     from slipcas.approx import VARIANTS
-    from slipcas.slip import Slip
-    from slipcas.tdslip import TdSlip
 
-    if model_name not in ("slip", "tdslip"):
-        raise ValueError(f"model must be 'slip' or 'tdslip', got {model_name!r}")
+    cls = model_class(model_name)  # ValueError naming the model
     if int(samples) < 1:
         raise ValueError(f"samples must be at least 1, got {samples}")
     names = list(variants) if variants else list(VARIANTS[model_name])
     for v in names:
         if v not in VARIANTS[model_name]:
             raise ValueError(f"unknown variant {v!r} for {model_name}; known: {', '.join(VARIANTS[model_name])}")
-    model = Slip() if model_name == "slip" else TdSlip()
+    model = cls()
     if progress:
         print(f"{model!r}: sampling {samples} strides over {model.ranges}", file=sys.stderr)
     strides = sample_strides(model, samples, seed=seed, progress=progress)
@@ -198,7 +188,7 @@ def register(subparsers) -> None:
             "and speed ydot (m/s) for each AAS variant."
         ),
     )
-    p.add_argument("--model", choices=("slip", "tdslip"), default="slip")
+    p.add_argument("--model", choices=model_names(), default="slip")
     p.add_argument("--samples", type=positive_int, default=2000, help="number of valid strides (default 2000)")
     p.add_argument("--variant", action="append", default=None,
                    help="AAS variant (repeatable; default: all of slipcas.approx.VARIANTS for the model)")

@@ -14,6 +14,7 @@ from pathlib import Path
 
 from slipcas.cli._common import add_model_arguments, fail, model_from_args
 from slipcas.errors import SlipcasError
+from slipcas.registry import model_names
 
 DESCRIPTION = """\
 Write plain C99 (no dynamic memory, only libm) for one hopper model into OUT:
@@ -85,7 +86,7 @@ def register(subparsers) -> None:
         "codegen", help="export approx/exact maps, deadbeat and adaptive update as plain C (SI units)",
         description=DESCRIPTION, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--model", choices=("slip", "tdslip"), required=True, help="hopper model")
+    p.add_argument("--model", choices=model_names(), required=True, help="hopper model")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
     p.add_argument("--functions", default=None, metavar="F1,F2,...",
                    help="comma-separated subset of the functions above (default all)")

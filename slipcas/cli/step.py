@@ -6,6 +6,7 @@ import argparse
 import numpy as np
 
 from slipcas.cli._common import CliError, finite_float
+from slipcas.registry import model_from_name, model_names
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -18,7 +19,7 @@ def register(sub: argparse._SubParsersAction) -> None:
             "theta_td [rad] rho_td [m] rho_lo [m]; TD-SLIP controls theta_td [rad] tau0 [N m] t_f [s]."
         ),
     )
-    p.add_argument("--model", choices=("slip", "tdslip"), default="slip")
+    p.add_argument("--model", choices=model_names(), default="slip")
     p.add_argument("--X", nargs=2, type=finite_float, metavar=("Z", "YDOT"), help="apex [m, m/s] (default: mid-range)")
     p.add_argument("--u", nargs=3, type=finite_float, metavar=("U1", "U2", "U3"), help="controls (see above)")
     p.add_argument("--p", nargs=2, type=finite_float, metavar=("K", "D"), help="[k N/m, d N s/m] (default: mid-range)")
@@ -35,11 +36,11 @@ def run(args) -> int:
         raise CliError(f"argument --p: need K > 0 [N/m] and D >= 0 [N s/m], got {args.p[0]:g} {args.p[1]:g}")
     import slipcas
 
-    model = slipcas.Slip() if args.model == "slip" else slipcas.TdSlip()
+    model = model_from_name(args.model)
     mid = {k: sum(v) / 2 for k, v in model.ranges.items()}
     X = args.X or [mid["z"], mid["ydot"]]
     p = args.p or [mid["k"], mid["d"]]
-    u = args.u or ([-0.2, 0.97 * model.rho0, model.rho0] if model.name == "slip" else [-0.3, 3.0, 0.09])
+    u = args.u or model.example_control()
     try:
         r = model.evaluate(X, u, p, approx=args.approx)
     except (ValueError, slipcas.StepError) as exc:

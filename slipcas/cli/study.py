@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 
 from slipcas.cli._common import fail, nonneg_int, output_dir, positive_int
+from slipcas.registry import model_names
 
 DESCRIPTION = """\
 Run the systematic adaptive-control study: every configuration (nonadaptive, aas,
@@ -42,7 +43,7 @@ def register(subparsers) -> None:
         "study", help="adaptive-control Monte Carlo study (thesis Tables 3.2/3.4, Figs. 3.4/3.8/3.11/3.15)",
         description=DESCRIPTION, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--model", choices=("slip", "tdslip"), required=True, help="hopper model")
+    p.add_argument("--model", choices=model_names(), required=True, help="hopper model")
     p.add_argument("--size", choices=("smoke", "small", "full"), default="small", help="grid size (default small)")
     p.add_argument("--configs", nargs="+", choices=("nonadaptive", "aas", "esm", "exact"), default=None,
                    help="configurations to run (default all four)")

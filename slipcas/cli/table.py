@@ -19,6 +19,7 @@ from slipcas.cli._common import (
     positive_float,
     staged,
 )
+from slipcas.registry import model_names
 
 #: file types of --plot (matplotlib infers the format from the suffix)
 PLOT_SUFFIXES = (".png", ".pdf", ".svg")
@@ -59,7 +60,7 @@ def register(subparsers) -> None:
         "table", help="deadbeat control table over current/goal apex grids (CSV + npz, SI units)",
         description=DESCRIPTION, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--model", choices=("slip", "tdslip"), required=True, help="hopper model")
+    p.add_argument("--model", choices=model_names(), required=True, help="hopper model")
     p.add_argument("--map", choices=("exact", "approx"), default="exact",
                    help="map to invert (default exact; approx builds faster but misses the goal on the "
                         "exact map by up to several percent, see above)")

@@ -111,12 +111,13 @@ _CACHE: dict[tuple, Any] = {}
 
 
 def make_model(name: str):
-    """The study's model (default constants of :class:`~slipcas.Slip` / :class:`~slipcas.TdSlip`)."""
-    import slipcas
+    """The study's model: the registered model ``name`` with its default constants
+    (:func:`slipcas.registry.model_from_name`)."""
+    from slipcas.registry import model_from_name
 
     key = ("model", name)
     if key not in _CACHE:
-        _CACHE[key] = slipcas.Slip() if name == "slip" else slipcas.TdSlip()
+        _CACHE[key] = model_from_name(name)
     return _CACHE[key]
 
 

@@ -194,6 +194,8 @@ class HopperModel(abc.ABC):
     #: whether a control latches the leg during decompression (SLIP's ``rho_lo``): then
     #: :meth:`latch_length` is not None and deadbeat exposes the map's latch edge
     has_latch: ClassVar[bool] = False
+    #: the :class:`~slipcas.control.DeadbeatLimits` fields a deadbeat control of this model obeys
+    deadbeat_limit_fields: ClassVar[tuple[str, ...]] = ("theta_min", "theta_max", "rho_min")
     #: which approximate analytic map (AAS) of :mod:`slipcas.approx` the model uses
     #: (``"slip"`` or ``"tdslip"``; None: the model's ``name``)
     approx_family: ClassVar[str | None] = None

@@ -89,6 +89,7 @@ class Slip(HopperModel):
 
     # ------------------------------------------------------------------ model hooks
     approx_family = "slip"
+    deadbeat_limit_fields = ("theta_min", "theta_max", "rho_min", "latch_margin")
     deadbeat_unknowns = ("theta_td", "s")
     has_latch = True
     typical_controls = {"theta_td": (-0.4, -0.05), "rho_td": (0.9, 1.0), "rho_lo": (0.9, 1.0)}

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from slipcas.cli._common import add_model_arguments, fail, model_from_args
 from slipcas.errors import SlipcasError
-from slipcas.registry import model_names
+from slipcas.registry import model_class, model_names
 
 DESCRIPTION = """\
 Write plain C99 (no dynamic memory, only libm) for one hopper model into OUT:
@@ -46,15 +46,16 @@ exit codes: 0 success; 2 bad input (nothing written)
 example:    slipcas codegen --model slip --out build/slip_c && make -C build/slip_c && build/slip_c/example_main
             slipcas codegen --model tdslip --out build/td --tau-max 15 --fallback-control -0.25 0 0.12"""
 
-#: option -> (DeadbeatLimits field, unit, models it applies to)
+#: option -> (DeadbeatLimits field, unit); which models use a field is the model's
+#: ``deadbeat_limit_fields``
 LIMIT_OPTIONS = {
-    "--theta-min": ("theta_min", "rad", ("slip", "tdslip")),
-    "--theta-max": ("theta_max", "rad", ("slip", "tdslip")),
-    "--rho-min": ("rho_min", "m", ("slip", "tdslip")),
-    "--latch-margin": ("latch_margin", "m", ("slip",)),
-    "--tau-max": ("tau_max", "N m", ("tdslip",)),
-    "--t-f-min": ("t_f_min", "s", ("tdslip",)),
-    "--t-f-max": ("t_f_max", "s", ("tdslip",)),
+    "--theta-min": ("theta_min", "rad"),
+    "--theta-max": ("theta_max", "rad"),
+    "--rho-min": ("rho_min", "m"),
+    "--latch-margin": ("latch_margin", "m"),
+    "--tau-max": ("tau_max", "N m"),
+    "--t-f-min": ("t_f_min", "s"),
+    "--t-f-max": ("t_f_max", "s"),
 }
 _LIMIT_HELP = {
     "theta_min": "smallest touchdown angle theta_td [rad] (default -pi/3)",
@@ -98,7 +99,7 @@ def register(subparsers) -> None:
     p.add_argument("--hop-liftoff", choices=("stopper", "force"), default="stopper",
                    help="liftoff event of the vertical-hop model (default stopper)")
     g = p.add_argument_group("deadbeat limits and fallback (compiled into the deadbeat function)")
-    for opt, (field, unit, _models) in LIMIT_OPTIONS.items():
+    for opt, (field, unit) in LIMIT_OPTIONS.items():
         g.add_argument(opt, type=_number, default=None, metavar=unit.replace(" ", "_").upper(),
                        dest=field, help=_LIMIT_HELP[field])
     g.add_argument("--fallback-control", type=_number, nargs=3, default=None, metavar=("THETA", "U2", "U3"),
@@ -169,11 +170,12 @@ def _checked(args):
     if not args.max_rel_step > 0:
         raise _BadArgument(f"--max-rel-step: must be positive, got {args.max_rel_step}")
     given = {}
-    for opt, (field, unit, models) in LIMIT_OPTIONS.items():
+    for opt, (field, unit) in LIMIT_OPTIONS.items():
         v = getattr(args, field)
         if v is None:
             continue
-        if model.name not in models:
+        if field not in model.deadbeat_limit_fields:
+            models = [n for n in model_names() if field in model_class(n).deadbeat_limit_fields]
             raise _BadArgument(f"{opt}: applies to {' and '.join(models)} only, not {model.name}")
         given[field] = v
     limits = DeadbeatLimits(**given)
@@ -181,7 +183,7 @@ def _checked(args):
         limits.resolved(model)
     except ValueError as exc:  # "limits.theta_min ..." -> the option's name
         msg = str(exc)
-        for opt, (field, _u, _m) in LIMIT_OPTIONS.items():
+        for opt, (field, _u) in LIMIT_OPTIONS.items():
             msg = msg.replace(f"limits.{field}", opt)
         raise _BadArgument(msg) from None
     fallback = None

@@ -30,9 +30,9 @@ from pathlib import Path
 
 import numpy as np
 
-import slipcas
 from slipcas.codegen import AAS_FUNCTIONS, FUNCTIONS, generate
 from slipcas.codegen_native import NativeExport, link_shared
+from slipcas.registry import model_from_name, model_names
 
 
 def median_ns(fn, repeat: int) -> float:
@@ -63,7 +63,7 @@ def bench_inputs(model, gen) -> dict:
 def run_model(name: str, exact: bool, min_time: float, repeat: int, workdir: Path) -> None:
     from slipcas.control import AdaptiveController
 
-    model = slipcas.Slip() if name == "slip" else slipcas.TdSlip()
+    model = model_from_name(name)
     functions = FUNCTIONS if exact else AAS_FUNCTIONS + ("hop_stride", "hop_jac_theta")
     out = workdir / name
     t0 = time.perf_counter()
@@ -132,13 +132,13 @@ def run_model(name: str, exact: bool, min_time: float, repeat: int, workdir: Pat
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--model", choices=("slip", "tdslip", "both"), default="both")
+    ap.add_argument("--model", choices=model_names() + ("both",), default="both")
     ap.add_argument("--no-exact", action="store_true", help="skip the exact map (its -O2 compile takes 30-60 s)")
     ap.add_argument("--min-time", type=float, default=0.2, help="seconds of C timing per function")
     ap.add_argument("--repeat", type=int, default=300, help="Python calls per function (median)")
     ap.add_argument("--out", default=None, help="keep the generated folders here (default: a temp dir)")
     args = ap.parse_args()
-    models = ("slip", "tdslip") if args.model == "both" else (args.model,)
+    models = model_names() if args.model == "both" else (args.model,)
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(args.out) if args.out else Path(tmp)
         for name in models:

@@ -16,24 +16,26 @@ import time
 
 import numpy as np
 
+from slipcas.registry import model_names
+
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--model", choices=("slip", "tdslip"), default="slip")
+    ap.add_argument("--model", choices=model_names(), default="slip")
     ap.add_argument("--config", choices=("nonadaptive", "aas", "esm", "exact"), default="aas")
     ap.add_argument("--runs", type=int, default=1024, help="runs of the full grid (random sample) for the engine")
     ap.add_argument("--loop-runs", type=int, default=16, help="runs for the plain simulate() loop")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="workers of the parallel run")
     args = ap.parse_args()
 
-    import slipcas
     from slipcas.control.adaptive import AdaptiveController
     from slipcas.control.plants import plant_from_model
     from slipcas.control.simulate import simulate
     from slipcas.control.study import grid_axes, grid_params, run_study
     from slipcas.control.study_engine import ChunkTask, is_steady, pieces, run_chunk
+    from slipcas.registry import model_from_name
 
-    model = slipcas.Slip() if args.model == "slip" else slipcas.TdSlip()
+    model = model_from_name(args.model)
     pieces(args.model, args.config, 64, True)  # compile before timing
     common = dict(configs=[args.config], sample=args.runs, seed=1, compiled=True, progress=False, figures=False,
                   chunk_size=max(64, args.runs // (4 * args.jobs)))

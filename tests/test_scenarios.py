@@ -1,6 +1,10 @@
-"""Every scenario headless through the CLI: PNG and CSV exist, the printed final errors
+"""Every scenario headless through the CLI: the CSV exists, the printed final errors
 equal those recomputed from the CSV's raw columns, the breakage scenarios recover within
-the stated number of strides, and the thesis' qualitative claims hold."""
+the stated number of strides, and the thesis' qualitative claims hold.
+
+Drawing a figure costs about 2 s of CPU per scenario, more than the simulation: the default
+set draws two (one breakage layout, the four-configuration comparison); the slow set
+(``-m slow``) draws every scenario's figure and the demo's."""
 from __future__ import annotations
 
 import csv
@@ -16,6 +20,9 @@ from slipcas.control.scenarios import SCENARIOS
 #: breakage scenarios: the adaptive run recovers within this many strides of the breakage
 #: (error below RECOVERY_TOL = 0.1 %: SSE_a for AAS, SSE_k and SSE_d for ESM)
 MAX_RECOVERY = 8
+#: scenarios whose figure the default set draws (the others' figures: ``-m slow``)
+DRAWN_BY_DEFAULT = ("fig3.6", "exact-adaptive")
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 ROW = re.compile(r"^(nonadaptive|aas|esm|exact)\s+(\S+)\s+(\S+)\s+(\S+)(?:\s+(\S+))?")
 
 
@@ -38,19 +45,27 @@ def errors_from_rows(rows):
         100 * abs(r["d_hat_next"] - r["d_true"]) / r["d_true"]
 
 
-def run_cli(name, tmp_path, capsys):
+def assert_png(path):
+    assert path.stat().st_size > 20_000 and path.read_bytes()[:8] == PNG_MAGIC
+
+
+def run_cli(name, tmp_path, capsys, figure=True):
     png, csvp = tmp_path / f"{name}.png", tmp_path / f"{name}.csv"
-    code = main(["scenario", name, "--out", str(png), "--csv", str(csvp)])
+    code = main(["scenario", name, "--csv", str(csvp)]
+                + (["--out", str(png)] if figure else ["--no-figure"]))
     out = capsys.readouterr().out
     assert code == 0, out
-    assert png.stat().st_size > 20_000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    if figure:
+        assert_png(png)
+    else:
+        assert not png.exists()
     printed = {m.group(1): m.groups()[1:] for m in map(ROW.match, out.splitlines()) if m}
     return read_csv(csvp), printed, out
 
 
 @pytest.mark.parametrize("name", list(SCENARIOS))
 def test_scenario_cli_outputs_match(name, tmp_path, capsys):
-    runs, printed, out = run_cli(name, tmp_path, capsys)
+    runs, printed, out = run_cli(name, tmp_path, capsys, figure=name in DRAWN_BY_DEFAULT)
     sc = SCENARIOS[name]
     assert set(runs) == set(sc.configs) == set(printed)
     for config, rows in runs.items():
@@ -110,12 +125,39 @@ def test_list_and_bad_input(capsys, tmp_path):
     assert main(["scenario"]) == 2
 
 
-def test_demo(tmp_path, capsys):
+@pytest.mark.slow
+@pytest.mark.parametrize("name", [n for n in SCENARIOS if n not in DRAWN_BY_DEFAULT])
+def test_scenario_figure(name, tmp_path, capsys):
+    """The figures the default set does not draw: each scenario's PNG is written."""
+    run_cli(name, tmp_path, capsys, figure=True)
+
+
+def _stub_draw(res, path):
+    """Stands in for scenario_plots.draw in the default demo test: records the call."""
+    _stub_draw.drawn.append(res.scenario.name)
+    with open(path, "wb") as fh:
+        fh.write(PNG_MAGIC)
+
+
+@pytest.mark.parametrize("draw", [pytest.param(False, id="stub-figures"),
+                                  pytest.param(True, id="figures", marks=pytest.mark.slow)])
+def test_demo(tmp_path, capsys, monkeypatch, draw):
+    """The demo's three scenarios and its table; the default run replaces the figure drawing
+    (which the scenario tests cover) by a stub, ``-m slow`` draws the demo's PNGs."""
+    if not draw:
+        import slipcas.control.scenario_plots as plots
+
+        _stub_draw.drawn = []
+        monkeypatch.setattr(plots, "draw", _stub_draw)
     out_dir = tmp_path / "demo"
     assert main(["demo", "--out", str(out_dir)]) == 0
     out = capsys.readouterr().out
     for name in ("fig3.3", "fig3.7", "exact-adaptive"):
         assert (out_dir / f"{name}.png").exists() and (out_dir / f"{name}.csv").exists()
+        if draw:
+            assert_png(out_dir / f"{name}.png")
+    if not draw:
+        assert _stub_draw.drawn == ["fig3.3", "fig3.7", "exact-adaptive"]
     exact_line = [ln for ln in out.splitlines() if ln.startswith("exact-adaptive") and " exact " in ln]
     assert len(exact_line) == 1
     assert max(float(v) for v in exact_line[0].split()[2:5]) < 0.01

@@ -7,7 +7,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -54,8 +53,12 @@ def test_smoke_study_end_to_end(tmp_path, capsys):
         sel = ok & (cfg == c)
         assert np.all(rows["sse_k"][sel] < 1e-3) and np.all(rows["sse_d"][sel] < 1e-3)
     assert np.all(rows["sse_a"][ok & (cfg == "exact")] < 1e-3)
-    # on a real grid the non-adaptive tracking error is of percent order (thesis 6.56 %)
-    assert 0.5 < np.mean(rows["sse_a"][na]) < 20
+    # the non-adaptive tracking error of the smoke grid, expected from the full study
+    # (benchmarks/results/study_full_slip: 2.65 +- 1.8 % over k_dev, d_dev on 9 points in
+    # [0.8, 1.2]; thesis Table 3.2 6.56 +- 4.6 %): to first order SSE_a grows with |dev - 1|,
+    # which is 0.2 on every smoke run and 0.111 on average over the full grid, so
+    # 2.65 * 0.2 / 0.111 = 4.8 %; +-25 % for the smoke grid's coarse z*, k (4.42 % measured)
+    assert 3.6 < np.mean(rows["sse_a"][na]) < 6.0
 
 
 @pytest.mark.parametrize("model,config", [("slip", "aas"), ("slip", "esm"), ("slip", "exact"),
@@ -81,24 +84,41 @@ def test_engine_equals_simulate(model, config):
             assert out[key][i] == pytest.approx(sse[key], rel=1e-6, abs=1e-9)
 
 
+#: the killed child: after KILL_AFTER chunks are recorded it writes the next chunk's rows to
+#: runs.csv but not its key to done.txt (the window between the two writes of
+#: _append_chunk) and SIGKILLs itself -- the worst moment for a kill, reached on every run
+#: instead of by polling the folder and hoping to land in it
+KILL_AFTER = 3
+_KILLED_CHILD = """
+import os, signal
+import slipcas.control.study as study
+real, calls = study._append_chunk, []
+def append_then_die(out, task, res):
+    calls.append(task.chunk)
+    if len(calls) <= {n}:
+        return real(out, task, res)
+    study.DONE = "not-done.txt"  # rows reach runs.csv, the key does not reach done.txt
+    real(out, task, res)
+    os.kill(os.getpid(), signal.SIGKILL)
+study._append_chunk = append_then_die
+study.run_study('slip', {tiny!r}, configs=['nonadaptive', 'aas'], out={out!r}, jobs=1, chunk_size=4,
+                compiled=False, progress=False, figures=False)
+"""
+
+
 def test_resume_after_kill_gives_the_same_table(tmp_path):
     ref = run_study("slip", TINY, configs=["nonadaptive", "aas"], out=tmp_path / "ref", jobs=1, chunk_size=4,
                     compiled=False, progress=False, figures=False)
     out = tmp_path / "killed"
-    code = ("from slipcas.control.study import run_study\n"
-            f"run_study('slip', {TINY!r}, configs=['nonadaptive', 'aas'], out={str(out)!r}, jobs=1, "
-            "chunk_size=4, compiled=False, progress=False, figures=False)\n")
-    proc = subprocess.Popen([sys.executable, "-c", code], env=dict(os.environ, SLIPCAS_NO_COMPILE="1"))
+    code = _KILLED_CHILD.format(n=KILL_AFTER, tiny=TINY, out=str(out))
+    proc = subprocess.run([sys.executable, "-c", code], env=dict(os.environ, SLIPCAS_NO_COMPILE="1"),
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == -signal.SIGKILL, proc.stdout + proc.stderr
     done = out / "done.txt"
-    deadline = time.time() + 120
-    while time.time() < deadline and proc.poll() is None:
-        if done.exists() and len(done.read_text().split()) >= 3:
-            break
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
     n_before = len(done.read_text().split())
-    assert 3 <= n_before < 16, "the run was not interrupted part way"
+    assert n_before == KILL_AFTER, "the run was not interrupted part way"
+    with open(out / "runs.csv") as fh:  # the orphan chunk's rows are there, its key is not
+        assert sum(1 for _ in fh) == 1 + 4 * (KILL_AFTER + 1)
     res = run_study("slip", TINY, configs=["nonadaptive", "aas"], out=out, jobs=1, chunk_size=4,
                     compiled=False, progress=False, figures=False)
     assert res.runs_done == 2 * 32 - 4 * n_before  # only the unfinished chunks ran again

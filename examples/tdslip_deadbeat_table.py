@@ -3,7 +3,10 @@
 it, and check it: controls interpolated at random off-grid points must land the exact
 (scipy) plant within 2 % of the goal (the table inverts the exact map).
 
-    MPLBACKEND=Agg python examples/tdslip_deadbeat_table.py [--out DIR]
+    MPLBACKEND=Agg python examples/tdslip_deadbeat_table.py [--out DIR] [--points NX NG]
+
+``--points`` sets the grid points per axis of the start apex (default 4) and of the goal
+(default 7); fewer build faster (the test suite uses 2 and 4) and interpolate coarser.
 """
 from __future__ import annotations
 
@@ -20,14 +23,19 @@ from slipcas.reference import reference_stride
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default=".", help="output folder for tdslip_table.{csv,npz,png}")
+    ap.add_argument("--points", type=int, nargs=2, default=(4, 7), metavar=("NX", "NG"),
+                    help="grid points per axis: start apex (default 4), goal (default 7); each >= 2")
     a = ap.parse_args(argv)
+    nx, ng = a.points
+    if min(nx, ng) < 2:
+        ap.error(f"argument --points: need at least 2 points per axis, got {nx} {ng}")
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     robot = TdSlip(m=4.0, rho0=0.225)
     p = (4800.0, 9.0)
     # the robot near its operating point: apex 0.29-0.31 m, 1.45-1.55 m/s; goals in a wider box
-    table = build_table(robot, z=(0.29, 0.31, 4), ydot=(1.45, 1.55, 4), z_goal=(0.27, 0.33, 7),
-                        ydot_goal=(1.3, 1.7, 7), p=p, map="exact", progress=True)
+    table = build_table(robot, z=(0.29, 0.31, nx), ydot=(1.45, 1.55, nx), z_goal=(0.27, 0.33, ng),
+                        ydot_goal=(1.3, 1.7, ng), p=p, map="exact", progress=True)
     csv_path, npz_path = table.save(out / "tdslip_table.csv")
     table.plot(out / "tdslip_table.png")
     info = table.info

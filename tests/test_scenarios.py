@@ -14,6 +14,7 @@ import re
 import numpy as np
 import pytest
 
+import slipcas.control.scenarios as scenarios
 from slipcas.cli import main
 from slipcas.control.scenarios import SCENARIOS
 
@@ -23,6 +24,25 @@ MAX_RECOVERY = 8
 #: scenarios whose figure the default set draws (the others' figures: ``-m slow``)
 DRAWN_BY_DEFAULT = ("fig3.6", "exact-adaptive")
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+#: scenarios run as a user runs them, the CLI building its model; the others reuse the
+#: session's Slip() / TdSlip() (building a model's Functions costs ~2.5 s of CPU, running a
+#: scenario ~0.4 s)
+OWN_MODEL = ("fig3.3",)
+
+
+@pytest.fixture
+def shared_models(monkeypatch, slip, tdslip):
+    """``run_scenario`` without ``model=`` gets the session's instance of the scenario's
+    class (the same default-constructed model the CLI would build)."""
+    real = scenarios.run_scenario
+    models = {type(slip): slip, type(tdslip): tdslip}
+
+    def run_scenario(name, plant="exact", strides=None, model=None):
+        if model is None:
+            model = models[SCENARIOS[name].setup["cls"]]
+        return real(name, plant=plant, strides=strides, model=model)
+
+    monkeypatch.setattr(scenarios, "run_scenario", run_scenario)
 ROW = re.compile(r"^(nonadaptive|aas|esm|exact)\s+(\S+)\s+(\S+)\s+(\S+)(?:\s+(\S+))?")
 
 
@@ -64,7 +84,9 @@ def run_cli(name, tmp_path, capsys, figure=True):
 
 
 @pytest.mark.parametrize("name", list(SCENARIOS))
-def test_scenario_cli_outputs_match(name, tmp_path, capsys):
+def test_scenario_cli_outputs_match(name, tmp_path, capsys, request):
+    if name not in OWN_MODEL:
+        request.getfixturevalue("shared_models")
     runs, printed, out = run_cli(name, tmp_path, capsys, figure=name in DRAWN_BY_DEFAULT)
     sc = SCENARIOS[name]
     assert set(runs) == set(sc.configs) == set(printed)
@@ -127,7 +149,7 @@ def test_list_and_bad_input(capsys, tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", [n for n in SCENARIOS if n not in DRAWN_BY_DEFAULT])
-def test_scenario_figure(name, tmp_path, capsys):
+def test_scenario_figure(name, tmp_path, capsys, shared_models):
     """The figures the default set does not draw: each scenario's PNG is written."""
     run_cli(name, tmp_path, capsys, figure=True)
 
@@ -141,14 +163,18 @@ def _stub_draw(res, path):
 
 @pytest.mark.parametrize("draw", [pytest.param(False, id="stub-figures"),
                                   pytest.param(True, id="figures", marks=pytest.mark.slow)])
-def test_demo(tmp_path, capsys, monkeypatch, draw):
+def test_demo(tmp_path, capsys, monkeypatch, draw, request):
     """The demo's three scenarios and its table; the default run replaces the figure drawing
-    (which the scenario tests cover) by a stub, ``-m slow`` draws the demo's PNGs."""
+    (which the scenario tests cover) by a stub and reuses the session's Slip() instead of
+    building one; ``-m slow`` runs the demo untouched and checks its PNGs."""
     if not draw:
+        import slipcas
         import slipcas.control.scenario_plots as plots
 
         _stub_draw.drawn = []
         monkeypatch.setattr(plots, "draw", _stub_draw)
+        slip = request.getfixturevalue("slip")
+        monkeypatch.setattr(slipcas, "Slip", lambda: slip)
     out_dir = tmp_path / "demo"
     assert main(["demo", "--out", str(out_dir)]) == 0
     out = capsys.readouterr().out

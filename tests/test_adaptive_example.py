@@ -4,14 +4,17 @@ estimate following the leg's softening (true k 4800 -> 0.875 * 4800 = 4200 N/m a
 import re
 
 import numpy as np
-
 from _examples import PNG_MAGIC, run_example
 
 STRIDE = re.compile(r"^stride +(\d+) t= *\S+ s  z=(\S+) m  ydot=(\S+) m/s  k_hat= *(\S+) N/m  d_hat= *(\S+) "
                     r"N s/m  \(true (\S+), (\S+)\)", re.MULTILINE)
 
 
-def test_adaptive_example_tracks_the_softened_leg(tmp_path, capsys):
+def test_adaptive_example_tracks_the_softened_leg(tmp_path, capsys, monkeypatch, tdslip):
+    import slipcas
+
+    # the example's slipcas.TdSlip() is the session's default TdSlip (its Functions built once)
+    monkeypatch.setattr(slipcas, "TdSlip", lambda: tdslip)
     out = tmp_path / "adaptive.png"
     code, printed = run_example("adaptive_custom_plant", str(out), capsys=capsys)
     assert code == 0 and printed.splitlines()[-1] == "OK", printed[-3000:]

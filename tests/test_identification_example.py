@@ -4,7 +4,6 @@ the shipped drop-test logs were generated with them."""
 import re
 
 import numpy as np
-
 from _examples import PNG_MAGIC, run_example
 
 #: thesis Table 4.2: k (N/m), d (N s/m), m (kg)

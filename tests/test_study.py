@@ -11,7 +11,6 @@ import sys
 import numpy as np
 import pytest
 
-import slipcas
 from slipcas.control.adaptive import AdaptiveController
 from slipcas.control.plants import plant_from_model
 from slipcas.control.simulate import simulate
@@ -63,9 +62,9 @@ def test_smoke_study_end_to_end(tmp_path, capsys):
 
 @pytest.mark.parametrize("model,config", [("slip", "aas"), ("slip", "esm"), ("slip", "exact"),
                                           ("tdslip", "nonadaptive"), ("tdslip", "aas")])
-def test_engine_equals_simulate(model, config):
+def test_engine_equals_simulate(model, config, request):
     """Lock-step batched runs end where simulate() with AdaptiveController ends."""
-    m = slipcas.Slip() if model == "slip" else slipcas.TdSlip()
+    m = request.getfixturevalue(model)  # the session's Slip() / TdSlip(): built once, not per case
     r = m.ranges
     rng = np.random.default_rng(5)
     n = 3

@@ -5,7 +5,6 @@ import csv
 import re
 
 import numpy as np
-
 from _examples import PNG_MAGIC, run_example
 
 #: the robot and parameters of the example (chapter 4; typed here, not imported from it)

@@ -277,6 +277,16 @@ def _hermite(g0, m0, g1, m1, s):
     return (2 * s3 - 3 * s2 + 1) * g0 + (s3 - 2 * s2 + s) * m0 + (3 * s2 - 2 * s3) * g1 + (s3 - s2) * m1
 
 
+def _step_crosses(g0, m0, g1, m1, h):
+    """1 where a step of length ``h`` brackets a zero of the event function: its end node is
+    non-positive or its Hermite cubic dips to zero at one of ``DIP_POINTS`` (a repeated node,
+    as an empty torque part gives, is no step)."""
+    c = g1 <= 0
+    for sj in DIP_POINTS:
+        c = ca.logic_or(c, _hermite(g0, m0, g1, m1, sj) <= 0)
+    return ca.logic_and(c, h > 0)
+
+
 def _cubic_first_root(g0, m0, g1, m1):
     """First root of the Hermite cubic of a bracketing step, as a fraction of the step.
 
@@ -329,10 +339,7 @@ def first_crossing(model, name: str, g, n_nodes: int, stop=None) -> ca.Function:
         h = times[i + 1] - times[i]
         g0, m0 = gv[i][0], h * gv[i][1]
         g1, m1 = gv[i + 1][0], h * gv[i + 1][1]
-        c = g1 <= 0
-        for sj in DIP_POINTS:
-            c = ca.logic_or(c, _hermite(g0, m0, g1, m1, sj) <= 0)
-        c = ca.logic_and(c, h > 0)  # a repeated node (empty torque part) is no step
+        c = _step_crosses(g0, m0, g1, m1, h)
         sel = ca.if_else(c, ca.vertcat(nodes[:, i], times[i], h, g0, m0, g1, m1), sel)
         index = ca.if_else(c, i, index)
         found = ca.logic_or(found, c)
@@ -349,10 +356,7 @@ def first_crossing(model, name: str, g, n_nodes: int, stop=None) -> ca.Function:
             h = times[i + 1] - times[i]
             g0, m0 = sv[i][0], h * sv[i][1]
             g1, m1 = sv[i + 1][0], h * sv[i + 1][1]
-            c = g1 <= 0
-            for sj in DIP_POINTS:
-                c = ca.logic_or(c, _hermite(g0, m0, g1, m1, sj) <= 0)
-            c = ca.logic_and(c, h > 0)  # a repeated node (empty torque part) is no step
+            c = _step_crosses(g0, m0, g1, m1, h)
             s_index = ca.if_else(c, i, s_index)
             t_stop = ca.if_else(c, times[i + 1], t_stop)
         stop_before = s_index < index
@@ -449,10 +453,7 @@ def _interval_flags(model, name: str, g, stop) -> ca.Function:
         a, b = fn(x0, u, p), fn(x1, u, p)
         ma = h * ca.jtimes(a, x0, model.stance_rhs(0, x0, u, p, 0))
         mb = h * ca.jtimes(b, x1, model.stance_rhs(0, x1, u, p, 0))
-        c = ca.logic_and(b <= 0, h > 0)
-        for sj in DIP_POINTS:
-            c = ca.logic_or(c, ca.logic_and(_hermite(a, ma, b, mb, sj) <= 0, h > 0))
-        flags.append((c, a, ma, b, mb))
+        flags.append((_step_crosses(a, ma, b, mb, h), a, ma, b, mb))
     (c, g0, m0, g1, m1), (c_stop, *_) = flags
     th_m = (x0[0] + x1[0]) / 2 + h * (x0[1] - x1[1]) / 8
     rho_m = (x0[2] + x1[2]) / 2 + h * (x0[3] - x1[3]) / 8

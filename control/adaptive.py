@@ -211,7 +211,7 @@ class AdaptiveController:
     map_options : dict, optional
         AAS options (:mod:`slipcas.approx`) used by both the AAS predictor and the AAS
         deadbeat, so that (3.17) holds for the same map. Default
-        :data:`DEFAULT_MAP_OPTIONS` of the model; ``{}`` is the thesis' map.
+        the model's ``default_approx_options``; ``{}`` is the thesis' map.
     exact_options : dict, optional
         Options of the exact map (e.g. ``{"steps": 8}``) for the predictor and deadbeat.
 
@@ -267,7 +267,7 @@ class AdaptiveController:
         self.rcond = rcond
         self.bounds = default_bounds(p0) if bounds is None else check_bounds(bounds)
         if map_options is None:
-            map_options = DEFAULT_MAP_OPTIONS.get(getattr(model, "name", ""), {})
+            map_options = dict(model.default_approx_options)
         self.map_options = dict(map_options)
         self.exact_options = dict(exact_options or {})
         for i, (label, unit) in enumerate((("k", "N/m"), ("d", "N s/m"))):

@@ -144,13 +144,13 @@ def pieces(model_name: str, config: str, width: int, compiled: bool, gain: float
     key = ("pieces", model_name, config, width, compiled, gain)
     if key in _CACHE:
         return _CACHE[key]
-    from slipcas.control.adaptive import CONFIGURATIONS, DEFAULT_MAP_OPTIONS
+    from slipcas.control.adaptive import CONFIGURATIONS
     from slipcas.control.deadbeat import Deadbeat
     from slipcas.control.update_law import update_function
 
     model = make_model(model_name)
     predictor, db_map, adapt = CONFIGURATIONS[config]
-    opts = DEFAULT_MAP_OPTIONS.get(model_name, {}) if db_map == "approx" else {}
+    opts = dict(model.default_approx_options) if db_map == "approx" else {}
     db = Deadbeat(model, map=db_map, **opts)
     plant_map = model.exact_map(steps=PLANT_STEPS)
     X, u, p = ca.MX.sym("X", 2), ca.MX.sym("u", 3), ca.MX.sym("p", 2)

@@ -42,6 +42,7 @@ import numpy as np
 
 from slipcas.inline import inline_call
 from slipcas.model import options_key
+from slipcas.registry import model_class
 
 __all__ = [
     "UpdateStatus", "STATUS_TEXT", "update_function", "law_function", "packed_law_function", "default_bounds",
@@ -53,7 +54,11 @@ __all__ = [
 #: end-of-stance momentum: with the thesis' variant the AAS closed loop at K_e = 0.5 shows
 #: a growing period-2 oscillation (SSE_a 0.39 % after 15 adapted strides, fig3.10 setup,
 #: scipy plant), with ``"end"`` it converges (4e-4 %).
-DEFAULT_MAP_OPTIONS: dict[str, dict[str, Any]] = {"slip": {}, "tdslip": {"variant": "end"}}
+#: the built-in models' :attr:`~slipcas.model.HopperModel.default_approx_options`, by name
+#: (kept for callers that look them up by name; the models own them)
+DEFAULT_MAP_OPTIONS: dict[str, dict[str, Any]] = {
+    name: dict(model_class(name).default_approx_options) for name in ("slip", "tdslip")
+}
 
 #: update outcomes reported in :attr:`slipcas.control.adaptive.UpdateInfo.status`
 UPDATED = "updated"
@@ -384,7 +389,7 @@ def update_function(
         False: predict and report only (status ``DISABLED``, ``p_new = p_hat``), the
         non-adaptive configuration.
     map_options, exact_options : dict, optional
-        Options of the AAS map (default :data:`DEFAULT_MAP_OPTIONS` of the model) or of
+        Options of the AAS map (default: the model's ``default_approx_options``) or of
         the exact map (e.g. ``{"steps": 8}``), as for the controller.
 
     Returns
@@ -401,7 +406,7 @@ def update_function(
     check_predictor(predictor)
     gain, max_rel_step, rcond = check_settings(gain, max_rel_step, rcond)
     if map_options is None:
-        map_options = DEFAULT_MAP_OPTIONS.get(getattr(model, "name", ""), {})
+        map_options = dict(model.default_approx_options)
     opts = dict(map_options) if predictor == "approx" else dict(exact_options or {})
     if bounds is not None:
         check_bounds(bounds)

@@ -371,7 +371,6 @@ def build_exports(model, functions: Sequence[str] | None = None, map_options: di
                   gain: float = 0.5, max_rel_step: float = 0.5, rcond: float = 1e-6,
                   hop_liftoff: str = "stopper") -> list[Export]:
     """The :class:`Export` objects of ``model`` (see :func:`generate` for the arguments)."""
-    from slipcas.control.adaptive import DEFAULT_MAP_OPTIONS
 
     keys = list(DEFAULT_FUNCTIONS if functions is None else functions)
     unknown = [k for k in keys if k not in FUNCTIONS]
@@ -382,7 +381,7 @@ def build_exports(model, functions: Sequence[str] | None = None, map_options: di
     if getattr(model, "name", None) not in ("slip", "tdslip"):
         raise ValueError(f"model must be a Slip or TdSlip, got {model!r}")
     if map_options is None:
-        map_options = DEFAULT_MAP_OPTIONS.get(model.name, {})
+        map_options = dict(model.default_approx_options)
     # looped RK8 steps: identical numbers, ~10x less code (flash) and compile time
     exact_options = {"looped": True, **(exact_options or {})}
     out: list[Export] = []
@@ -462,8 +461,8 @@ def generate(model, out_dir: str | os.PathLike, functions: Sequence[str] | None 
         with ``deadbeat``, ``adaptive_update`` and ``approx_map`` the example runs one
         adaptive stride (``exact_map`` as the plant when present).
     map_options : dict, optional
-        AAS options for the map, deadbeat and update (default: the adaptive controller's
-        :data:`~slipcas.control.adaptive.DEFAULT_MAP_OPTIONS`).
+        AAS options for the map, deadbeat and update (default: the
+        model's :attr:`~slipcas.model.HopperModel.default_approx_options`).
     exact_options : dict, optional
         Exact-map options (``steps``, ``looped``; default ``looped=True``: the RK8 steps
         as a loop, identical results with about a tenth of the code of the unrolled map).
@@ -649,9 +648,8 @@ def example_inputs(model, exports: Sequence[Export], p: Sequence[float] | None =
 
 
 def _aas_options(model, map_options: dict | None) -> dict:
-    from slipcas.control.adaptive import DEFAULT_MAP_OPTIONS
 
-    return dict(DEFAULT_MAP_OPTIONS.get(model.name, {}) if map_options is None else map_options)
+    return dict(model.default_approx_options if map_options is None else map_options)
 
 
 def fmt_c(values: Sequence[float]) -> str:

@@ -199,6 +199,9 @@ class HopperModel(abc.ABC):
     #: which approximate analytic map (AAS) of :mod:`slipcas.approx` the model uses
     #: (``"slip"`` or ``"tdslip"``; None: the model's ``name``)
     approx_family: ClassVar[str | None] = None
+    #: options of the AAS map the controllers, the study and the C export use by default
+    #: (``{}`` is the thesis' map)
+    default_approx_options: ClassVar[dict[str, Any]] = {}
     #: control ranges (SI, by control name) that give valid strides over :attr:`ranges`
     #: (random strides for tests, benchmarks and accuracy studies)
     typical_controls: ClassVar[dict[str, tuple[float, float]]] = {}

@@ -74,6 +74,8 @@ class TdSlip(HopperModel):
 
     # ------------------------------------------------------------------ model hooks
     approx_family = "tdslip"
+    #: the AAS whose torque term is evaluated at the ramp's end (the more accurate variant)
+    default_approx_options = {"variant": "end"}
     deadbeat_limit_fields = ("theta_min", "theta_max", "rho_min", "tau_max", "t_f_min", "t_f_max")
     deadbeat_unknowns = ("theta_td", "tau0", "t_f")
     typical_controls = {"theta_td": (-0.45, -0.1), "tau0": (0.0, 10.0), "t_f": (0.04, 0.15)}

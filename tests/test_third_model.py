@@ -153,3 +153,20 @@ def test_no_model_name_checks_outside_the_model_modules():
 def test_cli_default_control_is_the_model_hook(model):
     assert model.example_control() == pytest.approx([-0.25, 0.768, 0.8])
     assert math.isclose(Slip().example_control()[1], 0.97)
+
+
+def test_default_approx_options_are_a_model_hook():
+    """The AAS options the controllers, the study and the C export use come from the model
+    (no lookup by model name); the old by-name table still agrees for the built-ins."""
+    import slipcas
+    from slipcas.control.adaptive import AdaptiveController
+    from slipcas.control.update_law import DEFAULT_MAP_OPTIONS
+
+    class EndSlip(slipcas.Slip):
+        name = "end_slip_test"
+        default_approx_options = {"variant": "thesis"}
+
+    assert slipcas.TdSlip.default_approx_options == {"variant": "end"} == DEFAULT_MAP_OPTIONS["tdslip"]
+    assert slipcas.Slip.default_approx_options == {} == DEFAULT_MAP_OPTIONS["slip"]
+    ctl = AdaptiveController(EndSlip(), [1400.0, 9.0])
+    assert ctl.map_options == {"variant": "thesis"}

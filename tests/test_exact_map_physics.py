@@ -81,3 +81,24 @@ def test_time_reversal_symmetry_of_conservative_stance(slip):
     theta_lo = r["x_lo"][0]
     back = slip.step(r["X_next"], [-theta_lo, 1.0, 1.0], p)
     np.testing.assert_allclose(back, X, rtol=1e-10)
+
+
+def test_control_semantics_that_the_reference_takes_from_the_model():
+    """The scipy reference takes the controls' meaning (touchdown length, latch length, the
+    torque ramp (2.40)) from the model's hooks; check those hooks against the conventions
+    written out here, so the reference stays an independent check of the maps."""
+    import casadi as ca
+
+    import slipcas
+
+    td, sl = slipcas.TdSlip(), slipcas.Slip()
+    u_td = [-0.3, 3.0, 0.09]
+    for t in (0.0, 0.03, 0.09):
+        assert float(ca.DM(td.torque(t, u_td))) == pytest.approx(3.0 * (1 - t / 0.09), abs=1e-15)
+    assert float(ca.DM(td.torque_end_time(u_td))) == 0.09
+    assert float(ca.DM(td.touchdown_length(u_td))) == td.rho0
+    assert td.latch_length(u_td) is None
+    u_sl = [-0.2, 0.97, 0.99]
+    assert float(ca.DM(sl.touchdown_length(u_sl))) == 0.97
+    assert float(ca.DM(sl.latch_length(u_sl))) == 0.99
+    assert float(ca.DM(sl.torque(0.01, u_sl))) == 0.0

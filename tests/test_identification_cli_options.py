@@ -68,24 +68,19 @@ def test_not_identified_exits_1_and_marks_the_outputs(tmp_path, capsys):
     assert json.loads(js.read_text())["identified"] is False
 
 
-def test_ms_column_read_as_seconds_names_the_unit(tmp_path, capsys):
-    s = synthesize_hop_log(m_leg=0.3, seed=5)
-    p = tmp_path / "ms.csv"
-    p.write_text("time,z\n" + "\n".join(f"{a * 1e3:.4f},{b:.7f}" for a, b in zip(s.t, s.z)) + "\n")
+@pytest.mark.parametrize("t_scale,z_scale,words", [
+    (1e3, 1.0, ["ms", "time"]),   # a ms time column read as seconds
+    (1.0, 1e3, ["mm"]),           # a mm height column read as metres
+], ids=["ms-read-as-s", "mm-read-as-m"])
+def test_unit_error_exits_2_naming_the_unit(tmp_path, capsys, t_scale, z_scale, words):
+    s = synthesize_hop_log(m_leg=0.3, seed=5 if t_scale != 1.0 else 6)
+    p = tmp_path / "units.csv"
+    p.write_text("time,z\n" + "\n".join(f"{a * t_scale:.6f},{b * z_scale:.7f}" for a, b in zip(s.t, s.z)) + "\n")
     code = main(["identify", str(p), "--rho0", RHO0, "--m-leg", "0.3"])
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1
-    assert "ms" in err and "time" in err
-
-
-def test_mm_column_read_as_metres_names_the_unit(tmp_path, capsys):
-    s = synthesize_hop_log(m_leg=0.3, seed=6)
-    p = tmp_path / "mm.csv"
-    p.write_text("time,z\n" + "\n".join(f"{a:.6f},{b * 1e3:.4f}" for a, b in zip(s.t, s.z)) + "\n")
-    code = main(["identify", str(p), "--rho0", RHO0, "--m-leg", "0.3"])
-    err = capsys.readouterr().err
-    assert code == 2 and len(err.strip().splitlines()) == 1
-    assert "mm" in err
+    for w in words:
+        assert w in err
 
 
 BAD = [

@@ -109,50 +109,36 @@ def test_millimetres_read_as_metres_is_a_unit_error(tmp_path):
 
 
 # ---------------------------------------------------------------- file errors
-def test_truncated_last_line(tmp_path):
-    body = rows("time [s],z [m]", T, Z)
-    p = write(tmp_path, body + "0.005,0.3")  # complete but no newline: fine
+def _body():
+    return rows("time [s],z [m]", T, Z)
+
+
+def test_complete_last_line_without_newline_is_fine(tmp_path):
+    p = write(tmp_path, _body() + "0.005,0.3")
     assert read_hop_log(p).t.size == 6
-    p = write(tmp_path, body + "0.005,", "t1.csv")  # killed mid-write
+
+
+#: (file text, row the error names, words the message must hold)
+BAD_FILES = {
+    "truncated after the comma": (lambda: _body() + "0.005,", 7, ["truncated last line"]),
+    "truncated after the time": (lambda: _body() + "0.005", 7, ["truncated last line"]),
+    "truncated inside a number": (lambda: _body() + "0.005,0.3-", 7, ["truncated last line"]),
+    "short row in the middle": (lambda: "time [s],z [m]\n0,0.3\n0.001\n0.002,0.3\n", 3,
+                                ["expected at least 2 columns"]),
+    "duplicate time": (lambda: "time [s],z [m]\n0,0.3\n0.001,0.3\n0.001,0.3\n", 4, ["duplicate time"]),
+    "too few samples": (lambda: "time [s],z [m]\n0,0.3\n", 2, ["only 1 sample"]),
+    "non-numeric time": (lambda: "time [s],z [m]\n0,0.3\n12:00:01,0.3\n0.002,0.3\n", 3,
+                         ["time value '12:00:01' is not a number"]),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_FILES))
+def test_bad_file_names_file_row_and_reason(tmp_path, case):
+    text, row, words = BAD_FILES[case]
+    p = write(tmp_path, text())
     with pytest.raises(HopLogError) as e:
         read_hop_log(p)
-    check(e.value, p, 7, "truncated last line")
-    p = write(tmp_path, body + "0.005", "t2.csv")
-    with pytest.raises(HopLogError) as e:
-        read_hop_log(p)
-    check(e.value, p, 7, "truncated last line")
-    p = write(tmp_path, body + "0.005,0.3-", "t3.csv")
-    with pytest.raises(HopLogError) as e:
-        read_hop_log(p)
-    check(e.value, p, 7, "truncated last line")
-
-
-def test_short_row_in_the_middle(tmp_path):
-    p = write(tmp_path, "time [s],z [m]\n0,0.3\n0.001\n0.002,0.3\n")
-    with pytest.raises(HopLogError) as e:
-        read_hop_log(p)
-    check(e.value, p, 3, "expected at least 2 columns")
-
-
-def test_duplicate_time(tmp_path):
-    p = write(tmp_path, "time [s],z [m]\n0,0.3\n0.001,0.3\n0.001,0.3\n")
-    with pytest.raises(HopLogError) as e:
-        read_hop_log(p)
-    check(e.value, p, 4, "duplicate time")
-
-
-def test_too_few_samples(tmp_path):
-    p = write(tmp_path, "time [s],z [m]\n0,0.3\n")
-    with pytest.raises(HopLogError) as e:
-        read_hop_log(p)
-    check(e.value, p, 2, "only 1 sample")
-
-
-def test_non_numeric_time(tmp_path):
-    p = write(tmp_path, "time [s],z [m]\n0,0.3\n12:00:01,0.3\n0.002,0.3\n")
-    with pytest.raises(HopLogError) as e:
-        read_hop_log(p)
-    check(e.value, p, 3, "time value '12:00:01' is not a number")
+    check(e.value, p, row, *words)
 
 
 def test_not_utf8(tmp_path):

@@ -389,6 +389,33 @@ class HopperModel(abc.ABC):
         key = ("approx",) + tuple(sorted(opts.items()))
         return self.cached_function(key, lambda: build_approx_map(self, **opts))
 
+    def map(self, kind: str = "exact", backend: str = "vm", **options) -> Any:
+        """The return map as a :class:`~slipcas.return_map.ReturnMap`: ``.step``,
+        ``.function``, ``.jacobian(wrt)`` (inlined, compiled with ``backend="c"``) and
+        ``.batch(n)``. One object per (kind, options, backend), cached and thread-safe.
+
+        Parameters
+        ----------
+        kind : {"exact", "approx"}
+            The exact map (options ``steps``, ``looped``) or the AAS map.
+        backend : {"vm", "c"}
+            CasADi's virtual machine, or C compiled by the system compiler (cached).
+        **options
+            The map's options (see :meth:`map_options`).
+
+        Raises
+        ------
+        ArgumentError
+            A ``ValueError`` naming a bad ``kind``, ``backend`` or option.
+        """
+        from slipcas.return_map import BACKENDS, ReturnMap
+
+        if backend not in BACKENDS:
+            raise ArgumentError(f"backend must be 'vm' or 'c', got {backend!r}")
+        opts = self.map_options(kind, options)
+        key = ("return_map", kind, backend) + tuple(sorted(opts.items()))
+        return self.cached_function(key, lambda: ReturnMap(self, kind, backend, opts))
+
     def cached_function(self, key: tuple, builder) -> Any:
         """Cache any Function (or other object) derived from this model, built once by
         ``builder()`` (used by controllers). Thread-safe: concurrent callers with the same

@@ -1,0 +1,187 @@
+"""Basins of attraction of a controller: the initial apex states (and parameter errors)
+from which the closed loop reaches its goal.
+
+Each cell of the initial-apex grid runs the closed loop for ``strides`` strides on a plant
+map with the true parameters: a :class:`~slipcas.control.Deadbeat` controller is called
+with its estimate ``p_hat``; an :class:`~slipcas.control.AdaptiveController` starts from
+the estimate ``p_hat`` in every cell and adapts it. A cell *converges* when the apex is
+within ``tol`` (relative) of the goal at the end and stays there; a failed stride or an
+unreachable goal is not converged.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from slipcas.analysis.io import Result
+from slipcas.errors import ArgumentError, SlipcasError
+from slipcas.model import as_vector
+
+
+@dataclass
+class BasinResult(Result):
+    """A basin of attraction on an initial-apex grid (SI units).
+
+    Attributes
+    ----------
+    z_grid, ydot_grid : numpy.ndarray
+        Initial apex heights (m) and forward speeds (m/s).
+    X_goal : numpy.ndarray (2,)
+        The goal ``[z, ydot]`` (m, m/s).
+    p_true : numpy.ndarray (2,)
+        The plant's ``[k, d]`` (N/m, N s/m).
+    p_hat_ratio : numpy.ndarray (2,)
+        The controller's initial estimate over the truth (``k_hat/k``, ``d_hat/d``).
+    converged : numpy.ndarray (Nz, Ny), bool
+    strides_to_converge : numpy.ndarray (Nz, Ny), int
+        First stride after which the apex stays within ``tol`` (-1: never).
+    final_error : numpy.ndarray (Nz, Ny)
+        ``|X_end - X_goal| / |X_goal|`` (inf when a stride failed).
+    strides : int
+    tol : float
+    controller : str
+        Its description.
+    """
+
+    kind = "basin"
+
+    z_grid: np.ndarray
+    ydot_grid: np.ndarray
+    X_goal: np.ndarray
+    p_true: np.ndarray
+    p_hat_ratio: np.ndarray
+    converged: np.ndarray
+    strides_to_converge: np.ndarray
+    final_error: np.ndarray
+    strides: int
+    tol: float
+    controller: str = ""
+
+    def __post_init__(self):
+        for name in ("z_grid", "ydot_grid", "X_goal", "p_true", "p_hat_ratio", "final_error"):
+            setattr(self, name, np.asarray(getattr(self, name), dtype=float))
+        self.converged = np.asarray(self.converged, dtype=bool)
+        self.strides_to_converge = np.asarray(self.strides_to_converge, dtype=int)
+        self.strides = int(self.strides)
+        self.tol = float(self.tol)
+
+    def summary(self) -> str:
+        """One line: share of the grid that converges."""
+        return (f"basin of {self.controller}: {int(self.converged.sum())}/{self.converged.size} initial apexes "
+                f"converge to z={self.X_goal[0]:.4g} m, ydot={self.X_goal[1]:.4g} m/s within {self.strides} strides")
+
+    def plot(self, ax=None):
+        """The basin as an image over the initial apex grid."""
+        from slipcas.analysis.plots import plot_basin
+
+        return plot_basin(self, ax=ax)
+
+
+def _grid(name, values, unit):
+    try:
+        g = np.asarray(values, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ArgumentError(f"{name} must be numbers ({unit}), got {values!r}") from None
+    if g.size < 1 or not np.all(np.isfinite(g)) or not np.all(g > 0):
+        raise ArgumentError(f"{name} must be positive finite values ({unit})")
+    return g
+
+
+def basin(controller, X_goal, p_true, z_grid, ydot_grid, p_hat=None, plant=None, strides: int = 10,
+          tol: float = 1e-6, progress: bool = True) -> BasinResult:
+    """The basin of attraction of ``controller`` for the goal ``X_goal``.
+
+    Parameters
+    ----------
+    controller : Deadbeat or AdaptiveController
+        A deadbeat controller (called with ``p_hat``) or an adaptive one (its estimate
+        reset to ``p_hat`` in every cell, then adapted).
+    X_goal : array (2,)
+        Goal apex ``[z, ydot]`` (m, m/s).
+    p_true : array (2,)
+        The plant's ``[k, d]`` (N/m, N s/m).
+    z_grid, ydot_grid : array
+        Initial apex heights (m) and speeds (m/s).
+    p_hat : array (2,), optional
+        The controller's (initial) estimate; default ``p_true``.
+    plant : ReturnMap, optional
+        The plant stride; default ``model.map("exact")``.
+    strides : int
+        Strides per cell.
+    tol : float
+        Relative apex error counted as converged.
+    progress : bool
+        A progress bar over the cells.
+
+    Raises
+    ------
+    ArgumentError
+        Bad goal, parameters, grids, strides or tol.
+    """
+    from slipcas.control.adaptive import AdaptiveController
+    from slipcas.control.deadbeat import Deadbeat
+
+    if isinstance(controller, AdaptiveController):
+        adaptive = True
+    elif isinstance(controller, Deadbeat):
+        adaptive = False
+    else:
+        raise ArgumentError(f"controller must be a Deadbeat or an AdaptiveController, got {controller!r}")
+    model = controller.model
+    Xg = as_vector("X_goal", X_goal, 2, ("z", "ydot"))
+    pt = as_vector("p_true", p_true, 2, ("k", "d"))
+    ph = pt.copy() if p_hat is None else as_vector("p_hat", p_hat, 2, ("k", "d"))
+    if pt[0] <= 0 or pt[1] < 0 or ph[0] <= 0 or ph[1] < 0:
+        raise ArgumentError("p_true and p_hat must have k > 0 (N/m) and d >= 0 (N s/m)")
+    zg = _grid("z_grid", z_grid, "m")
+    yg = _grid("ydot_grid", ydot_grid, "m/s")
+    if isinstance(strides, bool) or not isinstance(strides, (int, np.integer)) or strides < 1:
+        raise ArgumentError(f"strides must be a positive integer, got {strides!r}")
+    if not (isinstance(tol, (int, float)) and math.isfinite(tol) and tol > 0):
+        raise ArgumentError(f"tol must be a positive number, got {tol!r}")
+    plant = plant if plant is not None else model.map("exact")
+    scale = float(np.linalg.norm(Xg))
+    conv = np.zeros((zg.size, yg.size), bool)
+    first = np.full((zg.size, yg.size), -1, int)
+    err = np.full((zg.size, yg.size), np.inf)
+    from slipcas.progress import Progress
+
+    bar = Progress(conv.size, label="basin cells", enabled=progress)
+    saved_p = controller.p if adaptive else None
+    try:
+        for i, z in enumerate(zg):
+            for j, y in enumerate(yg):
+                X = np.array([z, y])
+                if adaptive:
+                    controller.p = ph
+                inside = -1
+                e = np.inf
+                try:
+                    for n in range(1, strides + 1):
+                        u = controller.control(X, Xg) if adaptive else controller(X, Xg, ph)
+                        Xn = plant.step(X, u, pt)
+                        if adaptive:
+                            controller.observe(X, u, Xn)
+                        X = Xn
+                        e = float(np.linalg.norm(X - Xg)) / scale
+                        if e <= tol:
+                            inside = n if inside < 0 else inside
+                        else:
+                            inside = -1
+                except (SlipcasError, ValueError):
+                    e, inside = np.inf, -1
+                err[i, j] = e
+                conv[i, j] = inside > 0
+                first[i, j] = inside
+                bar.update()
+    finally:
+        bar.close()
+        if adaptive:
+            controller.p = saved_p
+    label = (f"adaptive ({controller.predictor} predictor, {controller.deadbeat_map} deadbeat)" if adaptive
+             else f"deadbeat ({controller.map_kind} map)")
+    ratio = np.where(pt > 0, ph / np.where(pt > 0, pt, 1.0), 1.0)
+    return BasinResult(z_grid=zg, ydot_grid=yg, X_goal=Xg, p_true=pt, p_hat_ratio=ratio, converged=conv,
+                       strides_to_converge=first, final_error=err, strides=strides, tol=tol, controller=label)

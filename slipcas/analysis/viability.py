@@ -1,0 +1,268 @@
+"""Viability kernel of the apex map over a state x action grid (as vibly computes it).
+
+The state is the apex height ``z`` (m) at a fixed mechanical energy ``E`` (J): the forward
+speed follows, ``ydot = sqrt(2 (E/m - g z))``. The action is the touchdown angle
+``theta_td`` (rad); the other controls are the model's passive ones
+(``model.passive_controls``: SLIP ``rho_td = rho_lo = rho0``), or given. With no damping
+and passive controls the energy is conserved, so the next apex is again on the state grid's
+energy level and the state is one number.
+
+Every cell ``(z_i, theta_j)`` is one stride, evaluated once by the batched (compiled) map.
+A cell *fails* when its stride cannot complete (a fall: apex below touchdown height, the
+hip reaching the ground, no liftoff, ...) or the next apex has ``ydot <= 0`` (the hopper
+stops or runs backward). The kernel is then iterated as vibly does: a state-action pair
+stays viable while its next state lands in a bin of the state grid whose enclosing grid
+points are both viable states (a next state outside the grid is checked against the
+outermost grid point); a state is viable while some action is. The iteration ends when
+the set of viable states no longer changes.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from slipcas.analysis.errors import NoViableCell
+from slipcas.analysis.io import Result
+from slipcas.errors import ArgumentError, Status
+from slipcas.model import as_vector
+
+
+def apex_speed(model, z, energy: float) -> np.ndarray:
+    """Forward apex speed ``sqrt(2 (E/m - g z))`` (m/s) at height ``z`` (m) and energy
+    ``energy`` (J); NaN where the energy does not reach ``z``."""
+    z = np.asarray(z, dtype=float)
+    ke = 2.0 * (energy / model.m - model.g * z)
+    with np.errstate(invalid="ignore"):
+        return np.where(ke > 0, np.sqrt(np.where(ke > 0, ke, 1.0)), np.nan)
+
+
+def _grid(name: str, values, unit: str) -> np.ndarray:
+    try:
+        g = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise ArgumentError(f"{name} must be numbers ({unit}), got {values!r}") from None
+    if g.ndim != 1 or g.size < 2:
+        raise ArgumentError(f"{name} must be a 1-D grid of at least 2 values ({unit}), got shape {g.shape}")
+    if not np.all(np.isfinite(g)):
+        raise ArgumentError(f"{name} must be finite ({unit})")
+    if not np.all(np.diff(g) > 0):
+        raise ArgumentError(f"{name} must be strictly increasing ({unit})")
+    return g
+
+
+@dataclass
+class ViabilityResult(Result):
+    """Viability kernel on a grid (SI units).
+
+    Attributes
+    ----------
+    z_grid : numpy.ndarray (N,)
+        Apex heights (m), the states.
+    action_grid : numpy.ndarray (M,)
+        Touchdown angles (rad), the actions.
+    energy : float
+        Mechanical energy of every state (J).
+    p : numpy.ndarray (2,)
+        ``[k, d]`` (N/m, N s/m).
+    controls : numpy.ndarray (3,)
+        The control template; entry 0 (``theta_td``) is replaced by each action.
+    z_next : numpy.ndarray (N, M)
+        Next apex height (m) of each cell (NaN where it failed).
+    failed : numpy.ndarray (N, M), bool
+        The stride fails (fall or ``ydot_next <= 0``).
+    viable : numpy.ndarray (N, M), bool
+        Viable state-action pairs (the kernel in ``Q``).
+    kernel : numpy.ndarray (N,), bool
+        Viable states (some action is viable).
+    iterations : int
+        Sweeps of the kernel iteration.
+    seconds : float
+        Wall time of the map evaluations (s).
+    model : str
+        Model name; ``map_kind`` / ``backend`` the map used.
+    """
+
+    kind = "viability"
+
+    z_grid: np.ndarray
+    action_grid: np.ndarray
+    energy: float
+    p: np.ndarray
+    controls: np.ndarray
+    z_next: np.ndarray
+    failed: np.ndarray
+    viable: np.ndarray
+    kernel: np.ndarray
+    iterations: int
+    seconds: float
+    model: str = ""
+    map_kind: str = "exact"
+    backend: str = "c"
+
+    def __post_init__(self):
+        for name in ("z_grid", "action_grid", "p", "controls", "z_next"):
+            setattr(self, name, np.asarray(getattr(self, name), dtype=float))
+        for name in ("failed", "viable", "kernel"):
+            setattr(self, name, np.asarray(getattr(self, name), dtype=bool))
+        self.energy = float(self.energy)
+        self.iterations = int(self.iterations)
+        self.seconds = float(self.seconds)
+
+    @property
+    def cells(self) -> int:
+        """Number of state-action cells."""
+        return int(self.failed.size)
+
+    @property
+    def cells_per_second(self) -> float:
+        """Map evaluations per second of wall time."""
+        return self.cells / self.seconds if self.seconds > 0 else math.inf
+
+    def summary(self) -> str:
+        """One line: grid, kernel size, time."""
+        zk = self.z_grid[self.kernel]
+        span = f"z in [{zk.min():.4g}, {zk.max():.4g}] m" if zk.size else "empty"
+        return (f"viability {self.model} E={self.energy:.6g} J: {self.kernel.sum()}/{self.kernel.size} viable "
+                f"states ({span}), {self.viable.sum()}/{self.cells} viable cells, {self.failed.sum()} failing; "
+                f"{self.cells_per_second:,.0f} cells/s")
+
+    def plot(self, ax=None):
+        """The grid as an image: failing, non-viable and viable cells."""
+        from slipcas.analysis.plots import plot_viability
+
+        return plot_viability(self, ax=ax)
+
+
+def kernel_iteration(z_grid: np.ndarray, z_next: np.ndarray, failed: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """The viable cells and states (vibly's rule, see the module docstring) from each
+    cell's next state ``z_next`` (N, M) and failure flags (N, M)."""
+    N = z_grid.size
+    ok = ~failed & np.isfinite(z_next)
+    b = np.digitize(np.where(ok, z_next, z_grid[0]), z_grid)  # next state between b-1 and b
+    lo, hi = b - 1, b
+    viable = ok.copy()
+    kernel = viable.any(axis=1)
+    for it in range(1, N * z_next.shape[1] + 2):
+        lo_ok = np.where(lo >= 0, kernel[np.clip(lo, 0, N - 1)], True)
+        hi_ok = np.where(hi < N, kernel[np.clip(hi, 0, N - 1)], True)
+        viable = viable & lo_ok & hi_ok
+        new = viable.any(axis=1)
+        if np.array_equal(new, kernel):
+            return viable, kernel, it
+        kernel = new
+    return viable, kernel, it  # pragma: no cover - the sets shrink every sweep until fixed
+
+
+def viability(model, z_grid, action_grid, p, energy: float, controls=None, kind: str = "exact",
+              backend: str = "c", threads: int = 1, chunk: int = 1000, progress: bool = True,
+              require: bool = False, **map_options) -> ViabilityResult:
+    """The viability kernel of the apex map of ``model`` over apex heights ``z_grid`` (m)
+    and touchdown angles ``action_grid`` (rad) at energy ``energy`` (J).
+
+    Parameters
+    ----------
+    model : HopperModel or ReturnMap
+        The model (its ``model.map(kind, backend, **map_options)`` is used), or a map.
+    z_grid : array (N,)
+        Increasing apex heights (m).
+    action_grid : array (M,)
+        Increasing touchdown angles ``theta_td`` (rad, negative: toe ahead of the hip).
+    p : array (2,)
+        ``[k, d]`` (N/m, N s/m); use ``d = 0`` for a conservative stride.
+    energy : float
+        Mechanical energy ``m g z + m ydot**2/2`` (J) of every state.
+    controls : array (3,), optional
+        The controls with entry 0 replaced by each action; default
+        ``model.passive_controls`` (SLIP: ``[theta, rho0, rho0]``).
+    kind, backend, map_options
+        Which map (see :meth:`~slipcas.model.HopperModel.map`).
+    threads : int
+        Threads of the batched map (``backend="c"``).
+    chunk : int
+        Columns per batched call.
+    progress : bool
+        A tqdm progress bar over the chunks.
+    require : bool
+        Raise :class:`NoViableCell` when the kernel is empty.
+
+    Raises
+    ------
+    ArgumentError
+        Bad grids (not increasing, fewer than 2 values, NaN), energy, ``p``, controls.
+    NoViableCell
+        ``require=True`` and no state is viable.
+    """
+    from slipcas.return_map import ReturnMap
+
+    rmap = model if isinstance(model, ReturnMap) else model.map(kind, backend=backend, **map_options)
+    model = rmap.model
+    zg = _grid("z_grid", z_grid, "m")
+    ag = _grid("action_grid", action_grid, "rad")
+    if zg[0] <= 0:
+        raise ArgumentError(f"z_grid must be positive apex heights (m), got {zg[0]}")
+    if not np.all(np.abs(ag) < math.pi / 2):
+        raise ArgumentError("action_grid (touchdown angles) must lie in (-pi/2, pi/2) rad")
+    p = as_vector("p", p, 2, ("k", "d"))
+    if p[0] <= 0 or p[1] < 0:
+        raise ArgumentError(f"p must have k > 0 (N/m) and d >= 0 (N s/m), got {p.tolist()}")
+    try:
+        energy = float(energy)
+    except (TypeError, ValueError):
+        raise ArgumentError(f"energy must be a real number (J), got {energy!r}") from None
+    if not math.isfinite(energy) or energy <= 0:
+        raise ArgumentError(f"energy must be positive and finite (J), got {energy}")
+    if controls is None:
+        import casadi as ca
+
+        controls = np.asarray(ca.DM(model.passive_controls(0.0, math.pi * math.sqrt(model.m / p[0]))).full()).ravel()
+    controls = as_vector("controls", controls, 3, model.control_names)
+    if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
+        raise ArgumentError(f"chunk must be a positive integer, got {chunk!r}")
+
+    N, M = zg.size, ag.size
+    Z, A = np.meshgrid(zg, ag, indexing="ij")
+    ydot = apex_speed(model, Z, energy)
+    reachable = np.isfinite(ydot)
+    z_flat, a_flat, y_flat = Z.ravel(), A.ravel(), np.where(reachable, ydot, 1.0).ravel()
+    n = z_flat.size
+    chunk = int(chunk) if rmap.backend == "c" else int(min(chunk, n))  # one compiled size for every grid
+    batch = rmap.batch(chunk, threads=threads)
+    z_next = np.full(n, np.nan)
+    y_next = np.full(n, np.nan)
+    status = np.zeros(n, dtype=int)
+    from slipcas.progress import Progress
+
+    t0 = time.perf_counter()
+    bar = Progress(n, label="viability cells", enabled=progress)
+    for a in range(0, n, chunk):
+        b = min(a + chunk, n)
+        idx = np.arange(a, b)
+        if b - a < chunk:  # pad the last chunk with its last cell
+            idx = np.concatenate([idx, np.full(chunk - (b - a), b - 1)])
+        X = np.vstack([z_flat[idx], y_flat[idx]])
+        U = np.tile(controls[:, None], (1, chunk))
+        U[0] = a_flat[idx]
+        P = np.tile(p[:, None], (1, chunk))
+        Xn, _, st = batch(X, U, P)
+        m = b - a
+        z_next[a:b], y_next[a:b], status[a:b] = Xn[0, :m], Xn[1, :m], st[:m]
+        bar.update(m)
+    bar.close()
+    seconds = time.perf_counter() - t0
+    failed = (status != Status.OK) | ~np.isfinite(z_next) | ~(y_next > 0) | ~reachable.ravel()
+    z_next = np.where(failed, np.nan, z_next).reshape(N, M)
+    failed = failed.reshape(N, M)
+    viable, kernel, iterations = kernel_iteration(zg, z_next, failed)
+    res = ViabilityResult(z_grid=zg, action_grid=ag, energy=energy, p=p, controls=controls, z_next=z_next,
+                          failed=failed, viable=viable, kernel=kernel, iterations=iterations, seconds=seconds,
+                          model=model.name, map_kind=rmap.kind, backend=rmap.backend)
+    if require and not kernel.any():
+        raise NoViableCell(
+            f"no viable cell on the {N} x {M} grid (z in [{zg[0]:.4g}, {zg[-1]:.4g}] m, theta_td in "
+            f"[{ag[0]:.4g}, {ag[-1]:.4g}] rad, E={energy:.6g} J): {int(failed.sum())} cells fail and the "
+            "others leave the viable set"
+        )
+    return res

@@ -1,0 +1,335 @@
+"""A public return map object: the apex-to-apex map of a model with its fast derivatives.
+
+``model.map(kind="exact" | "approx", backend="vm" | "c", **options)`` returns a
+:class:`ReturnMap`, one object per (model, kind, options, backend), cached on the model.
+It gathers what was assembled by hand in several places:
+
+- :attr:`ReturnMap.function` -- the map's ``casadi.Function`` (``model.exact_map()`` or
+  ``model.approx_map()``, unchanged);
+- :meth:`ReturnMap.step` -- one numeric stride, raising the :class:`~slipcas.StepError`
+  of a stride that cannot complete, as :meth:`~slipcas.model.HopperModel.step` does;
+- :meth:`ReturnMap.jacobian` -- a Function ``(X, u, p) -> (X_next, J_X, J_u, J_p, valid,
+  status)`` with only the requested blocks, built on the *inlined* map (the derivative
+  reuses the nominal values instead of evaluating the map's event times a second time,
+  :mod:`slipcas.inline`), compiled to C when ``backend="c"``;
+- :meth:`ReturnMap.batch` -- the map over ``n`` columns (``casadi.Function.map``),
+  compiled, optionally threaded.
+
+Compiled code goes through :mod:`slipcas.compiled` (one disk cache of libraries, keyed
+by the Function's serialisation), and fast numeric calls through
+:class:`~slipcas.compiled.NativeFunction`.
+
+Every object here is thread-safe: the derived Functions are built once under a lock and
+``NativeFunction`` keeps per-thread work arrays.
+"""
+from __future__ import annotations
+
+import threading
+from typing import Any, Callable, Sequence
+
+import casadi as ca
+import numpy as np
+
+from slipcas.errors import ArgumentError, Status, error_for_status
+from slipcas.inline import inline_call
+
+#: the blocks :meth:`ReturnMap.jacobian` can return, by input name
+BLOCKS = ("X", "u", "p")
+BACKENDS = ("vm", "c")
+KINDS = ("exact", "approx")
+
+
+def check_wrt(wrt: Any) -> tuple[str, ...]:
+    """``wrt`` as a tuple of distinct input names from :data:`BLOCKS` (in that order), or
+    :class:`~slipcas.ArgumentError`."""
+    if isinstance(wrt, str):
+        wrt = (wrt,)
+    try:
+        names = tuple(wrt)
+    except TypeError:
+        raise ArgumentError(f"wrt must be a sequence of 'X', 'u', 'p', got {wrt!r}") from None
+    if not names:
+        raise ArgumentError("wrt must name at least one of 'X', 'u', 'p', got an empty sequence")
+    bad = [w for w in names if w not in BLOCKS]
+    if bad:
+        raise ArgumentError(f"wrt must name inputs among 'X', 'u', 'p', got {bad!r}")
+    if len(set(names)) != len(names):
+        raise ArgumentError(f"wrt names an input twice: {names!r}")
+    return tuple(b for b in BLOCKS if b in names)
+
+
+class ReturnMap:
+    """The apex-to-apex return map of one model, one kind, one set of options and one
+    backend. Build it with :meth:`slipcas.model.HopperModel.map`, not directly.
+
+    Parameters
+    ----------
+    model : HopperModel
+        The model (constants ``m`` (kg), ``rho0`` (m), ``g`` (m/s^2) built in).
+    kind : {"exact", "approx"}
+        The exact map (ESM) or the approximate analytic map (AAS).
+    backend : {"vm", "c"}
+        Evaluate with CasADi's virtual machine, or as C compiled by the system compiler
+        (cached on disk, :mod:`slipcas.compiled`).
+    options : dict
+        The map's options, complete (:meth:`~slipcas.model.HopperModel.map_options`).
+
+    Attributes
+    ----------
+    model, kind, backend, options
+        As given.
+    """
+
+    def __init__(self, model, kind: str, backend: str, options: dict[str, Any]):
+        self.model = model
+        self.kind = kind
+        self.backend = backend
+        self.options = dict(options)
+        self._lock = threading.RLock()
+        self._built: dict[tuple, Any] = {}
+
+    def __repr__(self) -> str:
+        opts = ", ".join(f"{k}={v!r}" for k, v in sorted(self.options.items()))
+        return f"ReturnMap({self.model!r}, kind={self.kind!r}, backend={self.backend!r}{', ' if opts else ''}{opts})"
+
+    # ------------------------------------------------------------------ construction
+    def _once(self, key: tuple, builder: Callable[[], Any]) -> Any:
+        with self._lock:
+            if key not in self._built:
+                self._built[key] = builder()
+            return self._built[key]
+
+    def _name(self, what: str) -> str:
+        tag = "_".join(f"{k}{int(v) if isinstance(v, bool) else v}" for k, v in sorted(self.options.items())
+                       if not isinstance(v, str))
+        tag += "".join(f"_{v}" for k, v in sorted(self.options.items()) if isinstance(v, str))
+        return f"{self.model.name}_{self.kind}_{what}{'_' + tag if tag else ''}".replace(".", "p").replace("-", "m")
+
+    @property
+    def function(self) -> ca.Function:
+        """The map's ``casadi.Function``: inputs ``X`` (2), ``u`` (3), ``p`` (2); outputs
+        ``X_next`` (2), the event times, the stance states, ``valid`` (1/0) and ``status``
+        (:class:`~slipcas.Status`). The same object as ``model.exact_map()`` /
+        ``model.approx_map()`` with these options."""
+        m = self.model
+        return m.exact_map(**self.options) if self.kind == "exact" else m.approx_map(**self.options)
+
+    def _symbols(self):
+        S = ca.SX if self.kind == "approx" else ca.MX
+        return S.sym("X", 2), S.sym("u", 3), S.sym("p", 2)
+
+    def _outputs(self, X, u, p) -> dict:
+        f = self.function
+        return dict(zip(f.name_out(), inline_call(f, [X, u, p])))
+
+    def _compiled(self, f: ca.Function):
+        """``f`` as a :class:`~slipcas.compiled.NativeFunction` (compiled, cached)."""
+        from slipcas.compiled import NativeFunction
+
+        return NativeFunction(f)
+
+    def _stride_function(self) -> ca.Function:
+        """``(X, u, p) -> (X_next, valid, status)``: the outputs a numeric stride needs."""
+        def build():
+            X, u, p = self._symbols()
+            out = self._outputs(X, u, p)
+            return ca.Function(self._name("stride"), [X, u, p], [out["X_next"], out["valid"], out["status"]],
+                               ["X", "u", "p"], ["X_next", "valid", "status"])
+
+        return self._once(("stride",), build)
+
+    def _native_stride(self):
+        return self._once(("stride_native",), lambda: self._compiled(self._stride_function()))
+
+    # ------------------------------------------------------------------ numeric
+    def evaluate(self, X, u, p) -> tuple[np.ndarray, int]:
+        """``(X_next, status)`` of one stride without raising on a failed stride (the
+        arguments are still checked). ``status`` is a :class:`~slipcas.Status` code, 0 when
+        the stride completed; ``X_next`` is then finite."""
+        X, u, p = self.model.check_arguments(X, u, p)
+        if self.backend == "c":
+            Xn, _, status = self._native_stride()(X, u, p)
+            Xn, status = np.asarray(Xn, dtype=float), int(status[0])
+        else:
+            Xn, _, status = self._stride_function()(X, u, p)
+            Xn, status = np.asarray(Xn.full(), dtype=float).reshape(-1), int(status)
+        if status == Status.OK and not np.all(np.isfinite(Xn)):
+            status = int(Status.SOLVER_FAILED)
+        return Xn, status
+
+    def step(self, X, u, p) -> np.ndarray:
+        """The next apex ``[z, ydot]`` (m, m/s) after one stride from apex ``X``
+        (``[z, ydot]``, m, m/s) under controls ``u`` and parameters ``p = [k, d]``
+        (N/m, N s/m).
+
+        Raises
+        ------
+        ArgumentError
+            A ``ValueError`` naming a bad argument.
+        StepError
+            The subclass of the map's status for a stride that cannot complete.
+        """
+        Xn, status = self.evaluate(X, u, p)
+        if status != Status.OK:
+            X, u, p = self.model.check_arguments(X, u, p)
+            values = {"z": X[0], "ydot": X[1]}
+            values.update({n: v for n, v in zip(self.model.control_names, u)})
+            values.update({"k": p[0], "d": p[1]})
+            raise error_for_status(status, values)
+        return Xn
+
+    # ------------------------------------------------------------------ derivatives
+    def _jacobian_vm(self, wrt: tuple[str, ...]) -> ca.Function:
+        def build():
+            X, u, p = self._symbols()
+            out = self._outputs(X, u, p)  # inlined: the derivative reuses the nominal values
+            Xn = out["X_next"]
+            syms = {"X": X, "u": u, "p": p}
+            blocks = [ca.densify(ca.jacobian(Xn, syms[w])) for w in wrt]
+            return ca.Function(
+                self._name("jac_" + "".join(wrt)), [X, u, p], [Xn, *blocks, out["valid"], out["status"]],
+                ["X", "u", "p"], ["X_next", *[f"J_{w}" for w in wrt], "valid", "status"],
+            )
+
+        return self._once(("jac", wrt), build)
+
+    def jacobian(self, wrt: Sequence[str] = BLOCKS) -> ca.Function:
+        """The map and its Jacobians by AD: a Function ``(X, u, p) -> (X_next, J_<w>...,
+        valid, status)`` with one dense block ``J_X`` (2 x 2), ``J_u`` (2 x 3), ``J_p``
+        (2 x 2) per name in ``wrt`` (in the order X, u, p).
+
+        Built on the inlined map (:func:`slipcas.inline.inline_call`); with
+        ``backend="c"`` the returned Function is the compiled library (loaded with
+        ``casadi.external``). For many fast numeric calls use :meth:`jacobian_eval`,
+        which calls the compiled code without CasADi's call overhead.
+
+        Raises
+        ------
+        ArgumentError
+            ``wrt`` names something other than ``"X"``, ``"u"``, ``"p"``, or nothing.
+        """
+        wrt = check_wrt(wrt)
+        f = self._jacobian_vm(wrt)
+        if self.backend == "c":
+            from slipcas.compiled import compile_function
+
+            return self._once(("jac_external", wrt), lambda: compile_function(f))
+        return f
+
+    def _jacobian_callable(self, wrt: tuple[str, ...]):
+        f = self._jacobian_vm(wrt)
+        if self.backend == "c":
+            return self._once(("jac_native", wrt), lambda: self._compiled(f)), True
+        return f, False
+
+    def jacobian_eval(self, X, u, p, wrt: Sequence[str] = BLOCKS) -> dict[str, Any]:
+        """Numeric :meth:`jacobian`: a dict with ``X_next`` (2,), ``J_X`` / ``J_u`` / ``J_p``
+        (numpy arrays, rows ``z, ydot``) for the names in ``wrt``, and ``status`` (int).
+        Does not raise on a failed stride (check ``status``); arguments are not checked
+        (the fast path)."""
+        wrt = check_wrt(wrt)
+        f, native = self._jacobian_callable(wrt)
+        cols = {"X": 2, "u": 3, "p": 2}
+        if native:
+            res = f(X, u, p)
+            vals = [np.asarray(r, dtype=float) for r in res]
+        else:
+            vals = [np.asarray(r.full(), dtype=float) for r in f(X, u, p)]
+        out: dict[str, Any] = {"X_next": vals[0].reshape(-1)}
+        for i, w in enumerate(wrt):
+            out[f"J_{w}"] = vals[1 + i].reshape(2, cols[w], order="F") if vals[1 + i].ndim == 1 else vals[1 + i]
+        out["status"] = int(np.ravel(vals[-1])[0])
+        return out
+
+    # ------------------------------------------------------------------ batches
+    def batch(self, n: int, threads: int = 1) -> Callable:
+        """The stride ``(X, u, p) -> (X_next, valid, status)`` over ``n`` columns: call it
+        with ``X`` (2, n), ``u`` (3, n), ``p`` (2, n) arrays; it returns numpy arrays
+        ``X_next`` (2, n), ``valid`` (n,) and ``status`` (n,). Failed columns have
+        ``status != 0`` (nothing is raised).
+
+        ``backend="c"``: one compiled library (the map's C code once, a loop over the
+        columns; ``threads > 1`` splits the columns into that many chunks run in parallel threads);
+        ``backend="vm"``: ``casadi.Function.map`` (``threads > 1``: CasADi's thread map).
+
+        Raises
+        ------
+        ArgumentError
+            ``n`` or ``threads`` is not a positive integer.
+        """
+        n = _positive_int("n", n)
+        threads = _positive_int("threads", threads)
+        return self._once(("batch", n, threads), lambda: _Batch(self, n, threads))
+
+    @property
+    def batch_function(self) -> ca.Function:
+        """The Function :meth:`batch` maps (``(X, u, p) -> (X_next, valid, status)``)."""
+        return self._stride_function()
+
+
+def _positive_int(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ArgumentError(f"{name} must be a positive integer, got {value!r}")
+    return int(value)
+
+
+class _Batch:
+    """A mapped stride Function and its fastest caller (see :meth:`ReturnMap.batch`).
+
+    ``backend="c"``: the columns are split into ``threads`` chunks, each evaluated by one
+    compiled ``Function.map`` over the chunk through
+    :class:`~slipcas.compiled.NativeFunction` (``ctypes`` releases the GIL during the
+    call, so the chunks run in parallel; CasADi's OpenMP map is not used because CasADi
+    builds without OpenMP fall back to serial).
+    """
+
+    def __init__(self, rmap: ReturnMap, n: int, threads: int):
+        f = rmap._stride_function()
+        self.n = n
+        self.threads = min(threads, n)
+        self.chunk = -(-n // self.threads)
+        if rmap.backend == "c":
+            from slipcas.compiled import NativeFunction
+
+            self.function = f.map(rmap._name(f"batch{self.chunk}"), "serial", self.chunk, [], [])
+            self._call = NativeFunction(self.function)
+            self._native = True
+            self._pool = None
+            if self.threads > 1:
+                from concurrent.futures import ThreadPoolExecutor
+
+                self._pool = ThreadPoolExecutor(self.threads, thread_name_prefix="slipcas-batch")
+        else:
+            self.function = f.map(n, "thread", threads) if threads > 1 else f.map(n)
+            self._call = self.function
+            self._native = False
+
+    def _chunk(self, X, u, p, a):
+        b = min(a + self.chunk, self.n)
+        pad = self.chunk - (b - a)
+        cols = [np.concatenate([M[:, a:b], np.repeat(M[:, b - 1:b], pad, axis=1)], axis=1) if pad else M[:, a:b]
+                for M in (X, u, p)]
+        Xn, valid, status = self._call(*cols)
+        Xn = np.asarray(Xn, dtype=float).reshape(2, self.chunk, order="F")
+        m = b - a
+        return Xn[:, :m], np.ravel(valid)[:m], np.ravel(status)[:m]
+
+    def __call__(self, X, u, p):
+        X = np.asarray(X, dtype=float)
+        u = np.asarray(u, dtype=float)
+        p = np.asarray(p, dtype=float)
+        for name, a, rows in (("X", X, 2), ("u", u, 3), ("p", p, 2)):
+            if a.shape != (rows, self.n):
+                raise ArgumentError(f"batch: {name} must have shape ({rows}, {self.n}), got {a.shape}")
+        if not self._native:
+            Xn, valid, status = [np.asarray(r.full()) for r in self._call(X, u, p)]
+            return Xn.reshape(2, self.n), np.ravel(valid), np.ravel(status).astype(int)
+        starts = range(0, self.n, self.chunk)
+        if self._pool is None:
+            parts = [self._chunk(X, u, p, a) for a in starts]
+        else:
+            parts = list(self._pool.map(lambda a: self._chunk(X, u, p, a), starts))
+        Xn = np.concatenate([q[0] for q in parts], axis=1)
+        valid = np.concatenate([q[1] for q in parts])
+        status = np.concatenate([q[2] for q in parts]).astype(int)
+        return Xn, valid, status

@@ -25,7 +25,7 @@ from slipcas.model import as_vector
 
 STATE_NAMES = ("z", "ydot")
 #: Newton stops when ``max|map(X) - X|`` (m, m/s) and the target error fall below this
-TOLERANCE = 1e-12
+TOLERANCE = 1e-10
 MAX_ITER = 60
 
 
@@ -107,33 +107,34 @@ def sorted_multipliers(J: np.ndarray) -> np.ndarray:
     return lam[np.argsort(-np.abs(lam), kind="stable")]
 
 
-def _check_target(model, free, target) -> tuple[int | None, int | None, float | None]:
+def _check_target(model, free, target) -> tuple[int | None, list[int], list[float]]:
     if free is None:
         if target is not None:
             raise ArgumentError("target needs a free control (free=...) to meet it")
-        return None, None, None
+        return None, [], []
     names = list(model.control_names)
-    if isinstance(free, str):
-        if free not in names:
-            raise ArgumentError(f"free must be one of {names}, got {free!r}")
-        j = names.index(free)
-    else:
-        raise ArgumentError(f"free must be a control name among {names}, got {free!r}")
-    if not isinstance(target, Mapping) or len(target) != 1:
-        raise ArgumentError(f"with free={free!r}, target must be one apex value, e.g. {{'z': 1.2}}, got {target!r}")
-    (key, value), = target.items()
-    if key not in STATE_NAMES:
-        raise ArgumentError(f"target must name 'z' (m) or 'ydot' (m/s), got {key!r}")
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise ArgumentError(f"target[{key!r}] must be a real number, got {value!r}") from None
-    if not math.isfinite(value) or value <= 0:
-        raise ArgumentError(f"target[{key!r}] must be positive and finite, got {value}")
-    return j, STATE_NAMES.index(key), value
+    if not isinstance(free, str) or free not in names:
+        raise ArgumentError(f"free must be one of {names}, got {free!r}")
+    j = names.index(free)
+    if not isinstance(target, Mapping) or not 1 <= len(target) <= 2:
+        raise ArgumentError(f"with free={free!r}, target must give the apex value(s) to meet, e.g. {{'z': 1.2}}, "
+                            f"got {target!r}")
+    idx, vals = [], []
+    for key, value in target.items():
+        if key not in STATE_NAMES:
+            raise ArgumentError(f"target must name 'z' (m) or 'ydot' (m/s), got {key!r}")
+        try:
+            value = float(value)
+        except (TypeError, ValueError):
+            raise ArgumentError(f"target[{key!r}] must be a real number, got {value!r}") from None
+        if not math.isfinite(value) or value <= 0:
+            raise ArgumentError(f"target[{key!r}] must be positive and finite, got {value}")
+        idx.append(STATE_NAMES.index(key))
+        vals.append(value)
+    return j, idx, vals
 
 
-def _residual(rmap, w, u, p, j, i, value):
+def _residual(rmap, w, u, p, j, idx, vals):
     """Residual and its Jacobian of the unknowns ``w`` ([X] or [X, u_j])."""
     X = w[:2]
     uu = u.copy()
@@ -152,31 +153,32 @@ def _residual(rmap, w, u, p, j, i, value):
     A = out["J_X"] - np.eye(2)
     if j is not None:
         A = np.hstack([A, out["J_u"][:, [j]]])
-        row = np.zeros((1, 3))
-        row[0, i] = 1.0
-        A = np.vstack([A, row])
-        r = np.append(r, X[i] - value)
+        for i, v in zip(idx, vals):
+            row = np.zeros((1, 3))
+            row[0, i] = 1.0
+            A = np.vstack([A, row])
+            r = np.append(r, X[i] - v)
     return r, A, uu
 
 
-def _newton(rmap, w, u, p, j, i, value, tol, max_iter):
-    r, A, uu = _residual(rmap, w, u, p, j, i, value)
+def _newton(rmap, w, u, p, j, idx, vals, tol, max_iter):
+    r, A, uu = _residual(rmap, w, u, p, j, idx, vals)
     if r is None:
         return None, math.inf, 0
     norm = np.max(np.abs(r))
     for it in range(1, max_iter + 1):
         if norm <= tol:
             return w, norm, it - 1
-        try:
-            dw = -np.linalg.solve(A, r)
-        except np.linalg.LinAlgError:
-            dw = -np.linalg.lstsq(A, r, rcond=None)[0]
+        # Gauss-Newton (least squares, minimum-norm step): a square regular system is plain
+        # Newton; the conservative SLIP's family of gaits (a singular J_X - I) and a target
+        # of both apex values (more equations than unknowns) are handled alike
+        dw = -np.linalg.lstsq(A, r, rcond=1e-12)[0]
         if not np.all(np.isfinite(dw)):
             break
         alpha, accepted = 1.0, False
         while alpha > 1e-6:
             w_new = w + alpha * dw
-            r_new, A_new, _ = _residual(rmap, w_new, u, p, j, i, value)
+            r_new, A_new, _ = _residual(rmap, w_new, u, p, j, idx, vals)
             if r_new is not None and np.max(np.abs(r_new)) < (1 - 1e-4 * alpha) * norm + 1e-15:
                 w, r, A, norm, accepted = w_new, r_new, A_new, np.max(np.abs(r_new)), True
                 break
@@ -216,7 +218,9 @@ def find_fixed_point(rmap, u: Sequence[float], p: Sequence[float], X0: Sequence[
     free : str, optional
         A control name (e.g. ``"theta_td"``) solved for, so that the gait meets ``target``.
     target : dict, optional
-        ``{"z": value}`` (m) or ``{"ydot": value}`` (m/s): the apex value the gait has.
+        ``{"z": value}`` (m) and/or ``{"ydot": value}`` (m/s): the apex value(s) the gait
+        has. The conservative SLIP (``d = 0``) has a gait for every apex, so there give
+        both values (the free angle makes that apex periodic).
     tol : float
         Newton tolerance on ``max|map(X) - X|`` (m, m/s) and the target error.
     max_iter : int
@@ -236,16 +240,16 @@ def find_fixed_point(rmap, u: Sequence[float], p: Sequence[float], X0: Sequence[
     model = rmap.model
     u = as_vector("u", u, 3, model.control_names)
     p = as_vector("p", p, 2, ("k", "d"))
-    j, i, value = _check_target(model, free, target)
+    j, idx, vals = _check_target(model, free, target)
     seeds = _seeds(model, X0)
     if X0 is not None:
         model.check_arguments(seeds[0], u, p)
     best = (math.inf, None)
     for X in seeds:
         w = X.copy() if j is None else np.append(X, u[j])
-        if i is not None:
-            w[i] = value
-        sol, norm, it = _newton(rmap, w, u, p, j, i, value, tol, max_iter)
+        for i, v in zip(idx, vals):
+            w[i] = v
+        sol, norm, it = _newton(rmap, w, u, p, j, idx, vals, tol, max_iter)
         if sol is not None:
             return _result(rmap, sol, u, p, j, free, target, it)
         if norm < best[0]:

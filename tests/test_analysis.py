@@ -9,6 +9,7 @@ import threading
 import numpy as np
 import pytest
 from scipy.optimize import fsolve
+from viability_reference import brute_force_cells, brute_force_kernel, vibly_slip_setting
 
 import slipcas
 from slipcas.analysis import (
@@ -23,7 +24,6 @@ from slipcas.analysis import (
     viability,
 )
 from slipcas.reference import reference_stride
-from viability_reference import brute_force_cells, brute_force_kernel, vibly_slip_setting
 
 P_SLIP = np.array([1400.0, 9.0])
 X_GOAL = np.array([1.5, 2.0])

@@ -206,6 +206,8 @@ def test_flip_and_fold_flags_from_crossing_multipliers():
     assert _crossings(np.array([0.9, 0.1]), np.array([1.1, 0.1]), 1.0)
     assert _crossings(np.array([-0.9, 0.1]), np.array([-1.1, 0.1]), -1.0)
     assert not _crossings(np.array([0.5 + 0.5j, 0.5 - 0.5j]), np.array([0.6 + 0.5j, 0.6 - 0.5j]), 1.0)
+    assert not _crossings(np.array([1.2, 0.5]), np.array([1.3, 0.4]), 1.0)  # one above, one below: no change
+    assert not _crossings(np.array([1.2, 0.5]), np.array([1.3, 0.4]), -1.0)
 
 
 # ------------------------------------------------------------------ viability
@@ -311,3 +313,24 @@ def test_results_plot_with_units(slip, tmp_path):
     assert "N/m" in axes[0].get_xlabel() and "dimensionless" in axes[1].get_ylabel()
     levels = [ln for ln in axes[1].get_lines() if "stability boundary" in str(ln.get_label())]
     assert levels and levels[0].get_ydata()[0] == 1.0  # the unit level marked
+
+
+# ------------------------------------------------------------------ command line
+def test_cli_fixed_point_writes_a_reloadable_result_and_figure(tmp_path, capsys):
+    from slipcas.cli import main
+
+    png, out = tmp_path / "fp.png", tmp_path / "res"
+    code = main(["analyze", "fixed-point", "--u", *map(str, U_PERIODIC), "--p", "1400", "9", "--X0", "1.5", "2",
+                 "--plot", str(png), "--out", str(out), "--quiet"])
+    assert code == 0, capsys.readouterr().err
+    assert "multipliers" in capsys.readouterr().out and png.stat().st_size > 0
+    fp = load_result(out / "fixed_point.npz")
+    np.testing.assert_allclose(fp.X, X_GOAL, atol=1e-9)
+
+
+def test_cli_no_fixed_point_exits_1_with_one_line(capsys):
+    from slipcas.cli import main
+
+    code = main(["analyze", "fixed-point", "--u", "-1.2", "1", "1", "--p", "1400", "9", "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 1 and "NoFixedPoint" in err and len(err.strip().splitlines()) == 1

@@ -84,6 +84,25 @@ CASES = [
     ("scenario", "unknown choice", ["fig3.3", "--plant", "bogus"], "--plant"),
     ("scenario", "bad extension", ["fig3.3", "--out", "x.xyz"], "--out"),
     ("scenario", "bad extension", ["fig3.3", "--csv", "x.xyz"], "--csv"),
+    # analyze (issue 14)
+    ("analyze", "missing", ["continuation", "--param", "k"], "--values"),
+    ("analyze", "missing", ["viability", "--z", "1", "2", "3"], "--energy"),
+    ("analyze", "negative", ["fixed-point", "--p", "-1", "9"], "--p"),
+    ("analyze", "negative", ["fixed-point", "--X0", "-1.5", "2"], "--X0"),
+    ("analyze", "zero", ["viability", "--energy", "0"], "--energy"),
+    ("analyze", "zero", ["viability", "--z", "1", "2", "1", "--theta", "-0.3", "0", "3", "--energy", "100"], "--z"),
+    ("analyze", "zero", ["basin", "--strides", "0"], "--strides"),
+    ("analyze", "inf", ["fixed-point", "--free", "theta_td", "--target-z", "inf"], "--target-z"),
+    ("analyze", "nan", ["basin", "--goal", "nan", "2"], "--goal"),
+    ("analyze", "nan", ["continuation", "--param", "k", "--values", "1", "nan", "3"], "--values"),
+    ("analyze", "nonexistent path", ["fixed-point", "--plot", "nodir/x.png"], "--plot"),
+    ("analyze", "folder for file", ["fixed-point", "--plot", "adir"], "--plot"),
+    ("analyze", "file for folder", ["viability", "--vibly", "--out", "afile.txt"], "--out"),
+    ("analyze", "unknown choice", ["fixed-point", "--model", "bogus"], "--model"),
+    ("analyze", "unknown choice", ["fixed-point", "--backend", "gpu"], "--backend"),
+    ("analyze", "unknown choice", ["continuation", "--param", "mass", "--values", "1", "2", "3"], "--param"),
+    ("analyze", "unknown choice", ["fixed-point", "--free", "foo", "--target-z", "1"], "--free"),
+    ("analyze", "bad extension", ["basin", "--plot", "x.xyz"], "--plot"),
     # demo (its only argument is the output folder)
     ("demo", "missing", ["--out"], "--out"),
     ("demo", "file for folder", ["--out", "afile.txt"], "--out"),
@@ -138,6 +157,7 @@ class WorkStarted(AssertionError):
 @pytest.fixture
 def traps(monkeypatch):
     """Replace every function that does a subcommand's work by a trap."""
+    import slipcas.analysis
     import slipcas.cli.accuracy
     import slipcas.cli.scenario
     import slipcas.codegen
@@ -152,7 +172,9 @@ def traps(monkeypatch):
     for mod, name in ((slipcas.cli.accuracy, "sample_strides"), (slipcas.control, "build_table"),
                       (slipcas.control.study, "run_study"), (slipcas.control.scenarios, "run_scenario"),
                       (slipcas.cli.scenario, "run_and_write"), (slipcas.identification, "identify"),
-                      (slipcas.codegen, "generate")):
+                      (slipcas.codegen, "generate"), (slipcas.analysis, "find_fixed_point"),
+                      (slipcas.analysis, "continuation"), (slipcas.analysis, "viability"),
+                      (slipcas.analysis, "basin")):
         monkeypatch.setattr(mod, name, trap)
 
 
@@ -215,6 +237,7 @@ def readonly_dir(tmp_path):
     (["demo", "--out", "{ro}/sub"], "--out"),
     (["codegen", "--model", "slip", "--out", "{ro}/c"], "--out"),
     (["identify", "--example", "--plot", "{ro}/x.png"], "--plot"),
+    (["analyze", "fixed-point", "--plot", "{ro}/x.png"], "--plot"),
 ], ids=lambda v: " ".join(v) if isinstance(v, list) else v)
 def test_read_only_folder(argv, expect, readonly_dir, workdir, traps, capsys):
     argv = [a.format(ro=readonly_dir) for a in argv]

@@ -86,13 +86,14 @@ class ContinuationResult(Result):
 
 
 def _crossings(lam_prev: np.ndarray, lam: np.ndarray, level: float) -> bool:
-    """A real multiplier moved across ``level`` between two points."""
-    for a in lam_prev:
-        for b in lam:
-            if abs(a.imag) < 1e-9 and abs(b.imag) < 1e-9 and (a.real - level) * (b.real - level) < 0:
-                return True
-    # a complex pair leaving through +-1 passes through the real axis first: caught above
-    return False
+    """A real multiplier moved across ``level`` (+1: fold, -1: flip) between two points: the
+    number of real multipliers beyond ``level`` changed. (A complex pair leaving the unit
+    circle, a Neimark-Sacker point, is not flagged.)"""
+    def beyond(lam):
+        real = [x.real for x in lam if abs(x.imag) < 1e-9]
+        return sum((x - level) * np.sign(level) > 1e-7 for x in real)  # a multiplier at the level is not beyond
+
+    return beyond(lam_prev) != beyond(lam)
 
 
 def continuation(rmap, u, p, parameter: str, values, X0=None, free: str | None = None, target=None,

@@ -26,7 +26,8 @@ import numpy as np
 
 import slipcas
 from slipcas.analysis import viability
-from slipcas.reference import reference_jacobian
+from slipcas.exact_map import DEFAULT_STEPS
+from slipcas.reference import reference_jacobian, reference_stride
 from slipcas.sampling import valid_strides
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
@@ -82,22 +83,39 @@ def bench_viability(scipy_cells: int) -> None:
         print(f"  failure flags agree on {100 * np.mean(a == b):.2f} % of the {len(cells)} sampled cells")
 
 
+def matched_steps(model, cases) -> tuple[int, float]:
+    """The fewest RK8 steps whose map is at least as accurate as scipy at 1e-10 (errors
+    against scipy at 1e-12), and that scipy error."""
+    truth = [reference_stride(model, *c).X_next for c in cases]
+
+    def err(values):
+        return max(np.max(np.abs(np.ravel(v) - t) / np.abs(t)) for v, t in zip(values, truth))
+
+    e_sp = err([reference_stride(model, *c, rtol=1e-10, atol=1e-10).X_next for c in cases])
+    steps = next(s for s in range(3, DEFAULT_STEPS + 1)
+                 if err([np.asarray(model.exact_map(s)(*c)[0]) for c in cases]) <= e_sp)
+    return steps, e_sp
+
+
 def bench_jacobian(strides: int) -> None:
     tight = dict(rtol=1e-10, atol=1e-10)
-    print("Jacobian dX_next/dp: ReturnMap.jacobian(('p',)), backend='c', vs central differences of scipy "
-          "(4 strides, DOP853 1e-10); microseconds per call")
+    print("Jacobian dX_next/dp: ReturnMap.jacobian_eval(..., wrt=('p',)) of model.map('exact', backend='c'), "
+          "vs central differences of scipy (4 strides, DOP853 1e-10); microseconds per call")
     for model in (slipcas.Slip(), slipcas.TdSlip()):
         cases = valid_strides(model, strides, seed=1)
         t_fd = per_call(lambda *c: reference_jacobian(model, *c, **tight), cases[: max(5, len(cases) // 4)])
         J_true = [reference_jacobian(model, *c, rel=1e-4) for c in cases[:5]]
-        for looped in (False, True):
-            rmap = model.map("exact", backend="c", looped=looped)
-            rmap.jacobian_eval(*cases[0], wrt=("p",))  # compile / load
-            t_c = min(per_call(lambda *c: rmap.jacobian_eval(*c, wrt=("p",)), cases, 20) for _ in range(3))
-            err = max(np.linalg.norm(rmap.jacobian_eval(*c, wrt=("p",))["J_p"] - Jt) / np.linalg.norm(Jt)
-                      for c, Jt in zip(cases[:5], J_true))
-            print(f"  {model.name:7} {'looped  ' if looped else 'unrolled'}  ours {t_c * 1e6:7.1f}  FD {t_fd * 1e6:8.0f}  "
-                  f"ratio {t_fd / t_c:6.1f}x  (relative error vs FD at 1e-4 steps: {err:.1e})")
+        matched, e_sp = matched_steps(model, cases)
+        for steps in sorted({DEFAULT_STEPS, matched}, reverse=True):
+            for looped in (False, True):
+                rmap = model.map("exact", backend="c", looped=looped, steps=steps)
+                rmap.jacobian_eval(*cases[0], wrt=("p",))  # compile / load
+                t_c = min(per_call(lambda *c: rmap.jacobian_eval(*c, wrt=("p",)), cases, 20) for _ in range(3))
+                err = max(np.linalg.norm(rmap.jacobian_eval(*c, wrt=("p",))["J_p"] - Jt) / np.linalg.norm(Jt)
+                          for c, Jt in zip(cases[:5], J_true))
+                label = f"{steps} steps{' (as accurate as scipy 1e-10)' if steps == matched else ' (default)'}"
+                print(f"  {model.name:7} {'looped  ' if looped else 'unrolled'} {label:40} ours {t_c * 1e6:7.1f}  "
+                      f"FD {t_fd * 1e6:8.0f}  ratio {t_fd / t_c:6.1f}x  (J error vs FD at 1e-4 steps: {err:.1e})")
 
 
 def main(argv=None) -> int:

@@ -5,8 +5,8 @@ For each model (SLIP, TD-SLIP) and each map, times
 * one evaluation of ``X_next`` (a Python call of the Function restricted to that
   output; Python call overhead, a few microseconds, is included in both),
 * one evaluation of ``X_next`` and its Jacobian with respect to ``p = [k, d]``
-  (``Function.factory`` with ``jac:X_next:p``: CasADi AD; for the exact map this is
-  differentiation through the rootfinders),
+  (``model.map(kind).jacobian(("p",))``: CasADi AD on the inlined map; for the exact map
+  this is differentiation through the rootfinders),
 * 10,000 points through ``Function.map`` (serial), per point,
 
 and prints the exact/AAS time ratios. Target: AAS evaluation + Jacobian >= 20x cheaper.
@@ -41,10 +41,11 @@ def best_time(fn, repeat: int) -> float:
     return float(np.median(ts))
 
 
-def time_map(f: ca.Function, X, u, p, points: int, repeat: int, rng) -> dict:
+def time_map(rmap, X, u, p, points: int, repeat: int, rng) -> dict:
     """Times (s) of one evaluation, one evaluation + Jacobian wrt p, and per map point."""
+    f = rmap.function
     only = f.factory(f"{f.name()}_next", ["X", "u", "p"], ["X_next"])
-    jac = f.factory(f"{f.name()}_jac_p", ["X", "u", "p"], ["X_next", "jac:X_next:p"])
+    jac = rmap.jacobian(("p",))  # the inlined map, only the p block (ReturnMap, VM)
     Xd, ud, pd = ca.DM(X), ca.DM(u), ca.DM(p)
     t_eval = best_time(lambda: only(Xd, ud, pd), repeat)
     t_jac = best_time(lambda: jac(Xd, ud, pd), repeat)
@@ -73,8 +74,8 @@ def main(argv=None) -> int:
     for name, (cls, X, u, p) in CASES.items():
         model = cls()
         res = {}
-        for kind, f in (("exact", model.exact_map()), ("approx", model.approx_map())):
-            res[kind] = time_map(f, X, u, p, args.points, args.repeat, rng)
+        for kind in ("exact", "approx"):
+            res[kind] = time_map(model.map(kind), X, u, p, args.points, args.repeat, rng)
             r = res[kind]
             print(f"{name:<7} {kind:<7} {1e6*r['eval']:10.1f} {1e6*r['jac']:16.1f} "
                   f"{1e6*r['map']:15.2f} {100*r['valid']:4.0f}%")

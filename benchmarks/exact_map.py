@@ -3,7 +3,8 @@
 Prints, per model, the time per evaluation and per Jacobian dX_next/dp for
 - ours: the CasADi map evaluated by CasADi's virtual machine, and compiled to C
   (CasADi codegen, gcc -O3 -march=native, called through ``slipcas.compiled.NativeFunction``),
-  Jacobian by AD;
+  Jacobian by AD: ``model.map("exact", backend=...).jacobian(("p",))`` (the inlined map),
+  compiled one called through ``ReturnMap.jacobian_eval``;
 - scipy: DOP853 with terminal events at rtol = atol = 1e-10, Jacobian by central
   finite differences (4 strides);
 with the accuracy of each against scipy at rtol = atol = 1e-12, and the ratios; for our
@@ -23,7 +24,6 @@ import numpy as np
 import slipcas
 from slipcas.compiled import NativeFunction
 from slipcas.exact_map import DEFAULT_STEPS
-from slipcas.inline import inline_call
 from slipcas.reference import reference_jacobian, reference_stride
 from slipcas.sampling import valid_strides
 
@@ -37,11 +37,9 @@ def per_call(fn, cases, repeat=1):
 
 
 def jacobian_function(model, steps, looped):
-    f = model.exact_map(steps, looped=looped)
-    X, u, p = ca.MX.sym("X", 2), ca.MX.sym("u", 3), ca.MX.sym("p", 2)
-    Xn = inline_call(f, [X, u, p])[0]  # inlined: the derivative reuses the nominal values
-    name = f"{model.name}_exact_jac_p_{steps}{'_looped' if looped else ''}"
-    return ca.Function(name, [X, u, p], [Xn, ca.jacobian(Xn, p)])
+    """The public fast path: ``ReturnMap.jacobian(("p",))`` (the inlined map, only the p
+    block); the VM Function (``backend="vm"``)."""
+    return model.map("exact", steps=steps, looped=looped).jacobian(("p",))
 
 
 def main() -> None:
@@ -72,13 +70,14 @@ def main() -> None:
             f = model.exact_map(steps)
             fc = NativeFunction(f)
             jacs = {lp: jacobian_function(model, steps, lp) for lp in (False, True)}
-            jcs = {lp: NativeFunction(j) for lp, j in jacs.items()}
+            rmaps = {lp: model.map("exact", backend="c", steps=steps, looped=lp) for lp in (False, True)}
+            jcs = {lp: (lambda *c, r=r: r.jacobian_eval(*c, wrt=("p",))) for lp, r in rmaps.items()}
             t_vm = per_call(lambda *c: f(*c), cases, 3)
             t_c = per_call(lambda *c: fc(*c), cases, 20)
             t_jvm = per_call(lambda *c: jacs[False](*c), cases, 3)
             t_jc = {lp: per_call(lambda *c, j=j: j(*c), cases, 20) for lp, j in jcs.items()}
             e_ours = err([fc(*c)[0] for c in cases])
-            e_jad = max(np.linalg.norm(jcs[False](*c)[1] - Jt) / np.linalg.norm(Jt) for c, Jt in zip(sub, J_true))
+            e_jad = max(np.linalg.norm(jcs[False](*c)["J_p"] - Jt) / np.linalg.norm(Jt) for c, Jt in zip(sub, J_true))
             rows.append(dict(model=model.name, steps=steps, t_vm=t_vm, t_c=t_c, t_sp=t_sp, t_jvm=t_jvm,
                              t_jc=min(t_jc.values()), t_jc_u=t_jc[False], t_jc_l=t_jc[True], t_fd=t_fd,
                              e_ours=e_ours, e_sp=e_sp, e_jad=e_jad, e_jfd=e_jfd))

@@ -199,12 +199,12 @@ def predictor_function(model, kind: str, **map_options: Any) -> ca.Function:
     check_predictor(kind)
 
     def build() -> ca.Function:
-        f = model.approx_map(**map_options) if kind == "approx" else model.exact_map(**map_options)
+        # the map's public Jacobian (slipcas.return_map: the inlined map, only the p block)
+        jac = model.map(kind, **map_options).jacobian(("p",))
         X, u, p = ca.MX.sym("X", 2), ca.MX.sym("u", 3), ca.MX.sym("p", 2)
-        out = dict(zip(f.name_out(), inline_call(f, [X, u, p])))
-        Xn = out["X_next"]
+        Xn, J, valid, _ = inline_call(jac, [X, u, p])
         return ca.Function(
-            f"{model.name}_{kind}_predictor", [X, u, p], [Xn, ca.jacobian(Xn, p), out["valid"]],
+            f"{model.name}_{kind}_predictor", [X, u, p], [Xn, J, valid],
             ["X", "u", "p"], ["X_pred", "J", "valid"],
         )
 

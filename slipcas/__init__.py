@@ -48,7 +48,7 @@ __all__ = [
 
 
 #: Subpackages reachable as attributes (``slipcas.control``) without an explicit import.
-_SUBPACKAGES = ("control", "identification")
+_SUBPACKAGES = ("control", "identification", "analysis")
 
 
 def __getattr__(name):  # lazy: importing slipcas does not build CasADi graphs

@@ -87,6 +87,7 @@ class ReturnMap:
         self.options = dict(options)
         self._lock = threading.RLock()
         self._built: dict[tuple, Any] = {}
+        self._fast: dict[Any, tuple] = {}  # wrt as given -> jacobian_eval's callable (see _jacobian_entry)
 
     def __repr__(self) -> str:
         opts = ", ".join(f"{k}={v!r}" for k, v in sorted(self.options.items()))
@@ -216,28 +217,33 @@ class ReturnMap:
             return self._once(("jac_external", wrt), lambda: compile_function(f))
         return f
 
-    def _jacobian_callable(self, wrt: tuple[str, ...]):
-        f = self._jacobian_vm(wrt)
-        if self.backend == "c":
-            return self._once(("jac_native", wrt), lambda: self._compiled(f)), True
-        return f, False
+    def _jacobian_entry(self, wrt):
+        """``(callable, native, names, shapes)`` of :meth:`jacobian_eval` for ``wrt``
+        (validated once, then found by a plain dict lookup)."""
+        entry = self._fast.get(wrt)
+        if entry is None:
+            key = check_wrt(wrt)
+            f = self._jacobian_vm(key)
+            native = self.backend == "c"
+            call = self._once(("jac_native", key), lambda: self._compiled(f)) if native else f
+            shapes = [(2, {"X": 2, "u": 3, "p": 2}[w]) for w in key]
+            entry = (call, native, [f"J_{w}" for w in key], shapes)
+            self._fast[wrt] = entry
+        return entry
 
     def jacobian_eval(self, X, u, p, wrt: Sequence[str] = BLOCKS) -> dict[str, Any]:
         """Numeric :meth:`jacobian`: a dict with ``X_next`` (2,), ``J_X`` / ``J_u`` / ``J_p``
         (numpy arrays, rows ``z, ydot``) for the names in ``wrt``, and ``status`` (int).
-        Does not raise on a failed stride (check ``status``); arguments are not checked
-        (the fast path)."""
-        wrt = check_wrt(wrt)
-        f, native = self._jacobian_callable(wrt)
-        cols = {"X": 2, "u": 3, "p": 2}
-        if native:
-            res = f(X, u, p)
-            vals = [np.asarray(r, dtype=float) for r in res]
-        else:
-            vals = [np.asarray(r.full(), dtype=float) for r in f(X, u, p)]
-        out: dict[str, Any] = {"X_next": vals[0].reshape(-1)}
-        for i, w in enumerate(wrt):
-            out[f"J_{w}"] = vals[1 + i].reshape(2, cols[w], order="F") if vals[1 + i].ndim == 1 else vals[1 + i]
+        Does not raise on a failed stride (check ``status``); the arguments are not checked
+        beyond their sizes (the fast path: with ``backend="c"`` a call costs the compiled
+        code plus a few microseconds)."""
+        call, native, names, shapes = self._jacobian_entry(wrt if isinstance(wrt, tuple) else (wrt,) if isinstance(wrt, str) else tuple(wrt))
+        vals = call(X, u, p)
+        if not native:
+            vals = [r.full() for r in vals]
+        out: dict[str, Any] = {"X_next": np.ravel(vals[0])}
+        for name, shape, v in zip(names, shapes, vals[1:]):
+            out[name] = np.reshape(v, shape, order="F")
         out["status"] = int(np.ravel(vals[-1])[0])
         return out
 

@@ -158,6 +158,18 @@ def test_deadbeat_closed_loop_multipliers_vanish_at_the_goal(slip):
     assert res.spectral_radius < 1e-8 and res.stable and res.residual < 1e-10
 
 
+def test_adaptive_closed_loop_multipliers_are_one_minus_the_gain(slip):
+    """With the plant's own map as predictor, the estimate error contracts by (1 - K_e) per
+    stride and the apex error is removed by the deadbeat: multipliers 1 - K_e (twice), 0, 0."""
+    from slipcas.analysis import adaptive_multipliers
+    from slipcas.control import AdaptiveController
+
+    ctrl = AdaptiveController(slip, P_SLIP, predictor="approx", deadbeat="approx", gain=0.3, compiled=False)
+    res = adaptive_multipliers(ctrl, X_GOAL, P_SLIP, plant=slip.map("approx"))
+    np.testing.assert_allclose(np.sort(np.abs(res.multipliers)), [0, 0, 0.7, 0.7], atol=1e-8)
+    assert res.J.shape == (4, 4) and res.stable
+
+
 def test_floquet_equals_fixed_point_multipliers(slip):
     fp = find_fixed_point(slip.map("exact"), U_PERIODIC, P_SLIP, X0=X_GOAL)
     fl = floquet(slip.map("exact"), fp.X, U_PERIODIC, P_SLIP)

@@ -7,7 +7,8 @@ stride, apex to apex, from the scipy reference integration), ``torque_ramp.png``
 (the TD-SLIP hip-torque ramp against time from touchdown) and ``architecture.png`` (the
 layers of the package, for the design page) and ``identification_overview.png`` (the
 whole-log overview of the shipped raw logger file ``raw_encoder_counts.csv``, segmented
-and fitted as on the identification page). The stride is computed, not
+and fitted as on the identification page), and the gait-analysis figures
+``analysis_*.png`` (from the results in ``data/``, see ``analysis_results.py``). The stride is computed, not
 sketched: ``slipcas.reference.reference_stride`` integrates the Cartesian equations with
 scipy, independently of the CasADi maps.
 """
@@ -252,6 +253,25 @@ def identification_overview(out: Path) -> None:
     plt.close("all")
 
 
+def analysis_figures(out: Path) -> None:
+    """The gait-analysis page's figures, drawn from the results saved in ``data/`` by
+    ``analysis_results.py`` (reloaded with ``slipcas.analysis.load_result``)."""
+    from slipcas.analysis import load_result
+
+    data = Path(__file__).resolve().parent / "data"
+    for name in ("continuation_theta", "continuation_k_conservative"):
+        res = load_result(data / f"{name}.npz")
+        axes = res.plot()
+        axes[0].figure.suptitle(res.summary(), fontsize=9)
+        axes[0].figure.savefig(out / f"analysis_{name}.png", dpi=110)
+        plt.close("all")
+    for name in ("viability_vibly", "basin_adaptive"):
+        res = load_result(data / f"{name}.npz")
+        ax = res.plot()
+        ax.figure.savefig(out / f"analysis_{name}.png", dpi=110)
+        plt.close("all")
+
+
 def main(out_dir: str = ".") -> int:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -261,6 +281,7 @@ def main(out_dir: str = ".") -> int:
     stride(out, model, ref)
     torque_ramp(out, model, ref)
     identification_overview(out)
+    analysis_figures(out)
     return 0
 
 

@@ -49,7 +49,7 @@ class Result:
                 arrays[f.name] = v
             else:
                 meta[f.name] = _plain(v)
-        np.savez(path, __meta__=np.array(json.dumps(meta)), **arrays)
+        np.savez_compressed(path, __meta__=np.array(json.dumps(meta)), **arrays)
         return path
 
     @classmethod

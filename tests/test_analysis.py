@@ -154,8 +154,13 @@ def test_conservative_slip_has_the_energy_multiplier_one(slip):
 def test_deadbeat_closed_loop_multipliers_vanish_at_the_goal(slip):
     from slipcas.control import Deadbeat
 
-    res = deadbeat_multipliers(Deadbeat(slip, map="approx"), X_GOAL, P_SLIP, plant=slip.map("approx"))
+    db = Deadbeat(slip, map="approx")
+    res = deadbeat_multipliers(db, X_GOAL, P_SLIP, plant=slip.map("approx"))
     assert res.spectral_radius < 1e-8 and res.stable and res.residual < 1e-10
+    with pytest.raises(slipcas.ArgumentError, match="plant must be a map of the controller's model"):
+        deadbeat_multipliers(db, X_GOAL, P_SLIP, plant=slipcas.Slip(m=2.0).map("approx"))
+    with pytest.raises(slipcas.ArgumentError, match="plant must be a ReturnMap"):
+        deadbeat_multipliers(db, X_GOAL, P_SLIP, plant=slip.approx_map())
 
 
 def test_adaptive_closed_loop_multipliers_are_one_minus_the_gain(slip):

@@ -22,7 +22,7 @@ from slipcas.analysis.fixed_point import sorted_multipliers
 from slipcas.analysis.io import Result
 from slipcas.errors import ArgumentError, Status, error_for_status
 from slipcas.inline import inline_call
-from slipcas.model import as_vector
+from slipcas.model import as_vector, options_key
 
 
 @dataclass
@@ -98,14 +98,19 @@ def floquet(rmap, X, u, p) -> FloquetResult:
     return _result(X, out["J_X"], out["X_next"], f"{rmap.model.name} {rmap.kind} map")
 
 
-def _plant_map(model, plant):
+def _plant_map(model, plant, default_kind: str, default_options: dict):
+    """The plant's map Function and a cache key that names it by content (kind, options,
+    model class and constants), so equal plants share one closed-loop Function."""
+    from slipcas.return_map import ReturnMap
+
     if plant is None:
-        return None
-    if hasattr(plant, "function") and hasattr(plant, "model"):
-        if plant.model is not model and (plant.model.m, plant.model.rho0, plant.model.g) != (model.m, model.rho0, model.g):
-            raise ArgumentError("plant must be a map of a model with the controller's constants m, rho0, g")
-        return plant.function
-    raise ArgumentError(f"plant must be a ReturnMap (model.map(...)), got {plant!r}")
+        plant = model.map(default_kind, **default_options)
+    if not isinstance(plant, ReturnMap):
+        raise ArgumentError(f"plant must be a ReturnMap (model.map(...)), got {plant!r}")
+    pm = plant.model
+    if type(pm) is not type(model) or (pm.m, pm.rho0, pm.g) != (model.m, model.rho0, model.g):
+        raise ArgumentError("plant must be a map of the controller's model (same class and constants m, rho0, g)")
+    return plant.function, (plant.kind, tuple(sorted(plant.options.items())))
 
 
 def deadbeat_multipliers(deadbeat, X_goal, p, plant=None) -> FloquetResult:
@@ -135,8 +140,9 @@ def deadbeat_multipliers(deadbeat, X_goal, p, plant=None) -> FloquetResult:
     Xg = as_vector("X_goal", X_goal, 2, ("z", "ydot"))
     p = as_vector("p", p, 2, ("k", "d"))
     u_goal = deadbeat(Xg, Xg, p)  # raises InfeasibleGoal; checks the arguments
-    plant_f = _plant_map(model, plant) or deadbeat.map_fn
-    key = ("analysis_deadbeat_loop", id(deadbeat.function()), id(plant_f))
+    plant_f, plant_key = _plant_map(model, plant, deadbeat.map_kind, deadbeat.map_options)
+    key = ("analysis_deadbeat_loop", deadbeat.map_kind, options_key(model, deadbeat.map_kind, deadbeat.map_options),
+           deadbeat.limits, plant_key)
 
     def build():
         X, Xgs, ps = ca.MX.sym("X", 2), ca.MX.sym("X_goal", 2), ca.MX.sym("p", 2)
@@ -179,11 +185,14 @@ def adaptive_multipliers(controller, X_goal, p_true, plant=None) -> FloquetResul
     pt = as_vector("p_true", p_true, 2, ("k", "d"))
     db = controller.deadbeat
     db(Xg, Xg, pt)  # raises InfeasibleGoal
-    plant_f = _plant_map(model, plant) or model.exact_map()
+    plant_f, plant_key = _plant_map(model, plant, "exact", {})
     upd = update_function(model, controller.predictor, gain=controller.gain, bounds=controller.bounds,
                           max_rel_step=controller.max_rel_step, rcond=controller.rcond, adapt=controller.adapt,
                           map_options=controller.map_options, exact_options=controller.exact_options)
-    key = ("analysis_adaptive_loop", id(db.function()), id(plant_f), id(upd))
+    key = ("analysis_adaptive_loop", db.map_kind, options_key(model, db.map_kind, db.map_options), db.limits,
+           controller.predictor, tuple(sorted(controller.map_options.items())),
+           tuple(sorted(controller.exact_options.items())), controller.gain, tuple(np.ravel(controller.bounds)),
+           controller.max_rel_step, controller.rcond, controller.adapt, plant_key)
 
     def build():
         X, ph, Xgs, ps = ca.MX.sym("X", 2), ca.MX.sym("p_hat", 2), ca.MX.sym("X_goal", 2), ca.MX.sym("p", 2)

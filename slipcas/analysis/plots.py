@@ -14,7 +14,7 @@ def _axes(ax, figsize=(6.0, 4.5)):
 
 def plot_multipliers(multipliers, ax=None, title: str = "", colors=None, labels=None):
     """Multipliers (a list of arrays of complex numbers) in the complex plane, with the unit
-    circle (|multiplier| = 1, the stability boundary)."""
+    circle (``abs(multiplier) = 1``, the stability boundary)."""
     ax = _axes(ax, (4.8, 4.5))
     t = np.linspace(0, 2 * np.pi, 361)
     ax.plot(np.cos(t), np.sin(t), color="0.5", lw=1, label="unit circle |λ| = 1")

@@ -25,10 +25,10 @@ import numpy as np
 
 import slipcas
 from slipcas.control import AdaptiveController
-from slipcas.control.adaptive import CONFIGURATIONS
-from slipcas.control.plants import plant_from_model
-from slipcas.reference import central_differences
-from slipcas.sampling import valid_strides
+from slipcas.control.adaptive.controller import CONFIGURATIONS
+from slipcas.control.simulation.plants import plant_from_model
+from slipcas.maps.reference import central_differences
+from slipcas.models.sampling import valid_strides
 
 SETUP = {"slip": (np.array([1200.0, 8.0]), np.array([1.5, 2.0])),
          "tdslip": (np.array([4800.0, 9.0]), np.array([0.30, 1.5]))}
@@ -77,9 +77,9 @@ def jacobian_rows(model, cases, compiled):
     rows = []
     for kind in ("approx", "exact"):
         ctl = AdaptiveController(model, SETUP[model.name][0], predictor=kind, compiled=compiled)
-        f = model.approx_map(**ctl.map_options) if kind == "approx" else model.exact_map(**ctl.exact_options)
+        f = model.approx_map(**ctl.approx_options) if kind == "approx" else model.exact_map(**ctl.exact_options)
         if ctl.backend == "c":
-            from slipcas.compiled import NativeFunction
+            from slipcas.backends.compiled import NativeFunction
 
             nat = NativeFunction(f)
 

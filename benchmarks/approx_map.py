@@ -21,8 +21,8 @@ import time
 import casadi as ca
 import numpy as np
 
-from slipcas.slip import Slip
-from slipcas.tdslip import TdSlip
+from slipcas.models.slip import Slip
+from slipcas.models.tdslip import TdSlip
 
 CASES = {
     "slip": (Slip, [1.5, 2.0], [-0.15, 0.95, 1.0], [1400.0, 9.0]),

@@ -30,9 +30,9 @@ from pathlib import Path
 
 import numpy as np
 
-from slipcas.codegen import AAS_FUNCTIONS, FUNCTIONS, generate
-from slipcas.codegen_native import NativeExport, link_shared
-from slipcas.registry import model_from_name, model_names
+from slipcas.codegen import AAS_FUNCTIONS, FUNCTIONS, example_inputs, generate
+from slipcas.codegen.native import NativeExport, link_shared
+from slipcas.models.registry import model_from_name, model_names
 
 
 def median_ns(fn, repeat: int) -> float:
@@ -48,9 +48,9 @@ def median_ns(fn, repeat: int) -> float:
 
 def bench_inputs(model, gen) -> dict:
     """The inputs bench_main.c uses, by port name (u and X_next computed as in C)."""
-    from slipcas.codegen_templates import _bench_inputs
+    from slipcas.codegen.templates import _bench_inputs
 
-    vals = {k: np.array(v, dtype=float) for k, v in _bench_inputs(model).items()}
+    vals = {k: np.array(v, dtype=float) for k, v in _bench_inputs(model, example_inputs(model, [])).items()}
     fns = {e.key: e.function for e in gen.exports}
     if "deadbeat" in fns:
         vals["u"] = np.asarray(fns["deadbeat"](vals["X"], vals["X_goal"], vals["p_hat"])[0].full()).ravel()

@@ -8,7 +8,7 @@ within +-5 % of the current apex:
 
 * approx deadbeat: success rate, failures' reasons, error on ``approx_map``;
 * exact deadbeat: success rate, error on the exact map and on the independent scipy
-  plant :func:`slipcas.reference.reference_stride`;
+  plant :func:`slipcas.maps.reference.reference_stride`;
 * the approx deadbeat's control applied to the exact plant (scipy reference): the
   one-stride error of the non-adaptive controller (thesis' error source), distribution;
 * time per solve: approx and exact, each by the CasADi VM and compiled through
@@ -30,8 +30,8 @@ from scipy.optimize import minimize_scalar
 
 from slipcas import Slip, TdSlip
 from slipcas.control import Deadbeat, InfeasibleGoal, build_table
-from slipcas.reference import reference_stride
-from slipcas.sampling import random_goal_cases
+from slipcas.maps.reference import reference_stride
+from slipcas.models.sampling import random_goal_cases
 
 
 def rel(a, b):

@@ -2,7 +2,7 @@
 
 Prints, per model, the time per evaluation and per Jacobian dX_next/dp for
 - ours: the CasADi map evaluated by CasADi's virtual machine, and compiled to C
-  (CasADi codegen, gcc -O3 -march=native, called through ``slipcas.compiled.NativeFunction``),
+  (CasADi codegen, gcc -O3 -march=native, called through ``slipcas.backends.compiled.NativeFunction``),
   Jacobian by AD;
 - scipy: DOP853 with terminal events at rtol = atol = 1e-10, Jacobian by central
   finite differences (4 strides);
@@ -21,11 +21,11 @@ import casadi as ca
 import numpy as np
 
 import slipcas
-from slipcas.compiled import NativeFunction
-from slipcas.exact_map import DEFAULT_STEPS
-from slipcas.inline import inline_call
-from slipcas.reference import reference_jacobian, reference_stride
-from slipcas.sampling import valid_strides
+from slipcas.backends.compiled import NativeFunction
+from slipcas.backends.inline import inline_call
+from slipcas.maps.exact import DEFAULT_STEPS
+from slipcas.maps.reference import reference_jacobian, reference_stride
+from slipcas.models.sampling import valid_strides
 
 
 def per_call(fn, cases, repeat=1):

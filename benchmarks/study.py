@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from slipcas.registry import model_names
+from slipcas.models.registry import model_names
 
 
 def main() -> None:
@@ -28,12 +28,12 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="workers of the parallel run")
     args = ap.parse_args()
 
-    from slipcas.control.adaptive import AdaptiveController
-    from slipcas.control.plants import plant_from_model
-    from slipcas.control.simulate import simulate
-    from slipcas.control.study import grid_axes, grid_params, run_study
-    from slipcas.control.study_engine import ChunkTask, is_steady, pieces, run_chunk
-    from slipcas.registry import model_from_name
+    from slipcas.control.adaptive.controller import AdaptiveController
+    from slipcas.control.simulation.loop import simulate
+    from slipcas.control.simulation.plants import plant_from_model
+    from slipcas.control.studies.engine import ChunkTask, is_steady, pieces, run_chunk
+    from slipcas.control.studies.montecarlo import grid_axes, grid_params, run_study
+    from slipcas.models.registry import model_from_name
 
     model = model_from_name(args.model)
     pieces(args.model, args.config, 64, True)  # compile before timing

@@ -8,29 +8,43 @@ from __future__ import annotations
 
 import importlib
 
-# Imported eagerly: the submodule and the function share the name ``simulate``; binding
-# the function here, after the submodule's first import, keeps ``slipcas.control.simulate``
-# the function for ``from slipcas.control import simulate`` and attribute access.
-from slipcas.control.simulate import SimulationResult, simulate  # noqa: F401
-
+#: public name -> module that defines it (imported on first use: importing slipcas.control
+#: builds no CasADi graph)
 _EXPORTS = {
-    "Deadbeat": "slipcas.control.deadbeat",
-    "DeadbeatLimits": "slipcas.control.deadbeat",
-    "InfeasibleGoal": "slipcas.control.deadbeat",
-    "DeadbeatTable": "slipcas.control.table",
-    "build_table": "slipcas.control.table",
-    "AdaptiveController": "slipcas.control.adaptive",
+    "Deadbeat": "slipcas.control.deadbeat.solver",
+    "DeadbeatLimits": "slipcas.control.deadbeat.limits",
+    "DeadbeatResult": "slipcas.control.deadbeat.solver",
+    "DeadbeatStatus": "slipcas.control.deadbeat.solver",
+    "InfeasibleGoal": "slipcas.control.deadbeat.solver",
+    "DeadbeatTable": "slipcas.control.deadbeat.table",
+    "TableFileError": "slipcas.control.deadbeat.table",
+    "build_table": "slipcas.control.deadbeat.table",
+    "AdaptiveController": "slipcas.control.adaptive.controller",
+    "UpdateInfo": "slipcas.control.adaptive.controller",
+    "UpdateStatus": "slipcas.control.adaptive.update_law",
+    "simulate": "slipcas.control.simulation.loop",
+    "SimulationResult": "slipcas.control.simulation.loop",
+    "run_study": "slipcas.control.studies.montecarlo",
+    "StudyResult": "slipcas.control.studies.montecarlo",
+    "run_scenario": "slipcas.control.studies.scenarios",
 }
+#: subpackages (``slipcas.control.plants`` is the public path of
+#: :mod:`slipcas.control.simulation.plants`)
+_SUBPACKAGES = {"deadbeat": "slipcas.control.deadbeat", "adaptive": "slipcas.control.adaptive",
+                "simulation": "slipcas.control.simulation", "studies": "slipcas.control.studies",
+                "plants": "slipcas.control.simulation.plants"}
 
-__all__ = sorted([*_EXPORTS, "simulate", "SimulationResult"])
+__all__ = sorted(_EXPORTS)
 
 
 def __getattr__(name):
     if name in _EXPORTS:
         return getattr(importlib.import_module(_EXPORTS[name]), name)
+    if name in _SUBPACKAGES:
+        return importlib.import_module(_SUBPACKAGES[name])
     raise AttributeError(f"module 'slipcas.control' has no attribute {name!r}")
 
 
 def __dir__() -> list[str]:
     """Every public name, also the lazily imported ones (for ``dir()`` and tab completion)."""
-    return sorted(set(globals()) | set(__all__))
+    return sorted(set(globals()) | set(__all__) | set(_SUBPACKAGES))

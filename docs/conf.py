@@ -56,9 +56,6 @@ autodoc_default_options = {"member-order": "bysource"}
 autodoc_typehints = "none"  # numpydoc's Parameters sections carry the types and units
 autodoc_mock_imports: list[str] = []
 add_module_names = False
-# ``slipcas.control.simulate`` is the function that shadows its own module: its page
-# documents the module (see _templates/autosummary/base.rst)
-autosummary_context = {"shadowed_modules": ["slipcas.control.simulate"]}
 
 # ---------------------------------------------------------------- numpydoc
 numpydoc_show_class_members = False  # members are listed by the class template instead

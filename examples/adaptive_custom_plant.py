@@ -1,5 +1,5 @@
 """Adaptive control with your own plant: any callable ``(X, u) -> X_next`` stands in for
-the robot. Here it is the scipy reference stride (slipcas.reference, shares no code with
+the robot. Here it is the scipy reference stride (slipcas.maps.reference, shares no code with
 the CasADi maps) of a TD-SLIP whose leg softens by 12.5 % at stride 10.
 
     MPLBACKEND=Agg python examples/adaptive_custom_plant.py [OUT.png]
@@ -17,7 +17,7 @@ import numpy as np
 
 import slipcas
 from slipcas.control import AdaptiveController, simulate
-from slipcas.reference import reference_stride
+from slipcas.maps.reference import reference_stride
 
 
 class Robot:

@@ -17,7 +17,7 @@ import numpy as np
 
 from slipcas import TdSlip
 from slipcas.control import DeadbeatTable, build_table
-from slipcas.reference import reference_stride
+from slipcas.maps.reference import reference_stride
 
 
 def main(argv=None) -> int:

@@ -37,7 +37,7 @@ Residuals (model minus measurement, m), for every stride ``h_n -> h_{n+1}``:
 Solver: bounded Levenberg-Marquardt (:mod:`.lm`, Gauss-Newton Hessian) on one call that
 returns the residuals and their exact Jacobian; the heights residuals are evaluated in
 fixed chunks of :data:`CHUNK` strides by a CasADi Function compiled to native code once per
-machine (:mod:`slipcas.compiled`; CasADi's virtual machine without a C compiler), so no
+machine (:mod:`slipcas.backends.compiled`; CasADi's virtual machine without a C compiler), so no
 graph is built per log.  Gauss-Newton covariance ``s^2 (J^T J)^-1`` with
 ``s^2 = SSR/(n - p)``.  ``solver="ipopt"`` (``casadi.nlpsol``, exact Hessian) and
 ``solver="scipy"`` (``least_squares``, trf) solve the very same problem.
@@ -115,7 +115,7 @@ def _grid_function(liftoff: str):
     f = ca.Function(f"{f.name()}_grid", ins, f.call(ins)[:3], f.name_in(), f.name_out()[:3])
     if COMPILE:
         try:
-            from slipcas.compiled import NativeFunction
+            from slipcas.backends.compiled import NativeFunction
 
             return NativeFunction(f)
         except Exception:  # noqa: BLE001 - no compiler: the CasADi VM
@@ -156,13 +156,13 @@ def _heights_chunk(liftoff: str, fit_r: bool, with_jac: bool) -> ca.Function:
 
 @lru_cache(maxsize=None)
 def _chunk_evaluator(liftoff: str, fit_r: bool, with_jac: bool):
-    """:func:`_heights_chunk` compiled to native code (:class:`slipcas.compiled.NativeFunction`,
+    """:func:`_heights_chunk` compiled to native code (:class:`slipcas.backends.compiled.NativeFunction`,
     built once per machine and cached on disk, about 3x faster per call than the CasADi
     virtual machine), or the CasADi Function itself when no C compiler works."""
     f = _heights_chunk(liftoff, fit_r, with_jac)
     if COMPILE:  # residual-only calls (scipy's fun, diagnostics) get their own library
         try:
-            from slipcas.compiled import NativeFunction
+            from slipcas.backends.compiled import NativeFunction
 
             return NativeFunction(f)
         except Exception:  # noqa: BLE001 - no compiler, no write access: use the VM

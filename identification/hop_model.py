@@ -239,7 +239,7 @@ def check_constants(rho0: float, m_leg: float, g: float) -> tuple[float, float, 
     """``(rho0, m_leg, g)`` as floats, or :class:`~slipcas.ArgumentError` (a ``ValueError``)
     naming the argument: ``rho0`` (m) and ``g`` (m/s^2) finite and positive, ``m_leg`` (kg)
     finite and non-negative."""
-    from slipcas.model import _finite_float
+    from slipcas.models.base import _finite_float
 
     rho0, m_leg, g = _finite_float("rho0", rho0), _finite_float("m_leg", m_leg), _finite_float("g", g)
     if rho0 <= 0:

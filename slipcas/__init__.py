@@ -4,6 +4,7 @@ Conventions (state order, signs, units) are on the documentation's conventions p
 (``docs/conventions.rst``):
 apex state ``X = [z, ydot]`` (m, m/s), parameters ``p = [k, d]`` (N/m, N s/m).
 """
+from slipcas import _legacy
 from slipcas._version import __version__
 from slipcas.errors import (
     ApexBelowTouchdown,
@@ -28,6 +29,7 @@ __all__ = [
     "__version__",
     "Slip",
     "TdSlip",
+    "StrideResult",
     "Status",
     "SlipcasError",
     "ArgumentError",
@@ -47,22 +49,22 @@ __all__ = [
 ]
 
 
+_legacy.install()  # old module paths (slipcas.exact_map, ...) keep importing
+
 #: Subpackages reachable as attributes (``slipcas.control``) without an explicit import.
-_SUBPACKAGES = ("control", "identification")
+_SUBPACKAGES = ("control", "identification", "models", "maps", "backends", "codegen", "cli", "compiled")
+
+
+#: public names defined in modules that import casadi (imported on first use)
+_LAZY = {"Slip": "slipcas.models.slip", "TdSlip": "slipcas.models.tdslip", "StrideResult": "slipcas.maps.outputs"}
 
 
 def __getattr__(name):  # lazy: importing slipcas does not build CasADi graphs
-    if name == "Slip":
-        from slipcas.slip import Slip
+    import importlib
 
-        return Slip
-    if name == "TdSlip":
-        from slipcas.tdslip import TdSlip
-
-        return TdSlip
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
     if name in _SUBPACKAGES:
-        import importlib
-
         return importlib.import_module(f"slipcas.{name}")
     raise AttributeError(f"module 'slipcas' has no attribute {name!r}")
 

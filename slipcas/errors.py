@@ -2,7 +2,7 @@
 
 Every CasADi return map in slipcas has a ``status`` output (an integer code from
 :class:`Status`) and a ``valid`` output (1 when ``status == 0``).  Numeric APIs such
-as :meth:`slipcas.model.HopperModel.step` turn a non-zero status into the matching
+as :meth:`slipcas.models.base.HopperModel.step` turn a non-zero status into the matching
 :class:`StepError` subclass, which names the reason and carries the values involved.
 """
 from __future__ import annotations

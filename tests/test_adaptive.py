@@ -8,8 +8,8 @@ import pytest
 
 import slipcas
 from slipcas.control import AdaptiveController
-from slipcas.control.adaptive import CONFIGURATIONS, DAMPED, DISABLED, UPDATED
-from slipcas.reference import reference_jacobian, reference_stride
+from slipcas.control.adaptive.controller import CONFIGURATIONS, DAMPED, DISABLED, UPDATED
+from slipcas.maps.reference import reference_jacobian, reference_stride
 
 # one valid SLIP stride (checked against the exact map in test_prediction_matches_reference)
 X = np.array([1.5, 2.0])
@@ -165,7 +165,7 @@ def test_invalid_arguments(slip, kwargs, word):
 
 
 def test_compiled_and_vm_predictors_agree(slip):
-    from slipcas.compiled import compiler
+    from slipcas.backends.compiled import compiler
 
     try:
         compiler()

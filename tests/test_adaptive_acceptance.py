@@ -9,7 +9,7 @@ import pytest
 
 import slipcas
 from slipcas.control import AdaptiveController, simulate
-from slipcas.control.plants import plant_from_model
+from slipcas.control.simulation.plants import plant_from_model
 
 CASES = {
     "slip": (slipcas.Slip, np.array([1200.0, 8.0]), np.array([1.5, 2.0])),
@@ -25,7 +25,7 @@ def run(model_name: str, config: str, method: str, steps=None):
     cls, p_true, goal = CASES[model_name]
     model = cls()
     ctl = AdaptiveController.from_config(config, model, 1.2 * p_true)
-    plant = plant_from_model(model, p_true, method=method, steps=steps)
+    plant = plant_from_model(model, p_true, kind=method, steps=steps)
     return simulate(ctl, plant, goal, goal, NONADAPTIVE + ADAPTED, adapt_from=NONADAPTIVE)
 
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import slipcas
-from slipcas.approx import DEFAULTS, VARIANTS, normalize_options
+from slipcas.maps.approx.common import DEFAULTS, VARIANTS, normalize_options
 
 
 @pytest.mark.parametrize("cls", [slipcas.Slip, slipcas.TdSlip])
@@ -44,7 +44,7 @@ def test_every_variant_builds_and_is_valid_on_a_typical_stride():
     ]:
         e = model.step(X, u, p)
         for v in VARIANTS[model.name]:
-            a = model.evaluate(X, u, p, approx=True, variant=v)["X_next"]
+            a = model.evaluate(X, u, p, kind="approx", variant=v).X_next
             assert np.all(np.abs(a - e) / e < 0.15), v
 
 

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 import slipcas
-from slipcas.approx import normalize_options
-from slipcas.approx_slip import slip_liftoff_times
-from slipcas.reference import reference_stride
+from slipcas.maps.approx.common import normalize_options
+from slipcas.maps.approx.slip import slip_liftoff_times
+from slipcas.maps.reference import reference_stride
 
 X0, U0, P0 = [1.5, 2.0], [-0.15, 0.95, 1.0], [1400.0, 9.0]
 
@@ -42,17 +42,17 @@ def test_closed_form_sx_exportable(model, tmp_path, monkeypatch):
 
 def test_close_to_reference_on_a_typical_stride(model):
     ref = reference_stride(model, X0, U0, P0)
-    out = model.evaluate(X0, U0, P0, approx=True)
-    assert out["status"] == 0
-    assert abs(out["X_next"][0] - ref.X_next[0]) / ref.X_next[0] < 0.01
-    assert abs(out["X_next"][1] - ref.X_next[1]) / ref.X_next[1] < 0.15
-    assert abs(out["t_b"] - ref.t_b) / ref.t_b < 0.01
-    assert abs(out["t_lo"] - ref.t_lo) / ref.t_lo < 0.01
-    assert abs(out["x_lo"][4] - ref.E_damp) / ref.E_damp < 0.05  # damping loss (3.12)
-    assert out["x_lo"][5] == 0.0
+    out = model.evaluate(X0, U0, P0, kind="approx")
+    assert out.status == 0
+    assert abs(out.X_next[0] - ref.X_next[0]) / ref.X_next[0] < 0.01
+    assert abs(out.X_next[1] - ref.X_next[1]) / ref.X_next[1] < 0.15
+    assert abs(out.t_b - ref.t_b) / ref.t_b < 0.01
+    assert abs(out.t_lo - ref.t_lo) / ref.t_lo < 0.01
+    assert abs(out.x_lo[4] - ref.E_damp) / ref.E_damp < 0.05  # damping loss (3.12)
+    assert out.x_lo[5] == 0.0
     # improved variant is much closer in ydot
-    better = model.evaluate(X0, U0, P0, approx=True, variant="gravity_end")["X_next"]
-    assert abs(better[1] - ref.X_next[1]) < 0.3 * abs(out["X_next"][1] - ref.X_next[1])
+    better = model.evaluate(X0, U0, P0, kind="approx", variant="gravity_end").X_next
+    assert abs(better[1] - ref.X_next[1]) < 0.3 * abs(out.X_next[1] - ref.X_next[1])
 
 
 @pytest.mark.parametrize("variant", ["thesis", "gravity_end"])
@@ -104,14 +104,14 @@ def test_length_liftoff_wins_with_short_latch(model):
     f = slip_liftoff_times(model, **normalize_options(model, {}))
     t1, t2, _, _ = (float(v) for v in f(X, u, p))
     assert t2 < t1
-    out = model.evaluate(X, u, p, approx=True)
-    assert out["t_lo"] == pytest.approx(t2, rel=1e-12)
+    out = model.evaluate(X, u, p, kind="approx")
+    assert out.t_lo == pytest.approx(t2, rel=1e-12)
     ref = reference_stride(model, X, u, p)
-    assert abs(out["t_lo"] - ref.t_lo) / ref.t_lo < 0.05  # gamma = 2 freezes too late
+    assert abs(out.t_lo - ref.t_lo) / ref.t_lo < 0.05  # gamma = 2 freezes too late
     # the Newton-corrected liftoff removes the frozen-exponential error
-    newton = model.evaluate(X, u, p, approx=True, variant="newton")
-    assert abs(newton["t_lo"] - ref.t_lo) / ref.t_lo < 0.005
-    assert newton["x_lo"][2] == pytest.approx(u[2], rel=1e-6)  # 2 Newton steps
+    newton = model.evaluate(X, u, p, kind="approx", variant="newton")
+    assert abs(newton.t_lo - ref.t_lo) / ref.t_lo < 0.005
+    assert newton.x_lo[2] == pytest.approx(u[2], rel=1e-6)  # 2 Newton steps
 
 
 def test_outside_domain_latch_just_above_bottom(model):

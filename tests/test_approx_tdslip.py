@@ -6,8 +6,8 @@ import pytest
 from scipy.integrate import quad
 
 import slipcas
-from slipcas.approx_tdslip import ramp_impulse, ramp_impulse_average
-from slipcas.reference import reference_stride
+from slipcas.maps.approx.tdslip import ramp_impulse, ramp_impulse_average
+from slipcas.maps.reference import reference_stride
 
 X0, U0, P0 = [0.3, 1.5], [-0.3, 3.0, 0.09], [4800.0, 9.0]
 
@@ -31,13 +31,13 @@ def test_signature_matches_exact_map(model):
 
 def test_close_to_reference_on_a_typical_stride(model):
     ref = reference_stride(model, X0, U0, P0)
-    out = model.evaluate(X0, U0, P0, approx=True)
-    assert out["status"] == 0
-    rel = np.abs(out["X_next"] - ref.X_next) / ref.X_next
+    out = model.evaluate(X0, U0, P0, kind="approx")
+    assert out.status == 0
+    rel = np.abs(out.X_next - ref.X_next) / ref.X_next
     assert rel[0] < 0.01 and rel[1] < 0.06
-    assert abs(out["t_lo"] - ref.t_lo) / ref.t_lo < 0.02
-    assert abs(out["x_lo"][4] - ref.E_damp) / ref.E_damp < 0.05  # (3.20)
-    assert abs(out["x_lo"][5] - ref.W_hip) / ref.W_hip < 0.05  # predicted hip work
+    assert abs(out.t_lo - ref.t_lo) / ref.t_lo < 0.02
+    assert abs(out.x_lo[4] - ref.E_damp) / ref.E_damp < 0.05  # (3.20)
+    assert abs(out.x_lo[5] - ref.W_hip) / ref.W_hip < 0.05  # predicted hip work
 
 
 @pytest.mark.parametrize("T", [0.05, 0.09, 0.13])

@@ -14,7 +14,7 @@ import pytest
 
 import slipcas
 from slipcas.errors import OutsideApproximation, Status
-from slipcas.reference import reference_stride
+from slipcas.maps.reference import reference_stride
 
 TD = slipcas.TdSlip()
 SL = slipcas.Slip()

@@ -5,7 +5,7 @@ import numpy as np
 
 import slipcas
 from slipcas.cli import main
-from slipcas.reference import reference_stride
+from slipcas.maps.reference import reference_stride
 
 
 def test_version_and_help(capsys):

@@ -140,17 +140,17 @@ def traps(monkeypatch):
     """Replace every function that does a subcommand's work by a trap."""
     import slipcas.cli.accuracy
     import slipcas.cli.scenario
-    import slipcas.codegen
+    import slipcas.codegen.exports
     import slipcas.control
-    import slipcas.control.scenarios
-    import slipcas.control.study
+    import slipcas.control.studies.montecarlo
+    import slipcas.control.studies.scenarios
     import slipcas.identification
 
     def trap(*a, **k):
         raise WorkStarted("work started before the arguments were checked")
 
     for mod, name in ((slipcas.cli.accuracy, "sample_strides"), (slipcas.control, "build_table"),
-                      (slipcas.control.study, "run_study"), (slipcas.control.scenarios, "run_scenario"),
+                      (slipcas.control.studies.montecarlo, "run_study"), (slipcas.control.studies.scenarios, "run_scenario"),
                       (slipcas.cli.scenario, "run_and_write"), (slipcas.identification, "identify"),
                       (slipcas.codegen, "generate")):
         monkeypatch.setattr(mod, name, trap)

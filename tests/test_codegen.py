@@ -15,8 +15,8 @@ import pytest
 
 import slipcas
 from slipcas.codegen import AAS_FUNCTIONS, default_fallback_control, example_defaults, generate
-from slipcas.codegen_native import CASADI_FLAGS, build_native, compile_objects
-from slipcas.sampling import random_stride
+from slipcas.codegen.native import CASADI_FLAGS, build_native, compile_objects
+from slipcas.models.sampling import random_stride
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 
@@ -38,7 +38,7 @@ def _model(name):
 
 
 def _map_options(model):
-    from slipcas.control.adaptive import DEFAULT_MAP_OPTIONS
+    from slipcas.control.adaptive.controller import DEFAULT_MAP_OPTIONS
 
     return DEFAULT_MAP_OPTIONS[model.name]
 
@@ -128,7 +128,7 @@ def test_no_dynamic_memory_only_libm(aas):
 
 # ---------------------------------------------------------------------------- AAS pieces
 def test_approx_map_and_jacobian_match_python(aas):
-    from slipcas.control.adaptive import predictor_function
+    from slipcas.control.adaptive.controller import predictor_function
 
     model, _, native, _ = aas
     f = model.approx_map(**_map_options(model))
@@ -177,10 +177,10 @@ def _deadbeat_cases(model, rng, n):
 
 
 def test_deadbeat_matches_python_and_never_outputs_nan(aas):
-    from slipcas.control.deadbeat import Deadbeat
+    from slipcas.control.deadbeat.solver import Deadbeat
 
     model, _, native, _ = aas
-    f = Deadbeat(model, map="approx", **_map_options(model)).function()
+    f = Deadbeat(model, map="approx", map_options=_map_options(model)).function()
     fb = np.array(default_fallback_control(model))
     rng = np.random.default_rng(2)
     worst, n_ok, codes = 0.0, 0, set()
@@ -201,7 +201,7 @@ def test_deadbeat_matches_python_and_never_outputs_nan(aas):
 
 
 def _update_cases(model, rng, n):
-    from slipcas.control.update_law import default_bounds
+    from slipcas.control.adaptive.update_law import default_bounds
 
     f = model.approx_map(**_map_options(model))
     cases = []
@@ -226,10 +226,10 @@ def _update_cases(model, rng, n):
 
 def test_adaptive_update_matches_update_law_and_observe(aas):
     from slipcas.control import AdaptiveController
-    from slipcas.control.update_law import update_function
+    from slipcas.control.adaptive.update_law import update_function
 
     model, _, native, _ = aas
-    f = update_function(model, predictor="approx", map_options=_map_options(model))
+    f = update_function(model, predictor="approx", approx_options=_map_options(model))
     names = [n for n in f.name_out() if n != "status"]
     rng = np.random.default_rng(3)
     cases = _update_cases(model, rng, N)
@@ -295,7 +295,7 @@ def test_hop_model_matches_python(aas):
 
 # ---------------------------------------------------------------------------- exact map
 def test_exact_map_and_jacobian_match_python(exact):
-    from slipcas.control.adaptive import predictor_function
+    from slipcas.control.adaptive.controller import predictor_function
 
     model, gen, native, warns = exact
     assert all(w == "" for w in warns.values())
@@ -343,8 +343,8 @@ def _parse(text: str) -> dict[str, list[str]]:
 
 def test_example_main_builds_and_matches_python(aas):
     from slipcas.control import AdaptiveController
-    from slipcas.control.deadbeat import Deadbeat
-    from slipcas.control.update_law import default_bounds, update_function
+    from slipcas.control.adaptive.update_law import default_bounds, update_function
+    from slipcas.control.deadbeat.solver import Deadbeat
 
     model, gen, _, _ = aas
     r = subprocess.run(["make", "-C", str(gen.out_dir), "example_main"], capture_output=True, text=True)
@@ -354,12 +354,12 @@ def test_example_main_builds_and_matches_python(aas):
     got = _parse(run.stdout)
     d = example_defaults(model)
     opts = _map_options(model)
-    u, s_db = _vm(Deadbeat(model, map="approx", **opts).function(), d["X"], d["X_goal"], d["p_hat"])
+    u, s_db = _vm(Deadbeat(model, map="approx", map_options=opts).function(), d["X"], d["X_goal"], d["p_hat"])
     assert int(got["deadbeat_status"][0]) == int(s_db[0]) == 0
     assert got["plant"] == ["approx_map"]
     Xn = model.approx_map(**opts)(X=d["X"], u=u, p=d["p_true"])["X_next"].full().ravel()
-    upd = dict(zip(*[update_function(model, map_options=opts).name_out(),
-                     _vm(update_function(model, map_options=opts), d["X"], u, Xn, d["p_hat"],
+    upd = dict(zip(*[update_function(model, approx_options=opts).name_out(),
+                     _vm(update_function(model, approx_options=opts), d["X"], u, Xn, d["p_hat"],
                          default_bounds(d["p_hat"]))]))
     num = lambda k: np.array([float(v) for v in got[k]])  # noqa: E731
     assert _maxdiff(num("u"), u) <= AAS_TOL
@@ -411,7 +411,7 @@ def test_cli_writes_and_refuses(tmp_path, capsys):
 # ---------------------------------------------------------------------------- issue 12 (3, 5)
 def test_c_flags_absurd_approx_stride_and_bad_bounds(aas):
     """The AAS self-checks and the update's bounds checks are in the Function, so in C."""
-    from slipcas.control.update_law import UpdateStatus, default_bounds
+    from slipcas.control.adaptive.update_law import UpdateStatus, default_bounds
     from slipcas.errors import Status
 
     model, _, native, _ = aas

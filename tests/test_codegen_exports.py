@@ -67,7 +67,7 @@ def test_subset_builds_and_runs_with_its_own_makefile(reexport):
 
 
 def _aas(model):
-    from slipcas.control.adaptive import DEFAULT_MAP_OPTIONS
+    from slipcas.control.adaptive.controller import DEFAULT_MAP_OPTIONS
 
     return DEFAULT_MAP_OPTIONS[model.name]
 
@@ -118,9 +118,9 @@ def test_example_uses_the_exports_own_parameters():
     assert d["p_true"][1] == pytest.approx(9.0 * 3.0 / 4.0)
     assert example_defaults(slipcas.TdSlip())["p_true"] == [4800.0, 9.0]
     # the Python deadbeat solves the example for the scaled model (so the C one can)
-    from slipcas.control.deadbeat import Deadbeat
+    from slipcas.control.deadbeat.solver import Deadbeat
 
-    u = Deadbeat(light, map="approx", **_aas(light))(d["X"], d["X_goal"], d["p_hat"])
+    u = Deadbeat(light, map="approx", map_options=_aas(light))(d["X"], d["X_goal"], d["p_hat"])
     assert np.all(np.isfinite(u))
     assert example_defaults(light, [5000.0, 7.0])["p_true"] == [5000.0, 7.0]
     with pytest.raises(ValueError, match="example_p"):
@@ -219,8 +219,8 @@ def test_cli_limits_and_fallback_reach_the_export(tmp_path, capsys):
     # the deadbeat Function itself carries the limit and the fallback: a goal that needs
     # more than 15 N m is refused and answered with the fallback
     from slipcas.codegen import build_exports
-    from slipcas.control.deadbeat import DeadbeatStatus
-    from slipcas.control.limits import DeadbeatLimits
+    from slipcas.control.deadbeat.limits import DeadbeatLimits
+    from slipcas.control.deadbeat.solver import DeadbeatStatus
 
     e = build_exports(slipcas.TdSlip(), ["deadbeat"], limits=DeadbeatLimits(tau_max=15.0),
                       fallback_control=[-0.3, 0.0, 0.12])[0]

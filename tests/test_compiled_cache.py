@@ -75,7 +75,7 @@ CHILD = FUNCTION_SRC + textwrap.dedent(
     """
     import math, os, sys, time
     from pathlib import Path
-    from slipcas.compiled import NativeFunction
+    from slipcas.backends.compiled import NativeFunction
     Path(sys.argv[1] + ".ready").touch()
     while not os.path.exists(sys.argv[2]):
         time.sleep(0.005)
@@ -147,7 +147,7 @@ def test_truncated_library_is_rebuilt_never_loaded(cache, tmp_path):
     """A library cut short under its final name (as a full disk left it) is detected by its
     record, rebuilt and then loaded: a fresh process evaluates correctly, rc 0. (At a196c83
     the truncated file was loaded: crash or OSError.)"""
-    from slipcas.compiled import build_library
+    from slipcas.backends.compiled import build_library
 
     lib = build_library(make_function())  # build only: this process never maps the file
     full = lib.read_bytes()
@@ -156,7 +156,7 @@ def test_truncated_library_is_rebuilt_never_loaded(cache, tmp_path):
     cc, log = _counting_compiler(tmp_path, delay=0.0)
     code = FUNCTION_SRC + textwrap.dedent(
         """
-        from slipcas.compiled import NativeFunction
+        from slipcas.backends.compiled import NativeFunction
         print(*NativeFunction(make())([1.0, 0.5], [0.1, 0.2, 0.3], [2.0, 3.0])[0])
         """
     )
@@ -172,7 +172,7 @@ def test_truncated_library_is_rebuilt_never_loaded(cache, tmp_path):
 def test_damaged_or_unrecorded_library_is_not_trusted(cache):
     """Same size but one byte flipped, or no record at all (a library of an older slipcas
     or a half-finished copy): not OK, and the next build replaces it."""
-    from slipcas.compiled import build_library, library_ok, record_path
+    from slipcas.backends.compiled import build_library, library_ok, record_path
 
     f = make_function("cache_probe_flip")
     lib = build_library(f)
@@ -202,7 +202,7 @@ def test_full_disk_leaves_no_library_under_its_final_name(tmp_path, monkeypatch)
     clear error naming the full disk and nothing is left under the library's final name,
     so later runs cannot load a stub (at a196c83 the cross-filesystem copy left a partial
     ``.so`` that crashed every later run with "Bus error")."""
-    from slipcas.compiled import library_path
+    from slipcas.backends.compiled import library_path
 
     mnt = tmp_path / "tiny"
     if os.geteuid() != 0 or not _mount_tiny_tmpfs(mnt, "64k"):
@@ -210,7 +210,7 @@ def test_full_disk_leaves_no_library_under_its_final_name(tmp_path, monkeypatch)
     try:
         monkeypatch.setenv("SLIPCAS_CACHE", str(mnt / "libs"))
         f = make_function("cache_probe_big", terms=1500)  # library of a few hundred KB
-        from slipcas.compiled import NativeFunction
+        from slipcas.backends.compiled import NativeFunction
 
         with pytest.raises((RuntimeError, OSError)) as info:
             NativeFunction(f)
@@ -233,7 +233,7 @@ def test_failed_record_write_leaves_no_library(cache, monkeypatch):
     the final name, the error says so, and a later build succeeds."""
     import errno
 
-    import slipcas.compiled as compiled
+    import slipcas.backends.compiled as compiled
 
     def full(*a, **k):
         raise OSError(errno.ENOSPC, "No space left on device")
@@ -256,7 +256,7 @@ def test_cache_folder_writable_by_others_is_refused(cache, mode):
     cache.mkdir()
     os.chmod(cache, mode)
     with pytest.raises(PermissionError, match=r"writable by .*chmod go-w") as info:
-        from slipcas.compiled import NativeFunction
+        from slipcas.backends.compiled import NativeFunction
 
         NativeFunction(make_function("cache_probe_perm"))
     assert isinstance(info.value, slipcas.SlipcasError)
@@ -267,7 +267,7 @@ def test_cache_folder_writable_by_others_is_refused(cache, mode):
 def test_cache_built_under_a_group_writable_umask_is_accepted(cache):
     """With umask 002 (common with per-user groups) the folder, library and record are
     still created private or read-only for others, so the cache accepts its own files."""
-    from slipcas.compiled import build_library, cache_dir, library_ok, record_path
+    from slipcas.backends.compiled import build_library, cache_dir, library_ok, record_path
 
     old = os.umask(0o002)
     try:
@@ -281,7 +281,7 @@ def test_cache_built_under_a_group_writable_umask_is_accepted(cache):
 
 @pytest.mark.skipif(not hasattr(os, "geteuid") or os.geteuid() != 0, reason="chown needs root")
 def test_cache_folder_or_library_of_another_user_is_refused(cache):
-    from slipcas.compiled import build_library
+    from slipcas.backends.compiled import build_library
 
     cache.mkdir(mode=0o700)
     f = make_function("cache_probe_owner")
@@ -296,7 +296,7 @@ def test_cache_folder_or_library_of_another_user_is_refused(cache):
 
 
 def test_default_cache_folder_is_created_private(tmp_path, monkeypatch):
-    from slipcas.compiled import cache_dir
+    from slipcas.backends.compiled import cache_dir
 
     monkeypatch.delenv("SLIPCAS_CACHE", raising=False)
     monkeypatch.setenv("HOME", str(tmp_path))
@@ -309,7 +309,7 @@ def test_native_function_is_thread_safe():
     """One instance shared by several threads (as the model cache shares it between
     controllers): every result matches the closed form. At a196c83 the threads wrote into
     the same buffers while another thread's call ran (ctypes releases the GIL)."""
-    from slipcas.compiled import NativeFunction
+    from slipcas.backends.compiled import NativeFunction
 
     nf = NativeFunction(make_function("cache_probe_threads", terms=200))
     bad: list = []
@@ -340,7 +340,7 @@ def test_native_function_is_thread_safe():
 ])
 def test_native_function_checks_input_shapes(args, name, shape):
     """No broadcasting: ``nf([1.5], u, p)`` used to run with X = [1.5, 1.5]."""
-    from slipcas.compiled import NativeFunction
+    from slipcas.backends.compiled import NativeFunction
 
     nf = NativeFunction(make_function("cache_probe_shapes"))
     with pytest.raises(ValueError, match=rf"input {name} must .*{shape}"):
@@ -352,7 +352,7 @@ def test_native_function_checks_input_shapes(args, name, shape):
 def test_equal_map_options_share_one_function(slip):
     """``{}`` and the defaults written out are the same map: one predictor Function (so
     one NativeFunction and one library), not two."""
-    from slipcas.control.adaptive import predictor_function
+    from slipcas.control.adaptive.controller import predictor_function
 
     assert predictor_function(slip, "exact") is predictor_function(slip, "exact", steps=8)
     assert predictor_function(slip, "exact") is predictor_function(slip, "exact", steps=8, looped=False)
@@ -411,7 +411,7 @@ def test_two_processes_compile_the_real_exact_map_on_dev_shm(tmp_path):
         code = textwrap.dedent(
             """
             import sys, numpy as np, slipcas
-            from slipcas.compiled import NativeFunction
+            from slipcas.backends.compiled import NativeFunction
             m = slipcas.Slip()
             f = m.exact_map(looped=True)
             nf = NativeFunction(f)

@@ -11,9 +11,9 @@ import pytest
 
 from slipcas import Slip, TdSlip
 from slipcas.control import Deadbeat, DeadbeatLimits, InfeasibleGoal
-from slipcas.control.deadbeat import DeadbeatStatus
-from slipcas.reference import reference_stride
-from slipcas.sampling import random_goal_cases
+from slipcas.control.deadbeat.solver import DeadbeatStatus
+from slipcas.maps.reference import reference_stride
+from slipcas.models.sampling import random_goal_cases
 
 
 @pytest.fixture(scope="module", params=["slip", "tdslip"])
@@ -46,7 +46,7 @@ def run_approx(model, n, seed):
         X_next = model.step(X, res.u, p, approx=True)
         assert rel_err(X_next, Xg) < 1e-10
         if model.name == "tdslip":  # the ramp ends at the predicted liftoff
-            t_lo = model.evaluate(X, res.u, p, approx=True)["t_lo"]
+            t_lo = model.evaluate(X, res.u, p, kind="approx").t_lo
             assert abs(res.u[2] - t_lo) < 1e-9
     return fails
 
@@ -217,7 +217,7 @@ def test_function_status_flags_failure(model, tmp_path):
 
 def test_compiled_path_matches_goal():
     pytest.importorskip("ctypes")
-    from slipcas.compiled import compiler
+    from slipcas.backends.compiled import compiler
 
     try:
         compiler()

@@ -14,10 +14,10 @@ ROOT = Path(__file__).resolve().parents[1]
 
 DIR_CHECK = r"""
 import sys, slipcas, slipcas.control as c, slipcas.identification as i
-lazy_before = [m for m in ("slipcas.control.adaptive", "slipcas.control.table", "slipcas.slip")
+lazy_before = [m for m in ("slipcas.control.adaptive", "slipcas.control.deadbeat.table", "slipcas.models.slip")
                if m in sys.modules]
 listed = {m.__name__: [n for n in m.__all__ if n not in dir(m)] for m in (slipcas, c, i)}
-lazy_after_dir = [m for m in ("slipcas.control.adaptive", "slipcas.control.table", "slipcas.slip")
+lazy_after_dir = [m for m in ("slipcas.control.adaptive", "slipcas.control.deadbeat.table", "slipcas.models.slip")
                   if m in sys.modules]
 unresolved = [f"{m.__name__}.{n}" for m in (slipcas, c, i) for n in m.__all__ if getattr(m, n, None) is None]
 print(lazy_before, listed, lazy_after_dir, unresolved,
@@ -157,7 +157,7 @@ def test_simulation_plot_writes_all_or_nothing(tmp_path, monkeypatch):
 @pytest.mark.parametrize("name,match", [("run.txt", "extension"), ("run", "extension"),
                                         ("missing/run.png", "does not exist")])
 def test_simulation_plot_checks_the_path_first(tmp_path, monkeypatch, name, match):
-    import slipcas.control.result_plot as rp
+    import slipcas.control.simulation.result_plot as rp
 
     monkeypatch.setattr(rp, "draw_result", lambda *a: pytest.fail("drew before checking the path"))
     from slipcas import ArgumentError
@@ -173,7 +173,7 @@ def test_first_compilation_says_what_and_how_long_once(tmp_path, monkeypatch, ca
     the cached library, in this process or after forgetting it, prints nothing."""
     import casadi as ca
 
-    import slipcas.compiled as comp
+    import slipcas.backends.compiled as comp
 
     folder = tmp_path / "libs"
     monkeypatch.setenv("SLIPCAS_CACHE", str(folder))
@@ -192,7 +192,7 @@ def test_first_compilation_says_what_and_how_long_once(tmp_path, monkeypatch, ca
 
 def test_compile_time_estimate_matches_the_measured_table():
     """The estimate behind the message, against the timings it was fitted to (C size, s)."""
-    from slipcas.compiled import _about, compile_time_estimate
+    from slipcas.backends.compiled import _about, compile_time_estimate
 
     for c_bytes, measured in [(6_809_051, 220.1), (2_035_735, 42.2), (106_314, 0.73), (52_957, 0.57)]:
         assert compile_time_estimate(c_bytes) == pytest.approx(measured, rel=0.5)
@@ -201,8 +201,8 @@ def test_compile_time_estimate_matches_the_measured_table():
 
 def _study_result(tmp_path):
     """A StudyResult by hand: 2 configurations x 3 k deviations x 2 d deviations."""
-    from slipcas.control.study import StudyResult
-    from slipcas.control.study_engine import CONVERGED
+    from slipcas.control.studies.engine import CONVERGED
+    from slipcas.control.studies.montecarlo import StudyResult
 
     k_dev, d_dev = np.meshgrid([0.8, 1.0, 1.2], [0.9, 1.1])
     k_dev, d_dev = np.tile(k_dev.ravel(), 2), np.tile(d_dev.ravel(), 2)

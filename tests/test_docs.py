@@ -63,7 +63,7 @@ def test_docs_build_without_warnings(tmp_path):
     after = {p: p.stat().st_mtime_ns for p in DOCS.rglob("*") if p.is_file()}
     assert after == before, "the build wrote into the source tree docs/"
     for page in ("index", "conventions", "firmware", "design", "performance", "api",
-                 "guide/index", "auto_examples/index", "api/slipcas.control.deadbeat.Deadbeat"):
+                 "guide/index", "auto_examples/index", "api/slipcas.control.deadbeat.solver.Deadbeat"):
         assert (tmp_path / "html" / f"{page}.html").is_file(), page
     # the figures of the conventions page are drawn at build time and embedded
     for png in ("geometry.png", "stride.png", "torque_ramp.png", "architecture.png",
@@ -93,8 +93,8 @@ def test_docs_build_with_gallery_without_warnings(tmp_path):
 def test_firmware_page_lists_every_status_code():
     """Every status the Python enums (and so the generated C) can return is on the page."""
     from slipcas import Status
-    from slipcas.control.deadbeat import DeadbeatStatus
-    from slipcas.control.update_law import UpdateStatus
+    from slipcas.control.adaptive.update_law import UpdateStatus
+    from slipcas.control.deadbeat.solver import DeadbeatStatus
 
     text = (DOCS / "firmware.rst").read_text(encoding="utf-8")
     for prefix, enum in (("MAP", Status), ("DEADBEAT", DeadbeatStatus), ("UPDATE", UpdateStatus)):
@@ -183,7 +183,7 @@ def test_positive_torque_pushes_forward():
     and adds forward speed; theta_td < 0 puts the toe ahead of the hip. Checked on the
     scipy reference (Cartesian Newton's law, no shared code with the maps)."""
     import slipcas
-    from slipcas.reference import reference_stride
+    from slipcas.maps.reference import reference_stride
 
     model = slipcas.TdSlip()
     X, p, theta_td, t_f = [0.30, 1.5], [4800.0, 9.0], -0.3, 0.06

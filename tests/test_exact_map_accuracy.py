@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 import slipcas
-from slipcas.reference import reference_stride
-from slipcas.sampling import random_stride
+from slipcas.maps.reference import reference_stride
+from slipcas.models.sampling import random_stride
 
 
 def _draws(model, n, seed):
@@ -90,7 +90,7 @@ def test_trajectory_matches_reference_and_is_continuous(tdslip):
 def test_looped_construction_gives_the_same_map_and_jacobian(model):
     import casadi as ca
 
-    from slipcas.sampling import valid_strides
+    from slipcas.models.sampling import valid_strides
 
     fu, fl = model.exact_map(), model.exact_map(looped=True)
     X, u, p = ca.MX.sym("X", 2), ca.MX.sym("u", 3), ca.MX.sym("p", 2)

@@ -9,7 +9,7 @@ import pytest
 
 import slipcas
 from slipcas.errors import Status
-from slipcas.reference import reference_stride
+from slipcas.maps.reference import reference_stride
 
 #: a stride that fails in both must fail for the same reason class
 _REASON_CLASS = {

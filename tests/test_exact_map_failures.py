@@ -149,7 +149,7 @@ def _first_force_zero(model, X, u, p, t_b, x_b, t_end, samples=20001):
 
 @pytest.mark.parametrize("X,u,p", FIRST_ROOT_CASES, ids=["second-zero", "grazing-dip"])
 def test_tdslip_liftoff_is_the_first_zero_of_the_leg_force(tdslip, X, u, p):
-    from slipcas.reference import reference_stride
+    from slipcas.maps.reference import reference_stride
 
     r = tdslip.exact_map()(X=X, u=u, p=p)
     assert int(r["status"]) == 0
@@ -163,7 +163,7 @@ def test_tdslip_liftoff_is_the_first_zero_of_the_leg_force(tdslip, X, u, p):
 @pytest.mark.slow
 def test_tdslip_first_zero_with_more_steps(tdslip):
     """On a196c83 the same stride with steps=16 reported NO_LIFTOFF."""
-    from slipcas.reference import reference_stride
+    from slipcas.maps.reference import reference_stride
 
     X, u, p = FIRST_ROOT_CASES[0]
     r = tdslip.exact_map(16)(X=X, u=u, p=p)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import slipcas
-from slipcas.reference import reference_stride
+from slipcas.maps.reference import reference_stride
 
 CASES = [
     (slipcas.Slip(), [1.5, 2.0], [-0.22, 0.97, 1.0], [1500.0, 8.0]),

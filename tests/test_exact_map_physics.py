@@ -4,7 +4,7 @@ import pytest
 from scipy.optimize import brentq
 
 import slipcas
-from slipcas.reference import reference_stride
+from slipcas.maps.reference import reference_stride
 
 
 def energy(model, X):
@@ -54,21 +54,21 @@ def test_slip_leg_preload_injects_its_spring_energy_minus_losses(slip):
         u = [-0.22, rho_td, rho_lo]
         r = slip.evaluate(X, u, p)
         ref = reference_stride(slip, X, u, p)
-        rho_lo_actual = r["x_lo"][2]
-        dE = energy(slip, r["X_next"]) - energy(slip, X)
+        rho_lo_actual = r.x_lo[2]
+        dE = energy(slip, r.X_next) - energy(slip, X)
         expected = k * (rho0 - rho_td) ** 2 / 2 - k * (rho0 - rho_lo_actual) ** 2 / 2 - ref.E_damp
         assert abs(dE - expected) <= 1e-9 * energy(slip, X)
     # the length condition decides when the latch is below the force-liftoff length
     r = slip.evaluate(X, [-0.22, 1.0, 0.96], p)
-    np.testing.assert_allclose(r["x_lo"][2], 0.96, rtol=1e-12)
+    np.testing.assert_allclose(r.x_lo[2], 0.96, rtol=1e-12)
 
 
 def test_tdslip_hip_work_balances_energy(tdslip):
     X, u, p = [0.3, 1.5], [-0.3, 5.0, 0.07], [5000.0, 10.0]
     r = tdslip.evaluate(X, u, p)
     ref = reference_stride(tdslip, X, u, p)
-    left_in_leg = p[0] * (tdslip.rho0 - r["x_lo"][2]) ** 2 / 2
-    dE = energy(tdslip, r["X_next"]) - energy(tdslip, X)
+    left_in_leg = p[0] * (tdslip.rho0 - r.x_lo[2]) ** 2 / 2
+    dE = energy(tdslip, r.X_next) - energy(tdslip, X)
     assert abs(dE - (ref.W_hip - ref.E_damp - left_in_leg)) <= 1e-9 * energy(tdslip, X)
     assert ref.W_hip > 0
 
@@ -78,8 +78,8 @@ def test_time_reversal_symmetry_of_conservative_stance(slip):
     the map from the mirrored apex returns the original speed."""
     X, u, p = [1.5, 2.0], [-0.3, 1.0, 1.0], [1500.0, 0.0]
     r = slip.evaluate(X, u, p)
-    theta_lo = r["x_lo"][0]
-    back = slip.step(r["X_next"], [-theta_lo, 1.0, 1.0], p)
+    theta_lo = r.x_lo[0]
+    back = slip.step(r.X_next, [-theta_lo, 1.0, 1.0], p)
     np.testing.assert_allclose(back, X, rtol=1e-10)
 
 

@@ -1,10 +1,10 @@
-"""slipcas.inline.inline_call: same numbers as a call, and the map is not a call node."""
+"""slipcas.backends.inline.inline_call: same numbers as a call, and the map is not a call node."""
 import casadi as ca
 import numpy as np
 import pytest
 
 import slipcas
-from slipcas.inline import inline_call
+from slipcas.backends.inline import inline_call
 
 X0, U0, P0 = [1.5, 2.0], [-0.2, 0.97, 1.0], [1400.0, 9.0]
 

@@ -14,9 +14,9 @@ import re
 import numpy as np
 import pytest
 
-import slipcas.control.scenarios as scenarios
+import slipcas.control.studies.scenarios as scenarios
 from slipcas.cli import main
-from slipcas.control.scenarios import SCENARIOS
+from slipcas.control.studies.scenarios import SCENARIOS
 
 #: breakage scenarios: the adaptive run recovers within this many strides of the breakage
 #: (error below RECOVERY_TOL = 0.1 %: SSE_a for AAS, SSE_k and SSE_d for ESM)
@@ -169,7 +169,7 @@ def test_demo(tmp_path, capsys, monkeypatch, draw, request):
     building one; ``-m slow`` runs the demo untouched and checks its PNGs."""
     if not draw:
         import slipcas
-        import slipcas.control.scenario_plots as plots
+        import slipcas.control.studies.scenario_plots as plots
 
         _stub_draw.drawn = []
         monkeypatch.setattr(plots, "draw", _stub_draw)

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from slipcas.control import AdaptiveController, SimulationResult, simulate
-from slipcas.control.goals import sinusoid_goal, step_goal
-from slipcas.control.plants import plant_from_model
+from slipcas.control.simulation.goals import sinusoid_goal, step_goal
+from slipcas.control.simulation.plants import plant_from_model
 from slipcas.errors import NoLiftoff
 
 
@@ -151,10 +151,10 @@ def test_model_plant_parameter_change(slip):
         plant(X, u)
     np.testing.assert_allclose(seen, [[1200, 8], [1200, 8], [900, 6], [900, 6]])
     # the stride itself uses the new parameters (compare with the scipy reference)
-    from slipcas.reference import reference_stride
+    from slipcas.maps.reference import reference_stride
 
     np.testing.assert_allclose(plant(X, u), reference_stride(slip, X, u, [900.0, 6.0]).X_next, rtol=1e-8)
-    ref = plant_from_model(slip, [1200.0, 8.0], method="reference")
+    ref = plant_from_model(slip, [1200.0, 8.0], kind="reference")
     np.testing.assert_allclose(ref(X, u), reference_stride(slip, X, u, [1200.0, 8.0]).X_next)
     assert ref.last["t_stride"] > 0
     with pytest.raises(ValueError):

@@ -11,11 +11,11 @@ import sys
 import numpy as np
 import pytest
 
-from slipcas.control.adaptive import AdaptiveController
-from slipcas.control.plants import plant_from_model
-from slipcas.control.simulate import simulate
-from slipcas.control.study import COLUMNS, read_runs, run_study
-from slipcas.control.study_engine import ChunkTask, is_steady, run_chunk
+from slipcas.control.adaptive.controller import AdaptiveController
+from slipcas.control.simulation.loop import simulate
+from slipcas.control.simulation.plants import plant_from_model
+from slipcas.control.studies.engine import ChunkTask, is_steady, run_chunk
+from slipcas.control.studies.montecarlo import COLUMNS, read_runs, run_study
 
 TINY = (2, 2, 2, 1, 2, 2)  # 32 runs per configuration
 
@@ -90,7 +90,7 @@ def test_engine_equals_simulate(model, config, request):
 KILL_AFTER = 3
 _KILLED_CHILD = """
 import os, signal
-import slipcas.control.study as study
+import slipcas.control.studies.montecarlo as study
 real, calls = study._append_chunk, []
 def append_then_die(out, task, res):
     calls.append(task.chunk)

@@ -19,9 +19,9 @@ from pathlib import Path
 
 import pytest
 
-import slipcas.control.study as study_mod
+import slipcas.control.studies.montecarlo as study_mod
 from slipcas.cli import main
-from slipcas.control.study import StudyFolderBusy, run_study
+from slipcas.control.studies.montecarlo import StudyFolderBusy, run_study
 
 SIZE = (2, 1, 2, 1, 1, 1)  # 4 runs
 KW = dict(configs=["nonadaptive"], jobs=1, chunk_size=2, compiled=False, progress=False, figures=False)
@@ -90,7 +90,7 @@ def test_truncated_done_marker_and_missing_rows(tmp_path, reference):
 
 def _hold_lock(folder: Path) -> subprocess.Popen:
     """A second real process holding the folder's lock through run_study's own locking."""
-    code = ("import sys\nfrom pathlib import Path\nfrom slipcas.control.study import _lock\n"
+    code = ("import sys\nfrom pathlib import Path\nfrom slipcas.control.studies.montecarlo import _lock\n"
             "fh = _lock(Path(sys.argv[1]))\nprint('locked', flush=True)\nsys.stdin.read()\n")
     proc = subprocess.Popen([sys.executable, "-c", code, str(folder)], stdin=subprocess.PIPE,
                             stdout=subprocess.PIPE, text=True)
@@ -124,7 +124,7 @@ def test_second_study_on_a_locked_folder_stops_at_once(tmp_path, capsys):
 
 def _die_on_chunk_1(task):
     """Stands in for run_chunk in forked pool workers: the worker of chunk 1 is killed."""
-    from slipcas.control.study_engine import run_chunk
+    from slipcas.control.studies.engine import run_chunk
 
     if task.chunk == 1:
         os.kill(os.getpid(), signal.SIGKILL)

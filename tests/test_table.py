@@ -10,7 +10,7 @@ import pytest
 from slipcas import Slip, TdSlip
 from slipcas.cli import main
 from slipcas.control import DeadbeatLimits, DeadbeatTable, InfeasibleGoal, build_table
-from slipcas.reference import reference_stride
+from slipcas.maps.reference import reference_stride
 
 BOXES = {
     "slip": dict(z=(1.45, 1.55, 4), ydot=(1.9, 2.1, 4), z_goal=(1.4, 1.6, 4), ydot_goal=(1.8, 2.2, 4)),

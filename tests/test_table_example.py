@@ -19,7 +19,7 @@ NODE_TOL = 1e-6
 
 def test_tdslip_table_example_lands_the_reference_plant(tmp_path, capsys):
     from slipcas import TdSlip
-    from slipcas.reference import reference_stride
+    from slipcas.maps.reference import reference_stride
 
     code, printed = run_example("tdslip_deadbeat_table", ["--out", str(tmp_path), "--points", "2", "4"],
                                 capsys=capsys)

@@ -2,7 +2,7 @@
 field), lookups next to an infeasible cell (feasible corners, or refine=True), messages
 in values with units, the exact map by default with the AAS miss measured at build.
 
-Independent reference: the scipy DOP853 stride (slipcas.reference.reference_stride).
+Independent reference: the scipy DOP853 stride (slipcas.maps.reference.reference_stride).
 """
 from __future__ import annotations
 
@@ -15,8 +15,8 @@ import pytest
 from slipcas import TdSlip
 from slipcas.cli import main
 from slipcas.control import DeadbeatTable, InfeasibleGoal, build_table
-from slipcas.control.table import TableFileError
-from slipcas.reference import reference_stride
+from slipcas.control.deadbeat.table import TableFileError
+from slipcas.maps.reference import reference_stride
 
 BOX = dict(z=(0.29, 0.31, 2), ydot=(1.45, 1.55, 2), z_goal=(0.28, 0.32, 3), ydot_goal=(1.4, 1.6, 3))
 TINY = dict(z=(0.3, 0.3, 1), ydot=(1.5, 1.5, 1), z_goal=(0.29, 0.31, 2), ydot_goal=(1.45, 1.55, 2))

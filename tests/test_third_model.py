@@ -4,7 +4,7 @@ Issue 13: models own their differences (hooks on ``HopperModel``), so a new mode
 change in ``control/``. ``StiffLatchSlip`` is a heavier, shorter-legged SLIP with its own
 limits (narrower touchdown angles, a longer minimum leg, a wider latch margin), its own
 fallback control and its own example control; it keeps SLIP's stance, liftoff rule and AAS.
-Every result is checked against scipy (:func:`slipcas.reference.reference_stride`, DOP853 at
+Every result is checked against scipy (:func:`slipcas.maps.reference.reference_stride`, DOP853 at
 1e-12, a separate implementation of the stride) or against the model's own hook values.
 """
 from __future__ import annotations
@@ -18,11 +18,11 @@ import pytest
 
 from slipcas import Slip
 from slipcas.control import AdaptiveController, Deadbeat, DeadbeatLimits, simulate
-from slipcas.control.plants import plant_from_model
-from slipcas.control.table import build_table
+from slipcas.control.deadbeat.table import build_table
+from slipcas.control.simulation.plants import plant_from_model
 from slipcas.errors import ArgumentError
-from slipcas.reference import reference_stride
-from slipcas.registry import model_class, model_from_name, model_names, register_model
+from slipcas.maps.reference import reference_stride
+from slipcas.models.registry import model_class, model_from_name, model_names, register_model
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -92,7 +92,7 @@ def test_adaptive_simulate_tracks_the_goal_and_finds_k_d(model):
     """Adaptive control against a scipy plant (true p = P) from a 25 % wrong start; the exact
     maps predict and invert (the AAS' model error would bias the estimate)."""
     ctl = AdaptiveController(model, [1800.0, 10.0], predictor="exact", deadbeat="exact", compiled=False)
-    plant = plant_from_model(model, P, method="reference")
+    plant = plant_from_model(model, P, kind="reference")
     goal = [1.22, 1.65]
     res = simulate(ctl, plant, X0, goal, strides=8)
     assert res.status == "ok"
@@ -129,7 +129,7 @@ def test_registry_resolves_and_refuses_names():
         with pytest.raises(ArgumentError, match="already registered"):
             register_model(type("Other", (Slip,), {"name": "stifflatch"}))
     finally:
-        from slipcas import registry
+        from slipcas.models import registry
 
         registry.MODELS.pop("stifflatch", None)
     with pytest.raises(ArgumentError, match="HopperModel subclass"):
@@ -137,12 +137,14 @@ def test_registry_resolves_and_refuses_names():
 
 
 def test_no_model_name_checks_outside_the_model_modules():
-    """``name == "slip"`` style checks live only in the model definitions."""
-    pattern = re.compile(r"""(name\s*[!=]=\s*['"](t?d?slip)['"])|(['"]t?d?slip['"]\s*[!=]=)""")
+    """``name == "slip"``, ``model == "tdslip"`` or ``name in ("slip", "tdslip")`` style
+    checks live only in the model package (slipcas/models/)."""
+    pattern = re.compile(r"""([!=]=\s*['"]t?d?slip['"])|(['"]t?d?slip['"]\s*[!=]=)"""
+                         r"""|((not\s+)?in\s*\(\s*['"]t?d?slip['"]\s*,)""")
     hits = []
-    for folder in ("slipcas", "control"):
+    for folder in ("slipcas", "control", "identification"):
         for path in sorted((ROOT / folder).rglob("*.py")):
-            if path.name in ("slip.py", "tdslip.py", "registry.py"):
+            if path.parent == ROOT / "slipcas" / "models":
                 continue
             for n, line in enumerate(path.read_text().splitlines(), 1):
                 if pattern.search(line):
@@ -159,8 +161,8 @@ def test_default_approx_options_are_a_model_hook():
     """The AAS options the controllers, the study and the C export use come from the model
     (no lookup by model name); the old by-name table still agrees for the built-ins."""
     import slipcas
-    from slipcas.control.adaptive import AdaptiveController
-    from slipcas.control.update_law import DEFAULT_MAP_OPTIONS
+    from slipcas.control.adaptive.controller import AdaptiveController
+    from slipcas.control.adaptive.update_law import DEFAULT_MAP_OPTIONS
 
     class EndSlip(slipcas.Slip):
         name = "end_slip_test"
@@ -169,4 +171,4 @@ def test_default_approx_options_are_a_model_hook():
     assert slipcas.TdSlip.default_approx_options == {"variant": "end"} == DEFAULT_MAP_OPTIONS["tdslip"]
     assert slipcas.Slip.default_approx_options == {} == DEFAULT_MAP_OPTIONS["slip"]
     ctl = AdaptiveController(EndSlip(), [1400.0, 9.0])
-    assert ctl.map_options == {"variant": "thesis"}
+    assert ctl.approx_options == {"variant": "thesis"}

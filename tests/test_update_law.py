@@ -1,4 +1,4 @@
-"""The update law (3.8) of control/update_law.py, the one copy that ``adaptive_update``
+"""The update law (3.8) of control/adaptive/update_law.py, the one copy that ``adaptive_update``
 (study engine, C export) and ``AdaptiveController.observe`` both evaluate, against
 references written apart from it:
 
@@ -16,15 +16,15 @@ import numpy as np
 import pytest
 
 import slipcas
-from slipcas.control.adaptive import AdaptiveController
-from slipcas.control.update_law import (
+from slipcas.control.adaptive.controller import AdaptiveController
+from slipcas.control.adaptive.update_law import (
     DEFAULT_MAP_OPTIONS,
     STATUS_TEXT,
     UpdateStatus,
     default_bounds,
     update_function,
 )
-from slipcas.reference import central_differences, reference_jacobian, reference_stride
+from slipcas.maps.reference import central_differences, reference_jacobian, reference_stride
 
 
 def _strides(model, rng, n):

@@ -1,4 +1,4 @@
-"""The update law (control/update_law.py ``law_function``) on constructed 2 x 2 inputs whose
+"""The update law (control/adaptive/update_law.py ``law_function``) on constructed 2 x 2 inputs whose
 outcome is worked out by hand: the plain step (3.8) with a diagonal Jacobian, damped least
 squares from a Jacobian built from its own SVD (closed form ``V diag(s/(s^2+lam^2)) U' e``),
 each guard, the step cap and the bounds. Every case runs through the law Function and
@@ -10,8 +10,8 @@ import math
 import numpy as np
 import pytest
 
-from slipcas.control.adaptive import AdaptiveController
-from slipcas.control.update_law import STATUS_TEXT, UpdateStatus, law_function
+from slipcas.control.adaptive.controller import AdaptiveController
+from slipcas.control.adaptive.update_law import STATUS_TEXT, UpdateStatus, law_function
 
 X = np.array([1.5, 2.0])
 U = np.array([-0.06, 0.93, 1.0])

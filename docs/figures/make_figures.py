@@ -8,7 +8,7 @@ stride, apex to apex, from the scipy reference integration), ``torque_ramp.png``
 layers of the package, for the design page) and ``identification_overview.png`` (the
 whole-log overview of the shipped raw logger file ``raw_encoder_counts.csv``, segmented
 and fitted as on the identification page). The stride is computed, not
-sketched: ``slipcas.reference.reference_stride`` integrates the Cartesian equations with
+sketched: ``slipcas.maps.reference.reference_stride`` integrates the Cartesian equations with
 scipy, independently of the CasADi maps.
 """
 from __future__ import annotations
@@ -100,7 +100,7 @@ def geometry(out: Path) -> None:
 
 def _stride():
     import slipcas
-    from slipcas.reference import reference_stride
+    from slipcas.maps.reference import reference_stride
 
     model = slipcas.TdSlip()
     ref = reference_stride(model, X0, U, P, dense=True)
@@ -193,18 +193,19 @@ def torque_ramp(out: Path, model, ref) -> None:
 
 #: the layers of the package, bottom up: (title, modules, colour)
 LAYERS = [
-    ("models", "slipcas.model (HopperModel: stance equations), slip (Slip), tdslip (TdSlip),\n"
-               "errors (Status, StepError), hybrid (closed-form flight and events)", "#dbe9f6"),
-    ("maps", "exact_map + integrate + tableau (exact, RK8 + fast_newton)   approx, approx_slip,\n"
-             "approx_tdslip (AAS, closed form)   reference (scipy, independent)   trajectory", "#d5efd5"),
-    ("backends", "compiled (NativeFunction: generated C via ctypes, disk cache)   inline (inline_call)",
-     "#fbe8c8"),
+    ("slipcas.models", "base (HopperModel: stance equations, hooks), slip (Slip), tdslip (TdSlip),\n"
+                       "registry (models by name), sampling      + slipcas.errors, slipcas.vocabulary",
+     "#dbe9f6"),
+    ("slipcas.maps", "exact (RK8 + fast_newton), integrate, tableau, hybrid   approx/ (common, slip, tdslip:\n"
+                     "AAS)   outputs (MAP_OUTPUTS, StrideResult)   reference (scipy)   trajectory", "#d5efd5"),
+    ("slipcas.backends", "compiled (NativeFunction: generated C via ctypes, disk cache, use_native)\n"
+                         "inline (inline_call)", "#fbe8c8"),
     ("control  |  identification",
-     "control: deadbeat, limits, energy, table | adaptive, update_law | simulate, plants, goals |\n"
-     "study, study_engine, study_report, scenarios        identification: hop_model, log_io,\n"
-     "segmentation, fit, result, plotting, synthetic", "#f6d5d5"),
-    ("codegen and CLI", "codegen, codegen_templates, codegen_native (plain C export)   "
-                        "cli/ (slipcas <subcommand>)", "#e3dcf2"),
+     "control: deadbeat/ (solver, energy, limits, table)  adaptive/ (controller, update_law)\n"
+     "simulation/ (loop, outcome, plants, goals, result_plot)  studies/ (montecarlo, engine, report,\n"
+     "scenarios)     identification: hop_model, log_io, segmentation, fit, lm, result, plotting", "#f6d5d5"),
+    ("slipcas.codegen  |  cli", "codegen/ (spec, exports, templates, native: plain C export)\n"
+                                "cli/ (slipcas <subcommand>)", "#e3dcf2"),
 ]
 
 
@@ -222,8 +223,7 @@ def architecture(out: Path) -> None:
     ax.set_xlim(-0.1, 10.1)
     ax.set_ylim(-0.1, len(LAYERS) * (h + gap))
     ax.axis("off")
-    ax.set_title("slipcas layers as the code is now (arrows: uses; exceptions on the design page)",
-                 fontsize=11)
+    ax.set_title("slipcas layers (arrows: uses); each box is a folder, each name a module", fontsize=11)
     fig.tight_layout()
     fig.savefig(out / "architecture.png", dpi=110)
     plt.close(fig)

@@ -291,7 +291,7 @@ def add_model_arguments(p: argparse.ArgumentParser) -> None:
 def model_from_args(args: argparse.Namespace):
     """The :class:`~slipcas.Slip` or :class:`~slipcas.TdSlip` named by ``args.model`` with
     the constants of :func:`add_model_arguments` (ValueError for bad values)."""
-    from slipcas.registry import model_class
+    from slipcas.models.registry import model_class
 
     cls = model_class(args.model)
     kw = {"g": args.g}

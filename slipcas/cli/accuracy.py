@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Sequence
 import numpy as np
 
 from slipcas.cli._common import CliError, nonneg_int, output_file, positive_int, staged
-from slipcas.registry import model_class, model_names
+from slipcas.models.registry import model_class, model_names
 
 if TYPE_CHECKING:  # casadi and the maps are imported only once the arguments are checked
     import casadi as ca
@@ -139,7 +139,7 @@ def run(model_name: str, samples: int, variants: Sequence[str] | None, out: str 
 
     Raises ``ValueError`` for an unknown model or variant or ``samples < 1`` (before any work).
     """
-    from slipcas.approx import VARIANTS
+    from slipcas.maps.approx.common import VARIANTS
 
     cls = model_class(model_name)  # ValueError naming the model
     if int(samples) < 1:
@@ -191,7 +191,7 @@ def register(subparsers) -> None:
     p.add_argument("--model", choices=model_names(), default="slip")
     p.add_argument("--samples", type=positive_int, default=2000, help="number of valid strides (default 2000)")
     p.add_argument("--variant", action="append", default=None,
-                   help="AAS variant (repeatable; default: all of slipcas.approx.VARIANTS for the model)")
+                   help="AAS variant (repeatable; default: all of slipcas.maps.approx.common.VARIANTS for the model)")
     p.add_argument("--out", type=output_file(*PLOT_SUFFIXES), default=None, metavar="FILE.png",
                    help="error plot (vs theta_td in deg, k in N/m); .png, .pdf or .svg")
     p.add_argument("--seed", type=nonneg_int, default=0, help="random seed (non-negative integer)")
@@ -200,7 +200,7 @@ def register(subparsers) -> None:
 
 
 def _main(args: argparse.Namespace) -> int:
-    from slipcas.approx import VARIANTS
+    from slipcas.maps.approx.common import VARIANTS
 
     for v in args.variant or ():
         if v not in VARIANTS[args.model]:

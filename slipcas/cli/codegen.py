@@ -14,7 +14,7 @@ from pathlib import Path
 
 from slipcas.cli._common import add_model_arguments, fail, model_from_args
 from slipcas.errors import SlipcasError
-from slipcas.registry import model_class, model_names
+from slipcas.models.registry import model_class, model_names
 
 DESCRIPTION = """\
 Write plain C99 (no dynamic memory, only libm) for one hopper model into OUT:
@@ -146,7 +146,7 @@ def _check_out(text: str) -> Path:
 def _checked(args):
     """Everything ``generate`` needs, checked (``_BadArgument`` naming the option)."""
     from slipcas.codegen import FUNCTIONS, check_fallback_control
-    from slipcas.control.limits import DeadbeatLimits
+    from slipcas.control.deadbeat.limits import DeadbeatLimits
 
     functions = None
     if args.functions is not None:

@@ -21,7 +21,7 @@ scipy reference with --plant reference), draw its figure and print the final err
 SSE_a (tracking, eq. 3.15), SSE_k, SSE_d (estimation, eqs. 3.13, 3.14), all in percent
 of |X*|, k and d. Apex states are [z (m), ydot (m/s)], parameters k (N/m), d (N s/m),
 time in s. The setups (true parameters, goals, stride counts) are listed in
-slipcas.control.scenarios and in --list."""
+slipcas.control.studies.scenarios and in --list."""
 
 EPILOG = """\
 exit codes: 0 success; 1 a run ended early (fall; outputs still written); 2 bad input
@@ -49,7 +49,7 @@ def register(subparsers) -> None:
 
 
 def list_text() -> str:
-    from slipcas.control.scenarios import SCENARIOS
+    from slipcas.control.studies.scenarios import SCENARIOS
 
     width = max(len(n) for n in SCENARIOS)
     return "\n".join(f"{n:{width}s}  {sc.title}" for n, sc in SCENARIOS.items())
@@ -59,13 +59,13 @@ def run_and_write(name: str, out: str | None, csv_path: str | None, plant: str =
                   strides: int | None = None, figure: bool = True, model=None):
     """Run scenario ``name``, write the figure and CSV (all or nothing; an unwritable
     output raises :class:`~slipcas.cli._common.CliError`); return the ScenarioResult."""
-    from slipcas.control.scenarios import run_scenario
+    from slipcas.control.studies.scenarios import run_scenario
 
     res = run_scenario(name, plant=plant, strides=strides, model=model)
     fig_path = out if figure else None
     with staged(fig_path, csv_path) as (tmp_fig, tmp_csv):
         if tmp_fig is not None:
-            from slipcas.control.scenario_plots import draw
+            from slipcas.control.studies.scenario_plots import draw
 
             draw(res, tmp_fig)
         if tmp_csv is not None:
@@ -77,7 +77,7 @@ def run_and_write(name: str, out: str | None, csv_path: str | None, plant: str =
 
 
 def run(args: argparse.Namespace) -> int:
-    from slipcas.control.scenarios import SCENARIOS, summary_table
+    from slipcas.control.studies.scenarios import SCENARIOS, summary_table
 
     if args.list:
         print(list_text())

@@ -6,7 +6,7 @@ import argparse
 import numpy as np
 
 from slipcas.cli._common import CliError, finite_float
-from slipcas.registry import model_from_name, model_names
+from slipcas.models.registry import model_from_name, model_names
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -42,7 +42,7 @@ def run(args) -> int:
     p = args.p or [mid["k"], mid["d"]]
     u = args.u or model.example_control()
     try:
-        r = model.evaluate(X, u, p, approx=args.approx)
+        r = model.evaluate(X, u, p, kind="approx" if args.approx else "exact")
     except (ValueError, slipcas.StepError) as exc:
         print(f"slipcas step: {type(exc).__name__}: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
@@ -50,8 +50,8 @@ def run(args) -> int:
     print(f"{type(model).__name__} {'approximate (AAS)' if args.approx else 'exact'} stride")
     print(f"  apex     z = {X[0]:.6f} m, ydot = {X[1]:.6f} m/s;  k = {p[0]:g} N/m, d = {p[1]:g} N s/m")
     print(f"  controls {names}")
-    print(f"  events   touchdown {r['t_td']:.6f} s after apex; bottom {r['t_b']:.6f} s and liftoff "
-          f"{r['t_lo']:.6f} s after touchdown")
-    Xn = np.asarray(r["X_next"])
-    print(f"  next apex z = {Xn[0]:.9f} m, ydot = {Xn[1]:.9f} m/s  (stride {r['t_stride']:.6f} s)")
+    print(f"  events   touchdown {r.t_td:.6f} s after apex; bottom {r.t_b:.6f} s and liftoff "
+          f"{r.t_lo:.6f} s after touchdown")
+    Xn = np.asarray(r.X_next)
+    print(f"  next apex z = {Xn[0]:.9f} m, ydot = {Xn[1]:.9f} m/s  (stride {r.t_stride:.6f} s)")
     return 0

@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 
 from slipcas.cli._common import fail, nonneg_int, output_dir, positive_int
-from slipcas.registry import model_names
+from slipcas.models.registry import model_names
 
 DESCRIPTION = """\
 Run the systematic adaptive-control study: every configuration (nonadaptive, aas,
@@ -35,7 +35,7 @@ second study on the same folder stops at once with exit code 2."""
 EPILOG = """\
 exit codes: 0 success; 1 a worker died (resume command printed); 2 bad input or folder busy
 example:    slipcas study --model slip --size small --out study_slip_small
-dask:       see slipcas.control.study.run_study(executor=Client().get_executor())"""
+dask:       see slipcas.control.studies.montecarlo.run_study(executor=Client().get_executor())"""
 
 
 def register(subparsers) -> None:
@@ -66,7 +66,7 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from slipcas.cli._common import check_output_dir
-    from slipcas.control.study import StudyFolderBusy, StudyWorkerDied, run_study
+    from slipcas.control.studies.montecarlo import StudyFolderBusy, StudyWorkerDied, run_study
 
     out = args.out or f"study_{args.model}_{args.size}"
     msg = check_output_dir(out, "--out")

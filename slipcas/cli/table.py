@@ -19,7 +19,7 @@ from slipcas.cli._common import (
     positive_float,
     staged,
 )
-from slipcas.registry import model_names
+from slipcas.models.registry import model_names
 
 #: file types of --plot (matplotlib infers the format from the suffix)
 PLOT_SUFFIXES = (".png", ".pdf", ".svg")

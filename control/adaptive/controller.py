@@ -1,0 +1,452 @@
+"""Once-per-step adaptive control (thesis section 3.1, eqs. (3.4)-(3.8)).
+
+:class:`AdaptiveController` keeps an estimate ``p_hat = [k_hat, d_hat]`` (N/m, N s/m).
+Each stride it
+
+1. returns the deadbeat control of the chosen map for the current estimate
+   (:meth:`AdaptiveController.control`, eq. (3.1));
+2. after the stride, compares the measured apex with the predictor's
+   ``e = X_next - g(X, u, p_hat)`` (3.4) and moves the estimate by
+   ``p_hat <- p_hat + K_e inv(dg/dp) e`` (3.8) (:meth:`AdaptiveController.observe`).
+
+The Jacobian ``dg/dp`` comes from CasADi's AD of the predictor map (exact for the
+discretised map), in one Function ``(X, u, p) -> (X_pred, J, valid)`` built once per
+model and map and cached on the model; it runs as compiled C through
+:class:`slipcas.backends.compiled.NativeFunction` when a C compiler is present (see ``compiled``).
+
+The update is guarded: a non-finite measurement, a failed prediction or a non-finite
+Jacobian skip it; an ill-conditioned Jacobian (in relative units, ``J diag(p_hat)``)
+switches to a damped least-squares step; the step is capped relative to ``p_hat`` and the
+result is clipped to physical bounds. Every call returns an :class:`UpdateInfo` saying
+which of these happened, so ``p_hat`` never becomes NaN. The law and its guards exist
+once, as a CasADi Function in :mod:`slipcas.control.adaptive.update_law`: :meth:`observe` calls the
+predictor, then evaluates that Function (compiled C when the predictor is compiled, else
+the VM) and maps its status code to the text of :attr:`UpdateInfo.status`.
+"""
+from __future__ import annotations
+
+import subprocess
+import warnings
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import casadi as ca
+import numpy as np
+
+from slipcas.control.adaptive.update_law import (  # noqa: F401  (re-exported: the names of this module's API)
+    DAMPED,
+    DEFAULT_MAP_OPTIONS,
+    DISABLED,
+    SKIP_JACOBIAN,
+    SKIP_MEASUREMENT,
+    SKIP_PREDICTION,
+    STATUS_TEXT,
+    UPDATED,
+    check_bounds,
+    check_predictor,
+    check_settings,
+    default_bounds,
+    packed_law_function,
+    predictor_function,
+)
+from slipcas.errors import ArgumentError, SlipcasError
+from slipcas.models.base import as_vector, options_key
+from slipcas.vocabulary import check_compiled, renamed_argument
+
+__all__ = ["AdaptiveController", "CONFIGURATIONS", "UpdateInfo", "predictor_function"]
+
+#: The study configurations: name -> (predictor, deadbeat map, adapt).
+CONFIGURATIONS: dict[str, tuple[str, str, bool]] = {
+    "nonadaptive": ("approx", "approx", False),
+    "aas": ("approx", "approx", True),
+    "esm": ("exact", "approx", True),
+    "exact": ("exact", "exact", True),
+}
+#: one-line descriptions of :data:`CONFIGURATIONS`
+CONFIG_LABELS: dict[str, str] = {
+    "nonadaptive": "non-adaptive (deadbeat on the AAS map, fixed estimate)",
+    "aas": "AAS adaptive (predictor AAS, deadbeat AAS)",
+    "esm": "ESM adaptive (predictor exact map, deadbeat AAS)",
+    "exact": "exact adaptive (predictor exact map, deadbeat exact map)",
+}
+
+@dataclass
+class UpdateInfo:
+    """What one :meth:`AdaptiveController.observe` did (SI units).
+
+    Attributes
+    ----------
+    status : str
+        ``"updated"`` (plain (3.8)), ``"damped"`` (damped least squares because the
+        Jacobian was ill-conditioned), ``"disabled"`` (prediction only, no update), or
+        ``"skipped: <reason>"``.
+    X_pred : numpy.ndarray (2,)
+        The predictor's apex ``g(X, u, p_hat)`` (m, m/s); NaN if the prediction failed.
+    error : numpy.ndarray (2,)
+        Prediction error ``X_next - X_pred`` (3.4) (m, m/s).
+    jacobian : numpy.ndarray (2, 2)
+        ``dg/dp``: rows ``z, ydot``, columns ``k, d`` (m/(N/m), m/(N s/m), ...).
+    cond : float
+        Condition number of the relative Jacobian ``J diag(p_hat)`` (inf if singular).
+    damping : float
+        Levenberg damping used (0 for a plain step), in the relative units.
+    step : numpy.ndarray (2,)
+        Applied change of ``[k_hat, d_hat]`` (N/m, N s/m) after capping and clipping.
+    limited : bool
+        The step was capped (``max_rel_step``) or the estimate clipped to the bounds.
+    p_before, p_after : numpy.ndarray (2,)
+        Estimate before and after the update.
+    """
+
+    status: str
+    X_pred: np.ndarray
+    error: np.ndarray
+    jacobian: np.ndarray
+    cond: float
+    damping: float
+    step: np.ndarray
+    limited: bool
+    p_before: np.ndarray
+    p_after: np.ndarray
+
+    @property
+    def skipped(self) -> bool:
+        """True when the update was skipped because of bad data."""
+        return self.status.startswith("skipped")
+
+
+class _Evaluator:
+    """Call a predictor Function through compiled C when possible, else the VM."""
+
+    def __init__(self, model, f: ca.Function, kind: str, compiled: bool | str, key: tuple):
+        self.f = f
+        self.native = None
+        self.backend = "vm"
+        from slipcas.backends.compiled import use_native
+
+        if use_native(compiled, f, cheap=kind == "approx", what="predictor"):
+            try:
+                from slipcas.backends.compiled import NativeFunction, compiler
+
+                compiler()
+                self.native = model.cached_function(("adaptive_native",) + key, lambda: NativeFunction(f))
+                self.backend = "c"
+            except (RuntimeError, OSError, ImportError, AttributeError, subprocess.SubprocessError) as exc:
+                if compiled is True:
+                    if isinstance(exc, SlipcasError):
+                        raise
+                    raise RuntimeError(f"cannot compile the predictor: {exc}") from exc
+                if isinstance(exc, SlipcasError):  # unsafe cache, failed build: say why "auto" fell back
+                    warnings.warn(f"compiled predictor not used: {exc}", RuntimeWarning, stacklevel=3)
+                self.native = None
+
+    def __call__(self, X, u, p):
+        if self.native is not None:
+            Xp, J, valid = self.native(X, u, p)
+            return np.array(Xp), np.array(J).reshape(2, 2, order="F"), float(valid[0])
+        Xp, J, valid = self.f(X, u, p)
+        return np.asarray(Xp.full()).ravel(), np.asarray(J.full()), float(valid)
+
+
+class AdaptiveController:
+    """Deadbeat control with once-per-step parameter adaptation (eq. (3.8)).
+
+    Parameters
+    ----------
+    model : HopperModel
+        :class:`~slipcas.Slip` or :class:`~slipcas.TdSlip` (constants ``m``, ``rho0``, ``g``).
+    p0 : array (2,)
+        Initial estimate ``[k, d]`` (N/m, N s/m).
+    predictor : {"approx", "exact"}
+        The predictor ``g`` of (3.4): ``"approx"`` the AAS map (thesis "AAS"),
+        ``"exact"`` the exact map (thesis "ESM").
+    deadbeat : {"approx", "exact"}
+        The map the deadbeat controller inverts.
+    gain : float
+        ``K_e`` of (3.8), in (0, 1]; 0.5 by default.
+    adapt : bool
+        False gives the non-adaptive controller: :meth:`observe` still predicts and
+        reports, but never changes the estimate.
+    bounds : ((k_min, k_max), (d_min, d_max)), optional
+        Box the estimate is clipped to (N/m, N s/m). Default: ``k`` in
+        ``[0.01 k0, 100 k0]``, ``d`` in ``[0, 100 max(d0, 1)]``. A ``p0`` outside the
+        box raises :class:`~slipcas.ArgumentError` (a ``ValueError``), it is not clipped.
+    max_rel_step : float
+        Cap on one update, relative to the current estimate (0.5: each of ``k_hat``,
+        ``d_hat`` changes by at most 50 %; ``d_hat`` by at least ``0.5`` N s/m when it is
+        small). The whole step is scaled, keeping its direction.
+    rcond : float
+        If the relative Jacobian ``J diag(p_hat)`` has ``sigma_min / sigma_max < rcond``,
+        the update is the damped least-squares step with damping ``rcond * sigma_max``.
+    limits : DeadbeatLimits, optional
+        Passed to :class:`slipcas.control.Deadbeat`.
+    compiled : True, False or "auto"
+        Evaluate the predictor and its Jacobian as compiled C. ``"auto"`` (default)
+        compiles the AAS predictor (under a second, cached on disk) and uses the exact
+        predictor compiled only if it is already in the cache (compiling it takes 10-50 s);
+        otherwise the CasADi VM (about 1 ms per exact stride). ``SLIPCAS_NO_COMPILE=1``
+        turns "auto" off. The update law (:func:`~slipcas.control.adaptive.update_law.law_function`)
+        runs on the same backend as the predictor.
+    deadbeat_compiled : bool
+        Passed to the deadbeat as ``compiled``.
+    approx_options : dict, optional
+        AAS options (:mod:`slipcas.maps.approx.common`) used by both the AAS predictor and the AAS
+        deadbeat, so that (3.17) holds for the same map. Default
+        the model's ``default_approx_options``; ``{}`` is the thesis' map.
+    exact_options : dict, optional
+        Options of the exact map (e.g. ``{"steps": 8}``) for the predictor and deadbeat.
+    map_options : dict, optional
+        Deprecated name of ``approx_options`` (one release, with a ``DeprecationWarning``).
+
+    Attributes
+    ----------
+    p : numpy.ndarray (2,)
+        Current estimate ``[k_hat, d_hat]`` (a copy).
+    last_update : UpdateInfo or None
+        Outcome of the latest :meth:`observe`.
+    last_control : dict
+        ``{"status": "ok" | "infeasible", "message": str}`` of the latest :meth:`control`.
+
+    Examples
+    --------
+    >>> import slipcas
+    >>> from slipcas.control import AdaptiveController
+    >>> ctl = AdaptiveController(slipcas.Slip(), [1440.0, 9.6], predictor="exact")  # doctest: +SKIP
+    >>> u = ctl.control([1.5, 2.0], [1.5, 2.0])                                     # doctest: +SKIP
+    >>> info = ctl.observe([1.5, 2.0], u, X_measured)                               # doctest: +SKIP
+    """
+
+    def __init__(
+        self,
+        model,
+        p0: Sequence[float],
+        predictor: str = "approx",
+        deadbeat: str = "approx",
+        gain: float = 0.5,
+        adapt: bool = True,
+        bounds: Sequence[Sequence[float]] | None = None,
+        max_rel_step: float = 0.5,
+        rcond: float = 1e-6,
+        limits=None,
+        compiled: bool | str = "auto",
+        deadbeat_compiled: bool | str = False,
+        approx_options: dict | None = None,
+        exact_options: dict | None = None,
+        map_options: dict | None = None,
+    ):
+        p0 = as_vector("p0", p0, 2, ("k", "d"))
+        if p0[0] <= 0:
+            raise ValueError(f"p0[k] (spring, N/m) must be positive, got {p0[0]}")
+        if p0[1] < 0:
+            raise ValueError(f"p0[d] (damping, N s/m) must be non-negative, got {p0[1]}")
+        check_predictor(predictor)
+        check_predictor(deadbeat, "deadbeat")
+        gain, max_rel_step, rcond = check_settings(gain, max_rel_step, rcond)
+        self.model = model
+        self.predictor = predictor
+        self.deadbeat_map = deadbeat
+        self.gain = gain
+        self.adapt = bool(adapt)
+        self.max_rel_step = max_rel_step
+        self.rcond = rcond
+        self.bounds = default_bounds(p0) if bounds is None else check_bounds(bounds)
+        if map_options is not None:
+            renamed_argument("AdaptiveController", "map_options", "approx_options")
+            approx_options = map_options if approx_options is None else approx_options
+        if approx_options is None:
+            approx_options = dict(model.default_approx_options)
+        self.approx_options = dict(approx_options)
+        self.exact_options = dict(exact_options or {})
+        for i, (label, unit) in enumerate((("k", "N/m"), ("d", "N s/m"))):
+            lo, hi = self.bounds[i]
+            if not lo <= p0[i] <= hi:
+                raise ArgumentError(
+                    f"p0[{label}] = {p0[i]:g} {unit} lies outside bounds[{label}] = [{lo:g}, {hi:g}] {unit}: "
+                    "give a start estimate inside the bounds, or wider bounds"
+                )
+        self._p = p0.copy()
+        self.p0 = self._p.copy()
+        pred_opts = self.approx_options if predictor == "approx" else self.exact_options
+        self._predict = _Evaluator(model, predictor_function(model, predictor, **pred_opts), predictor,
+                                   compiled, (predictor, options_key(model, predictor, pred_opts)))
+        self._law = _law_evaluator(model, self._predict.backend == "c")
+        self._limits = limits
+        self._deadbeat_compiled = check_compiled(deadbeat_compiled, "deadbeat_compiled")
+        self._deadbeat = None  # built on first control(): the Deadbeat module may be slow to import
+        self.last_update: UpdateInfo | None = None
+        self.last_control: dict = {"status": "none", "message": ""}
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_config(cls, config: str, model, p0: Sequence[float], **options: Any) -> "AdaptiveController":
+        """The controller of a study configuration.
+
+        Parameters
+        ----------
+        config : {"nonadaptive", "aas", "esm", "exact"}
+            See :data:`CONFIGURATIONS`.
+        model, p0, **options
+            As for the constructor.
+        """
+        if config not in CONFIGURATIONS:
+            raise ValueError(f"config must be one of {list(CONFIGURATIONS)}, got {config!r}")
+        predictor, deadbeat, adapt = CONFIGURATIONS[config]
+        return cls(model, p0, predictor=predictor, deadbeat=deadbeat, adapt=adapt, **options)
+
+    @property
+    def p(self) -> np.ndarray:
+        """Current estimate ``[k_hat, d_hat]`` (N/m, N s/m)."""
+        return self._p.copy()
+
+    @p.setter
+    def p(self, value: Sequence[float]) -> None:
+        v = as_vector("p", value, 2, ("k", "d"))
+        self._p = np.clip(v, self.bounds[:, 0], self.bounds[:, 1])
+
+    @property
+    def map_options(self) -> dict:
+        """Deprecated name of :attr:`approx_options`."""
+        renamed_argument("AdaptiveController", "map_options", "approx_options")
+        return self.approx_options
+
+    @property
+    def backend(self) -> str:
+        """``"c"`` if the predictor runs compiled, else ``"vm"``."""
+        return self._predict.backend
+
+    @property
+    def deadbeat(self):
+        """The :class:`slipcas.control.Deadbeat` used by :meth:`control` (built lazily)."""
+        if self._deadbeat is None:
+            from slipcas.control.deadbeat.solver import Deadbeat
+
+            opts = self.approx_options if self.deadbeat_map == "approx" else self.exact_options
+            kw = {} if self._limits is None else {"limits": self._limits}
+            self._deadbeat = Deadbeat(self.model, map=self.deadbeat_map, compiled=self._deadbeat_compiled,
+                                      map_options=opts, **kw)
+        return self._deadbeat
+
+    def __repr__(self) -> str:
+        return (f"AdaptiveController({self.model!r}, p={self._p.tolist()}, predictor={self.predictor!r}, "
+                f"deadbeat={self.deadbeat_map!r}, gain={self.gain}, adapt={self.adapt})")
+
+    # ------------------------------------------------------------------ control
+    def control(self, X: Sequence[float], X_goal: Sequence[float]) -> np.ndarray:
+        """The deadbeat control for the current estimate (3.1).
+
+        Parameters
+        ----------
+        X : array (2,)
+            Current apex ``[z, ydot]`` (m, m/s).
+        X_goal : array (2,)
+            Desired next apex (m, m/s).
+
+        Returns
+        -------
+        numpy.ndarray (3,)
+            The control ``u`` (``model.control_names``). When the goal is not reachable
+            within the deadbeat's limits, the control of the closest reachable apex is
+            returned and :attr:`last_control` says so; if there is none,
+            :class:`slipcas.control.InfeasibleGoal` propagates.
+        """
+        from slipcas.control.deadbeat.solver import InfeasibleGoal
+        from slipcas.control.simulation.outcome import FAILED, deadbeat_control
+
+        try:
+            u, status, message = deadbeat_control(self.deadbeat, X, X_goal, self._p)
+        except InfeasibleGoal as exc:
+            self.last_control = {"status": FAILED, "message": str(exc)}
+            raise
+        self.last_control = {"status": status, "message": message}
+        return u
+
+    # ------------------------------------------------------------------ prediction
+    def predict(self, X: Sequence[float], u: Sequence[float], p: Sequence[float] | None = None):
+        """The predictor's next apex and Jacobian.
+
+        Returns
+        -------
+        X_pred : numpy.ndarray (2,)
+            ``g(X, u, p)`` (m, m/s).
+        J : numpy.ndarray (2, 2)
+            ``dg/dp`` (rows ``z, ydot``; columns ``k, d``).
+        valid : bool
+            The map's validity flag and finiteness of both outputs.
+        """
+        p = self._p if p is None else np.asarray(p, dtype=float)
+        Xp, J, valid = self._predict(np.asarray(X, dtype=float), np.asarray(u, dtype=float), p)
+        ok = valid == 1.0 and bool(np.all(np.isfinite(Xp)))
+        return Xp, J, ok
+
+    def observe(self, X: Sequence[float], u: Sequence[float], X_next: Sequence[float],
+                update: bool = True) -> UpdateInfo:
+        """One update of (3.8) from a completed stride.
+
+        Parameters
+        ----------
+        X : array (2,)
+            Apex before the stride (m, m/s).
+        u : array (3,)
+            Control applied.
+        X_next : array (2,)
+            Measured apex after the stride (m, m/s). Non-finite values skip the update.
+        update : bool
+            False predicts and reports only (used before adaptation starts).
+
+        Returns
+        -------
+        UpdateInfo
+            What happened; also kept in :attr:`last_update`.
+        """
+        p_before = self._p.copy()
+        X = np.asarray(X, dtype=float).reshape(-1)
+        u = np.asarray(u, dtype=float).reshape(-1)
+        X_next = np.asarray(X_next, dtype=float).reshape(-1)
+        # wrong sizes count as not finite: the law (update_law.law_function) then skips
+        X = X if X.size == 2 else np.full(2, np.nan)
+        u = u if u.size == 3 else np.full(3, np.nan)
+        X_next = X_next if X_next.size == 2 else np.full(2, np.nan)
+        X_pred, J, valid = np.full(2, np.nan), np.full((2, 2), np.nan), 0.0
+        if np.all(np.isfinite(X)) and np.all(np.isfinite(u)):  # else the law ignores the prediction
+            try:
+                X_pred, J, valid = self._predict(X, u, self._p)
+            except RuntimeError:
+                pass  # valid = 0: the law reports SKIP_PREDICTION
+        p_new, e, J, status, X_pred, cond, damping, step, limited = self._law(
+            X, u, X_pred, J, valid, X_next, self._p, self.bounds, self.gain, self.max_rel_step, self.rcond,
+            1.0 if (self.adapt and update) else 0.0)
+        self._p = p_new
+        info = UpdateInfo(STATUS_TEXT[int(status)], X_pred, e, J, float(cond), float(damping), step,
+                          bool(limited), p_before, p_new.copy())
+        self.last_update = info
+        return info
+
+
+def _law_evaluator(model, compiled: bool):
+    """:func:`~slipcas.control.adaptive.update_law.law_function` as ``f(*args) -> 9 outputs`` (numpy
+    vectors, the 2 x 2 ``J`` and floats): compiled C when ``compiled`` (one library for
+    every setting, built in under a second and cached on disk), else the CasADi VM."""
+    f = packed_law_function()
+
+    def evaluate(x):
+        return np.asarray(f(x)).ravel()
+
+    if compiled:
+        try:
+            from slipcas.backends.compiled import NativeFunction
+
+            native = model.cached_function(("adaptive_law_native",), lambda: NativeFunction(f))
+        except (RuntimeError, OSError, subprocess.SubprocessError) as exc:
+            warnings.warn(f"compiled update law not used: {exc}", RuntimeWarning, stacklevel=3)
+        else:
+            def evaluate(x):  # noqa: F811  (the compiled replacement of the VM call)
+                return native(x)[0]
+
+    def call(X, u, X_pred, J, valid, X_next, p, bounds, gain, max_rel_step, rcond, adapt):
+        x = np.concatenate([X, u, X_pred, np.asarray(J, dtype=float).ravel(order="F"), [valid], X_next, p,
+                            bounds.ravel(order="F"), [gain, max_rel_step, rcond, adapt]])
+        r = evaluate(x)
+        return (r[0:2], r[2:4], r[4:8].reshape(2, 2, order="F"), r[8], r[9:11], r[11], r[12], r[13:15],
+                r[15])
+
+    return call

@@ -1,0 +1,512 @@
+"""Deadbeat control by inverting a return map (thesis eq. 3.1, 3.9, 3.18).
+
+``Deadbeat(model, map="approx" | "exact")`` finds the control ``u`` with
+``map(X, u, p) = X_goal`` for one stride:
+
+* **Slip** — unknowns ``theta_td`` and one signed leg command ``s`` (m), see
+  :mod:`slipcas.control.deadbeat.energy`: ``s >= 0`` shortens the touchdown length
+  (inject energy), ``s < 0`` latches the leg shorter than the force-liftoff length of
+  the same map (remove energy). One of ``rho_td``, ``rho_lo`` is always ``rho0``; the
+  branch is the sign of ``s`` at the solution, and the map is continuous in ``s``
+  through 0, so there is no switching to chatter.
+* **TdSlip** — unknowns ``theta_td``, ``tau0``, ``t_f`` with the third equation
+  ``t_f = t_lo`` (the torque ramp ends at liftoff), all solved together.
+
+The square system is a CasADi ``fast_newton`` rootfinder, seeded by the energy balance
+((3.10)-(3.12), (3.19)-(3.22)) at the symmetric-stride angle; it can be code-generated
+(:meth:`Deadbeat.function`). When Newton fails or the solution breaks the
+:class:`DeadbeatLimits`, a small Ipopt NLP minimises the apex error subject to the
+limits, then Newton polishes its solution; if the goal is still not reached to
+tolerance, :class:`InfeasibleGoal` is raised with the closest reachable apex.
+"""
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from slipcas.backends.inline import inline_call
+from slipcas.control.deadbeat.energy import apex_energy, neutral_angle_guess
+from slipcas.control.deadbeat.limits import DeadbeatLimits
+from slipcas.errors import SlipcasError
+from slipcas.maps.outputs import MAP_OUTPUTS, output_index
+from slipcas.models.base import HopperModel, as_vector, options_key
+from slipcas.vocabulary import check_compiled, check_kind, renamed_argument
+
+__all__ = ["Deadbeat", "DeadbeatLimits", "DeadbeatResult", "DeadbeatStatus", "InfeasibleGoal"]
+
+#: Newton settings (on the residual scaled by ``|X_goal|``)
+NEWTON_ABSTOL = 1e-14
+NEWTON_MAX_ITER = 30
+#: accepted relative apex error ``|X_next - X_goal| / |X_goal|`` per map
+TOLERANCE = {"approx": 1e-11, "exact": 1e-10}
+#: accepted ``|t_f - t_lo|`` (TD-SLIP), in units of ``sqrt(rho0/g)``
+T_TOLERANCE = 1e-9
+#: slack on the limit margins (same units as each margin)
+LIMIT_SLACK = 1e-9
+#: the seed's second touchdown angle (minus half the first sweep) is kept above this (rad)
+SEED_ANGLE_MIN = -1.2
+#: scale of the fallback NLP's cost (squared relative apex error), so that Ipopt's default
+#: tolerances resolve apex errors of about 1e-6
+NLP_COST_SCALE = 1e4
+
+
+class DeadbeatStatus(enum.IntEnum):
+    """``status`` output of :meth:`Deadbeat.function` (first failing check wins)."""
+
+    OK = 0
+    INVALID_INPUT = 1  # non-finite input, k <= 0, d < 0, z <= 0 or z_goal <= 0
+    NOT_FINITE = 2  # the solve produced NaN/Inf
+    MAP_FAILED = 3  # the map's own status is non-zero at the solution
+    RESIDUAL = 4  # Newton diverged or stopped above tolerance
+    LIMITS = 5  # the solution violates the DeadbeatLimits
+
+
+class InfeasibleGoal(SlipcasError, ValueError):
+    """The goal apex is not reachable in one stride within the limits.
+
+    A ``ValueError`` because the ``X_goal`` argument is outside the reachable set
+    (callers that handle bad arguments handle this too; catch ``InfeasibleGoal`` to
+    handle only this case).
+
+    Attributes
+    ----------
+    X_goal : numpy.ndarray
+        The requested apex ``[z, ydot]`` (m, m/s).
+    closest_X : numpy.ndarray or None
+        The closest apex the limits allow (the NLP's optimum), or None if no stride
+        could be completed at all.
+    closest_u : numpy.ndarray or None
+        Its control.
+    error : float
+        Relative apex error ``|closest_X - X_goal| / |X_goal|`` (inf without a stride).
+    reason : str
+        Why (the Newton status and the NLP outcome).
+    """
+
+    def __init__(self, reason: str, X_goal, closest_X=None, closest_u=None, error: float = math.inf):
+        self.reason = reason
+        self.X_goal = np.asarray(X_goal, dtype=float)
+        self.closest_X = None if closest_X is None else np.asarray(closest_X, dtype=float)
+        self.closest_u = None if closest_u is None else np.asarray(closest_u, dtype=float)
+        self.error = float(error)
+        where = "" if closest_X is None else (
+            f"; closest reachable apex z={self.closest_X[0]:.6g} m, ydot={self.closest_X[1]:.6g} m/s "
+            f"(relative error {self.error:.3g})"
+        )
+        super().__init__(
+            f"goal z={self.X_goal[0]:.6g} m, ydot={self.X_goal[1]:.6g} m/s is not reachable: {reason}{where}"
+        )
+
+
+@dataclass
+class DeadbeatResult:
+    """Outcome of :meth:`Deadbeat.solve` (SI units).
+
+    Attributes
+    ----------
+    u : numpy.ndarray (3,)
+        The control (see ``model.control_names``).
+    X_reached : numpy.ndarray (2,)
+        The chosen map's next apex under ``u``.
+    residual : float
+        ``|X_reached - X_goal| / |X_goal|``.
+    method : str
+        ``"newton"`` (square solve from the energy seed) or ``"nlp"`` (Ipopt fallback,
+        then Newton polish).
+    branch : str
+        ``"inject"`` or ``"remove"``: SLIP, the sign of the leg command (``rho_td <
+        rho0`` or ``rho_lo < L_f``); TD-SLIP, the sign of ``tau0``.
+    iterations : int or None
+        Newton iterations of the final solve (None when the compiled path ran, which
+        does not report them).
+    command : numpy.ndarray
+        The unknowns solved for: SLIP ``[theta_td, s]``, TD-SLIP ``[theta_td, tau0, t_f]``.
+    """
+
+    u: np.ndarray
+    X_reached: np.ndarray
+    residual: float
+    method: str
+    branch: str
+    iterations: int | None
+    command: np.ndarray
+
+
+class Deadbeat:
+    """One-stride deadbeat controller of ``model`` by inverting one of its maps.
+
+    Parameters
+    ----------
+    model : HopperModel
+        A :class:`~slipcas.Slip` or :class:`~slipcas.TdSlip`.
+    map : {"approx", "exact"}
+        Invert ``model.approx_map(**map_options)`` or ``model.exact_map(**map_options)``.
+    limits : DeadbeatLimits, optional
+        Actuator limits (defaults per model, see :class:`DeadbeatLimits`).
+    compiled : True, False or "auto"
+        Evaluate the Newton solve through C code (:class:`slipcas.backends.compiled.NativeFunction`,
+        compiled once and cached on disk) instead of the CasADi VM. Default False;
+        ``"auto"``: C for the AAS map, and for the exact map when it is already in the
+        disk cache (:func:`slipcas.backends.compiled.use_native`).
+    fallback : bool
+        Run the Ipopt fallback when Newton fails (default True); without it a failed
+        Newton raises :class:`InfeasibleGoal` at once (used for fast table builds).
+    map_options : dict, optional
+        Options of the map (AAS options, or ``steps`` for the exact map; see
+        :meth:`HopperModel.map_options`).
+    **options
+        Deprecated spelling of ``map_options`` (one release, with a ``DeprecationWarning``).
+
+    Examples
+    --------
+    >>> from slipcas import Slip
+    >>> from slipcas.control import Deadbeat
+    >>> db = Deadbeat(Slip(), map="approx")
+    >>> u = db([1.5, 2.0], [1.55, 2.1], [1200.0, 8.0])   # doctest: +SKIP
+    """
+
+    def __init__(self, model, map: str = "approx", limits: DeadbeatLimits | None = None,
+                 compiled: bool | str = False, fallback: bool = True, map_options: dict | None = None,
+                 **options: Any):
+        check_kind(map, "map")
+        check_compiled(compiled)
+        if options:
+            renamed_argument("Deadbeat", "**options", "map_options")
+            map_options = {**(map_options or {}), **options}
+        map_options = dict(map_options or {})
+        if not isinstance(model, HopperModel):
+            raise ValueError(f"model must be a HopperModel (e.g. Slip or TdSlip), got {model!r}")
+        if limits is not None and not isinstance(limits, DeadbeatLimits):
+            raise ValueError(f"limits must be a DeadbeatLimits, got {limits!r}")
+        self.model = model
+        self.map_kind = map
+        self.map_options = dict(map_options)
+        self.limits = (limits or DeadbeatLimits()).resolved(model)
+        self.map_fn = model.approx_map(**map_options) if map == "approx" else model.exact_map(**map_options)
+        self.tol = TOLERANCE[map]
+        self.compiled = compiled
+        self.fallback = bool(fallback)
+        self.n = len(model.deadbeat_unknowns)
+        self._native = None
+        self._nlp = None
+        key = ("deadbeat", map, options_key(model, map, self.map_options), self.limits)
+        self._fns = model.cached_function(key, self._build)
+
+    # ------------------------------------------------------------------ symbolic
+    def _sym(self):
+        return ca.SX if self.map_kind == "approx" else ca.MX
+
+    def _latch_edge(self, X, theta, p):
+        """Force-liftoff leg length (m) of the chosen map with the latch unused."""
+        m = self.model
+        if self.map_kind == "approx":
+            return _approx_latch_edge(m, self.map_fn, self.map_options)(X, theta, p)
+        out = inline_call(self.map_fn, [X, m.passive_controls(theta, math.pi * ca.sqrt(m.m / p[0])), p])
+        return ca.fmin(out[output_index("x_lo")][2], m.rho0)
+
+    def _controls(self, v, X, p):
+        m = self.model
+        return m.deadbeat_controls(v, lambda theta: self._latch_edge(X, theta, p))
+
+    def _stride(self, v, X, Xg, p):
+        """Controls, map outputs, scaled residual and limit margins of unknowns ``v``."""
+        m, L = self.model, self.limits
+        u = self._controls(v, X, p)
+        out = dict(zip(MAP_OUTPUTS, inline_call(self.map_fn, [X, u, p])))
+        X_next, t_lo, x_b, status = out["X_next"], out["t_lo"], out["x_b"], out["status"]
+        scale = ca.norm_2(Xg)
+        r = (X_next - Xg) / scale
+        margins = [v[0] - L.theta_min, L.theta_max - v[0], x_b[2] - L.rho_min]
+        extra, r_t = m.deadbeat_margins(v, u, t_lo, x_b, L)
+        margins += list(extra)
+        if r_t is not None:
+            r = ca.vertcat(r, r_t)
+        return dict(u=u, X_next=X_next, r=r, r_t=r_t, margins=ca.vertcat(*margins), status=status,
+                    t_lo=t_lo, x_lo=out["x_lo"], x_td=out["x_td"])
+
+    def _seed(self, X, Xg, p):
+        """Energy-balance seed of the unknowns at the symmetric-stride angle."""
+        m = self.model
+        th0 = neutral_angle_guess(m, X, p)
+        t_s = math.pi * ca.sqrt(m.m / p[0])
+        base = lambda th: m.passive_controls(th, t_s)  # noqa: E731
+        out0 = self.map_fn(X=X, u=base(th0), p=p)  # not differentiated: a plain call
+        sweep0 = out0["x_lo"][0] - out0["x_td"][0]
+        th1 = -sweep0 / 2
+        th1 = ca.if_else(ca.logic_and(out0["status"] == 0, ca.logic_and(th1 < 0, th1 > SEED_ANGLE_MIN)), th1, th0)
+        out1 = self.map_fn(X=X, u=base(th1), p=p)
+        ok1 = out1["status"] == 0
+        dE = apex_energy(m, Xg) - apex_energy(m, out1["X_next"])
+        sweep1 = out1["x_lo"][0] - out1["x_td"][0]
+        return m.deadbeat_seed(th1, ok1, dE, sweep1, out1["t_lo"], t_s, p,
+                               lambda theta: self._latch_edge(X, theta, p))
+
+    def _build(self) -> dict:
+        m, n = self.model, self.n
+        S = self._sym()
+        X, Xg, p = S.sym("X", 2), S.sym("X_goal", 2), S.sym("p", 2)
+        v = S.sym("v", n)
+        par = ca.vertcat(X, Xg, p)
+        st = self._stride(v, X, Xg, p)
+        res_fn = ca.Function("deadbeat_residual", [v, par], [st["r"]], ["v", "par"], ["r"])
+        rf = ca.rootfinder(
+            f"{m.name}_{self.map_kind}_deadbeat_newton", "fast_newton", res_fn,
+            {"abstol": NEWTON_ABSTOL, "abstolStep": 1e-16, "max_iter": NEWTON_MAX_ITER,
+             "error_on_fail": False},
+        )
+        stride_fn = ca.Function(
+            "deadbeat_stride", [v, X, Xg, p],
+            [st["u"], st["X_next"], st["r"], st["margins"], st["status"]],
+            ["v", "X", "X_goal", "p"], ["u", "X_next", "r", "margins", "status"],
+        )
+        seed_fn = ca.Function("deadbeat_seed", [X, Xg, p], [self._seed(X, Xg, p)], ["X", "X_goal", "p"], ["v0"])
+
+        # outer MX graph: Newton from a given start, then the checks
+        Xm, Xgm, pm = ca.MX.sym("X", 2), ca.MX.sym("X_goal", 2), ca.MX.sym("p", 2)
+        v0 = ca.MX.sym("v0", n)
+        vs = rf(v0, ca.vertcat(Xm, Xgm, pm))
+        u, X_next, r, margins, map_status = stride_fn(vs, Xm, Xgm, pm)
+        err = ca.norm_2(X_next - Xgm) / ca.norm_2(Xgm)
+        t_err = ca.fabs(r[2]) if n == 3 else ca.MX(0)
+        inputs_ok = ca.logic_and(
+            ca.logic_and(ca.logic_and(pm[0] > 0, pm[1] >= 0), ca.logic_and(Xm[0] > 0, Xgm[0] > 0)),
+            _finite(ca.vertcat(Xm, Xgm, pm, v0)),
+        )
+        min_margin = ca.mmin(margins)
+        checks = [
+            (inputs_ok, DeadbeatStatus.INVALID_INPUT),
+            (_finite(ca.vertcat(vs, u, X_next)), DeadbeatStatus.NOT_FINITE),
+            (map_status == 0, DeadbeatStatus.MAP_FAILED),
+            (ca.logic_and(err <= self.tol, t_err <= T_TOLERANCE), DeadbeatStatus.RESIDUAL),
+            (min_margin >= -LIMIT_SLACK, DeadbeatStatus.LIMITS),
+        ]
+        status = 0
+        for ok, code in reversed(checks):
+            status = ca.if_else(ok, status, int(code))
+        name = f"{m.name}_{self.map_kind}_deadbeat"
+        full = ca.Function(
+            f"{name}_from", [Xm, Xgm, pm, v0],
+            [vs, u, X_next, err, t_err, min_margin, map_status, status],
+            ["X", "X_goal", "p", "v0"],
+            ["v", "u", "X_next", "err", "t_err", "min_margin", "map_status", "status"],
+        )
+        v_seed = seed_fn(Xm, Xgm, pm)
+        outs = full(Xm, Xgm, pm, v_seed)
+        solve = ca.Function(
+            f"{name}_solve", [Xm, Xgm, pm], [v_seed] + list(outs),
+            ["X", "X_goal", "p"],
+            ["v0", "v", "u", "X_next", "err", "t_err", "min_margin", "map_status", "status"],
+        )
+        public = ca.Function(name, [Xm, Xgm, pm], [outs[1], outs[7]], ["X", "X_goal", "p"], ["u", "status"])
+        fns = dict(rf=rf, stride=stride_fn, seed=seed_fn, full=full, solve=solve, public=public)
+        if m.has_latch:
+            th = S.sym("theta")
+            fns["latch_edge"] = ca.Function("latch_edge", [X, th, p], [self._latch_edge(X, th, p)],
+                                            ["X", "theta", "p"], ["L_f"])
+        return fns
+
+    def latch_edge(self) -> ca.Function:
+        """Models with a latch (``model.has_latch``, e.g. SLIP) only: ``(X, theta, p) -> L_f``
+        (m), the force-liftoff leg length of the chosen map with the latch unused; a latch
+        ``rho_lo >= L_f`` changes nothing."""
+        if "latch_edge" not in self._fns:
+            raise ValueError("latch_edge is defined for the SLIP model only (models with a latch)")
+        return self._fns["latch_edge"]
+
+    # ------------------------------------------------------------------ public
+    def function(self) -> ca.Function:
+        """The code-generatable deadbeat solve ``(X, X_goal, p) -> (u, status)``.
+
+        ``status`` is a :class:`DeadbeatStatus` (0 when the goal is reached to
+        tolerance within the limits); on failure ``u`` is whatever Newton stopped at
+        and must not be used. No Ipopt fallback inside (it is not code-generatable).
+        """
+        return self._fns["public"]
+
+    def batch(self, n: int, parallel: str = "serial") -> ca.Function:
+        """``function_solve`` mapped over ``n`` columns (for tables): inputs ``X``,
+        ``X_goal``, ``p`` as (2, n) matrices; outputs as :meth:`function` plus ``v``,
+        ``X_next``, ``err``, ``map_status`` rows."""
+        return self._fns["solve"].map(n, parallel)
+
+    def _check(self, X, X_goal, p):
+        X = as_vector("X", X, 2, ("z", "ydot"))
+        X_goal = as_vector("X_goal", X_goal, 2, ("z", "ydot"))
+        p = as_vector("p", p, 2, ("k", "d"))
+        if X[0] <= 0:
+            raise ValueError(f"X[z] (apex height, m) must be positive, got {X[0]}")
+        if X_goal[0] <= 0:
+            raise ValueError(f"X_goal[z] (goal apex height, m) must be positive, got {X_goal[0]}")
+        if p[0] <= 0:
+            raise ValueError(f"p[k] (spring, N/m) must be positive, got {p[0]}")
+        if p[1] < 0:
+            raise ValueError(f"p[d] (damping, N s/m) must be non-negative, got {p[1]}")
+        return X, X_goal, p
+
+    def _run_solve(self, X, X_goal, p) -> dict:
+        names = ["v0", "v", "u", "X_next", "err", "t_err", "min_margin", "map_status", "status"]
+        if self._native is None and self.compiled is not False:
+            from slipcas.backends.compiled import NativeFunction, use_native
+
+            if use_native(self.compiled, self._fns["solve"], cheap=self.map_kind == "approx", what="deadbeat"):
+                self._native = NativeFunction(self._fns["solve"])
+            else:
+                self.compiled = False
+        if self._native is not None:
+            vals = self._native(X, X_goal, p)
+            out = {k: np.array(val, dtype=float).ravel() for k, val in zip(names, vals)}
+            out["iterations"] = None
+        else:
+            res = self._fns["solve"](X, X_goal, p)
+            out = {k: np.asarray(val.full(), dtype=float).ravel() for k, val in zip(names, res)}
+            out["iterations"] = _iterations(self._fns["solve"])
+        return out
+
+    def _run_from(self, X, X_goal, p, v0) -> dict:
+        names = ["v", "u", "X_next", "err", "t_err", "min_margin", "map_status", "status"]
+        f = self._fns["full"]
+        res = f(X, X_goal, p, v0)
+        out = {k: np.asarray(val.full(), dtype=float).ravel() for k, val in zip(names, res)}
+        out["iterations"] = _iterations(f)
+        return out
+
+    def solve(self, X, X_goal, p) -> DeadbeatResult:
+        """The deadbeat control and how it was found.
+
+        Parameters
+        ----------
+        X : array (2,)
+            Current apex ``[z, ydot]`` (m, m/s).
+        X_goal : array (2,)
+            Goal apex ``[z*, ydot*]`` (m, m/s).
+        p : array (2,)
+            ``[k, d]`` (N/m, N s/m).
+
+        Raises
+        ------
+        ValueError
+            Bad inputs (naming the argument).
+        InfeasibleGoal
+            The goal cannot be reached to tolerance within the limits.
+        """
+        X, X_goal, p = self._check(X, X_goal, p)
+        out = self._run_solve(X, X_goal, p)
+        if int(out["status"][0]) == 0:
+            return self._result(out, "newton")
+        newton_reason = DeadbeatStatus(int(out["status"][0])).name
+        if not self.fallback:
+            raise InfeasibleGoal(f"Newton failed ({newton_reason}), fallback disabled", X_goal)
+        return self._fallback(X, X_goal, p, out["v0"], newton_reason)
+
+    def __call__(self, X, X_goal, p) -> np.ndarray:
+        """The deadbeat control ``u`` (3,) for one stride from ``X`` to ``X_goal``
+        (see :meth:`solve`)."""
+        return self.solve(X, X_goal, p).u
+
+    def _result(self, out: dict, method: str) -> DeadbeatResult:
+        v = out["v"].copy()
+        branch = "inject" if v[1] >= 0 else "remove"
+        return DeadbeatResult(u=out["u"].copy(), X_reached=out["X_next"].copy(), residual=float(out["err"][0]),
+                              method=method, branch=branch, iterations=out["iterations"], command=v)
+
+    # ------------------------------------------------------------------ fallback
+    def _build_nlp(self):
+        m, n, L = self.model, self.n, self.limits
+        S = self._sym()
+        v = S.sym("v", n)
+        X, Xg, p = S.sym("X", 2), S.sym("X_goal", 2), S.sym("p", 2)
+        st = self._stride(v, X, Xg, p)
+        r_apex = st["r"][0:2]
+        f = NLP_COST_SCALE * ca.sumsqr(r_apex)
+        g = [st["margins"]]
+        if n == 3:
+            g.append(st["r_t"])
+        g = ca.vertcat(*g)
+        nm = st["margins"].numel()
+        lbg = [0.0] * nm + ([0.0] if n == 3 else [])
+        ubg = [math.inf] * nm + ([0.0] if n == 3 else [])
+        opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                "ipopt.max_iter": 150, "ipopt.tol": 1e-12, "ipopt.acceptable_tol": 1e-9,
+                "error_on_fail": False, "show_eval_warnings": False}
+        if self.map_kind == "exact":
+            opts["ipopt.hessian_approximation"] = "limited-memory"
+        solver = ca.nlpsol(f"{m.name}_{self.map_kind}_deadbeat_nlp", "ipopt",
+                           {"x": v, "p": ca.vertcat(X, Xg, p), "f": f, "g": g}, opts)
+        lbx, ubx = m.deadbeat_bounds(L)
+        return dict(solver=solver, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+
+    def _fallback(self, X, X_goal, p, v0, newton_reason: str) -> DeadbeatResult:
+        if self._nlp is None:
+            self._nlp = self._build_nlp()
+        nlp = self._nlp
+        v0 = np.where(np.isfinite(v0), v0, 0.0)
+        v0 = np.clip(v0, nlp["lbx"], nlp["ubx"])
+        sol = nlp["solver"](x0=v0, p=np.concatenate([X, X_goal, p]), lbx=nlp["lbx"], ubx=nlp["ubx"],
+                            lbg=nlp["lbg"], ubg=nlp["ubg"])
+        v_nlp = np.asarray(sol["x"].full()).ravel()
+        # polish: Newton from the NLP optimum reaches the goal exactly if it is reachable
+        out = self._run_from(X, X_goal, p, v_nlp)
+        if int(out["status"][0]) == 0:
+            return self._result(out, "nlp")
+        # report the NLP's optimum as the closest reachable apex (evaluated with the map)
+        u, X_next, r, margins, status = self._fns["stride"](v_nlp, X, X_goal, p)
+        u = np.asarray(u.full()).ravel()
+        X_next = np.asarray(X_next.full()).ravel()
+        ok = int(status) == 0 and np.all(np.isfinite(X_next))
+        err = float(np.linalg.norm(X_next - X_goal) / np.linalg.norm(X_goal)) if ok else math.inf
+        stats = nlp["solver"].stats()
+        reason = (f"Newton: {newton_reason}; NLP ({stats.get('return_status', '?')}) "
+                  f"best within limits misses by {err:.3g}; polish: {DeadbeatStatus(int(out['status'][0])).name}")
+        if ok:
+            raise InfeasibleGoal(reason, X_goal, X_next, u, err)
+        raise InfeasibleGoal(reason + " (no valid stride found)", X_goal)
+
+
+def _finite(e):
+    ok = 1
+    for i in range(e.numel()):
+        ok = ca.logic_and(ok, ca.logic_and(e[i] == e[i], ca.fabs(e[i]) < math.inf))
+    return ok
+
+
+def _iterations(f: ca.Function) -> int | None:
+    """Newton iterations of the last VM call of ``f`` (None if unavailable)."""
+    try:
+        stats = f.stats()
+    except RuntimeError:
+        return None
+    for key in ("iter_count", "n_iter"):
+        if key in stats:
+            return int(stats[key])
+    return None
+
+
+
+def _approx_latch_edge(model, map_fn: ca.Function, options: dict) -> ca.Function:
+    """SX Function ``(X, theta_td, p) -> L_f`` (m): the latch length below which the
+    SLIP AAS' length condition (2.37) acts before the force condition (2.36), for
+    ``rho_td = rho0``. With ``liftoff_newton = 0`` the AAS compares the latch with the
+    frozen-exponential (2.29) at the force-liftoff time, otherwise with the unfrozen one."""
+    from slipcas.maps.approx.common import normalize_options
+    from slipcas.maps.approx.slip import frozen_exponential, rho_at, slip_stance
+
+    opts = normalize_options(model, options)
+
+    def build() -> ca.Function:
+        X, th, p = ca.SX.sym("X", 2), ca.SX.sym("theta"), ca.SX.sym("p", 2)
+        u = model.passive_controls(th, math.pi * ca.sqrt(model.m / p[0]))
+        q = slip_stance(model, X, u, p, opts)
+        s = q["s"]
+        if opts["liftoff_newton"] == 0:
+            edge = rho_at(s, q["t_c1"], frozen_exponential(s, opts["gamma"]))
+        else:
+            edge = rho_at(s, q["t_c1"])
+        return ca.Function("slip_approx_latch_edge", [X, th, p],
+                           [ca.fmin(edge * model.rho0, model.rho0)])
+
+    return model.cached_function(("deadbeat_latch_edge",) + tuple(sorted(opts.items())), build)

@@ -1,0 +1,12 @@
+"""Stride-by-stride closed loop: the loop (:mod:`~slipcas.control.simulation.loop`, :func:`~slipcas.control.simulation.loop.simulate`) and its record
+(:class:`SimulationResult`), the outcome vocabulary shared with the study engine
+(:mod:`~slipcas.control.simulation.outcome`), plants (:mod:`~slipcas.control.simulation.plants`, also ``slipcas.control.plants``), goal schedules
+(:mod:`~slipcas.control.simulation.goals`) and the result figure (:mod:`~slipcas.control.simulation.result_plot`)."""
+from __future__ import annotations
+
+from slipcas.control.simulation.goals import GoalSchedule, as_goal_schedule, sinusoid_goal, step_goal
+from slipcas.control.simulation.loop import SimulationResult, simulate
+from slipcas.control.simulation.plants import ModelPlant, plant_from_model
+
+__all__ = ["simulate", "SimulationResult", "ModelPlant", "plant_from_model", "GoalSchedule",
+           "as_goal_schedule", "step_goal", "sinusoid_goal"]

@@ -1,0 +1,113 @@
+"""What one stride of a closed loop ends in: the one vocabulary of :func:`simulate` and the
+study engine (:mod:`slipcas.control.studies.engine`), so that both say the same words for
+the same event.
+
+One stride is
+
+1. ``u = control(X, X*)`` -- :func:`deadbeat_control`: the deadbeat's control, or the
+   control of the closest reachable apex when the goal is not reachable
+   (:data:`INFEASIBLE`); a controller that raises or returns a non-finite control ends
+   the run (:func:`controller_failure`, :data:`NON_FINITE_CONTROL`);
+2. ``X_next = plant(X, u)`` -- a plant that raises :class:`~slipcas.StepError`, rejects
+   the control or returns an apex that is not finite or not above ground ends the run
+   (:func:`fall_from_error`, :func:`fall_from_status`, :func:`check_apex`);
+3. the estimate's update; and the run ends :data:`CONVERGED` at steady state
+   (:func:`slipcas.control.studies.engine.is_steady`) or at the :data:`STRIDE_CAP`.
+"""
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from slipcas.errors import ERROR_BY_STATUS, Status, StepError
+
+__all__ = ["OK", "INFEASIBLE", "FAILED", "CONVERGED", "STRIDE_CAP", "NON_FINITE_CONTROL", "PLANT_REJECTED",
+           "NOT_FINITE", "NOT_ABOVE_GROUND", "UNKNOWN_STRIDE_TIME", "controller_failure", "fall_from_error",
+           "fall_from_status", "check_apex", "deadbeat_control"]
+
+#: a run (or a stride's control) that went as planned
+OK = "ok"
+#: the goal was out of reach: the control of the closest reachable apex was used
+INFEASIBLE = "infeasible"
+#: the controller found no control at all
+FAILED = "failed"
+#: the run reached steady state
+CONVERGED = "converged"
+#: the run reached the stride cap before steady state
+STRIDE_CAP = "stride cap"
+#: the controller returned NaN/inf or a control of the wrong size
+NON_FINITE_CONTROL = "controller failed: non-finite control"
+#: the plant refused the control (a ``ValueError``, or the map's INVALID_ARGUMENT status)
+PLANT_REJECTED = "fall: plant rejected the control"
+#: the plant returned an apex that is not finite
+NOT_FINITE = "plant output not finite"
+#: the plant returned an apex at or below the ground
+NOT_ABOVE_GROUND = "fall: apex height not positive"
+#: the time counted for a stride whose duration the plant does not report (s): the record's
+#: time axis then counts strides
+UNKNOWN_STRIDE_TIME = 1.0
+
+
+def controller_failure(exc: BaseException) -> str:
+    """The status of a run whose controller raised ``exc``."""
+    return f"controller failed: {type(exc).__name__}"
+
+
+def fall_from_error(exc: Exception) -> str:
+    """The status of a run whose plant raised ``exc`` (a StepError or a ValueError)."""
+    if isinstance(exc, StepError):
+        return f"fall: {exc.reason}"
+    return PLANT_REJECTED
+
+
+def fall_from_status(status: int) -> str:
+    """The status of a run whose plant map returned the non-zero :class:`~slipcas.Status`
+    ``status`` (the study engine's compiled plant)."""
+    if status == Status.INVALID_ARGUMENT:
+        return PLANT_REJECTED
+    cls = ERROR_BY_STATUS.get(int(status))
+    return f"fall: {cls.reason}" if cls is not None else "fall: stride failed"
+
+
+def check_apex(X_next: np.ndarray) -> np.ndarray:
+    """Per column of ``X_next`` (2,) or (2, n): ``""`` when the apex can start another
+    stride, else :data:`NOT_FINITE` or :data:`NOT_ABOVE_GROUND`."""
+    X = np.asarray(X_next, dtype=float)
+    cols = X.reshape(2, -1) if X.size % 2 == 0 and X.size else np.full((2, 1), np.nan)
+    finite = np.all(np.isfinite(cols), axis=0)
+    out = np.where(~finite, NOT_FINITE, np.where(cols[0] <= 0, NOT_ABOVE_GROUND, ""))
+    return out if X.ndim == 2 else out.reshape(-1)[:1]
+
+
+def deadbeat_control(deadbeat, X: Sequence[float], X_goal: Sequence[float], p: Sequence[float]):
+    """The controller's control for one stride: ``deadbeat(X, X_goal, p)``, or the control
+    of the closest reachable apex when the goal is infeasible.
+
+    Returns
+    -------
+    u : numpy.ndarray (3,)
+    status : str
+        :data:`OK` or :data:`INFEASIBLE`.
+    message : str
+
+    Raises
+    ------
+    slipcas.control.InfeasibleGoal
+        When there is no reachable apex to fall back on.
+    """
+    from slipcas.control.deadbeat.solver import InfeasibleGoal
+
+    try:
+        u = deadbeat(X, X_goal, p)
+    except InfeasibleGoal as exc:
+        if exc.closest_u is None:
+            raise
+        return np.array(exc.closest_u, dtype=float), INFEASIBLE, str(exc)
+    return np.asarray(u, dtype=float).copy(), OK, ""
+
+
+def stride_time(dt: float) -> float:
+    """``dt`` if the plant reported it, else :data:`UNKNOWN_STRIDE_TIME`."""
+    return dt if math.isfinite(dt) else UNKNOWN_STRIDE_TIME

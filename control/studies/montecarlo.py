@@ -1,0 +1,574 @@
+"""The systematic simulation studies of thesis sections 3.2.2-3.2.4 and 3.3.2-3.3.4.
+
+:func:`run_study` runs every configuration (``nonadaptive``, ``aas``, ``esm``, ``exact``)
+over a grid of goals ``z*`` (m), ``ydot*`` (m/s), true ``k`` (N/m), ``d`` (N s/m) (Table
+3.1 / 3.3 ranges) and initial estimate deviations ``k_hat0/k``, ``d_hat0/d`` in
+[0.8, 1.2]; each run starts at the goal apex and goes until steady state or a stride cap
+(:mod:`slipcas.control.studies.engine`), giving ``SSE_a``, ``SSE_k``, ``SSE_d``
+(3.13)-(3.15) in percent.
+
+Work is split into chunks (:class:`~slipcas.control.studies.engine.ChunkTask`) run by any
+``concurrent.futures.Executor`` — by default a process pool on all cores; pass
+``executor=distributed.Client(...).get_executor()`` to run on a Dask cluster. Each
+finished chunk is appended to ``runs.csv`` and recorded in ``done.txt``; a rerun with the
+same arguments skips finished chunks (an interrupted study resumes where it stopped) and
+gives the same table, because the table is computed from the rows sorted by run.
+
+Resuming trusts nothing: a chunk counts as done only if ``done.txt`` lists it *and*
+``runs.csv`` holds exactly its runs, each once and complete. Rows of other chunks,
+duplicates, a truncated last line (no newline) and malformed rows are dropped, and
+chunks whose rows are missing (``runs.csv`` deleted or truncated) are computed again.
+
+One study at a time per folder: ``run_study`` holds an exclusive ``fcntl.flock`` on
+``OUT/.lock`` while it runs (released when the process ends, even if killed); a second
+study on the same folder raises :class:`StudyFolderBusy` at once. A worker process that
+dies (killed, out of memory) raises :class:`StudyWorkerDied` after the finished chunks
+are saved; its message holds the command that resumes.
+"""
+from __future__ import annotations
+
+import concurrent.futures as cf
+import csv
+import errno
+import fcntl
+import json
+import os
+import shlex
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from slipcas.control.studies.engine import ESTIMATE_TOL, PLANT_STEPS, STEADY_TOL, ChunkTask, run_chunk
+from slipcas.errors import ArgumentError, SlipcasError
+
+__all__ = ["SIZES", "CONFIG_NAMES", "COLUMNS", "grid_axes", "grid_params", "run_study", "StudyResult",
+           "StudyFolderBusy", "StudyWorkerDied", "resume_command"]
+
+#: grid sizes: points along z*, ydot*, k, d, k_dev, d_dev
+SIZES: dict[str, tuple[int, int, int, int, int, int]] = {
+    "smoke": (2, 1, 2, 1, 2, 2),  # 16 runs per configuration, CI
+    "small": (3, 3, 3, 3, 5, 5),  # 2,025 runs per configuration
+    "full": (7, 7, 9, 9, 9, 9),  # 321,489 runs per configuration (thesis Table 3.2)
+}
+CONFIG_NAMES = ("nonadaptive", "aas", "esm", "exact")
+DEVIATION = (0.8, 1.2)
+#: columns of runs.csv (errors in percent, deviations as ratios, SI otherwise)
+COLUMNS = ["config", "index", "chunk", "z_goal", "ydot_goal", "k", "d", "k_dev", "d_dev", "sse_a", "sse_k",
+           "sse_d", "strides", "status", "z", "ydot", "k_hat", "d_hat", "infeasible", "damped", "skipped"]
+RUNS_CSV = "runs.csv"
+DONE = "done.txt"
+META = "study.json"
+LOCK = ".lock"
+
+
+class StudyFolderBusy(SlipcasError, RuntimeError):
+    """Another process runs a study in the same output folder (it holds ``OUT/.lock``)."""
+
+
+class StudyWorkerDied(SlipcasError, RuntimeError):
+    """A worker process died (killed, out of memory); finished chunks are saved.
+
+    Attributes
+    ----------
+    command : str
+        The ``slipcas study ...`` command that resumes the study.
+    """
+
+    def __init__(self, message: str, command: str):
+        super().__init__(message)
+        self.command = command
+
+
+def grid_axes(model, size: str | Sequence[int]) -> list[np.ndarray]:
+    """The six grid axes: ``z*`` (m), ``ydot*`` (m/s), ``k`` (N/m), ``d`` (N s/m) over the
+    model's Table 3.1 / 3.3 ranges and ``k_dev``, ``d_dev`` over [0.8, 1.2]; a single
+    point sits in the middle of its range."""
+    if isinstance(size, str) and size not in SIZES:
+        raise ValueError(f"size must be one of {list(SIZES)} or six positive counts, got {size!r}")
+    counts = SIZES[size] if isinstance(size, str) else tuple(int(c) for c in size)
+    if len(counts) != 6 or min(counts) < 1:
+        raise ValueError(f"size must be one of {list(SIZES)} or six positive counts, got {size!r}")
+    r = model.ranges
+    ranges = [r["z"], r["ydot"], r["k"], r["d"], DEVIATION, DEVIATION]
+    return [np.linspace(lo, hi, n) if n > 1 else np.array([(lo + hi) / 2]) for (lo, hi), n in zip(ranges, counts)]
+
+
+def grid_params(axes: Sequence[np.ndarray], index: np.ndarray) -> np.ndarray:
+    """Rows ``[z*, ydot*, k, d, k_dev, d_dev]`` of the runs ``index`` (C order of the axes)."""
+    sub = np.unravel_index(np.asarray(index, dtype=np.int64), [len(a) for a in axes])
+    return np.column_stack([a[s] for a, s in zip(axes, sub)])
+
+
+@dataclass
+class StudyResult:
+    """What :func:`run_study` produced.
+
+    Attributes
+    ----------
+    out : pathlib.Path
+        Folder with ``runs.csv``, ``table.txt``, ``table.csv`` and the figures.
+    rows : dict
+        Every run, columns of :data:`COLUMNS` as numpy arrays, sorted by configuration
+        and run number.
+    table : list of dict
+        Per configuration: counts by status and mean/std of each measure (converged runs).
+    text : str
+        The table printed next to the thesis' values.
+    wall_time : float
+        Seconds spent in this call (not counting resumed chunks).
+    runs_done : int
+        Runs computed in this call.
+    figures : list of pathlib.Path
+    model : str
+        The model's name (``"slip"``, ``"tdslip"``).
+    """
+
+    out: Path
+    rows: dict
+    table: list
+    text: str
+    wall_time: float
+    runs_done: int
+    figures: list
+    model: str = ""
+
+    def plot(self, folder: str | Path | None = None) -> list[Path]:
+        """Draw the study's figures (Fig. 3.4/3.8, 3.11/3.15): steady-state tracking and
+        estimation errors (%) against the initial ``k`` and ``d`` deviation, mean ± std over
+        converged runs; ``fig_tracking.png`` and ``fig_estimation.png``, each written
+        all-or-nothing.
+
+        Parameters
+        ----------
+        folder : str or path-like, optional
+            Where to write them; default :attr:`out`. It must exist.
+
+        Returns
+        -------
+        list of pathlib.Path
+            The files written.
+
+        Raises
+        ------
+        slipcas.ArgumentError
+            A ValueError naming ``folder`` if it is not an existing folder.
+        """
+        from slipcas.control.studies.report import plot_study
+
+        target = Path(self.out if folder is None else folder)
+        if not target.is_dir():
+            raise ArgumentError(f"folder {str(target)!r}: not an existing folder")
+        return plot_study(target, self.model, self.rows, [e["config"] for e in self.table])
+
+
+def _meta(model_name: str, size, configs, max_strides, chunk_size, width, sample, seed, tol, estimate_tol,
+          gain) -> dict[str, Any]:
+    return {"model": model_name, "size": size if isinstance(size, str) else list(size), "configs": list(configs),
+            "max_strides": int(max_strides), "chunk_size": int(chunk_size), "width": int(width),
+            "sample": None if sample is None else int(sample), "seed": int(seed), "tol": float(tol),
+            "estimate_tol": float(estimate_tol), "gain": float(gain), "plant_steps": PLANT_STEPS,
+            "initial_apex": "goal"}
+
+
+def _model_spec(model) -> tuple[str, tuple]:
+    """``(name, constants)`` of a study's model: a registered name (default constants,
+    ``()``) or a :class:`HopperModel` instance of a registered class (its ``m``, ``rho0``,
+    ``g``, which the worker processes rebuild it from)."""
+    from slipcas.models.base import HopperModel
+    from slipcas.models.registry import model_class, model_names
+
+    def model_registered(name):
+        return model_class(name) if name in model_names() else None
+
+    if isinstance(model, HopperModel):
+        if model_registered(model.name) is not type(model):
+            raise ArgumentError(f"model {model!r}: register its class (slipcas.models.register_model) so that "
+                                "the study's worker processes can rebuild it")
+        return model.name, tuple(sorted(dict(m=model.m, rho0=model.rho0, g=model.g).items()))
+    if not isinstance(model, str):
+        raise ArgumentError(f"model must be a HopperModel or a registered model name, got {model!r}")
+    model_class(model)  # ArgumentError naming the known models
+    return model, ()
+
+
+def _select(n_grid: int, sample: int | None, seed: int) -> np.ndarray:
+    if sample is None or sample >= n_grid:
+        return np.arange(n_grid)
+    rng = np.random.default_rng(seed)
+    return np.sort(rng.choice(n_grid, size=int(sample), replace=False))
+
+
+def _tasks(model_name, configs, axes, runs, chunk_size, opts) -> list[ChunkTask]:
+    """Chunks of every configuration, interleaved; chunk ``c`` holds every
+    ``n_chunks``-th run, so each chunk (and any finished subset) spreads over the grid."""
+    n_chunks = max(1, -(-len(runs) // chunk_size))
+    tasks = []
+    for c in range(n_chunks):
+        idx = runs[c::n_chunks]
+        for config in configs:
+            tasks.append(ChunkTask(model_name, config, c, idx, grid_params(axes, idx), **opts))
+    return tasks
+
+
+def _chunk_key(config: str, chunk: int) -> str:
+    return f"{config}:{chunk}"
+
+
+def _format(v) -> str:
+    if isinstance(v, (float, np.floating)):
+        return "" if not np.isfinite(v) else repr(float(v))
+    return str(v)
+
+
+def _append_chunk(out: Path, task: ChunkTask, res: dict) -> int:
+    """Append a chunk's rows to runs.csv, then its key to done.txt (both flushed)."""
+    params = task.params
+    lines = []
+    for j, i in enumerate(res["index"]):
+        row = [task.config, int(i), task.chunk, *params[j, :6], res["sse_a"][j], res["sse_k"][j], res["sse_d"][j],
+               int(res["strides"][j]), res["status"][j], res["z"][j], res["ydot"][j], res["k_hat"][j],
+               res["d_hat"][j], int(res["infeasible"][j]), int(res["damped"][j]), int(res["skipped"][j])]
+        lines.append(row)
+    path = out / RUNS_CSV
+    with open(path, "a", newline="") as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        for row in lines:
+            w.writerow([_format(v) for v in row])
+        fh.flush()
+        os.fsync(fh.fileno())
+    with open(out / DONE, "a") as fh:
+        fh.write(_chunk_key(task.config, task.chunk) + "\n")
+        fh.flush()
+        os.fsync(fh.fileno())
+    return len(lines)
+
+
+def _read_meta(out: Path) -> dict | None:
+    path = out / META
+    if not path.exists():
+        return None
+    try:
+        old = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path} is damaged ({exc}); remove the folder {out} or use another --out") from None
+    if not isinstance(old, dict):
+        raise ValueError(f"{path} is damaged (not a JSON object); remove the folder {out} or use another --out")
+    return old
+
+
+def _complete_lines(path: Path) -> list[str]:
+    """Lines of a text file, without a last line cut short (no final newline)."""
+    if not path.exists():
+        return []
+    text = path.read_text(errors="replace")
+    lines = text.split("\n")
+    return lines[:-1]  # the part after the last newline is empty or a truncated line
+
+
+def _valid_row(row: list[str]) -> bool:
+    """Every field of a runs.csv row parses as its column's type."""
+    if len(row) != len(COLUMNS):
+        return False
+    try:
+        for name, v in zip(COLUMNS, row):
+            if name in ("config", "status"):
+                continue
+            if name in ("index", "chunk", "strides", "infeasible", "damped", "skipped"):
+                int(v)
+            elif v != "":
+                float(v)
+    except ValueError:
+        return False
+    return row[0] in CONFIG_NAMES
+
+
+def _resume(out: Path, meta: dict, tasks: Sequence[ChunkTask]) -> set[str]:
+    """Finished chunk keys of an earlier run with the same arguments, checked against
+    ``runs.csv``: a chunk is done only if ``done.txt`` lists it and ``runs.csv`` holds
+    each of its runs exactly once. Rewrites ``runs.csv`` with the rows of those chunks
+    only (one per run) and ``done.txt`` with their keys."""
+    old = _read_meta(out)
+    meta_path = out / META
+    if old is not None and old != meta:
+        raise ValueError(f"{out} holds a study with other arguments ({old}); use another --out or remove it")
+    if old is None:
+        for name in (RUNS_CSV, DONE):
+            if (out / name).exists():
+                (out / name).unlink()
+        tmp = meta_path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(meta, indent=1))
+        os.replace(tmp, meta_path)
+    expected = {_chunk_key(t.config, t.chunk): {int(i) for i in t.index} for t in tasks}
+    listed = {line.strip() for line in _complete_lines(out / DONE) if line.strip()} & set(expected)
+    rows: dict[str, dict[int, list[str]]] = {key: {} for key in listed}
+    path = out / RUNS_CSV
+    for row in csv.reader(_complete_lines(path)[1:]):
+        if not _valid_row(row):
+            continue
+        key = _chunk_key(row[0], int(row[2]))
+        i = int(row[1])
+        if key in rows and i in expected[key]:
+            rows[key].setdefault(i, row)  # a duplicated run keeps its first row
+    done = {key for key in listed if set(rows[key]) == expected[key]}
+    tmp = path.with_suffix(".tmp")
+    with open(tmp, "w", newline="") as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(COLUMNS)
+        for key in sorted(done):
+            w.writerows(rows[key][i] for i in sorted(rows[key]))
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+    tmp = (out / DONE).with_suffix(".tmp")
+    tmp.write_text("".join(f"{key}\n" for key in sorted(done)))
+    os.replace(tmp, out / DONE)
+    return done
+
+
+def _lock(out: Path):
+    """Take the folder's exclusive lock (an open file; closing it releases the lock)."""
+    fh = open(out / LOCK, "a+")
+    try:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as exc:
+        fh.close()
+        if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+            raise StudyFolderBusy(f"another study is running in {out} (it holds {out / LOCK}); "
+                                  "wait for it to finish or use another --out") from None
+        raise
+    return fh
+
+
+def resume_command(meta: dict, out: Path) -> str:
+    """The ``slipcas study`` command line that resumes the study of ``meta`` in ``out``
+    (``--chunk-size`` explicit, so a different ``--jobs`` resumes the same chunks)."""
+    if not isinstance(meta["size"], str):
+        return (f"run_study({meta['model']!r}, {meta['size']!r}, configs={meta['configs']!r}, out={str(out)!r}, "
+                f"chunk_size={meta['chunk_size']}, max_strides={meta['max_strides']}, sample={meta['sample']!r}, "
+                f"seed={meta['seed']})")
+    parts = ["slipcas", "study", "--model", meta["model"], "--size", meta["size"], "--out", str(out),
+             "--chunk-size", str(meta["chunk_size"]), "--max-strides", str(meta["max_strides"])]
+    if list(meta["configs"]) != list(CONFIG_NAMES):
+        parts += ["--configs", *meta["configs"]]
+    if meta["sample"] is not None:
+        parts += ["--sample", str(meta["sample"]), "--seed", str(meta["seed"])]
+    return shlex.join(parts)
+
+
+def read_runs(path) -> dict[str, np.ndarray]:
+    """``runs.csv`` as columns (numpy arrays), sorted by configuration order and run."""
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    order = {c: i for i, c in enumerate(CONFIG_NAMES)}
+    rows.sort(key=lambda r: (order.get(r["config"], 99), int(r["index"])))
+    cols: dict[str, np.ndarray] = {}
+    for name in COLUMNS:
+        vals = [r[name] for r in rows]
+        if name in ("config", "status"):
+            cols[name] = np.array(vals, dtype=object)
+        elif name in ("index", "chunk", "strides", "infeasible", "damped", "skipped"):
+            cols[name] = np.array([int(v) for v in vals], dtype=int)
+        else:
+            cols[name] = np.array([float(v) if v != "" else np.nan for v in vals])
+    return cols
+
+
+def _prepare(model_name: str, configs, width: int, compiled: bool, gain: float, constants=()) -> None:
+    """Build (and compile) every configuration's pieces in this process first, so worker
+    processes load the compiled libraries from the disk cache instead of racing to build them."""
+    from slipcas.control.studies.engine import pieces
+
+    for config in configs:
+        pieces(model_name, config, width, compiled, gain, constants)
+
+
+def run_study(
+    model: str = "slip",
+    size: str | Sequence[int] = "small",
+    configs: Sequence[str] | None = None,
+    out: str | os.PathLike | None = None,
+    jobs: int | None = None,
+    executor: cf.Executor | None = None,
+    chunk_size: int | None = None,
+    width: int = 64,
+    max_strides: int = 60,
+    compiled: bool | str = "auto",
+    sample: int | None = None,
+    seed: int = 0,
+    tol: float = STEADY_TOL,
+    estimate_tol: float = ESTIMATE_TOL,
+    gain: float = 0.5,
+    progress: bool | str = True,
+    figures: bool = True,
+    max_chunks: int | None = None,
+) -> StudyResult:
+    """Run (or resume) a study and write its CSV, table and figures.
+
+    Parameters
+    ----------
+    model : HopperModel or str
+        A model instance (its constants are used by every worker) or a registered model
+        name with its default constants: ``"slip"`` (:class:`~slipcas.Slip`, Table 3.1),
+        ``"tdslip"`` (:class:`~slipcas.TdSlip`, Table 3.3).
+    size : {"smoke", "small", "full"} or six counts
+        Grid (:data:`SIZES`): points along ``z*``, ``ydot*``, ``k``, ``d``, ``k_dev``, ``d_dev``.
+    configs : sequence of str, optional
+        Subset of :data:`CONFIG_NAMES` (default all four).
+    out : path, optional
+        Output folder (default ``study_<model>_<size>``). An existing folder of the same
+        study is resumed.
+    jobs : int, optional
+        Worker processes of the default executor (default: all cores); 1 runs in this process.
+    executor : concurrent.futures.Executor, optional
+        Runs the chunks instead (e.g. ``distributed.Client().get_executor()``); not shut down.
+    chunk_size : int, optional
+        Runs per chunk (default: about 8 chunks per worker and configuration, 64-1024 runs).
+    width : int
+        Lock-step slots per chunk.
+    max_strides : int
+        Stride cap per run.
+    compiled : True, False or "auto"
+        Compile the batched Functions to C; "auto": when the grid has over 200 runs and a
+        C compiler exists (compiling all configurations once takes about two minutes;
+        libraries are cached on disk).
+    sample : int, optional
+        Run only this many grid points, drawn without replacement with ``seed``.
+    seed : int
+        Seed of ``sample``.
+    tol, estimate_tol : float
+        Steady-state tolerances (:func:`~slipcas.control.studies.engine.is_steady`).
+    gain : float
+        ``K_e`` of (3.8).
+    progress : bool or "force"
+        Progress bar with rate and time left on stderr ("force": also when stderr is not
+        a terminal, one line every 30 s, for logs).
+    figures : bool
+        Write the figures.
+    max_chunks : int, optional
+        Stop after this many chunks (for tests of resuming; the study stays incomplete).
+
+    Returns
+    -------
+    StudyResult
+
+    Raises
+    ------
+    ValueError
+        Bad arguments; ``out`` is a file, or holds a study with other arguments.
+    StudyFolderBusy
+        Another process runs a study in ``out`` (checked before any work).
+    StudyWorkerDied
+        A worker process of the pool died; finished chunks are saved, the message (and
+        ``.command``) gives the command that resumes.
+    """
+    from slipcas.control.studies.engine import make_model
+
+    model, constants = _model_spec(model)
+    configs = list(CONFIG_NAMES if configs is None else configs)
+    for c in configs:
+        if c not in CONFIG_NAMES:
+            raise ValueError(f"config must be among {list(CONFIG_NAMES)}, got {c!r}")
+    m = make_model(model, constants)
+    axes = grid_axes(m, size)
+    n_grid = int(np.prod([len(a) for a in axes]))
+    runs = _select(n_grid, sample, seed)
+    jobs = int(jobs or os.cpu_count() or 1)
+    if chunk_size is None:
+        chunk_size = int(np.clip(len(runs) // (8 * jobs), 64, 1024))
+        chunk_size = min(chunk_size, max(len(runs), 1))
+    width = int(min(width, chunk_size))
+    if compiled == "auto":
+        try:
+            from slipcas.backends.compiled import compiler
+
+            compiler()
+            compiled = len(runs) > 200 and os.environ.get("SLIPCAS_NO_COMPILE", "") in ("", "0")
+        except RuntimeError:
+            compiled = False
+    compiled = bool(compiled)
+    out = Path(out or f"study_{model}_{size if isinstance(size, str) else 'custom'}")
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"out {out} is a file, not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    lock = _lock(out)
+    try:
+        return _run_locked(out, model, size, configs, axes, runs, jobs, executor, chunk_size, width, max_strides,
+                           compiled, sample, seed, tol, estimate_tol, gain, progress, figures, max_chunks,
+                           constants)
+    finally:
+        lock.close()
+
+
+def _run_locked(out, model, size, configs, axes, runs, jobs, executor, chunk_size, width, max_strides, compiled,
+                sample, seed, tol, estimate_tol, gain, progress, figures, max_chunks,
+                constants=()) -> StudyResult:
+    import time
+
+    from slipcas.control.studies.report import summarize, write_outputs
+    from slipcas.progress import Progress
+
+    meta = _meta(model, size, configs, max_strides, chunk_size, width, sample, seed, tol, estimate_tol, gain)
+    if constants:  # only for a model instance: folders of the default models keep their meta
+        meta["constants"] = dict(constants)
+    opts = dict(max_strides=int(max_strides), width=width, compiled=compiled, tol=tol, estimate_tol=estimate_tol,
+                gain=gain, constants=tuple(constants))
+    all_tasks = _tasks(model, configs, axes, runs, chunk_size, opts)
+    done = _resume(out, meta, all_tasks)
+    tasks = [t for t in all_tasks if _chunk_key(t.config, t.chunk) not in done]
+    if max_chunks is not None:
+        tasks = tasks[:max_chunks]
+    todo = sum(len(t.index) for t in tasks)
+    resumed = len(runs) * len(configs) - sum(len(t.index) for t in all_tasks
+                                             if _chunk_key(t.config, t.chunk) not in done)
+    t0 = time.perf_counter()
+    runs_done = 0
+    label = f"study {model} {size if isinstance(size, str) else 'custom'}"
+    if resumed:
+        label += f" (resumed, {resumed} runs already done)"
+    with Progress(todo, label=label, enabled=bool(progress), force=progress == "force",
+                  min_interval=0.25 if progress != "force" else 30.0) as bar:
+        if tasks:
+            if compiled:
+                _prepare(model, sorted({t.config for t in tasks}), width, compiled, gain, constants)
+            own = None
+            if executor is None and jobs > 1:
+                own = executor = cf.ProcessPoolExecutor(max_workers=jobs)
+            try:
+                if executor is None:
+                    for t in tasks:
+                        n = _append_chunk(out, t, run_chunk(t))
+                        runs_done += n
+                        bar.update(n)
+                else:
+                    futures = {executor.submit(run_chunk, t): t for t in tasks}
+                    pending = set(futures)
+                    broken = None
+                    while pending:
+                        finished, pending = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+                        for fut in finished:
+                            try:
+                                result = fut.result()
+                            except cf.process.BrokenProcessPool as exc:
+                                broken = exc
+                                continue
+                            n = _append_chunk(out, futures[fut], result)
+                            runs_done += n
+                            bar.update(n)
+                    if broken is not None:
+                        saved = resumed + runs_done
+                        total = len(runs) * len(configs)
+                        cmd = resume_command(meta, out)
+                        raise StudyWorkerDied(
+                            f"a worker process died (killed or out of memory?); {saved} of {total} runs are "
+                            f"saved in {out}; resume with: {cmd}", cmd) from None
+            finally:
+                if own is not None:
+                    own.shutdown(wait=True, cancel_futures=True)
+    wall = time.perf_counter() - t0
+    rows = read_runs(out / RUNS_CSV)
+    table = summarize(rows, configs)
+    text, figs = write_outputs(out, model, size, rows, table, figures=figures, total_runs=len(runs))
+    return StudyResult(out=out, rows=rows, table=table, text=text, wall_time=wall, runs_done=runs_done, figures=figs,
+                       model=model)

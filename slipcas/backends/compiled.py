@@ -1,0 +1,561 @@
+"""Compiled evaluation of CasADi Functions: generate C, build a shared library with the
+system C compiler, load it back with ``casadi.external`` or ``ctypes``.
+
+Libraries are cached on disk by a hash of the Function's serialisation, so each map
+is compiled once per machine (``SLIPCAS_CACHE`` overrides the folder, default
+``~/.cache/slipcas``, created private: mode 0700).
+
+The cache is safe to share between processes (process pools, Dask workers) and against
+crashes or a full disk:
+
+- a library is compiled inside the cache folder under a unique temporary name, checked
+  (compiler status, ELF header, size) and moved to its final name with ``os.replace``,
+  so a library under its final name is always complete and never overwritten in place
+  while another process has it loaded;
+- the build holds a lock file (``fcntl.flock``) beside the library: concurrent processes
+  wait for one build and then load it;
+- the size and SHA-256 of each library are recorded beside it (``<library>.sha256``)
+  and checked before every load: a damaged, truncated or unrecorded library is rebuilt,
+  never loaded;
+- loading a library runs its code, so a cache folder that the group or other users can
+  write to, or one or a library owned by another user, is refused with
+  :class:`~slipcas.UnsafeCacheError` (as ssh refuses a world-writable key folder).
+"""
+from __future__ import annotations
+
+import contextlib
+import errno
+import functools
+import hashlib
+import json
+import os
+import shutil
+import stat
+import subprocess
+import sys
+import tempfile
+import threading
+from pathlib import Path
+from typing import Any, Iterator
+
+import casadi as ca
+
+from slipcas.errors import ArgumentError, CompileError, UnsafeCacheError
+
+try:  # POSIX; without it (Windows) builds are not locked across processes
+    import fcntl
+except ImportError:  # pragma: no cover
+    fcntl = None  # type: ignore[assignment]
+
+_LOADED: dict[str, ca.Function] = {}
+#: libraries verified in this process: path -> (inode, mtime_ns, size) of library and record
+_VERIFIED: dict[str, tuple[int, ...]] = {}
+#: serialises builds and loads inside one process (the file lock does it across processes)
+_PROCESS_LOCK = threading.RLock()
+
+#: compiler flags of compiled evaluation: ``-march=native`` lets gcc use the machine's
+#: FMA/AVX instructions, which makes the exact map's Jacobian 1.5-2x faster than
+#: ``-O2`` (``benchmarks/exact_map.py``); libraries built with it are keyed to the CPU
+#: (:func:`host_tag`), so a cache folder shared by different machines stays safe.
+DEFAULT_FLAGS: tuple[str, ...] = ("-O3", "-march=native")
+
+#: suffix of the record (size and SHA-256) kept beside each library
+RECORD_SUFFIX = ".sha256"
+_ELF_MAGIC = b"\x7fELF"
+
+
+@functools.lru_cache(maxsize=None)
+def host_tag() -> str:
+    """An identifier of this machine's CPU model and instruction-set flags."""
+    import platform
+
+    info = platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            lines = [ln for ln in fh if ln.startswith(("model name", "flags", "Features"))]
+        info += "".join(sorted(set(lines)))
+    except OSError:
+        info += platform.processor()
+    return hashlib.sha1(info.encode()).hexdigest()[:8]
+
+
+def default_cache_dir() -> Path:
+    """``~/.cache/slipcas``: the cache folder when ``SLIPCAS_CACHE`` is not set."""
+    return Path(os.path.expanduser("~")) / ".cache" / "slipcas"
+
+
+def cache_dir() -> Path:
+    """The folder that holds compiled libraries (``SLIPCAS_CACHE`` or
+    :func:`default_cache_dir`), created with mode 0700 if missing.
+
+    Raises
+    ------
+    UnsafeCacheError
+        A ``PermissionError``: the folder is not a folder, belongs to another user or is
+        writable by the group or others.
+    """
+    root = os.environ.get("SLIPCAS_CACHE") or str(default_cache_dir())
+    path = Path(root).expanduser()
+    if not path.exists():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            path.mkdir(mode=0o700)
+        except FileExistsError:  # created by a concurrent process
+            pass
+    check_cache_folder(path)
+    return path
+
+
+def _owner_text(uid: int) -> str:
+    try:
+        import pwd
+
+        return f"{pwd.getpwuid(uid).pw_name} (uid {uid})"
+    except (ImportError, KeyError):
+        return f"uid {uid}"
+
+
+def _check_owned_not_writable(path: Path, st: os.stat_result, what: str) -> None:
+    geteuid = getattr(os, "geteuid", None)
+    if geteuid is not None and st.st_uid != geteuid():
+        raise UnsafeCacheError(
+            f"{what} {path} belongs to {_owner_text(st.st_uid)}, not to you ({_owner_text(geteuid())}): "
+            "loading a compiled library runs its code, so slipcas refuses it; set SLIPCAS_CACHE to "
+            "a folder of your own"
+        )
+    if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+        who = " and ".join(w for w, bit in (("the group", stat.S_IWGRP), ("other users", stat.S_IWOTH))
+                           if st.st_mode & bit)
+        raise UnsafeCacheError(
+            f"{what} {path} is writable by {who} (mode {stat.S_IMODE(st.st_mode):04o}): loading a "
+            f"compiled library runs its code, so slipcas refuses it; run `chmod go-w {path}` or set "
+            "SLIPCAS_CACHE to a private folder"
+        )
+
+
+def check_cache_folder(path: Path) -> None:
+    """Refuse (:class:`~slipcas.UnsafeCacheError`) a cache folder that is not a folder, is
+    owned by another user or is writable by the group or others."""
+    try:
+        st = os.stat(path)
+    except OSError as exc:
+        raise UnsafeCacheError(f"compiled-library cache {path} cannot be used: {exc.strerror}") from None
+    if not stat.S_ISDIR(st.st_mode):
+        raise UnsafeCacheError(f"compiled-library cache {path} (SLIPCAS_CACHE) is not a folder")
+    _check_owned_not_writable(path, st, "compiled-library cache folder")
+
+
+def compiler() -> str:
+    """The C compiler used (``CC`` or ``cc``/``gcc``), or RuntimeError if there is none."""
+    for cand in (os.environ.get("CC"), "cc", "gcc", "clang"):
+        if cand and shutil.which(cand):
+            return cand
+    raise CompileError("no C compiler found: set CC or install gcc to use compiled evaluation")
+
+
+def compile_function(f: ca.Function, flags: tuple[str, ...] = DEFAULT_FLAGS) -> ca.Function:
+    """Return ``f`` compiled to native code (same name, inputs and outputs).
+
+    Parameters
+    ----------
+    f : casadi.Function
+        Any code-generatable Function.
+    flags : tuple of str
+        Optimisation flags passed to the compiler.
+    """
+    lib = build_library(f, flags)
+    key = str(lib)
+    with _PROCESS_LOCK:
+        if key not in _LOADED:
+            _LOADED[key] = ca.external(f.name(), key)
+        return _LOADED[key]
+
+
+def library_path(f: ca.Function, flags: tuple[str, ...] = DEFAULT_FLAGS) -> Path:
+    """Where :func:`build_library` keeps ``f`` compiled with ``flags`` (it may not exist)."""
+    tag = host_tag() if any(fl.startswith(("-march=native", "-mcpu=native")) for fl in flags) else ""
+    key = hashlib.sha1((f.serialize() + "|".join(flags) + tag).encode()).hexdigest()[:16]
+    return cache_dir() / f"{f.name()}_{key}.so"
+
+
+def record_path(lib: Path) -> Path:
+    """The record (size and SHA-256) kept beside a cached library."""
+    return lib.with_name(lib.name + RECORD_SUFFIX)
+
+
+def _digest(path: str | Path) -> tuple[int, str]:
+    h = hashlib.sha256()
+    size = 0
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+            size += len(block)
+    return size, h.hexdigest()
+
+
+def library_ok(lib: Path) -> bool:
+    """Whether ``lib`` exists, is complete and matches its record (size and SHA-256).
+
+    Raises
+    ------
+    UnsafeCacheError
+        The library or its record belongs to another user or is writable by others.
+    """
+    try:
+        st = os.stat(lib)
+    except FileNotFoundError:
+        return False
+    _check_owned_not_writable(lib, st, "compiled library")
+    rec = record_path(lib)
+    try:
+        rst = os.stat(rec)
+    except FileNotFoundError:
+        return False
+    _check_owned_not_writable(rec, rst, "compiled-library record")
+    stamp = (st.st_ino, st.st_mtime_ns, st.st_size, rst.st_ino, rst.st_mtime_ns, rst.st_size)
+    if _VERIFIED.get(str(lib)) == stamp:
+        return True
+    try:
+        with open(rec) as fh:
+            want = json.load(fh)
+        size, sha = int(want["size"]), str(want["sha256"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
+    if st.st_size != size:
+        return False
+    try:
+        got_size, got_sha = _digest(lib)
+    except OSError:
+        return False
+    if (got_size, got_sha) != (size, sha):
+        return False
+    _VERIFIED[str(lib)] = stamp
+    return True
+
+
+@contextlib.contextmanager
+def _build_lock(lib: Path) -> Iterator[None]:
+    """Hold the lock of ``lib``: in this process and, through ``flock`` on
+    ``<library>.lock``, across processes on the same machine (the kernel releases it if
+    the holder dies)."""
+    with _PROCESS_LOCK:
+        if fcntl is None:  # pragma: no cover
+            yield
+            return
+        fd = os.open(lib.with_name(lib.name + ".lock"), os.O_RDWR | os.O_CREAT, 0o600)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX)
+            yield
+        finally:
+            os.close(fd)  # releases the flock
+
+
+def _fsync_dir(path: Path) -> None:
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:  # pragma: no cover - not possible on every system
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # pragma: no cover
+        pass
+    finally:
+        os.close(fd)
+
+
+def _remove(*paths: Path) -> None:
+    for p in paths:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(p)
+
+
+def build_library(f: ca.Function, flags: tuple[str, ...] = DEFAULT_FLAGS) -> Path:
+    """Compile ``f`` to a shared library in the cache unless a verified one is there;
+    return its path.
+
+    Concurrent callers (threads or processes) wait for one build. A library that does
+    not match its record is removed and rebuilt.
+
+    Raises
+    ------
+    CompileError
+        A ``RuntimeError``: no compiler, the compiler failed, or writing the result failed
+        (e.g. a full disk). Nothing is left under the library's final name.
+    UnsafeCacheError
+        See :func:`cache_dir` and :func:`library_ok`.
+    """
+    lib = library_path(f, flags)
+    if library_ok(lib):
+        return lib
+    with _build_lock(lib):
+        if library_ok(lib):  # built by another process while we waited
+            return lib
+        _remove(lib, record_path(lib))  # damaged or unrecorded: never loaded, frees its space
+        _VERIFIED.pop(str(lib), None)
+        for stale in lib.parent.glob(f".build-{lib.stem}-*"):  # left by a killed build of lib
+            shutil.rmtree(stale, ignore_errors=True)
+        _build_into(f, flags, lib)
+    if not library_ok(lib):  # pragma: no cover - only if the folder changes under us
+        raise CompileError(f"the library just built at {lib} does not match its record")
+    return lib
+
+
+#: Rough compile time of generated C with :data:`DEFAULT_FLAGS`, s: start-up plus a power
+#: of the C size (gcc's time grows faster than the size on the maps' long functions).
+#: Fitted to gcc 12 on a 2-core machine under load: AAS predictors (53 kB, 106 kB of C)
+#: 0.6 s and 0.7 s, the SLIP exact predictor (2.0 MB) 42 s; checked on the TD-SLIP exact
+#: predictor (6.8 MB): 220 s measured, 222 s estimated.
+COMPILE_SECONDS_FIXED = 0.3
+COMPILE_SECONDS_PER_MB = 16.0
+COMPILE_SIZE_EXPONENT = 1.37
+
+
+def compile_time_estimate(c_bytes: int) -> float:
+    """Rough seconds to compile ``c_bytes`` of generated C (see :data:`COMPILE_SECONDS_PER_MB`)."""
+    return COMPILE_SECONDS_FIXED + COMPILE_SECONDS_PER_MB * (c_bytes / 1e6) ** COMPILE_SIZE_EXPONENT
+
+
+def _about(seconds: float) -> str:
+    if seconds < 1.5:
+        return "about 1 s"
+    if seconds < 10:
+        return f"about {round(seconds):d} s"
+    if seconds < 90:
+        return f"about {5 * round(seconds / 5):d} s"
+    return f"about {round(seconds / 60):d} min"
+
+
+def announce_compilation(name: str, c_bytes: int, folder: Path) -> None:
+    """One line on stderr when a library is actually compiled (never when it is loaded from
+    the cache): what, roughly how long, and where it is kept."""
+    print(f"slipcas: compiling {name} ({c_bytes / 1e3:,.0f} kB of C; first use on this machine, "
+          f"{_about(compile_time_estimate(c_bytes))}; cached in {folder})", file=sys.stderr, flush=True)
+
+
+def _build_into(f: ca.Function, flags: tuple[str, ...], lib: Path) -> None:
+    """Compile ``f`` in a private temporary folder inside the cache, check the result,
+    record it and move library and record to their final names."""
+    name = f.name()
+    cc = compiler()
+    folder = lib.parent
+    try:
+        tmp = Path(tempfile.mkdtemp(prefix=f".build-{lib.stem}-", dir=folder))
+    except OSError as exc:
+        raise CompileError(f"cannot build {lib.name} in {folder}: {exc}") from exc
+    try:
+        cfile = tmp / f"{name}.c"
+        out = tmp / lib.name
+        try:
+            gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+            gen.add(f)
+            source = gen.dump()
+        except RuntimeError as exc:
+            raise CompileError(f"generating C for {name} failed: {exc}") from exc
+        announce_compilation(name, len(source), folder)
+        # written here, not by CodeGenerator.generate, which truncates silently on a full disk
+        with open(cfile, "w") as fh:
+            fh.write(f"/* {name}: generated by CasADi {ca.__version__} for slipcas */\n")
+            fh.write(source)
+            fh.flush()
+            os.fsync(fh.fileno())
+        cmd = [cc, *flags, "-shared", "-fPIC", str(cfile), "-o", str(out), "-lm"]
+        r = subprocess.run(cmd, capture_output=True, text=True)
+        if r.returncode != 0:
+            tail = (r.stderr or r.stdout or "")[-3000:]
+            hint = " (the disk is full)" if "No space left" in tail else ""
+            raise CompileError(f"compiling {name} failed{hint} (exit {r.returncode}): {' '.join(cmd)}\n{tail}")
+        with open(out, "rb") as fh:
+            head = fh.read(4)
+        size, sha = _digest(out)
+        if head != _ELF_MAGIC and sys.platform.startswith("linux"):
+            raise CompileError(f"the compiler's output {out} is not a shared library ({size} bytes)")
+        if size == 0:
+            raise CompileError(f"the compiler's output {out} is empty")
+        os.chmod(out, 0o755)
+        rec_tmp = tmp / (lib.name + RECORD_SUFFIX)
+        with open(rec_tmp, "w") as fh:
+            json.dump({"size": size, "sha256": sha, "function": name, "flags": list(flags)}, fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(rec_tmp, 0o644)  # whatever the umask: the loader refuses group-writable files
+        fd = os.open(out, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(out, lib)  # same folder, same filesystem: atomic, never a copy
+        os.replace(rec_tmp, record_path(lib))
+        _fsync_dir(folder)
+    except OSError as exc:
+        if not _matches(lib):  # e.g. the record could not be written: no unrecorded library
+            _remove(lib, record_path(lib))
+        hint = " (the disk is full)" if exc.errno == errno.ENOSPC else ""
+        raise CompileError(f"building {lib.name} in {folder} failed{hint}: {exc}") from exc
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _matches(lib: Path) -> bool:
+    try:
+        return library_ok(lib)
+    except UnsafeCacheError:
+        return False
+
+
+class _ThreadState:
+    """One thread's argument/result buffers and CasADi memory slot of a NativeFunction."""
+
+    def __init__(self, owner: "NativeFunction"):
+        import ctypes
+
+        import numpy as np
+
+        f = owner.function
+        ci = ctypes.c_longlong
+        self.ins = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
+        self.outs = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
+        dp = ctypes.POINTER(ctypes.c_double)
+        n_arg, n_res, n_iw, n_w = owner._sizes
+        self.arg = (dp * max(n_arg, f.n_in()))(*[a.ctypes.data_as(dp) for a in self.ins])
+        self.res = (dp * max(n_res, f.n_out()))(*[o.ctypes.data_as(dp) for o in self.outs])
+        self.iw = (ci * max(n_iw, 1))()
+        self.w = (ctypes.c_double * max(n_w, 1))()
+        with _PROCESS_LOCK:  # the generated checkout is not thread-safe
+            self.mem = owner._checkout() if owner._checkout is not None else 0
+
+
+class NativeFunction:
+    """A compiled CasADi Function called through ``ctypes`` with preallocated work
+    arrays: the call costs about a microsecond of Python overhead instead of the
+    tens of microseconds of ``casadi.Function.__call__``.
+
+    Call it with one array-like per input; it returns a list of dense numpy arrays,
+    1-D for column vectors and 2-D (rows, cols) for matrices (fresh copies).
+
+    Thread-safe: each thread gets its own work arrays (made on its first call), so one
+    instance can be shared, e.g. through a model's cache.
+
+    Each input must hold exactly the input's number of entries: a column or row vector
+    of ``n`` entries takes any array of ``n`` numbers; a ``(rows, cols)`` matrix takes a
+    ``(rows, cols)`` array or ``rows*cols`` numbers in column-major order. Anything else
+    raises :class:`~slipcas.ArgumentError` (a ``ValueError``) naming the input and the
+    expected shape; nothing is broadcast.
+    """
+
+    def __init__(self, f: ca.Function, flags: tuple[str, ...] = DEFAULT_FLAGS):
+        import ctypes
+
+        import numpy as np
+
+        self._np = np
+        self.function = f
+        self.name = f.name()
+        self.path = build_library(f, flags)
+        with _PROCESS_LOCK:
+            lib = ctypes.CDLL(str(self.path))
+            self._lib = lib
+            ci = ctypes.c_longlong
+            sizes = [ci() for _ in range(4)]
+            getattr(lib, f"{self.name}_work")(*[ctypes.byref(s) for s in sizes])
+            self._sizes = tuple(s.value for s in sizes)
+            incref = getattr(lib, f"{self.name}_incref", None)
+            if incref is not None:
+                incref()
+        self._checkout = getattr(lib, f"{self.name}_checkout", None)
+        self._fn = getattr(lib, self.name)
+        self._fn.restype = ctypes.c_int
+        self._in_names = list(f.name_in())
+        self._in_shapes = [f.size_in(i) for i in range(f.n_in())]
+        self._in_nnz = [f.nnz_in(i) for i in range(f.n_in())]
+        self._in_dense = [f.sparsity_in(i).is_dense() for i in range(f.n_in())]
+        self._dense = [f.sparsity_out(i).is_dense() for i in range(f.n_out())]
+        self._shapes = [f.size_out(i) for i in range(f.n_out())]
+        self._sp = [f.sparsity_out(i) for i in range(f.n_out())]
+        self._local = threading.local()
+        self._state()  # the constructing thread's buffers, and an early failure if any
+
+    def _state(self) -> _ThreadState:
+        st = getattr(self._local, "state", None)
+        if st is None:
+            st = self._local.state = _ThreadState(self)
+        return st
+
+    def _expected(self, i: int) -> str:
+        rows, cols = self._in_shapes[i]
+        if not self._in_dense[i]:
+            return f"{self._in_nnz[i]} structural non-zeros of a sparse {rows}x{cols} matrix"
+        if rows == 1 or cols == 1:
+            return f"shape ({rows * cols},) ({rows * cols} numbers)"
+        return f"shape ({rows}, {cols}) (or {rows * cols} numbers, column-major)"
+
+    def _convert(self, i: int, a: Any):
+        np = self._np
+        name = self._in_names[i]
+        try:
+            arr = np.asarray(a, dtype=float)
+        except (TypeError, ValueError):
+            raise ArgumentError(
+                f"{self.name}: input {name} must be numbers of {self._expected(i)}, got {_short(a)}"
+            ) from None
+        rows, cols = self._in_shapes[i]
+        n = self._in_nnz[i]
+        ok = arr.size == n
+        if ok and self._in_dense[i] and arr.ndim >= 2 and rows != 1 and cols != 1:
+            ok = arr.shape == (rows, cols)
+        if ok and arr.ndim >= 2 and (rows == 1 or cols == 1):
+            ok = sum(s != 1 for s in arr.shape) <= 1
+        if not ok:
+            raise ArgumentError(
+                f"{self.name}: input {name} must have {self._expected(i)}, got shape {arr.shape}"
+            )
+        return arr.ravel(order="F")
+
+    def __call__(self, *args):
+        if len(args) != len(self._in_names):
+            raise TypeError(f"{self.name} takes {len(self._in_names)} inputs, got {len(args)}")
+        st = self._state()
+        for i, (buf, a) in enumerate(zip(st.ins, args)):
+            buf[:] = self._convert(i, a)
+        if self._fn(st.arg, st.res, st.iw, st.w, st.mem) != 0:
+            raise RuntimeError(f"{self.name} failed")
+        out = []
+        for i, (o, dense, (rows, cols)) in enumerate(zip(st.outs, self._dense, self._shapes)):
+            o = o.copy() if dense else self._densify(i, o)
+            out.append(o.reshape((rows, cols), order="F") if cols > 1 else o)
+        return out
+
+    def _densify(self, i, values):
+        dm = ca.DM(self._sp[i], values)
+        return self._np.asarray(dm.full()).ravel(order="F")
+
+
+def _short(value: Any, limit: int = 80) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def use_native(compiled: bool | str, f: ca.Function, cheap: bool, what: str = "function") -> bool:
+    """Whether a component asked for ``compiled`` should evaluate ``f`` as compiled C.
+
+    ``True`` -> yes (the caller fails if it cannot); ``False`` -> no; ``"auto"`` -> yes when
+    compilation is allowed (``SLIPCAS_NO_COMPILE`` unset or ``0``) and either ``cheap``
+    (the caller knows ``f`` compiles in about a second, e.g. an AAS map) or ``f`` is already
+    in the disk cache, complete and matching its record; an unsafe cache folder counts as
+    "no" with a ``RuntimeWarning`` naming ``what``.
+    """
+    from slipcas.vocabulary import check_compiled
+
+    compiled = check_compiled(compiled)
+    if compiled != "auto":
+        return bool(compiled)
+    if os.environ.get("SLIPCAS_NO_COMPILE", "") not in ("", "0"):
+        return False
+    if cheap:
+        return True
+    try:
+        return library_ok(library_path(f))
+    except UnsafeCacheError as exc:
+        import warnings
+
+        warnings.warn(f"compiled {what} not used: {exc}", RuntimeWarning, stacklevel=3)
+        return False

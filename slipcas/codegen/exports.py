@@ -1,0 +1,524 @@
+"""Plain-C export of the apex-time controller through CasADi's code generator.
+
+:func:`generate` writes, for one model (``slip`` or ``tdslip``), into a folder:
+
+* ``slipcas_<model>_casadi.c/.h`` -- CasADi's generated code (standard CasADi C API:
+  ``f(arg, res, iw, w, mem)`` plus ``f_work`` etc.), no dynamic memory, only ``libm``;
+* ``slipcas_<model>.c/.h`` -- a thin documented wrapper: one comment block per
+  function (inputs, outputs, units, status codes, work-array sizes) and a convenience
+  call ``slipcas_<model>_<fn>_eval(...)`` on static work arrays that returns the status;
+* ``example_main.c`` (calls every exported function once on the export's own example
+  inputs; with ``deadbeat``, ``adaptive_update`` and ``approx_map`` one adaptive stride),
+  ``bench_main.c`` (ns per call, timed in C), a ``Makefile`` that builds both, and a
+  ``README.md``;
+* ``slipcas_manifest.txt`` -- the files slipcas wrote. A later export into the same
+  folder removes the files of the earlier one that it does not write again (and only
+  those: files slipcas did not write are never deleted).
+
+The exported functions (keys of :data:`FUNCTIONS`):
+
+``approx_map``
+    ``(X, u, p) -> (X_next, t_stride, status)``: the AAS map.
+``approx_jac_p``
+    ``(X, u, p) -> (X_next, J, status)``: the AAS map and ``dX_next/dp``.
+``deadbeat``
+    ``(X, X_goal, p) -> (u, status)``: the AAS inversion of
+    :class:`slipcas.control.Deadbeat` (``fast_newton``, energy seed); a non-zero status
+    replaces ``u`` by a finite fallback control.
+``adaptive_update``
+    ``(X, u, X_next, p_hat, bounds) -> (p_new, e, J, status, ...)``:
+    :func:`slipcas.control.adaptive.update_law.update_function` (AAS predictor).
+``exact_map``
+    ``(X, u, p) -> (X_next, t_stride, status)``: the exact map (ESM).
+``exact_jac_p``
+    ``(X, u, p) -> (X_next, J, status)``.
+``hop_stride``
+    ``(h, theta, c) -> (z_bottom, h_next, t_bottom, t_stride, status)``: the vertical-hop
+    stride model of :mod:`slipcas.identification.hop_model`.
+``hop_jac_theta``
+    ``(h, theta, c) -> (y, J, status)``: ``y = [z_bottom, h_next]`` and ``dy/dtheta``
+    (for on-board least squares).
+"""
+from __future__ import annotations
+
+import math
+import os
+import shutil
+from pathlib import Path
+from typing import Sequence
+
+import casadi as ca
+import numpy as np
+
+from slipcas.codegen import templates as T
+from slipcas.codegen.spec import (
+    CODEGEN_OPTIONS,
+    DEFAULT_FUNCTIONS,
+    FUNCTIONS,
+    MANIFEST,
+    Export,
+    GeneratedCode,
+    Port,
+    read_manifest,
+)
+from slipcas.vocabulary import renamed_argument
+
+__all__ = ["build_exports", "generate", "example_inputs", "default_fallback_control",
+           "example_defaults", "check_fallback_control"]
+
+def _densify_function(name: str, f: ca.Function, in_names: Sequence[str] | None = None) -> ca.Function:
+    """``f`` renamed, with dense outputs (called through an MX wrapper)."""
+    ins = [ca.MX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
+    outs = [ca.densify(o) for o in f.call(ins)]
+    return ca.Function(name, ins, outs, list(in_names or f.name_in()), f.name_out())
+
+
+def _ports_apex(model) -> list[Port]:
+    names, units = model.control_names, model.control_units
+    udoc = ", ".join(f"{n} [{u}]" for n, u in zip(names, units))
+    return [
+        Port("X", (2, 1), "apex state [z (m), ydot (m/s)]"),
+        Port("u", (3, 1), f"controls [{udoc}]"),
+        Port("p", (2, 1), "parameters [k (N/m), d (N s/m)]"),
+    ]
+
+
+def _map_export(model, key: str, kind: str, approx_options: dict, exact_options: dict) -> Export:
+    """The AAS or exact map: ``(X, u, p) -> (X_next, t_stride, status)``."""
+    sym = ca.SX if kind == "approx" else ca.MX
+    f = model.approx_map(**approx_options) if kind == "approx" else model.exact_map(**exact_options)
+    X, u, p = sym.sym("X", 2), sym.sym("u", 3), sym.sym("p", 2)
+    out = f(X=X, u=u, p=p)
+    name = f"slipcas_{model.name}_{key}"
+    fun = ca.Function(name, [X, u, p], [out["X_next"], out["t_stride"], out["status"]],
+                      ["X", "u", "p"], ["X_next", "t_stride", "status"])
+    label = "approximate analytic (AAS)" if kind == "approx" else "exact (ESM, RK8 + fast_newton events)"
+    return Export(
+        key, fun,
+        f"The {label} apex-to-apex return map of the {model.name} model: next apex after one stride.",
+        _ports_apex(model),
+        [Port("X_next", (2, 1), "next apex [z (m), ydot (m/s)]"),
+         Port("t_stride", (1, 1), "apex-to-apex time (s)")],
+        "MAP",
+    )
+
+
+def _jac_export(model, key: str, kind: str, approx_options: dict, exact_options: dict) -> Export:
+    """The map and its Jacobian with respect to ``p``: ``(X, u, p) -> (X_next, J, status)``."""
+    sym = ca.SX if kind == "approx" else ca.MX
+    f = model.approx_map(**approx_options) if kind == "approx" else model.exact_map(**exact_options)
+    X, u, p = sym.sym("X", 2), sym.sym("u", 3), sym.sym("p", 2)
+    name = f"slipcas_{model.name}_{key}"
+    if kind == "approx":
+        out = f(X=X, u=u, p=p)
+        Xn, status = out["X_next"], out["status"]
+        J = ca.jacobian(Xn, p)
+    else:
+        # reuse the adaptive controller's cached ESM predictor so adaptive updates on the
+        # exact map share its generated code
+        from slipcas.control.adaptive.controller import predictor_function
+
+        pred = predictor_function(model, "exact", **exact_options)
+        Xn, J, _ = pred(X, u, p)
+        status = f(X=X, u=u, p=p)["status"]
+    fun = ca.Function(name, [X, u, p], [Xn, ca.densify(J), status], ["X", "u", "p"], ["X_next", "J", "status"])
+    label = "AAS" if kind == "approx" else "exact"
+    return Export(
+        key, fun,
+        f"The {label} map of the {model.name} model and its Jacobian with respect to p (AD, exact for "
+        "the discretised map).",
+        _ports_apex(model),
+        [Port("X_next", (2, 1), "next apex [z (m), ydot (m/s)]"),
+         Port("J", (2, 2), "dX_next/dp, column-major: [dz/dk (m/(N/m)), dydot/dk ((m/s)/(N/m)), "
+                           "dz/dd (m/(N s/m)), dydot/dd ((m/s)/(N s/m))]")],
+        "MAP",
+    )
+
+
+def default_fallback_control(model) -> list[float]:
+    """The finite control ``deadbeat`` returns with a non-zero status (the model's
+    ``fallback_control()``): SLIP ``[-0.2 rad, rho0, rho0]``, TD-SLIP ``[-0.25 rad, 0 N m,
+    0.1 s]``. A placeholder that is safe to pass around, not a control to rely on: act on
+    the status."""
+    return list(model.fallback_control())
+
+
+def check_fallback_control(model, fallback_control) -> list[float]:
+    """``fallback_control`` as 3 floats, checked: finite, ``|theta_td| < pi/2`` rad; SLIP
+    ``0 < rho_td, rho_lo <= rho0`` (m); TD-SLIP ``t_f > 0`` (s). None: the default.
+
+    Raises
+    ------
+    ValueError
+        Naming ``fallback_control`` and the entry.
+    """
+    if fallback_control is None:
+        return default_fallback_control(model)
+    try:
+        v = [float(x) for x in fallback_control]
+    except (TypeError, ValueError):
+        raise ValueError(f"fallback_control must be 3 numbers, got {fallback_control!r}") from None
+    names = list(model.control_names)
+    if len(v) != 3:
+        raise ValueError(f"fallback_control must be 3 numbers ({', '.join(names)}), got {len(v)}")
+    for n, x, unit in zip(names, v, model.control_units):
+        if not math.isfinite(x):
+            raise ValueError(f"fallback_control {n} ({unit}) must be finite, got {x}")
+    if not abs(v[0]) < math.pi / 2:
+        raise ValueError(f"fallback_control theta_td (rad) must lie in (-pi/2, pi/2), got {v[0]}")
+    model.check_control_entries("fallback_control", v)
+    return v
+
+
+def _deadbeat_export(model, approx_options: dict, limits, fallback_control) -> Export:
+    from slipcas.control.deadbeat.solver import Deadbeat
+
+    db = Deadbeat(model, map="approx", limits=limits, map_options=approx_options)
+    f = db.function()
+    X, Xg, p = ca.MX.sym("X", 2), ca.MX.sym("X_goal", 2), ca.MX.sym("p", 2)
+    u, status = f(X, Xg, p)
+    fb = ca.DM(check_fallback_control(model, fallback_control))
+    u_safe = ca.if_else(status == 0, u, fb)
+    name = f"slipcas_{model.name}_deadbeat"
+    fun = ca.Function(name, [X, Xg, p], [u_safe, status], ["X", "X_goal", "p"], ["u", "status"])
+    L = db.limits
+    names, units = model.control_names, model.control_units
+    udoc = ", ".join(f"{n} [{u}]" for n, u in zip(names, units))
+    lim = model.deadbeat_limits_text(L)
+    fbs = ", ".join(f"{v:.6g}" for v in np.asarray(fb).ravel())
+    return Export(
+        "deadbeat", fun,
+        f"Deadbeat control (3.1) of the {model.name} model by inverting the AAS map with fast_newton "
+        "(at most 30 iterations), seeded by the energy balance as in slipcas.control.Deadbeat.",
+        [Port("X", (2, 1), "current apex [z (m), ydot (m/s)]"),
+         Port("X_goal", (2, 1), "goal apex [z* (m), ydot* (m/s)]"),
+         Port("p", (2, 1), "parameter estimate [k (N/m), d (N s/m)]")],
+        [Port("u", (3, 1), f"control [{udoc}]; with a non-zero status the fallback [{fbs}] (never NaN)")],
+        "DEADBEAT",
+        notes=[f"Limits: {lim}.", "No Ipopt fallback (not code-generatable): act on the status."],
+    )
+
+
+def _update_export(model, approx_options: dict, gain: float, max_rel_step: float, rcond: float) -> Export:
+    from slipcas.control.adaptive.update_law import update_function
+
+    f = update_function(model, predictor="approx", gain=gain, bounds=None, max_rel_step=max_rel_step,
+                        rcond=rcond, approx_options=approx_options)
+    # put status last (the wrapper returns it), keep every other output in order
+    names = list(f.name_out())
+    ins = [ca.MX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
+    outs = dict(zip(names, [ca.densify(o) for o in f.call(ins)]))
+    order = [n for n in names if n != "status"] + ["status"]
+    fun = ca.Function(f"slipcas_{model.name}_adaptive_update", ins, [outs[n] for n in order],
+                      list(f.name_in()), order)
+    docs = {
+        "p_new": ((2, 1), "new estimate [k (N/m), d (N s/m)] (= p_hat when skipped)"),
+        "e": ((2, 1), "prediction error X_next - X_pred (3.4) [m, m/s]; NaN if no prediction"),
+        "J": ((2, 2), "dX_pred/dp at p_hat, column-major (see approx_jac_p)"),
+        "X_pred": ((2, 1), "AAS prediction g(X, u, p_hat) [m, m/s]"),
+        "cond": ((1, 1), "condition number of J diag(max(|p_hat|, 1)) (inf if singular, NaN if skipped)"),
+        "damping": ((1, 1), "Levenberg damping used (0 for a plain step), relative units"),
+        "step": ((2, 1), "applied change p_new - p_hat [N/m, N s/m]"),
+        "limited": ((1, 1), "1 if the step was capped or clipped to the bounds"),
+    }
+    outputs = [Port(n, docs[n][0], docs[n][1]) for n in order if n != "status"]
+    return Export(
+        "adaptive_update", fun,
+        f"One update (3.4)-(3.8) of the parameter estimate from a completed stride, AAS predictor, "
+        f"gain K_e = {gain:g}, step cap {max_rel_step:g} relative, rcond {rcond:g}; the same guards as "
+        "slipcas.control.AdaptiveController.observe (slipcas.control.adaptive.update_law).",
+        [Port("X", (2, 1), "apex before the stride [z (m), ydot (m/s)]"),
+         Port("u", (3, 1), "control applied (as for deadbeat)"),
+         Port("X_next", (2, 1), "measured apex after the stride [z (m), ydot (m/s)]"),
+         Port("p_hat", (2, 1), "current estimate [k (N/m), d (N s/m)]"),
+         Port("bounds", (2, 2), "box of the estimate, column-major [k_min, d_min, k_max, d_max] "
+                                "(N/m, N s/m); the controller's default is k in [0.01 k0, 100 k0], "
+                                "d in [0, 100 max(d0, 1)]")],
+        outputs,
+        "UPDATE",
+    )
+
+
+def _hop_exports(liftoff: str, model_name: str) -> list[Export]:
+    from slipcas.identification.hop_model import stride_function
+
+    f = stride_function(liftoff)
+    h, th, c = ca.SX.sym("h"), ca.SX.sym("theta", 3), ca.SX.sym("c", 3)
+    zb, hn, valid, tb, ts = f(h, th, c)
+    status = ca.if_else(valid == 1, 0, 1)
+    ins = [Port("h", (1, 1), "apex height (m)"),
+           Port("theta", (3, 1), "parameters [k (N/m), d (N s/m), m (kg)]"),
+           Port("c", (3, 1), "constants [rho0 (m), m_leg (kg), g (m/s^2)]")]
+    stride = ca.Function(f"slipcas_{model_name}_hop_stride", [h, th, c], [zb, hn, tb, ts, status],
+                         ["h", "theta", "c"], ["z_bottom", "h_next", "t_bottom", "t_stride", "status"])
+    y = ca.vertcat(zb, hn)
+    jac = ca.Function(f"slipcas_{model_name}_hop_jac_theta", [h, th, c], [y, ca.densify(ca.jacobian(y, th)), status],
+                      ["h", "theta", "c"], ["y", "J", "status"])
+    what = f"liftoff = '{liftoff}'"
+    return [
+        Export("hop_stride", stride,
+               f"Vertical-hop stride model (thesis 4.2.2, {what}): apex to next apex in closed form "
+               "(bisection + Newton liftoff), for on-board identification.",
+               ins,
+               [Port("z_bottom", (1, 1), "lowest body height in stance (m)"),
+                Port("h_next", (1, 1), "next apex height (m)"),
+                Port("t_bottom", (1, 1), "touchdown to bottom (s)"),
+                Port("t_stride", (1, 1), "apex to apex (s)")],
+               "HOP"),
+        Export("hop_jac_theta", jac,
+               f"The vertical-hop stride model ({what}) and its Jacobian with respect to theta.",
+               ins,
+               [Port("y", (2, 1), "[z_bottom (m), h_next (m)]"),
+                Port("J", (2, 3), "dy/dtheta, column-major: [dz_b/dk, dh/dk, dz_b/dd, dh/dd, dz_b/dm, dh/dm]")],
+               "HOP"),
+    ]
+
+
+def build_exports(model, functions: Sequence[str] | None = None, approx_options: dict | None = None,
+                  exact_options: dict | None = None, limits=None, fallback_control=None,
+                  gain: float = 0.5, max_rel_step: float = 0.5, rcond: float = 1e-6,
+                  hop_liftoff: str = "stopper", map_options: dict | None = None) -> list[Export]:
+    """The :class:`Export` objects of ``model`` (see :func:`generate` for the arguments)."""
+    if map_options is not None:
+        renamed_argument("build_exports", "map_options", "approx_options")
+        approx_options = map_options if approx_options is None else approx_options
+
+    keys = list(DEFAULT_FUNCTIONS if functions is None else functions)
+    unknown = [k for k in keys if k not in FUNCTIONS]
+    if unknown:
+        raise ValueError(f"functions: unknown {unknown}; known: {list(FUNCTIONS)}")
+    if not keys:
+        raise ValueError("functions must name at least one function")
+    _check_model(model)
+    if approx_options is None:
+        approx_options = dict(model.default_approx_options)
+    # looped RK8 steps: identical numbers, ~10x less code (flash) and compile time
+    exact_options = {"looped": True, **(exact_options or {})}
+    out: list[Export] = []
+    hop = None
+    for key in FUNCTIONS:
+        if key not in keys:
+            continue
+        if key in ("approx_map", "exact_map"):
+            out.append(_map_export(model, key, key.split("_")[0], approx_options, exact_options))
+        elif key in ("approx_jac_p", "exact_jac_p"):
+            out.append(_jac_export(model, key, key.split("_")[0], approx_options, exact_options))
+        elif key == "deadbeat":
+            out.append(_deadbeat_export(model, approx_options, limits, fallback_control))
+        elif key == "adaptive_update":
+            out.append(_update_export(model, approx_options, gain, max_rel_step, rcond))
+        else:
+            hop = hop or {e.key: e for e in _hop_exports(hop_liftoff, model.name)}
+            out.append(hop[key])
+    return out
+
+
+def generate(model, out_dir: str | os.PathLike, functions: Sequence[str] | None = None,
+             approx_options: dict | None = None, exact_options: dict | None = None, limits=None,
+             fallback_control: Sequence[float] | None = None, gain: float = 0.5,
+             max_rel_step: float = 0.5, rcond: float = 1e-6, hop_liftoff: str = "stopper",
+             example: bool = True, example_p: Sequence[float] | None = None,
+             map_options: dict | None = None) -> GeneratedCode:
+    """Write the C export of ``model``'s controller functions into ``out_dir``.
+
+    Parameters
+    ----------
+    model : HopperModel
+        :class:`~slipcas.Slip` or :class:`~slipcas.TdSlip` (its ``m`` (kg), ``rho0`` (m) and
+        ``g`` (m/s^2) are compiled in as constants).
+    out_dir : path
+        Folder to write (created if missing; existing files of the same names are replaced;
+        files an earlier export listed in its :data:`MANIFEST` and this one does not write
+        are removed; no other file is touched).
+    functions : sequence of str, optional
+        Keys of :data:`FUNCTIONS` (default all). Any subset builds with its ``Makefile``;
+        with ``deadbeat``, ``adaptive_update`` and ``approx_map`` the example runs one
+        adaptive stride (``exact_map`` as the plant when present).
+    approx_options : dict, optional
+        AAS options for the map, deadbeat and update (default: the
+        model's :attr:`~slipcas.models.base.HopperModel.default_approx_options`).
+    exact_options : dict, optional
+        Exact-map options (``steps``, ``looped``; default ``looped=True``: the RK8 steps
+        as a loop, identical results with about a tenth of the code of the unrolled map).
+    map_options : dict, optional
+        Deprecated name of ``approx_options`` (one release, with a ``DeprecationWarning``).
+    limits : DeadbeatLimits, optional
+        Deadbeat limits (model defaults otherwise).
+    fallback_control : sequence of 3 floats, optional
+        Control output by ``deadbeat`` when its status is non-zero
+        (:func:`default_fallback_control`).
+    gain, max_rel_step, rcond : float
+        Adaptive update settings (as :class:`~slipcas.control.AdaptiveController`).
+    hop_liftoff : {"stopper", "force"}
+        Liftoff event of the vertical-hop model.
+    example : bool
+        Also write ``example_main.c``, ``bench_main.c``, ``Makefile`` and ``README.md``.
+    example_p : sequence of 2 floats, optional
+        ``[k (N/m), d (N s/m)]`` of the example's plant (:func:`example_defaults`).
+
+    Raises
+    ------
+    ValueError
+        For a bad argument (naming it), before anything is written; also when ``out_dir``
+        is an existing file.
+
+    Returns
+    -------
+    GeneratedCode
+    """
+    if map_options is not None:
+        renamed_argument("generate", "map_options", "approx_options")
+        approx_options = map_options if approx_options is None else approx_options
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"out_dir {out} is a file, not a folder")
+    _check_settings(model, gain, max_rel_step, rcond, hop_liftoff, limits)
+    exports = build_exports(model, functions, approx_options, exact_options, limits, fallback_control, gain,
+                            max_rel_step, rcond, hop_liftoff)
+    ex = example_inputs(model, exports, example_p, fallback_control, approx_options, limits) if example else None
+    prefix = f"slipcas_{model.name}"
+    gen = ca.CodeGenerator(f"{prefix}_casadi.c", dict(CODEGEN_OPTIONS))
+    for e in exports:
+        gen.add(e.function)
+    work = {e.key: (e.function.sz_arg(), e.function.sz_res(), e.function.sz_iw(), e.function.sz_w())
+            for e in exports}
+    texts = {
+        f"{prefix}.h": T.wrapper_header(model, exports, work),
+        f"{prefix}.c": T.wrapper_source(model, exports, work),
+    }
+    if example:
+        texts["example_main.c"] = T.example_main(model, exports, ex)
+        texts["bench_main.c"] = T.bench_main(model, exports, ex)
+        texts["Makefile"] = T.makefile(model)
+        texts["README.md"] = T.readme(model, exports, work)
+    previous = read_manifest(out)
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = out / f".{prefix}_tmp"
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir()
+    files = []
+    try:
+        gen.generate(str(tmp) + os.sep)
+        for ext in ("c", "h"):
+            src = tmp / f"{prefix}_casadi.{ext}"
+            dst = out / src.name
+            os.replace(src, dst)
+            files.append(dst)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    for name, text in texts.items():
+        path = out / name
+        path.write_text(text)
+        files.append(path)
+    written = {f.name for f in files}
+    for name in sorted(previous - written - {MANIFEST}):
+        stale = out / name
+        if stale.is_file() and not stale.is_symlink():
+            stale.unlink()
+    manifest = out / MANIFEST
+    manifest.write_text("# files written by `slipcas codegen` (a later export removes those it does not\n"
+                        "# write again; nothing else in this folder is touched)\n"
+                        + "".join(f"{n}\n" for n in sorted(written)))
+    files.append(manifest)
+    return GeneratedCode(out, files, exports, work, model.name, ex)
+
+
+def _check_model(model) -> None:
+    """The export needs a model with an AAS map (the on-board deadbeat and update)."""
+    from slipcas.models.base import HopperModel
+
+    if not isinstance(model, HopperModel) or getattr(model, "approx_family", None) is None:
+        raise ValueError(f"model must be a HopperModel with an AAS map (a Slip or TdSlip), got {model!r}")
+
+
+def _check_settings(model, gain, max_rel_step, rcond, hop_liftoff, limits) -> None:
+    """The scalar settings, checked before any work (ValueError naming the argument)."""
+    _check_model(model)
+    for name, v, ok, what in (
+        ("gain", gain, lambda x: 0 < x <= 1, "lie in (0, 1]"),
+        ("max_rel_step", max_rel_step, lambda x: x > 0, "be positive"),
+        ("rcond", rcond, lambda x: 0 < x < 1, "lie in (0, 1)"),
+    ):
+        try:
+            x = float(v)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name} must be a number, got {v!r}") from None
+        if not (math.isfinite(x) and ok(x)):
+            raise ValueError(f"{name} must {what}, got {v!r}")
+    if hop_liftoff not in ("stopper", "force"):
+        raise ValueError(f"hop_liftoff must be 'stopper' or 'force', got {hop_liftoff!r}")
+    if limits is not None:
+        limits.resolved(model)
+
+
+def example_defaults(model, p: Sequence[float] | None = None) -> dict[str, list[float]]:
+    """Inputs of ``example_main.c`` for this model: ``X`` (m, m/s), ``X_goal``, ``p_hat``
+    (the estimate), ``p_true`` (the plant's parameters, N/m and N s/m).
+
+    Without ``p`` the thesis' reference ranges (Table 3.1 / 3.3, for the class' default
+    ``m``, ``rho0``, ``g``) are carried over to this model's constants in the AAS'
+    dimensionless units (lengths / rho0, speeds / sqrt(g rho0), ``k rho0/(m g)``,
+    ``d sqrt(rho0/g)/m``): mid-range plant, a goal 10 % of the range away, an estimate
+    off by -20 % (k) and +25 % (d). With ``p = [k, d]`` the plant is ``p`` itself.
+    """
+    r = model.ranges
+    ref = type(model)()
+    z_s = model.rho0 / ref.rho0
+    v_s = math.sqrt(model.g * model.rho0 / (ref.g * ref.rho0))
+    k_s = (model.m * model.g / model.rho0) / (ref.m * ref.g / ref.rho0)
+    d_s = (model.m * math.sqrt(model.g / model.rho0)) / (ref.m * math.sqrt(ref.g / ref.rho0))
+    mid = lambda key: 0.5 * (r[key][0] + r[key][1])  # noqa: E731
+    span = lambda key: r[key][1] - r[key][0]  # noqa: E731
+    X = [mid("z") * z_s, mid("ydot") * v_s]
+    goal = [X[0] + 0.1 * span("z") * z_s, X[1] + 0.1 * span("ydot") * v_s]
+    if p is None:
+        p_true = [mid("k") * k_s, mid("d") * d_s]
+    else:
+        p_true = [float(v) for v in p]
+        if len(p_true) != 2 or not all(math.isfinite(v) for v in p_true) or p_true[0] <= 0 or p_true[1] < 0:
+            raise ValueError(f"example_p must be [k > 0 (N/m), d >= 0 (N s/m)], finite, got {p!r}")
+    p_hat = [0.8 * p_true[0], 1.25 * p_true[1]]
+    return {"X": X, "X_goal": goal, "p_hat": p_hat, "p_true": p_true}
+
+
+def example_inputs(model, exports: Sequence[Export], p: Sequence[float] | None = None,
+                   fallback_control: Sequence[float] | None = None, approx_options: dict | None = None,
+                   limits=None) -> dict[str, list[float]]:
+    """Every input ``example_main.c`` and ``bench_main.c`` use (:func:`example_defaults`
+    plus ``bounds`` (the controller's default box for ``p_hat``, column-major), ``u0``
+    (the control used when ``deadbeat`` is not exported: the Python AAS deadbeat's, else
+    the fallback control), ``X_next0`` (the apex used when no map is exported) and the
+    vertical-hop inputs ``h``, ``theta``, ``c``)."""
+    d = example_defaults(model, p)
+    ph = d["p_hat"]
+    d["bounds"] = [0.01 * ph[0], 0.0, 100.0 * ph[0], 100.0 * max(ph[1], 1.0)]
+    keys = {e.key for e in exports}
+    u0 = check_fallback_control(model, fallback_control)
+    X_next0 = list(d["X_goal"])
+    needs_u = {"approx_map", "approx_jac_p", "exact_map", "exact_jac_p", "adaptive_update"}
+    if keys & needs_u and "deadbeat" not in keys:
+        from slipcas.control.deadbeat.solver import Deadbeat
+
+        try:
+            db = Deadbeat(model, map="approx", limits=limits, map_options=_aas_options(model, approx_options))
+            u0 = [float(v) for v in db(d["X"], d["X_goal"], ph)]
+        except (ValueError, RuntimeError):  # InfeasibleGoal, StepError: keep the fallback
+            pass
+    if "adaptive_update" in keys and not keys & {"approx_map", "exact_map"}:
+        out = model.approx_map(**_aas_options(model, approx_options))(X=d["X"], u=u0, p=d["p_true"])
+        if int(out["status"]) == 0:
+            X_next0 = [float(v) for v in np.asarray(out["X_next"]).ravel()]
+    d["u0"], d["X_next0"] = u0, X_next0
+    rho0 = model.rho0
+    d["h"] = [1.3 * rho0]
+    d["theta"] = [d["p_true"][0], d["p_true"][1], model.m]
+    d["c"] = [rho0, 0.0, model.g]
+    return d
+
+
+def _aas_options(model, approx_options: dict | None) -> dict:
+
+    return dict(model.default_approx_options if approx_options is None else approx_options)
+
+

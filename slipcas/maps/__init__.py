@@ -1,0 +1,7 @@
+"""Return maps over a model (the *methods*): the exact map (:mod:`slipcas.maps.exact`), the
+approximate analytic maps (:mod:`slipcas.maps.approx`), the scipy reference used by the
+tests (:mod:`slipcas.maps.reference`) and stride trajectories (:mod:`slipcas.maps.trajectory`).
+
+Every map is a ``casadi.Function`` of ``X`` (2), ``u`` (3), ``p`` (2) built once per model
+and options; :mod:`slipcas.maps.outputs` names their outputs once.
+"""

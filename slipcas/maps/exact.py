@@ -1,0 +1,655 @@
+"""The exact apex-to-apex return map (the thesis' "ESM") as one ``casadi.Function``.
+
+Construction (see README, "How the exact map works"):
+
+1. apex -> touchdown in closed form (ballistic flight), converted to polar stance state;
+2. touchdown -> bottom: a shooting segment of fixed-step 8th-order Runge-Kutta whose
+   duration ``T_b`` is the unknown of a ``fast_newton`` rootfinder on ``rho_d = 0``;
+3. bottom -> liftoff: a second segment whose duration is the root of the liftoff
+   condition (:meth:`~slipcas.models.base.HopperModel.liftoff_residual`);
+4. liftoff -> apex in closed form.
+
+Each event is found with a *first-root guarantee*. The segment is integrated over
+the duration the damped linear oscillator about its start predicts, plus one probe
+step of half that past its end. On every step between two nodes the event function
+(positive before the event) is represented by the cubic Hermite interpolant of its
+values and rates at the nodes; the first step whose end node is non-positive, or whose
+cubic dips to zero at one of :data:`DIP_POINTS`, brackets the event. Bisection on the
+cubic seeds ``fast_newton`` on a short closing segment from the bracket's start node,
+and a root outside the bracket is rejected (``SOLVER_FAILED``), never accepted. The
+liftoff search also brackets the end of the leg's extension (``rho_d`` falling to 0):
+if that comes first the stance ends without liftoff (``OVERDAMPED``). A liftoff segment
+that ends with the leg still extending is continued (a CasADi ``conditional``: no cost
+otherwise) over :data:`CONTINUATION_STEPS` more steps. The fall checks (leg length,
+leg angle) cover every node up to the event, the Hermite midpoint of every step, the
+closing segment and the event state. A segment in which the hip torque ramp ends is
+split at the ramp's end, so the integrator never steps across the kink. Derivatives
+with respect to ``X``, ``u`` and ``p`` come from CasADi's AD through the rootfinders
+(implicit function theorem; the bracket selection and seed are piecewise constant in
+them), hence are exact for
+the discretised map. Everything here can be exported with CasADi's C code generator.
+"""
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+
+from slipcas.errors import Status
+from slipcas.maps.hybrid import cartesian_velocity, finite_all, status_chain, touchdown_state
+from slipcas.maps.integrate import integrate_fixed, rk8_step
+from slipcas.maps.outputs import map_function
+
+#: fixed RK8 steps per stance segment (per torque sub-interval for TD-SLIP)
+DEFAULT_STEPS = 8
+#: evaluate the RK8 steps as a loop over one step Function (see build_exact_map)
+LOOPED = False
+#: RK8 steps of the short closing segment on which each event time is solved
+REFINE_STEPS = 2
+#: length of the probe step past the guessed segment end, as a fraction of the guess
+#: (the SLIP liftoff guess falls short by more in ~0.5 % of Table 3.1 strides, up to a
+#: factor 2.1: those take the continuation; a longer probe makes the Hermite dip test
+#: on it too coarse)
+MAX_REFINE = 0.5
+#: rootfinder settings: stopping tolerance on the event residual, iteration cap
+NEWTON_ABSTOL = 1e-14
+NEWTON_MAX_ITER = 20
+#: the leg collapsing below this fraction of rho0 puts the hip on the ground (the
+#: dynamics are singular at rho = 0); checked before the leg angle, which a collapse
+#: sends spinning
+HIP_MIN_LEG = 0.05
+#: a solved event residual above this (m/s for bottom, m for liftoff) is a failure
+RESIDUAL_TOL = 1e-9
+#: fixed-point iterations of the damped linear-oscillator liftoff-time guess
+LIFTOFF_GUESS_ITER = 6
+#: interior points (fractions of a step) at which the cubic Hermite interpolant of an
+#: event function, built from its values and rates at the two nodes, is checked for a
+#: dip below zero between nodes
+DIP_POINTS = (0.25, 0.5, 0.75)
+#: bisection steps on that cubic that seed Newton inside the bracket
+SEED_BISECTIONS = 12
+#: RK8 steps of the continuation searched, only when needed, past a liftoff segment
+#: that ends with the leg still extending and no liftoff (a slow, heavily damped
+#: extension that lifts off late, usually falling), and their length in steps of the
+#: main segment: it covers 32 guessed liftoff durations. A stride that takes it costs
+#: about 13x an ordinary one (222 us against 17 us for the compiled SLIP Jacobian).
+CONTINUATION_STEPS = 128
+CONTINUATION_STRIDE = 2
+#: ... evaluated as a loop of CONTINUATION_STEPS / CONTINUATION_CHUNK loops of this many
+CONTINUATION_CHUNK = 16
+#: a Newton root counts as inside its bracket within this fraction of the bracket's step
+BRACKET_SLACK = 1e-6
+
+
+def _oscillator(model, x, p):
+    """Damped linear radial oscillator about stance state x: (sigma, omega_d, offset)."""
+    theta, theta_d, rho = x[0], x[1], x[2]
+    k, d = p[0], p[1]
+    m = model.m
+    w2 = k / m + 3 * theta_d**2
+    f0 = rho * theta_d**2 - model.g * ca.cos(theta) + k / m * (model.rho0 - rho)
+    e = f0 / w2
+    sigma = d / (2 * m)
+    wd = ca.sqrt(ca.fmax(w2 - sigma**2, 0.01 * w2))
+    return sigma, wd, e
+
+
+def bottom_time_guess(model, x, p):
+    """Time (s) from touchdown to the first zero of rho_d of the linear oscillator."""
+    sigma, wd, e = _oscillator(model, x, p)
+    A = -e
+    B = (x[3] + sigma * A) / wd
+    C = x[3]
+    D = -sigma * B - wd * A
+    return ca.atan2(-C, D) / wd
+
+
+def _rise_time(sigma, wd, a, b, q, iterations: int = LIFTOFF_GUESS_ITER):
+    """First ``t > 0`` at which ``exp(-sigma t) (a cos(wd t) + b sin(wd t))`` rises to
+    ``q`` (fixed-point iteration on the phase), capped at its first maximum."""
+    R = ca.fmax(ca.sqrt(a**2 + b**2), 1e-300)
+    phi = ca.atan2(b, -a)
+    t = 0 * sigma
+    for _ in range(iterations):
+        c = ca.fmin(ca.fmax(-q / R * ca.exp(sigma * t), -1), 1)
+        t = (ca.acos(c) - phi) / wd
+    return ca.fmax(t, 0)
+
+
+def liftoff_time_guess(model, x, u, p):
+    """Time (s) from bottom to liftoff of the damped linear radial oscillator about the
+    bottom state ``x``: the leg force falling to zero, or (SLIP) the leg reaching
+    ``rho_lo``, whichever is first; at most the time of the force's first minimum."""
+    sigma, wd, e = _oscillator(model, x, p)
+    k, d = p[0], p[1]
+    # xi = rho - (rho_b + e) = exp(-sigma t) (A cos + B sin); xi' = exp(-sigma t) (C cos + D sin)
+    A = -e
+    B = (x[3] + sigma * A) / wd
+    C = x[3]
+    D = -sigma * B - wd * A
+    rho_eq = x[2] + e
+    # force residual (rho0 - rho) - d/k rho_d = 0  <=>  xi + d/k xi' = rho0 - rho_eq
+    t_force = _rise_time(sigma, wd, A + d / k * C, B + d / k * D, model.rho0 - rho_eq)
+    latch = model.latch_length(u)
+    if latch is not None:
+        t_len = _rise_time(sigma, wd, A, B, ca.fmin(latch, model.rho0) - rho_eq)
+        t_force = ca.fmin(t_force, t_len)
+    return ca.fmax(t_force, 0.05 * math.pi / wd)
+
+
+def segment_nodes(model, x0, t0, T, u, p, steps: int) -> list:
+    """Stance states at the nodes of ``[t0, t0+T]`` integrated with ``steps`` RK8 steps.
+
+    If the hip torque switches off inside the interval (TD-SLIP ramp end), the
+    interval is split there and each part gets ``steps`` steps, so no step straddles
+    the kink; a part of zero length repeats its start node.
+    """
+    t_switch = model.torque_end_time(u)
+    if t_switch is None:
+        return integrate_fixed(lambda t, x: model.stance_rhs(t, x, u, p), x0, t0, T, steps)
+    t_end = t0 + T
+    ts = _switch_point(t_switch, t0, t_end)
+    # torque switch of each part, from its midpoint (T may be negative: backward)
+    on1 = (t0 + ts) / 2 < t_switch
+    on2 = (ts + t_end) / 2 < t_switch
+    first = integrate_fixed(lambda t, x: model.stance_rhs(t, x, u, p, on1), x0, t0, ts - t0, steps)
+    second = integrate_fixed(lambda t, x: model.stance_rhs(t, x, u, p, on2), first[-1], ts, t_end - ts, steps)
+    return first + second[1:]
+
+
+def rk8_step_function(model) -> ca.Function:
+    """SX Function ``(x, t, h, u, p, on) -> x_next``: one RK8 step of the stance, the
+    hip-torque switch ``on`` (1/0) held over the step. Cached on the model."""
+
+    def build():
+        x = ca.SX.sym("x", 6)
+        t, h, on = ca.SX.sym("t"), ca.SX.sym("h"), ca.SX.sym("on")
+        u, p = ca.SX.sym("u", 3), ca.SX.sym("p", 2)
+        x_next = rk8_step(lambda tt, xx: model.stance_rhs(tt, xx, u, p, on), x, t, h)
+        return ca.Function("stance_rk8_step", [x, t, h, u, p, on], [x_next],
+                           ["x", "t", "h", "u", "p", "on"], ["x_next"])
+
+    return model.cached_function(("stance_rk8_step",), build)
+
+
+def _looped(model, x0, t0, T, u, p, on, steps: int) -> list:
+    """``steps`` RK8 steps over ``[t0, t0+T]`` as one ``mapaccum`` call (MX)."""
+    acc = rk8_step_function(model).mapaccum("stance_steps", steps)
+    h = T / steps
+    t_row = t0 + h * ca.DM(range(steps)).T
+    out = acc(x0, t_row, ca.repmat(h, 1, steps), ca.repmat(u, 1, steps), ca.repmat(p, 1, steps),
+              ca.repmat(on, 1, steps))
+    return [x0] + ca.horzsplit(out)
+
+
+def segment_nodes_looped(model, x0, t0, T, u, p, steps: int) -> list:
+    """As :func:`segment_nodes`, with the steps as a loop over one step Function:
+    much smaller code and cheaper derivatives than the unrolled expression."""
+    t_switch = model.torque_end_time(u)
+    if t_switch is None:
+        return _looped(model, x0, t0, T, u, p, 1, steps)
+    t_end = t0 + T
+    ts = _switch_point(t_switch, t0, t_end)
+    on1 = (t0 + ts) / 2 < t_switch
+    on2 = (ts + t_end) / 2 < t_switch
+    first = _looped(model, x0, t0, ts - t0, u, p, on1, steps)
+    second = _looped(model, first[-1], ts, t_end - ts, u, p, on2, steps)
+    return first + second[1:]
+
+
+def _switch_point(t_switch, t0, t_end):
+    """``t_switch`` clamped into the interval between ``t0`` and ``t_end`` (either order)."""
+    return ca.fmin(ca.fmax(t_switch, ca.fmin(t0, t_end)), ca.fmax(t0, t_end))
+
+
+def stance_nodes(model, steps: int, looped: bool = False) -> ca.Function:
+    """Function ``(x0, t0, T, u, p) -> (nodes, times)``: the stance integrated over
+    ``[t0, t0+T]``, all node states (6 x M) and their times (1 x M).
+
+    For a model whose hip torque switches off (TD-SLIP), the unrolled form selects at
+    run time (a CasADi ``conditional``) between one part with the torque on throughout,
+    one with it off throughout, and the split at the switch, so that the common cases
+    cost one part, not two; all three lay out the same ``2*steps + 1`` nodes.
+    """
+    if looped or model.torque_end_time(ca.SX.sym("u", 3)) is None:
+        return _stance_nodes_plain(model, steps, looped)
+    parts = [_stance_nodes_single(model, steps, on) for on in (1, 0)]
+    return _switched(model, "stance_nodes", parts, _stance_nodes_plain(model, steps, False),
+                     ["nodes", "times"])
+
+
+def _stance_nodes_plain(model, steps: int, looped: bool) -> ca.Function:
+    sym = ca.MX if looped else ca.SX
+    x0 = sym.sym("x0", 6)
+    t0 = sym.sym("t0")
+    T = sym.sym("T")
+    u = sym.sym("u", 3)
+    p = sym.sym("p", 2)
+    nodes = (segment_nodes_looped if looped else segment_nodes)(model, x0, t0, T, u, p, steps)
+    times = segment_times(model, t0, T, u, steps)
+    return ca.Function(
+        "stance_nodes_split" if model.torque_end_time(u) is not None else "stance_nodes",
+        [x0, t0, T, u, p], [ca.hcat(nodes), ca.hcat(times)],
+        ["x0", "t0", "T", "u", "p"], ["nodes", "times"],
+    )
+
+
+def _stance_nodes_single(model, steps: int, on: int) -> ca.Function:
+    """One part with the torque switch fixed, padded to the split layout."""
+    x0, t0, T = ca.SX.sym("x0", 6), ca.SX.sym("t0"), ca.SX.sym("T")
+    u, p = ca.SX.sym("u", 3), ca.SX.sym("p", 2)
+    nodes = integrate_fixed(lambda t, x: model.stance_rhs(t, x, u, p, on), x0, t0, T, steps)
+    times = [t0 + T * i / steps for i in range(steps + 1)]
+    nodes += [nodes[-1]] * steps
+    times += [times[-1]] * steps
+    return ca.Function(f"stance_nodes_{'on' if on else 'off'}", [x0, t0, T, u, p],
+                       [ca.hcat(nodes), ca.hcat(times)], ["x0", "t0", "T", "u", "p"], ["nodes", "times"])
+
+
+def _switched(model, name: str, cases: list, split: ca.Function, out_names: list) -> ca.Function:
+    """MX Function ``(x0, t0, T, u, p) -> outputs`` evaluating only one of
+    ``cases[0]`` (torque on over the whole interval), ``cases[1]`` (off) or ``split``."""
+    x0, t0, T = ca.MX.sym("x0", 6), ca.MX.sym("t0"), ca.MX.sym("T")
+    u, p = ca.MX.sym("u", 3), ca.MX.sym("p", 2)
+    t_switch = model.torque_end_time(u)
+    lo, hi = ca.fmin(t0, t0 + T), ca.fmax(t0, t0 + T)
+    index = ca.if_else(t_switch >= hi, 0, ca.if_else(t_switch <= lo, 1, 2))
+    sw = ca.Function.conditional(f"{name}_switch", cases, split)
+    out = sw(index, x0, t0, T, u, p)
+    out = out if isinstance(out, (list, tuple)) else [out]
+    return ca.Function(name, [x0, t0, T, u, p], list(out), ["x0", "t0", "T", "u", "p"], out_names)
+
+
+def segment_times(model, t0, T, u, steps: int) -> list:
+    """Times (s) of the nodes returned by :func:`segment_nodes`."""
+    t_switch = model.torque_end_time(u)
+    if t_switch is None:
+        return [t0 + T * i / steps for i in range(steps + 1)]
+    ts = _switch_point(t_switch, t0, t0 + T)
+    on = [t0 + (ts - t0) * i / steps for i in range(steps + 1)]
+    return on + [ts + (t0 + T - ts) * i / steps for i in range(1, steps + 1)]
+
+
+def _hermite(g0, m0, g1, m1, s):
+    """Cubic Hermite interpolant on ``s in [0, 1]`` of values ``g0``, ``g1`` and slopes
+    ``m0``, ``m1`` (already multiplied by the step length)."""
+    s2 = s * s
+    s3 = s2 * s
+    return (2 * s3 - 3 * s2 + 1) * g0 + (s3 - 2 * s2 + s) * m0 + (3 * s2 - 2 * s3) * g1 + (s3 - s2) * m1
+
+
+def _step_crosses(g0, m0, g1, m1, h):
+    """1 where a step of length ``h`` brackets a zero of the event function: its end node is
+    non-positive or its Hermite cubic dips to zero at one of ``DIP_POINTS`` (a repeated node,
+    as an empty torque part gives, is no step)."""
+    c = g1 <= 0
+    for sj in DIP_POINTS:
+        c = ca.logic_or(c, _hermite(g0, m0, g1, m1, sj) <= 0)
+    return ca.logic_and(c, h > 0)
+
+
+def _cubic_first_root(g0, m0, g1, m1):
+    """First root of the Hermite cubic of a bracketing step, as a fraction of the step.
+
+    Sub-bracket: the first of the dip points (or the end) where the cubic is <= 0, then
+    ``SEED_BISECTIONS`` bisections inside it (fixed count: code-generatable).
+    """
+    pts = (0.0,) + tuple(DIP_POINTS) + (1.0,)
+    sa, sb = ca.SX(pts[-2]), ca.SX(1.0)
+    for j in reversed(range(1, len(pts))):
+        c = _hermite(g0, m0, g1, m1, pts[j]) <= 0
+        sa = ca.if_else(c, pts[j - 1], sa)
+        sb = ca.if_else(c, pts[j], sb)
+    for _ in range(SEED_BISECTIONS):
+        mid = (sa + sb) / 2
+        pos = _hermite(g0, m0, g1, m1, mid) > 0
+        sa = ca.if_else(pos, mid, sa)
+        sb = ca.if_else(pos, sb, mid)
+    return (sa + sb) / 2
+
+
+def first_crossing(model, name: str, g, n_nodes: int, stop=None) -> ca.Function:
+    """SX Function bracketing the *first* zero of an event function over a segment's nodes.
+
+    ``g(x, u, p)`` is positive from the segment's start until the event. Over each step
+    between two nodes, ``g`` is represented by the cubic Hermite interpolant of its
+    values and time rates (``dg/dx * f(x)``) at the nodes; a step contains a crossing if
+    ``g`` is non-positive at its end node or the cubic dips to zero at one of
+    :data:`DIP_POINTS`. The first such step is the bracket; bisection on the cubic
+    inside it gives the Newton seed.
+
+    ``(nodes, times, u, p) -> (found, x_a, t_a, h_a, seed, index, stop_before, t_stop)``:
+    ``x_a``, ``t_a`` the bracket's start node and time, ``h_a`` its length (s),
+    ``seed`` the seed offset from ``t_a`` (s), ``index`` the bracket's step (or
+    ``n_nodes - 1``). With ``stop(x, u, p)`` (positive, falling through zero when the
+    segment ends without the event: the leg stops extending), ``stop_before`` is 1 if it
+    crosses in a step before the bracket and ``t_stop`` is the end time of that step.
+    """
+    nodes = ca.SX.sym("nodes", 6, n_nodes)
+    times = ca.SX.sym("times", 1, n_nodes)
+    u, p = ca.SX.sym("u", 3), ca.SX.sym("p", 2)
+    xs = ca.SX.sym("x", 6)
+    gx = g(xs, u, p)
+    f_g = ca.Function(f"{name}_g", [xs, u, p], [gx, ca.jtimes(gx, xs, model.stance_rhs(0, xs, u, p, 0))])
+    gv = [f_g(nodes[:, i], u, p) for i in range(n_nodes)]
+    none = n_nodes - 1
+    index = ca.SX(none)
+    sel = ca.SX.zeros(12)
+    found = ca.SX(0)
+    for i in reversed(range(n_nodes - 1)):
+        h = times[i + 1] - times[i]
+        g0, m0 = gv[i][0], h * gv[i][1]
+        g1, m1 = gv[i + 1][0], h * gv[i + 1][1]
+        c = _step_crosses(g0, m0, g1, m1, h)
+        sel = ca.if_else(c, ca.vertcat(nodes[:, i], times[i], h, g0, m0, g1, m1), sel)
+        index = ca.if_else(c, i, index)
+        found = ca.logic_or(found, c)
+    x_a, t_a, h_a = sel[:6], sel[6], sel[7]
+    g0, m0, g1, m1 = sel[8], sel[9], sel[10], sel[11]
+    seed = _cubic_first_root(g0, m0, g1, m1) * h_a
+    stop_before, t_stop = ca.SX(0), ca.SX(ca.inf)
+    if stop is not None:
+        sx = stop(xs, u, p)
+        f_s = ca.Function(f"{name}_stop", [xs, u, p], [sx, ca.jtimes(sx, xs, model.stance_rhs(0, xs, u, p, 0))])
+        sv = [f_s(nodes[:, i], u, p) for i in range(n_nodes)]
+        s_index = ca.SX(none)
+        for i in reversed(range(n_nodes - 1)):
+            h = times[i + 1] - times[i]
+            g0, m0 = sv[i][0], h * sv[i][1]
+            g1, m1 = sv[i + 1][0], h * sv[i + 1][1]
+            c = _step_crosses(g0, m0, g1, m1, h)
+            s_index = ca.if_else(c, i, s_index)
+            t_stop = ca.if_else(c, times[i + 1], t_stop)
+        stop_before = s_index < index
+    return ca.Function(
+        name, [nodes, times, u, p], [found, x_a, t_a, h_a, seed, index, stop_before, t_stop],
+        ["nodes", "times", "u", "p"], ["found", "x_a", "t_a", "h_a", "seed", "index", "stop_before", "t_stop"],
+    )
+
+
+def segment_checks(model, n_nodes: int) -> ca.Function:
+    """SX Function ``(nodes, times, t_check, x_a, x_ev, delta, use_ev) -> (theta_absmax, rho_min)``.
+
+    The largest ``|theta|`` (rad) and smallest leg length (m) over the nodes up to
+    ``t_check``, the cubic Hermite midpoint of every step between them (a fall between
+    nodes), and, if ``use_ev``, the event state ``x_ev`` and the midpoint of the closing
+    segment from node ``x_a`` to it (length ``delta``, s).
+    """
+    nodes = ca.SX.sym("nodes", 6, n_nodes)
+    times = ca.SX.sym("times", 1, n_nodes)
+    t_check = ca.SX.sym("t_check")
+    x_a, x_ev = ca.SX.sym("x_a", 6), ca.SX.sym("x_ev", 6)
+    delta, use_ev = ca.SX.sym("delta"), ca.SX.sym("use_ev")
+
+    def midpoint(xa, xb, h):
+        th = (xa[0] + xb[0]) / 2 + h * (xa[1] - xb[1]) / 8
+        rho = (xa[2] + xb[2]) / 2 + h * (xa[3] - xb[3]) / 8
+        return th, rho
+
+    theta_abs = ca.fabs(nodes[0, 0])
+    rho_min = nodes[2, 0]
+    for i in range(1, n_nodes):
+        n = nodes[:, i]
+        upto = times[i] <= t_check
+        th_m, rho_m = midpoint(nodes[:, i - 1], n, times[i] - times[i - 1])
+        theta_abs = ca.if_else(upto, ca.fmax(theta_abs, ca.fmax(ca.fabs(n[0]), ca.fabs(th_m))), theta_abs)
+        rho_min = ca.if_else(upto, ca.fmin(rho_min, ca.fmin(n[2], rho_m)), rho_min)
+    th_m, rho_m = midpoint(x_a, x_ev, delta)
+    theta_abs = ca.if_else(use_ev, ca.fmax(theta_abs, ca.fmax(ca.fabs(x_ev[0]), ca.fabs(th_m))), theta_abs)
+    rho_min = ca.if_else(use_ev, ca.fmin(rho_min, ca.fmin(x_ev[2], rho_m)), rho_min)
+    return ca.Function(
+        "segment_checks", [nodes, times, t_check, x_a, x_ev, delta, use_ev], [theta_abs, rho_min],
+        ["nodes", "times", "t_check", "x_a", "x_ev", "delta", "use_ev"], ["theta_absmax", "rho_min"],
+    )
+
+
+def _refinement(model, name: str, event, steps: int, looped: bool = False) -> tuple[ca.Function, ca.Function]:
+    """The short closing segment of an event and its rootfinder.
+
+    Returns ``(refine, rootfinder)``: ``refine(x0, t0, delta, u, p) -> x_end``
+    integrates ``[t0, t0 + delta]`` (``delta`` of either sign) in ``steps`` RK8 steps;
+    ``rootfinder(delta0, [x0; t0; u; p]) -> delta`` is ``fast_newton`` on
+    ``event(refine(...)) = 0``.
+    """
+    sym = ca.MX if looped else ca.SX
+    x0 = sym.sym("x0", 6)
+    t0 = sym.sym("t0")
+    delta = sym.sym("delta")
+    u = sym.sym("u", 3)
+    p = sym.sym("p", 2)
+    x_end = (segment_nodes_looped if looped else segment_nodes)(model, x0, t0, delta, u, p, steps)[-1]
+    refine = ca.Function(f"{name}_refine", [x0, t0, delta, u, p], [x_end],
+                         ["x0", "t0", "delta", "u", "p"], ["x_end"])
+    if not looped and model.torque_end_time(u) is not None:
+        cases = []
+        for on in (1, 0):
+            xe = integrate_fixed(lambda t, x: model.stance_rhs(t, x, u, p, on), x0, t0, delta, steps)[-1]
+            cases.append(ca.Function(f"{name}_refine_{'on' if on else 'off'}", [x0, t0, delta, u, p], [xe]))
+        refine = _switched(model, f"{name}_refine", cases, refine, ["x_end"])
+        x0, t0, delta = ca.MX.sym("x0", 6), ca.MX.sym("t0"), ca.MX.sym("delta")
+        u, p = ca.MX.sym("u", 3), ca.MX.sym("p", 2)
+        x_end = refine(x0, t0, delta, u, p)
+    par = ca.vertcat(x0, t0, u, p)
+    residual = ca.Function(f"{name}_residual", [delta, par], [event(x_end, u, p)], ["delta", "par"], ["r"])
+    rf = ca.rootfinder(
+        name,
+        "fast_newton",
+        residual,
+        {"abstol": NEWTON_ABSTOL, "abstolStep": 1e-16, "max_iter": NEWTON_MAX_ITER, "error_on_fail": False},
+    )
+    return refine, rf
+
+
+def _interval_flags(model, name: str, g, stop) -> ca.Function:
+    """SX Function over one step ``(x0, x1, t0, t1, u, p) -> (c, c_stop, v, theta_abs, rho_min)``:
+    the crossing flags of :func:`first_crossing` for the event ``g`` and ``stop``, the
+    bracket data ``v = [x0; t0; h; g0; m0; g1; m1]``, and the fall-check values of the
+    end node and the step's Hermite midpoint."""
+    x0, x1 = ca.SX.sym("x0", 6), ca.SX.sym("x1", 6)
+    t0, t1 = ca.SX.sym("t0"), ca.SX.sym("t1")
+    u, p = ca.SX.sym("u", 3), ca.SX.sym("p", 2)
+    h = t1 - t0
+    flags = []
+    for fn in (g, stop):
+        a, b = fn(x0, u, p), fn(x1, u, p)
+        ma = h * ca.jtimes(a, x0, model.stance_rhs(0, x0, u, p, 0))
+        mb = h * ca.jtimes(b, x1, model.stance_rhs(0, x1, u, p, 0))
+        flags.append((_step_crosses(a, ma, b, mb, h), a, ma, b, mb))
+    (c, g0, m0, g1, m1), (c_stop, *_) = flags
+    th_m = (x0[0] + x1[0]) / 2 + h * (x0[1] - x1[1]) / 8
+    rho_m = (x0[2] + x1[2]) / 2 + h * (x0[3] - x1[3]) / 8
+    return ca.Function(
+        name, [x0, x1, t0, t1, u, p],
+        [c, c_stop, ca.vertcat(x0, t0, h, g0, m0, g1, m1), ca.fmax(ca.fabs(x1[0]), ca.fabs(th_m)), ca.fmin(x1[2], rho_m)],
+    )
+
+
+def _bracket_seed(name: str) -> ca.Function:
+    """SX Function ``(g0, m0, g1, m1, h) -> seed`` (s): bisection on the Hermite cubic."""
+    g0, m0, g1, m1, h = (ca.SX.sym(n) for n in ("g0", "m0", "g1", "m1", "h"))
+    return ca.Function(name, [g0, m0, g1, m1, h], [_cubic_first_root(g0, m0, g1, m1) * h])
+
+
+def _continuation_step(model) -> ca.Function:
+    """SX Function ``(acc, h, u, p) -> acc``: one RK8 step of the liftoff continuation and
+    the bookkeeping of :func:`first_crossing` on it, carried in ``acc`` = ``[x (6), t,
+    found, x_a (6), t_a, h_a, g0, m0, g1, m1, stopped, t_stop, theta_absmax, rho_min]``."""
+    acc = ca.SX.sym("acc", 24)
+    h = ca.SX.sym("h")
+    u, p = ca.SX.sym("u", 3), ca.SX.sym("p", 2)
+    x, t, found, stopped, th, rho = acc[:6], acc[6], acc[7], acc[20], acc[22], acc[23]
+    t_switch = model.torque_end_time(u)
+    on = 1 if t_switch is None else t + h / 2 < t_switch
+    x1 = rk8_step(lambda tt, xx: model.stance_rhs(tt, xx, u, p, on), x, t, h)
+    c, c_stop, v, th1, rho1 = _interval_flags(model, "liftoff_continuation_flags", model.liftoff_residual,
+                                              lambda x, u, p: x[3])(x, x1, t, t + h, u, p)
+    searching = ca.logic_not(ca.logic_or(found, stopped))
+    hit = ca.logic_and(searching, c)
+    stop = ca.logic_and(ca.logic_and(searching, ca.logic_not(c)), c_stop)
+    # the step's end node and midpoint count for the fall checks unless the event is in it
+    upto = ca.logic_and(searching, ca.logic_not(c))
+    out = ca.vertcat(
+        x1, t + h, ca.logic_or(found, hit), ca.if_else(hit, v, acc[8:20]),
+        ca.logic_or(stopped, stop), ca.if_else(stop, t + h, acc[21]),
+        ca.if_else(upto, ca.fmax(th, th1), th), ca.if_else(upto, ca.fmin(rho, rho1), rho),
+    )
+    return ca.Function("liftoff_continuation_step", [acc, h, u, p], [out], ["acc", "h", "u", "p"], ["acc_next"])
+
+
+def liftoff_continuation(model) -> ca.Function:
+    """MX Function searching a long continuation of the liftoff segment.
+
+    ``(x0, t0, h, u, p) -> (found, x_a, t_a, h_a, seed, stop_before, t_stop, theta_absmax, rho_min)``:
+    :data:`CONTINUATION_STEPS` RK8 steps of length ``h`` from ``x0`` at ``t0`` as one
+    ``fold`` over a step Function (small code and work memory), with the first liftoff
+    bracket over them as in :func:`first_crossing` and the fall checks over the nodes
+    before the bracket.
+    """
+    n = CONTINUATION_STEPS
+    x0, t0, h = ca.MX.sym("x0", 6), ca.MX.sym("t0"), ca.MX.sym("h")
+    u, p = ca.MX.sym("u", 3), ca.MX.sym("p", 2)
+    acc0 = ca.vertcat(x0, t0, 0, ca.MX.zeros(12), 0, ca.inf, ca.fabs(x0[0]), x0[2])
+    # a loop over chunks of CONTINUATION_CHUNK steps; the torque switch is held per step
+    # (t_f inside a continuation step costs accuracy there, not correctness of the status)
+    inner_n = CONTINUATION_CHUNK
+    inner = _continuation_step(model).fold(inner_n)
+    a, hh, uu, pp = ca.MX.sym("acc", 24), ca.MX.sym("h"), ca.MX.sym("u", 3), ca.MX.sym("p", 2)
+    chunk = ca.Function("liftoff_continuation_chunk", [a, hh, uu, pp],
+                        [inner(a, ca.repmat(hh, 1, inner_n), ca.repmat(uu, 1, inner_n), ca.repmat(pp, 1, inner_n))])
+    m = n // inner_n
+    acc = chunk.fold(m)(acc0, ca.repmat(h, 1, m), ca.repmat(u, 1, m), ca.repmat(p, 1, m))
+    found, x_a, t_a, h_a = acc[7], acc[8:14], acc[14], acc[15]
+    seed = _bracket_seed("liftoff_continuation_seed")(acc[16], acc[17], acc[18], acc[19], h_a)
+    stop_before = acc[20]
+    return ca.Function(
+        "liftoff_continuation", [x0, t0, h, u, p],
+        [found, x_a, t_a, h_a, seed, stop_before, acc[21], acc[22], acc[23]],
+        ["x0", "t0", "h", "u", "p"],
+        ["found", "x_a", "t_a", "h_a", "seed", "stop_before", "t_stop", "theta_absmax", "rho_min"],
+    )
+
+
+def _continued(model, cont: ca.Function) -> ca.Function:
+    """``(need, x0, t0, h, u, p)``: the outputs of ``cont`` if ``need``, else constants,
+    as a CasADi ``conditional``, so that the continuation costs nothing when not needed
+    (the caller selects between these and the main search's results)."""
+    x0, t0, h = ca.MX.sym("x0", 6), ca.MX.sym("t0"), ca.MX.sym("h")
+    u, p = ca.MX.sym("u", 3), ca.MX.sym("p", 2)
+    ins = [x0, t0, h, u, p]
+    zeros = [ca.MX.zeros(cont.sparsity_out(i)) for i in range(cont.n_out())]
+    skip = ca.Function("liftoff_no_continuation", ins, zeros)
+    return ca.Function.conditional("liftoff_continued", [skip, cont], skip)
+
+
+def build_exact_map(model, steps: int = DEFAULT_STEPS, looped: bool = LOOPED) -> ca.Function:
+    """Build the exact return map of ``model`` (see module docstring).
+
+    ``looped=True`` evaluates the RK8 steps as a loop over one step Function
+    (``mapaccum``) instead of one unrolled expression: same numbers, much smaller
+    generated code and faster derivatives."""
+    main = stance_nodes(model, steps, looped)
+    n_nodes = main.size2_out(0) + 1  # + the probe node past the segment's end
+    checks_fn = segment_checks(model, n_nodes)
+    refine_b, rf_b = _refinement(model, "bottom_time", lambda x, u, p: x[3], REFINE_STEPS, looped)
+    refine_lo, rf_lo = _refinement(model, "liftoff_time", model.liftoff_residual, REFINE_STEPS, looped)
+    search_b = first_crossing(model, "bottom_bracket", lambda x, u, p: -x[3], n_nodes)
+    search_lo = first_crossing(model, "liftoff_bracket", model.liftoff_residual, n_nodes,
+                               stop=lambda x, u, p: x[3])
+    continued = _continued(model, liftoff_continuation(model))
+
+    # closed-form helpers as SX Functions
+    Xs, us, ps = ca.SX.sym("X", 2), ca.SX.sym("u", 3), ca.SX.sym("p", 2)
+    xs = ca.SX.sym("x", 6)
+    x_td_s, t_td_s, drop_s = touchdown_state(model, Xs, us)
+    f_td = ca.Function("touchdown", [Xs, us], [x_td_s, t_td_s, drop_s])
+    f_guess_b = ca.Function("bottom_guess", [xs, ps], [bottom_time_guess(model, xs, ps)])
+    f_guess_lo = ca.Function("liftoff_guess", [xs, us, ps], [liftoff_time_guess(model, xs, us, ps)])
+    f_h = ca.Function("liftoff_residual", [xs, us, ps], [model.liftoff_residual(xs, us, ps)])
+    ydot_s, zdot_s, z_s = cartesian_velocity(xs)
+    f_cart = ca.Function("cartesian", [xs], [ydot_s, zdot_s, z_s])
+    f_argok = ca.Function(
+        "argument_ok", [Xs, us, ps],
+        [ca.logic_and(ca.logic_and(model.argument_ok(us, ps), Xs[0] > 0), finite_all(Xs, us, ps))],
+    )
+
+    X = ca.MX.sym("X", 2)
+    u = ca.MX.sym("u", 3)
+    p = ca.MX.sym("p", 2)
+    x_td, t_td, drop = f_td(X, u)
+
+    def event(x0, t0, guess, refine, rf, search, residual, tol, continue_search=False):
+        """Nodes over the guessed duration and a probe past it; Newton inside the first
+        bracket; the fall checks up to the event (or the segment's natural end)."""
+        nodes, times = main(x0, t0, guess, u, p)
+        t_end = t0 + guess
+        x_end = nodes[:, -1]
+        d_probe = MAX_REFINE * guess
+        x_probe = refine(x_end, t_end, d_probe, u, p)
+        nodes = ca.horzcat(nodes, x_probe)
+        times = ca.horzcat(times, t_end + d_probe)
+        found, x_a, t_a, h_a, seed, _, stop_before, t_stop = search(nodes, times, u, p)
+        th_more, rho_more = ca.MX(0), ca.MX(model.rho0)
+        if continue_search:
+            need = ca.logic_and(ca.logic_not(ca.logic_or(found, stop_before)), x_probe[3] > 0)
+            h_cont = CONTINUATION_STRIDE * guess / steps
+            # from the last main node: the long probe step is searched again finely
+            more = continued(need, x_end, t_end, h_cont, u, p)
+            main_out = [found, x_a, t_a, h_a, seed, stop_before, t_stop]
+            found, x_a, t_a, h_a, seed, stop_before, t_stop = (
+                ca.if_else(need, a, b) for a, b in zip(more[:7], main_out))
+            th_more, rho_more = ca.if_else(need, more[7], 0), ca.if_else(need, more[8], model.rho0)
+        delta = rf(seed, ca.vertcat(x_a, t_a, u, p))
+        x_ev = refine(x_a, t_a, delta, u, p)
+        t_ev = t_a + delta
+        slack = BRACKET_SLACK * h_a
+        inside = ca.logic_and(delta >= -slack, delta <= h_a + slack)
+        converged = ca.logic_and(ca.fabs(residual(x_ev)) < tol, inside)
+        accepted = ca.logic_and(ca.logic_and(found, ca.logic_not(stop_before)), converged)
+        # if no event, the segment is checked up to its natural end (a fall explains it)
+        t_check = ca.if_else(accepted, t_ev, ca.if_else(stop_before, t_stop, ca.inf))
+        th, rho_min = checks_fn(nodes, times, t_check, x_a, x_ev, delta, accepted)
+        th, rho_min = ca.fmax(th, th_more), ca.fmin(rho_min, rho_more)
+        return dict(x=x_ev, t=t_ev, found=found, converged=converged, accepted=accepted,
+                    stop_before=stop_before, theta=th, rho_min=rho_min)
+
+    zero = ca.MX(0)
+    Tb0 = f_guess_b(x_td, p)
+    ev_b = event(x_td, zero, Tb0, refine_b, rf_b, search_b, lambda x: x[3], RESIDUAL_TOL)
+    x_b, t_b = ev_b["x"], ev_b["t"]
+    Tl0 = f_guess_lo(x_b, u, p)
+    ev_lo = event(x_b, t_b, Tl0, refine_lo, rf_lo, search_lo, lambda x: f_h(x, u, p), RESIDUAL_TOL * model.rho0,
+                  continue_search=True)
+    x_lo, t_lo = ev_lo["x"], ev_lo["t"]
+    ydot_lo, zdot_lo, z_lo = f_cart(x_lo)
+    z_next = z_lo + zdot_lo**2 / (2 * model.g)
+    X_next = ca.vertcat(z_next, ydot_lo)
+    t_stride = t_td + t_lo + zdot_lo / model.g
+    b_ok = ev_b["accepted"]
+    fall_free_b = ev_b["rho_min"] > HIP_MIN_LEG * model.rho0
+    # the liftoff segment's checks mean something only once the bottom is found
+    rho_lo_min = ca.if_else(b_ok, ev_lo["rho_min"], model.rho0)
+    th_lo_max = ca.if_else(b_ok, ev_lo["theta"], 0)
+    overdamped = ca.logic_or(
+        ev_lo["stop_before"],
+        ca.logic_and(ca.logic_not(ev_lo["found"]), p[1] ** 2 >= 4 * p[0] * model.m),
+    )
+
+    checks = [
+        (f_argok(X, u, p), Status.INVALID_ARGUMENT),
+        (drop > 0, Status.APEX_BELOW_TOUCHDOWN),
+        (x_td[3] < 0, Status.NO_COMPRESSION),
+        (ca.logic_and(fall_free_b, rho_lo_min > HIP_MIN_LEG * model.rho0), Status.HIP_HITS_GROUND),
+        (ca.logic_and(ev_b["theta"] < math.pi / 2, th_lo_max < math.pi / 2), Status.LEG_ANGLE_OUT_OF_RANGE),
+        (ev_b["found"], Status.NO_BOTTOM),
+        (ca.logic_and(ev_b["converged"], t_b > 0), Status.SOLVER_FAILED),
+        (f_h(x_b, u, p) > 0, Status.NO_LIFTOFF),
+        (ca.logic_or(ev_lo["accepted"], ca.logic_not(overdamped)), Status.OVERDAMPED),
+        (ev_lo["found"], Status.NO_LIFTOFF),
+        (ca.logic_and(ca.logic_and(ev_lo["converged"], t_lo > t_b), x_lo[3] > 0), Status.SOLVER_FAILED),
+        (zdot_lo > 0, Status.NO_NEXT_APEX),
+        (finite_all(X_next, ca.vertcat(t_stride)), Status.SOLVER_FAILED),
+    ]
+    valid, status = status_chain(checks)
+    return map_function(f"{model.name}_exact_map", (X, u, p), dict(
+        X_next=X_next, t_td=t_td, t_b=t_b, t_lo=t_lo, t_stride=t_stride, x_td=x_td, x_b=x_b, x_lo=x_lo,
+        valid=valid, status=status))

@@ -1,0 +1,135 @@
+"""The torque-actuated dissipative SLIP (TD-SLIP)."""
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+
+from slipcas.errors import ArgumentError
+from slipcas.models.base import HopperModel
+
+
+def tdslip_torque_seed(dE, dtheta):
+    """Ramp amplitude (N m) from (3.22): the ramp ``tau0 (1 - t/t_f)`` with ``t_f = t_lo``
+    does work ``~ tau0 dtheta/2`` at a constant leg rate over the stance sweep
+    ``dtheta`` (rad); ``dE`` (J) is the energy to supply beyond the unactuated stride
+    (whose losses are (3.19)-(3.21))."""
+    return 2 * dE / ca.fmax(dtheta, 0.05)
+
+
+class TdSlip(HopperModel):
+    """Torque-actuated dissipative SLIP.
+
+    Controls ``u = [theta_td, tau0, t_f]`` (rad, N m, s). The leg touches down at its
+    rest length ``rho0``; the hip applies the ramp (2.40)
+    ``tau(t) = tau0*(1 - t/t_f)`` for ``0 <= t <= t_f`` (``t`` from touchdown), else 0;
+    liftoff when the leg force ``k(rho0-rho) - d rho_d`` falls to zero (2.34).
+
+    Parameters
+    ----------
+    m : float
+        Body mass (kg), default 4 (thesis Table 3.3).
+    rho0 : float
+        Leg rest length (m), default 0.225 (the robot's leg, chapter 4).
+    g : float
+        Gravity (m/s^2).
+    """
+
+    name = "tdslip"
+    label = "TD-SLIP"
+    thesis_table = "Table 3.4"
+    control_names = ("theta_td", "tau0", "t_f")
+    control_units = ("rad", "N m", "s")
+    ranges = {
+        "z": (0.25, 0.35),
+        "ydot": (1.2, 1.8),
+        "k": (4200.0, 5400.0),
+        "d": (3.0, 15.0),
+    }
+    time_varying = True
+
+    def __init__(self, m: float = 4.0, rho0: float = 0.225, g: float = 9.81):
+        super().__init__(m=m, rho0=rho0, g=g)
+
+    def touchdown_length(self, u):
+        return self.rho0 + 0 * u[0]
+
+    def torque(self, t, u, on=1):
+        return on * u[1] * (1 - t / u[2])
+
+    def torque_end_time(self, u):
+        return u[2]
+
+    def liftoff_residual(self, x, u, p):
+        return (self.rho0 - x[2]) - p[1] / p[0] * x[3]
+
+    def argument_ok(self, u, p):
+        return ca.logic_and(
+            ca.logic_and(p[0] > 0, p[1] >= 0),
+            ca.logic_and(u[2] > 0, ca.fabs(u[0]) < np.pi / 2),
+        )
+
+    def _check_controls(self, u: np.ndarray) -> None:
+        if not u[2] > 0:
+            raise ArgumentError(f"u[t_f] (torque ramp duration, s) must be positive, got {u[2]}")
+
+    # ------------------------------------------------------------------ model hooks
+    approx_family = "tdslip"
+    #: the AAS whose torque term is evaluated at the ramp's end (the more accurate variant)
+    default_approx_options = {"variant": "end"}
+    deadbeat_limit_fields = ("theta_min", "theta_max", "rho_min", "tau_max", "t_f_min", "t_f_max")
+    deadbeat_unknowns = ("theta_td", "tau0", "t_f")
+    typical_controls = {"theta_td": (-0.45, -0.1), "tau0": (0.0, 10.0), "t_f": (0.04, 0.15)}
+
+    def sample_typical_controls(self, theta, p, rng):
+        """``tau0`` in [0, 10] N m and ``t_f`` within +-25 % of the half natural period
+        ``pi sqrt(m/k)``."""
+        n = len(theta)
+        tau0 = rng.uniform(0.0, 10.0, n)
+        t_f = np.pi * np.sqrt(self.m / p[:, 0]) * rng.uniform(0.75, 1.25, n)
+        return np.column_stack([theta, tau0, t_f])
+
+    def example_control(self) -> list[float]:
+        """``[-0.3 rad, 3 N m, 0.09 s]``."""
+        return [-0.3, 3.0, 0.09]
+
+    def passive_controls(self, theta, t_s):
+        return ca.vertcat(theta, 0, t_s)
+
+    def deadbeat_controls(self, v, latch_edge):
+        """Unknowns ``[theta_td, tau0, t_f]`` are the controls."""
+        return ca.vertcat(v[0], v[1], v[2])
+
+    def deadbeat_margins(self, v, u, t_lo, x_b, limits):
+        """Torque and ramp-duration limits; the third equation ``t_f = t_lo`` (the ramp ends
+        at liftoff) in units of ``sqrt(rho0/g)``."""
+        L = limits
+        tscale = math.sqrt(self.rho0 / self.g)
+        return [L.tau_max - ca.fabs(v[1]), v[2] - L.t_f_min, L.t_f_max - v[2]], (v[2] - t_lo) / tscale
+
+    def deadbeat_seed(self, theta, ok, dE, sweep, t_lo, t_s, p, latch_edge):
+        tau0 = tdslip_torque_seed(dE, sweep)
+        return ca.vertcat(theta, ca.if_else(ok, tau0, 0), ca.if_else(ok, t_lo, t_s))
+
+    def deadbeat_bounds(self, limits):
+        L = limits
+        return [L.theta_min, -L.tau_max, L.t_f_min], [L.theta_max, L.tau_max, L.t_f_max]
+
+    def deadbeat_limits_text(self, limits) -> str:
+        L = limits
+        return (f"theta_td in [{L.theta_min:.6g}, {L.theta_max:.6g}] rad, |tau0| <= {L.tau_max:.6g} N m, "
+                f"t_f in [{L.t_f_min:.6g}, {L.t_f_max:.6g}] s, bottom leg length >= {L.rho_min:.6g} m")
+
+    def fallback_control(self) -> list[float]:
+        """``[-0.25 rad, 0 N m, 0.1 s]``: no hip torque."""
+        return [-0.25, 0.0, 0.1]
+
+    def control_range_problem(self, u: np.ndarray) -> str | None:
+        if not np.all(u[:, 2] > 0):
+            return "torque ramp duration t_f must be positive [s]"
+        return None
+
+    def check_control_entries(self, argument: str, v) -> None:
+        if not v[2] > 0:
+            raise ValueError(f"{argument} t_f (s) must be positive, got {v[2]}")

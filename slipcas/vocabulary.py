@@ -1,0 +1,63 @@
+"""The words of the public API, defined once (documented in ``docs/guide/vocabulary.rst``).
+
+* **kind** -- which return map: ``"exact"`` (the exact map, the thesis' ESM) or
+  ``"approx"`` (the approximate analytic map, AAS). Arguments that pick the map of a role
+  are named after the role and take a kind: ``Deadbeat(model, map=kind)``,
+  ``AdaptiveController(predictor=kind, deadbeat=kind)``, ``build_table(map=kind)``,
+  ``plant_from_model(kind=...)``, ``model.evaluate(kind=...)``.
+* **map options** -- the options of one map kind as a dict, ``map_options={...}``; where a
+  component builds maps of both kinds, ``approx_options={...}`` and
+  ``exact_options={...}``.
+* **compiled** -- ``True`` (compile to C, fail if no compiler), ``False`` (CasADi's
+  virtual machine) or ``"auto"`` (C when a compiler is found, else the VM, with one line
+  on stderr).
+* **model** -- a :class:`~slipcas.models.HopperModel` instance, or its registered name
+  (``"slip"``, ``"tdslip"``) where only the default constants make sense.
+* **results** -- dataclasses with attributes, never bare dicts: :class:`StrideResult`,
+  ``DeadbeatResult``, ``UpdateInfo``, ``SimulationResult``, ``StudyResult``.
+
+The old spellings (``approx=True`` on ``evaluate``, ``method=`` on plants, ``**options``
+on ``Deadbeat`` and ``build_table``, ``map_options=`` meaning the AAS options of a
+controller) keep working for one release with a :class:`DeprecationWarning`.
+"""
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+from slipcas.errors import ArgumentError
+
+__all__ = ["MAP_KINDS", "check_kind", "resolve_kind", "check_compiled", "renamed_argument"]
+
+#: the two map kinds
+MAP_KINDS = ("exact", "approx")
+
+
+def check_kind(kind: Any, name: str = "kind") -> str:
+    """``kind`` if it is a map kind, else :class:`~slipcas.ArgumentError` naming ``name``."""
+    if kind not in MAP_KINDS:
+        raise ArgumentError(f"{name} must be 'exact' or 'approx', got {kind!r}")
+    return kind
+
+
+def resolve_kind(kind: Any, approx: bool | None = None, name: str = "kind") -> str:
+    """The map kind from ``kind``, or from the deprecated ``approx`` flag when given."""
+    if approx is not None:
+        warnings.warn("approx=True/False is deprecated: use kind='approx' / kind='exact'",
+                      DeprecationWarning, stacklevel=3)
+        if approx not in (True, False):
+            raise ArgumentError(f"approx must be True or False, got {approx!r}")
+        return "approx" if approx else "exact"
+    return check_kind(kind, name)
+
+
+def check_compiled(compiled: Any, name: str = "compiled") -> bool | str:
+    """``compiled`` if it is ``True``, ``False`` or ``"auto"``."""
+    if compiled is True or compiled is False or compiled == "auto":
+        return compiled
+    raise ArgumentError(f"{name} must be True, False or 'auto', got {compiled!r}")
+
+
+def renamed_argument(where: str, old: str, new: str, stacklevel: int = 3) -> None:
+    """Warn that argument ``old`` of ``where`` is now spelled ``new``."""
+    warnings.warn(f"{where}: {old}= is deprecated, use {new}=", DeprecationWarning, stacklevel=stacklevel)

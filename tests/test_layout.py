@@ -1,0 +1,128 @@
+"""The layout shows the architecture: every package folder is installed, the layers import
+only downwards, the old module paths still import (warning once) and the conventions'
+paths import without a warning."""
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import tomllib
+
+from slipcas._legacy import KEPT, MOVED
+
+ROOT = Path(__file__).resolve().parents[1]
+FOLDERS = {"slipcas": ROOT / "slipcas", "slipcas.control": ROOT / "control",
+           "slipcas.identification": ROOT / "identification"}
+
+
+def _package_folders() -> set[str]:
+    out = set()
+    for pkg, folder in FOLDERS.items():
+        for init in folder.rglob("__init__.py"):
+            rel = init.parent.relative_to(folder).parts
+            out.add(".".join((pkg, *rel)))
+    return out
+
+
+def test_pyproject_lists_every_package_folder():
+    """A non-editable install takes only the listed packages: a folder missing from the
+    list would import from a checkout and be missing from a wheel."""
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    assert listed == _package_folders()
+
+
+def _imports(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text())
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names.add(node.module)
+        elif isinstance(node, ast.Import):
+            names.update(a.name for a in node.names)
+    return names
+
+
+def _modules_under(folder: Path):
+    for path in sorted(folder.rglob("*.py")):
+        yield path, _imports(path)
+
+
+def test_core_layers_import_only_downwards():
+    """In slipcas/, only codegen/ and cli/ reach control and identification; the maps and
+    backends never import control; models, maps and backends never import codegen or cli;
+    codegen's spec, templates and native never import its exports (no cycle)."""
+    up = ("slipcas.control", "slipcas.identification")
+    bad = []
+    for path, names in _modules_under(ROOT / "slipcas"):
+        rel = path.relative_to(ROOT).as_posix()
+        top = rel.split("/")[1]
+        if top in ("codegen", "cli") or rel in ("slipcas/_legacy.py", "slipcas/__main__.py"):
+            continue
+        for n in names:
+            if n.startswith(up) or n.startswith(("slipcas.codegen", "slipcas.cli")):
+                bad.append(f"{rel} imports {n}")
+    for name in ("spec.py", "templates.py", "native.py"):
+        names = _imports(ROOT / "slipcas" / "codegen" / name)
+        bad += [f"codegen/{name} imports {n}" for n in names if n.startswith("slipcas.codegen.exports")]
+    assert bad == []
+
+
+def test_identification_does_not_import_control():
+    bad = [f"{p.relative_to(ROOT)}: {n}" for p, names in _modules_under(ROOT / "identification")
+           for n in names if n.startswith("slipcas.control")]
+    assert bad == []
+
+
+OLD_PATHS = r"""
+import importlib, sys, warnings
+from slipcas._legacy import MOVED, KEPT
+out = []
+for old, new in sorted(MOVED.items()):
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        mod = importlib.import_module(old)
+    dep = [x for x in w if issubclass(x.category, DeprecationWarning) and new in str(x.message)]
+    same = mod is importlib.import_module(new) and mod.__spec__.name == new
+    out.append(f"{old} {same} {len(dep) == (0 if old in KEPT else 1)}")
+print("\n".join(out))
+"""
+
+
+def test_old_module_paths_import_the_same_module_and_warn():
+    out = subprocess.run([sys.executable, "-c", OLD_PATHS], capture_output=True, text=True, timeout=300,
+                         check=True).stdout.strip().split("\n")
+    assert out == [f"{old} True True" for old in sorted(MOVED)]
+
+
+CONVENTION_PATHS = """
+import slipcas
+from slipcas.compiled import NativeFunction
+from slipcas.control.plants import plant_from_model
+from slipcas.control import DeadbeatTable, Deadbeat, AdaptiveController, InfeasibleGoal, simulate
+from slipcas.identification import read_hop_log, identify, synthesize_hop_log
+import slipcas.control.plants as plants
+print(callable(simulate), plants.plant_from_model is plant_from_model, slipcas.control.plants is plants)
+"""
+
+
+def test_paths_the_conventions_name_import_without_warnings():
+    r = subprocess.run([sys.executable, "-W", "error::DeprecationWarning", "-c", CONVENTION_PATHS],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ["True", "True", "True"]
+
+
+def test_simulate_is_the_function_not_a_module():
+    import slipcas.control
+    import slipcas.control.simulation.loop  # noqa: F401  (importing the module must not rebind it)
+
+    assert callable(slipcas.control.simulate)
+    assert slipcas.control.simulate is slipcas.control.simulation.loop.simulate
+
+
+@pytest.mark.parametrize("old", sorted(KEPT))
+def test_kept_paths_are_in_the_moved_table(old):
+    assert old in MOVED

@@ -26,9 +26,9 @@ import numpy as np
 
 import slipcas
 from slipcas.analysis import viability
-from slipcas.exact_map import DEFAULT_STEPS
-from slipcas.reference import reference_jacobian, reference_stride
-from slipcas.sampling import valid_strides
+from slipcas.maps.exact import DEFAULT_STEPS
+from slipcas.maps.reference import reference_jacobian, reference_stride
+from slipcas.models.sampling import valid_strides
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from viability_reference import (  # noqa: E402

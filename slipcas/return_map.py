@@ -7,17 +7,17 @@ It gathers what was assembled by hand in several places:
 - :attr:`ReturnMap.function` -- the map's ``casadi.Function`` (``model.exact_map()`` or
   ``model.approx_map()``, unchanged);
 - :meth:`ReturnMap.step` -- one numeric stride, raising the :class:`~slipcas.StepError`
-  of a stride that cannot complete, as :meth:`~slipcas.model.HopperModel.step` does;
+  of a stride that cannot complete, as :meth:`~slipcas.models.base.HopperModel.step` does;
 - :meth:`ReturnMap.jacobian` -- a Function ``(X, u, p) -> (X_next, J_X, J_u, J_p, valid,
   status)`` with only the requested blocks, built on the *inlined* map (the derivative
   reuses the nominal values instead of evaluating the map's event times a second time,
-  :mod:`slipcas.inline`), compiled to C when ``backend="c"``;
+  :mod:`slipcas.backends.inline`), compiled to C when ``backend="c"``;
 - :meth:`ReturnMap.batch` -- the map over ``n`` columns (``casadi.Function.map``),
   compiled, optionally threaded.
 
-Compiled code goes through :mod:`slipcas.compiled` (one disk cache of libraries, keyed
+Compiled code goes through :mod:`slipcas.backends.compiled` (one disk cache of libraries, keyed
 by the Function's serialisation), and fast numeric calls through
-:class:`~slipcas.compiled.NativeFunction`.
+:class:`~slipcas.backends.compiled.NativeFunction`.
 
 Every object here is thread-safe: the derived Functions are built once under a lock and
 ``NativeFunction`` keeps per-thread work arrays.
@@ -30,8 +30,8 @@ from typing import Any, Callable, Sequence
 import casadi as ca
 import numpy as np
 
+from slipcas.backends.inline import inline_call
 from slipcas.errors import ArgumentError, Status, error_for_status
-from slipcas.inline import inline_call
 
 #: the blocks :meth:`ReturnMap.jacobian` can return, by input name
 BLOCKS = ("X", "u", "p")
@@ -60,7 +60,7 @@ def check_wrt(wrt: Any) -> tuple[str, ...]:
 
 class ReturnMap:
     """The apex-to-apex return map of one model, one kind, one set of options and one
-    backend. Build it with :meth:`slipcas.model.HopperModel.map`, not directly.
+    backend. Build it with :meth:`slipcas.models.base.HopperModel.map`, not directly.
 
     Parameters
     ----------
@@ -70,9 +70,9 @@ class ReturnMap:
         The exact map (ESM) or the approximate analytic map (AAS).
     backend : {"vm", "c"}
         Evaluate with CasADi's virtual machine, or as C compiled by the system compiler
-        (cached on disk, :mod:`slipcas.compiled`).
+        (cached on disk, :mod:`slipcas.backends.compiled`).
     options : dict
-        The map's options, complete (:meth:`~slipcas.model.HopperModel.map_options`).
+        The map's options, complete (:meth:`~slipcas.models.base.HopperModel.map_options`).
 
     Attributes
     ----------
@@ -124,8 +124,8 @@ class ReturnMap:
         return dict(zip(f.name_out(), inline_call(f, [X, u, p])))
 
     def _compiled(self, f: ca.Function):
-        """``f`` as a :class:`~slipcas.compiled.NativeFunction` (compiled, cached)."""
-        from slipcas.compiled import NativeFunction
+        """``f`` as a :class:`~slipcas.backends.compiled.NativeFunction` (compiled, cached)."""
+        from slipcas.backends.compiled import NativeFunction
 
         return NativeFunction(f)
 
@@ -199,7 +199,7 @@ class ReturnMap:
         valid, status)`` with one dense block ``J_X`` (2 x 2), ``J_u`` (2 x 3), ``J_p``
         (2 x 2) per name in ``wrt`` (in the order X, u, p).
 
-        Built on the inlined map (:func:`slipcas.inline.inline_call`); with
+        Built on the inlined map (:func:`slipcas.backends.inline.inline_call`); with
         ``backend="c"`` the returned Function is the compiled library (loaded with
         ``casadi.external``). For many fast numeric calls use :meth:`jacobian_eval`,
         which calls the compiled code without CasADi's call overhead.
@@ -212,7 +212,7 @@ class ReturnMap:
         wrt = check_wrt(wrt)
         f = self._jacobian_vm(wrt)
         if self.backend == "c":
-            from slipcas.compiled import compile_function
+            from slipcas.backends.compiled import compile_function
 
             return self._once(("jac_external", wrt), lambda: compile_function(f))
         return f
@@ -284,7 +284,7 @@ class _Batch:
 
     ``backend="c"``: the columns are split into ``threads`` chunks, each evaluated by one
     compiled ``Function.map`` over the chunk through
-    :class:`~slipcas.compiled.NativeFunction` (``ctypes`` releases the GIL during the
+    :class:`~slipcas.backends.compiled.NativeFunction` (``ctypes`` releases the GIL during the
     call, so the chunks run in parallel; CasADi's OpenMP map is not used because CasADi
     builds without OpenMP fall back to serial).
     """
@@ -295,7 +295,7 @@ class _Batch:
         self.threads = min(threads, n)
         self.chunk = -(-n // self.threads)
         if rmap.backend == "c":
-            from slipcas.compiled import NativeFunction
+            from slipcas.backends.compiled import NativeFunction
 
             self.function = f.map(rmap._name(f"batch{self.chunk}"), "serial", self.chunk, [], [])
             self._call = NativeFunction(self.function)

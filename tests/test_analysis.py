@@ -23,7 +23,7 @@ from slipcas.analysis import (
     load_result,
     viability,
 )
-from slipcas.reference import reference_stride
+from slipcas.maps.reference import reference_stride
 
 P_SLIP = np.array([1400.0, 9.0])
 X_GOAL = np.array([1.5, 2.0])

@@ -160,17 +160,17 @@ def traps(monkeypatch):
     import slipcas.analysis
     import slipcas.cli.accuracy
     import slipcas.cli.scenario
-    import slipcas.codegen
+    import slipcas.codegen.exports
     import slipcas.control
-    import slipcas.control.scenarios
-    import slipcas.control.study
+    import slipcas.control.studies.montecarlo
+    import slipcas.control.studies.scenarios
     import slipcas.identification
 
     def trap(*a, **k):
         raise WorkStarted("work started before the arguments were checked")
 
     for mod, name in ((slipcas.cli.accuracy, "sample_strides"), (slipcas.control, "build_table"),
-                      (slipcas.control.study, "run_study"), (slipcas.control.scenarios, "run_scenario"),
+                      (slipcas.control.studies.montecarlo, "run_study"), (slipcas.control.studies.scenarios, "run_scenario"),
                       (slipcas.cli.scenario, "run_and_write"), (slipcas.identification, "identify"),
                       (slipcas.codegen, "generate"), (slipcas.analysis, "find_fixed_point"),
                       (slipcas.analysis, "continuation"), (slipcas.analysis, "viability"),

@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from slipcas.errors import StepError
-from slipcas.reference import reference_stride
+from slipcas.maps.reference import reference_stride
 
 
 def vibly_slip_setting():

@@ -17,7 +17,7 @@ import numpy as np
 
 from slipcas.analysis.io import Result
 from slipcas.errors import ArgumentError, SlipcasError
-from slipcas.model import as_vector
+from slipcas.models.base import as_vector
 
 
 @dataclass

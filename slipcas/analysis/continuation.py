@@ -16,7 +16,7 @@ from slipcas.analysis.errors import NoFixedPoint
 from slipcas.analysis.fixed_point import find_fixed_point
 from slipcas.analysis.io import Result
 from slipcas.errors import ArgumentError
-from slipcas.model import as_vector
+from slipcas.models.base import as_vector
 
 
 @dataclass

@@ -21,7 +21,7 @@ import numpy as np
 from slipcas.analysis.errors import NoFixedPoint
 from slipcas.analysis.io import Result
 from slipcas.errors import ArgumentError, Status
-from slipcas.model import as_vector
+from slipcas.models.base import as_vector
 
 STATE_NAMES = ("z", "ydot")
 #: Newton stops when ``max|map(X) - X|`` (m, m/s) and the target error fall below this

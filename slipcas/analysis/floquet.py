@@ -20,9 +20,9 @@ import numpy as np
 
 from slipcas.analysis.fixed_point import sorted_multipliers
 from slipcas.analysis.io import Result
+from slipcas.backends.inline import inline_call
 from slipcas.errors import ArgumentError, Status, error_for_status
-from slipcas.inline import inline_call
-from slipcas.model import as_vector, options_key
+from slipcas.models.base import as_vector, options_key
 
 
 @dataclass
@@ -178,7 +178,7 @@ def adaptive_multipliers(controller, X_goal, p_true, plant=None) -> FloquetResul
     plant : ReturnMap, optional
         Default: the exact map of the controller's model.
     """
-    from slipcas.control.update_law import update_function
+    from slipcas.control.adaptive.update_law import update_function
 
     model = controller.model
     Xg = as_vector("X_goal", X_goal, 2, ("z", "ydot"))
@@ -188,9 +188,9 @@ def adaptive_multipliers(controller, X_goal, p_true, plant=None) -> FloquetResul
     plant_f, plant_key = _plant_map(model, plant, "exact", {})
     upd = update_function(model, controller.predictor, gain=controller.gain, bounds=controller.bounds,
                           max_rel_step=controller.max_rel_step, rcond=controller.rcond, adapt=controller.adapt,
-                          map_options=controller.map_options, exact_options=controller.exact_options)
+                          approx_options=controller.approx_options, exact_options=controller.exact_options)
     key = ("analysis_adaptive_loop", db.map_kind, options_key(model, db.map_kind, db.map_options), db.limits,
-           controller.predictor, tuple(sorted(controller.map_options.items())),
+           controller.predictor, tuple(sorted(controller.approx_options.items())),
            tuple(sorted(controller.exact_options.items())), controller.gain, tuple(np.ravel(controller.bounds)),
            controller.max_rel_step, controller.rcond, controller.adapt, plant_key)
 

@@ -27,7 +27,7 @@ import numpy as np
 from slipcas.analysis.errors import NoViableCell
 from slipcas.analysis.io import Result
 from slipcas.errors import ArgumentError, Status
-from slipcas.model import as_vector
+from slipcas.models.base import as_vector
 
 
 def apex_speed(model, z, energy: float) -> np.ndarray:
@@ -158,7 +158,7 @@ def kernel_iteration(z_grid: np.ndarray, z_next: np.ndarray, failed: np.ndarray)
 
 def viability(model, z_grid, action_grid, p, energy: float, controls=None, kind: str = "exact",
               backend: str = "c", threads: int = 1, chunk: int = 1000, progress: bool = True,
-              require: bool = False, **map_options) -> ViabilityResult:
+              require: bool = False, map_options: dict | None = None) -> ViabilityResult:
     """The viability kernel of the apex map of ``model`` over apex heights ``z_grid`` (m)
     and touchdown angles ``action_grid`` (rad) at energy ``energy`` (J).
 
@@ -177,8 +177,10 @@ def viability(model, z_grid, action_grid, p, energy: float, controls=None, kind:
     controls : array (3,), optional
         The controls with entry 0 replaced by each action; default
         ``model.passive_controls`` (SLIP: ``[theta, rho0, rho0]``).
-    kind, backend, map_options
-        Which map (see :meth:`~slipcas.model.HopperModel.map`).
+    kind, backend : str
+        Which map and how it runs (see :meth:`~slipcas.models.base.HopperModel.map`).
+    map_options : dict, optional
+        The map's options (e.g. ``{"steps": 6}``).
     threads : int
         Threads of the batched map (``backend="c"``).
     chunk : int
@@ -197,7 +199,7 @@ def viability(model, z_grid, action_grid, p, energy: float, controls=None, kind:
     """
     from slipcas.return_map import ReturnMap
 
-    rmap = model if isinstance(model, ReturnMap) else model.map(kind, backend=backend, **map_options)
+    rmap = model if isinstance(model, ReturnMap) else model.map(kind, backend=backend, **(map_options or {}))
     model = rmap.model
     zg = _grid("z_grid", z_grid, "m")
     ag = _grid("action_grid", action_grid, "rad")

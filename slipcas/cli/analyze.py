@@ -16,7 +16,7 @@ from slipcas.cli._common import (
     positive_float,
     positive_int,
 )
-from slipcas.registry import model_names
+from slipcas.models.registry import model_names
 
 UNITS = ("Units: apex height z [m], forward speed ydot [m/s], spring k [N/m], damping d [N s/m], "
          "energy [J], touchdown angle theta_td [rad] (negative: toe ahead of the hip); SLIP controls "

@@ -308,6 +308,23 @@ def test_deadbeat_basin_small_grid(slip, tmp_path):
         basin(db, X_GOAL, P_SLIP, [1.5], [2.0], strides=0)
 
 
+def test_adaptive_parameter_basin_small_grid(slip, tmp_path):
+    from slipcas.analysis import parameter_basin
+    from slipcas.control import AdaptiveController
+
+    ctrl = AdaptiveController(slip, P_SLIP, predictor="approx", deadbeat="approx", compiled=False)
+    res = parameter_basin(ctrl, X_GOAL * [1.02, 0.97], X_GOAL, P_SLIP, [0.8, 1.0], [1.0, 2.0],
+                          plant=slip.map("approx"), strides=12, tol=1e-3, progress=False)
+    assert res.converged.all()
+    assert res.strides_to_converge[1, 0] == 1  # no estimate error: the deadbeat's one stride
+    assert (res.strides_to_converge[0] > 1).all()  # a 20 % stiffness error takes adaptation
+    np.testing.assert_allclose(ctrl.p, P_SLIP)  # the controller's estimate is restored
+    back = load_result(res.save(tmp_path / "pb"))
+    np.testing.assert_array_equal(back.strides_to_converge, res.strides_to_converge)
+    with pytest.raises(slipcas.ArgumentError, match="k_ratios must be positive finite values"):
+        parameter_basin(ctrl, X_GOAL, X_GOAL, P_SLIP, [0.0, 1.0], [1.0])
+
+
 def test_load_result_failures(tmp_path):
     with pytest.raises(slipcas.ArgumentError, match="no result file"):
         load_result(tmp_path / "missing.npz")

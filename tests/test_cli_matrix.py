@@ -103,6 +103,8 @@ CASES = [
     ("analyze", "unknown choice", ["continuation", "--param", "mass", "--values", "1", "2", "3"], "--param"),
     ("analyze", "unknown choice", ["fixed-point", "--free", "foo", "--target-z", "1"], "--free"),
     ("analyze", "bad extension", ["basin", "--plot", "x.xyz"], "--plot"),
+    ("analyze", "missing", ["basin", "--k-ratios", "0.5", "2", "3"], "--d-ratios"),
+    ("analyze", "negative", ["basin", "--k-ratios", "-0.5", "2", "3", "--d-ratios", "0.5", "2", "3"], "--k-ratios"),
     # demo (its only argument is the output folder)
     ("demo", "missing", ["--out"], "--out"),
     ("demo", "file for folder", ["--out", "afile.txt"], "--out"),

@@ -11,7 +11,9 @@ the figures from these files at every docs build (recomputing takes about a minu
   ydot = 4 m/s at m = 80 kg, touchdown angle solved, along k: the energy multiplier 1, and
   the other one entering the unit circle through +1 (self-stability);
 - ``viability_vibly.npz``: the viability kernel of vibly's SLIP setting (180 x 161 cells);
-- ``basin_adaptive.npz``: the exact adaptive controller's basin with a 20 % stiffness error.
+- ``basin_adaptive.npz``: the exact adaptive controller's basin with a 20 % stiffness error;
+- ``parameter_basin_adaptive.npz``: the same controller from one apex over initial
+  estimate errors ``k_hat/k`` in [0.5, 2], ``d_hat/d`` in [0.2, 3].
 """
 from __future__ import annotations
 
@@ -21,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 import slipcas
-from slipcas.analysis import basin, continuation, viability
+from slipcas.analysis import basin, continuation, parameter_basin, viability
 from slipcas.control import AdaptiveController, Deadbeat
 
 DATA = Path(__file__).resolve().parent / "data"
@@ -47,6 +49,8 @@ def main(out: str | Path = DATA) -> int:
     ctrl = AdaptiveController(slip, p * [1.2, 1.0], predictor="exact", deadbeat="exact", compiled=False)
     basin(ctrl, X, p, np.linspace(1.0, 2.2, 13), np.linspace(0.5, 3.5, 13), p_hat=p * [1.2, 1.0], strides=12,
           tol=1e-3).save(out / "basin_adaptive.npz")
+    parameter_basin(ctrl, X * [1.02, 0.97], X, p, np.linspace(0.5, 2.0, 7), np.linspace(0.2, 3.0, 8), strides=12,
+                    tol=1e-3).save(out / "parameter_basin_adaptive.npz")
     return 0
 
 

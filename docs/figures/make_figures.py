@@ -265,7 +265,7 @@ def analysis_figures(out: Path) -> None:
         axes[0].figure.suptitle(res.summary(), fontsize=9)
         axes[0].figure.savefig(out / f"analysis_{name}.png", dpi=110)
         plt.close("all")
-    for name in ("viability_vibly", "basin_adaptive"):
+    for name in ("viability_vibly", "basin_adaptive", "parameter_basin_adaptive"):
         res = load_result(data / f"{name}.npz")
         ax = res.plot()
         ax.figure.savefig(out / f"analysis_{name}.png", dpi=110)

@@ -5,7 +5,7 @@ attraction of controllers.
 All functions take a :class:`~slipcas.return_map.ReturnMap` (``model.map(...)``) or a
 model; results are dataclasses with ``save``/``load`` (``.npz``) and ``plot()``.
 """
-from slipcas.analysis.basin import BasinResult, basin
+from slipcas.analysis.basin import BasinResult, ParameterBasinResult, basin, parameter_basin
 from slipcas.analysis.continuation import ContinuationResult, continuation
 from slipcas.analysis.errors import NoFixedPoint, NoViableCell
 from slipcas.analysis.fixed_point import FixedPoint, find_fixed_point
@@ -25,6 +25,7 @@ __all__ = [
     "FloquetResult",
     "NoFixedPoint",
     "NoViableCell",
+    "ParameterBasinResult",
     "ViabilityResult",
     "adaptive_multipliers",
     "apex_speed",
@@ -34,5 +35,6 @@ __all__ = [
     "find_fixed_point",
     "floquet",
     "load_result",
+    "parameter_basin",
     "viability",
 ]

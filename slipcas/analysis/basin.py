@@ -89,6 +89,50 @@ def _grid(name, values, unit):
     return g
 
 
+def _run(controller, adaptive, X, Xg, ph, pt, plant, strides, tol, scale) -> tuple[int, float]:
+    """One closed-loop run: the first stride after which the apex stays within ``tol`` of
+    the goal (-1: never) and the final relative error (inf when a stride failed)."""
+    if adaptive:
+        controller.p = ph
+    inside, e = -1, math.inf
+    try:
+        for n in range(1, strides + 1):
+            u = controller.control(X, Xg) if adaptive else controller(X, Xg, ph)
+            Xn = plant.step(X, u, pt)
+            if adaptive:
+                controller.observe(X, u, Xn)
+            X = Xn
+            e = float(np.linalg.norm(X - Xg)) / scale
+            inside = (n if inside < 0 else inside) if e <= tol else -1
+    except (SlipcasError, ValueError):
+        return -1, math.inf
+    return inside, e
+
+
+def _controller_kind(controller) -> bool:
+    """True for an adaptive controller, False for a deadbeat one, else ArgumentError."""
+    from slipcas.control.adaptive import AdaptiveController
+    from slipcas.control.deadbeat import Deadbeat
+
+    if isinstance(controller, AdaptiveController):
+        return True
+    if isinstance(controller, Deadbeat):
+        return False
+    raise ArgumentError(f"controller must be a Deadbeat or an AdaptiveController, got {controller!r}")
+
+
+def _label(controller, adaptive: bool) -> str:
+    return (f"adaptive ({controller.predictor} predictor, {controller.deadbeat_map} deadbeat)" if adaptive
+            else f"deadbeat ({controller.map_kind} map)")
+
+
+def _check_run(strides, tol) -> None:
+    if isinstance(strides, bool) or not isinstance(strides, (int, np.integer)) or strides < 1:
+        raise ArgumentError(f"strides must be a positive integer, got {strides!r}")
+    if not (isinstance(tol, (int, float)) and math.isfinite(tol) and tol > 0):
+        raise ArgumentError(f"tol must be a positive number, got {tol!r}")
+
+
 def basin(controller, X_goal, p_true, z_grid, ydot_grid, p_hat=None, plant=None, strides: int = 10,
           tol: float = 1e-6, progress: bool = True) -> BasinResult:
     """The basin of attraction of ``controller`` for the goal ``X_goal``.
@@ -120,15 +164,7 @@ def basin(controller, X_goal, p_true, z_grid, ydot_grid, p_hat=None, plant=None,
     ArgumentError
         Bad goal, parameters, grids, strides or tol.
     """
-    from slipcas.control.adaptive import AdaptiveController
-    from slipcas.control.deadbeat import Deadbeat
-
-    if isinstance(controller, AdaptiveController):
-        adaptive = True
-    elif isinstance(controller, Deadbeat):
-        adaptive = False
-    else:
-        raise ArgumentError(f"controller must be a Deadbeat or an AdaptiveController, got {controller!r}")
+    adaptive = _controller_kind(controller)
     model = controller.model
     Xg = as_vector("X_goal", X_goal, 2, ("z", "ydot"))
     pt = as_vector("p_true", p_true, 2, ("k", "d"))
@@ -137,10 +173,7 @@ def basin(controller, X_goal, p_true, z_grid, ydot_grid, p_hat=None, plant=None,
         raise ArgumentError("p_true and p_hat must have k > 0 (N/m) and d >= 0 (N s/m)")
     zg = _grid("z_grid", z_grid, "m")
     yg = _grid("ydot_grid", ydot_grid, "m/s")
-    if isinstance(strides, bool) or not isinstance(strides, (int, np.integer)) or strides < 1:
-        raise ArgumentError(f"strides must be a positive integer, got {strides!r}")
-    if not (isinstance(tol, (int, float)) and math.isfinite(tol) and tol > 0):
-        raise ArgumentError(f"tol must be a positive number, got {tol!r}")
+    _check_run(strides, tol)
     plant = plant if plant is not None else model.map("exact")
     scale = float(np.linalg.norm(Xg))
     conv = np.zeros((zg.size, yg.size), bool)
@@ -153,35 +186,112 @@ def basin(controller, X_goal, p_true, z_grid, ydot_grid, p_hat=None, plant=None,
     try:
         for i, z in enumerate(zg):
             for j, y in enumerate(yg):
-                X = np.array([z, y])
-                if adaptive:
-                    controller.p = ph
-                inside = -1
-                e = np.inf
-                try:
-                    for n in range(1, strides + 1):
-                        u = controller.control(X, Xg) if adaptive else controller(X, Xg, ph)
-                        Xn = plant.step(X, u, pt)
-                        if adaptive:
-                            controller.observe(X, u, Xn)
-                        X = Xn
-                        e = float(np.linalg.norm(X - Xg)) / scale
-                        if e <= tol:
-                            inside = n if inside < 0 else inside
-                        else:
-                            inside = -1
-                except (SlipcasError, ValueError):
-                    e, inside = np.inf, -1
-                err[i, j] = e
-                conv[i, j] = inside > 0
-                first[i, j] = inside
+                first[i, j], err[i, j] = _run(controller, adaptive, np.array([z, y]), Xg, ph, pt, plant, strides,
+                                              tol, scale)
+                conv[i, j] = first[i, j] > 0
                 bar.update()
     finally:
         bar.close()
         if adaptive:
             controller.p = saved_p
-    label = (f"adaptive ({controller.predictor} predictor, {controller.deadbeat_map} deadbeat)" if adaptive
-             else f"deadbeat ({controller.map_kind} map)")
+    label = _label(controller, adaptive)
     ratio = np.where(pt > 0, ph / np.where(pt > 0, pt, 1.0), 1.0)
     return BasinResult(z_grid=zg, ydot_grid=yg, X_goal=Xg, p_true=pt, p_hat_ratio=ratio, converged=conv,
                        strides_to_converge=first, final_error=err, strides=strides, tol=tol, controller=label)
+
+
+@dataclass
+class ParameterBasinResult(Result):
+    """The parameter errors from which a controller reaches its goal, from one initial apex
+    (SI units; the ratios are dimensionless).
+
+    Attributes
+    ----------
+    k_ratio_grid, d_ratio_grid : numpy.ndarray
+        The controller's initial ``k_hat/k`` and ``d_hat/d``.
+    X0, X_goal : numpy.ndarray (2,)
+        Initial and goal apex ``[z, ydot]`` (m, m/s).
+    p_true : numpy.ndarray (2,)
+        The plant's ``[k, d]`` (N/m, N s/m).
+    converged, strides_to_converge, final_error, strides, tol, controller
+        As for :class:`BasinResult`, over (k ratio, d ratio).
+    """
+
+    kind = "parameter_basin"
+
+    k_ratio_grid: np.ndarray
+    d_ratio_grid: np.ndarray
+    X0: np.ndarray
+    X_goal: np.ndarray
+    p_true: np.ndarray
+    converged: np.ndarray
+    strides_to_converge: np.ndarray
+    final_error: np.ndarray
+    strides: int
+    tol: float
+    controller: str = ""
+
+    def __post_init__(self):
+        for name in ("k_ratio_grid", "d_ratio_grid", "X0", "X_goal", "p_true", "final_error"):
+            setattr(self, name, np.asarray(getattr(self, name), dtype=float))
+        self.converged = np.asarray(self.converged, dtype=bool)
+        self.strides_to_converge = np.asarray(self.strides_to_converge, dtype=int)
+        self.strides = int(self.strides)
+        self.tol = float(self.tol)
+
+    def summary(self) -> str:
+        """One line: share of the parameter-error grid that converges."""
+        return (f"parameter basin of {self.controller}: {int(self.converged.sum())}/{self.converged.size} initial "
+                f"estimates converge from z={self.X0[0]:.4g} m, ydot={self.X0[1]:.4g} m/s within {self.strides} strides")
+
+    def plot(self, ax=None):
+        """The basin as an image over the estimate errors."""
+        from slipcas.analysis.plots import plot_parameter_basin
+
+        return plot_parameter_basin(self, ax=ax)
+
+
+def parameter_basin(controller, X0, X_goal, p_true, k_ratios, d_ratios, plant=None, strides: int = 10,
+                    tol: float = 1e-6, progress: bool = True) -> ParameterBasinResult:
+    """The initial parameter errors from which ``controller`` reaches ``X_goal`` from the
+    apex ``X0`` (m, m/s): the controller starts from ``p_hat = [k_ratio k, d_ratio d]``
+    (adaptive: then adapts; deadbeat: keeps it) on a plant with ``p_true`` (N/m, N s/m).
+
+    Raises
+    ------
+    ArgumentError
+        Bad apexes, parameters, ratios (must be positive; ``d_ratio`` is ignored when
+        ``d = 0``), strides or tol.
+    """
+    adaptive = _controller_kind(controller)
+    model = controller.model
+    X0 = as_vector("X0", X0, 2, ("z", "ydot"))
+    Xg = as_vector("X_goal", X_goal, 2, ("z", "ydot"))
+    pt = as_vector("p_true", p_true, 2, ("k", "d"))
+    if pt[0] <= 0 or pt[1] < 0:
+        raise ArgumentError("p_true must have k > 0 (N/m) and d >= 0 (N s/m)")
+    kr = _grid("k_ratios", k_ratios, "dimensionless")
+    dr = _grid("d_ratios", d_ratios, "dimensionless")
+    _check_run(strides, tol)
+    plant = plant if plant is not None else model.map("exact")
+    scale = float(np.linalg.norm(Xg))
+    shape = (kr.size, dr.size)
+    conv, first, err = np.zeros(shape, bool), np.full(shape, -1, int), np.full(shape, np.inf)
+    from slipcas.progress import Progress
+
+    bar = Progress(conv.size, label="parameter basin cells", enabled=progress)
+    saved_p = controller.p if adaptive else None
+    try:
+        for i, a in enumerate(kr):
+            for j, b in enumerate(dr):
+                ph = pt * np.array([a, b])
+                first[i, j], err[i, j] = _run(controller, adaptive, X0.copy(), Xg, ph, pt, plant, strides, tol, scale)
+                conv[i, j] = first[i, j] > 0
+                bar.update()
+    finally:
+        bar.close()
+        if adaptive:
+            controller.p = saved_p
+    return ParameterBasinResult(k_ratio_grid=kr, d_ratio_grid=dr, X0=X0, X_goal=Xg, p_true=pt, converged=conv,
+                                strides_to_converge=first, final_error=err, strides=strides, tol=tol,
+                                controller=_label(controller, adaptive))

@@ -113,7 +113,27 @@ def plot_basin(res, ax=None):
     ax.plot([res.X_goal[1]], [res.X_goal[0]], "r*", ms=12, label="goal")
     ax.set_xlabel("initial forward speed ydot (m/s)")
     ax.set_ylabel("initial apex height z (m)")
-    ax.set_title(f"basin of {res.controller}: k_hat/k = {res.p_hat_ratio[0]:g}, d_hat/d = {res.p_hat_ratio[1]:g}",
+    ax.set_title(f"basin of {res.controller}\nwith k_hat/k = {res.p_hat_ratio[0]:g}, d_hat/d = {res.p_hat_ratio[1]:g}",
                  fontsize=9)
+    ax.legend(fontsize=8)
+    return ax
+
+
+def plot_parameter_basin(res, ax=None):
+    """A parameter basin as an image over the initial estimate errors ``d_hat/d`` and
+    ``k_hat/k``: strides to converge (colour), never converged (grey)."""
+    import matplotlib.pyplot as plt
+
+    ax = _axes(ax, (6.4, 4.8))
+    data = np.where(res.converged, res.strides_to_converge.astype(float), np.nan)
+    cmap = __import__("matplotlib").colormaps["viridis"].copy()
+    cmap.set_bad("#d9d9d9")
+    m = ax.pcolormesh(res.d_ratio_grid, res.k_ratio_grid, np.ma.masked_invalid(data), cmap=cmap, shading="nearest")
+    plt.colorbar(m, ax=ax, label="strides to converge (grey: never)")
+    ax.plot([1.0], [1.0], "r*", ms=12, label="no error")
+    ax.set_xlabel("initial estimate d_hat / d (dimensionless)")
+    ax.set_ylabel("initial estimate k_hat / k (dimensionless)")
+    ax.set_title(f"parameter basin of {res.controller}\nfrom z = {res.X0[0]:.3g} m, ydot = {res.X0[1]:.3g} m/s "
+                 f"to z = {res.X_goal[0]:.3g} m, ydot = {res.X_goal[1]:.3g} m/s", fontsize=9)
     ax.legend(fontsize=8)
     return ax

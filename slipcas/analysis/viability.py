@@ -79,6 +79,10 @@ class ViabilityResult(Result):
         Viable states (some action is viable).
     iterations : int
         Sweeps of the kernel iteration.
+    energy_drift : float
+        Largest ``|E_next - E| / E`` over the cells that did not fail: 0 up to the map's
+        accuracy for a conservative stride; a larger value says the state grid (one energy
+        level) does not describe the next apexes (damping, actuation).
     seconds : float
         Wall time of the map evaluations (s).
     model : str
@@ -98,6 +102,7 @@ class ViabilityResult(Result):
     kernel: np.ndarray
     iterations: int
     seconds: float
+    energy_drift: float = 0.0
     model: str = ""
     map_kind: str = "exact"
     backend: str = "c"
@@ -110,6 +115,7 @@ class ViabilityResult(Result):
         self.energy = float(self.energy)
         self.iterations = int(self.iterations)
         self.seconds = float(self.seconds)
+        self.energy_drift = float(self.energy_drift)
 
     @property
     def cells(self) -> int:
@@ -127,7 +133,7 @@ class ViabilityResult(Result):
         span = f"z in [{zk.min():.4g}, {zk.max():.4g}] m" if zk.size else "empty"
         return (f"viability {self.model} E={self.energy:.6g} J: {self.kernel.sum()}/{self.kernel.size} viable "
                 f"states ({span}), {self.viable.sum()}/{self.cells} viable cells, {self.failed.sum()} failing; "
-                f"{self.cells_per_second:,.0f} cells/s")
+                f"energy drift {self.energy_drift:.1e}; {self.cells_per_second:,.0f} cells/s")
 
     def plot(self, ax=None):
         """The grid as an image: failing, non-viable and viable cells."""
@@ -255,11 +261,13 @@ def viability(model, z_grid, action_grid, p, energy: float, controls=None, kind:
     bar.close()
     seconds = time.perf_counter() - t0
     failed = (status != Status.OK) | ~np.isfinite(z_next) | ~(y_next > 0) | ~reachable.ravel()
+    e_next = model.m * (model.g * z_next + 0.5 * y_next**2)
+    drift = float(np.max(np.abs(e_next[~failed] - energy)) / energy) if np.any(~failed) else 0.0
     z_next = np.where(failed, np.nan, z_next).reshape(N, M)
     failed = failed.reshape(N, M)
     viable, kernel, iterations = kernel_iteration(zg, z_next, failed)
     res = ViabilityResult(z_grid=zg, action_grid=ag, energy=energy, p=p, controls=controls, z_next=z_next,
-                          failed=failed, viable=viable, kernel=kernel, iterations=iterations, seconds=seconds,
+                          failed=failed, viable=viable, kernel=kernel, iterations=iterations, seconds=seconds, energy_drift=drift,
                           model=model.name, map_kind=rmap.kind, backend=rmap.backend)
     if require and not kernel.any():
         raise NoViableCell(

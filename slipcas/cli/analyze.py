@@ -35,7 +35,7 @@ def _common(p: argparse.ArgumentParser, backend: str = "vm") -> None:
     p.add_argument("--backend", choices=("vm", "c"), default=backend,
                    help=f"CasADi virtual machine or compiled C (default {backend})")
     p.add_argument("--p", nargs=2, type=finite_float, metavar=("K", "D"),
-                   help="spring [N/m] and damping [N s/m] (default: mid-range of the model)")
+                   help="spring [N/m] and damping [N s/m] (default: mid-range of the model; viability: D = 0)")
     p.add_argument("--plot", type=str, default=None, metavar="OUT.png", help="write a figure (.png, .pdf, .svg)")
     p.add_argument("--out", type=str, default=None, metavar="FOLDER",
                    help="save the result as FOLDER/<analysis>.npz (reload with slipcas.analysis.load_result)")
@@ -102,6 +102,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     bs.add_argument("--controller", choices=("deadbeat", "adaptive"), default="deadbeat")
     bs.add_argument("--p-hat-ratio", nargs=2, type=positive_float, default=(1.0, 1.0), metavar=("RK", "RD"),
                     help="the controller's estimate over the truth, k_hat/k and d_hat/d (default 1 1)")
+    _grid_arg(bs, "--k-ratios", "parameter basin instead: initial k_hat/k values", "dimensionless")
+    _grid_arg(bs, "--d-ratios", "parameter basin instead: initial d_hat/d values", "dimensionless")
+    bs.add_argument("--start", nargs=2, type=positive_float, metavar=("Z", "YDOT"),
+                    help="initial apex of the parameter basin [m, m/s] (default: 2 %% above / 3 %% below the goal)")
     bs.add_argument("--strides", type=positive_int, default=8, help="strides per initial apex (default 8)")
     bs.add_argument("--tol", type=positive_float, default=1e-6, help="relative apex error counted as reached")
     bs.set_defaults(func=run)
@@ -134,9 +138,10 @@ def _checks(args) -> None:
 def run(args) -> int:
     _checks(args)
     grids = {}
-    for name, unit in (("values", "param"), ("z", "m"), ("theta", "rad"), ("ydot", "m/s")):
+    for name, unit in (("values", "param"), ("z", "m"), ("theta", "rad"), ("ydot", "m/s"),
+                       ("k_ratios", "dimensionless"), ("d_ratios", "dimensionless")):
         if hasattr(args, name):
-            grids[name] = _grid(getattr(args, name), f"--{name}", unit)
+            grids[name] = _grid(getattr(args, name), f"--{name.replace('_', '-')}", unit)
     if args.analysis == "viability" and args.vibly:
         args.model, args.mass, args.rho0, args.g = "slip", VIBLY["mass"], VIBLY["rho0"], 9.81
     try:
@@ -214,6 +219,8 @@ def _viability(args, model, rmap, p, grids, progress):
         theta = np.sort(-np.radians(np.linspace(-10.0, 70.0, 161)))
         p = [VIBLY["k"], VIBLY["d"]]
     else:
+        if args.p is None:  # conservative by default: the state grid is one energy level
+            p = [p[0], 0.0]
         if args.energy is None or grids["z"] is None or grids["theta"] is None:
             raise CliError("argument --energy/--z/--theta: give all three (or --vibly)")
         E, z, theta = args.energy, grids["z"], grids["theta"]
@@ -237,9 +244,18 @@ def _basin(args, model, rmap, p, grids, progress):
     if z[0] <= 0 or y[0] <= 0:
         raise CliError("argument --z/--ydot: initial apex heights [m] and speeds [m/s] must be positive")
     p_hat = np.array(p) * np.array(args.p_hat_ratio)
+    if (grids["k_ratios"] is None) != (grids["d_ratios"] is None):
+        raise CliError("argument --k-ratios/--d-ratios: give both for a parameter basin")
+    if grids["k_ratios"] is not None and (grids["k_ratios"][0] <= 0 or grids["d_ratios"][0] <= 0):
+        raise CliError("argument --k-ratios/--d-ratios: ratios must be positive")
     if args.controller == "deadbeat":
         ctrl = Deadbeat(model, map=args.map)
     else:
         ctrl = AdaptiveController(model, p_hat, predictor=args.map, deadbeat=args.map, compiled=False)
+    if grids["k_ratios"] is not None:
+        start = np.array(args.start) if args.start is not None else goal * np.array([1.02, 0.97])
+        return analysis.parameter_basin(ctrl, start, goal, p, grids["k_ratios"], grids["d_ratios"],
+                                        plant=model.map("exact", backend=args.backend), strides=args.strides,
+                                        tol=args.tol, progress=progress)
     return analysis.basin(ctrl, goal, p, z, y, p_hat=p_hat, plant=model.map("exact", backend=args.backend),
                           strides=args.strides, tol=args.tol, progress=progress)

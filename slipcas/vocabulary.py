@@ -1,4 +1,4 @@
-"""The words of the public API, defined once (documented in ``docs/guide/vocabulary.rst``).
+"""The words of the public API, defined once (listed on the design page, "One vocabulary").
 
 * **kind** -- which return map: ``"exact"`` (the exact map, the thesis' ESM) or
   ``"approx"`` (the approximate analytic map, AAS). Arguments that pick the map of a role

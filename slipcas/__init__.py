@@ -52,7 +52,7 @@ __all__ = [
 _legacy.install()  # old module paths (slipcas.exact_map, ...) keep importing
 
 #: Subpackages reachable as attributes (``slipcas.control``) without an explicit import.
-_SUBPACKAGES = ("control", "identification", "models", "maps", "backends", "codegen", "cli", "compiled")
+_SUBPACKAGES = ("control", "identification", "models", "maps", "backends", "codegen", "cli", "compiled", "analysis")
 
 
 #: public names defined in modules that import casadi (imported on first use)

@@ -51,7 +51,8 @@ def _modules_under(folder: Path):
 
 
 def test_core_layers_import_only_downwards():
-    """In slipcas/, only codegen/ and cli/ reach control and identification; the maps and
+    """In slipcas/, only codegen/, cli/ and analysis/ (which linearises and runs the
+    controllers: closed-loop multipliers, basins) reach control and identification; the maps and
     backends never import control; models, maps and backends never import codegen or cli;
     codegen's spec, templates and native never import its exports (no cycle)."""
     up = ("slipcas.control", "slipcas.identification")
@@ -59,7 +60,7 @@ def test_core_layers_import_only_downwards():
     for path, names in _modules_under(ROOT / "slipcas"):
         rel = path.relative_to(ROOT).as_posix()
         top = rel.split("/")[1]
-        if top in ("codegen", "cli") or rel in ("slipcas/_legacy.py", "slipcas/__main__.py"):
+        if top in ("codegen", "cli", "analysis") or rel in ("slipcas/_legacy.py", "slipcas/__main__.py"):
             continue
         for n in names:
             if n.startswith(up) or n.startswith(("slipcas.codegen", "slipcas.cli")):

@@ -30,6 +30,7 @@ __all__ = [
     "Slip",
     "TdSlip",
     "StrideResult",
+    "ReturnMap",
     "Status",
     "SlipcasError",
     "ArgumentError",
@@ -56,7 +57,8 @@ _SUBPACKAGES = ("control", "identification", "models", "maps", "backends", "code
 
 
 #: public names defined in modules that import casadi (imported on first use)
-_LAZY = {"Slip": "slipcas.models.slip", "TdSlip": "slipcas.models.tdslip", "StrideResult": "slipcas.maps.outputs"}
+_LAZY = {"Slip": "slipcas.models.slip", "TdSlip": "slipcas.models.tdslip", "StrideResult": "slipcas.maps.outputs",
+         "ReturnMap": "slipcas.maps.return_map"}
 
 
 def __getattr__(name):  # lazy: importing slipcas does not build CasADi graphs

@@ -200,7 +200,7 @@ def predictor_function(model, kind: str, **map_options: Any) -> ca.Function:
     check_predictor(kind)
 
     def build() -> ca.Function:
-        # the map's public Jacobian (slipcas.return_map: the inlined map, only the p block)
+        # the map's public Jacobian (slipcas.maps.return_map: the inlined map, only the p block)
         jac = model.map(kind, **map_options).jacobian(("p",))
         X, u, p = ca.MX.sym("X", 2), ca.MX.sym("u", 3), ca.MX.sym("p", 2)
         Xn, J, valid, _ = inline_call(jac, [X, u, p])

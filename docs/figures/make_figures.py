@@ -198,15 +198,17 @@ LAYERS = [
                        "registry (models by name), sampling      + slipcas.errors, slipcas.vocabulary",
      "#dbe9f6"),
     ("slipcas.maps", "exact (RK8 + fast_newton), integrate, tableau, hybrid   approx/ (common, slip, tdslip:\n"
-                     "AAS)   outputs (MAP_OUTPUTS, StrideResult)   reference (scipy)   trajectory", "#d5efd5"),
+                     "AAS)   outputs (MAP_OUTPUTS, StrideResult)   return_map (ReturnMap)   reference (scipy)\n"
+                     "trajectory", "#d5efd5"),
     ("slipcas.backends", "compiled (NativeFunction: generated C via ctypes, disk cache, use_native)\n"
                          "inline (inline_call)", "#fbe8c8"),
     ("control  |  identification",
      "control: deadbeat/ (solver, energy, limits, table)  adaptive/ (controller, update_law)\n"
      "simulation/ (loop, outcome, plants, goals, result_plot)  studies/ (montecarlo, engine, report,\n"
      "scenarios)     identification: hop_model, log_io, segmentation, fit, lm, result, plotting", "#f6d5d5"),
-    ("slipcas.codegen  |  cli", "codegen/ (spec, exports, templates, native: plain C export)\n"
-                                "cli/ (slipcas <subcommand>)", "#e3dcf2"),
+    ("codegen | analysis | cli", "codegen/ (spec, exports, templates, native: plain C export)\n"
+                                 "analysis/ (fixed points, Floquet, continuation, viability, basins)\n"
+                                 "cli/ (slipcas <subcommand>)", "#e3dcf2"),
 ]
 
 

@@ -2,7 +2,7 @@
 Floquet multipliers, continuation along a parameter, viability kernels and basins of
 attraction of controllers.
 
-All functions take a :class:`~slipcas.return_map.ReturnMap` (``model.map(...)``) or a
+All functions take a :class:`~slipcas.maps.return_map.ReturnMap` (``model.map(...)``) or a
 model; results are dataclasses with ``save``/``load`` (``.npz``) and ``plot()``.
 """
 from slipcas.analysis.basin import BasinResult, ParameterBasinResult, basin, parameter_basin

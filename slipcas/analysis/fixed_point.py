@@ -6,7 +6,7 @@ value`` picks one gait of a family (the conservative SLIP, ``d = 0``, has a one-
 family of gaits, one per energy, and its apex map has the multiplier 1).
 
 The equations are solved by Newton's method with the map's AD Jacobians
-(:meth:`slipcas.return_map.ReturnMap.jacobian_eval`) and a backtracking line search; a
+(:meth:`slipcas.maps.return_map.ReturnMap.jacobian_eval`) and a backtracking line search; a
 failed stride inside the search halves the step.
 """
 from __future__ import annotations

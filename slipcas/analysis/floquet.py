@@ -101,7 +101,7 @@ def floquet(rmap, X, u, p) -> FloquetResult:
 def _plant_map(model, plant, default_kind: str, default_options: dict):
     """The plant's map Function and a cache key that names it by content (kind, options,
     model class and constants), so equal plants share one closed-loop Function."""
-    from slipcas.return_map import ReturnMap
+    from slipcas.maps.return_map import ReturnMap
 
     if plant is None:
         plant = model.map(default_kind, **default_options)

@@ -203,7 +203,7 @@ def viability(model, z_grid, action_grid, p, energy: float, controls=None, kind:
     NoViableCell
         ``require=True`` and no state is viable.
     """
-    from slipcas.return_map import ReturnMap
+    from slipcas.maps.return_map import ReturnMap
 
     rmap = model if isinstance(model, ReturnMap) else model.map(kind, backend=backend, **(map_options or {}))
     model = rmap.model

@@ -396,7 +396,7 @@ class HopperModel(abc.ABC):
         return self.cached_function(key, lambda: build_approx_map(self, **opts))
 
     def map(self, kind: str = "exact", backend: str = "vm", **options) -> Any:
-        """The return map as a :class:`~slipcas.return_map.ReturnMap`: ``.step``,
+        """The return map as a :class:`~slipcas.maps.return_map.ReturnMap`: ``.step``,
         ``.function``, ``.jacobian(wrt)`` (inlined, compiled with ``backend="c"``) and
         ``.batch(n)``. One object per (kind, options, backend), cached and thread-safe.
 
@@ -414,7 +414,7 @@ class HopperModel(abc.ABC):
         ArgumentError
             A ``ValueError`` naming a bad ``kind``, ``backend`` or option.
         """
-        from slipcas.return_map import BACKENDS, ReturnMap
+        from slipcas.maps.return_map import BACKENDS, ReturnMap
 
         if backend not in BACKENDS:
             raise ArgumentError(f"backend must be 'vm' or 'c', got {backend!r}")

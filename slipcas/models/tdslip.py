@@ -25,6 +25,10 @@ class TdSlip(HopperModel):
     rest length ``rho0``; the hip applies the ramp (2.40)
     ``tau(t) = tau0*(1 - t/t_f)`` for ``0 <= t <= t_f`` (``t`` from touchdown), else 0;
     liftoff when the leg force ``k(rho0-rho) - d rho_d`` falls to zero (2.34).
+    With ``torque_profile="constant"`` the hip torque is ``tau0`` for ``0 <= t <= t_f``
+    instead (the thesis robot's open-loop running, section 4.3: a ``t_f`` beyond liftoff
+    keeps it on through the whole stance); the exact map and the scipy reference take it
+    from :meth:`torque`, the approximate map (AAS) has no such profile and refuses it.
 
     Parameters
     ----------
@@ -34,6 +38,8 @@ class TdSlip(HopperModel):
         Leg rest length (m), default 0.225 (the robot's leg, chapter 4).
     g : float
         Gravity (m/s^2).
+    torque_profile : {"ramp", "constant"}
+        Shape of the hip torque in stance (default the thesis' ramp (2.40)).
     """
 
     name = "tdslip"
@@ -48,15 +54,68 @@ class TdSlip(HopperModel):
         "d": (3.0, 15.0),
     }
     time_varying = True
+    constants = ("m", "rho0", "g", "torque_profile")
+    #: the hip-torque shapes :meth:`torque` knows
+    TORQUE_PROFILES = ("ramp", "constant")
 
-    def __init__(self, m: float = 4.0, rho0: float = 0.225, g: float = 9.81):
+    def __init__(self, m: float = 4.0, rho0: float = 0.225, g: float = 9.81,
+                 torque_profile: str = "ramp"):
+        if torque_profile not in self.TORQUE_PROFILES:
+            raise ArgumentError(f"torque_profile must be one of {self.TORQUE_PROFILES}, got "
+                                f"{torque_profile!r}")
         super().__init__(m=m, rho0=rho0, g=g)
+        object.__setattr__(self, "torque_profile", torque_profile)
+
+    def __repr__(self) -> str:
+        extra = "" if self.torque_profile == "ramp" else f", torque_profile={self.torque_profile!r}"
+        return f"TdSlip(m={self.m!r}, rho0={self.rho0!r}, g={self.g!r}{extra})"
+
+    def __setstate__(self, state: dict) -> None:
+        state.setdefault("torque_profile", "ramp")
+        super().__setstate__(state)
+
+    def map_options(self, kind: str, options: dict | None = None) -> dict:
+        if kind == "approx" and self.torque_profile != "ramp":
+            raise ArgumentError(
+                f"the approximate map (AAS) of TD-SLIP is derived for the torque ramp (2.40) only; "
+                f"it has no {self.torque_profile!r} torque profile: use the exact map, or "
+                f"TdSlip(torque_profile='ramp')")
+        return super().map_options(kind, options)
 
     def touchdown_length(self, u):
         return self.rho0 + 0 * u[0]
 
     def torque(self, t, u, on=1):
+        if self.torque_profile == "constant":
+            return on * u[1] + 0 * t
         return on * u[1] * (1 - t / u[2])
+
+    def torque_samples(self, t, u) -> np.ndarray:
+        """Hip torque (N m) at stance times ``t`` (s from touchdown, array), zero after ``t_f``."""
+        t = np.asarray(t, dtype=float)
+        on = (t >= 0) & (t <= float(u[2]))
+        shape = np.ones_like(t) if self.torque_profile == "constant" else 1 - t / float(u[2])
+        return np.where(on, float(u[1]) * shape, 0.0)
+
+    def torque_controls(self, t, tau, t_stance: float) -> tuple[float, float]:
+        """``(tau0, t_f)`` (N m, s) of this model's torque profile fitted to measured hip
+        torques ``tau`` (N m) at stance times ``t`` (s from touchdown) of a stance lasting
+        ``t_stance`` (s): a least-squares line through the samples where the torque is on
+        (ramp), or their mean with ``t_f`` the last sample on, beyond the stance (``10
+        t_stance``) when the torque stays on until liftoff (constant)."""
+        t = np.asarray(t, float)
+        tau = np.asarray(tau, float)
+        on = np.abs(tau) > 1e-9 * max(1.0, float(np.max(np.abs(tau), initial=0.0)))
+        if on.sum() < 2:
+            return 0.0, max(t_stance, 1e-3)
+        tt, qq = t[on], tau[on]
+        if self.torque_profile == "constant":
+            last_on = bool(on[-1])
+            return float(np.mean(qq)), (10.0 * t_stance if last_on else float(tt[-1]))
+        slope, icpt = np.polyfit(tt, qq, 1)
+        if icpt == 0 or slope * icpt >= 0:  # no decreasing ramp: a constant torque till the end
+            return float(icpt), 10.0 * t_stance
+        return float(icpt), float(-icpt / slope)
 
     def torque_end_time(self, u):
         return u[2]

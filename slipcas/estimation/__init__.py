@@ -1,0 +1,20 @@
+"""State estimation from measurements: the apex state of a hopper from its sampled flight.
+
+::
+
+    from slipcas.estimation import apex_from_flight
+    est = apex_from_flight(t, y, z)          # s, m, m (one flight's samples)
+    est.X, est.cov, est.t_apex               # [z, ydot] (m, m/s), 2x2 covariance, s
+"""
+from __future__ import annotations
+
+from slipcas.estimation.apex import (
+    MIN_FLIGHT_SAMPLES,
+    ApexEstimate,
+    FlightFitError,
+    NotBallistic,
+    apex_from_flight,
+)
+
+__all__ = ["apex_from_flight", "ApexEstimate", "FlightFitError", "NotBallistic",
+           "MIN_FLIGHT_SAMPLES"]

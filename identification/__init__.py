@@ -27,6 +27,8 @@ from pathlib import Path
 from .fit import identify
 from .log_io import HopLog, HopLogError, UnitError, as_hop_log, as_hop_logs, read_hop_log
 from .result import IdentificationResult
+from .running import GaitMetrics, RunLog, RunLogError, gait, gait_metrics, read_run_log, segment_run
+from .running.fit import RunningIdentificationResult, identify_running
 from .segmentation import Exclusion, Segmentation, segment
 from .synthetic import synthesize_hop_log
 
@@ -48,6 +50,15 @@ __all__ = [
     "EXAMPLE_TRUTH",
     "EXAMPLE_M_LEG",
     "EXAMPLE_RHO0",
+    "read_run_log",
+    "RunLog",
+    "RunLogError",
+    "identify_running",
+    "RunningIdentificationResult",
+    "gait",
+    "gait_metrics",
+    "GaitMetrics",
+    "segment_run",
 ]
 
 #: Leg mass used for the shipped example logs, kg (our assumption; the thesis gives none).

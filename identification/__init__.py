@@ -29,6 +29,7 @@ from .log_io import HopLog, HopLogError, UnitError, as_hop_log, as_hop_logs, rea
 from .result import IdentificationResult
 from .running import GaitMetrics, RunLog, RunLogError, gait, gait_metrics, read_run_log, segment_run
 from .running.fit import RunningIdentificationResult, identify_running
+from .running.synthetic import EXAMPLE_RUN_TRUTH, synthesize_run_log
 from .segmentation import Exclusion, Segmentation, segment
 from .synthetic import synthesize_hop_log
 
@@ -59,6 +60,9 @@ __all__ = [
     "gait_metrics",
     "GaitMetrics",
     "segment_run",
+    "synthesize_run_log",
+    "example_run_logs",
+    "EXAMPLE_RUN_TRUTH",
 ]
 
 #: Leg mass used for the shipped example logs, kg (our assumption; the thesis gives none).
@@ -93,9 +97,32 @@ def example_logs(kind: str = "thesis") -> list[Path]:
     if kind not in EXAMPLE_KINDS:
         raise ValueError(f"kind must be one of {EXAMPLE_KINDS}, got {kind!r}")
     base = resources.files(__name__) / "data"
-    paths = sorted(Path(str(p)) for p in base.iterdir() if p.name.endswith(".csv"))
+    paths = sorted(Path(str(p)) for p in base.iterdir()
+                   if p.name.endswith(".csv") and not p.name.startswith("run_"))  # run_: running logs
     if kind == "thesis":
         return [p for p in paths if p.name.startswith("hop_table42_")]
     if kind == "raw":
         return [p for p in paths if p.name.startswith("raw_")]
     return paths
+
+
+RUN_EXAMPLE_KINDS = ("identify", "open-loop", "all")
+
+
+def example_run_logs(kind: str = "identify") -> list[Path]:
+    """Paths of the shipped running logs (thesis robot: k = 2350 N/m, d = 6.09 N s/m,
+    m = 2.58 kg, rho0 = 0.225 m; 1 kHz, 0.2 mm).
+
+    Parameters
+    ----------
+    kind : {"identify", "open-loop", "all"}
+        ``"identify"``: two feedback-controlled TD-SLIP runs of 18 strides
+        (``run_tdslip_feedback_<i>.csv``); ``"open-loop"``: the thesis' open-loop run
+        (section 4.3: -25 deg, constant 7 N m) until it falls (``run_thesis_open_loop.csv``).
+    """
+    from .running.synthetic import EXAMPLE_RUNS
+
+    if kind not in RUN_EXAMPLE_KINDS:
+        raise ValueError(f"kind must be one of {RUN_EXAMPLE_KINDS}, got {kind!r}")
+    base = resources.files(__name__) / "data"
+    return [Path(str(base / n)) for n, (k, _) in EXAMPLE_RUNS.items() if kind in (k, "all")]

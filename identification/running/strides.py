@@ -32,6 +32,7 @@ import numpy as np
 
 from slipcas.estimation import ApexEstimate, FlightFitError, apex_from_flight
 
+from ..log_io import UnitError
 from ..segmentation import Exclusion, check_units, noise_level
 from .log_io import RunLog, RunLogError
 
@@ -213,7 +214,11 @@ def segment_run(
     fall_height = 0.4 * rho0 if fall_height is None else float(fall_height)
     curv = math.nan
     if check:
-        curv, _ = check_units(log, g=g, sigma=sigma)
+        try:
+            curv, _ = check_units(log, g=g, sigma=sigma)
+        except UnitError as exc:  # name the row where the log's samples start
+            raise UnitError(log.path, int(log.rows[0]), f"from this row on, the {exc.reason}",
+                            log.row_label) from None
     contact, source = _contact(log, rho0, margin)
     contact = _clean(contact)
     runs = _runs(contact)

@@ -30,7 +30,8 @@ from slipcas.errors import StepError
 
 from .log_io import RunLog
 
-__all__ = ["SyntheticRunLog", "synthesize_run_log", "periodic_gait", "write_run_csv", "thesis_open_loop"]
+__all__ = ["SyntheticRunLog", "synthesize_run_log", "periodic_gait", "write_run_csv", "thesis_open_loop",
+           "write_example_run_logs", "EXAMPLE_RUNS", "EXAMPLE_RUN_TRUTH"]
 
 
 @dataclass
@@ -222,8 +223,9 @@ def synthesize_run_log(
                 if ti < t_sw:
                     th[i] = pc["theta_lo"] + (th[i] - pc["theta_lo"]) * (ti - pc["t_lo"]) / (t_sw - pc["t_lo"])
             if fall and jj >= len(pieces):
-                zc = rho0 * math.cos(th[i])
-                if z[i] < zc:  # the failed stride: the robot collapses on its leg
+                zc = min(rho0 * math.cos(th[i]), apex[-1, 2])
+                if z[i] < zc or (apex[-1, 2] <= rho0 * math.cos(th[i]) and ti > ta[-1]):
+                    # the failed stride: the robot collapses on its leg from touchdown
                     t_c = ta[-1] + math.sqrt(max(2 * (apex[-1, 2] - zc) / g, 0.0))
                     frac = min((ti - t_c) / 0.15, 1.0)
                     z[i] = zc + (0.04 - zc) * frac
@@ -275,9 +277,41 @@ def write_run_csv(log: SyntheticRunLog, path: str | Path, meta: dict | None = No
     lines = [f"# {k}: {v}" for k, v in head.items()]
     lines.append("time [s],y [m],z [m],theta [rad],tau [N m],rho [m],contact")
     arr = np.column_stack([log.t, log.y, log.z, log.theta, log.tau, log.rho, log.contact])
-    body = "\n".join(f"{r[0]:.4f},{r[1]:.4f},{r[2]:.4f},{r[3]:.5f},{r[4]:.3f},{r[5]:.4f},{int(r[6])}"
+    td = max(0, math.ceil(math.log10(float(log.params.get("rate", 1000.0))) - 1e-9))
+    body = "\n".join(f"{r[0]:.{td}f},{r[1]:.4f},{r[2]:.4f},{r[3]:.5f},{r[4]:.3f},{r[5]:.4f},{int(r[6])}"
                      for r in arr)
     with replacing(path) as tmp:
         Path(tmp).write_text("\n".join(lines) + "\n" + body + "\n")
     log.path = str(path)
     return str(path)
+
+
+#: The shipped example running logs: file name -> (kind, how it was made).
+EXAMPLE_RUNS = {
+    "run_tdslip_feedback_0.csv": ("identify", dict(seed=1)),
+    "run_tdslip_feedback_1.csv": ("identify", dict(seed=2)),
+    "run_thesis_open_loop.csv": ("open-loop", dict(seed=3)),
+}
+#: Truth of the example runs (the thesis robot, Table 4.2): N/m, N s/m, kg, m.
+EXAMPLE_RUN_TRUTH = {"k": 2350.0, "d": 6.09, "m": 2.58, "rho0": 0.225}
+
+
+def write_example_run_logs(directory: str | Path, strides: int = 18) -> list[str]:
+    """(Re)generate the shipped example running logs into ``directory``: two feedback runs
+    of the thesis robot (TD-SLIP, torque ramp, ``strides`` strides each, for
+    :func:`~slipcas.identification.identify_running`) and the thesis' open-loop run (-25
+    deg, constant 7 N m, from the apex ``[0.27 m, 1.41 m/s]`` until it falls)."""
+    import slipcas
+
+    tr = EXAMPLE_RUN_TRUTH
+    out = []
+    for name, (kind, opt) in EXAMPLE_RUNS.items():
+        path = Path(directory) / name
+        if kind == "identify":
+            model = slipcas.TdSlip(m=tr["m"], rho0=tr["rho0"])
+            synthesize_run_log(model, [tr["k"], tr["d"]], strides=strides, path=path, **opt)
+        else:
+            model, p, u = thesis_open_loop()
+            synthesize_run_log(model, p, u=u, X0=[0.27, 1.41], strides=50, path=path, **opt)
+        out.append(str(path))
+    return out

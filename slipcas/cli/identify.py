@@ -49,7 +49,11 @@ EPILOG = """\
 exit codes: 0 identified; 1 not identified (reasons printed; outputs written for
             diagnosis with "identified": false); 2 bad argument, bad log or unit error
             (one line naming it; nothing written)
+running:    slipcas identify --running LOG.csv ... identifies k and d from running strides
+            (planar logs: time, y, z, theta[, tau, rho, contact]) with the exact map; see
+            --running options below (--mass is then the model's body mass [kg])
 examples:   slipcas identify --example --plot fit.png --json fit.json
+            slipcas identify --running --example --json run_fit.json
             slipcas identify rig.csv --rho0 0.225 --m-leg 0.30 --m-leg-sd 0.02 \\
                 --time-col stamp --time-unit ms --height-col enc --height-unit counts \\
                 --counts-per-m 5000 --height-offset 0.2"""
@@ -126,6 +130,26 @@ def register(subparsers) -> None:
     p.add_argument("--stride", type=nonneg_int, default=0, help="stride index for --plot (default 0)")
     p.add_argument("--json", metavar="OUT.json", type=_json, default=None,
                    help="write the full result")
+    r = p.add_argument_group("running logs (--running)")
+    r.add_argument("--running", action="store_true",
+                   help="LOG.csv are planar running logs: identify k [N/m] and d [N s/m] from the "
+                        "apex-to-apex strides with the exact map (--example: the shipped running logs)")
+    r.add_argument("--model", choices=("tdslip", "slip"), default="tdslip",
+                   help="model predicting the strides (default tdslip; its m = --mass [kg, default "
+                        "2.58], rho0 = --rho0 [m, default 0.225], g = --g)")
+    r.add_argument("--torque-profile", choices=("ramp", "constant"), default="ramp", dest="torque_profile",
+                   help="TD-SLIP hip torque shape in stance (default ramp, 2.40)")
+    r.add_argument("--map", choices=("exact", "approx"), default="exact",
+                   help="map of the main fit (default exact; the other is fitted beside it)")
+    r.add_argument("--torque-gain", action="store_true", dest="torque_gain",
+                   help="also fit a gain [-] on the logged hip torque")
+    r.add_argument("--angle-bias", action="store_true", dest="angle_bias",
+                   help="also fit a bias [rad] added to the logged touchdown angles")
+    r.add_argument("--torque", nargs=2, type=finite_float, metavar=("TAU0", "T_F"), default=None,
+                   help="torque controls tau0 [N m] and t_f [s] for logs without a tau column")
+    from slipcas.cli.gait import add_log_arguments
+
+    add_log_arguments(r, with_time=False)
     p.set_defaults(func=run)
 
 
@@ -153,6 +177,8 @@ def _check(args: argparse.Namespace) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.running:
+        return _run_running(args)
     from slipcas.identification import EXAMPLE_M_LEG, EXAMPLE_RHO0, HopLogError, example_logs, identify
 
     logs = list(args.logs)
@@ -217,4 +243,54 @@ def _write_outputs(res, plot: str | None, json_path: str | None, stride: int) ->
             for f in os.listdir(tmp_dir):
                 os.unlink(os.path.join(tmp_dir, f))
             os.rmdir(tmp_dir)
+    return 0
+
+
+def _run_running(args: argparse.Namespace) -> int:
+    """``identify --running``: k and d from running logs (exit 2 for a bad log; nothing written)."""
+    import slipcas
+    from slipcas.cli.gait import read_options
+    from slipcas.identification import RunLogError, example_run_logs, identify_running
+    from slipcas.registry import model_class
+
+    logs = list(args.logs) + ([str(p) for p in example_run_logs()] if args.example else [])
+    if not logs:
+        raise CliError("LOG.csv: no logs given; give running LOG.csv files or --example")
+    for opt in ("m_leg", "m_leg_sd", "mass_sd", "counts_per_m", "height_offset", "height_column"):
+        if getattr(args, opt) is not None:
+            raise CliError(f"--{opt.replace('_', '-')}: applies to hop logs, not with --running")
+    if args.plot and args.json and Path(args.plot).resolve() == Path(args.json).resolve():
+        raise CliError("--json: same file as --plot")
+    kw = {"m": args.mass if args.mass is not None else 2.58,
+          "rho0": args.rho0 if args.rho0 is not None else 0.225, "g": args.g}
+    try:
+        if args.model == "tdslip":
+            model = slipcas.TdSlip(torque_profile=args.torque_profile, **kw)
+        else:
+            if args.torque_profile != "ramp":
+                raise CliError("--torque-profile: only with --model tdslip")
+            model = model_class(args.model)(**kw)
+        res = identify_running(logs, model=model, map=args.map, torque_gain=args.torque_gain,
+                               angle_bias=args.angle_bias, torque=args.torque, **read_options(args))
+    except CliError:
+        raise
+    except (RunLogError, ValueError) as exc:
+        return fail("identify", str(exc))
+    print(res.summary())
+    finals = [f for f in (args.plot, args.json) if f is not None]
+    if finals:
+        from slipcas.cli._common import staged
+        from slipcas.identification.running.plotting import plot_running_fit
+
+        with staged(*finals) as temps:
+            temps = list(temps)
+            if args.plot is not None:
+                plot_running_fit(res, temps.pop(0))
+            if args.json is not None:
+                res.to_json(temps.pop(0))
+        for f in finals:
+            print(f"wrote {f}")
+    if not res.identified:
+        print("slipcas identify: not identified: " + "; ".join(res.reasons), file=sys.stderr)
+        return 1
     return 0

@@ -1,0 +1,224 @@
+"""Figures of a running log, like the thesis' Figs. 4.13 and 4.15-4.19, and of a running fit."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from slipcas.atomic import replacing
+
+from ..plotting import _KIND_STYLE
+
+__all__ = ["GAIT_FIGURES", "gait_figure_names", "plot_gait", "plot_running_fit"]
+
+#: Figure key -> (file suffix, what it shows, thesis figure).
+GAIT_FIGURES = {
+    "height_vs_position": ("height_vs_position", "hip height against horizontal position", "4.13, 4.17"),
+    "height_vs_time": ("height_vs_time", "hip height against time with apex and touchdown events", "4.15"),
+    "position_vs_time": ("position_vs_time", "horizontal position against time, mean speed", "4.16"),
+    "leg_length": ("leg_length", "leg length against time, maximum compression", "4.18"),
+    "duty_cycle": ("duty_cycle", "flight and stance time of each stride, duty cycle", "4.19"),
+}
+
+
+def _plt():
+    import matplotlib
+
+    if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "ps", "cairo"):
+        matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def gait_figure_names(log_path: str, directory: str | Path) -> dict:
+    """Where :func:`plot_gait` writes each figure: ``DIR/<log stem>_<figure>.png``."""
+    stem = Path(str(log_path)).stem or "run"
+    return {k: Path(directory) / f"{stem}_{v[0]}.png" for k, v in GAIT_FIGURES.items()}
+
+
+#: Colour and label of each exclusion kind of a running log (the hop logs' style for the rest).
+RUN_KIND_STYLE = {
+    "start": ("#f5a623", "start"),
+    "stop": ("#7ed321", "stop"),
+    "fall": ("#d0021b", "fall"),
+    "rest": ("#8b572a", "standing / resting"),
+    "not_ballistic": ("#000000", "not ballistic"),
+    "no_apex": ("#9b9b9b", "no apex"),
+    "edge": ("#4a4a4a", "contact at the log's edge"),
+}
+
+
+def _shade_excluded(ax, seg, label=True):
+    seen = set()
+    for e in seg.excluded:
+        col, lab = RUN_KIND_STYLE.get(e.kind) or _KIND_STYLE.get(e.kind, ("#9013fe", e.kind or "excluded"))
+        ax.axvspan(e.t_start, max(e.t_end, e.t_start + 1e-3), color=col, alpha=0.15, lw=0,
+                   label=(f"excluded: {lab}" if label and lab not in seen else None))
+        seen.add(lab)
+
+
+def _save(fig, path: Path, plt) -> str:
+    try:
+        with replacing(path) as tmp:
+            fig.savefig(tmp, dpi=120, format=path.suffix.lstrip(".") or "png")
+    finally:
+        plt.close(fig)
+    return str(path)
+
+
+def plot_gait(seg, metrics, directory: str | Path, targets: dict | None = None) -> list[str]:
+    """Write the five gait figures of one segmented log (see :data:`GAIT_FIGURES`).
+
+    Parameters
+    ----------
+    seg : RunSegmentation
+    metrics : GaitMetrics
+    directory : str or pathlib.Path
+        Existing folder.
+    targets : dict, optional
+        Figure key -> path overriding :func:`gait_figure_names` (e.g. temporary files).
+
+    Returns
+    -------
+    list of str
+        The files written.
+    """
+    plt = _plt()
+    log = seg.log
+    t, y, z = log.t, log.y, log.z
+    st = seg.strides
+    h = metrics.headline
+    name = Path(log.path).name
+    paths = targets or gait_figure_names(log.path, directory)
+    apex_t = np.array([s.apex.t_apex for s in st] + [st[-1].apex_next.t_apex])
+    apex_y = np.array([s.apex.y_apex for s in st] + [st[-1].apex_next.y_apex])
+    apex_z = np.array([s.apex.X[0] for s in st] + [st[-1].apex_next.X[0]])
+    td_t = np.array([s.t_td for s in st])
+    td_z = np.interp(td_t, t, z)
+    td_y = np.interp(td_t, t, y)
+    y0 = apex_y[0]
+    out = []
+
+    # 4.13 / 4.17 height vs horizontal position
+    fig, ax = plt.subplots(figsize=(11, 3.6))
+    used = np.zeros(t.size, bool)
+    used[np.searchsorted(t, apex_t[0]):np.searchsorted(t, apex_t[-1])] = True
+    ax.plot(y[~used] - y0, z[~used], ".", ms=1.5, color="0.7", label="excluded samples [m]")
+    ax.plot(y[used] - y0, z[used], "-", lw=1.0, color="C0", label="hip (COM) path [m]")
+    ax.plot(apex_y - y0, apex_z, "+", color="C3", ms=8, mew=1.5, label="apex (flight fit)")
+    ax.plot(td_y - y0, td_z, "o", mfc="none", mec="C2", ms=6, label="touchdown")
+    ax.set_xlabel("horizontal position y − y(first apex) [m]")
+    ax.set_ylabel("height z [m]")
+    ax.set_title(f"{name}: height vs horizontal position ({len(st)} strides, stride length "
+                 f"{h['stride_length']:.3f} m, apex {h['apex_height']:.3f} m)", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right", ncol=4)
+    fig.tight_layout()
+    out.append(_save(fig, Path(paths["height_vs_position"]), plt))
+
+    # 4.15 height vs time
+    fig, ax = plt.subplots(figsize=(11, 3.8))
+    _shade_excluded(ax, seg)
+    ax.plot(t, z, "-", lw=0.9, color="C0", label="hip height z [m]")
+    ax.plot(apex_t, apex_z, "+", color="C3", ms=9, mew=1.6, label="apex (+)")
+    ax.plot(td_t, td_z, "o", mfc="none", mec="C2", ms=6, label="touchdown (o)")
+    z_td = seg.rho0 * np.cos(np.mean([s.theta_td for s in st]))
+    ax.axhline(z_td, ls=":", color="0.3", lw=0.9)
+    ax.annotate(f"ρ0 cos θ_td = {z_td:.3f} m", (t[0], z_td), xytext=(3, 3), textcoords="offset points",
+                fontsize=8, color="0.3")
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("height z [m]")
+    ax.set_title(f"{name}: height vs time, hop frequency {h['hop_frequency']:.2f} Hz", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right", ncol=4)
+    fig.tight_layout()
+    out.append(_save(fig, Path(paths["height_vs_time"]), plt))
+
+    # 4.16 horizontal position vs time
+    fig, ax = plt.subplots(figsize=(8, 4))
+    _shade_excluded(ax, seg)
+    ax.plot(t, y - y0, "-", lw=1.0, color="C0", label="horizontal position [m]")
+    tt = np.array([apex_t[0], apex_t[-1]])
+    ax.plot(tt, h["speed"] * (tt - apex_t[0]), "--", color="C3", lw=1.0,
+            label=f"mean speed {h['speed']:.3f} m/s")
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("horizontal position y − y(first apex) [m]")
+    ax.set_title(f"{name}: horizontal position vs time", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left")
+    fig.tight_layout()
+    out.append(_save(fig, Path(paths["position_vs_time"]), plt))
+
+    # 4.18 leg length vs time
+    fig, ax = plt.subplots(figsize=(11, 3.8))
+    _shade_excluded(ax, seg)
+    if log.rho is not None:
+        L, lab = log.rho, "leg length ρ (logged) [m]"
+    else:
+        L = np.where(seg.contact, z / np.cos(log.theta), seg.rho0)
+        lab = "leg length ρ = z / cos θ (4.5), ρ0 in flight [m]"
+    ax.plot(t, L, "-", lw=0.9, color="C0", label=lab)
+    ax.plot([s.t_b for s in st], [s.rho_min for s in st], "v", color="C3", ms=5,
+            label=f"shortest leg (mean compression {h['max_compression']:.1f} % of ρ0)")
+    ax.axhline(seg.rho0, ls=":", color="0.3", lw=0.9)
+    ax.annotate(f"ρ0 = {seg.rho0:g} m", (t[0], seg.rho0), xytext=(3, -10), textcoords="offset points",
+                fontsize=8, color="0.3")
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("leg length ρ [m]")
+    ax.set_title(f"{name}: leg length vs time", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    out.append(_save(fig, Path(paths["leg_length"]), plt))
+
+    # 4.19 duty cycle
+    fig, ax = plt.subplots(figsize=(9, 4))
+    idx = np.arange(len(st))
+    stance = metrics.column("stance_time") * 1e3
+    flight = metrics.column("flight_time") * 1e3
+    ax.bar(idx, stance, color="C1", label="stance [ms]")
+    ax.bar(idx, flight, bottom=stance, color="C0", alpha=0.7, label="flight [ms]")
+    ax.axhline(np.mean(stance), color="C1", ls="--", lw=1)
+    ax.axhline(np.mean(stance + flight), color="C0", ls="--", lw=1)
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_xlabel("stride number")
+    ax.set_ylabel("duration [ms]")
+    ax.set_title(f"{name}: mean stance {1e3 * h['stance_time']:.1f} ms, flight {1e3 * h['flight_time']:.1f} "
+                 f"ms, duty cycle {h['duty_cycle']:.3f}", fontsize=10)
+    ax.legend(fontsize=8, loc="lower right")
+    ax.grid(alpha=0.3, axis="y")
+    fig.tight_layout()
+    out.append(_save(fig, Path(paths["duty_cycle"]), plt))
+    return out
+
+
+def plot_running_fit(result, path: str | Path) -> str:
+    """Per-stride next-apex residuals of a :class:`~.fit.RunningIdentificationResult`
+    (z in mm, ydot in mm/s, and normalised), with the fitted values in the title."""
+    plt = _plt()
+    r = result.residuals
+    rn = np.array([s["r_norm"] for s in result.strides])
+    n = np.arange(len(r))
+    fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    axes[0].plot(n, 1e3 * r[:, 0], ".", color="C0")
+    axes[0].set_ylabel("apex height\nresidual [mm]")
+    axes[1].plot(n, 1e3 * r[:, 1], ".", color="C1")
+    axes[1].set_ylabel("apex speed\nresidual [mm/s]")
+    axes[2].plot(n, rn[:, 0], ".", color="C0", label="z")
+    axes[2].plot(n, rn[:, 1], ".", color="C1", label="ydot")
+    axes[2].axhline(2, ls=":", color="0.4")
+    axes[2].axhline(-2, ls=":", color="0.4")
+    axes[2].set_ylabel("normalised\nresidual [-]")
+    axes[2].set_xlabel("stride (all logs)")
+    axes[2].legend(fontsize=8)
+    for ax in axes:
+        ax.axhline(0, color="0.3", lw=0.8)
+        ax.grid(alpha=0.3)
+    k, d = result.param("k"), result.param("d")
+    fig.suptitle(f"{result.map} map: k = {k[0]:.1f} ± {k[1]:.2g} N/m, d = {d[0]:.3f} ± {d[1]:.2g} N s/m "
+                 f"({result.n_strides} strides)", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, Path(path), plt)

@@ -19,8 +19,8 @@ Robustness: samples whose residual exceeds ``reject`` robust standard deviations
 nothing changes; at most ``max_reject`` of the samples may go.  Afterwards the flight
 must *be* a parabola of curvature ``g``: a free-curvature fit of the kept samples must
 agree with ``g`` within ``curvature_tol`` (relative) or six standard errors, and the
-residuals must not be systematic (their RMS within 3 noise levels of what a given
-``sigma_z`` predicts); else :class:`NotBallistic`.
+residuals must not be systematic (their RMS at most ``1 + 5 sqrt(2/n)`` times a given
+``sigma_z``); else :class:`NotBallistic`.
 """
 from __future__ import annotations
 
@@ -242,7 +242,7 @@ def apex_from_flight(
                            f"in the window, or units off?)")
     if sz is not None:
         rms = math.sqrt(float(rz[keep_z] @ rz[keep_z]) / nz)
-        if rms > sz * (1.0 + 3.0 * math.sqrt(2.0 / nz)) + 3.0 * sz:
+        if rms > sz * (1.0 + 5.0 * math.sqrt(2.0 / nz)):
             raise NotBallistic(f"z residuals {rms:.3g} m rms are far above the given noise "
                                f"sigma_z = {sz:.3g} m: the samples are not a ballistic flight")
 

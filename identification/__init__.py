@@ -28,7 +28,7 @@ from .fit import identify
 from .log_io import HopLog, HopLogError, UnitError, as_hop_log, as_hop_logs, read_hop_log
 from .result import IdentificationResult
 from .running import GaitMetrics, RunLog, RunLogError, gait, gait_metrics, read_run_log, segment_run
-from .running.fit import RunningIdentificationResult, identify_running
+from .running.stride_fit import RunningIdentificationResult, identify_running
 from .running.synthetic import EXAMPLE_RUN_TRUTH, synthesize_run_log
 from .segmentation import Exclusion, Segmentation, segment
 from .synthetic import synthesize_hop_log

@@ -9,7 +9,7 @@ import runlog_reference as ref
 from _running import reference_run, robot_model
 
 from slipcas.identification import RunLog, RunningIdentificationResult, identify_running
-from slipcas.identification.running.fit import ControlsError
+from slipcas.identification.running.stride_fit import ControlsError
 
 TRUTH = np.array([ref.ROBOT["k"], ref.ROBOT["d"]])
 

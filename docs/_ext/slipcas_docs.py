@@ -139,7 +139,7 @@ def _title_examples(app, docname: str, source: list[str]) -> None:
 
 
 #: the packages whose public names (``__all__``) the API page lists
-PACKAGES = ("slipcas", "slipcas.control", "slipcas.identification")
+PACKAGES = ("slipcas", "slipcas.control", "slipcas.estimation", "slipcas.identification")
 
 
 def _write_exports(app, config) -> None:

@@ -4,13 +4,14 @@ from the apex-to-apex strides with the exact map.
 
 ::
 
-    from slipcas.identification import read_run_log, gait, identify_running, example_run_logs
+    import slipcas
+    from slipcas.identification import example_run_logs, gait, identify_running, read_run_log
     log = read_run_log(example_run_logs()[0])
     print(gait(log, rho0=0.225).text())
-    res = identify_running(example_run_logs("identify"), model=slipcas.TdSlip(m=2.58, rho0=0.225))
+    res = identify_running(example_run_logs(), model=slipcas.TdSlip(m=2.58, rho0=0.225))
 
 Modules: :mod:`.log_io` (CSV and arrays), :mod:`.strides` (events, exclusions),
-:mod:`.gait` (metrics), :mod:`.fit` (the identification), :mod:`.plotting` (figures like the
+:mod:`.gait` (metrics), :mod:`.stride_fit` (the identification), :mod:`.plotting` (figures like the
 thesis' 4.13, 4.15-4.19), :mod:`.synthetic` (logs from the package's own simulation).
 """
 from __future__ import annotations

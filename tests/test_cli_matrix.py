@@ -112,6 +112,22 @@ CASES = [
     ("identify", "unknown choice", ["--example", "--fit", "bogus"], "--fit"),
     ("identify", "bad extension", ["--example", "--plot", "x.xyz"], "--plot"),
     ("identify", "bad extension", ["--example", "--json", "x.xyz"], "--json"),
+    ("identify", "unknown choice", ["--running", "--example", "--model", "bogus"], "--model"),
+    ("identify", "nan", ["--running", "--example", "--torque", "nan", "0.1"], "--torque"),
+    # gait (running logs)
+    ("gait", "missing", [], "LOG.csv"),
+    ("gait", "missing", ["--example", "--rho0"], "--rho0"),
+    ("gait", "negative", ["--example", "--rho0", "-1"], "--rho0"),
+    ("gait", "zero", ["--example", "--mass", "0"], "--mass"),
+    ("gait", "inf", ["--example", "--g", "inf"], "--g"),
+    ("gait", "nan", ["--example", "--rho0", "nan"], "--rho0"),
+    ("gait", "nonexistent path", ["nolog.csv"], "nolog.csv"),
+    ("gait", "nonexistent path", ["--example", "--json", "nodir/x.json"], "--json"),
+    ("gait", "folder for file", ["adir"], "adir"),
+    ("gait", "folder for file", ["--example", "--json", "adir"], "--json"),
+    ("gait", "file for folder", ["--example", "--plot", "afile.txt"], "--plot"),
+    ("gait", "unknown choice", ["--example", "--angle-unit", "grad"], "--angle-unit"),
+    ("gait", "bad extension", ["--example", "--json", "x.xyz"], "--json"),
     # codegen (code on branch approx-codegen)
     ("codegen", "missing", ["--model", "slip"], "--out"),
     ("codegen", "negative", ["--model", "slip", "--out", "c", "--gain", "-1"], "--gain"),
@@ -145,6 +161,7 @@ def traps(monkeypatch):
     import slipcas.control.studies.montecarlo
     import slipcas.control.studies.scenarios
     import slipcas.identification
+    import slipcas.identification.running
 
     def trap(*a, **k):
         raise WorkStarted("work started before the arguments were checked")
@@ -152,7 +169,8 @@ def traps(monkeypatch):
     for mod, name in ((slipcas.cli.accuracy, "sample_strides"), (slipcas.control, "build_table"),
                       (slipcas.control.studies.montecarlo, "run_study"), (slipcas.control.studies.scenarios, "run_scenario"),
                       (slipcas.cli.scenario, "run_and_write"), (slipcas.identification, "identify"),
-                      (slipcas.codegen, "generate")):
+                      (slipcas.codegen, "generate"), (slipcas.identification, "identify_running"),
+                      (slipcas.identification.running, "read_run_log")):
         monkeypatch.setattr(mod, name, trap)
 
 

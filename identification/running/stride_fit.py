@@ -5,15 +5,16 @@ the flight fit), the controls ``u_n`` read from the log and the next measured ap
 ``X_{n+1}``.  All strides go into one weighted least-squares problem
 
     min_q  sum_n  r_n^T r_n,   r_n = W_n^{-1/2} (X_{n+1} - f(X_n, u_n(q), [k, d])),
-    W_n = C_{n+1} + A_n C_n A_n^T,   A_n = df/dX,
+    W_n = C_{n+1} + A_n C_n A_n^T + B_n C_u,n B_n^T,   A_n = df/dX,  B_n = df/du,
 
 with ``f`` the model's exact map (a CasADi Function, mapped over the strides, its
-Jacobians by AD) and ``q = [k, d]`` plus, on request, a hip-torque gain (measured torque
+Jacobians by AD) and ``C_u,n`` the variance of the controls read from the log (leg-angle
+quantisation, the torque-profile fit's covariance) and ``q = [k, d]`` plus, on request, a hip-torque gain (measured torque
 times the gain) and a touchdown-angle bias (added to the measured angle).  The weights
 are evaluated at the start and again at the solution (one re-solve).  It is solved by
 the bounded Levenberg-Marquardt of :mod:`slipcas.identification.lm`; the covariance
 is ``s^2 (J^T J)^-1`` (``s^2`` the residual variance per degree of freedom, ~1 when the
-apex covariances are right), intervals ``+- t_{0.975} stderr``.  The same problem with
+apex and control covariances are right), intervals ``+- t_{0.975} stderr``.  The same problem with
 the approximate analytic map (AAS) is solved beside it and its bias reported.
 """
 from __future__ import annotations
@@ -46,7 +47,31 @@ class ControlsError(SlipcasError, ValueError):
     """A model control that the log does not hold (e.g. ``rho_td`` without a ``rho`` column)."""
 
 
-def stride_controls(model, s: RunStride, torque: Sequence[float] | None = None, log: str = "") -> np.ndarray:
+def _torque_cov(model, t, tau, u: np.ndarray, names) -> dict:
+    """Variances of ``tau0`` and ``t_f`` from the torque-profile fit: Gauss-Newton covariance
+    ``s^2 (J^T J)^+`` of the model's ``torque_samples`` against the logged torques, ``s`` the
+    residual standard deviation (a control the samples do not see, e.g. ``t_f`` beyond
+    liftoff, gets variance 0)."""
+    i0, i1 = names.index("tau0"), names.index("t_f")
+    base = model.torque_samples(t, u)
+    r = tau - base
+    n = t.size
+    if n < 4:
+        return {}
+    s2 = float(r @ r) / (n - 2)
+    J = []
+    for i, h in ((i0, 1e-4 * max(1.0, abs(u[i0]))), (i1, 1e-5)):
+        up, um = u.copy(), u.copy()
+        up[i] += h
+        um[i] -= h
+        J.append((model.torque_samples(t, up) - model.torque_samples(t, um)) / (2 * h))
+    J = np.column_stack(J)
+    C = s2 * np.linalg.pinv(J.T @ J)
+    return {"tau0": float(C[0, 0]), "t_f": float(C[1, 1])}
+
+
+def stride_controls(model, s: RunStride, torque: Sequence[float] | None = None, log: str = "",
+                    with_cov: bool = False):
     """The controls ``u`` (3) of ``model`` for one measured stride, by control name.
 
     ``theta_td`` is the leg angle at touchdown; ``rho_td`` / ``rho_lo`` the logged leg
@@ -81,14 +106,22 @@ def stride_controls(model, s: RunStride, torque: Sequence[float] | None = None, 
     if missing:
         raise ControlsError(f"{log}: {type(model).__name__} needs control(s) {missing}, which need a "
                             f"'rho [m]' column (leg length) in the log")
-    return np.array([vals[n] for n in model.control_names], dtype=float)
+    u = np.array([vals[n] for n in model.control_names], dtype=float)
+    if not with_cov:
+        return u
+    var = {"theta_td": s.var_theta_td, "rho_td": s.var_rho, "rho_lo": s.var_rho}
+    if (need & {"tau0", "t_f"}) and s.tau_samples.size and hasattr(model, "torque_samples"):
+        inside = s.t_stance_samples >= 0
+        var.update(_torque_cov(model, s.t_stance_samples[inside], s.tau_samples[inside], u,
+                               list(model.control_names)))
+    return u, np.diag([var.get(n, 0.0) for n in model.control_names])
 
 
 def _jac_function(model, kind: str, gain_idx: int | None, bias_idx: int | None,
                   wrt_X: bool = True) -> ca.Function:
-    """``(X, u, q) -> (X_next, J_q, J_X, valid)`` for ``q = [k, d, (gain), (bias)]``, cached;
-    ``wrt_X=False``: ``J_X`` is left out (zeros), which halves the cost of the derivatives
-    the Levenberg-Marquardt iterations need."""
+    """``(X, u, q) -> (X_next, J_q, J_Xu, valid)`` for ``q = [k, d, (gain), (bias)]``, cached
+    (``J_Xu``: 2 x 5, with respect to ``X`` and the logged ``u``); ``wrt_X=False``: ``J_Xu`` is
+    left out (zeros), which halves the cost of the derivatives the iterations need."""
 
     def build():
         f = model.exact_map() if kind == "exact" else model.approx_map(**model.default_approx_options)
@@ -104,10 +137,10 @@ def _jac_function(model, kind: str, gain_idx: int | None, bias_idx: int | None,
         out = f(X=X, u=ca.vertcat(*parts), p=q[:2])
         Xn = out["X_next"]
         if wrt_X:
-            J = ca.jacobian(Xn, ca.vertcat(q, X))  # one Jacobian (about 30 % cheaper than two)
+            J = ca.jacobian(Xn, ca.vertcat(q, X, u))  # one Jacobian (cheaper than three)
             Jq, JX = J[:, :nq], J[:, nq:]
         else:
-            Jq, JX = ca.jacobian(Xn, q), ca.MX.zeros(2, 2)
+            Jq, JX = ca.jacobian(Xn, q), ca.MX.zeros(2, 5)
         return ca.Function(f"running_{kind}_jac", [X, u, q], [Xn, Jq, JX, out["valid"]],
                            ["X", "u", "q"], ["X_next", "J_q", "J_X", "valid"])
 
@@ -173,7 +206,7 @@ class RunningIdentificationResult:
         r = self.residuals
         lines.append(f"  next-apex residuals: z {1e3 * np.sqrt(np.mean(r[:, 0] ** 2)):.3g} mm rms, ydot "
                      f"{1e3 * np.sqrt(np.mean(r[:, 1] ** 2)):.3g} mm/s rms; residual scale s = {self.sigma:.3g} "
-                     f"(1 = as the apex covariances predict)")
+                     f"(1 = as the apex and control covariances predict)")
         a = self.approx
         if a.get("k") is not None:
             lines.append(f"  AAS map fit: k = {a['k']:.6g} N/m ({a['k_bias_percent']:+.2f} %), d = {a['d']:.6g} "
@@ -211,14 +244,15 @@ class RunningIdentificationResult:
         return cls(**{f.name: d[f.name] for f in fields(cls) if f.name in d})
 
 
-def _fit_once(fn, fn_w, Xa, U, Xb, Ca, Cb, q0, lb, ub, max_iter):
+def _fit_once(fn, fn_w, Xa, U, Xb, Ca, Cb, Cu, q0, lb, ub, max_iter):
     N = Xa.shape[1]
     nq = q0.size
 
     def weights(q):
-        _, _, JX, _ = fn_w(Xa, U, ca.repmat(ca.DM(q), 1, N))
-        JX = np.asarray(JX).reshape(2, N, 2).transpose(1, 0, 2)  # (N, 2, 2): row, stride, col
-        W = Cb + JX @ Ca @ JX.transpose(0, 2, 1)
+        _, _, JXu, _ = fn_w(Xa, U, ca.repmat(ca.DM(q), 1, N))
+        JXu = np.asarray(JXu).reshape(2, N, 5).transpose(1, 0, 2)  # (N, 2, 5): stride, row, col
+        JX, JU = JXu[:, :, :2], JXu[:, :, 2:]
+        W = Cb + JX @ Ca @ JX.transpose(0, 2, 1) + JU @ Cu @ JU.transpose(0, 2, 1)
         return np.linalg.cholesky(np.linalg.inv(W)).transpose(0, 2, 1)  # L^T with L L^T = W^-1
 
     def residuals(q, Lt):
@@ -335,18 +369,20 @@ def identify_running(
         bias_idx = model.control_names.index("theta_td")
         names.append("angle_bias")
     segs = [segment_run(r, model.rho0, g=model.g) for r in runs]
-    Xa, Xb, Ca, Cb, U, meta = [], [], [], [], [], []
+    Xa, Xb, Ca, Cb, U, Cu, meta = [], [], [], [], [], [], []
     for li, seg in enumerate(segs):
         for si, s in enumerate(seg.strides):
             Xa.append(s.apex.X)
             Xb.append(s.apex_next.X)
             Ca.append(s.apex.cov)
             Cb.append(s.apex_next.cov)
-            U.append(stride_controls(model, s, torque, seg.log.path))
+            u, cu = stride_controls(model, s, torque, seg.log.path, with_cov=True)
+            U.append(u)
+            Cu.append(cu)
             meta.append((li, si, s))
     N = len(Xa)
     Xa, Xb, U = np.array(Xa).T, np.array(Xb).T, np.array(U).T
-    Ca, Cb = np.array(Ca), np.array(Cb)
+    Ca, Cb, Cu = np.array(Ca), np.array(Cb), np.array(Cu)
     t_st = np.mean([s.t_stance for _, _, s in meta])
     if p0 is None:
         k0 = model.m * (math.pi / t_st) ** 2
@@ -364,7 +400,7 @@ def identify_running(
     def solve(kind):
         fn = _jac_function(model, kind, gain_idx, bias_idx, wrt_X=False).map(N, "thread", 2)
         fn_w = _jac_function(model, kind, gain_idx, bias_idx, wrt_X=True).map(N, "thread", 2)
-        return _fit_once(fn, fn_w, Xa, U, Xb, Ca, Cb, q0, lb, ub, max_iter)
+        return _fit_once(fn, fn_w, Xa, U, Xb, Ca, Cb, Cu, q0, lb, ub, max_iter)
 
     q, r, J, ok, Xp, Lt, res, iters = solve(map)
     nq = q.size
@@ -390,7 +426,7 @@ def identify_running(
         reasons.append(f"rank-deficient Jacobian (condition number {cond:.2g}): the strides do not "
                        f"separate the parameters")
     if math.sqrt(s2) > 5:
-        reasons.append(f"residuals {math.sqrt(s2):.2g} times what the apex covariances explain: the "
+        reasons.append(f"residuals {math.sqrt(s2):.2g} times what the apex and control covariances explain: the "
                        f"model, its constants (m, rho0) or the controls read from the log do not fit")
     identified = not reasons
     if not identified:

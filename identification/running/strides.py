@@ -70,6 +70,9 @@ class RunStride:
         First and last stance sample.
     sequence : int
         Running bout the stride belongs to (a new one after every excluded span).
+    var_theta_td, var_rho : float
+        Variance of ``theta_td`` (rad^2: encoder quantisation ``q^2/12``, or the scatter of the
+        held samples if larger) and of a logged leg length (m^2, ``q^2/12``).
     """
 
     apex: ApexEstimate
@@ -87,6 +90,8 @@ class RunStride:
     i_td: int
     i_lo: int
     sequence: int = 0
+    var_theta_td: float = 0.0
+    var_rho: float = 0.0
 
     @property
     def t_stance(self) -> float:
@@ -258,6 +263,13 @@ def segment_run(
         span = t[b - 1] - t[a]
         return est if t[a] - 0.05 * span <= est.t_apex <= t[b - 1] + 0.05 * span else None
 
+    def quantum(a):
+        d = np.abs(np.diff(a))
+        d = d[d > 1e-12 * max(1.0, float(np.max(np.abs(a))))]
+        return float(d.min()) if d.size else 0.0
+
+    q_th = quantum(th)
+    var_rho = quantum(log.rho) ** 2 / 12 if log.rho is not None else 0.0
     strides: list[RunStride] = []
     seq, last_ok = 0, None
     for k, (a, b, on) in enumerate(runs):
@@ -283,6 +295,7 @@ def segment_run(
         # touchdown: the flight parabola reaches the leg's touchdown height
         n_set = max(min(5, (fb - fa) // 3), 1)
         theta_td = float(np.median(th[fb - n_set:fb]))
+        var_th = max(q_th**2 / 12, float(np.var(th[fb - n_set:fb])) / n_set)
         rho_td = float(np.median(log.rho[fb - n_set:fb])) if log.rho is not None else math.nan
         L_td = rho_td if log.rho is not None else rho0
         z_td = L_td * math.cos(theta_td)
@@ -302,7 +315,8 @@ def segment_run(
             apex=before, apex_next=after, t_td=float(t_td), t_b=t_b, t_lo=float(t_lo), rho_min=rho_min,
             theta_td=theta_td, theta_lo=float(th[b - 1]), rho_td=rho_td,
             rho_lo=float(log.rho[b - 1]) if log.rho is not None else math.nan,
-            t_stance_samples=st, tau_samples=taus, i_td=a, i_lo=b - 1, sequence=seq))
+            t_stance_samples=st, tau_samples=taus, i_td=a, i_lo=b - 1, sequence=seq,
+            var_theta_td=var_th, var_rho=var_rho))
     # start and stop
     if strides:
         i_first = int(np.searchsorted(t, strides[0].apex.t_apex))
@@ -311,6 +325,13 @@ def segment_run(
         i_last = int(np.searchsorted(t, strides[-1].apex_next.t_apex))
         if i_last < t.size - 1:
             excl(i_last, t.size, "stop: after the last apex of a stride", "stop")
+    def covered(e):  # a start/stop span that a fall or a rest already reports
+        return e.kind in ("start", "stop") and any(
+            o is not e and o.kind not in ("start", "stop")
+            and min(o.t_end, e.t_end) - max(o.t_start, e.t_start) >= 0.9 * (e.t_end - e.t_start)
+            for o in excluded)
+
+    excluded = [e for e in excluded if not covered(e)]
     excluded.sort(key=lambda e: e.t_start)
     seg = RunSegmentation(log=log, strides=strides, excluded=excluded, contact=contact, flights=flights,
                           noise=sigma, rho0=float(rho0), g=float(g), contact_source=source, curvature=curv)

@@ -79,7 +79,7 @@ def read_options(args: argparse.Namespace) -> dict:
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        "gait", help="gait metrics [Hz, m/s, m, s, %] and figures of a planar running log",
+        "gait", help="gait metrics [Hz, m/s, m, s, %%] and figures of a planar running log",
         description=DESCRIPTION, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("log", nargs="?", metavar="LOG.csv", type=input_file, help="running log (see above)")
     p.add_argument("--example", action="store_true",

@@ -260,8 +260,8 @@ def segment_run(
         if est is None:
             return None
         a, b, _ = runs[k]
-        span = t[b - 1] - t[a]
-        return est if t[a] - 0.05 * span <= est.t_apex <= t[b - 1] + 0.05 * span else None
+        tol = 0.05 * (t[b - 1] - t[a]) + 3 * (t[min(b, t.size - 1)] - t[b - 1] if b < t.size else t[1] - t[0])
+        return est if t[a] - tol <= est.t_apex <= t[b - 1] + tol else None
 
     def quantum(a):
         d = np.abs(np.diff(a))

@@ -10,7 +10,7 @@ import runlog_reference as ref
 from _running import robot_model
 
 import slipcas
-from slipcas.reference import reference_stride
+from slipcas.maps.reference import reference_stride
 
 P = [ref.ROBOT["k"], ref.ROBOT["d"]]
 CASES = [  # X, u: torque on through stance (t_f beyond liftoff) and switched off mid-stance

@@ -1,6 +1,6 @@
 """Synthetic running logs from the package's own simulation (exact map and its dense stride).
 
-Each stride is simulated with :meth:`~slipcas.model.HopperModel.trajectory` (the exact
+Each stride is simulated with :meth:`~slipcas.models.base.HopperModel.trajectory` (the exact
 map's events and its dense RK8 stance); the flights are ballistic in closed form.  The
 log samples the hip at ``rate`` Hz with Gaussian noise and ``quant`` m encoder
 quantisation (the thesis' planarizer: about 0.2 mm per count at 1 kHz), the leg angle

@@ -251,7 +251,7 @@ def _run_running(args: argparse.Namespace) -> int:
     import slipcas
     from slipcas.cli.gait import read_options
     from slipcas.identification import RunLogError, example_run_logs, identify_running
-    from slipcas.registry import model_class
+    from slipcas.models.registry import model_class
 
     logs = list(args.logs) + ([str(p) for p in example_run_logs()] if args.example else [])
     if not logs:

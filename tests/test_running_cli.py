@@ -85,6 +85,9 @@ def test_argument_errors(capsys):
     assert "no log given" in capsys.readouterr().err
     assert main(["identify", "--running", "--m-leg", "0.3", str(example_run_logs()[0])]) == 2
     assert "applies to hop logs" in capsys.readouterr().err
+    assert main(["identify", "--running", "--model", "slip", "--torque-profile", "constant",
+                 str(example_run_logs()[0])]) == 2
+    assert "the slip model has no torque profile" in capsys.readouterr().err
 
 
 @pytest.mark.slow

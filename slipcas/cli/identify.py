@@ -248,7 +248,6 @@ def _write_outputs(res, plot: str | None, json_path: str | None, stride: int) ->
 
 def _run_running(args: argparse.Namespace) -> int:
     """``identify --running``: k and d from running logs (exit 2 for a bad log; nothing written)."""
-    import slipcas
     from slipcas.cli.gait import read_options
     from slipcas.identification import RunLogError, example_run_logs, identify_running
     from slipcas.models.registry import model_class
@@ -263,13 +262,13 @@ def _run_running(args: argparse.Namespace) -> int:
         raise CliError("--json: same file as --plot")
     kw = {"m": args.mass if args.mass is not None else 2.58,
           "rho0": args.rho0 if args.rho0 is not None else 0.225, "g": args.g}
+    if args.torque_profile != "ramp":
+        kw["torque_profile"] = args.torque_profile
     try:
-        if args.model == "tdslip":
-            model = slipcas.TdSlip(torque_profile=args.torque_profile, **kw)
-        else:
-            if args.torque_profile != "ramp":
-                raise CliError("--torque-profile: only with --model tdslip")
+        try:
             model = model_class(args.model)(**kw)
+        except TypeError:
+            raise CliError(f"--torque-profile: the {args.model} model has no torque profile") from None
         res = identify_running(logs, model=model, map=args.map, torque_gain=args.torque_gain,
                                angle_bias=args.angle_bias, torque=args.torque, **read_options(args))
     except CliError:

@@ -74,46 +74,64 @@ def _fmt(v: Any) -> str:
 
 
 class ApexBelowTouchdown(StepError):
+    """A stride that cannot complete: apex at or below the touchdown height rho_td*cos(theta_td) (status ``APEX_BELOW_TOUCHDOWN``)."""
+
     status = Status.APEX_BELOW_TOUCHDOWN
     reason = "apex at or below the touchdown height rho_td*cos(theta_td)"
 
 
 class NoCompression(StepError):
+    """A stride that cannot complete: leg does not compress at touchdown (rho_d >= 0): no stance (status ``NO_COMPRESSION``)."""
+
     status = Status.NO_COMPRESSION
     reason = "leg does not compress at touchdown (rho_d >= 0): no stance"
 
 
 class NoBottom(StepError):
+    """A stride that cannot complete: no bottom (maximum compression) found in stance (status ``NO_BOTTOM``)."""
+
     status = Status.NO_BOTTOM
     reason = "no bottom (maximum compression) found in stance"
 
 
 class NoLiftoff(StepError):
+    """A stride that cannot complete: no liftoff: leg force never vanishes and leg never reaches rho_lo in decompression (status ``NO_LIFTOFF``)."""
+
     status = Status.NO_LIFTOFF
     reason = "no liftoff: leg force never vanishes and leg never reaches rho_lo in decompression"
 
 
 class HipHitsGround(StepError):
+    """A stride that cannot complete: hip reaches the ground during stance (status ``HIP_HITS_GROUND``)."""
+
     status = Status.HIP_HITS_GROUND
     reason = "hip reaches the ground during stance"
 
 
 class LegAngleOutOfRange(StepError):
+    """A stride that cannot complete: leg angle leaves (-pi/2, pi/2) during stance (status ``LEG_ANGLE_OUT_OF_RANGE``)."""
+
     status = Status.LEG_ANGLE_OUT_OF_RANGE
     reason = "leg angle leaves (-pi/2, pi/2) during stance"
 
 
 class NoNextApex(StepError):
+    """A stride that cannot complete: non-positive vertical speed at liftoff: there is no next apex (status ``NO_NEXT_APEX``)."""
+
     status = Status.NO_NEXT_APEX
     reason = "non-positive vertical speed at liftoff: there is no next apex"
 
 
 class SolverFailed(StepError):
+    """A stride that cannot complete: event-time solver did not converge to tolerance (status ``SOLVER_FAILED``)."""
+
     status = Status.SOLVER_FAILED
     reason = "event-time solver did not converge to tolerance"
 
 
 class OutsideApproximation(StepError):
+    """A stride that cannot complete: outside the domain of the approximate map (overdamped, no real liftoff root, ...) (status ``OUTSIDE_APPROXIMATION``)."""
+
     status = Status.OUTSIDE_APPROXIMATION
     reason = "outside the domain of the approximate map (overdamped, no real liftoff root, ...)"
 

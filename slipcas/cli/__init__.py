@@ -17,6 +17,7 @@ from slipcas.cli._common import CliError, Parser, fail
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``slipcas`` parser with every subcommand (one module of this package each)."""
     parser = Parser(
         prog="slipcas",
         description=(

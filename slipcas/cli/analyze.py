@@ -59,6 +59,7 @@ def _grid_arg(p, name, what, unit):
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``slipcas analyze`` subcommand and its options to the parser."""
     p = sub.add_parser("analyze", help="fixed points, multipliers, continuation, viability and basins of gaits",
                        description="Gait analysis on the return maps. " + UNITS)
     asub = p.add_subparsers(dest="analysis", metavar="<analysis>")
@@ -136,6 +137,8 @@ def _checks(args) -> None:
 
 
 def run(args) -> int:
+    """Run ``slipcas analyze`` with the parsed ``args``; return the exit code (0 done, 2 bad
+    argument; docs/guide/cli.rst lists every code)."""
     _checks(args)
     grids = {}
     for name, unit in (("values", "param"), ("z", "m"), ("theta", "rad"), ("ydot", "m/s"),

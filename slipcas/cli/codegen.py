@@ -83,6 +83,7 @@ def _number(text: str) -> float:
 
 
 def register(subparsers) -> None:
+    """Add the ``slipcas codegen`` subcommand and its options to the parser."""
     p = subparsers.add_parser(
         "codegen", help="export approx/exact maps, deadbeat and adaptive update as plain C (SI units)",
         description=DESCRIPTION, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -208,6 +209,8 @@ def _checked(args):
 
 
 def run(args) -> int:
+    """Run ``slipcas codegen`` with the parsed ``args``; return the exit code (0 done, 2 bad
+    argument; docs/guide/cli.rst lists every code)."""
     from slipcas.codegen import generate
 
     try:

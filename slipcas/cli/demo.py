@@ -20,6 +20,7 @@ SSE_a and estimation errors SSE_k, SSE_d in percent (eqs. 3.13-3.15)."""
 
 
 def register(subparsers) -> None:
+    """Add the ``slipcas demo`` subcommand and its options to the parser."""
     p = subparsers.add_parser(
         "demo", help="headline adaptive-control scenarios: figures and an error table",
         description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -41,6 +42,8 @@ def table(results: dict) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``slipcas demo`` with the parsed ``args``; return the exit code (0 done, 2 bad
+    argument; docs/guide/cli.rst lists every code)."""
     import slipcas
     from slipcas.cli.scenario import run_and_write
 

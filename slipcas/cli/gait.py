@@ -78,6 +78,7 @@ def read_options(args: argparse.Namespace) -> dict:
 
 
 def register(subparsers) -> None:
+    """Add the ``slipcas gait`` subcommand and its options to the parser."""
     p = subparsers.add_parser(
         "gait", help="gait metrics [Hz, m/s, m, s, %%] and figures of a planar running log",
         description=DESCRIPTION, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -99,6 +100,8 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``slipcas gait`` with the parsed ``args``; return the exit code (0 done, 2 bad
+    argument; docs/guide/cli.rst lists every code)."""
     from slipcas.identification import RunLogError, example_run_logs
     from slipcas.identification.running import gait_metrics, read_run_log, segment_run
     from slipcas.identification.running.plotting import gait_figure_names, plot_gait

@@ -74,6 +74,7 @@ def _json(text: str) -> str:
 
 
 def register(subparsers) -> None:
+    """Add the ``slipcas identify`` subcommand and its options to the parser."""
     p = subparsers.add_parser(
         "identify", help="identify k/m, d/m, r and k [N/m], d [N s/m], m [kg] from hop CSV logs",
         description=DESCRIPTION, epilog=EPILOG,
@@ -177,6 +178,8 @@ def _check(args: argparse.Namespace) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``slipcas identify`` with the parsed ``args``; return the exit code (0 done, 2 bad
+    argument; docs/guide/cli.rst lists every code)."""
     if args.running:
         return _run_running(args)
     from slipcas.identification import EXAMPLE_M_LEG, EXAMPLE_RHO0, HopLogError, example_logs, identify

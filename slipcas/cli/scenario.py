@@ -29,6 +29,7 @@ example:    slipcas scenario fig3.3 --out fig3.3.png --csv fig3.3.csv"""
 
 
 def register(subparsers) -> None:
+    """Add the ``slipcas scenario`` subcommand and its options to the parser."""
     p = subparsers.add_parser(
         "scenario", help="adaptive-control example simulations of the thesis (Figs. 3.3-3.16) with figures",
         description=DESCRIPTION, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -77,6 +78,8 @@ def run_and_write(name: str, out: str | None, csv_path: str | None, plant: str =
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``slipcas scenario`` with the parsed ``args``; return the exit code (0 done, 2 bad
+    argument; docs/guide/cli.rst lists every code)."""
     from slipcas.control.studies.scenarios import SCENARIOS, summary_table
 
     if args.list:

@@ -10,6 +10,7 @@ from slipcas.models.registry import model_from_name, model_names
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``slipcas step`` subcommand and its options to the parser."""
     p = sub.add_parser(
         "step",
         help="simulate one apex-to-apex stride and print the next apex and event times",
@@ -28,6 +29,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args) -> int:
+    """Run ``slipcas step`` with the parsed ``args``; return the exit code (0 done, 2 bad
+    argument; docs/guide/cli.rst lists every code)."""
     import sys
 
     if args.X is not None and args.X[0] <= 0:

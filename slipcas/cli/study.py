@@ -39,6 +39,7 @@ dask:       see slipcas.control.studies.montecarlo.run_study(executor=Client().g
 
 
 def register(subparsers) -> None:
+    """Add the ``slipcas study`` subcommand and its options to the parser."""
     p = subparsers.add_parser(
         "study", help="adaptive-control Monte Carlo study (thesis Tables 3.2/3.4, Figs. 3.4/3.8/3.11/3.15)",
         description=DESCRIPTION, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -65,6 +66,8 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
+    """Run ``slipcas study`` with the parsed ``args``; return the exit code (0 done, 2 bad
+    argument; docs/guide/cli.rst lists every code)."""
     from slipcas.cli._common import check_output_dir
     from slipcas.control.studies.montecarlo import StudyFolderBusy, StudyWorkerDied, run_study
 

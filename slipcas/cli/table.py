@@ -56,6 +56,7 @@ example:    slipcas table --model tdslip --z 0.25 0.35 10 --ydot 1.2 1.8 10 \\
 
 
 def register(subparsers) -> None:
+    """Add the ``slipcas table`` subcommand and its options to the parser."""
     p = subparsers.add_parser(
         "table", help="deadbeat control table over current/goal apex grids (CSV + npz, SI units)",
         description=DESCRIPTION, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -115,6 +116,8 @@ def grid_arguments(args) -> list:
 
 
 def run(args) -> int:
+    """Run ``slipcas table`` with the parsed ``args``; return the exit code (0 done, 2 bad
+    argument; docs/guide/cli.rst lists every code)."""
     grids = grid_arguments(args)
     out = Path(args.out)
     npz = out.with_suffix(".npz")

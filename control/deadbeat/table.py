@@ -451,7 +451,8 @@ class DeadbeatTable:
         built = self.__dict__.get("_model")
         if built is not None:
             return built
-        self.__dict__["_model"] = self._model_class()(**{k: float(self.constants[k]) for k in ("m", "rho0", "g")})
+        self.__dict__["_model"] = self._model_class()(**{k: float(self.constants[k]) for k in ("m", "rho0", "g", "m_leg")
+                                                                if k in self.constants})
         return self.__dict__["_model"]
 
     def _refine(self, X, X_goal, where: str) -> np.ndarray:
@@ -635,7 +636,8 @@ def build_table(model, z=None, ydot=None, z_goal=None, ydot_goal=None, p=None, m
     if _jsonable(map_options):
         info["map_options"] = dict(map_options)
     table = DeadbeatTable(
-        model_name=model.name, constants=dict(m=model.m, rho0=model.rho0, g=model.g), p=p, map_kind=map,
+        model_name=model.name, constants=dict(m=model.m, rho0=model.rho0, g=model.g,
+                                                   **({"m_leg": model.m_leg} if model.m_leg else {})), p=p, map_kind=map,
         axes=axes, u=u.reshape(shape + (3,)), X_reached=Xr.reshape(shape + (2,)), residual=res.reshape(shape),
         method=method.reshape(shape).astype("<U10"), reason=reason.reshape(shape).astype(str),
         rho_lo_eff=rho_lo_eff, build_seconds=seconds, info=info,

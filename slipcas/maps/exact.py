@@ -565,7 +565,7 @@ def build_exact_map(model, steps: int = DEFAULT_STEPS, looped: bool = LOOPED) ->
     f_guess_b = ca.Function("bottom_guess", [xs, ps], [bottom_time_guess(model, xs, ps)])
     f_guess_lo = ca.Function("liftoff_guess", [xs, us, ps], [liftoff_time_guess(model, xs, us, ps)])
     f_h = ca.Function("liftoff_residual", [xs, us, ps], [model.liftoff_residual(xs, us, ps)])
-    ydot_s, zdot_s, z_s = cartesian_velocity(xs)
+    ydot_s, zdot_s, z_s = cartesian_velocity(model.stopper_collision(xs))  # (4.3) at liftoff
     f_cart = ca.Function("cartesian", [xs], [ydot_s, zdot_s, z_s])
     f_argok = ca.Function(
         "argument_ok", [Xs, us, ps],

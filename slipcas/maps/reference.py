@@ -229,6 +229,15 @@ def reference_stride(
     if which is None:
         raise NoLiftoff(values={"t": t_lo})
     ydot_lo, zdot_lo = s_lo[2], s_lo[3]
+    m_leg = float(getattr(model, "m_leg", 0.0))
+    if m_leg:
+        # stopper collision (4.3), in Cartesian form: plastic along the leg's unit vector e
+        # (momentum m v.e = (m + m_leg) v+.e), the velocity across the leg unchanged
+        e = s_lo[:2] / math.hypot(s_lo[0], s_lo[1])
+        v = np.array([ydot_lo, zdot_lo])
+        v_r = float(v @ e)
+        v = v - (m_leg / (m + m_leg)) * v_r * e
+        ydot_lo, zdot_lo = float(v[0]), float(v[1])
     if zdot_lo <= 0:
         raise NoNextApex(values={"zdot_lo": zdot_lo, "t_lo": float(t_lo), "theta_lo": math.atan2(s_lo[0], s_lo[1])})
     z_next = s_lo[1] + zdot_lo**2 / (2 * g)

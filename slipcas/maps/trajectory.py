@@ -51,6 +51,10 @@ def stride_trajectory(model, X, u, p, samples: int = 200) -> dict:
         ))
     lo = parts[-1]
     y_lo, z_lo, yd_lo, zd_lo = lo["y"][-1], lo["z"][-1], lo["ydot"][-1], lo["zdot"][-1]
+    if model.m_leg:  # the stopper collision (4.3): the radial speed times m/(m + m_leg)
+        th_lo, rhod_lo = float(ev.x_lo[0]), float(ev.x_lo[3])
+        dv = (model.liftoff_ratio - 1) * rhod_lo
+        yd_lo, zd_lo = yd_lo + dv * np.sin(th_lo), zd_lo + dv * np.cos(th_lo)
     t_up = zd_lo / g
     t3 = np.linspace(0.0, t_up, n_fl)[1:]
     parts.append(dict(t=t_td + t_lo + t3, y=y_lo + yd_lo * t3, z=z_lo + zd_lo * t3 - g * t3**2 / 2,

@@ -83,7 +83,8 @@ def options_key(model: Any, kind: str, options: dict | None) -> tuple:
 
 class HopperModel(abc.ABC):
     """A planar spring-mass hopper with point mass ``m`` (kg), leg rest length
-    ``rho0`` (m) and gravity ``g`` (m/s^2).
+    ``rho0`` (m), gravity ``g`` (m/s^2) and leg mass ``m_leg`` (kg, default 0), which only
+    enters the stopper collision at liftoff (:meth:`stopper_collision`, thesis (4.3)).
 
     Subclasses define the controls ``u`` (3 entries), the touchdown leg length, the
     hip torque and the liftoff condition; the stance equations are shared:
@@ -105,21 +106,25 @@ class HopperModel(abc.ABC):
     time_varying: ClassVar[bool] = False
     #: physical constants fixed at construction: every cached map and compiled library
     #: has them built in, so they cannot be assigned afterwards (build a new model)
-    constants: ClassVar[tuple[str, ...]] = ("m", "rho0", "g")
+    constants: ClassVar[tuple[str, ...]] = ("m", "rho0", "g", "m_leg")
 
-    def __init__(self, m: float, rho0: float, g: float = 9.81):
+    def __init__(self, m: float, rho0: float, g: float = 9.81, m_leg: float = 0.0):
         m = _finite_float("m", m)
         rho0 = _finite_float("rho0", rho0)
         g = _finite_float("g", g)
+        m_leg = _finite_float("m_leg", m_leg)
         if m <= 0:
             raise ArgumentError(f"m must be positive (kg), got {m}")
         if rho0 <= 0:
             raise ArgumentError(f"rho0 must be positive (m), got {rho0}")
         if g <= 0:
             raise ArgumentError(f"g must be positive (m/s^2), got {g}")
+        if m_leg < 0:
+            raise ArgumentError(f"m_leg must be non-negative (leg mass, kg), got {m_leg}")
         object.__setattr__(self, "m", m)
         object.__setattr__(self, "rho0", rho0)
         object.__setattr__(self, "g", g)
+        object.__setattr__(self, "m_leg", m_leg)
         self._maps: dict[tuple, Any] = {}
         self._maps_lock = threading.RLock()
 
@@ -142,8 +147,11 @@ class HopperModel(abc.ABC):
         vals[name] = value
         return ", ".join(f"{c}={v!r}" for c, v in vals.items())
 
+    def _m_leg_text(self) -> str:
+        return f", m_leg={self.m_leg!r}" if self.m_leg else ""
+
     def __repr__(self) -> str:
-        return f"{type(self).__name__}(m={self.m!r}, rho0={self.rho0!r}, g={self.g!r})"
+        return f"{type(self).__name__}(m={self.m!r}, rho0={self.rho0!r}, g={self.g!r}{self._m_leg_text()})"
 
     def __getstate__(self):  # CasADi Functions are rebuilt after unpickling
         state = dict(self.__dict__)
@@ -152,6 +160,7 @@ class HopperModel(abc.ABC):
         return state
 
     def __setstate__(self, state: dict) -> None:
+        state.setdefault("m_leg", 0.0)
         self.__dict__.update(state)
         self.__dict__["_maps_lock"] = threading.RLock()
 
@@ -181,6 +190,34 @@ class HopperModel(abc.ABC):
     def leg_force(self, x, p):
         """Leg force along the leg, compression positive (N): ``k(rho0-rho) - d rho_d``."""
         return p[0] * (self.rho0 - x[2]) - p[1] * x[3]
+
+    @property
+    def liftoff_ratio(self) -> float:
+        """``m/(m + m_leg)``: the factor (4.3) of the stopper collision on the radial speed."""
+        return self.m / (self.m + self.m_leg)
+
+    def stopper_collision(self, x):
+        """The stance state just after the stopper collision at liftoff (thesis (4.3)).
+
+        Right before liftoff the extending body hits the leg's stopper and lifts the leg
+        (mass ``m_leg``, at rest on the ground): a plastic collision along the leg, after which
+        body and leg move together. Momentum along the leg is conserved, so the radial speed
+        becomes ``rho_d m/(m + m_leg)``; the speed across the leg is kept (the leg is massless
+        everywhere else, as in the thesis). For a vertical hop this is (4.3),
+        ``zdot+ = zdot- m/(m + m_leg)``. Returns ``x`` itself when ``m_leg = 0``.
+        """
+        if not self.m_leg:
+            return x
+        r = self.liftoff_ratio
+        return ca.vertcat(x[0], x[1], x[2], r * x[3], x[4], x[5])
+
+    def stopper_loss(self, x):
+        """Kinetic energy (J) of the body lost in the stopper collision at the liftoff state
+        ``x``: ``m rho_d**2 (1 - r**2)/2`` with ``r = m/(m + m_leg)`` (0 when ``m_leg = 0``)."""
+        if not self.m_leg:
+            return 0
+        r = self.liftoff_ratio
+        return self.m * x[3] ** 2 * (1 - r**2) / 2
 
     def stance_rhs(self, t, x, u, p, torque_on=1):
         """Time derivative of the stance state :data:`STANCE_STATE`."""
@@ -367,7 +404,7 @@ class HopperModel(abc.ABC):
         Inputs ``X`` (2), ``u`` (3), ``p`` (2); outputs ``X_next`` (2), event times
         ``t_td`` (apex to touchdown, s), ``t_b``, ``t_lo`` (from touchdown, s),
         ``t_stride`` (apex to apex, s), the stance states ``x_td``, ``x_b``, ``x_lo``
-        (:data:`STANCE_STATE`), ``valid`` (1/0) and ``status`` (:class:`Status`).
+        (:data:`STANCE_STATE`; ``x_lo`` before the stopper collision), ``valid`` (1/0) and ``status`` (:class:`Status`).
 
         Parameters
         ----------

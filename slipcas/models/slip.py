@@ -49,6 +49,9 @@ class Slip(HopperModel):
         Leg rest length (m), default 1 (assumed; the thesis does not state it).
     g : float
         Gravity (m/s^2).
+    m_leg : float
+        Leg mass (kg), default 0: the stopper collision (4.3) at liftoff
+        (:meth:`~slipcas.models.base.HopperModel.stopper_collision`).
     """
 
     name = "slip"
@@ -63,8 +66,8 @@ class Slip(HopperModel):
         "d": (3.0, 15.0),
     }
 
-    def __init__(self, m: float = 1.0, rho0: float = 1.0, g: float = 9.81):
-        super().__init__(m=m, rho0=rho0, g=g)
+    def __init__(self, m: float = 1.0, rho0: float = 1.0, g: float = 9.81, m_leg: float = 0.0):
+        super().__init__(m=m, rho0=rho0, g=g, m_leg=m_leg)
 
     def touchdown_length(self, u):
         return u[1]

@@ -38,6 +38,9 @@ class TdSlip(HopperModel):
         Leg rest length (m), default 0.225 (the robot's leg, chapter 4).
     g : float
         Gravity (m/s^2).
+    m_leg : float
+        Leg mass (kg), default 0: the stopper collision (4.3) at liftoff
+        (:meth:`~slipcas.models.base.HopperModel.stopper_collision`).
     torque_profile : {"ramp", "constant"}
         Shape of the hip torque in stance (default the thesis' ramp (2.40)).
     """
@@ -54,21 +57,21 @@ class TdSlip(HopperModel):
         "d": (3.0, 15.0),
     }
     time_varying = True
-    constants = ("m", "rho0", "g", "torque_profile")
+    constants = ("m", "rho0", "g", "m_leg", "torque_profile")
     #: the hip-torque shapes :meth:`torque` knows
     TORQUE_PROFILES = ("ramp", "constant")
 
     def __init__(self, m: float = 4.0, rho0: float = 0.225, g: float = 9.81,
-                 torque_profile: str = "ramp"):
+                 torque_profile: str = "ramp", m_leg: float = 0.0):
         if torque_profile not in self.TORQUE_PROFILES:
             raise ArgumentError(f"torque_profile must be one of {self.TORQUE_PROFILES}, got "
                                 f"{torque_profile!r}")
-        super().__init__(m=m, rho0=rho0, g=g)
+        super().__init__(m=m, rho0=rho0, g=g, m_leg=m_leg)
         object.__setattr__(self, "torque_profile", torque_profile)
 
     def __repr__(self) -> str:
         extra = "" if self.torque_profile == "ramp" else f", torque_profile={self.torque_profile!r}"
-        return f"TdSlip(m={self.m!r}, rho0={self.rho0!r}, g={self.g!r}{extra})"
+        return f"TdSlip(m={self.m!r}, rho0={self.rho0!r}, g={self.g!r}{extra}{self._m_leg_text()})"
 
     def __setstate__(self, state: dict) -> None:
         state.setdefault("torque_profile", "ramp")

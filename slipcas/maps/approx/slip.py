@@ -306,6 +306,8 @@ def self_consistency(model, X, X_next, energy_in, x_lo, p_hat, p_next, opts: dic
       the stance time it produced means nothing.
     """
     residual = apex_energy(model, X_next) - apex_energy(model, X) - (energy_in - x_lo[4])
+    if model.m_leg:  # the stopper collision (4.3) at liftoff
+        residual = residual + model.stopper_loss(x_lo)
     e_ok = ca.fabs(residual) <= opts["energy_tolerance"] * model.m * model.g * model.rho0
     p_ok = ca.fabs(p_next - p_hat) <= opts["momentum_tolerance"]
     return ca.logic_and(e_ok, p_ok), residual
@@ -318,7 +320,7 @@ def finish_map(model, name, X, u, p, x_td, t_td, drop, x_b, x_lo, t_b, t_lo, dom
     ``consistency(X_next)`` returns the self-consistency flag (see
     :func:`self_consistency`); None skips it.
     """
-    ydot_lo, zdot_lo, z_lo = cartesian_velocity(x_lo)
+    ydot_lo, zdot_lo, z_lo = cartesian_velocity(model.stopper_collision(x_lo))  # (4.3) at liftoff
     X_next = ca.vertcat(z_lo + zdot_lo**2 / (2 * model.g), ydot_lo)
     t_stride = t_td + t_lo + zdot_lo / model.g
     consistent = 1 if consistency is None else consistency(X_next)

@@ -24,6 +24,7 @@ _EXPORTS = {
     "UpdateStatus": "slipcas.control.adaptive.update_law",
     "simulate": "slipcas.control.simulation.loop",
     "SimulationResult": "slipcas.control.simulation.loop",
+    "RobotPlant": "slipcas.control.simulation.robot",
     "run_study": "slipcas.control.studies.montecarlo",
     "StudyResult": "slipcas.control.studies.montecarlo",
     "run_scenario": "slipcas.control.studies.scenarios",

@@ -166,3 +166,9 @@ class UnsafeCacheError(SlipcasError, PermissionError):
 class CompileError(SlipcasError, RuntimeError):
     """Building a compiled library failed (compiler error, full disk, unreadable result);
     the message holds the command and the end of the compiler's output."""
+
+
+class SensorError(SlipcasError, RuntimeError):
+    """A measurement that cannot give a state: a robot plant's flight with too few valid
+    sensor samples, or samples the apex estimator refuses (not ballistic, too many outliers).
+    Not a fall: the hopper is fine, its apex is unknown. The message names the stride and why."""

@@ -25,7 +25,7 @@ import numpy as np
 from slipcas.control.simulation import outcome
 from slipcas.control.simulation.goals import GoalSchedule, as_goal_schedule
 from slipcas.control.simulation.plants import ModelPlant, plant_from_model
-from slipcas.errors import StepError
+from slipcas.errors import SensorError, StepError
 
 __all__ = ["SimulationResult", "simulate", "plant_from_model", "ModelPlant"]
 
@@ -423,7 +423,7 @@ def simulate(
         ctl_status = getattr(controller, "last_control", {}).get("status", OK)
         try:
             X_next = np.asarray(plant(X, u), dtype=float).reshape(-1)
-        except (StepError, ValueError) as exc:
+        except (StepError, SensorError, ValueError) as exc:
             status, message, failed_u = outcome.fall_from_error(exc), str(exc), u
             break
         adapting = n >= adapt_from

@@ -21,10 +21,10 @@ from typing import Sequence
 
 import numpy as np
 
-from slipcas.errors import ERROR_BY_STATUS, Status, StepError
+from slipcas.errors import ERROR_BY_STATUS, SensorError, Status, StepError
 
 __all__ = ["OK", "INFEASIBLE", "FAILED", "CONVERGED", "STRIDE_CAP", "NON_FINITE_CONTROL", "PLANT_REJECTED",
-           "NOT_FINITE", "NOT_ABOVE_GROUND", "UNKNOWN_STRIDE_TIME", "controller_failure", "fall_from_error",
+           "NOT_FINITE", "NOT_ABOVE_GROUND", "SENSOR_FAILED", "UNKNOWN_STRIDE_TIME", "controller_failure", "fall_from_error",
            "fall_from_status", "check_apex", "deadbeat_control"]
 
 #: a run (or a stride's control) that went as planned
@@ -41,6 +41,8 @@ STRIDE_CAP = "stride cap"
 NON_FINITE_CONTROL = "controller failed: non-finite control"
 #: the plant refused the control (a ``ValueError``, or the map's INVALID_ARGUMENT status)
 PLANT_REJECTED = "fall: plant rejected the control"
+#: the plant's sensor could not measure the apex (:class:`~slipcas.errors.SensorError`)
+SENSOR_FAILED = "sensor failed: apex not measured"
 #: the plant returned an apex that is not finite
 NOT_FINITE = "plant output not finite"
 #: the plant returned an apex at or below the ground
@@ -56,7 +58,10 @@ def controller_failure(exc: BaseException) -> str:
 
 
 def fall_from_error(exc: Exception) -> str:
-    """The status of a run whose plant raised ``exc`` (a StepError or a ValueError)."""
+    """The status of a run whose plant raised ``exc`` (a StepError, a SensorError or a
+    ValueError)."""
+    if isinstance(exc, SensorError):
+        return SENSOR_FAILED
     if isinstance(exc, StepError):
         return f"fall: {exc.reason}"
     return PLANT_REJECTED

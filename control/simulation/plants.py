@@ -5,6 +5,8 @@ independent scipy stride (:mod:`slipcas.maps.reference`) with true parameters th
 at a given stride (a leg breakage, thesis Figs. 3.6, 3.9, 3.13, 3.16). They also expose
 what :func:`~slipcas.control.simulate` records when present: ``p`` (true parameters of
 the next stride) and ``last`` (event times of the latest stride).
+:class:`RobotPlant` (:mod:`slipcas.control.simulation.robot`) is the thesis robot: leg mass,
+torque limit, servo error and a measured apex (:class:`Encoder`, :class:`ApexNoise`).
 """
 from __future__ import annotations
 
@@ -16,7 +18,7 @@ from slipcas.errors import ArgumentError
 from slipcas.models.base import as_vector
 from slipcas.vocabulary import renamed_argument
 
-__all__ = ["ModelPlant", "plant_from_model"]
+__all__ = ["ModelPlant", "plant_from_model", "RobotPlant", "Encoder", "ApexNoise"]
 
 
 #: the simulators a :class:`ModelPlant` can run
@@ -130,3 +132,6 @@ def plant_from_model(model, p_true: Sequence[float], change_at: int | None = Non
         renamed_argument("plant_from_model", "method", "kind")
         kind = method
     return ModelPlant(model, p_true, change_at=change_at, p_after=p_after, kind=kind, steps=steps)
+
+
+from slipcas.control.simulation.robot import ApexNoise, Encoder, RobotPlant  # noqa: E402

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import subprocess
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Sequence
 
 import casadi as ca
@@ -96,6 +96,9 @@ class UpdateInfo:
         The step was capped (``max_rel_step``) or the estimate clipped to the bounds.
     p_before, p_after : numpy.ndarray (2,)
         Estimate before and after the update.
+    p_cov : numpy.ndarray (2, 2)
+        Covariance of ``p_after`` ((N/m)^2, (N s/m)^2) from the ``"rls"`` / ``"ekf"``
+        estimators; NaN for ``"newton"`` (3.8).
     """
 
     status: str
@@ -108,6 +111,7 @@ class UpdateInfo:
     limited: bool
     p_before: np.ndarray
     p_after: np.ndarray
+    p_cov: np.ndarray = field(default_factory=lambda: np.full((2, 2), np.nan))
 
     @property
     def skipped(self) -> bool:
@@ -197,6 +201,13 @@ class AdaptiveController:
         Options of the exact map (e.g. ``{"steps": 8}``) for the predictor and deadbeat.
     map_options : dict, optional
         Deprecated name of ``approx_options`` (one release, with a ``DeprecationWarning``).
+    estimator : {"newton", "rls", "ekf"}
+        How the estimate learns: the thesis' (3.8) (default), recursive least squares with
+        forgetting, or an extended Kalman filter with a random-walk model; the latter two
+        carry a covariance (:attr:`p_cov`), see :mod:`slipcas.control.adaptive.estimators`.
+    estimator_options : dict, optional
+        Options of ``"rls"`` / ``"ekf"``: ``P0``, ``Q``, ``forgetting``, ``R``
+        (:class:`~slipcas.control.adaptive.estimators.CovarianceEstimator`).
 
     Attributes
     ----------
@@ -233,7 +244,12 @@ class AdaptiveController:
         approx_options: dict | None = None,
         exact_options: dict | None = None,
         map_options: dict | None = None,
+        estimator: str = "newton",
+        estimator_options: dict | None = None,
     ):
+        from slipcas.control.adaptive.estimators import check_estimator
+
+        self.estimator = check_estimator(estimator)
         p0 = as_vector("p0", p0, 2, ("k", "d"))
         if p0[0] <= 0:
             raise ValueError(f"p0[k] (spring, N/m) must be positive, got {p0[0]}")
@@ -270,6 +286,12 @@ class AdaptiveController:
         self._predict = _Evaluator(model, predictor_function(model, predictor, **pred_opts), predictor,
                                    compiled, (predictor, options_key(model, predictor, pred_opts)))
         self._law = _law_evaluator(model, self._predict.backend == "c")
+        self._cov_estimator = None
+        if self.estimator != "newton":  # rls / ekf (slipcas.control.adaptive.estimators)
+            from slipcas.control.adaptive.estimators import CovarianceEstimator
+
+            self._cov_estimator = CovarianceEstimator(model, self.estimator, predictor, pred_opts, p0,
+                                                      estimator_options)
         self._limits = limits
         self._deadbeat_compiled = check_compiled(deadbeat_compiled, "deadbeat_compiled")
         self._deadbeat = None  # built on first control(): the Deadbeat module may be slow to import
@@ -378,8 +400,16 @@ class AdaptiveController:
         ok = valid == 1.0 and bool(np.all(np.isfinite(Xp)))
         return Xp, J, ok
 
+    @property
+    def p_cov(self) -> np.ndarray:
+        """Covariance of the estimate (2 x 2, (N/m)^2, (N s/m)^2) of the ``"rls"`` / ``"ekf"``
+        estimators; NaN for ``"newton"`` (3.8), which has none."""
+        if self._cov_estimator is None:
+            return np.full((2, 2), np.nan)
+        return self._cov_estimator.P.copy()
+
     def observe(self, X: Sequence[float], u: Sequence[float], X_next: Sequence[float],
-                update: bool = True) -> UpdateInfo:
+                update: bool = True, X_cov: Sequence[Sequence[float]] | None = None) -> UpdateInfo:
         """One update of (3.8) from a completed stride.
 
         Parameters
@@ -392,6 +422,9 @@ class AdaptiveController:
             Measured apex after the stride (m, m/s). Non-finite values skip the update.
         update : bool
             False predicts and reports only (used before adaptation starts).
+        X_cov : array (2, 2), optional
+            Covariance of the measured ``X_next`` (m^2, m^2/s^2), for ``"rls"`` / ``"ekf"``
+            (e.g. a robot plant's ``last_estimate.cov``); default the estimator's ``R``.
 
         Returns
         -------
@@ -406,6 +439,8 @@ class AdaptiveController:
         X = X if X.size == 2 else np.full(2, np.nan)
         u = u if u.size == 3 else np.full(3, np.nan)
         X_next = X_next if X_next.size == 2 else np.full(2, np.nan)
+        if self._cov_estimator is not None:
+            return self._observe_cov(X, u, X_next, update, X_cov, p_before)
         X_pred, J, valid = np.full(2, np.nan), np.full((2, 2), np.nan), 0.0
         if np.all(np.isfinite(X)) and np.all(np.isfinite(u)):  # else the law ignores the prediction
             try:
@@ -418,6 +453,19 @@ class AdaptiveController:
         self._p = p_new
         info = UpdateInfo(STATUS_TEXT[int(status)], X_pred, e, J, float(cond), float(damping), step,
                           bool(limited), p_before, p_new.copy())
+        self.last_update = info
+        return info
+
+    def _observe_cov(self, X, u, X_next, update, X_cov, p_before) -> UpdateInfo:
+        from slipcas.control.adaptive.estimators import ESTIMATOR_STATUS_TEXT
+
+        est = self._cov_estimator
+        p_new, status, v = est.update(X, u, X_next, self._p, self.bounds, self.max_rel_step,
+                                      self.adapt and update, X_cov)
+        self._p = p_new
+        info = UpdateInfo(ESTIMATOR_STATUS_TEXT[status], v["X_pred"].ravel(), v["e"].ravel(), v["J"],
+                          float("nan"), 0.0, v["step"].ravel(), bool(v["limited"].item()), p_before, p_new.copy(),
+                          p_cov=est.P.copy())
         self.last_update = info
         return info
 

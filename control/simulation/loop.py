@@ -95,6 +95,9 @@ class SimulationResult:
     control_names: tuple = ("u0", "u1", "u2")
     label: str = ""
     failed_u: np.ndarray | None = None
+    #: covariance of ``p_hat`` (N+1, 2, 2) ((N/m)^2, (N s/m)^2) from an estimator that has one
+    #: (``estimator="rls"`` / ``"ekf"``), NaN otherwise
+    p_cov: np.ndarray | None = None
 
     # ------------------------------------------------------------------ summaries
     @property
@@ -322,11 +325,17 @@ class SimulationResult:
         return {k: np.concatenate(v) for k, v in parts.items()}
 
 
-def _observe_takes_update(controller) -> bool:
+def _observe_takes_update(controller, name: str = "update") -> bool:
     try:
-        return "update" in inspect.signature(controller.observe).parameters
+        return name in inspect.signature(controller.observe).parameters
     except (TypeError, ValueError, AttributeError):
         return False
+
+
+def _p_cov(controller) -> np.ndarray:
+    c = getattr(controller, "p_cov", None)
+    c = np.full((2, 2), np.nan) if c is None else np.asarray(c, dtype=float)
+    return c if c.shape == (2, 2) else np.full((2, 2), np.nan)
 
 
 def simulate(
@@ -380,6 +389,7 @@ def simulate(
     if X.size != 2 or not np.all(np.isfinite(X)) or X[0] <= 0:
         raise ValueError(f"X0 must be a finite apex [z > 0, ydot] (m, m/s), got {X0!r}")
     with_update = _observe_takes_update(controller)
+    with_cov = _observe_takes_update(controller, "X_cov")
     model = getattr(controller, "model", None)
     names = tuple(getattr(model, "control_names", ("u0", "u1", "u2")))
     rec: dict[str, list] = {k: [] for k in ("goal", "u", "p_true", "X_pred", "error", "adapted",
@@ -387,6 +397,7 @@ def simulate(
                                             "t_td", "t_b", "t_lo", "t_stride")}
     Xs = [X.copy()]
     p_hat = [np.asarray(controller.p, dtype=float).copy()]
+    p_cov = [_p_cov(controller)]
     times = [0.0]
     status, message, failed_u = OK, "", None
     nan2 = np.full(2, np.nan)
@@ -406,7 +417,7 @@ def simulate(
             control_status=list(rec["control_status"]), cond=arr["cond"],
             t_td=arr["t_td"], t_b=arr["t_b"], t_lo=arr["t_lo"], t_stride=arr["t_stride"],
             t=np.array(times), status=status, message=message, adapt_from=int(adapt_from),
-            control_names=names, label=label, failed_u=failed_u,
+            control_names=names, label=label, failed_u=failed_u, p_cov=np.array(p_cov),
         )
 
     for n in range(strides):
@@ -435,7 +446,9 @@ def simulate(
             break
         info = None
         if adapting or with_update:
-            info = (controller.observe(X, u, X_next, update=adapting) if with_update
+            est = getattr(plant, "last_estimate", None)  # a measured apex with its covariance
+            kw = {"X_cov": est.cov} if with_cov and getattr(est, "cov", None) is not None else {}
+            info = (controller.observe(X, u, X_next, update=adapting, **kw) if with_update
                     else controller.observe(X, u, X_next))
         last = getattr(plant, "last", None) or {}
         rec["goal"].append(np.asarray(goal, dtype=float))
@@ -454,6 +467,7 @@ def simulate(
         X = X_next
         Xs.append(X.copy())
         p_hat.append(np.asarray(controller.p, dtype=float).copy())
+        p_cov.append(_p_cov(controller))
         if stop is not None and stop(result()):
             break
     return result()

@@ -149,6 +149,18 @@ CASES = [
     ("gait", "file for folder", ["--example", "--plot", "afile.txt"], "--plot"),
     ("gait", "unknown choice", ["--example", "--angle-unit", "grad"], "--angle-unit"),
     ("gait", "bad extension", ["--example", "--json", "x.xyz"], "--json"),
+    # robustness
+    ("robustness", "missing", ["--seeds"], "--seeds"),
+    ("robustness", "negative", ["--seeds", "-1"], "--seeds"),
+    ("robustness", "zero", ["--strides", "0"], "--strides"),
+    ("robustness", "zero", ["--strides", "2"], "--strides"),
+    ("robustness", "nan", ["--seeds", "nan"], "--seeds"),
+    ("robustness", "unknown choice", ["--model", "bogus"], "--model"),
+    ("robustness", "unknown choice", ["--size", "huge"], "--size"),
+    ("robustness", "unknown choice", ["--axes", "noise,bogus"], "--axes"),
+    ("robustness", "unknown choice", ["--model", "slip", "--axes", "tau_max"], "--axes"),
+    ("robustness", "file for folder", ["--out", "afile.txt/x"], "--out"),
+    ("robustness", "file for folder", ["--out", "afile.txt"], "--out"),
     # codegen (code on branch approx-codegen)
     ("codegen", "missing", ["--model", "slip"], "--out"),
     ("codegen", "negative", ["--model", "slip", "--out", "c", "--gain", "-1"], "--gain"),
@@ -181,6 +193,7 @@ def traps(monkeypatch):
     import slipcas.codegen.exports
     import slipcas.control
     import slipcas.control.studies.montecarlo
+    import slipcas.control.studies.robustness
     import slipcas.control.studies.scenarios
     import slipcas.identification
     import slipcas.identification.running
@@ -194,7 +207,8 @@ def traps(monkeypatch):
                       (slipcas.codegen, "generate"), (slipcas.analysis, "find_fixed_point"),
                       (slipcas.analysis, "continuation"), (slipcas.analysis, "viability"),
                       (slipcas.analysis, "basin"), (slipcas.identification, "identify_running"),
-                      (slipcas.identification.running, "read_run_log")):
+                      (slipcas.identification.running, "read_run_log"),
+                      (slipcas.control.studies.robustness, "run_robustness")):
         monkeypatch.setattr(mod, name, trap)
 
 

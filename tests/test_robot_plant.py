@@ -74,8 +74,7 @@ def test_angle_bias(tdslip):
     assert np.allclose(X1, tdslip.step(X0, [U[0] + 0.02, U[1], U[2]], P), atol=1e-14)
 
 
-def test_leg_mass_in_the_plant_only():
-    slip = slipcas.Slip()
+def test_leg_mass_in_the_plant_only(slip):
     X, u, p = [1.5, 2.0], [-0.25, 0.97, 1.0], [1400.0, 8.0]
     plant = RobotPlant(slip, p, m_leg=0.15, sensor=ApexNoise(0.0, 0.0))
     assert plant.m_leg == 0.15 and slip.m_leg == 0.0

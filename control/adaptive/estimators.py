@@ -272,7 +272,8 @@ class CovarianceEstimator:
     (N/m)^2, (N s/m)^2; default :func:`default_covariance`), ``Q`` (EKF random walk per
     stride, default :func:`default_process_noise`), ``forgetting`` (RLS, default
     :data:`DEFAULT_FORGETTING`), ``R`` (measurement covariance of the apex, m^2, m^2/s^2,
-    used when ``observe`` gets none; default :data:`DEFAULT_MEASUREMENT_COV`).
+    used when ``observe`` gets none or one that is not positive definite, e.g. a perfect
+    sensor's zero; default :data:`DEFAULT_MEASUREMENT_COV`).
     """
 
     OPTIONS = ("P0", "Q", "forgetting", "R")
@@ -306,7 +307,11 @@ class CovarianceEstimator:
     def update(self, X, u, X_next, p, bounds, max_rel_step: float, adapt: bool, X_cov=None):
         """One stride: ``(p_new, status code, outputs dict)``; ``P`` and the start-apex
         covariance are kept for the next stride."""
-        R = self.R if X_cov is None else np.asarray(X_cov, dtype=float).reshape(2, 2)
+        R = self.R
+        if X_cov is not None:  # the sensor's covariance, when it is one (a perfect sensor's 0 is not)
+            C = np.asarray(X_cov, dtype=float).reshape(2, 2)
+            if np.all(np.isfinite(C)) and np.linalg.eigvalsh((C + C.T) / 2)[0] > 0:
+                R = C
         X_pred, J, A, valid = np.full(2, np.nan), np.full((2, 2), np.nan), np.full((2, 2), np.nan), 0.0
         if np.all(np.isfinite(X)) and np.all(np.isfinite(u)):
             try:

@@ -49,10 +49,30 @@ def register(subparsers) -> None:
 
 
 def list_text() -> str:
+    from slipcas.control.studies.open_loop import SCENARIO_NAME, SCENARIO_TITLE
     from slipcas.control.studies.scenarios import SCENARIOS
 
-    width = max(len(n) for n in SCENARIOS)
-    return "\n".join(f"{n:{width}s}  {sc.title}" for n, sc in SCENARIOS.items())
+    width = max(len(n) for n in [*SCENARIOS, SCENARIO_NAME])
+    return "\n".join([f"{n:{width}s}  {sc.title}" for n, sc in SCENARIOS.items()]
+                     + [f"{SCENARIO_NAME:{width}s}  {SCENARIO_TITLE}"])
+
+
+def run_open_loop_scenario(out: str | None, csv_path: str | None, strides: int | None) -> int:
+    """``open-loop-4.3``: every setup of :mod:`slipcas.control.studies.open_loop` until it falls."""
+    from slipcas.control.studies import open_loop
+
+    results = open_loop.run_all(strides)
+    with staged(out, csv_path) as (tmp_fig, tmp_csv):
+        if tmp_fig is not None:
+            open_loop.draw(results, tmp_fig)
+        if tmp_csv is not None:
+            open_loop.to_csv(results, tmp_csv)
+    for r in results.values():
+        print(r.summary())
+    for path in (out, csv_path):
+        if path is not None:
+            print(f"wrote {path}")
+    return 0
 
 
 def run_and_write(name: str, out: str | None, csv_path: str | None, plant: str = "exact",
@@ -84,13 +104,17 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if not args.name:
         return fail("scenario", "give a scenario NAME or --list")
-    if args.name not in SCENARIOS:
-        return fail("scenario", f"unknown scenario {args.name!r}; known: {', '.join(SCENARIOS)}")
+    from slipcas.control.studies.open_loop import SCENARIO_NAME
+
+    if args.name not in SCENARIOS and args.name != SCENARIO_NAME:
+        return fail("scenario", f"unknown scenario {args.name!r}; known: {', '.join([*SCENARIOS, SCENARIO_NAME])}")
     out = None if args.no_figure else (args.out or f"{args.name}.png")
     for path, what, suffixes in ((out, "--out", FIGURE_SUFFIXES), (args.csv, "--csv", (".csv",))):
         msg = check_output(path, what, suffixes)
         if msg:
             return fail("scenario", msg)
+    if args.name == SCENARIO_NAME:  # the open loop: no controller, its gait and where it falls
+        return run_open_loop_scenario(out, args.csv, args.strides)
     res = run_and_write(args.name, out, args.csv, plant=args.plant, strides=args.strides,
                         figure=not args.no_figure)
     print(summary_table(res))

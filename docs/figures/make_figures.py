@@ -274,6 +274,17 @@ def analysis_figures(out: Path) -> None:
         plt.close("all")
 
 
+def robustness_figure(out: Path) -> None:
+    """The robot-loop page's robustness figure, drawn from the study saved in ``data/``
+    (``slipcas robustness --model tdslip --size small``, reloaded with
+    ``slipcas.control.studies.robustness.load``)."""
+    from slipcas.control.studies.robustness import load, plot
+
+    path = Path(__file__).resolve().parent / "data" / "robustness_tdslip.csv"
+    if path.is_file():
+        plot(load(path, model="tdslip"), out / "robustness_tdslip.png")
+
+
 def main(out_dir: str = ".") -> int:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -284,6 +295,7 @@ def main(out_dir: str = ".") -> int:
     torque_ramp(out, model, ref)
     identification_overview(out)
     analysis_figures(out)
+    robustness_figure(out)
     return 0
 
 

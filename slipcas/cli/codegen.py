@@ -25,7 +25,7 @@ map one adaptive stride), bench_main.c (timing in C), a Makefile that builds bot
 subset of functions, a README.md and slipcas_manifest.txt (what was written: a later
 export into OUT removes the files of this one it does not write again, nothing else).
 
-Functions (--functions, comma separated, default all):
+Functions (--functions, comma separated, default the first eight):
   approx_map       (X, u, p) -> X_next, t_stride, status          AAS map
   approx_jac_p     (X, u, p) -> X_next, J = dX_next/dp, status
   deadbeat         (X, X_goal, p) -> u, status                    AAS inversion (fast_newton)
@@ -34,6 +34,11 @@ Functions (--functions, comma separated, default all):
   exact_jac_p      (X, u, p) -> X_next, J, status
   hop_stride       (h, theta, c) -> z_bottom, h_next, t_bottom, t_stride, status
   hop_jac_theta    (h, theta, c) -> y = [z_bottom, h_next], J = dy/dtheta, status
+  apex_estimate    (t, y, z, n) -> X, cov, t_apex, status         apex from 128 flight samples
+  exact_deadbeat   (X, X_goal, p) -> u, status                    exact-map inversion (fast_newton)
+  exact_update     (X, u, X_next, p_hat, bounds) -> p_new, ... status   (3.8), exact predictor
+  exact_step       (X, X_goal, X_last, u_last, p_hat, bounds) -> u, p_new, update_status, status
+  rls_update, ekf_update  (X, u, X_next, R, R_X, p_hat, P, bounds, Q) -> p_new, P_new, ... status
 Units: X = [z (m), ydot (m/s)], p = [k (N/m), d (N s/m)]; slip u = [theta_td (rad),
 rho_td (m), rho_lo (m)], tdslip u = [theta_td (rad), tau0 (N m), t_f (s)];
 theta = [k (N/m), d (N s/m), m (kg)], c = [rho0 (m), m_leg (kg), g (m/s^2)].

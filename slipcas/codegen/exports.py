@@ -51,6 +51,7 @@ import casadi as ca
 import numpy as np
 
 from slipcas.codegen import templates as T
+from slipcas.codegen.robot_exports import ROBOT_FUNCTIONS, robot_example_inputs, robot_export
 from slipcas.codegen.spec import (
     CODEGEN_OPTIONS,
     DEFAULT_FUNCTIONS,
@@ -307,6 +308,8 @@ def build_exports(model, functions: Sequence[str] | None = None, approx_options:
             out.append(_deadbeat_export(model, approx_options, limits, fallback_control))
         elif key == "adaptive_update":
             out.append(_update_export(model, approx_options, gain, max_rel_step, rcond))
+        elif key in ROBOT_FUNCTIONS:
+            out.append(robot_export(key, model, exact_options, limits, fallback_control, gain, max_rel_step, rcond))
         else:
             hop = hop or {e.key: e for e in _hop_exports(hop_liftoff, model.name)}
             out.append(hop[key])
@@ -514,6 +517,7 @@ def example_inputs(model, exports: Sequence[Export], p: Sequence[float] | None =
     d["h"] = [1.3 * rho0]
     d["theta"] = [d["p_true"][0], d["p_true"][1], model.m]
     d["c"] = [rho0, 0.0, model.g]
+    d.update(robot_example_inputs(model, d))
     return d
 
 

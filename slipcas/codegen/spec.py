@@ -14,14 +14,18 @@ from typing import Any, Sequence
 
 import casadi as ca
 
-__all__ = ["FUNCTIONS", "DEFAULT_FUNCTIONS", "AAS_FUNCTIONS", "MANIFEST", "CODEGEN_OPTIONS", "Port",
+__all__ = ["FUNCTIONS", "DEFAULT_FUNCTIONS", "AAS_FUNCTIONS", "EXACT_FUNCTIONS", "MANIFEST", "CODEGEN_OPTIONS", "Port",
            "Export", "GeneratedCode", "STATUS_TABLES", "EVAL_FAILED", "read_manifest", "fmt_c"]
 
 #: every exportable function, in the order they appear in the files
 FUNCTIONS = ("approx_map", "approx_jac_p", "deadbeat", "adaptive_update", "exact_map", "exact_jac_p",
-             "hop_stride", "hop_jac_theta")
-#: exported by default (all)
-DEFAULT_FUNCTIONS = FUNCTIONS
+             "hop_stride", "hop_jac_theta",
+             # the robot loop (slipcas.codegen.robot_exports): measured apex, exact controller, estimators
+             "apex_estimate", "exact_deadbeat", "exact_update", "exact_step", "rls_update", "ekf_update")
+#: exported by default: all but the robot loop's (whose exact-map solves take minutes to compile)
+DEFAULT_FUNCTIONS = FUNCTIONS[:8]
+#: the 'exact' controller on board: exact deadbeat, exact-map update, the whole step, the apex estimate
+EXACT_FUNCTIONS = ("exact_map", "apex_estimate", "exact_deadbeat", "exact_update", "exact_step")
 #: the apex-time controller pieces (closed-form AAS, small and fast to compile)
 AAS_FUNCTIONS = ("approx_map", "approx_jac_p", "deadbeat", "adaptive_update")
 #: the list of files an export wrote, in its folder
@@ -81,10 +85,17 @@ class Export:
 
 
 def _status_tables() -> dict[str, list[tuple[str, int, str]]]:
+    from slipcas.codegen.robot_exports import APEX_STATUS_DOC, ApexStatus
+    from slipcas.control.adaptive.estimators import EstimatorStatus
     from slipcas.control.adaptive.update_law import UpdateStatus
     from slipcas.control.deadbeat.solver import DeadbeatStatus
     from slipcas.errors import ERROR_BY_STATUS, Status
 
+    est_doc = {"UPDATED": "Kalman / RLS update applied",
+               "INVALID_COVARIANCE": "P (or Q, or the forgetting factor) not finite / not symmetric positive "
+                                     "definite: estimate and covariance unchanged",
+               "SKIP_INNOVATION": "innovation covariance S not positive definite: estimate unchanged, P "
+                                  "grows by the time update"}
     maps = [("OK", 0, "stride completed")] + [
         (s.name, int(s), ERROR_BY_STATUS[int(s)].reason) for s in Status if s != Status.OK
     ]
@@ -113,6 +124,8 @@ def _status_tables() -> dict[str, list[tuple[str, int, str]]]:
         "UPDATE": [(s.name, int(s), upd_doc.get(s.name, "")) for s in UpdateStatus],
         "HOP": [("OK", 0, "stride completes"),
                 ("INVALID", 1, "h <= rho0, overdamped stance, no rebound to liftoff, or bad argument")],
+        "APEX": [(a.name, int(a), APEX_STATUS_DOC[a.name]) for a in ApexStatus],
+        "ESTIMATOR": [(e.name, int(e), est_doc.get(e.name, upd_doc.get(e.name, ""))) for e in EstimatorStatus],
     }
 
 

@@ -32,8 +32,8 @@ def _status_block() -> str:
              "/* Status codes returned by the *_eval functions (and the 'status' output of the raw",
              " * CasADi functions, as a double). Shared by all slipcas models. */",
              f"#define SLIPCAS_EVAL_FAILED ({EVAL_FAILED})  /* the CasADi call itself returned an error */"]
-    for table, rows in (("MAP", STATUS_TABLES["MAP"]), ("DEADBEAT", STATUS_TABLES["DEADBEAT"]),
-                        ("UPDATE", STATUS_TABLES["UPDATE"]), ("HOP", STATUS_TABLES["HOP"])):
+    for table in ("MAP", "DEADBEAT", "UPDATE", "HOP", "APEX", "ESTIMATOR"):
+        rows = STATUS_TABLES[table]
         lines.append("")
         for name, value, doc in rows:
             lines.append(f"#define SLIPCAS_{table}_{name} {value}  /* {doc} */")
@@ -172,29 +172,37 @@ def example_main(model, exports: Sequence[Export], ex: dict) -> str:
     decl += [_init("X", ex["X"]), _init("X_goal", ex["X_goal"]), _init("p_hat", ex["p_hat"]),
              _init("p_true", ex["p_true"]), _init("u", ex["u0"]), _init("X_next", ex["X_next0"])]
     decl += [_init("h", ex["h"]), _init("theta", ex["theta"]), _init("c", ex["c"])]
+    robot_keys = keys & {"apex_estimate", "exact_deadbeat", "exact_update", "exact_step", "rls_update", "ekf_update"}
+    if robot_keys:  # the robot loop's inputs (slipcas.codegen.robot_exports)
+        decl += [_init(v, ex[v]) for v in ("t_win", "y_win", "z_win", "n_win", "R_cov", "R_X", "P_cov", "Q_cov")]
     decl.append("  casadi_real bounds[4];")
     decl.append("  int s, failed = 0, i;")
     for e in exports:
-        if e.key == "deadbeat":  # writes u itself
+        if e.key == "deadbeat" or (e.key == "exact_deadbeat" and "deadbeat" not in keys):  # writes u itself
             continue
         for port in e.outputs:
             decl.append(f"  casadi_real o_{e.key}_{port.name}[{port.size}];")
     body.append("  /* the controller's default box for an initial estimate p_hat (column-major 2 x 2) */")
     body += ["  bounds[0] = 0.01 * p_hat[0];", "  bounds[1] = 0.0;", "  bounds[2] = 100.0 * p_hat[0];",
              "  bounds[3] = 100.0 * fmax(p_hat[1], 1.0);"]
-    if "deadbeat" in keys:
-        body.append(f"  s = {prefix}_deadbeat_eval(X, X_goal, p_hat, u);")
-        body.append('  printf("deadbeat_status %d\\n", s);')
+    own_u = "deadbeat" if "deadbeat" in keys else ("exact_deadbeat" if "exact_deadbeat" in keys else None)
+    if own_u is not None:
+        body.append(f"  s = {prefix}_{own_u}_eval(X, X_goal, p_hat, u);")
+        body.append(f'  printf("{own_u}_status %d\\n", s);')
     else:
         body.append("  /* no deadbeat in this export: u is the control slipcas computed for these inputs */")
     body.append('  printf("u %.17g %.17g %.17g\\n", u[0], u[1], u[2]);')
     args = {"X": "X", "u": "u", "p": "p_true", "X_goal": "X_goal", "X_next": "X_next", "p_hat": "p_hat",
             "bounds": "bounds", "h": "h", "theta": "theta", "c": "c"}
+    args.update({"X_last": "X", "u_last": "u", "t": "t_win", "y": "y_win", "z": "z_win", "n": "n_win",
+                 "R": "R_cov", "R_X": "R_X", "P": "P_cov", "Q": "Q_cov"})
+    # the exact controller step at the next apex: the plant's X_next is the measured apex now
+    step_args = dict(args, X="X_next", X_last="X", u_last="u")
     for e in exports:
-        if e.key in ("deadbeat", "adaptive_update"):
+        if e.key in ("deadbeat", "adaptive_update") or e.key == own_u:
             continue
         outs = [f"o_{e.key}_{p.name}" for p in e.outputs]
-        ins = [args[p.name] for p in e.inputs]
+        ins = [(step_args if e.key == "exact_step" else args)[p.name] for p in e.inputs]
         body.append(f"  s = {prefix}_{e.key}_eval({', '.join(ins + outs)});")
         body.append(f'  printf("{e.key}_status %d\\n", s);')
         body.append("  if (s < 0) failed = 1;")
@@ -269,13 +277,21 @@ def bench_main(model, exports: Sequence[Export], ex: dict) -> str:
     timed in C with ``clock_gettime``."""
     prefix = f"slipcas_{model.name}"
     vals = _bench_inputs(model, ex)
+    if {e.key for e in exports} & {"apex_estimate", "exact_deadbeat", "exact_update", "exact_step", "rls_update",
+                                   "ekf_update"}:
+        vals.update({v: ex[v] for v in ("t_win", "y_win", "z_win", "n_win", "R_cov", "R_X", "P_cov", "Q_cov")})
     decl = "\n".join(_init(k, v) for k, v in vals.items())
     keys = {e.key for e in exports}
     blocks = []
     out_decl = []
     for e in exports:
         # the deadbeat runs on the estimate p_hat, as in the controller step
-        args = ["p_hat" if (e.key == "deadbeat" and p.name == "p") else p.name for p in e.inputs]
+        rename = {"t": "t_win", "y": "y_win", "z": "z_win", "n": "n_win", "R": "R_cov", "P": "P_cov", "Q": "Q_cov",
+                  "X_last": "X", "u_last": "u"}
+        if e.key == "exact_step":
+            rename["X"] = "X_goal"  # the measured apex now: a stride from X under u
+        args = ["p_hat" if (e.key in ("deadbeat", "exact_deadbeat") and p.name == "p") else rename.get(p.name, p.name)
+                for p in e.inputs]
         outs = []
         for p in e.outputs:
             nm = f"o_{e.key}_{p.name}"
@@ -299,6 +315,8 @@ def bench_main(model, exports: Sequence[Export], ex: dict) -> str:
     setup = ""
     if "deadbeat" in keys:
         setup += f"  {prefix}_deadbeat_eval(X, X_goal, p_hat, u);\n"
+    elif "exact_deadbeat" in keys:
+        setup += f"  {prefix}_exact_deadbeat_eval(X, X_goal, p_hat, u);\n"
     if "approx_map" in keys:
         setup += f"  {prefix}_approx_map_eval(X, u, p, X_next, NULL);\n"
     return f"""/* bench_main.c -- nanoseconds per call of each exported function, timed in C.

@@ -1,0 +1,285 @@
+"""Exports of the robot loop (issue 15): the apex estimate from a fixed window of flight
+samples, the deadbeat on the exact map, the exact-map update (3.8), the whole 'exact'
+controller step, and the ``rls`` / ``ekf`` estimators.
+
+:func:`robot_export` builds one :class:`~slipcas.codegen.spec.Export` by key; the keys are
+listed in :data:`ROBOT_FUNCTIONS` (also in :data:`slipcas.codegen.spec.FUNCTIONS`).
+"""
+from __future__ import annotations
+
+import enum
+import math
+
+import casadi as ca
+import numpy as np
+
+from slipcas.codegen.spec import Port
+
+__all__ = ["ROBOT_FUNCTIONS", "APEX_WINDOW", "ApexStatus", "apex_estimate_function", "robot_export"]
+
+#: the robot-loop export keys
+ROBOT_FUNCTIONS = ("apex_estimate", "exact_deadbeat", "exact_update", "exact_step", "rls_update", "ekf_update")
+#: samples of the ``apex_estimate`` window (0.128 s at 1 kHz: an ascent of the thesis robot)
+APEX_WINDOW = 128
+#: fewest samples ``apex_estimate`` accepts (as :data:`slipcas.estimation.apex.MIN_FLIGHT_SAMPLES`)
+APEX_MIN_SAMPLES = 6
+
+
+class ApexStatus(enum.IntEnum):
+    """``status`` of ``apex_estimate``."""
+
+    OK = 0
+    TOO_FEW = 1
+    NOT_FINITE = 2
+    BAD_TIMES = 3
+
+
+APEX_STATUS_DOC = {
+    "OK": "apex estimated from the first n samples",
+    "TOO_FEW": f"n < {APEX_MIN_SAMPLES} or n > the window size: nothing estimated (outputs 0)",
+    "NOT_FINITE": "a sample among the first n is NaN/Inf (drop it before the call): nothing estimated",
+    "BAD_TIMES": "the first n sample times are not strictly increasing: nothing estimated",
+}
+
+
+def apex_estimate_function(g: float, window: int = APEX_WINDOW, name: str = "apex_estimate") -> ca.Function:
+    """``(t, y, z, n) -> (X, cov, t_apex, status)``: the ballistic least-squares fit of
+    :func:`slipcas.estimation.apex_from_flight` (noise estimated from the residuals) on the
+    first ``n`` of ``window`` samples, without its outlier rejection and ballistic check."""
+    t, y, z, n = ca.SX.sym("t", window), ca.SX.sym("y", window), ca.SX.sym("z", window), ca.SX.sym("n")
+    idx = ca.DM(np.arange(window, dtype=float))
+    w = idx < n
+    fin = ca.SX(1)
+    for i in range(window):
+        ok_i = ca.logic_and(ca.logic_and(t[i] == t[i], ca.fabs(t[i]) < math.inf),
+                            ca.logic_and(ca.logic_and(y[i] == y[i], ca.fabs(y[i]) < math.inf),
+                                         ca.logic_and(z[i] == z[i], ca.fabs(z[i]) < math.inf)))
+        fin = ca.logic_and(fin, ca.logic_or(ca.logic_not(w[i]), ok_i))
+    inc = ca.SX(1)
+    for i in range(1, window):
+        inc = ca.logic_and(inc, ca.logic_or(ca.logic_not(w[i]), t[i] > t[i - 1]))
+    count_ok = ca.logic_and(n >= APEX_MIN_SAMPLES, n <= window)
+    nn = ca.fmax(n, 3)
+    ws = ca.if_else(w, 1, 0)
+    ts, ys, zs = (ca.if_else(w, v, 0) for v in (t, y, z))
+    tc = ca.sum1(ws * ts) / nn
+    s = ws * (ts - tc)
+    Sss = ca.sum1(s * s)
+    bz = ws * (zs + 0.5 * g * s * s)
+    a = ca.sum1(bz) / nn
+    b = ca.sum1(s * bz) / Sss
+    yc = ca.sum1(ws * ys) / nn
+    v = ca.sum1(s * ys) / Sss
+    rz = ws * (bz - a - b * s)
+    ry = ws * (ys - yc - v * s)
+    var_z = ca.sum1(rz * rz) / ca.fmax(nn - 2, 1)
+    var_y = ca.sum1(ry * ry) / ca.fmax(nn - 2, 1)
+    h = a + b * b / (2 * g)
+    t_apex = tc + b / g
+    var_h = var_z * (1 / nn + (b / g) ** 2 / Sss)
+    var_v = var_y / Sss
+    status = ca.if_else(count_ok, ca.if_else(fin, ca.if_else(inc, int(ApexStatus.OK), int(ApexStatus.BAD_TIMES)),
+                                             int(ApexStatus.NOT_FINITE)), int(ApexStatus.TOO_FEW))
+    ok = status == 0
+    X = ca.if_else(ok, ca.vertcat(h, v), ca.DM.zeros(2))
+    cov = ca.if_else(ok, ca.vertcat(ca.horzcat(var_h, 0), ca.horzcat(0, var_v)), ca.DM.zeros(2, 2))
+    return ca.Function(name, [t, y, z, n], [X, cov, ca.if_else(ok, t_apex, 0), status],
+                       ["t", "y", "z", "n"], ["X", "cov", "t_apex", "status"])
+
+
+def _status_last(name: str, f: ca.Function, order: list[str]) -> ca.Function:
+    ins = [ca.MX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
+    outs = dict(zip(f.name_out(), [ca.densify(o) for o in f.call(ins)]))
+    return ca.Function(name, ins, [outs[n] for n in order], list(f.name_in()), order)
+
+
+def _exact_deadbeat(model, exact_options, limits, fallback):
+    from slipcas.control.deadbeat.solver import Deadbeat
+
+    db = Deadbeat(model, map="exact", limits=limits, map_options=exact_options)
+    f = db.function()
+    X, Xg, p = ca.MX.sym("X", 2), ca.MX.sym("X_goal", 2), ca.MX.sym("p", 2)
+    u, status = f(X, Xg, p)
+    u_safe = ca.if_else(ca.logic_and(status == 0, ca.logic_and(u[0] == u[0], ca.fabs(u[0]) < math.inf)), u,
+                        ca.DM(fallback))
+    return db, ca.Function(f"slipcas_{model.name}_exact_deadbeat", [X, Xg, p], [u_safe, status],
+                           ["X", "X_goal", "p"], ["u", "status"])
+
+
+def _update(model, exact_options, gain, max_rel_step, rcond):
+    from slipcas.control.adaptive.update_law import update_function
+
+    return update_function(model, predictor="exact", gain=gain, bounds=None, max_rel_step=max_rel_step,
+                           rcond=rcond, exact_options=exact_options)
+
+
+def robot_export(key: str, model, exact_options: dict, limits, fallback_control, gain: float,
+                 max_rel_step: float, rcond: float):
+    """The :class:`~slipcas.codegen.spec.Export` of one of :data:`ROBOT_FUNCTIONS`."""
+    from slipcas.codegen.exports import check_fallback_control
+    from slipcas.codegen.spec import Export
+
+    prefix = f"slipcas_{model.name}"
+    names, units = model.control_names, model.control_units
+    udoc = ", ".join(f"{n} [{u}]" for n, u in zip(names, units))
+    fb = check_fallback_control(model, fallback_control)
+    fbs = ", ".join(f"{v:.6g}" for v in fb)
+    X_in = Port("X", (2, 1), "apex before the stride [z (m), ydot (m/s)]")
+    bounds_in = Port("bounds", (2, 2), "box of the estimate, column-major [k_min, d_min, k_max, d_max] "
+                                       "(N/m, N s/m)")
+    if key == "apex_estimate":
+        W = APEX_WINDOW
+        f = apex_estimate_function(model.g, W, f"{prefix}_apex_estimate")
+        return Export(
+            key, f,
+            f"Apex state [z, ydot] of one flight from the first n of {W} sampled hip positions: the "
+            f"least-squares fit of y linear and z a parabola of curvature g = {model.g:g} m/s^2 "
+            "(slipcas.estimation.apex_from_flight without its outlier rejection and ballistic check), "
+            "noise estimated from the residuals.",
+            [Port("t", (W, 1), "sample times (s), strictly increasing over the first n"),
+             Port("y", (W, 1), "horizontal hip positions (m)"),
+             Port("z", (W, 1), "hip heights (m)"),
+             Port("n", (1, 1), f"number of samples used (the first n; {APEX_MIN_SAMPLES} <= n <= {W})")],
+            [Port("X", (2, 1), "apex [z (m), ydot (m/s)]"),
+             Port("cov", (2, 2), "covariance of X (m^2, m^2/s^2), column-major, diagonal"),
+             Port("t_apex", (1, 1), "apex time (s, the clock of t)")],
+            "APEX")
+    if key == "exact_deadbeat":
+        db, f = _exact_deadbeat(model, exact_options, limits, fb)
+        return Export(
+            key, f,
+            f"Deadbeat control (3.1) of the {model.name} model by inverting the exact map with fast_newton "
+            "(seeded by the energy balance, as slipcas.control.Deadbeat(map='exact')).",
+            [Port("X", (2, 1), "current apex [z (m), ydot (m/s)]"),
+             Port("X_goal", (2, 1), "goal apex [z* (m), ydot* (m/s)]"),
+             Port("p", (2, 1), "parameter estimate [k (N/m), d (N s/m)]")],
+            [Port("u", (3, 1), f"control [{udoc}]; with a non-zero status the fallback [{fbs}] (never NaN)")],
+            "DEADBEAT",
+            notes=[f"Limits: {model.deadbeat_limits_text(db.limits)}.", "No Ipopt fallback: act on the status."])
+    if key == "exact_update":
+        f = _update(model, exact_options, gain, max_rel_step, rcond)
+        order = [n for n in f.name_out() if n != "status"] + ["status"]
+        fun = _status_last(f"{prefix}_exact_update", f, order)
+        return Export(
+            key, fun,
+            f"One update (3.4)-(3.8) with the exact-map predictor (ESM), gain K_e = {gain:g}, step cap "
+            f"{max_rel_step:g}, rcond {rcond:g}: slipcas.control.AdaptiveController(predictor='exact').observe.",
+            [X_in, Port("u", (3, 1), "control applied"),
+             Port("X_next", (2, 1), "measured apex after the stride [z (m), ydot (m/s)]"),
+             Port("p_hat", (2, 1), "current estimate [k (N/m), d (N s/m)]"), bounds_in],
+            [Port(n, tuple(fun.sparsity_out(i).shape), _UPDATE_DOC[n]) for i, n in enumerate(order) if n != "status"],
+            "UPDATE")
+    if key == "exact_step":
+        db, fdb = _exact_deadbeat(model, exact_options, limits, fb)
+        upd = _update(model, exact_options, gain, max_rel_step, rcond)
+        X, Xg, Xl, ul = ca.MX.sym("X", 2), ca.MX.sym("X_goal", 2), ca.MX.sym("X_last", 2), ca.MX.sym("u_last", 3)
+        p, B = ca.MX.sym("p_hat", 2), ca.MX.sym("bounds", 2, 2)
+        out = dict(zip(upd.name_out(), upd.call([Xl, ul, X, p, B])))
+        p_new = out["p_new"]
+        u, st = fdb(X, Xg, p_new)
+        fun = ca.Function(f"{prefix}_exact_step", [X, Xg, Xl, ul, p, B],
+                          [u, p_new, ca.densify(out["status"]), st],
+                          ["X", "X_goal", "X_last", "u_last", "p_hat", "bounds"],
+                          ["u", "p_new", "update_status", "status"])
+        return Export(
+            key, fun,
+            "The whole 'exact' controller step at an apex: update the estimate from the last stride with "
+            "the exact-map predictor (exact_update), then the exact deadbeat (exact_deadbeat) for the goal "
+            "on the new estimate.",
+            [Port("X", (2, 1), "measured apex now [z (m), ydot (m/s)]"),
+             Port("X_goal", (2, 1), "goal of the next apex [z* (m), ydot* (m/s)]"),
+             Port("X_last", (2, 1), "measured apex before the last stride [z (m), ydot (m/s)]"),
+             Port("u_last", (3, 1), "control applied in the last stride"),
+             Port("p_hat", (2, 1), "estimate before the update [k (N/m), d (N s/m)]"), bounds_in],
+            [Port("u", (3, 1), f"next control [{udoc}]; the fallback [{fbs}] with a non-zero status"),
+             Port("p_new", (2, 1), "updated estimate [k (N/m), d (N s/m)]"),
+             Port("update_status", (1, 1), "the update's status (SLIPCAS_UPDATE_* codes)")],
+            "DEADBEAT",
+            notes=[f"Limits: {model.deadbeat_limits_text(db.limits)}."])
+    if key in ("rls_update", "ekf_update"):
+        from slipcas.control.adaptive.estimators import (
+            DEFAULT_FORGETTING,
+            ESTIMATOR_OUTPUTS,
+            estimator_law_function,
+            estimator_predictor_function,
+        )
+
+        kind = key.split("_")[0]
+        pred = estimator_predictor_function(model, "exact", **exact_options)
+        law = estimator_law_function(kind)
+        X, u, Xn = ca.MX.sym("X", 2), ca.MX.sym("u", 3), ca.MX.sym("X_next", 2)
+        R, RX, p, P = ca.MX.sym("R", 2, 2), ca.MX.sym("R_X", 2, 2), ca.MX.sym("p_hat", 2), ca.MX.sym("P", 2, 2)
+        B, Q = ca.MX.sym("bounds", 2, 2), ca.MX.sym("Q", 2, 2)
+        in_ok = ca.logic_and(_finite(X), _finite(u))
+        Xs = ca.if_else(in_ok, X, ca.DM([1.0, 1.0]))
+        us = ca.if_else(in_ok, u, ca.DM(fb))
+        Xp, J, A, valid = pred(Xs, us, p)
+        outs = dict(zip(ESTIMATOR_OUTPUTS, law.call([X, u, Xp, J, A, valid, Xn, R, RX, p, P, B, Q,
+                                                     ca.MX(DEFAULT_FORGETTING), ca.MX(max_rel_step), ca.MX(1.0)])))
+        order = ["p_new", "P_new", "e", "X_pred", "S", "step", "limited"]
+        fun = ca.Function(f"{prefix}_{key}", [X, u, Xn, R, RX, p, P, B, Q],
+                          [ca.densify(outs[n]) for n in order] + [ca.densify(outs["status"])],
+                          ["X", "u", "X_next", "R", "R_X", "p_hat", "P", "bounds", "Q"], order + ["status"])
+        what = ("extended Kalman filter with a random walk of covariance Q" if kind == "ekf"
+                else f"recursive least squares with forgetting {DEFAULT_FORGETTING:g} (Q unused)")
+        return Export(
+            key, fun,
+            f"One stride of the {what} on p = [k, d] with the exact-map predictor and its AD Jacobians "
+            "(slipcas.control.adaptive.estimators), step cap "
+            f"{max_rel_step:g} relative, clipped to the bounds.",
+            [X_in, Port("u", (3, 1), "control applied"),
+             Port("X_next", (2, 1), "measured apex after the stride [z (m), ydot (m/s)]"),
+             Port("R", (2, 2), "covariance of X_next (m^2, m^2/s^2), column-major (apex_estimate's cov)"),
+             Port("R_X", (2, 2), "covariance of X (the previous stride's R)"),
+             Port("p_hat", (2, 1), "current estimate [k (N/m), d (N s/m)]"),
+             Port("P", (2, 2), "its covariance ((N/m)^2, (N s/m)^2), column-major"), bounds_in,
+             Port("Q", (2, 2), "random-walk covariance per stride ((N/m)^2, (N s/m)^2)")],
+            [Port("p_new", (2, 1), "new estimate (= p_hat when skipped)"),
+             Port("P_new", (2, 2), "its covariance: the error bars"),
+             Port("e", (2, 1), "innovation X_next - X_pred [m, m/s]; NaN if no prediction"),
+             Port("X_pred", (2, 1), "exact-map prediction g(X, u, p_hat) [m, m/s]"),
+             Port("S", (2, 2), "innovation covariance"),
+             Port("step", (2, 1), "applied change p_new - p_hat"),
+             Port("limited", (1, 1), "1 if the step was capped or clipped")],
+            "ESTIMATOR")
+    raise ValueError(f"unknown robot export {key!r}")
+
+
+def _finite(e):
+    ok = ca.MX(1)
+    for i in range(e.numel()):
+        ok = ca.logic_and(ok, ca.logic_and(e[i] == e[i], ca.fabs(e[i]) < math.inf))
+    return ok
+
+
+_UPDATE_DOC = {
+    "p_new": "new estimate [k (N/m), d (N s/m)] (= p_hat when skipped)",
+    "e": "prediction error X_next - X_pred (3.4) [m, m/s]; NaN if no prediction",
+    "J": "dX_pred/dp at p_hat, column-major",
+    "X_pred": "exact-map prediction g(X, u, p_hat) [m, m/s]",
+    "cond": "condition number of J diag(max(|p_hat|, 1)) (inf if singular, NaN if skipped)",
+    "damping": "Levenberg damping used (0 for a plain step), relative units",
+    "step": "applied change p_new - p_hat [N/m, N s/m]",
+    "limited": "1 if the step was capped or clipped to the bounds",
+}
+
+
+def robot_example_inputs(model, d: dict) -> dict:
+    """The robot-loop inputs of ``example_main.c`` / ``bench_main.c``: a flight window
+    ``t_win``, ``y_win``, ``z_win`` (the ascent to the apex ``X`` at 1 kHz, with a fixed
+    +-0.1 mm pattern of noise), ``n_win`` (100 samples used), measurement covariances
+    ``R_cov``, ``R_X`` (0.1 mm, 1 mm/s), and the estimators' ``P_cov``, ``Q_cov``
+    (column-major)."""
+    from slipcas.control.adaptive.estimators import default_covariance, default_process_noise
+
+    W, n = APEX_WINDOW, 100
+    X = d["X"]
+    tt = np.arange(W) / 1000.0
+    s = tt - (n - 1) / 1000.0  # the apex at the n-th sample
+    wiggle = 1e-4 * np.sin(7.0 * np.arange(W))
+    z = X[0] - 0.5 * model.g * s**2 + wiggle
+    y = X[1] * tt + np.roll(wiggle, 3)
+    R = [1e-8, 0.0, 0.0, 1e-6]
+    return {"t_win": tt.tolist(), "y_win": y.tolist(), "z_win": z.tolist(), "n_win": [float(n)],
+            "R_cov": R, "R_X": R, "P_cov": default_covariance(d["p_hat"]).ravel(order="F").tolist(),
+            "Q_cov": default_process_noise(d["p_hat"]).ravel(order="F").tolist()}

@@ -13,7 +13,8 @@ for the same inputs (``slipcas.codegen.example_defaults``), plus one apex-time c
 step ``controller_step`` = deadbeat + adaptive_update (which evaluates the AAS prediction
 and its Jacobian), and ``controller_step_with_jac`` with a separate approx_jac_p call on top;
 the Python reference for the step is ``AdaptiveController.control`` + ``observe``. Target:
-controller step under 20 microseconds compiled. It also prints the spread of the deadbeat's
+controller step under 20 microseconds compiled; ``exact_step`` (the whole 'exact' controller step:
+exact-map update, exact deadbeat) under 0.5 ms (SLIP) / 1 ms (TD-SLIP). It also prints the spread of the deadbeat's
 C time over 200 random goals (through ctypes, about 1 us of call overhead included) because
 the Newton iteration count varies.
 
@@ -57,6 +58,14 @@ def bench_inputs(model, gen) -> dict:
     if "approx_map" in fns:
         vals["X_next"] = np.asarray(fns["approx_map"](vals["X"], vals["u"], vals["p"])[0].full()).ravel()
     vals["bounds"] = vals["bounds"].reshape(2, 2, order="F")
+    ex = example_inputs(model, [])  # the robot loop's inputs, as bench_main.c names them
+    for port, key in (("t", "t_win"), ("y", "y_win"), ("z", "z_win"), ("n", "n_win"), ("R", "R_cov"),
+                      ("R_X", "R_X"), ("P", "P_cov"), ("Q", "Q_cov")):
+        v = np.array(ex[key], dtype=float)
+        vals[port] = v.reshape(2, 2, order="F") if v.size == 4 else v
+    if "exact_deadbeat" in fns and "deadbeat" not in fns:
+        vals["u"] = np.asarray(fns["exact_deadbeat"](vals["X"], vals["X_goal"], vals["p_hat"])[0].full()).ravel()
+    vals["X_last"], vals["u_last"] = vals["X"], vals["u"]
     return vals
 
 
@@ -86,7 +95,8 @@ def run_model(name: str, exact: bool, min_time: float, repeat: int, workdir: Pat
     vm_ns = {}
     for e in gen.exports:
         # the deadbeat in bench_main runs on the estimate p_hat, like the controller
-        args = [vals["p_hat"] if (e.key == "deadbeat" and p.name == "p") else vals[p.name] for p in e.inputs]
+        args = [vals["p_hat"] if (e.key in ("deadbeat", "exact_deadbeat") and p.name == "p")
+                else vals["X_goal"] if (e.key == "exact_step" and p.name == "X") else vals[p.name] for p in e.inputs]
         f = e.function
         vm_ns[e.key] = median_ns(lambda f=f, args=args: f(*args), repeat if "exact" not in e.key else max(20, repeat // 10))
     ctl = AdaptiveController(model, vals["p_hat"], predictor="approx")
@@ -98,13 +108,29 @@ def run_model(name: str, exact: bool, min_time: float, repeat: int, workdir: Pat
         ctl.observe(X, u, Xn)
 
     vm_ns["controller_step"] = median_ns(py_step, repeat)
+    if "exact_step" in c_ns:  # the 'exact' controller in Python: exact-map update, then exact deadbeat
+        ctl_x = AdaptiveController(model, vals["p_hat"], predictor="exact", deadbeat="exact",
+                                   exact_options={"looped": True})
+        u0 = vals["u"]
+
+        def py_exact_step():
+            ctl_x.p = vals["p_hat"]
+            ctl_x.observe(X, u0, Xg)
+            ctl_x.control(Xg, Xg)
+
+        vm_ns["exact_step"] = median_ns(py_exact_step, max(10, repeat // 30))
     print(f"{'function':<26}{'C ns/call':>12}{'Python ns/call':>16}{'ratio':>9}")
     for key, ns in c_ns.items():
         ref = vm_ns.get(key)
         ref_s = f"{ref:16.0f}{ref / ns:9.1f}" if ref else f"{'':16}{'':9}"
         print(f"{key:<26}{ns:12.0f}{ref_s}")
     print("  (Python for controller_step: AdaptiveController.control + observe, backend "
-          f"{ctl.backend}; for the others the casadi.Function VM call)")
+          f"{ctl.backend}; for exact_step the 'exact' AdaptiveController's observe + control; for the others "
+          "the casadi.Function VM call)")
+    if "exact_step" in c_ns:
+        target = {"slip": 0.5, "tdslip": 1.0}.get(name)
+        print(f"exact controller step (exact_step, C): {c_ns['exact_step'] / 1e6:.3f} ms per step"
+              + (f" (target <= {target} ms)" if target else ""))
 
     # deadbeat time spread over random goals (ctypes, ~1 us overhead included)
     lib = link_shared(gen, [out / f"slipcas_{name}.pic.o", out / f"slipcas_{name}_casadi.pic.o"])

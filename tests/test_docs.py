@@ -97,7 +97,11 @@ def test_firmware_page_lists_every_status_code():
     from slipcas.control.deadbeat.solver import DeadbeatStatus
 
     text = (DOCS / "firmware.rst").read_text(encoding="utf-8")
-    for prefix, enum in (("MAP", Status), ("DEADBEAT", DeadbeatStatus), ("UPDATE", UpdateStatus)):
+    from slipcas.codegen.robot_exports import ApexStatus
+    from slipcas.control.adaptive.estimators import EstimatorStatus
+
+    for prefix, enum in (("MAP", Status), ("DEADBEAT", DeadbeatStatus), ("UPDATE", UpdateStatus),
+                         ("APEX", ApexStatus), ("ESTIMATOR", EstimatorStatus)):
         for member in enum:
             assert f"SLIPCAS_{prefix}_{member.name}``" in text, f"{prefix} {member.name} not documented"
             row = re.search(rf"\* - (\d+)\n\s+- ``SLIPCAS_{prefix}_{member.name}``", text)

@@ -35,6 +35,9 @@ def call(kind, **kw):
 
 def by_hand(P_minus):
     Re = R + A @ RX @ A.T
+    e = X_NEXT - X_PRED
+    nis = e @ np.linalg.solve(J @ P_minus @ J.T + Re, e)
+    P_minus = P_minus * max(1.0, nis / 5.991464547107979)  # the covariance matching
     S = J @ P_minus @ J.T + Re
     K = P_minus @ J.T @ np.linalg.inv(S)
     e = X_NEXT - X_PRED

@@ -12,6 +12,9 @@ next apex ``X_next`` of covariance ``R`` and the measured start apex ``X`` of co
   ``S = J P- J' + R + A R_X A'`` (the start apex is measured too);
 - ``"ekf"``: ``P- = P + Q`` (random walk ``p_{n+1} = p_n + w``, ``w ~ N(0, Q)``);
   ``"rls"``: ``P- = P / lambda`` (forgetting factor ``lambda`` in (0, 1]);
+- covariance matching: when the normalised innovation ``e' S^-1 e`` exceeds the 95 % point
+  of chi^2(2) (5.99), ``P-`` is scaled up by their ratio before the gain (a large error, at
+  the start or after a breakage, is not locked in by a covariance that shrank too early);
 - gain ``K = P- J' S^-1``, ``p_new = p_hat + K e`` (capped to ``max_rel_step`` and clipped
   to the bounds as (3.8) is), ``P_new = (I - K J) P- (I - K J)' + K R_e K'`` (Joseph form,
   ``R_e = R + A R_X A'``), symmetrised.
@@ -58,6 +61,8 @@ ESTIMATORS = ("newton", "rls", "ekf")
 DEFAULT_FORGETTING = 0.98
 #: standard deviation of the ``"ekf"`` random walk per stride, relative to ``[k0, max(d0, 1)]``
 DEFAULT_PROCESS_REL = 1e-4
+#: 95 % point of chi^2 with 2 degrees of freedom: the innovation gate of the covariance matching
+CHI2_95 = 5.991464547107979
 #: measurement covariance used when neither the controller nor the plant gives one
 #: (0.1 mm, 1 mm/s standard deviations; m^2, m^2/s^2)
 DEFAULT_MEASUREMENT_COV = np.diag([1e-4**2, 1e-3**2])
@@ -197,6 +202,14 @@ def _build(kind: str) -> ca.Function:
     A0 = ca.if_else(_finite(ca.vec(A)), A, ca.DM.zeros(2, 2))
     Re = R + ca.mtimes([A0, RX, A0.T])
     Re = (Re + Re.T) / 2
+    # covariance matching: an innovation far outside its covariance (normalised innovation
+    # squared above the 95 % point of chi^2(2)) inflates P- by the excess, so that a large
+    # error (the start, a breakage) is not locked in by a covariance that shrank too early
+    S0 = ca.mtimes([J, P_minus, J.T]) + Re
+    S0 = (S0 + S0.T) / 2
+    nis = ca.mtimes([e.T, _inv2(S0), e])
+    infl = ca.if_else(ca.logic_and(_spd(S0), nis == nis), ca.fmax(1, nis / CHI2_95), 1)
+    P_minus = infl * P_minus
     S = ca.mtimes([J, P_minus, J.T]) + Re
     S = (S + S.T) / 2
     s_ok = _spd(S)

@@ -93,13 +93,21 @@ def _status_last(name: str, f: ca.Function, order: list[str]) -> ca.Function:
     return ca.Function(name, ins, [outs[n] for n in order], list(f.name_in()), order)
 
 
-def _exact_deadbeat(model, exact_options, limits, fallback):
+def _exact_deadbeat(model, exact_options, limits, fallback, approx_options=None):
+    """The exact deadbeat as a Function ``(X, X_goal, p) -> (u, status)``: Newton on the exact
+    map, warm-started from the AAS deadbeat's solution (a few microseconds; its energy seed
+    when the AAS solve fails), which saves most of the exact Newton iterations."""
     from slipcas.control.deadbeat.solver import Deadbeat
 
     db = Deadbeat(model, map="exact", limits=limits, map_options=exact_options)
-    f = db.function()
+    aas = Deadbeat(model, map="approx", limits=limits,
+                   map_options=dict(model.default_approx_options if approx_options is None else approx_options))
     X, Xg, p = ca.MX.sym("X", 2), ca.MX.sym("X_goal", 2), ca.MX.sym("p", 2)
-    u, status = f(X, Xg, p)
+    a = dict(zip(aas._fns["solve"].name_out(), aas._fns["solve"](X, Xg, p)))
+    seed = db._fns["seed"](X, Xg, p)
+    v0 = ca.if_else(ca.logic_and(a["status"] == 0, _finite(a["v"])), a["v"], seed)
+    out = dict(zip(db._fns["full"].name_out(), db._fns["full"](X, Xg, p, v0)))
+    u, status = out["u"], out["status"]
     u_safe = ca.if_else(ca.logic_and(status == 0, ca.logic_and(u[0] == u[0], ca.fabs(u[0]) < math.inf)), u,
                         ca.DM(fallback))
     return db, ca.Function(f"slipcas_{model.name}_exact_deadbeat", [X, Xg, p], [u_safe, status],
@@ -149,7 +157,8 @@ def robot_export(key: str, model, exact_options: dict, limits, fallback_control,
         return Export(
             key, f,
             f"Deadbeat control (3.1) of the {model.name} model by inverting the exact map with fast_newton "
-            "(seeded by the energy balance, as slipcas.control.Deadbeat(map='exact')).",
+            "(as slipcas.control.Deadbeat(map='exact')), warm-started from the AAS deadbeat's solution "
+            "(the energy-balance seed when that fails).",
             [Port("X", (2, 1), "current apex [z (m), ydot (m/s)]"),
              Port("X_goal", (2, 1), "goal apex [z* (m), ydot* (m/s)]"),
              Port("p", (2, 1), "parameter estimate [k (N/m), d (N s/m)]")],

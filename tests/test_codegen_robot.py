@@ -149,6 +149,7 @@ def test_exact_controller_in_c_matches_python(exact_native):
             assert se == 0 and info.status == "updated"
             worst = max(worst, np.max(np.abs(outs[0] - info.p_after) / np.abs(info.p_after)),
                         np.max(np.abs(outs[1].reshape(2, 2, order="F") - info.p_cov) / np.abs(info.p_cov).max()))
+    print(f"\nC vs Python: {n_ok} strides, worst relative difference {worst:.2e}")
     assert n_ok >= 8 and worst <= TOL, (n_ok, worst)
 
 

@@ -55,8 +55,11 @@ def run(args: argparse.Namespace) -> int:
         if bad or not axes:
             return fail("robustness", f"--axes: unknown axis {bad[0] if bad else args.axes!r}; known: "
                                       f"{','.join(AXES)}")
-        if "tau_max" in axes and args.model == "slip":
-            return fail("robustness", "--axes: tau_max needs a torque control (use --model tdslip)")
+        from slipcas.models.registry import model_class
+
+        if "tau_max" in axes and "N m" not in model_class(args.model).control_units:
+            return fail("robustness", f"--axes: tau_max needs a torque control; {args.model} has none "
+                                      "(use --model tdslip)")
     if args.strides is not None and args.strides < 4:
         return fail("robustness", f"--strides: must be at least 4, got {args.strides}")
     msg = check_output_dir(args.out, "--out")

@@ -197,6 +197,11 @@ class AdaptiveController:
         Options of the exact map (e.g. ``{"steps": 8}``) for the predictor and deadbeat.
     map_options : dict, optional
         Deprecated name of ``approx_options`` (one release, with a ``DeprecationWarning``).
+    warm_start : bool
+        Start the deadbeat's Newton from the previous stride's unknowns (falling back to
+        the energy seed when that solve fails; :meth:`slipcas.control.Deadbeat.solve`).
+        Default True; the control is the same to the deadbeat's tolerance, found in fewer
+        iterations once the run settles.
 
     Attributes
     ----------
@@ -205,7 +210,10 @@ class AdaptiveController:
     last_update : UpdateInfo or None
         Outcome of the latest :meth:`observe`.
     last_control : dict
-        ``{"status": "ok" | "infeasible", "message": str}`` of the latest :meth:`control`.
+        ``{"status": "ok" | "infeasible", "message": str, "warm": bool,
+        "newton_iterations": int or None}`` of the latest :meth:`control` (``warm``: the
+        warm-started solve was kept; iterations of every Newton solve of the call, None
+        on the compiled path).
 
     Examples
     --------
@@ -233,6 +241,7 @@ class AdaptiveController:
         approx_options: dict | None = None,
         exact_options: dict | None = None,
         map_options: dict | None = None,
+        warm_start: bool = True,
     ):
         p0 = as_vector("p0", p0, 2, ("k", "d"))
         if p0[0] <= 0:
@@ -273,6 +282,8 @@ class AdaptiveController:
         self._limits = limits
         self._deadbeat_compiled = check_compiled(deadbeat_compiled, "deadbeat_compiled")
         self._deadbeat = None  # built on first control(): the Deadbeat module may be slow to import
+        self.warm_start = bool(warm_start)
+        self._previous = None  # the deadbeat's unknowns of the previous stride (the warm start)
         self.last_update: UpdateInfo | None = None
         self.last_control: dict = {"status": "none", "message": ""}
 
@@ -350,14 +361,18 @@ class AdaptiveController:
             :class:`slipcas.control.InfeasibleGoal` propagates.
         """
         from slipcas.control.deadbeat.solver import InfeasibleGoal
-        from slipcas.control.simulation.outcome import FAILED, deadbeat_control
+        from slipcas.control.simulation.outcome import FAILED, deadbeat_step
 
+        previous = self._previous if self.warm_start else None
+        self._previous = None
         try:
-            u, status, message = deadbeat_control(self.deadbeat, X, X_goal, self._p)
+            u, status, message, res = deadbeat_step(self.deadbeat, X, X_goal, self._p, previous)
         except InfeasibleGoal as exc:
             self.last_control = {"status": FAILED, "message": str(exc)}
             raise
-        self.last_control = {"status": status, "message": message}
+        self._previous = None if res is None else res.command.copy()
+        self.last_control = {"status": status, "message": message, "warm": bool(res is not None and res.warm),
+                             "newton_iterations": None if res is None else res.newton_iterations}
         return u
 
     # ------------------------------------------------------------------ prediction

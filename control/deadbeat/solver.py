@@ -125,7 +125,14 @@ class DeadbeatResult:
         Newton iterations of the final solve (None when the compiled path ran, which
         does not report them).
     command : numpy.ndarray
-        The unknowns solved for: SLIP ``[theta_td, s]``, TD-SLIP ``[theta_td, tau0, t_f]``.
+        The unknowns solved for: SLIP ``[theta_td, s]``, TD-SLIP ``[theta_td, tau0, t_f]``
+        (pass it as ``previous`` of the next stride's :meth:`Deadbeat.solve` to warm-start).
+    warm : bool
+        Newton started from ``previous`` (the warm start) and that solve was kept; False when
+        it started from the energy seed.
+    newton_iterations : int or None
+        Newton iterations of every solve of this call (a failed warm start plus the seeded
+        solve; None on the compiled path).
     """
 
     u: np.ndarray
@@ -135,6 +142,8 @@ class DeadbeatResult:
     branch: str
     iterations: int | None
     command: np.ndarray
+    warm: bool = False
+    newton_iterations: int | None = None
 
 
 class Deadbeat:
@@ -269,7 +278,7 @@ class Deadbeat:
         # outer MX graph: Newton from a given start, then the checks
         Xm, Xgm, pm = ca.MX.sym("X", 2), ca.MX.sym("X_goal", 2), ca.MX.sym("p", 2)
         v0 = ca.MX.sym("v0", n)
-        vs = rf(v0, ca.vertcat(Xm, Xgm, pm))
+        vs = ca.MX.sym("v", n)  # Newton's result from v0 (checked by `check`)
         u, X_next, r, margins, map_status = stride_fn(vs, Xm, Xgm, pm)
         err = ca.norm_2(X_next - Xgm) / ca.norm_2(Xgm)
         t_err = ca.fabs(r[2]) if n == 3 else ca.MX(0)
@@ -289,11 +298,15 @@ class Deadbeat:
         for ok, code in reversed(checks):
             status = ca.if_else(ok, status, int(code))
         name = f"{m.name}_{self.map_kind}_deadbeat"
-        full = ca.Function(
-            f"{name}_from", [Xm, Xgm, pm, v0],
+        check_names = ["v", "u", "X_next", "err", "t_err", "min_margin", "map_status", "status"]
+        check = ca.Function(
+            f"{name}_check", [Xm, Xgm, pm, v0, vs],
             [vs, u, X_next, err, t_err, min_margin, map_status, status],
-            ["X", "X_goal", "p", "v0"],
-            ["v", "u", "X_next", "err", "t_err", "min_margin", "map_status", "status"],
+            ["X", "X_goal", "p", "v0", "v_newton"], check_names,
+        )
+        full = ca.Function(
+            f"{name}_from", [Xm, Xgm, pm, v0], check(Xm, Xgm, pm, v0, rf(v0, ca.vertcat(Xm, Xgm, pm))),
+            ["X", "X_goal", "p", "v0"], check_names,
         )
         v_seed = seed_fn(Xm, Xgm, pm)
         outs = full(Xm, Xgm, pm, v_seed)
@@ -303,12 +316,47 @@ class Deadbeat:
             ["v0", "v", "u", "X_next", "err", "t_err", "min_margin", "map_status", "status"],
         )
         public = ca.Function(name, [Xm, Xgm, pm], [outs[1], outs[7]], ["X", "X_goal", "p"], ["u", "status"])
-        fns = dict(rf=rf, stride=stride_fn, seed=seed_fn, full=full, solve=solve, public=public)
+        warm = self._build_warm(name, full, solve)
+        public_warm = ca.Function(
+            f"{name}_warm", [Xm, Xgm, pm, v0], [w[i] for w in [warm(Xm, Xgm, pm, v0)] for i in (2, 1, 8, 9)],
+            ["X", "X_goal", "p", "v_prev"], ["u", "v", "status", "warm"])
+        fns = dict(rf=rf, stride=stride_fn, seed=seed_fn, check=check, full=full, solve=solve, public=public, warm=warm,
+                   public_warm=public_warm)
         if m.has_latch:
             th = S.sym("theta")
             fns["latch_edge"] = ca.Function("latch_edge", [X, th, p], [self._latch_edge(X, th, p)],
                                             ["X", "theta", "p"], ["L_f"])
         return fns
+
+    def _build_warm(self, name: str, full: ca.Function, solve: ca.Function) -> ca.Function:
+        """``(X, X_goal, p, v_prev) -> solve's outputs + warm``: Newton from ``v_prev`` (the
+        previous stride's unknowns) when it is finite, and from the energy seed (``solve``)
+        when it is not or when the warm-started solve fails any check (``status != 0``).
+        Each branch is a ``Function.conditional``: only the branches taken are evaluated
+        (in the VM and in generated C). ``warm`` is 1 when the warm-started result is used."""
+        n = self.n
+        X, Xg, p, vp = ca.MX.sym("X", 2), ca.MX.sym("X_goal", 2), ca.MX.sym("p", 2), ca.MX.sym("v_prev", n)
+        n_out = solve.n_out()
+        names = list(solve.name_out())
+        # branch 1: Newton from v_prev (v0 output = v_prev)
+        try_warm = ca.Function(f"{name}_try_warm", [X, Xg, p, vp], [vp] + list(full(X, Xg, p, vp)))
+        # branch 0: v_prev not finite -> a failed placeholder (status RESIDUAL, never used)
+        skip = [ca.MX.nan(solve.size1_out(i), solve.size2_out(i)) for i in range(n_out)]
+        skip[names.index("status")] = ca.MX(int(DeadbeatStatus.INVALID_INPUT))
+        skip_warm = ca.Function(f"{name}_skip_warm", [X, Xg, p, vp], skip)
+        first = ca.Function.conditional(f"{name}_first", [skip_warm], try_warm)
+        ok_prev = _finite(vp)
+        outs_w = first(ok_prev, X, Xg, p, vp)
+        # second: keep the warm result (status 0) or solve from the seed
+        W = [ca.MX.sym(f"w{i}", solve.sparsity_out(i)) for i in range(n_out)]
+        keep = ca.Function(f"{name}_keep_warm", [X, Xg, p] + W, W)
+        cold = ca.Function(f"{name}_cold", [X, Xg, p] + W, list(solve(X, Xg, p)))
+        second = ca.Function.conditional(f"{name}_second", [keep], cold)
+        status_w = outs_w[names.index("status")]
+        use_warm = status_w == 0
+        outs = second(ca.if_else(use_warm, 0, 1), X, Xg, p, *outs_w)
+        return ca.Function(f"{name}_solve_warm", [X, Xg, p, vp], list(outs) + [use_warm],
+                           ["X", "X_goal", "p", "v_prev"], names + ["warm"])
 
     def latch_edge(self) -> ca.Function:
         """Models with a latch (``model.has_latch``, e.g. SLIP) only: ``(X, theta, p) -> L_f``
@@ -327,6 +375,19 @@ class Deadbeat:
         and must not be used. No Ipopt fallback inside (it is not code-generatable).
         """
         return self._fns["public"]
+
+    def warm_function(self) -> ca.Function:
+        """The code-generatable warm-started solve ``(X, X_goal, p, v_prev) -> (u, v, status,
+        warm)``.
+
+        ``v_prev`` holds the previous stride's unknowns (``v`` of the previous call; SLIP
+        ``[theta_td, s]``, TD-SLIP ``[theta_td, tau0, t_f]``): Newton starts there, and from
+        the energy seed (as :meth:`function`) when ``v_prev`` has a non-finite entry or
+        the warm-started solve fails any check. ``warm`` is 1 when the warm-started
+        solve was kept. ``u`` and ``status`` are as for :meth:`function`; pass ``v`` as
+        the next call's ``v_prev`` (NaN on the first stride).
+        """
+        return self._fns["public_warm"]
 
     def batch(self, n: int, parallel: str = "serial") -> ca.Function:
         """``function_solve`` mapped over ``n`` columns (for tables): inputs ``X``,
@@ -348,34 +409,45 @@ class Deadbeat:
             raise ValueError(f"p[d] (damping, N s/m) must be non-negative, got {p[1]}")
         return X, X_goal, p
 
-    def _run_solve(self, X, X_goal, p) -> dict:
-        names = ["v0", "v", "u", "X_next", "err", "t_err", "min_margin", "map_status", "status"]
+    def _resolve_backend(self) -> None:
+        """Build the compiled solve on first use (``compiled`` True or "auto"), else settle on the VM."""
         if self._native is None and self.compiled is not False:
             from slipcas.backends.compiled import NativeFunction, use_native
 
-            if use_native(self.compiled, self._fns["solve"], cheap=self.map_kind == "approx", what="deadbeat"):
-                self._native = NativeFunction(self._fns["solve"])
+            # one library for both: the warm Function runs the seeded solve for a NaN previous
+            if use_native(self.compiled, self._fns["warm"], cheap=self.map_kind == "approx", what="deadbeat"):
+                self._native = NativeFunction(self._fns["warm"])
             else:
                 self.compiled = False
+
+    def _run_solve(self, X, X_goal, p, previous=None) -> dict:
+        """The seeded solve (``previous`` None) or, compiled only, the warm-started one."""
+        names = ["v0", "v", "u", "X_next", "err", "t_err", "min_margin", "map_status", "status", "warm"]
+        self._resolve_backend()
         if self._native is not None:
-            vals = self._native(X, X_goal, p)
+            prev = np.full(self.n, np.nan) if previous is None else previous
+            vals = self._native(X, X_goal, p, prev)
             out = {k: np.array(val, dtype=float).ravel() for k, val in zip(names, vals)}
             out["iterations"] = None
         else:
-            res = self._fns["solve"](X, X_goal, p)
-            out = {k: np.asarray(val.full(), dtype=float).ravel() for k, val in zip(names, res)}
-            out["iterations"] = _iterations(self._fns["solve"])
+            v0 = np.asarray(self._fns["seed"](X, X_goal, p).full(), dtype=float).ravel()
+            out = self._run_from(X, X_goal, p, v0)
+            out["v0"] = v0
         return out
 
     def _run_from(self, X, X_goal, p, v0) -> dict:
+        """Newton from ``v0`` and the checks, on the VM: the same arithmetic as ``full``, in
+        two calls so that the rootfinder's iteration count is known."""
         names = ["v", "u", "X_next", "err", "t_err", "min_margin", "map_status", "status"]
-        f = self._fns["full"]
-        res = f(X, X_goal, p, v0)
+        rf = self._fns["rf"]
+        vs = rf(v0, np.concatenate([X, X_goal, p]))
+        iterations = _iterations(rf)
+        res = self._fns["check"](X, X_goal, p, v0, vs)
         out = {k: np.asarray(val.full(), dtype=float).ravel() for k, val in zip(names, res)}
-        out["iterations"] = _iterations(f)
+        out["iterations"] = iterations
         return out
 
-    def solve(self, X, X_goal, p) -> DeadbeatResult:
+    def solve(self, X, X_goal, p, previous=None) -> DeadbeatResult:
         """The deadbeat control and how it was found.
 
         Parameters
@@ -386,6 +458,10 @@ class Deadbeat:
             Goal apex ``[z*, ydot*]`` (m, m/s).
         p : array (2,)
             ``[k, d]`` (N/m, N s/m).
+        previous : array (n,), optional
+            The unknowns of the previous stride (:attr:`DeadbeatResult.command`): Newton
+            starts there (the warm start) and, only if that solve fails any check, from
+            the energy seed as without it. None or any non-finite entry: the seed.
 
         Raises
         ------
@@ -395,24 +471,53 @@ class Deadbeat:
             The goal cannot be reached to tolerance within the limits.
         """
         X, X_goal, p = self._check(X, X_goal, p)
-        out = self._run_solve(X, X_goal, p)
+        prev = self._previous(previous)
+        spent = 0
+        self._resolve_backend()
+        if prev is not None and self._native is None:  # VM: two calls, so the iterations are known
+            out = self._run_from(X, X_goal, p, prev)
+            spent = out["iterations"]
+            if int(out["status"][0]) == 0:
+                return self._result(out, "newton", warm=True, spent=0)
+            out = self._run_solve(X, X_goal, p)
+        elif prev is not None:
+            out = self._run_solve(X, X_goal, p, prev)
+        else:
+            out = self._run_solve(X, X_goal, p)
         if int(out["status"][0]) == 0:
-            return self._result(out, "newton")
+            return self._result(out, "newton", warm=bool(out.get("warm", [0])[0]), spent=spent)
         newton_reason = DeadbeatStatus(int(out["status"][0])).name
         if not self.fallback:
             raise InfeasibleGoal(f"Newton failed ({newton_reason}), fallback disabled", X_goal)
         return self._fallback(X, X_goal, p, out["v0"], newton_reason)
 
-    def __call__(self, X, X_goal, p) -> np.ndarray:
+    def _previous(self, previous) -> np.ndarray | None:
+        """``previous`` as a float vector of the unknowns, or None (no warm start)."""
+        if previous is None:
+            return None
+        try:
+            v = np.asarray(previous, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise ValueError(f"previous must be {self.n} numbers (the unknowns "
+                             f"{list(self.model.deadbeat_unknowns)}), got {previous!r}") from None
+        if v.size != self.n:
+            raise ValueError(f"previous must be {self.n} numbers (the unknowns "
+                             f"{list(self.model.deadbeat_unknowns)}), got {v.size}")
+        return v if np.all(np.isfinite(v)) else None
+
+    def __call__(self, X, X_goal, p, previous=None) -> np.ndarray:
         """The deadbeat control ``u`` (3,) for one stride from ``X`` to ``X_goal``
         (see :meth:`solve`)."""
-        return self.solve(X, X_goal, p).u
+        return self.solve(X, X_goal, p, previous).u
 
-    def _result(self, out: dict, method: str) -> DeadbeatResult:
+    def _result(self, out: dict, method: str, warm: bool = False, spent: int | None = 0) -> DeadbeatResult:
         v = out["v"].copy()
         branch = "inject" if v[1] >= 0 else "remove"
+        it = out["iterations"]
+        total = None if it is None or spent is None else it + spent
         return DeadbeatResult(u=out["u"].copy(), X_reached=out["X_next"].copy(), residual=float(out["err"][0]),
-                              method=method, branch=branch, iterations=out["iterations"], command=v)
+                              method=method, branch=branch, iterations=it, command=v, warm=warm,
+                              newton_iterations=total)
 
     # ------------------------------------------------------------------ fallback
     def _build_nlp(self):

@@ -25,7 +25,7 @@ from slipcas.errors import ERROR_BY_STATUS, Status, StepError
 
 __all__ = ["OK", "INFEASIBLE", "FAILED", "CONVERGED", "STRIDE_CAP", "NON_FINITE_CONTROL", "PLANT_REJECTED",
            "NOT_FINITE", "NOT_ABOVE_GROUND", "UNKNOWN_STRIDE_TIME", "controller_failure", "fall_from_error",
-           "fall_from_status", "check_apex", "deadbeat_control"]
+           "fall_from_status", "check_apex", "deadbeat_control", "deadbeat_step"]
 
 #: a run (or a stride's control) that went as planned
 OK = "ok"
@@ -97,15 +97,32 @@ def deadbeat_control(deadbeat, X: Sequence[float], X_goal: Sequence[float], p: S
     slipcas.control.InfeasibleGoal
         When there is no reachable apex to fall back on.
     """
+    return deadbeat_step(deadbeat, X, X_goal, p)[:3]
+
+
+def deadbeat_step(deadbeat, X: Sequence[float], X_goal: Sequence[float], p: Sequence[float], previous=None):
+    """:func:`deadbeat_control` warm-started from ``previous`` (the unknowns of the previous
+    stride, see :meth:`slipcas.control.Deadbeat.solve`), also returning this stride's
+    unknowns: the next stride's ``previous``.
+
+    Returns
+    -------
+    u, status, message
+        As :func:`deadbeat_control`.
+    result : DeadbeatResult or None
+        The solve (``result.command``: the unknowns, the next stride's ``previous``); None
+        when the closest reachable apex was used (the next stride then starts from the
+        energy seed).
+    """
     from slipcas.control.deadbeat.solver import InfeasibleGoal
 
     try:
-        u = deadbeat(X, X_goal, p)
+        res = deadbeat.solve(X, X_goal, p, previous)
     except InfeasibleGoal as exc:
         if exc.closest_u is None:
             raise
-        return np.array(exc.closest_u, dtype=float), INFEASIBLE, str(exc)
-    return np.asarray(u, dtype=float).copy(), OK, ""
+        return np.array(exc.closest_u, dtype=float), INFEASIBLE, str(exc), None
+    return np.asarray(res.u, dtype=float).copy(), OK, "", res
 
 
 def stride_time(dt: float) -> float:

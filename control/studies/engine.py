@@ -5,8 +5,10 @@ estimate ``p_hat0 = [k_dev k, d_dev d]``; it starts at the goal apex ``X0 = X*``
 repeats, exactly as :func:`slipcas.control.simulate` with
 :meth:`AdaptiveController.from_config` and ``plant_from_model(model, p, steps=16)``:
 
-1. ``u = deadbeat(X, X*, p_hat)`` (:meth:`Deadbeat.function`, Newton only; a run whose
-   Newton fails gets the controller's own Ipopt fallback / closest-apex logic in Python);
+1. ``u = deadbeat(X, X*, p_hat)`` (:meth:`Deadbeat.warm_function`, Newton only, started
+   from the previous stride's unknowns when there are some and from the energy seed when
+   that fails, as the controller's warm start; a run whose Newton fails gets the
+   controller's own Ipopt fallback / closest-apex logic in Python);
 2. ``X_next = plant(X, u, p)``: the exact map with 16 RK8 steps per stance segment, while
    the ESM predictor and the exact deadbeat use the default 8, so the plant is not the
    predictor's discretisation;
@@ -92,6 +94,9 @@ class ChunkTask:
         ``K_e``.
     constants : tuple of (str, float)
         The model's constants (``m``, ``rho0``, ``g``) when not its defaults, else ``()``.
+    warm_start : bool
+        Warm-start the deadbeat's Newton from the previous stride (as
+        ``AdaptiveController(warm_start=True)``); False starts every solve from the seed.
     """
 
     model: str
@@ -106,6 +111,7 @@ class ChunkTask:
     estimate_tol: float = ESTIMATE_TOL
     gain: float = 0.5
     constants: tuple = ()
+    warm_start: bool = True
 
 
 _CACHE: dict[tuple, Any] = {}
@@ -164,7 +170,7 @@ def pieces(model_name: str, config: str, width: int, compiled: bool, gain: float
     upd = update_function(model, predictor, gain=gain, adapt=adapt)
     res = {
         "model": model,
-        "deadbeat": _Call(db.function(), width, compiled),
+        "deadbeat": _Call(db.warm_function(), width, compiled),
         "plant": _Call(plant, width, compiled),
         "update": _Call(upd, width, compiled),
         "fallback": db,
@@ -173,15 +179,17 @@ def pieces(model_name: str, config: str, width: int, compiled: bool, gain: float
     return res
 
 
-def _fallback_control(db, X, goal, p):
+def _fallback_control(db, X, goal, p, previous=None):
     """The controller's :meth:`~AdaptiveController.control` for one run (Newton on the VM,
-    Ipopt fallback, closest reachable apex: :func:`~slipcas.control.simulation.outcome.deadbeat_control`).
-    Returns ``(u, infeasible, failure)``."""
+    warm-started from ``previous`` (NaN: none), Ipopt fallback, closest reachable apex:
+    :func:`~slipcas.control.simulation.outcome.deadbeat_step`).
+    Returns ``(u, infeasible, failure, command)`` (``command``: NaN when there is none)."""
     try:
-        u, status, _ = outcome.deadbeat_control(db, X, goal, p)
+        u, status, _, res = outcome.deadbeat_step(db, X, goal, p, previous)
     except (ValueError, RuntimeError, ArithmeticError) as exc:  # InfeasibleGoal is a ValueError
-        return None, False, outcome.controller_failure(exc)
-    return u, status == outcome.INFEASIBLE, None
+        return None, False, outcome.controller_failure(exc), None
+    command = np.full(db.n, np.nan) if res is None else res.command
+    return u, status == outcome.INFEASIBLE, None, command
 
 
 def run_chunk(task: ChunkTask) -> dict[str, np.ndarray | list]:
@@ -193,8 +201,9 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray | list]:
         ``index``, ``sse_a``, ``sse_k``, ``sse_d`` (%), ``strides``, ``status`` (list of
         str), ``z``, ``ydot`` (final apex), ``k_hat``, ``d_hat`` (final estimate),
         ``infeasible`` (strides that used the closest reachable apex), ``damped``
-        (damped updates), ``skipped`` (skipped updates); SSEs are taken at the last
-        completed stride (NaN without one).
+        (damped updates), ``skipped`` (skipped updates), ``warm`` (strides whose
+        warm-started deadbeat was kept); SSEs are taken at the last completed stride (NaN
+        without one).
     """
     from slipcas.control.adaptive.update_law import UpdateStatus, default_bounds
 
@@ -207,7 +216,7 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray | list]:
     phat0_all = ptrue_all * params[:, 4:6].T
     # per run results
     res = {k: np.full(n_runs, np.nan) for k in ("sse_a", "sse_k", "sse_d", "z", "ydot", "k_hat", "d_hat")}
-    res.update({k: np.zeros(n_runs, dtype=int) for k in ("strides", "infeasible", "damped", "skipped")})
+    res.update({k: np.zeros(n_runs, dtype=int) for k in ("strides", "infeasible", "damped", "skipped", "warm")})
     status: list[str] = [""] * n_runs
     # slot state
     slot_run = np.full(W, -1)
@@ -217,6 +226,8 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray | list]:
     Ph = np.ones((2, W))
     B = np.tile(np.array([[1.0], [0.0], [2.0], [1.0]]), (1, W))  # column-major 2x2 per column
     n_str = np.zeros(W, dtype=int)
+    n_v = P["fallback"].n
+    V = np.full((n_v, W), np.nan)  # the deadbeat's unknowns of each slot's previous stride
     queue = 0
 
     def load(s: int) -> None:
@@ -233,6 +244,7 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray | list]:
         bnd = default_bounds(phat0_all[:, r])
         Ph[:, s] = np.clip(phat0_all[:, r], bnd[:, 0], bnd[:, 1])
         B[:, s] = bnd.ravel(order="F")
+        V[:, s] = np.nan
         n_str[s] = 0
 
     def finish(s: int, why: str) -> None:
@@ -250,16 +262,20 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray | list]:
         load(s)
     while np.any(slot_run >= 0):
         act = slot_run >= 0
-        u, db_status = P["deadbeat"](X, G, Ph)
+        u, v_new, db_status, warm = P["deadbeat"](X, G, Ph, V if task.warm_start else np.full_like(V, np.nan))
         db_status = db_status.ravel()
+        warm = warm.ravel()
         ended = np.zeros(W, dtype=bool)
         for s in np.nonzero(act & (db_status != 0))[0]:
-            u_s, infeasible, failure = _fallback_control(P["fallback"], X[:, s], G[:, s], Ph[:, s])
+            prev = V[:, s] if task.warm_start else None
+            u_s, infeasible, failure, v_s = _fallback_control(P["fallback"], X[:, s], G[:, s], Ph[:, s], prev)
             if failure is not None:
                 ended[s] = True
                 finish(s, failure)
                 continue
             u[:, s] = u_s
+            v_new[:, s] = v_s
+            warm[s] = 0
             res["infeasible"][slot_run[s]] += int(infeasible)
         # (slots refilled by finish() above keep their fresh state; they are skipped below)
         live = act & ~ended
@@ -285,9 +301,11 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray | list]:
         runs = slot_run[idx]
         res["damped"][runs] += (upd_status[idx] == UpdateStatus.DAMPED)
         res["skipped"][runs] += (upd_status[idx] >= UpdateStatus.SKIP_MEASUREMENT)
+        res["warm"][runs] += (warm[idx] == 1)
         steady = is_steady(X[:, idx], X_next[:, idx], Ph[:, idx], p_new[:, idx], task.tol, task.estimate_tol)
         X[:, idx] = X_next[:, idx]
         Ph[:, idx] = p_new[:, idx]
+        V[:, idx] = v_new[:, idx]
         n_str[idx] += 1
         for j, s in enumerate(idx):
             if steady[j]:

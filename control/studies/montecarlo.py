@@ -403,6 +403,7 @@ def run_study(
     progress: bool | str = True,
     figures: bool = True,
     max_chunks: int | None = None,
+    warm_start: bool = True,
 ) -> StudyResult:
     """Run (or resume) a study and write its CSV, table and figures.
 
@@ -448,6 +449,10 @@ def run_study(
         Write the figures.
     max_chunks : int, optional
         Stop after this many chunks (for tests of resuming; the study stays incomplete).
+    warm_start : bool
+        Warm-start each deadbeat solve from the run's previous stride (default True, as
+        :class:`~slipcas.control.AdaptiveController`); False: every solve from the energy
+        seed (recorded in ``study.json``; for measuring the warm start).
 
     Returns
     -------
@@ -496,14 +501,14 @@ def run_study(
     try:
         return _run_locked(out, model, size, configs, axes, runs, jobs, executor, chunk_size, width, max_strides,
                            compiled, sample, seed, tol, estimate_tol, gain, progress, figures, max_chunks,
-                           constants)
+                           constants, bool(warm_start))
     finally:
         lock.close()
 
 
 def _run_locked(out, model, size, configs, axes, runs, jobs, executor, chunk_size, width, max_strides, compiled,
                 sample, seed, tol, estimate_tol, gain, progress, figures, max_chunks,
-                constants=()) -> StudyResult:
+                constants=(), warm_start=True) -> StudyResult:
     import time
 
     from slipcas.control.studies.report import summarize, write_outputs
@@ -512,8 +517,10 @@ def _run_locked(out, model, size, configs, axes, runs, jobs, executor, chunk_siz
     meta = _meta(model, size, configs, max_strides, chunk_size, width, sample, seed, tol, estimate_tol, gain)
     if constants:  # only for a model instance: folders of the default models keep their meta
         meta["constants"] = dict(constants)
+    if not warm_start:  # the default keeps the meta of earlier folders
+        meta["warm_start"] = False
     opts = dict(max_strides=int(max_strides), width=width, compiled=compiled, tol=tol, estimate_tol=estimate_tol,
-                gain=gain, constants=tuple(constants))
+                gain=gain, constants=tuple(constants), warm_start=bool(warm_start))
     all_tasks = _tasks(model, configs, axes, runs, chunk_size, opts)
     done = _resume(out, meta, all_tasks)
     tasks = [t for t in all_tasks if _chunk_key(t.config, t.chunk) not in done]

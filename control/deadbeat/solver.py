@@ -42,6 +42,12 @@ __all__ = ["Deadbeat", "DeadbeatLimits", "DeadbeatResult", "DeadbeatStatus", "In
 #: Newton settings (on the residual scaled by ``|X_goal|``)
 NEWTON_ABSTOL = 1e-14
 NEWTON_MAX_ITER = 30
+#: Newton also stops after a step below this (max over the unknowns, in their units: rad,
+#: m, N m, s): convergence is quadratic, so the iterate after such a step is accurate to
+#: about its square, and the Jacobian evaluation that would only confirm it is skipped
+#: (the checks of :meth:`Deadbeat.function` still evaluate the map there and require
+#: :data:`TOLERANCE`)
+NEWTON_STEP_TOL = 1e-8
 #: accepted relative apex error ``|X_next - X_goal| / |X_goal|`` per map
 TOLERANCE = {"approx": 1e-11, "exact": 1e-10}
 #: accepted ``|t_f - t_lo|`` (TD-SLIP), in units of ``sqrt(rho0/g)``
@@ -265,7 +271,7 @@ class Deadbeat:
         res_fn = ca.Function("deadbeat_residual", [v, par], [st["r"]], ["v", "par"], ["r"])
         rf = ca.rootfinder(
             f"{m.name}_{self.map_kind}_deadbeat_newton", "fast_newton", res_fn,
-            {"abstol": NEWTON_ABSTOL, "abstolStep": 1e-16, "max_iter": NEWTON_MAX_ITER,
+            {"abstol": NEWTON_ABSTOL, "abstolStep": NEWTON_STEP_TOL, "max_iter": NEWTON_MAX_ITER,
              "error_on_fail": False},
         )
         stride_fn = ca.Function(

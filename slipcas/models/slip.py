@@ -17,6 +17,16 @@ def slip_controls(model, theta, s, latch_edge):
     return ca.vertcat(theta, rho_td, rho_lo)
 
 
+def _lazy(unused, placeholder, value):
+    """``value()`` where it is needed and ``placeholder`` where ``unused`` holds: for MX a
+    short-circuit ``if_else``, so the latch edge (an extra evaluation of the exact map) is
+    computed only on the remove branch; SX evaluates both (``value()`` is cheap there)."""
+    x = value()
+    if isinstance(x, ca.MX):
+        return ca.if_else(unused, placeholder, x, True)
+    return x
+
+
 def slip_command_seed(model, k, dE, latch_edge):
     """Signed leg command (m) from the energy balance (3.10): ``dE`` (J) is the energy
     the stride must gain relative to the same stride with ``s = 0`` (which already
@@ -121,14 +131,14 @@ class Slip(HopperModel):
     def deadbeat_controls(self, v, latch_edge):
         """Unknowns ``[theta_td, s]``: the signed leg command ``s`` (m) of
         :func:`slip_controls`."""
-        return slip_controls(self, v[0], v[1], latch_edge(v[0]))
+        return slip_controls(self, v[0], v[1], _lazy(v[1] >= 0, self.rho0, lambda: latch_edge(v[0])))
 
     def deadbeat_margins(self, v, u, t_lo, x_b, limits):
         L = limits
         return [u[1] - L.rho_min, u[2] - L.rho_min, u[2] - x_b[2] - L.latch_margin], None
 
     def deadbeat_seed(self, theta, ok, dE, sweep, t_lo, t_s, p, latch_edge):
-        s = slip_command_seed(self, p[0], dE, latch_edge(theta))
+        s = slip_command_seed(self, p[0], dE, _lazy(dE >= 0, self.rho0, lambda: latch_edge(theta)))
         return ca.vertcat(theta, ca.if_else(ok, s, 0))
 
     def deadbeat_bounds(self, limits):

@@ -53,7 +53,7 @@ from slipcas.errors import ArgumentError, SlipcasError
 from slipcas.models.base import as_vector, options_key
 from slipcas.vocabulary import check_compiled, renamed_argument
 
-__all__ = ["AdaptiveController", "CONFIGURATIONS", "UpdateInfo", "predictor_function"]
+__all__ = ["AdaptiveController", "CONFIGURATIONS", "UpdateInfo", "predictor_function", "warm_factor"]
 
 #: The study configurations: name -> (predictor, deadbeat map, adapt).
 CONFIGURATIONS: dict[str, tuple[str, str, bool]] = {
@@ -198,10 +198,11 @@ class AdaptiveController:
     map_options : dict, optional
         Deprecated name of ``approx_options`` (one release, with a ``DeprecationWarning``).
     warm_start : bool
-        Start the deadbeat's Newton from the previous stride's unknowns (falling back to
-        the energy seed when that solve fails; :meth:`slipcas.control.Deadbeat.solve`).
-        Default True; the control is the same to the deadbeat's tolerance, found in fewer
-        iterations once the run settles.
+        Start the deadbeat's Newton from the previous strides' unknowns, extrapolated by
+        :func:`~slipcas.control.deadbeat.solver.warm_guess` with :func:`warm_factor`
+        (falling back to the energy seed when that solve fails;
+        :meth:`slipcas.control.Deadbeat.solve`). Default True; the control is the same to
+        the deadbeat's tolerance, found in fewer iterations.
 
     Attributes
     ----------
@@ -283,7 +284,10 @@ class AdaptiveController:
         self._deadbeat_compiled = check_compiled(deadbeat_compiled, "deadbeat_compiled")
         self._deadbeat = None  # built on first control(): the Deadbeat module may be slow to import
         self.warm_start = bool(warm_start)
-        self._previous = None  # the deadbeat's unknowns of the previous stride (the warm start)
+        self._previous = None  # the deadbeat's unknowns of the previous stride (the warm start) ...
+        self._before = None  # ... and of the one before
+        #: extrapolation of the warm start (:func:`~slipcas.control.deadbeat.solver.warm_guess`)
+        self.warm_factor = warm_factor(self.gain, self.adapt)
         self.last_update: UpdateInfo | None = None
         self.last_control: dict = {"status": "none", "message": ""}
 
@@ -360,17 +364,21 @@ class AdaptiveController:
             returned and :attr:`last_control` says so; if there is none,
             :class:`slipcas.control.InfeasibleGoal` propagates.
         """
-        from slipcas.control.deadbeat.solver import InfeasibleGoal
+        from slipcas.control.deadbeat.solver import InfeasibleGoal, warm_guess
         from slipcas.control.simulation.outcome import FAILED, deadbeat_step
 
-        previous = self._previous if self.warm_start else None
-        self._previous = None
+        previous = None
+        if self.warm_start and self._previous is not None:
+            previous = warm_guess(self._previous, self._before, self.warm_factor)
+        last = self._previous
+        self._previous = self._before = None
         try:
             u, status, message, res = deadbeat_step(self.deadbeat, X, X_goal, self._p, previous)
         except InfeasibleGoal as exc:
             self.last_control = {"status": FAILED, "message": str(exc)}
             raise
-        self._previous = None if res is None else res.command.copy()
+        if res is not None:
+            self._previous, self._before = res.command.copy(), last
         self.last_control = {"status": status, "message": message, "warm": bool(res is not None and res.warm),
                              "newton_iterations": None if res is None else res.newton_iterations}
         return u
@@ -435,6 +443,12 @@ class AdaptiveController:
                           bool(limited), p_before, p_new.copy())
         self.last_update = info
         return info
+
+
+def warm_factor(gain: float, adapt: bool) -> float:
+    """Extrapolation factor of the deadbeat's warm start: ``1 - gain`` when adapting (the
+    estimate's error shrinks by about that per stride), 0 for a fixed estimate."""
+    return 1.0 - float(gain) if adapt else 0.0
 
 
 def _law_evaluator(model, compiled: bool):

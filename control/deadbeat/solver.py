@@ -37,7 +37,7 @@ from slipcas.maps.outputs import MAP_OUTPUTS, output_index
 from slipcas.models.base import HopperModel, as_vector, options_key
 from slipcas.vocabulary import check_compiled, check_kind, renamed_argument
 
-__all__ = ["Deadbeat", "DeadbeatLimits", "DeadbeatResult", "DeadbeatStatus", "InfeasibleGoal"]
+__all__ = ["Deadbeat", "DeadbeatLimits", "DeadbeatResult", "DeadbeatStatus", "InfeasibleGoal", "warm_guess"]
 
 #: Newton settings (on the residual scaled by ``|X_goal|``)
 NEWTON_ABSTOL = 1e-14
@@ -576,6 +576,26 @@ class Deadbeat:
         if ok:
             raise InfeasibleGoal(reason, X_goal, X_next, u, err)
         raise InfeasibleGoal(reason + " (no valid stride found)", X_goal)
+
+
+def warm_guess(last, before=None, factor: float = 0.0) -> np.ndarray:
+    """The warm start of the next deadbeat solve from the unknowns of the last two strides
+    (vectorised over columns: ``(n,)`` or ``(n, W)``).
+
+    ``last + factor (last - before)``: with the adaptive update (3.8) of gain ``K_e`` the
+    estimate, and with it the solution, approaches its limit geometrically by about
+    ``1 - K_e`` per stride, so ``factor = 1 - K_e`` extrapolates that sequence (about a
+    fifth fewer Newton iterations than starting at ``last``); ``factor = 0`` (a fixed
+    estimate) starts at ``last``. Where ``before`` is not finite (one stride so far):
+    ``last``; where ``last`` is not finite: NaN (no warm start: the seed).
+    """
+    last = np.asarray(last, dtype=float)
+    if before is None or factor == 0.0:
+        return last.copy()
+    before = np.asarray(before, dtype=float)
+    step = last - before
+    ok = np.all(np.isfinite(step), axis=0)
+    return np.where(ok, last + factor * np.where(ok, step, 0.0), last)
 
 
 def _finite(e):

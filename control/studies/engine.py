@@ -205,7 +205,9 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray | list]:
         warm-started deadbeat was kept); SSEs are taken at the last completed stride (NaN
         without one).
     """
+    from slipcas.control.adaptive.controller import CONFIGURATIONS, warm_factor
     from slipcas.control.adaptive.update_law import UpdateStatus, default_bounds
+    from slipcas.control.deadbeat.solver import warm_guess
 
     P = pieces(task.model, task.config, task.width, task.compiled, task.gain, task.constants)
     n_runs = len(task.index)
@@ -227,7 +229,9 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray | list]:
     B = np.tile(np.array([[1.0], [0.0], [2.0], [1.0]]), (1, W))  # column-major 2x2 per column
     n_str = np.zeros(W, dtype=int)
     n_v = P["fallback"].n
-    V = np.full((n_v, W), np.nan)  # the deadbeat's unknowns of each slot's previous stride
+    V = np.full((n_v, W), np.nan)  # the deadbeat's unknowns of each slot's previous stride ...
+    V0 = np.full((n_v, W), np.nan)  # ... and of the one before (the warm start's extrapolation)
+    factor = warm_factor(task.gain, CONFIGURATIONS[task.config][2])
     queue = 0
 
     def load(s: int) -> None:
@@ -245,6 +249,7 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray | list]:
         Ph[:, s] = np.clip(phat0_all[:, r], bnd[:, 0], bnd[:, 1])
         B[:, s] = bnd.ravel(order="F")
         V[:, s] = np.nan
+        V0[:, s] = np.nan
         n_str[s] = 0
 
     def finish(s: int, why: str) -> None:
@@ -262,12 +267,13 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray | list]:
         load(s)
     while np.any(slot_run >= 0):
         act = slot_run >= 0
-        u, v_new, db_status, warm = P["deadbeat"](X, G, Ph, V if task.warm_start else np.full_like(V, np.nan))
+        guess = warm_guess(V, V0, factor) if task.warm_start else np.full_like(V, np.nan)
+        u, v_new, db_status, warm = P["deadbeat"](X, G, Ph, guess)
         db_status = db_status.ravel()
         warm = warm.ravel()
         ended = np.zeros(W, dtype=bool)
         for s in np.nonzero(act & (db_status != 0))[0]:
-            prev = V[:, s] if task.warm_start else None
+            prev = guess[:, s] if task.warm_start else None
             u_s, infeasible, failure, v_s = _fallback_control(P["fallback"], X[:, s], G[:, s], Ph[:, s], prev)
             if failure is not None:
                 ended[s] = True
@@ -305,6 +311,7 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray | list]:
         steady = is_steady(X[:, idx], X_next[:, idx], Ph[:, idx], p_new[:, idx], task.tol, task.estimate_tol)
         X[:, idx] = X_next[:, idx]
         Ph[:, idx] = p_new[:, idx]
+        V0[:, idx] = np.where(np.isfinite(v_new[:, idx]), V[:, idx], np.nan)
         V[:, idx] = v_new[:, idx]
         n_str[idx] += 1
         for j, s in enumerate(idx):

@@ -1,0 +1,113 @@
+"""The deadbeat's warm start (issue 17): Newton from the previous stride's unknowns gives
+the cold (energy-seeded) solution to the deadbeat's tolerance, checked against the map
+itself; a bad previous control (another stride's, NaN, out of the limits) falls back to the
+seed; the controller carries the previous stride's unknowns."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import slipcas
+from slipcas.control.deadbeat.solver import TOLERANCE, Deadbeat
+from slipcas.models.sampling import random_goal_cases
+
+MODELS = [slipcas.Slip(), slipcas.TdSlip()]
+
+
+def _db(model, kind):
+    opts = dict(model.default_approx_options) if kind == "approx" else {}
+    return Deadbeat(model, map=kind, map_options=opts)
+
+
+def _apex(model, kind, db, X, u, p):
+    """The next apex of ``u`` by the map the deadbeat inverts (evaluated apart from it)."""
+    out = db.map_fn(X=X, u=u, p=p)
+    assert int(out["status"]) == 0
+    return np.asarray(out["X_next"]).ravel()
+
+
+@pytest.mark.parametrize("kind", ["approx", "exact"])
+@pytest.mark.parametrize("model", MODELS, ids=lambda m: m.name)
+def test_warm_equals_cold_on_random_strides(model, kind):
+    db = _db(model, kind)
+    n = 2 if kind == "exact" else 5
+    for X, G, p in random_goal_cases(model, n, seed=17, rel=0.03):
+        cold = db.solve(X, G, p)
+        # the next stride of a settling run: apex and estimate moved a little
+        X2, p2 = X * (1 + 2e-3), p * (1 + 1e-3)
+        ref = db.solve(X2, G, p2)
+        warm = db.solve(X2, G, p2, previous=cold.command)
+        assert warm.warm and not ref.warm and not cold.warm
+        for r in (ref, warm):  # both reach the goal through the map itself
+            reached = _apex(model, kind, db, X2, r.u, p2)
+            assert np.linalg.norm(reached - G) / np.linalg.norm(G) <= TOLERANCE[kind]
+        np.testing.assert_allclose(warm.u, ref.u, rtol=0, atol=1e-9)
+        assert warm.newton_iterations < ref.newton_iterations  # the point of it
+
+
+@pytest.mark.parametrize("model", MODELS, ids=lambda m: m.name)
+def test_bad_previous_falls_back_to_the_seed(model):
+    db = _db(model, "approx")
+    (X, G, p), (X2, G2, p2) = random_goal_cases(model, 2, seed=3, rel=0.03)
+    ref = db.solve(X, G, p)
+    far = np.array(db.limits.theta_max if model.name == "slip" else 1.4, dtype=float)  # leg angle near the edge
+    bad_previous = [
+        np.full(db.n, np.nan),  # "no previous control"
+        np.r_[far, ref.command[1:] * 50],  # nonsense: a stride far outside the limits
+        np.r_[np.nan, ref.command[1:]],  # one entry not finite
+    ]
+    for prev in bad_previous:
+        r = db.solve(X, G, p, previous=prev)
+        assert not r.warm
+        np.testing.assert_array_equal(r.u, ref.u)  # exactly the seeded solve
+    # another stride's control: either kept (the goal is reached) or the seed's solve
+    other = db.solve(X2, G2, p2).command
+    r = db.solve(X, G, p, previous=other)
+    np.testing.assert_allclose(r.u, ref.u, atol=1e-9)
+    # the code-generatable Function says the same
+    f = db.warm_function()
+    for prev in bad_previous:
+        u, v, status, warm = f(X, G, p, prev)
+        assert int(status) == 0 and int(warm) == 0
+        np.testing.assert_allclose(np.asarray(u).ravel(), ref.u, atol=1e-12)
+    u, v, status, warm = f(X, G, p, ref.command)
+    assert int(status) == 0 and int(warm) == 1
+    np.testing.assert_allclose(np.asarray(v).ravel(), ref.command, atol=1e-12)
+
+
+@pytest.mark.parametrize("prev, words", [
+    ([0.1], "previous must be 2 numbers"),
+    ([0.1, 0.2, 0.3], "previous must be 2 numbers"),
+    ("abc", "previous must be 2 numbers"),
+])
+def test_previous_of_the_wrong_size_is_named(prev, words):
+    db = _db(slipcas.Slip(), "approx")
+    with pytest.raises(ValueError, match=words):
+        db.solve([1.5, 2.0], [1.5, 2.0], [1400.0, 9.0], previous=prev)
+
+
+def test_controller_warm_starts_from_its_previous_stride():
+    from slipcas.control.adaptive.controller import AdaptiveController
+    from slipcas.control.simulation.plants import plant_from_model
+
+    model = slipcas.Slip()
+    p_true = np.array([1400.0, 9.0])
+    goal = np.array([1.5, 2.0])
+    runs = {}
+    for warm_start in (True, False):
+        ctl = AdaptiveController(model, p_true * 1.1, predictor="approx", deadbeat="approx", warm_start=warm_start)
+        plant = plant_from_model(model, p_true, steps=16)
+        X, us, its, warm = goal.copy(), [], [], []
+        for _ in range(6):
+            u = ctl.control(X, goal)
+            us.append(u)
+            its.append(ctl.last_control["newton_iterations"])
+            warm.append(ctl.last_control["warm"])
+            X_next = plant(X, u)
+            ctl.observe(X, u, X_next)
+            X = X_next
+        runs[warm_start] = (np.array(us), its, warm)
+    np.testing.assert_allclose(runs[True][0], runs[False][0], atol=1e-9)
+    assert runs[True][2] == [False] + [True] * 5  # the first stride has no previous control
+    assert not any(runs[False][2])
+    assert sum(runs[True][1][1:]) < sum(runs[False][1][1:])

@@ -25,6 +25,11 @@ The exported functions (keys of :data:`FUNCTIONS`):
     ``(X, X_goal, p) -> (u, status)``: the AAS inversion of
     :class:`slipcas.control.Deadbeat` (``fast_newton``, energy seed); a non-zero status
     replaces ``u`` by a finite fallback control.
+``deadbeat_warm`` (not exported by default: name it)
+    ``(X, X_goal, p, v_prev) -> (u, v, status)``: the same inversion warm-started from the
+    previous call's unknowns ``v`` (NaN: no previous call; the energy seed as in
+    ``deadbeat``, also when the warm-started solve fails). Fewer Newton iterations per
+    stride once the run settles.
 ``adaptive_update``
     ``(X, u, X_next, p_hat, bounds) -> (p_new, e, J, status, ...)``:
     :func:`slipcas.control.adaptive.update_law.update_function` (AAS predictor).
@@ -199,6 +204,42 @@ def _deadbeat_export(model, approx_options: dict, limits, fallback_control) -> E
     )
 
 
+def _deadbeat_warm_export(model, approx_options: dict, limits, fallback_control) -> Export:
+    from slipcas.control.deadbeat.solver import Deadbeat
+
+    db = Deadbeat(model, map="approx", limits=limits, map_options=approx_options)
+    f = db.warm_function()
+    n = db.n
+    X, Xg, p, vp = ca.MX.sym("X", 2), ca.MX.sym("X_goal", 2), ca.MX.sym("p", 2), ca.MX.sym("v_prev", n)
+    u, v, status, _warm = f(X, Xg, p, vp)
+    fb = ca.DM(check_fallback_control(model, fallback_control))
+    u_safe = ca.if_else(status == 0, u, fb)
+    v_out = ca.if_else(status == 0, v, ca.DM.nan(n, 1))
+    name = f"slipcas_{model.name}_deadbeat_warm"
+    fun = ca.Function(name, [X, Xg, p, vp], [u_safe, v_out, status], ["X", "X_goal", "p", "v_prev"],
+                      ["u", "v", "status"])
+    names, units = model.control_names, model.control_units
+    udoc = ", ".join(f"{n_} [{u_}]" for n_, u_ in zip(names, units))
+    vdoc = ", ".join(model.deadbeat_unknowns)
+    fbs = ", ".join(f"{x:.6g}" for x in np.asarray(fb).ravel())
+    return Export(
+        "deadbeat_warm", fun,
+        f"Deadbeat control (3.1) of the {model.name} model as deadbeat, with Newton warm-started from the "
+        "previous call's unknowns v_prev (the energy seed when v_prev holds a NaN or the warm-started solve "
+        "fails), as slipcas.control.Deadbeat.warm_function.",
+        [Port("X", (2, 1), "current apex [z (m), ydot (m/s)]"),
+         Port("X_goal", (2, 1), "goal apex [z* (m), ydot* (m/s)]"),
+         Port("p", (2, 1), "parameter estimate [k (N/m), d (N s/m)]"),
+         Port("v_prev", (n, 1), f"the previous call's output v [{vdoc}]; NaN on the first stride")],
+        [Port("u", (3, 1), f"control [{udoc}]; with a non-zero status the fallback [{fbs}] (never NaN)"),
+         Port("v", (n, 1), f"the unknowns solved for [{vdoc}]: pass as the next call's v_prev (NaN with a "
+                           "non-zero status, so the next call starts from the seed)")],
+        "DEADBEAT",
+        notes=[f"Limits: {model.deadbeat_limits_text(db.limits)}.",
+               "No Ipopt fallback (not code-generatable): act on the status."],
+    )
+
+
 def _update_export(model, approx_options: dict, gain: float, max_rel_step: float, rcond: float) -> Export:
     from slipcas.control.adaptive.update_law import update_function
 
@@ -305,6 +346,8 @@ def build_exports(model, functions: Sequence[str] | None = None, approx_options:
             out.append(_jac_export(model, key, key.split("_")[0], approx_options, exact_options))
         elif key == "deadbeat":
             out.append(_deadbeat_export(model, approx_options, limits, fallback_control))
+        elif key == "deadbeat_warm":
+            out.append(_deadbeat_warm_export(model, approx_options, limits, fallback_control))
         elif key == "adaptive_update":
             out.append(_update_export(model, approx_options, gain, max_rel_step, rcond))
         else:
@@ -510,6 +553,14 @@ def example_inputs(model, exports: Sequence[Export], p: Sequence[float] | None =
         if int(out["status"]) == 0:
             X_next0 = [float(v) for v in np.asarray(out["X_next"]).ravel()]
     d["u0"], d["X_next0"] = u0, X_next0
+    if "deadbeat_warm" in keys:  # the bench's warm start: the unknowns of this very stride (steady state)
+        from slipcas.control.deadbeat.solver import Deadbeat
+
+        db = Deadbeat(model, map="approx", limits=limits, map_options=_aas_options(model, approx_options))
+        try:
+            d["v_warm"] = [float(v) for v in db.solve(d["X"], d["X_goal"], ph).command]
+        except (ValueError, RuntimeError):
+            d["v_warm"] = [math.nan] * db.n
     rho0 = model.rho0
     d["h"] = [1.3 * rho0]
     d["theta"] = [d["p_true"][0], d["p_true"][1], model.m]

@@ -18,10 +18,10 @@ __all__ = ["FUNCTIONS", "DEFAULT_FUNCTIONS", "AAS_FUNCTIONS", "MANIFEST", "CODEG
            "Export", "GeneratedCode", "STATUS_TABLES", "EVAL_FAILED", "read_manifest", "fmt_c"]
 
 #: every exportable function, in the order they appear in the files
-FUNCTIONS = ("approx_map", "approx_jac_p", "deadbeat", "adaptive_update", "exact_map", "exact_jac_p",
-             "hop_stride", "hop_jac_theta")
-#: exported by default (all)
-DEFAULT_FUNCTIONS = FUNCTIONS
+FUNCTIONS = ("approx_map", "approx_jac_p", "deadbeat", "deadbeat_warm", "adaptive_update", "exact_map",
+             "exact_jac_p", "hop_stride", "hop_jac_theta")
+#: exported by default (all but ``deadbeat_warm``, which is asked for by name)
+DEFAULT_FUNCTIONS = tuple(f for f in FUNCTIONS if f != "deadbeat_warm")
 #: the apex-time controller pieces (closed-form AAS, small and fast to compile)
 AAS_FUNCTIONS = ("approx_map", "approx_jac_p", "deadbeat", "adaptive_update")
 #: the list of files an export wrote, in its folder

@@ -3,6 +3,8 @@ source over CasADi's generated code, ``example_main.c``, ``bench_main.c``, ``Mak
 and ``README.md``. Pure string building, no CasADi calls."""
 from __future__ import annotations
 
+import math
+
 import textwrap
 from typing import Sequence
 
@@ -174,6 +176,8 @@ def example_main(model, exports: Sequence[Export], ex: dict) -> str:
     decl += [_init("h", ex["h"]), _init("theta", ex["theta"]), _init("c", ex["c"])]
     decl.append("  casadi_real bounds[4];")
     decl.append("  int s, failed = 0, i;")
+    if "deadbeat_warm" in keys:  # the first stride: no previous control
+        decl.append(_init("v_prev", [math.nan] * by["deadbeat_warm"].inputs[3].size))
     for e in exports:
         if e.key == "deadbeat":  # writes u itself
             continue
@@ -189,12 +193,13 @@ def example_main(model, exports: Sequence[Export], ex: dict) -> str:
         body.append("  /* no deadbeat in this export: u is the control slipcas computed for these inputs */")
     body.append('  printf("u %.17g %.17g %.17g\\n", u[0], u[1], u[2]);')
     args = {"X": "X", "u": "u", "p": "p_true", "X_goal": "X_goal", "X_next": "X_next", "p_hat": "p_hat",
-            "bounds": "bounds", "h": "h", "theta": "theta", "c": "c"}
+            "bounds": "bounds", "h": "h", "theta": "theta", "c": "c", "v_prev": "v_prev"}
     for e in exports:
         if e.key in ("deadbeat", "adaptive_update"):
             continue
         outs = [f"o_{e.key}_{p.name}" for p in e.outputs]
-        ins = [args[p.name] for p in e.inputs]
+        # the deadbeat runs on the estimate p_hat, as in the controller step
+        ins = [("p_hat" if e.key == "deadbeat_warm" and p.name == "p" else args[p.name]) for p in e.inputs]
         body.append(f"  s = {prefix}_{e.key}_eval({', '.join(ins + outs)});")
         body.append(f'  printf("{e.key}_status %d\\n", s);')
         body.append("  if (s < 0) failed = 1;")
@@ -258,10 +263,13 @@ int main(int argc, char** argv) {{
 
 def _bench_inputs(model, ex: dict) -> dict[str, list[float]]:
     """The inputs of ``bench_main.c``: ``ex`` (:func:`slipcas.codegen.example_inputs`)."""
-    return {
+    vals = {
         "X": ex["X"], "X_goal": ex["X_goal"], "p": ex["p_true"], "p_hat": ex["p_hat"], "bounds": ex["bounds"],
         "h": ex["h"], "theta": ex["theta"], "c": ex["c"],
     }
+    if "v_warm" in ex:  # deadbeat_warm at steady state: the previous stride's unknowns are this one's
+        vals["v_prev"] = ex["v_warm"]
+    return vals
 
 
 def bench_main(model, exports: Sequence[Export], ex: dict) -> str:
@@ -275,7 +283,8 @@ def bench_main(model, exports: Sequence[Export], ex: dict) -> str:
     out_decl = []
     for e in exports:
         # the deadbeat runs on the estimate p_hat, as in the controller step
-        args = ["p_hat" if (e.key == "deadbeat" and p.name == "p") else p.name for p in e.inputs]
+        args = ["p_hat" if (e.key in ("deadbeat", "deadbeat_warm") and p.name == "p") else p.name
+                for p in e.inputs]
         outs = []
         for p in e.outputs:
             nm = f"o_{e.key}_{p.name}"
@@ -308,6 +317,7 @@ def bench_main(model, exports: Sequence[Export], ex: dict) -> str:
  * Jacobian inside); controller_step_with_jac adds a separate approx_jac_p call.
  */
 #define _POSIX_C_SOURCE 199309L
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <time.h>

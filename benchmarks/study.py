@@ -108,24 +108,28 @@ def main() -> None:
     params = grid_params(axes, idx)
     warm_res = {}
     for warm in (True, False):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         out = run_chunk(ChunkTask(args.model, args.config, 0, idx, params, width=64, compiled=True,
                                   warm_start=warm))
-        wall = time.perf_counter() - t
-        warm_res[warm] = (wall, out)
+        wall, cpu = time.perf_counter() - t, time.process_time() - c
+        warm_res[warm] = (wall, out, cpu)
         s = int(out["strides"].sum())
-        print(f"engine warm start {'on ' if warm else 'off'}: {args.runs} runs, {s} strides in {wall:.2f} s: "
-              f"{args.runs / wall:,.0f} runs/s, {s / wall:,.0f} strides/s; warm-started solves kept "
-              f"{out['warm'].sum() / max(s, 1):.1%} of strides")
+        print(f"engine warm start {'on ' if warm else 'off'}: {args.runs} runs, {s} strides in {wall:.2f} s "
+              f"({cpu:.2f} s CPU): {args.runs / wall:,.0f} runs/s, {s / wall:,.0f} strides/s; warm-started "
+              f"solves kept {out['warm'].sum() / max(s, 1):.1%} of strides")
     on, off = warm_res[True], warm_res[False]
     diff = max(float(np.nanmax(np.abs(on[1][k] - off[1][k]))) for k in ("sse_a", "sse_k", "sse_d"))
-    print(f"warm start speed-up {off[0] / on[0]:.2f}x; largest SSE difference {diff:.1e} %, "
-          f"runs with other stride counts: {int(np.sum(on[1]['strides'] != off[1]['strides']))}")
+    print(f"warm start speed-up {off[0] / on[0]:.2f}x wall, {off[2] / on[2]:.2f}x CPU; largest SSE difference "
+          f"{diff:.1e} %, runs with other stride counts: {int(np.sum(on[1]['strides'] != off[1]['strides']))}")
 
     # 3. simulate() loop: Newton iterations per stride with and without the warm start
     sub = np.sort(np.random.default_rng(1).choice(n_grid, size=args.loop_runs, replace=False))
     sub_params = grid_params(axes, sub)
     loop = {}
+    for warm in (True, False):  # build (and load) the Python-side Functions before timing
+        g, p = sub_params[0, :2], sub_params[0, 2:4]
+        simulate(AdaptiveController.from_config(args.config, model, p * sub_params[0, 4:6], warm_start=warm),
+                 plant_from_model(model, p, steps=16), g, g, 2)
     for warm in (True, False):
         its, n_str, t = [], 0, time.perf_counter()
         for i in range(len(sub)):
@@ -150,9 +154,8 @@ def main() -> None:
               f"{wall:.2f} s ({n_str / wall:,.0f} strides/s), Newton iterations per stride "
               f"{np.mean(its):.2f} (max {max(its)})")
     print(f"Newton iterations per stride: {np.mean(loop[False][2]) / np.mean(loop[True][2]):.2f}x fewer with the warm start")
-    pieces(args.model, args.config, min(64, len(sub)), True)  # compile before timing
-    t = time.perf_counter()
-    out = run_chunk(ChunkTask(args.model, args.config, 0, sub, sub_params, width=min(64, len(sub)), compiled=True))
+    t = time.perf_counter()  # width 64 (the compiled pieces above; idle slots cost little)
+    out = run_chunk(ChunkTask(args.model, args.config, 0, sub, sub_params, width=64, compiled=True))
     t_engine = time.perf_counter() - t
     s_engine = int(out["strides"].sum())
     t_loop, s_loop = loop[True][0], loop[True][1]

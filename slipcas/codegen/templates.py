@@ -4,7 +4,6 @@ and ``README.md``. Pure string building, no CasADi calls."""
 from __future__ import annotations
 
 import math
-
 import textwrap
 from typing import Sequence
 

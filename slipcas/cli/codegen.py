@@ -25,10 +25,12 @@ map one adaptive stride), bench_main.c (timing in C), a Makefile that builds bot
 subset of functions, a README.md and slipcas_manifest.txt (what was written: a later
 export into OUT removes the files of this one it does not write again, nothing else).
 
-Functions (--functions, comma separated, default all):
+Functions (--functions, comma separated, default all but deadbeat_warm):
   approx_map       (X, u, p) -> X_next, t_stride, status          AAS map
   approx_jac_p     (X, u, p) -> X_next, J = dX_next/dp, status
   deadbeat         (X, X_goal, p) -> u, status                    AAS inversion (fast_newton)
+  deadbeat_warm    (X, X_goal, p, v_prev) -> u, v, status         the same, warm-started from
+                   the previous call's v (NaN: from the energy seed)
   adaptive_update  (X, u, X_next, p_hat, bounds) -> p_new, e, J, ... status   update (3.8)
   exact_map        (X, u, p) -> X_next, t_stride, status          exact map (large C, ~1-4 MB)
   exact_jac_p      (X, u, p) -> X_next, J, status
@@ -90,7 +92,7 @@ def register(subparsers) -> None:
     p.add_argument("--model", choices=model_names(), required=True, help="hopper model")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
     p.add_argument("--functions", default=None, metavar="F1,F2,...",
-                   help="comma-separated subset of the functions above (default all)")
+                   help="comma-separated subset of the functions above (default all but deadbeat_warm)")
     add_model_arguments(p)
     p.add_argument("--gain", type=_number, default=0.5,
                    help="adaptation gain K_e of (3.8), in (0, 1] (default 0.5)")

@@ -19,7 +19,8 @@ from slipcas.models.sampling import random_goal_cases
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 
 
-@pytest.mark.parametrize("model", [slipcas.Slip(), slipcas.TdSlip()], ids=lambda m: m.name)
+@pytest.mark.parametrize("model", [pytest.param(slipcas.Slip(), marks=pytest.mark.slow), slipcas.TdSlip()],
+                         ids=lambda m: m.name)
 def test_deadbeat_warm_export_equals_python(model, tmp_path):
     assert "deadbeat_warm" not in DEFAULT_FUNCTIONS  # the default export is unchanged
     gen = generate(model, tmp_path, functions=("deadbeat", "deadbeat_warm"))

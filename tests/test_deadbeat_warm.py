@@ -26,8 +26,10 @@ def _apex(model, kind, db, X, u, p):
     return np.asarray(out["X_next"]).ravel()
 
 
-@pytest.mark.parametrize("kind", ["approx", "exact"])
-@pytest.mark.parametrize("model", MODELS, ids=lambda m: m.name)
+@pytest.mark.parametrize("model, kind", [
+    (MODELS[0], "approx"), (MODELS[1], "approx"), (MODELS[0], "exact"),
+    pytest.param(MODELS[1], "exact", marks=pytest.mark.slow),  # about 1 s idle
+], ids=["slip-approx", "tdslip-approx", "slip-exact", "tdslip-exact"])
 def test_warm_equals_cold_on_random_strides(model, kind):
     db = _db(model, kind)
     n = 2 if kind == "exact" else 5
@@ -95,7 +97,8 @@ def test_controller_warm_starts_from_its_previous_stride():
     goal = np.array([1.5, 2.0])
     runs = {}
     for warm_start in (True, False):
-        ctl = AdaptiveController(model, p_true * 1.1, predictor="approx", deadbeat="approx", warm_start=warm_start)
+        ctl = AdaptiveController(model, p_true * 1.1, predictor="approx", deadbeat="approx", warm_start=warm_start,
+                                 compiled=False)
         plant = plant_from_model(model, p_true, steps=16)
         X, us, its, warm = goal.copy(), [], [], []
         for _ in range(6):

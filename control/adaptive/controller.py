@@ -53,7 +53,7 @@ from slipcas.errors import ArgumentError, SlipcasError
 from slipcas.models.base import as_vector, options_key
 from slipcas.vocabulary import check_compiled, renamed_argument
 
-__all__ = ["AdaptiveController", "CONFIGURATIONS", "UpdateInfo", "predictor_function"]
+__all__ = ["AdaptiveController", "CONFIGURATIONS", "UpdateInfo", "predictor_function", "warm_factor"]
 
 #: The study configurations: name -> (predictor, deadbeat map, adapt).
 CONFIGURATIONS: dict[str, tuple[str, str, bool]] = {
@@ -208,6 +208,12 @@ class AdaptiveController:
     estimator_options : dict, optional
         Options of ``"rls"`` / ``"ekf"``: ``P0``, ``Q``, ``forgetting``, ``R``
         (:class:`~slipcas.control.adaptive.estimators.CovarianceEstimator`).
+    warm_start : bool
+        Start the deadbeat's Newton from the previous strides' unknowns, extrapolated by
+        :func:`~slipcas.control.deadbeat.solver.warm_guess` with :func:`warm_factor`
+        (falling back to the energy seed when that solve fails;
+        :meth:`slipcas.control.Deadbeat.solve`). Default True; the control is the same to
+        the deadbeat's tolerance, found in fewer iterations.
 
     Attributes
     ----------
@@ -216,7 +222,10 @@ class AdaptiveController:
     last_update : UpdateInfo or None
         Outcome of the latest :meth:`observe`.
     last_control : dict
-        ``{"status": "ok" | "infeasible", "message": str}`` of the latest :meth:`control`.
+        ``{"status": "ok" | "infeasible", "message": str, "warm": bool,
+        "newton_iterations": int or None}`` of the latest :meth:`control` (``warm``: the
+        warm-started solve was kept; iterations of every Newton solve of the call, None
+        on the compiled path).
 
     Examples
     --------
@@ -246,6 +255,7 @@ class AdaptiveController:
         map_options: dict | None = None,
         estimator: str = "newton",
         estimator_options: dict | None = None,
+        warm_start: bool = True,
     ):
         from slipcas.control.adaptive.estimators import check_estimator
 
@@ -295,6 +305,11 @@ class AdaptiveController:
         self._limits = limits
         self._deadbeat_compiled = check_compiled(deadbeat_compiled, "deadbeat_compiled")
         self._deadbeat = None  # built on first control(): the Deadbeat module may be slow to import
+        self.warm_start = bool(warm_start)
+        self._previous = None  # the deadbeat's unknowns of the previous stride (the warm start) ...
+        self._before = None  # ... and of the one before
+        #: extrapolation of the warm start (:func:`~slipcas.control.deadbeat.solver.warm_guess`)
+        self.warm_factor = warm_factor(self.gain, self.adapt)
         self.last_update: UpdateInfo | None = None
         self.last_control: dict = {"status": "none", "message": ""}
 
@@ -371,15 +386,23 @@ class AdaptiveController:
             returned and :attr:`last_control` says so; if there is none,
             :class:`slipcas.control.InfeasibleGoal` propagates.
         """
-        from slipcas.control.deadbeat.solver import InfeasibleGoal
-        from slipcas.control.simulation.outcome import FAILED, deadbeat_control
+        from slipcas.control.deadbeat.solver import InfeasibleGoal, warm_guess
+        from slipcas.control.simulation.outcome import FAILED, deadbeat_step
 
+        previous = None
+        if self.warm_start and self._previous is not None:
+            previous = warm_guess(self._previous, self._before, self.warm_factor)
+        last = self._previous
+        self._previous = self._before = None
         try:
-            u, status, message = deadbeat_control(self.deadbeat, X, X_goal, self._p)
+            u, status, message, res = deadbeat_step(self.deadbeat, X, X_goal, self._p, previous)
         except InfeasibleGoal as exc:
             self.last_control = {"status": FAILED, "message": str(exc)}
             raise
-        self.last_control = {"status": status, "message": message}
+        if res is not None:
+            self._previous, self._before = res.command.copy(), last
+        self.last_control = {"status": status, "message": message, "warm": bool(res is not None and res.warm),
+                             "newton_iterations": None if res is None else res.newton_iterations}
         return u
 
     # ------------------------------------------------------------------ prediction
@@ -468,6 +491,12 @@ class AdaptiveController:
                           p_cov=est.P.copy())
         self.last_update = info
         return info
+
+
+def warm_factor(gain: float, adapt: bool) -> float:
+    """Extrapolation factor of the deadbeat's warm start: ``1 - gain`` when adapting (the
+    estimate's error shrinks by about that per stride), 0 for a fixed estimate."""
+    return 1.0 - float(gain) if adapt else 0.0
 
 
 def _law_evaluator(model, compiled: bool):

@@ -18,12 +18,14 @@ __all__ = ["FUNCTIONS", "DEFAULT_FUNCTIONS", "AAS_FUNCTIONS", "EXACT_FUNCTIONS",
            "Export", "GeneratedCode", "STATUS_TABLES", "EVAL_FAILED", "read_manifest", "fmt_c"]
 
 #: every exportable function, in the order they appear in the files
-FUNCTIONS = ("approx_map", "approx_jac_p", "deadbeat", "adaptive_update", "exact_map", "exact_jac_p",
-             "hop_stride", "hop_jac_theta",
+FUNCTIONS = ("approx_map", "approx_jac_p", "deadbeat", "deadbeat_warm", "adaptive_update", "exact_map",
+             "exact_jac_p", "hop_stride", "hop_jac_theta",
              # the robot loop (slipcas.codegen.robot_exports): measured apex, exact controller, estimators
              "apex_estimate", "exact_deadbeat", "exact_update", "exact_step", "rls_update", "ekf_update")
-#: exported by default: all but the robot loop's (whose exact-map solves take minutes to compile)
-DEFAULT_FUNCTIONS = FUNCTIONS[:8]
+#: the robot loop's functions (their exact-map solves take minutes to compile: asked for by name)
+ROBOT_FUNCTIONS = FUNCTIONS[FUNCTIONS.index("apex_estimate"):]
+#: exported by default: all but ``deadbeat_warm`` and the robot loop's, which are asked for by name
+DEFAULT_FUNCTIONS = tuple(f for f in FUNCTIONS if f != "deadbeat_warm" and f not in ROBOT_FUNCTIONS)
 #: the 'exact' controller on board: exact deadbeat, exact-map update, the whole step, the apex estimate
 EXACT_FUNCTIONS = ("exact_map", "apex_estimate", "exact_deadbeat", "exact_update", "exact_step")
 #: the apex-time controller pieces (closed-form AAS, small and fast to compile)

@@ -43,7 +43,7 @@ def _sphinx_build(out: Path, *extra: str, env_extra: dict | None = None) -> subp
         __import__(module)  # a missing docs dependency fails here, with its name
     env = {**os.environ, "MPLBACKEND": "Agg", **(env_extra or {})}
     docs = _docs_copy(out.parent)
-    cmd = [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html", *extra,
+    cmd = [sys.executable, "-m", "sphinx", "-j", "auto", "-W", "--keep-going", "-q", "-b", "html", *extra,
            str(docs), str(out)]
     return subprocess.run(cmd, cwd=docs.parent, env=env, capture_output=True, text=True, timeout=900)
 

@@ -377,6 +377,9 @@ def test_example_main_builds_and_matches_python(aas):
 
 
 # ---------------------------------------------------------------------------- Cortex-M4
+# slow: a cross-compile of the whole export (10 s), only where the GNU Arm toolchain is
+# installed (benchmarks/flash_size.py measures the same objects' flash)
+@pytest.mark.slow
 @pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None, reason="needs arm-none-eabi-gcc")
 def test_compiles_for_cortex_m4_without_libc(aas):
     _, gen, _, _ = aas

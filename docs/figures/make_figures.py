@@ -200,13 +200,15 @@ LAYERS = [
     ("slipcas.maps", "exact (RK8 + fast_newton), integrate, tableau, hybrid   approx/ (common, slip, tdslip:\n"
                      "AAS)   outputs (MAP_OUTPUTS, StrideResult)   return_map (ReturnMap)   reference (scipy)\n"
                      "trajectory", "#d5efd5"),
-    ("slipcas.backends", "compiled (NativeFunction: generated C via ctypes, disk cache, use_native)\n"
-                         "inline (inline_call)", "#fbe8c8"),
+    ("backends | estimation", "backends: compiled (NativeFunction: generated C via ctypes, disk cache,\n"
+                              "use_native), inline (inline_call)     estimation: apex (apex_from_flight)",
+     "#fbe8c8"),
     ("control  |  identification",
-     "control: deadbeat/ (solver, energy, limits, table)  adaptive/ (controller, update_law)\n"
-     "simulation/ (loop, outcome, plants, goals, result_plot)  studies/ (montecarlo, engine, report,\n"
-     "scenarios)     identification: hop_model, log_io, segmentation, fit, lm, result, plotting", "#f6d5d5"),
-    ("codegen | analysis | cli", "codegen/ (spec, exports, templates, native: plain C export)\n"
+     "control: deadbeat/ (solver, energy, limits, table)  adaptive/ (controller, update_law,\n"
+     "estimators)  simulation/ (loop, outcome, plants, robot, goals)  studies/ (montecarlo, engine,\n"
+     "report, scenarios, robustness, open_loop)   identification: hop logs (fit, ...), running/",
+     "#f6d5d5"),
+    ("codegen | analysis | cli", "codegen/ (spec, exports, robot_exports, templates, native: plain C)\n"
                                  "analysis/ (fixed points, Floquet, continuation, viability, basins)\n"
                                  "cli/ (slipcas <subcommand>)", "#e3dcf2"),
 ]

@@ -25,7 +25,7 @@ import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Union
+from typing import Any, ClassVar, Union
 
 import numpy as np
 
@@ -85,8 +85,33 @@ class UnitError(HopLogError):
     """The numbers cannot be in the units assumed (e.g. a millimetre column read as metres)."""
 
 
+class SampledLog:
+    """What every log of samples read from a file or arrays answers (:class:`HopLog`,
+    :class:`~slipcas.identification.running.RunLog`): its name, sample rate and errors that
+    name the file, the row and the reason. Subclasses have ``path``, ``t``, ``rows`` and
+    ``row_label`` fields and set :attr:`error_class`."""
+
+    error_class: ClassVar[type] = HopLogError
+
+    @property
+    def name(self) -> str:
+        """The file name or the array log's name."""
+        return self.path
+
+    @property
+    def sample_rate(self) -> float:
+        """Median sample rate, Hz."""
+        return float(1.0 / np.median(np.diff(self.t)))
+
+    def error(self, index: int | None, reason: str, cls: type | None = None) -> HopLogError:
+        """An error (``cls``, default :attr:`error_class`) about sample ``index`` (0-based,
+        clipped to the log; None for the whole log)."""
+        row = None if index is None else int(self.rows[min(max(index, 0), len(self.rows) - 1)])
+        return (cls or self.error_class)(self.path, row, reason, self.row_label)
+
+
 @dataclass
-class HopLog:
+class HopLog(SampledLog):
     """A vertical-hop log in SI units.
 
     Attributes
@@ -113,20 +138,6 @@ class HopLog:
     meta: dict = field(default_factory=dict)
     row_label: str = "row"
 
-    @property
-    def name(self) -> str:
-        """The file name or the array log's name."""
-        return self.path
-
-    @property
-    def sample_rate(self) -> float:
-        """Median sample rate, Hz."""
-        return float(1.0 / np.median(np.diff(self.t)))
-
-    def error(self, index: int | None, reason: str, cls: type = HopLogError) -> HopLogError:
-        """An error about sample ``index`` (0-based; None for the whole log)."""
-        row = None if index is None else int(self.rows[index])
-        return cls(self.path, row, reason, self.row_label)
 
     @classmethod
     def from_arrays(

@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Union
+from typing import Any, ClassVar, Union
 
 import numpy as np
 
@@ -38,6 +38,7 @@ from ..log_io import (
     MAX_PLAUSIBLE_HEIGHT_M,
     TIME_UNITS,
     HopLogError,
+    SampledLog,
     UnitError,
     _norm_unit,
     _split_header,
@@ -81,7 +82,7 @@ class RunLogError(HopLogError):
 
 
 @dataclass
-class RunLog:
+class RunLog(SampledLog):
     """A planar running log in SI units.
 
     Attributes
@@ -115,20 +116,8 @@ class RunLog:
     rows: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     meta: dict = field(default_factory=dict)
     row_label: str = "row"
+    error_class: ClassVar[type] = RunLogError
 
-    @property
-    def name(self) -> str:
-        return self.path
-
-    @property
-    def sample_rate(self) -> float:
-        """Median sample rate, Hz."""
-        return float(1.0 / np.median(np.diff(self.t)))
-
-    def error(self, index: int | None, reason: str, cls: type = RunLogError) -> RunLogError:
-        """An error about sample ``index`` (0-based; None for the whole log)."""
-        row = None if index is None else int(self.rows[min(max(index, 0), len(self.rows) - 1)])
-        return cls(self.path, row, reason, self.row_label)
 
     @classmethod
     def from_arrays(cls, t: Any, y: Any, z: Any, theta: Any, *, tau: Any = None, rho: Any = None,

@@ -321,6 +321,45 @@ def _find_column(
     )
 
 
+
+def read_csv_lines(path: Path, error: type = HopLogError):
+    """A logger CSV split into its parts: ``(meta, header, header_row, delim, data_lines,
+    ends_with_newline)`` (the last flag tells a truncated last line).
+
+    ``# key: value`` comment lines fill ``meta``; the first other non-blank line is the
+    header (delimiter ``,``, ``;`` or tab, whichever it holds); ``data_lines`` are
+    ``(line number, text)`` of the rest. Raises ``error`` (naming the file) for an
+    unreadable or non-UTF-8 file or one without a header line.
+    """
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except OSError as exc:
+        raise error(path, None, f"cannot read file: {exc.strerror or exc}") from None
+    except UnicodeDecodeError:
+        raise error(path, None, "not a text CSV file (cannot decode as UTF-8)") from None
+    meta: dict[str, str] = {}
+    header: list[str] | None = None
+    header_row, delim = 0, ","
+    data_lines: list[tuple[int, str]] = []
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        s = line.strip()
+        if not s:
+            continue
+        if s.startswith("#"):
+            body = s[1:].strip()
+            if ":" in body:
+                key, val = body.split(":", 1)
+                meta[key.strip()] = val.strip()
+            continue
+        if header is None:
+            delim = next((c for c in (",", ";", "\t") if c in s), ",")
+            header, header_row = s.split(delim), lineno
+            continue
+        data_lines.append((lineno, s))
+    if header is None:
+        raise error(path, None, "empty log: no header line")
+    return meta, header, header_row, delim, data_lines, text.endswith("\n")
+
 def read_hop_log(
     path: PathLike,
     time_column: str | None = None,
@@ -367,36 +406,7 @@ def read_hop_log(
         Heights that cannot be metres (they look like millimetres).
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except OSError as exc:
-        raise HopLogError(path, None, f"cannot read file: {exc.strerror or exc}") from None
-    except UnicodeDecodeError:
-        raise HopLogError(path, None, "not a text CSV file (cannot decode as UTF-8)") from None
-
-    meta: dict[str, str] = {}
-    header: list[str] | None = None
-    header_row = 0
-    delim = ","
-    data_lines: list[tuple[int, str]] = []
-    for lineno, line in enumerate(text.splitlines(), start=1):
-        s = line.strip()
-        if not s:
-            continue
-        if s.startswith("#"):
-            body = s[1:].strip()
-            if ":" in body:
-                key, val = body.split(":", 1)
-                meta[key.strip()] = val.strip()
-            continue
-        if header is None:
-            delim = next((c for c in (",", ";", "\t") if c in s), ",")
-            header = [h for h in s.split(delim)]
-            header_row = lineno
-            continue
-        data_lines.append((lineno, s))
-    if header is None:
-        raise HopLogError(path, None, "empty log: no header line")
+    meta, header, header_row, delim, data_lines, complete = read_csv_lines(path, HopLogError)
 
     parsed = [_split_header(h) for h in header]
     it = _find_column(path, header_row, parsed, header, time_column, TIME_ALIASES, "time")
@@ -420,7 +430,7 @@ def read_hop_log(
                          ndmin=2, dtype=float)
         t, z = arr[:, 0].copy(), arr[:, 1].copy()
     except (ValueError, IndexError):
-        t, z = _slow_parse(path, data_lines, delim, it, iz, len(header), text.endswith("\n"))
+        t, z = _slow_parse(path, data_lines, delim, it, iz, len(header), complete)
     meta.update(time_unit=t_unit, height_unit=z_unit)
     return _finish(path, t, z, rows, tscale, zscale, offset, z_unit, meta, "row", parsed[iz][0])
 

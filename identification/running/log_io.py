@@ -42,6 +42,7 @@ from ..log_io import (
     UnitError,
     _norm_unit,
     _split_header,
+    read_csv_lines,
 )
 
 __all__ = ["RunLog", "RunLogError", "read_run_log", "as_run_logs", "COLUMNS", "LENGTH_UNITS",
@@ -267,31 +268,7 @@ def read_run_log(
         radians.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except OSError as exc:
-        raise RunLogError(path, None, f"cannot read file: {exc.strerror or exc}") from None
-    except UnicodeDecodeError:
-        raise RunLogError(path, None, "not a text CSV file (cannot decode as UTF-8)") from None
-    meta: dict[str, str] = {}
-    header, header_row, delim, data = None, 0, ",", []
-    for lineno, line in enumerate(text.splitlines(), start=1):
-        s = line.strip()
-        if not s:
-            continue
-        if s.startswith("#"):
-            body = s[1:].strip()
-            if ":" in body:
-                key, val = body.split(":", 1)
-                meta[key.strip()] = val.strip()
-            continue
-        if header is None:
-            delim = next((c for c in (",", ";", "\t") if c in s), ",")
-            header, header_row = s.split(delim), lineno
-            continue
-        data.append((lineno, s))
-    if header is None:
-        raise RunLogError(path, None, "empty log: no header line")
+    meta, header, header_row, delim, data, complete = read_csv_lines(path, RunLogError)
     parsed = [_split_header(h) for h in header]
     overrides = {"time": time_column, "y": y_column, "z": z_column, "theta": theta_column,
                  "tau": tau_column, "rho": rho_column, "contact": contact_column}
@@ -333,7 +310,7 @@ def read_run_log(
                          ndmin=2, dtype=float)
     except (ValueError, IndexError):
         arr = _slow_parse(path, data, delim, [idx[q] for q in order], [header[idx[q]].strip() for q in order],
-                          len(header), text.endswith("\n"))
+                          len(header), complete)
     cols = {q: arr[:, j].copy() for j, q in enumerate(order)}
     meta.update(time_unit=units["time"], height_unit=units["z"], angle_unit=units["theta"])
     if "tau" in units:

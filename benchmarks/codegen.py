@@ -51,25 +51,27 @@ def bench_inputs(model, gen) -> dict:
     """The inputs bench_main.c uses, by port name (u and X_next computed as in C)."""
     from slipcas.codegen.templates import _bench_inputs
 
-    vals = {k: np.array(v, dtype=float) for k, v in _bench_inputs(model, example_inputs(model, [])).items()}
+    vals = {k: np.array(v, dtype=float) for k, v in _bench_inputs(model, gen.example).items()}
     fns = {e.key: e.function for e in gen.exports}
     if "deadbeat" in fns:
         vals["u"] = np.asarray(fns["deadbeat"](vals["X"], vals["X_goal"], vals["p_hat"])[0].full()).ravel()
     if "approx_map" in fns:
         vals["X_next"] = np.asarray(fns["approx_map"](vals["X"], vals["u"], vals["p"])[0].full()).ravel()
     vals["bounds"] = vals["bounds"].reshape(2, 2, order="F")
-    ex = example_inputs(model, [])  # the robot loop's inputs, as bench_main.c names them
+    ex = gen.example  # the robot loop's inputs, as bench_main.c names them
     for port, key in (("t", "t_win"), ("y", "y_win"), ("z", "z_win"), ("n", "n_win"), ("R", "R_cov"),
                       ("R_X", "R_X"), ("P", "P_cov"), ("Q", "Q_cov")):
         v = np.array(ex[key], dtype=float)
         vals[port] = v.reshape(2, 2, order="F") if v.size == 4 else v
     if "exact_deadbeat" in fns and "deadbeat" not in fns:
-        vals["u"] = np.asarray(fns["exact_deadbeat"](vals["X"], vals["X_goal"], vals["p_hat"])[0].full()).ravel()
+        vals["u"] = np.asarray(fns["exact_deadbeat"](vals["X"], vals["X_goal"], vals["p_hat"],
+                                                     vals["v_none"])[0].full()).ravel()
     vals["X_last"], vals["u_last"] = vals["X"], vals["u"]
     return vals
 
 
-def run_model(name: str, exact: bool, min_time: float, repeat: int, workdir: Path) -> None:
+def run_model(name: str, exact: bool, min_time: float, repeat: int, workdir: Path, loop_runs: int = 10,
+              loop_strides: int = 30) -> None:
     from slipcas.control import AdaptiveController
 
     model = model_from_name(name)
@@ -96,7 +98,9 @@ def run_model(name: str, exact: bool, min_time: float, repeat: int, workdir: Pat
     for e in gen.exports:
         # the deadbeat in bench_main runs on the estimate p_hat, like the controller
         args = [vals["p_hat"] if (e.key in ("deadbeat", "exact_deadbeat") and p.name == "p")
-                else vals["X_goal"] if (e.key == "exact_step" and p.name == "X") else vals[p.name] for p in e.inputs]
+                else vals["X_goal"] if (e.key == "exact_step" and p.name == "X")
+                else vals["v_exact"] if (e.key in ("exact_deadbeat", "exact_step") and p.name == "v_prev")
+                else vals[p.name] for p in e.inputs]
         f = e.function
         vm_ns[e.key] = median_ns(lambda f=f, args=args: f(*args), repeat if "exact" not in e.key else max(20, repeat // 10))
     ctl = AdaptiveController(model, vals["p_hat"], predictor="approx")
@@ -135,6 +139,8 @@ def run_model(name: str, exact: bool, min_time: float, repeat: int, workdir: Pat
     # deadbeat time spread over random goals (ctypes, ~1 us overhead included)
     lib = link_shared(gen, [out / f"slipcas_{name}.pic.o", out / f"slipcas_{name}_casadi.pic.o"])
     native = NativeExport(gen, lib)
+    if "exact_step" in c_ns:
+        closed_loop_timing(model, native, runs=loop_runs, strides=loop_strides)
     fn, ptrs, ins, _ = native.raw("deadbeat")
     rng = np.random.default_rng(0)
     r_ = model.ranges
@@ -156,19 +162,72 @@ def run_model(name: str, exact: bool, min_time: float, repeat: int, workdir: Pat
           f"median {q[0] / 1e3:.1f} us, p90 {q[1] / 1e3:.1f} us, max {q[2] / 1e3:.1f} us")
 
 
+def closed_loop_timing(model, native: NativeExport, runs: int, strides: int, seed: int = 0) -> None:
+    """The exported 'exact' controller in a closed loop, as on the robot, timed per call in C.
+
+    Each seeded run draws a goal apex, a start apex and true ``k, d`` in the model's Table
+    ranges and an initial estimate 0.8-1.2 times the truth. The first apex calls
+    ``exact_deadbeat`` without a warm start (``v_prev`` NaN); every later apex calls
+    ``exact_step`` (update from the last stride, then the exact deadbeat warm-started from the
+    last stride's unknowns ``v``). The plant is the exact map with 16 RK8 steps per segment at
+    the true parameters (not the controller's 8-step discretisation), in Python, untimed.
+    Each C call is timed as the best of 3 calls on the same inputs (the work is deterministic;
+    the best filters the shared machine's interruptions).
+    """
+    from slipcas.control.adaptive.update_law import default_bounds
+
+    rng = np.random.default_rng(seed)
+    r_ = model.ranges
+    first, steps, sse = [], [], []
+    n_fail = 0
+
+    def timed(key, *inputs):
+        best = None
+        for _ in range(3):
+            t0 = time.perf_counter_ns()
+            outs, status = native.call(key, *inputs)
+            dt = time.perf_counter_ns() - t0
+            best = dt if best is None else min(best, dt)
+        return outs, status, best
+
+    for _ in range(runs):
+        goal = np.array([rng.uniform(*r_["z"]), rng.uniform(*r_["ydot"])])
+        X = np.array([rng.uniform(*r_["z"]), rng.uniform(*r_["ydot"])])
+        p_true = np.array([rng.uniform(*r_["k"]), rng.uniform(*r_["d"])])
+        p_hat = p_true * rng.uniform(0.8, 1.2, 2)
+        bounds = default_bounds(p_hat)
+        (u, v), status, dt = timed("exact_deadbeat", X, goal, p_hat, np.full(len(model.deadbeat_unknowns), np.nan))
+        first.append(dt)
+        for _ in range(strides):
+            X_next = np.asarray(model.evaluate(X, u, p_true, steps=16).X_next, dtype=float)
+            (u_new, p_hat, _ust, v), status, dt = timed("exact_step", X_next, goal, X, u, p_hat, bounds, v)
+            steps.append(dt)
+            n_fail += status != 0
+            X, u = X_next, u_new
+        sse.append(100 * np.linalg.norm(X - goal) / np.linalg.norm(goal))
+    q = np.percentile(steps, [50, 90, 99, 100]) / 1e6
+    print(f"closed loop in C, {runs} seeded runs x {strides} strides (plant: exact map, 16 steps, true p): "
+          f"first apex (exact_deadbeat, no warm start) median {np.median(first) / 1e6:.3f} ms, "
+          f"max {np.max(first) / 1e6:.3f} ms; exact_step median {q[0]:.3f} ms, p90 {q[1]:.3f} ms, "
+          f"p99 {q[2]:.3f} ms, max {q[3]:.3f} ms; {n_fail} non-zero statuses; final SSE_a median "
+          f"{np.median(sse):.2g} %, max {np.max(sse):.2g} %")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--model", choices=model_names() + ("both",), default="both")
     ap.add_argument("--no-exact", action="store_true", help="skip the exact map (its -O2 compile takes 30-60 s)")
     ap.add_argument("--min-time", type=float, default=0.2, help="seconds of C timing per function")
     ap.add_argument("--repeat", type=int, default=300, help="Python calls per function (median)")
+    ap.add_argument("--loop-runs", type=int, default=10, help="seeded closed-loop runs of the exact controller in C")
+    ap.add_argument("--loop-strides", type=int, default=30, help="strides per closed-loop run")
     ap.add_argument("--out", default=None, help="keep the generated folders here (default: a temp dir)")
     args = ap.parse_args()
     models = model_names() if args.model == "both" else (args.model,)
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(args.out) if args.out else Path(tmp)
         for name in models:
-            run_model(name, not args.no_exact, args.min_time, args.repeat, work)
+            run_model(name, not args.no_exact, args.min_time, args.repeat, work, args.loop_runs, args.loop_strides)
 
 
 if __name__ == "__main__":

@@ -121,12 +121,18 @@ def test_exact_controller_in_c_matches_python(exact_native):
     worst, n_ok = 0.0, 0
     for X, goal, p_true, p_hat in _cases(model, rng, 12):
         bounds = np.array([[0.01 * p_hat[0], 100 * p_hat[0]], [0.0, 100 * max(p_hat[1], 1)]])
-        (u,), s = native.call("exact_deadbeat", X, goal, p_hat)
+        nan_v = np.full(db.n, np.nan)
+        (u, v), s = native.call("exact_deadbeat", X, goal, p_hat, nan_v)
         assert np.all(np.isfinite(u))
         if s != 0:
+            assert np.all(np.isnan(v))
             continue
         n_ok += 1
         worst = max(worst, np.max(np.abs(u - db(X, goal, p_hat))))
+        # warm-started from the last stride's unknowns: the same control as Python's warm start
+        (u_w, v_w), s_w = native.call("exact_deadbeat", X, goal, p_hat, v)
+        assert s_w == 0
+        worst = max(worst, np.max(np.abs(u_w - db.solve(X, goal, p_hat, previous=v).u)), np.max(np.abs(u_w - u)))
         X_next = model.step(X, u, p_true)
         ctl = AdaptiveController(model, p_hat, predictor="exact", deadbeat="exact", exact_options=opts,
                                  bounds=bounds, compiled=False)
@@ -134,10 +140,12 @@ def test_exact_controller_in_c_matches_python(exact_native):
         info = ctl.observe(X, u, X_next)
         assert su == 0 and info.status == "updated"
         worst = max(worst, np.max(np.abs(outs[0] - info.p_after) / np.abs(info.p_after)))
-        (u2, p_new, ust), s2 = native.call("exact_step", X_next, goal, X, u, p_hat, bounds)
-        if s2 == 0:
-            worst = max(worst, np.max(np.abs(p_new - info.p_after) / np.abs(info.p_after)),
-                        np.max(np.abs(u2 - db(X_next, goal, info.p_after))))
+        for v_prev in (nan_v, v):  # first stride; warm start from the last stride's unknowns
+            (u2, p_new, ust, v2), s2 = native.call("exact_step", X_next, goal, X, u, p_hat, bounds, v_prev)
+            if s2 == 0:
+                ref = db.solve(X_next, goal, info.p_after, previous=None if v_prev is nan_v else v_prev)
+                worst = max(worst, np.max(np.abs(p_new - info.p_after) / np.abs(info.p_after)),
+                            np.max(np.abs(u2 - ref.u)), np.max(np.abs(v2 - ref.command)))
         for kind in ("ekf", "rls"):
             R = np.diag([1e-8, 1e-6])
             est = AdaptiveController(model, p_hat, predictor="exact", exact_options=opts, bounds=bounds,
@@ -157,8 +165,14 @@ def test_exact_controller_in_c_matches_python(exact_native):
 def test_exact_c_statuses_and_example_main(exact_native):
     model, gen, native = exact_native
     X, goal, p = np.array([0.3, 1.5]), np.array([0.3, 1.5]), np.array([4800.0, 8.0])
-    (u,), s = native.call("exact_deadbeat", [math.nan, 1.5], goal, p)
+    (u, v), s = native.call("exact_deadbeat", [math.nan, 1.5], goal, p, [math.nan] * 3)
     assert s != 0 and np.array_equal(u, model.fallback_control())  # finite fallback
+    assert np.all(np.isnan(v))  # so that the next call starts from the AAS solution
+    (u, v), s = native.call("exact_deadbeat", X, goal, p, [0.0, math.inf, 0.1])  # a bad warm start: ignored
+    (u_cold, v_cold), s_cold = native.call("exact_deadbeat", X, goal, p, [math.nan] * 3)
+    assert s == s_cold == 0 and np.array_equal(u, u_cold) and np.array_equal(v, v_cold)
+    (u, v), s = native.call("exact_deadbeat", X, goal, p, [1.4, -50.0, 5.0])  # a warm start that fails
+    assert s == 0 and np.max(np.abs(u - u_cold)) < 1e-10  # falls back to the AAS start
     bounds = np.array([[48.0, 480000.0], [0.0, 800.0]])
     bad_P = np.array([[1.0, 2.0], [2.0, 1.0]])
     outs, se = native.call("ekf_update", X, [-0.3, 3.0, 0.09], X, np.eye(2) * 1e-8, np.zeros((2, 2)), p, bad_P,

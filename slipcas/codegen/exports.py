@@ -564,6 +564,14 @@ def example_inputs(model, exports: Sequence[Export], p: Sequence[float] | None =
             d["v_warm"] = [float(v) for v in db.solve(d["X"], d["X_goal"], ph).command]
         except (ValueError, RuntimeError):
             d["v_warm"] = [math.nan] * db.n
+    if keys & {"exact_deadbeat", "exact_step"}:  # the bench's warm start: the last stride's unknowns
+        from slipcas.control.deadbeat.solver import Deadbeat
+
+        db = Deadbeat(model, map="exact", limits=limits, map_options={"looped": True})
+        try:
+            d["v_exact"] = [float(v) for v in db.solve(d["X"], d["X_goal"], ph).command]
+        except (ValueError, RuntimeError):
+            d["v_exact"] = [math.nan] * db.n
     rho0 = model.rho0
     d["h"] = [1.3 * rho0]
     d["theta"] = [d["p_true"][0], d["p_true"][1], model.m]

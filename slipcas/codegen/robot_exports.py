@@ -94,9 +94,13 @@ def _status_last(name: str, f: ca.Function, order: list[str]) -> ca.Function:
 
 
 def _exact_deadbeat(model, exact_options, limits, fallback, approx_options=None):
-    """The exact deadbeat as a Function ``(X, X_goal, p) -> (u, status)``: Newton on the exact
-    map, warm-started from the AAS deadbeat's solution (a few microseconds; its energy seed
-    when the AAS solve fails), which saves most of the exact Newton iterations."""
+    """The exact deadbeat as a Function ``(X, X_goal, p, v_prev) -> (u, v, status)``.
+
+    Newton on the exact map starts from ``v_prev``, the unknowns of the last stride (``v``
+    of the last call), as :meth:`Deadbeat.warm_function` does; when ``v_prev`` has a
+    non-finite entry (the first stride) or that solve fails a check, it starts again from
+    the AAS deadbeat's solution (a few microseconds), or from the energy seed when the AAS
+    solve fails too. ``u`` is the fallback control and ``v`` NaN whenever ``status`` is not 0."""
     from slipcas.control.deadbeat.solver import Deadbeat
 
     db = Deadbeat(model, map="exact", limits=limits, map_options=exact_options)
@@ -106,12 +110,19 @@ def _exact_deadbeat(model, exact_options, limits, fallback, approx_options=None)
     a = dict(zip(aas._fns["solve"].name_out(), aas._fns["solve"](X, Xg, p)))
     seed = db._fns["seed"](X, Xg, p)
     v0 = ca.if_else(ca.logic_and(a["status"] == 0, _finite(a["v"])), a["v"], seed)
-    out = dict(zip(db._fns["full"].name_out(), db._fns["full"](X, Xg, p, v0)))
+    solve = db._fns["solve"]
+    name = f"slipcas_{model.name}_exact_deadbeat"
+    from_aas = ca.Function(f"{name}_from_aas", [X, Xg, p], [v0] + list(db._fns["full"](X, Xg, p, v0)),
+                           ["X", "X_goal", "p"], list(solve.name_out()))
+    warm = db._build_warm(name, db._fns["full"], from_aas)
+    vp = ca.MX.sym("v_prev", db.n)
+    out = dict(zip(warm.name_out(), warm(X, Xg, p, vp)))
     u, status = out["u"], out["status"]
-    u_safe = ca.if_else(ca.logic_and(status == 0, ca.logic_and(u[0] == u[0], ca.fabs(u[0]) < math.inf)), u,
-                        ca.DM(fallback))
-    return db, ca.Function(f"slipcas_{model.name}_exact_deadbeat", [X, Xg, p], [u_safe, status],
-                           ["X", "X_goal", "p"], ["u", "status"])
+    ok = ca.logic_and(status == 0, _finite(u))
+    u_safe = ca.if_else(ok, u, ca.DM(fallback))
+    v_out = ca.if_else(ok, out["v"], ca.DM.nan(db.n, 1))
+    return db, ca.Function(name, [X, Xg, p, vp], [u_safe, v_out, status],
+                           ["X", "X_goal", "p", "v_prev"], ["u", "v", "status"])
 
 
 def _update(model, exact_options, gain, max_rel_step, rcond):
@@ -133,6 +144,12 @@ def robot_export(key: str, model, exact_options: dict, limits, fallback_control,
     fb = check_fallback_control(model, fallback_control)
     fbs = ", ".join(f"{v:.6g}" for v in fb)
     X_in = Port("X", (2, 1), "apex before the stride [z (m), ydot (m/s)]")
+    vdoc = ", ".join(model.deadbeat_unknowns)
+    vprev_in = Port("v_prev", (len(model.deadbeat_unknowns), 1),
+                    f"the last call's output v [{vdoc}]; NaN on the first stride")
+    v_out = Port("v", (len(model.deadbeat_unknowns), 1),
+                 f"the unknowns solved for [{vdoc}]: pass as the next call's v_prev (NaN with a non-zero status, "
+                 "so the next call starts from the AAS solution)")
     bounds_in = Port("bounds", (2, 2), "box of the estimate, column-major [k_min, d_min, k_max, d_max] "
                                        "(N/m, N s/m)")
     if key == "apex_estimate":
@@ -157,12 +174,14 @@ def robot_export(key: str, model, exact_options: dict, limits, fallback_control,
         return Export(
             key, f,
             f"Deadbeat control (3.1) of the {model.name} model by inverting the exact map with fast_newton "
-            "(as slipcas.control.Deadbeat(map='exact')), warm-started from the AAS deadbeat's solution "
-            "(the energy-balance seed when that fails).",
+            "(as slipcas.control.Deadbeat(map='exact').warm_function), warm-started from the last stride's "
+            "unknowns v_prev; from the AAS deadbeat's solution (the energy-balance seed when that fails) on "
+            "the first stride (v_prev NaN) or when the warm-started solve fails.",
             [Port("X", (2, 1), "current apex [z (m), ydot (m/s)]"),
              Port("X_goal", (2, 1), "goal apex [z* (m), ydot* (m/s)]"),
-             Port("p", (2, 1), "parameter estimate [k (N/m), d (N s/m)]")],
-            [Port("u", (3, 1), f"control [{udoc}]; with a non-zero status the fallback [{fbs}] (never NaN)")],
+             Port("p", (2, 1), "parameter estimate [k (N/m), d (N s/m)]"), vprev_in],
+            [Port("u", (3, 1), f"control [{udoc}]; with a non-zero status the fallback [{fbs}] (never NaN)"),
+             v_out],
             "DEADBEAT",
             notes=[f"Limits: {model.deadbeat_limits_text(db.limits)}.", "No Ipopt fallback: act on the status."])
     if key == "exact_update":
@@ -185,24 +204,25 @@ def robot_export(key: str, model, exact_options: dict, limits, fallback_control,
         p, B = ca.MX.sym("p_hat", 2), ca.MX.sym("bounds", 2, 2)
         out = dict(zip(upd.name_out(), upd.call([Xl, ul, X, p, B])))
         p_new = out["p_new"]
-        u, st = fdb(X, Xg, p_new)
-        fun = ca.Function(f"{prefix}_exact_step", [X, Xg, Xl, ul, p, B],
-                          [u, p_new, ca.densify(out["status"]), st],
-                          ["X", "X_goal", "X_last", "u_last", "p_hat", "bounds"],
-                          ["u", "p_new", "update_status", "status"])
+        vp = ca.MX.sym("v_prev", db.n)
+        u, v, st = fdb(X, Xg, p_new, vp)
+        fun = ca.Function(f"{prefix}_exact_step", [X, Xg, Xl, ul, p, B, vp],
+                          [u, p_new, ca.densify(out["status"]), v, st],
+                          ["X", "X_goal", "X_last", "u_last", "p_hat", "bounds", "v_prev"],
+                          ["u", "p_new", "update_status", "v", "status"])
         return Export(
             key, fun,
             "The whole 'exact' controller step at an apex: update the estimate from the last stride with "
             "the exact-map predictor (exact_update), then the exact deadbeat (exact_deadbeat) for the goal "
-            "on the new estimate.",
+            "on the new estimate, warm-started from the last stride's unknowns v_prev.",
             [Port("X", (2, 1), "measured apex now [z (m), ydot (m/s)]"),
              Port("X_goal", (2, 1), "goal of the next apex [z* (m), ydot* (m/s)]"),
              Port("X_last", (2, 1), "measured apex before the last stride [z (m), ydot (m/s)]"),
              Port("u_last", (3, 1), "control applied in the last stride"),
-             Port("p_hat", (2, 1), "estimate before the update [k (N/m), d (N s/m)]"), bounds_in],
+             Port("p_hat", (2, 1), "estimate before the update [k (N/m), d (N s/m)]"), bounds_in, vprev_in],
             [Port("u", (3, 1), f"next control [{udoc}]; the fallback [{fbs}] with a non-zero status"),
              Port("p_new", (2, 1), "updated estimate [k (N/m), d (N s/m)]"),
-             Port("update_status", (1, 1), "the update's status (SLIPCAS_UPDATE_* codes)")],
+             Port("update_status", (1, 1), "the update's status (SLIPCAS_UPDATE_* codes)"), v_out],
             "DEADBEAT",
             notes=[f"Limits: {model.deadbeat_limits_text(db.limits)}."])
     if key in ("rls_update", "ekf_update"):

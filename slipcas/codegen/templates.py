@@ -178,8 +178,10 @@ def example_main(model, exports: Sequence[Export], ex: dict) -> str:
         decl += [_init(v, ex[v]) for v in ("t_win", "y_win", "z_win", "n_win", "R_cov", "R_X", "P_cov", "Q_cov")]
     decl.append("  casadi_real bounds[4];")
     decl.append("  int s, failed = 0, i;")
-    if "deadbeat_warm" in keys:  # the first stride: no previous control
-        decl.append(_init("v_prev", [math.nan] * by["deadbeat_warm"].inputs[3].size))
+    warm_key = next((k for k in ("deadbeat_warm", "exact_deadbeat", "exact_step") if k in keys), None)
+    if warm_key is not None:  # the first stride: no previous unknowns
+        n_v = next(p_.size for p_ in by[warm_key].inputs if p_.name == "v_prev")
+        decl.append(_init("v_prev", [math.nan] * n_v))
     for e in exports:
         if e.key == "deadbeat" or (e.key == "exact_deadbeat" and "deadbeat" not in keys):  # writes u itself
             continue
@@ -189,7 +191,14 @@ def example_main(model, exports: Sequence[Export], ex: dict) -> str:
     body += ["  bounds[0] = 0.01 * p_hat[0];", "  bounds[1] = 0.0;", "  bounds[2] = 100.0 * p_hat[0];",
              "  bounds[3] = 100.0 * fmax(p_hat[1], 1.0);"]
     own_u = "deadbeat" if "deadbeat" in keys else ("exact_deadbeat" if "exact_deadbeat" in keys else None)
-    if own_u is not None:
+    # the unknowns of this stride's exact deadbeat: the warm start of exact_step at the next apex
+    v_last = "v_prev"
+    if own_u == "exact_deadbeat":
+        decl.append(f"  casadi_real v_last[{n_v}];")
+        body.append(f"  s = {prefix}_exact_deadbeat_eval(X, X_goal, p_hat, v_prev, u, v_last);")
+        body.append('  printf("exact_deadbeat_status %d\\n", s);')
+        v_last = "v_last"
+    elif own_u is not None:
         body.append(f"  s = {prefix}_{own_u}_eval(X, X_goal, p_hat, u);")
         body.append(f'  printf("{own_u}_status %d\\n", s);')
     else:
@@ -200,7 +209,9 @@ def example_main(model, exports: Sequence[Export], ex: dict) -> str:
     args.update({"X_last": "X", "u_last": "u", "t": "t_win", "y": "y_win", "z": "z_win", "n": "n_win",
                  "R": "R_cov", "R_X": "R_X", "P": "P_cov", "Q": "Q_cov"})
     # the exact controller step at the next apex: the plant's X_next is the measured apex now
-    step_args = dict(args, X="X_next", X_last="X", u_last="u")
+    step_args = dict(args, X="X_next", X_last="X", u_last="u", v_prev=v_last)
+    if "exact_deadbeat" in keys and own_u != "exact_deadbeat":
+        step_args["v_prev"] = "o_exact_deadbeat_v"
     for e in exports:
         if e.key in ("deadbeat", "adaptive_update") or e.key == own_u:
             continue
@@ -277,6 +288,9 @@ def _bench_inputs(model, ex: dict) -> dict[str, list[float]]:
     }
     if "v_warm" in ex:  # deadbeat_warm at steady state: the previous stride's unknowns are this one's
         vals["v_prev"] = ex["v_warm"]
+    if "v_exact" in ex:  # the exact deadbeat's unknowns of the stride X -> X_goal (see bench_main)
+        vals["v_exact"] = ex["v_exact"]
+        vals["v_none"] = [math.nan] * len(ex["v_exact"])
     return vals
 
 
@@ -298,6 +312,8 @@ def bench_main(model, exports: Sequence[Export], ex: dict) -> str:
                   "X_last": "X", "u_last": "u"}
         if e.key == "exact_step":
             rename["X"] = "X_goal"  # the measured apex now: a stride from X under u
+        if e.key in ("exact_deadbeat", "exact_step"):
+            rename["v_prev"] = "v_exact"  # the last stride's unknowns
         args = ["p_hat" if (e.key in ("deadbeat", "deadbeat_warm", "exact_deadbeat") and p.name == "p")
                 else rename.get(p.name, p.name)
                 for p in e.inputs]
@@ -308,6 +324,9 @@ def bench_main(model, exports: Sequence[Export], ex: dict) -> str:
             outs.append(nm)
         call = f"{prefix}_{e.key}_eval({', '.join(args + outs)})"
         blocks.append(f'  BENCH("{e.key}", sink += {call});')
+        if e.key in ("exact_deadbeat", "exact_step"):  # the first stride: no warm start
+            cold = [("v_none" if a == "v_exact" else a) for a in args]
+            blocks.append(f'  BENCH("{e.key}_first", sink += {prefix}_{e.key}_eval({", ".join(cold + outs)}));')
     if {"deadbeat", "adaptive_update"} <= keys:
         blocks.append(
             '  BENCH("controller_step", sink += '
@@ -325,7 +344,7 @@ def bench_main(model, exports: Sequence[Export], ex: dict) -> str:
     if "deadbeat" in keys:
         setup += f"  {prefix}_deadbeat_eval(X, X_goal, p_hat, u);\n"
     elif "exact_deadbeat" in keys:
-        setup += f"  {prefix}_exact_deadbeat_eval(X, X_goal, p_hat, u);\n"
+        setup += f"  {prefix}_exact_deadbeat_eval(X, X_goal, p_hat, v_none, u, o_exact_deadbeat_v);\n"
     if "approx_map" in keys:
         setup += f"  {prefix}_approx_map_eval(X, u, p, X_next, NULL);\n"
     return f"""/* bench_main.c -- nanoseconds per call of each exported function, timed in C.
@@ -333,6 +352,10 @@ def bench_main(model, exports: Sequence[Export], ex: dict) -> str:
  * Prints "bench <function> <ns per call> <calls>" lines: the best of 5 timed loops of <calls>.
  * controller_step = deadbeat + adaptive_update (which evaluates the AAS prediction and its
  * Jacobian inside); controller_step_with_jac adds a separate approx_jac_p call.
+ * exact_deadbeat runs the stride X -> X_goal warm-started from that stride's own unknowns
+ * v_exact (steady state); exact_step runs at the next apex X_goal on the updated estimate,
+ * warm-started from v_exact, the unknowns of the last stride (as on the robot); the *_first
+ * lines are the first stride, without a warm start (v_prev NaN: from the AAS solution).
  */
 #define _POSIX_C_SOURCE 199309L
 #include <math.h>

@@ -448,6 +448,8 @@ class NativeFunction:
         import numpy as np
 
         self._np = np
+        self._ndarray = np.ndarray
+        self._float = np.dtype(float)
         self.function = f
         self.name = f.name()
         self.path = build_library(f, flags)
@@ -464,6 +466,10 @@ class NativeFunction:
         self._checkout = getattr(lib, f"{self.name}_checkout", None)
         self._fn = getattr(lib, self.name)
         self._fn.restype = ctypes.c_int
+        # declared argument types: ctypes then passes the arrays without inspecting them
+        dp = ctypes.POINTER(ctypes.c_double)
+        self._fn.argtypes = [ctypes.POINTER(dp), ctypes.POINTER(dp), ctypes.POINTER(ctypes.c_longlong),
+                             ctypes.POINTER(ctypes.c_double), ctypes.c_int]
         self._in_names = list(f.name_in())
         self._in_shapes = [f.size_in(i) for i in range(f.n_in())]
         self._in_nnz = [f.nnz_in(i) for i in range(f.n_in())]
@@ -514,8 +520,13 @@ class NativeFunction:
         if len(args) != len(self._in_names):
             raise TypeError(f"{self.name} takes {len(self._in_names)} inputs, got {len(args)}")
         st = self._state()
+        nnz = self._in_nnz
         for i, (buf, a) in enumerate(zip(st.ins, args)):
-            buf[:] = self._convert(i, a)
+            # fast path: a 1-D float array of the right length (what loops pass)
+            if type(a) is self._ndarray and a.ndim == 1 and a.size == nnz[i] and a.dtype == self._float:
+                buf[:] = a
+            else:
+                buf[:] = self._convert(i, a)
         if self._fn(st.arg, st.res, st.iw, st.w, st.mem) != 0:
             raise RuntimeError(f"{self.name} failed")
         out = []

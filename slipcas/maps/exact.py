@@ -206,15 +206,15 @@ def stance_nodes(model, steps: int, looped: bool = False) -> ca.Function:
     """Function ``(x0, t0, T, u, p) -> (nodes, times)``: the stance integrated over
     ``[t0, t0+T]``, all node states (6 x M) and their times (1 x M).
 
-    For a model whose hip torque switches off (TD-SLIP), the unrolled form selects at
-    run time (a CasADi ``conditional``) between one part with the torque on throughout,
-    one with it off throughout, and the split at the switch, so that the common cases
-    cost one part, not two; all three lay out the same ``2*steps + 1`` nodes.
+    For a model whose hip torque switches off (TD-SLIP), both forms select at run time (a
+    CasADi ``conditional``) between one part with the torque on throughout, one with it
+    off throughout, and the split at the switch, so that the common cases cost one part,
+    not two; all three lay out the same ``2*steps + 1`` nodes.
     """
-    if looped or model.torque_end_time(ca.SX.sym("u", 3)) is None:
+    if model.torque_end_time(ca.SX.sym("u", 3)) is None:
         return _stance_nodes_plain(model, steps, looped)
-    parts = [_stance_nodes_single(model, steps, on) for on in (1, 0)]
-    return _switched(model, "stance_nodes", parts, _stance_nodes_plain(model, steps, False),
+    parts = [_stance_nodes_single(model, steps, on, looped) for on in (1, 0)]
+    return _switched(model, "stance_nodes", parts, _stance_nodes_plain(model, steps, looped),
                      ["nodes", "times"])
 
 
@@ -234,11 +234,15 @@ def _stance_nodes_plain(model, steps: int, looped: bool) -> ca.Function:
     )
 
 
-def _stance_nodes_single(model, steps: int, on: int) -> ca.Function:
+def _stance_nodes_single(model, steps: int, on: int, looped: bool = False) -> ca.Function:
     """One part with the torque switch fixed, padded to the split layout."""
-    x0, t0, T = ca.SX.sym("x0", 6), ca.SX.sym("t0"), ca.SX.sym("T")
-    u, p = ca.SX.sym("u", 3), ca.SX.sym("p", 2)
-    nodes = integrate_fixed(lambda t, x: model.stance_rhs(t, x, u, p, on), x0, t0, T, steps)
+    sym = ca.MX if looped else ca.SX
+    x0, t0, T = sym.sym("x0", 6), sym.sym("t0"), sym.sym("T")
+    u, p = sym.sym("u", 3), sym.sym("p", 2)
+    if looped:
+        nodes = _looped(model, x0, t0, T, u, p, on, steps)
+    else:
+        nodes = integrate_fixed(lambda t, x: model.stance_rhs(t, x, u, p, on), x0, t0, T, steps)
     times = [t0 + T * i / steps for i in range(steps + 1)]
     nodes += [nodes[-1]] * steps
     times += [times[-1]] * steps
@@ -420,10 +424,13 @@ def _refinement(model, name: str, event, steps: int, looped: bool = False) -> tu
     x_end = (segment_nodes_looped if looped else segment_nodes)(model, x0, t0, delta, u, p, steps)[-1]
     refine = ca.Function(f"{name}_refine", [x0, t0, delta, u, p], [x_end],
                          ["x0", "t0", "delta", "u", "p"], ["x_end"])
-    if not looped and model.torque_end_time(u) is not None:
+    if model.torque_end_time(u) is not None:  # one part, unless the switch is inside
         cases = []
         for on in (1, 0):
-            xe = integrate_fixed(lambda t, x: model.stance_rhs(t, x, u, p, on), x0, t0, delta, steps)[-1]
+            if looped:
+                xe = _looped(model, x0, t0, delta, u, p, on, steps)[-1]
+            else:
+                xe = integrate_fixed(lambda t, x: model.stance_rhs(t, x, u, p, on), x0, t0, delta, steps)[-1]
             cases.append(ca.Function(f"{name}_refine_{'on' if on else 'off'}", [x0, t0, delta, u, p], [xe]))
         refine = _switched(model, f"{name}_refine", cases, refine, ["x_end"])
         x0, t0, delta = ca.MX.sym("x0", 6), ca.MX.sym("t0"), ca.MX.sym("delta")

@@ -55,6 +55,7 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
+from slipcas.backends.inline import inline_call
 from slipcas.codegen import templates as T
 from slipcas.codegen.robot_exports import ROBOT_FUNCTIONS, robot_example_inputs, robot_export
 from slipcas.codegen.spec import (
@@ -110,23 +111,15 @@ def _map_export(model, key: str, kind: str, approx_options: dict, exact_options:
 
 
 def _jac_export(model, key: str, kind: str, approx_options: dict, exact_options: dict) -> Export:
-    """The map and its Jacobian with respect to ``p``: ``(X, u, p) -> (X_next, J, status)``."""
+    """The map and its Jacobian with respect to ``p``: ``(X, u, p) -> (X_next, J, status)``,
+    from the map's public Jacobian (``model.map(kind, **options).jacobian(("p",))``, the
+    Function the adaptive predictors inline too)."""
+    opts = approx_options if kind == "approx" else exact_options
+    jac = model.map(kind, **opts).jacobian(("p",))
     sym = ca.SX if kind == "approx" else ca.MX
-    f = model.approx_map(**approx_options) if kind == "approx" else model.exact_map(**exact_options)
     X, u, p = sym.sym("X", 2), sym.sym("u", 3), sym.sym("p", 2)
     name = f"slipcas_{model.name}_{key}"
-    if kind == "approx":
-        out = f(X=X, u=u, p=p)
-        Xn, status = out["X_next"], out["status"]
-        J = ca.jacobian(Xn, p)
-    else:
-        # reuse the adaptive controller's cached ESM predictor so adaptive updates on the
-        # exact map share its generated code
-        from slipcas.control.adaptive.controller import predictor_function
-
-        pred = predictor_function(model, "exact", **exact_options)
-        Xn, J, _ = pred(X, u, p)
-        status = f(X=X, u=u, p=p)["status"]
+    Xn, J, _valid, status = inline_call(jac, [X, u, p])
     fun = ca.Function(name, [X, u, p], [Xn, ca.densify(J), status], ["X", "u", "p"], ["X_next", "J", "status"])
     label = "AAS" if kind == "approx" else "exact"
     return Export(

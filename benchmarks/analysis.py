@@ -8,9 +8,10 @@
    kernels agree.
 2. ``ReturnMap.jacobian(("p",))`` with ``backend="c"`` (called through
    ``ReturnMap.jacobian_eval``) against central differences of the scipy reference stride
-   (4 strides at rtol = atol = 1e-10), per model, for the unrolled and the looped exact map.
+   (4 strides at rtol = atol = 1e-10), per model, for the unrolled and the looped exact map,
+   on the same strides, timed alternately stride by stride (best of 3 each).
 
-    python benchmarks/analysis.py [--strides 40] [--scipy-cells 0] [--skip-viability]
+    python benchmarks/analysis.py [--strides 40] [--fd-strides 16] [--scipy-cells 0] [--skip-viability]
 
 ``--scipy-cells N`` times the scipy brute force on N random cells instead of the whole
 grid (the agreement is then reported on those cells only).
@@ -36,14 +37,6 @@ from viability_reference import (  # noqa: E402
     brute_force_kernel,
     vibly_slip_setting,
 )
-
-
-def per_call(fn, cases, repeat=1):
-    t0 = time.perf_counter()
-    for _ in range(repeat):
-        for c in cases:
-            fn(*c)
-    return (time.perf_counter() - t0) / (repeat * len(cases))
 
 
 def bench_viability(scipy_cells: int) -> None:
@@ -97,30 +90,52 @@ def matched_steps(model, cases) -> tuple[int, float]:
     return steps, e_sp
 
 
-def bench_jacobian(strides: int) -> None:
+def best_time(fn, args, repeat: int = 3, number: int = 1) -> float:
+    """Best of ``repeat`` timings (s per call, ``number`` calls each) of ``fn(*args)``."""
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            fn(*args)
+        best = min(best, (time.perf_counter() - t0) / number)
+    return best
+
+
+def bench_jacobian(strides: int, fd_strides: int) -> None:
+    """Ours and the scipy central differences on the same strides, timed alternately stride
+    by stride (best of 3 each), so that a change of the shared machine's speed during the
+    run reaches both; the ratio is the summed FD time over the summed time of ours."""
     tight = dict(rtol=1e-10, atol=1e-10)
     print("Jacobian dX_next/dp: ReturnMap.jacobian_eval(..., wrt=('p',)) of model.map('exact', backend='c'), "
-          "vs central differences of scipy (4 strides, DOP853 1e-10); microseconds per call")
+          "vs central differences of scipy (4 strides, DOP853 1e-10); microseconds per call, mean over the same "
+          f"{fd_strides} random valid strides, each timed alternately (best of 3 each)")
     for model in (slipcas.Slip(), slipcas.TdSlip()):
         cases = valid_strides(model, strides, seed=1)
-        t_fd = per_call(lambda *c: reference_jacobian(model, *c, **tight), cases[: max(5, len(cases) // 4)])
+        timed = cases[:fd_strides]
         J_true = [reference_jacobian(model, *c, rel=1e-4) for c in cases[:5]]
         matched, e_sp = matched_steps(model, cases)
         for steps in sorted({DEFAULT_STEPS, matched}, reverse=True):
             for looped in (False, True):
                 rmap = model.map("exact", backend="c", looped=looped, steps=steps)
                 rmap.jacobian_eval(*cases[0], wrt=("p",))  # compile / load
-                t_c = min(per_call(lambda *c: rmap.jacobian_eval(*c, wrt=("p",)), cases, 20) for _ in range(3))
+                t_c, t_fd, ratios = [], [], []
+                for c in timed:
+                    t_c.append(best_time(lambda *a: rmap.jacobian_eval(*a, wrt=("p",)), c, number=10))
+                    t_fd.append(best_time(lambda *a: reference_jacobian(model, *a, **tight), c))
+                    ratios.append(t_fd[-1] / t_c[-1])
                 err = max(np.linalg.norm(rmap.jacobian_eval(*c, wrt=("p",))["J_p"] - Jt) / np.linalg.norm(Jt)
                           for c, Jt in zip(cases[:5], J_true))
                 label = f"{steps} steps{' (as accurate as scipy 1e-10)' if steps == matched else ' (default)'}"
-                print(f"  {model.name:7} {'looped  ' if looped else 'unrolled'} {label:40} ours {t_c * 1e6:7.1f}  "
-                      f"FD {t_fd * 1e6:8.0f}  ratio {t_fd / t_c:6.1f}x  (J error vs FD at 1e-4 steps: {err:.1e})")
+                print(f"  {model.name:7} {'looped  ' if looped else 'unrolled'} {label:40} ours {np.mean(t_c) * 1e6:7.1f}  "
+                      f"FD {np.mean(t_fd) * 1e6:8.0f}  ratio {np.sum(t_fd) / np.sum(t_c):6.1f}x (per stride: min "
+                      f"{np.min(ratios):5.1f}x, median {np.median(ratios):5.1f}x)  (J error vs FD at 1e-4 steps: "
+                      f"{err:.1e})")
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--strides", type=int, default=40, help="random valid strides per model (Jacobian timing)")
+    ap.add_argument("--strides", type=int, default=40, help="random valid strides per model (step matching)")
+    ap.add_argument("--fd-strides", type=int, default=16, help="of those, the strides timed (ours and FD)")
     ap.add_argument("--scipy-cells", type=int, default=0, help="time scipy on this many random cells (0: all)")
     ap.add_argument("--skip-viability", action="store_true", help="only the Jacobian timing")
     ap.add_argument("--skip-jacobian", action="store_true", help="only the viability timing")
@@ -128,7 +143,7 @@ def main(argv=None) -> int:
     if not args.skip_viability:
         bench_viability(args.scipy_cells)
     if not args.skip_jacobian:
-        bench_jacobian(args.strides)
+        bench_jacobian(args.strides, args.fd_strides)
     return 0
 
 

@@ -337,6 +337,8 @@ def test_native_function_is_thread_safe():
     (([1.0, 0.5], [0.1, 0.2, 0.3], [2.0, 3.0, 4.0]), "p", r"\(2,\)"),
     (([1.0, 0.5], [0.1, 0.2, 0.3], np.ones((2, 2))), "p", r"\(2,\)"),
     ((["a", "b"], [0.1, 0.2, 0.3], [2.0, 3.0]), "X", r"\(2,\)"),
+    ((np.array([1.5]), np.zeros(3), np.ones(2)), "X", r"\(2,\)"),  # float arrays take a fast path ...
+    ((np.ones(2), np.zeros(4), np.ones(2)), "u", r"\(3,\)"),  # ... only when their length is right
 ])
 def test_native_function_checks_input_shapes(args, name, shape):
     """No broadcasting: ``nf([1.5], u, p)`` used to run with X = [1.5, 1.5]."""
@@ -347,6 +349,10 @@ def test_native_function_checks_input_shapes(args, name, shape):
         nf(*args)
     np.testing.assert_allclose(nf(np.array([[1.0], [0.5]]), (0.1, 0.2, 0.3), np.array([2.0, 3.0]))[0],
                                expected([1.0, 0.5], [0.1, 0.2, 0.3], [2.0, 3.0]), rtol=0, atol=1e-14)
+    # the fast path (1-D float64 arrays) and the converted one (int, float32, lists) agree
+    fast = nf(np.array([1.0, 2.0]), np.array([0.0, 1.0, -1.0]), np.array([2.0, 3.0]))[0]
+    slow = nf(np.array([1, 2]), np.array([0.0, 1.0, -1.0], dtype=np.float32), [2, 3])[0]
+    np.testing.assert_array_equal(fast, slow)
 
 
 def test_equal_map_options_share_one_function(slip):

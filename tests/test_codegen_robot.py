@@ -186,3 +186,31 @@ def test_exact_c_statuses_and_example_main(exact_native):
     lines = dict(ln.split(" ", 1) for ln in run.stdout.splitlines())
     for key in ("exact_deadbeat_status", "exact_step_status", "ekf_update_status", "apex_estimate_status"):
         assert lines[key] == "0", (key, run.stdout)
+
+
+def test_exact_deadbeat_export_warm_start_on_the_vm():
+    """The exported exact deadbeat (CasADi VM, no compiler): warm-started from the last
+    stride's unknowns it gives the cold solve's control; a non-finite v_prev is the first
+    stride; a failed solve returns the fallback control and NaN unknowns, so that the next
+    call does not start from them."""
+    from slipcas.codegen.exports import build_exports
+    from slipcas.control import Deadbeat
+
+    model = slipcas.Slip()
+    (exp,) = build_exports(model, functions=("exact_deadbeat",))
+    f = exp.function
+    assert [f.name_in(i) for i in range(f.n_in())] == ["X", "X_goal", "p", "v_prev"]
+    assert [f.name_out(i) for i in range(f.n_out())] == ["u", "v", "status"]
+    X, goal, p = np.array([1.5, 2.0]), np.array([1.55, 2.1]), np.array([1200.0, 8.0])
+    u0, v0, s0 = (np.asarray(o, dtype=float).ravel() for o in f(X, goal, p, [math.nan] * 2))
+    assert s0[0] == 0
+    ref = Deadbeat(model, map="exact").solve(X, goal, p)
+    assert np.max(np.abs(u0 - ref.u)) <= TOL
+    X2 = X + np.array([0.004, -0.01])  # the next apex: start from this stride's unknowns
+    u1, v1, s1 = (np.asarray(o, dtype=float).ravel() for o in f(X2, goal, p, v0))
+    assert s1[0] == 0 and np.max(np.abs(u1 - Deadbeat(model, map="exact").solve(X2, goal, p).u)) <= TOL
+    for bad in ([math.inf, 0.0], [math.nan, 0.05]):  # not finite: the AAS start, same numbers
+        u2, v2, s2 = (np.asarray(o, dtype=float).ravel() for o in f(X2, goal, p, bad))
+        assert s2[0] == 0 and np.max(np.abs(u2 - u1)) <= TOL
+    u3, v3, s3 = (np.asarray(o, dtype=float).ravel() for o in f([math.nan, 2.0], goal, p, v0))
+    assert s3[0] != 0 and np.array_equal(u3, model.fallback_control()) and np.all(np.isnan(v3))

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from slipcas.codegen import AAS_FUNCTIONS, FUNCTIONS, example_inputs, generate
+from slipcas.codegen import AAS_FUNCTIONS, FUNCTIONS, generate
 from slipcas.codegen.native import NativeExport, link_shared
 from slipcas.models.registry import model_from_name, model_names
 

@@ -47,6 +47,7 @@ from slipcas.control.adaptive.update_law import (
     UPDATED,
     UpdateStatus,
     check_predictor,
+    limit_step,
 )
 from slipcas.errors import ArgumentError
 from slipcas.models.base import options_key
@@ -215,13 +216,7 @@ def _build(kind: str) -> ca.Function:
     s_ok = _spd(S)
     K = ca.mtimes([P_minus, J.T, _inv2(S)])
     step = ca.mtimes(K, e)
-    cap = max_rel_step * ca.fmax(ca.fabs(p), ca.DM([0.0, 1.0]))
-    ratio = ca.mmax(ca.fabs(step) / cap)
-    capped = ratio > 1
-    step = ca.if_else(capped, step / ratio, step)
-    new = p + step
-    clipped = ca.fmin(ca.fmax(new, lo), hi)
-    was_clipped = ca.logic_or(clipped[0] != new[0], clipped[1] != new[1])
+    step, clipped, limited = limit_step(p, step, max_rel_step, lo, hi)
     IKJ = ca.DM.eye(2) - ca.mtimes(K, J)
     P_new = ca.mtimes([IKJ, P_minus, IKJ.T]) + ca.mtimes([K, Re, K.T])
     P_new = (P_new + P_new.T) / 2
@@ -246,7 +241,7 @@ def _build(kind: str) -> ca.Function:
     has_e = ca.logic_and(pred_ok, meas_ok)
     out = [p_new, P_out, ca.if_else(has_e, e, nan2), ca.if_else(in_ok, J, ca.DM.nan(2, 2)), status,
            ca.if_else(in_ok, X_pred, nan2), ca.if_else(has_e, S, ca.DM.nan(2, 2)), p_new - p,
-           ca.if_else(applied, ca.logic_or(capped, was_clipped), 0)]
+           ca.if_else(applied, limited, 0)]
     inputs = [X, u, X_pred, J, A, valid, Xn, R, RX, p, P, B, Q, lam, max_rel_step, adapt]
     return ca.Function(f"{kind}_estimator", inputs, out, ESTIMATOR_INPUTS, ESTIMATOR_OUTPUTS)
 

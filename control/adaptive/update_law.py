@@ -212,6 +212,20 @@ def predictor_function(model, kind: str, **map_options: Any) -> ca.Function:
     return model.cached_function(("adaptive_predictor", kind, options_key(model, kind, map_options)), build)
 
 
+def limit_step(p, step, max_rel_step, lo, hi):
+    """The step cap and box of every estimator: ``step`` scaled down as a whole so that no
+    component exceeds ``max_rel_step * max(|p|, [0, 1])``, then ``p + step`` clipped to
+    ``[lo, hi]``. Returns ``(step, p_new, limited)``, ``limited`` 1 when capped or clipped."""
+    cap = max_rel_step * ca.fmax(ca.fabs(p), ca.DM([0.0, 1.0]))
+    ratio = ca.mmax(ca.fabs(step) / cap)
+    capped = ratio > 1
+    step = ca.if_else(capped, step / ratio, step)
+    new = p + step
+    clipped = ca.fmin(ca.fmax(new, lo), hi)
+    was_clipped = ca.logic_or(clipped[0] != new[0], clipped[1] != new[1])
+    return step, clipped, ca.logic_or(capped, was_clipped)
+
+
 def _finite(e: ca.MX) -> ca.MX:
     ok = ca.MX(1)
     for i in range(e.numel()):
@@ -316,13 +330,7 @@ def _build_law() -> ca.Function:
     dq_damped = _solve2(ca.mtimes(Js.T, Js) + lam**2 * ca.DM.eye(2), ca.mtimes(Js.T, e))
     dq = ca.if_else(plain, dq_plain, dq_damped)
     step = gain * dq * scale
-    cap = max_rel_step * ca.fmax(ca.fabs(p), ca.DM([0.0, 1.0]))
-    ratio = ca.mmax(ca.fabs(step) / cap)
-    capped = ratio > 1
-    step = ca.if_else(capped, step / ratio, step)
-    new = p + step
-    clipped = ca.fmin(ca.fmax(new, lo), hi)
-    was_clipped = ca.logic_or(clipped[0] != new[0], clipped[1] != new[1])
+    step, clipped, limited = limit_step(p, step, max_rel_step, lo, hi)
     new_ok = _finite(clipped)
 
     # the status chain, first failing check wins
@@ -352,7 +360,7 @@ def _build_law() -> ca.Function:
         ca.if_else(has_cond, cond, math.nan),
         ca.if_else(ca.logic_and(applied, ca.logic_not(plain)), lam, 0.0),
         p_new - p,
-        ca.if_else(applied, ca.logic_or(capped, was_clipped), 0),
+        ca.if_else(applied, limited, 0),
     ]
     inputs = [X, u, X_pred, J, valid, Xn, p, B, gain, max_rel_step, rcond, adapt]
     return ca.Function("adaptive_update_law", inputs, out, LAW_INPUTS, UPDATE_OUTPUTS)

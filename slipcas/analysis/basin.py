@@ -60,12 +60,7 @@ class BasinResult(Result):
     controller: str = ""
 
     def __post_init__(self):
-        for name in ("z_grid", "ydot_grid", "X_goal", "p_true", "p_hat_ratio", "final_error"):
-            setattr(self, name, np.asarray(getattr(self, name), dtype=float))
-        self.converged = np.asarray(self.converged, dtype=bool)
-        self.strides_to_converge = np.asarray(self.strides_to_converge, dtype=int)
-        self.strides = int(self.strides)
-        self.tol = float(self.tol)
+        _coerce(self, ("z_grid", "ydot_grid", "X_goal", "p_true", "p_hat_ratio", "final_error"))
 
     def summary(self) -> str:
         """One line: share of the grid that converges."""
@@ -77,6 +72,16 @@ class BasinResult(Result):
         from slipcas.analysis.plots import plot_basin
 
         return plot_basin(self, ax=ax)
+
+
+def _coerce(result, floats) -> None:
+    """The array fields of a basin result as numpy arrays (as reloaded from JSON / npz)."""
+    for name in floats:
+        setattr(result, name, np.asarray(getattr(result, name), dtype=float))
+    result.converged = np.asarray(result.converged, dtype=bool)
+    result.strides_to_converge = np.asarray(result.strides_to_converge, dtype=int)
+    result.strides = int(result.strides)
+    result.tol = float(result.tol)
 
 
 def _grid(name, values, unit):
@@ -232,12 +237,7 @@ class ParameterBasinResult(Result):
     controller: str = ""
 
     def __post_init__(self):
-        for name in ("k_ratio_grid", "d_ratio_grid", "X0", "X_goal", "p_true", "final_error"):
-            setattr(self, name, np.asarray(getattr(self, name), dtype=float))
-        self.converged = np.asarray(self.converged, dtype=bool)
-        self.strides_to_converge = np.asarray(self.strides_to_converge, dtype=int)
-        self.strides = int(self.strides)
-        self.tol = float(self.tol)
+        _coerce(self, ("k_ratio_grid", "d_ratio_grid", "X0", "X_goal", "p_true", "final_error"))
 
     def summary(self) -> str:
         """One line: share of the parameter-error grid that converges."""

@@ -54,6 +54,12 @@ MAX_REFINE = 0.5
 #: rootfinder settings: stopping tolerance on the event residual, iteration cap
 NEWTON_ABSTOL = 1e-14
 NEWTON_MAX_ITER = 20
+#: ... and Newton stops after a step below this (s): convergence is quadratic, so the
+#: iterate after such a step is off by about ``|r''/(2 r')| step**2`` (below 1e-18 s for
+#: the stance events) and its residual is far below NEWTON_ABSTOL, which the evaluation of
+#: residual and Jacobian that would only confirm it is spared (a third of a closing
+#: segment's Newton work; the root is the same to the last bits)
+NEWTON_STEP_TOL = 1e-10
 #: the leg collapsing below this fraction of rho0 puts the hip on the ground (the
 #: dynamics are singular at rho = 0); checked before the leg angle, which a collapse
 #: sends spinning
@@ -442,7 +448,7 @@ def _refinement(model, name: str, event, steps: int, looped: bool = False) -> tu
         name,
         "fast_newton",
         residual,
-        {"abstol": NEWTON_ABSTOL, "abstolStep": 1e-16, "max_iter": NEWTON_MAX_ITER, "error_on_fail": False},
+        {"abstol": NEWTON_ABSTOL, "abstolStep": NEWTON_STEP_TOL, "max_iter": NEWTON_MAX_ITER, "error_on_fail": False},
     )
     return refine, rf
 

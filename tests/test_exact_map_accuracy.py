@@ -99,3 +99,42 @@ def test_looped_construction_gives_the_same_map_and_jacobian(model):
     for case in valid_strides(model, 10, seed=3):
         np.testing.assert_allclose(np.asarray(fl(*case)[0]), np.asarray(fu(*case)[0]), rtol=1e-14, atol=1e-15)
         np.testing.assert_allclose(np.asarray(Jl(*case)), np.asarray(Ju(*case)), rtol=1e-11, atol=1e-13)
+
+
+@pytest.mark.parametrize("model", [slipcas.Slip(), slipcas.TdSlip()], ids=["slip", "tdslip"])
+@pytest.mark.parametrize("looped", [False, True], ids=["unrolled", "looped"])
+def test_map_without_energy_is_the_map_to_the_last_bit(model, looped):
+    """``energy=False`` (what the Jacobians, the deadbeat and the study's plant are built
+    on) drops the two energy integrals and nothing else: every other output equal bit for
+    bit to the full map's, rows 4 and 5 of the stance states 0, on valid and failing
+    strides; and the Jacobian of ``ReturnMap`` (built on it) equals AD of the full map."""
+    import casadi as ca
+
+    from slipcas.models.sampling import valid_strides
+
+    full, lean = model.exact_map(looped=looped), model.exact_map(looped=looped, energy=False)
+    assert lean is model.exact_map(looped=looped, energy=False) and lean is not full
+    cases = valid_strides(model, 8, seed=4)
+    X0, u0, p0 = cases[0]
+    cases += [(np.array([0.01, X0[1]]), u0, p0), (X0, u0, np.array([p0[0], 1e5]))]  # fall, overdamped
+    for case in cases:
+        a, b = full(*case), lean(*case)
+        for name, va, vb in zip(full.name_out(), a, b):
+            va, vb = np.asarray(va.full()), np.asarray(vb.full())
+            if name in ("x_td", "x_b", "x_lo"):
+                np.testing.assert_array_equal(vb[4:], 0.0)
+                va, vb = va[:4], vb[:4]
+            np.testing.assert_array_equal(va, vb, err_msg=name)
+    X, u, p = ca.MX.sym("X", 2), ca.MX.sym("u", 3), ca.MX.sym("p", 2)
+    J_full = ca.Function("J_full", [X, u, p], [ca.jacobian(full(X, u, p)[0], ca.vertcat(X, u, p))])
+    jac = model.map("exact", looped=looped).jacobian()
+    for case in cases[:4]:
+        out = jac(*case)
+        np.testing.assert_allclose(np.hstack([np.asarray(o.full()) for o in out[1:4]]), np.asarray(J_full(*case)),
+                                   rtol=1e-11, atol=1e-13)
+
+
+@pytest.mark.parametrize("bad", [0, 1, None, "no"])
+def test_energy_option_must_be_a_bool(slip, bad):
+    with pytest.raises(slipcas.ArgumentError, match="energy must be True or False"):
+        slip.exact_map(energy=bad)

@@ -202,7 +202,9 @@ class Deadbeat:
         self.map_kind = map
         self.map_options = dict(map_options)
         self.limits = (limits or DeadbeatLimits()).resolved(model)
-        self.map_fn = model.approx_map(**map_options) if map == "approx" else model.exact_map(**map_options)
+        # the exact map without its energy integrals: the solve needs neither (same values, cheaper)
+        self.map_fn = (model.approx_map(**map_options) if map == "approx"
+                       else model.exact_map(**map_options, energy=False))
         self.tol = TOLERANCE[map]
         self.compiled = compiled
         self.fallback = bool(fallback)

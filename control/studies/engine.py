@@ -162,7 +162,7 @@ def pieces(model_name: str, config: str, width: int, compiled: bool, gain: float
     predictor, db_map, adapt = CONFIGURATIONS[config]
     opts = dict(model.default_approx_options) if db_map == "approx" else {}
     db = Deadbeat(model, map=db_map, map_options=opts)
-    plant_map = model.exact_map(steps=PLANT_STEPS)
+    plant_map = model.exact_map(steps=PLANT_STEPS, energy=False)  # X_next and status only
     X, u, p = ca.MX.sym("X", 2), ca.MX.sym("u", 3), ca.MX.sym("p", 2)
     out = plant_map(X=X, u=u, p=p)
     plant = ca.Function(f"{model_name}_plant{PLANT_STEPS}", [X, u, p], [out["X_next"], out["status"]],

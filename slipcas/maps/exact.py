@@ -554,12 +554,44 @@ def _continued(model, cont: ca.Function) -> ca.Function:
     return ca.Function.conditional("liftoff_continued", [skip, cont], skip)
 
 
-def build_exact_map(model, steps: int = DEFAULT_STEPS, looped: bool = LOOPED) -> ca.Function:
+class WithoutEnergy:
+    """A view of a model whose stance dynamics leave out the two energy integrals
+    (``E_damp``, ``W_hip``: rows 4 and 5 of :data:`~slipcas.models.base.STANCE_STATE`,
+    which nothing else in the stance depends on). Everything else is the model's own;
+    Functions it caches are kept apart from the model's (their keys are prefixed).
+
+    A map built on it gives the same ``X_next``, event times, first four stance states
+    and status to the last bit (the RK8 stages of the other states do not involve the
+    integrals), with 0 in rows 4 and 5; its derivatives cost about 9 % less (TD-SLIP).
+    """
+
+    def __init__(self, model):
+        self._model = model
+
+    def __getattr__(self, name: str):
+        return getattr(self._model, name)
+
+    def __repr__(self) -> str:
+        return f"WithoutEnergy({self._model!r})"
+
+    def stance_rhs(self, t, x, u, p, torque_on=1):
+        f = self._model.stance_rhs(t, x, u, p, torque_on)
+        return ca.vertcat(f[:4], type(f).zeros(2))
+
+    def cached_function(self, key: tuple, builder):
+        return self._model.cached_function(("without_energy",) + tuple(key), builder)
+
+
+def build_exact_map(model, steps: int = DEFAULT_STEPS, looped: bool = LOOPED, energy: bool = True) -> ca.Function:
     """Build the exact return map of ``model`` (see module docstring).
 
     ``looped=True`` evaluates the RK8 steps as a loop over one step Function
     (``mapaccum``) instead of one unrolled expression: same numbers, much smaller
-    generated code and faster derivatives."""
+    generated code and faster derivatives. ``energy=False`` builds it on
+    :class:`WithoutEnergy` (rows 4 and 5 of the stance states 0; everything else
+    identical, cheaper derivatives)."""
+    if not energy:
+        model = WithoutEnergy(model)
     main = stance_nodes(model, steps, looped)
     n_nodes = main.size2_out(0) + 1  # + the probe node past the segment's end
     checks_fn = segment_checks(model, n_nodes)

@@ -119,8 +119,16 @@ class ReturnMap:
         S = ca.SX if self.kind == "approx" else ca.MX
         return S.sym("X", 2), S.sym("u", 3), S.sym("p", 2)
 
+    @property
+    def _lean_function(self) -> ca.Function:
+        """The map without what ``X_next``, ``valid`` and ``status`` do not need: the exact
+        map without its energy integrals (same values to the last bit, cheaper;
+        ``energy=False`` of :meth:`~slipcas.models.base.HopperModel.exact_map`)."""
+        m = self.model
+        return m.exact_map(**self.options, energy=False) if self.kind == "exact" else self.function
+
     def _outputs(self, X, u, p) -> dict:
-        f = self.function
+        f = self._lean_function
         return dict(zip(f.name_out(), inline_call(f, [X, u, p])))
 
     def _compiled(self, f: ca.Function):

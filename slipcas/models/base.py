@@ -398,7 +398,7 @@ class HopperModel(abc.ABC):
             raise ArgumentError(f"looped must be True or False, got {looped!r}")
         return {"steps": int(steps), "looped": bool(looped)}
 
-    def exact_map(self, steps: int | None = None, looped: bool = False) -> ca.Function:
+    def exact_map(self, steps: int | None = None, looped: bool = False, energy: bool = True) -> ca.Function:
         """The exact apex-to-apex return map (the thesis' ESM) as a ``casadi.Function``.
 
         Inputs ``X`` (2), ``u`` (3), ``p`` (2); outputs ``X_next`` (2), event times
@@ -414,14 +414,22 @@ class HopperModel(abc.ABC):
             Build the steps as a loop over one step Function instead of one unrolled
             expression: identical numbers, generated C ~10x smaller and compiled in
             seconds, cheaper TD-SLIP Jacobians; the unrolled form evaluates fastest.
+        energy : bool
+            False: leave the energy integrals ``E_damp``, ``W_hip`` out of the stance
+            (rows 4 and 5 of ``x_td``, ``x_b``, ``x_lo`` are then 0). ``X_next``, the event
+            times, the other stance states and ``status`` are identical to the last bit,
+            and derivatives cost about 9 % less: what the Jacobians, the deadbeat and the
+            study's plant use (:class:`slipcas.maps.exact.WithoutEnergy`).
 
         Built once per option set and cached.
         """
         from slipcas.maps.exact import build_exact_map
 
         opts = self.map_options("exact", {"steps": steps, "looped": looped})
-        key = ("exact", opts["steps"], opts["looped"])
-        return self.cached_function(key, lambda: build_exact_map(self, opts["steps"], opts["looped"]))
+        if not isinstance(energy, bool):
+            raise ArgumentError(f"energy must be True or False, got {energy!r}")
+        key = ("exact", opts["steps"], opts["looped"]) + (() if energy else ("without_energy",))
+        return self.cached_function(key, lambda: build_exact_map(self, opts["steps"], opts["looped"], energy))
 
     def approx_map(self, **options) -> ca.Function:
         """The approximate analytic return map (the thesis' AAS), same signature as

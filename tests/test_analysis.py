@@ -368,3 +368,20 @@ def test_cli_no_fixed_point_exits_1_with_one_line(capsys):
     code = main(["analyze", "fixed-point", "--u", "-1.2", "1", "1", "--p", "1400", "9", "--quiet"])
     err = capsys.readouterr().err
     assert code == 1 and "NoFixedPoint" in err and len(err.strip().splitlines()) == 1
+
+
+def test_compiled_jacobian_eval_returns_its_own_arrays(slip):
+    """``jacobian_eval`` with ``backend="c"`` reads the compiled code's reused output buffers
+    (``NativeFunction.raw``): what it returns must be copies, unchanged by the next call,
+    and equal to the VM's numbers."""
+    c_map, vm_map = slip.map("approx", backend="c"), slip.map("approx")
+    u = np.array([-0.12, 0.95, 1.0])
+    first = c_map.jacobian_eval(X_GOAL, u, P_SLIP, ("X", "p"))
+    kept = {k: np.copy(v) for k, v in first.items()}
+    c_map.jacobian_eval(X_GOAL * 1.02, u, P_SLIP * 1.1, ("X", "p"))
+    for k, v in kept.items():
+        np.testing.assert_array_equal(first[k], v, err_msg=k)
+    ref = vm_map.jacobian_eval(X_GOAL, u, P_SLIP, ("X", "p"))
+    assert first["J_p"].shape == (2, 2) and first["X_next"].shape == (2,) and first["status"] == 0
+    for k in ("X_next", "J_X", "J_p"):
+        np.testing.assert_allclose(first[k], ref[k], rtol=1e-13, atol=1e-15, err_msg=k)

@@ -516,7 +516,12 @@ class NativeFunction:
             )
         return arr.ravel(order="F")
 
-    def __call__(self, *args):
+    def raw(self, *args) -> list:
+        """Evaluate, and return this thread's output buffers themselves: 1-D arrays of each
+        output's structural non-zeros (column-major), overwritten by this thread's next
+        call; copy what is kept. The inputs are taken as by :meth:`__call__`. For tight
+        loops (:meth:`slipcas.maps.return_map.ReturnMap.jacobian_eval`): it saves the copies
+        and reshapes of every output."""
         if len(args) != len(self._in_names):
             raise TypeError(f"{self.name} takes {len(self._in_names)} inputs, got {len(args)}")
         st = self._state()
@@ -529,8 +534,12 @@ class NativeFunction:
                 buf[:] = self._convert(i, a)
         if self._fn(st.arg, st.res, st.iw, st.w, st.mem) != 0:
             raise RuntimeError(f"{self.name} failed")
+        return st.outs
+
+    def __call__(self, *args):
+        raw = self.raw(*args)
         out = []
-        for i, (o, dense, (rows, cols)) in enumerate(zip(st.outs, self._dense, self._shapes)):
+        for i, (o, dense, (rows, cols)) in enumerate(zip(raw, self._dense, self._shapes)):
             o = o.copy() if dense else self._densify(i, o)
             out.append(o.reshape((rows, cols), order="F") if cols > 1 else o)
         return out

@@ -246,10 +246,15 @@ class ReturnMap:
         beyond their sizes (the fast path: with ``backend="c"`` a call costs the compiled
         code plus a few microseconds)."""
         call, native, names, shapes = self._jacobian_entry(wrt if isinstance(wrt, tuple) else (wrt,) if isinstance(wrt, str) else tuple(wrt))
-        vals = call(X, u, p)
-        if not native:
-            vals = [r.full() for r in vals]
-        out: dict[str, Any] = {"X_next": np.ravel(vals[0])}
+        if native:  # the thread's output buffers: each kept value is copied once
+            vals = call.raw(X, u, p)
+            out: dict[str, Any] = {"X_next": vals[0].copy()}
+            for name, shape, v in zip(names, shapes, vals[1:]):
+                out[name] = v.reshape(shape, order="F").copy()
+            out["status"] = int(vals[-1][0])
+            return out
+        vals = [r.full() for r in call(X, u, p)]
+        out = {"X_next": np.ravel(vals[0])}
         for name, shape, v in zip(names, shapes, vals[1:]):
             out[name] = np.reshape(v, shape, order="F")
         out["status"] = int(np.ravel(vals[-1])[0])

@@ -72,6 +72,8 @@ def main() -> None:
             jacs = {lp: jacobian_function(model, steps, lp) for lp in (False, True)}
             rmaps = {lp: model.map("exact", backend="c", steps=steps, looped=lp) for lp in (False, True)}
             jcs = {lp: (lambda *c, r=r: r.jacobian_eval(*c, wrt=("p",))) for lp, r in rmaps.items()}
+            for j in jcs.values():  # compile or load the library (hashing a big Function) before timing
+                j(*cases[0])
             t_vm = per_call(lambda *c: f(*c), cases, 3)
             t_c = per_call(lambda *c: fc(*c), cases, 20)
             t_jvm = per_call(lambda *c: jacs[False](*c), cases, 3)

@@ -138,3 +138,51 @@ def test_map_without_energy_is_the_map_to_the_last_bit(model, looped):
 def test_energy_option_must_be_a_bool(slip, bad):
     with pytest.raises(slipcas.ArgumentError, match="energy must be True or False"):
         slip.exact_map(energy=bad)
+
+
+@pytest.mark.parametrize("steps", [1, 2, 5, 8, 16])
+def test_split_schedule_shares_the_steps_and_puts_a_node_on_the_kink(tdslip, steps):
+    """A segment split at the torque's end (TD-SLIP) takes ``steps`` steps in all (two for a
+    single step), each part's steps equal, one node exactly on the switch, the first part
+    ``round(steps * share)`` steps (1 .. steps-1), the torque on before and off after; for
+    either sign of the duration (closing segments step backwards)."""
+    import casadi as ca
+
+    from slipcas.maps.exact import split_schedule
+
+    t0, T, u = ca.SX.sym("t0"), ca.SX.sym("T"), ca.SX.sym("u", 3)
+    t_rows, h_rows, on_rows, times = split_schedule(tdslip, t0, T, u, steps)
+    f = ca.Function("plan", [t0, T, u], [ca.vertcat(*t_rows), ca.vertcat(*h_rows), ca.vertcat(*on_rows),
+                                         ca.vertcat(*times)])
+    rng = np.random.default_rng(steps)
+    for _ in range(50):
+        start, dur = rng.uniform(0, 0.1), rng.choice([-1, 1]) * rng.uniform(1e-4, 0.2)
+        share = rng.uniform(0.001, 0.999)
+        t_sw = start + share * dur
+        t_i, h_i, on_i, nodes = (np.asarray(v).ravel() for v in f(start, dur, [0.0, 1.0, t_sw]))
+        n = 2 if steps == 1 else steps
+        assert len(h_i) == n and len(nodes) == n + 1
+        np.testing.assert_allclose(nodes[[0, -1]], [start, start + dur], rtol=0, atol=1e-15)
+        np.testing.assert_allclose(np.sum(h_i), dur, rtol=1e-13)
+        np.testing.assert_allclose(nodes[1:], t_i + h_i, rtol=0, atol=1e-15)
+        n1 = 1 if steps == 1 else int(min(max(np.floor(steps * share + 0.5), 1), steps - 1))
+        assert np.min(np.abs(nodes - t_sw)) <= 1e-15 and abs(nodes[n1] - t_sw) <= 1e-15
+        np.testing.assert_allclose(h_i[:n1], (t_sw - start) / n1, rtol=1e-12)
+        np.testing.assert_allclose(h_i[n1:], (start + dur - t_sw) / (n - n1), rtol=1e-12)
+        assert np.all(on_i[:n1] == (dur > 0)) and np.all(on_i[n1:] == (dur < 0))
+
+
+def test_torque_ending_at_liftoff_matches_scipy(tdslip):
+    """What the exact TD-SLIP deadbeat asks for (``t_f = t_lo``) and what the study's plant
+    then sees (t_f within a few per cent of liftoff): the liftoff segment is split at the
+    kink, near its end; both map resolutions within 1e-10 of the independent reference."""
+    from slipcas.models.sampling import valid_strides
+
+    for X, u, p in valid_strides(tdslip, 6, seed=8):
+        t_lo = float(tdslip.exact_map()(X, u, p)[3])
+        for factor in (0.97, 1.0 - 1e-9, 1.03):
+            uu = np.array([u[0], u[1], t_lo * factor])
+            ref = reference_stride(tdslip, X, uu, p, rtol=1e-13, atol=1e-13)
+            for steps in (8, 16):
+                Xn = np.asarray(tdslip.exact_map(steps=steps)(X, uu, p)[0]).ravel()
+                np.testing.assert_allclose(Xn, ref.X_next, rtol=1e-10)

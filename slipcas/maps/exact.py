@@ -23,7 +23,8 @@ that ends with the leg still extending is continued (a CasADi ``conditional``: n
 otherwise) over :data:`CONTINUATION_STEPS` more steps. The fall checks (leg length,
 leg angle) cover every node up to the event, the Hermite midpoint of every step, the
 closing segment and the event state. A segment in which the hip torque ramp ends is
-split at the ramp's end, so the integrator never steps across the kink. Derivatives
+split at the ramp's end, so the integrator never steps across the kink; its steps are
+shared between the two parts (:func:`split_schedule`). Derivatives
 with respect to ``X``, ``u`` and ``p`` come from CasADi's AD through the rootfinders
 (implicit function theorem; the bracket selection and seed are piecewise constant in
 them), hence are exact for
@@ -143,24 +144,60 @@ def liftoff_time_guess(model, x, u, p):
     return ca.fmax(t_force, 0.05 * math.pi / wd)
 
 
-def segment_nodes(model, x0, t0, T, u, p, steps: int) -> list:
-    """Stance states at the nodes of ``[t0, t0+T]`` integrated with ``steps`` RK8 steps.
+def split_schedule(model, t0, T, u, steps: int):
+    """Per-step start times, lengths and torque switches of ``steps`` RK8 steps over
+    ``[t0, t0+T]`` (``T`` of either sign), or None when the model's hip torque never
+    switches off (one uniform schedule, :func:`integrate_fixed`).
 
-    If the hip torque switches off inside the interval (TD-SLIP ramp end), the
-    interval is split there and each part gets ``steps`` steps, so no step straddles
-    the kink; a part of zero length repeats its start node.
+    If the torque switches off inside the interval (TD-SLIP ramp end), the interval is
+    split there: the part before gets ``n1`` of the ``steps`` steps, the part after the
+    rest, ``n1`` the nearest integer to ``steps`` times the first part's share of the
+    interval (at least 1 and at most ``steps - 1``), so that no step straddles the kink
+    and the steps are about as long as without a split. The node at the switch is node
+    ``n1``. ``n1`` is piecewise constant in the inputs (no derivative). With a single
+    step (``steps == 1``) each part gets one step instead (two steps in all).
+
+    Returns
+    -------
+    (t_rows, h_rows, on_rows, times) or None
+        Lists of ``n`` expressions each (the steps' start times (s), lengths (s), and
+        torque switches 1/0 from each part's midpoint), and the ``n + 1`` node times;
+        ``n = steps`` (``2`` when ``steps == 1``).
     """
     t_switch = model.torque_end_time(u)
     if t_switch is None:
-        return integrate_fixed(lambda t, x: model.stance_rhs(t, x, u, p), x0, t0, T, steps)
+        return None
     t_end = t0 + T
     ts = _switch_point(t_switch, t0, t_end)
     # torque switch of each part, from its midpoint (T may be negative: backward)
     on1 = (t0 + ts) / 2 < t_switch
     on2 = (ts + t_end) / 2 < t_switch
-    first = integrate_fixed(lambda t, x: model.stance_rhs(t, x, u, p, on1), x0, t0, ts - t0, steps)
-    second = integrate_fixed(lambda t, x: model.stance_rhs(t, x, u, p, on2), first[-1], ts, t_end - ts, steps)
-    return first + second[1:]
+    if steps == 1:
+        return [t0, ts], [ts - t0, t_end - ts], [on1, on2], [t0, ts, t_end]
+    share = ca.if_else(T != 0, (ts - t0) / ca.if_else(T != 0, T, 1), 0)
+    n1 = ca.fmin(ca.fmax(ca.floor(steps * share + 0.5), 1), steps - 1)
+    h1 = (ts - t0) / n1
+    h2 = (t_end - ts) / (steps - n1)
+    t_rows, h_rows, on_rows = [], [], []
+    for i in range(steps):
+        first = i < n1
+        t_rows.append(ca.if_else(first, t0 + i * h1, ts + (i - n1) * h2))
+        h_rows.append(ca.if_else(first, h1, h2))
+        on_rows.append(ca.if_else(first, on1, on2))
+    return t_rows, h_rows, on_rows, t_rows + [t_end]
+
+
+def segment_nodes(model, x0, t0, T, u, p, steps: int) -> list:
+    """Stance states at the nodes of ``[t0, t0+T]`` integrated with ``steps`` RK8 steps
+    (split at the hip torque's switch as :func:`split_schedule` says; a part of zero
+    length repeats its start node)."""
+    plan = split_schedule(model, t0, T, u, steps)
+    if plan is None:
+        return integrate_fixed(lambda t, x: model.stance_rhs(t, x, u, p), x0, t0, T, steps)
+    nodes = [x0]
+    for t_i, h_i, on_i in zip(*plan[:3]):
+        nodes.append(rk8_step(lambda t, x, on_i=on_i: model.stance_rhs(t, x, u, p, on_i), nodes[-1], t_i, h_i))
+    return nodes
 
 
 def rk8_step_function(model) -> ca.Function:
@@ -178,29 +215,30 @@ def rk8_step_function(model) -> ca.Function:
     return model.cached_function(("stance_rk8_step",), build)
 
 
+def _looped_rows(model, x0, t_row, h_row, on_row, u, p) -> list:
+    """RK8 steps with the given start times, lengths and torque switches (1 x n rows)
+    as one ``mapaccum`` call (MX)."""
+    n = t_row.size2()
+    acc = rk8_step_function(model).mapaccum("stance_steps", n)
+    out = acc(x0, t_row, h_row, ca.repmat(u, 1, n), ca.repmat(p, 1, n), on_row)
+    return [x0] + ca.horzsplit(out)
+
+
 def _looped(model, x0, t0, T, u, p, on, steps: int) -> list:
-    """``steps`` RK8 steps over ``[t0, t0+T]`` as one ``mapaccum`` call (MX)."""
-    acc = rk8_step_function(model).mapaccum("stance_steps", steps)
+    """``steps`` equal RK8 steps over ``[t0, t0+T]`` as one ``mapaccum`` call (MX)."""
     h = T / steps
     t_row = t0 + h * ca.DM(range(steps)).T
-    out = acc(x0, t_row, ca.repmat(h, 1, steps), ca.repmat(u, 1, steps), ca.repmat(p, 1, steps),
-              ca.repmat(on, 1, steps))
-    return [x0] + ca.horzsplit(out)
+    return _looped_rows(model, x0, t_row, ca.repmat(h, 1, steps), ca.repmat(on, 1, steps), u, p)
 
 
 def segment_nodes_looped(model, x0, t0, T, u, p, steps: int) -> list:
     """As :func:`segment_nodes`, with the steps as a loop over one step Function:
     much smaller code and cheaper derivatives than the unrolled expression."""
-    t_switch = model.torque_end_time(u)
-    if t_switch is None:
+    plan = split_schedule(model, t0, T, u, steps)
+    if plan is None:
         return _looped(model, x0, t0, T, u, p, 1, steps)
-    t_end = t0 + T
-    ts = _switch_point(t_switch, t0, t_end)
-    on1 = (t0 + ts) / 2 < t_switch
-    on2 = (ts + t_end) / 2 < t_switch
-    first = _looped(model, x0, t0, ts - t0, u, p, on1, steps)
-    second = _looped(model, first[-1], ts, t_end - ts, u, p, on2, steps)
-    return first + second[1:]
+    t_rows, h_rows, on_rows = (ca.hcat(r) for r in plan[:3])
+    return _looped_rows(model, x0, t_rows, h_rows, on_rows, u, p)
 
 
 def _switch_point(t_switch, t0, t_end):
@@ -213,9 +251,9 @@ def stance_nodes(model, steps: int, looped: bool = False) -> ca.Function:
     ``[t0, t0+T]``, all node states (6 x M) and their times (1 x M).
 
     For a model whose hip torque switches off (TD-SLIP), both forms select at run time (a
-    CasADi ``conditional``) between one part with the torque on throughout, one with it
-    off throughout, and the split at the switch, so that the common cases cost one part,
-    not two; all three lay out the same ``2*steps + 1`` nodes.
+    CasADi ``conditional``) between the torque on throughout, off throughout, and the
+    split at the switch (:func:`split_schedule`: the ``steps`` steps shared between the
+    two parts); all three lay out the same ``steps + 1`` nodes and cost ``steps`` steps.
     """
     if model.torque_end_time(ca.SX.sym("u", 3)) is None:
         return _stance_nodes_plain(model, steps, looped)
@@ -241,7 +279,7 @@ def _stance_nodes_plain(model, steps: int, looped: bool) -> ca.Function:
 
 
 def _stance_nodes_single(model, steps: int, on: int, looped: bool = False) -> ca.Function:
-    """One part with the torque switch fixed, padded to the split layout."""
+    """One part with the torque switch fixed, in the split's node layout."""
     sym = ca.MX if looped else ca.SX
     x0, t0, T = sym.sym("x0", 6), sym.sym("t0"), sym.sym("T")
     u, p = sym.sym("u", 3), sym.sym("p", 2)
@@ -250,8 +288,9 @@ def _stance_nodes_single(model, steps: int, on: int, looped: bool = False) -> ca
     else:
         nodes = integrate_fixed(lambda t, x: model.stance_rhs(t, x, u, p, on), x0, t0, T, steps)
     times = [t0 + T * i / steps for i in range(steps + 1)]
-    nodes += [nodes[-1]] * steps
-    times += [times[-1]] * steps
+    pad = 1 if steps == 1 else 0  # a split single step takes two (split_schedule)
+    nodes += [nodes[-1]] * pad
+    times += [times[-1]] * pad
     return ca.Function(f"stance_nodes_{'on' if on else 'off'}", [x0, t0, T, u, p],
                        [ca.hcat(nodes), ca.hcat(times)], ["x0", "t0", "T", "u", "p"], ["nodes", "times"])
 
@@ -272,12 +311,10 @@ def _switched(model, name: str, cases: list, split: ca.Function, out_names: list
 
 def segment_times(model, t0, T, u, steps: int) -> list:
     """Times (s) of the nodes returned by :func:`segment_nodes`."""
-    t_switch = model.torque_end_time(u)
-    if t_switch is None:
+    plan = split_schedule(model, t0, T, u, steps)
+    if plan is None:
         return [t0 + T * i / steps for i in range(steps + 1)]
-    ts = _switch_point(t_switch, t0, t0 + T)
-    on = [t0 + (ts - t0) * i / steps for i in range(steps + 1)]
-    return on + [ts + (t0 + T - ts) * i / steps for i in range(1, steps + 1)]
+    return plan[3]
 
 
 def _hermite(g0, m0, g1, m1, s):

@@ -148,7 +148,7 @@ def test_split_schedule_shares_the_steps_and_puts_a_node_on_the_kink(tdslip, ste
     either sign of the duration (closing segments step backwards)."""
     import casadi as ca
 
-    from slipcas.maps.exact import split_schedule
+    from slipcas.maps.exact import split_schedule, split_steps
 
     t0, T, u = ca.SX.sym("t0"), ca.SX.sym("T"), ca.SX.sym("u", 3)
     t_rows, h_rows, on_rows, times = split_schedule(tdslip, t0, T, u, steps)
@@ -161,7 +161,7 @@ def test_split_schedule_shares_the_steps_and_puts_a_node_on_the_kink(tdslip, ste
         t_sw = start + share * dur
         t_i, h_i, on_i, nodes = (np.asarray(v).ravel() for v in f(start, dur, [0.0, 1.0, t_sw]))
         n = 2 if steps == 1 else steps
-        assert len(h_i) == n and len(nodes) == n + 1
+        assert split_steps(steps) == n and len(h_i) == n and len(nodes) == n + 1
         np.testing.assert_allclose(nodes[[0, -1]], [start, start + dur], rtol=0, atol=1e-15)
         np.testing.assert_allclose(np.sum(h_i), dur, rtol=1e-13)
         np.testing.assert_allclose(nodes[1:], t_i + h_i, rtol=0, atol=1e-15)

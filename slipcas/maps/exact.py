@@ -144,6 +144,12 @@ def liftoff_time_guess(model, x, u, p):
     return ca.fmax(t_force, 0.05 * math.pi / wd)
 
 
+def split_steps(steps: int) -> int:
+    """RK8 steps of a segment split at the torque's end (:func:`split_schedule`): the
+    segment's ``steps``, or two when ``steps == 1`` (one per part)."""
+    return 2 if steps == 1 else steps
+
+
 def split_schedule(model, t0, T, u, steps: int):
     """Per-step start times, lengths and torque switches of ``steps`` RK8 steps over
     ``[t0, t0+T]`` (``T`` of either sign), or None when the model's hip torque never
@@ -162,7 +168,7 @@ def split_schedule(model, t0, T, u, steps: int):
     (t_rows, h_rows, on_rows, times) or None
         Lists of ``n`` expressions each (the steps' start times (s), lengths (s), and
         torque switches 1/0 from each part's midpoint), and the ``n + 1`` node times;
-        ``n = steps`` (``2`` when ``steps == 1``).
+        ``n = split_steps(steps)``.
     """
     t_switch = model.torque_end_time(u)
     if t_switch is None:
@@ -288,7 +294,7 @@ def _stance_nodes_single(model, steps: int, on: int, looped: bool = False) -> ca
     else:
         nodes = integrate_fixed(lambda t, x: model.stance_rhs(t, x, u, p, on), x0, t0, T, steps)
     times = [t0 + T * i / steps for i in range(steps + 1)]
-    pad = 1 if steps == 1 else 0  # a split single step takes two (split_schedule)
+    pad = split_steps(steps) - steps  # the split's layout has one node per step more
     nodes += [nodes[-1]] * pad
     times += [times[-1]] * pad
     return ca.Function(f"stance_nodes_{'on' if on else 'off'}", [x0, t0, T, u, p],

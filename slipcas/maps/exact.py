@@ -56,11 +56,13 @@ MAX_REFINE = 0.5
 NEWTON_ABSTOL = 1e-14
 NEWTON_MAX_ITER = 20
 #: ... and Newton stops after a step below this (s): convergence is quadratic, so the
-#: iterate after such a step is off by about ``|r''/(2 r')| step**2`` (below 1e-18 s for
-#: the stance events) and its residual is far below NEWTON_ABSTOL, which the evaluation of
-#: residual and Jacobian that would only confirm it is spared (a third of a closing
-#: segment's Newton work; the root is the same to the last bits)
-NEWTON_STEP_TOL = 1e-10
+#: iterate after such a step is off by about ``|r''/(2 r')| step**2`` (below 1e-15 s for
+#: the stance events, whose ``|r''/(2 r')|`` is of order 10 /s) and its residual is far below
+#: NEWTON_ABSTOL. The seed of :data:`SEED_BISECTIONS` bisections on the Hermite cubic is
+#: already within this of the root on most strides, so one residual-and-Jacobian
+#: evaluation of the closing segment usually settles the event (with 12 bisections and
+#: 1e-10 it took two or three: the exact map 18 % cheaper for TD-SLIP, 11 % for SLIP)
+NEWTON_STEP_TOL = 1e-8
 #: the leg collapsing below this fraction of rho0 puts the hip on the ground (the
 #: dynamics are singular at rho = 0); checked before the leg angle, which a collapse
 #: sends spinning
@@ -73,8 +75,10 @@ LIFTOFF_GUESS_ITER = 6
 #: event function, built from its values and rates at the two nodes, is checked for a
 #: dip below zero between nodes
 DIP_POINTS = (0.25, 0.5, 0.75)
-#: bisection steps on that cubic that seed Newton inside the bracket
-SEED_BISECTIONS = 12
+#: bisection steps on that cubic that seed Newton inside the bracket: the seed is the
+#: cubic's root to ``2**-30`` of a step, so its error is the cubic's own (below
+#: NEWTON_STEP_TOL on most strides), not the bisection's
+SEED_BISECTIONS = 30
 #: RK8 steps of the continuation searched, only when needed, past a liftoff segment
 #: that ends with the leg still extending and no liftoff (a slow, heavily damped
 #: extension that lifts off late, usually falling), and their length in steps of the

@@ -1,7 +1,8 @@
-"""The deadbeat's warm start (issue 17): Newton from the previous stride's unknowns gives
-the cold (energy-seeded) solution to the deadbeat's tolerance, checked against the map
-itself; a bad previous control (another stride's, NaN, out of the limits) falls back to the
-seed; the controller carries the previous stride's unknowns."""
+"""The deadbeat's warm start (issue 17): the solve from the previous stride's unknowns (Newton
+on the AAS map; Broyden steps from the AAS Jacobian on the exact map, Newton when they do not
+converge) gives the cold (energy-seeded) solution to the deadbeat's tolerance, checked
+against the map itself; a bad previous control (another stride's, NaN, out of the limits)
+falls back to the seed; the controller carries the previous stride's unknowns."""
 from __future__ import annotations
 
 import numpy as np
@@ -44,7 +45,9 @@ def test_warm_equals_cold_on_random_strides(model, kind):
             reached = _apex(model, kind, db, X2, r.u, p2)
             assert np.linalg.norm(reached - G) / np.linalg.norm(G) <= TOLERANCE[kind]
         np.testing.assert_allclose(warm.u, ref.u, rtol=0, atol=1e-9)
-        assert warm.newton_iterations < ref.newton_iterations  # the point of it
+        assert warm.jacobians < ref.jacobians  # the point of it
+        if kind == "exact":  # Broyden steps from the AAS Jacobian: no exact-map Jacobian at all
+            assert warm.jacobians == 0
 
 
 @pytest.mark.parametrize("model", MODELS, ids=lambda m: m.name)
@@ -114,3 +117,43 @@ def test_controller_warm_starts_from_its_previous_stride():
     assert runs[True][2] == [False] + [True] * 5  # the first stride has no previous control
     assert not any(runs[False][2])
     assert sum(runs[True][1][1:]) < sum(runs[False][1][1:])
+
+
+@pytest.mark.parametrize("rel", [0.0, 1e-9, 1e-6, 1e-3, 2e-2])
+def test_exact_warm_start_needs_no_exact_jacobian(rel):
+    """From a start ``rel`` off the solution, the Broyden steps reach the root Newton finds
+    from the seed, with no Jacobian of the exact map, to POLISH_ABSTOL of the map itself."""
+    from slipcas.control.deadbeat.solver import POLISH_ABSTOL
+
+    model = MODELS[0]
+    db = _db(model, "exact")
+    (X, G, p), = random_goal_cases(model, 1, seed=5, rel=0.03)
+    ref = db.solve(X, G, p)
+    warm = db.solve(X, G, p, previous=ref.command * (1 + rel))
+    assert warm.warm and warm.jacobians == 0
+    assert 0 < warm.newton_iterations <= 8 or rel == 0.0
+    reached = _apex(model, "exact", db, X, warm.u, p)
+    assert np.max(np.abs(reached - G)) / np.linalg.norm(G) <= POLISH_ABSTOL
+    np.testing.assert_allclose(warm.u, ref.u, rtol=0, atol=1e-9)
+
+
+def test_broyden_steps_that_do_not_converge_hand_over_to_newton(monkeypatch):
+    """With one Broyden step allowed, a start 2 % off does not converge: Newton from the same
+    start takes over (Jacobians evaluated) and the warm result is still kept, the same in the
+    VM and in the code-generatable Function."""
+    import slipcas.control.deadbeat.solver as solver
+
+    monkeypatch.setattr(solver, "BROYDEN_STEPS", 1)
+    model = slipcas.Slip()  # a fresh model: its cached Functions are built with one step
+    db = _db(model, "exact")
+    (X, G, p), = random_goal_cases(model, 1, seed=5, rel=0.03)
+    ref = db.solve(X, G, p)
+    start = ref.command * 1.02
+    *_, done, steps = db._fns["polish"](X, G, p, start)
+    assert int(done) == 0 and int(steps) == 1
+    warm = db.solve(X, G, p, previous=start)
+    assert warm.warm and warm.jacobians > 0 and warm.newton_iterations > 1
+    np.testing.assert_allclose(warm.u, ref.u, rtol=0, atol=1e-9)
+    u, v, status, kept = db.warm_function()(X, G, p, start)
+    assert int(status) == 0 and int(kept) == 1
+    np.testing.assert_allclose(np.asarray(u).ravel(), warm.u, rtol=0, atol=1e-12)

@@ -223,9 +223,10 @@ class AdaptiveController:
         Outcome of the latest :meth:`observe`.
     last_control : dict
         ``{"status": "ok" | "infeasible", "message": str, "warm": bool,
-        "newton_iterations": int or None}`` of the latest :meth:`control` (``warm``: the
-        warm-started solve was kept; iterations of every Newton solve of the call, None
-        on the compiled path).
+        "newton_iterations": int or None, "jacobians": int or None}`` of the latest
+        :meth:`control` (``warm``: the warm-started solve was kept; iterations (linear
+        solves) and Jacobian evaluations of the inverted map of every solve of the call,
+        None on the compiled path).
 
     Examples
     --------
@@ -402,7 +403,8 @@ class AdaptiveController:
         if res is not None:
             self._previous, self._before = res.command.copy(), last
         self.last_control = {"status": status, "message": message, "warm": bool(res is not None and res.warm),
-                             "newton_iterations": None if res is None else res.newton_iterations}
+                             "newton_iterations": None if res is None else res.newton_iterations,
+                             "jacobians": None if res is None else res.jacobians}
         return u
 
     # ------------------------------------------------------------------ prediction

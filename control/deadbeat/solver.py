@@ -50,6 +50,15 @@ NEWTON_MAX_ITER = 30
 NEWTON_STEP_TOL = 1e-8
 #: accepted relative apex error ``|X_next - X_goal| / |X_goal|`` per map
 TOLERANCE = {"approx": 1e-11, "exact": 1e-10}
+#: warm-started solves of the exact map (:meth:`Deadbeat.warm_function`): Broyden steps
+#: from the previous stride's unknowns, starting from the Jacobian of the AAS map's
+#: residual (a few microseconds, where the exact map's costs four of its residuals), at
+#: most this many, until the largest scaled residual entry is at most ``POLISH_ABSTOL``;
+#: a start from which they do not get there is solved by the full Newton instead
+BROYDEN_STEPS = 8
+#: ... a hundredth of the exact map's :data:`TOLERANCE` (the relative apex error the
+#: checks accept): at steady state the warm start often meets it at once
+POLISH_ABSTOL = 1e-12
 #: accepted ``|t_f - t_lo|`` (TD-SLIP), in units of ``sqrt(rho0/g)``
 T_TOLERANCE = 1e-9
 #: slack on the limit margins (same units as each margin)
@@ -137,8 +146,13 @@ class DeadbeatResult:
         Newton started from ``previous`` (the warm start) and that solve was kept; False when
         it started from the energy seed.
     newton_iterations : int or None
-        Newton iterations of every solve of this call (a failed warm start plus the seeded
+        Iterations (linear solves: Newton's, and the warm start's Broyden steps on the
+        exact map) of every solve of this call (a failed warm start plus the seeded
         solve; None on the compiled path).
+    jacobians : int or None
+        Jacobian evaluations of the inverted map in every solve of this call (the costly
+        part of a Newton iteration; the warm start's Broyden steps on the exact map need
+        none); None on the compiled path.
     """
 
     u: np.ndarray
@@ -150,6 +164,7 @@ class DeadbeatResult:
     command: np.ndarray
     warm: bool = False
     newton_iterations: int | None = None
+    jacobians: int | None = None
 
 
 class Deadbeat:
@@ -287,7 +302,9 @@ class Deadbeat:
         Xm, Xgm, pm = ca.MX.sym("X", 2), ca.MX.sym("X_goal", 2), ca.MX.sym("p", 2)
         v0 = ca.MX.sym("v0", n)
         vs = ca.MX.sym("v", n)  # Newton's result from v0 (checked by `check`)
-        u, X_next, r, margins, map_status = stride_fn(vs, Xm, Xgm, pm)
+        # the stride at vs (inputs of `check_at`: the warm polish has evaluated it already)
+        u, X_next, r = ca.MX.sym("u", 3), ca.MX.sym("X_next", 2), ca.MX.sym("r", n)
+        margins, map_status = ca.MX.sym("margins", stride_fn.size1_out(3)), ca.MX.sym("map_status")
         err = ca.norm_2(X_next - Xgm) / ca.norm_2(Xgm)
         t_err = ca.fabs(r[2]) if n == 3 else ca.MX(0)
         inputs_ok = ca.logic_and(
@@ -307,15 +324,32 @@ class Deadbeat:
             status = ca.if_else(ok, status, int(code))
         name = f"{m.name}_{self.map_kind}_deadbeat"
         check_names = ["v", "u", "X_next", "err", "t_err", "min_margin", "map_status", "status"]
+        at = [Xm, Xgm, pm, v0, vs, u, X_next, r, margins, map_status]
+        check_at = ca.Function(
+            f"{name}_check_at", at, [vs, u, X_next, err, t_err, min_margin, map_status, status],
+            ["X", "X_goal", "p", "v0", "v_newton", "u_at", "X_next_at", "r_at", "margins_at", "map_status_at"],
+            check_names,
+        )
         check = ca.Function(
-            f"{name}_check", [Xm, Xgm, pm, v0, vs],
-            [vs, u, X_next, err, t_err, min_margin, map_status, status],
+            f"{name}_check", [Xm, Xgm, pm, v0, vs], check_at(Xm, Xgm, pm, v0, vs, *stride_fn(vs, Xm, Xgm, pm)),
             ["X", "X_goal", "p", "v0", "v_newton"], check_names,
         )
         full = ca.Function(
             f"{name}_from", [Xm, Xgm, pm, v0], check(Xm, Xgm, pm, v0, rf(v0, ca.vertcat(Xm, Xgm, pm))),
             ["X", "X_goal", "p", "v0"], check_names,
         )
+        polish = full_warm = None
+        if self.map_kind == "exact":
+            polish = self._broyden_polish(name, stride_fn)
+            *pol, done, _steps = polish(Xm, Xgm, pm, v0)
+            kept = ca.Function(f"{name}_polished", at, check_at(*at))
+            newton = ca.Function(f"{name}_newton_from", at, full(Xm, Xgm, pm, v0))
+            full_warm = ca.Function(
+                f"{name}_from_warm", [Xm, Xgm, pm, v0],
+                ca.Function.conditional(f"{name}_polish_or_newton", [kept], newton)(
+                    ca.if_else(done, 0, 1), Xm, Xgm, pm, v0, *pol),
+                ["X", "X_goal", "p", "v0"], check_names,
+            )
         v_seed = seed_fn(Xm, Xgm, pm)
         outs = full(Xm, Xgm, pm, v_seed)
         solve = ca.Function(
@@ -324,17 +358,71 @@ class Deadbeat:
             ["v0", "v", "u", "X_next", "err", "t_err", "min_margin", "map_status", "status"],
         )
         public = ca.Function(name, [Xm, Xgm, pm], [outs[1], outs[7]], ["X", "X_goal", "p"], ["u", "status"])
-        warm = self._build_warm(name, full, solve)
+        if full_warm is None:
+            full_warm = full
+        warm = self._build_warm(name, full_warm, solve)
         public_warm = ca.Function(
             f"{name}_warm", [Xm, Xgm, pm, v0], [w[i] for w in [warm(Xm, Xgm, pm, v0)] for i in (2, 1, 8, 9)],
             ["X", "X_goal", "p", "v_prev"], ["u", "v", "status", "warm"])
-        fns = dict(rf=rf, stride=stride_fn, seed=seed_fn, check=check, full=full, solve=solve, public=public, warm=warm,
-                   public_warm=public_warm)
+        fns = dict(rf=rf, stride=stride_fn, seed=seed_fn, check=check, check_at=check_at, full=full, solve=solve,
+                   public=public, warm=warm, public_warm=public_warm, polish=polish, from_warm=full_warm)
         if m.has_latch:
             th = S.sym("theta")
             fns["latch_edge"] = ca.Function("latch_edge", [X, th, p], [self._latch_edge(X, th, p)],
                                             ["X", "theta", "p"], ["L_f"])
         return fns
+
+    def _broyden_polish(self, name: str, stride_fn: ca.Function) -> ca.Function:
+        """``(X, X_goal, p, v0) -> (v, u, X_next, r, margins, map_status, done, steps)``:
+        the warm start's solve on the exact map without its Jacobian.
+
+        The stride at ``v0``; while its largest scaled residual entry is above
+        :data:`POLISH_ABSTOL` (or the map failed), up to :data:`BROYDEN_STEPS` Broyden
+        steps ``v += -B^-1 r``, each followed by the stride at the new ``v`` and Broyden's
+        update ``B += (dr - B s) s' / s's``. ``B`` starts as the Jacobian of the AAS map's
+        residual at ``v0`` (the same unknowns and equations): within 10-35 % of the exact
+        one, which the updates correct along the steps. ``done`` is 1 when the residual
+        met the tolerance, and the stride outputs are those at the returned ``v`` (the
+        checks need no further map evaluation). ``steps`` counts the linear solves.
+        Steps after convergence are ``Function.conditional`` branches that are not
+        evaluated (VM and generated C)."""
+        n = self.n
+        aas = Deadbeat(self.model, map="approx", map_options=dict(self.model.default_approx_options),
+                       limits=self.limits)
+        Sv, Sx, Sg, Sp = (ca.SX.sym(nm, k) for nm, k in (("v", n), ("X", 2), ("X_goal", 2), ("p", 2)))
+        r_aas = aas._stride(Sv, Sx, Sg, Sp)["r"]
+        jac_aas = ca.Function(f"{name}_aas_jacobian", [Sv, Sx, Sg, Sp], [ca.jacobian(r_aas, Sv)],
+                              ["v", "X", "X_goal", "p"], ["J"])
+        X, Xg, p, v0 = ca.MX.sym("X", 2), ca.MX.sym("X_goal", 2), ca.MX.sym("p", 2), ca.MX.sym("v0", n)
+        nm = stride_fn.size1_out(3)
+
+        def converged(r, status):
+            return ca.logic_and(ca.logic_and(status == 0, ca.norm_inf(r) <= POLISH_ABSTOL), _finite(r))
+
+        # one step as a conditional: skipped (identity) once done
+        v, B, r = ca.MX.sym("v", n), ca.MX.sym("B", n, n), ca.MX.sym("r", n)
+        u, Xn, mg, st = ca.MX.sym("u", 3), ca.MX.sym("X_next", 2), ca.MX.sym("margins", nm), ca.MX.sym("status")
+        done, steps = ca.MX.sym("done"), ca.MX.sym("steps")
+        state = [v, B, r, u, Xn, mg, st, done, steps]
+        step = -ca.solve(B, r)
+        v1 = v + step
+        u1, Xn1, r1, mg1, st1 = stride_fn(v1, X, Xg, p)
+        B1 = B + ca.mtimes(r1 - r - ca.mtimes(B, step), step.T) / ca.fmax(ca.dot(step, step), 1e-300)
+        take = ca.Function(f"{name}_broyden_step", [X, Xg, p] + state,
+                           [v1, B1, r1, u1, Xn1, mg1, st1, converged(r1, st1), steps + 1])
+        skip = ca.Function(f"{name}_broyden_done", [X, Xg, p] + state, state)
+        maybe = ca.Function.conditional(f"{name}_broyden_maybe", [take], skip)
+
+        u0, Xn0, r0, mg0, st0 = stride_fn(v0, X, Xg, p)
+        done0 = converged(r0, st0)
+        cur = [v0, jac_aas(v0, X, Xg, p), r0, u0, Xn0, mg0, st0, done0, ca.MX(0)]
+        for _ in range(BROYDEN_STEPS):
+            cur = list(maybe(cur[7], X, Xg, p, *cur))
+        v_out, _B, r_out, u_out, Xn_out, mg_out, st_out, done_out, steps_out = cur
+        return ca.Function(
+            f"{name}_polish", [X, Xg, p, v0], [v_out, u_out, Xn_out, r_out, mg_out, st_out, done_out, steps_out],
+            ["X", "X_goal", "p", "v0"], ["v", "u", "X_next", "r", "margins", "map_status", "done", "steps"],
+        )
 
     def _build_warm(self, name: str, full: ca.Function, solve: ca.Function) -> ca.Function:
         """``(X, X_goal, p, v_prev) -> solve's outputs + warm``: Newton from ``v_prev`` (the
@@ -436,7 +524,7 @@ class Deadbeat:
             prev = np.full(self.n, np.nan) if previous is None else previous
             vals = self._native(X, X_goal, p, prev)
             out = {k: np.array(val, dtype=float).ravel() for k, val in zip(names, vals)}
-            out["iterations"] = None
+            out["iterations"] = out["jacobians"] = None
         else:
             v0 = np.asarray(self._fns["seed"](X, X_goal, p).full(), dtype=float).ravel()
             out = self._run_from(X, X_goal, p, v0)
@@ -453,6 +541,27 @@ class Deadbeat:
         res = self._fns["check"](X, X_goal, p, v0, vs)
         out = {k: np.asarray(val.full(), dtype=float).ravel() for k, val in zip(names, res)}
         out["iterations"] = iterations
+        # fast_newton evaluates residual and Jacobian once per iteration and once more
+        out["jacobians"] = None if iterations is None else iterations + 1
+        return out
+
+    def _run_warm(self, X, X_goal, p, v0) -> dict:
+        """The warm-started solve from ``v0`` on the VM, the same arithmetic as the warm
+        Function's first branch: the Broyden polish (exact map), and Newton from ``v0``
+        when it does not converge; ``iterations`` counts the linear solves of both."""
+        polish = self._fns["polish"]
+        if polish is None:
+            return self._run_from(X, X_goal, p, v0)
+        names = ["v", "u", "X_next", "err", "t_err", "min_margin", "map_status", "status"]
+        *pol, done, steps = polish(X, X_goal, p, v0)
+        steps = int(steps)
+        if int(done):
+            res = self._fns["check_at"](X, X_goal, p, v0, *pol)
+            out = {k: np.asarray(val.full(), dtype=float).ravel() for k, val in zip(names, res)}
+            out["iterations"], out["jacobians"] = steps, 0
+            return out
+        out = self._run_from(X, X_goal, p, v0)
+        out["iterations"] = None if out["iterations"] is None else out["iterations"] + steps
         return out
 
     def solve(self, X, X_goal, p, previous=None) -> DeadbeatResult:
@@ -480,20 +589,20 @@ class Deadbeat:
         """
         X, X_goal, p = self._check(X, X_goal, p)
         prev = self._previous(previous)
-        spent = 0
+        spent = spent_jac = 0
         self._resolve_backend()
-        if prev is not None and self._native is None:  # VM: two calls, so the iterations are known
-            out = self._run_from(X, X_goal, p, prev)
-            spent = out["iterations"]
+        if prev is not None and self._native is None:  # VM: separate calls, so the iterations are known
+            out = self._run_warm(X, X_goal, p, prev)
             if int(out["status"][0]) == 0:
-                return self._result(out, "newton", warm=True, spent=0)
+                return self._result(out, "newton", warm=True)
+            spent, spent_jac = out["iterations"], out["jacobians"]
             out = self._run_solve(X, X_goal, p)
         elif prev is not None:
             out = self._run_solve(X, X_goal, p, prev)
         else:
             out = self._run_solve(X, X_goal, p)
         if int(out["status"][0]) == 0:
-            return self._result(out, "newton", warm=bool(out.get("warm", [0])[0]), spent=spent)
+            return self._result(out, "newton", warm=bool(out.get("warm", [0])[0]), spent=spent, spent_jac=spent_jac)
         newton_reason = DeadbeatStatus(int(out["status"][0])).name
         if not self.fallback:
             raise InfeasibleGoal(f"Newton failed ({newton_reason}), fallback disabled", X_goal)
@@ -518,14 +627,16 @@ class Deadbeat:
         (see :meth:`solve`)."""
         return self.solve(X, X_goal, p, previous).u
 
-    def _result(self, out: dict, method: str, warm: bool = False, spent: int | None = 0) -> DeadbeatResult:
+    def _result(self, out: dict, method: str, warm: bool = False, spent: int | None = 0,
+                spent_jac: int | None = 0) -> DeadbeatResult:
         v = out["v"].copy()
         branch = "inject" if v[1] >= 0 else "remove"
-        it = out["iterations"]
+        it, jac = out["iterations"], out.get("jacobians")
         total = None if it is None or spent is None else it + spent
+        jacobians = None if jac is None or spent_jac is None else jac + spent_jac
         return DeadbeatResult(u=out["u"].copy(), X_reached=out["X_next"].copy(), residual=float(out["err"][0]),
                               method=method, branch=branch, iterations=it, command=v, warm=warm,
-                              newton_iterations=total)
+                              newton_iterations=total, jacobians=jacobians)
 
     # ------------------------------------------------------------------ fallback
     def _build_nlp(self):

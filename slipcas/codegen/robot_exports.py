@@ -96,9 +96,10 @@ def _status_last(name: str, f: ca.Function, order: list[str]) -> ca.Function:
 def _exact_deadbeat(model, exact_options, limits, fallback, approx_options=None):
     """The exact deadbeat as a Function ``(X, X_goal, p, v_prev) -> (u, v, status)``.
 
-    Newton on the exact map starts from ``v_prev``, the unknowns of the last stride (``v``
-    of the last call), as :meth:`Deadbeat.warm_function` does; when ``v_prev`` has a
-    non-finite entry (the first stride) or that solve fails a check, it starts again from
+    The solve on the exact map starts from ``v_prev``, the unknowns of the last stride (``v``
+    of the last call), as :meth:`Deadbeat.warm_function` does (Broyden steps from the AAS
+    Jacobian, Newton when they do not converge); when ``v_prev`` has a
+    non-finite entry (the first stride) or that solve fails a check, Newton starts again from
     the AAS deadbeat's solution (a few microseconds), or from the energy seed when the AAS
     solve fails too. ``u`` is the fallback control and ``v`` NaN whenever ``status`` is not 0."""
     from slipcas.control.deadbeat.solver import Deadbeat
@@ -114,7 +115,7 @@ def _exact_deadbeat(model, exact_options, limits, fallback, approx_options=None)
     name = f"slipcas_{model.name}_exact_deadbeat"
     from_aas = ca.Function(f"{name}_from_aas", [X, Xg, p], [v0] + list(db._fns["full"](X, Xg, p, v0)),
                            ["X", "X_goal", "p"], list(solve.name_out()))
-    warm = db._build_warm(name, db._fns["full"], from_aas)
+    warm = db._build_warm(name, db._fns["from_warm"], from_aas)
     vp = ca.MX.sym("v_prev", db.n)
     out = dict(zip(warm.name_out(), warm(X, Xg, p, vp)))
     u, status = out["u"], out["status"]
@@ -173,10 +174,11 @@ def robot_export(key: str, model, exact_options: dict, limits, fallback_control,
         db, f = _exact_deadbeat(model, exact_options, limits, fb)
         return Export(
             key, f,
-            f"Deadbeat control (3.1) of the {model.name} model by inverting the exact map with fast_newton "
-            "(as slipcas.control.Deadbeat(map='exact').warm_function), warm-started from the last stride's "
-            "unknowns v_prev; from the AAS deadbeat's solution (the energy-balance seed when that fails) on "
-            "the first stride (v_prev NaN) or when the warm-started solve fails.",
+            f"Deadbeat control (3.1) of the {model.name} model by inverting the exact map "
+            "(as slipcas.control.Deadbeat(map='exact').warm_function): Broyden steps from the last stride's "
+            "unknowns v_prev (fast_newton when they do not converge); fast_newton from the AAS deadbeat's "
+            "solution (the energy-balance seed when that fails) on the first stride (v_prev NaN) or when the "
+            "warm-started solve fails.",
             [Port("X", (2, 1), "current apex [z (m), ydot (m/s)]"),
              Port("X_goal", (2, 1), "goal apex [z* (m), ydot* (m/s)]"),
              Port("p", (2, 1), "parameter estimate [k (N/m), d (N s/m)]"), vprev_in],

@@ -138,9 +138,9 @@ def test_exact_warm_start_needs_no_exact_jacobian(rel):
 
 
 def test_broyden_steps_that_do_not_converge_hand_over_to_newton(monkeypatch):
-    """With one Broyden step allowed, a start 2 % off does not converge: Newton from the same
-    start takes over (Jacobians evaluated) and the warm result is still kept, the same in the
-    VM and in the code-generatable Function."""
+    """With one Broyden step allowed, a start 2 % off does not converge: Newton from the better
+    of the start and the step takes over (Jacobians evaluated) and the warm result is still
+    kept, the same in the VM and in the code-generatable Function."""
     import slipcas.control.deadbeat.solver as solver
 
     monkeypatch.setattr(solver, "BROYDEN_STEPS", 1)
@@ -149,10 +149,15 @@ def test_broyden_steps_that_do_not_converge_hand_over_to_newton(monkeypatch):
     (X, G, p), = random_goal_cases(model, 1, seed=5, rel=0.03)
     ref = db.solve(X, G, p)
     start = ref.command * 1.02
-    *_, done, steps = db._fns["polish"](X, G, p, start)
+    *_, done, steps, v_best = db._fns["polish"](X, G, p, start)
     assert int(done) == 0 and int(steps) == 1
+    # Newton starts at the Broyden step with the smaller residual: no more Jacobians than from the start
+    stride = db._fns["stride"]
+    r_start, r_best = (np.max(np.abs(np.asarray(stride(v, X, G, p)[2]))) for v in (start, v_best))
+    assert r_best <= r_start
     warm = db.solve(X, G, p, previous=start)
     assert warm.warm and warm.jacobians > 0 and warm.newton_iterations > 1
+    assert warm.jacobians <= db._run_from(X, G, p, start)["jacobians"]
     np.testing.assert_allclose(warm.u, ref.u, rtol=0, atol=1e-9)
     u, v, status, kept = db.warm_function()(X, G, p, start)
     assert int(status) == 0 and int(kept) == 1

@@ -54,8 +54,10 @@ TOLERANCE = {"approx": 1e-11, "exact": 1e-10}
 #: from the previous stride's unknowns, starting from the Jacobian of the AAS map's
 #: residual (a few microseconds, where the exact map's costs four of its residuals), at
 #: most this many, until the largest scaled residual entry is at most ``POLISH_ABSTOL``;
-#: a start from which they do not get there is solved by the full Newton instead
-BROYDEN_STEPS = 8
+#: a start from which they do not get there is solved by the full Newton instead, from the
+#: step with the smallest residual (from a start 5-20 % of ``p`` away, as in the first
+#: strides of a run, TD-SLIP's Broyden steps need 9-10)
+BROYDEN_STEPS = 10
 #: ... a hundredth of the exact map's :data:`TOLERANCE` (the relative apex error the
 #: checks accept): at steady state the warm start often meets it at once
 POLISH_ABSTOL = 1e-12
@@ -137,14 +139,15 @@ class DeadbeatResult:
         ``"inject"`` or ``"remove"``: SLIP, the sign of the leg command (``rho_td <
         rho0`` or ``rho_lo < L_f``); TD-SLIP, the sign of ``tau0``.
     iterations : int or None
-        Newton iterations of the final solve (None when the compiled path ran, which
-        does not report them).
+        Iterations (linear solves) of the final solve: Newton's, or the Broyden steps of
+        a warm start on the exact map (None when the compiled path ran, which does not
+        report them).
     command : numpy.ndarray
         The unknowns solved for: SLIP ``[theta_td, s]``, TD-SLIP ``[theta_td, tau0, t_f]``
         (pass it as ``previous`` of the next stride's :meth:`Deadbeat.solve` to warm-start).
     warm : bool
-        Newton started from ``previous`` (the warm start) and that solve was kept; False when
-        it started from the energy seed.
+        The solve started from ``previous`` (the warm start) and was kept; False when it
+        started from the energy seed.
     newton_iterations : int or None
         Iterations (linear solves: Newton's, and the warm start's Broyden steps on the
         exact map) of every solve of this call (a failed warm start plus the seeded
@@ -341,13 +344,15 @@ class Deadbeat:
         polish = full_warm = None
         if self.map_kind == "exact":
             polish = self._broyden_polish(name, stride_fn)
-            *pol, done, _steps = polish(Xm, Xgm, pm, v0)
+            *pol, done, _steps, v_best = polish(Xm, Xgm, pm, v0)
             kept = ca.Function(f"{name}_polished", at, check_at(*at))
-            newton = ca.Function(f"{name}_newton_from", at, full(Xm, Xgm, pm, v0))
+            # Newton from the best Broyden iterate (vs); the checks report v0 as the start
+            newton = ca.Function(f"{name}_newton_from", at,
+                                 check(Xm, Xgm, pm, v0, rf(vs, ca.vertcat(Xm, Xgm, pm))))
             full_warm = ca.Function(
                 f"{name}_from_warm", [Xm, Xgm, pm, v0],
                 ca.Function.conditional(f"{name}_polish_or_newton", [kept], newton)(
-                    ca.if_else(done, 0, 1), Xm, Xgm, pm, v0, *pol),
+                    ca.if_else(done, 0, 1), Xm, Xgm, pm, v0, ca.if_else(done, pol[0], v_best), *pol[1:]),
                 ["X", "X_goal", "p", "v0"], check_names,
             )
         v_seed = seed_fn(Xm, Xgm, pm)
@@ -373,7 +378,7 @@ class Deadbeat:
         return fns
 
     def _broyden_polish(self, name: str, stride_fn: ca.Function) -> ca.Function:
-        """``(X, X_goal, p, v0) -> (v, u, X_next, r, margins, map_status, done, steps)``:
+        """``(X, X_goal, p, v0) -> (v, u, X_next, r, margins, map_status, done, steps, v_best)``:
         the warm start's solve on the exact map without its Jacobian.
 
         The stride at ``v0``; while its largest scaled residual entry is above
@@ -383,7 +388,9 @@ class Deadbeat:
         residual at ``v0`` (the same unknowns and equations): within 10-35 % of the exact
         one, which the updates correct along the steps. ``done`` is 1 when the residual
         met the tolerance, and the stride outputs are those at the returned ``v`` (the
-        checks need no further map evaluation). ``steps`` counts the linear solves.
+        checks need no further map evaluation). ``steps`` counts the linear solves;
+        ``v_best`` is the iterate with the smallest residual (where Newton starts when the
+        steps do not converge).
         Steps after convergence are ``Function.conditional`` branches that are not
         evaluated (VM and generated C)."""
         n = self.n
@@ -396,32 +403,40 @@ class Deadbeat:
         X, Xg, p, v0 = ca.MX.sym("X", 2), ca.MX.sym("X_goal", 2), ca.MX.sym("p", 2), ca.MX.sym("v0", n)
         nm = stride_fn.size1_out(3)
 
+        def size(r, status):  # the largest residual entry, inf where the map failed
+            return ca.if_else(ca.logic_and(status == 0, _finite(r)), ca.norm_inf(r), math.inf)
+
         def converged(r, status):
-            return ca.logic_and(ca.logic_and(status == 0, ca.norm_inf(r) <= POLISH_ABSTOL), _finite(r))
+            return size(r, status) <= POLISH_ABSTOL
 
         # one step as a conditional: skipped (identity) once done
         v, B, r = ca.MX.sym("v", n), ca.MX.sym("B", n, n), ca.MX.sym("r", n)
         u, Xn, mg, st = ca.MX.sym("u", 3), ca.MX.sym("X_next", 2), ca.MX.sym("margins", nm), ca.MX.sym("status")
         done, steps = ca.MX.sym("done"), ca.MX.sym("steps")
-        state = [v, B, r, u, Xn, mg, st, done, steps]
+        v_best, r_best = ca.MX.sym("v_best", n), ca.MX.sym("r_best")
+        state = [v, B, r, u, Xn, mg, st, done, steps, v_best, r_best]
         step = -ca.solve(B, r)
         v1 = v + step
         u1, Xn1, r1, mg1, st1 = stride_fn(v1, X, Xg, p)
         B1 = B + ca.mtimes(r1 - r - ca.mtimes(B, step), step.T) / ca.fmax(ca.dot(step, step), 1e-300)
+        size1 = size(r1, st1)
+        better = size1 < r_best
         take = ca.Function(f"{name}_broyden_step", [X, Xg, p] + state,
-                           [v1, B1, r1, u1, Xn1, mg1, st1, converged(r1, st1), steps + 1])
+                           [v1, B1, r1, u1, Xn1, mg1, st1, converged(r1, st1), steps + 1,
+                            ca.if_else(better, v1, v_best), ca.if_else(better, size1, r_best)])
         skip = ca.Function(f"{name}_broyden_done", [X, Xg, p] + state, state)
         maybe = ca.Function.conditional(f"{name}_broyden_maybe", [take], skip)
 
         u0, Xn0, r0, mg0, st0 = stride_fn(v0, X, Xg, p)
         done0 = converged(r0, st0)
-        cur = [v0, jac_aas(v0, X, Xg, p), r0, u0, Xn0, mg0, st0, done0, ca.MX(0)]
+        cur = [v0, jac_aas(v0, X, Xg, p), r0, u0, Xn0, mg0, st0, done0, ca.MX(0), v0, size(r0, st0)]
         for _ in range(BROYDEN_STEPS):
             cur = list(maybe(cur[7], X, Xg, p, *cur))
-        v_out, _B, r_out, u_out, Xn_out, mg_out, st_out, done_out, steps_out = cur
+        v_out, _B, r_out, u_out, Xn_out, mg_out, st_out, done_out, steps_out, vb_out, _rb = cur
         return ca.Function(
-            f"{name}_polish", [X, Xg, p, v0], [v_out, u_out, Xn_out, r_out, mg_out, st_out, done_out, steps_out],
-            ["X", "X_goal", "p", "v0"], ["v", "u", "X_next", "r", "margins", "map_status", "done", "steps"],
+            f"{name}_polish", [X, Xg, p, v0],
+            [v_out, u_out, Xn_out, r_out, mg_out, st_out, done_out, steps_out, vb_out],
+            ["X", "X_goal", "p", "v0"], ["v", "u", "X_next", "r", "margins", "map_status", "done", "steps", "v_best"],
         )
 
     def _build_warm(self, name: str, full: ca.Function, solve: ca.Function) -> ca.Function:
@@ -553,14 +568,14 @@ class Deadbeat:
         if polish is None:
             return self._run_from(X, X_goal, p, v0)
         names = ["v", "u", "X_next", "err", "t_err", "min_margin", "map_status", "status"]
-        *pol, done, steps = polish(X, X_goal, p, v0)
+        *pol, done, steps, v_best = polish(X, X_goal, p, v0)
         steps = int(steps)
         if int(done):
             res = self._fns["check_at"](X, X_goal, p, v0, *pol)
             out = {k: np.asarray(val.full(), dtype=float).ravel() for k, val in zip(names, res)}
             out["iterations"], out["jacobians"] = steps, 0
             return out
-        out = self._run_from(X, X_goal, p, v0)
+        out = self._run_from(X, X_goal, p, np.asarray(v_best.full(), dtype=float).ravel())
         out["iterations"] = None if out["iterations"] is None else out["iterations"] + steps
         return out
 

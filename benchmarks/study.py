@@ -4,8 +4,9 @@
    ``--executor dask``, a ``distributed.LocalCluster`` of the same number of worker
    processes (one thread each) on the same runs;
 2. the deadbeat's warm start: the lock-step compiled engine with and without it (runs per
-   second, strides per second), and the Newton iterations per stride with and without it
-   (``simulate`` with :class:`AdaptiveController`, VM deadbeat, which reports them);
+   second, strides per second), and the Newton iterations (linear solves) and Jacobian
+   evaluations of the deadbeat per stride with and without it (``simulate`` with
+   :class:`AdaptiveController`, VM deadbeat, which reports them);
 3. the engine against a plain Python loop over ``simulate`` on the same runs.
 
     python benchmarks/study.py --model slip --config exact --runs 1024 --loop-runs 16 --executor dask
@@ -81,6 +82,7 @@ def main() -> None:
     # 1. executors
     timings = {}
     runs_ = [("serial", 1, None), ("process pool", args.jobs, None)]
+    _study(args, dict(common, sample=min(args.runs, 4 * chunk)), 1)  # this process builds its Functions
     for label, jobs, _ in runs_:
         timings[label] = _study(args, common, jobs)
     if args.executor == "dask":
@@ -122,7 +124,8 @@ def main() -> None:
     print(f"warm start speed-up {off[0] / on[0]:.2f}x wall, {off[2] / on[2]:.2f}x CPU; largest SSE difference "
           f"{diff:.1e} %, runs with other stride counts: {int(np.sum(on[1]['strides'] != off[1]['strides']))}")
 
-    # 3. simulate() loop: Newton iterations per stride with and without the warm start
+    # 3. simulate() loop: iterations (linear solves) and Jacobian evaluations of the
+    # deadbeat per stride with and without the warm start
     sub = np.sort(np.random.default_rng(1).choice(n_grid, size=args.loop_runs, replace=False))
     sub_params = grid_params(axes, sub)
     loop = {}
@@ -131,7 +134,7 @@ def main() -> None:
         simulate(AdaptiveController.from_config(args.config, model, p * sub_params[0, 4:6], warm_start=warm),
                  plant_from_model(model, p, steps=16), g, g, 2)
     for warm in (True, False):
-        its, n_str, t = [], 0, time.perf_counter()
+        its, jacs, n_str, t = [], [], 0, time.perf_counter()
         for i in range(len(sub)):
             goal, p = sub_params[i, :2], sub_params[i, 2:4]
             ctl = AdaptiveController.from_config(args.config, model, p * sub_params[i, 4:6], warm_start=warm)
@@ -141,19 +144,26 @@ def main() -> None:
             def counted(X, X_goal, control=control, ctl=ctl):
                 u = control(X, X_goal)
                 its.append(ctl.last_control.get("newton_iterations"))
+                jacs.append(ctl.last_control.get("jacobians"))
                 return u
 
             ctl.control = counted
             r = simulate(ctl, plant, goal, goal, 60,
                          stop=lambda s: bool(is_steady(s.X[-2], s.X[-1], s.p_hat[-2], s.p_hat[-1])))
             n_str += r.n_strides
-        loop[warm] = (time.perf_counter() - t, n_str, [i for i in its if i is not None])
+        loop[warm] = (time.perf_counter() - t, n_str, [i for i in its if i is not None],
+                      [j for j in jacs if j is not None])
     for warm in (True, False):
-        wall, n_str, its = loop[warm]
+        wall, n_str, its, jacs = loop[warm]
         print(f"simulate() loop, warm start {'on ' if warm else 'off'}: {len(sub)} runs, {n_str} strides in "
               f"{wall:.2f} s ({n_str / wall:,.0f} strides/s), Newton iterations per stride "
-              f"{np.mean(its):.2f} (max {max(its)})")
-    print(f"Newton iterations per stride: {np.mean(loop[False][2]) / np.mean(loop[True][2]):.2f}x fewer with the warm start")
+              f"{np.mean(its):.2f} (max {max(its)}), Jacobian evaluations per stride {np.mean(jacs):.2f} "
+              f"(max {max(jacs)})")
+    on_it, off_it = np.mean(loop[True][2]), np.mean(loop[False][2])
+    on_j, off_j = np.mean(loop[True][3]), np.mean(loop[False][3])
+    print(f"with the warm start: Newton iterations per stride x{on_it / off_it:.2f} "
+          f"(the exact map's warm start counts its Broyden steps), Jacobian evaluations per stride "
+          f"x{on_j / off_j:.2f}")
     t = time.perf_counter()  # width 64 (the compiled pieces above; idle slots cost little)
     out = run_chunk(ChunkTask(args.model, args.config, 0, sub, sub_params, width=64, compiled=True))
     t_engine = time.perf_counter() - t

@@ -562,8 +562,8 @@ class Deadbeat:
 
     def _run_warm(self, X, X_goal, p, v0) -> dict:
         """The warm-started solve from ``v0`` on the VM, the same arithmetic as the warm
-        Function's first branch: the Broyden polish (exact map), and Newton from ``v0``
-        when it does not converge; ``iterations`` counts the linear solves of both."""
+        Function's first branch: the Broyden polish (exact map), and Newton from its best
+        step when it does not converge; ``iterations`` counts the linear solves of both."""
         polish = self._fns["polish"]
         if polish is None:
             return self._run_from(X, X_goal, p, v0)

@@ -123,7 +123,7 @@ def test_controller_warm_starts_from_its_previous_stride():
 def test_exact_warm_start_needs_no_exact_jacobian(rel):
     """From a start ``rel`` off the solution, the Broyden steps reach the root Newton finds
     from the seed, with no Jacobian of the exact map, to POLISH_ABSTOL of the map itself."""
-    from slipcas.control.deadbeat.solver import POLISH_ABSTOL
+    from slipcas.control.deadbeat.solver import BROYDEN_STEPS, POLISH_ABSTOL
 
     model = MODELS[0]
     db = _db(model, "exact")
@@ -131,7 +131,7 @@ def test_exact_warm_start_needs_no_exact_jacobian(rel):
     ref = db.solve(X, G, p)
     warm = db.solve(X, G, p, previous=ref.command * (1 + rel))
     assert warm.warm and warm.jacobians == 0
-    assert 0 < warm.newton_iterations <= 8 or rel == 0.0
+    assert 0 < warm.newton_iterations <= BROYDEN_STEPS or rel == 0.0
     reached = _apex(model, "exact", db, X, warm.u, p)
     assert np.max(np.abs(reached - G)) / np.linalg.norm(G) <= POLISH_ABSTOL
     np.testing.assert_allclose(warm.u, ref.u, rtol=0, atol=1e-9)

@@ -298,7 +298,7 @@ def _stance_nodes_single(model, steps: int, on: int, looped: bool = False) -> ca
     else:
         nodes = integrate_fixed(lambda t, x: model.stance_rhs(t, x, u, p, on), x0, t0, T, steps)
     times = [t0 + T * i / steps for i in range(steps + 1)]
-    pad = split_steps(steps) - steps  # the split's layout has one node per step more
+    pad = split_steps(steps) - steps  # the split's layout: split_steps(steps) + 1 nodes (one more for steps == 1)
     nodes += [nodes[-1]] * pad
     times += [times[-1]] * pad
     return ca.Function(f"stance_nodes_{'on' if on else 'off'}", [x0, t0, T, u, p],

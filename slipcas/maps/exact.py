@@ -39,7 +39,8 @@ import casadi as ca
 from slipcas.errors import Status
 from slipcas.maps.hybrid import cartesian_velocity, finite_all, status_chain, touchdown_state
 from slipcas.maps.integrate import integrate_fixed, rk8_step
-from slipcas.maps.outputs import map_function
+from slipcas.maps.outputs import MAP_OUTPUTS, map_function
+from slipcas.maps.tangent import Dual, NominalEvaluator, TangentEvaluator, nominal
 
 #: fixed RK8 steps per stance segment (per torque sub-interval for TD-SLIP)
 DEFAULT_STEPS = 8
@@ -267,6 +268,8 @@ def stance_nodes(model, steps: int, looped: bool = False) -> ca.Function:
     """
     if model.torque_end_time(ca.SX.sym("u", 3)) is None:
         return _stance_nodes_plain(model, steps, looped)
+    if not looped and steps >= 2:
+        return _stance_nodes_selected(model, steps)
     parts = [_stance_nodes_single(model, steps, on, looped) for on in (1, 0)]
     return _switched(model, "stance_nodes", parts, _stance_nodes_plain(model, steps, looped),
                      ["nodes", "times"])
@@ -286,6 +289,55 @@ def _stance_nodes_plain(model, steps: int, looped: bool) -> ca.Function:
         [x0, t0, T, u, p], [ca.hcat(nodes), ca.hcat(times)],
         ["x0", "t0", "T", "u", "p"], ["nodes", "times"],
     )
+
+
+def selected_schedule(model, t0, T, u, steps: int):
+    """The per-step schedule of :func:`stance_nodes` for a model whose hip torque switches
+    off, as one SX expression: ``(t_rows, h_rows, on_rows, times)`` (as
+    :func:`split_schedule`), selecting per step between the torque on throughout, off
+    throughout (``steps`` equal steps, node times ``t0 + T i / steps``) and the split
+    (:func:`split_schedule`).
+
+    The steps' start times, lengths and torque switches are scalar selections, and the RK8
+    steps take the switch as a symbol (``on * tau``: exact for 0 and 1), so one set of
+    ``steps`` RK8 steps serves all three cases. It gives the numbers of the CasADi
+    ``conditional`` over the three (:func:`_switched`, kept for ``looped``) to the last
+    bit, as a plain SX graph: the event rootfinders' oracles stay SX, and their Jacobians
+    one SX graph (the conditional made each TD-SLIP event's ``fast_newton`` cost three to
+    four closing segments instead of one and a half). Needs ``steps >= 2`` (with one step
+    the split has two and the single cases one)."""
+    t_switch = model.torque_end_time(u)
+    lo, hi = ca.fmin(t0, t0 + T), ca.fmax(t0, t0 + T)
+    on_all = t_switch >= hi
+    off_all = ca.logic_and(ca.logic_not(on_all), t_switch <= lo)
+    single = ca.logic_or(on_all, off_all)
+    t_s, h_s, on_s, times_s = split_schedule(model, t0, T, u, steps)
+    h = T / steps
+    t_rows, h_rows, on_rows, times = [], [], [], []
+    for i in range(steps):
+        t_rows.append(ca.if_else(single, t0 + i * h, t_s[i]))
+        h_rows.append(ca.if_else(single, h, h_s[i]))
+        on_rows.append(ca.if_else(on_all, 1, ca.if_else(off_all, 0, on_s[i])))
+    for i in range(steps + 1):
+        times.append(ca.if_else(single, t0 + T * i / steps, times_s[i]))
+    return t_rows, h_rows, on_rows, times
+
+
+def _stance_nodes_selected(model, steps: int) -> ca.Function:
+    """:func:`stance_nodes` over :func:`selected_schedule` (SX)."""
+    x0, t0, T = ca.SX.sym("x0", 6), ca.SX.sym("t0"), ca.SX.sym("T")
+    u, p = ca.SX.sym("u", 3), ca.SX.sym("p", 2)
+    nodes = _selected_nodes(model, x0, t0, T, u, p, steps)
+    times = selected_schedule(model, t0, T, u, steps)[3]
+    return ca.Function("stance_nodes", [x0, t0, T, u, p], [ca.hcat(nodes), ca.hcat(times)],
+                       ["x0", "t0", "T", "u", "p"], ["nodes", "times"])
+
+
+def _selected_nodes(model, x0, t0, T, u, p, steps: int) -> list:
+    nodes = [x0]
+    for t_i, h_i, on_i in zip(*selected_schedule(model, t0, T, u, steps)[:3]):
+        nodes.append(rk8_step(lambda t, x, on_i=on_i: model.stance_rhs(t, x, u, p, on_i), nodes[-1], t_i, h_i))
+    return nodes
 
 
 def _stance_nodes_single(model, steps: int, on: int, looped: bool = False) -> ca.Function:
@@ -477,7 +529,11 @@ def _refinement(model, name: str, event, steps: int, looped: bool = False) -> tu
     x_end = (segment_nodes_looped if looped else segment_nodes)(model, x0, t0, delta, u, p, steps)[-1]
     refine = ca.Function(f"{name}_refine", [x0, t0, delta, u, p], [x_end],
                          ["x0", "t0", "delta", "u", "p"], ["x_end"])
-    if model.torque_end_time(u) is not None:  # one part, unless the switch is inside
+    if model.torque_end_time(u) is not None and not looped and steps >= 2:  # one SX graph
+        x_end = _selected_nodes(model, x0, t0, delta, u, p, steps)[-1]
+        refine = ca.Function(f"{name}_refine", [x0, t0, delta, u, p], [x_end],
+                             ["x0", "t0", "delta", "u", "p"], ["x_end"])
+    elif model.torque_end_time(u) is not None:  # one part, unless the switch is inside
         cases = []
         for on in (1, 0):
             if looped:
@@ -637,12 +693,53 @@ def build_exact_map(model, steps: int = DEFAULT_STEPS, looped: bool = LOOPED, en
     generated code and faster derivatives. ``energy=False`` builds it on
     :class:`WithoutEnergy` (rows 4 and 5 of the stance states 0; everything else
     identical, cheaper derivatives)."""
+    X, u, p = ca.MX.sym("X", 2), ca.MX.sym("u", 3), ca.MX.sym("p", 2)
+    out = _assemble(model, steps, looped, energy, NominalEvaluator(), X, u, p)
+    return map_function(f"{model.name}_exact_map", (X, u, p), out)
+
+
+#: the outputs of the exact map that have tangents (all but ``valid``, ``status``)
+TANGENT_OUTPUTS = ("X_next", "t_td", "t_b", "t_lo", "t_stride", "x_td", "x_b", "x_lo")
+
+
+def build_exact_tangent(model, k: int, steps: int = DEFAULT_STEPS, looped: bool = LOOPED,
+                        energy: bool = True) -> ca.Function:
+    """The exact map with ``k`` forward tangents (:mod:`slipcas.maps.tangent`).
+
+    ``(X, u, p, dX, du, dp) -> (X_next, ..., valid, status, dX_next, dt_td, ..., dx_lo)``:
+    the map's outputs (:data:`~slipcas.maps.outputs.MAP_OUTPUTS`, the same numbers as
+    :func:`build_exact_map`), then for each of :data:`TANGENT_OUTPUTS` its derivative
+    along the seeds ``dX`` (2 x k), ``du`` (3 x k), ``dp`` (2 x k), one column per
+    direction (``numel x k``; seeds of identity columns give Jacobian blocks). It equals
+    CasADi's AD of the map (the bracket selections are piecewise constant; each event
+    time's tangent is the implicit function theorem's on its closing segment) at about
+    half the cost: every piece is one graph of its values and tangents."""
+    X, u, p = ca.MX.sym("X", 2), ca.MX.sym("u", 3), ca.MX.sym("p", 2)
+    dX, du, dp = ca.MX.sym("dX", 2, k), ca.MX.sym("du", 3, k), ca.MX.sym("dp", 2, k)
+    duals = [Dual(v, [d[:, j] for j in range(k)]) for v, d in ((X, dX), (u, du), (p, dp))]
+    out = _assemble(model, steps, looped, energy, TangentEvaluator(k), *duals)
+    outs = [nominal(out[name]) for name in MAP_OUTPUTS]
+    tans = []
+    for name in TANGENT_OUTPUTS:
+        d = out[name].d if isinstance(out[name], Dual) else None
+        v = nominal(out[name])
+        tans.append(ca.MX.zeros(v.numel(), k) if d is None else ca.horzcat(*[ca.vec(t) for t in d]))
+    names_t = ["d" + n for n in TANGENT_OUTPUTS]
+    return ca.Function(f"{model.name}_exact_tangent{k}", [X, u, p, dX, du, dp], outs + tans,
+                       ["X", "u", "p", "dX", "du", "dp"], list(MAP_OUTPUTS) + names_t)
+
+
+def _assemble(model, steps: int, looped: bool, energy: bool, ev, X, u, p) -> dict:
+    """The exact map's outputs by name, assembled with the evaluator ``ev``
+    (:mod:`slipcas.maps.tangent`): plain MX, or :class:`~slipcas.maps.tangent.Dual`
+    values carrying tangents. The map's one assembly."""
     if not energy:
         model = WithoutEnergy(model)
     main = stance_nodes(model, steps, looped)
     n_nodes = main.size2_out(0) + 1  # + the probe node past the segment's end
     checks_fn = segment_checks(model, n_nodes)
-    refine_b, rf_b = _refinement(model, "bottom_time", lambda x, u, p: x[3], REFINE_STEPS, looped)
+    ev_bottom = lambda x, u, p: x[3]  # noqa: E731
+    refine_b, rf_b = _refinement(model, "bottom_time", ev_bottom, REFINE_STEPS, looped)
     refine_lo, rf_lo = _refinement(model, "liftoff_time", model.liftoff_residual, REFINE_STEPS, looped)
     search_b = first_crossing(model, "bottom_bracket", lambda x, u, p: -x[3], n_nodes)
     search_lo = first_crossing(model, "liftoff_bracket", model.liftoff_residual, n_nodes,
@@ -663,59 +760,59 @@ def build_exact_map(model, steps: int = DEFAULT_STEPS, looped: bool = LOOPED, en
         "argument_ok", [Xs, us, ps],
         [ca.logic_and(ca.logic_and(model.argument_ok(us, ps), Xs[0] > 0), finite_all(Xs, us, ps))],
     )
+    N = nominal
+    x_td, t_td, drop = ev.call(f_td, [X, u], want=(0, 1))
 
-    X = ca.MX.sym("X", 2)
-    u = ca.MX.sym("u", 3)
-    p = ca.MX.sym("p", 2)
-    x_td, t_td, drop = f_td(X, u)
-
-    def event(x0, t0, guess, refine, rf, search, residual, tol, continue_search=False):
+    def event(x0, t0, guess, refine, rf, event_fn, search, residual, tol, continue_search=False):
         """Nodes over the guessed duration and a probe past it; Newton inside the first
         bracket; the fall checks up to the event (or the segment's natural end)."""
-        nodes, times = main(x0, t0, guess, u, p)
+        nodes, times = ev.call(main, [x0, t0, guess, u, p], want=(0, 1))
         t_end = t0 + guess
         x_end = nodes[:, -1]
         d_probe = MAX_REFINE * guess
-        x_probe = refine(x_end, t_end, d_probe, u, p)
-        nodes = ca.horzcat(nodes, x_probe)
-        times = ca.horzcat(times, t_end + d_probe)
-        found, x_a, t_a, h_a, seed, _, stop_before, t_stop = search(nodes, times, u, p)
+        # the probe node is never a bracket's start node (the last one), so the bracket's
+        # tangents do not depend on it: it is evaluated without tangents
+        (x_probe,) = ev.call(refine, [x_end, t_end, d_probe, u, p])
+        nodes = ev.hcat([nodes, x_probe])
+        times = ev.hcat([times, N(t_end) + N(d_probe)])
+        found, x_a, t_a, h_a, seed, _, stop_before, t_stop = ev.call(search, [nodes, times, u, p], want=(1, 2))
         th_more, rho_more = ca.MX(0), ca.MX(model.rho0)
         if continue_search:
-            need = ca.logic_and(ca.logic_not(ca.logic_or(found, stop_before)), x_probe[3] > 0)
+            need = ca.logic_and(ca.logic_not(ca.logic_or(N(found), N(stop_before))), N(x_probe)[3] > 0)
             h_cont = CONTINUATION_STRIDE * guess / steps
             # from the last main node: the long probe step is searched again finely
-            more = continued(need, x_end, t_end, h_cont, u, p)
+            more = ev.call(continued, [need, x_end, t_end, h_cont, u, p], want=(1, 2))
             main_out = [found, x_a, t_a, h_a, seed, stop_before, t_stop]
             found, x_a, t_a, h_a, seed, stop_before, t_stop = (
-                ca.if_else(need, a, b) for a, b in zip(more[:7], main_out))
-            th_more, rho_more = ca.if_else(need, more[7], 0), ca.if_else(need, more[8], model.rho0)
-        delta = rf(seed, ca.vertcat(x_a, t_a, u, p))
-        x_ev = refine(x_a, t_a, delta, u, p)
+                ev.if_else(need, a, b) for a, b in zip(more[:7], main_out))
+            th_more, rho_more = ca.if_else(need, N(more[7]), 0), ca.if_else(need, N(more[8]), model.rho0)
+        delta, x_ev = ev.root(rf, refine, event_fn, seed, x_a, t_a, u, p)
         t_ev = t_a + delta
+        found, stop_before, h_a, delta_n = N(found), N(stop_before), N(h_a), N(delta)
         slack = BRACKET_SLACK * h_a
-        inside = ca.logic_and(delta >= -slack, delta <= h_a + slack)
-        converged = ca.logic_and(ca.fabs(residual(x_ev)) < tol, inside)
+        inside = ca.logic_and(delta_n >= -slack, delta_n <= h_a + slack)
+        converged = ca.logic_and(ca.fabs(residual(N(x_ev))) < tol, inside)
         accepted = ca.logic_and(ca.logic_and(found, ca.logic_not(stop_before)), converged)
         # if no event, the segment is checked up to its natural end (a fall explains it)
-        t_check = ca.if_else(accepted, t_ev, ca.if_else(stop_before, t_stop, ca.inf))
-        th, rho_min = checks_fn(nodes, times, t_check, x_a, x_ev, delta, accepted)
+        t_check = ca.if_else(accepted, N(t_ev), ca.if_else(stop_before, N(t_stop), ca.inf))
+        th, rho_min = checks_fn(N(nodes), N(times), t_check, N(x_a), N(x_ev), delta_n, accepted)
         th, rho_min = ca.fmax(th, th_more), ca.fmin(rho_min, rho_more)
         return dict(x=x_ev, t=t_ev, found=found, converged=converged, accepted=accepted,
                     stop_before=stop_before, theta=th, rho_min=rho_min)
 
     zero = ca.MX(0)
-    Tb0 = f_guess_b(x_td, p)
-    ev_b = event(x_td, zero, Tb0, refine_b, rf_b, search_b, lambda x: x[3], RESIDUAL_TOL)
+    (Tb0,) = ev.call(f_guess_b, [x_td, p], want=(0,))
+    ev_b = event(x_td, zero, Tb0, refine_b, rf_b, ev_bottom, search_b, lambda x: x[3], RESIDUAL_TOL)
     x_b, t_b = ev_b["x"], ev_b["t"]
-    Tl0 = f_guess_lo(x_b, u, p)
-    ev_lo = event(x_b, t_b, Tl0, refine_lo, rf_lo, search_lo, lambda x: f_h(x, u, p), RESIDUAL_TOL * model.rho0,
-                  continue_search=True)
+    (Tl0,) = ev.call(f_guess_lo, [x_b, u, p], want=(0,))
+    ev_lo = event(x_b, t_b, Tl0, refine_lo, rf_lo, model.liftoff_residual, search_lo, lambda x: f_h(x, N(u), N(p)),
+                  RESIDUAL_TOL * model.rho0, continue_search=True)
     x_lo, t_lo = ev_lo["x"], ev_lo["t"]
-    ydot_lo, zdot_lo, z_lo = f_cart(x_lo)
+    ydot_lo, zdot_lo, z_lo = ev.call(f_cart, [x_lo], want=(0, 1, 2))
     z_next = z_lo + zdot_lo**2 / (2 * model.g)
-    X_next = ca.vertcat(z_next, ydot_lo)
+    X_next = ev.vcat([z_next, ydot_lo])
     t_stride = t_td + t_lo + zdot_lo / model.g
+    Xn, un, pn = N(X), N(u), N(p)
     b_ok = ev_b["accepted"]
     fall_free_b = ev_b["rho_min"] > HIP_MIN_LEG * model.rho0
     # the liftoff segment's checks mean something only once the bottom is found
@@ -723,25 +820,24 @@ def build_exact_map(model, steps: int = DEFAULT_STEPS, looped: bool = LOOPED, en
     th_lo_max = ca.if_else(b_ok, ev_lo["theta"], 0)
     overdamped = ca.logic_or(
         ev_lo["stop_before"],
-        ca.logic_and(ca.logic_not(ev_lo["found"]), p[1] ** 2 >= 4 * p[0] * model.m),
+        ca.logic_and(ca.logic_not(ev_lo["found"]), pn[1] ** 2 >= 4 * pn[0] * model.m),
     )
-
+    xtd, xb, xlo, tb, tlo = N(x_td), N(x_b), N(x_lo), N(t_b), N(t_lo)
     checks = [
-        (f_argok(X, u, p), Status.INVALID_ARGUMENT),
-        (drop > 0, Status.APEX_BELOW_TOUCHDOWN),
-        (x_td[3] < 0, Status.NO_COMPRESSION),
+        (f_argok(Xn, un, pn), Status.INVALID_ARGUMENT),
+        (N(drop) > 0, Status.APEX_BELOW_TOUCHDOWN),
+        (xtd[3] < 0, Status.NO_COMPRESSION),
         (ca.logic_and(fall_free_b, rho_lo_min > HIP_MIN_LEG * model.rho0), Status.HIP_HITS_GROUND),
         (ca.logic_and(ev_b["theta"] < math.pi / 2, th_lo_max < math.pi / 2), Status.LEG_ANGLE_OUT_OF_RANGE),
         (ev_b["found"], Status.NO_BOTTOM),
-        (ca.logic_and(ev_b["converged"], t_b > 0), Status.SOLVER_FAILED),
-        (f_h(x_b, u, p) > 0, Status.NO_LIFTOFF),
+        (ca.logic_and(ev_b["converged"], tb > 0), Status.SOLVER_FAILED),
+        (f_h(xb, un, pn) > 0, Status.NO_LIFTOFF),
         (ca.logic_or(ev_lo["accepted"], ca.logic_not(overdamped)), Status.OVERDAMPED),
         (ev_lo["found"], Status.NO_LIFTOFF),
-        (ca.logic_and(ca.logic_and(ev_lo["converged"], t_lo > t_b), x_lo[3] > 0), Status.SOLVER_FAILED),
-        (zdot_lo > 0, Status.NO_NEXT_APEX),
-        (finite_all(X_next, ca.vertcat(t_stride)), Status.SOLVER_FAILED),
+        (ca.logic_and(ca.logic_and(ev_lo["converged"], tlo > tb), xlo[3] > 0), Status.SOLVER_FAILED),
+        (N(zdot_lo) > 0, Status.NO_NEXT_APEX),
+        (finite_all(N(X_next), ca.vertcat(N(t_stride))), Status.SOLVER_FAILED),
     ]
     valid, status = status_chain(checks)
-    return map_function(f"{model.name}_exact_map", (X, u, p), dict(
-        X_next=X_next, t_td=t_td, t_b=t_b, t_lo=t_lo, t_stride=t_stride, x_td=x_td, x_b=x_b, x_lo=x_lo,
-        valid=valid, status=status))
+    return dict(X_next=X_next, t_td=t_td, t_b=t_b, t_lo=t_lo, t_stride=t_stride, x_td=x_td, x_b=x_b, x_lo=x_lo,
+                valid=valid, status=status)

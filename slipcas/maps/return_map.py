@@ -33,6 +33,10 @@ import numpy as np
 from slipcas.backends.inline import inline_call
 from slipcas.errors import ArgumentError, Status, error_for_status
 
+#: the exact map's Jacobians of up to this many columns come from its forward tangents
+#: (:meth:`~slipcas.models.base.HopperModel.exact_tangent`: about half the cost of AD for
+#: J_p, 2 columns); wider ones from CasADi's AD (reverse mode over the two outputs, as cheap)
+TANGENT_DIRECTIONS = 4
 #: the blocks :meth:`ReturnMap.jacobian` can return, by input name
 BLOCKS = ("X", "u", "p")
 BACKENDS = ("vm", "c")
@@ -191,6 +195,10 @@ class ReturnMap:
     def _jacobian_vm(self, wrt: tuple[str, ...]) -> ca.Function:
         def build():
             X, u, p = self._symbols()
+            sizes = {"X": 2, "u": 3, "p": 2}
+            k = sum(sizes[w] for w in wrt)
+            if self.kind == "exact" and k <= TANGENT_DIRECTIONS:
+                return self._jacobian_tangent(wrt, k, X, u, p)
             out = self._outputs(X, u, p)  # inlined: the derivative reuses the nominal values
             Xn = out["X_next"]
             syms = {"X": X, "u": u, "p": p}
@@ -201,6 +209,27 @@ class ReturnMap:
             )
 
         return self._once(("jac", wrt), build)
+
+    def _jacobian_tangent(self, wrt: tuple[str, ...], k: int, X, u, p) -> ca.Function:
+        """:meth:`_jacobian_vm` from the exact map's forward tangents
+        (:meth:`~slipcas.models.base.HopperModel.exact_tangent`, identity seeds)."""
+        f = self.model.exact_tangent(k, **self.options, energy=False)
+        sizes = {"X": 2, "u": 3, "p": 2}
+        seeds = {w: ca.DM.zeros(sizes[w], k) for w in ("X", "u", "p")}
+        col = 0
+        for w in wrt:
+            seeds[w][:, col:col + sizes[w]] = ca.DM.eye(sizes[w])
+            col += sizes[w]
+        out = dict(zip(f.name_out(), inline_call(f, [X, u, p, seeds["X"], seeds["u"], seeds["p"]])))
+        J = out["dX_next"]
+        blocks, col = [], 0
+        for w in wrt:
+            blocks.append(J[:, col:col + sizes[w]])
+            col += sizes[w]
+        return ca.Function(
+            self._name("jac_" + "".join(wrt)), [X, u, p], [out["X_next"], *blocks, out["valid"], out["status"]],
+            ["X", "u", "p"], ["X_next", *[f"J_{w}" for w in wrt], "valid", "status"],
+        )
 
     def jacobian(self, wrt: Sequence[str] = BLOCKS) -> ca.Function:
         """The map and its Jacobians by AD: a Function ``(X, u, p) -> (X_next, J_<w>...,

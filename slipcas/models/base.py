@@ -431,6 +431,24 @@ class HopperModel(abc.ABC):
         key = ("exact", opts["steps"], opts["looped"]) + (() if energy else ("without_energy",))
         return self.cached_function(key, lambda: build_exact_map(self, opts["steps"], opts["looped"], energy))
 
+    def exact_tangent(self, directions: int, steps: int | None = None, looped: bool = False,
+                      energy: bool = True) -> ca.Function:
+        """The exact map with forward tangents along ``directions`` seed columns:
+        ``(X, u, p, dX, du, dp) -> (the map's outputs, dX_next, dt_td, ..., dx_lo)``
+        (:func:`slipcas.maps.exact.build_exact_tangent`). Equal to CasADi's AD of
+        :meth:`exact_map` to rounding, at about half the cost for up to four directions.
+        Options as for :meth:`exact_map`; built once per option set and cached."""
+        from slipcas.maps.exact import build_exact_tangent
+
+        opts = self.map_options("exact", {"steps": steps, "looped": looped})
+        if not isinstance(energy, bool):
+            raise ArgumentError(f"energy must be True or False, got {energy!r}")
+        if isinstance(directions, bool) or not isinstance(directions, int) or directions < 1:
+            raise ArgumentError(f"directions must be a positive int, got {directions!r}")
+        key = ("exact_tangent", directions, opts["steps"], opts["looped"]) + (() if energy else ("without_energy",))
+        return self.cached_function(
+            key, lambda: build_exact_tangent(self, directions, opts["steps"], opts["looped"], energy))
+
     def approx_map(self, **options) -> ca.Function:
         """The approximate analytic return map (the thesis' AAS), same signature as
         :meth:`exact_map`. Options are model specific (see :mod:`slipcas.maps.approx.common`)."""

@@ -1,6 +1,6 @@
 """The deadbeat's warm start (issue 17): the solve from the previous stride's unknowns (Newton
-on the AAS map; Broyden steps from the AAS Jacobian on the exact map, Newton when they do not
-converge) gives the cold (energy-seeded) solution to the deadbeat's tolerance, checked
+on the AAS map; Broyden steps from the previous stride's Broyden matrix or the AAS Jacobian on
+the exact map, Newton when they do not converge) gives the cold (energy-seeded) solution to the deadbeat's tolerance, checked
 against the map itself; a bad previous control (another stride's, NaN, out of the limits)
 falls back to the seed; the controller carries the previous stride's unknowns."""
 from __future__ import annotations
@@ -149,7 +149,7 @@ def test_broyden_steps_that_do_not_converge_hand_over_to_newton(monkeypatch):
     (X, G, p), = random_goal_cases(model, 1, seed=5, rel=0.03)
     ref = db.solve(X, G, p)
     start = ref.command * 1.02
-    *_, done, steps, v_best = db._fns["polish"](X, G, p, start)
+    *_, done, steps, v_best, _B = db._fns["polish"](X, G, p, start, np.full((db.n, db.n), np.nan))
     assert int(done) == 0 and int(steps) == 1
     # Newton starts at the Broyden step with the smaller residual: no more Jacobians than from the start
     stride = db._fns["stride"]
@@ -162,3 +162,54 @@ def test_broyden_steps_that_do_not_converge_hand_over_to_newton(monkeypatch):
     u, v, status, kept = db.warm_function()(X, G, p, start)
     assert int(status) == 0 and int(kept) == 1
     np.testing.assert_allclose(np.asarray(u).ravel(), warm.u, rtol=0, atol=1e-12)
+
+
+def test_exact_warm_start_carries_its_broyden_matrix_to_the_next_stride():
+    """The Broyden matrix a kept warm start ends with (``broyden_matrix``) started the next
+    stride's steps: the same control as from the AAS Jacobian (the map itself decides), in
+    no more steps, and in the VM as in the code-generatable Function."""
+    model = MODELS[0]
+    db = _db(model, "exact")
+    (X, G, p), = random_goal_cases(model, 1, seed=5, rel=0.03)
+    first = db.solve(X, G, p)
+    assert first.broyden_matrix is None  # a seeded solve has none
+    # two settling strides: the apex and the estimate move a little each time
+    X1, p1 = X * (1 + 2e-3), p * (1 + 1e-3)
+    second = db.solve(X1, G, p1, previous=first.command)
+    assert second.warm and second.broyden_matrix is not None and second.broyden_matrix.shape == (db.n, db.n)
+    X2, p2 = X1 * (1 + 1e-3), p1 * (1 + 5e-4)
+    plain = db.solve(X2, G, p2, previous=second.command)
+    carried = db.solve(X2, G, p2, previous=second.command, jacobian=second.broyden_matrix)
+    assert carried.warm and carried.jacobians == 0
+    assert carried.newton_iterations <= plain.newton_iterations
+    reached = _apex(model, "exact", db, X2, carried.u, p2)
+    assert np.linalg.norm(reached - G) / np.linalg.norm(G) <= TOLERANCE["exact"]
+    np.testing.assert_allclose(carried.u, plain.u, rtol=0, atol=1e-9)
+    u, v, status, kept, B = db.warm_function(carry_jacobian=True)(X2, G, p2, second.command, second.broyden_matrix)
+    assert int(status) == 0 and int(kept) == 1 and np.all(np.isfinite(np.asarray(B)))
+    np.testing.assert_allclose(np.asarray(u).ravel(), carried.u, rtol=0, atol=1e-12)
+    # a NaN matrix is no matrix: the AAS Jacobian, as without one
+    nan = db.solve(X2, G, p2, previous=second.command, jacobian=np.full((db.n, db.n), np.nan))
+    np.testing.assert_array_equal(nan.u, plain.u)
+
+
+def test_broyden_matrix_is_none_for_the_aas_map_and_its_function_returns_nan():
+    model = MODELS[1]
+    db = _db(model, "approx")
+    (X, G, p), = random_goal_cases(model, 1, seed=2, rel=0.03)
+    ref = db.solve(X, G, p)
+    warm = db.solve(X, G, p, previous=ref.command, jacobian=np.eye(db.n))  # ignored by the AAS map
+    assert warm.warm and warm.broyden_matrix is None
+    *_, B = db.warm_function(carry_jacobian=True)(X, G, p, ref.command, np.eye(db.n))
+    assert np.all(np.isnan(np.asarray(B)))
+
+
+@pytest.mark.parametrize("jac, words", [
+    (np.eye(3), "jacobian must be a 2 x 2 matrix"),
+    ([1.0, 2.0], "jacobian must be a 2 x 2 matrix"),
+    ("abc", "jacobian must be a 2 x 2 matrix"),
+])
+def test_jacobian_of_the_wrong_shape_is_named(jac, words):
+    db = _db(slipcas.Slip(), "approx")
+    with pytest.raises(ValueError, match=words):
+        db.solve([1.5, 2.0], [1.5, 2.0], [1400.0, 9.0], previous=[-0.2, 0.0], jacobian=jac)

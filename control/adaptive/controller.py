@@ -307,6 +307,7 @@ class AdaptiveController:
         self._deadbeat_compiled = check_compiled(deadbeat_compiled, "deadbeat_compiled")
         self._deadbeat = None  # built on first control(): the Deadbeat module may be slow to import
         self.warm_start = bool(warm_start)
+        self._broyden = None  # ... the exact deadbeat's Broyden matrix of the previous stride ...
         self._previous = None  # the deadbeat's unknowns of the previous stride (the warm start) ...
         self._before = None  # ... and of the one before
         #: extrapolation of the warm start (:func:`~slipcas.control.deadbeat.solver.warm_guess`)
@@ -390,18 +391,20 @@ class AdaptiveController:
         from slipcas.control.deadbeat.solver import InfeasibleGoal, warm_guess
         from slipcas.control.simulation.outcome import FAILED, deadbeat_step
 
-        previous = None
+        previous = jacobian = None
         if self.warm_start and self._previous is not None:
             previous = warm_guess(self._previous, self._before, self.warm_factor)
+            jacobian = self._broyden
         last = self._previous
-        self._previous = self._before = None
+        self._previous = self._before = self._broyden = None
         try:
-            u, status, message, res = deadbeat_step(self.deadbeat, X, X_goal, self._p, previous)
+            u, status, message, res = deadbeat_step(self.deadbeat, X, X_goal, self._p, previous, jacobian)
         except InfeasibleGoal as exc:
             self.last_control = {"status": FAILED, "message": str(exc)}
             raise
         if res is not None:
             self._previous, self._before = res.command.copy(), last
+            self._broyden = res.broyden_matrix
         self.last_control = {"status": status, "message": message, "warm": bool(res is not None and res.warm),
                              "newton_iterations": None if res is None else res.newton_iterations,
                              "jacobians": None if res is None else res.jacobians}

@@ -33,6 +33,7 @@ from slipcas.backends.inline import inline_call
 from slipcas.control.deadbeat.energy import apex_energy, neutral_angle_guess
 from slipcas.control.deadbeat.limits import DeadbeatLimits
 from slipcas.errors import SlipcasError
+from slipcas.maps.exact import TANGENT_OUTPUTS
 from slipcas.maps.outputs import MAP_OUTPUTS, output_index
 from slipcas.models.base import HopperModel, as_vector, options_key
 from slipcas.vocabulary import check_compiled, check_kind, renamed_argument
@@ -51,9 +52,10 @@ NEWTON_STEP_TOL = 1e-8
 #: accepted relative apex error ``|X_next - X_goal| / |X_goal|`` per map
 TOLERANCE = {"approx": 1e-11, "exact": 1e-10}
 #: warm-started solves of the exact map (:meth:`Deadbeat.warm_function`): Broyden steps
-#: from the previous stride's unknowns, starting from the Jacobian of the AAS map's
-#: residual (a few microseconds, where the exact map's costs four of its residuals), at
-#: most this many, until the largest scaled residual entry is at most ``POLISH_ABSTOL``;
+#: from the previous stride's unknowns, starting from the previous stride's Broyden
+#: matrix when it is carried (``jacobian`` of :meth:`Deadbeat.solve`), else from the
+#: Jacobian of the AAS map's residual (a few microseconds, where the exact map's costs
+#: three of its residuals even from its forward tangents), at most this many, until the largest scaled residual entry is at most ``POLISH_ABSTOL``;
 #: a start from which they do not get there is solved by the full Newton instead, from the
 #: step with the smallest residual (from a start 5-20 % of ``p`` away, as in the first
 #: strides of a run, TD-SLIP's Broyden steps need 9-10)
@@ -156,6 +158,11 @@ class DeadbeatResult:
         Jacobian evaluations of the inverted map in every solve of this call (the costly
         part of a Newton iteration; the warm start's Broyden steps on the exact map need
         none); None on the compiled path.
+    broyden_matrix : numpy.ndarray (n, n) or None
+        Exact map, warm start kept: the Broyden matrix at the end of its steps (an
+        estimate of the residual's Jacobian at ``command``). Pass it as ``jacobian`` of
+        the next stride's :meth:`Deadbeat.solve` with ``previous=command``: its steps then
+        start from it instead of the AAS map's Jacobian. None otherwise.
     """
 
     u: np.ndarray
@@ -168,6 +175,7 @@ class DeadbeatResult:
     warm: bool = False
     newton_iterations: int | None = None
     jacobians: int | None = None
+    broyden_matrix: np.ndarray | None = None
 
 
 class Deadbeat:
@@ -248,11 +256,13 @@ class Deadbeat:
         m = self.model
         return m.deadbeat_controls(v, lambda theta: self._latch_edge(X, theta, p))
 
-    def _stride(self, v, X, Xg, p):
-        """Controls, map outputs, scaled residual and limit margins of unknowns ``v``."""
+    def _stride(self, v, X, Xg, p, u=None, out=None):
+        """Controls, map outputs, scaled residual and limit margins of unknowns ``v``
+        (the controls ``u`` and the map's outputs ``out`` by name, when given, are used
+        instead of being computed)."""
         m, L = self.model, self.limits
-        u = self._controls(v, X, p)
-        out = dict(zip(MAP_OUTPUTS, inline_call(self.map_fn, [X, u, p])))
+        u = self._controls(v, X, p) if u is None else u
+        out = dict(zip(MAP_OUTPUTS, inline_call(self.map_fn, [X, u, p]))) if out is None else out
         X_next, t_lo, x_b, status = out["X_next"], out["t_lo"], out["x_b"], out["status"]
         scale = ca.norm_2(Xg)
         r = (X_next - Xg) / scale
@@ -263,6 +273,46 @@ class Deadbeat:
             r = ca.vertcat(r, r_t)
         return dict(u=u, X_next=X_next, r=r, r_t=r_t, margins=ca.vertcat(*margins), status=status,
                     t_lo=t_lo, x_lo=out["x_lo"], x_td=out["x_td"])
+
+    def _stride_jacobian(self, v, X, Xg, p):
+        """:meth:`_stride` of the exact map with ``J = dr/dv``, from one evaluation of the
+        map's forward tangents along ``du/dv`` (:meth:`~slipcas.models.base.HopperModel.exact_tangent`:
+        about 3 map evaluations for TD-SLIP's three unknowns, where CasADi's AD of the
+        residual costs 5), chained with the residual's partial derivatives."""
+        n = self.n
+        u = self._controls(v, X, p)
+        U_v = ca.densify(ca.jacobian(u, v))  # 3 x n
+        tan = self.model.exact_tangent(n, **self.map_options, energy=False)
+        res = dict(zip(tan.name_out(), inline_call(tan, [X, u, p, ca.MX.zeros(2, n), U_v, ca.MX.zeros(2, n)])))
+        out = {name: res[name] for name in MAP_OUTPUTS}
+        st = self._stride(v, X, Xg, p, u=u, out=out)
+        # dr/dv = r_v + r_u U_v + sum over the map's outputs of r_out d(out)/dv
+        partial = self._residual_partials()
+        names = [name for name in TANGENT_OUTPUTS]
+        parts = partial(v, u, X, Xg, p, *[out[name] for name in names], out["status"])
+        J = parts[0] + ca.mtimes(parts[1], U_v)
+        for P, name in zip(parts[2:], names):
+            J = J + ca.mtimes(P, res["d" + name])
+        st["J"] = J
+        return st
+
+    def _residual_partials(self) -> ca.Function:
+        """``(v, u, X, X_goal, p, <map outputs>) -> (r_v, r_u, r_<output>...)``: the partial
+        derivatives of :meth:`_stride`'s residual, the map's outputs held (vectorised)."""
+        if getattr(self, "_partials", None) is None:
+            n = self.n
+            v, u = ca.MX.sym("v", n), ca.MX.sym("u", 3)
+            X, Xg, p = ca.MX.sym("X", 2), ca.MX.sym("X_goal", 2), ca.MX.sym("p", 2)
+            f = self.map_fn
+            outs = {name: ca.MX.sym(name, f.sparsity_out(name)) for name in TANGENT_OUTPUTS + ("status",)}
+            full = dict(outs, valid=ca.MX(1))
+            r = self._stride(v, X, Xg, p, u=u, out=full)["r"]
+            jac = [ca.densify(ca.jacobian(r, v)), ca.densify(ca.jacobian(r, u))]
+            jac += [ca.densify(ca.jacobian(r, ca.vec(outs[name]))) for name in TANGENT_OUTPUTS]
+            self._partials = ca.Function("deadbeat_residual_partials",
+                                         [v, u, X, Xg, p] + [outs[name] for name in TANGENT_OUTPUTS + ("status",)],
+                                         jac)
+        return self._partials
 
     def _seed(self, X, Xg, p):
         """Energy-balance seed of the unknowns at the symmetric-stride angle."""
@@ -289,11 +339,13 @@ class Deadbeat:
         par = ca.vertcat(X, Xg, p)
         st = self._stride(v, X, Xg, p)
         res_fn = ca.Function("deadbeat_residual", [v, par], [st["r"]], ["v", "par"], ["r"])
-        rf = ca.rootfinder(
-            f"{m.name}_{self.map_kind}_deadbeat_newton", "fast_newton", res_fn,
-            {"abstol": NEWTON_ABSTOL, "abstolStep": NEWTON_STEP_TOL, "max_iter": NEWTON_MAX_ITER,
-             "error_on_fail": False},
-        )
+        newton_opts = {"abstol": NEWTON_ABSTOL, "abstolStep": NEWTON_STEP_TOL, "max_iter": NEWTON_MAX_ITER,
+                       "error_on_fail": False}
+        if self.map_kind == "exact":  # the Jacobian from the map's forward tangents
+            st_j = self._stride_jacobian(v, X, Xg, p)
+            newton_opts["jacobian_function"] = ca.Function("deadbeat_residual_jacobian", [v, par],
+                                                           [st_j["J"], st_j["r"]], ["v", "par"], ["J", "r"])
+        rf = ca.rootfinder(f"{m.name}_{self.map_kind}_deadbeat_newton", "fast_newton", res_fn, newton_opts)
         stride_fn = ca.Function(
             "deadbeat_stride", [v, X, Xg, p],
             [st["u"], st["X_next"], st["r"], st["margins"], st["status"]],
@@ -344,16 +396,19 @@ class Deadbeat:
         polish = full_warm = None
         if self.map_kind == "exact":
             polish = self._broyden_polish(name, stride_fn)
-            *pol, done, _steps, v_best = polish(Xm, Xgm, pm, v0)
-            kept = ca.Function(f"{name}_polished", at, check_at(*at))
-            # Newton from the best Broyden iterate (vs); the checks report v0 as the start
-            newton = ca.Function(f"{name}_newton_from", at,
-                                 check(Xm, Xgm, pm, v0, rf(vs, ca.vertcat(Xm, Xgm, pm))))
+            Bm = ca.MX.sym("B_prev", n, n)
+            Bs = ca.MX.sym("B", n, n)
+            *pol, done, _steps, v_best, B_out = polish(Xm, Xgm, pm, v0, Bm)
+            kept = ca.Function(f"{name}_polished", at + [Bs], list(check_at(*at)) + [Bs])
+            # Newton from the best Broyden iterate (vs); the checks report v0 as the start;
+            # no Broyden matrix to carry on
+            newton = ca.Function(f"{name}_newton_from", at + [Bs],
+                                 list(check(Xm, Xgm, pm, v0, rf(vs, ca.vertcat(Xm, Xgm, pm)))) + [ca.MX.nan(n, n)])
             full_warm = ca.Function(
-                f"{name}_from_warm", [Xm, Xgm, pm, v0],
+                f"{name}_from_warm", [Xm, Xgm, pm, v0, Bm],
                 ca.Function.conditional(f"{name}_polish_or_newton", [kept], newton)(
-                    ca.if_else(done, 0, 1), Xm, Xgm, pm, v0, ca.if_else(done, pol[0], v_best), *pol[1:]),
-                ["X", "X_goal", "p", "v0"], check_names,
+                    ca.if_else(done, 0, 1), Xm, Xgm, pm, v0, ca.if_else(done, pol[0], v_best), *pol[1:], B_out),
+                ["X", "X_goal", "p", "v0", "B_prev"], check_names + ["B"],
             )
         v_seed = seed_fn(Xm, Xgm, pm)
         outs = full(Xm, Xgm, pm, v_seed)
@@ -363,14 +418,29 @@ class Deadbeat:
             ["v0", "v", "u", "X_next", "err", "t_err", "min_margin", "map_status", "status"],
         )
         public = ca.Function(name, [Xm, Xgm, pm], [outs[1], outs[7]], ["X", "X_goal", "p"], ["u", "status"])
-        if full_warm is None:
-            full_warm = full
-        warm = self._build_warm(name, full_warm, solve)
+        Bm = ca.MX.sym("B_prev", n, n)
+        if full_warm is None:  # the AAS map: Newton, no Broyden matrix
+            full_warm = ca.Function(f"{name}_from_warm", [Xm, Xgm, pm, v0, Bm],
+                                    list(full(Xm, Xgm, pm, v0)) + [ca.MX.nan(n, n)],
+                                    ["X", "X_goal", "p", "v0", "B_prev"], check_names + ["B"])
+        warm_carry = self._build_warm(name, full_warm, solve)
+        nan_B = ca.MX.nan(n, n)
+        # without a carried Broyden matrix (the C export's interface): B_prev NaN
+        warm = ca.Function(f"{name}_solve_warm", [Xm, Xgm, pm, v0], warm_carry(Xm, Xgm, pm, v0, nan_B)[:-1],
+                           ["X", "X_goal", "p", "v_prev"], list(warm_carry.name_out())[:-1])
+        from_warm = ca.Function(f"{name}_from_warm_nocarry", [Xm, Xgm, pm, v0],
+                                full_warm(Xm, Xgm, pm, v0, nan_B)[:-1], ["X", "X_goal", "p", "v0"], check_names)
+        wc = warm_carry(Xm, Xgm, pm, v0, Bm)
+        public_warm_carry = ca.Function(
+            f"{name}_warm_carry", [Xm, Xgm, pm, v0, Bm], [wc[i] for i in (2, 1, 8, 9, 10)],
+            ["X", "X_goal", "p", "v_prev", "B_prev"], ["u", "v", "status", "warm", "B"])
         public_warm = ca.Function(
             f"{name}_warm", [Xm, Xgm, pm, v0], [w[i] for w in [warm(Xm, Xgm, pm, v0)] for i in (2, 1, 8, 9)],
             ["X", "X_goal", "p", "v_prev"], ["u", "v", "status", "warm"])
         fns = dict(rf=rf, stride=stride_fn, seed=seed_fn, check=check, check_at=check_at, full=full, solve=solve,
-                   public=public, warm=warm, public_warm=public_warm, polish=polish, from_warm=full_warm)
+                   public=public, warm=warm, warm_carry=warm_carry, public_warm=public_warm,
+                   public_warm_carry=public_warm_carry, polish=polish, from_warm=from_warm,
+                   from_warm_carry=full_warm)
         if m.has_latch:
             th = S.sym("theta")
             fns["latch_edge"] = ca.Function("latch_edge", [X, th, p], [self._latch_edge(X, th, p)],
@@ -378,19 +448,21 @@ class Deadbeat:
         return fns
 
     def _broyden_polish(self, name: str, stride_fn: ca.Function) -> ca.Function:
-        """``(X, X_goal, p, v0) -> (v, u, X_next, r, margins, map_status, done, steps, v_best)``:
-        the warm start's solve on the exact map without its Jacobian.
+        """``(X, X_goal, p, v0, B_prev) -> (v, u, X_next, r, margins, map_status, done, steps,
+        v_best, B)``: the warm start's solve on the exact map without its Jacobian.
 
         The stride at ``v0``; while its largest scaled residual entry is above
         :data:`POLISH_ABSTOL` (or the map failed), up to :data:`BROYDEN_STEPS` Broyden
         steps ``v += -B^-1 r``, each followed by the stride at the new ``v`` and Broyden's
-        update ``B += (dr - B s) s' / s's``. ``B`` starts as the Jacobian of the AAS map's
-        residual at ``v0`` (the same unknowns and equations): within 10-35 % of the exact
-        one, which the updates correct along the steps. ``done`` is 1 when the residual
+        update ``B += (dr - B s) s' / s's``. ``B`` starts as ``B_prev``, the previous
+        stride's final ``B`` (once a run settles, the Jacobian hardly changes from one
+        stride to the next), or, when that is not finite, as the Jacobian of the AAS map's
+        residual at ``v0`` (the same unknowns and equations: within 10-35 % of the exact
+        one, which the updates correct along the steps). ``done`` is 1 when the residual
         met the tolerance, and the stride outputs are those at the returned ``v`` (the
         checks need no further map evaluation). ``steps`` counts the linear solves;
         ``v_best`` is the iterate with the smallest residual (where Newton starts when the
-        steps do not converge).
+        steps do not converge); ``B`` the last matrix (the next stride's ``B_prev``).
         Steps after convergence are ``Function.conditional`` branches that are not
         evaluated (VM and generated C)."""
         n = self.n
@@ -401,6 +473,7 @@ class Deadbeat:
         jac_aas = ca.Function(f"{name}_aas_jacobian", [Sv, Sx, Sg, Sp], [ca.jacobian(r_aas, Sv)],
                               ["v", "X", "X_goal", "p"], ["J"])
         X, Xg, p, v0 = ca.MX.sym("X", 2), ca.MX.sym("X_goal", 2), ca.MX.sym("p", 2), ca.MX.sym("v0", n)
+        B_prev = ca.MX.sym("B_prev", n, n)
         nm = stride_fn.size1_out(3)
 
         def size(r, status):  # the largest residual entry, inf where the map failed
@@ -429,45 +502,59 @@ class Deadbeat:
 
         u0, Xn0, r0, mg0, st0 = stride_fn(v0, X, Xg, p)
         done0 = converged(r0, st0)
-        cur = [v0, jac_aas(v0, X, Xg, p), r0, u0, Xn0, mg0, st0, done0, ca.MX(0), v0, size(r0, st0)]
+        # the previous stride's Broyden matrix when there is one, else the AAS Jacobian
+        # (a short-circuit if_else: evaluated only when needed)
+        B0 = ca.if_else(_finite(ca.vec(B_prev)), B_prev, jac_aas(v0, X, Xg, p), True)
+        cur = [v0, B0, r0, u0, Xn0, mg0, st0, done0, ca.MX(0), v0, size(r0, st0)]
         for _ in range(BROYDEN_STEPS):
             cur = list(maybe(cur[7], X, Xg, p, *cur))
-        v_out, _B, r_out, u_out, Xn_out, mg_out, st_out, done_out, steps_out, vb_out, _rb = cur
+        v_out, B_out, r_out, u_out, Xn_out, mg_out, st_out, done_out, steps_out, vb_out, _rb = cur
         return ca.Function(
-            f"{name}_polish", [X, Xg, p, v0],
-            [v_out, u_out, Xn_out, r_out, mg_out, st_out, done_out, steps_out, vb_out],
-            ["X", "X_goal", "p", "v0"], ["v", "u", "X_next", "r", "margins", "map_status", "done", "steps", "v_best"],
+            f"{name}_polish", [X, Xg, p, v0, B_prev],
+            [v_out, u_out, Xn_out, r_out, mg_out, st_out, done_out, steps_out, vb_out, B_out],
+            ["X", "X_goal", "p", "v0", "B_prev"],
+            ["v", "u", "X_next", "r", "margins", "map_status", "done", "steps", "v_best", "B"],
         )
 
     def _build_warm(self, name: str, full: ca.Function, solve: ca.Function) -> ca.Function:
-        """``(X, X_goal, p, v_prev) -> solve's outputs + warm``: Newton from ``v_prev`` (the
-        previous stride's unknowns) when it is finite, and from the energy seed (``solve``)
-        when it is not or when the warm-started solve fails any check (``status != 0``).
-        Each branch is a ``Function.conditional``: only the branches taken are evaluated
-        (in the VM and in generated C). ``warm`` is 1 when the warm-started result is used."""
+        """``(X, X_goal, p, v_prev[, B_prev]) -> solve's outputs + warm [+ B]``: the solve from
+        ``v_prev`` (the previous stride's unknowns) when it is finite, and from the energy
+        seed (``solve``) when it is not or when the warm-started solve fails any check
+        (``status != 0``). Each branch is a ``Function.conditional``: only the branches
+        taken are evaluated (in the VM and in generated C). ``warm`` is 1 when the
+        warm-started result is used. When ``full`` takes a fifth input (``B_prev``, the
+        previous stride's Broyden matrix) and returns ``B`` last, so does the result
+        (``B`` NaN when the warm start was not kept)."""
         n = self.n
+        carry = full.n_in() == 5
         X, Xg, p, vp = ca.MX.sym("X", 2), ca.MX.sym("X_goal", 2), ca.MX.sym("p", 2), ca.MX.sym("v_prev", n)
+        ins = [X, Xg, p, vp] + ([ca.MX.sym("B_prev", n, n)] if carry else [])
         n_out = solve.n_out()
         names = list(solve.name_out())
-        # branch 1: Newton from v_prev (v0 output = v_prev)
-        try_warm = ca.Function(f"{name}_try_warm", [X, Xg, p, vp], [vp] + list(full(X, Xg, p, vp)))
-        # branch 0: v_prev not finite -> a failed placeholder (status RESIDUAL, never used)
+        extra = [ca.MX.nan(n, n)] if carry else []
+        # branch 1: the solve from v_prev (v0 output = v_prev)
+        try_warm = ca.Function(f"{name}_try_warm", ins, [vp] + list(full(*ins)))
+        # branch 0: v_prev not finite -> a failed placeholder (status INVALID_INPUT, never used)
         skip = [ca.MX.nan(solve.size1_out(i), solve.size2_out(i)) for i in range(n_out)]
         skip[names.index("status")] = ca.MX(int(DeadbeatStatus.INVALID_INPUT))
-        skip_warm = ca.Function(f"{name}_skip_warm", [X, Xg, p, vp], skip)
+        skip_warm = ca.Function(f"{name}_skip_warm", ins, skip + extra)
         first = ca.Function.conditional(f"{name}_first", [skip_warm], try_warm)
         ok_prev = _finite(vp)
-        outs_w = first(ok_prev, X, Xg, p, vp)
+        outs_w = first(ok_prev, *ins)
         # second: keep the warm result (status 0) or solve from the seed
         W = [ca.MX.sym(f"w{i}", solve.sparsity_out(i)) for i in range(n_out)]
+        W += [ca.MX.sym("B", n, n)] if carry else []
         keep = ca.Function(f"{name}_keep_warm", [X, Xg, p] + W, W)
-        cold = ca.Function(f"{name}_cold", [X, Xg, p] + W, list(solve(X, Xg, p)))
+        cold = ca.Function(f"{name}_cold", [X, Xg, p] + W, list(solve(X, Xg, p)) + extra)
         second = ca.Function.conditional(f"{name}_second", [keep], cold)
         status_w = outs_w[names.index("status")]
         use_warm = status_w == 0
         outs = second(ca.if_else(use_warm, 0, 1), X, Xg, p, *outs_w)
-        return ca.Function(f"{name}_solve_warm", [X, Xg, p, vp], list(outs) + [use_warm],
-                           ["X", "X_goal", "p", "v_prev"], names + ["warm"])
+        outs = list(outs)
+        res = outs[:n_out] + [use_warm] + outs[n_out:]
+        return ca.Function(f"{name}_solve_warm" + ("_carry" if carry else ""), ins, res,
+                           ["X", "X_goal", "p", "v_prev"] + (["B_prev"] if carry else []),
+                           names + ["warm"] + (["B"] if carry else []))
 
     def latch_edge(self) -> ca.Function:
         """Models with a latch (``model.has_latch``, e.g. SLIP) only: ``(X, theta, p) -> L_f``
@@ -487,9 +574,12 @@ class Deadbeat:
         """
         return self._fns["public"]
 
-    def warm_function(self) -> ca.Function:
+    def warm_function(self, carry_jacobian: bool = False) -> ca.Function:
         """The code-generatable warm-started solve ``(X, X_goal, p, v_prev) -> (u, v, status,
-        warm)``.
+        warm)``; with ``carry_jacobian`` ``(X, X_goal, p, v_prev, B_prev) -> (u, v, status,
+        warm, B)``, where ``B`` is the exact map's Broyden matrix at the end of the warm
+        start's steps (NaN when the warm start was not kept, and always for the AAS map)
+        and the next call's ``B_prev`` (see :attr:`DeadbeatResult.broyden_matrix`).
 
         ``v_prev`` holds the previous stride's unknowns (``v`` of the previous call; SLIP
         ``[theta_td, s]``, TD-SLIP ``[theta_td, tau0, t_f]``): Newton starts there, and from
@@ -498,7 +588,7 @@ class Deadbeat:
         solve was kept. ``u`` and ``status`` are as for :meth:`function`; pass ``v`` as
         the next call's ``v_prev`` (NaN on the first stride).
         """
-        return self._fns["public_warm"]
+        return self._fns["public_warm_carry" if carry_jacobian else "public_warm"]
 
     def batch(self, n: int, parallel: str = "serial") -> ca.Function:
         """``function_solve`` mapped over ``n`` columns (for tables): inputs ``X``,
@@ -526,19 +616,22 @@ class Deadbeat:
             from slipcas.backends.compiled import NativeFunction, use_native
 
             # one library for both: the warm Function runs the seeded solve for a NaN previous
-            if use_native(self.compiled, self._fns["warm"], cheap=self.map_kind == "approx", what="deadbeat"):
-                self._native = NativeFunction(self._fns["warm"])
+            if use_native(self.compiled, self._fns["warm_carry"], cheap=self.map_kind == "approx", what="deadbeat"):
+                self._native = NativeFunction(self._fns["warm_carry"])
             else:
                 self.compiled = False
 
-    def _run_solve(self, X, X_goal, p, previous=None) -> dict:
+    def _run_solve(self, X, X_goal, p, previous=None, jacobian=None) -> dict:
         """The seeded solve (``previous`` None) or, compiled only, the warm-started one."""
-        names = ["v0", "v", "u", "X_next", "err", "t_err", "min_margin", "map_status", "status", "warm"]
+        names = ["v0", "v", "u", "X_next", "err", "t_err", "min_margin", "map_status", "status", "warm", "B"]
         self._resolve_backend()
         if self._native is not None:
-            prev = np.full(self.n, np.nan) if previous is None else previous
-            vals = self._native(X, X_goal, p, prev)
+            n = self.n
+            prev = np.full(n, np.nan) if previous is None else previous
+            B = np.full((n, n), np.nan) if jacobian is None else jacobian
+            vals = self._native(X, X_goal, p, prev, B.ravel(order="F"))
             out = {k: np.array(val, dtype=float).ravel() for k, val in zip(names, vals)}
+            out["B"] = out["B"].reshape(n, n, order="F")
             out["iterations"] = out["jacobians"] = None
         else:
             v0 = np.asarray(self._fns["seed"](X, X_goal, p).full(), dtype=float).ravel()
@@ -560,26 +653,29 @@ class Deadbeat:
         out["jacobians"] = None if iterations is None else iterations + 1
         return out
 
-    def _run_warm(self, X, X_goal, p, v0) -> dict:
+    def _run_warm(self, X, X_goal, p, v0, jacobian=None) -> dict:
         """The warm-started solve from ``v0`` on the VM, the same arithmetic as the warm
         Function's first branch: the Broyden polish (exact map), and Newton from its best
         step when it does not converge; ``iterations`` counts the linear solves of both."""
         polish = self._fns["polish"]
         if polish is None:
             return self._run_from(X, X_goal, p, v0)
+        n = self.n
         names = ["v", "u", "X_next", "err", "t_err", "min_margin", "map_status", "status"]
-        *pol, done, steps, v_best = polish(X, X_goal, p, v0)
+        B_prev = np.full((n, n), np.nan) if jacobian is None else jacobian
+        *pol, done, steps, v_best, B = polish(X, X_goal, p, v0, B_prev)
         steps = int(steps)
         if int(done):
             res = self._fns["check_at"](X, X_goal, p, v0, *pol)
             out = {k: np.asarray(val.full(), dtype=float).ravel() for k, val in zip(names, res)}
             out["iterations"], out["jacobians"] = steps, 0
+            out["B"] = np.asarray(B.full(), dtype=float)
             return out
         out = self._run_from(X, X_goal, p, np.asarray(v_best.full(), dtype=float).ravel())
         out["iterations"] = None if out["iterations"] is None else out["iterations"] + steps
         return out
 
-    def solve(self, X, X_goal, p, previous=None) -> DeadbeatResult:
+    def solve(self, X, X_goal, p, previous=None, jacobian=None) -> DeadbeatResult:
         """The deadbeat control and how it was found.
 
         Parameters
@@ -594,6 +690,10 @@ class Deadbeat:
             The unknowns of the previous stride (:attr:`DeadbeatResult.command`): Newton
             starts there (the warm start) and, only if that solve fails any check, from
             the energy seed as without it. None or any non-finite entry: the seed.
+        jacobian : array (n, n), optional
+            Exact map: the previous stride's :attr:`DeadbeatResult.broyden_matrix`, where
+            the warm start's Broyden steps start (None or non-finite: the AAS map's
+            Jacobian at ``previous``). Ignored without ``previous`` and by the AAS map.
 
         Raises
         ------
@@ -604,16 +704,17 @@ class Deadbeat:
         """
         X, X_goal, p = self._check(X, X_goal, p)
         prev = self._previous(previous)
+        B = self._jacobian_estimate(jacobian)
         spent = spent_jac = 0
         self._resolve_backend()
         if prev is not None and self._native is None:  # VM: separate calls, so the iterations are known
-            out = self._run_warm(X, X_goal, p, prev)
+            out = self._run_warm(X, X_goal, p, prev, B)
             if int(out["status"][0]) == 0:
                 return self._result(out, "newton", warm=True)
             spent, spent_jac = out["iterations"], out["jacobians"]
             out = self._run_solve(X, X_goal, p)
         elif prev is not None:
-            out = self._run_solve(X, X_goal, p, prev)
+            out = self._run_solve(X, X_goal, p, prev, B)
         else:
             out = self._run_solve(X, X_goal, p)
         if int(out["status"][0]) == 0:
@@ -622,6 +723,21 @@ class Deadbeat:
         if not self.fallback:
             raise InfeasibleGoal(f"Newton failed ({newton_reason}), fallback disabled", X_goal)
         return self._fallback(X, X_goal, p, out["v0"], newton_reason)
+
+    def _jacobian_estimate(self, jacobian) -> np.ndarray | None:
+        """``jacobian`` as an (n, n) float matrix, or None (start from the AAS Jacobian)."""
+        if jacobian is None:
+            return None
+        n = self.n
+        try:
+            B = np.asarray(jacobian, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"jacobian must be a {n} x {n} matrix (a DeadbeatResult.broyden_matrix), "
+                             f"got {jacobian!r}") from None
+        if B.shape != (n, n):
+            raise ValueError(f"jacobian must be a {n} x {n} matrix (a DeadbeatResult.broyden_matrix), "
+                             f"got shape {B.shape}")
+        return B if np.all(np.isfinite(B)) else None
 
     def _previous(self, previous) -> np.ndarray | None:
         """``previous`` as a float vector of the unknowns, or None (no warm start)."""
@@ -649,9 +765,11 @@ class Deadbeat:
         it, jac = out["iterations"], out.get("jacobians")
         total = None if it is None or spent is None else it + spent
         jacobians = None if jac is None or spent_jac is None else jac + spent_jac
+        B = out.get("B")
+        B = None if B is None or not warm or not np.all(np.isfinite(B)) else np.array(B, dtype=float)
         return DeadbeatResult(u=out["u"].copy(), X_reached=out["X_next"].copy(), residual=float(out["err"][0]),
                               method=method, branch=branch, iterations=it, command=v, warm=warm,
-                              newton_iterations=total, jacobians=jacobians)
+                              newton_iterations=total, jacobians=jacobians, broyden_matrix=B)
 
     # ------------------------------------------------------------------ fallback
     def _build_nlp(self):

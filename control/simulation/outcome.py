@@ -105,10 +105,11 @@ def deadbeat_control(deadbeat, X: Sequence[float], X_goal: Sequence[float], p: S
     return deadbeat_step(deadbeat, X, X_goal, p)[:3]
 
 
-def deadbeat_step(deadbeat, X: Sequence[float], X_goal: Sequence[float], p: Sequence[float], previous=None):
+def deadbeat_step(deadbeat, X: Sequence[float], X_goal: Sequence[float], p: Sequence[float], previous=None,
+                  jacobian=None):
     """:func:`deadbeat_control` warm-started from ``previous`` (the unknowns of the previous
-    stride, see :meth:`slipcas.control.Deadbeat.solve`), also returning this stride's
-    unknowns: the next stride's ``previous``.
+    stride) and ``jacobian`` (its Broyden matrix, see :meth:`slipcas.control.Deadbeat.solve`),
+    also returning this stride's solve: the next stride's ``previous`` and ``jacobian``.
 
     Returns
     -------
@@ -122,7 +123,7 @@ def deadbeat_step(deadbeat, X: Sequence[float], X_goal: Sequence[float], p: Sequ
     from slipcas.control.deadbeat.solver import InfeasibleGoal
 
     try:
-        res = deadbeat.solve(X, X_goal, p, previous)
+        res = deadbeat.solve(X, X_goal, p, previous, jacobian)
     except InfeasibleGoal as exc:
         if exc.closest_u is None:
             raise

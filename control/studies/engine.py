@@ -170,7 +170,7 @@ def pieces(model_name: str, config: str, width: int, compiled: bool, gain: float
     upd = update_function(model, predictor, gain=gain, adapt=adapt)
     res = {
         "model": model,
-        "deadbeat": _Call(db.warm_function(), width, compiled),
+        "deadbeat": _Call(db.warm_function(carry_jacobian=True), width, compiled),
         "plant": _Call(plant, width, compiled),
         "update": _Call(upd, width, compiled),
         "fallback": db,
@@ -179,17 +179,18 @@ def pieces(model_name: str, config: str, width: int, compiled: bool, gain: float
     return res
 
 
-def _fallback_control(db, X, goal, p, previous=None):
+def _fallback_control(db, X, goal, p, previous=None, jacobian=None):
     """The controller's :meth:`~AdaptiveController.control` for one run (Newton on the VM,
     warm-started from ``previous`` (NaN: none), Ipopt fallback, closest reachable apex:
     :func:`~slipcas.control.simulation.outcome.deadbeat_step`).
     Returns ``(u, infeasible, failure, command)`` (``command``: NaN when there is none)."""
     try:
-        u, status, _, res = outcome.deadbeat_step(db, X, goal, p, previous)
+        u, status, _, res = outcome.deadbeat_step(db, X, goal, p, previous, jacobian)
     except (ValueError, RuntimeError, ArithmeticError) as exc:  # InfeasibleGoal is a ValueError
         return None, False, outcome.controller_failure(exc), None
     command = np.full(db.n, np.nan) if res is None else res.command
-    return u, status == outcome.INFEASIBLE, None, command
+    B = np.full((db.n, db.n), np.nan) if res is None or res.broyden_matrix is None else res.broyden_matrix
+    return u, status == outcome.INFEASIBLE, None, command, B
 
 
 def run_chunk(task: ChunkTask) -> dict[str, np.ndarray | list]:
@@ -231,6 +232,7 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray | list]:
     n_v = P["fallback"].n
     V = np.full((n_v, W), np.nan)  # the deadbeat's unknowns of each slot's previous stride ...
     V0 = np.full((n_v, W), np.nan)  # ... and of the one before (the warm start's extrapolation)
+    Bv = np.full((n_v, n_v * W), np.nan)  # the exact deadbeat's Broyden matrix of each slot's previous stride
     factor = warm_factor(task.gain, CONFIGURATIONS[task.config][2])
     queue = 0
 
@@ -250,6 +252,7 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray | list]:
         B[:, s] = bnd.ravel(order="F")
         V[:, s] = np.nan
         V0[:, s] = np.nan
+        Bv[:, s * n_v:(s + 1) * n_v] = np.nan
         n_str[s] = 0
 
     def finish(s: int, why: str) -> None:
@@ -268,19 +271,24 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray | list]:
     while np.any(slot_run >= 0):
         act = slot_run >= 0
         guess = warm_guess(V, V0, factor) if task.warm_start else np.full_like(V, np.nan)
-        u, v_new, db_status, warm = P["deadbeat"](X, G, Ph, guess)
+        B_in = Bv if task.warm_start else np.full_like(Bv, np.nan)
+        u, v_new, db_status, warm, B_new = P["deadbeat"](X, G, Ph, guess, B_in)
         db_status = db_status.ravel()
         warm = warm.ravel()
         ended = np.zeros(W, dtype=bool)
         for s in np.nonzero(act & (db_status != 0))[0]:
             prev = guess[:, s] if task.warm_start else None
-            u_s, infeasible, failure, v_s = _fallback_control(P["fallback"], X[:, s], G[:, s], Ph[:, s], prev)
+            cols = slice(s * n_v, (s + 1) * n_v)
+            B_s = B_in[:, cols] if task.warm_start else None
+            u_s, infeasible, failure, v_s, B_f = _fallback_control(P["fallback"], X[:, s], G[:, s], Ph[:, s], prev,
+                                                                   B_s)
             if failure is not None:
                 ended[s] = True
                 finish(s, failure)
                 continue
             u[:, s] = u_s
             v_new[:, s] = v_s
+            B_new[:, cols] = B_f
             warm[s] = 0
             res["infeasible"][slot_run[s]] += int(infeasible)
         # (slots refilled by finish() above keep their fresh state; they are skipped below)
@@ -313,6 +321,7 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray | list]:
         Ph[:, idx] = p_new[:, idx]
         V0[:, idx] = np.where(np.isfinite(v_new[:, idx]), V[:, idx], np.nan)
         V[:, idx] = v_new[:, idx]
+        Bv.reshape(n_v, W, n_v)[:, idx, :] = np.asarray(B_new).reshape(n_v, W, n_v)[:, idx, :]  # slot s: columns s n .. s n + n - 1
         n_str[idx] += 1
         for j, s in enumerate(idx):
             if steady[j]:

@@ -158,3 +158,33 @@ def test_dask_local_cluster_equals_local(tmp_path):
         remote = run_study("slip", TINY, out=tmp_path / "dask", executor=client.get_executor(), **kw)
     assert _rows(remote.out / "runs.csv") == _rows(local.out / "runs.csv")
     assert remote.text == local.text
+
+
+class _FailingDeadbeat:
+    """A deadbeat whose every solve raises ``exc`` (the engine's fallback path)."""
+
+    n = 3
+
+    def __init__(self, exc):
+        self.exc = exc
+
+    def solve(self, *args, **kwargs):
+        raise self.exc
+
+
+@pytest.mark.parametrize("exc, why", [
+    ("infeasible", "controller failed: InfeasibleGoal"),
+    (ValueError("bad"), "controller failed: ValueError"),
+])
+def test_engine_fallback_reports_a_controller_failure(exc, why):
+    """A run whose controller fails (no reachable apex to fall back on) ends with that
+    reason, in the shape every other fallback result has (the TD-SLIP grid has one)."""
+    from slipcas.control.deadbeat.solver import InfeasibleGoal
+    from slipcas.control.studies.engine import _fallback_control
+
+    if exc == "infeasible":
+        exc = InfeasibleGoal("no valid stride found", np.array([0.3, 1.5]))
+    out = _fallback_control(_FailingDeadbeat(exc), np.array([0.3, 1.5]), np.array([0.3, 1.5]),
+                            np.array([5000.0, 8.0]), np.full(3, np.nan), np.full((3, 3), np.nan))
+    u, infeasible, failure, command, B = out
+    assert u is None and not infeasible and failure.startswith(why)

@@ -183,11 +183,12 @@ def _fallback_control(db, X, goal, p, previous=None, jacobian=None):
     """The controller's :meth:`~AdaptiveController.control` for one run (Newton on the VM,
     warm-started from ``previous`` (NaN: none), Ipopt fallback, closest reachable apex:
     :func:`~slipcas.control.simulation.outcome.deadbeat_step`).
-    Returns ``(u, infeasible, failure, command)`` (``command``: NaN when there is none)."""
+    Returns ``(u, infeasible, failure, command, B)`` (``command``: NaN when there is none;
+    ``B``: the exact deadbeat's Broyden matrix to carry, NaN when there is none)."""
     try:
         u, status, _, res = outcome.deadbeat_step(db, X, goal, p, previous, jacobian)
     except (ValueError, RuntimeError, ArithmeticError) as exc:  # InfeasibleGoal is a ValueError
-        return None, False, outcome.controller_failure(exc), None
+        return None, False, outcome.controller_failure(exc), None, None
     command = np.full(db.n, np.nan) if res is None else res.command
     B = np.full((db.n, db.n), np.nan) if res is None or res.broyden_matrix is None else res.broyden_matrix
     return u, status == outcome.INFEASIBLE, None, command, B

@@ -213,3 +213,10 @@ def test_jacobian_of_the_wrong_shape_is_named(jac, words):
     db = _db(slipcas.Slip(), "approx")
     with pytest.raises(ValueError, match=words):
         db.solve([1.5, 2.0], [1.5, 2.0], [1400.0, 9.0], previous=[-0.2, 0.0], jacobian=jac)
+
+
+@pytest.mark.parametrize("bad", [1, "yes", None])
+def test_carry_jacobian_must_be_a_bool(bad):
+    db = _db(slipcas.Slip(), "approx")
+    with pytest.raises(ValueError, match="carry_jacobian must be True or False"):
+        db.warm_function(carry_jacobian=bad)

@@ -55,7 +55,8 @@ TOLERANCE = {"approx": 1e-11, "exact": 1e-10}
 #: from the previous stride's unknowns, starting from the previous stride's Broyden
 #: matrix when it is carried (``jacobian`` of :meth:`Deadbeat.solve`), else from the
 #: Jacobian of the AAS map's residual (a few microseconds, where the exact map's costs
-#: three of its residuals even from its forward tangents), at most this many, until the largest scaled residual entry is at most ``POLISH_ABSTOL``;
+#: three of its residuals even from its forward tangents), at most this many, until the
+#: largest scaled residual entry is at most ``POLISH_ABSTOL``;
 #: a start from which they do not get there is solved by the full Newton instead, from the
 #: step with the smallest residual (from a start 5-20 % of ``p`` away, as in the first
 #: strides of a run, TD-SLIP's Broyden steps need 9-10)
@@ -237,6 +238,7 @@ class Deadbeat:
         self.n = len(model.deadbeat_unknowns)
         self._native = None
         self._nlp = None
+        self._partials = None  # the residual's partial derivatives (_residual_partials)
         key = ("deadbeat", map, options_key(model, map, self.map_options), self.limits)
         self._fns = model.cached_function(key, self._build)
 
@@ -288,7 +290,7 @@ class Deadbeat:
         st = self._stride(v, X, Xg, p, u=u, out=out)
         # dr/dv = r_v + r_u U_v + sum over the map's outputs of r_out d(out)/dv
         partial = self._residual_partials()
-        names = [name for name in TANGENT_OUTPUTS]
+        names = list(TANGENT_OUTPUTS)
         parts = partial(v, u, X, Xg, p, *[out[name] for name in names], out["status"])
         J = parts[0] + ca.mtimes(parts[1], U_v)
         for P, name in zip(parts[2:], names):
@@ -299,7 +301,7 @@ class Deadbeat:
     def _residual_partials(self) -> ca.Function:
         """``(v, u, X, X_goal, p, <map outputs>) -> (r_v, r_u, r_<output>...)``: the partial
         derivatives of :meth:`_stride`'s residual, the map's outputs held (vectorised)."""
-        if getattr(self, "_partials", None) is None:
+        if self._partials is None:
             n = self.n
             v, u = ca.MX.sym("v", n), ca.MX.sym("u", 3)
             X, Xg, p = ca.MX.sym("X", 2), ca.MX.sym("X_goal", 2), ca.MX.sym("p", 2)
@@ -588,6 +590,8 @@ class Deadbeat:
         solve was kept. ``u`` and ``status`` are as for :meth:`function`; pass ``v`` as
         the next call's ``v_prev`` (NaN on the first stride).
         """
+        if not isinstance(carry_jacobian, bool):
+            raise ValueError(f"carry_jacobian must be True or False, got {carry_jacobian!r}")
         return self._fns["public_warm_carry" if carry_jacobian else "public_warm"]
 
     def batch(self, n: int, parallel: str = "serial") -> ca.Function:

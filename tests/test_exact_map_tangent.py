@@ -111,3 +111,26 @@ def test_exact_deadbeat_newton_jacobian_equals_ad_of_the_residual(tdslip, slip):
                 a, b = ad(vc, Xc, Xc * 1.01, pc), tan(vc, Xc, Xc * 1.01, pc)
                 np.testing.assert_array_equal(np.asarray(b[1]), np.asarray(a[1]))
                 np.testing.assert_allclose(np.asarray(b[0]), np.asarray(a[0]), rtol=1e-9, atol=1e-11)
+
+
+def test_jacobian_is_finite_where_the_liftoff_guess_is_clamped(slip):
+    """A valid SLIP stride whose latch is just above the bottom leg length: the linear
+    oscillator's rise to the latch saturates (``acos`` at -1 or 1), and AD gave NaN for the
+    whole Jacobian (infinite slope of ``acos`` times the clamp's zero). The guess is constant
+    there, so the derivative is the map's: finite, equal to central differences of the
+    scipy reference, by the tangents and by AD alike."""
+    X, u, p = np.array([1.33840378, 2.1124294]), np.array([-0.33330496, 0.99144278, 0.92171948]), \
+        np.array([1335.52764355, 12.0047063])
+    f = slip.exact_map()
+    assert int(f(X, u, p)[MAP_OUTPUTS.index("status")]) == 0
+    ad = _ad_jacobians(f)(X, u, p)[0]
+    ft = slip.exact_tangent(7)
+    T = np.asarray(ft(X, u, p, *SEEDS)[ft.index_out("dX_next")])
+    assert np.all(np.isfinite(np.asarray(ad))) and np.all(np.isfinite(T))
+    np.testing.assert_allclose(T, np.asarray(ad), rtol=1e-10, atol=1e-12)
+    J = np.zeros((2, 2))
+    for j in range(2):
+        dp = np.zeros(2)
+        dp[j] = 1e-5 * p[j]
+        J[:, j] = (reference_stride(slip, X, u, p + dp).X_next - reference_stride(slip, X, u, p - dp).X_next) / (2 * dp[j])
+    np.testing.assert_allclose(T[:, 5:7], J, rtol=2e-5, atol=1e-7)

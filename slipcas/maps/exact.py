@@ -123,8 +123,13 @@ def _rise_time(sigma, wd, a, b, q, iterations: int = LIFTOFF_GUESS_ITER):
     phi = ca.atan2(b, -a)
     t = 0 * sigma
     for _ in range(iterations):
-        c = ca.fmin(ca.fmax(-q / R * ca.exp(sigma * t), -1), 1)
-        t = (ca.acos(c) - phi) / wd
+        c = -q / R * ca.exp(sigma * t)
+        # acos of c clamped to [-1, 1], written so that a clamped c has derivative 0: acos'
+        # is infinite at -1 and 1, and infinity times the clamp's zero slope was NaN in every
+        # derivative of the map (same values: acos(1) = 0, acos(-1) = pi exactly)
+        c_in = ca.fmin(ca.fmax(c, -1), 1)
+        arc = ca.if_else(c >= 1, 0, ca.if_else(c <= -1, math.pi, ca.acos(c_in)))
+        t = (arc - phi) / wd
     return ca.fmax(t, 0)
 
 

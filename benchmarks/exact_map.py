@@ -3,8 +3,12 @@
 Prints, per model, the time per evaluation and per Jacobian dX_next/dp for
 - ours: the CasADi map evaluated by CasADi's virtual machine, and compiled to C
   (CasADi codegen, gcc -O3 -march=native, called through ``slipcas.backends.compiled.NativeFunction``),
-  Jacobian by AD: ``model.map("exact", backend=...).jacobian(("p",))`` (the inlined map),
-  compiled one called through ``ReturnMap.jacobian_eval``;
+  Jacobian ``model.map("exact", backend=...).jacobian(("p",))`` (the map's forward
+  tangents, :meth:`~slipcas.models.base.HopperModel.exact_tangent`), compiled one called
+  through ``ReturnMap.jacobian_eval``;
+- CasADi's AD of the inlined map (what ``jacobian`` was before the tangents), compiled,
+  against the tangents in the same run: per column of a 64-column ``Function.map``, for
+  ``J_p`` (2 columns), ``J_u`` (3) and all 7;
 - scipy: DOP853 with terminal events at rtol = atol = 1e-10, Jacobian by central
   finite differences (4 strides);
 with the accuracy of each against scipy at rtol = atol = 1e-12, and the ratios; for our
@@ -94,6 +98,47 @@ def main() -> None:
     print("jac C is the faster of the unrolled and the looped (mapaccum) construction (same numbers):")
     for r in rows:
         print(f"  {r['model']:7} {r['steps']} steps: unrolled {r['t_jc_u']*1e6:7.1f}  looped {r['t_jc_l']*1e6:7.1f}")
+    tangents_against_ad()
+
+
+def tangents_against_ad(width: int = 64) -> None:
+    """Forward tangents against CasADi's AD of the map, compiled, ``width`` columns."""
+    print(f"forward tangents vs CasADi AD of the map, compiled, per column of a {width}-column map "
+          f"(microseconds; each with the map's X_next; F = the map alone; largest difference relative "
+          f"to AD, over the strides where both are defined):")
+    for model in (slipcas.Slip(), slipcas.TdSlip()):
+        cases = valid_strides(model, width, seed=7)
+        A = [np.column_stack([np.ravel(c[i]) for c in cases]) for i in range(3)]
+        f = model.exact_map(energy=False)
+        X, u, p = ca.MX.sym("X", 2), ca.MX.sym("u", 3), ca.MX.sym("p", 2)
+        o = f(X, u, p)
+        fns = {"F": ca.Function("bench_F", [X, u, p], [o[0]])}
+        blocks = {"J_p": (5, 7), "J_u": (2, 5), "all": (0, 7)}
+        for name, (a, b) in blocks.items():
+            k = b - a
+            I = np.eye(7)[:, a:b]
+            ft = model.exact_tangent(k, energy=False)
+            t = dict(zip(ft.name_out(), ft(X, u, p, ca.DM(I[0:2]), ca.DM(I[2:5]), ca.DM(I[5:7]))))
+            w = ca.vertcat(X, u, p)[a:b]
+            fns[f"tangent {name}"] = ca.Function(f"bench_T_{name}", [X, u, p], [t["X_next"], t["dX_next"]])
+            fns[f"AD {name}"] = ca.Function(f"bench_AD_{name}", [X, u, p], [o[0], ca.jacobian(o[0], w)])
+        native = {k: NativeFunction(v.map(width)) for k, v in fns.items()}
+        out = {k: fn(*A) for k, fn in native.items()}
+        best = {}
+        for _ in range(5):
+            for k, fn in native.items():
+                t0 = time.perf_counter()
+                for _ in range(20):
+                    fn(*A)
+                best[k] = min(best.get(k, np.inf), (time.perf_counter() - t0) / 20 / width)
+        line = f"  {model.name:7} F {best['F']*1e6:6.1f}"
+        for name in blocks:
+            T, J = np.asarray(out[f"tangent {name}"][1]), np.asarray(out[f"AD {name}"][1])
+            assert np.array_equal(np.isnan(T), np.isnan(J)), "tangents and AD disagree on where they are defined"
+            diff = np.nanmax(np.abs(T - J) / (1 + np.abs(J)))
+            line += (f" | {name}: tangents {best[f'tangent {name}']*1e6:6.1f}, AD {best[f'AD {name}']*1e6:6.1f} "
+                     f"({best[f'AD {name}'] / best[f'tangent {name}']:.2f}x, diff {diff:.0e})")
+        print(line)
 
 
 if __name__ == "__main__":

@@ -28,7 +28,9 @@ shared between the two parts (:func:`split_schedule`). Derivatives
 with respect to ``X``, ``u`` and ``p`` come from CasADi's AD through the rootfinders
 (implicit function theorem; the bracket selection and seed are piecewise constant in
 them), hence are exact for
-the discretised map. Everything here can be exported with CasADi's C code generator.
+the discretised map; :func:`build_exact_tangent` gives the same derivatives as forward
+tangents assembled piece by piece (:mod:`slipcas.maps.tangent`, about half the cost for a
+few directions). Everything here can be exported with CasADi's C code generator.
 """
 from __future__ import annotations
 
@@ -266,10 +268,12 @@ def stance_nodes(model, steps: int, looped: bool = False) -> ca.Function:
     """Function ``(x0, t0, T, u, p) -> (nodes, times)``: the stance integrated over
     ``[t0, t0+T]``, all node states (6 x M) and their times (1 x M).
 
-    For a model whose hip torque switches off (TD-SLIP), both forms select at run time (a
-    CasADi ``conditional``) between the torque on throughout, off throughout, and the
-    split at the switch (:func:`split_schedule`: the ``steps`` steps shared between the
-    two parts); all three lay out the same ``steps + 1`` nodes and cost ``steps`` steps.
+    For a model whose hip torque switches off (TD-SLIP), both forms select at run time
+    between the torque on throughout, off throughout, and the split at the switch
+    (:func:`split_schedule`: the ``steps`` steps shared between the two parts); all three
+    lay out the same ``steps + 1`` nodes and cost ``steps`` steps. The unrolled form
+    (``steps >= 2``) selects the steps' schedule in one SX graph
+    (:func:`selected_schedule`), the looped one with a CasADi ``conditional``.
     """
     if model.torque_end_time(ca.SX.sym("u", 3)) is None:
         return _stance_nodes_plain(model, steps, looped)

@@ -396,9 +396,9 @@ class Deadbeat:
             ["X", "X_goal", "p", "v0"], check_names,
         )
         polish = full_warm = None
+        Bm = ca.MX.sym("B_prev", n, n)
         if self.map_kind == "exact":
             polish = self._broyden_polish(name, stride_fn)
-            Bm = ca.MX.sym("B_prev", n, n)
             Bs = ca.MX.sym("B", n, n)
             *pol, done, _steps, v_best, B_out = polish(Xm, Xgm, pm, v0, Bm)
             kept = ca.Function(f"{name}_polished", at + [Bs], list(check_at(*at)) + [Bs])
@@ -420,7 +420,6 @@ class Deadbeat:
             ["v0", "v", "u", "X_next", "err", "t_err", "min_margin", "map_status", "status"],
         )
         public = ca.Function(name, [Xm, Xgm, pm], [outs[1], outs[7]], ["X", "X_goal", "p"], ["u", "status"])
-        Bm = ca.MX.sym("B_prev", n, n)
         if full_warm is None:  # the AAS map: Newton, no Broyden matrix
             full_warm = ca.Function(f"{name}_from_warm", [Xm, Xgm, pm, v0, Bm],
                                     list(full(Xm, Xgm, pm, v0)) + [ca.MX.nan(n, n)],
@@ -627,7 +626,7 @@ class Deadbeat:
 
     def _run_solve(self, X, X_goal, p, previous=None, jacobian=None) -> dict:
         """The seeded solve (``previous`` None) or, compiled only, the warm-started one."""
-        names = ["v0", "v", "u", "X_next", "err", "t_err", "min_margin", "map_status", "status", "warm", "B"]
+        names = list(self._fns["warm_carry"].name_out())
         self._resolve_backend()
         if self._native is not None:
             n = self.n

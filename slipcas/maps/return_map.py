@@ -39,6 +39,8 @@ from slipcas.errors import ArgumentError, Status, error_for_status
 TANGENT_DIRECTIONS = 4
 #: the blocks :meth:`ReturnMap.jacobian` can return, by input name
 BLOCKS = ("X", "u", "p")
+#: columns of each block (the inputs' sizes)
+BLOCK_SIZES = {"X": 2, "u": 3, "p": 2}
 BACKENDS = ("vm", "c")
 KINDS = ("exact", "approx")
 
@@ -195,8 +197,7 @@ class ReturnMap:
     def _jacobian_vm(self, wrt: tuple[str, ...]) -> ca.Function:
         def build():
             X, u, p = self._symbols()
-            sizes = {"X": 2, "u": 3, "p": 2}
-            k = sum(sizes[w] for w in wrt)
+            k = sum(BLOCK_SIZES[w] for w in wrt)
             if self.kind == "exact" and k <= TANGENT_DIRECTIONS:
                 return self._jacobian_tangent(wrt, k, X, u, p)
             out = self._outputs(X, u, p)  # inlined: the derivative reuses the nominal values
@@ -214,7 +215,7 @@ class ReturnMap:
         """:meth:`_jacobian_vm` from the exact map's forward tangents
         (:meth:`~slipcas.models.base.HopperModel.exact_tangent`, identity seeds)."""
         f = self.model.exact_tangent(k, **self.options, energy=False)
-        sizes = {"X": 2, "u": 3, "p": 2}
+        sizes = BLOCK_SIZES
         seeds = {w: ca.DM.zeros(sizes[w], k) for w in ("X", "u", "p")}
         col = 0
         for w in wrt:
@@ -263,7 +264,7 @@ class ReturnMap:
             f = self._jacobian_vm(key)
             native = self.backend == "c"
             call = self._once(("jac_native", key), lambda: self._compiled(f)) if native else f
-            shapes = [(2, {"X": 2, "u": 3, "p": 2}[w]) for w in key]
+            shapes = [(2, BLOCK_SIZES[w]) for w in key]
             entry = (call, native, [f"J_{w}" for w in key], shapes)
             self._fast[wrt] = entry
         return entry

@@ -25,7 +25,8 @@ __all__ = ["Dual", "NominalEvaluator", "TangentEvaluator", "nominal", "with_tang
 
 class Dual:
     """An MX value ``v`` and its ``k`` tangents ``d`` (a list of MX of ``v``'s shape, or
-    None for a constant: every tangent zero)."""
+    None for a constant: every tangent zero). It has the operations the map's assembly
+    uses: ``+``, ``*``, ``/``, ``** 2`` and indexing."""
 
     __slots__ = ("v", "d")
 
@@ -40,25 +41,11 @@ class Dual:
             return x.v, x.d
         return x, None
 
-    @staticmethod
-    def _lift(x):
-        return x if isinstance(x, Dual) else Dual(x)
-
     def __add__(self, other):
         (a, da), (b, db) = self._parts(self), self._parts(other)
         return Dual(a + b, _combine(da, db, lambda x, y: x + y))
 
     __radd__ = __add__
-
-    def __sub__(self, other):
-        (a, da), (b, db) = self._parts(self), self._parts(other)
-        return Dual(a - b, _combine(da, db, lambda x, y: x - y, neg_second=True))
-
-    def __rsub__(self, other):
-        return Dual._lift(other) - self
-
-    def __neg__(self):
-        return Dual(-self.v, None if self.d is None else [-t for t in self.d])
 
     def __mul__(self, other):
         (a, da), (b, db) = self._parts(self), self._parts(other)
@@ -84,11 +71,11 @@ class Dual:
         return Dual(self.v[index], None if self.d is None else [t[index] for t in self.d])
 
 
-def _combine(da, db, op, neg_second: bool = False):
+def _combine(da, db, op):
     if da is None and db is None:
         return None
     if da is None:
-        return [-t for t in db] if neg_second else list(db)
+        return list(db)
     if db is None:
         return list(da)
     return [op(x, y) for x, y in zip(da, db)]

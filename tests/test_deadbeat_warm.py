@@ -1,6 +1,7 @@
 """The deadbeat's warm start (issue 17): the solve from the previous stride's unknowns (Newton
 on the AAS map; Broyden steps from the previous stride's Broyden matrix or the AAS Jacobian on
-the exact map, Newton when they do not converge) gives the cold (energy-seeded) solution to the deadbeat's tolerance, checked
+the exact map, Newton when they do not converge) gives the cold solution (energy-seeded; on the
+exact map started from the AAS deadbeat's solution) to the deadbeat's tolerance, checked
 against the map itself; a bad previous control (another stride's, NaN, out of the limits)
 falls back to the seed; the controller carries the previous stride's unknowns."""
 from __future__ import annotations
@@ -45,9 +46,10 @@ def test_warm_equals_cold_on_random_strides(model, kind):
             reached = _apex(model, kind, db, X2, r.u, p2)
             assert np.linalg.norm(reached - G) / np.linalg.norm(G) <= TOLERANCE[kind]
         np.testing.assert_allclose(warm.u, ref.u, rtol=0, atol=1e-9)
-        assert warm.jacobians < ref.jacobians  # the point of it
-        if kind == "exact":  # Broyden steps from the AAS Jacobian: no exact-map Jacobian at all
-            assert warm.jacobians == 0
+        if kind == "exact":  # Broyden steps (from the AAS solution when cold): no exact-map Jacobian at all
+            assert warm.jacobians == 0 and ref.jacobians == 0
+        else:
+            assert warm.jacobians < ref.jacobians  # the point of it
 
 
 @pytest.mark.parametrize("model", MODELS, ids=lambda m: m.name)
@@ -172,7 +174,8 @@ def test_exact_warm_start_carries_its_broyden_matrix_to_the_next_stride():
     db = _db(model, "exact")
     (X, G, p), = random_goal_cases(model, 1, seed=5, rel=0.03)
     first = db.solve(X, G, p)
-    assert first.broyden_matrix is None  # a seeded solve has none
+    # the cold solve's Broyden steps from the AAS deadbeat's solution end with one too
+    assert not first.warm and first.jacobians == 0 and first.broyden_matrix is not None
     # two settling strides: the apex and the estimate move a little each time
     X1, p1 = X * (1 + 2e-3), p * (1 + 1e-3)
     second = db.solve(X1, G, p1, previous=first.command)

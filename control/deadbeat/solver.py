@@ -14,7 +14,10 @@
 
 The square system is a CasADi ``fast_newton`` rootfinder, seeded by the energy balance
 ((3.10)-(3.12), (3.19)-(3.22)) at the symmetric-stride angle; it can be code-generated
-(:meth:`Deadbeat.function`). When Newton fails or the solution breaks the
+(:meth:`Deadbeat.function`). On the exact map the solve first takes Broyden steps from
+the AAS deadbeat's solution (no Jacobian of the exact map; Newton from the best step when
+they do not converge) and starts from the energy seed only when that fails; a warm start
+(:meth:`Deadbeat.warm_function`) takes them from the previous stride's unknowns. When Newton fails or the solution breaks the
 :class:`DeadbeatLimits`, a small Ipopt NLP minimises the apex error subject to the
 limits, then Newton polishes its solution; if the goal is still not reached to
 tolerance, :class:`InfeasibleGoal` is raised with the closest reachable apex.
@@ -61,9 +64,17 @@ TOLERANCE = {"approx": 1e-11, "exact": 1e-10}
 #: step with the smallest residual (from a start 5-20 % of ``p`` away, as in the first
 #: strides of a run, TD-SLIP's Broyden steps need 9-10)
 BROYDEN_STEPS = 10
-#: ... a hundredth of the exact map's :data:`TOLERANCE` (the relative apex error the
-#: checks accept): at steady state the warm start often meets it at once
-POLISH_ABSTOL = 1e-12
+#: ... a tenth of the exact map's :data:`TOLERANCE` (the relative apex error the
+#: checks accept): at steady state the warm start often meets it at once (a hundredth,
+#: 1e-12, cost TD-SLIP 0.6 and SLIP 0.3 more Broyden steps per stride of the study)
+POLISH_ABSTOL = 1e-11
+#: Broyden's update weighs the unknowns by ``1 / c_j**2``, ``c_j`` the norm of column ``j``
+#: of the starting matrix relative to the largest, held above this: the least-change
+#: update in unknowns of equal effect on the residual rather than in their units
+#: (TD-SLIP's ``[theta_td (rad), tau0 (N m), t_f (s)]`` differ by two orders of
+#: magnitude; scaled, its study strides take 2.9 Broyden steps instead of 3.6, SLIP's
+#: 2.2 instead of 2.1)
+BROYDEN_SCALE_MIN = 1e-6
 #: accepted ``|t_f - t_lo|`` (TD-SLIP), in units of ``sqrt(rho0/g)``
 T_TOLERANCE = 1e-9
 #: slack on the limit margins (same units as each margin)
@@ -160,10 +171,11 @@ class DeadbeatResult:
         part of a Newton iteration; the warm start's Broyden steps on the exact map need
         none); None on the compiled path.
     broyden_matrix : numpy.ndarray (n, n) or None
-        Exact map, warm start kept: the Broyden matrix at the end of its steps (an
-        estimate of the residual's Jacobian at ``command``). Pass it as ``jacobian`` of
-        the next stride's :meth:`Deadbeat.solve` with ``previous=command``: its steps then
-        start from it instead of the AAS map's Jacobian. None otherwise.
+        Exact map, solved by Broyden steps (the warm start, or the cold solve from the AAS
+        deadbeat's solution): the Broyden matrix at the end of its steps (an estimate of
+        the residual's Jacobian at ``command``). Pass it as ``jacobian`` of the next
+        stride's :meth:`Deadbeat.solve` with ``previous=command``: its steps then start
+        from it instead of the AAS map's Jacobian. None otherwise (Newton's solves).
     """
 
     u: np.ndarray
@@ -239,6 +251,7 @@ class Deadbeat:
         self._native = None
         self._nlp = None
         self._partials = None  # the residual's partial derivatives (_residual_partials)
+        self._aas_db = None  # the exact map's AAS helper on the VM (_run_cold)
         key = ("deadbeat", map, options_key(model, map, self.map_options), self.limits)
         self._fns = model.cached_function(key, self._build)
 
@@ -398,7 +411,8 @@ class Deadbeat:
         polish = full_warm = None
         Bm = ca.MX.sym("B_prev", n, n)
         if self.map_kind == "exact":
-            polish = self._broyden_polish(name, stride_fn)
+            aas = self._aas()
+            polish = self._broyden_polish(name, stride_fn, aas)
             Bs = ca.MX.sym("B", n, n)
             *pol, done, _steps, v_best, B_out = polish(Xm, Xgm, pm, v0, Bm)
             kept = ca.Function(f"{name}_polished", at + [Bs], list(check_at(*at)) + [Bs])
@@ -413,18 +427,22 @@ class Deadbeat:
                 ["X", "X_goal", "p", "v0", "B_prev"], check_names + ["B"],
             )
         v_seed = seed_fn(Xm, Xgm, pm)
-        outs = full(Xm, Xgm, pm, v_seed)
-        solve = ca.Function(
-            f"{name}_solve", [Xm, Xgm, pm], [v_seed] + list(outs),
-            ["X", "X_goal", "p"],
-            ["v0", "v", "u", "X_next", "err", "t_err", "min_margin", "map_status", "status"],
-        )
+        solve_names = ["v0"] + check_names
+        seeded = ca.Function(f"{name}_solve_seed", [Xm, Xgm, pm], [v_seed] + list(full(Xm, Xgm, pm, v_seed)),
+                             ["X", "X_goal", "p"], solve_names)
+        if full_warm is not None:  # the exact map: from the AAS deadbeat's solution first
+            cold_carry = self._build_cold(name, aas, full_warm, seeded)
+            solve = ca.Function(f"{name}_solve", [Xm, Xgm, pm], cold_carry(Xm, Xgm, pm)[:-1], ["X", "X_goal", "p"],
+                                solve_names)
+        else:
+            solve, cold_carry = seeded, None
+        outs = solve(Xm, Xgm, pm)[1:]
         public = ca.Function(name, [Xm, Xgm, pm], [outs[1], outs[7]], ["X", "X_goal", "p"], ["u", "status"])
         if full_warm is None:  # the AAS map: Newton, no Broyden matrix
             full_warm = ca.Function(f"{name}_from_warm", [Xm, Xgm, pm, v0, Bm],
                                     list(full(Xm, Xgm, pm, v0)) + [ca.MX.nan(n, n)],
                                     ["X", "X_goal", "p", "v0", "B_prev"], check_names + ["B"])
-        warm_carry = self._build_warm(name, full_warm, solve)
+        warm_carry = self._build_warm(name, full_warm, solve, cold_carry)
         nan_B = ca.MX.nan(n, n)
         # without a carried Broyden matrix (the C export's interface): B_prev NaN
         warm = ca.Function(f"{name}_solve_warm", [Xm, Xgm, pm, v0], warm_carry(Xm, Xgm, pm, v0, nan_B)[:-1],
@@ -439,6 +457,7 @@ class Deadbeat:
             f"{name}_warm", [Xm, Xgm, pm, v0], [w[i] for w in [warm(Xm, Xgm, pm, v0)] for i in (2, 1, 8, 9)],
             ["X", "X_goal", "p", "v_prev"], ["u", "v", "status", "warm"])
         fns = dict(rf=rf, stride=stride_fn, seed=seed_fn, check=check, check_at=check_at, full=full, solve=solve,
+                   solve_seed=seeded,
                    public=public, warm=warm, warm_carry=warm_carry, public_warm=public_warm,
                    public_warm_carry=public_warm_carry, polish=polish, from_warm=from_warm,
                    from_warm_carry=full_warm)
@@ -448,14 +467,22 @@ class Deadbeat:
                                             ["X", "theta", "p"], ["L_f"])
         return fns
 
-    def _broyden_polish(self, name: str, stride_fn: ca.Function) -> ca.Function:
+    def _aas(self) -> "Deadbeat":
+        """The AAS deadbeat of the same model and limits (the exact map's helper: its
+        Jacobian starts the Broyden steps, its solution the cold solve)."""
+        return Deadbeat(self.model, map="approx", map_options=dict(self.model.default_approx_options),
+                        limits=self.limits)
+
+    def _broyden_polish(self, name: str, stride_fn: ca.Function, aas: "Deadbeat") -> ca.Function:
         """``(X, X_goal, p, v0, B_prev) -> (v, u, X_next, r, margins, map_status, done, steps,
         v_best, B)``: the warm start's solve on the exact map without its Jacobian.
 
         The stride at ``v0``; while its largest scaled residual entry is above
         :data:`POLISH_ABSTOL` (or the map failed), up to :data:`BROYDEN_STEPS` Broyden
         steps ``v += -B^-1 r``, each followed by the stride at the new ``v`` and Broyden's
-        update ``B += (dr - B s) s' / s's``. ``B`` starts as ``B_prev``, the previous
+        update in scaled unknowns ``B += (dr - B s) (W s)' / (s' W s)``
+        (:func:`broyden_weights`: ``W`` equilibrates the columns of the starting ``B``).
+        ``B`` starts as ``B_prev``, the previous
         stride's final ``B`` (once a run settles, the Jacobian hardly changes from one
         stride to the next), or, when that is not finite, as the Jacobian of the AAS map's
         residual at ``v0`` (the same unknowns and equations: within 10-35 % of the exact
@@ -467,8 +494,6 @@ class Deadbeat:
         Steps after convergence are ``Function.conditional`` branches that are not
         evaluated (VM and generated C)."""
         n = self.n
-        aas = Deadbeat(self.model, map="approx", map_options=dict(self.model.default_approx_options),
-                       limits=self.limits)
         Sv, Sx, Sg, Sp = (ca.SX.sym(nm, k) for nm, k in (("v", n), ("X", 2), ("X_goal", 2), ("p", 2)))
         r_aas = aas._stride(Sv, Sx, Sg, Sp)["r"]
         jac_aas = ca.Function(f"{name}_aas_jacobian", [Sv, Sx, Sg, Sp], [ca.jacobian(r_aas, Sv)],
@@ -483,8 +508,9 @@ class Deadbeat:
         def converged(r, status):
             return size(r, status) <= POLISH_ABSTOL
 
-        # one step as a conditional: skipped (identity) once done
-        v, B, r = ca.MX.sym("v", n), ca.MX.sym("B", n, n), ca.MX.sym("r", n)
+        # one step as a conditional: skipped (identity) once done; w: the weights of the
+        # unknowns in Broyden's update (see BROYDEN_SCALE_MIN)
+        v, B, r, w = ca.MX.sym("v", n), ca.MX.sym("B", n, n), ca.MX.sym("r", n), ca.MX.sym("w", n)
         u, Xn, mg, st = ca.MX.sym("u", 3), ca.MX.sym("X_next", 2), ca.MX.sym("margins", nm), ca.MX.sym("status")
         done, steps = ca.MX.sym("done"), ca.MX.sym("steps")
         v_best, r_best = ca.MX.sym("v_best", n), ca.MX.sym("r_best")
@@ -492,13 +518,14 @@ class Deadbeat:
         step = -ca.solve(B, r)
         v1 = v + step
         u1, Xn1, r1, mg1, st1 = stride_fn(v1, X, Xg, p)
-        B1 = B + ca.mtimes(r1 - r - ca.mtimes(B, step), step.T) / ca.fmax(ca.dot(step, step), 1e-300)
+        ws = w * step
+        B1 = B + ca.mtimes(r1 - r - ca.mtimes(B, step), ws.T) / ca.fmax(ca.dot(step, ws), 1e-300)
         size1 = size(r1, st1)
         better = size1 < r_best
-        take = ca.Function(f"{name}_broyden_step", [X, Xg, p] + state,
+        take = ca.Function(f"{name}_broyden_step", [X, Xg, p, w] + state,
                            [v1, B1, r1, u1, Xn1, mg1, st1, converged(r1, st1), steps + 1,
                             ca.if_else(better, v1, v_best), ca.if_else(better, size1, r_best)])
-        skip = ca.Function(f"{name}_broyden_done", [X, Xg, p] + state, state)
+        skip = ca.Function(f"{name}_broyden_done", [X, Xg, p, w] + state, state)
         maybe = ca.Function.conditional(f"{name}_broyden_maybe", [take], skip)
 
         u0, Xn0, r0, mg0, st0 = stride_fn(v0, X, Xg, p)
@@ -506,9 +533,10 @@ class Deadbeat:
         # the previous stride's Broyden matrix when there is one, else the AAS Jacobian
         # (a short-circuit if_else: evaluated only when needed)
         B0 = ca.if_else(_finite(ca.vec(B_prev)), B_prev, jac_aas(v0, X, Xg, p), True)
+        w0 = broyden_weights(B0)
         cur = [v0, B0, r0, u0, Xn0, mg0, st0, done0, ca.MX(0), v0, size(r0, st0)]
         for _ in range(BROYDEN_STEPS):
-            cur = list(maybe(cur[7], X, Xg, p, *cur))
+            cur = list(maybe(cur[7], X, Xg, p, w0, *cur))
         v_out, B_out, r_out, u_out, Xn_out, mg_out, st_out, done_out, steps_out, vb_out, _rb = cur
         return ca.Function(
             f"{name}_polish", [X, Xg, p, v0, B_prev],
@@ -517,7 +545,36 @@ class Deadbeat:
             ["v", "u", "X_next", "r", "margins", "map_status", "done", "steps", "v_best", "B"],
         )
 
-    def _build_warm(self, name: str, full: ca.Function, solve: ca.Function) -> ca.Function:
+    def _build_cold(self, name: str, aas: "Deadbeat", from_warm: ca.Function, seeded: ca.Function) -> ca.Function:
+        """The exact map's solve without a previous stride, ``(X, X_goal, p) -> (v0, <checks>,
+        B)``: the warm start's solve (``from_warm``: Broyden steps from the AAS Jacobian,
+        Newton from their best step when they do not converge) from the AAS deadbeat's
+        solution, and, when the AAS solve fails or that solve fails a check, ``seeded``
+        (Newton from the energy seed; ``B`` NaN). Both are ``Function.conditional``
+        branches: only the one taken is evaluated."""
+        n = self.n
+        X, Xg, p = ca.MX.sym("X", 2), ca.MX.sym("X_goal", 2), ca.MX.sym("p", 2)
+        a = dict(zip(aas._fns["solve"].name_out(), aas._fns["solve"](X, Xg, p)))
+        v_a = a["v"]
+        aas_ok = ca.logic_and(a["status"] == 0, _finite(v_a))
+        nan_B = ca.MX.nan(n, n)
+        ins = [X, Xg, p, v_a]
+        va = ca.MX.sym("v_aas", n)
+        from_aas = ca.Function(f"{name}_from_aas", [X, Xg, p, va], [va] + list(from_warm(X, Xg, p, va, nan_B)))
+        skip = [ca.MX.nan(seeded.size1_out(i), seeded.size2_out(i)) for i in range(seeded.n_out())]
+        skip[list(seeded.name_out()).index("status")] = ca.MX(int(DeadbeatStatus.INVALID_INPUT))
+        no_aas = ca.Function(f"{name}_no_aas", [X, Xg, p, va], skip + [nan_B])
+        first = ca.Function.conditional(f"{name}_aas_first", [no_aas], from_aas)(aas_ok, *ins)
+        n_out = seeded.n_out()
+        W = [ca.MX.sym(f"w{i}", seeded.sparsity_out(i)) for i in range(n_out)] + [ca.MX.sym("B", n, n)]
+        keep = ca.Function(f"{name}_keep_aas", [X, Xg, p] + W, W)
+        seed = ca.Function(f"{name}_seed_solve", [X, Xg, p] + W, list(seeded(X, Xg, p)) + [nan_B])
+        ok = first[list(seeded.name_out()).index("status")] == 0
+        outs = ca.Function.conditional(f"{name}_aas_or_seed", [keep], seed)(ca.if_else(ok, 0, 1), X, Xg, p, *first)
+        return ca.Function(f"{name}_cold", [X, Xg, p], outs, ["X", "X_goal", "p"], list(seeded.name_out()) + ["B"])
+
+    def _build_warm(self, name: str, full: ca.Function, solve: ca.Function,
+                    cold_carry: ca.Function | None = None) -> ca.Function:
         """``(X, X_goal, p, v_prev[, B_prev]) -> solve's outputs + warm [+ B]``: the solve from
         ``v_prev`` (the previous stride's unknowns) when it is finite, and from the energy
         seed (``solve``) when it is not or when the warm-started solve fails any check
@@ -525,7 +582,8 @@ class Deadbeat:
         taken are evaluated (in the VM and in generated C). ``warm`` is 1 when the
         warm-started result is used. When ``full`` takes a fifth input (``B_prev``, the
         previous stride's Broyden matrix) and returns ``B`` last, so does the result
-        (``B`` NaN when the warm start was not kept)."""
+        (``B`` NaN when neither the warm start nor ``cold_carry`` gave one); ``cold_carry``
+        (``solve``'s outputs and ``B``), when given, is the solve without the warm start."""
         n = self.n
         carry = full.n_in() == 5
         X, Xg, p, vp = ca.MX.sym("X", 2), ca.MX.sym("X_goal", 2), ca.MX.sym("p", 2), ca.MX.sym("v_prev", n)
@@ -546,7 +604,8 @@ class Deadbeat:
         W = [ca.MX.sym(f"w{i}", solve.sparsity_out(i)) for i in range(n_out)]
         W += [ca.MX.sym("B", n, n)] if carry else []
         keep = ca.Function(f"{name}_keep_warm", [X, Xg, p] + W, W)
-        cold = ca.Function(f"{name}_cold", [X, Xg, p] + W, list(solve(X, Xg, p)) + extra)
+        cold_outs = list(cold_carry(X, Xg, p)) if carry and cold_carry is not None else list(solve(X, Xg, p)) + extra
+        cold = ca.Function(f"{name}_cold_branch", [X, Xg, p] + W, cold_outs)
         second = ca.Function.conditional(f"{name}_second", [keep], cold)
         status_w = outs_w[names.index("status")]
         use_warm = status_w == 0
@@ -584,7 +643,8 @@ class Deadbeat:
 
         ``v_prev`` holds the previous stride's unknowns (``v`` of the previous call; SLIP
         ``[theta_td, s]``, TD-SLIP ``[theta_td, tau0, t_f]``): Newton starts there, and from
-        the energy seed (as :meth:`function`) when ``v_prev`` has a non-finite entry or
+        the seeded solve (as :meth:`function`; on the exact map, first from the AAS
+        deadbeat's solution) when ``v_prev`` has a non-finite entry or
         the warm-started solve fails any check. ``warm`` is 1 when the warm-started
         solve was kept. ``u`` and ``status`` are as for :meth:`function`; pass ``v`` as
         the next call's ``v_prev`` (NaN on the first stride).
@@ -637,9 +697,30 @@ class Deadbeat:
             out["B"] = out["B"].reshape(n, n, order="F")
             out["iterations"] = out["jacobians"] = None
         else:
-            v0 = np.asarray(self._fns["seed"](X, X_goal, p).full(), dtype=float).ravel()
-            out = self._run_from(X, X_goal, p, v0)
-            out["v0"] = v0
+            out = self._run_cold(X, X_goal, p)
+        return out
+
+    def _run_cold(self, X, X_goal, p) -> dict:
+        """The solve without a previous stride on the VM, the same arithmetic as the
+        compiled one: the exact map's from the AAS deadbeat's solution first
+        (:meth:`_build_cold`), then Newton from the energy seed."""
+        spent, spent_jac = 0, 0
+        if self.map_kind == "exact":
+            if self._aas_db is None:
+                self._aas_db = self._aas()
+            a = dict(zip(self._aas_db._fns["solve"].name_out(), self._aas_db._fns["solve"](X, X_goal, p)))
+            v_a = np.asarray(a["v"].full(), dtype=float).ravel()
+            if int(a["status"]) == 0 and np.all(np.isfinite(v_a)):
+                out = self._run_warm(X, X_goal, p, v_a)
+                out["v0"] = v_a
+                if int(out["status"][0]) == 0:
+                    return out
+                spent, spent_jac = out["iterations"], out["jacobians"]
+        v0 = np.asarray(self._fns["seed"](X, X_goal, p).full(), dtype=float).ravel()
+        out = self._run_from(X, X_goal, p, v0)
+        out["v0"] = v0
+        for key, extra in (("iterations", spent), ("jacobians", spent_jac)):
+            out[key] = None if out[key] is None or extra is None else out[key] + extra
         return out
 
     def _run_from(self, X, X_goal, p, v0) -> dict:
@@ -769,7 +850,7 @@ class Deadbeat:
         total = None if it is None or spent is None else it + spent
         jacobians = None if jac is None or spent_jac is None else jac + spent_jac
         B = out.get("B")
-        B = None if B is None or not warm or not np.all(np.isfinite(B)) else np.array(B, dtype=float)
+        B = None if B is None or not np.all(np.isfinite(B)) else np.array(B, dtype=float)
         return DeadbeatResult(u=out["u"].copy(), X_reached=out["X_next"].copy(), residual=float(out["err"][0]),
                               method=method, branch=branch, iterations=it, command=v, warm=warm,
                               newton_iterations=total, jacobians=jacobians, broyden_matrix=B)
@@ -825,6 +906,16 @@ class Deadbeat:
         if ok:
             raise InfeasibleGoal(reason, X_goal, X_next, u, err)
         raise InfeasibleGoal(reason + " (no valid stride found)", X_goal)
+
+
+def broyden_weights(B):
+    """The weights ``1 / c_j**2`` of the unknowns in the Broyden update (symbolic, any
+    square ``B``): ``c_j`` is the norm of column ``j`` of ``B`` over the largest column
+    norm, at least :data:`BROYDEN_SCALE_MIN` (all ones when ``B`` is zero)."""
+    n = B.shape[1]
+    c = ca.vertcat(*[ca.norm_2(B[:, j]) for j in range(n)])
+    c = ca.fmax(c / ca.fmax(ca.mmax(c), 1e-300), BROYDEN_SCALE_MIN)
+    return 1 / c**2
 
 
 def warm_guess(last, before=None, factor: float = 0.0) -> np.ndarray:

@@ -62,9 +62,11 @@ def is_steady(X_prev, X_next, p_prev, p_next, tol: float = STEADY_TOL,
         predictor the apex settles first); without it ``SSE_k``, ``SSE_d`` would measure
         where the apex criterion happened to stop rather than the steady state.
     """
-    dX = np.linalg.norm(np.asarray(X_next) - np.asarray(X_prev), axis=0)
-    dp = np.max(np.abs(np.asarray(p_next) - np.asarray(p_prev)) / np.abs(np.asarray(p_prev)), axis=0)
-    return (dX < tol) & (dp < estimate_tol)
+    dX = np.asarray(X_next, dtype=float) - np.asarray(X_prev, dtype=float)
+    p_prev = np.asarray(p_prev, dtype=float)
+    rel = np.abs(np.asarray(p_next, dtype=float) - p_prev) / np.abs(p_prev)
+    # the 2-norm of the apex change and the larger relative estimate change, row by row
+    return (np.sqrt(dX[0] * dX[0] + dX[1] * dX[1]) < tol) & (np.maximum(rel[0], rel[1]) < estimate_tol)
 
 
 @dataclass
@@ -218,7 +220,11 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray | list]:
     goal_all = params[:, 0:2].T
     ptrue_all = params[:, 2:4].T
     phat0_all = ptrue_all * params[:, 4:6].T
-    # per run results
+    # the controller's default box of each run's initial estimate (default_bounds, all runs at once)
+    bounds_all = np.stack([default_bounds(phat0_all[:, r]).ravel(order="F") for r in range(n_runs)], axis=1) \
+        if n_runs else np.zeros((4, 0))
+    phat_start = np.clip(phat0_all, bounds_all[0:2], bounds_all[2:4])
+    # per run results (the final apex and estimate; the SSEs from them at the end)
     res = {k: np.full(n_runs, np.nan) for k in ("sse_a", "sse_k", "sse_d", "z", "ydot", "k_hat", "d_hat")}
     res.update({k: np.zeros(n_runs, dtype=int) for k in ("strides", "infeasible", "damped", "skipped", "warm")})
     status: list[str] = [""] * n_runs
@@ -248,9 +254,8 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray | list]:
         X[:, s] = goal_all[:, r]
         G[:, s] = goal_all[:, r]
         Pt[:, s] = ptrue_all[:, r]
-        bnd = default_bounds(phat0_all[:, r])
-        Ph[:, s] = np.clip(phat0_all[:, r], bnd[:, 0], bnd[:, 1])
-        B[:, s] = bnd.ravel(order="F")
+        Ph[:, s] = phat_start[:, r]
+        B[:, s] = bounds_all[:, r]
         V[:, s] = np.nan
         V0[:, s] = np.nan
         Bv[:, s * n_v:(s + 1) * n_v] = np.nan
@@ -262,9 +267,6 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray | list]:
         res["strides"][r] = n_str[s]
         res["z"][r], res["ydot"][r] = X[0, s], X[1, s]
         res["k_hat"][r], res["d_hat"][r] = Ph[0, s], Ph[1, s]
-        if n_str[s] > 0:
-            res["sse_a"][r] = 100 * np.linalg.norm(X[:, s] - G[:, s]) / np.linalg.norm(G[:, s])
-            res["sse_k"][r], res["sse_d"][r] = 100 * np.abs(Ph[:, s] - Pt[:, s]) / np.abs(Pt[:, s])
         load(s)
 
     for s in range(W):
@@ -302,11 +304,11 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray | list]:
         uu = np.where(np.isfinite(u), u, 0.0)
         X_next, pl_status = P["plant"](X, uu, Pt)
         pl_status = pl_status.ravel()
-        apex_bad = outcome.check_apex(X_next)
-        fell = live & ((pl_status != 0) | (apex_bad != ""))
+        apex_ok = np.all(np.isfinite(X_next), axis=0) & (X_next[0] > 0)  # outcome.check_apex, numerically
+        fell = live & ((pl_status != 0) | ~apex_ok)
         for s in np.nonzero(fell)[0]:
             st = int(pl_status[s])
-            finish(s, outcome.fall_from_status(st) if st != 0 else str(apex_bad[s]))
+            finish(s, outcome.fall_from_status(st) if st != 0 else str(outcome.check_apex(X_next[:, s])[0]))
         live = live & ~fell
         p_new, _e, _J, upd_status = P["update"](X, uu, X_next, Ph, B.reshape(2, 2 * W, order="F"))[:4]
         upd_status = upd_status.ravel()
@@ -324,11 +326,14 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray | list]:
         V[:, idx] = v_new[:, idx]
         Bv.reshape(n_v, W, n_v)[:, idx, :] = np.asarray(B_new).reshape(n_v, W, n_v)[:, idx, :]  # slot s: columns s n .. s n + n - 1
         n_str[idx] += 1
-        for j, s in enumerate(idx):
-            if steady[j]:
-                finish(s, CONVERGED)
-            elif n_str[s] >= task.max_strides:
-                finish(s, STRIDE_CAP)
+        capped = n_str[idx] >= task.max_strides
+        for j in np.nonzero(steady | capped)[0]:
+            finish(idx[j], CONVERGED if steady[j] else STRIDE_CAP)
+    # SSEs at the last completed stride (none: NaN), from each run's final apex and estimate
+    done = res["strides"] > 0
+    Xf, pf = np.vstack([res["z"], res["ydot"]])[:, done], np.vstack([res["k_hat"], res["d_hat"]])[:, done]
+    res["sse_a"][done] = 100 * np.linalg.norm(Xf - goal_all[:, done], axis=0) / np.linalg.norm(goal_all[:, done], axis=0)
+    res["sse_k"][done], res["sse_d"][done] = 100 * np.abs(pf - ptrue_all[:, done]) / np.abs(ptrue_all[:, done])
     out: dict[str, Any] = {"index": np.asarray(task.index), "status": status}
     out.update(res)
     return out

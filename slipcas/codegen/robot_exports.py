@@ -93,29 +93,19 @@ def _status_last(name: str, f: ca.Function, order: list[str]) -> ca.Function:
     return ca.Function(name, ins, [outs[n] for n in order], list(f.name_in()), order)
 
 
-def _exact_deadbeat(model, exact_options, limits, fallback, approx_options=None):
-    """The exact deadbeat as a Function ``(X, X_goal, p, v_prev) -> (u, v, status)``.
-
-    The solve on the exact map starts from ``v_prev``, the unknowns of the last stride (``v``
-    of the last call), as :meth:`Deadbeat.warm_function` does (Broyden steps from the AAS
-    Jacobian, Newton when they do not converge); when ``v_prev`` has a
-    non-finite entry (the first stride) or that solve fails a check, Newton starts again from
-    the AAS deadbeat's solution (a few microseconds), or from the energy seed when the AAS
-    solve fails too. ``u`` is the fallback control and ``v`` NaN whenever ``status`` is not 0."""
+def _exact_deadbeat(model, exact_options, limits, fallback):
+    """The exact deadbeat as a Function ``(X, X_goal, p, v_prev) -> (u, v, status)``:
+    :meth:`Deadbeat.warm_function` (the solve from ``v_prev``, the unknowns of the last
+    stride, ``v`` of the last call; Broyden steps from the AAS Jacobian, Newton when they do
+    not converge; when ``v_prev`` has a non-finite entry (the first stride) or that solve
+    fails a check, the same steps from the AAS deadbeat's solution, then Newton from the
+    energy seed). ``u`` is the fallback control and ``v`` NaN whenever ``status`` is not 0."""
     from slipcas.control.deadbeat.solver import Deadbeat
 
     db = Deadbeat(model, map="exact", limits=limits, map_options=exact_options)
-    aas = Deadbeat(model, map="approx", limits=limits,
-                   map_options=dict(model.default_approx_options if approx_options is None else approx_options))
     X, Xg, p = ca.MX.sym("X", 2), ca.MX.sym("X_goal", 2), ca.MX.sym("p", 2)
-    a = dict(zip(aas._fns["solve"].name_out(), aas._fns["solve"](X, Xg, p)))
-    seed = db._fns["seed"](X, Xg, p)
-    v0 = ca.if_else(ca.logic_and(a["status"] == 0, _finite(a["v"])), a["v"], seed)
-    solve = db._fns["solve"]
     name = f"slipcas_{model.name}_exact_deadbeat"
-    from_aas = ca.Function(f"{name}_from_aas", [X, Xg, p], [v0] + list(db._fns["full"](X, Xg, p, v0)),
-                           ["X", "X_goal", "p"], list(solve.name_out()))
-    warm = db._build_warm(name, db._fns["from_warm"], from_aas)
+    warm = db._fns["warm"]
     vp = ca.MX.sym("v_prev", db.n)
     out = dict(zip(warm.name_out(), warm(X, Xg, p, vp)))
     u, status = out["u"], out["status"]

@@ -58,6 +58,12 @@ MAX_REFINE = 0.5
 #: rootfinder settings: stopping tolerance on the event residual, iteration cap
 NEWTON_ABSTOL = 1e-14
 NEWTON_MAX_ITER = 20
+#: Newton's derivative on a closing segment is the event function's time rate at the
+#: segment's end (:func:`_event_rate`, one stance right-hand side), not CasADi's AD of the
+#: RK8 steps (which costs about 1.5 closing segments more): the two differ by the steps'
+#: error, below 1e-12 relative, so Newton's steps change by that fraction and its root (set by
+#: the residual, not the derivative) not at all; the derivatives of the map (the implicit
+#: function theorem on each closing segment) still come from AD of the steps
 #: ... and Newton stops after a step below this (s): convergence is quadratic, so the
 #: iterate after such a step is off by about ``|r''/(2 r')| step**2`` (below 1e-15 s for
 #: the stance events, whose ``|r''/(2 r')|`` is of order 10 /s) and its residual is far below
@@ -555,14 +561,33 @@ def _refinement(model, name: str, event, steps: int, looped: bool = False) -> tu
         u, p = ca.MX.sym("u", 3), ca.MX.sym("p", 2)
         x_end = refine(x0, t0, delta, u, p)
     par = ca.vertcat(x0, t0, u, p)
-    residual = ca.Function(f"{name}_residual", [delta, par], [event(x_end, u, p)], ["delta", "par"], ["r"])
+    r = event(x_end, u, p)
+    residual = ca.Function(f"{name}_residual", [delta, par], [r], ["delta", "par"], ["r"])
+    # Newton's derivative: the event's time rate at the segment's end (see EVENT_RATE_NEWTON)
+    rate = _event_rate(model, name, event)(x_end, t0 + delta, u, p)
+    jac = ca.Function(f"{name}_residual_rate", [delta, par], [rate, r], ["delta", "par"], ["J", "r"])
     rf = ca.rootfinder(
         name,
         "fast_newton",
         residual,
-        {"abstol": NEWTON_ABSTOL, "abstolStep": NEWTON_STEP_TOL, "max_iter": NEWTON_MAX_ITER, "error_on_fail": False},
+        {"abstol": NEWTON_ABSTOL, "abstolStep": NEWTON_STEP_TOL, "max_iter": NEWTON_MAX_ITER, "error_on_fail": False,
+         "jacobian_function": jac},
     )
     return refine, rf
+
+
+def _event_rate(model, name: str, event) -> ca.Function:
+    """SX Function ``(x, t, u, p) -> dg/dt``: the time rate ``dg/dx f(t, x)`` of the event
+    function ``g = event(x, u, p)`` along the stance dynamics (hip torque on before its end
+    time), the derivative of the closing segment's residual in its length up to the RK8
+    steps' error."""
+    x, t = ca.SX.sym("x", 6), ca.SX.sym("t")
+    u, p = ca.SX.sym("u", 3), ca.SX.sym("p", 2)
+    t_switch = model.torque_end_time(u)
+    on = 1 if t_switch is None else t < t_switch
+    g = event(x, u, p)
+    return ca.Function(f"{name}_rate", [x, t, u, p], [ca.jtimes(g, x, model.stance_rhs(t, x, u, p, on))],
+                       ["x", "t", "u", "p"], ["rate"])
 
 
 def _interval_flags(model, name: str, g, stop) -> ca.Function:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import slipcas
-from slipcas.maps.exact import TANGENT_OUTPUTS
+from slipcas.maps.exact import TANGENT_OUTPUTS, build_exact_map
 from slipcas.maps.outputs import MAP_OUTPUTS
 from slipcas.maps.reference import reference_stride
 from slipcas.models.sampling import valid_strides
@@ -28,18 +28,29 @@ def _ad_jacobians(f):
 @pytest.mark.parametrize("looped", [False, True], ids=["unrolled", "looped"])
 def test_tangents_equal_ad_of_the_map_and_values_equal_the_map(model, looped):
     """Every output with a tangent (apex, event times, stance states) along all seven
-    input directions equals CasADi's AD of the map; the values are the map's bit for bit."""
+    input directions equals CasADi's AD of the map whose event Newton takes AD's derivative
+    (``event_jacobian="ad"``: its sensitivities are then exact for the discretised map); the
+    values are the map's bit for bit. The map's own AD (the events' time rates as the
+    rootfinders' derivative) agrees to the RK8 step's error."""
     f = model.exact_map(looped=looped)
     ft = model.exact_tangent(7, looped=looped)
-    ad = _ad_jacobians(f)
+    ad = _ad_jacobians(build_exact_map(model, looped=looped, event_jacobian="ad"))
+    ad_rate = _ad_jacobians(f)
     for case in valid_strides(model, 6, seed=21):
         nominal = f(*case)
         out = ft(*case, *SEEDS)
         for i, name in enumerate(MAP_OUTPUTS):
             np.testing.assert_array_equal(np.asarray(out[i]), np.asarray(nominal[i]), err_msg=name)
-        for name, J in zip(TANGENT_OUTPUTS, ad(*case)):
+        for name, J, J_rate in zip(TANGENT_OUTPUTS, ad(*case), ad_rate(*case)):
             T = np.asarray(out[ft.index_out("d" + name)])
             np.testing.assert_allclose(T, np.asarray(J), rtol=1e-10, atol=1e-12, err_msg=name)
+            scale = max(np.max(np.abs(T)), 1.0)
+            np.testing.assert_allclose(np.asarray(J_rate), T, rtol=1e-8, atol=1e-9 * scale, err_msg=name)
+
+
+def test_event_jacobian_is_named():
+    with pytest.raises(ValueError, match="event_jacobian must be 'rate' or 'ad'"):
+        build_exact_map(MODELS[0], event_jacobian="fd")
 
 
 @pytest.mark.parametrize("model", MODELS, ids=IDS)

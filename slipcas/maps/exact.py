@@ -24,13 +24,13 @@ otherwise) over :data:`CONTINUATION_STEPS` more steps. The fall checks (leg leng
 leg angle) cover every node up to the event, the Hermite midpoint of every step, the
 closing segment and the event state. A segment in which the hip torque ramp ends is
 split at the ramp's end, so the integrator never steps across the kink; its steps are
-shared between the two parts (:func:`split_schedule`). Derivatives
-with respect to ``X``, ``u`` and ``p`` come from CasADi's AD through the rootfinders
-(implicit function theorem; the bracket selection and seed are piecewise constant in
-them), hence are exact for
-the discretised map; :func:`build_exact_tangent` gives the same derivatives as forward
-tangents assembled piece by piece (:mod:`slipcas.maps.tangent`, about half the cost for a
-few directions). Everything here can be exported with CasADi's C code generator.
+shared between the two parts (:func:`split_schedule`). The exact
+derivatives of the discretised map with respect to ``X``, ``u`` and ``p`` are forward
+tangents assembled piece by piece (:func:`build_exact_tangent`, :mod:`slipcas.maps.tangent`;
+the bracket selection and seed are piecewise constant, each event time's tangent is the
+implicit function theorem's on its closing segment). CasADi's AD through the rootfinders
+agrees with them to the RK8 step's error (the rootfinders' derivative is the event's time
+rate, :data:`NEWTON_STEP_TOL`'s neighbours), or exactly with ``event_jacobian="ad"``. Everything here can be exported with CasADi's C code generator.
 """
 from __future__ import annotations
 
@@ -48,8 +48,13 @@ from slipcas.maps.tangent import Dual, NominalEvaluator, TangentEvaluator, nomin
 DEFAULT_STEPS = 8
 #: evaluate the RK8 steps as a loop over one step Function (see build_exact_map)
 LOOPED = False
-#: RK8 steps of the short closing segment on which each event time is solved
-REFINE_STEPS = 2
+#: RK8 steps of the short closing segment on which each event time is solved (and of the
+#: probe step): the segment is at most one step of its stance segment long (the probe's
+#: bracket: a little past the guess), so one RK8 step integrates it about as accurately as
+#: the stance's own steps; over 3,000 random strides per model the 8-step map's apex is as
+#: far from a 48-step reference with 1 as with 2 (largest relative error SLIP 1.9e-13 /
+#: 1.8e-13, TD-SLIP 1.2e-11 both) at 15-20 % less cost
+REFINE_STEPS = 1
 #: length of the probe step past the guessed segment end, as a fraction of the guess
 #: (the SLIP liftoff guess falls short by more in ~0.5 % of Table 3.1 strides, up to a
 #: factor 2.1: those take the continuation; a longer probe makes the Hermite dip test
@@ -58,12 +63,17 @@ MAX_REFINE = 0.5
 #: rootfinder settings: stopping tolerance on the event residual, iteration cap
 NEWTON_ABSTOL = 1e-14
 NEWTON_MAX_ITER = 20
-#: Newton's derivative on a closing segment is the event function's time rate at the
-#: segment's end (:func:`_event_rate`, one stance right-hand side), not CasADi's AD of the
-#: RK8 steps (which costs about 1.5 closing segments more): the two differ by the steps'
-#: error, below 1e-12 relative, so Newton's steps change by that fraction and its root (set by
-#: the residual, not the derivative) not at all; the derivatives of the map (the implicit
-#: function theorem on each closing segment) still come from AD of the steps
+#: Newton's derivative on a closing segment (``event_jacobian="rate"``, the default of
+#: :func:`build_exact_map`) is the event function's time rate at the segment's end
+#: (:func:`_event_rate`, one stance right-hand side), not CasADi's AD of the RK8 steps
+#: (``"ad"``: about 1.5 closing segments more, and much more for a closing segment split at
+#: TD-SLIP's torque end): the two differ by the step's error, so Newton's steps change by
+#: that fraction and its root (set by the residual, not the derivative) not at all.
+#: CasADi's rootfinder also takes this derivative for its implicit-function sensitivities,
+#: so CasADi's AD of the map agrees with the exact derivatives of the discretised map (the
+#: forward tangents, :func:`build_exact_tangent`, and ``ReturnMap.jacobian``, which
+#: differentiate the closing segments themselves) to that error only (1e-8 relative per
+#: entry at worst in tests/test_exact_map_tangent.py)
 #: ... and Newton stops after a step below this (s): convergence is quadratic, so the
 #: iterate after such a step is off by about ``|r''/(2 r')| step**2`` (below 1e-15 s for
 #: the stance events, whose ``|r''/(2 r')|`` is of order 10 /s) and its residual is far below
@@ -527,13 +537,15 @@ def segment_checks(model, n_nodes: int) -> ca.Function:
     )
 
 
-def _refinement(model, name: str, event, steps: int, looped: bool = False) -> tuple[ca.Function, ca.Function]:
+def _refinement(model, name: str, event, steps: int, looped: bool = False,
+                event_jacobian: str = "rate") -> tuple[ca.Function, ca.Function]:
     """The short closing segment of an event and its rootfinder.
 
     Returns ``(refine, rootfinder)``: ``refine(x0, t0, delta, u, p) -> x_end``
     integrates ``[t0, t0 + delta]`` (``delta`` of either sign) in ``steps`` RK8 steps;
     ``rootfinder(delta0, [x0; t0; u; p]) -> delta`` is ``fast_newton`` on
-    ``event(refine(...)) = 0``.
+    ``event(refine(...)) = 0`` with the derivative ``event_jacobian`` (``"rate"`` or
+    ``"ad"``, see :data:`NEWTON_STEP_TOL`'s neighbours).
     """
     sym = ca.MX if looped else ca.SX
     x0 = sym.sym("x0", 6)
@@ -563,16 +575,14 @@ def _refinement(model, name: str, event, steps: int, looped: bool = False) -> tu
     par = ca.vertcat(x0, t0, u, p)
     r = event(x_end, u, p)
     residual = ca.Function(f"{name}_residual", [delta, par], [r], ["delta", "par"], ["r"])
-    # Newton's derivative: the event's time rate at the segment's end (see EVENT_RATE_NEWTON)
-    rate = _event_rate(model, name, event)(x_end, t0 + delta, u, p)
-    jac = ca.Function(f"{name}_residual_rate", [delta, par], [rate, r], ["delta", "par"], ["J", "r"])
-    rf = ca.rootfinder(
-        name,
-        "fast_newton",
-        residual,
-        {"abstol": NEWTON_ABSTOL, "abstolStep": NEWTON_STEP_TOL, "max_iter": NEWTON_MAX_ITER, "error_on_fail": False,
-         "jacobian_function": jac},
-    )
+    opts = {"abstol": NEWTON_ABSTOL, "abstolStep": NEWTON_STEP_TOL, "max_iter": NEWTON_MAX_ITER, "error_on_fail": False}
+    if event_jacobian == "rate":  # the event's time rate at the segment's end
+        rate = _event_rate(model, name, event)(x_end, t0 + delta, u, p)
+        opts["jacobian_function"] = ca.Function(f"{name}_residual_rate", [delta, par], [rate, r], ["delta", "par"],
+                                                ["J", "r"])
+    elif event_jacobian != "ad":
+        raise ValueError(f"event_jacobian must be 'rate' or 'ad', got {event_jacobian!r}")
+    rf = ca.rootfinder(name, "fast_newton", residual, opts)
     return refine, rf
 
 
@@ -719,16 +729,19 @@ class WithoutEnergy:
         return self._model.cached_function(("without_energy",) + tuple(key), builder)
 
 
-def build_exact_map(model, steps: int = DEFAULT_STEPS, looped: bool = LOOPED, energy: bool = True) -> ca.Function:
+def build_exact_map(model, steps: int = DEFAULT_STEPS, looped: bool = LOOPED, energy: bool = True,
+                    event_jacobian: str = "rate") -> ca.Function:
     """Build the exact return map of ``model`` (see module docstring).
 
     ``looped=True`` evaluates the RK8 steps as a loop over one step Function
     (``mapaccum``) instead of one unrolled expression: same numbers, much smaller
     generated code and faster derivatives. ``energy=False`` builds it on
     :class:`WithoutEnergy` (rows 4 and 5 of the stance states 0; everything else
-    identical, cheaper derivatives)."""
+    identical, cheaper derivatives). ``event_jacobian``: the event Newton's derivative
+    (:data:`NEWTON_STEP_TOL`'s neighbours); ``"ad"`` makes CasADi's AD of the map exact for
+    the discretised map (what the tests compare the tangents with)."""
     X, u, p = ca.MX.sym("X", 2), ca.MX.sym("u", 3), ca.MX.sym("p", 2)
-    out = _assemble(model, steps, looped, energy, NominalEvaluator(), X, u, p)
+    out = _assemble(model, steps, looped, energy, NominalEvaluator(), X, u, p, event_jacobian)
     return map_function(f"{model.name}_exact_map", (X, u, p), out)
 
 
@@ -763,7 +776,7 @@ def build_exact_tangent(model, k: int, steps: int = DEFAULT_STEPS, looped: bool 
                        ["X", "u", "p", "dX", "du", "dp"], list(MAP_OUTPUTS) + names_t)
 
 
-def _assemble(model, steps: int, looped: bool, energy: bool, ev, X, u, p) -> dict:
+def _assemble(model, steps: int, looped: bool, energy: bool, ev, X, u, p, event_jacobian: str = "rate") -> dict:
     """The exact map's outputs by name, assembled with the evaluator ``ev``
     (:mod:`slipcas.maps.tangent`): plain MX, or :class:`~slipcas.maps.tangent.Dual`
     values carrying tangents. The map's one assembly."""
@@ -773,8 +786,9 @@ def _assemble(model, steps: int, looped: bool, energy: bool, ev, X, u, p) -> dic
     n_nodes = main.size2_out(0) + 1  # + the probe node past the segment's end
     checks_fn = segment_checks(model, n_nodes)
     ev_bottom = lambda x, u, p: x[3]  # noqa: E731
-    refine_b, rf_b = _refinement(model, "bottom_time", ev_bottom, REFINE_STEPS, looped)
-    refine_lo, rf_lo = _refinement(model, "liftoff_time", model.liftoff_residual, REFINE_STEPS, looped)
+    refine_b, rf_b = _refinement(model, "bottom_time", ev_bottom, REFINE_STEPS, looped, event_jacobian)
+    refine_lo, rf_lo = _refinement(model, "liftoff_time", model.liftoff_residual, REFINE_STEPS, looped,
+                                   event_jacobian)
     search_b = first_crossing(model, "bottom_bracket", lambda x, u, p: -x[3], n_nodes)
     search_lo = first_crossing(model, "liftoff_bracket", model.liftoff_residual, n_nodes,
                                stop=lambda x, u, p: x[3])

@@ -33,10 +33,12 @@ import numpy as np
 from slipcas.backends.inline import inline_call
 from slipcas.errors import ArgumentError, Status, error_for_status
 
-#: the exact map's Jacobians of up to this many columns come from its forward tangents
-#: (:meth:`~slipcas.models.base.HopperModel.exact_tangent`: about half the cost of AD for
-#: J_p, 2 columns); wider ones from CasADi's AD (reverse mode over the two outputs, as cheap)
-TANGENT_DIRECTIONS = 4
+#: the exact map's Jacobians of up to this many columns (all: 7) come from its forward
+#: tangents (:meth:`~slipcas.models.base.HopperModel.exact_tangent`): exact for the
+#: discretised map, where CasADi's AD takes the event rootfinders' derivative (the events'
+#: time rates, :mod:`slipcas.maps.exact`) and agrees to the RK8 step's error only; about half
+#: the cost of AD for J_p (2 columns), about as cheap for all 7
+TANGENT_DIRECTIONS = 7
 #: the blocks :meth:`ReturnMap.jacobian` can return, by input name
 BLOCKS = ("X", "u", "p")
 #: columns of each block (the inputs' sizes)

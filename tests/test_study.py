@@ -188,3 +188,41 @@ def test_engine_fallback_reports_a_controller_failure(exc, why):
                             np.array([5000.0, 8.0]), np.full(3, np.nan), np.full((3, 3), np.nan))
     u, infeasible, failure, command, B = out
     assert u is None and not infeasible and failure.startswith(why)
+
+
+def _assert_same_rows(a, b):
+    assert list(a) == list(b)
+    for name in a:
+        assert a[name].dtype.kind == b[name].dtype.kind, name
+        if a[name].dtype.kind in "fi":
+            np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+        else:
+            assert list(a[name]) == list(b[name]), name
+
+
+def test_rows_in_memory_equal_the_rows_read_back(tmp_path):
+    """The table of a study computed in one call is made from the chunks' results in memory
+    (rows_of_chunks): the same columns, types and values as runs.csv read back, also for a
+    run with no stride (NaN SSEs), a non-finite value (written empty: NaN) and chunks
+    arriving out of order."""
+    from slipcas.control.studies.engine import ChunkTask
+    from slipcas.control.studies.montecarlo import _append_chunk, rows_of_chunks
+
+    res = run_study("slip", "smoke", out=tmp_path / "s", jobs=1, compiled=False, progress=False, figures=False)
+    _assert_same_rows(res.rows, read_runs(tmp_path / "s" / "runs.csv"))
+    params = np.array([[0.3, 1.5, 3000.0, 10.0, 0.9, 1.1], [0.31, 1.4, 2500.0, 8.0, 1.2, 0.8]])
+    chunks = []
+    for chunk, config in ((1, "exact"), (0, "aas")):
+        task = ChunkTask("slip", config, chunk, np.array([7 - chunk, 3 - chunk]), params)
+        r = {"index": task.index, "status": ["converged", "fall: no liftoff"],
+             "sse_a": np.array([0.123456789012345678, np.nan]), "sse_k": np.array([np.inf, np.nan]),
+             "sse_d": np.array([1e-300, np.nan]), "z": np.array([0.3, -np.inf]), "ydot": np.array([1.5, 2.0]),
+             "k_hat": np.array([3000.1, 2500.0]), "d_hat": np.array([10.0, 8.0]), "strides": np.array([12, 0]),
+             "infeasible": np.array([1, 0]), "damped": np.array([0, 2]), "skipped": np.array([3, 0])}
+        chunks.append((task, r))
+    out = tmp_path / "m"
+    out.mkdir()
+    (out / "runs.csv").write_text(",".join(COLUMNS) + "\n")
+    for task, r in chunks:
+        _append_chunk(out, task, r)
+    _assert_same_rows(rows_of_chunks(chunks), read_runs(out / "runs.csv"))

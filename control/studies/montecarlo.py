@@ -357,22 +357,63 @@ def resume_command(meta: dict, out: Path) -> str:
     return shlex.join(parts)
 
 
+TEXT_COLUMNS = ("config", "status")
+INT_COLUMNS = ("index", "chunk", "strides", "infeasible", "damped", "skipped")
+
+
+def _sorted_rows(cols: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Columns sorted by configuration order, then run number."""
+    order = {c: i for i, c in enumerate(CONFIG_NAMES)}
+    rank = np.array([order.get(c, 99) for c in cols["config"]], dtype=np.int64)
+    perm = np.lexsort((np.asarray(cols["index"], dtype=np.int64), rank))
+    return {name: np.asarray(col)[perm] for name, col in cols.items()}
+
+
+def rows_of_chunks(chunks: Sequence[tuple[ChunkTask, dict]]) -> dict[str, np.ndarray]:
+    """The rows :func:`read_runs` reads back from ``runs.csv`` after these chunks were
+    appended (``(task, run_chunk(task))`` pairs), built in memory: the same columns, types
+    and values (floats round-trip through the CSV's ``repr``; a non-finite one is written
+    empty and read as NaN), sorted the same way."""
+    cols: dict[str, list] = {name: [] for name in COLUMNS}
+    for task, res in chunks:
+        n = len(res["index"])
+        params = np.asarray(task.params, dtype=float)
+        cols["config"].append(np.full(n, task.config, dtype=object))
+        cols["index"].append(np.asarray(res["index"], dtype=np.int64))
+        cols["chunk"].append(np.full(n, task.chunk, dtype=np.int64))
+        for j, name in enumerate(("z_goal", "ydot_goal", "k", "d", "k_dev", "d_dev")):
+            cols[name].append(params[:n, j])
+        for name in ("sse_a", "sse_k", "sse_d", "z", "ydot", "k_hat", "d_hat"):
+            cols[name].append(np.asarray(res[name], dtype=float))
+        for name in ("strides", "infeasible", "damped", "skipped"):
+            cols[name].append(np.asarray(res[name], dtype=np.int64))
+        cols["status"].append(np.array(res["status"], dtype=object))
+    out: dict[str, np.ndarray] = {}
+    for name in COLUMNS:
+        if name in TEXT_COLUMNS:
+            out[name] = np.concatenate(cols[name]) if cols[name] else np.zeros(0, dtype=object)
+        elif name in INT_COLUMNS:
+            out[name] = np.concatenate(cols[name]) if cols[name] else np.zeros(0, dtype=int)
+        else:
+            v = np.concatenate(cols[name]) if cols[name] else np.zeros(0)
+            out[name] = np.where(np.isfinite(v), v, np.nan)
+    return _sorted_rows(out)
+
+
 def read_runs(path) -> dict[str, np.ndarray]:
     """``runs.csv`` as columns (numpy arrays), sorted by configuration order and run."""
     with open(path, newline="") as fh:
         rows = list(csv.DictReader(fh))
-    order = {c: i for i, c in enumerate(CONFIG_NAMES)}
-    rows.sort(key=lambda r: (order.get(r["config"], 99), int(r["index"])))
     cols: dict[str, np.ndarray] = {}
     for name in COLUMNS:
         vals = [r[name] for r in rows]
-        if name in ("config", "status"):
+        if name in TEXT_COLUMNS:
             cols[name] = np.array(vals, dtype=object)
-        elif name in ("index", "chunk", "strides", "infeasible", "damped", "skipped"):
+        elif name in INT_COLUMNS:
             cols[name] = np.array([int(v) for v in vals], dtype=int)
         else:
             cols[name] = np.array([float(v) if v != "" else np.nan for v in vals])
-    return cols
+    return _sorted_rows(cols)
 
 
 def _prepare(model_name: str, configs, width: int, compiled: bool, gain: float, constants=()) -> None:
@@ -531,6 +572,7 @@ def _run_locked(out, model, size, configs, axes, runs, jobs, executor, chunk_siz
                                              if _chunk_key(t.config, t.chunk) not in done)
     t0 = time.perf_counter()
     runs_done = 0
+    computed: list[tuple[ChunkTask, dict]] = []
     label = f"study {model} {size if isinstance(size, str) else 'custom'}"
     if resumed:
         label += f" (resumed, {resumed} runs already done)"
@@ -545,7 +587,9 @@ def _run_locked(out, model, size, configs, axes, runs, jobs, executor, chunk_siz
             try:
                 if executor is None:
                     for t in tasks:
-                        n = _append_chunk(out, t, run_chunk(t))
+                        result = run_chunk(t)
+                        n = _append_chunk(out, t, result)
+                        computed.append((t, result))
                         runs_done += n
                         bar.update(n)
                 else:
@@ -561,6 +605,7 @@ def _run_locked(out, model, size, configs, axes, runs, jobs, executor, chunk_siz
                                 broken = exc
                                 continue
                             n = _append_chunk(out, futures[fut], result)
+                            computed.append((futures[fut], result))
                             runs_done += n
                             bar.update(n)
                     if broken is not None:
@@ -574,7 +619,9 @@ def _run_locked(out, model, size, configs, axes, runs, jobs, executor, chunk_siz
                 if own is not None:
                     own.shutdown(wait=True, cancel_futures=True)
     wall = time.perf_counter() - t0
-    rows = read_runs(out / RUNS_CSV)
+    # the table from the rows: in memory when this call computed every chunk (the same
+    # rows as runs.csv holds, rows_of_chunks), else read back (a resumed study)
+    rows = rows_of_chunks(computed) if len(computed) == len(all_tasks) else read_runs(out / RUNS_CSV)
     table = summarize(rows, configs)
     text, figs = write_outputs(out, model, size, rows, table, figures=figures, total_runs=len(runs))
     return StudyResult(out=out, rows=rows, table=table, text=text, wall_time=wall, runs_done=runs_done, figures=figs,

@@ -6,7 +6,8 @@ Prints, per model, the time per evaluation and per Jacobian dX_next/dp for
   Jacobian ``model.map("exact", backend=...).jacobian(("p",))`` (the map's forward
   tangents, :meth:`~slipcas.models.base.HopperModel.exact_tangent`), compiled one called
   through ``ReturnMap.jacobian_eval``;
-- CasADi's AD of the inlined map (what ``jacobian`` was before the tangents), compiled,
+- CasADi's AD of the inlined map built with ``event_jacobian="ad"`` (exact; what ``jacobian``
+  was before the tangents), compiled,
   against the tangents in the same run: per column of a 64-column ``Function.map``, for
   ``J_p`` (2 columns), ``J_u`` (3) and all 7;
 - scipy: DOP853 with terminal events at rtol = atol = 1e-10, Jacobian by central
@@ -27,7 +28,7 @@ import numpy as np
 
 import slipcas
 from slipcas.backends.compiled import NativeFunction
-from slipcas.maps.exact import DEFAULT_STEPS
+from slipcas.maps.exact import DEFAULT_STEPS, build_exact_map
 from slipcas.maps.reference import reference_jacobian, reference_stride
 from slipcas.models.sampling import valid_strides
 
@@ -110,8 +111,11 @@ def tangents_against_ad(width: int = 64) -> None:
         cases = valid_strides(model, width, seed=7)
         A = [np.column_stack([np.ravel(c[i]) for c in cases]) for i in range(3)]
         f = model.exact_map(energy=False)
+        # the peer: AD of the map whose event Newton takes AD's derivative (exact, as the tangents)
+        f_ad = build_exact_map(model, energy=False, event_jacobian="ad")
         X, u, p = ca.MX.sym("X", 2), ca.MX.sym("u", 3), ca.MX.sym("p", 2)
         o = f(X, u, p)
+        o_ad = f_ad(X, u, p)
         fns = {"F": ca.Function("bench_F", [X, u, p], [o[0]])}
         blocks = {"J_p": (5, 7), "J_u": (2, 5), "all": (0, 7)}
         for name, (a, b) in blocks.items():
@@ -121,7 +125,7 @@ def tangents_against_ad(width: int = 64) -> None:
             t = dict(zip(ft.name_out(), ft(X, u, p, ca.DM(I[0:2]), ca.DM(I[2:5]), ca.DM(I[5:7]))))
             w = ca.vertcat(X, u, p)[a:b]
             fns[f"tangent {name}"] = ca.Function(f"bench_T_{name}", [X, u, p], [t["X_next"], t["dX_next"]])
-            fns[f"AD {name}"] = ca.Function(f"bench_AD_{name}", [X, u, p], [o[0], ca.jacobian(o[0], w)])
+            fns[f"AD {name}"] = ca.Function(f"bench_AD_{name}", [X, u, p], [o_ad[0], ca.jacobian(o_ad[0], w)])
         native = {k: NativeFunction(v.map(width)) for k, v in fns.items()}
         out = {k: fn(*A) for k, fn in native.items()}
         best = {}

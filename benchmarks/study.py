@@ -161,9 +161,11 @@ def main() -> None:
               f"(max {max(jacs)})")
     on_it, off_it = np.mean(loop[True][2]), np.mean(loop[False][2])
     on_j, off_j = np.mean(loop[True][3]), np.mean(loop[False][3])
+    # the exact map's solves take Broyden steps, also without the warm start (from the AAS
+    # deadbeat's solution): no Jacobian evaluations either way, so no ratio of them
+    jac_ratio = f"x{on_j / off_j:.2f}" if off_j > 0 else f"{on_j:.2f} against {off_j:.2f} (no ratio)"
     print(f"with the warm start: Newton iterations per stride x{on_it / off_it:.2f} "
-          f"(the exact map's warm start counts its Broyden steps), Jacobian evaluations per stride "
-          f"x{on_j / off_j:.2f}")
+          f"(the exact map's solves count their Broyden steps), Jacobian evaluations per stride {jac_ratio}")
     t = time.perf_counter()  # width 64 (the compiled pieces above; idle slots cost little)
     out = run_chunk(ChunkTask(args.model, args.config, 0, sub, sub_params, width=64, compiled=True))
     t_engine = time.perf_counter() - t

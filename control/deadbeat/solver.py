@@ -17,10 +17,10 @@ The square system is a CasADi ``fast_newton`` rootfinder, seeded by the energy b
 (:meth:`Deadbeat.function`). On the exact map the solve first takes Broyden steps from
 the AAS deadbeat's solution (no Jacobian of the exact map; Newton from the best step when
 they do not converge) and starts from the energy seed only when that fails; a warm start
-(:meth:`Deadbeat.warm_function`) takes them from the previous stride's unknowns. When Newton fails or the solution breaks the
-:class:`DeadbeatLimits`, a small Ipopt NLP minimises the apex error subject to the
-limits, then Newton polishes its solution; if the goal is still not reached to
-tolerance, :class:`InfeasibleGoal` is raised with the closest reachable apex.
+(:meth:`Deadbeat.warm_function`) takes them from the previous stride's unknowns. When
+Newton fails or the solution breaks the :class:`DeadbeatLimits`, a small Ipopt NLP
+minimises the apex error subject to the limits, then Newton polishes its solution; if
+the goal is still not reached to tolerance, :class:`InfeasibleGoal` is raised with the closest reachable apex.
 """
 from __future__ import annotations
 
@@ -457,7 +457,6 @@ class Deadbeat:
             f"{name}_warm", [Xm, Xgm, pm, v0], [w[i] for w in [warm(Xm, Xgm, pm, v0)] for i in (2, 1, 8, 9)],
             ["X", "X_goal", "p", "v_prev"], ["u", "v", "status", "warm"])
         fns = dict(rf=rf, stride=stride_fn, seed=seed_fn, check=check, check_at=check_at, full=full, solve=solve,
-                   solve_seed=seeded,
                    public=public, warm=warm, warm_carry=warm_carry, public_warm=public_warm,
                    public_warm_carry=public_warm_carry, polish=polish, from_warm=from_warm,
                    from_warm_carry=full_warm)

@@ -30,7 +30,8 @@ tangents assembled piece by piece (:func:`build_exact_tangent`, :mod:`slipcas.ma
 the bracket selection and seed are piecewise constant, each event time's tangent is the
 implicit function theorem's on its closing segment). CasADi's AD through the rootfinders
 agrees with them to the RK8 step's error (the rootfinders' derivative is the event's time
-rate, :data:`NEWTON_STEP_TOL`'s neighbours), or exactly with ``event_jacobian="ad"``. Everything here can be exported with CasADi's C code generator.
+rate, :data:`NEWTON_STEP_TOL`'s neighbours), or exactly with ``event_jacobian="ad"``.
+Everything here can be exported with CasADi's C code generator.
 """
 from __future__ import annotations
 

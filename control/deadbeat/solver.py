@@ -251,7 +251,7 @@ class Deadbeat:
         self._native = None
         self._nlp = None
         self._partials = None  # the residual's partial derivatives (_residual_partials)
-        self._aas_db = None  # the exact map's AAS helper on the VM (_run_cold)
+        self._aas_db = None  # the exact map's AAS helper (_aas)
         key = ("deadbeat", map, options_key(model, map, self.map_options), self.limits)
         self._fns = model.cached_function(key, self._build)
 
@@ -468,9 +468,11 @@ class Deadbeat:
 
     def _aas(self) -> "Deadbeat":
         """The AAS deadbeat of the same model and limits (the exact map's helper: its
-        Jacobian starts the Broyden steps, its solution the cold solve)."""
-        return Deadbeat(self.model, map="approx", map_options=dict(self.model.default_approx_options),
-                        limits=self.limits)
+        Jacobian starts the Broyden steps, its solution the cold solve), made once."""
+        if self._aas_db is None:
+            self._aas_db = Deadbeat(self.model, map="approx", map_options=dict(self.model.default_approx_options),
+                                    limits=self.limits)
+        return self._aas_db
 
     def _broyden_polish(self, name: str, stride_fn: ca.Function, aas: "Deadbeat") -> ca.Function:
         """``(X, X_goal, p, v0, B_prev) -> (v, u, X_next, r, margins, map_status, done, steps,
@@ -549,27 +551,17 @@ class Deadbeat:
         B)``: the warm start's solve (``from_warm``: Broyden steps from the AAS Jacobian,
         Newton from their best step when they do not converge) from the AAS deadbeat's
         solution, and, when the AAS solve fails or that solve fails a check, ``seeded``
-        (Newton from the energy seed; ``B`` NaN). Both are ``Function.conditional``
-        branches: only the one taken is evaluated."""
+        (Newton from the energy seed; ``B`` NaN), by :func:`_attempt_or_fallback`."""
         n = self.n
         X, Xg, p = ca.MX.sym("X", 2), ca.MX.sym("X_goal", 2), ca.MX.sym("p", 2)
         a = dict(zip(aas._fns["solve"].name_out(), aas._fns["solve"](X, Xg, p)))
-        v_a = a["v"]
-        aas_ok = ca.logic_and(a["status"] == 0, _finite(v_a))
         nan_B = ca.MX.nan(n, n)
-        ins = [X, Xg, p, v_a]
         va = ca.MX.sym("v_aas", n)
         from_aas = ca.Function(f"{name}_from_aas", [X, Xg, p, va], [va] + list(from_warm(X, Xg, p, va, nan_B)))
-        skip = [ca.MX.nan(seeded.size1_out(i), seeded.size2_out(i)) for i in range(seeded.n_out())]
-        skip[list(seeded.name_out()).index("status")] = ca.MX(int(DeadbeatStatus.INVALID_INPUT))
-        no_aas = ca.Function(f"{name}_no_aas", [X, Xg, p, va], skip + [nan_B])
-        first = ca.Function.conditional(f"{name}_aas_first", [no_aas], from_aas)(aas_ok, *ins)
-        n_out = seeded.n_out()
-        W = [ca.MX.sym(f"w{i}", seeded.sparsity_out(i)) for i in range(n_out)] + [ca.MX.sym("B", n, n)]
-        keep = ca.Function(f"{name}_keep_aas", [X, Xg, p] + W, W)
-        seed = ca.Function(f"{name}_seed_solve", [X, Xg, p] + W, list(seeded(X, Xg, p)) + [nan_B])
-        ok = first[list(seeded.name_out()).index("status")] == 0
-        outs = ca.Function.conditional(f"{name}_aas_or_seed", [keep], seed)(ca.if_else(ok, 0, 1), X, Xg, p, *first)
+        seed = ca.Function(f"{name}_seed_solve", [X, Xg, p], list(seeded(X, Xg, p)) + [nan_B])
+        outs, _ = _attempt_or_fallback(f"{name}_aas", from_aas, [X, Xg, p, a["v"]],
+                                       ca.logic_and(a["status"] == 0, _finite(a["v"])),
+                                       list(seeded.name_out()).index("status"), X, Xg, p, seed)
         return ca.Function(f"{name}_cold", [X, Xg, p], outs, ["X", "X_goal", "p"], list(seeded.name_out()) + ["B"])
 
     def _build_warm(self, name: str, full: ca.Function, solve: ca.Function,
@@ -577,8 +569,7 @@ class Deadbeat:
         """``(X, X_goal, p, v_prev[, B_prev]) -> solve's outputs + warm [+ B]``: the solve from
         ``v_prev`` (the previous stride's unknowns) when it is finite, and from the energy
         seed (``solve``) when it is not or when the warm-started solve fails any check
-        (``status != 0``). Each branch is a ``Function.conditional``: only the branches
-        taken are evaluated (in the VM and in generated C). ``warm`` is 1 when the
+        (``status != 0``), by :func:`_attempt_or_fallback`. ``warm`` is 1 when the
         warm-started result is used. When ``full`` takes a fifth input (``B_prev``, the
         previous stride's Broyden matrix) and returns ``B`` last, so does the result
         (``B`` NaN when neither the warm start nor ``cold_carry`` gave one); ``cold_carry``
@@ -590,26 +581,13 @@ class Deadbeat:
         n_out = solve.n_out()
         names = list(solve.name_out())
         extra = [ca.MX.nan(n, n)] if carry else []
-        # branch 1: the solve from v_prev (v0 output = v_prev)
+        # the solve from v_prev (v0 output = v_prev) when it is finite, kept if it passes
+        # every check; else the solve without it
         try_warm = ca.Function(f"{name}_try_warm", ins, [vp] + list(full(*ins)))
-        # branch 0: v_prev not finite -> a failed placeholder (status INVALID_INPUT, never used)
-        skip = [ca.MX.nan(solve.size1_out(i), solve.size2_out(i)) for i in range(n_out)]
-        skip[names.index("status")] = ca.MX(int(DeadbeatStatus.INVALID_INPUT))
-        skip_warm = ca.Function(f"{name}_skip_warm", ins, skip + extra)
-        first = ca.Function.conditional(f"{name}_first", [skip_warm], try_warm)
-        ok_prev = _finite(vp)
-        outs_w = first(ok_prev, *ins)
-        # second: keep the warm result (status 0) or solve from the seed
-        W = [ca.MX.sym(f"w{i}", solve.sparsity_out(i)) for i in range(n_out)]
-        W += [ca.MX.sym("B", n, n)] if carry else []
-        keep = ca.Function(f"{name}_keep_warm", [X, Xg, p] + W, W)
-        cold_outs = list(cold_carry(X, Xg, p)) if carry and cold_carry is not None else list(solve(X, Xg, p)) + extra
-        cold = ca.Function(f"{name}_cold_branch", [X, Xg, p] + W, cold_outs)
-        second = ca.Function.conditional(f"{name}_second", [keep], cold)
-        status_w = outs_w[names.index("status")]
-        use_warm = status_w == 0
-        outs = second(ca.if_else(use_warm, 0, 1), X, Xg, p, *outs_w)
-        outs = list(outs)
+        cold = cold_carry if carry and cold_carry is not None else ca.Function(
+            f"{name}_cold_solve", [X, Xg, p], list(solve(X, Xg, p)) + extra)
+        outs, use_warm = _attempt_or_fallback(f"{name}_warm", try_warm, ins, _finite(vp), names.index("status"),
+                                              X, Xg, p, cold)
         res = outs[:n_out] + [use_warm] + outs[n_out:]
         return ca.Function(f"{name}_solve_warm" + ("_carry" if carry else ""), ins, res,
                            ["X", "X_goal", "p", "v_prev"] + (["B_prev"] if carry else []),
@@ -705,9 +683,8 @@ class Deadbeat:
         (:meth:`_build_cold`), then Newton from the energy seed."""
         spent, spent_jac = 0, 0
         if self.map_kind == "exact":
-            if self._aas_db is None:
-                self._aas_db = self._aas()
-            a = dict(zip(self._aas_db._fns["solve"].name_out(), self._aas_db._fns["solve"](X, X_goal, p)))
+            solve_aas = self._aas()._fns["solve"]
+            a = dict(zip(solve_aas.name_out(), solve_aas(X, X_goal, p)))
             v_a = np.asarray(a["v"].full(), dtype=float).ravel()
             if int(a["status"]) == 0 and np.all(np.isfinite(v_a)):
                 out = self._run_warm(X, X_goal, p, v_a)
@@ -907,10 +884,30 @@ class Deadbeat:
         raise InfeasibleGoal(reason + " (no valid stride found)", X_goal)
 
 
+def _attempt_or_fallback(name: str, attempt: ca.Function, args: list, usable, status_index: int,
+                         X, Xg, p, fallback: ca.Function) -> tuple[list, Any]:
+    """``attempt(*args)`` when ``usable``, kept when its output ``status_index`` (a
+    :class:`DeadbeatStatus`) is 0, else ``fallback(X, X_goal, p)`` (the same outputs); returns
+    ``(outputs, kept)``. Both choices are ``Function.conditional`` branches: only the
+    branches taken are evaluated (in the VM and in generated C). An unusable start gives a
+    failed placeholder (NaN, status ``INVALID_INPUT``), never used."""
+    ins = [ca.MX.sym(attempt.name_in(i), attempt.sparsity_in(i)) for i in range(attempt.n_in())]
+    skip = [ca.MX.nan(attempt.size1_out(i), attempt.size2_out(i)) for i in range(attempt.n_out())]
+    skip[status_index] = ca.MX(int(DeadbeatStatus.INVALID_INPUT))
+    first = ca.Function.conditional(f"{name}_first", [ca.Function(f"{name}_skip", ins, skip)], attempt)(usable, *args)
+    kept = first[status_index] == 0
+    Xs, Xgs, ps = ca.MX.sym("X", 2), ca.MX.sym("X_goal", 2), ca.MX.sym("p", 2)
+    W = [ca.MX.sym(f"w{i}", attempt.sparsity_out(i)) for i in range(attempt.n_out())]
+    keep = ca.Function(f"{name}_keep", [Xs, Xgs, ps] + W, W)
+    other = ca.Function(f"{name}_fallback", [Xs, Xgs, ps] + W, list(fallback(Xs, Xgs, ps)))
+    outs = ca.Function.conditional(f"{name}_second", [keep], other)(ca.if_else(kept, 0, 1), X, Xg, p, *first)
+    return list(outs), kept
+
+
 def broyden_weights(B):
     """The weights ``1 / c_j**2`` of the unknowns in the Broyden update (symbolic, any
     square ``B``): ``c_j`` is the norm of column ``j`` of ``B`` over the largest column
-    norm, at least :data:`BROYDEN_SCALE_MIN` (all ones when ``B`` is zero)."""
+    norm, at least :data:`BROYDEN_SCALE_MIN` (all equal when ``B`` is zero)."""
     n = B.shape[1]
     c = ca.vertcat(*[ca.norm_2(B[:, j]) for j in range(n)])
     c = ca.fmax(c / ca.fmax(ca.mmax(c), 1e-300), BROYDEN_SCALE_MIN)

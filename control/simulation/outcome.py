@@ -76,13 +76,19 @@ def fall_from_status(status: int) -> str:
     return f"fall: {cls.reason}" if cls is not None else "fall: stride failed"
 
 
+def apex_usable(X_next: np.ndarray) -> np.ndarray:
+    """Per column of a (2, n) ``X_next``: whether the apex can start another stride (finite,
+    height above 0); :func:`check_apex` says why not."""
+    return np.all(np.isfinite(X_next), axis=0) & (X_next[0] > 0)
+
+
 def check_apex(X_next: np.ndarray) -> np.ndarray:
     """Per column of ``X_next`` (2,) or (2, n): ``""`` when the apex can start another
-    stride, else :data:`NOT_FINITE` or :data:`NOT_ABOVE_GROUND`."""
+    stride (:func:`apex_usable`), else :data:`NOT_FINITE` or :data:`NOT_ABOVE_GROUND`."""
     X = np.asarray(X_next, dtype=float)
     cols = X.reshape(2, -1) if X.size % 2 == 0 and X.size else np.full((2, 1), np.nan)
     finite = np.all(np.isfinite(cols), axis=0)
-    out = np.where(~finite, NOT_FINITE, np.where(cols[0] <= 0, NOT_ABOVE_GROUND, ""))
+    out = np.where(apex_usable(cols), "", np.where(~finite, NOT_FINITE, NOT_ABOVE_GROUND))
     return out if X.ndim == 2 else out.reshape(-1)[:1]
 
 

@@ -304,8 +304,7 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray | list]:
         uu = np.where(np.isfinite(u), u, 0.0)
         X_next, pl_status = P["plant"](X, uu, Pt)
         pl_status = pl_status.ravel()
-        apex_ok = np.all(np.isfinite(X_next), axis=0) & (X_next[0] > 0)  # outcome.check_apex, numerically
-        fell = live & ((pl_status != 0) | ~apex_ok)
+        fell = live & ((pl_status != 0) | ~outcome.apex_usable(X_next))
         for s in np.nonzero(fell)[0]:
             st = int(pl_status[s])
             finish(s, outcome.fall_from_status(st) if st != 0 else str(outcome.check_apex(X_next[:, s])[0]))

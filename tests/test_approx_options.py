@@ -9,12 +9,20 @@ from slipcas.maps.approx.common import DEFAULTS, VARIANTS, normalize_options
 
 
 @pytest.mark.parametrize("cls", [slipcas.Slip, slipcas.TdSlip])
-def test_defaults_are_the_thesis_variant(cls):
+def test_no_options_is_the_models_default_map_and_thesis_is_named(cls):
+    """One default map per model: no options mean the model's default_approx_options
+    (SLIP: the thesis' map; TD-SLIP: the 'end' variant), what the deadbeat, the controller,
+    the tables and the C export use; variant='thesis' is the thesis' map."""
     model = cls()
     assert VARIANTS[model.name]["thesis"][0] == {}
-    assert normalize_options(model, {}) == DEFAULTS[model.name]
     assert normalize_options(model, {"variant": "thesis"}) == DEFAULTS[model.name]
-    assert model.approx_map() is model.approx_map(variant="thesis")  # cached, same key
+    assert normalize_options(model, {}) == normalize_options(model, dict(model.default_approx_options))
+    assert model.approx_map() is model.approx_map(**model.default_approx_options)  # cached, same key
+    if model.default_approx_options:  # TD-SLIP: the default is not the thesis' map
+        assert normalize_options(model, {})["liftoff_momentum"] == "end"
+        assert model.approx_map() is not model.approx_map(variant="thesis")
+    # an explicit option over the default map keeps the rest of the default
+    assert normalize_options(model, {"gamma": 3.0}) == {**normalize_options(model, {}), "gamma": 3.0}
 
 
 @pytest.mark.parametrize(

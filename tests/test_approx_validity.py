@@ -41,7 +41,7 @@ def test_tdslip_absurd_torque_is_outside_approximation():
     with pytest.raises(OutsideApproximation):
         TD.step(X, u, p, approx=True)
     # with the checks switched off the old, absurd answer comes back
-    loose = TD.approx_map(energy_tolerance=math.inf, momentum_tolerance=math.inf)(X, u, p)
+    loose = TD.approx_map(variant="thesis", energy_tolerance=math.inf, momentum_tolerance=math.inf)(X, u, p)
     assert int(loose[9]) == 0 and float(loose[0][1]) > 20
     assert abs(float(loose[0][1]) - ref.X_next[1]) > 5.0  # m/s: the absurd answer is wrong
 

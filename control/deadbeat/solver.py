@@ -39,21 +39,22 @@ from slipcas.errors import SlipcasError
 from slipcas.maps.exact import TANGENT_OUTPUTS
 from slipcas.maps.outputs import MAP_OUTPUTS, output_index
 from slipcas.models.base import HopperModel, as_vector, options_key
+from slipcas.precision import DOUBLE, tolerances
 from slipcas.vocabulary import check_compiled, check_kind, renamed_argument
 
 __all__ = ["Deadbeat", "DeadbeatLimits", "DeadbeatResult", "DeadbeatStatus", "InfeasibleGoal", "warm_guess"]
 
 #: Newton settings (on the residual scaled by ``|X_goal|``)
-NEWTON_ABSTOL = 1e-14
+NEWTON_ABSTOL = DOUBLE.newton_abstol  # (single precision: slipcas.precision.SINGLE)
 NEWTON_MAX_ITER = 30
 #: Newton also stops after a step below this (max over the unknowns, in their units: rad,
 #: m, N m, s): convergence is quadratic, so the iterate after such a step is accurate to
 #: about its square, and the Jacobian evaluation that would only confirm it is skipped
 #: (the checks of :meth:`Deadbeat.function` still evaluate the map there and require
 #: :data:`TOLERANCE`)
-NEWTON_STEP_TOL = 1e-8
+NEWTON_STEP_TOL = DOUBLE.newton_step_tol
 #: accepted relative apex error ``|X_next - X_goal| / |X_goal|`` per map
-TOLERANCE = {"approx": 1e-11, "exact": 1e-10}
+TOLERANCE = dict(DOUBLE.deadbeat_tolerance)
 #: warm-started solves of the exact map (:meth:`Deadbeat.warm_function`): Broyden steps
 #: from the previous stride's unknowns, starting from the previous stride's Broyden
 #: matrix when it is carried (``jacobian`` of :meth:`Deadbeat.solve`), else from the
@@ -67,7 +68,7 @@ BROYDEN_STEPS = 10
 #: ... a tenth of the exact map's :data:`TOLERANCE` (the relative apex error the
 #: checks accept): at steady state the warm start often meets it at once (a hundredth,
 #: 1e-12, cost TD-SLIP 0.6 and SLIP 0.3 more Broyden steps per stride of the study)
-POLISH_ABSTOL = 1e-11
+POLISH_ABSTOL = DOUBLE.polish_abstol
 #: Broyden's update weighs the unknowns by ``1 / c_j**2``, ``c_j`` the norm of column ``j``
 #: of the starting matrix relative to the largest, held above this: the least-change
 #: update in unknowns of equal effect on the residual rather than in their units
@@ -76,9 +77,9 @@ POLISH_ABSTOL = 1e-11
 #: 2.2 instead of 2.1)
 BROYDEN_SCALE_MIN = 1e-6
 #: accepted ``|t_f - t_lo|`` (TD-SLIP), in units of ``sqrt(rho0/g)``
-T_TOLERANCE = 1e-9
+T_TOLERANCE = DOUBLE.t_tolerance
 #: slack on the limit margins (same units as each margin)
-LIMIT_SLACK = 1e-9
+LIMIT_SLACK = DOUBLE.limit_slack
 #: the seed's second touchdown angle (minus half the first sweep) is kept above this (rad)
 SEED_ANGLE_MIN = -1.2
 #: scale of the fallback NLP's cost (squared relative apex error), so that Ipopt's default
@@ -244,7 +245,9 @@ class Deadbeat:
         # the exact map without its energy integrals: the solve needs neither (same values, cheaper)
         self.map_fn = (model.approx_map(**map_options) if map == "approx"
                        else model.exact_map(**map_options, energy=False))
-        self.tol = TOLERANCE[map]
+        #: the tolerances of the arithmetic the solve is built for (map option ``precision``)
+        self.tolerances = tolerances(self.map_options.get("precision", "double"))
+        self.tol = self.tolerances.deadbeat_tolerance[map]
         self.compiled = compiled
         self.fallback = bool(fallback)
         self.n = len(model.deadbeat_unknowns)
@@ -354,7 +357,8 @@ class Deadbeat:
         par = ca.vertcat(X, Xg, p)
         st = self._stride(v, X, Xg, p)
         res_fn = ca.Function("deadbeat_residual", [v, par], [st["r"]], ["v", "par"], ["r"])
-        newton_opts = {"abstol": NEWTON_ABSTOL, "abstolStep": NEWTON_STEP_TOL, "max_iter": NEWTON_MAX_ITER,
+        tol = self.tolerances
+        newton_opts = {"abstol": tol.newton_abstol, "abstolStep": tol.newton_step_tol, "max_iter": NEWTON_MAX_ITER,
                        "error_on_fail": False}
         if self.map_kind == "exact":  # the Jacobian from the map's forward tangents
             st_j = self._stride_jacobian(v, X, Xg, p)
@@ -386,8 +390,8 @@ class Deadbeat:
             (inputs_ok, DeadbeatStatus.INVALID_INPUT),
             (_finite(ca.vertcat(vs, u, X_next)), DeadbeatStatus.NOT_FINITE),
             (map_status == 0, DeadbeatStatus.MAP_FAILED),
-            (ca.logic_and(err <= self.tol, t_err <= T_TOLERANCE), DeadbeatStatus.RESIDUAL),
-            (min_margin >= -LIMIT_SLACK, DeadbeatStatus.LIMITS),
+            (ca.logic_and(err <= self.tol, t_err <= tol.t_tolerance), DeadbeatStatus.RESIDUAL),
+            (min_margin >= -tol.limit_slack, DeadbeatStatus.LIMITS),
         ]
         status = 0
         for ok, code in reversed(checks):
@@ -470,8 +474,10 @@ class Deadbeat:
         """The AAS deadbeat of the same model and limits (the exact map's helper: its
         Jacobian starts the Broyden steps, its solution the cold solve), made once."""
         if self._aas_db is None:
-            self._aas_db = Deadbeat(self.model, map="approx", map_options=dict(self.model.default_approx_options),
-                                    limits=self.limits)
+            opts = dict(self.model.default_approx_options)
+            if self.tolerances.precision != "double":
+                opts["precision"] = self.tolerances.precision
+            self._aas_db = Deadbeat(self.model, map="approx", map_options=opts, limits=self.limits)
         return self._aas_db
 
     def _broyden_polish(self, name: str, stride_fn: ca.Function, aas: "Deadbeat") -> ca.Function:
@@ -507,7 +513,7 @@ class Deadbeat:
             return ca.if_else(ca.logic_and(status == 0, _finite(r)), ca.norm_inf(r), math.inf)
 
         def converged(r, status):
-            return size(r, status) <= POLISH_ABSTOL
+            return size(r, status) <= self.tolerances.polish_abstol
 
         # one step as a conditional: skipped (identity) once done; w: the weights of the
         # unknowns in Broyden's update (see BROYDEN_SCALE_MIN)
@@ -520,7 +526,7 @@ class Deadbeat:
         v1 = v + step
         u1, Xn1, r1, mg1, st1 = stride_fn(v1, X, Xg, p)
         ws = w * step
-        B1 = B + ca.mtimes(r1 - r - ca.mtimes(B, step), ws.T) / ca.fmax(ca.dot(step, ws), 1e-300)
+        B1 = B + ca.mtimes(r1 - r - ca.mtimes(B, step), ws.T) / ca.fmax(ca.dot(step, ws), self.tolerances.tiny)
         size1 = size(r1, st1)
         better = size1 < r_best
         take = ca.Function(f"{name}_broyden_step", [X, Xg, p, w] + state,
@@ -534,7 +540,7 @@ class Deadbeat:
         # the previous stride's Broyden matrix when there is one, else the AAS Jacobian
         # (a short-circuit if_else: evaluated only when needed)
         B0 = ca.if_else(_finite(ca.vec(B_prev)), B_prev, jac_aas(v0, X, Xg, p), True)
-        w0 = broyden_weights(B0)
+        w0 = broyden_weights(B0, self.tolerances.tiny)
         cur = [v0, B0, r0, u0, Xn0, mg0, st0, done0, ca.MX(0), v0, size(r0, st0)]
         for _ in range(BROYDEN_STEPS):
             cur = list(maybe(cur[7], X, Xg, p, w0, *cur))
@@ -904,13 +910,13 @@ def _attempt_or_fallback(name: str, attempt: ca.Function, args: list, usable, st
     return list(outs), kept
 
 
-def broyden_weights(B):
+def broyden_weights(B, tiny: float = DOUBLE.tiny):
     """The weights ``1 / c_j**2`` of the unknowns in the Broyden update (symbolic, any
     square ``B``): ``c_j`` is the norm of column ``j`` of ``B`` over the largest column
     norm, at least :data:`BROYDEN_SCALE_MIN` (all equal when ``B`` is zero)."""
     n = B.shape[1]
     c = ca.vertcat(*[ca.norm_2(B[:, j]) for j in range(n)])
-    c = ca.fmax(c / ca.fmax(ca.mmax(c), 1e-300), BROYDEN_SCALE_MIN)
+    c = ca.fmax(c / ca.fmax(ca.mmax(c), tiny), BROYDEN_SCALE_MIN)
     return 1 / c**2
 
 

@@ -57,6 +57,7 @@ import numpy as np
 
 from slipcas.backends.inline import inline_call
 from slipcas.codegen import templates as T
+from slipcas.codegen.c_text import single_c, strict_c
 from slipcas.codegen.robot_exports import ROBOT_FUNCTIONS, robot_example_inputs, robot_export
 from slipcas.codegen.spec import (
     CODEGEN_OPTIONS,
@@ -68,7 +69,11 @@ from slipcas.codegen.spec import (
     Port,
     read_manifest,
 )
+from slipcas.precision import check_precision
 from slipcas.vocabulary import renamed_argument
+
+#: the C type of ``casadi_real`` per precision
+C_REAL = {"double": "double", "single": "float"}
 
 __all__ = ["build_exports", "generate", "example_inputs", "default_fallback_control",
            "example_defaults", "check_fallback_control"]
@@ -312,7 +317,8 @@ def _hop_exports(liftoff: str, model_name: str) -> list[Export]:
 def build_exports(model, functions: Sequence[str] | None = None, approx_options: dict | None = None,
                   exact_options: dict | None = None, limits=None, fallback_control=None,
                   gain: float = 0.5, max_rel_step: float = 0.5, rcond: float = 1e-6,
-                  hop_liftoff: str = "stopper", map_options: dict | None = None) -> list[Export]:
+                  hop_liftoff: str = "stopper", map_options: dict | None = None,
+                  precision: str = "double") -> list[Export]:
     """The :class:`Export` objects of ``model`` (see :func:`generate` for the arguments)."""
     if map_options is not None:
         renamed_argument("build_exports", "map_options", "approx_options")
@@ -325,10 +331,14 @@ def build_exports(model, functions: Sequence[str] | None = None, approx_options:
     if not keys:
         raise ValueError("functions must name at least one function")
     _check_model(model)
+    check_precision(precision)
     if approx_options is None:
         approx_options = dict(model.default_approx_options)
     # looped RK8 steps: identical numbers, ~10x less code (flash) and compile time
     exact_options = {"looped": True, **(exact_options or {})}
+    if precision != "double":  # the tolerances of every solve and check chosen for float
+        approx_options = {**approx_options, "precision": precision}
+        exact_options = {**exact_options, "precision": precision}
     out: list[Export] = []
     hop = None
     for key in FUNCTIONS:
@@ -357,7 +367,7 @@ def generate(model, out_dir: str | os.PathLike, functions: Sequence[str] | None 
              fallback_control: Sequence[float] | None = None, gain: float = 0.5,
              max_rel_step: float = 0.5, rcond: float = 1e-6, hop_liftoff: str = "stopper",
              example: bool = True, example_p: Sequence[float] | None = None,
-             map_options: dict | None = None) -> GeneratedCode:
+             map_options: dict | None = None, precision: str = "double") -> GeneratedCode:
     """Write the C export of ``model``'s controller functions into ``out_dir``.
 
     Parameters
@@ -394,6 +404,12 @@ def generate(model, out_dir: str | os.PathLike, functions: Sequence[str] | None 
         Also write ``example_main.c``, ``bench_main.c``, ``Makefile`` and ``README.md``.
     example_p : sequence of 2 floats, optional
         ``[k (N/m), d (N s/m)]`` of the example's plant (:func:`example_defaults`).
+    precision : {"double", "single"}
+        The arithmetic of the export. ``"single"``: ``casadi_real`` is ``float`` throughout,
+        math calls are the float ones (``sinf``, ...), literals are float (nothing is
+        promoted to double: ``-Wdouble-promotion`` clean), and every solve's stopping rule
+        and check uses the single-precision tolerances of :mod:`slipcas.precision` (each
+        status means the same in both precisions). The function names are the same.
 
     Raises
     ------
@@ -411,12 +427,13 @@ def generate(model, out_dir: str | os.PathLike, functions: Sequence[str] | None 
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise ValueError(f"out_dir {out} is a file, not a folder")
+    check_precision(precision)
     _check_settings(model, gain, max_rel_step, rcond, hop_liftoff, limits)
     exports = build_exports(model, functions, approx_options, exact_options, limits, fallback_control, gain,
-                            max_rel_step, rcond, hop_liftoff)
+                            max_rel_step, rcond, hop_liftoff, precision=precision)
     ex = example_inputs(model, exports, example_p, fallback_control, approx_options, limits) if example else None
     prefix = f"slipcas_{model.name}"
-    gen = ca.CodeGenerator(f"{prefix}_casadi.c", dict(CODEGEN_OPTIONS))
+    gen = ca.CodeGenerator(f"{prefix}_casadi.c", {**CODEGEN_OPTIONS, "casadi_real": C_REAL[precision]})
     for e in exports:
         gen.add(e.function)
     work = {e.key: (e.function.sz_arg(), e.function.sz_res(), e.function.sz_iw(), e.function.sz_w())
@@ -430,6 +447,8 @@ def generate(model, out_dir: str | os.PathLike, functions: Sequence[str] | None 
         texts["bench_main.c"] = T.bench_main(model, exports, ex)
         texts["Makefile"] = T.makefile(model)
         texts["README.md"] = T.readme(model, exports, work)
+    if precision == "single":  # float literals in the wrapper and examples too
+        texts = {n: (single_c(t) if n.endswith((".c", ".h")) else t) for n, t in texts.items()}
     previous = read_manifest(out)
     out.mkdir(parents=True, exist_ok=True)
     tmp = out / f".{prefix}_tmp"
@@ -441,6 +460,8 @@ def generate(model, out_dir: str | os.PathLike, functions: Sequence[str] | None 
         gen.generate(str(tmp) + os.sep)
         for ext in ("c", "h"):
             src = tmp / f"{prefix}_casadi.{ext}"
+            text = strict_c(src.read_text())
+            src.write_text(single_c(text) if precision == "single" else text)
             dst = out / src.name
             os.replace(src, dst)
             files.append(dst)
@@ -460,7 +481,7 @@ def generate(model, out_dir: str | os.PathLike, functions: Sequence[str] | None 
                         "# write again; nothing else in this folder is touched)\n"
                         + "".join(f"{n}\n" for n in sorted(written)))
     files.append(manifest)
-    return GeneratedCode(out, files, exports, work, model.name, ex)
+    return GeneratedCode(out, files, exports, work, model.name, ex, precision)
 
 
 def _check_model(model) -> None:

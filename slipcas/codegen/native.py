@@ -52,23 +52,27 @@ def link_shared(gen: GeneratedCode, objects: Sequence[Path], cc: str = "gcc") ->
 class NativeExport:
     """The ``*_eval`` calls of a compiled export, called with numpy arrays.
 
-    ``call(key, *inputs)`` returns ``(outputs, status)``: a list of 1-D float arrays (one
-    per documented output, column-major) and the int status.
+    ``call(key, *inputs)`` returns ``(outputs, status)``: a list of 1-D float64 arrays (one
+    per documented output, column-major; a single-precision export's float outputs widened)
+    and the int status. Inputs are rounded to ``casadi_real`` (float in single precision).
     """
 
     def __init__(self, gen: GeneratedCode, lib: Path):
         self.gen = gen
         self.lib = ctypes.CDLL(str(lib))
         self.exports = {e.key: e for e in gen.exports}
-        dp = ctypes.POINTER(ctypes.c_double)
+        single = getattr(gen, "precision", "double") == "single"
+        #: numpy dtype of ``casadi_real`` (float32 for a single-precision export)
+        self.dtype = np.float32 if single else np.float64
+        dp = ctypes.POINTER(ctypes.c_float if single else ctypes.c_double)
         self._fns = {}
         self._bufs = {}
         for e in gen.exports:
             fn = getattr(self.lib, f"{gen.prefix}_{e.key}_eval")
             fn.restype = ctypes.c_int
             fn.argtypes = [dp] * (len(e.inputs) + len(e.outputs))
-            ins = [np.zeros(p.size) for p in e.inputs]
-            outs = [np.zeros(p.size) for p in e.outputs]
+            ins = [np.zeros(p.size, dtype=self.dtype) for p in e.inputs]
+            outs = [np.zeros(p.size, dtype=self.dtype) for p in e.outputs]
             ptrs = [a.ctypes.data_as(dp) for a in ins + outs]
             self._fns[e.key] = (fn, ptrs)
             self._bufs[e.key] = (ins, outs)
@@ -81,7 +85,7 @@ class NativeExport:
         for buf, a in zip(ins, inputs):
             buf[:] = np.ravel(np.asarray(a, dtype=float), order="F")
         status = fn(*ptrs)
-        return [o.copy() for o in outs], int(status)
+        return [o.astype(float) for o in outs], int(status)
 
     def raw(self, key: str):
         """``(fn, inputs, outputs)``: the ctypes function, its argument pointers and the input

@@ -162,6 +162,8 @@ class GeneratedCode:
     example : dict or None
         The inputs compiled into ``example_main.c`` / ``bench_main.c``
         (:func:`example_inputs`).
+    precision : str
+        ``"double"`` or ``"single"`` (``casadi_real`` is ``double`` or ``float``).
     """
 
     out_dir: Path
@@ -170,6 +172,8 @@ class GeneratedCode:
     work: dict[str, tuple[int, int, int, int]]
     model_name: str
     example: dict | None = None
+    #: ``"double"`` or ``"single"`` (the C type of ``casadi_real``: double or float)
+    precision: str = "double"
 
     @property
     def prefix(self) -> str:

@@ -154,7 +154,7 @@ def _print_outputs(e: Export, names: Sequence[str]) -> list[str]:
     lines = []
     for port, var in zip(e.outputs, names):
         fmt = " ".join(["%.17g"] * port.size)
-        vals = ", ".join(f"{var}[{i}]" for i in range(port.size))
+        vals = ", ".join(f"(double) {var}[{i}]" for i in range(port.size))
         lines.append(f'  printf("{e.key}.{port.name} {fmt}\\n", {vals});')
     return lines
 
@@ -203,7 +203,7 @@ def example_main(model, exports: Sequence[Export], ex: dict) -> str:
         body.append(f'  printf("{own_u}_status %d\\n", s);')
     else:
         body.append("  /* no deadbeat in this export: u is the control slipcas computed for these inputs */")
-    body.append('  printf("u %.17g %.17g %.17g\\n", u[0], u[1], u[2]);')
+    body.append('  printf("u %.17g %.17g %.17g\\n", (double) u[0], (double) u[1], (double) u[2]);')
     args = {"X": "X", "u": "u", "p": "p_true", "X_goal": "X_goal", "X_next": "X_next", "p_hat": "p_hat",
             "bounds": "bounds", "h": "h", "theta": "theta", "c": "c", "v_prev": "v_prev"}
     args.update({"X_last": "X", "u_last": "u", "t": "t_win", "y": "y_win", "z": "z_win", "n": "n_win",
@@ -227,7 +227,7 @@ def example_main(model, exports: Sequence[Export], ex: dict) -> str:
             body.append(f'  printf("plant {plant}\\n");')
             body.append('  printf("plant_status %d\\n", s);')
             body.append(f"  for (i = 0; i < 2; ++i) X_next[i] = o_{plant}_X_next[i];")
-            body.append('  printf("X_next %.17g %.17g\\n", X_next[0], X_next[1]);')
+            body.append('  printf("X_next %.17g %.17g\\n", (double) X_next[0], (double) X_next[1]);')
             if stride:
                 body.append("  if (s != SLIPCAS_MAP_OK) return 1;")
     if "adaptive_update" in keys:
@@ -239,7 +239,7 @@ def example_main(model, exports: Sequence[Export], ex: dict) -> str:
         short = {"X_pred": 2, "e": 2, "J": 4, "p_new": 2}
         for name, n in short.items():
             fmt = " ".join(["%.17g"] * n)
-            vals = ", ".join(f"o_adaptive_update_{name}[{i}]" for i in range(n))
+            vals = ", ".join(f"(double) o_adaptive_update_{name}[{i}]" for i in range(n))
             body.append(f'  printf("{name} {fmt}\\n", {vals});')
         body.append('  printf("limited %d\\n", (int) o_adaptive_update_limited[0]);')
     what = ("one adaptive stride of the {m} controller:\n"
@@ -368,14 +368,14 @@ def bench_main(model, exports: Sequence[Export], ex: dict) -> str:
 static double now_s(void) {{
   struct timespec ts;
   clock_gettime(CLOCK_MONOTONIC, &ts);
-  return (double) ts.tv_sec + 1e-9 * (double) ts.tv_nsec;
+  return (double) ts.tv_sec + (double) ts.tv_nsec / 1000000000L;
 }}
 
 #define BENCH(NAME, STMT)                                                      \\
   do {{                                                                         \\
     long n = 1, i;                                                             \\
     int rep;                                                                   \\
-    double t0, dt, best = 1e300;                                               \\
+    double t0, dt, best = HUGE_VAL;                                            \\
     for (;;) {{                                                                 \\
       t0 = now_s();                                                            \\
       for (i = 0; i < n; ++i) {{ STMT; }}                                        \\
@@ -389,21 +389,21 @@ static double now_s(void) {{
       dt = now_s() - t0;                                                       \\
       if (dt < best) best = dt;                                                \\
     }}                                                                          \\
-    printf("bench %s %.1f %ld\\n", NAME, 1e9 * best / (double) n, n);          \\
+    printf("bench %s %.1f %ld\\n", NAME, best * 1000000000L / (double) n, n);  \\
   }} while (0)
 
 {chr(10).join(out_decl)}
 
 int main(int argc, char** argv) {{
-  double min_s = argc > 1 ? strtod(argv[1], NULL) : 0.2;
+  double min_s = argc > 1 ? strtod(argv[1], NULL) : (double) 1 / 5;
   volatile long sink = 0;
 {decl}
   casadi_real u[3] = {{0, 0, 0}}, X_next[2] = {{0, 0}};
   casadi_real s_p_new[2], s_X_pred[2], s_J[4];
   (void) s_X_pred; (void) s_J; (void) s_p_new;
   (void) X; (void) X_goal; (void) p; (void) p_hat; (void) bounds; (void) h; (void) theta; (void) c;
-{setup}  printf("u %.17g %.17g %.17g\\n", u[0], u[1], u[2]);
-  printf("X_next %.17g %.17g\\n", X_next[0], X_next[1]);
+{setup}  printf("u %.17g %.17g %.17g\\n", (double) u[0], (double) u[1], (double) u[2]);
+  printf("X_next %.17g %.17g\\n", (double) X_next[0], (double) X_next[1]);
 {chr(10).join(blocks)}
   return (int) (sink & 0);
 }}

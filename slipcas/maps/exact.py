@@ -44,6 +44,7 @@ from slipcas.maps.hybrid import cartesian_velocity, finite_all, status_chain, to
 from slipcas.maps.integrate import integrate_fixed, rk8_step
 from slipcas.maps.outputs import MAP_OUTPUTS, map_function
 from slipcas.maps.tangent import Dual, NominalEvaluator, TangentEvaluator, nominal
+from slipcas.precision import DOUBLE, Tolerances, tolerances
 
 #: fixed RK8 steps per stance segment (per torque sub-interval for TD-SLIP)
 DEFAULT_STEPS = 8
@@ -62,7 +63,7 @@ REFINE_STEPS = 1
 #: on it too coarse)
 MAX_REFINE = 0.5
 #: rootfinder settings: stopping tolerance on the event residual, iteration cap
-NEWTON_ABSTOL = 1e-14
+NEWTON_ABSTOL = DOUBLE.event_abstol  # (single precision: slipcas.precision.SINGLE)
 NEWTON_MAX_ITER = 20
 #: Newton's derivative on a closing segment (``event_jacobian="rate"``, the default of
 #: :func:`build_exact_map`) is the event function's time rate at the segment's end
@@ -82,13 +83,13 @@ NEWTON_MAX_ITER = 20
 #: already within this of the root on most strides, so one residual-and-Jacobian
 #: evaluation of the closing segment usually settles the event (with 12 bisections and
 #: 1e-10 it took two or three: the exact map 18 % cheaper for TD-SLIP, 11 % for SLIP)
-NEWTON_STEP_TOL = 1e-8
+NEWTON_STEP_TOL = DOUBLE.event_step_tol
 #: the leg collapsing below this fraction of rho0 puts the hip on the ground (the
 #: dynamics are singular at rho = 0); checked before the leg angle, which a collapse
 #: sends spinning
 HIP_MIN_LEG = 0.05
 #: a solved event residual above this (m/s for bottom, m for liftoff) is a failure
-RESIDUAL_TOL = 1e-9
+RESIDUAL_TOL = DOUBLE.event_residual
 #: fixed-point iterations of the damped linear-oscillator liftoff-time guess
 LIFTOFF_GUESS_ITER = 6
 #: interior points (fractions of a step) at which the cubic Hermite interpolant of an
@@ -109,7 +110,7 @@ CONTINUATION_STRIDE = 2
 #: ... evaluated as a loop of CONTINUATION_STEPS / CONTINUATION_CHUNK loops of this many
 CONTINUATION_CHUNK = 16
 #: a Newton root counts as inside its bracket within this fraction of the bracket's step
-BRACKET_SLACK = 1e-6
+BRACKET_SLACK = DOUBLE.bracket_slack
 
 
 def _oscillator(model, x, p):
@@ -135,10 +136,10 @@ def bottom_time_guess(model, x, p):
     return ca.atan2(-C, D) / wd
 
 
-def _rise_time(sigma, wd, a, b, q, iterations: int = LIFTOFF_GUESS_ITER):
+def _rise_time(sigma, wd, a, b, q, iterations: int = LIFTOFF_GUESS_ITER, tiny: float = DOUBLE.tiny):
     """First ``t > 0`` at which ``exp(-sigma t) (a cos(wd t) + b sin(wd t))`` rises to
     ``q`` (fixed-point iteration on the phase), capped at its first maximum."""
-    R = ca.fmax(ca.sqrt(a**2 + b**2), 1e-300)
+    R = ca.fmax(ca.sqrt(a**2 + b**2), tiny)
     phi = ca.atan2(b, -a)
     t = 0 * sigma
     for _ in range(iterations):
@@ -152,7 +153,7 @@ def _rise_time(sigma, wd, a, b, q, iterations: int = LIFTOFF_GUESS_ITER):
     return ca.fmax(t, 0)
 
 
-def liftoff_time_guess(model, x, u, p):
+def liftoff_time_guess(model, x, u, p, tiny: float = DOUBLE.tiny):
     """Time (s) from bottom to liftoff of the damped linear radial oscillator about the
     bottom state ``x``: the leg force falling to zero, or (SLIP) the leg reaching
     ``rho_lo``, whichever is first; at most the time of the force's first minimum."""
@@ -165,10 +166,10 @@ def liftoff_time_guess(model, x, u, p):
     D = -sigma * B - wd * A
     rho_eq = x[2] + e
     # force residual (rho0 - rho) - d/k rho_d = 0  <=>  xi + d/k xi' = rho0 - rho_eq
-    t_force = _rise_time(sigma, wd, A + d / k * C, B + d / k * D, model.rho0 - rho_eq)
+    t_force = _rise_time(sigma, wd, A + d / k * C, B + d / k * D, model.rho0 - rho_eq, tiny=tiny)
     latch = model.latch_length(u)
     if latch is not None:
-        t_len = _rise_time(sigma, wd, A, B, ca.fmin(latch, model.rho0) - rho_eq)
+        t_len = _rise_time(sigma, wd, A, B, ca.fmin(latch, model.rho0) - rho_eq, tiny=tiny)
         t_force = ca.fmin(t_force, t_len)
     return ca.fmax(t_force, 0.05 * math.pi / wd)
 
@@ -539,7 +540,7 @@ def segment_checks(model, n_nodes: int) -> ca.Function:
 
 
 def _refinement(model, name: str, event, steps: int, looped: bool = False,
-                event_jacobian: str = "rate") -> tuple[ca.Function, ca.Function]:
+                event_jacobian: str = "rate", tol: Tolerances = DOUBLE) -> tuple[ca.Function, ca.Function]:
     """The short closing segment of an event and its rootfinder.
 
     Returns ``(refine, rootfinder)``: ``refine(x0, t0, delta, u, p) -> x_end``
@@ -576,7 +577,8 @@ def _refinement(model, name: str, event, steps: int, looped: bool = False,
     par = ca.vertcat(x0, t0, u, p)
     r = event(x_end, u, p)
     residual = ca.Function(f"{name}_residual", [delta, par], [r], ["delta", "par"], ["r"])
-    opts = {"abstol": NEWTON_ABSTOL, "abstolStep": NEWTON_STEP_TOL, "max_iter": NEWTON_MAX_ITER, "error_on_fail": False}
+    opts = {"abstol": tol.event_abstol, "abstolStep": tol.event_step_tol, "max_iter": NEWTON_MAX_ITER,
+            "error_on_fail": False}
     if event_jacobian == "rate":  # the event's time rate at the segment's end
         rate = _event_rate(model, name, event)(x_end, t0 + delta, u, p)
         opts["jacobian_function"] = ca.Function(f"{name}_residual_rate", [delta, par], [rate, r], ["delta", "par"],
@@ -731,7 +733,7 @@ class WithoutEnergy:
 
 
 def build_exact_map(model, steps: int = DEFAULT_STEPS, looped: bool = LOOPED, energy: bool = True,
-                    event_jacobian: str = "rate") -> ca.Function:
+                    event_jacobian: str = "rate", precision: str = "double") -> ca.Function:
     """Build the exact return map of ``model`` (see module docstring).
 
     ``looped=True`` evaluates the RK8 steps as a loop over one step Function
@@ -740,9 +742,12 @@ def build_exact_map(model, steps: int = DEFAULT_STEPS, looped: bool = LOOPED, en
     :class:`WithoutEnergy` (rows 4 and 5 of the stance states 0; everything else
     identical, cheaper derivatives). ``event_jacobian``: the event Newton's derivative
     (:data:`NEWTON_STEP_TOL`'s neighbours); ``"ad"`` makes CasADi's AD of the map exact for
-    the discretised map (what the tests compare the tangents with)."""
+    the discretised map (what the tests compare the tangents with). ``precision``: the
+    arithmetic its stopping rules and checks are chosen for (:mod:`slipcas.precision`;
+    ``"single"`` for a float C export)."""
     X, u, p = ca.MX.sym("X", 2), ca.MX.sym("u", 3), ca.MX.sym("p", 2)
-    out = _assemble(model, steps, looped, energy, NominalEvaluator(), X, u, p, event_jacobian)
+    out = _assemble(model, steps, looped, energy, NominalEvaluator(), X, u, p, event_jacobian,
+                    tolerances(precision))
     return map_function(f"{model.name}_exact_map", (X, u, p), out)
 
 
@@ -751,7 +756,7 @@ TANGENT_OUTPUTS = ("X_next", "t_td", "t_b", "t_lo", "t_stride", "x_td", "x_b", "
 
 
 def build_exact_tangent(model, k: int, steps: int = DEFAULT_STEPS, looped: bool = LOOPED,
-                        energy: bool = True) -> ca.Function:
+                        energy: bool = True, precision: str = "double") -> ca.Function:
     """The exact map with ``k`` forward tangents (:mod:`slipcas.maps.tangent`).
 
     ``(X, u, p, dX, du, dp) -> (X_next, ..., valid, status, dX_next, dt_td, ..., dx_lo)``:
@@ -765,7 +770,7 @@ def build_exact_tangent(model, k: int, steps: int = DEFAULT_STEPS, looped: bool 
     X, u, p = ca.MX.sym("X", 2), ca.MX.sym("u", 3), ca.MX.sym("p", 2)
     dX, du, dp = ca.MX.sym("dX", 2, k), ca.MX.sym("du", 3, k), ca.MX.sym("dp", 2, k)
     duals = [Dual(v, [d[:, j] for j in range(k)]) for v, d in ((X, dX), (u, du), (p, dp))]
-    out = _assemble(model, steps, looped, energy, TangentEvaluator(k), *duals)
+    out = _assemble(model, steps, looped, energy, TangentEvaluator(k), *duals, tol=tolerances(precision))
     outs = [nominal(out[name]) for name in MAP_OUTPUTS]
     tans = []
     for name in TANGENT_OUTPUTS:
@@ -777,7 +782,8 @@ def build_exact_tangent(model, k: int, steps: int = DEFAULT_STEPS, looped: bool 
                        ["X", "u", "p", "dX", "du", "dp"], list(MAP_OUTPUTS) + names_t)
 
 
-def _assemble(model, steps: int, looped: bool, energy: bool, ev, X, u, p, event_jacobian: str = "rate") -> dict:
+def _assemble(model, steps: int, looped: bool, energy: bool, ev, X, u, p, event_jacobian: str = "rate",
+              tol: Tolerances = DOUBLE) -> dict:
     """The exact map's outputs by name, assembled with the evaluator ``ev``
     (:mod:`slipcas.maps.tangent`): plain MX, or :class:`~slipcas.maps.tangent.Dual`
     values carrying tangents. The map's one assembly."""
@@ -787,9 +793,9 @@ def _assemble(model, steps: int, looped: bool, energy: bool, ev, X, u, p, event_
     n_nodes = main.size2_out(0) + 1  # + the probe node past the segment's end
     checks_fn = segment_checks(model, n_nodes)
     ev_bottom = lambda x, u, p: x[3]  # noqa: E731
-    refine_b, rf_b = _refinement(model, "bottom_time", ev_bottom, REFINE_STEPS, looped, event_jacobian)
+    refine_b, rf_b = _refinement(model, "bottom_time", ev_bottom, REFINE_STEPS, looped, event_jacobian, tol)
     refine_lo, rf_lo = _refinement(model, "liftoff_time", model.liftoff_residual, REFINE_STEPS, looped,
-                                   event_jacobian)
+                                   event_jacobian, tol)
     search_b = first_crossing(model, "bottom_bracket", lambda x, u, p: -x[3], n_nodes)
     search_lo = first_crossing(model, "liftoff_bracket", model.liftoff_residual, n_nodes,
                                stop=lambda x, u, p: x[3])
@@ -801,7 +807,7 @@ def _assemble(model, steps: int, looped: bool, energy: bool, ev, X, u, p, event_
     x_td_s, t_td_s, drop_s = touchdown_state(model, Xs, us)
     f_td = ca.Function("touchdown", [Xs, us], [x_td_s, t_td_s, drop_s])
     f_guess_b = ca.Function("bottom_guess", [xs, ps], [bottom_time_guess(model, xs, ps)])
-    f_guess_lo = ca.Function("liftoff_guess", [xs, us, ps], [liftoff_time_guess(model, xs, us, ps)])
+    f_guess_lo = ca.Function("liftoff_guess", [xs, us, ps], [liftoff_time_guess(model, xs, us, ps, tol.tiny)])
     f_h = ca.Function("liftoff_residual", [xs, us, ps], [model.liftoff_residual(xs, us, ps)])
     ydot_s, zdot_s, z_s = cartesian_velocity(model.stopper_collision(xs))  # (4.3) at liftoff
     f_cart = ca.Function("cartesian", [xs], [ydot_s, zdot_s, z_s])
@@ -812,7 +818,7 @@ def _assemble(model, steps: int, looped: bool, energy: bool, ev, X, u, p, event_
     N = nominal
     x_td, t_td, drop = ev.call(f_td, [X, u], want=(0, 1))
 
-    def event(x0, t0, guess, refine, rf, event_fn, search, residual, tol, continue_search=False):
+    def event(x0, t0, guess, refine, rf, event_fn, search, residual, residual_tol, continue_search=False):
         """Nodes over the guessed duration and a probe past it; Newton inside the first
         bracket; the fall checks up to the event (or the segment's natural end)."""
         nodes, times = ev.call(main, [x0, t0, guess, u, p], want=(0, 1))
@@ -838,9 +844,9 @@ def _assemble(model, steps: int, looped: bool, energy: bool, ev, X, u, p, event_
         delta, x_ev = ev.root(rf, refine, event_fn, seed, x_a, t_a, u, p)
         t_ev = t_a + delta
         found, stop_before, h_a, delta_n = N(found), N(stop_before), N(h_a), N(delta)
-        slack = BRACKET_SLACK * h_a
+        slack = tol.bracket_slack * h_a
         inside = ca.logic_and(delta_n >= -slack, delta_n <= h_a + slack)
-        converged = ca.logic_and(ca.fabs(residual(N(x_ev))) < tol, inside)
+        converged = ca.logic_and(ca.fabs(residual(N(x_ev))) < residual_tol, inside)
         accepted = ca.logic_and(ca.logic_and(found, ca.logic_not(stop_before)), converged)
         # if no event, the segment is checked up to its natural end (a fall explains it)
         t_check = ca.if_else(accepted, N(t_ev), ca.if_else(stop_before, N(t_stop), ca.inf))
@@ -851,11 +857,11 @@ def _assemble(model, steps: int, looped: bool, energy: bool, ev, X, u, p, event_
 
     zero = ca.MX(0)
     (Tb0,) = ev.call(f_guess_b, [x_td, p], want=(0,))
-    ev_b = event(x_td, zero, Tb0, refine_b, rf_b, ev_bottom, search_b, lambda x: x[3], RESIDUAL_TOL)
+    ev_b = event(x_td, zero, Tb0, refine_b, rf_b, ev_bottom, search_b, lambda x: x[3], tol.event_residual)
     x_b, t_b = ev_b["x"], ev_b["t"]
     (Tl0,) = ev.call(f_guess_lo, [x_b, u, p], want=(0,))
     ev_lo = event(x_b, t_b, Tl0, refine_lo, rf_lo, model.liftoff_residual, search_lo, lambda x: f_h(x, N(u), N(p)),
-                  RESIDUAL_TOL * model.rho0, continue_search=True)
+                  tol.event_residual * model.rho0, continue_search=True)
     x_lo, t_lo = ev_lo["x"], ev_lo["t"]
     ydot_lo, zdot_lo, z_lo = ev.call(f_cart, [x_lo], want=(0, 1, 2))
     z_next = z_lo + zdot_lo**2 / (2 * model.g)

@@ -19,6 +19,7 @@ import numpy as np
 
 from slipcas.errors import ArgumentError, Status, error_for_status
 from slipcas.maps.outputs import StrideResult
+from slipcas.precision import precision_option
 from slipcas.vocabulary import resolve_kind
 
 ArrayLike = Sequence[float] | np.ndarray
@@ -385,9 +386,10 @@ class HopperModel(abc.ABC):
             raise ArgumentError(f"kind must be 'exact' or 'approx', got {kind!r}")
         from slipcas.maps.exact import DEFAULT_STEPS
 
-        unknown = sorted(set(options) - {"steps", "looped"})
+        unknown = sorted(set(options) - {"steps", "looped", "precision"})
         if unknown:
-            raise ArgumentError(f"unknown option(s) {unknown} for the exact map (known: ['looped', 'steps'])")
+            raise ArgumentError(f"unknown option(s) {unknown} for the exact map (known: ['looped', 'precision', "
+                                "'steps'])")
         steps = options.get("steps")
         steps = DEFAULT_STEPS if steps is None else steps
         if (isinstance(steps, bool) or not isinstance(steps, numbers.Real) or not float(steps).is_integer()
@@ -396,9 +398,10 @@ class HopperModel(abc.ABC):
         looped = options.get("looped", False)
         if looped not in (True, False):
             raise ArgumentError(f"looped must be True or False, got {looped!r}")
-        return {"steps": int(steps), "looped": bool(looped)}
+        return {"steps": int(steps), "looped": bool(looped), **precision_option(options.get("precision"))}
 
-    def exact_map(self, steps: int | None = None, looped: bool = False, energy: bool = True) -> ca.Function:
+    def exact_map(self, steps: int | None = None, looped: bool = False, energy: bool = True,
+                  precision: str | None = None) -> ca.Function:
         """The exact apex-to-apex return map (the thesis' ESM) as a ``casadi.Function``.
 
         Inputs ``X`` (2), ``u`` (3), ``p`` (2); outputs ``X_next`` (2), event times
@@ -420,19 +423,26 @@ class HopperModel(abc.ABC):
             times, the other stance states and ``status`` are identical to the last bit,
             and derivatives cost about 9 % less: what the Jacobians, the deadbeat and the
             study's plant use (:class:`slipcas.maps.exact.WithoutEnergy`).
+        precision : {"double", "single"}, optional
+            The arithmetic the event solves' stopping rules and checks are chosen for
+            (:mod:`slipcas.precision`; default double). ``"single"`` is for a float C
+            export; evaluated here (in double) it is a map with looser event tolerances.
 
         Built once per option set and cached.
         """
         from slipcas.maps.exact import build_exact_map
 
-        opts = self.map_options("exact", {"steps": steps, "looped": looped})
+        opts = self.map_options("exact", {"steps": steps, "looped": looped, "precision": precision})
         if not isinstance(energy, bool):
             raise ArgumentError(f"energy must be True or False, got {energy!r}")
-        key = ("exact", opts["steps"], opts["looped"]) + (() if energy else ("without_energy",))
-        return self.cached_function(key, lambda: build_exact_map(self, opts["steps"], opts["looped"], energy))
+        prec = opts.get("precision", "double")
+        key = (("exact", opts["steps"], opts["looped"]) + (() if energy else ("without_energy",))
+               + (() if prec == "double" else (prec,)))
+        return self.cached_function(
+            key, lambda: build_exact_map(self, opts["steps"], opts["looped"], energy, precision=prec))
 
     def exact_tangent(self, directions: int, steps: int | None = None, looped: bool = False,
-                      energy: bool = True) -> ca.Function:
+                      energy: bool = True, precision: str | None = None) -> ca.Function:
         """The exact map with forward tangents along ``directions`` seed columns:
         ``(X, u, p, dX, du, dp) -> (the map's outputs, dX_next, dt_td, ..., dx_lo)``
         (:func:`slipcas.maps.exact.build_exact_tangent`). Equal to CasADi's AD of
@@ -440,14 +450,16 @@ class HopperModel(abc.ABC):
         Options as for :meth:`exact_map`; built once per option set and cached."""
         from slipcas.maps.exact import build_exact_tangent
 
-        opts = self.map_options("exact", {"steps": steps, "looped": looped})
+        opts = self.map_options("exact", {"steps": steps, "looped": looped, "precision": precision})
         if not isinstance(energy, bool):
             raise ArgumentError(f"energy must be True or False, got {energy!r}")
         if isinstance(directions, bool) or not isinstance(directions, int) or directions < 1:
             raise ArgumentError(f"directions must be a positive int, got {directions!r}")
-        key = ("exact_tangent", directions, opts["steps"], opts["looped"]) + (() if energy else ("without_energy",))
+        prec = opts.get("precision", "double")
+        key = (("exact_tangent", directions, opts["steps"], opts["looped"]) + (() if energy else ("without_energy",))
+               + (() if prec == "double" else (prec,)))
         return self.cached_function(
-            key, lambda: build_exact_tangent(self, directions, opts["steps"], opts["looped"], energy))
+            key, lambda: build_exact_tangent(self, directions, opts["steps"], opts["looped"], energy, precision=prec))
 
     def approx_map(self, **options) -> ca.Function:
         """The approximate analytic return map (the thesis' AAS), same signature as

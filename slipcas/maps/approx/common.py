@@ -5,11 +5,18 @@
 integrator, no rootfinder) with the exact map's signature: inputs ``X`` (2), ``u`` (3),
 ``p`` (2); outputs ``X_next, t_td, t_b, t_lo, t_stride, x_td, x_b, x_lo, valid, status``.
 
-Options (all optional; the defaults are the thesis' version):
+Options (all optional). Without a ``variant`` the map starts from the model's
+:attr:`~slipcas.models.base.HopperModel.default_approx_options` (SLIP: the thesis' map;
+TD-SLIP: the ``end`` variant), so that ``model.approx_map()``, ``model.step(approx=True)``,
+the deadbeat, the controller, the tables and the C export all use one map unless the
+user passes others; the option defaults below are the thesis' version:
 
 ``variant`` : str
-    A name from :data:`VARIANTS` for the model; expands to its options, which explicit
-    options then override.
+    A name from :data:`VARIANTS` for the model (``"thesis"``: the thesis' map); expands to
+    its options over the thesis' defaults, which explicit options then override.
+``precision`` : ``"double"`` (default) | ``"single"``
+    The arithmetic the map is built for (:mod:`slipcas.precision`); the AAS map has no
+    tolerance that depends on it, but the deadbeat built on it does.
 ``gamma`` : float > 0, default 2
     Freezing instant of the decay in the liftoff conditions, ``exp(-xi w0 gamma t_b)``.
 ``iterations`` : int >= 0, default 3
@@ -57,6 +64,8 @@ import math
 from typing import Any
 
 import casadi as ca
+
+from slipcas.precision import precision_option
 
 COMMON_DEFAULTS: dict[str, Any] = {
     "gamma": 2.0,
@@ -164,7 +173,13 @@ def normalize_options(model, options: dict[str, Any]) -> dict[str, Any]:
     """
     key = _model_key(model)
     options = dict(options)
+    precision = precision_option(options.pop("precision", None))
     out = dict(DEFAULTS[key])
+    if "variant" not in options:  # the model's own default map, unless the user names a variant
+        defaults = dict(getattr(model, "default_approx_options", {}) or {})
+        if "variant" in defaults:
+            out.update(VARIANTS[key][defaults.pop("variant")][0])
+        out.update(defaults)
     if "variant" in options:
         variant = options.pop("variant")
         if variant not in VARIANTS[key]:
@@ -201,6 +216,7 @@ def normalize_options(model, options: dict[str, Any]) -> dict[str, Any]:
             if v not in _CHOICES[name]:
                 raise ValueError(f"option {name} must be one of {list(_CHOICES[name])}, got {v!r}")
         out[name] = v
+    out.update(precision)
     return out
 
 

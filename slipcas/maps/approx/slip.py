@@ -54,6 +54,7 @@ import casadi as ca
 from slipcas.errors import Status
 from slipcas.maps.hybrid import cartesian_velocity, finite_all, status_chain, touchdown_state
 from slipcas.maps.outputs import map_function
+from slipcas.precision import BRANCH_GUARD
 
 #: below this value of (decay rate x time) a closed-form integral uses its series
 _SERIES_EPS = 1e-6
@@ -203,7 +204,7 @@ def _decay_integral(a, T):
     """``int_0^T exp(-a t) dt`` for ``a >= 0``, with the series near ``a T = 0``."""
     aT = a * T
     series = T * (1 - aT / 2 + aT**2 / 6)
-    exact = -ca.expm1(-aT) / ca.fmax(a, 1e-300)
+    exact = -ca.expm1(-aT) / ca.fmax(a, BRANCH_GUARD)  # a >= 1e-6 / T there
     return ca.if_else(aT < _SERIES_EPS, series, exact)
 
 

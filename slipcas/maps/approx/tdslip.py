@@ -45,6 +45,7 @@ from slipcas.maps.approx.slip import (
     to_si,
 )
 from slipcas.maps.hybrid import touchdown_state
+from slipcas.precision import BRANCH_GUARD
 
 
 def ramp_impulse(tau0, t_f, T):
@@ -58,7 +59,7 @@ def ramp_impulse_average(tau0, t_f, T, mode: str = "ramp"):
     if mode == "thesis":
         return tau0 * T / 3
     before = tau0 * (T / 2 - T**2 / (6 * t_f))
-    after = tau0 * (t_f / 2 - t_f**2 / (6 * ca.fmax(T, 1e-300)))
+    after = tau0 * (t_f / 2 - t_f**2 / (6 * ca.fmax(T, BRANCH_GUARD)))  # T > t_f there
     return ca.if_else(T <= t_f, before, after)
 
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import slipcas
-from slipcas.control import AdaptiveController, simulate
+from slipcas.control import AdaptiveController, DeadbeatLimits, simulate
 from slipcas.control.plants import ApexNoise, Encoder, RobotPlant
 from slipcas.control.simulation import outcome
 from slipcas.control.simulation.robot import THESIS_TAU_MAX
@@ -17,7 +17,8 @@ X0, U, P = [0.3, 1.5], [-0.3, 3.0, 0.09], [4800.0, 8.0]
 
 def test_defaults_are_the_thesis_robot(tdslip):
     plant = RobotPlant(tdslip, P, seed=0)
-    assert plant.tau_max == THESIS_TAU_MAX == 7.0
+    # one torque-limit default: the plant clips where the deadbeat (and so every table) stops
+    assert plant.tau_max == THESIS_TAU_MAX == DeadbeatLimits().resolved(tdslip).tau_max == 20.0
     assert isinstance(plant.sensor, Encoder)
     assert plant.sensor.rate == 1000.0 and plant.sensor.resolution == 0.2e-3
     assert plant.m_leg == 0.0 and np.all(plant.p == P)
@@ -59,7 +60,7 @@ def test_seeded_and_reset(tdslip):
 
 
 def test_torque_saturation(tdslip):
-    plant = RobotPlant(tdslip, P, sensor=None)  # 7 N m
+    plant = RobotPlant(tdslip, P, tau_max=7.0, sensor=None)  # the thesis robot's open-loop torque
     X1 = plant(X0, [-0.3, 10.0, 0.09])
     assert plant.last["saturated"] is True and plant.last["u_applied"][1] == 7.0
     assert np.allclose(X1, tdslip.step(X0, [-0.3, 7.0, 0.09], P), atol=1e-14)

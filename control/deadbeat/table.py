@@ -451,8 +451,10 @@ class DeadbeatTable:
         built = self.__dict__.get("_model")
         if built is not None:
             return built
-        self.__dict__["_model"] = self._model_class()(**{k: float(self.constants[k]) for k in ("m", "rho0", "g", "m_leg")
-                                                                if k in self.constants})
+        kw = {k: float(self.constants[k]) for k in ("m", "rho0", "g", "m_leg") if k in self.constants}
+        if "torque_profile" in self.constants:
+            kw["torque_profile"] = str(self.constants["torque_profile"])
+        self.__dict__["_model"] = self._model_class()(**kw)
         return self.__dict__["_model"]
 
     def _refine(self, X, X_goal, where: str) -> np.ndarray:
@@ -636,8 +638,7 @@ def build_table(model, z=None, ydot=None, z_goal=None, ydot_goal=None, p=None, m
     if _jsonable(map_options):
         info["map_options"] = dict(map_options)
     table = DeadbeatTable(
-        model_name=model.name, constants=dict(m=model.m, rho0=model.rho0, g=model.g,
-                                                   **({"m_leg": model.m_leg} if model.m_leg else {})), p=p, map_kind=map,
+        model_name=model.name, constants=_model_constants(model), p=p, map_kind=map,
         axes=axes, u=u.reshape(shape + (3,)), X_reached=Xr.reshape(shape + (2,)), residual=res.reshape(shape),
         method=method.reshape(shape).astype("<U10"), reason=reason.reshape(shape).astype(str),
         rho_lo_eff=rho_lo_eff, build_seconds=seconds, info=info,
@@ -692,3 +693,15 @@ def exact_miss(model, grid: np.ndarray, u: np.ndarray, p: np.ndarray, cells: int
     z_med, y_med = (float(v) for v in np.median(rel, axis=0))
     return dict(points=int(len(pick)), z_max=z_max, ydot_max=y_max, z_median=z_med, ydot_median=y_med,
                 map="exact")
+
+
+def _model_constants(model) -> dict:
+    """The constants a table records of its model: ``m`` (kg), ``rho0`` (m), ``g`` (m/s^2),
+    and ``m_leg`` (kg) and ``torque_profile`` where they are not the defaults."""
+    out = dict(m=model.m, rho0=model.rho0, g=model.g)
+    if model.m_leg:
+        out["m_leg"] = model.m_leg
+    profile = getattr(model, "torque_profile", "ramp")
+    if profile != "ramp":
+        out["torque_profile"] = profile
+    return out

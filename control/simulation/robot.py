@@ -26,13 +26,16 @@ import numpy as np
 
 from slipcas.errors import ArgumentError, SensorError
 from slipcas.estimation.apex import MIN_FLIGHT_SAMPLES, ApexEstimate, FlightFitError, apex_from_flight
-from slipcas.models.base import as_vector
+from slipcas.models.base import DEFAULT_TAU_MAX, as_vector
 
 __all__ = ["ApexNoise", "Encoder", "Flight", "RobotPlant", "SensorError", "THESIS_TAU_MAX",
            "with_leg_mass"]
 
-#: hip torque limit of the thesis robot (N m): its open-loop running used 7 N m (section 4.3)
-THESIS_TAU_MAX = 7.0
+#: the plant's default hip torque limit (N m): the package's one default,
+#: :data:`slipcas.models.base.DEFAULT_TAU_MAX`, also the deadbeat's and the tables' bound
+#: (the thesis robot's open-loop runs used a constant 7 N m, section 4.3: give
+#: ``tau_max=7`` to model that actuator)
+THESIS_TAU_MAX = DEFAULT_TAU_MAX
 
 
 def _nonneg(name: str, v: Any, unit: str) -> float:
@@ -219,7 +222,8 @@ class RobotPlant:
         Leg mass of the robot (kg): the stopper collision (4.3) at liftoff. Default: the
         model's own ``m_leg``.
     tau_max : float
-        Hip torque limit (N m), default 7 (the thesis robot); every control whose unit is
+        Hip torque limit (N m), default :data:`THESIS_TAU_MAX` = 20 (the package's one default,
+        as the deadbeat's and the tables' ``tau_max``); every control whose unit is
         ``"N m"`` is clipped to ``[-tau_max, tau_max]`` (``inf``: no limit; a model
         without a torque control is not affected).
     angle_error : float or (float, float)

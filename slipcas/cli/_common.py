@@ -280,12 +280,20 @@ def staged(*paths: str | os.PathLike | None) -> Iterator[list[str | None]]:
 
 # ---------------------------------------------------------------- model constants
 def add_model_arguments(p: argparse.ArgumentParser) -> None:
-    """``--mass`` [kg], ``--rho0`` [m], ``--g`` [m/s^2] overriding the model's constants
-    (each a positive finite number)."""
+    """``--mass`` [kg], ``--rho0`` [m], ``--g`` [m/s^2], ``--m-leg`` [kg] and (TD-SLIP)
+    ``--torque-profile`` overriding the model's constants (numbers positive and finite,
+    the leg mass non-negative)."""
     p.add_argument("--mass", type=positive_float, default=None, help="body mass [kg] (default: model default)")
     p.add_argument("--rho0", type=positive_float, default=None,
                    help="leg rest length [m] (default: model default)")
     p.add_argument("--g", type=positive_float, default=9.81, help="gravity [m/s^2] (default 9.81)")
+    p.add_argument("--m-leg", type=nonneg_float, default=None, dest="model_m_leg", metavar="KG",
+                   help="leg (unsprung) mass [kg]: the stopper collision (4.3) at liftoff loses "
+                        "m_leg/(m + m_leg) of the radial speed; the maps, the deadbeat and the exported "
+                        "controller include it (default 0)")
+    p.add_argument("--torque-profile", choices=("ramp", "constant"), default=None, dest="model_torque_profile",
+                   help="tdslip: hip torque tau0 (1 - t/t_f) (ramp, the thesis' (2.40), default) or tau0 "
+                        "until t_f (constant)")
 
 
 def model_from_args(args: argparse.Namespace):
@@ -299,4 +307,12 @@ def model_from_args(args: argparse.Namespace):
         kw["m"] = args.mass
     if args.rho0 is not None:
         kw["rho0"] = args.rho0
+    for flag, dest, const in (("--m-leg", "model_m_leg", "m_leg"),
+                              ("--torque-profile", "model_torque_profile", "torque_profile")):
+        value = getattr(args, dest, None)
+        if value is None:
+            continue
+        if const not in cls.constants:
+            raise ValueError(f"{flag} does not apply to {args.model} (its constants: {', '.join(cls.constants)})")
+        kw[const] = value
     return cls(**kw)

@@ -172,7 +172,7 @@ def _checked(args):
     try:
         model = model_from_args(args)
     except ValueError as exc:
-        raise _BadArgument(f"model constants (--mass, --rho0, --g): {exc}") from None
+        raise _BadArgument(f"model constants (--mass, --rho0, --g, --m-leg, --torque-profile): {exc}") from None
     if not 0 < args.gain <= 1:
         raise _BadArgument(f"--gain: must lie in (0, 1], got {args.gain}")
     if not args.max_rel_step > 0:

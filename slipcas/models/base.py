@@ -82,6 +82,15 @@ def options_key(model: Any, kind: str, options: dict | None) -> tuple:
     return tuple(sorted(opts.items()))
 
 
+#: the hip torque limit (N m) every part of the package assumes unless told otherwise: the
+#: deadbeat's ``|tau0|`` bound (:class:`~slipcas.control.DeadbeatLimits`), so the tables and
+#: the exported controller, and the torque clip of
+#: :class:`~slipcas.control.plants.RobotPlant`; about three times the 7 N m constant stance
+#: torque of the thesis robot's open-loop runs (section 4.3), so that a table built for the
+#: default robot is not saturated by it
+DEFAULT_TAU_MAX = 20.0
+
+
 class HopperModel(abc.ABC):
     """A planar spring-mass hopper with point mass ``m`` (kg), leg rest length
     ``rho0`` (m), gravity ``g`` (m/s^2) and leg mass ``m_leg`` (kg, default 0), which only
@@ -302,7 +311,7 @@ class HopperModel(abc.ABC):
         ``[-pi/3, pi/6]`` rad, leg length >= ``0.6 rho0`` m, latch margin ``0.01 rho0`` m,
         ``|tau0| <= 20`` N m, ``t_f`` in ``[0.02, 0.3]`` s."""
         return dict(theta_min=-math.pi / 3, theta_max=math.pi / 6, rho_min=0.6 * self.rho0,
-                    latch_margin=0.01 * self.rho0, tau_max=20.0, t_f_min=0.02, t_f_max=0.3)
+                    latch_margin=0.01 * self.rho0, tau_max=DEFAULT_TAU_MAX, t_f_min=0.02, t_f_max=0.3)
 
     def deadbeat_limits_text(self, limits) -> str:
         """One line naming the limits a deadbeat control of this model respects (for docs of

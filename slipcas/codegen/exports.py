@@ -58,6 +58,7 @@ import numpy as np
 from slipcas.backends.inline import inline_call
 from slipcas.codegen import templates as T
 from slipcas.codegen.c_text import single_c, strict_c
+from slipcas.codegen.finite_guard import guard
 from slipcas.codegen.robot_exports import ROBOT_FUNCTIONS, robot_example_inputs, robot_export
 from slipcas.codegen.spec import (
     CODEGEN_OPTIONS,
@@ -359,6 +360,9 @@ def build_exports(model, functions: Sequence[str] | None = None, approx_options:
         else:
             hop = hop or {e.key: e for e in _hop_exports(hop_liftoff, model.name)}
             out.append(hop[key])
+    fb = check_fallback_control(model, fallback_control)
+    for e in out:  # status 0 means finite outputs; u, p_new, P_new finite on every status
+        e.function = guard(e.function, e.status_table, model, fb)
     return out
 
 

@@ -242,3 +242,31 @@ def test_fuzz_catches_a_broken_function(tmp_path):
     run, counts = _run_fuzz(gen, tmp_path, calls=300)
     assert run.returncode == 1 and counts["approx_map"]["bad"] > 0
     assert "approx_map" in run.stderr and "not finite" in run.stderr
+
+
+def test_exported_aas_controller_in_the_loop(export):
+    """The exported AAS controller (deadbeat + adaptive_update, host build of the same C)
+    driven by simulate() against the robot plant from a 20 % wrong estimate: status 0 on
+    every call, and the estimate and tracking close to the Python double controller's
+    (benchmarks/single_precision_loop.py measures 10 runs x 60 strides)."""
+    from slipcas.codegen.host_controller import ExportedController
+    from slipcas.control import AdaptiveController, simulate
+    from slipcas.control.plants import RobotPlant
+
+    model, precision, gen, native, warns = export
+    r = model.ranges
+    X0 = [0.5 * sum(r["z"]), 0.5 * sum(r["ydot"])]
+    goal = [X0[0] + 0.1 * (r["z"][1] - r["z"][0]), X0[1]]
+    p_true = [0.5 * sum(r["k"]), 0.5 * sum(r["d"])]
+    p0 = [1.2 * v for v in p_true]
+    ctl = ExportedController(native, model, p0, kind="aas")
+    res = simulate(ctl, RobotPlant(model, p_true, seed=3), X0, goal, 25)
+    ref = simulate(AdaptiveController.from_config("aas", model, p0), RobotPlant(model, p_true, seed=3), X0, goal, 25)
+    assert res.n_strides == ref.n_strides == 25
+    assert all(s["status"] == 0 for s in ctl.statuses if s["function"] == "deadbeat")
+    assert {s["status"] for s in ctl.statuses if s["function"] == "adaptive_update"} <= {0, 1}  # updated, damped
+    tol = 1e-9 if precision == "double" else 0.05
+    np.testing.assert_allclose(res.p_hat[-1], ref.p_hat[-1], rtol=tol)
+    assert np.mean(res.tracking_error()[10:]) <= 2 * np.mean(ref.tracking_error()[10:]) + 0.05
+    with pytest.raises(ValueError, match="exact_step"):
+        ExportedController(native, model, p0, kind="exact")

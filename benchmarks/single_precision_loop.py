@@ -28,7 +28,7 @@ import numpy as np
 import slipcas
 from slipcas.codegen import generate
 from slipcas.codegen.host_controller import ExportedController
-from slipcas.codegen.native import build_native
+from slipcas.codegen.native import NativeExport, build_native
 from slipcas.control import AdaptiveController, simulate
 from slipcas.control.plants import RobotPlant
 
@@ -75,6 +75,9 @@ def main(argv=None) -> int:
     ap.add_argument("--models", default="slip,tdslip")
     ap.add_argument("--kinds", default="aas,exact")
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "single_precision_loop.txt"))
+    ap.add_argument("--build-dir", default=None,
+                    help="folder of the host builds, reused when the generated C is unchanged (default: a new "
+                         "temporary folder)")
     args = ap.parse_args(argv)
     lines = [f"python benchmarks/single_precision_loop.py --runs {args.runs} --strides {args.strides}",
              "SSE (%) = mean over runs of the mean over strides 30-60; C single / C double ratio; the goal miss of",
@@ -84,7 +87,7 @@ def main(argv=None) -> int:
               f"{'max miss':>9s} {'status!=0':>9s}")
     lines.append(header)
     ok_all = True
-    tmp = Path(tempfile.mkdtemp(prefix="slipcas-single-loop-"))
+    tmp = Path(args.build_dir) if args.build_dir else Path(tempfile.mkdtemp(prefix="slipcas-single-loop-"))
     for name in args.models.split(","):
         model = slipcas.Slip() if name == "slip" else slipcas.TdSlip()
         X0, goal, p_true = scenario(model)
@@ -93,9 +96,15 @@ def main(argv=None) -> int:
             natives = {}
             for prec in ("double", "single"):
                 t0 = time.time()
-                gen = generate(model, tmp / f"{name}_{kind}_{prec}", functions=FUNCTIONS[kind], precision=prec,
-                               example=False)
-                natives[prec], _ = build_native(gen, casadi_flags=("-std=c99", "-O2"))
+                folder = tmp / f"{name}_{kind}_{prec}"
+                old = {f.name: f.read_bytes() for f in folder.glob("*.c")} if folder.is_dir() else {}
+                gen = generate(model, folder, functions=FUNCTIONS[kind], precision=prec, example=False)
+                lib = folder / f"lib{gen.prefix}.so"
+                same = old and all(old.get(f.name) == f.read_bytes() for f in folder.glob("*.c"))
+                if same and lib.is_file():
+                    natives[prec] = NativeExport(gen, lib)
+                else:
+                    natives[prec], _ = build_native(gen, casadi_flags=("-std=c99", "-O2"))
                 print(f"built {name} {kind} {prec} in {time.time() - t0:.0f} s", file=sys.stderr)
             rows = {}
             for who in ("python double", "C double", "C single"):

@@ -44,7 +44,9 @@ Functions (--functions, comma separated, default all but deadbeat_warm and the r
 Units: X = [z (m), ydot (m/s)], p = [k (N/m), d (N s/m)]; slip u = [theta_td (rad),
 rho_td (m), rho_lo (m)], tdslip u = [theta_td (rad), tau0 (N m), t_f (s)];
 theta = [k (N/m), d (N s/m), m (kg)], c = [rho0 (m), m_leg (kg), g (m/s^2)].
-Model constants: --mass [kg], --rho0 [m], --g [m/s^2]; update gain K_e --gain.
+Model constants: --mass [kg], --rho0 [m], --g [m/s^2], --m-leg [kg] (leg mass: the stopper
+collision (4.3)), --torque-profile (tdslip); update gain K_e --gain.
+--precision single writes float code for a single-precision FPU (Cortex-M4F).
 Deadbeat limits (model defaults if not given) and the fallback control it outputs with a
 non-zero status are compiled in; --k/--d set the example's plant."""
 
@@ -106,6 +108,10 @@ def register(subparsers) -> None:
                    help="cap of one update step, relative to max(|p_hat|, [0, 1 N s/m]) (default 0.5)")
     p.add_argument("--hop-liftoff", choices=("stopper", "force"), default="stopper",
                    help="liftoff event of the vertical-hop model (default stopper)")
+    p.add_argument("--precision", choices=("double", "single"), default="double",
+                   help="arithmetic of the export: double (default; a Cortex-M7's double FPU, a PC) or single "
+                        "(casadi_real = float, float math and literals, the single-precision tolerances: a "
+                        "Cortex-M4F's FPU); function names are the same")
     g = p.add_argument_group("deadbeat limits and fallback (compiled into the deadbeat function)")
     for opt, (field, unit) in LIMIT_OPTIONS.items():
         g.add_argument(opt, type=_number, default=None, metavar=unit.replace(" ", "_").upper(),
@@ -227,10 +233,12 @@ def run(args) -> int:
     try:
         out = generate(c["model"], c["out"], functions=c["functions"], gain=args.gain,
                        max_rel_step=args.max_rel_step, hop_liftoff=args.hop_liftoff, limits=c["limits"],
-                       fallback_control=c["fallback"], example_p=c["example_p"])
+                       fallback_control=c["fallback"], example_p=c["example_p"], precision=args.precision)
     except (ValueError, OSError) as e:
         return fail("codegen", str(e))
     keys = ", ".join(e.key for e in out.exports)
+    if args.precision == "single":
+        keys += " (single precision)"
     size = sum(f.stat().st_size for f in out.files)
     print(f"wrote {len(out.files)} files ({size / 1024:.0f} KiB) to {out.out_dir}: {keys}")
     print(f"build: make -C {out.out_dir} && {out.out_dir}/example_main")

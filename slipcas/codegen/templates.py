@@ -57,7 +57,7 @@ def _doc_block(prefix: str, e: Export, work: tuple[int, int, int, int]) -> str:
     lines.append(f" * Returns: the status, SLIPCAS_{e.status_table}_* (0 = OK), or SLIPCAS_EVAL_FAILED.")
     lines.append(" * Uses this file's static work arrays: not reentrant, not thread/ISR safe.")
     lines.append(f" * Raw CasADi API: {raw}(arg, res, iw, w, 0) with arg[{sz_arg}], res[{sz_res}],")
-    lines.append(f" *   iw[{sz_iw}] (casadi_int), w[{sz_w}] (casadi_real = {8 * sz_w} bytes as double);")
+    lines.append(f" *   iw[{sz_iw}] (casadi_int), w[{sz_w}] (casadi_real: {8 * sz_w} bytes in double, {4 * sz_w} in single);")
     lines.append(f" *   see {raw}_SZ_ARG/_SZ_RES/_SZ_IW/_SZ_W in {prefix}_casadi.h.")
     lines.append(" */")
     lines.append(_proto(prefix, e) + ";")

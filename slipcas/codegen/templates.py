@@ -470,6 +470,9 @@ clean:
 \trm -f *.o lib{prefix}.so example_main bench_main
 
 .PHONY: all run lib cortex-m4 clean
+
+# `slipcas codegen --firmware BOARD` writes firmware.mk: make firmware, make firmware-run
+-include firmware.mk
 """
 
 

@@ -114,6 +114,16 @@ def register(subparsers) -> None:
                    help="control output with a non-zero deadbeat status: slip theta_td [rad] rho_td [m] "
                         "rho_lo [m] (default -0.2 rho0 rho0), tdslip theta_td [rad] tau0 [N m] t_f [s] "
                         "(default -0.25 0 0.1); finite, |theta_td| < pi/2")
+    fw = p.add_argument_group("firmware harness (QEMU boards; make firmware, make firmware-run)")
+    fw.add_argument("--firmware", choices=("mps2-an386", "mps2-an500"), default=None, metavar="BOARD",
+                    help="also write a firmware harness for QEMU's mps2-an386 (Cortex-M4F) or mps2-an500 "
+                         "(Cortex-M7): startup, linker script, firmware_main.c running the controller in a "
+                         "closed loop against exact_map, per-call instruction counts (a lower bound of cycles)")
+    fw.add_argument("--firmware-controller", choices=("aas", "exact"), default=None,
+                    help="loop of the harness: aas (deadbeat + adaptive_update) or exact (exact_step); "
+                         "default aas when those are exported, else exact")
+    fw.add_argument("--firmware-strides", type=int, default=20, metavar="N",
+                    help="strides of the harness' closed loop (default 20)")
     e = p.add_argument_group("example inputs (example_main.c, bench_main.c)")
     e.add_argument("--k", type=_number, default=None,
                    help="plant spring stiffness of the example [N/m] (default: mid Table 3.1/3.3 range, "
@@ -153,7 +163,7 @@ def _check_out(text: str) -> Path:
 
 def _checked(args):
     """Everything ``generate`` needs, checked (``_BadArgument`` naming the option)."""
-    from slipcas.codegen import FUNCTIONS, check_fallback_control
+    from slipcas.codegen import DEFAULT_FUNCTIONS, FUNCTIONS, check_fallback_control
     from slipcas.control.deadbeat.limits import DeadbeatLimits
 
     functions = None
@@ -211,6 +221,20 @@ def _checked(args):
 
         base = example_defaults(model)["p_true"]
         example_p = [k if k is not None else base[0], args.d if args.d is not None else base[1]]
+    if args.firmware is not None:
+        keys = set(functions) if functions is not None else set(DEFAULT_FUNCTIONS)
+        need = {"aas": {"deadbeat", "adaptive_update", "exact_map"}, "exact": {"exact_step", "exact_map"}}
+        ctl = args.firmware_controller
+        if ctl is None:
+            ctl = "aas" if need["aas"] <= keys else "exact"
+        if not need[ctl] <= keys:
+            raise _BadArgument(f"--firmware ({ctl} controller): --functions must include "
+                               f"{', '.join(sorted(need[ctl]))}")
+        if not 1 <= args.firmware_strides <= 10_000:
+            raise _BadArgument(f"--firmware-strides: must lie in [1, 10000], got {args.firmware_strides}")
+        args.firmware_controller = ctl
+    elif args.firmware_controller is not None:
+        raise _BadArgument("--firmware-controller: needs --firmware BOARD")
     return dict(model=model, out=out, functions=functions, limits=limits, fallback=fallback,
                 example_p=example_p)
 
@@ -230,8 +254,18 @@ def run(args) -> int:
                        fallback_control=c["fallback"], example_p=c["example_p"])
     except (ValueError, OSError) as e:
         return fail("codegen", str(e))
+    if args.firmware is not None:
+        from slipcas.codegen.firmware import write_firmware
+
+        try:
+            write_firmware(out, args.firmware, controller=args.firmware_controller, strides=args.firmware_strides)
+        except (ValueError, OSError) as e:
+            return fail("codegen", f"--firmware: {e}")
     keys = ", ".join(e.key for e in out.exports)
     size = sum(f.stat().st_size for f in out.files)
     print(f"wrote {len(out.files)} files ({size / 1024:.0f} KiB) to {out.out_dir}: {keys}")
     print(f"build: make -C {out.out_dir} && {out.out_dir}/example_main")
+    if args.firmware is not None:
+        print(f"firmware ({args.firmware}, {args.firmware_controller} controller): make -C {out.out_dir} firmware "
+              f"firmware-run")
     return 0

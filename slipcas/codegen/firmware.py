@@ -37,7 +37,7 @@ from slipcas.errors import SlipcasError
 
 __all__ = ["BOARDS", "FirmwareError", "ToolMissing", "FirmwareBuild", "FirmwareRun", "check_tools",
            "default_loop", "write_firmware", "build_firmware", "run_firmware", "parse_output", "board",
-           "precision_of", "CONTROLLERS"]
+           "precision_of", "replay_on_host", "CONTROLLERS"]
 
 #: the closed loops the harness runs (see :func:`slipcas.codegen.firmware_c.firmware_main`)
 CONTROLLERS = ("aas", "exact")
@@ -280,6 +280,8 @@ class FirmwareRun:
         The ``FW end`` fields (``reason``: ``done`` or ``plant_failed``).
     calib : dict
         Ticks and stack of an empty measured region.
+    loop : dict
+        The loop's constant inputs: ``X0``, ``p_true``, ``p_hat0``, ``bounds``.
     text : str
         Everything QEMU printed.
     seconds : float
@@ -295,7 +297,7 @@ class FirmwareRun:
     text: str
     seconds: float = 0.0
     instructions_per_tick: float = 40.0
-    extra: dict = field(default_factory=dict)
+    loop: dict = field(default_factory=dict)
 
     def functions(self) -> list[str]:
         """The measured functions (``t.<fn>`` keys of the strides)."""
@@ -340,7 +342,7 @@ def parse_output(text: str, instructions_per_tick: float = 40.0) -> FirmwareRun:
         The firmware faulted, never began, or stopped before its ``FW end`` line (the
         last lines printed are quoted).
     """
-    begin, end, calib, strides = None, None, {}, []
+    begin, end, calib, loop, strides = None, None, {}, {}, []
     for line in text.splitlines():
         parts = line.split()
         if not parts or parts[0] != LINE_TAG or len(parts) < 2:
@@ -359,11 +361,17 @@ def parse_output(text: str, instructions_per_tick: float = 40.0) -> FirmwareRun:
             begin = fields
         elif kind == "calib":
             calib = fields
-        elif kind == "stride":
-            for k, v in fields.items():  # one-element arrays: printed without a comma
-                if k in ("t_stride",) and not isinstance(v, np.ndarray):
-                    fields[k] = np.array([float(v)])
-            strides.append(fields)
+        elif kind in ("stride", "loop"):  # numbers but the counters are arrays (one element: no comma)
+            for k, v in fields.items():
+                if k != "k" and not k.startswith(("st.", "t.", "sp.")):
+                    try:
+                        fields[k] = np.atleast_1d(np.asarray(v, dtype=float))
+                    except (TypeError, ValueError):
+                        raise FirmwareError(f"firmware output: {k}={v!r} is not numbers in line {line!r}") from None
+            if kind == "stride":
+                strides.append(fields)
+            else:
+                loop = fields
         elif kind == "end":
             end = fields
     if begin is None:
@@ -371,7 +379,7 @@ def parse_output(text: str, instructions_per_tick: float = 40.0) -> FirmwareRun:
     if end is None:
         raise FirmwareError(f"the firmware stopped after {len(strides)} strides without its 'FW end' line: "
                             + _tail(text))
-    return FirmwareRun(begin, strides, end, calib, text, instructions_per_tick=instructions_per_tick)
+    return FirmwareRun(begin, strides, end, calib, text, instructions_per_tick=instructions_per_tick, loop=loop)
 
 
 def _tail(text: str, n: int = 5) -> str:
@@ -429,3 +437,52 @@ def run_firmware(build: FirmwareBuild | Path, board_name: str | None = None, tim
     run = parse_output(out, ipt)
     run.seconds = seconds
     return run
+
+
+def replay_on_host(run: FirmwareRun, native) -> list[dict]:
+    """The firmware's strides recomputed on the host: each stride's calls made with the
+    inputs the board used (its ``X``, ``goal``, ``p_hat``, ... as printed), through
+    ``native`` (a :class:`slipcas.codegen.native.NativeExport` of the same export built for
+    the host), the loop's rule for a failed deadbeat included (keep the last control
+    computed with status 0).
+
+    Returns
+    -------
+    list of dict
+        Per stride, the keys of the board's line that the calls output (arrays) and the
+        ``st.<fn>`` statuses.
+    """
+    lp = run.loop
+    p_true, bounds = lp["p_true"], lp["bounds"]
+    ctl = run.begin.get("controller")
+    out, u_good, have_good = [], np.zeros(3), False
+    for row in run.strides:
+        X, goal, p_hat = row["X"], row["goal"], row["p_hat"]
+        host: dict = {}
+        if ctl == "aas":
+            (u,), s = native.call("deadbeat", X, goal, p_hat)
+            head = "deadbeat"
+        else:
+            (u, p_new, upd, v), s = native.call("exact_step", X, goal, row["X_last"], row["u_last"], p_hat,
+                                               bounds, row["v_prev"])
+            host.update({"p_new": p_new, "v": v, "st.update": int(upd[0])})
+            head = "exact_step"
+        host[f"st.{head}"] = s
+        if s == 0:
+            u_good, have_good = u.copy(), True
+        elif have_good:
+            u = u_good.copy()
+        host["u"] = u
+        ua = row["u"]  # the control the board applied: the plant's input there
+        (Xn, ts), host["st.exact_map"] = native.call("exact_map", X, ua, p_true)
+        host["X_next"], host["t_stride"] = Xn, ts
+        if ctl == "aas":
+            if "X_pred" in row:
+                (Xp, _t), host["st.approx_map"] = native.call("approx_map", X, ua, p_hat)
+                host["X_pred"] = Xp
+            outs, host["st.adaptive_update"] = native.call("adaptive_update", X, ua, row["X_next"], p_hat, bounds)
+            names = [p.name for p in native.exports["adaptive_update"].outputs]
+            res = dict(zip(names, outs))
+            host["p_new"], host["e"] = res["p_new"], res["e"]
+        out.append(host)
+    return out

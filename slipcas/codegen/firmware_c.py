@@ -461,6 +461,8 @@ def firmware_main(gen, board: Board, controller: str, loop: dict, single: bool =
                  "  }"]
     funcs = ", ".join(sorted(keys))
     prec = "single" if single else "double"
+    loop_print = "\n".join(_print_array("X0", "fw_X0", 2) + _print_array("p_true", "fw_p_true", 2)
+                           + _print_array("p_hat0", "fw_p_hat0", 2) + _print_array("bounds", "fw_bounds", 4))
     return f"""/* firmware_main.c -- the slipcas {gen.model_name} {controller.upper()} controller in a closed loop on
  * QEMU {board.name} ({board.cpu}), the exported exact map as the plant, {n} strides.
  * Written by `slipcas codegen --firmware {board.name}`; functions of this export: {funcs}.
@@ -490,6 +492,9 @@ int main(void) {{
   printf("{LINE_TAG} begin board={board.name} model={gen.model_name} controller={controller} precision={prec} "
          "casadi_real_bytes=%u strides=%d systick_hz={board.systick_hz:.0f} stack_region=%lu\\n",
          (unsigned) sizeof(casadi_real), FW_STRIDES, (unsigned long) fw_stack_size());
+  printf("{LINE_TAG} loop");
+{loop_print}
+  printf("\\n");
   printf("{LINE_TAG} calib t.empty=%lu sp.empty=%lu\\n", (unsigned long) t_empty, (unsigned long) sp_empty);
 {chr(10).join(body)}
   printf("{LINE_TAG} end reason=%s strides=%d\\n", end, k);

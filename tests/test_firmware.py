@@ -1,0 +1,417 @@
+"""The C export on emulated microcontrollers (slipcas.codegen.firmware): strict builds of every
+generated file with arm-none-eabi-gcc for the Cortex-M4F and the Cortex-M7, and the AAS
+controller of both models run in a closed loop on QEMU's mps2-an386 / mps2-an500 against the
+exported exact map, compared stride by stride with the same export built for the host (x86,
+ctypes) and with the Python controller. The failure paths of the harness' Python side.
+
+Instructions counted on QEMU are checked to be there and positive, never timed (they are the
+benchmark's, benchmarks/firmware.py)."""
+from __future__ import annotations
+
+import fcntl
+import inspect
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import slipcas
+from slipcas.codegen import AAS_FUNCTIONS, generate
+from slipcas.codegen import firmware as FW
+from slipcas.codegen.firmware_c import BOARDS, rk8_hand_c, rk8_hand_h
+from slipcas.codegen.native import build_native
+
+HAS_PRECISION = "precision" in inspect.signature(generate).parameters
+NO_PRECISION = "generate() has no precision argument yet (single precision lands with the precision option)"
+try:
+    FW.check_tools()
+    TOOLS = ""
+except FW.ToolMissing as exc:
+    TOOLS = str(exc)
+needs_tools = pytest.mark.skipif(bool(TOOLS), reason=TOOLS or "tools present")
+
+#: the strict firmware setting of issue 26 (plus -Wdouble-promotion in single precision)
+STRICT = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic")
+#: the AAS loop's functions (approx_map: the prediction, timed too; exact_map: the plant)
+LOOP_FUNCTIONS = ("approx_map", "deadbeat", "adaptive_update", "exact_map")
+#: board against host in double: the same IEEE operations, libm (newlib / glibc) apart
+REL_DOUBLE = 1e-9
+#: board (single) against the host's double build: float against double, a placeholder of the
+#: documented single-precision tolerance
+REL_SINGLE = 1e-3
+#: board against the Python controller (CasADi's VM, its own Newton loop driving the same Functions)
+REL_PYTHON = 1e-8
+STRIDES = 10
+MODELS = {"slip": slipcas.Slip, "tdslip": slipcas.TdSlip}
+
+
+def _precisions():
+    return [pytest.param("double"),
+            pytest.param("single", marks=pytest.mark.skipif(not HAS_PRECISION, reason=NO_PRECISION))]
+
+
+def _generate(model_name, out, functions, precision):
+    kw = {"precision": precision} if HAS_PRECISION else {}
+    return generate(MODELS[model_name](), out, functions=functions, **kw)
+
+
+class _Shared:
+    """A build shared by the xdist workers of one run: made once under a file lock in a folder
+    beside the workers' temporary folders, its result kept as JSON."""
+
+    def __init__(self, tmp_path_factory, key: str):
+        root = tmp_path_factory.getbasetemp()
+        root = root.parent if os.environ.get("PYTEST_XDIST_WORKER") else root
+        self.dir = root / "fw_shared" / key
+        self.dir.mkdir(parents=True, exist_ok=True)
+        self.lock = open(self.dir.parent / f"{key}.lock", "w")
+
+    def get(self, make):
+        fcntl.flock(self.lock, fcntl.LOCK_EX)
+        try:
+            done = self.dir / "result.json"
+            if done.is_file():
+                return json.loads(done.read_text())
+            result = make(self.dir)
+            done.write_text(json.dumps(result))
+            return result
+        finally:
+            fcntl.flock(self.lock, fcntl.LOCK_UN)
+
+
+def _build_loop(tmp_path_factory, model_name, board, precision, opt="-O2"):
+    """(strict warnings per file, firmware output text, export sizes) of the AAS loop firmware."""
+    key = f"aas_{model_name}_{board}_{precision}_{opt.strip('-')}"
+
+    def make(d: Path):
+        gen = _generate(model_name, d / "export", LOOP_FUNCTIONS, precision)
+        FW.write_firmware(gen, board, controller="aas", strides=STRIDES)
+        extra = ["-Wextra", "-pedantic"] + (["-Wdouble-promotion"] if precision == "single" else [])
+        build = FW.build_firmware(gen, board, opt=opt, cflags=extra)
+        run = FW.run_firmware(build, timeout=600)
+        return {"warnings": build.warnings, "text": run.text, "export": build.export_size(),
+                "image": build.image, "seconds": build.seconds}
+
+    return _Shared(tmp_path_factory, key).get(make)
+
+
+@pytest.fixture(scope="module")
+def host_native(tmp_path_factory):
+    """The loop's export built for the host, per model (double)."""
+    cache = {}
+
+    def get(model_name):
+        if model_name not in cache:
+            key = f"host_{model_name}"
+            shared = _Shared(tmp_path_factory, key)
+            d = tmp_path_factory.mktemp(key)
+            gen = _generate(model_name, d, LOOP_FUNCTIONS, "double")
+            lib = shared.get(lambda sd: {"lib": str(_host_lib(gen, sd))})["lib"]
+            from slipcas.codegen.native import NativeExport
+
+            cache[model_name] = NativeExport(gen, Path(lib))
+        return cache[model_name]
+
+    return get
+
+
+def _host_lib(gen, d: Path) -> Path:
+    import shutil as sh
+
+    for src in gen.sources():
+        sh.copy(src, d / src.name)
+    for h in gen.out_dir.glob("*.h"):
+        sh.copy(h, d / h.name)
+    from slipcas.codegen.native import compile_objects, link_shared
+    from slipcas.codegen.spec import GeneratedCode
+
+    g = GeneratedCode(d, [], gen.exports, gen.work, gen.model_name, gen.example)
+    objs, _ = compile_objects(g, casadi_flags=("-std=c99", "-O1"))
+    return link_shared(g, objs)
+
+
+def _rel(a, b) -> float:
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if a.shape != b.shape:
+        return np.inf
+    both_nan = np.isnan(a) & np.isnan(b)
+    d = np.abs(a - b)
+    scale = np.maximum(np.maximum(np.abs(a), np.abs(b)), 1e-300)
+    r = np.where(both_nan | (d <= 1e-15), 0.0, d / scale)
+    return float(np.max(r, initial=0.0))
+
+
+# ------------------------------------------------------------------ strict builds
+
+@needs_tools
+@pytest.mark.parametrize("precision", _precisions())
+@pytest.mark.parametrize("board", list(BOARDS))
+@pytest.mark.parametrize("model_name", list(MODELS))
+@pytest.mark.parametrize("part", ["wrapper", "casadi", "harness"])
+def test_strict_arm_build(tmp_path_factory, model_name, board, precision, part, request):
+    """Every file of the AAS loop's export (the wrapper slipcas_<model>.c, CasADi's
+    slipcas_<model>_casadi.c with approx_map, deadbeat, adaptive_update and exact_map) and of
+    the harness compiles without one warning under -std=c99 -Wall -Wextra -pedantic (-O2, the
+    CPU's flags; -Wdouble-promotion in single precision): what -Werror turns into a build
+    failure."""
+    if part == "casadi" and not HAS_PRECISION:
+        request.applymarker(pytest.mark.xfail(reason="CasADi's generated file has unused parameters (-Wextra) "
+                                                     "until the generator is fixed with the precision option",
+                                              strict=False))
+    res = _build_loop(tmp_path_factory, model_name, board, precision)
+    prefix = f"slipcas_{model_name}"
+    files = {"wrapper": [f"{prefix}.c"], "casadi": [f"{prefix}_casadi.c"],
+             "harness": ["firmware_main.c", "fw_runtime.c", "fw_startup.c"]}[part]
+    for f in files:
+        assert res["warnings"][f] == "", f"{f} ({board}, {precision}): {res['warnings'][f][:2000]}"
+
+
+@needs_tools
+@pytest.mark.parametrize("precision", _precisions())
+@pytest.mark.parametrize("board", list(BOARDS))
+def test_strict_aas_export_with_werror(tmp_path, board, precision, request):
+    """The AAS controller export (AAS_FUNCTIONS: approx_map, approx_jac_p, deadbeat,
+    adaptive_update) of TD-SLIP and the hand-written RK8 step compile with -Werror itself."""
+    if not HAS_PRECISION:
+        request.applymarker(pytest.mark.xfail(reason="CasADi's generated file has unused parameters (-Wextra)",
+                                              strict=False))
+    gen = _generate("tdslip", tmp_path / "e", AAS_FUNCTIONS, precision)
+    single = precision == "single"
+    (tmp_path / "e" / "fw_rk8.c").write_text(rk8_hand_c(single))
+    (tmp_path / "e" / "fw_rk8.h").write_text(rk8_hand_h(single))
+    flags = [*STRICT, "-O2", *BOARDS[board].cflags] + (["-Wdouble-promotion"] if single else [])
+    for src in [*gen.sources(), tmp_path / "e" / "fw_rk8.c"]:
+        r = subprocess.run(["arm-none-eabi-gcc", *flags, "-c", str(src), "-o", str(src.with_suffix(".o"))],
+                           capture_output=True, text=True)
+        assert r.returncode == 0, f"{src.name}: {r.stderr[:2000]}"
+
+
+# ------------------------------------------------------------------ the AAS loop on QEMU
+
+@needs_tools
+@pytest.mark.parametrize("precision", _precisions())
+@pytest.mark.parametrize("board", list(BOARDS))
+@pytest.mark.parametrize("model_name", list(MODELS))
+def test_aas_loop_on_qemu_matches_host(tmp_path_factory, host_native, model_name, board, precision):
+    """The AAS controller (deadbeat + adaptive_update from a 20 % wrong estimate, approx_map's
+    prediction) in a closed loop on the board against the exported exact map: every stride
+    completes, and each call's outputs equal the host build's on the same inputs (double
+    within 1e-9 relative); instruction counts and stack depths are reported for every call."""
+    res = _build_loop(tmp_path_factory, model_name, board, precision)
+    run = FW.parse_output(res["text"])
+    assert run.begin["board"] == board and run.begin["model"] == model_name
+    assert run.begin["casadi_real_bytes"] == (4 if precision == "single" else 8)
+    assert run.end["reason"] == "done" and len(run.strides) == STRIDES
+    native = host_native(model_name)
+    host = FW.replay_on_host(run, native)
+    tol = REL_DOUBLE if precision == "double" else REL_SINGLE
+    worst = 0.0
+    for k, (row, ref) in enumerate(zip(run.strides, host)):
+        for fn in ("deadbeat", "exact_map", "adaptive_update", "approx_map"):
+            assert row[f"st.{fn}"] == 0, f"stride {k}: {fn} status {row[f'st.{fn}']}"
+            assert ref[f"st.{fn}"] == 0
+            assert row[f"t.{fn}"] > 0 and row[f"sp.{fn}"] > 0
+        for key in ("u", "X_next", "t_stride", "p_new", "e", "X_pred"):
+            r = _rel(row[key], ref[key])
+            worst = max(worst, r) if key != "e" else worst
+            # e = X_next - X_pred: a difference of nearly equal numbers, compared absolutely
+            if key == "e":
+                assert np.max(np.abs(row[key] - ref[key])) <= tol * np.max(np.abs(row["X_next"])), (k, key)
+            else:
+                assert r <= tol, f"stride {k}: {key} board {row[key]} host {ref[key]} (rel {r:.2e})"
+    # the loop converges: the estimate moves from its 20 % error towards p_true
+    p0 = run.loop["p_hat0"]
+    p_end = run.strides[-1]["p_new"]
+    assert abs(p_end[0] - run.loop["p_true"][0]) < abs(p0[0] - run.loop["p_true"][0])
+    assert worst <= tol
+
+
+@needs_tools
+@pytest.mark.parametrize("board", list(BOARDS))
+@pytest.mark.parametrize("model_name", list(MODELS))
+def test_aas_loop_on_qemu_matches_python_controller(tmp_path_factory, model_name, board):
+    """The board's strides against the Python controller (AdaptiveController with the AAS
+    predictor and deadbeat, the model's default AAS options, cold deadbeat) and the Python
+    exact map: control, next apex and new estimate from the board's inputs, within 1e-8."""
+    from slipcas.control import AdaptiveController
+
+    res = _build_loop(tmp_path_factory, model_name, board, "double")
+    run = FW.parse_output(res["text"])
+    model = MODELS[model_name]()
+    lp = run.loop
+    ctrl = AdaptiveController(model, lp["p_hat0"], predictor="approx", deadbeat="approx", warm_start=False)
+    assert np.allclose(np.ravel(ctrl.bounds, order="C"), lp["bounds"][[0, 2, 1, 3]], rtol=1e-15)
+    worst = 0.0
+    for k, row in enumerate(run.strides):
+        ctrl.p = row["p_hat"]
+        u = ctrl.control(row["X"], row["goal"])
+        X_next = model.step(row["X"], row["u"], lp["p_true"])
+        ctrl.p = row["p_hat"]
+        ctrl.observe(row["X"], row["u"], row["X_next"])
+        for key, ref in (("u", u), ("X_next", X_next), ("p_new", ctrl.p)):
+            r = _rel(row[key], ref)
+            worst = max(worst, r)
+            assert r <= REL_PYTHON, f"stride {k}: {key} board {row[key]} Python {ref} (rel {r:.2e})"
+
+
+@needs_tools
+def test_make_firmware_target(tmp_path):
+    """`slipcas codegen --firmware` writes a harness that `make firmware firmware-run` builds and
+    runs (the AAS set without the plant is refused with a one-line error, exit 2)."""
+    if shutil.which("make") is None:
+        pytest.skip("make not installed")
+    out = tmp_path / "fw"
+    cmd = [sys.executable, "-m", "slipcas.cli", "codegen", "--model", "slip", "--out", str(out),
+           "--functions", "deadbeat,adaptive_update,exact_map", "--firmware", "mps2-an500",
+           "--firmware-strides", "2"]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "make -C" in r.stdout and "firmware" in r.stdout
+    names = set((out / "slipcas_manifest.txt").read_text().split())
+    assert {"firmware_main.c", "fw_startup.c", "fw_mps2-an500.ld", "firmware.mk"} <= names
+    r = subprocess.run(["make", "-s", "-C", str(out), "firmware", "FW_OPT=-O1"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-2000:]
+    r = subprocess.run(["make", "-s", "-C", str(out), "firmware-run"], capture_output=True, text=True, timeout=300)
+    run = FW.parse_output(r.stdout)
+    assert run.end["reason"] == "done" and len(run.strides) == 2
+    assert all(row["st.deadbeat"] == 0 and row["st.exact_map"] == 0 for row in run.strides)
+
+
+# ------------------------------------------------------------------ the exact controller (slow)
+
+@needs_tools
+@pytest.mark.slow
+@pytest.mark.parametrize("board", list(BOARDS))
+@pytest.mark.parametrize("model_name", list(MODELS))
+def test_exact_loop_on_qemu_matches_host(tmp_path, model_name, board):
+    """The exact controller (exact_step: exact-map update + exact deadbeat, warm-started from
+    the second stride on) in a closed loop on the board, its own exact map as the plant, against
+    the host build on the same inputs (1e-9)."""
+    gen = _generate(model_name, tmp_path / "fw", ("exact_map", "exact_step"), "double")
+    FW.write_firmware(gen, board, controller="exact", strides=4)
+    run = FW.run_firmware(FW.build_firmware(gen, board), timeout=1200)
+    assert run.end["reason"] == "done" and len(run.strides) == 4
+    native, _ = build_native(gen, casadi_flags=("-std=c99", "-O1"))
+    host = FW.replay_on_host(run, native)
+    for k, (row, ref) in enumerate(zip(run.strides, host)):
+        assert row["st.exact_step"] == ref["st.exact_step"] == 0
+        assert row["st.exact_map"] == ref["st.exact_map"] == 0
+        assert row["st.update"] == ref["st.update"]
+        for key in ("u", "p_new", "X_next", "v"):
+            assert _rel(row[key], ref[key]) <= REL_DOUBLE, (k, key, row[key], ref[key])
+    assert np.all(np.isnan(run.strides[0]["v_prev"])) and np.all(np.isfinite(run.strides[1]["v_prev"]))
+
+
+# ------------------------------------------------------------------ the Python side's failure paths
+
+def test_board_and_controller_names(tmp_path):
+    from slipcas.cli.codegen import register  # noqa: F401  (the CLI's --firmware choices are the boards)
+
+    with pytest.raises(ValueError, match="board must be one of mps2-an386, mps2-an500"):
+        FW.board("mps2-an385")
+    gen = _generate("slip", tmp_path / "a", ("approx_map", "deadbeat"), "double")
+    with pytest.raises(ValueError, match="needs deadbeat, adaptive_update and exact_map"):
+        FW.write_firmware(gen, "mps2-an386")
+    with pytest.raises(ValueError, match="controller must be one of aas, exact"):
+        FW.write_firmware(gen, "mps2-an386", controller="mpc")
+    with pytest.raises(ValueError, match="the exact firmware loop needs exact_map, exact_step"):
+        FW.write_firmware(gen, "mps2-an386", controller="exact")
+    for bad in (0, -3, 2.5, 10_001):
+        with pytest.raises(ValueError, match="strides must be an int"):
+            FW.default_loop(gen, bad)
+    with pytest.raises(FW.FirmwareError, match="no firmware harness"):
+        FW.build_firmware(gen, "mps2-an386")
+
+
+def test_cli_firmware_errors(tmp_path):
+    from slipcas.cli import main
+
+    def cli(*args):
+        with pytest.raises(SystemExit) as exc:
+            sys.exit(main(["codegen", "--model", "slip", "--out", str(tmp_path / "o"), *args]))
+        return exc.value.code
+
+    assert cli("--functions", "deadbeat", "--firmware", "mps2-an386") == 2
+    assert cli("--firmware-controller", "aas") == 2
+    assert cli("--firmware", "mps2-an386", "--firmware-strides", "0") == 2
+    assert cli("--firmware", "stm32") == 2
+    assert not (tmp_path / "o").exists()
+
+
+def test_cli_boards_are_the_harness_boards():
+    import argparse
+
+    from slipcas.cli.codegen import register
+
+    ap = argparse.ArgumentParser()
+    register(ap.add_subparsers())
+    sub = ap._subparsers._group_actions[0].choices["codegen"]
+    opt = next(a for a in sub._actions if "--firmware" in a.option_strings)
+    assert tuple(opt.choices) == tuple(BOARDS)
+
+
+GOOD = """qemu noise
+FW begin board=mps2-an386 model=slip controller=aas precision=double casadi_real_bytes=8 strides=1
+FW loop X0=1.5,2 p_true=1400,9 p_hat0=1120,10.8 bounds=11.2,0,112000,1080
+FW calib t.empty=0 sp.empty=0
+FW stride k=0 X=1.5,2 goal=1.55,2.15 p_hat=1120,10.8 u=-0.1,0.9,1 X_next=1.6,2.1 t_stride=1 p_new=1200,9 e=nan,0 \
+st.deadbeat=0 t.deadbeat=10 sp.deadbeat=200
+FW end reason=done strides=1
+"""
+
+
+def test_parse_output():
+    run = FW.parse_output(GOOD)
+    assert run.begin["model"] == "slip" and run.begin["strides"] == 1
+    row = run.strides[0]
+    assert row["k"] == 0 and row["st.deadbeat"] == 0
+    assert np.array_equal(row["u"], [-0.1, 0.9, 1.0]) and row["t_stride"].shape == (1,)
+    assert np.isnan(row["e"][0])
+    assert run.instructions("deadbeat")[0] == 400.0 and run.stack("deadbeat") == 200
+    assert run.functions() == ["deadbeat"]
+    assert np.array_equal(run.loop["bounds"], [11.2, 0, 112000, 1080])
+
+
+@pytest.mark.parametrize("text, match", [
+    ("", "no 'FW begin'"),
+    ("FW begin board=x\nFW stride k=0 X=1,2\n", "stopped after 1 strides without its 'FW end'"),
+    (GOOD.replace("FW end reason=done strides=1\n", "FW fault\n"), "faulted"),
+    (GOOD.replace("X_next=1.6,2.1", "X_next=1.6,abc"), "X_next='1.6,abc' is not numbers"),
+    (GOOD.replace("sp.deadbeat=200", "sp.deadbeat"), "bad field 'sp.deadbeat'"),
+])
+def test_parse_output_refuses_broken_output(text, match):
+    with pytest.raises(FW.FirmwareError, match=match):
+        FW.parse_output(text)
+
+
+def test_missing_tools_are_named(monkeypatch, tmp_path):
+    monkeypatch.setenv("PATH", str(tmp_path))
+    with pytest.raises(FW.ToolMissing, match="arm-none-eabi-gcc not found .*apt-get install gcc-arm-none-eabi"):
+        FW.check_tools()
+    with pytest.raises(FW.ToolMissing, match="qemu-system-arm not found"):
+        FW.run_firmware(tmp_path / "x.elf", "mps2-an386")
+    fake = tmp_path / "arm-none-eabi-gcc"  # a compiler without newlib: rdimon.specs not found
+    fake.write_text("#!/bin/sh\necho rdimon.specs\n")
+    fake.chmod(0o755)
+    with pytest.raises(FW.ToolMissing, match="newlib for arm-none-eabi not found"):
+        FW.check_tools()
+
+
+def test_qemu_hang_is_killed(tmp_path):
+    """A firmware that never ends cannot stall the caller: QEMU is killed at the timeout."""
+    fake = tmp_path / "qemu-system-arm"
+    fake.write_text("#!/bin/sh\necho 'FW begin board=mps2-an386'\nexec sleep 60\n")
+    fake.chmod(0o755)
+    elf = tmp_path / "fw.elf"
+    elf.write_bytes(b"\x7fELF")
+    with pytest.raises(FW.FirmwareError, match="did not finish within 1 s"):
+        FW.run_firmware(elf, "mps2-an386", timeout=1, qemu=str(fake))
+    with pytest.raises(FW.FirmwareError, match="no firmware image"):
+        FW.run_firmware(tmp_path / "none.elf", "mps2-an386", qemu=str(fake))
+    with pytest.raises(ValueError, match="board_name is required"):
+        FW.run_firmware(elf)

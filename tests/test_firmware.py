@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 import slipcas
-from slipcas.codegen import AAS_FUNCTIONS, generate
+from slipcas.codegen import generate
 from slipcas.codegen import firmware as FW
 from slipcas.codegen.firmware_c import BOARDS, rk8_hand_c, rk8_hand_h
 from slipcas.codegen.native import build_native
@@ -47,6 +47,9 @@ REL_SINGLE = 1e-3
 #: board against the Python controller (CasADi's VM, its own Newton loop driving the same Functions)
 REL_PYTHON = 1e-8
 STRIDES = 10
+#: optimisation of the default set's firmware builds: -O1 compiles the exact map's C in half the time of
+#: -O2 (the benchmark's and the slow tests' setting; the warnings -Wall -Wextra -pedantic give are the same)
+LOOP_OPT = "-O1"
 MODELS = {"slip": slipcas.Slip, "tdslip": slipcas.TdSlip}
 
 
@@ -84,7 +87,7 @@ class _Shared:
             fcntl.flock(self.lock, fcntl.LOCK_UN)
 
 
-def _build_loop(tmp_path_factory, model_name, board, precision, opt="-O2"):
+def _build_loop(tmp_path_factory, model_name, board, precision, opt=LOOP_OPT):
     """(strict warnings per file, firmware output text, export sizes) of the AAS loop firmware."""
     key = f"aas_{model_name}_{board}_{precision}_{opt.strip('-')}"
 
@@ -131,7 +134,8 @@ def _host_lib(gen, d: Path) -> Path:
     from slipcas.codegen.spec import GeneratedCode
 
     g = GeneratedCode(d, [], gen.exports, gen.work, gen.model_name, gen.example)
-    objs, _ = compile_objects(g, casadi_flags=("-std=c99", "-O1"))
+    # -O0: quick to compile, the same IEEE results (-std=c99: no contraction into fused multiply-adds)
+    objs, _ = compile_objects(g, casadi_flags=("-std=c99", "-O0"))
     return link_shared(g, objs)
 
 
@@ -156,9 +160,9 @@ def _rel(a, b) -> float:
 def test_strict_arm_build(tmp_path_factory, model_name, board, precision, part, request):
     """Every file of the AAS loop's export (the wrapper slipcas_<model>.c, CasADi's
     slipcas_<model>_casadi.c with approx_map, deadbeat, adaptive_update and exact_map) and of
-    the harness compiles without one warning under -std=c99 -Wall -Wextra -pedantic (-O2, the
+    the harness compiles without one warning under -std=c99 -Wall -Wextra -pedantic (-O1, the
     CPU's flags; -Wdouble-promotion in single precision): what -Werror turns into a build
-    failure."""
+    failure. (-O2 and -Os: test_strict_full_exports, slow.)"""
     if part == "casadi" and not HAS_PRECISION:
         request.applymarker(pytest.mark.xfail(reason="CasADi's generated file has unused parameters (-Wextra) "
                                                      "until the generator is fixed with the precision option",
@@ -172,23 +176,31 @@ def test_strict_arm_build(tmp_path_factory, model_name, board, precision, part, 
 
 
 @needs_tools
+@pytest.mark.slow
 @pytest.mark.parametrize("precision", _precisions())
 @pytest.mark.parametrize("board", list(BOARDS))
-def test_strict_aas_export_with_werror(tmp_path, board, precision, request):
-    """The AAS controller export (AAS_FUNCTIONS: approx_map, approx_jac_p, deadbeat,
-    adaptive_update) of TD-SLIP and the hand-written RK8 step compile with -Werror itself."""
+@pytest.mark.parametrize("model_name", list(MODELS))
+@pytest.mark.parametrize("opt", ["-O2", "-Os"])
+def test_strict_full_exports(tmp_path, model_name, board, precision, opt, request):
+    """The default export (all but deadbeat_warm and the robot loop) and the exact controller
+    (EXACT_FUNCTIONS), every generated file, and the hand-written RK8 step, built with
+    -std=c99 -Wall -Wextra -Werror -pedantic (-Wdouble-promotion in single) at -O2 and -Os."""
+    from slipcas.codegen.spec import EXACT_FUNCTIONS
+
     if not HAS_PRECISION:
         request.applymarker(pytest.mark.xfail(reason="CasADi's generated file has unused parameters (-Wextra)",
                                               strict=False))
-    gen = _generate("tdslip", tmp_path / "e", AAS_FUNCTIONS, precision)
     single = precision == "single"
-    (tmp_path / "e" / "fw_rk8.c").write_text(rk8_hand_c(single))
-    (tmp_path / "e" / "fw_rk8.h").write_text(rk8_hand_h(single))
-    flags = [*STRICT, "-O2", *BOARDS[board].cflags] + (["-Wdouble-promotion"] if single else [])
-    for src in [*gen.sources(), tmp_path / "e" / "fw_rk8.c"]:
+    flags = [*STRICT, opt, *BOARDS[board].cflags] + (["-Wdouble-promotion"] if single else [])
+    (tmp_path / "fw_rk8.c").write_text(rk8_hand_c(single))
+    (tmp_path / "fw_rk8.h").write_text(rk8_hand_h(single))
+    sources = [tmp_path / "fw_rk8.c"]
+    for label, functions in (("default", None), ("exact", EXACT_FUNCTIONS)):
+        sources += _generate(model_name, tmp_path / label, functions, precision).sources()
+    for src in sources:
         r = subprocess.run(["arm-none-eabi-gcc", *flags, "-c", str(src), "-o", str(src.with_suffix(".o"))],
                            capture_output=True, text=True)
-        assert r.returncode == 0, f"{src.name}: {r.stderr[:2000]}"
+        assert r.returncode == 0, f"{src.parent.name}/{src.name}: {r.stderr[:2000]}"
 
 
 # ------------------------------------------------------------------ the AAS loop on QEMU
@@ -262,11 +274,12 @@ def test_aas_loop_on_qemu_matches_python_controller(tmp_path_factory, model_name
 @needs_tools
 def test_make_firmware_target(tmp_path):
     """`slipcas codegen --firmware` writes a harness that `make firmware firmware-run` builds and
-    runs (the AAS set without the plant is refused with a one-line error, exit 2)."""
+    runs on QEMU."""
     if shutil.which("make") is None:
         pytest.skip("make not installed")
     out = tmp_path / "fw"
-    cmd = [sys.executable, "-m", "slipcas.cli", "codegen", "--model", "slip", "--out", str(out),
+    cmd = [sys.executable, "-c", "import sys; from slipcas.cli import main; sys.exit(main(sys.argv[1:]))",
+           "codegen", "--model", "slip", "--out", str(out),
            "--functions", "deadbeat,adaptive_update,exact_map", "--firmware", "mps2-an500",
            "--firmware-strides", "2"]
     r = subprocess.run(cmd, capture_output=True, text=True)
@@ -274,7 +287,7 @@ def test_make_firmware_target(tmp_path):
     assert "make -C" in r.stdout and "firmware" in r.stdout
     names = set((out / "slipcas_manifest.txt").read_text().split())
     assert {"firmware_main.c", "fw_startup.c", "fw_mps2-an500.ld", "firmware.mk"} <= names
-    r = subprocess.run(["make", "-s", "-C", str(out), "firmware", "FW_OPT=-O1"], capture_output=True, text=True)
+    r = subprocess.run(["make", "-s", "-C", str(out), "firmware", "FW_OPT=-O0"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr[-2000:]
     r = subprocess.run(["make", "-s", "-C", str(out), "firmware-run"], capture_output=True, text=True, timeout=300)
     run = FW.parse_output(r.stdout)

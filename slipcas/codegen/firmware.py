@@ -37,7 +37,7 @@ from slipcas.errors import SlipcasError
 
 __all__ = ["BOARDS", "FirmwareError", "ToolMissing", "FirmwareBuild", "FirmwareRun", "check_tools",
            "default_loop", "write_firmware", "build_firmware", "run_firmware", "parse_output", "board",
-           "precision_of", "replay_on_host", "CONTROLLERS"]
+           "precision_of", "replay_on_host", "build_image", "write_rk8_bench", "CONTROLLERS"]
 
 #: the closed loops the harness runs (see :func:`slipcas.codegen.firmware_c.firmware_main`)
 CONTROLLERS = ("aas", "exact")
@@ -184,7 +184,7 @@ class FirmwareBuild:
         Compiler stderr per source name.
     seconds : dict
         Compile seconds per source name.
-    gen : GeneratedCode
+    gen : GeneratedCode or None
     opt : str
     """
 
@@ -194,7 +194,7 @@ class FirmwareBuild:
     image: tuple[int, int, int]
     warnings: dict[str, str]
     seconds: dict[str, float]
-    gen: GeneratedCode
+    gen: GeneratedCode | None
     opt: str
 
     def export_size(self) -> tuple[int, int, int]:
@@ -216,8 +216,7 @@ def _size(paths: Sequence[Path], tool: str = "arm-none-eabi-size") -> list[tuple
 
 
 def build_firmware(gen: GeneratedCode, board_name: str = "mps2-an386", opt: str = "-O2",
-                   cflags: Sequence[str] = (), cc: str = "arm-none-eabi-gcc", extra_sources: Sequence[Path] = (),
-                   timeout: float = 1800.0) -> FirmwareBuild:
+                   cflags: Sequence[str] = (), cc: str = "arm-none-eabi-gcc", timeout: float = 1800.0) -> FirmwareBuild:
     """Compile and link the harness and the export for ``board_name``.
 
     Every source is compiled with ``-std=c99 -Wall -ffunction-sections -fdata-sections``,
@@ -232,16 +231,25 @@ def build_firmware(gen: GeneratedCode, board_name: str = "mps2-an386", opt: str 
     FirmwareError
         A compile or link error (the command and the compiler's last lines).
     """
-    b = board(board_name)
-    check_tools(qemu=False, cc=cc)
     d = gen.out_dir
     main = d / "firmware_main.c"
     if not main.is_file():
         raise FirmwareError(f"no firmware harness in {d}: call write_firmware (or slipcas codegen --firmware) first")
-    sources = [main, d / "fw_runtime.c", d / "fw_startup.c", *gen.sources(), *map(Path, extra_sources)]
+    sources = [main, d / "fw_runtime.c", d / "fw_startup.c", *gen.sources()]
+    return build_image(d, sources, board_name, opt, cflags, cc, timeout, gen)
+
+
+def build_image(folder: Path, sources: Sequence[Path], board_name: str, opt: str = "-O2",
+                cflags: Sequence[str] = (), cc: str = "arm-none-eabi-gcc", timeout: float = 1800.0,
+                gen: GeneratedCode | None = None) -> FirmwareBuild:
+    """Compile ``sources`` (the harness' ``fw_startup.c`` and ``fw_runtime.c`` among them)
+    and link ``fw_<board>.elf`` in ``folder`` (see :func:`build_firmware`)."""
+    b = board(board_name)
+    check_tools(qemu=False, cc=cc)
+    d = Path(folder)
     flags = [*BASE_CFLAGS, opt, *b.cflags, *cflags]
     objs, warns, secs = [], {}, {}
-    for src in sources:
+    for src in map(Path, sources):
         obj = src.with_name(src.stem + ".fw.o")
         cmd = [cc, *flags, "-I", str(d), "-c", str(src), "-o", str(obj)]
         t0 = time.perf_counter()
@@ -261,8 +269,63 @@ def build_firmware(gen: GeneratedCode, board_name: str = "mps2-an386", opt: str 
     if r.returncode != 0:
         raise FirmwareError(f"linking {elf.name} failed:\n{r.stderr[-3000:]}")
     sizes = _size([*objs, elf], cc.replace("gcc", "size"))
-    objects = {src.name: s for src, s in zip(sources, sizes[:-1])}
+    objects = {Path(src).name: sz for src, sz in zip(sources, sizes[:-1])}
     return FirmwareBuild(elf, b, objects, sizes[-1], warns, secs, gen, opt)
+
+
+def write_rk8_bench(model, folder: str | os.PathLike, board_name: str = "mps2-an386",
+                    precision: str = "double") -> list[Path]:
+    """Write the RK8 benchmark firmware into ``folder``: CasADi's generated code of the
+    stance RK8 step the exported exact map loops over
+    (:func:`slipcas.maps.exact.rk8_step_function`, same code generator options as the
+    export) and the hand-written C step of the same equations
+    (:func:`slipcas.codegen.firmware_c.rk8_hand_c`), each timed on the board from a
+    mid-stance state of the model's example stride. Returns the C sources to build."""
+    import casadi as ca
+
+    from slipcas.codegen.spec import CODEGEN_OPTIONS
+    from slipcas.maps.exact import rk8_step_function
+
+    b = board(board_name)
+    single = precision == "single"
+    d = Path(folder)
+    d.mkdir(parents=True, exist_ok=True)
+    name = f"fw_casadi_rk8_{model.name}"
+    f = rk8_step_function(model)
+    ins = f.sx_in()
+    f = ca.Function(name, ins, f.call(ins), f.name_in(), f.name_out())
+    opts = dict(CODEGEN_OPTIONS)
+    if single:
+        opts["casadi_real"] = "float"
+    cg = ca.CodeGenerator(f"{name}.c", opts)
+    cg.add(f)
+    cg.generate(str(d) + os.sep)
+    ex = default_loop_inputs(model)
+    u, p = ex["u"], ex["p"]
+    # a compressed leg in mid-stance: 10 % compression, theta near vertical, sinking
+    x = [-0.1, 2.0, 0.9 * model.rho0, -0.5, 0.0, 0.0]
+    h = 0.1 * (ex["t_f"] if ex["t_f"] else 0.1) / 8
+    texts = {
+        "firmware_main.c": C.rk8_main(b, name, model, x, 0.01, h, u, p, 1.0, single=single),
+        "fw_runtime.c": C.runtime_c(b), "fw_runtime.h": C.runtime_h(), "fw_startup.c": C.startup_c(b),
+        f"fw_{b.name}.ld": C.linker_script(b), "fw_rk8.c": C.rk8_hand_c(single), "fw_rk8.h": C.rk8_hand_h(single),
+    }
+    for n_, text in texts.items():
+        (d / n_).write_text(text)
+    return [d / "firmware_main.c", d / "fw_runtime.c", d / "fw_startup.c", d / "fw_rk8.c", d / f"{name}.c"]
+
+
+def default_loop_inputs(model) -> dict:
+    """A typical control and parameters of ``model`` for the RK8 benchmark (SI): ``u``, ``p``
+    and the torque ramp ``t_f`` (None without one)."""
+    from slipcas.codegen.exports import example_defaults
+
+    ex = example_defaults(model)
+    if model.name == "tdslip":
+        u = [-0.35, 5.0, 0.09]
+    else:
+        u = [-0.06, 0.93 * model.rho0, model.rho0]
+    return {"u": u, "p": ex["p_true"], "t_f": u[2] if model.name == "tdslip" else None}
 
 
 @dataclass

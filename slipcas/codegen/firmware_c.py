@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from typing import Sequence
 
 __all__ = ["Board", "BOARDS", "startup_c", "linker_script", "runtime_h", "runtime_c", "firmware_main",
-           "rk8_hand_c", "firmware_mk", "c_literal", "LINE_TAG"]
+           "rk8_hand_c", "rk8_hand_h", "rk8_main", "firmware_mk", "c_literal", "LINE_TAG"]
 
 #: first token of every machine-readable line the firmware prints
 LINE_TAG = "FW"
@@ -517,41 +517,45 @@ def rk8_hand_c(single: bool = False) -> str:
     for i in range(N_STAGES):
         terms = [f"{c_literal(a, single)} * kk[{j}][n]" for j, a in enumerate(A[i]) if a != 0.0]
         rows.append(terms)
-    stage_code = []
+    stage_code = []  # unrolled by hand (no loops, no zero coefficients): straight-line code as CasADi's
     for i in range(N_STAGES):
         if rows[i]:
-            comb = " + ".join(rows[i])
-            stage_code.append(f"  for (n = 0; n < 6; ++n) xi[n] = x[n] + h * ({comb});")
+            for m in range(6):
+                comb = " + ".join(rows[i]).replace("[n]", f"[{m}]")
+                stage_code.append(f"  xi[{m}] = x[{m}] + h * ({comb});")
+            arg = "xi"
         else:
-            stage_code.append("  for (n = 0; n < 6; ++n) xi[n] = x[n];")
-        stage_code.append(f"  fw_stance_rhs(t + {c_literal(C[i], single)} * h, xi, c, kk[{i}]);")
-    final = " + ".join(f"{c_literal(b, single)} * kk[{i}][n]" for i, b in enumerate(B) if b != 0.0)
+            arg = "x"
+        stage_code.append(f"  fw_stance_rhs(t + {c_literal(C[i], single)} * h, {arg}, c, kk[{i}]);")
+    final = [" + ".join(f"{c_literal(b, single)} * kk[{i}][{m}]" for i, b in enumerate(B) if b != 0.0)
+             for m in range(6)]
+    final_code = "\n".join(f"  x_next[{m}] = x[{m}] + h * ({final[m]});" for m in range(6))
     return f"""/* fw_rk8.c -- a minimal hand-written RK8 step (DOP853 tableau, 12 stages) of the stance
  * equations of CONVENTIONS.md, in {real}: the floor of the benchmark's "instructions per RK8 stage".
  *   rho_dd   = rho*theta_d^2 - g*cos(theta) + (k*(rho0 - rho) - d*rho_d)/m
  *   theta_dd = (g*sin(theta) - 2*rho_d*theta_d)/rho + tau/(m*rho^2),  tau = on*tau0*(1 - t/t_f)
  * State x = [theta, theta_d, rho, rho_d, E_d, W_tau] (E_d' = d*rho_d^2, W_tau' = tau*theta_d), as the
- * exported map's stance_rk8_step. c = [k, d, tau0, t_f, on, m, g, rho0]. */
+ * exported map's stance_rk8_step. Constants hoisted out of the step: c = [k, d, on*tau0, on*tau0/t_f, 1/m, g,
+ * rho0]; one division per stage (1/rho). */
 #include <math.h>
 
 #include "fw_rk8.h"
 
 static void fw_stance_rhs({real} t, const {real} *x, const {real} *c, {real} *dx) {{
   const {real} th = x[0], thd = x[1], rho = x[2], rhod = x[3];
-  const {real} k = c[0], d = c[1], tau = c[4] * c[2] * (1.0{sfx} - t / c[3]), m = c[5], g = c[6], rho0 = c[7];
+  const {real} inv_rho = 1.0{sfx} / rho, tau = c[2] - c[3] * t, inv_m = c[4];
   dx[0] = thd;
-  dx[1] = (g * {sin}(th) - 2.0{sfx} * rhod * thd) / rho + tau / (m * rho * rho);
+  dx[1] = (c[5] * {sin}(th) - 2.0{sfx} * rhod * thd + tau * inv_m * inv_rho) * inv_rho;
   dx[2] = rhod;
-  dx[3] = rho * thd * thd - g * {cos}(th) + (k * (rho0 - rho) - d * rhod) / m;
-  dx[4] = d * rhod * rhod;
+  dx[3] = rho * thd * thd - c[5] * {cos}(th) + (c[0] * (c[6] - rho) - c[1] * rhod) * inv_m;
+  dx[4] = c[1] * rhod * rhod;
   dx[5] = tau * thd;
 }}
 
 void fw_rk8_step(const {real} *x, {real} t, {real} h, const {real} *c, {real} *x_next) {{
   {real} kk[12][6], xi[6];
-  int n;
 {chr(10).join(stage_code)}
-  for (n = 0; n < 6; ++n) x_next[n] = x[n] + h * ({final});
+{final_code}
 }}
 """
 
@@ -601,4 +605,62 @@ firmware-clean:
 \trm -f $(FW_OBJS) fw.elf
 
 .PHONY: firmware firmware-run firmware-clean
+"""
+
+
+def rk8_main(board: Board, fname: str, model, x: Sequence[float], t: float, h: float, u: Sequence[float],
+             p: Sequence[float], on: float, reps: int = 5, single: bool = False) -> str:
+    """``firmware_main.c`` of the RK8 benchmark: one stance RK8 step by CasADi's generated
+    ``fname`` (``(x, t, h, u, p, on) -> x_next``, the step the exported exact map loops over)
+    and by the hand-written :func:`rk8_hand_c`, ``reps`` times each, ticks and results
+    printed (``FW rk8 ...`` lines)."""
+    real = "casadi_real"
+    ramp = model.name == "tdslip"  # the hip torque on*tau0*(1 - t/t_f) (SLIP: none)
+    c = [p[0], p[1], on * u[1] if ramp else 0.0, on * u[1] / u[2] if ramp else 0.0, 1.0 / model.m, model.g,
+         model.rho0]
+    hr = "float" if single else "double"
+    return f"""/* firmware_main.c -- instructions of one RK8 stance step on QEMU {board.name}: CasADi's generated
+ * {fname} (the step the exported exact map loops over) against a hand-written C step of the same
+ * equations (fw_rk8.c). {1e9 / board.systick_hz:g} instructions per SysTick tick with -icount shift=0. */
+#include <stdint.h>
+#include <stdio.h>
+
+#include "fw_runtime.h"
+#include "fw_rk8.h"
+#include "{fname}.h"
+
+int main(void) {{
+  static const {real} x[6] = {{{_init(x, single)}}};
+  static const {real} t[1] = {{{_init([t], single)}}}, h[1] = {{{_init([h], single)}}};
+  static const {real} u[3] = {{{_init(u, single)}}}, p[2] = {{{_init(p, single)}}};
+  static const {real} on[1] = {{{_init([on], single)}}};
+  static const {hr} xh[6] = {{{_init(x, single)}}};
+  static const {hr} ch[7] = {{{_init(c, single)}}};
+  static {real} x_next[6], w[{fname}_SZ_W > 0 ? {fname}_SZ_W : 1];
+  static {hr} xh_next[6];
+  static casadi_int iw[{fname}_SZ_IW > 0 ? {fname}_SZ_IW : 1];
+  const {real} *arg[{fname}_SZ_ARG];
+  {real} *res[{fname}_SZ_RES];
+  uint64_t t_c, t_h;
+  uint32_t sp_c, sp_h;
+  int r, i, s = 0;
+  fw_init();
+  arg[0] = x; arg[1] = t; arg[2] = h; arg[3] = u; arg[4] = p; arg[5] = on;
+  res[0] = x_next;
+  printf("{LINE_TAG} begin board={board.name} model={model.name} bench=rk8 casadi_real_bytes=%u\\n",
+         (unsigned) sizeof(casadi_real));
+  for (r = 0; r < {reps}; ++r) {{
+    FW_MEASURE(t_c, sp_c, s = {fname}(arg, res, iw, w, 0));
+    FW_MEASURE(t_h, sp_h, fw_rk8_step(xh, ({hr}) t[0], ({hr}) h[0], ch, xh_next));
+    printf("{LINE_TAG} stride k=%d st.casadi=%d t.casadi_rk8=%lu t.hand_rk8=%lu sp.casadi_rk8=%lu sp.hand_rk8=%lu", r, s,
+           (unsigned long) t_c, (unsigned long) t_h, (unsigned long) sp_c, (unsigned long) sp_h);
+    printf(" x_casadi=");
+    for (i = 0; i < 6; ++i) printf(i ? ",%.17g" : "%.17g", (double) x_next[i]);
+    printf(" x_hand=");
+    for (i = 0; i < 6; ++i) printf(i ? ",%.17g" : "%.17g", (double) xh_next[i]);
+    printf("\\n");
+  }}
+  printf("{LINE_TAG} end reason=done strides=%d\\n", r);
+  return 0;
+}}
 """

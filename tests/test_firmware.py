@@ -428,3 +428,65 @@ def test_qemu_hang_is_killed(tmp_path):
         FW.run_firmware(tmp_path / "none.elf", "mps2-an386", qemu=str(fake))
     with pytest.raises(ValueError, match="board_name is required"):
         FW.run_firmware(elf)
+
+
+# ------------------------------------------------------------------ the measuring machinery itself
+
+CALIBRATION_MAIN = r'''
+#include <stdint.h>
+#include <stdio.h>
+#include "fw_runtime.h"
+int main(void) {
+  uint64_t t;
+  uint32_t sp;
+  int r;
+  fw_init();
+  printf("FW begin board=calibration\n");
+  for (r = 0; r < 3; ++r) {
+    /* 1 + 2 x 1,000,000 instructions: a load, then subtract and branch a million times */
+    FW_MEASURE(t, sp, __asm__ volatile("ldr r0, =1000000\n1:\n\tsubs r0, r0, #1\n\tbne 1b" ::: "r0", "cc"));
+    printf("FW stride k=%d t.loop=%lu sp.loop=%lu\n", r, (unsigned long) t, (unsigned long) sp);
+  }
+  printf("FW end reason=done\n");
+  return 0;
+}
+'''
+
+
+@needs_tools
+@pytest.mark.parametrize("board", list(BOARDS))
+def test_systick_counts_instructions(tmp_path, board):
+    """The instruction count of a loop whose length is known by construction (2,000,001
+    instructions) is read back to one SysTick tick (40 instructions), on both boards: the
+    measurement of every figure of benchmarks/firmware.py. The stack of a call that pushes
+    nothing is measured as 0."""
+    from slipcas.codegen import firmware_c as FC
+
+    b = BOARDS[board]
+    for name, text in (("fw_runtime.c", FC.runtime_c(b)), ("fw_runtime.h", FC.runtime_h()),
+                       ("fw_startup.c", FC.startup_c(b)), (f"fw_{board}.ld", FC.linker_script(b)),
+                       ("firmware_main.c", CALIBRATION_MAIN)):
+        (tmp_path / name).write_text(text)
+    build = FW.build_image(tmp_path, [tmp_path / n for n in ("firmware_main.c", "fw_runtime.c", "fw_startup.c")],
+                           board, cflags=["-Wextra", "-pedantic", "-Werror"])
+    run = FW.run_firmware(build, timeout=120)
+    n = run.instructions("loop")
+    assert len(n) == 3 and np.all(np.abs(n - 2_000_001) <= 2 * run.instructions_per_tick), n
+    assert run.stack("loop") == 0
+
+
+@needs_tools
+@pytest.mark.parametrize("model_name", list(MODELS))
+def test_hand_written_rk8_step_is_the_exported_step(tmp_path, model_name):
+    """The benchmark's floor, the hand-written C RK8 stance step (fw_rk8.c, from the stance
+    equations of CONVENTIONS.md), and CasADi's generated step the exported exact map loops
+    over give the same state on the board (Cortex-M7) to 1e-13: they compute the same thing, so
+    their instruction counts can be compared."""
+    model = MODELS[model_name]()
+    srcs = FW.write_rk8_bench(model, tmp_path, "mps2-an500")
+    run = FW.run_firmware(FW.build_image(tmp_path, srcs, "mps2-an500", cflags=["-Wextra", "-pedantic"]),
+                          timeout=120)
+    row = run.strides[0]
+    assert row["st.casadi"] == 0
+    assert _rel(row["x_casadi"], row["x_hand"]) <= 1e-13
+    assert np.all(np.isfinite(row["x_hand"])) and row["t.casadi_rk8"] > 0 and row["t.hand_rk8"] > 0

@@ -11,8 +11,9 @@ states), so the ms columns (instructions / clock of a real part) are lower bound
 Per model, board and precision:
 
 * the AAS controller loop (deadbeat, approx_map, adaptive_update, exact_map as plant), -O2;
-* the exact controller loop (exact_step: the first stride cold, from the second on warm
-  started; exact_map as plant), -O2;
+* the exact controller loop (exact_step warm-started from the second stride on, and the
+  same step cold -- v_prev NaN, the cost of a first stride -- on the same inputs; exact_map
+  as plant), -O2;
 * text / data / bss of the ``deadbeat,exact_step`` export built with -Os (objects), RAM:
   the static work arrays (bss) and the largest stack depth measured by stack painting;
 * instructions of one stance RK8 step: CasADi's generated step (the one the exported exact
@@ -116,15 +117,19 @@ def exact(model, b, precision, strides, work: Path, out: Report) -> dict:
     out(f"  non-zero statuses (stride, call, status): {bad if bad else 'none'}; update statuses "
         f"{[r['st.update'] for r in run.strides]} (stride 0: no last stride, skipped)")
     _header(out, b)
-    first = run.instructions("exact_step", slice(0, 1))
+    start = run.instructions("exact_step", slice(0, 1))
     warm = run.instructions("exact_step", slice(1, None))
-    _row(out, "exact_step, first stride", first, b, "cold: from the AAS solution, no update")
+    cold = run.instructions("exact_step_cold", slice(1, None)) if len(run.strides) > 1 else np.array([])
+    _row(out, "exact_step, stride 1", start, b, "no last stride: update skipped, deadbeat cold")
+    if cold.size:
+        _row(out, "exact_step, first (cold)", cold, b, "update + deadbeat cold (v_prev NaN), strides 2.. inputs")
     if warm.size:
-        _row(out, "exact_step, strides 2..", warm, b, f"warm started; stack {run.stack('exact_step')} B")
+        _row(out, "exact_step, strides 2..", warm, b, f"update + deadbeat warm started; stack "
+             f"{run.stack('exact_step')} B")
     _row(out, "exact_map (plant)", run.instructions("exact_map"), b, f"stack {run.stack('exact_map')} B")
     t, d, bss = build.export_size()
     out(f"  export objects (-O2): text {t:,} B, data {d} B, bss (static work arrays) {bss:,} B")
-    return {"first": first, "warm": warm, "stack": run.stack("exact_step")}
+    return {"first": cold, "warm": warm, "stack": run.stack("exact_step")}
 
 
 def flash(model, b, precision, work: Path, out: Report, stack: int | None) -> None:

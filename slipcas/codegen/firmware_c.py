@@ -345,7 +345,9 @@ def firmware_main(gen, board: Board, controller: str, loop: dict, single: bool =
     ``controller="exact"``: per stride ``exact_step(X, goal, X_last, u_last, p_hat, bounds,
     v_prev)`` (the update from the last stride, then the exact deadbeat; on the first
     stride ``X_last``, ``u_last`` and ``v_prev`` are NaN: no update, cold deadbeat), then the
-    plant ``exact_map(X, u, p_true)``.
+    plant ``exact_map(X, u, p_true)``. From the second stride on the same step is also
+    measured cold (``v_prev`` NaN, ``exact_step_cold``, not applied): the cost of a first
+    stride that has a last stride to update from.
 
     With a non-zero deadbeat status the loop keeps the last control computed with status 0
     (the fallback on the first stride), as docs/firmware.rst tells a firmware to; a plant
@@ -431,20 +433,26 @@ def firmware_main(gen, board: Board, controller: str, loop: dict, single: bool =
         st = by["exact_step"]
         nv = next(p.size for p in st.inputs if p.name == "v_prev")
         calls = [f"  {real} X[2], X_last[2], u_last[3], u[3], u_good[3], p_hat[2], p_new[2], upd_st[1], "
-                 f"X_next[2], t_stride[1], goal[2], v_prev[{nv}], v[{nv}];"]
+                 f"X_next[2], t_stride[1], goal[2], v_prev[{nv}], v[{nv}];",
+                 f"  {real} v_nan[{nv}], u_cold[3], p_cold[2], upd_cold[1], v_cold[{nv}];"]
         body += ["  for (i = 0; i < 2; ++i) { X[i] = fw_X0[i]; p_hat[i] = fw_p_hat0[i]; X_last[i] = NAN; }",
                  f"  for (i = 0; i < 3; ++i) {{ u_last[i] = NAN; u_good[i] = 0; }}",
-                 f"  for (i = 0; i < {nv}; ++i) v_prev[i] = NAN;",
+                 f"  for (i = 0; i < {nv}; ++i) {{ v_prev[i] = NAN; v_nan[i] = NAN; }}",
                  "  have_good = 0;",
                  "  for (k = 0; k < FW_STRIDES; ++k) {",
-                 "    int s_step, s_map;",
-                 "    uint64_t t_step, t_map;",
-                 "    uint32_t sp_step, sp_map;",
+                 "    int s_step, s_map, s_cold = 0;",
+                 "    uint64_t t_step, t_map, t_cold = 0;",
+                 "    uint32_t sp_step, sp_map, sp_cold = 0;",
                  "    goal[0] = fw_goals[k][0]; goal[1] = fw_goals[k][1];",
                  f"    FW_MEASURE(t_step, sp_step, s_step = {prefix}_exact_step_eval(X, goal, X_last, u_last, p_hat, "
                  "fw_bounds, v_prev, u, p_new, upd_st, v));",
                  "    if (s_step == 0) { for (i = 0; i < 3; ++i) u_good[i] = u[i]; have_good = 1; }",
                  "    else if (have_good) { for (i = 0; i < 3; ++i) u[i] = u_good[i]; }",
+                 "    /* the first stride's cost with a last stride: the same step cold (v_prev NaN), not applied */",
+                 "    if (k > 0) {",
+                 f"      FW_MEASURE(t_cold, sp_cold, s_cold = {prefix}_exact_step_eval(X, goal, X_last, u_last, p_hat, "
+                 "fw_bounds, v_nan, u_cold, p_cold, upd_cold, v_cold));",
+                 "    }",
                  f"    FW_MEASURE(t_map, sp_map, s_map = {prefix}_exact_map_eval(X, u, fw_p_true, X_next, t_stride));",
                  f'    printf("{LINE_TAG} stride k=%d", k);']
         for nm, var, sz in (("X", "X", 2), ("goal", "goal", 2), ("X_last", "X_last", 2), ("u_last", "u_last", 3),
@@ -453,7 +461,10 @@ def firmware_main(gen, board: Board, controller: str, loop: dict, single: bool =
             body += ["  " + s for s in _print_array(nm, var, sz)]
         body += ['    printf(" st.exact_step=%d st.update=%d st.exact_map=%d", s_step, (int) upd_st[0], s_map);',
                  '    printf(" t.exact_step=%lu t.exact_map=%lu", (unsigned long) t_step, (unsigned long) t_map);',
-                 '    printf(" sp.exact_step=%lu sp.exact_map=%lu\\n", (unsigned long) sp_step, (unsigned long) sp_map);',
+                 '    printf(" sp.exact_step=%lu sp.exact_map=%lu", (unsigned long) sp_step, (unsigned long) sp_map);',
+                 '    if (k > 0) printf(" st.exact_step_cold=%d t.exact_step_cold=%lu sp.exact_step_cold=%lu", s_cold, '
+                 '(unsigned long) t_cold, (unsigned long) sp_cold);',
+                 '    printf("\\n");',
                  "    if (s_map != 0) { end = \"plant_failed\"; ++k; break; }",
                  "    for (i = 0; i < 2; ++i) { X_last[i] = X[i]; p_hat[i] = p_new[i]; X[i] = X_next[i]; }",
                  "    for (i = 0; i < 3; ++i) u_last[i] = u[i];",

@@ -39,8 +39,8 @@ from pathlib import Path
 
 import numpy as np
 
+import slipcas.codegen.firmware as FW
 from slipcas.codegen import generate
-from slipcas.codegen import firmware as FW
 from slipcas.codegen.firmware_c import BOARDS
 from slipcas.maps.tableau import N_STAGES
 from slipcas.models.registry import model_from_name

@@ -21,8 +21,8 @@ import numpy as np
 import pytest
 
 import slipcas
+import slipcas.codegen.firmware as FW
 from slipcas.codegen import generate
-from slipcas.codegen import firmware as FW
 from slipcas.codegen.firmware_c import BOARDS, rk8_hand_c, rk8_hand_h
 from slipcas.codegen.native import build_native
 
@@ -124,12 +124,10 @@ def host_native(tmp_path_factory):
 
 
 def _host_lib(gen, d: Path) -> Path:
-    import shutil as sh
-
     for src in gen.sources():
-        sh.copy(src, d / src.name)
+        shutil.copy(src, d / src.name)
     for h in gen.out_dir.glob("*.h"):
-        sh.copy(h, d / h.name)
+        shutil.copy(h, d / h.name)
     from slipcas.codegen.native import compile_objects, link_shared
     from slipcas.codegen.spec import GeneratedCode
 
@@ -318,13 +316,12 @@ def test_exact_loop_on_qemu_matches_host(tmp_path, model_name, board):
         for key in ("u", "p_new", "X_next", "v"):
             assert _rel(row[key], ref[key]) <= REL_DOUBLE, (k, key, row[key], ref[key])
     assert np.all(np.isnan(run.strides[0]["v_prev"])) and np.all(np.isfinite(run.strides[1]["v_prev"]))
+    assert all(row["st.exact_step_cold"] == 0 and row["t.exact_step_cold"] > 0 for row in run.strides[1:])
 
 
 # ------------------------------------------------------------------ the Python side's failure paths
 
 def test_board_and_controller_names(tmp_path):
-    from slipcas.cli.codegen import register  # noqa: F401  (the CLI's --firmware choices are the boards)
-
     with pytest.raises(ValueError, match="board must be one of mps2-an386, mps2-an500"):
         FW.board("mps2-an385")
     gen = _generate("slip", tmp_path / "a", ("approx_map", "deadbeat"), "double")
@@ -490,3 +487,36 @@ def test_hand_written_rk8_step_is_the_exported_step(tmp_path, model_name):
     assert row["st.casadi"] == 0
     assert _rel(row["x_casadi"], row["x_hand"]) <= 1e-13
     assert np.all(np.isfinite(row["x_hand"])) and row["t.casadi_rk8"] > 0 and row["t.hand_rk8"] > 0
+
+
+FAULT_MAIN = r'''
+#include <stdio.h>
+#include "fw_runtime.h"
+int main(void) {
+  fw_init();
+  printf("FW begin board=fault\n");
+  *(volatile unsigned *) 0x30000000u = 1u;  /* no memory there: a bus fault, escalated to HardFault */
+  printf("FW end reason=done\n");
+  return 0;
+}
+'''
+
+
+@needs_tools
+def test_fault_on_the_board_is_an_error(tmp_path):
+    """A firmware that faults stops QEMU at once (the startup's fault handler) and
+    run_firmware raises, quoting what was printed; a compile error names the file."""
+    from slipcas.codegen import firmware_c as FC
+
+    b = BOARDS["mps2-an386"]
+    for name, text in (("fw_runtime.c", FC.runtime_c(b)), ("fw_runtime.h", FC.runtime_h()),
+                       ("fw_startup.c", FC.startup_c(b)), ("fw_mps2-an386.ld", FC.linker_script(b)),
+                       ("firmware_main.c", FAULT_MAIN)):
+        (tmp_path / name).write_text(text)
+    srcs = [tmp_path / n for n in ("firmware_main.c", "fw_runtime.c", "fw_startup.c")]
+    build = FW.build_image(tmp_path, srcs, "mps2-an386")
+    with pytest.raises(FW.FirmwareError, match="faulted .*FW begin board=fault"):
+        FW.run_firmware(build, timeout=60)
+    (tmp_path / "firmware_main.c").write_text("int main(void) { return undeclared; }\n")
+    with pytest.raises(FW.FirmwareError, match="firmware_main.c .*failed"):
+        FW.build_image(tmp_path, srcs, "mps2-an386")

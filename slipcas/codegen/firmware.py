@@ -493,6 +493,9 @@ def run_firmware(build: FirmwareBuild | Path, board_name: str | None = None, tim
         out, err = proc.communicate()
         raise FirmwareError(f"QEMU {b.name} did not finish within {timeout:g} s (killed): {_tail(out or '')}") from None
     seconds = time.perf_counter() - t0
+    if f"{LINE_TAG} fault" in (err or "") + (out or ""):  # the fault handler writes by SYS_WRITE0 (stderr)
+        raise FirmwareError("the firmware faulted on the board (HardFault / UsageFault / ...) after: "
+                            + _tail(out or ""))
     if proc.returncode != 0 and f"{LINE_TAG} end" not in (out or ""):
         raise FirmwareError(f"QEMU {b.name} exited with {proc.returncode}: {(err or '').strip()[:400]} "
                             f"{_tail(out or '')}")

@@ -179,7 +179,7 @@ def check_settings(gain: float, max_rel_step: float, rcond: float) -> tuple[floa
     return gain, float(max_rel_step), float(rcond)
 
 
-def predictor_function(model, kind: str, **map_options: Any) -> ca.Function:
+def predictor_function(model, kind: str, tangent_directions: int | None = None, **map_options: Any) -> ca.Function:
     """The Function ``(X, u, p) -> (X_pred, J, valid)`` of a map, cached on ``model``.
 
     Parameters
@@ -189,6 +189,9 @@ def predictor_function(model, kind: str, **map_options: Any) -> ca.Function:
     kind : {"approx", "exact"}
         ``model.approx_map(**map_options)`` (AAS) or ``model.exact_map(**map_options)``
         (ESM).
+    tangent_directions : int, optional
+        Exact map: ``J`` from the map's tangent of at least this many directions
+        (:meth:`ReturnMap.jacobian` ``directions``; the same numbers), for code generation.
     **map_options
         Passed to the map builder.
 
@@ -201,7 +204,7 @@ def predictor_function(model, kind: str, **map_options: Any) -> ca.Function:
 
     def build() -> ca.Function:
         # the map's public Jacobian (slipcas.maps.return_map: the inlined map, only the p block)
-        jac = model.map(kind, **map_options).jacobian(("p",))
+        jac = model.map(kind, **map_options).jacobian(("p",), directions=tangent_directions)
         X, u, p = ca.MX.sym("X", 2), ca.MX.sym("u", 3), ca.MX.sym("p", 2)
         Xn, J, valid, _ = inline_call(jac, [X, u, p])
         return ca.Function(
@@ -209,7 +212,8 @@ def predictor_function(model, kind: str, **map_options: Any) -> ca.Function:
             ["X", "u", "p"], ["X_pred", "J", "valid"],
         )
 
-    return model.cached_function(("adaptive_predictor", kind, options_key(model, kind, map_options)), build)
+    key = ("adaptive_predictor", kind, options_key(model, kind, map_options))
+    return model.cached_function(key + (() if tangent_directions is None else (tangent_directions,)), build)
 
 
 def limit_step(p, step, max_rel_step, lo, hi):
@@ -377,6 +381,7 @@ def update_function(
     approx_options: dict | None = None,
     exact_options: dict | None = None,
     map_options: dict | None = None,
+    tangent_directions: int | None = None,
 ) -> ca.Function:
     """The update of :meth:`AdaptiveController.observe` as a ``casadi.Function``.
 
@@ -403,6 +408,10 @@ def update_function(
         the exact map (e.g. ``{"steps": 8}``), as for the controller.
     map_options : dict, optional
         Deprecated name of ``approx_options``.
+    tangent_directions : int, optional
+        Exact predictor: its Jacobian from the map's tangent of at least this many
+        directions (:func:`predictor_function`); the C export of the exact controller
+        passes the deadbeat's number of unknowns, so the two share one tangent's code.
 
     Returns
     -------
@@ -427,6 +436,9 @@ def update_function(
         check_bounds(bounds)
     key = ("update_law", predictor, options_key(model, predictor, opts), gain, None if bounds is None
            else tuple(np.asarray(bounds, dtype=float).ravel()), max_rel_step, rcond, bool(adapt))
+    if tangent_directions is not None and predictor == "exact":
+        key += (("tangent_directions", int(tangent_directions)),)
+        opts = {**opts, "tangent_directions": int(tangent_directions)}
 
     def build() -> ca.Function:
         return _build(model, predictor, opts, gain, bounds, max_rel_step, rcond, bool(adapt))

@@ -119,8 +119,11 @@ def _exact_deadbeat(model, exact_options, limits, fallback):
 def _update(model, exact_options, gain, max_rel_step, rcond):
     from slipcas.control.adaptive.update_law import update_function
 
+    # J_p through the tangent of the exact deadbeat's directions: one copy of its code in an
+    # export that holds both (TD-SLIP: 3 directions instead of a second, 2-direction tangent)
     return update_function(model, predictor="exact", gain=gain, bounds=None, max_rel_step=max_rel_step,
-                           rcond=rcond, exact_options=exact_options)
+                           rcond=rcond, exact_options=exact_options,
+                           tangent_directions=len(model.deadbeat_unknowns))
 
 
 def robot_export(key: str, model, exact_options: dict, limits, fallback_control, gain: float,

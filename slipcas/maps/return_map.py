@@ -196,12 +196,12 @@ class ReturnMap:
         return Xn
 
     # ------------------------------------------------------------------ derivatives
-    def _jacobian_vm(self, wrt: tuple[str, ...]) -> ca.Function:
+    def _jacobian_vm(self, wrt: tuple[str, ...], directions: int | None = None) -> ca.Function:
         def build():
             X, u, p = self._symbols()
             k = sum(BLOCK_SIZES[w] for w in wrt)
             if self.kind == "exact" and k <= TANGENT_DIRECTIONS:
-                return self._jacobian_tangent(wrt, k, X, u, p)
+                return self._jacobian_tangent(wrt, max(k, directions or 0), X, u, p)
             out = self._outputs(X, u, p)  # inlined: the derivative reuses the nominal values
             Xn = out["X_next"]
             syms = {"X": X, "u": u, "p": p}
@@ -211,7 +211,7 @@ class ReturnMap:
                 ["X", "u", "p"], ["X_next", *[f"J_{w}" for w in wrt], "valid", "status"],
             )
 
-        return self._once(("jac", wrt), build)
+        return self._once(("jac", wrt) + (() if directions is None else (directions,)), build)
 
     def _jacobian_tangent(self, wrt: tuple[str, ...], k: int, X, u, p) -> ca.Function:
         """:meth:`_jacobian_vm` from the exact map's forward tangents
@@ -234,7 +234,7 @@ class ReturnMap:
             ["X", "u", "p"], ["X_next", *[f"J_{w}" for w in wrt], "valid", "status"],
         )
 
-    def jacobian(self, wrt: Sequence[str] = BLOCKS) -> ca.Function:
+    def jacobian(self, wrt: Sequence[str] = BLOCKS, directions: int | None = None) -> ca.Function:
         """The map and its Jacobians by AD: a Function ``(X, u, p) -> (X_next, J_<w>...,
         valid, status)`` with one dense block ``J_X`` (2 x 2), ``J_u`` (2 x 3), ``J_p``
         (2 x 2) per name in ``wrt`` (in the order X, u, p).
@@ -244,13 +244,22 @@ class ReturnMap:
         ``casadi.external``). For many fast numeric calls use :meth:`jacobian_eval`,
         which calls the compiled code without CasADi's call overhead.
 
+        ``directions`` (exact map): evaluate the blocks through the map's forward tangent of
+        at least this many directions (zero seeds beyond the blocks' columns; the same
+        numbers), so that generated code holding another piece built on that tangent (the
+        exact deadbeat's Jacobian, :attr:`~slipcas.models.base.HopperModel.deadbeat_unknowns`
+        directions) carries one copy of the tangent's code instead of two.
+
         Raises
         ------
         ArgumentError
-            ``wrt`` names something other than ``"X"``, ``"u"``, ``"p"``, or nothing.
+            ``wrt`` names something other than ``"X"``, ``"u"``, ``"p"``, or nothing;
+            ``directions`` is not a positive int.
         """
         wrt = check_wrt(wrt)
-        f = self._jacobian_vm(wrt)
+        if directions is not None:
+            directions = _positive_int("directions", directions)
+        f = self._jacobian_vm(wrt, directions)
         if self.backend == "c":
             from slipcas.backends.compiled import compile_function
 

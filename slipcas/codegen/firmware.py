@@ -302,9 +302,10 @@ def write_rk8_bench(model, folder: str | os.PathLike, board_name: str = "mps2-an
     cg.generate(str(d) + os.sep)
     ex = default_loop_inputs(model)
     u, p = ex["u"], ex["p"]
-    # a compressed leg in mid-stance: 10 % compression, theta near vertical, sinking
+    # a compressed leg in mid-stance: 10 % compression, theta near vertical, sinking; a step of
+    # 1/8 of a 0.1 s stance (the map's 8 steps per segment)
     x = [-0.1, 2.0, 0.9 * model.rho0, -0.5, 0.0, 0.0]
-    h = 0.1 * (ex["t_f"] if ex["t_f"] else 0.1) / 8
+    h = 0.1 / 8
     texts = {
         "firmware_main.c": C.rk8_main(b, name, model, x, 0.01, h, u, p, 1.0, single=single),
         "fw_runtime.c": C.runtime_c(b), "fw_runtime.h": C.runtime_h(), "fw_startup.c": C.startup_c(b),
@@ -316,16 +317,11 @@ def write_rk8_bench(model, folder: str | os.PathLike, board_name: str = "mps2-an
 
 
 def default_loop_inputs(model) -> dict:
-    """A typical control and parameters of ``model`` for the RK8 benchmark (SI): ``u``, ``p``
-    and the torque ramp ``t_f`` (None without one)."""
+    """A typical control and parameters of ``model`` for the RK8 benchmark (SI): ``u``
+    (the model's ``example_control()``) and ``p`` (the export example's plant)."""
     from slipcas.codegen.exports import example_defaults
 
-    ex = example_defaults(model)
-    if model.name == "tdslip":
-        u = [-0.35, 5.0, 0.09]
-    else:
-        u = [-0.06, 0.93 * model.rho0, model.rho0]
-    return {"u": u, "p": ex["p_true"], "t_f": u[2] if model.name == "tdslip" else None}
+    return {"u": list(model.example_control()), "p": example_defaults(model)["p_true"]}
 
 
 @dataclass

@@ -546,8 +546,8 @@ def rk8_hand_c(single: bool = False) -> str:
  *   rho_dd   = rho*theta_d^2 - g*cos(theta) + (k*(rho0 - rho) - d*rho_d)/m
  *   theta_dd = (g*sin(theta) - 2*rho_d*theta_d)/rho + tau/(m*rho^2),  tau = on*tau0*(1 - t/t_f)
  * State x = [theta, theta_d, rho, rho_d, E_d, W_tau] (E_d' = d*rho_d^2, W_tau' = tau*theta_d), as the
- * exported map's stance_rk8_step. Constants hoisted out of the step: c = [k, d, on*tau0, on*tau0/t_f, 1/m, g,
- * rho0]; one division per stage (1/rho). */
+ * exported map's stance_rk8_step. Constants hoisted out of the step: c = [k, d, tau(0), slope, 1/m, g, rho0]
+ * with the hip torque tau(t) = tau(0) - slope*t (TD-SLIP: on*tau0*(1 - t/t_f)); one division per stage. */
 #include <math.h>
 
 #include "fw_rk8.h"
@@ -626,9 +626,11 @@ def rk8_main(board: Board, fname: str, model, x: Sequence[float], t: float, h: f
     and by the hand-written :func:`rk8_hand_c`, ``reps`` times each, ticks and results
     printed (``FW rk8 ...`` lines)."""
     real = "casadi_real"
-    ramp = model.name == "tdslip"  # the hip torque on*tau0*(1 - t/t_f) (SLIP: none)
-    c = [p[0], p[1], on * u[1] if ramp else 0.0, on * u[1] / u[2] if ramp else 0.0, 1.0 / model.m, model.g,
-         model.rho0]
+    # the model's hip torque, linear in t over the step (TD-SLIP's ramp on*tau0*(1 - t/t_f), a
+    # constant, or none): tau(t) = tau(0) - slope*t
+    tau0 = float(model.torque(0.0, u, on))
+    slope = tau0 - float(model.torque(1.0, u, on))
+    c = [p[0], p[1], tau0, slope, 1.0 / model.m, model.g, model.rho0]
     hr = "float" if single else "double"
     return f"""/* firmware_main.c -- instructions of one RK8 stance step on QEMU {board.name}: CasADi's generated
  * {fname} (the step the exported exact map loops over) against a hand-written C step of the same

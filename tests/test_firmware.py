@@ -338,7 +338,7 @@ def test_board_and_controller_names(tmp_path):
         FW.build_firmware(gen, "mps2-an386")
 
 
-def test_cli_firmware_errors(tmp_path):
+def test_cli_firmware_errors(tmp_path, capsys):
     from slipcas.cli import main
 
     def cli(*args):
@@ -347,6 +347,10 @@ def test_cli_firmware_errors(tmp_path):
         return exc.value.code
 
     assert cli("--functions", "deadbeat", "--firmware", "mps2-an386") == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--firmware: --functions must include deadbeat, adaptive_update, exact_map" in err
+    assert cli("--functions", "deadbeat,exact_map", "--firmware", "mps2-an386", "--firmware-controller", "exact") == 2
+    assert "--firmware (exact controller): --functions must include exact_map, exact_step" in capsys.readouterr().err
     assert cli("--firmware-controller", "aas") == 2
     assert cli("--firmware", "mps2-an386", "--firmware-strides", "0") == 2
     assert cli("--firmware", "stm32") == 2

@@ -225,6 +225,9 @@ def _checked(args):
         keys = set(functions) if functions is not None else set(DEFAULT_FUNCTIONS)
         need = {"aas": {"deadbeat", "adaptive_update", "exact_map"}, "exact": {"exact_step", "exact_map"}}
         ctl = args.firmware_controller
+        if ctl is None and not (need["aas"] <= keys or need["exact"] <= keys):
+            raise _BadArgument("--firmware: --functions must include deadbeat, adaptive_update, exact_map (aas "
+                               "controller) or exact_map, exact_step (exact controller)")
         if ctl is None:
             ctl = "aas" if need["aas"] <= keys else "exact"
         if not need[ctl] <= keys:

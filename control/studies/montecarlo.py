@@ -68,7 +68,8 @@ class StudyFolderBusy(SlipcasError, RuntimeError):
 
 
 class StudyWorkerDied(SlipcasError, RuntimeError):
-    """A worker process died (killed, out of memory); finished chunks are saved.
+    """A worker process died (killed, out of memory) or the Dask scheduler was lost;
+    finished chunks are saved.
 
     Attributes
     ----------
@@ -445,6 +446,7 @@ def run_study(
     figures: bool = True,
     max_chunks: int | None = None,
     warm_start: bool = True,
+    ship: bool = True,
 ) -> StudyResult:
     """Run (or resume) a study and write its CSV, table and figures.
 
@@ -463,8 +465,12 @@ def run_study(
         study is resumed.
     jobs : int, optional
         Worker processes of the default executor (default: all cores); 1 runs in this process.
-    executor : concurrent.futures.Executor, optional
-        Runs the chunks instead (e.g. ``distributed.Client().get_executor()``); not shut down.
+    executor : concurrent.futures.Executor, distributed.Client or str, optional
+        Runs the chunks instead: an executor (e.g. ``distributed.Client().get_executor()``;
+        not shut down), a ``distributed.Client`` (not closed) or a loopback ``tcp://``
+        scheduler address (connected and closed here; any other host: pass a Client made
+        with ``distributed.Security``, see :mod:`slipcas.cluster`). On Dask, a lost worker's
+        chunks run again elsewhere; a lost scheduler raises :class:`StudyWorkerDied`.
     chunk_size : int, optional
         Runs per chunk (default: about 8 chunks per worker and configuration, 64-1024 runs).
     width : int
@@ -494,6 +500,10 @@ def run_study(
         Warm-start each deadbeat solve from the run's previous stride (default True, as
         :class:`~slipcas.control.AdaptiveController`); False: every solve from the energy
         seed (recorded in ``study.json``; for measuring the warm start).
+    ship : bool
+        On Dask with ``compiled``: send this process's compiled libraries to the workers
+        (:func:`slipcas.cluster.ship_compiled`; default True); False: each worker finds or
+        compiles them itself (for measuring the difference).
 
     Returns
     -------
@@ -506,8 +516,11 @@ def run_study(
     StudyFolderBusy
         Another process runs a study in ``out`` (checked before any work).
     StudyWorkerDied
-        A worker process of the pool died; finished chunks are saved, the message (and
-        ``.command``) gives the command that resumes.
+        A worker process of the pool died, or the connection to the Dask scheduler was
+        lost; finished chunks are saved, the message (and ``.command``) gives the command
+        that resumes.
+    slipcas.cluster.InsecureScheduler
+        ``executor`` is an address that is not loopback ``tcp://`` (nothing is done).
     """
     from slipcas.control.studies.engine import make_model
 
@@ -538,18 +551,25 @@ def run_study(
     if out.exists() and not out.is_dir():
         raise ValueError(f"out {out} is a file, not a folder")
     out.mkdir(parents=True, exist_ok=True)
+    from slipcas.cluster import executor_from
+
+    if isinstance(executor, str):  # refuse an unsafe address before anything is written
+        from slipcas.cluster import check_scheduler
+
+        check_scheduler(executor)
     lock = _lock(out)
     try:
-        return _run_locked(out, model, size, configs, axes, runs, jobs, executor, chunk_size, width, max_strides,
-                           compiled, sample, seed, tol, estimate_tol, gain, progress, figures, max_chunks,
-                           constants, bool(warm_start))
+        with executor_from(executor) as cluster:
+            return _run_locked(out, model, size, configs, axes, runs, jobs, cluster.executor, chunk_size, width,
+                               max_strides, compiled, sample, seed, tol, estimate_tol, gain, progress, figures,
+                               max_chunks, constants, bool(warm_start), cluster.client, bool(ship))
     finally:
         lock.close()
 
 
 def _run_locked(out, model, size, configs, axes, runs, jobs, executor, chunk_size, width, max_strides, compiled,
                 sample, seed, tol, estimate_tol, gain, progress, figures, max_chunks,
-                constants=(), warm_start=True) -> StudyResult:
+                constants=(), warm_start=True, client=None, ship=True) -> StudyResult:
     import time
 
     from slipcas.control.studies.report import summarize, write_outputs
@@ -581,6 +601,10 @@ def _run_locked(out, model, size, configs, axes, runs, jobs, executor, chunk_siz
         if tasks:
             if compiled:
                 _prepare(model, sorted({t.config for t in tasks}), width, compiled, gain, constants)
+                if client is not None and ship:
+                    from slipcas.cluster import ship_compiled
+
+                    ship_compiled(client)  # the workers install these instead of compiling them
             own = None
             if executor is None and jobs > 1:
                 own = executor = cf.ProcessPoolExecutor(max_workers=jobs)
@@ -601,8 +625,16 @@ def _run_locked(out, model, size, configs, axes, runs, jobs, executor, chunk_siz
                         for fut in finished:
                             try:
                                 result = fut.result()
-                            except cf.process.BrokenProcessPool as exc:
-                                broken = exc
+                            except BaseException as exc:
+                                from slipcas.cluster import lost_reason
+
+                                why = lost_reason(exc)
+                                if why is None:
+                                    raise
+                                broken = why
+                                if isinstance(exc, cf.process.BrokenProcessPool):
+                                    continue  # the pool's other futures fail at once too
+                                pending = set()  # the scheduler is gone: save what is done and stop
                                 continue
                             n = _append_chunk(out, futures[fut], result)
                             computed.append((futures[fut], result))
@@ -613,8 +645,8 @@ def _run_locked(out, model, size, configs, axes, runs, jobs, executor, chunk_siz
                         total = len(runs) * len(configs)
                         cmd = resume_command(meta, out)
                         raise StudyWorkerDied(
-                            f"a worker process died (killed or out of memory?); {saved} of {total} runs are "
-                            f"saved in {out}; resume with: {cmd}", cmd) from None
+                            f"{broken}; {saved} of {total} runs are saved in {out}; resume with: {cmd}",
+                            cmd) from None
             finally:
                 if own is not None:
                     own.shutdown(wait=True, cancel_futures=True)

@@ -19,7 +19,11 @@ crashes or a full disk:
   never loaded;
 - loading a library runs its code, so a cache folder that the group or other users can
   write to, or one or a library owned by another user, is refused with
-  :class:`~slipcas.UnsafeCacheError` (as ssh refuses a world-writable key folder).
+  :class:`~slipcas.UnsafeCacheError` (as ssh refuses a world-writable key folder);
+- a library compiled on another machine of the same platform (a Dask client shipping
+  its libraries to the workers, :mod:`slipcas.cluster`) is installed with the same lock,
+  temporary name, check and record (:func:`install_library`), after its bytes matched
+  the SHA-256 they were sent with.
 """
 from __future__ import annotations
 
@@ -29,6 +33,7 @@ import functools
 import hashlib
 import json
 import os
+import re
 import shutil
 import stat
 import subprocess
@@ -48,6 +53,9 @@ except ImportError:  # pragma: no cover
     fcntl = None  # type: ignore[assignment]
 
 _LOADED: dict[str, ca.Function] = {}
+#: libraries this process built or found in its cache (path -> function name), in order:
+#: what a Dask client ships to its workers (:func:`libraries_in_use`)
+_USED: dict[str, str] = {}
 #: libraries verified in this process: path -> (inode, mtime_ns, size) of library and record
 _VERIFIED: dict[str, tuple[int, ...]] = {}
 #: serialises builds and loads inside one process (the file lock does it across processes)
@@ -285,6 +293,7 @@ def build_library(f: ca.Function, flags: tuple[str, ...] = DEFAULT_FLAGS) -> Pat
         See :func:`cache_dir` and :func:`library_ok`.
     """
     lib = library_path(f, flags)
+    _USED.setdefault(str(lib), f.name())
     if library_ok(lib):
         return lib
     with _build_lock(lib):
@@ -364,28 +373,7 @@ def _build_into(f: ca.Function, flags: tuple[str, ...], lib: Path) -> None:
             tail = (r.stderr or r.stdout or "")[-3000:]
             hint = " (the disk is full)" if "No space left" in tail else ""
             raise CompileError(f"compiling {name} failed{hint} (exit {r.returncode}): {' '.join(cmd)}\n{tail}")
-        with open(out, "rb") as fh:
-            head = fh.read(4)
-        size, sha = _digest(out)
-        if head != _ELF_MAGIC and sys.platform.startswith("linux"):
-            raise CompileError(f"the compiler's output {out} is not a shared library ({size} bytes)")
-        if size == 0:
-            raise CompileError(f"the compiler's output {out} is empty")
-        os.chmod(out, 0o755)
-        rec_tmp = tmp / (lib.name + RECORD_SUFFIX)
-        with open(rec_tmp, "w") as fh:
-            json.dump({"size": size, "sha256": sha, "function": name, "flags": list(flags)}, fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(rec_tmp, 0o644)  # whatever the umask: the loader refuses group-writable files
-        fd = os.open(out, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        os.replace(out, lib)  # same folder, same filesystem: atomic, never a copy
-        os.replace(rec_tmp, record_path(lib))
-        _fsync_dir(folder)
+        _place(out, tmp, lib, {"function": name, "flags": list(flags)}, "the compiler's output")
     except OSError as exc:
         if not _matches(lib):  # e.g. the record could not be written: no unrecorded library
             _remove(lib, record_path(lib))
@@ -393,6 +381,113 @@ def _build_into(f: ca.Function, flags: tuple[str, ...], lib: Path) -> None:
         raise CompileError(f"building {lib.name} in {folder} failed{hint}: {exc}") from exc
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _place(out: Path, tmp: Path, lib: Path, record: dict, what: str) -> None:
+    """Check the library ``out`` (built or received in the private folder ``tmp`` inside
+    the cache), record its size and SHA-256 and move both to their final names with
+    ``os.replace`` (atomic: a library under its final name is always complete)."""
+    with open(out, "rb") as fh:
+        head = fh.read(4)
+    size, sha = _digest(out)
+    if head != _ELF_MAGIC and sys.platform.startswith("linux"):
+        raise CompileError(f"{what} {out} is not a shared library ({size} bytes)")
+    if size == 0:
+        raise CompileError(f"{what} {out} is empty")
+    os.chmod(out, 0o755)
+    rec_tmp = tmp / (lib.name + RECORD_SUFFIX)
+    with open(rec_tmp, "w") as fh:
+        json.dump({"size": size, "sha256": sha, **record}, fh)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.chmod(rec_tmp, 0o644)  # whatever the umask: the loader refuses group-writable files
+    fd = os.open(out, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+    os.replace(out, lib)  # same folder, same filesystem: atomic, never a copy
+    os.replace(rec_tmp, record_path(lib))
+    _fsync_dir(lib.parent)
+
+
+#: the file name of a cached library: ``<function>_<16 hex digits>.so``
+_LIBRARY_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*_[0-9a-f]{16}\.so")
+
+
+def libraries_in_use() -> list[tuple[Path, str]]:
+    """``(library, function name)`` of every compiled library this process built or
+    loaded from its cache, in first-use order (what a Dask client ships to its workers)."""
+    return [(Path(p), name) for p, name in _USED.items() if Path(p).exists()]
+
+
+def recorded_sha256(lib: Path) -> str | None:
+    """The SHA-256 recorded beside ``lib`` if the library matches its record, else None."""
+    if not library_ok(lib):
+        return None
+    with open(record_path(lib)) as fh:
+        return str(json.load(fh)["sha256"])
+
+
+def install_library(file_name: str, data: bytes, sha256: str, function: str = "",
+                    flags: tuple[str, ...] = DEFAULT_FLAGS) -> tuple[Path, bool]:
+    """Install a library compiled elsewhere (shipped by a Dask client) into this machine's
+    cache under ``file_name``, with the cache's safety: the bytes must match ``sha256``
+    and be a shared library; they are written in a private temporary folder inside the
+    cache, recorded and moved into place with ``os.replace`` while holding the library's
+    lock, so concurrent installs, builds and loads never see a partial file.
+
+    Returns
+    -------
+    (pathlib.Path, bool)
+        The library and whether it was installed now (False: a verified copy with the same
+        SHA-256 was already there).
+
+    Raises
+    ------
+    CompileError
+        A ``RuntimeError``: a file name that is not a cache library name, bytes that do not
+        match ``sha256`` or are not a shared library, or writing failed (nothing is left
+        under the final name).
+    UnsafeCacheError
+        See :func:`cache_dir` and :func:`library_ok`.
+    """
+    if not isinstance(file_name, str) or not _LIBRARY_NAME.fullmatch(file_name):
+        raise CompileError(f"refusing to install {file_name!r}: not the name of a cached library")
+    got = hashlib.sha256(data).hexdigest()
+    if got != str(sha256).lower():
+        raise CompileError(f"refusing to install {file_name}: its bytes have SHA-256 {got[:16]}..., "
+                           f"not the {str(sha256)[:16]}... they were sent with (damaged in transit?)")
+    lib = cache_dir() / file_name
+    if recorded_sha256(lib) == got:
+        return lib, False
+    with _build_lock(lib):
+        if recorded_sha256(lib) == got:
+            return lib, False
+        _remove(lib, record_path(lib))
+        _VERIFIED.pop(str(lib), None)
+        try:
+            tmp = Path(tempfile.mkdtemp(prefix=f".build-{lib.stem}-", dir=lib.parent))
+        except OSError as exc:
+            raise CompileError(f"cannot install {file_name} in {lib.parent}: {exc}") from exc
+        try:
+            out = tmp / file_name
+            with open(out, "wb") as fh:
+                fh.write(data)
+                fh.flush()
+                os.fsync(fh.fileno())
+            _place(out, tmp, lib, {"function": function, "flags": list(flags), "shipped": True},
+                   "the shipped library")
+        except OSError as exc:
+            _remove(lib, record_path(lib))
+            hint = " (the disk is full)" if exc.errno == errno.ENOSPC else ""
+            raise CompileError(f"installing {file_name} in {lib.parent} failed{hint}: {exc}") from exc
+        except CompileError:
+            _remove(lib, record_path(lib))
+            raise
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+    return lib, True
 
 
 def _matches(lib: Path) -> bool:

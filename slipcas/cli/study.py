@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import argparse
 
-from slipcas.cli._common import fail, nonneg_int, output_dir, positive_int
+from slipcas.cli._common import CliError, fail, nonneg_int, output_dir, positive_int
+from slipcas.cluster import add_arguments as add_cluster_arguments
 from slipcas.models.registry import model_names
 
 DESCRIPTION = """\
@@ -33,9 +34,12 @@ cut short is computed again.  One study at a time per folder (a lock, OUT/.lock)
 second study on the same folder stops at once with exit code 2."""
 
 EPILOG = """\
-exit codes: 0 success; 1 a worker died (resume command printed); 2 bad input or folder busy
+exit codes: 0 success; 1 a worker died, the Dask scheduler was lost or cannot be reached
+            (resume command printed); 2 bad input or folder busy
 example:    slipcas study --model slip --size small --out study_slip_small
-dask:       see slipcas.control.studies.montecarlo.run_study(executor=Client().get_executor())"""
+dask:       slipcas study --model slip --size small --scheduler tcp://127.0.0.1:8786
+            (workers lost mid-study: their chunks run elsewhere; the compiled pieces are
+            built once here and shipped to the workers)"""
 
 
 def register(subparsers) -> None:
@@ -49,7 +53,8 @@ def register(subparsers) -> None:
     p.add_argument("--configs", nargs="+", choices=("nonadaptive", "aas", "esm", "exact"), default=None,
                    help="configurations to run (default all four)")
     p.add_argument("--jobs", type=positive_int, default=None,
-                   help="worker processes (default: all cores; 1 = serial)")
+                   help="worker processes of --executor process, or of the Dask LocalCluster of --executor dask "
+                        "without --scheduler (default: all cores; 1 = serial)")
     p.add_argument("--out", type=output_dir, default=None, metavar="DIR",
                    help="output folder (created; default study_<model>_<size>)")
     p.add_argument("--max-strides", type=positive_int, default=60, help="stride cap per run (default 60)")
@@ -60,8 +65,8 @@ def register(subparsers) -> None:
     p.add_argument("--no-compile", action="store_true", help="evaluate with the CasADi VM instead of compiled C")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_cluster_arguments(p, jobs=False)
     p.set_defaults(func=run)
-
 
 
 
@@ -71,18 +76,29 @@ def run(args) -> int:
     from slipcas.cli._common import check_output_dir
     from slipcas.control.studies.montecarlo import StudyFolderBusy, StudyWorkerDied, run_study
 
+    from slipcas import cluster
+
     out = args.out or f"study_{args.model}_{args.size}"
     msg = check_output_dir(out, "--out")
     if msg:
         return fail("study", msg)
+    cluster.check_args(args)  # CliError (exit 2) before any connection
+    dask = args.executor == "dask" or args.scheduler is not None
     try:
-        res = run_study(args.model, args.size, configs=args.configs, out=out, jobs=args.jobs,
-                        chunk_size=args.chunk_size, max_strides=args.max_strides,
-                        compiled=False if args.no_compile else "auto", sample=args.sample, seed=args.seed,
-                        progress=not args.quiet, figures=not args.no_figures)
+        with (cluster.from_args(args, args.jobs) if dask else _no_cluster()) as where:
+            res = run_study(args.model, args.size, configs=args.configs, out=out, jobs=args.jobs,
+                            executor=where.client if dask else None,
+                            chunk_size=args.chunk_size, max_strides=args.max_strides,
+                            compiled=False if args.no_compile else "auto", sample=args.sample, seed=args.seed,
+                            progress=not args.quiet, figures=not args.no_figures)
+    except CliError:
+        raise
     except (ValueError, StudyFolderBusy) as exc:
         return fail("study", str(exc))
     except StudyWorkerDied as exc:
+        fail("study", cluster.lost_message(exc, exc.command, cluster.cli_flags(args)))
+        return 1
+    except cluster.ClusterLost as exc:
         fail("study", str(exc))
         return 1
     except OSError as exc:
@@ -91,3 +107,11 @@ def run(args) -> int:
     print(res.text)
     print(f"\n{res.runs_done} runs in {res.wall_time:.1f} s; outputs in {res.out}")
     return 0
+
+
+def _no_cluster():
+    import contextlib
+
+    from slipcas.cluster import Cluster
+
+    return contextlib.nullcontext(Cluster(None))

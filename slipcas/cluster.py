@@ -1,0 +1,493 @@
+"""Where the many independent cells of a study run: in this process, a process pool, or a
+Dask cluster (a ``LocalCluster`` or a scheduler at an address), and how to reach that
+scheduler safely.
+
+This is the one module behind ``--executor process|dask``, ``--scheduler ADDRESS``,
+``--jobs``, ``--insecure`` and ``--tls-ca-file/--tls-cert/--tls-key`` of ``slipcas study``,
+``robustness``, ``analyze viability|basin`` and ``table`` (:func:`add_arguments`,
+:func:`from_args`), and behind ``executor=`` of the Python APIs, which takes a
+``concurrent.futures.Executor``, a ``distributed.Client`` or a scheduler address
+(:func:`executor_from`).
+
+Security
+--------
+Dask sends pickles, and unpickling runs code: whoever can reach an open scheduler port can
+run programs on the scheduler, the workers and the client. So a ``tcp://`` address is used
+only when its host is loopback, read from the literal text (``127.x.x.x``, ``::1``,
+``localhost``); any other ``tcp://`` host is refused with :class:`InsecureScheduler`
+*before* any name is resolved or any connection made, unless ``insecure=True``
+(``--insecure``: the network is trusted, e.g. a private cluster network). ``tls://``
+addresses need mutual TLS (``distributed.Security``: a CA, a certificate and its key; the
+scheduler and every worker must present certificates signed by that CA).
+
+Compiled pieces
+---------------
+Before a study's chunks are sent, the client has built (or found in its cache) every
+compiled library; :func:`ship_compiled` registers a worker plugin that carries each
+library's bytes and SHA-256 to every worker, including workers that join later (a worker
+restarted after a crash). A worker checks the hash and installs the library into its own
+private cache with the cache's lock, temporary name, atomic replace and record
+(:func:`slipcas.backends.compiled.install_library`). A worker whose CPU differs from the
+client's (the libraries are built with ``-march=native``) installs nothing, says so in its
+log, and compiles for itself.
+"""
+from __future__ import annotations
+
+import argparse
+import concurrent.futures as cf
+import contextlib
+import ipaddress
+import os
+import platform
+import shlex
+import sys
+from dataclasses import dataclass, field
+from typing import Any, Callable, Iterator, Sequence
+
+from slipcas.errors import ArgumentError, SlipcasError
+
+__all__ = ["InsecureScheduler", "ClusterLost", "Cluster", "is_loopback", "check_scheduler", "executor_from",
+           "open_cluster", "ship_compiled", "install_shipped", "run_tasks", "add_arguments", "from_args",
+           "cli_flags", "lost_message"]
+
+SCHEMES = ("tcp://", "tls://")
+
+
+class InsecureScheduler(ArgumentError):
+    """A scheduler address refused before any connection: a ``tcp://`` host that is not
+    loopback without ``insecure``, another scheme, or ``tls://`` without its files."""
+
+
+class ClusterLost(SlipcasError, RuntimeError):
+    """The connection to the Dask scheduler was lost (killed, network), or a cell killed
+    the workers that ran it; finished work is saved where the command saves it."""
+
+
+# ---------------------------------------------------------------- addresses
+def split_address(address: str) -> tuple[str, str, str]:
+    """``(scheme, host, port)`` of ``tcp://HOST:PORT`` / ``tls://[IPV6]:PORT`` from the text
+    alone (nothing is resolved); :class:`InsecureScheduler` for another scheme."""
+    if not isinstance(address, str) or not address.startswith(SCHEMES):
+        raise InsecureScheduler(f"scheduler address must start with tcp:// or tls://, got {address!r}")
+    scheme, rest = address[:3], address[6:]
+    rest = rest.split("/", 1)[0]
+    if rest.startswith("["):
+        host, _, tail = rest[1:].partition("]")
+        port = tail[1:] if tail.startswith(":") else ""
+    elif rest.count(":") == 1:
+        host, port = rest.split(":")
+    else:  # no port, or a bare IPv6 literal
+        host, port = rest, ""
+    if not host:
+        raise InsecureScheduler(f"scheduler address {address!r} has no host")
+    if port and not port.isdigit():
+        raise InsecureScheduler(f"scheduler address {address!r}: port must be a number, got {port!r}")
+    return scheme, host, port
+
+
+def is_loopback(host: str) -> bool:
+    """Whether ``host`` is loopback by its literal text: an IP literal in 127.0.0.0/8 or
+    ``::1``, or the name ``localhost`` (no name is resolved)."""
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return host.lower().rstrip(".") == "localhost"
+
+
+def check_scheduler(address: str, insecure: bool = False, tls: Sequence[str | None] = (None, None, None)) -> str:
+    """Refuse an address that must not be used, before any connection (see the module
+    docstring); return it unchanged.
+
+    Parameters
+    ----------
+    address : str
+        ``tcp://HOST:PORT`` or ``tls://HOST:PORT``.
+    insecure : bool
+        Allow a ``tcp://`` host that is not loopback.
+    tls : (ca_file, cert, key)
+        The mutual-TLS files; all three for ``tls://``, none for ``tcp://``.
+
+    Raises
+    ------
+    InsecureScheduler
+        An ``ArgumentError`` naming the CLI flags.
+    """
+    scheme, host, _ = split_address(address)
+    given = [t for t in tls if t]
+    if scheme == "tcp":
+        if given:
+            raise InsecureScheduler("--tls-ca-file/--tls-cert/--tls-key need a tls:// --scheduler address, "
+                                    f"got {address}")
+        if not is_loopback(host) and not insecure:
+            raise InsecureScheduler(
+                f"refusing --scheduler {address}: Dask sends pickles, which run as code, so anyone who can "
+                f"reach an unencrypted tcp:// port can run programs on the client and the workers; use tls:// "
+                "with --tls-ca-file --tls-cert --tls-key, or --insecure on a trusted network")
+    elif len(given) != 3:
+        missing = [f for f, t in zip(("--tls-ca-file", "--tls-cert", "--tls-key"), tls) if not t]
+        raise InsecureScheduler(f"--scheduler {address}: tls:// needs mutual TLS; give {' '.join(missing)}")
+    else:
+        for flag, path in zip(("--tls-ca-file", "--tls-cert", "--tls-key"), tls):
+            if not os.path.isfile(path):
+                raise InsecureScheduler(f"{flag}: file {path} does not exist")
+    return address
+
+
+def security(tls: Sequence[str | None]):
+    """``distributed.Security`` for mutual TLS from ``(ca_file, cert, key)``, or None."""
+    if not any(tls):
+        return None
+    from distributed import Security
+
+    ca, cert, key = tls
+    return Security(tls_ca_file=ca, tls_client_cert=cert, tls_client_key=key, require_encryption=True)
+
+
+# ---------------------------------------------------------------- executors
+@dataclass
+class Cluster:
+    """What :func:`open_cluster` opened.
+
+    Attributes
+    ----------
+    executor : concurrent.futures.Executor or None
+        Where to submit cells; None: run them in this process.
+    client : distributed.Client or None
+        The Dask client when the executor is Dask's.
+    where : str
+        For messages: ``"this process"``, ``"2 processes"``, ``"Dask scheduler tcp://..."``.
+    """
+
+    executor: cf.Executor | None
+    client: Any = None
+    where: str = "this process"
+    _close: list = field(default_factory=list, repr=False)
+
+
+def _client_of(executor) -> Any:
+    """The ``distributed.Client`` behind a Dask ``ClientExecutor``, else None."""
+    client = getattr(executor, "_client", None)
+    return client if type(client).__name__ == "Client" else None
+
+
+def _connect(address: str, tls=(None, None, None), timeout: float = 10.0):
+    from distributed import Client
+
+    try:
+        return Client(address, security=security(tls), timeout=f"{timeout}s", set_as_default=False)
+    except (OSError, TimeoutError) as exc:
+        reason = " ".join(str(exc).split()) or type(exc).__name__
+        raise ClusterLost(f"cannot reach the Dask scheduler at {address} (--scheduler): {reason}") from None
+
+
+@contextlib.contextmanager
+def executor_from(executor) -> Iterator[Cluster]:
+    """The Python API's ``executor=``: None (the caller's default), a
+    ``concurrent.futures.Executor`` (used as it is, never shut down), a
+    ``distributed.Client`` (its executor; not closed) or a scheduler address (a loopback
+    ``tcp://`` one; connected here and closed on exit; for another host pass a Client made
+    with ``distributed.Security``).
+
+    Raises
+    ------
+    InsecureScheduler
+        An address that is not loopback ``tcp://`` (see :func:`check_scheduler`).
+    ArgumentError
+        Anything else.
+    """
+    if executor is None:
+        yield Cluster(None)
+        return
+    if isinstance(executor, cf.Executor):
+        client = _client_of(executor)
+        yield Cluster(executor, client, "Dask" if client is not None else type(executor).__name__)
+        return
+    if isinstance(executor, str):
+        check_scheduler(executor)
+        client = _connect(executor)
+        try:
+            yield Cluster(client.get_executor(), client, f"Dask scheduler {executor}")
+        finally:
+            _close_client(client)
+        return
+    if type(executor).__name__ == "Client" and hasattr(executor, "get_executor"):
+        yield Cluster(executor.get_executor(), executor, f"Dask scheduler {executor.scheduler.address}")
+        return
+    raise ArgumentError(f"executor must be a concurrent.futures.Executor, a distributed.Client or a scheduler "
+                        f"address, got {executor!r}")
+
+
+def _close_client(client) -> None:
+    with contextlib.suppress(Exception):
+        client.close(timeout=3)
+
+
+@contextlib.contextmanager
+def open_cluster(kind: str | None = "process", scheduler: str | None = None, jobs: int | None = 1,
+                 insecure: bool = False, tls: Sequence[str | None] = (None, None, None)) -> Iterator[Cluster]:
+    """Open the executor of the CLI's flags; close what was opened on exit.
+
+    Parameters
+    ----------
+    kind : {"process", "dask"} or None
+        ``process``: a process pool of ``jobs`` workers (``jobs`` 1: this process);
+        ``dask``: the scheduler at ``scheduler``, or without one a ``LocalCluster`` of
+        ``jobs`` worker processes (one thread each). None: ``dask`` with a scheduler,
+        else ``process``.
+    scheduler : str, optional
+        ``tcp://`` or ``tls://`` address (checked by :func:`check_scheduler` first).
+    jobs : int, optional
+        Worker processes (default: all cores).
+    insecure, tls
+        See :func:`check_scheduler`.
+    """
+    kind = kind or ("dask" if scheduler else "process")
+    jobs = int(jobs or os.cpu_count() or 1)
+    if scheduler is not None:
+        if kind != "dask":
+            raise InsecureScheduler("--scheduler needs --executor dask (or no --executor)")
+        check_scheduler(scheduler, insecure, tls)
+        client = _connect(scheduler, tls)
+        try:
+            yield Cluster(client.get_executor(), client, f"Dask scheduler {scheduler}")
+        finally:
+            _close_client(client)
+        return
+    if kind == "dask":
+        import logging
+
+        from distributed import Client, LocalCluster
+
+        lc = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None,
+                          silence_logs=logging.ERROR)
+        client = Client(lc, set_as_default=False)
+        try:
+            yield Cluster(client.get_executor(), client, f"Dask LocalCluster of {jobs} workers")
+        finally:
+            _close_client(client)
+            with contextlib.suppress(Exception):
+                lc.close(timeout=5)
+        return
+    if jobs <= 1:
+        yield Cluster(None)
+        return
+    pool = cf.ProcessPoolExecutor(max_workers=jobs)
+    try:
+        yield Cluster(pool, None, f"{jobs} processes")
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def run_tasks(fn: Callable, items: Sequence, executor: cf.Executor | None, bar=None,
+              what: str = "cells") -> list:
+    """``[fn(item) for item in items]``, on ``executor`` when given (results in order),
+    updating the progress ``bar`` by one per item.
+
+    Raises
+    ------
+    ClusterLost
+        The scheduler connection was lost, or a worker pool died (nothing is saved: the
+        commands that use this compute in memory).
+    """
+    if executor is None:
+        out = []
+        for it in items:
+            out.append(fn(it))
+            if bar is not None:
+                bar.update(1)
+        return out
+    futures = {executor.submit(fn, it): i for i, it in enumerate(items)}
+    results: list = [None] * len(items)
+    try:
+        for fut in cf.as_completed(futures):
+            try:
+                results[futures[fut]] = fut.result()
+            except BaseException as exc:
+                reason = lost_reason(exc)
+                if reason is None:
+                    raise
+                raise ClusterLost(f"{reason}; the {what} were not finished; run the command again") from None
+            if bar is not None:
+                bar.update(1)
+    finally:
+        for fut in futures:
+            fut.cancel()
+    return results
+
+
+def lost_reason(exc: BaseException) -> str | None:
+    """Why a future failed when the executor (not the cell's code) failed: the scheduler
+    connection lost, a dead process pool, a cell that killed its workers; else None."""
+    if isinstance(exc, cf.CancelledError):
+        return "lost the connection to the Dask scheduler (killed, or the network?)"
+    if isinstance(exc, cf.process.BrokenProcessPool):
+        return "a worker process died (killed or out of memory?)"
+    name = type(exc).__name__
+    if name == "KilledWorker":
+        return f"a task killed every worker that ran it ({' '.join(str(exc).split())[:200]})"
+    if name in ("CommClosedError", "FutureCancelledError"):
+        return "lost the connection to the Dask scheduler (killed, or the network?)"
+    return None
+
+
+def lost_message(exc: SlipcasError, command: str, flags: Sequence[str]) -> str:
+    """``str(exc)`` with its resume ``command`` extended by the cluster ``flags``."""
+    text = str(exc)
+    if flags and command and command in text:
+        text = text.replace(command, command + " " + shlex.join(list(flags)))
+    return text
+
+
+# ---------------------------------------------------------------- compiled pieces
+def _payload() -> list[dict]:
+    from slipcas.backends.compiled import host_tag, libraries_in_use, recorded_sha256
+
+    entries = []
+    for lib, name in libraries_in_use():
+        sha = recorded_sha256(lib)
+        if sha is None:
+            continue
+        entries.append(dict(file=lib.name, function=name, sha256=sha, data=lib.read_bytes(), host=host_tag(),
+                            machine=platform.machine()))
+    return entries
+
+
+def ship_compiled(client, entries: list[dict] | None = None) -> int:
+    """Register (once per set of libraries) a worker plugin that installs the compiled
+    libraries of this process (:func:`slipcas.backends.compiled.libraries_in_use`) on
+    every worker, present and future; return how many libraries it carries."""
+    import hashlib
+
+    entries = _payload() if entries is None else entries
+    if not entries:
+        return 0
+    key = hashlib.sha256("".join(sorted(e["sha256"] for e in entries)).encode()).hexdigest()[:16]
+    client.register_plugin(ShippedLibraries(entries), name=f"slipcas-compiled-{key}")
+    return len(entries)
+
+
+def _log(msg: str) -> None:
+    import logging
+
+    logging.getLogger("slipcas.cluster").info(msg)
+    print(f"slipcas: {msg}", file=sys.stderr, flush=True)
+
+
+def install_shipped(entries: list[dict], where: str = "this worker") -> list[str]:
+    """Install shipped libraries into this machine's cache (see the module docstring);
+    return the names installed now. A platform other than the sender's installs nothing
+    (this machine compiles for itself); a library whose bytes do not match its SHA-256
+    is refused. Each case is logged on stderr."""
+    from slipcas.backends.compiled import host_tag, install_library
+    from slipcas.errors import CompileError
+
+    installed = []
+    for e in entries:
+        if e.get("host") != host_tag() or e.get("machine") != platform.machine():
+            _log(f"{where}: the shipped libraries were built for another platform ({e.get('machine')}, CPU tag "
+                 f"{e.get('host')}; this is {platform.machine()}, CPU tag {host_tag()}): compiling for itself")
+            return installed
+        try:
+            _, new = install_library(e["file"], e["data"], e["sha256"], e.get("function", ""))
+        except CompileError as exc:
+            _log(f"{where}: {exc}; it compiles that library for itself")
+            continue
+        if new:
+            installed.append(e["file"])
+    if installed:
+        _log(f"{where}: installed {len(installed)} shipped compiled libraries (SHA-256 checked)")
+    return installed
+
+
+def _plugin_base():
+    try:
+        from distributed.diagnostics.plugin import WorkerPlugin
+    except ImportError:  # pragma: no cover - without distributed nothing is shipped
+        return object
+    return WorkerPlugin
+
+
+class ShippedLibraries(_plugin_base()):  # type: ignore[misc]
+    """Dask worker plugin: installs the client's compiled libraries on a worker's start
+    (:func:`install_shipped`)."""
+
+    idempotent = True
+
+    def __init__(self, entries: list[dict]):
+        self.entries = entries
+
+    def setup(self, worker=None):
+        install_shipped(self.entries, where=f"worker {getattr(worker, 'address', '?')}")
+
+
+# ---------------------------------------------------------------- command line
+JOBS_HELP = "worker processes (default: {default}); with --executor dask and no --scheduler: LocalCluster workers"
+
+
+def add_arguments(p: argparse.ArgumentParser, jobs_default: str = "1 = this process", jobs: bool = True) -> None:
+    """Add ``--executor``, ``--scheduler``, ``--insecure``, ``--tls-ca-file``,
+    ``--tls-cert``, ``--tls-key`` (and ``--jobs`` unless ``jobs=False``) to ``p``."""
+    from slipcas.cli._common import input_file, positive_int
+
+    g = p.add_argument_group("where the cells run (see docs: Running on a cluster)")
+    if jobs:
+        g.add_argument("--jobs", type=positive_int, default=None, help=JOBS_HELP.format(default=jobs_default))
+    g.add_argument("--executor", choices=("process", "dask"), default=None,
+                   help="process: a local process pool of --jobs workers; dask: the Dask scheduler of --scheduler, "
+                        "or without it a Dask LocalCluster of --jobs workers (default: dask if --scheduler is "
+                        "given, else process)")
+    g.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="Dask scheduler, tcp://HOST:PORT or tls://HOST:PORT; a tcp:// host that is not loopback "
+                        "is refused without --insecure (Dask sends pickles: an open port is code execution)")
+    g.add_argument("--insecure", action="store_true",
+                   help="allow a tcp:// --scheduler that is not on this machine (only on a trusted network)")
+    g.add_argument("--tls-ca-file", type=input_file, default=None, metavar="CA.pem",
+                   help="CA certificate that signed the scheduler's and workers' certificates (tls:// only)")
+    g.add_argument("--tls-cert", type=input_file, default=None, metavar="CERT.pem",
+                   help="this client's certificate, signed by --tls-ca-file (tls:// only)")
+    g.add_argument("--tls-key", type=input_file, default=None, metavar="KEY.pem",
+                   help="the private key of --tls-cert (tls:// only)")
+
+
+def _tls(args) -> tuple:
+    return (args.tls_ca_file, args.tls_cert, args.tls_key)
+
+
+def check_args(args) -> None:
+    """Check the flags of :func:`add_arguments` (no connection made): raise
+    :class:`~slipcas.cli._common.CliError` naming them."""
+    from slipcas.cli._common import CliError
+
+    if args.scheduler is None:
+        if args.insecure or any(_tls(args)):
+            raise CliError("--insecure/--tls-ca-file/--tls-cert/--tls-key: need --scheduler ADDRESS")
+        return
+    if args.executor == "process":
+        raise CliError("--scheduler: needs --executor dask (or no --executor)")
+    try:
+        check_scheduler(args.scheduler, args.insecure, _tls(args))
+    except InsecureScheduler as exc:
+        raise CliError(str(exc)) from None
+
+
+def from_args(args, default_jobs: int | None = 1):
+    """The :func:`open_cluster` context of the parsed flags (checked first by
+    :func:`check_args`)."""
+    check_args(args)
+    jobs = getattr(args, "jobs", None) or default_jobs
+    return open_cluster(args.executor, args.scheduler, jobs, args.insecure, _tls(args))
+
+
+def cli_flags(args) -> list[str]:
+    """The flags of :func:`add_arguments` as given, for a resume command."""
+    out: list[str] = []
+    if args.executor:
+        out += ["--executor", args.executor]
+    if args.scheduler:
+        out += ["--scheduler", args.scheduler]
+    if args.insecure:
+        out.append("--insecure")
+    for flag, v in zip(("--tls-ca-file", "--tls-cert", "--tls-key"), _tls(args)):
+        if v:
+            out += [flag, v]
+    return out

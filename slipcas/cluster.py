@@ -47,7 +47,7 @@ from typing import Any, Callable, Iterator, Sequence
 from slipcas.errors import ArgumentError, SlipcasError
 
 __all__ = ["InsecureScheduler", "ClusterLost", "Cluster", "is_loopback", "check_scheduler", "executor_from",
-           "open_cluster", "ship_compiled", "install_shipped", "run_tasks", "add_arguments", "from_args",
+           "check_executor", "open_cluster", "ship_compiled", "install_shipped", "run_tasks", "add_arguments", "from_args",
            "cli_flags", "lost_message"]
 
 SCHEMES = ("tcp://", "tls://")
@@ -180,6 +180,18 @@ def _connect(address: str, tls=(None, None, None), timeout: float = 10.0):
         raise ClusterLost(f"cannot reach the Dask scheduler at {address} (--scheduler): {reason}") from None
 
 
+def check_executor(executor) -> None:
+    """Refuse an ``executor=`` that :func:`executor_from` would refuse, without connecting."""
+    if executor is None or isinstance(executor, cf.Executor):
+        return
+    if isinstance(executor, str):
+        check_scheduler(executor)
+        return
+    if not (type(executor).__name__ == "Client" and hasattr(executor, "get_executor")):
+        raise ArgumentError(f"executor must be a concurrent.futures.Executor, a distributed.Client or a scheduler "
+                            f"address, got {executor!r}")
+
+
 @contextlib.contextmanager
 def executor_from(executor) -> Iterator[Cluster]:
     """The Python API's ``executor=``: None (the caller's default), a
@@ -258,7 +270,7 @@ def open_cluster(kind: str | None = "process", scheduler: str | None = None, job
 
         from distributed import Client, LocalCluster
 
-        lc = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None,
+        lc = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=":0",
                           silence_logs=logging.ERROR)
         client = Client(lc, set_as_default=False)
         try:
@@ -279,9 +291,9 @@ def open_cluster(kind: str | None = "process", scheduler: str | None = None, job
 
 
 def run_tasks(fn: Callable, items: Sequence, executor: cf.Executor | None, bar=None,
-              what: str = "cells") -> list:
+              what: str = "cells", size: Callable | None = None) -> list:
     """``[fn(item) for item in items]``, on ``executor`` when given (results in order),
-    updating the progress ``bar`` by one per item.
+    updating the progress ``bar`` by ``size(item)`` (default 1) per finished item.
 
     Raises
     ------
@@ -294,8 +306,11 @@ def run_tasks(fn: Callable, items: Sequence, executor: cf.Executor | None, bar=N
         for it in items:
             out.append(fn(it))
             if bar is not None:
-                bar.update(1)
+                bar.update(size(it) if size else 1)
         return out
+    client = _client_of(executor)
+    if client is not None:
+        ship_compiled(client)  # what this process compiled so far; the workers install it
     futures = {executor.submit(fn, it): i for i, it in enumerate(items)}
     results: list = [None] * len(items)
     try:
@@ -308,7 +323,7 @@ def run_tasks(fn: Callable, items: Sequence, executor: cf.Executor | None, bar=N
                     raise
                 raise ClusterLost(f"{reason}; the {what} were not finished; run the command again") from None
             if bar is not None:
-                bar.update(1)
+                bar.update(size(items[futures[fut]]) if size else 1)
     finally:
         for fut in futures:
             fut.cancel()

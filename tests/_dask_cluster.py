@@ -57,6 +57,12 @@ def with_group(proc: subprocess.Popen, sig) -> None:
         pass
 
 
+def _pythonpath() -> str:
+    """The tests folder first: the tests' helper functions are sent by reference."""
+    tests = str(Path(__file__).resolve().parent)
+    return os.pathsep.join(p for p in (tests, os.environ.get("PYTHONPATH", "")) if p)
+
+
 class LocalDask:
     """A scheduler and ``n`` workers; ``address``, ``workers`` (Popen), ``worker_env``."""
 
@@ -90,7 +96,7 @@ class LocalDask:
         return ["--tls-ca-file", tls["ca"], "--tls-cert", tls["cert"], "--tls-key", tls["key"]]
 
     def start(self) -> "LocalDask":
-        env = dict(os.environ, PYTHONUNBUFFERED="1", DASK_DISTRIBUTED__WORKER__DAEMON="False")
+        env = dict(os.environ, PYTHONUNBUFFERED="1", PYTHONPATH=_pythonpath())
         env.pop("SLIPCAS_CACHE", None)
         sched = self._popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
                              "--port", str(self.port), "--no-dashboard", "--no-show",
@@ -108,7 +114,7 @@ class LocalDask:
         cache = self.root / f"worker{i}_cache"
         home.mkdir(exist_ok=True)
         env = dict(os.environ, HOME=str(home), SLIPCAS_CACHE=str(cache), PYTHONUNBUFFERED="1",
-                   MPLBACKEND="Agg")
+                   MPLBACKEND="Agg", PYTHONPATH=_pythonpath())
         wt = tls if tls is not None else (self.worker_tls[i] if self.worker_tls else self.tls)
         p = self._popen([sys.executable, "-m", "distributed.cli.dask_worker", self.address, "--nthreads", "1",
                          "--nworkers", "1", "--no-dashboard", "--host", "127.0.0.1", "--name", f"w{i}",

@@ -522,9 +522,55 @@ def _axis(name: str, spec) -> np.ndarray:
     return np.linspace(lo, hi, n) if n > 1 else np.array([lo])
 
 
+_DEADBEATS: dict[bytes, Deadbeat] = {}
+
+
+def _solve_rows(task) -> dict:
+    """Solve one chunk of grid rows ``[z, ydot, z*, ydot*]``: the batched Newton, then (if
+    enabled) the fallback on the cells where it failed. ``task`` is ``(db, rows, p,
+    chunk)``, where ``db`` is a :class:`Deadbeat` or, on a worker, its recipe ``(model,
+    map, limits, fallback, map_options)`` (built once per process)."""
+    import pickle
+
+    db, rows, p, chunk = task
+    if isinstance(db, tuple):
+        key = pickle.dumps(db)
+        if key not in _DEADBEATS:
+            model, map_kind, limits, fallback, map_options = db
+            _DEADBEATS[key] = Deadbeat(model, map=map_kind, limits=limits, fallback=fallback, map_options=map_options)
+        db = _DEADBEATS[key]
+    m_rows = rows.shape[0]
+    u = np.full((m_rows, 3), np.nan)
+    Xr = np.full((m_rows, 2), np.nan)
+    v = np.full((m_rows, db.n), np.nan)
+    res = np.full(m_rows, np.nan)
+    method = np.full(m_rows, "newton", dtype=object)
+    reason = np.full(m_rows, "", dtype=object)
+    pad = np.vstack([rows, np.repeat(rows[-1:], chunk - m_rows, axis=0)])
+    out = db.batch(chunk)(pad[:, :2].T, pad[:, 2:].T, np.tile(p[:, None], (1, chunk)))
+    out = [np.asarray(o).reshape(-1, chunk)[:, :m_rows] for o in out]
+    v0, vs, us, Xn, err, _, _, _, status = out
+    ok = status[0] == 0
+    u[ok], Xr[ok], v[ok], res[ok] = us.T[ok], Xn.T[ok], vs.T[ok], err[0][ok]
+    for j in np.flatnonzero(~ok):
+        why = DeadbeatStatus(int(status[0][j])).name
+        X, Xg = rows[j, :2], rows[j, 2:]
+        if not db.fallback:
+            method[j], reason[j] = "infeasible", f"Newton {why} (fallback off)"
+            continue
+        try:
+            rr = db._fallback(X, Xg, p, v0[:, j], why)
+            u[j], Xr[j], v[j], res[j], method[j] = rr.u, rr.X_reached, rr.command, rr.residual, "nlp"
+        except InfeasibleGoal as e:
+            method[j], reason[j] = "infeasible", e.reason
+            if e.closest_X is not None:
+                Xr[j], res[j] = e.closest_X, e.error
+    return dict(u=u, X=Xr, v=v, res=res, method=method, reason=reason)
+
+
 def build_table(model, z=None, ydot=None, z_goal=None, ydot_goal=None, p=None, map: str = "exact",
                 limits: DeadbeatLimits | None = None, fallback: bool = True, progress: bool = True,
-                map_options: dict | None = None, **options) -> DeadbeatTable:
+                map_options: dict | None = None, executor=None, **options) -> DeadbeatTable:
     """Solve the deadbeat control on every cell of a 4-D grid.
 
     Parameters
@@ -548,6 +594,10 @@ def build_table(model, z=None, ydot=None, z_goal=None, ydot_goal=None, p=None, m
         closest reachable apex of infeasible cells).
     progress : bool
         Progress bar on stderr.
+    executor : concurrent.futures.Executor, optional
+        Solve the chunks of cells there (a process pool, a Dask client's executor; see
+        :mod:`slipcas.cluster`); each worker process builds the deadbeat once. Same cells,
+        same table.
 
     Returns
     -------
@@ -570,6 +620,7 @@ def build_table(model, z=None, ydot=None, z_goal=None, ydot_goal=None, p=None, m
         renamed_argument("build_table", "**options", "map_options")
     map_options = {**(map_options or {}), **options}
     db = Deadbeat(model, map=map, limits=limits, fallback=fallback, map_options=map_options)
+    recipe = (model, map, limits, fallback, map_options)  # each worker builds its own Deadbeat from it
     shape = tuple(len(a) for a in axes)
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 4)
     n = grid.shape[0]
@@ -583,42 +634,17 @@ def build_table(model, z=None, ydot=None, z_goal=None, ydot_goal=None, p=None, m
 
     t0 = time.perf_counter()
     chunk = min(_CHUNK, n)
-    batch = db.batch(chunk)
-    bad = []
+    db.batch(chunk)  # built (compiled) here first, before any task runs
+    tasks = [(db if executor is None else recipe, grid[start:start + chunk], p, chunk)
+             for start in range(0, n, chunk)]
     with Progress(n, label=f"{model.name} table", enabled=progress) as bar:
-        for start in range(0, n, chunk):
-            rows = grid[start:start + chunk]
-            m_rows = rows.shape[0]
-            pad = np.vstack([rows, np.repeat(rows[-1:], chunk - m_rows, axis=0)])
-            out = batch(pad[:, :2].T, pad[:, 2:].T, np.tile(p[:, None], (1, chunk)))
-            out = [np.asarray(o).reshape(-1, chunk)[:, :m_rows] for o in out]
-            v0, vs, us, Xn, err, _, _, _, status = out
-            sl = slice(start, start + m_rows)
-            ok = status[0] == 0
-            u[sl][ok] = us.T[ok]
-            Xr[sl][ok] = Xn.T[ok]
-            v[sl][ok] = vs.T[ok]
-            res[sl][ok] = err[0][ok]
-            for j in np.flatnonzero(~ok):
-                bad.append((start + j, DeadbeatStatus(int(status[0][j])).name, v0[:, j]))
-            bar.update(m_rows)
-        if bad and fallback:
-            bar_fb = Progress(len(bad), label="fallback", enabled=progress)
-        for i, why, v0 in bad:
-            X, Xg = grid[i, :2], grid[i, 2:]
-            if not fallback:
-                method[i], reason[i] = "infeasible", f"Newton {why} (fallback off)"
-                continue
-            try:
-                rr = db._fallback(X, Xg, p, v0, why)
-                u[i], Xr[i], v[i], res[i], method[i] = rr.u, rr.X_reached, rr.command, rr.residual, "nlp"
-            except InfeasibleGoal as e:
-                method[i], reason[i] = "infeasible", e.reason
-                if e.closest_X is not None:
-                    Xr[i], res[i] = e.closest_X, e.error
-            bar_fb.update(1)
-        if bad and fallback:
-            bar_fb.close()
+        from slipcas.cluster import run_tasks
+
+        outs = run_tasks(_solve_rows, tasks, executor, bar, what="table cells", size=lambda t: len(t[1]))
+    for start, out in zip(range(0, n, chunk), outs):
+        sl = slice(start, start + len(out["method"]))
+        u[sl], Xr[sl], v[sl], res[sl], method[sl], reason[sl] = (out[k] for k in
+                                                                  ("u", "X", "v", "res", "method", "reason"))
     rho_lo_eff = None
     if model.has_latch:
         edge = db.latch_edge()

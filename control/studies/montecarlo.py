@@ -522,8 +522,10 @@ def run_study(
     slipcas.cluster.InsecureScheduler
         ``executor`` is an address that is not loopback ``tcp://`` (nothing is done).
     """
+    from slipcas.cluster import check_executor
     from slipcas.control.studies.engine import make_model
 
+    check_executor(executor)  # an unsafe address is refused before anything is written
     model, constants = _model_spec(model)
     configs = list(CONFIG_NAMES if configs is None else configs)
     for c in configs:
@@ -553,10 +555,6 @@ def run_study(
     out.mkdir(parents=True, exist_ok=True)
     from slipcas.cluster import executor_from
 
-    if isinstance(executor, str):  # refuse an unsafe address before anything is written
-        from slipcas.cluster import check_scheduler
-
-        check_scheduler(executor)
     lock = _lock(out)
     try:
         with executor_from(executor) as cluster:

@@ -124,8 +124,13 @@ def _one(model, axis, level, config, est, seed, strides) -> dict:
     return row
 
 
+def _one_task(task) -> dict:
+    return _one(*task)
+
+
 def run_robustness(model="tdslip", size: str = "tiny", axes: Sequence[str] | None = None,
-                   seeds: int | None = None, strides: int | None = None, progress: bool = True) -> RobustnessResult:
+                   seeds: int | None = None, strides: int | None = None, progress: bool = True,
+                   executor=None) -> RobustnessResult:
     """Run the study (see the module docstring).
 
     Parameters
@@ -140,11 +145,17 @@ def run_robustness(model="tdslip", size: str = "tiny", axes: Sequence[str] | Non
         Override the size's seeds per point and strides per run.
     progress : bool
         Show a tqdm progress bar.
+    executor : concurrent.futures.Executor, optional
+        Run the closed loops there (a process pool, a Dask client's executor; see
+        :mod:`slipcas.cluster`); rows come back in the same order, so the result is the
+        same as in one process.
 
     Raises
     ------
     ArgumentError
         An unknown model, size or axis, or seeds/strides below 1 (strides below 4).
+    slipcas.cluster.ClusterLost
+        The executor failed (scheduler lost, pool died); nothing is kept.
     """
     from tqdm import tqdm
 
@@ -176,8 +187,11 @@ def run_robustness(model="tdslip", size: str = "tiny", axes: Sequence[str] | Non
                         tasks.append((a, lv, c, e, s))
     result = RobustnessResult(model=model, meta=dict(model=model, size=size, seeds=n_seeds, strides=n_strides,
                                                      axes=axes, configs=list(configs), estimators=list(estimators)))
-    for a, lv, c, e, s in tqdm(tasks, desc=f"robustness {model}", disable=not progress, unit="run"):
-        result.rows.append(_one(m, a, lv, c, e, s, n_strides))
+    from slipcas.cluster import run_tasks
+
+    with tqdm(total=len(tasks), desc=f"robustness {model}", disable=not progress, unit="run") as bar:
+        result.rows = run_tasks(_one_task, [(m, a, lv, c, e, s, n_strides) for a, lv, c, e, s in tasks], executor,
+                                bar, what="robustness runs")
     return result
 
 

@@ -114,6 +114,62 @@ def _run(controller, adaptive, X, Xg, ph, pt, plant, strides, tol, scale) -> tup
     return inside, e
 
 
+_FROM_FACTORY: dict[bytes, object] = {}
+
+
+def _controller_and_factory(controller, executor):
+    """``(controller, factory)``: a controller given as itself (factory None; not with an
+    executor: it holds compiled Functions that are not sent) or as a picklable
+    zero-argument factory (built here once, and once per worker process)."""
+    from slipcas.control.adaptive import AdaptiveController
+    from slipcas.control.deadbeat import Deadbeat
+
+    if isinstance(controller, (Deadbeat, AdaptiveController)):
+        if executor is not None:
+            raise ArgumentError("with executor=, give controller as a picklable factory, e.g. "
+                                "functools.partial(Deadbeat, model, map='exact'): each worker builds its own")
+        return controller, None
+    if callable(controller):
+        ctrl = controller()
+        _controller_kind(ctrl)
+        return ctrl, controller
+    _controller_kind(controller)  # ArgumentError naming what is expected
+    return controller, None  # pragma: no cover
+
+
+def _built(factory):
+    import pickle
+
+    key = pickle.dumps(factory)
+    if key not in _FROM_FACTORY:
+        _FROM_FACTORY[key] = factory()
+    return _FROM_FACTORY[key]
+
+
+def _cells(task) -> list[tuple[int, float]]:
+    """One row of cells on a worker: ``_run`` from each start apex with each estimate."""
+    factory, adaptive, starts, estimates, Xg, pt, plant, strides, tol, scale = task
+    ctrl = _built(factory)
+    saved = ctrl.p if adaptive else None
+    try:
+        return [_run(ctrl, adaptive, np.array(X, dtype=float), Xg, np.array(ph, dtype=float), pt, plant, strides,
+                     tol, scale) for X, ph in zip(starts, estimates)]
+    finally:
+        if adaptive:
+            ctrl.p = saved
+
+
+def _rows(factory, adaptive, rows, Xg, pt, plant, strides, tol, scale, executor, bar, first, err, conv):
+    """Run ``rows`` (per row: start apexes and estimates) on ``executor``; fill the arrays."""
+    from slipcas.cluster import run_tasks
+
+    tasks = [(factory, adaptive, starts, ests, Xg, pt, plant, strides, tol, scale) for starts, ests in rows]
+    for i, out in enumerate(run_tasks(_cells, tasks, executor, bar, what="basin cells", size=lambda t: len(t[2]))):
+        for j, (f, e) in enumerate(out):
+            first[i, j], err[i, j] = f, e
+    conv[...] = first > 0
+
+
 def _controller_kind(controller) -> bool:
     """True for an adaptive controller, False for a deadbeat one, else ArgumentError."""
     from slipcas.control.adaptive import AdaptiveController
@@ -139,14 +195,16 @@ def _check_run(strides, tol) -> None:
 
 
 def basin(controller, X_goal, p_true, z_grid, ydot_grid, p_hat=None, plant=None, strides: int = 10,
-          tol: float = 1e-6, progress: bool = True) -> BasinResult:
+          tol: float = 1e-6, progress: bool = True, executor=None) -> BasinResult:
     """The basin of attraction of ``controller`` for the goal ``X_goal``.
 
     Parameters
     ----------
-    controller : Deadbeat or AdaptiveController
+    controller : Deadbeat or AdaptiveController, or a factory of one
         A deadbeat controller (called with ``p_hat``) or an adaptive one (its estimate
-        reset to ``p_hat`` in every cell, then adapted).
+        reset to ``p_hat`` in every cell, then adapted); with ``executor``, a picklable
+        zero-argument factory of it (``functools.partial(Deadbeat, model, map="exact")``),
+        which each worker process calls once.
     X_goal : array (2,)
         Goal apex ``[z, ydot]`` (m, m/s).
     p_true : array (2,)
@@ -163,12 +221,16 @@ def basin(controller, X_goal, p_true, z_grid, ydot_grid, p_hat=None, plant=None,
         Relative apex error counted as converged.
     progress : bool
         A progress bar over the cells.
+    executor : concurrent.futures.Executor, optional
+        Run the rows of cells there (process pool, Dask; :mod:`slipcas.cluster`); the
+        plant is sent as its recipe. Same cells, same result.
 
     Raises
     ------
     ArgumentError
-        Bad goal, parameters, grids, strides or tol.
+        Bad goal, parameters, grids, strides or tol; a controller instance with ``executor``.
     """
+    controller, factory = _controller_and_factory(controller, executor)
     adaptive = _controller_kind(controller)
     model = controller.model
     Xg = as_vector("X_goal", X_goal, 2, ("z", "ydot"))
@@ -189,12 +251,16 @@ def basin(controller, X_goal, p_true, z_grid, ydot_grid, p_hat=None, plant=None,
     bar = Progress(conv.size, label="basin cells", enabled=progress)
     saved_p = controller.p if adaptive else None
     try:
-        for i, z in enumerate(zg):
-            for j, y in enumerate(yg):
-                first[i, j], err[i, j] = _run(controller, adaptive, np.array([z, y]), Xg, ph, pt, plant, strides,
-                                              tol, scale)
-                conv[i, j] = first[i, j] > 0
-                bar.update()
+        if executor is not None:
+            rows = [([[z, y] for y in yg], [ph] * yg.size) for z in zg]
+            _rows(factory, adaptive, rows, Xg, pt, plant, strides, tol, scale, executor, bar, first, err, conv)
+        else:
+            for i, z in enumerate(zg):
+                for j, y in enumerate(yg):
+                    first[i, j], err[i, j] = _run(controller, adaptive, np.array([z, y]), Xg, ph, pt, plant,
+                                                  strides, tol, scale)
+                    conv[i, j] = first[i, j] > 0
+                    bar.update()
     finally:
         bar.close()
         if adaptive:
@@ -252,7 +318,7 @@ class ParameterBasinResult(Result):
 
 
 def parameter_basin(controller, X0, X_goal, p_true, k_ratios, d_ratios, plant=None, strides: int = 10,
-                    tol: float = 1e-6, progress: bool = True) -> ParameterBasinResult:
+                    tol: float = 1e-6, progress: bool = True, executor=None) -> ParameterBasinResult:
     """The initial parameter errors from which ``controller`` reaches ``X_goal`` from the
     apex ``X0`` (m, m/s): the controller starts from ``p_hat = [k_ratio k, d_ratio d]``
     (adaptive: then adapts; deadbeat: keeps it) on a plant with ``p_true`` (N/m, N s/m).
@@ -261,8 +327,11 @@ def parameter_basin(controller, X0, X_goal, p_true, k_ratios, d_ratios, plant=No
     ------
     ArgumentError
         Bad apexes, parameters, ratios (must be positive; ``d_ratio`` is ignored when
-        ``d = 0``), strides or tol.
+        ``d = 0``), strides or tol; a controller instance with ``executor``.
+
+    ``controller`` and ``executor`` are as for :func:`basin` (rows of ``k_ratio`` per task).
     """
+    controller, factory = _controller_and_factory(controller, executor)
     adaptive = _controller_kind(controller)
     model = controller.model
     X0 = as_vector("X0", X0, 2, ("z", "ydot"))
@@ -282,12 +351,17 @@ def parameter_basin(controller, X0, X_goal, p_true, k_ratios, d_ratios, plant=No
     bar = Progress(conv.size, label="parameter basin cells", enabled=progress)
     saved_p = controller.p if adaptive else None
     try:
-        for i, a in enumerate(kr):
-            for j, b in enumerate(dr):
-                ph = pt * np.array([a, b])
-                first[i, j], err[i, j] = _run(controller, adaptive, X0.copy(), Xg, ph, pt, plant, strides, tol, scale)
-                conv[i, j] = first[i, j] > 0
-                bar.update()
+        if executor is not None:
+            rows = [([X0] * dr.size, [pt * np.array([a, b]) for b in dr]) for a in kr]
+            _rows(factory, adaptive, rows, Xg, pt, plant, strides, tol, scale, executor, bar, first, err, conv)
+        else:
+            for i, a in enumerate(kr):
+                for j, b in enumerate(dr):
+                    ph = pt * np.array([a, b])
+                    first[i, j], err[i, j] = _run(controller, adaptive, X0.copy(), Xg, ph, pt, plant, strides, tol,
+                                                  scale)
+                    conv[i, j] = first[i, j] > 0
+                    bar.update()
     finally:
         bar.close()
         if adaptive:

@@ -162,9 +162,16 @@ def kernel_iteration(z_grid: np.ndarray, z_next: np.ndarray, failed: np.ndarray)
     return viable, kernel, it  # pragma: no cover - the sets shrink every sweep until fixed
 
 
+def _batch_cells(task) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One chunk of cells: next apex height, speed and status of the first ``m`` columns."""
+    rmap, chunk, threads, X, U, P, m = task
+    Xn, _, st = rmap.batch(chunk, threads=threads)(X, U, P)
+    return np.asarray(Xn[0, :m]), np.asarray(Xn[1, :m]), np.asarray(st[:m])
+
+
 def viability(model, z_grid, action_grid, p, energy: float, controls=None, kind: str = "exact",
               backend: str = "c", threads: int = 1, chunk: int = 1000, progress: bool = True,
-              require: bool = False, map_options: dict | None = None) -> ViabilityResult:
+              require: bool = False, map_options: dict | None = None, executor=None) -> ViabilityResult:
     """The viability kernel of the apex map of ``model`` over apex heights ``z_grid`` (m)
     and touchdown angles ``action_grid`` (rad) at energy ``energy`` (J).
 
@@ -195,6 +202,10 @@ def viability(model, z_grid, action_grid, p, energy: float, controls=None, kind:
         A tqdm progress bar over the chunks.
     require : bool
         Raise :class:`NoViableCell` when the kernel is empty.
+    executor : concurrent.futures.Executor, optional
+        Evaluate the chunks there (a process pool, a Dask client's executor; see
+        :mod:`slipcas.cluster`); the map is sent as its recipe and rebuilt (from the
+        worker's compiled cache) once per worker process. Same cells, same result.
 
     Raises
     ------
@@ -237,7 +248,7 @@ def viability(model, z_grid, action_grid, p, energy: float, controls=None, kind:
     z_flat, a_flat, y_flat = Z.ravel(), A.ravel(), np.where(reachable, ydot, 1.0).ravel()
     n = z_flat.size
     chunk = int(chunk) if rmap.backend == "c" else int(min(chunk, n))  # one compiled size for every grid
-    batch = rmap.batch(chunk, threads=threads)
+    rmap.batch(chunk, threads=threads)  # built (compiled) here first, before any task runs
     z_next = np.full(n, np.nan)
     y_next = np.full(n, np.nan)
     status = np.zeros(n, dtype=int)
@@ -245,6 +256,7 @@ def viability(model, z_grid, action_grid, p, energy: float, controls=None, kind:
 
     t0 = time.perf_counter()
     bar = Progress(n, label="viability cells", enabled=progress)
+    tasks = []
     for a in range(0, n, chunk):
         b = min(a + chunk, n)
         idx = np.arange(a, b)
@@ -254,10 +266,13 @@ def viability(model, z_grid, action_grid, p, energy: float, controls=None, kind:
         U = np.tile(controls[:, None], (1, chunk))
         U[0] = a_flat[idx]
         P = np.tile(p[:, None], (1, chunk))
-        Xn, _, st = batch(X, U, P)
-        m = b - a
-        z_next[a:b], y_next[a:b], status[a:b] = Xn[0, :m], Xn[1, :m], st[:m]
-        bar.update(m)
+        tasks.append((rmap, chunk, threads, X, U, P, b - a))
+    from slipcas.cluster import run_tasks
+
+    outs = run_tasks(_batch_cells, tasks, executor, bar, what="viability cells", size=lambda t: t[-1])
+    for a, (zn, yn, st) in zip(range(0, n, chunk), outs):
+        b = a + zn.size
+        z_next[a:b], y_next[a:b], status[a:b] = zn, yn, st
     bar.close()
     seconds = time.perf_counter() - t0
     failed = (status != Status.OK) | ~np.isfinite(z_next) | ~(y_next > 0) | ~reachable.ravel()

@@ -16,6 +16,7 @@ from slipcas.cli._common import (
     positive_float,
     positive_int,
 )
+from slipcas.cluster import add_arguments as add_cluster_arguments
 from slipcas.models.registry import model_names
 
 UNITS = ("Units: apex height z [m], forward speed ydot [m/s], spring k [N/m], damping d [N s/m], "
@@ -91,6 +92,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     _grid_arg(vb, "--z", "apex heights", "m")
     _grid_arg(vb, "--theta", "touchdown angles", "rad")
     vb.add_argument("--threads", type=positive_int, default=1, help="threads of the compiled batch (default 1)")
+    add_cluster_arguments(vb)
     vb.set_defaults(func=run)
 
     bs = asub.add_parser("basin", help="initial apexes from which a controller reaches its goal",
@@ -109,6 +111,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="initial apex of the parameter basin [m, m/s] (default: 2 %% above / 3 %% below the goal)")
     bs.add_argument("--strides", type=positive_int, default=8, help="strides per initial apex (default 8)")
     bs.add_argument("--tol", type=positive_float, default=1e-6, help="relative apex error counted as reached")
+    add_cluster_arguments(bs)
     bs.set_defaults(func=run)
     p.set_defaults(func=lambda args: (p.print_help(), 0)[1])
 
@@ -174,6 +177,10 @@ def run(args) -> int:
 
     rmap = model.map(args.map, backend=args.backend)
     progress = not args.quiet
+    from slipcas import cluster
+
+    if args.analysis in ("viability", "basin"):
+        cluster.check_args(args)
     try:
         if args.analysis == "fixed-point":
             res = analysis.find_fixed_point(rmap, args.u or model.example_control(), p, X0=args.X0,
@@ -182,9 +189,16 @@ def run(args) -> int:
             res = analysis.continuation(rmap, args.u or model.example_control(), p, args.param, grids["values"],
                                         X0=args.X0, free=args.free, target=target, progress=progress)
         elif args.analysis == "viability":
-            res = _viability(args, model, rmap, p, grids, progress)
+            with cluster.from_args(args) as where:
+                res = _viability(args, model, rmap, p, grids, progress, where.executor)
         else:
-            res = _basin(args, model, rmap, p, grids, progress)
+            with cluster.from_args(args) as where:
+                res = _basin(args, model, rmap, p, grids, progress, where.executor)
+    except cluster.ClusterLost as exc:
+        import sys
+
+        print(f"slipcas analyze {args.analysis}: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 1
     except (slipcas.StepError, analysis.NoFixedPoint, analysis.NoViableCell) as exc:
         import sys
 
@@ -211,7 +225,7 @@ def run(args) -> int:
     return 0
 
 
-def _viability(args, model, rmap, p, grids, progress):
+def _viability(args, model, rmap, p, grids, progress, executor=None):
     from slipcas import analysis
 
     if args.vibly:
@@ -231,10 +245,12 @@ def _viability(args, model, rmap, p, grids, progress):
             raise CliError("argument --theta: touchdown angles must lie in (-pi/2, pi/2) [rad]")
         if z[0] <= 0:
             raise CliError("argument --z: apex heights must be positive [m]")
-    return analysis.viability(rmap, z, theta, p, E, threads=args.threads, progress=progress)
+    return analysis.viability(rmap, z, theta, p, E, threads=args.threads, progress=progress, executor=executor)
 
 
-def _basin(args, model, rmap, p, grids, progress):
+def _basin(args, model, rmap, p, grids, progress, executor=None):
+    from functools import partial
+
     import numpy as np
 
     from slipcas import analysis
@@ -251,14 +267,16 @@ def _basin(args, model, rmap, p, grids, progress):
         raise CliError("argument --k-ratios/--d-ratios: give both for a parameter basin")
     if grids["k_ratios"] is not None and (grids["k_ratios"][0] <= 0 or grids["d_ratios"][0] <= 0):
         raise CliError("argument --k-ratios/--d-ratios: ratios must be positive")
-    if args.controller == "deadbeat":
-        ctrl = Deadbeat(model, map=args.map)
+    if args.controller == "deadbeat":  # a factory: with an executor each worker builds its own
+        ctrl = partial(Deadbeat, model, map=args.map)
     else:
-        ctrl = AdaptiveController(model, p_hat, predictor=args.map, deadbeat=args.map, compiled=False)
+        ctrl = partial(AdaptiveController, model, p_hat, predictor=args.map, deadbeat=args.map, compiled=False)
+    if executor is None:
+        ctrl = ctrl()
     if grids["k_ratios"] is not None:
         start = np.array(args.start) if args.start is not None else goal * np.array([1.02, 0.97])
         return analysis.parameter_basin(ctrl, start, goal, p, grids["k_ratios"], grids["d_ratios"],
                                         plant=model.map("exact", backend=args.backend), strides=args.strides,
-                                        tol=args.tol, progress=progress)
+                                        tol=args.tol, progress=progress, executor=executor)
     return analysis.basin(ctrl, goal, p, z, y, p_hat=p_hat, plant=model.map("exact", backend=args.backend),
-                          strides=args.strides, tol=args.tol, progress=progress)
+                          strides=args.strides, tol=args.tol, progress=progress, executor=executor)

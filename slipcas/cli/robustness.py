@@ -1,7 +1,8 @@
 """``slipcas robustness``: the adaptive controllers on the robot plant against apex
 measurement noise and model mismatch (leg mass, torque limit, touchdown-angle bias).
 
-Exit codes: 0 done, 2 bad input (one line on stderr naming the argument; nothing run).
+Exit codes: 0 done, 1 the Dask scheduler was lost or cannot be reached (nothing written),
+2 bad input (one line on stderr naming the argument; nothing run).
 """
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import argparse
 from pathlib import Path
 
 from slipcas.cli._common import CliError, check_output_dir, choice, fail, positive_int, staged
+from slipcas.cluster import add_arguments as add_cluster_arguments
 
 DESCRIPTION = """\
 Run the configurations nonadaptive / aas / esm / exact with the estimators newton (3.8) /
@@ -42,6 +44,7 @@ def register(subparsers) -> None:
     p.add_argument("--strides", type=positive_int, default=None, help="strides per run (override the size)")
     p.add_argument("--out", default="robustness", help="output folder (default ./robustness)")
     p.add_argument("--no-figure", action="store_true", help="do not draw robustness.png")
+    add_cluster_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -65,7 +68,16 @@ def run(args: argparse.Namespace) -> int:
     msg = check_output_dir(args.out, "--out")
     if msg:
         return fail("robustness", msg)
-    res = run_robustness(args.model, size=args.size, axes=axes, seeds=args.seeds, strides=args.strides)
+    from slipcas import cluster
+
+    cluster.check_args(args)
+    try:
+        with cluster.from_args(args) as where:
+            res = run_robustness(args.model, size=args.size, axes=axes, seeds=args.seeds, strides=args.strides,
+                                 executor=where.executor)
+    except cluster.ClusterLost as exc:
+        fail("robustness", str(exc))
+        return 1
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / "robustness.csv", out / "robustness.json", None if args.no_figure else out / "robustness.png"]

@@ -1,6 +1,7 @@
 """``slipcas table``: deadbeat control tables over a grid of current and goal apexes.
 
-Exit codes: 0 written, 2 bad input (one line on stderr naming the argument; nothing written).
+Exit codes: 0 written, 1 the Dask scheduler was lost or cannot be reached (nothing written),
+2 bad input (one line on stderr naming the argument; nothing written).
 """
 from __future__ import annotations
 
@@ -19,6 +20,7 @@ from slipcas.cli._common import (
     positive_float,
     staged,
 )
+from slipcas.cluster import add_arguments as add_cluster_arguments
 from slipcas.models.registry import model_names
 
 #: file types of --plot (matplotlib infers the format from the suffix)
@@ -50,7 +52,7 @@ controls and the reason) and OUT.npz (load with slipcas.control.DeadbeatTable.lo
 Arguments are checked before anything is built; outputs are written all or nothing."""
 
 EPILOG = """\
-exit codes: 0 success; 2 bad input (nothing written)
+exit codes: 0 success; 1 Dask scheduler lost or unreachable; 2 bad input (nothing written)
 example:    slipcas table --model tdslip --z 0.25 0.35 10 --ydot 1.2 1.8 10 \\
               --z-goal 0.25 0.35 10 --ydot-goal 1.2 1.8 10 --out td.csv --plot td.png"""
 
@@ -90,6 +92,7 @@ def register(subparsers) -> None:
                    help="heat maps of the controls over the goal grid at the middle current apex "
                         "(.png, .pdf or .svg)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_cluster_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -124,8 +127,10 @@ def run(args) -> int:
     msg = check_output(str(npz), "--out")
     if msg:
         return fail("table", msg)
+    from slipcas import cluster
     from slipcas.control import DeadbeatLimits, build_table
 
+    cluster.check_args(args)
     try:
         model = model_from_args(args)
         r = model.ranges
@@ -133,8 +138,12 @@ def run(args) -> int:
         d = args.d if args.d is not None else sum(r["d"]) / 2
         limits = DeadbeatLimits(theta_min=args.theta_min, theta_max=args.theta_max, rho_min=args.rho_min,
                                 tau_max=args.tau_max, t_f_min=args.tf_min, t_f_max=args.tf_max)
-        table = build_table(model, *grids, p=(k, d), map=args.map, limits=limits,
-                            fallback=not args.no_fallback, progress=not args.quiet)
+        with cluster.from_args(args) as where:
+            table = build_table(model, *grids, p=(k, d), map=args.map, limits=limits,
+                                fallback=not args.no_fallback, progress=not args.quiet, executor=where.executor)
+    except cluster.ClusterLost as e:
+        fail("table", str(e))
+        return 1
     except ValueError as e:
         return fail("table", str(e))
     with staged(out, npz, args.plot) as (tmp_csv, tmp_npz, tmp_plot):

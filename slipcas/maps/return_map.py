@@ -66,6 +66,19 @@ def check_wrt(wrt: Any) -> tuple[str, ...]:
     return tuple(b for b in BLOCKS if b in names)
 
 
+_REBUILT: dict[tuple, "ReturnMap"] = {}
+
+
+def _rebuild(model, kind: str, backend: str, options: dict) -> "ReturnMap":
+    """The unpickled map: one per process and recipe (a task sent many times reuses it)."""
+    import pickle
+
+    key = (pickle.dumps(model), kind, backend, tuple(sorted(options.items())))
+    if key not in _REBUILT:
+        _REBUILT[key] = model.map(kind, backend=backend, **options)
+    return _REBUILT[key]
+
+
 class ReturnMap:
     """The apex-to-apex return map of one model, one kind, one set of options and one
     backend. Build it with :meth:`slipcas.models.base.HopperModel.map`, not directly.
@@ -96,6 +109,11 @@ class ReturnMap:
         self._lock = threading.RLock()
         self._built: dict[tuple, Any] = {}
         self._fast: dict[Any, tuple] = {}  # wrt as given -> jacobian_eval's callable (see _jacobian_entry)
+
+    def __reduce__(self):
+        """Pickled as its recipe (model, kind, backend, options): a worker process rebuilds
+        it through its own ``model.map`` cache (compiled pieces from its disk cache)."""
+        return (_rebuild, (self.model, self.kind, self.backend, self.options))
 
     def __repr__(self) -> str:
         opts = ", ".join(f"{k}={v!r}" for k, v in sorted(self.options.items()))

@@ -489,6 +489,15 @@ def from_args(args, default_jobs: int | None = 1):
     """The :func:`open_cluster` context of the parsed flags (checked first by
     :func:`check_args`)."""
     check_args(args)
+    if args.executor == "dask" or args.scheduler:
+        import logging
+
+        import distributed  # noqa: F401 - its logging configuration first, then quieter
+
+        # the command reports a lost scheduler itself, on one line (Dask would log its reconnection attempts)
+        for name in ["distributed", *logging.root.manager.loggerDict]:
+            if name.startswith("distributed"):
+                logging.getLogger(name).setLevel(logging.CRITICAL + 1)
     jobs = getattr(args, "jobs", None) or default_jobs
     return open_cluster(args.executor, args.scheduler, jobs, args.insecure, _tls(args))
 

@@ -16,7 +16,7 @@ from slipcas.cli._common import (
     positive_float,
     positive_int,
 )
-from slipcas.cluster import add_arguments as add_cluster_arguments
+from slipcas.cli._cluster import add_arguments as add_cluster_arguments
 from slipcas.models.registry import model_names
 
 UNITS = ("Units: apex height z [m], forward speed ydot [m/s], spring k [N/m], damping d [N s/m], "
@@ -178,9 +178,10 @@ def run(args) -> int:
     rmap = model.map(args.map, backend=args.backend)
     progress = not args.quiet
     from slipcas import cluster
+    from slipcas.cli import _cluster as cli_cluster
 
     if args.analysis in ("viability", "basin"):
-        cluster.check_args(args)
+        cli_cluster.check_args(args)
     try:
         if args.analysis == "fixed-point":
             res = analysis.find_fixed_point(rmap, args.u or model.example_control(), p, X0=args.X0,
@@ -189,10 +190,10 @@ def run(args) -> int:
             res = analysis.continuation(rmap, args.u or model.example_control(), p, args.param, grids["values"],
                                         X0=args.X0, free=args.free, target=target, progress=progress)
         elif args.analysis == "viability":
-            with cluster.from_args(args) as where:
+            with cli_cluster.from_args(args) as where:
                 res = _viability(args, model, rmap, p, grids, progress, where.executor)
         else:
-            with cluster.from_args(args) as where:
+            with cli_cluster.from_args(args) as where:
                 res = _basin(args, model, rmap, p, grids, progress, where.executor)
     except cluster.ClusterLost as exc:
         import sys

@@ -10,7 +10,7 @@ import argparse
 from pathlib import Path
 
 from slipcas.cli._common import CliError, check_output_dir, choice, fail, positive_int, staged
-from slipcas.cluster import add_arguments as add_cluster_arguments
+from slipcas.cli._cluster import add_arguments as add_cluster_arguments
 
 DESCRIPTION = """\
 Run the configurations nonadaptive / aas / esm / exact with the estimators newton (3.8) /
@@ -69,10 +69,11 @@ def run(args: argparse.Namespace) -> int:
     if msg:
         return fail("robustness", msg)
     from slipcas import cluster
+    from slipcas.cli import _cluster as cli_cluster
 
-    cluster.check_args(args)
+    cli_cluster.check_args(args)
     try:
-        with cluster.from_args(args) as where:
+        with cli_cluster.from_args(args) as where:
             res = run_robustness(args.model, size=args.size, axes=axes, seeds=args.seeds, strides=args.strides,
                                  executor=where.executor)
     except cluster.ClusterLost as exc:

@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 
 from slipcas.cli._common import CliError, fail, nonneg_int, output_dir, positive_int
-from slipcas.cluster import add_arguments as add_cluster_arguments
+from slipcas.cli._cluster import add_arguments as add_cluster_arguments
 from slipcas.models.registry import model_names
 
 DESCRIPTION = """\
@@ -77,15 +77,16 @@ def run(args) -> int:
     from slipcas.control.studies.montecarlo import StudyFolderBusy, StudyWorkerDied, run_study
 
     from slipcas import cluster
+    from slipcas.cli import _cluster as cli_cluster
 
     out = args.out or f"study_{args.model}_{args.size}"
     msg = check_output_dir(out, "--out")
     if msg:
         return fail("study", msg)
-    cluster.check_args(args)  # CliError (exit 2) before any connection
+    cli_cluster.check_args(args)  # CliError (exit 2) before any connection
     dask = args.executor == "dask" or args.scheduler is not None
     try:
-        with (cluster.from_args(args, args.jobs) if dask else _no_cluster()) as where:
+        with (cli_cluster.from_args(args, args.jobs) if dask else _no_cluster()) as where:
             res = run_study(args.model, args.size, configs=args.configs, out=out, jobs=args.jobs,
                             executor=where.client if dask else None,
                             chunk_size=args.chunk_size, max_strides=args.max_strides,
@@ -96,7 +97,7 @@ def run(args) -> int:
     except (ValueError, StudyFolderBusy) as exc:
         return fail("study", str(exc))
     except StudyWorkerDied as exc:
-        fail("study", cluster.lost_message(exc, exc.command, cluster.cli_flags(args)))
+        fail("study", cluster.lost_message(exc, exc.command, cli_cluster.cli_flags(args)))
         return 1
     except cluster.ClusterLost as exc:
         fail("study", str(exc))

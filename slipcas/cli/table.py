@@ -20,7 +20,7 @@ from slipcas.cli._common import (
     positive_float,
     staged,
 )
-from slipcas.cluster import add_arguments as add_cluster_arguments
+from slipcas.cli._cluster import add_arguments as add_cluster_arguments
 from slipcas.models.registry import model_names
 
 #: file types of --plot (matplotlib infers the format from the suffix)
@@ -128,9 +128,10 @@ def run(args) -> int:
     if msg:
         return fail("table", msg)
     from slipcas import cluster
+    from slipcas.cli import _cluster as cli_cluster
     from slipcas.control import DeadbeatLimits, build_table
 
-    cluster.check_args(args)
+    cli_cluster.check_args(args)
     try:
         model = model_from_args(args)
         r = model.ranges
@@ -138,7 +139,7 @@ def run(args) -> int:
         d = args.d if args.d is not None else sum(r["d"]) / 2
         limits = DeadbeatLimits(theta_min=args.theta_min, theta_max=args.theta_max, rho_min=args.rho_min,
                                 tau_max=args.tau_max, t_f_min=args.tf_min, t_f_max=args.tf_max)
-        with cluster.from_args(args) as where:
+        with cli_cluster.from_args(args) as where:
             table = build_table(model, *grids, p=(k, d), map=args.map, limits=limits,
                                 fallback=not args.no_fallback, progress=not args.quiet, executor=where.executor)
     except cluster.ClusterLost as e:

@@ -11,7 +11,8 @@
 4. from those: the chunk size that keeps the overhead under 5 %, and on paper, for 100
    workers, the chunk size that keeps the scheduler under 1,000 tasks per second and the
    expected time of each full study (4 x 321,489 runs), from this run's per-run time and
-   from the recorded full-study times (benchmarks/results/README.md).
+   from the recorded full-study times (benchmarks/results/README.md); the client's own work
+   per chunk (saving its rows) is measured too, since it bounds the chunks per second.
 
     python benchmarks/cluster_scaling.py --model slip --runs 1024 --chunk-size 64
 
@@ -110,6 +111,17 @@ def main() -> None:
     result_bytes = [len(pickle.dumps(r, protocol=5)) for r in results]
     task_bytes = [len(pickle.dumps(task, protocol=5)) for task in tasks]
 
+    # the client's own work per chunk: append its rows to runs.csv and record it in done.txt
+    # (two fsyncs), as run_study does for every chunk that comes back
+    from slipcas.control.studies.montecarlo import COLUMNS, _append_chunk
+
+    with tempfile.TemporaryDirectory() as tmp:
+        (Path(tmp) / "runs.csv").write_text(",".join(COLUMNS) + "\n")
+        t0 = time.perf_counter()
+        for task, res in zip(tasks, results):
+            _append_chunk(Path(tmp), task, res)
+        client_per_chunk = (time.perf_counter() - t0) / len(tasks)
+
     rates = {}
     with tempfile.TemporaryDirectory() as tmp:
         for n in (1, 2):
@@ -151,6 +163,7 @@ def main() -> None:
           f"in flight): {1e3 * empty:.2f} ms per task")
     print(f"bytes per chunk: arguments {np.mean(task_bytes):,.0f}, result {np.mean(result_bytes):,.0f} "
           f"({np.mean(result_bytes) / args.chunk_size:.0f} per run)")
+    print(f"the client's work per chunk (append rows + record, two fsyncs): {1e3 * client_per_chunk:.2f} ms")
     per_chunk = max(overhead, empty)
     c5 = per_chunk / (0.05 * t_run)
     print(f"chunk size for overhead < 5 %: >= {int(np.ceil(c5))} runs (overhead {1e3 * per_chunk:.1f} ms / "
@@ -162,14 +175,17 @@ def main() -> None:
         t_rec = 2 * RECORDED_FULL[model] / FULL_RUNS  # s per run per process in the recorded full study
         t_use = t_rec if t_model is None else t_model
         c_sched = int(np.ceil(100 / (1000 * t_use)))  # tasks/s = 100 / (c t_run) <= 1000
-        c = max(c_sched, int(np.ceil(per_chunk / (0.05 * t_use))), 64)
+        # ... and the client, which saves every chunk, busy at most half the time
+        c_client = int(np.ceil(100 * client_per_chunk / (0.5 * t_use)))
+        c = max(c_sched, c_client, int(np.ceil(per_chunk / (0.05 * t_use))), 64)
         n_chunks = FULL_RUNS / c
         expected = FULL_RUNS * t_use / 100 * (1 + per_chunk / (c * t_use))
         src = f"this run's {1e3 * t_use:.2f} ms/run" if t_model is not None else f"recorded full study, " \
                                                                                     f"{1e3 * t_use:.2f} ms/run"
-        print(f"  {model:6s} ({src}): chunk size >= {c_sched} keeps the scheduler under 1,000 tasks/s; with "
-              f"chunks of {c} runs: {n_chunks:,.0f} tasks, {100 / (c * t_use):,.0f} tasks/s, expected "
-              f"{expected:,.0f} s ({expected / 60:.1f} min) per full study")
+        print(f"  {model:6s} ({src}): chunk size >= {c_sched} keeps the scheduler under 1,000 tasks/s "
+              f"(>= {c_client} keeps the client under half busy); with chunks of {c} runs: {n_chunks:,.0f} "
+              f"tasks, {100 / (c * t_use):,.0f} tasks/s, expected {expected:,.0f} s ({expected / 60:.1f} min) of "
+              "runs per full study (plus compiling, once, and the table and figures)")
         if t_model is not None:
             e_rec = FULL_RUNS * t_rec / 100 * (1 + per_chunk / (c * t_rec))
             print(f"  {'':6s} (recorded full study, {1e3 * t_rec:.2f} ms/run): expected {e_rec:,.0f} s "

@@ -191,6 +191,17 @@ def check_executor(executor) -> None:
                             f"address, got {executor!r}")
 
 
+def worker_count(executor) -> int | None:
+    """Worker threads of a Dask ``executor`` (a Client or its executor) now, else None."""
+    client = executor if type(executor).__name__ == "Client" else _client_of(executor)
+    if client is None:
+        return None
+    try:
+        return max(1, sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values()))
+    except Exception:  # pragma: no cover - a client that cannot answer: the default applies
+        return None
+
+
 @contextlib.contextmanager
 def executor_from(executor) -> Iterator[Cluster]:
     """The Python API's ``executor=``: None (the caller's default), a
@@ -293,6 +304,8 @@ def run_tasks(fn: Callable, items: Sequence, executor: cf.Executor | None, bar=N
               what: str = "cells", size: Callable | None = None) -> list:
     """``[fn(item) for item in items]``, on ``executor`` when given (results in order),
     updating the progress ``bar`` by ``size(item)`` (default 1) per finished item.
+    ``executor`` is anything :func:`executor_from` takes (an executor, a
+    ``distributed.Client``, a loopback scheduler address).
 
     Raises
     ------
@@ -300,6 +313,9 @@ def run_tasks(fn: Callable, items: Sequence, executor: cf.Executor | None, bar=N
         The scheduler connection was lost, or a worker pool died (nothing is saved: the
         commands that use this compute in memory).
     """
+    if executor is not None and not isinstance(executor, cf.Executor):  # a Client or an address
+        with executor_from(executor) as cl:
+            return run_tasks(fn, items, cl.executor, bar, what, size)
     if executor is None:
         out = []
         for it in items:
@@ -376,7 +392,7 @@ def ship_compiled(client, entries: list[dict] | None = None) -> int:
     if not entries:
         return 0
     key = hashlib.sha256("".join(sorted(e["sha256"] for e in entries)).encode()).hexdigest()[:16]
-    client.register_plugin(ShippedLibraries(entries), name=f"slipcas-compiled-{key}")
+    client.register_plugin(_ShippedLibraries(entries), name=f"slipcas-compiled-{key}")
     return len(entries)
 
 
@@ -421,7 +437,7 @@ def _plugin_base():
     return WorkerPlugin
 
 
-class ShippedLibraries(_plugin_base()):  # type: ignore[misc]
+class _ShippedLibraries(_plugin_base()):  # type: ignore[misc]
     """Dask worker plugin: installs the client's compiled libraries on a worker's start
     (:func:`install_shipped`)."""
 

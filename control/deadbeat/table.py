@@ -594,7 +594,7 @@ def build_table(model, z=None, ydot=None, z_goal=None, ydot_goal=None, p=None, m
         closest reachable apex of infeasible cells).
     progress : bool
         Progress bar on stderr.
-    executor : concurrent.futures.Executor, optional
+    executor : concurrent.futures.Executor, distributed.Client or str, optional
         Solve the chunks of cells there (a process pool, a Dask client's executor; see
         :mod:`slipcas.cluster`); each worker process builds the deadbeat once. Same cells,
         same table.

@@ -464,7 +464,8 @@ def run_study(
         Output folder (default ``study_<model>_<size>``). An existing folder of the same
         study is resumed.
     jobs : int, optional
-        Worker processes of the default executor (default: all cores); 1 runs in this process.
+        Worker processes of the default executor (default: all cores; on a Dask cluster: its
+        worker threads, for the default chunk size); 1 runs in this process.
     executor : concurrent.futures.Executor, distributed.Client or str, optional
         Runs the chunks instead: an executor (e.g. ``distributed.Client().get_executor()``;
         not shut down), a ``distributed.Client`` (not closed) or a loopback ``tcp://``
@@ -535,6 +536,10 @@ def run_study(
     axes = grid_axes(m, size)
     n_grid = int(np.prod([len(a) for a in axes]))
     runs = _select(n_grid, sample, seed)
+    if jobs is None and executor is not None:
+        from slipcas.cluster import worker_count
+
+        jobs = worker_count(executor)  # a Dask cluster: its workers set the default chunk size
     jobs = int(jobs or os.cpu_count() or 1)
     if chunk_size is None:
         chunk_size = int(np.clip(len(runs) // (8 * jobs), 64, 1024))

@@ -145,7 +145,7 @@ def run_robustness(model="tdslip", size: str = "tiny", axes: Sequence[str] | Non
         Override the size's seeds per point and strides per run.
     progress : bool
         Show a tqdm progress bar.
-    executor : concurrent.futures.Executor, optional
+    executor : concurrent.futures.Executor, distributed.Client or str, optional
         Run the closed loops there (a process pool, a Dask client's executor; see
         :mod:`slipcas.cluster`); rows come back in the same order, so the result is the
         same as in one process.

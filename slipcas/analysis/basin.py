@@ -221,7 +221,7 @@ def basin(controller, X_goal, p_true, z_grid, ydot_grid, p_hat=None, plant=None,
         Relative apex error counted as converged.
     progress : bool
         A progress bar over the cells.
-    executor : concurrent.futures.Executor, optional
+    executor : concurrent.futures.Executor, distributed.Client or str, optional
         Run the rows of cells there (process pool, Dask; :mod:`slipcas.cluster`); the
         plant is sent as its recipe. Same cells, same result.
 

@@ -202,7 +202,7 @@ def viability(model, z_grid, action_grid, p, energy: float, controls=None, kind:
         A tqdm progress bar over the chunks.
     require : bool
         Raise :class:`NoViableCell` when the kernel is empty.
-    executor : concurrent.futures.Executor, optional
+    executor : concurrent.futures.Executor, distributed.Client or str, optional
         Evaluate the chunks there (a process pool, a Dask client's executor; see
         :mod:`slipcas.cluster`); the map is sent as its recipe and rebuilt (from the
         worker's compiled cache) once per worker process. Same cells, same result.

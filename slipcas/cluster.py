@@ -169,9 +169,14 @@ def _client_of(executor) -> Any:
     return client if type(client).__name__ == "Client" else None
 
 
-def _connect(address: str, tls=(None, None, None), timeout: float = 10.0):
+#: seconds to wait for the scheduler (the TCP connection and, for tls://, the handshake)
+CONNECT_TIMEOUT = 10.0
+
+
+def _connect(address: str, tls=(None, None, None), timeout: float | None = None):
     from distributed import Client
 
+    timeout = CONNECT_TIMEOUT if timeout is None else timeout
     try:
         return Client(address, security=security(tls), timeout=f"{timeout}s", set_as_default=False)
     except (OSError, TimeoutError) as exc:

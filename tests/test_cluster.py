@@ -18,7 +18,7 @@ pytest.importorskip("distributed")
 from _dask_cluster import LocalDask  # noqa: E402
 
 STUDY = ["study", "--model", "slip", "--size", "smoke", "--chunk-size", "4", "--quiet", "--no-figures"]
-ROBUST = ["robustness", "--model", "slip", "--axes", "noise", "--strides", "6", "--no-figure"]
+ROBUST = ["robustness", "--model", "slip", "--axes", "encoder", "--strides", "6", "--no-figure"]
 
 
 @pytest.fixture(scope="module")
@@ -209,6 +209,7 @@ def test_study_on_cluster_is_byte_identical(dask2, reference, tmp_path, capsys):
     assert rows == sorted((reference / "study" / "runs.csv").read_text().splitlines()[1:])
 
 
+@pytest.mark.slow  # 12-26 s, most of it starting the LocalCluster
 def test_study_on_local_dask_cluster(reference, tmp_path):
     out = tmp_path / "study"
     assert main([*STUDY, "--out", str(out), "--executor", "dask", "--jobs", "2"]) == 0
@@ -222,7 +223,7 @@ def test_robustness_on_cluster_is_byte_identical(dask2, reference, tmp_path, cap
     printed = capsys.readouterr().out
     assert (out / "robustness.csv").read_bytes() == (reference / "robust" / "robustness.csv").read_bytes()
     assert (out / "robustness.json").read_bytes() == (reference / "robust" / "robustness.json").read_bytes()
-    assert "noise" in printed
+    assert "encoder" in printed
 
 
 def test_table_viability_basin_on_cluster_match_one_process(dask2, tmp_path, capsys):

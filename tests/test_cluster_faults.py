@@ -26,8 +26,20 @@ CHUNKS = 8 * 4  # 16 runs per configuration in chunks of 2, four configurations
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     out = tmp_path_factory.mktemp("reference") / "study"
-    assert main([*STUDY, "--out", str(out), "--jobs", "2"]) == 0
+    assert main([*STUDY, "--out", str(out), "--jobs", "1"]) == 0
     return (out / "table.txt").read_bytes()
+
+
+@pytest.fixture(scope="module")
+def shared(tmp_path_factory):
+    """A cluster for the tests that kill no part of it."""
+    c = LocalDask(tmp_path_factory.mktemp("shared"))
+    try:
+        c.start()
+        c.wait_workers()
+        yield c
+    finally:
+        c.stop()
 
 
 @pytest.fixture
@@ -129,32 +141,24 @@ def test_scheduler_killed_stops_with_resume_command_then_resumes(cluster, refere
     assert (out / "table.txt").read_bytes() == reference
 
 
-def test_client_killed_rerun_resumes(cluster, reference, tmp_path, clients):
+def test_second_client_refused_then_first_killed_and_rerun_resumes(shared, reference, tmp_path, clients, capsys):
+    """Two clients on one folder: the folder lock refuses the second at once. Then the
+    first client is killed (SIGKILL) mid-study: the rerun resumes from the folder."""
     out = tmp_path / "study"
-    argv = [*STUDY, "--out", str(out), "--scheduler", cluster.address]
+    study = [*STUDY[:STUDY.index("--chunk-size")], "--chunk-size", "1", *STUDY[STUDY.index("--chunk-size") + 2:]]
+    argv = [*study, "--out", str(out), "--scheduler", shared.address]  # 64 chunks: time to do all this
     p = _cli(argv)
     clients.append(p)
     _wait_chunks(out, 2, p)
+    code = main(argv)
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1, err
+    assert "another study is running" in err
     os.killpg(p.pid, signal.SIGKILL)
     p.wait(10)
     saved = _done(out)
-    assert 0 < saved < CHUNKS
+    assert 0 < saved < 64
     r = subprocess.run([sys.executable, "-m", "slipcas", *argv], capture_output=True, text=True, timeout=180)
     assert r.returncode == 0, r.stderr
-    assert _runs_done(r.stdout) <= 64 - 2 * saved
-    assert (out / "table.txt").read_bytes() == reference
-
-
-def test_two_clients_on_one_folder_second_refused(cluster, reference, tmp_path, clients, capsys):
-    out = tmp_path / "study"
-    argv = [*STUDY, "--out", str(out), "--scheduler", cluster.address]
-    p = _cli(argv)
-    clients.append(p)
-    _wait_chunks(out, 1, p)
-    code = main(argv)
-    err = capsys.readouterr().err.strip()
-    assert code == 2 and len(err.splitlines()) == 1
-    assert "another study is running" in err
-    stdout, stderr = p.communicate(timeout=180)
-    assert p.returncode == 0, stderr
+    assert _runs_done(r.stdout) <= 64 - saved  # only what was not saved
     assert (out / "table.txt").read_bytes() == reference

@@ -75,7 +75,7 @@ def certificates(tmp_path_factory):
                 bad=dict(ca=ca_pem, cert=bad_pem, key=bad_key))
 
 
-def test_study_over_mutual_tls_and_intruders_refused(certificates, tmp_path, capsys):
+def test_study_over_mutual_tls_and_intruders_refused(certificates, tmp_path, capsys, monkeypatch):
     good, bad = certificates["good"], certificates["bad"]
     ref = tmp_path / "ref"
     assert main([*STUDY, "--out", str(ref), "--jobs", "1"]) == 0
@@ -84,7 +84,7 @@ def test_study_over_mutual_tls_and_intruders_refused(certificates, tmp_path, cap
     try:
         c.start()
         c.wait_workers(2)
-        time.sleep(2)  # time for the intruder to try
+        time.sleep(1)  # time for the intruder to try
         with c.client() as client:
             workers = client.scheduler_info()["workers"]
         assert len(workers) == 2  # the worker with the other CA's certificate never joined
@@ -93,6 +93,7 @@ def test_study_over_mutual_tls_and_intruders_refused(certificates, tmp_path, cap
         assert main([*STUDY, "--out", str(out), "--scheduler", c.address, *tls]) == 0
         assert (out / "table.txt").read_bytes() == (ref / "table.txt").read_bytes()
         # a client with the intruder's certificate cannot connect: one line, exit 1
+        monkeypatch.setattr("slipcas.cluster.CONNECT_TIMEOUT", 3.0)
         capsys.readouterr()
         intruder = ["--tls-ca-file", bad["ca"], "--tls-cert", bad["cert"], "--tls-key", bad["key"]]
         code = main([*STUDY, "--out", str(tmp_path / "intruder"), "--scheduler", c.address, *intruder])

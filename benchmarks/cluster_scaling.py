@@ -1,9 +1,10 @@
 """Study throughput on a real Dask cluster on this machine, all measured in this one run:
 
 1. runs per second of the same study chunks with 1 and with 2 ``dask worker`` processes
-   (one thread each; ``dask scheduler`` and workers started here on 127.0.0.1, each worker
-   with its own empty cache, filled by the client's shipped libraries), against the local
-   process pool of 2 (the peer) on the same chunks;
+   (one thread each; two clusters of ``dask scheduler`` and workers started here on
+   127.0.0.1, each worker with its own empty cache, filled by the client's shipped
+   libraries; 1- and 2-worker runs alternate and the best of each counts), against the
+   local process pool of 2 (the peer) on the same chunks;
 2. the scheduler's overhead per chunk: wall time of the 2-worker run times 2, less the
    chunks' own compute time (measured inside the workers), per chunk; and, for comparison,
    the round trip of empty tasks carrying a chunk's arguments and result;
@@ -23,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures as cf
+import contextlib
 import os
 import pickle
 import sys
@@ -92,6 +94,7 @@ def main() -> None:
     ap.add_argument("--chunk-size", type=int, default=64, help="runs per chunk")
     ap.add_argument("--configs", nargs="+", default=["nonadaptive", "aas", "esm", "exact"])
     ap.add_argument("--empty-tasks", type=int, default=400)
+    ap.add_argument("--repeats", type=int, default=2, help="alternating 1- and 2-worker runs; the best counts")
     args = ap.parse_args()
 
     tasks = _tasks(args.model, args.runs, args.chunk_size, args.configs)
@@ -122,38 +125,40 @@ def main() -> None:
             _append_chunk(Path(tmp), task, res)
         client_per_chunk = (time.perf_counter() - t0) / len(tasks)
 
-    rates = {}
-    with tempfile.TemporaryDirectory() as tmp:
+    # both clusters up at once; the 1- and 2-worker runs alternate, --repeats times, and the
+    # best of each counts: the other sessions' load drifts, alternating spreads it over both
+    rates: dict[int, tuple] = {}
+    with tempfile.TemporaryDirectory() as tmp, contextlib.ExitStack() as stack:
+        execs = {}
         for n in (1, 2):
             c = LocalDask(Path(tmp) / f"c{n}", n_workers=n)
             c.root.mkdir()
-            try:
-                c.start()
-                c.wait_workers()
-                with c.client() as client:
-                    ship_compiled(client)
-                    ex = client.get_executor(pure=False)
-                    _run_all(ex, tasks[:n])  # each worker loads the libraries once
-                    wall, _, comp = _run_all(ex, tasks)
+            stack.callback(c.stop)
+            c.start()
+            c.wait_workers()
+            client = stack.enter_context(c.client())
+            ship_compiled(client)
+            execs[n] = client.get_executor(pure=False)
+            _run_all(execs[n], tasks[:n])  # each worker loads the libraries once
+        for rep in range(args.repeats):
+            for n in (1, 2):
+                wall, _, comp = _run_all(execs[n], tasks)
+                print(f"dask, {n} worker{'s' if n > 1 else ' '} (#{rep + 1}): {n_runs / wall:8.1f} runs/s  "
+                      f"({wall:.1f} s; load {_load()})", flush=True)
+                if n not in rates or wall < rates[n][0]:
                     rates[n] = (wall, comp)
-                    print(f"dask, {n} worker{'s' if n > 1 else ' '}:    {n_runs / wall:8.1f} runs/s  ({wall:.1f} s; "
-                          f"load {_load()})", flush=True)
-                    if n == 2:
-                        payload = pickle.dumps(results[0], protocol=5)
-                        t0 = time.perf_counter()
-                        futs = [ex.submit(empty_task, tasks[i % len(tasks)], payload)
-                                for i in range(args.empty_tasks)]
-                        for f in futs:
-                            f.result()
-                        empty = (time.perf_counter() - t0) / args.empty_tasks
-            finally:
-                c.stop()
+        payload = pickle.dumps(results[0], protocol=5)
+        t0 = time.perf_counter()
+        futs = [execs[2].submit(empty_task, tasks[i % len(tasks)], payload) for i in range(args.empty_tasks)]
+        for f in futs:
+            f.result()
+        empty = (time.perf_counter() - t0) / args.empty_tasks
 
     wall2, comp2 = rates[2]
     overhead = max(0.0, (2 * wall2 - sum(comp2)) / len(tasks))  # s of worker time per chunk not spent computing
     speedup = rates[1][0] / wall2
     print()
-    print(f"scaling 1 -> 2 dask workers: {speedup:.2f}x   (dask 2 workers / process pool 2: "
+    print(f"scaling 1 -> 2 dask workers (best of {args.repeats} each): {speedup:.2f}x   (dask 2 workers / process pool 2: "
           f"{wall_pool / wall2:.2f}x)")
     print(f"compute per run (one worker process): {1e3 * t_run:.2f} ms; per chunk of {args.chunk_size}: "
           f"{args.chunk_size * t_run:.3f} s")
@@ -170,26 +175,19 @@ def main() -> None:
           f"(0.05 x {1e3 * t_run:.2f} ms))")
     print()
     print("on paper, 100 workers (one core each, like these):")
-    for model in ("slip", "tdslip"):
-        t_model = t_run if model == args.model else None
-        t_rec = 2 * RECORDED_FULL[model] / FULL_RUNS  # s per run per process in the recorded full study
-        t_use = t_rec if t_model is None else t_model
+    cases = [(args.model, "this run", t_run)] + [(m, "recorded full study", 2 * RECORDED_FULL[m] / FULL_RUNS)
+                                                  for m in ("slip", "tdslip")]
+    for model, src, t_use in cases:
         c_sched = int(np.ceil(100 / (1000 * t_use)))  # tasks/s = 100 / (c t_run) <= 1000
-        # ... and the client, which saves every chunk, busy at most half the time
+        # ... and the client, which saves every chunk as it comes back, busy at most half the time
         c_client = int(np.ceil(100 * client_per_chunk / (0.5 * t_use)))
         c = max(c_sched, c_client, int(np.ceil(per_chunk / (0.05 * t_use))), 64)
         n_chunks = FULL_RUNS / c
-        expected = FULL_RUNS * t_use / 100 * (1 + per_chunk / (c * t_use))
-        src = f"this run's {1e3 * t_use:.2f} ms/run" if t_model is not None else f"recorded full study, " \
-                                                                                    f"{1e3 * t_use:.2f} ms/run"
-        print(f"  {model:6s} ({src}): chunk size >= {c_sched} keeps the scheduler under 1,000 tasks/s "
-              f"(>= {c_client} keeps the client under half busy); with chunks of {c} runs: {n_chunks:,.0f} "
-              f"tasks, {100 / (c * t_use):,.0f} tasks/s, expected {expected:,.0f} s ({expected / 60:.1f} min) of "
-              "runs per full study (plus compiling, once, and the table and figures)")
-        if t_model is not None:
-            e_rec = FULL_RUNS * t_rec / 100 * (1 + per_chunk / (c * t_rec))
-            print(f"  {'':6s} (recorded full study, {1e3 * t_rec:.2f} ms/run): expected {e_rec:,.0f} s "
-                  f"({e_rec / 60:.1f} min)")
+        expected = max(FULL_RUNS * t_use / 100 * (1 + per_chunk / (c * t_use)), n_chunks * client_per_chunk)
+        print(f"  {model:6s} ({src}, {1e3 * t_use:.2f} ms/run): chunk size >= {c_sched} keeps the scheduler "
+              f"under 1,000 tasks/s, >= {c_client} keeps the client under half busy; with chunks of {c} runs: "
+              f"{n_chunks:,.0f} tasks, {100 / (c * t_use):,.0f} tasks/s, expected {expected:,.0f} s "
+              f"({expected / 60:.1f} min) of runs per full study (plus compiling once, and the table and figures)")
     print(f"\nload average at the end: {_load()}")
 
 

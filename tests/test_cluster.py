@@ -237,7 +237,7 @@ def test_table_viability_basin_on_cluster_match_one_process(dask2, tmp_path, cap
     via = ["analyze", "viability", "--backend", "vm", "--energy", "25", "--z", "1.0", "1.3", "4", "--theta", "-0.5",
            "-0.2", "3", "--quiet"]
     basin = ["analyze", "basin", "--map", "approx", "--z", "1.45", "1.55", "2", "--ydot", "1.9", "2.1", "2",
-             "--strides", "3", "--quiet"]
+             "--strides", "3", "--tol", "0.02", "--quiet"]  # 4/4 converge; final errors compared bit for bit
     for name, argv in (("viability", via), ("basin", basin)):
         assert main([*argv, "--out", str(tmp_path / f"{name}_one")]) == 0
         assert main([*argv, "--out", str(tmp_path / f"{name}_dask"), "--scheduler", dask2.address]) == 0

@@ -15,7 +15,7 @@ import pytest
 from slipcas.cli import main
 
 pytest.importorskip("distributed")
-from _dask_cluster import LocalDask  # noqa: E402
+from _dask_cluster import LocalDask, stop  # noqa: E402
 
 STUDY = ["study", "--model", "slip", "--size", "smoke", "--chunk-size", "4", "--quiet", "--no-figures"]
 ROBUST = ["robustness", "--model", "slip", "--axes", "encoder", "--strides", "6", "--no-figure"]
@@ -192,9 +192,19 @@ def test_shipped_library_installed_on_every_worker(dask2, small_library):
         assert len(caches) == 2 and all(str(dask2.root) in c for c in caches)  # each worker its own cache
         assert all(ok and shipped for _, ok, shipped in seen.values())
         got = client.gather([client.submit(_evaluate_probe, f, pure=False, workers=[w]) for w in seen])
-    want = [float(v) for v in f([0.5, 1.0]).full().ravel()]
-    assert all(g == pytest.approx(want, rel=1e-15) for g in got)
-    for i in range(2):
+        want = [float(v) for v in f([0.5, 1.0]).full().ravel()]
+        assert all(g == pytest.approx(want, rel=1e-15) for g in got)
+        # a worker that joins later (a restarted machine) gets them too
+        late = dask2.add_worker(2)
+        try:
+            client.wait_for_workers(3, timeout=60)
+            new = [a for a in client.scheduler_info()["workers"] if a not in seen]
+            assert len(new) == 1
+            assert client.run(_worker_has, lib.name, workers=new)[new[0]][1:] == (True, True)
+        finally:
+            stop(late)
+            dask2.workers.remove(late)
+    for i in range(3):
         assert "slipcas: compiling ship_probe" not in dask2.log(i)
         assert "installed" in dask2.log(i) and "SHA-256 checked" in dask2.log(i)
 

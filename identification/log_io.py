@@ -368,8 +368,11 @@ def read_hop_log(
     height_unit: str | None = None,
     counts_per_m: float | None = None,
     height_offset: float = 0.0,
+    topic: str | None = None,
+    field: str | None = None,
+    stamp: str | None = None,
 ) -> HopLog:
-    """Read a vertical-hop CSV log.
+    """Read a vertical-hop CSV log (or a ROS bag: ``topic``, ``field``, ``stamp``).
 
     Parameters
     ----------
@@ -388,6 +391,10 @@ def read_hop_log(
     height_offset : float
         Added to every converted height, m (e.g. the height at which the encoder was
         zeroed).
+    topic, field, stamp : str, optional
+        For a ROS bag (``.bag``, ``.db3``, ``.mcap`` or a ROS 2 bag folder): the height
+        topic, the field path in its messages and ``"header"`` or ``"receive"`` stamps;
+        see :mod:`slipcas.identification.rosbag_io` (needs ``slipcas[ros]``).
 
     Returns
     -------
@@ -405,6 +412,13 @@ def read_hop_log(
     UnitError
         Heights that cannot be metres (they look like millimetres).
     """
+    from .rosbag_io import is_bag, read_bag_hop_log
+
+    if topic is not None or field is not None or stamp is not None or is_bag(path):
+        return _read_bag(read_bag_hop_log, path, topic=topic, field=field, stamp=stamp,
+                         time_column=time_column, height_column=height_column, time_unit=time_unit,
+                         height_unit=height_unit, counts_per_m=counts_per_m,
+                         height_offset=height_offset)
     path = Path(path)
     meta, header, header_row, delim, data_lines, complete = read_csv_lines(path, HopLogError)
 
@@ -433,6 +447,19 @@ def read_hop_log(
         t, z = _slow_parse(path, data_lines, delim, it, iz, len(header), complete)
     meta.update(time_unit=t_unit, height_unit=z_unit)
     return _finish(path, t, z, rows, tscale, zscale, offset, z_unit, meta, "row", parsed[iz][0])
+
+
+def _read_bag(reader, path, error=HopLogError, **options):
+    """``reader(path, **options)`` when ``path`` is a ROS bag, else an error naming the
+    bag-only options given for a CSV."""
+    from .rosbag_io import BAG_SUFFIXES, is_bag
+
+    if not is_bag(path):
+        given = [k for k in ("topic", "field", "stamp") if options.get(k) is not None]
+        raise error(path, None, f"{'/'.join(given)} given, but this is not a ROS bag "
+                    f"({', '.join(BAG_SUFFIXES)} file or ROS 2 bag folder); a CSV log names its "
+                    f"columns (time_column=, ..., CLI --time-col, ...)")
+    return reader(path, **options)
 
 
 def _slow_parse(path, data_lines, delim, it, iz, n_header, ends_with_newline):
@@ -470,7 +497,7 @@ def _slow_parse(path, data_lines, delim, it, iz, n_header, ends_with_newline):
 
 # ------------------------------------------------------------------------ coercion
 _READ_OPTIONS = ("time_column", "height_column", "time_unit", "height_unit", "counts_per_m",
-                 "height_offset")
+                 "height_offset", "topic", "field", "stamp")
 
 
 def _is_synthetic(obj) -> bool:
@@ -551,7 +578,7 @@ def as_hop_log(obj: Any, **read_options) -> HopLog:
         return read_hop_log(obj, **opts)
     if hasattr(obj, "columns") and not isinstance(obj, np.ndarray):
         return _from_frame(obj, opts)
-    for col in ("time_column", "height_column"):
+    for col in ("time_column", "height_column", "topic", "field", "stamp"):
         if col in opts:
             raise TypeError(f"{col} applies to files and data frames, not to arrays")
     if isinstance(obj, np.ndarray) and obj.ndim == 2 and obj.shape[1] == 2:

@@ -237,8 +237,11 @@ def read_run_log(
     length_unit: str | None = None,
     angle_unit: str | None = None,
     torque_unit: str | None = None,
+    topic: str | None = None,
+    field: Any = None,
+    stamp: str | None = None,
 ) -> RunLog:
-    """Read a planar running CSV log (columns and units: see the module text).
+    """Read a planar running CSV log (columns and units: see the module text), or a ROS bag.
 
     Parameters
     ----------
@@ -252,6 +255,12 @@ def read_run_log(
     angle_unit : {"rad", "deg"}, optional
     torque_unit : {"N m", "mN m"}, optional
         Each overrides the header's bracket unit (default: the header's, else SI).
+    topic, field, stamp : optional
+        For a ROS bag (``.bag``, ``.db3``, ``.mcap`` or a ROS 2 bag folder): the default
+        topic, ``{quantity: "PATH" or "/topic:PATH"}`` for ``y``, ``z``, ``theta`` (and
+        ``tau``, ``rho``, ``contact``) and ``"header"`` or ``"receive"`` stamps; the samples
+        are the ``z`` topic's, other topics are interpolated onto them (see
+        :mod:`slipcas.identification.rosbag_io`; needs ``slipcas[ros]``).
 
     Returns
     -------
@@ -267,6 +276,16 @@ def read_run_log(
         Lengths that look like millimetres read as metres, angles like degrees read as
         radians.
     """
+    from ..log_io import _read_bag
+    from ..rosbag_io import is_bag, read_bag_run_log
+
+    if topic is not None or field is not None or stamp is not None or is_bag(path):
+        columns = {"time_column": time_column, "y_column": y_column, "z_column": z_column,
+                   "theta_column": theta_column, "tau_column": tau_column, "rho_column": rho_column,
+                   "contact_column": contact_column}
+        return _read_bag(read_bag_run_log, path, RunLogError, topic=topic, field=field, stamp=stamp,
+                         time_unit=time_unit, length_unit=length_unit, angle_unit=angle_unit,
+                         torque_unit=torque_unit, **columns)
     path = Path(path)
     meta, header, header_row, delim, data, complete = read_csv_lines(path, RunLogError)
     parsed = [_split_header(h) for h in header]

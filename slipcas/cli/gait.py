@@ -8,11 +8,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from slipcas.cli._bag import add_bag_arguments, log_input, run_bag_options
 from slipcas.cli._common import (
     CliError,
     check_output,
     fail,
-    input_file,
     output_dir,
     positive_float,
     staged,
@@ -74,7 +74,9 @@ READ_KEYS = ("time_column", "y_column", "z_column", "theta_column", "tau_column"
 
 
 def read_options(args: argparse.Namespace) -> dict:
-    return {k: getattr(args, k) for k in READ_KEYS if getattr(args, k, None) is not None}
+    """The read_run_log options given on the command line (columns, units, ROS bag)."""
+    return {**{k: getattr(args, k) for k in READ_KEYS if getattr(args, k, None) is not None},
+            **run_bag_options(args)}
 
 
 def register(subparsers) -> None:
@@ -82,7 +84,8 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "gait", help="gait metrics [Hz, m/s, m, s, %%] and figures of a planar running log",
         description=DESCRIPTION, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("log", nargs="?", metavar="LOG.csv", type=input_file, help="running log (see above)")
+    p.add_argument("log", nargs="?", metavar="LOG.csv", type=log_input,
+                   help="running log (see above), or a ROS bag with --topic/--field")
     p.add_argument("--example", action="store_true",
                    help="use the shipped example running log (the package's TD-SLIP simulation of the "
                         "thesis robot, 1 kHz, 0.2 mm)")
@@ -96,6 +99,7 @@ def register(subparsers) -> None:
     p.add_argument("--json", metavar="OUT.json", type=_json, default=None,
                    help="write the metrics (hop_frequency [Hz], speed [m/s], ... and per stride)")
     add_log_arguments(p)
+    add_bag_arguments(p, running=True)
     p.set_defaults(func=run)
 
 

@@ -13,12 +13,12 @@ import sys
 import tempfile
 from pathlib import Path
 
+from slipcas.cli._bag import add_bag_arguments, hop_bag_options, log_input
 from slipcas.cli._common import (
     CliError,
     check_output,
     fail,
     finite_float,
-    input_file,
     nonneg_float,
     nonneg_int,
     positive_float,
@@ -80,8 +80,8 @@ def register(subparsers) -> None:
         description=DESCRIPTION, epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("logs", nargs="*", metavar="LOG.csv", type=input_file,
-                   help="hop logs (see format above)")
+    p.add_argument("logs", nargs="*", metavar="LOG.csv", type=log_input,
+                   help="hop logs (see format above), or ROS bags with --topic/--field")
     p.add_argument("--example", action="store_true",
                    help="use the shipped synthetic logs (thesis Table 4.2 values: k=2350 N/m, "
                         "d=6.09 N s/m, m=2.58 kg; rho0=0.225 m, m_leg=0.3 kg)")
@@ -151,6 +151,7 @@ def register(subparsers) -> None:
     from slipcas.cli.gait import add_log_arguments
 
     add_log_arguments(r, with_time=False)
+    add_bag_arguments(p, running=True)
     p.set_defaults(func=run)
 
 
@@ -197,6 +198,7 @@ def run(args: argparse.Namespace) -> int:
     read = {k: getattr(args, k) for k in ("time_column", "height_column", "time_unit",
                                           "height_unit", "counts_per_m", "height_offset")
             if getattr(args, k) is not None}
+    read.update(hop_bag_options(args))
     try:
         res = identify(logs, rho0=args.rho0, m_leg=m_leg, use_bottom=not args.no_bottom,
                        fit=args.fit, m=mass, g=args.g, liftoff=args.liftoff,

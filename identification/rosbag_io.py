@@ -156,9 +156,12 @@ def _extract(msg, steps, field_text: str) -> float:
     where = ""
     for kind, key in steps:
         if kind == "attr":
-            if not dataclasses.is_dataclass(v) or key not in _fields(v):
-                fields = _numeric_paths(msg) if not where else [
-                    where + "." + p for p in _numeric_paths(v)] if dataclasses.is_dataclass(v) else []
+            if not dataclasses.is_dataclass(v):
+                raise _FieldProblem(f"{where} is a {type(v).__name__}, it has no fields: drop "
+                                    f"'.{key}' (numeric fields of {_type_name(msg)}: "
+                                    f"{', '.join(_numeric_paths(msg))})")
+            if key not in _fields(v):
+                fields = [where + "." + p for p in _numeric_paths(v)] if where else _numeric_paths(msg)
                 raise _FieldProblem(
                     f"no field {key!r}" + (f" in {where} ({_type_name(v)})" if where else "")
                     + f" of {_type_name(msg)}; its numeric fields: " + (", ".join(fields) or "none"))

@@ -1,7 +1,9 @@
 """Build a TD-SLIP deadbeat control table for the thesis' robot (chapter 4: body mass
 4 kg, leg rest length 0.225 m; Table 3.3 goal ranges, k = 4800 N/m, d = 9 N s/m), plot
-it, and check it: controls interpolated at random off-grid points must land the exact
-(scipy) plant within 2 % of the goal (the table inverts the exact map).
+it, save it, load it back and check it: controls interpolated at random off-grid points
+must land the exact (scipy) plant within 2 % of the goal (the table inverts the exact map),
+and so must every stride of a 12-stride control loop that looks the loaded table up at
+each apex.
 
     MPLBACKEND=Agg python examples/tdslip_deadbeat_table.py [--out DIR] [--points NX NG]
 
@@ -9,6 +11,8 @@ it, and check it: controls interpolated at random off-grid points must land the 
 (default 7); fewer build faster (the test suite uses 2 and 4) and interpolate coarser.
 """
 from __future__ import annotations
+
+# sphinx_gallery_thumbnail_number = 2
 
 import argparse
 from pathlib import Path
@@ -55,8 +59,40 @@ def main(argv=None) -> int:
     if worst > 0.02:
         print("CHECK FAILED: lookup error above 2 %")
         return 1
+    # the loaded table as the robot's controller: one lookup per apex, 12 strides on the
+    # exact (scipy) plant, the goal stepping between two apexes inside the table's box
+    X = np.array([0.30, 1.50])
+    goals = [np.array([0.295, 1.47]) if (i // 4) % 2 == 0 else np.array([0.305, 1.53]) for i in range(12)]
+    apexes, loop_worst = [X], 0.0
+    for Xg in goals:
+        X = reference_stride(robot, X, lookup(X, Xg), p).X_next
+        apexes.append(X)
+        loop_worst = max(loop_worst, float(np.linalg.norm(X - Xg) / np.linalg.norm(Xg)))
+    print(f"control loop, 12 strides on the exact plant: worst relative apex error {loop_worst:.2e}")
+    _plot_loop(np.array(apexes), np.array(goals), out / "tdslip_table_loop.png")
+    if loop_worst > 0.02:
+        print("CHECK FAILED: loop error above 2 %")
+        return 1
     print("check passed")
     return 0
+
+
+def _plot_loop(apexes: np.ndarray, goals: np.ndarray, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    plt.rcParams.update({"font.size": 15})
+    fig, ax = plt.subplots(figsize=(8, 5))
+    n = np.arange(apexes.shape[0])
+    ax.plot(n, apexes[:, 0], "o-", ms=8, lw=2, label="apex height")
+    ax.step(n[1:], goals[:, 0], where="mid", color="k", ls="--", lw=1.5, label="goal")
+    ax.set_xlabel("stride")
+    ax.set_ylabel("apex height (m)")
+    ax.set_title("deadbeat table in the loop (exact plant)")
+    ax.legend(loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    print(f"wrote {path}")
 
 
 if __name__ == "__main__":

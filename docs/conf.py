@@ -71,6 +71,8 @@ numpydoc_attributes_as_param_list = True
 sphinx_gallery_conf = {
     "examples_dirs": [str(HERE.parent / "examples")],
     "gallery_dirs": ["auto_examples"],
+    # needed by the landing page's minigallery (which names its examples by file)
+    "backreferences_dir": "gen_modules/backreferences",
     "filename_pattern": r".*\.py$",
     "ignore_pattern": r"__init__\.py",
     "reset_argv": "slipcas_docs.example_argv",

@@ -38,8 +38,11 @@ def main(out: str = "fixed_point_continuation.png") -> int:
                          for e in (np.array([h, 0.0]), np.array([0.0, h]))])
     lam_ref = np.sort_complex(np.linalg.eigvals(J).astype(complex))
     lam = np.sort_complex(np.asarray(fp.multipliers, dtype=complex))
-    print(f"fixed point {fp.X} (goal {X}), multipliers {np.round(lam, 6)}; "
-          f"scipy central differences {np.round(lam_ref, 6)}; stable: {fp.stable}")
+    def fmt(a):
+        return ", ".join(f"{z.real:.6f}{z.imag:+.6f}j" for z in a)
+
+    print(f"fixed point {fp.X} (goal {X}), multipliers {fmt(lam)}; "
+          f"scipy central differences {fmt(lam_ref)}; stable: {fp.stable}")
     ok = np.allclose(fp.X, X, atol=1e-8) and np.allclose(lam, lam_ref, atol=1e-4)
 
     thetas = np.linspace(u[0] - 0.02, u[0] + 0.02, 9)

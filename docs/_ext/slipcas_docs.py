@@ -29,12 +29,27 @@ EXAMPLE_ARGS: dict[str, list[str]] = {
     "adaptive_custom_plant.py": ["{out}/adaptive_custom_plant.png"],
     "identify_hops.py": ["{out}/identify_hops.png"],
 }
+#: the one-job examples take their figure's path as their only argument
+ONE_FIGURE = ("identify_raw_csv", "identify_rosbag", "codegen_host_loop", "fixed_point_continuation",
+              "viability_kernel", "basin_of_attraction", "running_gait_kd", "robustness_study",
+              "study_dask_cluster", "custom_model")
+EXAMPLE_ARGS.update({f"{n}.py": [f"{{out}}/{n}.png"] for n in ONE_FIGURE})
 
 #: page titles of the examples (fallback: the file name in words)
 EXAMPLE_TITLES: dict[str, str] = {
     "adaptive_custom_plant": "Adaptive control with your own plant",
     "identify_hops": "Identify k, d, m from vertical hops",
-    "tdslip_deadbeat_table": "A TD-SLIP deadbeat control table",
+    "tdslip_deadbeat_table": "A deadbeat table: build, save, load, use in a loop",
+    "identify_raw_csv": "Identify k, d, m from a raw logger CSV",
+    "identify_rosbag": "Identify k, d, m from a ROS 2 bag",
+    "codegen_host_loop": "Export C and run the host build in a loop",
+    "fixed_point_continuation": "A fixed point, its Floquet multipliers, a continuation",
+    "viability_kernel": "A viability kernel",
+    "basin_of_attraction": "A basin of attraction",
+    "running_gait_kd": "A running log: gait and k, d",
+    "robustness_study": "A robustness study",
+    "study_dask_cluster": "A study on a Dask LocalCluster",
+    "custom_model": "Define and register your own hopper model",
 }
 
 

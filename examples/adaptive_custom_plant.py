@@ -54,7 +54,8 @@ def main(out: str = "adaptive_custom_plant.png") -> int:
 
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    plt.rcParams.update({"font.size": 18, "lines.linewidth": 3, "lines.markersize": 7, "legend.fontsize": 14})
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
     axes[0].plot(res.t, res.X[:, 0], "o-", label="apex height")
     axes[0].axhline(goal[0], color="k", ls="--", label="goal")
     axes[0].set_ylabel("z (m)")
@@ -66,7 +67,7 @@ def main(out: str = "adaptive_custom_plant.png") -> int:
         ax.axvline(res.t[10], color="0.4", ls=":")
         ax.legend()
         ax.grid(alpha=0.3)
-    fig.suptitle("TD-SLIP, exact adaptive, scipy plant; leg softens at stride 10")
+    fig.suptitle("adaptive: the leg softens at stride 10", fontweight="bold")
     fig.tight_layout()
     fig.savefig(out, dpi=100)
     ok = res.ok and max(s.values()) <= 0.01

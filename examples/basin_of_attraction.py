@@ -59,8 +59,9 @@ def main(out: str = "basin_of_attraction.png") -> int:
         print(f"z = {zs[i]:.2f} m, ydot = {vs[j]:.2f} m/s: {int(n[i, j])} strides on the map, {ns} on scipy")
         ok = ok and ns >= 0 and abs(ns - int(n[i, j])) <= 1
 
-    plt.rcParams.update({"font.size": 15})
-    fig, ax = plt.subplots(figsize=(8, 5.5))
+    plt.rcParams.update({"font.size": 20, "axes.titlesize": 22, "axes.titleweight": "bold",
+                         "lines.linewidth": 3.5, "lines.markersize": 9, "legend.fontsize": 15})
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
     img = np.where(res.converged, n, np.nan).astype(float)
     cmap = plt.get_cmap("viridis_r").copy()
     cmap.set_bad("0.8")
@@ -69,8 +70,9 @@ def main(out: str = "basin_of_attraction.png") -> int:
     ax.plot(goal[1], goal[0], "r*", ms=20, label="goal")
     ax.set_xlabel("initial speed ydot (m/s)")
     ax.set_ylabel("initial apex z (m)")
-    ax.set_title("adaptive SLIP basin (grey: never)")
+    ax.set_title("basin of attraction")
     ax.legend(loc="lower right")
+    ax.locator_params(nbins=4)
     fig.tight_layout()
     fig.savefig(out, dpi=100)
     plt.close(fig)

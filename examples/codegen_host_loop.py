@@ -77,15 +77,17 @@ def main(out: str = "codegen_host_loop.png") -> int:
           f"within {100 * z_err:.3f} % of the goal")
     ok = diff < 1e-8 and settle < 1e-3 and z_err < 1e-3
 
-    plt.rcParams.update({"font.size": 15})
-    fig, ax = plt.subplots(figsize=(8, 5))
+    plt.rcParams.update({"font.size": 20, "axes.titlesize": 22, "axes.titleweight": "bold",
+                         "lines.linewidth": 3.5, "lines.markersize": 9, "legend.fontsize": 15})
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
     ax.plot(np.arange(len(k_hat)), k_hat, "o-", ms=7, lw=2, label="k_hat (C update)")
     ax.axhline(p_true[0], color="k", ls="--", lw=1.5, label="robot's k")
     ax.axhline(k_hat[0], color="0.5", ls=":", lw=1.5, label="first guess")
     ax.set_xlabel("stride")
     ax.set_ylabel("k (N/m)")
-    ax.set_title("C controller, host build, in the loop")
+    ax.set_title("C controller in the loop")
     ax.legend(loc="lower right")
+    ax.locator_params(nbins=4)
     fig.tight_layout()
     fig.savefig(out, dpi=100)
     plt.close(fig)

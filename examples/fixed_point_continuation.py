@@ -55,16 +55,18 @@ def main(out: str = "fixed_point_continuation.png") -> int:
     for v, x, m in zip(res.values, res.X, mods):
         print(f"{v:13.5f}  {x[0]:.4f}  {x[1]:10.4f}  {m.max():10.4f}  {m.min():10.4f}")
 
-    plt.rcParams.update({"font.size": 15})
-    fig, ax = plt.subplots(figsize=(8, 5))
+    plt.rcParams.update({"font.size": 20, "axes.titlesize": 22, "axes.titleweight": "bold",
+                         "lines.linewidth": 3.5, "lines.markersize": 9, "legend.fontsize": 15})
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
     ax.plot(res.values, mods.max(axis=1), "o-", lw=2, ms=7, label="|largest multiplier|")
     ax.plot(res.values, mods.min(axis=1), "s-", lw=2, ms=7, label="|smallest multiplier|")
     ax.axhline(1.0, color="k", ls="--", lw=1.5, label="stability limit")
     ax.axvline(u[0], color="0.5", ls=":", lw=1.5)
     ax.set_xlabel("touchdown angle theta_td (rad)")
     ax.set_ylabel("Floquet multiplier modulus")
-    ax.set_title("SLIP gait along the touchdown angle")
-    ax.legend(loc="center right", fontsize=12)
+    ax.set_title("gait multipliers")
+    ax.legend(loc="center right", frameon=False)
+    ax.locator_params(nbins=4)
     fig.tight_layout()
     fig.savefig(out, dpi=100)
     plt.close(fig)

@@ -43,8 +43,9 @@ def main(out: str = "identify_raw_csv.png") -> int:
               f"95 % interval [{lo:.4g}, {hi:.4g}]")
         ok = ok and abs(err) < 0.01 and lo <= truth <= hi
 
-    plt.rcParams.update({"font.size": 15})
-    fig, ax = plt.subplots(figsize=(8, 5))
+    plt.rcParams.update({"font.size": 20, "axes.titlesize": 22, "axes.titleweight": "bold",
+                         "lines.linewidth": 3.5, "lines.markersize": 9, "legend.fontsize": 15})
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
     ax.plot(log.t, log.z, color="0.6", lw=1, label="logged height")
     for j, s in enumerate(seg.strides):
         sl = slice(s.i_apex, s.i_next + 1)
@@ -54,9 +55,10 @@ def main(out: str = "identify_raw_csv.png") -> int:
     ax.axhline(EXAMPLE_RHO0, color="k", ls="--", lw=1, label="rho0 (touchdown)")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("height (m)")
-    ax.set_title(f"raw log: k = {res.k:.0f} N/m, d = {res.d:.2f} N s/m, m = {res.m:.2f} kg")
-    ax.set_ylim(top=0.47)
-    ax.legend(loc="upper center", ncol=3, fontsize=11, frameon=False)
+    ax.set_title("raw logger CSV -> k, d, m")
+    ax.text(0.99, 0.97, "blue: strides fitted\nred: excluded", transform=ax.transAxes, ha="right", va="top",
+            fontsize=14)
+    ax.locator_params(nbins=4)
     fig.tight_layout()
     fig.savefig(out, dpi=100)
     plt.close(fig)

@@ -75,14 +75,16 @@ def main(out: str = "identify_rosbag.png") -> int:
               f"error {100 * err:+.2f} %")
         ok = ok and same and abs(err) < 0.01
 
-    plt.rcParams.update({"font.size": 15})
-    fig, ax = plt.subplots(figsize=(8, 5))
-    ax.plot(log.t, log.z, lw=1.5, label="/rig/pose  pose.position.z")
+    plt.rcParams.update({"font.size": 20, "axes.titlesize": 22, "axes.titleweight": "bold",
+                         "lines.linewidth": 3.5, "lines.markersize": 9, "legend.fontsize": 15})
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
+    ax.plot(log.t, log.z, lw=1.5, label="/rig/pose")
     ax.axhline(RHO0, color="k", ls="--", lw=1, label="rho0")
     ax.set_xlabel("time from the first stamp (s)")
-    ax.set_ylabel("height (m)")
-    ax.set_title(f"ROS 2 bag: k = {res.k:.0f} N/m, m = {res.m:.2f} kg")
-    ax.legend(loc="upper right", fontsize=12)
+    ax.set_ylim(top=0.47)
+    ax.set_ylabel("pose.position.z (m)")
+    ax.set_title("ROS 2 bag -> k, d, m")
+    ax.locator_params(nbins=4)
     fig.tight_layout()
     fig.savefig(out, dpi=100)
     plt.close(fig)

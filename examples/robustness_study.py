@@ -45,8 +45,9 @@ def main(out: str = "robustness_study.png") -> int:
         print(f"{c:6s} {e:6s}: SSE_a {lo:.3g} % without noise, {hi:.3g} % at level {levels[-1]:g}")
         ok = ok and hi > lo
 
-    plt.rcParams.update({"font.size": 15})
-    fig, ax = plt.subplots(figsize=(8, 5))
+    plt.rcParams.update({"font.size": 20, "axes.titlesize": 22, "axes.titleweight": "bold",
+                         "lines.linewidth": 3.5, "lines.markersize": 9, "legend.fontsize": 15})
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
     width = 0.8 / len(lines)
     for n, (c, e) in enumerate(lines):
         vals = [get[(c, e, lv)]["sse_a"] for lv in levels]
@@ -55,8 +56,8 @@ def main(out: str = "robustness_study.png") -> int:
     ax.set_yscale("log")
     ax.set_xlabel("apex noise level (x 5 mm, 0.05 m/s)")
     ax.set_ylabel("tracking error SSE_a (%)")
-    ax.set_title("adaptive SLIP under apex noise")
-    ax.legend(fontsize=12, loc="upper left")
+    ax.set_title("robustness to noise")
+    ax.legend(fontsize=12, loc="upper left", frameon=False)
     fig.tight_layout()
     fig.savefig(out, dpi=100)
     plt.close(fig)

@@ -59,16 +59,18 @@ def main(out: str = "running_gait_kd.png") -> int:
               f"95 % interval [{lo:.5g}, {hi:.5g}]")
         ok = ok and abs(est / truth - 1) < 0.01 and lo <= truth <= hi
 
-    plt.rcParams.update({"font.size": 15})
-    fig, ax = plt.subplots(figsize=(8, 5))
+    plt.rcParams.update({"font.size": 20, "axes.titlesize": 22, "axes.titleweight": "bold",
+                         "lines.linewidth": 3.5, "lines.markersize": 9, "legend.fontsize": 15})
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
     ax.plot(log.y, log.z, color="C0", lw=2, label="hip path")
     st = log.contact > 0.5
     ax.plot(np.where(st, log.y, np.nan), np.where(st, log.z, np.nan), color="C3", lw=3, label="stance")
     ax.set_xlabel("horizontal position y (m)")
     ax.set_ylabel("hip height z (m)")
-    ax.set_title(f"{f:.2f} Hz, {gm.headline['speed']:.2f} m/s; k = {res.k:.0f} N/m, d = {res.d:.2f} N s/m")
+    ax.set_title(f"running: k = {res.k:.0f} N/m")
     ax.set_ylim(0.14, None)
-    ax.legend(loc="lower center", ncol=2, fontsize=12, frameon=False)
+    ax.legend(loc="lower center", ncol=2, frameon=False)
+    ax.locator_params(nbins=4)
     fig.tight_layout()
     fig.savefig(out, dpi=100)
     plt.close(fig)

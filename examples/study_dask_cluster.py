@@ -55,13 +55,14 @@ def main(out: str = "study_dask_cluster.png") -> int:
         ok = ok and conv == 1.0
     ok = ok and np.median(sse["exact"]) < np.median(sse["nonadaptive"])
 
-    plt.rcParams.update({"font.size": 15})
-    fig, ax = plt.subplots(figsize=(8, 5))
+    plt.rcParams.update({"font.size": 20, "axes.titlesize": 22, "axes.titleweight": "bold",
+                         "lines.linewidth": 3.5, "lines.markersize": 9, "legend.fontsize": 15})
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
     ax.boxplot([np.maximum(sse[c], 1e-6) for c in CONFIGS])
     ax.set_xticks(range(1, len(CONFIGS) + 1), CONFIGS)
     ax.set_yscale("log")
     ax.set_ylabel("steady-state error SSE_a (%)")
-    ax.set_title("SLIP study (smoke grid) on a Dask cluster")
+    ax.set_title("study on a Dask cluster")
     fig.tight_layout()
     fig.savefig(out, dpi=100)
     plt.close(fig)

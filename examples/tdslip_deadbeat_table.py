@@ -80,15 +80,17 @@ def main(argv=None) -> int:
 def _plot_loop(apexes: np.ndarray, goals: np.ndarray, path: Path) -> None:
     import matplotlib.pyplot as plt
 
-    plt.rcParams.update({"font.size": 15})
-    fig, ax = plt.subplots(figsize=(8, 5))
+    plt.rcParams.update({"font.size": 20, "axes.titlesize": 22, "axes.titleweight": "bold",
+                         "lines.linewidth": 3.5, "lines.markersize": 9, "legend.fontsize": 15})
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
     n = np.arange(apexes.shape[0])
     ax.plot(n, apexes[:, 0], "o-", ms=8, lw=2, label="apex height")
     ax.step(n[1:], goals[:, 0], where="mid", color="k", ls="--", lw=1.5, label="goal")
     ax.set_xlabel("stride")
     ax.set_ylabel("apex height (m)")
-    ax.set_title("deadbeat table in the loop (exact plant)")
+    ax.set_title("deadbeat table in a loop")
     ax.legend(loc="upper left")
+    ax.locator_params(nbins=4)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)

@@ -54,15 +54,17 @@ def main(out: str = "viability_kernel.png") -> int:
     print(f"viable states: {res.kernel.sum()} of {z.size}; z = {z[i85]:.3f} m viable: {bool(res.kernel[i85])}")
     ok = ok and bool(res.kernel[i85])
 
-    plt.rcParams.update({"font.size": 15})
-    fig, ax = plt.subplots(figsize=(8, 5.5))
+    plt.rcParams.update({"font.size": 20, "axes.titlesize": 22, "axes.titleweight": "bold",
+                         "lines.linewidth": 3.5, "lines.markersize": 9, "legend.fontsize": 15})
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
     img = np.where(res.failed, 0, np.where(res.viable, 2, 1))
     ax.pcolormesh(np.degrees(th), z, img, cmap=plt.matplotlib.colors.ListedColormap(["0.75", "#f4d58d", "#2a6fb0"]),
                   shading="nearest", vmin=0, vmax=2)
     ax.set_xlabel("touchdown angle theta_td (deg)")
     ax.set_ylabel("apex height z (m)")
-    ax.set_title("SLIP viability kernel (blue)")
+    ax.set_title("viability kernel")
     ax.text(0.02, 0.02, "grey: falls   yellow: not viable", transform=ax.transAxes, fontsize=12)
+    ax.locator_params(nbins=4)
     fig.tight_layout()
     fig.savefig(out, dpi=100)
     plt.close(fig)

@@ -54,6 +54,8 @@ from typing import Any, Mapping, Union
 
 import numpy as np
 
+from slipcas.errors import SlipcasError
+
 __all__ = ["is_bag", "read_bag_series", "read_bag_hop_log", "read_bag_run_log", "parse_field",
            "BAG_SUFFIXES", "STAMPS", "MAX_GAP_PERIODS"]
 
@@ -213,8 +215,8 @@ def _parent(msg, steps, where):
     return v
 
 
-class _FieldProblem(Exception):
-    pass
+class _FieldProblem(SlipcasError):
+    """What is wrong with a field path in one message (turned into the log's error)."""
 
 
 # ------------------------------------------------------------------ reading

@@ -72,7 +72,10 @@ def test_viability_kernel(tmp_path, capsys):
     assert "energy drift" in text
 
 
-def test_custom_model(tmp_path, capsys):
+def test_custom_model(tmp_path, capsys, monkeypatch):
+    from slipcas.models import registry
+
+    monkeypatch.setattr(registry, "MODELS", dict(registry.MODELS))  # the example's model leaves with the test
     text = run("custom_model", tmp_path, capsys)
     assert "'bench_slip'" in text
     (k,) = numbers(r"k_hat (\S+) N/m \(true 2400", text)

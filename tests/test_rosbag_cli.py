@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 
-import numpy as np
 import pytest
 
 pytest.importorskip("rosbags")
@@ -115,4 +114,3 @@ def test_help_states_the_bag_options_and_units(capsys):
         text = " ".join(capsys.readouterr().out.split())
         for w in ("--topic", "--field", "--stamp", "header stamp", "position[hip]", "Times [s]"):
             assert w in text, (sub, w)
-    np.testing.assert_equal(True, True)

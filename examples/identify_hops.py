@@ -17,6 +17,8 @@ Exits non-zero on failure.
 """
 from __future__ import annotations
 
+# sphinx_gallery_thumbnail_number = 3
+
 import sys
 from pathlib import Path
 
@@ -68,8 +70,33 @@ def main(out: str = "identify_hops.png") -> int:
     over = str(Path(out).with_name(Path(out).stem + "_overview.png"))
     plot_overview(seg, over, theta=res.theta, m_leg=EXAMPLE_M_LEG, g=res.g)
     print(f"wrote {over}")
+    summ = str(Path(out).with_name(Path(out).stem + "_summary.png"))
+    _plot_intervals(apex, full, truth, summ)
+    print(f"wrote {summ}")
     print("OK" if ok else "FAILED")
     return 0 if ok else 1
+
+
+def _plot_intervals(apex, full, truth, path: str) -> None:
+    """Estimate / truth with 95 % intervals of both fits: the thumbnail of this example."""
+    import matplotlib.pyplot as plt
+
+    plt.rcParams.update({"font.size": 20, "axes.titlesize": 22, "axes.titleweight": "bold",
+                         "lines.linewidth": 3.5, "legend.fontsize": 15})
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
+    x = np.arange(3)
+    for off, res, label in ((-0.15, apex, "apex only"), (0.15, full, "apex + bottom")):
+        est = res.theta / truth
+        lo, hi = res.ci95[:, 0] / truth, res.ci95[:, 1] / truth
+        ax.errorbar(x + off, est, yerr=[est - lo, hi - est], fmt="o", ms=10, capsize=6, label=label)
+    ax.axhline(1.0, color="k", ls="--", lw=1.5)
+    ax.set_xticks(x, ["k", "d", "m"])
+    ax.set_ylabel("estimate / truth")
+    ax.set_title("drop tests -> k, d, m")
+    ax.legend(loc="lower left", frameon=False)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
 
 
 if __name__ == "__main__":

@@ -41,9 +41,11 @@ STRICT = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic")
 LOOP_FUNCTIONS = ("approx_map", "deadbeat", "adaptive_update", "exact_map")
 #: board against host in double: the same IEEE operations, libm (newlib / glibc) apart
 REL_DOUBLE = 1e-9
-#: board (single) against the host's double build: float against double, a placeholder of the
-#: documented single-precision tolerance
-REL_SINGLE = 1e-3
+#: board against host in single: the same C in float on both, but newlib's and glibc's float libm
+#: differ in the last bits, and a Newton solve that stops at its float tolerance (2e-6, see
+#: slipcas.precision.SINGLE) can stop one iteration apart: the documented single-precision
+#: agreement of two float builds (the deadbeat's accepted relative apex error is 2e-5)
+REL_SINGLE = 1e-4
 #: board against the Python controller (CasADi's VM, its own Newton loop driving the same Functions)
 REL_PYTHON = 1e-8
 STRIDES = 10
@@ -105,20 +107,20 @@ def _build_loop(tmp_path_factory, model_name, board, precision, opt=LOOP_OPT):
 
 @pytest.fixture(scope="module")
 def host_native(tmp_path_factory):
-    """The loop's export built for the host, per model (double)."""
+    """The loop's export built for the host, per model and precision."""
     cache = {}
 
-    def get(model_name):
-        if model_name not in cache:
-            key = f"host_{model_name}"
+    def get(model_name, precision="double"):
+        if (model_name, precision) not in cache:
+            key = f"host_{model_name}_{precision}"
             shared = _Shared(tmp_path_factory, key)
             d = tmp_path_factory.mktemp(key)
-            gen = _generate(model_name, d, LOOP_FUNCTIONS, "double")
+            gen = _generate(model_name, d, LOOP_FUNCTIONS, precision)
             lib = shared.get(lambda sd: {"lib": str(_host_lib(gen, sd))})["lib"]
             from slipcas.codegen.native import NativeExport
 
-            cache[model_name] = NativeExport(gen, Path(lib))
-        return cache[model_name]
+            cache[model_name, precision] = NativeExport(gen, Path(lib))
+        return cache[model_name, precision]
 
     return get
 
@@ -131,7 +133,7 @@ def _host_lib(gen, d: Path) -> Path:
     from slipcas.codegen.native import compile_objects, link_shared
     from slipcas.codegen.spec import GeneratedCode
 
-    g = GeneratedCode(d, [], gen.exports, gen.work, gen.model_name, gen.example)
+    g = GeneratedCode(d, [], gen.exports, gen.work, gen.model_name, gen.example, FW.precision_of(gen))
     # -O0: quick to compile, the same IEEE results (-std=c99: no contraction into fused multiply-adds)
     objs, _ = compile_objects(g, casadi_flags=("-std=c99", "-O0"))
     return link_shared(g, objs)
@@ -210,14 +212,15 @@ def test_strict_full_exports(tmp_path, model_name, board, precision, opt, reques
 def test_aas_loop_on_qemu_matches_host(tmp_path_factory, host_native, model_name, board, precision):
     """The AAS controller (deadbeat + adaptive_update from a 20 % wrong estimate, approx_map's
     prediction) in a closed loop on the board against the exported exact map: every stride
-    completes, and each call's outputs equal the host build's on the same inputs (double
-    within 1e-9 relative); instruction counts and stack depths are reported for every call."""
+    completes, and each call's outputs equal the host build's of the same precision on the
+    same inputs (double within 1e-9 relative, single within 1e-4: REL_SINGLE); instruction
+    counts and stack depths are reported for every call."""
     res = _build_loop(tmp_path_factory, model_name, board, precision)
     run = FW.parse_output(res["text"])
     assert run.begin["board"] == board and run.begin["model"] == model_name
     assert run.begin["casadi_real_bytes"] == (4 if precision == "single" else 8)
     assert run.end["reason"] == "done" and len(run.strides) == STRIDES
-    native = host_native(model_name)
+    native = host_native(model_name, precision)  # the same C, in the same precision, on x86
     host = FW.replay_on_host(run, native)
     tol = REL_DOUBLE if precision == "double" else REL_SINGLE
     worst = 0.0

@@ -300,6 +300,12 @@ def write_rk8_bench(model, folder: str | os.PathLike, board_name: str = "mps2-an
     cg = ca.CodeGenerator(f"{name}.c", opts)
     cg.add(f)
     cg.generate(str(d) + os.sep)
+    # the export's own rewrite of CasADi's text (float math and literals in single)
+    from slipcas.codegen.c_text import single_c, strict_c
+
+    src = d / f"{name}.c"
+    text = strict_c(src.read_text())
+    src.write_text(single_c(text) if single else text)
     ex = default_loop_inputs(model)
     u, p = ex["u"], ex["p"]
     # a compressed leg in mid-stance: 10 % compression, theta near vertical, sinking; a step of

@@ -16,7 +16,7 @@ import pytest
 import slipcas
 from slipcas.codegen import generate
 from slipcas.codegen.c_text import FLT_MAX, FLT_MIN, float_literal, single_c, strict_c
-from slipcas.codegen.fuzz import write_fuzz
+from slipcas.codegen.fuzz import run_fuzz
 from slipcas.codegen.native import build_native
 from slipcas.control import Deadbeat
 
@@ -158,16 +158,7 @@ def test_float_literals_keep_range():
 
 
 def _run_fuzz(gen, tmp_path, calls=10000, opt="-O0"):
-    src = write_fuzz(gen, calls=calls)
-    exe = tmp_path / f"fuzz_{gen.precision}"
-    d = gen.out_dir
-    r = subprocess.run(["gcc", "-std=c99", opt, "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
-                        "-o", str(exe), str(src), str(d / f"{gen.prefix}.c"), str(d / f"{gen.prefix}_casadi.c"), "-lm"],
-                       capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr[-3000:]
-    run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=600)
-    lines = [ln.split() for ln in run.stdout.splitlines() if ln.startswith("fuzz ")]
-    return run, {ln[1]: dict(calls=int(ln[3]), ok=int(ln[5]), bad=int(ln[7])) for ln in lines}
+    return run_fuzz(gen, tmp_path, calls=calls, opt=opt)
 
 
 SLOW = pytest.mark.slow

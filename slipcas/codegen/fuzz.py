@@ -19,12 +19,16 @@ any call broke the promise.
 from __future__ import annotations
 
 import math
+import subprocess
 from pathlib import Path
 from typing import Sequence
 
 from slipcas.codegen.spec import Export, GeneratedCode
 
-__all__ = ["ALWAYS_FINITE", "fuzz_source", "write_fuzz"]
+__all__ = ["ALWAYS_FINITE", "SANITIZE", "fuzz_source", "write_fuzz", "run_fuzz"]
+
+#: the sanitizers of the host build of fuzz_main
+SANITIZE = ("-fsanitize=address,undefined", "-fno-sanitize-recover=all")
 
 #: outputs that must be finite on every status
 ALWAYS_FINITE = ("u", "p_new", "P_new")
@@ -167,3 +171,37 @@ def write_fuzz(gen: GeneratedCode, calls: int = 10000, seed: int = 1) -> Path:
     path = Path(gen.out_dir) / "fuzz_main.c"
     path.write_text(fuzz_source(gen, calls, seed))
     return path
+
+
+def run_fuzz(gen: GeneratedCode, work: str | Path, calls: int = 10000, opt: str = "-O0",
+             cc: str = "gcc", timeout: float = 900.0) -> tuple[subprocess.CompletedProcess, dict]:
+    """Write, build (``cc -std=c99 opt -g`` with :data:`SANITIZE`) and run ``fuzz_main``.
+
+    Returns
+    -------
+    run : subprocess.CompletedProcess
+        The run (``returncode`` 1 when a call broke the promise; the sanitizers' reports
+        and the first offending call of each function on ``stderr``).
+    counts : dict
+        ``key -> {"calls", "ok", "bad"}`` per function.
+
+    Raises
+    ------
+    RuntimeError
+        The build failed (its compiler output in the message).
+    """
+    src = write_fuzz(gen, calls=calls)
+    exe = Path(work) / f"fuzz_{gen.prefix}_{getattr(gen, 'precision', 'double')}"
+    d = Path(gen.out_dir)
+    cmd = [cc, "-std=c99", opt, "-g", *SANITIZE, "-o", str(exe), str(src), str(d / f"{gen.prefix}.c"),
+           str(d / f"{gen.prefix}_casadi.c"), "-lm"]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed:\n{r.stderr[-3000:]}")
+    run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=timeout)
+    counts = {}
+    for line in run.stdout.splitlines():
+        f = line.split()
+        if len(f) == 8 and f[0] == "fuzz":
+            counts[f[1]] = {"calls": int(f[3]), "ok": int(f[5]), "bad": int(f[7])}
+    return run, counts

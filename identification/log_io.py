@@ -223,8 +223,8 @@ def _height_scale(path, row, unit, counts_per_m, arg, row_label="row") -> float:
         raise HopLogError(path, row, f"unknown height unit {src}; use m, mm or counts", row_label)
     if u == "counts":
         if counts_per_m is None:
-            raise HopLogError(path, row, "height is in encoder counts: give counts_per_m "
-                              "(counts per metre of height; CLI --counts-per-m)", row_label)
+            raise HopLogError(path, row, "height is in encoder counts: give counts_per_m=... "
+                              "(CLI --counts-per-m), the counts per metre of height", row_label)
         try:
             c = float(counts_per_m)
         except (TypeError, ValueError):

@@ -101,7 +101,7 @@ def stride_controls(model, s: RunStride, torque: Sequence[float] | None = None, 
             vals["tau0"], vals["t_f"] = float(torque[0]), float(torque[1])
         else:
             raise ControlsError(f"{log}: the log has no tau column: the {type(model).__name__} controls "
-                                f"tau0 and t_f need one, or give torque=(tau0 [N m], t_f [s]) (CLI --torque)")
+                                f"tau0 and t_f need one, or give torque=(tau0 [N m], t_f [s]) (CLI --torque TAU0 T_F)")
     missing = [n for n in model.control_names if n not in vals]
     if missing:
         raise ControlsError(f"{log}: {type(model).__name__} needs control(s) {missing}, which need a "

@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import re
 import sys
 import tempfile
 from contextlib import contextmanager
@@ -37,7 +38,7 @@ from typing import Any, Callable, Iterable, Iterator
 from slipcas.errors import SlipcasError
 
 __all__ = [
-    "CliError", "Parser", "fail", "check",
+    "CliError", "Parser", "fail", "flag_text", "check",
     "positive_int", "nonneg_int", "finite_float", "positive_float", "nonneg_float", "choice",
     "input_file", "output_file", "output_dir", "writable_dir_problem",
     "check_output", "check_output_dir", "staged", "add_model_arguments", "model_from_args",
@@ -59,10 +60,74 @@ class Parser(argparse.ArgumentParser):
 
 
 def fail(command: str, msg: str) -> int:
-    """Print ``slipcas COMMAND: error: MSG`` on stderr (one line); return exit code 2."""
-    msg = " ".join(str(msg).split())  # one line, whatever the message
+    """Print ``slipcas COMMAND: error: MSG`` on stderr (one line); return exit code 2.
+
+    The Python option names a library message suggests (``give time_unit='ms'``) become
+    the subcommand's flags (``give --time-unit ms``): see :func:`flag_text`."""
+    msg = flag_text(command, " ".join(str(msg).split()))  # one line, whatever the message
     print(f"slipcas {command}: error: {msg}", file=sys.stderr)
     return 2
+
+
+#: Library keyword -> parser ``dest`` where the two differ (``identify(m=...)`` is ``--mass``).
+KEYWORD_ALIASES = {"m": "mass"}
+_FLAGS: dict[str, dict[str, tuple[str, str]]] = {}
+_VALUE = r"(\([^()]*\)|'[^']*'|\"[^\"]*\"|\.\.\.|[^\s,;()]+)"
+_KW_THEN_CLI = re.compile(r"\b([a-z_][a-z0-9_]*)=" + _VALUE + r"\s*\(CLI ([^()]*)\)")
+_PAREN_KW_CLI = re.compile(r"\(\s*([a-z_][a-z0-9_]*)=" + _VALUE + r",\s*CLI ([^()]*)\)")
+_KW = re.compile(r"\b([a-z_][a-z0-9_]*)=" + _VALUE)
+_CLI_NOTE = re.compile(r"\s*\(CLI ([^()]*)\)")
+
+
+def _flags(command: str) -> dict[str, tuple[str, str]]:
+    """``dest -> (long flag, metavar)`` of every option of ``slipcas COMMAND``."""
+    if command not in _FLAGS:
+        from slipcas.cli import build_parser
+
+        def walk(p, acc):
+            for a in p._actions:
+                if isinstance(a, argparse._SubParsersAction):
+                    for q in a.choices.values():
+                        walk(q, acc)
+                long = [o for o in a.option_strings if o.startswith("--")]
+                if long and a.dest not in acc:
+                    mv = a.metavar if isinstance(a.metavar, str) else a.dest.upper()
+                    acc[a.dest] = (long[0], mv)
+            return acc
+
+        sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+        for name, p in sub.choices.items():
+            _FLAGS[name] = walk(p, {})
+    return _FLAGS.get(command.split()[0], {})
+
+
+def flag_text(command: str, msg: str) -> str:
+    """``msg`` with the Python keyword arguments it suggests written as flags of ``slipcas
+    COMMAND``: ``time_unit='ms' (CLI --time-unit ms)`` and ``time_unit='ms'`` become
+    ``--time-unit ms``, ``time_column=...`` becomes ``--time-col NAME``, ``(m=..., CLI
+    --mass)`` becomes ``(--mass)``. Keywords that are no flag of COMMAND stay as they are."""
+    if "=" not in msg and "(CLI " not in msg:
+        return msg
+    flags = _flags(command)
+    msg = _KW_THEN_CLI.sub(lambda mt: mt.group(3), msg)
+    msg = _PAREN_KW_CLI.sub(lambda mt: f"({mt.group(3)})", msg)
+
+    def kw(mt):
+        dest = KEYWORD_ALIASES.get(mt.group(1), mt.group(1))
+        if dest not in flags:
+            return mt.group(0)
+        flag, metavar = flags[dest]
+        value = mt.group(2).strip("'\"")
+        if value == "...":
+            value = metavar
+        elif value.startswith("("):
+            value = " ".join(v.split("[")[0].strip() for v in value.strip("()").split(","))
+        return f"{flag} {value}"
+
+    msg = _KW.sub(kw, msg)
+    return _CLI_NOTE.sub(lambda mt: "" if all(f in msg.replace(mt.group(0), "") for f in
+                                              re.findall(r"--[\w-]+", mt.group(1))) else f" ({mt.group(1)})",
+                         msg)
 
 
 def check(validator: Callable[[str], Any], value: Any, name: str) -> Any:

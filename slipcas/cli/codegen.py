@@ -165,10 +165,6 @@ def _checked(args):
         if not functions:
             raise _BadArgument("--functions: name at least one function")
     out = _check_out(args.out)
-    for opt, name in (("--mass", "mass"), ("--rho0", "rho0"), ("--g", "g")):
-        v = getattr(args, name)
-        if v is not None and not (math.isfinite(v) and v > 0):
-            raise _BadArgument(f"{opt}: must be a positive finite number, got {v}")
     try:
         model = model_from_args(args)
     except ValueError as exc:

@@ -173,8 +173,6 @@ def _check(args: argparse.Namespace) -> None:
         raise CliError("--counts-per-m: required with --height-unit counts")
     if args.counts_per_m is not None and args.height_unit != "counts":
         raise CliError("--counts-per-m: only with --height-unit counts")
-    if args.plot and args.json and Path(args.plot).resolve() == Path(args.json).resolve():
-        raise CliError("--json: same file as --plot")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -261,8 +259,6 @@ def _run_running(args: argparse.Namespace) -> int:
     for opt in ("m_leg", "m_leg_sd", "mass_sd", "counts_per_m", "height_offset", "height_column"):
         if getattr(args, opt) is not None:
             raise CliError(f"--{opt.replace('_', '-')}: applies to hop logs, not with --running")
-    if args.plot and args.json and Path(args.plot).resolve() == Path(args.json).resolve():
-        raise CliError("--json: same file as --plot")
     kw = {"m": args.mass if args.mass is not None else 2.58,
           "rho0": args.rho0 if args.rho0 is not None else 0.225, "g": args.g}
     if args.torque_profile != "ramp":

@@ -10,8 +10,10 @@ columns are ignored.  Columns are found by name, case-insensitive, or given with
   need ``counts_per_m``).
 
 The unit is written in the header in brackets or parentheses (``time [ms]``,
-``z (mm)``), or given with ``time_unit`` / ``height_unit``, which override the header.
-Without either, SI (``s``, ``m``) is assumed.  Heights are converted as
+``z (mm)``) or after an underscore (``time_ms``, ``z_mm``), header cells quoted or not;
+or it is given with ``time_unit`` / ``height_unit`` for a header without one (an option
+that contradicts the header's unit is an error naming both). Without either, SI (``s``,
+``m``) is assumed.  Heights are converted as
 ``z = value * scale + height_offset`` (m), with ``scale = 1/counts_per_m`` for counts.
 Comment lines ``# key: value`` are returned as metadata.
 
@@ -292,12 +294,35 @@ def _finish(path, t, z, rows, tscale, zscale, offset, z_unit, meta, row_label, z
 _UNIT_RE = re.compile(r"^\s*([^\[\(]*?)\s*(?:[\[\(]\s*([^\]\)]*?)\s*[\]\)])?\s*$")
 
 
+#: Units a header may append to a name with an underscore (``time_ms``, ``z_mm``).
+_SUFFIX_UNITS = ("s", "ms", "us", "µs", "m", "mm", *_COUNT_NAMES)
+
+
 def _split_header(name: str) -> tuple[str, str | None]:
+    """``(lower-case base name, unit or None)`` of a header cell: ``time [ms]``,
+    ``height (mm)``, ``time_ms``, ``z_mm``, quoted or not."""
+    name = name.strip().strip('"\'').strip()
     mt = _UNIT_RE.match(name)
     if not mt:
         return name.strip().lower(), None
     base, unit = mt.group(1).strip().lower(), mt.group(2)
+    if unit is None and "_" in base:
+        stem, _, suffix = base.rpartition("_")
+        if stem and suffix in _SUFFIX_UNITS:
+            return stem, suffix
     return base, (unit.strip() if unit is not None else None)
+
+
+def _unit(path, row, given, header_unit, column, arg) -> str | None:
+    """The unit to use: ``given`` (an option) or the header's; an option that contradicts
+    the header's unit is a :class:`HopLogError` naming both."""
+    if given is None:
+        return header_unit
+    known = TIME_UNITS if arg == "time_unit" else HEIGHT_UNITS
+    if header_unit is not None and _norm_unit(given) in known and _norm_unit(given) != _norm_unit(header_unit):
+        raise HopLogError(path, row, f"{arg}={given!r} contradicts the header, whose column "
+                          f"{column!r} is in [{header_unit}]; give no unit option or correct the header")
+    return given
 
 
 def _find_column(
@@ -307,7 +332,7 @@ def _find_column(
     if override is not None:
         want = str(override).strip().lower()
         for i, (base, _) in enumerate(headers):
-            if base == want or raw[i].strip().lower() == want:
+            if base == want or raw[i].strip().strip('"\'').lower() == want:
                 return i
         raise HopLogError(path, row, f"missing {what} column {override!r}; header has {raw}")
     for alias in aliases:
@@ -411,6 +436,10 @@ def read_hop_log(
     parsed = [_split_header(h) for h in header]
     it = _find_column(path, header_row, parsed, header, time_column, TIME_ALIASES, "time")
     iz = _find_column(path, header_row, parsed, header, height_column, HEIGHT_ALIASES, "height")
+    if parsed[it][1] is None or _norm_unit(parsed[it][1]) in TIME_UNITS:  # a known header unit
+        _unit(path, header_row, time_unit, parsed[it][1], header[it].strip(), "time_unit")
+    if parsed[iz][1] is None or _norm_unit(parsed[iz][1]) in HEIGHT_UNITS:
+        _unit(path, header_row, height_unit, parsed[iz][1], header[iz].strip(), "height_unit")
     t_unit = _norm_unit(time_unit) if time_unit is not None else _norm_unit(parsed[it][1] or "s")
     z_unit = _norm_unit(height_unit) if height_unit is not None else _norm_unit(parsed[iz][1] or "m")
     t_row = None if time_unit is not None else header_row
@@ -494,8 +523,8 @@ def _from_frame(df, opts: dict) -> HopLog:
     parsed = [_split_header(h) for h in raw]
     it = _find_column(name, None, parsed, raw, opts.get("time_column"), TIME_ALIASES, "time")
     iz = _find_column(name, None, parsed, raw, opts.get("height_column"), HEIGHT_ALIASES, "height")
-    tu = opts.get("time_unit") or parsed[it][1] or "s"
-    zu = opts.get("height_unit") or parsed[iz][1] or "m"
+    tu = _unit(name, None, opts.get("time_unit"), parsed[it][1], raw[it], "time_unit") or "s"
+    zu = _unit(name, None, opts.get("height_unit"), parsed[iz][1], raw[iz], "height_unit") or "m"
     cols = list(df.columns)
     try:
         t = np.asarray(df[cols[it]].to_numpy(), dtype=float)

@@ -34,9 +34,9 @@ def check(exc, path, row, *words, label="row"):
 
 
 # ---------------------------------------------------------------- units
-def test_explicit_units_override_the_header(tmp_path):
-    # header claims s and m, the numbers are ms and mm: the options win
-    p = write(tmp_path, rows("time [s],z [m]", T * 1e3, Z * 1e3))
+def test_explicit_units_for_a_header_without_units(tmp_path):
+    # a header without units, the numbers are ms and mm: the options say so
+    p = write(tmp_path, rows("time,z", T * 1e3, Z * 1e3))
     log = read_hop_log(p, time_unit="ms", height_unit="mm")
     np.testing.assert_allclose(log.t, T, atol=1e-15)
     np.testing.assert_allclose(log.z, Z, rtol=1e-12)

@@ -97,13 +97,40 @@ def cache_dir() -> Path:
     root = os.environ.get("SLIPCAS_CACHE") or str(default_cache_dir())
     path = Path(root).expanduser()
     if not path.exists():
-        path.parent.mkdir(parents=True, exist_ok=True)
         try:
-            path.mkdir(mode=0o700)
-        except FileExistsError:  # created by a concurrent process
-            pass
+            path.parent.mkdir(parents=True, exist_ok=True)
+            try:
+                path.mkdir(mode=0o700)
+            except FileExistsError:  # created by a concurrent process
+                pass
+        except OSError as exc:  # a file where a folder is expected, a read-only place, ...
+            anc = next((a for a in path.parents if a.exists()), None)
+            why = (f"{anc} is a file, not a folder" if anc is not None and not anc.is_dir()
+                   else exc.strerror or str(exc))
+            raise UnsafeCacheError(f"compiled-library cache {path} (SLIPCAS_CACHE) cannot be created: "
+                                   f"{why}; set SLIPCAS_CACHE to a folder you can write") from None
     check_cache_folder(path)
     return path
+
+
+def _free_text(folder: Path) -> str:
+    """Free space of the file system under ``folder`` ("12 kB free"), or "" if unknown."""
+    try:
+        free = shutil.disk_usage(folder).free
+    except OSError:
+        return ""
+    for unit, size in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if free >= size:
+            return f"{free / size:.3g} {unit} free"
+    return f"{free} bytes free"
+
+
+def _full_disk(folder: Path, name: str) -> str:
+    """The one-line message for a full disk under the cache."""
+    free = _free_text(folder)
+    return (f"building {name} failed: the disk is full under the compiled-library cache {folder} "
+            f"(SLIPCAS_CACHE{f', {free}' if free else ''}); free some space there or set SLIPCAS_CACHE "
+            f"to another folder")
 
 
 def _owner_text(uid: int) -> str:
@@ -341,7 +368,10 @@ def _build_into(f: ca.Function, flags: tuple[str, ...], lib: Path) -> None:
     try:
         tmp = Path(tempfile.mkdtemp(prefix=f".build-{lib.stem}-", dir=folder))
     except OSError as exc:
-        raise CompileError(f"cannot build {lib.name} in {folder}: {exc}") from exc
+        if exc.errno == errno.ENOSPC:
+            raise CompileError(_full_disk(folder, f.name())) from exc
+        raise CompileError(f"cannot build {lib.name} in the compiled-library cache {folder} "
+                           f"(SLIPCAS_CACHE): {exc.strerror or exc}") from exc
     try:
         cfile = tmp / f"{name}.c"
         out = tmp / lib.name
@@ -362,7 +392,10 @@ def _build_into(f: ca.Function, flags: tuple[str, ...], lib: Path) -> None:
         r = subprocess.run(cmd, capture_output=True, text=True)
         if r.returncode != 0:
             tail = (r.stderr or r.stdout or "")[-3000:]
-            hint = " (the disk is full)" if "No space left" in tail else ""
+            if "No space left" in tail:
+                raise CompileError(_full_disk(folder, name) + f" ({cc} said: "
+                                   f"{' '.join(tail.split())[-300:]})")
+            hint = ""
             raise CompileError(f"compiling {name} failed{hint} (exit {r.returncode}): {' '.join(cmd)}\n{tail}")
         with open(out, "rb") as fh:
             head = fh.read(4)
@@ -389,8 +422,10 @@ def _build_into(f: ca.Function, flags: tuple[str, ...], lib: Path) -> None:
     except OSError as exc:
         if not _matches(lib):  # e.g. the record could not be written: no unrecorded library
             _remove(lib, record_path(lib))
-        hint = " (the disk is full)" if exc.errno == errno.ENOSPC else ""
-        raise CompileError(f"building {lib.name} in {folder} failed{hint}: {exc}") from exc
+        if exc.errno == errno.ENOSPC:
+            raise CompileError(_full_disk(folder, name)) from exc
+        raise CompileError(f"building {lib.name} in the compiled-library cache {folder} (SLIPCAS_CACHE) "
+                           f"failed: {exc}") from exc
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 

@@ -14,6 +14,7 @@ from typing import Sequence
 
 from slipcas import __version__
 from slipcas.cli._common import CliError, Parser, fail
+from slipcas.errors import CompileError, UnsafeCacheError
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -59,6 +60,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         code = args.func(args)
     except CliError as exc:
         return fail(args.command, str(exc))
+    except (CompileError, UnsafeCacheError) as exc:  # the compiled cache: not a bad argument
+        fail(args.command, str(exc))
+        return 1
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

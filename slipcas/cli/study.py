@@ -86,6 +86,10 @@ def run(args) -> int:
         fail("study", str(exc))
         return 1
     except OSError as exc:
+        from slipcas.errors import UnsafeCacheError
+
+        if isinstance(exc, UnsafeCacheError):  # the compiled cache, not --out
+            raise
         fail("study", f"cannot write into {out}: {exc.strerror or exc}")
         return 1
     print(res.text)

@@ -10,6 +10,7 @@ simulator that is not the map they control with.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -24,10 +25,16 @@ from slipcas.errors import (
     NoLiftoff,
     NoNextApex,
     Overdamped,
+    SolverFailed,
 )
 
 #: the leg collapsing below this fraction of rho0 counts as the hip reaching the ground
 COLLAPSE_FRACTION = 0.05
+#: default limits of one reference stride: right-hand-side evaluations and wall time, s
+MAX_NFEV = 1_000_000
+MAX_SECONDS = 60.0
+#: a state or derivative this large squares to overflow in the integrator's error norm
+_HUGE = 1e150
 
 
 @dataclass
@@ -65,6 +72,8 @@ def reference_stride(
     atol: float = 1e-12,
     method: str = "DOP853",
     dense: bool = False,
+    max_nfev: int = MAX_NFEV,
+    max_seconds: float = MAX_SECONDS,
 ) -> ReferenceStride:
     """One apex-to-apex stride of ``model`` (a :class:`~slipcas.Slip` or
     :class:`~slipcas.TdSlip`), integrated by scipy.
@@ -76,10 +85,30 @@ def reference_stride(
     leg (``d >= 2 sqrt(k m)``) that never lifts off, is :class:`~slipcas.Overdamped`.
     An event function that dips below zero inside one integrator step (a grazing
     liftoff force) is caught at its local minimum and its first root solved there.
+
+    The integration is bounded: more than ``max_nfev`` right-hand-side evaluations or
+    ``max_seconds`` s of wall time (stiff or absurd inputs, e.g. k = 1e200 N/m) raise
+    :class:`~slipcas.SolverFailed` (status ``SOLVER_FAILED``) with the limit and the
+    numbers reached. Non-finite or out-of-range numbers raise ``ValueError`` naming them.
     """
     m, g, rho0 = model.m, model.g, model.rho0
-    z_a, ydot_a = float(X[0]), float(X[1])
+    for name, v, n in (("X", X, 2), ("u", u, 3), ("p", p, 2)):
+        if len(v) != n:
+            raise ValueError(f"{name} must hold {n} numbers, got {list(v)!r}")
     k, d = float(p[0]), float(p[1])
+    if not (math.isfinite(k) and k > 0):
+        raise ValueError(f"k must be positive and finite (N/m), got {k!r}")
+    if not (math.isfinite(d) and d >= 0):
+        raise ValueError(f"d must be non-negative and finite (N s/m), got {d!r}")
+    for name, v in (("X", X), ("u", u)):
+        if not all(math.isfinite(float(x)) for x in v):
+            raise ValueError(f"{name} must be finite numbers, got {list(v)!r}")
+    z_a, ydot_a = float(X[0]), float(X[1])
+    if not (isinstance(max_nfev, (int, np.integer)) and max_nfev >= 1):
+        raise ValueError(f"max_nfev must be a positive integer, got {max_nfev!r}")
+    if not (math.isfinite(max_seconds) and max_seconds > 0) and max_seconds != math.inf:
+        raise ValueError(f"max_seconds must be positive (s), got {max_seconds!r}")
+    budget = _Budget(max_nfev, max_seconds)
     theta_td = float(u[0])
     uf = [float(v) for v in u]
     rho_td = float(model.touchdown_length(uf))
@@ -99,6 +128,7 @@ def reference_stride(
         raise NoCompression(values={"rho_d_td": _polar(s0)[3]})
 
     def rhs(t, s, torque_on):
+        budget.spend()
         y, z, yd, zd = s[0], s[1], s[2], s[3]
         rho = math.sqrt(y * y + z * z)
         rho_d = (y * yd + z * zd) / rho
@@ -107,7 +137,10 @@ def reference_stride(
         tau = float(model.torque(t, uf)) if torque_on else 0.0
         ydd = (F * y / rho + tau * z / rho**2) / m
         zdd = (F * z / rho - tau * y / rho**2) / m - g
-        return [yd, zd, ydd, zdd, d * rho_d * rho_d, tau * theta_d]
+        out = [yd, zd, ydd, zdd, d * rho_d * rho_d, tau * theta_d]
+        if not all(abs(v) < _HUGE for v in out):  # NaN or overflowing: the step control would shrink forever
+            raise _OverBudget(f"range limit (a state or derivative beyond {_HUGE:g}, whose square overflows)")
+        return out
 
     def ev_bottom(t, s, *_):
         return s[0] * s[2] + s[1] * s[3]
@@ -209,6 +242,45 @@ def reference_stride(
             if t0 >= t_end:
                 return t0, s, None
 
+    try:
+        return _stance(run, t_cap, s0, ev_bottom, ev_force, ev_length, ev_extension_end, rho_lo, k, d, m,
+                       g, model, t_td, pieces, dense, lambda: nfev)
+    except _OverBudget as exc:
+        raise SolverFailed(f"scipy reference stride stopped at its {exc.which}: stiff or absurd "
+                           f"inputs (k = {k:g} N/m, d = {d:g} N s/m)",
+                           values={"nfev": budget.nfev, "max_nfev": max_nfev, "seconds": budget.elapsed(),
+                                   "max_seconds": max_seconds}) from None
+
+
+class _OverBudget(Exception):
+    def __init__(self, which: str):
+        self.which = which
+
+
+class _Budget:
+    """Counts right-hand-side evaluations and wall time; :meth:`spend` raises
+    :class:`_OverBudget` past either limit (the clock is read every 256 evaluations)."""
+
+    def __init__(self, max_nfev: int, max_seconds: float):
+        self.max_nfev, self.max_seconds = int(max_nfev), float(max_seconds)
+        self.nfev = 0
+        self.t0 = time.perf_counter()
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.t0
+
+    def spend(self) -> None:
+        self.nfev += 1
+        if self.nfev > self.max_nfev:
+            raise _OverBudget("step limit (max_nfev right-hand-side evaluations)")
+        if (self.nfev & 255) == 0 or self.nfev == 1:
+            if self.elapsed() > self.max_seconds:
+                raise _OverBudget("time limit (max_seconds)")
+
+
+def _stance(run, t_cap, s0, ev_bottom, ev_force, ev_length, ev_extension_end, rho_lo, k, d, m, g, model,
+            t_td, pieces, dense, nfev_now):
+    """Bottom, liftoff and the next apex of a stride started at touchdown state ``s0``."""
     t_b, s_b, which = run(0.0, s0, [ev_bottom], t_cap)
     if which is not None and which >= 1:
         raise HipHitsGround(values={"t": t_b, "z": s_b[1], "rho": math.hypot(s_b[0], s_b[1])})
@@ -257,7 +329,7 @@ def reference_stride(
         x_lo=_polar(s_lo),
         E_damp=float(s_lo[4]),
         W_hip=float(s_lo[5]),
-        nfev=nfev,
+        nfev=nfev_now(),
         stance=stance,
     )
 

@@ -114,7 +114,7 @@ def test_resume_after_kill_gives_the_same_table(tmp_path):
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == -signal.SIGKILL, proc.stdout + proc.stderr
     done = out / "done.txt"
-    n_before = len(done.read_text().split())
+    n_before = len(done.read_text().splitlines())  # one "config:chunk checksum" line per chunk
     assert n_before == KILL_AFTER, "the run was not interrupted part way"
     with open(out / "runs.csv") as fh:  # the orphan chunk's rows are there, its key is not
         assert sum(1 for _ in fh) == 1 + 4 * (KILL_AFTER + 1)

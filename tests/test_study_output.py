@@ -88,6 +88,41 @@ def test_truncated_done_marker_and_missing_rows(tmp_path, reference):
     assert _rows(out / "runs.csv") == _rows(reference / "runs.csv")
 
 
+@pytest.mark.parametrize("column,value", [("sse_a", "999999"), ("k_hat", "1.5"), ("status", "converged ")])
+def test_an_edited_value_is_detected_and_recomputed(tmp_path, reference, column, value):
+    """Issue 28, item 13: one edited cell (sse_a set to 999999 gave "SSE_a 3.34e+03 +-
+    5.8e+04" without a word): the resumed study names the edited chunk, recomputes it and
+    its table equals the undisturbed one."""
+    out = _fresh(tmp_path, reference)
+    with open(out / "runs.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    j = rows[0].index(column)
+    assert rows[1][j] != value
+    rows[1][j] = value
+    with open(out / "runs.csv", "w", newline="") as fh:
+        csv.writer(fh, lineterminator="\n").writerows(rows)
+    with pytest.warns(study_mod.StudyRowsEdited, match=r"runs\.csv.*edited") as rec:
+        res = run_study("slip", SIZE, out=out, **KW)
+    assert f"{rows[1][0]}:{rows[1][2]}" in str(rec[0].message)
+    assert res.runs_done == 2  # the edited chunk only
+    assert _rows(out / "runs.csv") == _rows(reference / "runs.csv")
+    assert "edited" in res.text
+    ref = run_study("slip", SIZE, out=reference, **KW)  # resumed, nothing to do
+    assert ref.text in res.text
+
+
+def test_done_markers_without_checksums_are_recomputed(tmp_path, reference):
+    """A done.txt line without its rows' checksum (hand-written, or an older slipcas)
+    cannot vouch for the rows: its chunk is computed again."""
+    out = _fresh(tmp_path, reference)
+    keys = [ln.split()[0] for ln in (out / "done.txt").read_text().splitlines()]
+    (out / "done.txt").write_text("".join(k + "\n" for k in keys))
+    with pytest.warns(study_mod.StudyRowsEdited):
+        res = run_study("slip", SIZE, out=out, **KW)
+    assert res.runs_done == 4
+    assert _rows(out / "runs.csv") == _rows(reference / "runs.csv")
+
+
 def _hold_lock(folder: Path) -> subprocess.Popen:
     """A second real process holding the folder's lock through run_study's own locking."""
     code = ("import sys\nfrom pathlib import Path\nfrom slipcas.control.studies.montecarlo import _lock\n"

@@ -14,8 +14,10 @@ finished chunk is appended to ``runs.csv`` and recorded in ``done.txt``; a rerun
 same arguments skips finished chunks (an interrupted study resumes where it stopped) and
 gives the same table, because the table is computed from the rows sorted by run.
 
-Resuming trusts nothing: a chunk counts as done only if ``done.txt`` lists it *and*
-``runs.csv`` holds exactly its runs, each once and complete. Rows of other chunks,
+Resuming trusts nothing: a chunk counts as done only if ``done.txt`` lists it with the
+SHA-256 of its rows as written *and* ``runs.csv`` holds exactly its runs, each once and
+complete, with that checksum. Edited values (a changed cell) are named in a
+:class:`StudyRowsEdited` warning and in the table text, and their chunks computed again. Rows of other chunks,
 duplicates, a truncated last line (no newline) and malformed rows are dropped, and
 chunks whose rows are missing (``runs.csv`` deleted or truncated) are computed again.
 
@@ -31,6 +33,8 @@ import concurrent.futures as cf
 import csv
 import errno
 import fcntl
+import hashlib
+import io
 import json
 import os
 import shlex
@@ -44,7 +48,7 @@ from slipcas.control.studies.engine import ESTIMATE_TOL, PLANT_STEPS, STEADY_TOL
 from slipcas.errors import ArgumentError, SlipcasError
 
 __all__ = ["SIZES", "CONFIG_NAMES", "COLUMNS", "grid_axes", "grid_params", "run_study", "StudyResult",
-           "StudyFolderBusy", "StudyWorkerDied", "resume_command"]
+           "StudyFolderBusy", "StudyWorkerDied", "StudyRowsEdited", "resume_command"]
 
 #: grid sizes: points along z*, ydot*, k, d, k_dev, d_dev
 SIZES: dict[str, tuple[int, int, int, int, int, int]] = {
@@ -222,6 +226,18 @@ def _format(v) -> str:
     return str(v)
 
 
+class StudyRowsEdited(UserWarning):
+    """Rows of ``runs.csv`` no longer match the checksum recorded when they were written
+    (edited by hand or by a tool); their chunks were computed again."""
+
+
+def _rows_digest(rows: Sequence[Sequence[str]]) -> str:
+    """SHA-256 (hex, 16 digits) of a chunk's runs.csv rows as text, sorted by run index."""
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerows(sorted(rows, key=lambda r: int(r[1])))
+    return hashlib.sha256(buf.getvalue().encode()).hexdigest()[:16]
+
+
 def _append_chunk(out: Path, task: ChunkTask, res: dict) -> int:
     """Append a chunk's rows to runs.csv, then its key to done.txt (both flushed)."""
     params = task.params
@@ -239,7 +255,7 @@ def _append_chunk(out: Path, task: ChunkTask, res: dict) -> int:
         fh.flush()
         os.fsync(fh.fileno())
     with open(out / DONE, "a") as fh:
-        fh.write(_chunk_key(task.config, task.chunk) + "\n")
+        fh.write(f"{_chunk_key(task.config, task.chunk)} {_rows_digest([[_format(v) for v in r] for r in lines])}\n")
         fh.flush()
         os.fsync(fh.fileno())
     return len(lines)
@@ -285,10 +301,12 @@ def _valid_row(row: list[str]) -> bool:
 
 
 def _resume(out: Path, meta: dict, tasks: Sequence[ChunkTask]) -> set[str]:
-    """Finished chunk keys of an earlier run with the same arguments, checked against
-    ``runs.csv``: a chunk is done only if ``done.txt`` lists it and ``runs.csv`` holds
-    each of its runs exactly once. Rewrites ``runs.csv`` with the rows of those chunks
-    only (one per run) and ``done.txt`` with their keys."""
+    """``(done, edited)``: finished chunk keys of an earlier run with the same arguments,
+    checked against ``runs.csv`` (a chunk is done only if ``done.txt`` lists it and
+    ``runs.csv`` holds each of its runs exactly once with the checksum ``done.txt``
+    recorded), and the keys of complete chunks whose rows fail their checksum (edited).
+    Rewrites ``runs.csv`` with the rows of the done chunks only (one per run) and
+    ``done.txt`` with their keys and checksums."""
     old = _read_meta(out)
     meta_path = out / META
     if old is not None and old != meta:
@@ -301,7 +319,12 @@ def _resume(out: Path, meta: dict, tasks: Sequence[ChunkTask]) -> set[str]:
         tmp.write_text(json.dumps(meta, indent=1))
         os.replace(tmp, meta_path)
     expected = {_chunk_key(t.config, t.chunk): {int(i) for i in t.index} for t in tasks}
-    listed = {line.strip() for line in _complete_lines(out / DONE) if line.strip()} & set(expected)
+    digests: dict[str, str | None] = {}
+    for line in _complete_lines(out / DONE):
+        parts = line.split()
+        if parts and parts[0] in expected:
+            digests[parts[0]] = parts[1] if len(parts) == 2 else None
+    listed = set(digests)
     rows: dict[str, dict[int, list[str]]] = {key: {} for key in listed}
     path = out / RUNS_CSV
     for row in csv.reader(_complete_lines(path)[1:]):
@@ -311,7 +334,9 @@ def _resume(out: Path, meta: dict, tasks: Sequence[ChunkTask]) -> set[str]:
         i = int(row[1])
         if key in rows and i in expected[key]:
             rows[key].setdefault(i, row)  # a duplicated run keeps its first row
-    done = {key for key in listed if set(rows[key]) == expected[key]}
+    complete = {key for key in listed if set(rows[key]) == expected[key]}
+    done = {key for key in complete if digests[key] == _rows_digest(list(rows[key].values()))}
+    edited = sorted(complete - done)
     tmp = path.with_suffix(".tmp")
     with open(tmp, "w", newline="") as fh:
         w = csv.writer(fh, lineterminator="\n")
@@ -322,9 +347,9 @@ def _resume(out: Path, meta: dict, tasks: Sequence[ChunkTask]) -> set[str]:
         os.fsync(fh.fileno())
     os.replace(tmp, path)
     tmp = (out / DONE).with_suffix(".tmp")
-    tmp.write_text("".join(f"{key}\n" for key in sorted(done)))
+    tmp.write_text("".join(f"{key} {digests[key]}\n" for key in sorted(done)))
     os.replace(tmp, out / DONE)
-    return done
+    return done, edited
 
 
 def _lock(out: Path):
@@ -563,7 +588,16 @@ def _run_locked(out, model, size, configs, axes, runs, jobs, executor, chunk_siz
     opts = dict(max_strides=int(max_strides), width=width, compiled=compiled, tol=tol, estimate_tol=estimate_tol,
                 gain=gain, constants=tuple(constants), warm_start=bool(warm_start))
     all_tasks = _tasks(model, configs, axes, runs, chunk_size, opts)
-    done = _resume(out, meta, all_tasks)
+    done, edited = _resume(out, meta, all_tasks)
+    note = ""
+    if edited:
+        note = (f"note: runs.csv rows of chunk(s) {', '.join(edited)} were edited since they were written "
+                f"(checksum mismatch); recomputed them")
+        import warnings
+
+        warnings.warn(f"{out / RUNS_CSV}: rows of chunk(s) {', '.join(edited)} were edited since they were "
+                      f"written (their checksum in {DONE} does not match); computing them again",
+                      StudyRowsEdited, stacklevel=3)
     tasks = [t for t in all_tasks if _chunk_key(t.config, t.chunk) not in done]
     if max_chunks is not None:
         tasks = tasks[:max_chunks]
@@ -624,5 +658,7 @@ def _run_locked(out, model, size, configs, axes, runs, jobs, executor, chunk_siz
     rows = rows_of_chunks(computed) if len(computed) == len(all_tasks) else read_runs(out / RUNS_CSV)
     table = summarize(rows, configs)
     text, figs = write_outputs(out, model, size, rows, table, figures=figures, total_runs=len(runs))
+    if note:
+        text = note + "\n\n" + text
     return StudyResult(out=out, rows=rows, table=table, text=text, wall_time=wall, runs_done=runs_done, figures=figs,
                        model=model)

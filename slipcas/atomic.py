@@ -8,16 +8,25 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
-__all__ = ["replacing"]
+__all__ = ["replacing", "umask_mode"]
+
+
+def umask_mode(base: int = 0o666) -> int:
+    """``base & ~umask``: the permission bits ``open()`` would give a new file."""
+    mask = os.umask(0o022)  # reading the umask means setting it; put it straight back
+    os.umask(mask)
+    return base & ~mask
 
 
 @contextmanager
-def replacing(path: str | os.PathLike, mode: int = 0o644) -> Iterator[str]:
+def replacing(path: str | os.PathLike, mode: int | None = None) -> Iterator[str]:
     """Yield a temporary path beside ``path``; on success move it onto ``path``.
 
     The temporary file is created in the same folder (so ``os.replace`` is atomic), keeps
     ``path``'s suffix (so writers that choose a format by extension, like matplotlib's
-    ``savefig``, see the right one) and gets permission bits ``mode`` whatever the umask.
+    ``savefig``, see the right one) and gets permission bits ``mode`` (default: those of
+    a new file under the user's umask, :func:`umask_mode`; ``mkstemp``'s own 0600 is never
+    left on an output).
     On any error it is removed and ``path`` is left as it was.
 
     Example::
@@ -31,7 +40,7 @@ def replacing(path: str | os.PathLike, mode: int = 0o644) -> Iterator[str]:
     os.close(fd)
     try:
         yield tmp
-        os.chmod(tmp, mode)
+        os.chmod(tmp, umask_mode() if mode is None else mode)
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):

@@ -8,7 +8,8 @@ import pytest
 from slipcas.atomic import replacing
 
 
-def test_success_replaces_the_file_with_mode_0644(tmp_path):
+def test_success_replaces_the_file_with_the_users_umask(tmp_path):
+    # issue 28 item 9: a new file's mode under the umask (077 here: 0600), as open() gives
     target = tmp_path / "out.json"
     target.write_text("old")
     old_umask = os.umask(0o077)
@@ -20,7 +21,7 @@ def test_success_replaces_the_file_with_mode_0644(tmp_path):
     finally:
         os.umask(old_umask)
     assert target.read_text() == "new"
-    assert (target.stat().st_mode & 0o777) == 0o644
+    assert (target.stat().st_mode & 0o777) == 0o600
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.json"]
 
 

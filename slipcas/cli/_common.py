@@ -328,8 +328,11 @@ def staged(*paths: str | os.PathLike | None) -> Iterator[list[str | None]]:
             os.close(fd)
             temps.append(tmp)
         yield temps
+        from slipcas.atomic import umask_mode
+
         for tmp, p in zip(temps, paths):
             if tmp is not None:
+                os.chmod(tmp, umask_mode())  # the user's umask, not mkstemp's 0600
                 os.replace(tmp, p)
                 temps[temps.index(tmp)] = None
     except OSError as exc:

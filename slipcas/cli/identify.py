@@ -230,7 +230,10 @@ def _write_outputs(res, plot: str | None, json_path: str | None, stride: int) ->
             os.close(fd)
             staged.append((tmp, json_path))
             res.to_json(tmp)
+        from slipcas.atomic import umask_mode
+
         for tmp, final in staged:
+            os.chmod(tmp, umask_mode())  # the user's umask, not mkstemp's 0600
             os.replace(tmp, final)
             print(f"wrote {final}")
         staged = []

@@ -191,6 +191,11 @@ class IdentificationResult:
                                  f"uncertainty of m_leg)")
         return self
 
+    def __repr__(self) -> str:
+        from slipcas.figures import short_repr
+
+        return short_repr(self, ["k", "d", "m", "identified", "n_strides"])
+
     def summary(self) -> str:
         """A human-readable table of estimates, intervals, excluded spans and the verdict."""
         mode = ("trajectory (all samples)" if self.fit == "trajectory" else

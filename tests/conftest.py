@@ -6,6 +6,44 @@ import pytest
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 
+#: the package's source folders (as checked out; the package is installed from them)
+PACKAGE_DIRS = tuple(os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), d) + os.sep
+                     for d in ("slipcas", "control", "identification"))
+
+
+def casadi_numpy_calls_fail_in_the_package() -> bool:
+    """Make CasADi's "a numpy function was called on a casadi value" FutureWarning an
+    error when the call comes from the package's own code (tests may still do it, and only
+    see the warning). CasADi issues it from one constant line of its own, so the caller is
+    found on the stack: the first frame outside casadi and numpy. Returns False when this
+    casadi has no such warning."""
+    try:
+        import casadi.casadi as cc
+    except ImportError:  # pragma: no cover
+        return False
+    original = getattr(cc, "_warn_preserve_type", None)
+    if original is None or getattr(original, "_slipcas_guard", False):
+        return original is not None
+    skip = (os.sep + "casadi" + os.sep, os.sep + "numpy" + os.sep)
+
+    def guarded():
+        import sys
+
+        f = sys._getframe(1)
+        while f is not None and any(s in f.f_code.co_filename for s in skip):
+            f = f.f_back
+        where = os.path.abspath(f.f_code.co_filename) if f is not None else ""
+        if where.startswith(PACKAGE_DIRS):
+            raise FutureWarning(f"{where}:{f.f_lineno}: a numpy function was called on a casadi value "
+                                f"in the package (CasADi issue 2959): convert with np.asarray first or "
+                                f"use the casadi function")
+        original()
+
+    guarded._slipcas_guard = True
+    cc._warn_preserve_type = guarded
+    return True
+
+
 def pytest_configure(config):
     """Compiled libraries of the test session go to a cache folder of the suite's own, not
     ``~/.cache/slipcas``: whether a test runs compiled C or the CasADi VM (``compiled="auto"``
@@ -25,6 +63,7 @@ def pytest_configure(config):
     os.makedirs(folder, mode=0o700, exist_ok=True)
     os.chmod(folder, 0o700)  # the cache refuses folders others can write to
     os.environ["SLIPCAS_CACHE"] = folder
+    casadi_numpy_calls_fail_in_the_package()
 
 
 @pytest.fixture(scope="session")

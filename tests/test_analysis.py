@@ -343,7 +343,7 @@ def test_results_plot_with_units(slip, tmp_path):
 
     matplotlib.use("Agg")
     res = continuation(slip.map("exact"), U_PERIODIC, P_SLIP, "k", [1400.0, 1450.0], X0=X_GOAL)
-    axes = res.plot()
+    axes = res.plot().axes  # no target: a new figure (issue 28 item 7: the same on every result)
     assert "N/m" in axes[0].get_xlabel() and "dimensionless" in axes[1].get_ylabel()
     levels = [ln for ln in axes[1].get_lines() if "stability boundary" in str(ln.get_label())]
     assert levels and levels[0].get_ydata()[0] == 1.0  # the unit level marked

@@ -106,7 +106,7 @@ def test_small_table_cells_reach_their_goals(model):
                     p=P, map="exact", progress=False)
     assert t.control_names == ("theta_td", "rho_td", "rho_lo")
     assert t.control_units == ("rad", "m", "m")
-    assert t.model() is model
+    assert t.model is model
     assert t.feasible.all()
     assert t.rho_lo_eff is not None and np.all(np.isfinite(t.rho_lo_eff))
     for i, zg in enumerate(t.axes[2]):

@@ -320,7 +320,7 @@ class DeadbeatTable:
         if uf.size:
             if not np.all(np.abs(uf[:, 0]) < math.pi / 2):
                 raise bad("u", "touchdown angle theta_td outside (-pi/2, pi/2) rad")
-            problem = self.model().control_range_problem(uf)
+            problem = self.model.control_range_problem(uf)
             if problem is not None:
                 raise bad("u", problem)
         if self._model_class().has_latch:
@@ -445,9 +445,11 @@ class DeadbeatTable:
             out[~feas] = est  # the feasible corners' weighted mean: renormalised weights
         return out
 
+    @property
     def model(self):
         """The :class:`~slipcas.Slip` / :class:`~slipcas.TdSlip` the table was built for
-        (the builder's own instance, whose maps are already built, when there is one)."""
+        (the builder's own instance, whose maps are already built, when there is one); an
+        attribute, like :attr:`p` and :attr:`map_kind`."""
         built = self.__dict__.get("_model")
         if built is not None:
             return built
@@ -459,7 +461,7 @@ class DeadbeatTable:
         db = self.__dict__.get("_deadbeat")
         if db is None:
             lim = {k: v for k, v in dict(self.info.get("limits", {})).items() if v is not None}
-            db = Deadbeat(self.model(), map=self.map_kind, limits=DeadbeatLimits(**lim),
+            db = Deadbeat(self.model, map=self.map_kind, limits=DeadbeatLimits(**lim),
                           map_options=dict(self.info.get("map_options", {})))
             self.__dict__["_deadbeat"] = db
         try:
@@ -476,20 +478,34 @@ class DeadbeatTable:
                 f"in z and {100 * miss['ydot_max']:.2g} % in ydot ({miss['points']} cells checked)")
 
     # ------------------------------------------------------------------ plot
-    def plot(self, path: str | Path, X=None):
+    def __repr__(self) -> str:
+        from slipcas.figures import short_repr
+
+        shape = "x".join(str(len(a)) for a in self.axes)
+        return (short_repr(self, ["model_name", "map_kind", "p"])[:-1] +
+                f", grid={shape}, feasible={int(np.sum(self.feasible))}/{self.feasible.size})")
+
+    def plot(self, target=None, X=None):
         """Heat maps of the controls over the goal grid ``(z*, ydot*)`` for the current
         apex ``X`` nearest to ``X`` (default: the middle of the grid); infeasible goals
-        grey. Saves a PNG at ``path`` and returns the figure."""
-        import matplotlib
+        grey (3 panels).
 
-        matplotlib.use(matplotlib.get_backend())
-        import matplotlib.pyplot as plt
+        ``target``: None (a new figure, returned), a file path (.png/.pdf/.svg, written; the
+        path returned) or matplotlib axes (drawn into, returned); see
+        :func:`slipcas.figures.plot_to`.
+        """
+        from slipcas.figures import plot_to
+
+        return plot_to(target, lambda axs: self._draw(axs, X), panels=3, figsize=(14, 4.4), dpi=110)
+
+    def _draw(self, axs, X=None) -> None:
+        import matplotlib
 
         iz = len(self.axes[0]) // 2 if X is None else int(np.argmin(abs(self.axes[0] - X[0])))
         iy = len(self.axes[1]) // 2 if X is None else int(np.argmin(abs(self.axes[1] - X[1])))
         zg, yg = self.axes[2], self.axes[3]
-        fig, axs = plt.subplots(1, 3, figsize=(14, 4.4), constrained_layout=True)
-        data, names, units = self.model().display_controls([self.u[iz, iy, :, :, j] for j in range(3)])
+        fig = axs[0].figure
+        data, names, units = self.model.display_controls([self.u[iz, iy, :, :, j] for j in range(3)])
         cmap = matplotlib.colormaps["viridis"].with_extremes(bad="0.8")
         for ax, d, n, un in zip(axs, data, names, units):
             mesh = ax.pcolormesh(yg, zg, np.ma.masked_invalid(d), shading="auto", cmap=cmap)
@@ -505,8 +521,6 @@ class DeadbeatTable:
             f"ydot = {self.axes[1][iy]:.3g} m/s; k = {self.p[0]:.4g} N/m, d = {self.p[1]:.3g} N s/m; "
             f"grey: infeasible ({n_bad} goals)" + self._miss_note()
         )
-        fig.savefig(path, dpi=110)
-        return fig
 
 
 def _axis(name: str, spec) -> np.ndarray:

@@ -159,15 +159,22 @@ class SimulationResult:
         return r if after + r < len(err) else None
 
     # ------------------------------------------------------------------ figure
+    def __repr__(self) -> str:
+        from slipcas.figures import short_repr
+
+        return short_repr(self, ["label", "status", "n_strides", "adapt_from"])
+
     def plot(self, path=None, figsize: tuple[float, float] = (6.4, 7.2), dpi: int = 130):
         """Apex height and forward speed against the goals, and the estimate ``k_hat``,
         ``d_hat`` against the plant's true values (when the plant reports them), per stride.
 
         Parameters
         ----------
-        path : str or path-like, optional
+        path : str, path-like or matplotlib Axes, optional
             File to write (``.png``, ``.pdf`` or ``.svg``; checked before drawing), written
-            all-or-nothing. Without it the figure is returned, e.g. for ``plt.show()``.
+            all-or-nothing; or axes to draw the four panels into (their place is split);
+            without it the figure is returned, e.g. for ``plt.show()``. The same target
+            every result's ``plot`` takes (:func:`slipcas.figures.plot_to`).
         figsize : (float, float)
             Figure size, inches.
         dpi : int
@@ -175,8 +182,8 @@ class SimulationResult:
 
         Returns
         -------
-        matplotlib.figure.Figure or str
-            The figure (no ``path``), or the path written.
+        matplotlib.figure.Figure, str or list of Axes
+            The figure (no ``path``), the path written, or the axes drawn into.
 
         Raises
         ------

@@ -2,40 +2,27 @@
 forward speed against the goals, and the parameter estimate against the truth."""
 from __future__ import annotations
 
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from slipcas.atomic import replacing
-from slipcas.errors import ArgumentError
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
     from slipcas.control.simulation.loop import SimulationResult
 
-#: Extensions :func:`plot_result` writes (matplotlib picks the format from them).
-FIGURE_FORMATS = (".png", ".pdf", ".svg")
+from slipcas.figures import FIGURE_FORMATS, check_figure_path  # noqa: F401  (re-exported)
 
 
-def check_figure_path(path) -> Path:
-    """``path`` as a Path after checking, before any work, that its extension is a figure
-    format and its folder exists (:class:`~slipcas.ArgumentError`, a ValueError, naming the path otherwise)."""
-    p = Path(path)
-    if p.suffix.lower() not in FIGURE_FORMATS:
-        raise ArgumentError(f"path {str(path)!r}: the figure format is taken from the extension; use one of "
-                         f"{', '.join(FIGURE_FORMATS)}")
-    if not p.parent.is_dir():
-        raise ArgumentError(f"path {str(path)!r}: folder {str(p.parent)!r} does not exist")
-    return p
-
-
-def draw_result(res: "SimulationResult", fig: "Figure") -> None:
-    """Draw the four panels of :func:`plot_result` into ``fig``."""
+def draw_result(res: "SimulationResult", fig: "Figure | list") -> None:
+    """Draw the four panels of :func:`plot_result` into ``fig`` (or into a list of 4 axes)."""
     n = res.n_strides
     strides = np.arange(n + 1)
-    axes = fig.subplots(4, 1, sharex=True)
+    axes = fig.subplots(4, 1, sharex=True) if hasattr(fig, "subplots") else list(fig)
+    for ax in axes[1:]:
+        if not ax.get_shared_x_axes().joined(ax, axes[0]):
+            ax.sharex(axes[0])
     rows = [(0, "apex height z [m]", res.X[:, 0], res.goal[:, 0]),
             (1, "forward speed ẏ [m/s]", res.X[:, 1], res.goal[:, 1])]
     for ax, (i, ylabel, reached, goal) in zip(axes[:2], rows):
@@ -64,22 +51,13 @@ def draw_result(res: "SimulationResult", fig: "Figure") -> None:
     title = res.label or "simulation"
     title += f": {n} strides" + ("" if res.ok else f", ended early ({res.status})")
     axes[0].set_title(title, fontsize=9)
-    fig.align_ylabels(axes)
+    axes[0].figure.align_ylabels(axes)
 
 
 def plot_result(res: "SimulationResult", path=None, figsize=(6.4, 7.2), dpi: int = 130):
-    """The figure of :meth:`SimulationResult.plot` (see there)."""
-    target = None if path is None else check_figure_path(path)
-    if target is None:
-        import matplotlib.pyplot as plt  # a pyplot figure: shown by notebooks and plt.show()
+    """The figure of :meth:`SimulationResult.plot` (see there): ``path`` is the target of
+    :func:`slipcas.figures.plot_to` (None, a file path or matplotlib axes)."""
+    from slipcas.figures import plot_to
 
-        fig = plt.figure(figsize=figsize, layout="constrained")
-        draw_result(res, fig)
-        return fig
-    from matplotlib.figure import Figure  # no pyplot state, no GUI backend needed
-
-    fig = Figure(figsize=figsize, layout="constrained")
-    draw_result(res, fig)
-    with replacing(target) as tmp:
-        fig.savefig(tmp, dpi=dpi)
-    return str(target)
+    return plot_to(path, lambda axes: draw_result(res, axes), panels=4, figsize=figsize, dpi=dpi,
+                   layout=(4, 1))

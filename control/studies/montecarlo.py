@@ -138,6 +138,11 @@ class StudyResult:
     figures: list
     model: str = ""
 
+    def __repr__(self) -> str:
+        from slipcas.figures import short_repr
+
+        return short_repr(self, ["model", "out", "runs_done", "wall_time"])
+
     def plot(self, folder: str | Path | None = None) -> list[Path]:
         """Draw the study's figures (Fig. 3.4/3.8, 3.11/3.15): steady-state tracking and
         estimation errors (%) against the initial ``k`` and ``d`` deviation, mean ± std over
@@ -226,7 +231,7 @@ def _format(v) -> str:
     return str(v)
 
 
-class StudyRowsEdited(UserWarning):
+class StudyRowsEdited(SlipcasError, UserWarning):
     """Rows of ``runs.csv`` no longer match the checksum recorded when they were written
     (edited by hand or by a tool); their chunks were computed again."""
 

@@ -265,14 +265,13 @@ def analysis_figures(out: Path) -> None:
     data = Path(__file__).resolve().parent / "data"
     for name in ("continuation_theta", "continuation_k_conservative"):
         res = load_result(data / f"{name}.npz")
-        axes = res.plot()
-        axes[0].figure.suptitle(res.summary(), fontsize=9)
-        axes[0].figure.savefig(out / f"analysis_{name}.png", dpi=110)
+        fig = res.plot()  # no target: a new figure
+        fig.suptitle(res.summary(), fontsize=9)
+        fig.savefig(out / f"analysis_{name}.png", dpi=110)
         plt.close("all")
     for name in ("viability_vibly", "basin_adaptive", "parameter_basin_adaptive"):
         res = load_result(data / f"{name}.npz")
-        ax = res.plot()
-        ax.figure.savefig(out / f"analysis_{name}.png", dpi=110)
+        res.plot().savefig(out / f"analysis_{name}.png", dpi=110)
         plt.close("all")
 
 

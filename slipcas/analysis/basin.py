@@ -67,11 +67,16 @@ class BasinResult(Result):
         return (f"basin of {self.controller}: {int(self.converged.sum())}/{self.converged.size} initial apexes "
                 f"converge to z={self.X_goal[0]:.4g} m, ydot={self.X_goal[1]:.4g} m/s within {self.strides} strides")
 
-    def plot(self, ax=None):
-        """The basin as an image over the initial apex grid."""
-        from slipcas.analysis.plots import plot_basin
+    def plot(self, target=None, *, ax=None):
+        """The basin as an image over the initial apex grid.
 
-        return plot_basin(self, ax=ax)
+        ``target``: None (a new figure, returned), a file path (.png/.pdf/.svg, written; the
+        path returned) or matplotlib axes (drawn into, returned); see :func:`slipcas.figures.plot_to`.
+        ``ax=`` is the older name of an axes target."""
+        from slipcas.analysis.plots import plot_basin
+        from slipcas.figures import plot_to
+
+        return plot_to(ax if target is None else target, lambda a: plot_basin(self, ax=a[0]))
 
 
 def _coerce(result, floats) -> None:
@@ -244,11 +249,16 @@ class ParameterBasinResult(Result):
         return (f"parameter basin of {self.controller}: {int(self.converged.sum())}/{self.converged.size} initial "
                 f"estimates converge from z={self.X0[0]:.4g} m, ydot={self.X0[1]:.4g} m/s within {self.strides} strides")
 
-    def plot(self, ax=None):
-        """The basin as an image over the estimate errors."""
-        from slipcas.analysis.plots import plot_parameter_basin
+    def plot(self, target=None, *, ax=None):
+        """The basin as an image over the estimate errors.
 
-        return plot_parameter_basin(self, ax=ax)
+        ``target``: None (a new figure, returned), a file path (.png/.pdf/.svg, written; the
+        path returned) or matplotlib axes (drawn into, returned); see :func:`slipcas.figures.plot_to`.
+        ``ax=`` is the older name of an axes target."""
+        from slipcas.analysis.plots import plot_parameter_basin
+        from slipcas.figures import plot_to
+
+        return plot_to(ax if target is None else target, lambda a: plot_parameter_basin(self, ax=a[0]))
 
 
 def parameter_basin(controller, X0, X_goal, p_true, k_ratios, d_ratios, plant=None, strides: int = 10,

@@ -78,11 +78,17 @@ class ContinuationResult(Result):
                 f"{int(f.sum())}/{f.size} gaits, {int(self.stable.sum())} stable, "
                 f"{int(self.fold.sum())} fold(s), {int(self.flip.sum())} flip(s)")
 
-    def plot(self, axes=None):
-        """Apex and multipliers against the parameter, and in the complex plane."""
-        from slipcas.analysis.plots import plot_continuation
+    def plot(self, target=None, *, axes=None):
+        """Apex and multipliers against the parameter, and in the complex plane (3 panels).
 
-        return plot_continuation(self, axes=axes)
+        ``target``: None (a new figure, returned), a file path (.png/.pdf/.svg, written; the
+        path returned) or matplotlib axes (drawn into, returned); see :func:`slipcas.figures.plot_to`.
+        ``axes=`` is the older name of an axes target."""
+        from slipcas.analysis.plots import plot_continuation
+        from slipcas.figures import plot_to
+
+        return plot_to(axes if target is None else target, lambda a: plot_continuation(self, axes=a), panels=3,
+                       figsize=(13.0, 4.0))
 
 
 def _crossings(lam_prev: np.ndarray, lam: np.ndarray, level: float) -> bool:

@@ -88,11 +88,18 @@ class FixedPoint(Result):
                 f"multipliers [{mult}] ({'stable' if self.stable else 'not stable'}); "
                 f"residual {self.residual:.2e}")
 
-    def plot(self, ax=None):
-        """The multipliers in the complex plane with the unit circle."""
-        from slipcas.analysis.plots import plot_multipliers
+    def plot(self, target=None, *, ax=None):
+        """The multipliers in the complex plane with the unit circle.
 
-        return plot_multipliers([self.multipliers], ax=ax, title=self.summary().split(";")[0])
+        ``target``: None (a new figure, returned), a file path (.png/.pdf/.svg, written; the
+        path returned) or matplotlib axes (drawn into, returned); see :func:`slipcas.figures.plot_to`.
+        ``ax=`` is the older name of an axes target."""
+        from slipcas.analysis.plots import plot_multipliers
+        from slipcas.figures import plot_to
+
+        return plot_to(ax if target is None else target,
+                       lambda a: plot_multipliers([self.multipliers], ax=a[0], title=self.summary().split(";")[0]),
+                       figsize=(4.8, 4.5))
 
 
 def _complex_text(m: complex) -> str:

@@ -34,6 +34,14 @@ class Result:
         super().__init_subclass__(**kw)
         if cls.kind:
             RESULT_TYPES[cls.kind] = cls
+        if "__repr__" not in cls.__dict__:  # before @dataclass, which then keeps this one
+            cls.__repr__ = Result.__repr__
+
+    def __repr__(self) -> str:
+        """One line: the fields, arrays by shape (not every value)."""
+        from slipcas.figures import short_repr
+
+        return short_repr(self, [f.name for f in dataclasses.fields(self)])
 
     def save(self, path: str | Path) -> Path:
         """Write the result to ``path`` (``.npz``; the suffix is added if missing); return

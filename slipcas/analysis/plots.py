@@ -67,7 +67,7 @@ def plot_continuation(res, axes=None):
     a2.set_aspect("equal", adjustable="datalim")
     a2.set_xlabel("Re λ (dimensionless)")
     a2.set_ylabel("Im λ (dimensionless)")
-    plt.colorbar(sc, ax=a2, label=f"{res.parameter} ({res.unit})")
+    a2.figure.colorbar(sc, ax=a2, label=f"{res.parameter} ({res.unit})")
     a2.legend(fontsize=8, loc="lower left")
     return axes
 
@@ -109,7 +109,7 @@ def plot_basin(res, ax=None):
     m = ax.pcolormesh(res.ydot_grid, res.z_grid, np.ma.masked_invalid(data), cmap=cmap, shading="nearest")
     import matplotlib.pyplot as plt
 
-    plt.colorbar(m, ax=ax, label="strides to converge (grey: never)")
+    ax.figure.colorbar(m, ax=ax, label="strides to converge (grey: never)")
     ax.plot([res.X_goal[1]], [res.X_goal[0]], "r*", ms=12, label="goal")
     ax.set_xlabel("initial forward speed ydot (m/s)")
     ax.set_ylabel("initial apex height z (m)")
@@ -129,7 +129,7 @@ def plot_parameter_basin(res, ax=None):
     cmap = __import__("matplotlib").colormaps["viridis"].copy()
     cmap.set_bad("#d9d9d9")
     m = ax.pcolormesh(res.d_ratio_grid, res.k_ratio_grid, np.ma.masked_invalid(data), cmap=cmap, shading="nearest")
-    plt.colorbar(m, ax=ax, label="strides to converge (grey: never)")
+    ax.figure.colorbar(m, ax=ax, label="strides to converge (grey: never)")
     ax.plot([1.0], [1.0], "r*", ms=12, label="no error")
     ax.set_xlabel("initial estimate d_hat / d (dimensionless)")
     ax.set_ylabel("initial estimate k_hat / k (dimensionless)")

@@ -135,11 +135,16 @@ class ViabilityResult(Result):
                 f"states ({span}), {self.viable.sum()}/{self.cells} viable cells, {self.failed.sum()} failing; "
                 f"energy drift {self.energy_drift:.1e}; {self.cells_per_second:,.0f} cells/s")
 
-    def plot(self, ax=None):
-        """The grid as an image: failing, non-viable and viable cells."""
-        from slipcas.analysis.plots import plot_viability
+    def plot(self, target=None, *, ax=None):
+        """The grid as an image: failing, non-viable and viable cells.
 
-        return plot_viability(self, ax=ax)
+        ``target``: None (a new figure, returned), a file path (.png/.pdf/.svg, written; the
+        path returned) or matplotlib axes (drawn into, returned); see :func:`slipcas.figures.plot_to`.
+        ``ax=`` is the older name of an axes target."""
+        from slipcas.analysis.plots import plot_viability
+        from slipcas.figures import plot_to
+
+        return plot_to(ax if target is None else target, lambda a: plot_viability(self, ax=a[0]))
 
 
 def kernel_iteration(z_grid: np.ndarray, z_next: np.ndarray, failed: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:

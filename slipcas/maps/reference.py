@@ -25,6 +25,7 @@ from slipcas.errors import (
     NoLiftoff,
     NoNextApex,
     Overdamped,
+    SlipcasError,
     SolverFailed,
 )
 
@@ -252,7 +253,9 @@ def reference_stride(
                                    "max_seconds": max_seconds}) from None
 
 
-class _OverBudget(Exception):
+class _OverBudget(SlipcasError):
+    """Internal: the integration went past a limit (becomes SolverFailed)."""
+
     def __init__(self, which: str):
         self.which = which
 

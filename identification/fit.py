@@ -67,7 +67,7 @@ from scipy import stats
 
 from . import hop_model
 from .lm import levenberg_marquardt
-from .log_io import HopLog, HopLogError, as_hop_logs
+from .log_io import HopLog, HopLogError, as_hop_logs, log_origin
 from .result import IdentificationResult, assess_labels
 from .segmentation import Segmentation, segment
 
@@ -833,7 +833,8 @@ def _result(prob: Problem, sol: dict, elapsed: float) -> IdentificationResult:
     for seg in prob.segmentations:
         for e in getattr(seg, "excluded", None) or []:
             excluded.append({"log": seg.log.path, "t_start": float(e.t_start),
-                             "t_end": float(e.t_end), "reason": str(e.reason)})
+                             "t_end": float(e.t_end), "reason": str(e.reason),
+                             "t0": log_origin(seg.log.t)})
     return IdentificationResult(
         k=float(theta[0]), d=float(theta[1]), m=float(theta[2]),
         stderr=stderr, ci95=ci95, cov=cov, corr=corr, ratios=ratios,

@@ -61,6 +61,17 @@ MIN_SAMPLES = 2
 MAX_PLAUSIBLE_HEIGHT_M = 5.0
 
 
+#: a log whose first stamp is this late (s) has absolute (epoch) stamps
+EPOCH_LIKE = 1e5
+
+
+def log_origin(t) -> float:
+    """The time shown as 0 for a log: its first stamp when the stamps are absolute (epoch
+    seconds, a first stamp of 1e5 s or later), else 0 (the log's own times)."""
+    t_first = float(np.asarray(t)[0])
+    return t_first if abs(t_first) >= EPOCH_LIKE else 0.0
+
+
 class HopLogError(SlipcasError, ValueError):
     """A hop log that cannot be used.
 

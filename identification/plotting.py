@@ -9,6 +9,7 @@ import numpy as np
 from slipcas.atomic import replacing
 
 from . import hop_model
+from .log_io import log_origin
 
 __all__ = ["plot_stride", "plot_overview", "OVERVIEW_FORMATS"]
 
@@ -279,14 +280,20 @@ def plot_overview(segmentation, path: str | Path, theta=None, m_leg: float | Non
             tau = np.linspace(0.0, s.t_next - s.t_apex, 200)
             model.append((s.t_apex + tau, hop_model.sample_stride(tau, s.h, th, c, liftoff)))
     ta = sorted({(s.t_apex, s.h) for s in seg.strides} | {(s.t_next, s.h_next) for s in seg.strides})
+    t0 = log_origin(t)
     for r, ax in enumerate(axes):
         w0 = t[0] + r * row_len
         w1 = t[-1] if r == n_rows - 1 else w0 + row_len
         _overview_row(ax, seg, t, z, ta, model, th if theta is not None else None, rho0,
                       (w0 - 0.01 * row_len, w1 + 0.01 * row_len), (ymin, ymax, pad), first=(r == 0))
         ax.set_ylabel("height z [m]")
+        if t0:  # epoch stamps: ticks in log-relative seconds, no +1.7e9 offset
+            from matplotlib.ticker import FuncFormatter
+
+            ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _pos: f"{x - t0:g}"))
         if r == n_rows - 1:
-            ax.set_xlabel("time t [s]")
+            ax.set_xlabel(f"time since the first sample t - t0 [s] (t0 = {t0:.3f} s in the log)" if t0
+                          else "time t [s]")
     handles, labels = axes[0].get_legend_handles_labels()
     nseq = seg.n_sequences
     axes[0].set_title(f"{Path(seg.log.path).name}: {len(seg.strides)} strides in {nseq} sequence"
@@ -294,14 +301,14 @@ def plot_overview(segmentation, path: str | Path, theta=None, m_leg: float | Non
                       f"{1e3 * seg.noise:.2f} mm, {seg.log.sample_rate:.0f} Hz", fontsize=10)
     # reasons, one line each (grouped by kind when there are many)
     axl.axis("off")
-    lines = [f"{e.t_start:7.3f}–{e.t_end:7.3f} s  {e.reason}" for e in seg.excluded]
+    lines = [f"{e.t_start - t0:7.3f}–{e.t_end - t0:7.3f} s  {e.reason}" for e in seg.excluded]
     if len(lines) > 8:
         groups: dict = {}
         for e in seg.excluded:
             key = _KIND_STYLE.get(e.kind, ("", e.kind))[1]
             groups.setdefault(key, []).append(e)
         lines = [f"{k}: {len(v)} span(s), {sum(x.t_end - x.t_start for x in v):.2f} s in total; "
-                 f"e.g. {v[0].reason} at {v[0].t_start:.3f} s" for k, v in groups.items()]
+                 f"e.g. {v[0].reason} at {v[0].t_start - t0:.3f} s" for k, v in groups.items()]
     axl.text(0.0, 1.0, "excluded:\n" + ("\n".join(lines) or "nothing"), transform=axl.transAxes,
              va="top", ha="left", fontsize=7, family="monospace")
     # one legend entry per label (rows repeat them)

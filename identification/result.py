@@ -249,8 +249,10 @@ class IdentificationResult:
         if self.excluded:
             lines.append(f"  excluded from the fit ({len(self.excluded)} span(s)):")
             for e in self.excluded:
-                lines.append(f"    {Path(str(e['log'])).name}: {e['t_start']:.3f}-{e['t_end']:.3f} s"
-                             f"  {e['reason']}")
+                t0 = float(e.get("t0", 0.0))  # epoch stamps: log-relative, the absolute beside
+                at = f" (at {e['t_start']:.3f} s in the log)" if t0 else ""
+                lines.append(f"    {Path(str(e['log'])).name}: {e['t_start'] - t0:.3f}-{e['t_end'] - t0:.3f} s"
+                             f"{at}  {e['reason']}")
         if not self.solver.get("all_strides_valid", True):
             lines.append("  WARNING: the fitted model does not complete every stride")
         if self.identified:

@@ -829,7 +829,11 @@ def segment(
                              for i in np.flatnonzero(np.diff(t) > 3 * dt_med)])
     if not strides:
         n_ok = sum(usable(f) for f in flights)
-        summary = "; ".join(f"{e.reason} [{e.t_start:.2f}-{e.t_end:.2f} s]" for e in excluded[:6])
+        from .log_io import log_origin
+
+        t0 = log_origin(t)
+        summary = "; ".join(f"{e.reason} [{e.t_start - t0:.2f}-{e.t_end - t0:.2f} s"
+                            f"{' from the first sample' if t0 else ''}]" for e in excluded[:6])
         raise log.error(
             None,
             f"no complete stride (apex, stance, apex) in {log.row_label}s {log.rows[0]}-{log.rows[-1]}: "

@@ -41,7 +41,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.ndimage import median_filter
-from scipy.signal import butter, filtfilt, find_peaks
+from scipy.signal import butter, find_peaks, sosfiltfilt
 
 from .log_io import TIME_UNITS, HopLog, HopLogError, UnitError
 
@@ -219,12 +219,14 @@ class Segmentation:
 def lowpass(t: np.ndarray, z: np.ndarray, cutoff: float = 30.0, order: int = 4) -> np.ndarray:
     """Zero-phase Butterworth low-pass of ``z`` (any unit) sampled at times ``t`` (s).
 
-    ``cutoff`` (Hz) is limited to 40 % of the Nyquist frequency.
+    ``cutoff`` (Hz) is limited to 40 % of the Nyquist frequency. Second-order sections,
+    stable at any sample rate (in transfer-function form a 30 Hz filter at 1 MHz has
+    coefficients that cancel to rounding noise).
     """
     fs = 1.0 / float(np.median(np.diff(t)))
     wn = min(cutoff / (0.5 * fs), 0.4)
-    b, a = butter(order, wn)
-    return filtfilt(b, a, z, padlen=min(3 * max(len(a), len(b)), len(z) - 1))
+    sos = butter(order, wn, output="sos")
+    return sosfiltfilt(sos, z, padlen=min(3 * (2 * len(sos) + 1), len(z) - 1))
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:

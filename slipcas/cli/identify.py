@@ -37,8 +37,10 @@ from the log-parameters, so they are always positive.
 Log format (CSV): optional '#' comment lines, a header, numeric rows.  The time
 column ('time', 't' or 'timestamp') and height column ('z' or 'height': height of the
 body above the ground) are found by name or given with --time-col/--height-col; units
-from the header ('time [ms]', 'z [mm]') (also time_ms, z_mm, quoted) or, for a header without units, --time-unit s|ms|us and --height-unit
-m|mm|counts (counts need --counts-per-m); height [m] = value [unit] + --height-offset [m].
+from the header ('time [ms]', 'z (mm)', 'time_ms', 'z_mm', quoted or not) or, for a
+header without units, --time-unit s|ms|us and --height-unit m|mm|counts (counts need
+--counts-per-m; a unit flag contradicting the header is an error naming both);
+height [m] = value [unit] + --height-offset [m].
 Held, resting, hand-lift and glitch parts of the log are excluded by physics and listed.
 
 Units of the options: --rho0, --min-hop and --height-offset in m, --m-leg, --m-leg-sd,

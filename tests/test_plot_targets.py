@@ -98,3 +98,17 @@ def test_table_model_is_an_attribute_and_reprs_are_short(results):
         text = repr(results[name][0])
         assert len(text) < 400 and "\n" not in text, text
         assert type(results[name][0]).__name__ in text
+
+
+def test_viability_axis_in_rad_with_a_viable_states_bar(results):
+    """Issue 28, item 10 (part): the touchdown angle in rad like every input, and the
+    viable states drawn as a visible bar beside the grid."""
+    via = results["viability"][0]
+    fig, ax = plt.subplots()
+    via.plot(ax)
+    assert "rad" in ax.get_xlabel() and "deg" not in ax.get_xlabel()
+    lo, hi = ax.get_xlim()
+    assert lo <= via.action_grid[0] and via.action_grid[-1] <= hi  # the grid in rad, not degrees
+    bars = [p for p in ax.patches if type(p).__name__ == "Rectangle"]
+    assert len(bars) == int(np.sum(via.kernel))
+    plt.close(fig)

@@ -80,19 +80,25 @@ def plot_viability(res, ax=None):
 
     ax = _axes(ax, (6.4, 4.8))
     img = np.where(res.failed, 0, np.where(res.viable, 2, 1))
-    deg = np.degrees(res.action_grid)
+    th = np.asarray(res.action_grid, dtype=float)  # rad, like every input of the package
     cmap = ListedColormap(["#d9d9d9", "#fdae6b", "#3182bd"])
-    ax.pcolormesh(deg, res.z_grid, img, cmap=cmap, vmin=-0.5, vmax=2.5, shading="nearest")
+    ax.pcolormesh(th, res.z_grid, img, cmap=cmap, vmin=-0.5, vmax=2.5, shading="nearest")
     kz = res.z_grid[res.kernel]
-    if kz.size:
-        ax.plot(np.full(kz.size, deg[-1] + 0.01 * (deg[-1] - deg[0])), kz, "|", color="k", ms=4,
+    span = th[-1] - th[0] if th.size > 1 else 1.0
+    if kz.size:  # the viable states: a bar right of the grid
+        dz = float(np.median(np.diff(res.z_grid))) if res.z_grid.size > 1 else 0.01
+        x0 = th[-1] + 0.03 * span
+        for z in kz:
+            ax.add_patch(__import__("matplotlib.patches", fromlist=["Rectangle"]).Rectangle(
+                (x0, z - dz / 2), 0.04 * span, dz, color="k", lw=0, clip_on=False))
+        ax.text(x0 + 0.02 * span, res.z_grid[-1], "viable\nstates", fontsize=7, ha="center", va="bottom",
                 clip_on=False)
     import matplotlib.patches as mpatches
 
     ax.legend(handles=[mpatches.Patch(color=c, label=l) for c, l in
                        zip(cmap.colors, ["fails (fall or ydot ≤ 0)", "not viable", "viable"])],
               fontsize=8, loc="upper left")
-    ax.set_xlabel("touchdown angle θ_td (deg; negative: toe ahead of the hip)")
+    ax.set_xlabel("touchdown angle θ_td (rad; negative: toe ahead of the hip)")
     ax.set_ylabel("apex height z (m)")
     ax.set_title(f"viability kernel, {res.model} at E = {res.energy:.6g} J, k = {res.p[0]:g} N/m, "
                  f"d = {res.p[1]:g} N s/m", fontsize=9)

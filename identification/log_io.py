@@ -442,7 +442,12 @@ def read_hop_log(
         Heights that cannot be metres (they look like millimetres).
     """
     path = Path(path)
-    meta, header, header_row, delim, data_lines, complete = read_csv_lines(path, HopLogError)
+    lean = _read_lean_head(path)
+    if lean is not None:  # big logs: numbers parsed from the file, no line held in memory
+        meta, header, header_row, delim = lean
+        data_lines, complete = None, True
+    else:
+        meta, header, header_row, delim, data_lines, complete = read_csv_lines(path, HopLogError)
 
     parsed = [_split_header(h) for h in header]
     it = _find_column(path, header_row, parsed, header, time_column, TIME_ALIASES, "time")
@@ -460,6 +465,14 @@ def read_hop_log(
     zscale = _height_scale(path, z_row, z_unit if height_unit is None else height_unit,
                            counts_per_m, "height_unit" if height_unit is not None else None)
     offset = _check_offset(path, height_offset)
+    if data_lines is None:
+        arr = _read_lean_numbers(path, header_row, delim, it, iz)
+        if arr is not None:
+            rows = np.arange(header_row + 1, header_row + 1 + arr.shape[0])
+            meta.update(time_unit=t_unit, height_unit=z_unit)
+            return _finish(path, arr[:, 0].copy(), arr[:, 1].copy(), rows, tscale, zscale, offset, z_unit, meta,
+                           "row", parsed[iz][0])
+        meta, header, header_row, delim, data_lines, complete = read_csv_lines(path, HopLogError)
     if not data_lines:
         raise HopLogError(path, header_row + 1, "no data rows after the header")
 
@@ -473,6 +486,59 @@ def read_hop_log(
         t, z = _slow_parse(path, data_lines, delim, it, iz, len(header), complete)
     meta.update(time_unit=t_unit, height_unit=z_unit)
     return _finish(path, t, z, rows, tscale, zscale, offset, z_unit, meta, "row", parsed[iz][0])
+
+
+#: logs at least this big (bytes) are parsed straight from the file (:func:`_read_lean_head`)
+LEAN_BYTES = 4 << 20
+
+
+def _read_lean_head(path: Path, head_bytes: int = 1 << 16):
+    """``(meta, header, header_row, delim)`` of a big CSV from its first bytes, or None
+    (a small file, unreadable, no header in the head): :func:`read_csv_lines` then reads it
+    whole, with every error it names."""
+    try:
+        if path.stat().st_size < LEAN_BYTES:
+            return None
+        with open(path, "rb") as fh:
+            head = fh.read(head_bytes)
+        text = head.decode("utf-8-sig")
+    except (OSError, UnicodeDecodeError):
+        return None
+    meta: dict[str, str] = {}
+    for lineno, line in enumerate(text.split("\n")[:-1], start=1):  # whole lines only
+        st = line.strip()
+        if not st:
+            continue
+        if st.startswith("#"):
+            body = st[1:].strip()
+            if ":" in body:
+                key, val = body.split(":", 1)
+                meta[key.strip()] = val.strip()
+            continue
+        delim = next((c for c in (",", ";", "\t") if c in st), ",")
+        return meta, st.split(delim), lineno, delim
+    return None
+
+
+def _read_lean_numbers(path: Path, header_row: int, delim: str, it: int, iz: int):
+    """The ``(n, 2)`` time and height columns parsed by numpy straight from the file, or
+    None when any line after the header is not a plain numeric row (a comment, a blank or
+    short line, text, a truncated end): the caller then reads the file line by line and
+    names the problem."""
+    try:
+        arr = np.loadtxt(path, delimiter=delim, usecols=(it, iz), skiprows=header_row, ndmin=2,
+                         dtype=float, comments=None, encoding="utf-8")
+        n_lines, last = 0, b"\n"
+        with open(path, "rb") as fh:
+            while chunk := fh.read(1 << 24):
+                n_lines += chunk.count(b"\n")
+                last = chunk[-1:]
+    except (OSError, ValueError, IndexError, UnicodeDecodeError):
+        return None
+    n_lines += last != b"\n"  # a last line without its newline
+    if arr.shape[0] != n_lines - header_row or arr.shape[0] == 0:  # blank lines were skipped
+        return None
+    return arr
 
 
 def _slow_parse(path, data_lines, delim, it, iz, n_header, ends_with_newline):

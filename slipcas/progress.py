@@ -6,6 +6,8 @@ use; tqdm does the counting, rate, time left and redraw throttling.
 """
 from __future__ import annotations
 
+import io
+import os
 import sys
 import time
 from typing import IO
@@ -27,6 +29,14 @@ class _LineStream:
 
     def flush(self) -> None:
         self._stream.flush()
+
+
+def _columns(stream) -> int:
+    """Columns the terminal of ``stream`` reports (0 when it reports none or is no terminal)."""
+    try:
+        return os.get_terminal_size(stream.fileno()).columns
+    except (AttributeError, OSError, ValueError, io.UnsupportedOperation):
+        return 0
 
 
 class Progress:
@@ -57,9 +67,10 @@ class Progress:
         self.enabled = bool(enabled and (tty or force))
         self.done = 0
         self.start = time.perf_counter()
+        sized = tty and _columns(self.stream) > 0  # a terminal of 0 columns (script, CI) drew nothing
         self._bar = tqdm(total=self.total, desc=label or None, file=self.stream if tty else _LineStream(self.stream),
                          disable=not self.enabled, mininterval=min_interval,
-                         maxinterval=max(10.0, min_interval), dynamic_ncols=tty, ncols=None if tty else 100,
+                         maxinterval=max(10.0, min_interval), dynamic_ncols=sized, ncols=None if sized else 100,
                          unit="it", leave=True)
 
     def __enter__(self) -> "Progress":

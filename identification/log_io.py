@@ -10,8 +10,10 @@ columns are ignored.  Columns are found by name, case-insensitive, or given with
   need ``counts_per_m``).
 
 The unit is written in the header in brackets or parentheses (``time [ms]``,
-``z (mm)``), or given with ``time_unit`` / ``height_unit``, which override the header.
-Without either, SI (``s``, ``m``) is assumed.  Heights are converted as
+``z (mm)``) or after an underscore (``time_ms``, ``z_mm``), header cells quoted or not;
+or it is given with ``time_unit`` / ``height_unit`` for a header without one (an option
+that contradicts the header's unit is an error naming both). Without either, SI (``s``,
+``m``) is assumed.  Heights are converted as
 ``z = value * scale + height_offset`` (m), with ``scale = 1/counts_per_m`` for counts.
 Comment lines ``# key: value`` are returned as metadata.
 
@@ -57,6 +59,17 @@ MIN_SAMPLES = 2
 
 #: Heights above this in a metre column are taken as millimetres written as metres.
 MAX_PLAUSIBLE_HEIGHT_M = 5.0
+
+
+#: a log whose first stamp is this late (s) has absolute (epoch) stamps
+EPOCH_LIKE = 1e5
+
+
+def log_origin(t) -> float:
+    """The time shown as 0 for a log: its first stamp when the stamps are absolute (epoch
+    seconds, a first stamp of 1e5 s or later), else 0 (the log's own times)."""
+    t_first = float(np.asarray(t)[0])
+    return t_first if abs(t_first) >= EPOCH_LIKE else 0.0
 
 
 class HopLogError(SlipcasError, ValueError):
@@ -223,8 +236,8 @@ def _height_scale(path, row, unit, counts_per_m, arg, row_label="row") -> float:
         raise HopLogError(path, row, f"unknown height unit {src}; use m, mm or counts", row_label)
     if u == "counts":
         if counts_per_m is None:
-            raise HopLogError(path, row, "height is in encoder counts: give counts_per_m "
-                              "(counts per metre of height; CLI --counts-per-m)", row_label)
+            raise HopLogError(path, row, "height is in encoder counts: give counts_per_m=... "
+                              "(CLI --counts-per-m), the counts per metre of height", row_label)
         try:
             c = float(counts_per_m)
         except (TypeError, ValueError):
@@ -292,12 +305,35 @@ def _finish(path, t, z, rows, tscale, zscale, offset, z_unit, meta, row_label, z
 _UNIT_RE = re.compile(r"^\s*([^\[\(]*?)\s*(?:[\[\(]\s*([^\]\)]*?)\s*[\]\)])?\s*$")
 
 
+#: Units a header may append to a name with an underscore (``time_ms``, ``z_mm``).
+_SUFFIX_UNITS = ("s", "ms", "us", "µs", "m", "mm", *_COUNT_NAMES)
+
+
 def _split_header(name: str) -> tuple[str, str | None]:
+    """``(lower-case base name, unit or None)`` of a header cell: ``time [ms]``,
+    ``height (mm)``, ``time_ms``, ``z_mm``, quoted or not."""
+    name = name.strip().strip('"\'').strip()
     mt = _UNIT_RE.match(name)
     if not mt:
         return name.strip().lower(), None
     base, unit = mt.group(1).strip().lower(), mt.group(2)
+    if unit is None and "_" in base:
+        stem, _, suffix = base.rpartition("_")
+        if stem and suffix in _SUFFIX_UNITS:
+            return stem, suffix
     return base, (unit.strip() if unit is not None else None)
+
+
+def _unit(path, row, given, header_unit, column, arg) -> str | None:
+    """The unit to use: ``given`` (an option) or the header's; an option that contradicts
+    the header's unit is a :class:`HopLogError` naming both."""
+    if given is None:
+        return header_unit
+    known = TIME_UNITS if arg == "time_unit" else HEIGHT_UNITS
+    if header_unit is not None and _norm_unit(given) in known and _norm_unit(given) != _norm_unit(header_unit):
+        raise HopLogError(path, row, f"{arg}={given!r} contradicts the header, whose column "
+                          f"{column!r} is in [{header_unit}]; give no unit option or correct the header")
+    return given
 
 
 def _find_column(
@@ -307,7 +343,7 @@ def _find_column(
     if override is not None:
         want = str(override).strip().lower()
         for i, (base, _) in enumerate(headers):
-            if base == want or raw[i].strip().lower() == want:
+            if base == want or raw[i].strip().strip('"\'').lower() == want:
                 return i
         raise HopLogError(path, row, f"missing {what} column {override!r}; header has {raw}")
     for alias in aliases:
@@ -420,11 +456,20 @@ def read_hop_log(
                          height_unit=height_unit, counts_per_m=counts_per_m,
                          height_offset=height_offset)
     path = Path(path)
-    meta, header, header_row, delim, data_lines, complete = read_csv_lines(path, HopLogError)
+    lean = _read_lean_head(path)
+    if lean is not None:  # big logs: numbers parsed from the file, no line held in memory
+        meta, header, header_row, delim = lean
+        data_lines, complete = None, True
+    else:
+        meta, header, header_row, delim, data_lines, complete = read_csv_lines(path, HopLogError)
 
     parsed = [_split_header(h) for h in header]
     it = _find_column(path, header_row, parsed, header, time_column, TIME_ALIASES, "time")
     iz = _find_column(path, header_row, parsed, header, height_column, HEIGHT_ALIASES, "height")
+    if parsed[it][1] is None or _norm_unit(parsed[it][1]) in TIME_UNITS:  # a known header unit
+        _unit(path, header_row, time_unit, parsed[it][1], header[it].strip(), "time_unit")
+    if parsed[iz][1] is None or _norm_unit(parsed[iz][1]) in HEIGHT_UNITS:
+        _unit(path, header_row, height_unit, parsed[iz][1], header[iz].strip(), "height_unit")
     t_unit = _norm_unit(time_unit) if time_unit is not None else _norm_unit(parsed[it][1] or "s")
     z_unit = _norm_unit(height_unit) if height_unit is not None else _norm_unit(parsed[iz][1] or "m")
     t_row = None if time_unit is not None else header_row
@@ -434,6 +479,14 @@ def read_hop_log(
     zscale = _height_scale(path, z_row, z_unit if height_unit is None else height_unit,
                            counts_per_m, "height_unit" if height_unit is not None else None)
     offset = _check_offset(path, height_offset)
+    if data_lines is None:
+        arr = _read_lean_numbers(path, header_row, delim, it, iz)
+        if arr is not None:
+            rows = np.arange(header_row + 1, header_row + 1 + arr.shape[0])
+            meta.update(time_unit=t_unit, height_unit=z_unit)
+            return _finish(path, arr[:, 0].copy(), arr[:, 1].copy(), rows, tscale, zscale, offset, z_unit, meta,
+                           "row", parsed[iz][0])
+        meta, header, header_row, delim, data_lines, complete = read_csv_lines(path, HopLogError)
     if not data_lines:
         raise HopLogError(path, header_row + 1, "no data rows after the header")
 
@@ -460,6 +513,59 @@ def _read_bag(reader, path, error=HopLogError, **options):
                     f"({', '.join(BAG_SUFFIXES)} file or ROS 2 bag folder); a CSV log names its "
                     f"columns (time_column=, ..., CLI --time-col, ...)")
     return reader(path, **options)
+
+
+#: logs at least this big (bytes) are parsed straight from the file (:func:`_read_lean_head`)
+LEAN_BYTES = 4 << 20
+
+
+def _read_lean_head(path: Path, head_bytes: int = 1 << 16):
+    """``(meta, header, header_row, delim)`` of a big CSV from its first bytes, or None
+    (a small file, unreadable, no header in the head): :func:`read_csv_lines` then reads it
+    whole, with every error it names."""
+    try:
+        if path.stat().st_size < LEAN_BYTES:
+            return None
+        with open(path, "rb") as fh:
+            head = fh.read(head_bytes)
+        text = head.decode("utf-8-sig")
+    except (OSError, UnicodeDecodeError):
+        return None
+    meta: dict[str, str] = {}
+    for lineno, line in enumerate(text.split("\n")[:-1], start=1):  # whole lines only
+        st = line.strip()
+        if not st:
+            continue
+        if st.startswith("#"):
+            body = st[1:].strip()
+            if ":" in body:
+                key, val = body.split(":", 1)
+                meta[key.strip()] = val.strip()
+            continue
+        delim = next((c for c in (",", ";", "\t") if c in st), ",")
+        return meta, st.split(delim), lineno, delim
+    return None
+
+
+def _read_lean_numbers(path: Path, header_row: int, delim: str, it: int, iz: int):
+    """The ``(n, 2)`` time and height columns parsed by numpy straight from the file, or
+    None when any line after the header is not a plain numeric row (a comment, a blank or
+    short line, text, a truncated end): the caller then reads the file line by line and
+    names the problem."""
+    try:
+        arr = np.loadtxt(path, delimiter=delim, usecols=(it, iz), skiprows=header_row, ndmin=2,
+                         dtype=float, comments=None, encoding="utf-8")
+        n_lines, last = 0, b"\n"
+        with open(path, "rb") as fh:
+            while chunk := fh.read(1 << 24):
+                n_lines += chunk.count(b"\n")
+                last = chunk[-1:]
+    except (OSError, ValueError, IndexError, UnicodeDecodeError):
+        return None
+    n_lines += last != b"\n"  # a last line without its newline
+    if arr.shape[0] != n_lines - header_row or arr.shape[0] == 0:  # blank lines were skipped
+        return None
+    return arr
 
 
 def _slow_parse(path, data_lines, delim, it, iz, n_header, ends_with_newline):
@@ -521,8 +627,8 @@ def _from_frame(df, opts: dict) -> HopLog:
     parsed = [_split_header(h) for h in raw]
     it = _find_column(name, None, parsed, raw, opts.get("time_column"), TIME_ALIASES, "time")
     iz = _find_column(name, None, parsed, raw, opts.get("height_column"), HEIGHT_ALIASES, "height")
-    tu = opts.get("time_unit") or parsed[it][1] or "s"
-    zu = opts.get("height_unit") or parsed[iz][1] or "m"
+    tu = _unit(name, None, opts.get("time_unit"), parsed[it][1], raw[it], "time_unit") or "s"
+    zu = _unit(name, None, opts.get("height_unit"), parsed[iz][1], raw[iz], "height_unit") or "m"
     cols = list(df.columns)
     try:
         t = np.asarray(df[cols[it]].to_numpy(), dtype=float)

@@ -191,6 +191,11 @@ class IdentificationResult:
                                  f"uncertainty of m_leg)")
         return self
 
+    def __repr__(self) -> str:
+        from slipcas.figures import short_repr
+
+        return short_repr(self, ["k", "d", "m", "identified", "n_strides"])
+
     def summary(self) -> str:
         """A human-readable table of estimates, intervals, excluded spans and the verdict."""
         mode = ("trajectory (all samples)" if self.fit == "trajectory" else
@@ -244,8 +249,10 @@ class IdentificationResult:
         if self.excluded:
             lines.append(f"  excluded from the fit ({len(self.excluded)} span(s)):")
             for e in self.excluded:
-                lines.append(f"    {Path(str(e['log'])).name}: {e['t_start']:.3f}-{e['t_end']:.3f} s"
-                             f"  {e['reason']}")
+                t0 = float(e.get("t0", 0.0))  # epoch stamps: log-relative, the absolute beside
+                at = f" (at {e['t_start']:.3f} s in the log)" if t0 else ""
+                lines.append(f"    {Path(str(e['log'])).name}: {e['t_start'] - t0:.3f}-{e['t_end'] - t0:.3f} s"
+                             f"{at}  {e['reason']}")
         if not self.solver.get("all_strides_valid", True):
             lines.append("  WARNING: the fitted model does not complete every stride")
         if self.identified:

@@ -41,7 +41,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.ndimage import median_filter
-from scipy.signal import butter, filtfilt, find_peaks
+from scipy.signal import butter, find_peaks, sosfiltfilt
 
 from .log_io import TIME_UNITS, HopLog, HopLogError, UnitError
 
@@ -219,12 +219,14 @@ class Segmentation:
 def lowpass(t: np.ndarray, z: np.ndarray, cutoff: float = 30.0, order: int = 4) -> np.ndarray:
     """Zero-phase Butterworth low-pass of ``z`` (any unit) sampled at times ``t`` (s).
 
-    ``cutoff`` (Hz) is limited to 40 % of the Nyquist frequency.
+    ``cutoff`` (Hz) is limited to 40 % of the Nyquist frequency. Second-order sections,
+    stable at any sample rate (in transfer-function form a 30 Hz filter at 1 MHz has
+    coefficients that cancel to rounding noise).
     """
     fs = 1.0 / float(np.median(np.diff(t)))
     wn = min(cutoff / (0.5 * fs), 0.4)
-    b, a = butter(order, wn)
-    return filtfilt(b, a, z, padlen=min(3 * max(len(a), len(b)), len(z) - 1))
+    sos = butter(order, wn, output="sos")
+    return sosfiltfilt(sos, z, padlen=min(3 * (2 * len(sos) + 1), len(z) - 1))
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -829,7 +831,11 @@ def segment(
                              for i in np.flatnonzero(np.diff(t) > 3 * dt_med)])
     if not strides:
         n_ok = sum(usable(f) for f in flights)
-        summary = "; ".join(f"{e.reason} [{e.t_start:.2f}-{e.t_end:.2f} s]" for e in excluded[:6])
+        from .log_io import log_origin
+
+        t0 = log_origin(t)
+        summary = "; ".join(f"{e.reason} [{e.t_start - t0:.2f}-{e.t_end - t0:.2f} s"
+                            f"{' from the first sample' if t0 else ''}]" for e in excluded[:6])
         raise log.error(
             None,
             f"no complete stride (apex, stance, apex) in {log.row_label}s {log.rows[0]}-{log.rows[-1]}: "

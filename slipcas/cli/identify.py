@@ -37,8 +37,10 @@ from the log-parameters, so they are always positive.
 Log format (CSV): optional '#' comment lines, a header, numeric rows.  The time
 column ('time', 't' or 'timestamp') and height column ('z' or 'height': height of the
 body above the ground) are found by name or given with --time-col/--height-col; units
-from the header ('time [ms]', 'z [mm]') or --time-unit s|ms|us and --height-unit
-m|mm|counts (counts need --counts-per-m); height [m] = value [unit] + --height-offset [m].
+from the header ('time [ms]', 'z (mm)', 'time_ms', 'z_mm', quoted or not) or, for a
+header without units, --time-unit s|ms|us and --height-unit m|mm|counts (counts need
+--counts-per-m; a unit flag contradicting the header is an error naming both);
+height [m] = value [unit] + --height-offset [m].
 Held, resting, hand-lift and glitch parts of the log are excluded by physics and listed.
 
 Units of the options: --rho0, --min-hop and --height-offset in m, --m-leg, --m-leg-sd,
@@ -174,8 +176,6 @@ def _check(args: argparse.Namespace) -> None:
         raise CliError("--counts-per-m: required with --height-unit counts")
     if args.counts_per_m is not None and args.height_unit != "counts":
         raise CliError("--counts-per-m: only with --height-unit counts")
-    if args.plot and args.json and Path(args.plot).resolve() == Path(args.json).resolve():
-        raise CliError("--json: same file as --plot")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -234,7 +234,10 @@ def _write_outputs(res, plot: str | None, json_path: str | None, stride: int) ->
             os.close(fd)
             staged.append((tmp, json_path))
             res.to_json(tmp)
+        from slipcas.atomic import umask_mode
+
         for tmp, final in staged:
+            os.chmod(tmp, umask_mode())  # the user's umask, not mkstemp's 0600
             os.replace(tmp, final)
             print(f"wrote {final}")
         staged = []
@@ -263,8 +266,6 @@ def _run_running(args: argparse.Namespace) -> int:
     for opt in ("m_leg", "m_leg_sd", "mass_sd", "counts_per_m", "height_offset", "height_column"):
         if getattr(args, opt) is not None:
             raise CliError(f"--{opt.replace('_', '-')}: applies to hop logs, not with --running")
-    if args.plot and args.json and Path(args.plot).resolve() == Path(args.json).resolve():
-        raise CliError("--json: same file as --plot")
     kw = {"m": args.mass if args.mass is not None else 2.58,
           "rho0": args.rho0 if args.rho0 is not None else 0.225, "g": args.g}
     if args.torque_profile != "ramp":

@@ -168,7 +168,17 @@ def _stand_ins():
                           _raiser(ValueError("target needs a free control (free=...) to meet it"))),
         "identify_oserror": ("slipcas.identification.result.IdentificationResult", "to_json",
                              _raiser(OSError(28, "No space left on device"))),
+        # a Dask scheduler lost mid-run (tests/test_cluster_faults.py kills a real one)
+        "cluster_lost": ("slipcas.cli._cluster", "from_args", _raiser(_cluster_lost())),
+        "firmware_fail": ("slipcas.codegen.firmware", "write_firmware",
+                          _raiser(ValueError("unknown board 'x' (known: mps2-an386, mps2-an500)"))),
     }
+
+
+def _cluster_lost():
+    from slipcas.cluster import ClusterLost
+
+    return ClusterLost("lost the Dask scheduler at tcp://127.0.0.1:8786; the finished chunks are saved")
 
 
 # (subcommand, argv after it, stand-in or None, log names to format into argv)
@@ -218,6 +228,18 @@ CASES = [
     ("codegen", ["--model", "slip", "--out", "c", "--k", "-1"], None),
     ("codegen", ["--model", "slip", "--out", "c", "--d", "-1"], None),
     ("codegen", ["--model", "slip", "--out", "c"], "codegen_fail"),
+    ("codegen", ["--model", "slip", "--out", "c", "--functions", "approx_map", "--firmware", "mps2-an386"], None),
+    ("codegen", ["--model", "slip", "--out", "c", "--functions", "deadbeat,adaptive_update,exact_map",
+                 "--firmware", "mps2-an386", "--firmware-controller", "exact"], None),
+    ("codegen", ["--model", "slip", "--out", "c", "--functions", "deadbeat,adaptive_update,exact_map",
+                 "--firmware", "mps2-an386", "--firmware-strides", "0"], None),
+    ("codegen", ["--model", "slip", "--out", "c", "--firmware-controller", "aas"], None),
+    ("codegen", ["--model", "slip", "--out", "c", "--functions", "deadbeat,adaptive_update,exact_map",
+                 "--firmware", "mps2-an386"], "firmware_fail"),
+    ("analyze", ["basin", "--executor", "dask"], "cluster_lost"),
+    ("robustness", ["--model", "slip", "--executor", "dask"], "cluster_lost"),
+    ("study", ["--model", "slip", "--out", "s", "--executor", "dask"], "cluster_lost"),
+    ("table", ["--model", "slip", "--executor", "dask"], "cluster_lost"),
     # demo
     ("demo", ["--out", "d"], "demo_mkdir"),
     # gait

@@ -53,6 +53,7 @@ def test_headline_errors_against_scipy_plant(model_name, capsys):
     assert results["esm"].sse()["sse_a"] > 10 * LIMIT
 
 
+@pytest.mark.slow  # kept out of the fast suite's 3 minutes; python -m pytest -m slow runs it
 @pytest.mark.parametrize("model_name", list(CASES))
 def test_exact_config_against_finer_exact_map(model_name):
     r = run(model_name, "exact", "exact", steps=16)

@@ -4,12 +4,14 @@ estimate following the leg's softening (true k 4800 -> 0.875 * 4800 = 4200 N/m a
 import re
 
 import numpy as np
+import pytest
 from _examples import PNG_MAGIC, run_example
 
 STRIDE = re.compile(r"^stride +(\d+) t= *\S+ s  z=(\S+) m  ydot=(\S+) m/s  k_hat= *(\S+) N/m  d_hat= *(\S+) "
                     r"N s/m  \(true (\S+), (\S+)\)", re.MULTILINE)
 
 
+@pytest.mark.slow  # kept out of the fast suite's 3 minutes; python -m pytest -m slow runs it
 def test_adaptive_example_tracks_the_softened_leg(tmp_path, capsys, monkeypatch, tdslip):
     import slipcas
 

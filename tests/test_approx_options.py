@@ -45,6 +45,7 @@ def test_bad_options_name_the_option(opts, word):
         slipcas.Slip().approx_map(**opts)
 
 
+@pytest.mark.slow  # kept out of the fast suite's 3 minutes; python -m pytest -m slow runs it
 def test_every_variant_builds_and_is_valid_on_a_typical_stride():
     for model, X, u, p in [
         (slipcas.Slip(), [1.5, 2.0], [-0.15, 0.95, 1.0], [1400.0, 9.0]),

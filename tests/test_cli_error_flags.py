@@ -351,6 +351,7 @@ def _run_case(sub, argv, stand_in, logs, capsys):
     return code, err
 
 
+@pytest.mark.slow  # kept out of the fast suite's 3 minutes; python -m pytest -m slow runs it
 def test_every_error_path_names_flags_of_its_subcommand(logs, workdir, capsys):
     flags = subcommand_flags()
     tracer = Tracer()

@@ -236,6 +236,7 @@ def test_robustness_on_cluster_is_byte_identical(dask2, reference, tmp_path, cap
     assert "encoder" in printed
 
 
+@pytest.mark.slow  # the study and the robustness study on the cluster stay in the default set
 def test_table_viability_basin_on_cluster_match_one_process(dask2, tmp_path, capsys):
     import numpy as np
 

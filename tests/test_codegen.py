@@ -92,7 +92,7 @@ def aas(request, tmp_path_factory):
     return model, gen, native, warns
 
 
-@pytest.fixture(scope="module", params=["slip", "tdslip"])
+@pytest.fixture(scope="module", params=[pytest.param("slip", marks=pytest.mark.slow), "tdslip"])
 def exact(request, tmp_path_factory):
     """Exact map + Jacobian. CasADi's part at -O0 to keep the tests fast (1.6 MB / 4 MB of C;
     -O2 takes 30 s / 60 s, see the slow test); our wrapper at -O2 -Werror as always."""

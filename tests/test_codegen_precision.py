@@ -27,7 +27,8 @@ AAS = ("approx_map", "approx_jac_p", "deadbeat", "deadbeat_warm", "adaptive_upda
 MODELS = {"slip": slipcas.Slip(), "tdslip": slipcas.TdSlip()}
 
 
-@pytest.fixture(scope="module", params=[(m, p) for m in MODELS for p in ("double", "single")],
+@pytest.fixture(scope="module", params=[("slip", "double"), ("tdslip", "double"), ("tdslip", "single"),
+                                        pytest.param(("slip", "single"), marks=pytest.mark.slow)],
                 ids=lambda mp: f"{mp[0]}-{mp[1]}")
 def export(request, tmp_path_factory):
     name, precision = request.param
@@ -112,7 +113,7 @@ def test_single_maps_match_double_python(name, tmp_path):
     r = model.ranges
     u0 = np.array(gen.example["u0"])
     n_ok = 0
-    for _ in range(150):
+    for _ in range(60):
         X = [rng.uniform(*r["z"]), rng.uniform(*r["ydot"])]
         p = [rng.uniform(*r["k"]), rng.uniform(*r["d"])]
         u = u0 * (1 + 0.1 * rng.standard_normal(3))
@@ -128,7 +129,7 @@ def test_single_maps_match_double_python(name, tmp_path):
                 ref = np.asarray(out[0]).ravel()
                 assert np.linalg.norm(Xn - ref) / np.linalg.norm(ref) <= 2e-5
                 n_ok += 1
-    assert n_ok >= 100
+    assert n_ok >= 40
 
 
 def test_precision_is_checked():

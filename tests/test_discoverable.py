@@ -25,6 +25,7 @@ print(lazy_before, listed, lazy_after_dir, unresolved,
 """
 
 
+@pytest.mark.slow  # kept out of the fast suite's 3 minutes; python -m pytest -m slow runs it
 def test_dir_lists_every_public_name_and_stays_lazy():
     """Fresh interpreter: dir() shows the lazy names (AdaptiveController, Slip) without
     importing their modules, and every name in ``__all__`` resolves."""
@@ -134,6 +135,7 @@ def test_simulation_plot_returns_the_figure_with_the_data_and_units():
     plt.close(unknown)
 
 
+@pytest.mark.slow  # kept out of the fast suite's 3 minutes; python -m pytest -m slow runs it
 def test_simulation_plot_writes_all_or_nothing(tmp_path, monkeypatch):
     from matplotlib.figure import Figure
 

@@ -56,6 +56,7 @@ def _assert_clean(proc: subprocess.CompletedProcess) -> None:
         + ("" if warnings else log[-3000:]))
 
 
+@pytest.mark.slow  # a whole Sphinx build (about 60 s on 2 cores): python -m pytest -m slow tests/test_docs.py
 def test_docs_build_without_warnings(tmp_path):
     before = {p: p.stat().st_mtime_ns for p in DOCS.rglob("*") if p.is_file()}
     proc = _sphinx_build(tmp_path / "html", "-D", "plot_gallery=0")

@@ -102,7 +102,7 @@ def test_looped_construction_gives_the_same_map_and_jacobian(model):
 
 
 @pytest.mark.parametrize("model", [slipcas.Slip(), slipcas.TdSlip()], ids=["slip", "tdslip"])
-@pytest.mark.parametrize("looped", [False, True], ids=["unrolled", "looped"])
+@pytest.mark.parametrize("looped", [pytest.param(False, marks=pytest.mark.slow), True], ids=["unrolled", "looped"])
 def test_map_without_energy_is_the_map_to_the_last_bit(model, looped):
     """``energy=False`` (what the Jacobians, the deadbeat and the study's plant are built
     on) drops the two energy integrals and nothing else: every other output equal bit for

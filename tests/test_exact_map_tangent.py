@@ -25,7 +25,7 @@ def _ad_jacobians(f):
 
 
 @pytest.mark.parametrize("model", MODELS, ids=IDS)
-@pytest.mark.parametrize("looped", [False, True], ids=["unrolled", "looped"])
+@pytest.mark.parametrize("looped", [pytest.param(False, marks=pytest.mark.slow), True], ids=["unrolled", "looped"])
 def test_tangents_equal_ad_of_the_map_and_values_equal_the_map(model, looped):
     """Every output with a tangent (apex, event times, stance states) along all seven
     input directions equals CasADi's AD of the map whose event Newton takes AD's derivative

@@ -49,9 +49,10 @@ REL_SINGLE = 1e-4
 #: board against the Python controller (CasADi's VM, its own Newton loop driving the same Functions)
 REL_PYTHON = 1e-8
 STRIDES = 10
-#: optimisation of the default set's firmware builds: -O1 compiles the exact map's C in half the time of
-#: -O2 (the benchmark's and the slow tests' setting; the warnings -Wall -Wextra -pedantic give are the same)
-LOOP_OPT = "-O1"
+#: optimisation of the default set's firmware builds: -O0 compiles the exact map's C in a quarter
+#: of the time of -O2 (the benchmark's and the slow tests' setting, test_strict_full_exports builds
+#: -O2 and -Os); the warnings of -Wall -Wextra -pedantic -Wdouble-promotion are the front end's
+LOOP_OPT = "-O0"
 MODELS = {"slip": slipcas.Slip, "tdslip": slipcas.TdSlip}
 
 

@@ -29,6 +29,7 @@ def numbers(pattern: str, text: str) -> list[float]:
     return [float(g) for g in m.groups()]
 
 
+@pytest.mark.slow  # kept out of the fast suite's 3 minutes; python -m pytest -m slow runs it
 def test_identify_raw_csv(tmp_path, capsys):
     text = run("identify_raw_csv", tmp_path, capsys)
     for name, truth in ROBOT.items():
@@ -47,6 +48,7 @@ def test_identify_rosbag(tmp_path, capsys):
         assert bag == pytest.approx(truth, rel=0.01)
 
 
+@pytest.mark.slow  # kept out of the fast suite's 3 minutes; python -m pytest -m slow runs it
 def test_codegen_host_loop(tmp_path, capsys):
     text = run("codegen_host_loop", tmp_path, capsys)
     (diff,) = numbers(r"C vs Python controller: max relative difference (\S+)", text)

@@ -104,6 +104,7 @@ def test_missing_required_options(capsys, good_log):
     assert main(["identify", good_log.path, "--rho0", "-1", "--m-leg", "0.3"]) == 2
 
 
+@pytest.mark.slow  # kept out of the fast suite's 3 minutes; python -m pytest -m slow runs it
 def test_example_writes_outputs(tmp_path, capsys):
     png, js = tmp_path / "fit.png", tmp_path / "fit.json"
     code = main(["identify", "--example", "--plot", str(png), "--json", str(js)])

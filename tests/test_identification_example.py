@@ -4,6 +4,7 @@ the shipped drop-test logs were generated with them."""
 import re
 
 import numpy as np
+import pytest
 from _examples import PNG_MAGIC, run_example
 
 #: thesis Table 4.2: k (N/m), d (N s/m), m (kg)
@@ -15,6 +16,7 @@ REL_TOL = 0.01
 ROW = re.compile(r"^  (k|d|m) +(\S+) +(\S+) +\[(\S+), (\S+)\]", re.MULTILINE)
 
 
+@pytest.mark.slow  # kept out of the fast suite's 3 minutes; python -m pytest -m slow runs it
 def test_example_identifies_the_thesis_robot(tmp_path, capsys):
     out = tmp_path / "hops.png"
     code, printed = run_example("identify_hops", str(out), capsys=capsys)

@@ -146,6 +146,7 @@ def test_no_leg_mass_gives_ratios_only():
     assert res_m.identifiable["m"] == "given" and res_m.stderr[2] == 0
 
 
+@pytest.mark.slow  # kept out of the fast suite's 3 minutes; python -m pytest -m slow runs it
 def test_force_liftoff_model():
     k, d, m, m_leg = SETS["table42"]
     logs = make_logs(k, d, m, m_leg, n_logs=5, seed=5, liftoff="force")

@@ -109,6 +109,7 @@ def test_approx_map_takes_the_same_collision(models, light, cls, X, u, p):
     assert np.all(err <= 1.5 * err0 + 1e-3), (err, err0)
 
 
+@pytest.mark.slow  # kept out of the fast suite's 3 minutes; python -m pytest -m slow runs it
 def test_trajectory_flight_after_the_collision(models):
     model = models[slipcas.Slip]
     X, u, p = CASES[0][1:]

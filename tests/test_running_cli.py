@@ -11,6 +11,7 @@ from slipcas.cli import main
 from slipcas.identification import example_run_logs
 
 
+@pytest.mark.slow  # kept out of the fast suite's 3 minutes; python -m pytest -m slow runs it
 def test_gait_example_outputs(tmp_path, capsys):
     figs, js = tmp_path / "figs", tmp_path / "g.json"
     assert main(["gait", "--example", "--plot", str(figs), "--json", str(js), "--mass", "2.58"]) == 0

@@ -145,6 +145,7 @@ def test_bad_arguments(tmp_path):
     assert main(["study", "--model", "slip", "--jobs", "0", "--out", str(tmp_path)]) == 2
 
 
+@pytest.mark.slow  # a real cluster does this in the default set (tests/test_cluster.py)
 def test_dask_local_cluster_equals_local(tmp_path):
     distributed = pytest.importorskip("distributed", reason="dask[distributed] is not installed (optional extra)")
     kw = dict(configs=["nonadaptive", "aas"], chunk_size=8, compiled=False, progress=False, figures=False)

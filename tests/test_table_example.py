@@ -5,6 +5,7 @@ import csv
 import re
 
 import numpy as np
+import pytest
 from _examples import PNG_MAGIC, run_example
 
 #: the robot and parameters of the example (chapter 4; typed here, not imported from it)
@@ -17,6 +18,7 @@ P = (4800.0, 9.0)
 NODE_TOL = 1e-6
 
 
+@pytest.mark.slow  # kept out of the fast suite's 3 minutes; python -m pytest -m slow runs it
 def test_tdslip_table_example_lands_the_reference_plant(tmp_path, capsys):
     from slipcas import TdSlip
     from slipcas.maps.reference import reference_stride

@@ -56,9 +56,9 @@ def goal_misses(model, res, ctl, kind):
     misses = []
     for n in range(res.n_strides):
         X, u, goal = res.X[n], res.u[n], res.goal[n]
-        p_used = res.p_hat[n + 1] if kind == "exact" and n > 0 else res.p_hat[n]
-        if kind == "exact" and n == 0:
-            p_used = res.p_hat[0]
+        # exact_step updates the estimate before its deadbeat: stride n's control used p_hat[n + 1]
+        # (the first stride's exact_deadbeat used p_hat[0], which p_hat[1] equals)
+        p_used = res.p_hat[n + 1] if kind == "exact" else res.p_hat[n]
         try:
             Xn = model.step(X, u, p_used, approx=(kind == "aas"))
         except slipcas.StepError:

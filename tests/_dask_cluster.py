@@ -5,6 +5,7 @@ process group and stopped (SIGTERM, then SIGKILL) by :meth:`LocalDask.stop`, whi
 fixtures register as a finalizer, so a failing test leaves nothing running."""
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import socket
@@ -142,3 +143,15 @@ class LocalDask:
     def stop(self) -> None:
         for p in reversed(self.procs):
             stop(p)
+
+    @contextlib.contextmanager
+    def running(self):
+        """The cluster started with all its workers joined, stopped on leaving (also when
+        the body fails)."""
+        self.root.mkdir(parents=True, exist_ok=True)
+        try:
+            self.start()
+            self.wait_workers()
+            yield self
+        finally:
+            self.stop()

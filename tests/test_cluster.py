@@ -23,13 +23,8 @@ ROBUST = ["robustness", "--model", "slip", "--axes", "encoder", "--strides", "6"
 
 @pytest.fixture(scope="module")
 def dask2(tmp_path_factory):
-    c = LocalDask(tmp_path_factory.mktemp("dask2"))
-    try:
-        c.start()
-        c.wait_workers()
+    with LocalDask(tmp_path_factory.mktemp("dask2")).running() as c:
         yield c
-    finally:
-        c.stop()
 
 
 @pytest.fixture(scope="module")

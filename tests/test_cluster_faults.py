@@ -33,25 +33,14 @@ def reference(tmp_path_factory):
 @pytest.fixture(scope="module")
 def shared(tmp_path_factory):
     """A cluster for the tests that kill no part of it."""
-    c = LocalDask(tmp_path_factory.mktemp("shared"))
-    try:
-        c.start()
-        c.wait_workers()
+    with LocalDask(tmp_path_factory.mktemp("shared")).running() as c:
         yield c
-    finally:
-        c.stop()
 
 
 @pytest.fixture
 def cluster(tmp_path):
-    c = LocalDask(tmp_path / "cluster")
-    c.root.mkdir()
-    try:
-        c.start()
-        c.wait_workers()
+    with LocalDask(tmp_path / "cluster").running() as c:
         yield c
-    finally:
-        c.stop()
 
 
 def _cli(args, **kw) -> subprocess.Popen:

@@ -31,8 +31,7 @@ def test_table_with_leg_mass_reaches_the_goal_of_the_robot(tmp_path, capsys):
     assert main(args + [str(out), "--m-leg", str(M_LEG)]) == 0
     table = DeadbeatTable.load(out.with_suffix(".npz"))
     robot = slipcas.TdSlip(m_leg=M_LEG)
-    model = table.model() if callable(table.model) else table.model  # a method today, an attribute to come
-    assert model.m_leg == M_LEG and table.constants["m_leg"] == M_LEG
+    assert table.model.m_leg == M_LEG and table.constants["m_leg"] == M_LEG
     u = table(X, GOAL)
     # the goal [0.31, 1.56] and the start are table nodes: the exact deadbeat of the robot
     assert _miss(robot, u) < 1e-8

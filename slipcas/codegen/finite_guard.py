@@ -8,7 +8,7 @@ of an estimate pass straight through "estimate unchanged". :func:`guard` wraps a
 export's Function so that:
 
 * if the status is 0 but an output is not finite, the status becomes the table's
-  not-finite code (:data:`NOT_FINITE_STATUS`: ``SOLVER_FAILED`` for a map, ``NOT_FINITE``
+  not-finite code (:func:`not_finite_status`: ``SOLVER_FAILED`` for a map, ``NOT_FINITE``
   for the deadbeat and the apex estimate, ``SKIP_PREDICTION`` (estimate unchanged) for the
   updates, ``INVALID`` for the vertical-hop model);
 * ``u`` is the fallback control whenever the status is not 0 or ``u`` is not finite;
@@ -23,15 +23,19 @@ skipped update): they come with a non-zero status.
 """
 from __future__ import annotations
 
+import functools
+
 import casadi as ca
 import numpy as np
 
 from slipcas.maps.hybrid import finite_all
 
-__all__ = ["NOT_FINITE_STATUS", "guard", "safe_estimate"]
+__all__ = ["not_finite_status", "guard", "safe_estimate"]
 
 
-def _not_finite_codes() -> dict[str, int]:
+@functools.lru_cache(maxsize=None)
+def not_finite_status() -> dict[str, int]:
+    """The status that replaces 0 when an output is not finite, per status table."""
     from slipcas.codegen.robot_exports import ApexStatus
     from slipcas.control.adaptive.estimators import EstimatorStatus
     from slipcas.control.adaptive.update_law import UpdateStatus
@@ -41,10 +45,6 @@ def _not_finite_codes() -> dict[str, int]:
     return {"MAP": int(Status.SOLVER_FAILED), "DEADBEAT": int(DeadbeatStatus.NOT_FINITE),
             "UPDATE": int(UpdateStatus.SKIP_PREDICTION), "ESTIMATOR": int(EstimatorStatus.SKIP_PREDICTION),
             "HOP": 1, "APEX": int(ApexStatus.NOT_FINITE)}
-
-
-#: the status that replaces 0 when an output is not finite, per status table
-NOT_FINITE_STATUS: dict[str, int] = {}
 
 
 def safe_estimate(model) -> list[float]:
@@ -67,14 +67,12 @@ def _first_finite(*candidates):
 def guard(function: ca.Function, table: str, model, fallback_control=None) -> ca.Function:
     """``function`` (an export: dense outputs, the last one ``status``) with the finite
     promise of the module docstring enforced; same name, inputs and outputs."""
-    if not NOT_FINITE_STATUS:
-        NOT_FINITE_STATUS.update(_not_finite_codes())
     ins = [ca.MX.sym(function.name_in(i), function.sparsity_in(i)) for i in range(function.n_in())]
     names_in = list(function.name_in())
     outs = dict(zip(function.name_out(), function.call(ins)))
     status = outs["status"]
     values = [outs[n] for n in function.name_out() if n != "status"]
-    status = ca.if_else(ca.logic_and(status == 0, ca.logic_not(finite_all(*values))), NOT_FINITE_STATUS[table],
+    status = ca.if_else(ca.logic_and(status == 0, ca.logic_not(finite_all(*values))), not_finite_status()[table],
                         status)
     arg = dict(zip(names_in, ins))
     if "u" in outs and fallback_control is not None:

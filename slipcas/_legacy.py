@@ -15,6 +15,8 @@ import importlib.util
 import sys
 import warnings
 
+from slipcas._version import REMOVED_IN
+
 #: old module path -> new module path
 MOVED: dict[str, str] = {
     "slipcas.model": "slipcas.models.base",
@@ -66,7 +68,7 @@ class _MovedModuleFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
     def create_module(self, spec):
         new = MOVED[spec.name]
         if spec.name not in KEPT:
-            warnings.warn(f"{spec.name} moved to {new}; the old path goes in the next release",
+            warnings.warn(f"{spec.name} moved to {new}; the old path is removed in slipcas {REMOVED_IN}",
                           DeprecationWarning, stacklevel=2)
         module = importlib.import_module(new)
         self._specs[id(module)] = module.__spec__  # the import system overwrites it; restored below

@@ -18,16 +18,19 @@
 
 The old spellings (``approx=True`` on ``evaluate``, ``method=`` on plants, ``**options``
 on ``Deadbeat`` and ``build_table``, ``map_options=`` meaning the AAS options of a
-controller) keep working for one release with a :class:`DeprecationWarning`.
+controller) keep working until slipcas ``REMOVED_IN`` (:mod:`slipcas._version`) with a
+:class:`DeprecationWarning` that names the new spelling and that release.
 """
 from __future__ import annotations
 
 import warnings
 from typing import Any
 
+from slipcas._version import REMOVED_IN
 from slipcas.errors import ArgumentError
 
-__all__ = ["MAP_KINDS", "check_kind", "resolve_kind", "check_compiled", "renamed_argument"]
+__all__ = ["MAP_KINDS", "check_kind", "resolve_kind", "check_compiled", "renamed_argument",
+           "warn_deprecated"]
 
 #: the two map kinds
 MAP_KINDS = ("exact", "approx")
@@ -43,8 +46,8 @@ def check_kind(kind: Any, name: str = "kind") -> str:
 def resolve_kind(kind: Any, approx: bool | None = None, name: str = "kind") -> str:
     """The map kind from ``kind``, or from the deprecated ``approx`` flag when given."""
     if approx is not None:
-        warnings.warn("approx=True/False is deprecated: use kind='approx' / kind='exact'",
-                      DeprecationWarning, stacklevel=3)
+        warn_deprecated("approx=True/False is deprecated: use kind='approx' / kind='exact'",
+                        stacklevel=4)
         if approx not in (True, False):
             raise ArgumentError(f"approx must be True or False, got {approx!r}")
         return "approx" if approx else "exact"
@@ -60,4 +63,10 @@ def check_compiled(compiled: Any, name: str = "compiled") -> bool | str:
 
 def renamed_argument(where: str, old: str, new: str, stacklevel: int = 3) -> None:
     """Warn that argument ``old`` of ``where`` is now spelled ``new``."""
-    warnings.warn(f"{where}: {old}= is deprecated, use {new}=", DeprecationWarning, stacklevel=stacklevel)
+    warn_deprecated(f"{where}: {old}= is deprecated, use {new}=", stacklevel=stacklevel + 1)
+
+
+def warn_deprecated(message: str, stacklevel: int = 3) -> None:
+    """A :class:`DeprecationWarning` of ``message``, with the release that removes the old
+    spelling (``REMOVED_IN``) appended."""
+    warnings.warn(f"{message} (removed in slipcas {REMOVED_IN})", DeprecationWarning, stacklevel=stacklevel)

@@ -141,3 +141,28 @@ def test_study_takes_a_model_instance_or_a_name(tmp_path):
 
     with pytest.raises(slipcas.ArgumentError, match="register its class"):
         _model_spec(Unregistered())
+
+
+def test_deprecations_name_the_release_that_removes_them(slip):
+    """Every DeprecationWarning the package raises names the release that removes the old
+    spelling: they all go through ``warn_deprecated`` (or, for module paths, the finder)."""
+    import ast
+    from pathlib import Path
+
+    from slipcas._version import REMOVED_IN
+
+    root = Path(__file__).resolve().parents[1]
+    bad = []
+    for folder in ("slipcas", "control", "identification"):
+        for path in sorted((root / folder).rglob("*.py")):
+            text = path.read_text()
+            for node in ast.walk(ast.parse(text)):
+                if (isinstance(node, ast.Call) and getattr(node.func, "attr", None) == "warn"
+                        and any(isinstance(a, ast.Name) and a.id == "DeprecationWarning"
+                                for a in [*node.args, *(k.value for k in node.keywords)])):
+                    src = ast.get_source_segment(text, node) or ""
+                    if "REMOVED_IN" not in src:
+                        bad.append(f"{path.relative_to(root)}:{node.lineno}")
+    assert bad == []
+    with pytest.warns(DeprecationWarning, match=f"removed in slipcas {REMOVED_IN}"):
+        slip.evaluate(X, U, P, approx=True)

@@ -7,7 +7,6 @@ or :func:`output_index`), never by position.
 """
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass, fields
 from typing import Mapping
 
@@ -15,6 +14,7 @@ import casadi as ca
 import numpy as np
 
 from slipcas.errors import Status
+from slipcas.vocabulary import warn_deprecated
 
 __all__ = ["MAP_INPUTS", "MAP_OUTPUTS", "OUTPUT_DOC", "map_function", "output_index", "StrideResult"]
 
@@ -96,10 +96,10 @@ class StrideResult:
         """The outputs by name (arrays and floats)."""
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
-    # dict-style access: the return type of ``evaluate`` before 0.6 (one release)
+    # dict-style access, the deprecated spelling of attribute access
     def __getitem__(self, name: str):
-        warnings.warn("evaluate() returns a StrideResult: use result.%s instead of result[%r]" % (name, name),
-                      DeprecationWarning, stacklevel=2)
+        warn_deprecated("evaluate() returns a StrideResult: use result.%s instead of result[%r]" % (name, name),
+                        stacklevel=3)
         if name not in MAP_OUTPUTS:
             raise KeyError(name)
         value = getattr(self, name)

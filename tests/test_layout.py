@@ -24,6 +24,8 @@ def _package_folders() -> set[str]:
         for init in folder.rglob("__init__.py"):
             rel = init.parent.relative_to(folder).parts
             out.add(".".join((pkg, *rel)))
+    # data folders are packages too (namespace packages holding package data)
+    out.add("slipcas.identification.data")
     return out
 
 

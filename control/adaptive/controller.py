@@ -11,8 +11,8 @@ Each stride it
 
 The Jacobian ``dg/dp`` comes from CasADi's AD of the predictor map (exact for the
 discretised map), in one Function ``(X, u, p) -> (X_pred, J, valid)`` built once per
-model and map and cached on the model; it runs as compiled C through
-:class:`slipcas.backends.compiled.NativeFunction` when a C compiler is present (see ``compiled``).
+model and map and cached on the model; it runs as compiled C or on the CasADi VM as
+:func:`slipcas.backends.evaluator` decides (see ``compiled``).
 
 The update is guarded: a non-finite measurement, a failed prediction or a non-finite
 Jacobian skip it; an ill-conditioned Jacobian (in relative units, ``J diag(p_hat)``)
@@ -20,13 +20,11 @@ switches to a damped least-squares step; the step is capped relative to ``p_hat`
 result is clipped to physical bounds. Every call returns an :class:`UpdateInfo` saying
 which of these happened, so ``p_hat`` never becomes NaN. The law and its guards exist
 once, as a CasADi Function in :mod:`slipcas.control.adaptive.update_law`: :meth:`observe` calls the
-predictor, then evaluates that Function (compiled C when the predictor is compiled, else
-the VM) and maps its status code to the text of :attr:`UpdateInfo.status`.
+predictor, then evaluates that Function (compiled C when the predictor is compiled and
+compiling is allowed, else the VM) and maps its status code to the text of :attr:`UpdateInfo.status`.
 """
 from __future__ import annotations
 
-import subprocess
-import warnings
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 
@@ -49,8 +47,9 @@ from slipcas.control.adaptive.update_law import (  # noqa: F401  (re-exported: t
     packed_law_function,
     predictor_function,
 )
-from slipcas.errors import ArgumentError, SlipcasError
-from slipcas.models.base import as_vector, options_key
+from slipcas.backends.evaluator import Evaluator, evaluator
+from slipcas.errors import ArgumentError
+from slipcas.models.base import as_vector
 from slipcas.vocabulary import check_compiled, renamed_argument
 
 __all__ = ["AdaptiveController", "CONFIGURATIONS", "UpdateInfo", "predictor_function", "warm_factor"]
@@ -119,39 +118,6 @@ class UpdateInfo:
         return self.status.startswith("skipped")
 
 
-class _Evaluator:
-    """Call a predictor Function through compiled C when possible, else the VM."""
-
-    def __init__(self, model, f: ca.Function, kind: str, compiled: bool | str, key: tuple):
-        self.f = f
-        self.native = None
-        self.backend = "vm"
-        from slipcas.backends.compiled import use_native
-
-        if use_native(compiled, f, cheap=kind == "approx", what="predictor"):
-            try:
-                from slipcas.backends.compiled import NativeFunction, compiler
-
-                compiler()
-                self.native = model.cached_function(("adaptive_native",) + key, lambda: NativeFunction(f))
-                self.backend = "c"
-            except (RuntimeError, OSError, ImportError, AttributeError, subprocess.SubprocessError) as exc:
-                if compiled is True:
-                    if isinstance(exc, SlipcasError):
-                        raise
-                    raise RuntimeError(f"cannot compile the predictor: {exc}") from exc
-                if isinstance(exc, SlipcasError):  # unsafe cache, failed build: say why "auto" fell back
-                    warnings.warn(f"compiled predictor not used: {exc}", RuntimeWarning, stacklevel=3)
-                self.native = None
-
-    def __call__(self, X, u, p):
-        if self.native is not None:
-            Xp, J, valid = self.native(X, u, p)
-            return np.array(Xp), np.array(J).reshape(2, 2, order="F"), float(valid[0])
-        Xp, J, valid = self.f(X, u, p)
-        return np.asarray(Xp.full()).ravel(), np.asarray(J.full()), float(valid)
-
-
 class AdaptiveController:
     """Deadbeat control with once-per-step parameter adaptation (eq. (3.8)).
 
@@ -190,7 +156,9 @@ class AdaptiveController:
         predictor compiled only if it is already in the cache (compiling it takes 10-50 s);
         otherwise the CasADi VM (about 1 ms per exact stride). ``SLIPCAS_NO_COMPILE=1``
         turns "auto" off. The update law (:func:`~slipcas.control.adaptive.update_law.law_function`)
-        runs on the same backend as the predictor.
+        runs compiled when the predictor does (it compiles in under a second), else on the VM.
+        :func:`slipcas.backends.evaluator` makes the choice; :attr:`predictor_evaluator`
+        says which and why.
     deadbeat_compiled : bool
         Passed to the deadbeat as ``compiled``.
     approx_options : dict, optional
@@ -294,9 +262,10 @@ class AdaptiveController:
         self._p = p0.copy()
         self.p0 = self._p.copy()
         pred_opts = self.approx_options if predictor == "approx" else self.exact_options
-        self._predict = _Evaluator(model, predictor_function(model, predictor, **pred_opts), predictor,
-                                   compiled, (predictor, options_key(model, predictor, pred_opts)))
-        self._law = _law_evaluator(model, self._predict.backend == "c")
+        self._predictor = evaluator(predictor_function(model, predictor, **pred_opts), compiled,
+                                    cheap=predictor == "approx")
+        self._predict = self._predictor  # (X, u, p) -> (X_pred (2,), J (2, 2), valid)
+        self._law = evaluator(packed_law_function(), "auto" if self._predictor.compiled else False, cheap=True)
         self._cov_estimator = None
         if self.estimator != "newton":  # rls / ekf (slipcas.control.adaptive.estimators)
             from slipcas.control.adaptive.estimators import CovarianceEstimator
@@ -350,8 +319,15 @@ class AdaptiveController:
 
     @property
     def backend(self) -> str:
-        """``"c"`` if the predictor runs compiled, else ``"vm"``."""
-        return self._predict.backend
+        """``"c"`` if the predictor runs compiled, else ``"vm"`` (why:
+        ``controller.predictor_evaluator.reason``)."""
+        return "c" if self._predictor.compiled else "vm"
+
+    @property
+    def predictor_evaluator(self) -> Evaluator:
+        """The :class:`~slipcas.backends.evaluator.Evaluator` of the predictor Function
+        ``(X, u, p) -> (X_pred, J, valid)``: whether it runs compiled, and why."""
+        return self._predictor
 
     @property
     def deadbeat(self):
@@ -475,8 +451,8 @@ class AdaptiveController:
                 X_pred, J, valid = self._predict(X, u, self._p)
             except RuntimeError:
                 pass  # valid = 0: the law reports SKIP_PREDICTION
-        p_new, e, J, status, X_pred, cond, damping, step, limited = self._law(
-            X, u, X_pred, J, valid, X_next, self._p, self.bounds, self.gain, self.max_rel_step, self.rcond,
+        p_new, e, J, status, X_pred, cond, damping, step, limited = _run_law(
+            self._law, X, u, X_pred, J, valid, X_next, self._p, self.bounds, self.gain, self.max_rel_step, self.rcond,
             1.0 if (self.adapt and update) else 0.0)
         self._p = p_new
         info = UpdateInfo(STATUS_TEXT[int(status)], X_pred, e, J, float(cond), float(damping), step,
@@ -504,31 +480,11 @@ def warm_factor(gain: float, adapt: bool) -> float:
     return 1.0 - float(gain) if adapt else 0.0
 
 
-def _law_evaluator(model, compiled: bool):
-    """:func:`~slipcas.control.adaptive.update_law.law_function` as ``f(*args) -> 9 outputs`` (numpy
-    vectors, the 2 x 2 ``J`` and floats): compiled C when ``compiled`` (one library for
-    every setting, built in under a second and cached on disk), else the CasADi VM."""
-    f = packed_law_function()
-
-    def evaluate(x):
-        return np.asarray(f(x)).ravel()
-
-    if compiled:
-        try:
-            from slipcas.backends.compiled import NativeFunction
-
-            native = model.cached_function(("adaptive_law_native",), lambda: NativeFunction(f))
-        except (RuntimeError, OSError, subprocess.SubprocessError) as exc:
-            warnings.warn(f"compiled update law not used: {exc}", RuntimeWarning, stacklevel=3)
-        else:
-            def evaluate(x):  # noqa: F811  (the compiled replacement of the VM call)
-                return native(x)[0]
-
-    def call(X, u, X_pred, J, valid, X_next, p, bounds, gain, max_rel_step, rcond, adapt):
-        x = np.concatenate([X, u, X_pred, np.asarray(J, dtype=float).ravel(order="F"), [valid], X_next, p,
-                            bounds.ravel(order="F"), [gain, max_rel_step, rcond, adapt]])
-        r = evaluate(x)
-        return (r[0:2], r[2:4], r[4:8].reshape(2, 2, order="F"), r[8], r[9:11], r[11], r[12], r[13:15],
-                r[15])
-
-    return call
+def _run_law(law: Evaluator, X, u, X_pred, J, valid, X_next, p, bounds, gain, max_rel_step, rcond, adapt):
+    """One evaluation of :func:`~slipcas.control.adaptive.update_law.packed_law_function`:
+    the 9 outputs of :func:`~slipcas.control.adaptive.update_law.law_function` (numpy
+    vectors, the 2 x 2 ``J`` and floats) from its packed input and output vectors."""
+    x = np.concatenate([X, u, X_pred, np.asarray(J, dtype=float).ravel(order="F"), [valid], X_next, p,
+                        bounds.ravel(order="F"), [gain, max_rel_step, rcond, adapt]])
+    r = law(x)[0]
+    return (r[0:2], r[2:4], r[4:8].reshape(2, 2, order="F"), r[8], r[9:11], r[11], r[12], r[13:15], r[15])

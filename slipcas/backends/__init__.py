@@ -1,3 +1,12 @@
-"""How a ``casadi.Function`` is evaluated: compiled to C and loaded
-(:mod:`slipcas.backends.compiled`, also reachable as ``slipcas.compiled``) or inlined into
-one expression graph for fast derivatives (:mod:`slipcas.backends.inline`)."""
+"""How a ``casadi.Function`` is evaluated: :func:`evaluator` decides between compiled C and
+CasADi's virtual machine (``compiled=True | False | "auto"``) and returns numpy arrays of
+the declared shapes (:mod:`slipcas.backends.evaluator`); the libraries are built and cached
+by :mod:`slipcas.backends.compiled` (also reachable as ``slipcas.compiled``), and
+:mod:`slipcas.backends.inline` inlines a call into one expression graph for fast derivatives.
+
+The function :func:`evaluator` shadows its module's name as an attribute of this package:
+import the module's other names with ``from slipcas.backends.evaluator import Evaluator``.
+"""
+from slipcas.backends.evaluator import Batch, Evaluator, Outputs, evaluator
+
+__all__ = ["Batch", "Evaluator", "Outputs", "evaluator"]

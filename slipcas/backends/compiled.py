@@ -554,6 +554,57 @@ class _ThreadState:
             self.mem = owner._checkout() if owner._checkout is not None else 0
 
 
+class InputSpec:
+    """The inputs of a Function and the one rule for numeric arguments, shared by compiled
+    and VM evaluation (:class:`NativeFunction`, :func:`slipcas.backends.evaluator`).
+
+    A column or row vector of ``n`` entries takes any array of ``n`` numbers; a
+    ``(rows, cols)`` matrix takes a ``(rows, cols)`` array or ``rows*cols`` numbers in
+    column-major order; a sparse input takes its structural non-zeros. Anything else raises
+    :class:`~slipcas.ArgumentError` (a ``ValueError``) naming the input and the expected
+    shape; nothing is broadcast.
+    """
+
+    def __init__(self, f: ca.Function):
+        self.function_name = f.name()
+        self.names = list(f.name_in())
+        self.shapes = [f.size_in(i) for i in range(f.n_in())]
+        self.nnz = [f.nnz_in(i) for i in range(f.n_in())]
+        self.dense = [f.sparsity_in(i).is_dense() for i in range(f.n_in())]
+
+    def expected(self, i: int) -> str:
+        """The accepted shape of input ``i``, in words."""
+        rows, cols = self.shapes[i]
+        if not self.dense[i]:
+            return f"{self.nnz[i]} structural non-zeros of a sparse {rows}x{cols} matrix"
+        if rows == 1 or cols == 1:
+            return f"shape ({rows * cols},) ({rows * cols} numbers)"
+        return f"shape ({rows}, {cols}) (or {rows * cols} numbers, column-major)"
+
+    def convert(self, i: int, a: Any):
+        """Argument ``a`` of input ``i`` as a 1-D float array of its non-zeros (column-major)."""
+        import numpy as np
+
+        name = self.names[i]
+        try:
+            arr = np.asarray(a, dtype=float)
+        except (TypeError, ValueError):
+            raise ArgumentError(
+                f"{self.function_name}: input {name} must be numbers of {self.expected(i)}, got {_short(a)}"
+            ) from None
+        rows, cols = self.shapes[i]
+        ok = arr.size == self.nnz[i]
+        if ok and self.dense[i] and arr.ndim >= 2 and rows != 1 and cols != 1:
+            ok = arr.shape == (rows, cols)
+        if ok and arr.ndim >= 2 and (rows == 1 or cols == 1):
+            ok = sum(s != 1 for s in arr.shape) <= 1
+        if not ok:
+            raise ArgumentError(
+                f"{self.function_name}: input {name} must have {self.expected(i)}, got shape {arr.shape}"
+            )
+        return arr.ravel(order="F")
+
+
 class NativeFunction:
     """A compiled CasADi Function called through ``ctypes`` with preallocated work
     arrays: the call costs about a microsecond of Python overhead instead of the
@@ -600,10 +651,9 @@ class NativeFunction:
         dp = ctypes.POINTER(ctypes.c_double)
         self._fn.argtypes = [ctypes.POINTER(dp), ctypes.POINTER(dp), ctypes.POINTER(ctypes.c_longlong),
                              ctypes.POINTER(ctypes.c_double), ctypes.c_int]
-        self._in_names = list(f.name_in())
-        self._in_shapes = [f.size_in(i) for i in range(f.n_in())]
-        self._in_nnz = [f.nnz_in(i) for i in range(f.n_in())]
-        self._in_dense = [f.sparsity_in(i).is_dense() for i in range(f.n_in())]
+        self._spec = InputSpec(f)
+        self._in_names = self._spec.names
+        self._in_nnz = self._spec.nnz
         self._dense = [f.sparsity_out(i).is_dense() for i in range(f.n_out())]
         self._shapes = [f.size_out(i) for i in range(f.n_out())]
         self._sp = [f.sparsity_out(i) for i in range(f.n_out())]
@@ -616,35 +666,8 @@ class NativeFunction:
             st = self._local.state = _ThreadState(self)
         return st
 
-    def _expected(self, i: int) -> str:
-        rows, cols = self._in_shapes[i]
-        if not self._in_dense[i]:
-            return f"{self._in_nnz[i]} structural non-zeros of a sparse {rows}x{cols} matrix"
-        if rows == 1 or cols == 1:
-            return f"shape ({rows * cols},) ({rows * cols} numbers)"
-        return f"shape ({rows}, {cols}) (or {rows * cols} numbers, column-major)"
-
     def _convert(self, i: int, a: Any):
-        np = self._np
-        name = self._in_names[i]
-        try:
-            arr = np.asarray(a, dtype=float)
-        except (TypeError, ValueError):
-            raise ArgumentError(
-                f"{self.name}: input {name} must be numbers of {self._expected(i)}, got {_short(a)}"
-            ) from None
-        rows, cols = self._in_shapes[i]
-        n = self._in_nnz[i]
-        ok = arr.size == n
-        if ok and self._in_dense[i] and arr.ndim >= 2 and rows != 1 and cols != 1:
-            ok = arr.shape == (rows, cols)
-        if ok and arr.ndim >= 2 and (rows == 1 or cols == 1):
-            ok = sum(s != 1 for s in arr.shape) <= 1
-        if not ok:
-            raise ArgumentError(
-                f"{self.name}: input {name} must have {self._expected(i)}, got shape {arr.shape}"
-            )
-        return arr.ravel(order="F")
+        return self._spec.convert(i, a)
 
     def raw(self, *args) -> list:
         """Evaluate, and return this thread's output buffers themselves: 1-D arrays of each
@@ -684,14 +707,41 @@ def _short(value: Any, limit: int = 80) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
+def auto_choice(f: ca.Function, cheap: bool) -> tuple[bool, str]:
+    """Whether ``compiled="auto"`` should evaluate ``f`` as compiled C, and why.
+
+    Yes when compilation is allowed (``SLIPCAS_NO_COMPILE`` unset or ``0``) and either ``f``
+    is already in the disk cache, complete and matching its record, or ``cheap`` (the caller
+    knows ``f`` compiles in about a second, e.g. an AAS map) and a C compiler is found.
+    Building the library is the caller's step; a failed build also falls back to the VM.
+
+    Raises
+    ------
+    UnsafeCacheError
+        The cache folder or the cached library cannot be trusted (see :func:`library_ok`).
+    """
+    if os.environ.get("SLIPCAS_NO_COMPILE", "") not in ("", "0"):
+        return False, "SLIPCAS_NO_COMPILE is set"
+    if library_ok(library_path(f)):
+        return True, "the library is in the compiled cache"
+    if not cheap:
+        return False, ("not in the compiled cache and compiling it may take long (cheap=False); "
+                       "compiled=True compiles it")
+    try:
+        cc = compiler()
+    except CompileError as exc:
+        return False, str(exc)
+    return True, f"compiled with {cc} (cheap to compile)"
+
+
 def use_native(compiled: bool | str, f: ca.Function, cheap: bool, what: str = "function") -> bool:
     """Whether a component asked for ``compiled`` should evaluate ``f`` as compiled C.
 
-    ``True`` -> yes (the caller fails if it cannot); ``False`` -> no; ``"auto"`` -> yes when
-    compilation is allowed (``SLIPCAS_NO_COMPILE`` unset or ``0``) and either ``cheap``
-    (the caller knows ``f`` compiles in about a second, e.g. an AAS map) or ``f`` is already
-    in the disk cache, complete and matching its record; an unsafe cache folder counts as
-    "no" with a ``RuntimeWarning`` naming ``what``.
+    ``True`` -> yes (the caller fails if it cannot); ``False`` -> no; ``"auto"`` -> the rule
+    of :func:`auto_choice` (without its compiler check when ``cheap``: the build reports a
+    missing compiler); an unsafe cache folder counts as "no" with a ``RuntimeWarning``
+    naming ``what``. :func:`slipcas.backends.evaluator` applies the same rule and records
+    the reason.
     """
     from slipcas.vocabulary import check_compiled
 

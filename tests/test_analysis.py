@@ -80,7 +80,7 @@ def test_return_map_jacobian_blocks_against_scipy_differences(slip):
 
 def test_return_map_status_and_step_error(slip):
     r = slip.map("exact")
-    Xn, status = r.evaluate([0.5, 2.0], [-0.15, 0.95, 1.0], P_SLIP)  # apex below touchdown height
+    Xn, status = r.try_step([0.5, 2.0], [-0.15, 0.95, 1.0], P_SLIP)  # apex below touchdown height
     assert status == slipcas.Status.APEX_BELOW_TOUCHDOWN
     with pytest.raises(slipcas.ApexBelowTouchdown, match="apex at or below the touchdown height"):
         r.step([0.5, 2.0], [-0.15, 0.95, 1.0], P_SLIP)

@@ -1,26 +1,28 @@
 """A public return map object: the apex-to-apex map of a model with its fast derivatives.
 
-``model.map(kind="exact" | "approx", backend="vm" | "c", **options)`` returns a
-:class:`ReturnMap`, one object per (model, kind, options, backend), cached on the model.
+``model.map(kind="exact" | "approx", **options)`` returns a :class:`ReturnMap`, one object
+per (model, kind, options, evaluation choice), cached on the model; the choice is the
+package's ``compiled=True | False | "auto"`` (``model.map`` still spells it
+``backend="c" | "vm"``).
 It gathers what was assembled by hand in several places:
 
 - :attr:`ReturnMap.function` -- the map's ``casadi.Function`` (``model.exact_map()`` or
   ``model.approx_map()``, unchanged);
 - :meth:`ReturnMap.step` -- one numeric stride, raising the :class:`~slipcas.StepError`
   of a stride that cannot complete, as :meth:`~slipcas.models.base.HopperModel.step` does;
+  :meth:`ReturnMap.try_step` -- the same stride as ``(X_next, status)``, never raising;
 - :meth:`ReturnMap.jacobian` -- a Function ``(X, u, p) -> (X_next, J_X, J_u, J_p, valid,
   status)`` with only the requested blocks, built on the *inlined* map (the derivative
   reuses the nominal values instead of evaluating the map's event times a second time,
-  :mod:`slipcas.backends.inline`), compiled to C when ``backend="c"``;
+  :mod:`slipcas.backends.inline`), compiled to C when ``compiled``;
 - :meth:`ReturnMap.batch` -- the map over ``n`` columns (``casadi.Function.map``),
   compiled, optionally threaded.
 
-Compiled code goes through :mod:`slipcas.backends.compiled` (one disk cache of libraries, keyed
-by the Function's serialisation), and fast numeric calls through
-:class:`~slipcas.backends.compiled.NativeFunction`.
+Numeric calls go through :func:`slipcas.backends.evaluator` (compiled C from the one disk
+cache of :mod:`slipcas.backends.compiled`, or the CasADi VM).
 
 Every object here is thread-safe: the derived Functions are built once under a lock and
-``NativeFunction`` keeps per-thread work arrays.
+compiled evaluation keeps per-thread work arrays.
 """
 from __future__ import annotations
 
@@ -30,8 +32,11 @@ from typing import Any, Callable, Sequence
 import casadi as ca
 import numpy as np
 
+from slipcas.backends.compiled import compile_function
+from slipcas.backends.evaluator import Evaluator, evaluator
 from slipcas.backends.inline import inline_call
 from slipcas.errors import ArgumentError, Status, error_for_status
+from slipcas.vocabulary import check_compiled, warn_deprecated
 
 #: the exact map's Jacobians of up to this many columns (all: 7) come from its forward
 #: tangents (:meth:`~slipcas.models.base.HopperModel.exact_tangent`): exact for the
@@ -43,6 +48,7 @@ TANGENT_DIRECTIONS = 7
 BLOCKS = ("X", "u", "p")
 #: columns of each block (the inputs' sizes)
 BLOCK_SIZES = {"X": 2, "u": 3, "p": 2}
+#: the former spelling of ``compiled``: ``backend="c"`` is ``compiled=True``, ``"vm"`` is ``False``
 BACKENDS = ("vm", "c")
 KINDS = ("exact", "approx")
 
@@ -69,19 +75,31 @@ def check_wrt(wrt: Any) -> tuple[str, ...]:
 _REBUILT: dict[tuple, "ReturnMap"] = {}
 
 
-def _rebuild(model, kind: str, backend: str, options: dict) -> "ReturnMap":
+def as_compiled(value: Any) -> bool | str:
+    """``compiled`` from ``True``, ``False``, ``"auto"`` or the former spelling ``"c"`` /
+    ``"vm"`` (what :meth:`~slipcas.models.base.HopperModel.map` passes as ``backend``)."""
+    if isinstance(value, str) and value in BACKENDS:
+        return value == "c"
+    return check_compiled(value)
+
+
+def _rebuild(model, kind: str, compiled: Any, options: dict) -> "ReturnMap":
     """The unpickled map: one per process and recipe (a task sent many times reuses it)."""
     import pickle
 
-    key = (pickle.dumps(model), kind, backend, tuple(sorted(options.items())))
+    compiled = as_compiled(compiled)
+    key = (pickle.dumps(model), kind, compiled, tuple(sorted(options.items())))
     if key not in _REBUILT:
-        _REBUILT[key] = model.map(kind, backend=backend, **options)
+        if compiled == "auto":
+            _REBUILT[key] = ReturnMap(model, kind, compiled, options)
+        else:
+            _REBUILT[key] = model.map(kind, backend="c" if compiled else "vm", **options)
     return _REBUILT[key]
 
 
 class ReturnMap:
     """The apex-to-apex return map of one model, one kind, one set of options and one
-    backend. Build it with :meth:`slipcas.models.base.HopperModel.map`, not directly.
+    evaluation choice. Build it with :meth:`slipcas.models.base.HopperModel.map`, not directly.
 
     Parameters
     ----------
@@ -89,35 +107,43 @@ class ReturnMap:
         The model (constants ``m`` (kg), ``rho0`` (m), ``g`` (m/s^2) built in).
     kind : {"exact", "approx"}
         The exact map (ESM) or the approximate analytic map (AAS).
-    backend : {"vm", "c"}
-        Evaluate with CasADi's virtual machine, or as C compiled by the system compiler
-        (cached on disk, :mod:`slipcas.backends.compiled`).
+    compiled : True, False or "auto"
+        Evaluate as C compiled by the system compiler (cached on disk,
+        :mod:`slipcas.backends.compiled`), with CasADi's virtual machine, or as
+        :func:`slipcas.backends.evaluator` decides (``"auto"``: the AAS map compiled, the
+        exact map compiled if it is in the cache; decided once per derived Function). The
+        former spelling ``"c"`` / ``"vm"`` is accepted.
     options : dict
         The map's options, complete (:meth:`~slipcas.models.base.HopperModel.map_options`).
 
     Attributes
     ----------
-    model, kind, backend, options
-        As given.
+    model, kind, compiled, options
+        As given (``compiled`` as True, False or "auto").
     """
 
-    def __init__(self, model, kind: str, backend: str, options: dict[str, Any]):
+    def __init__(self, model, kind: str, compiled: bool | str, options: dict[str, Any]):
         self.model = model
         self.kind = kind
-        self.backend = backend
+        self.compiled = as_compiled(compiled)
         self.options = dict(options)
         self._lock = threading.RLock()
         self._built: dict[tuple, Any] = {}
-        self._fast: dict[Any, tuple] = {}  # wrt as given -> jacobian_eval's callable (see _jacobian_entry)
+        self._fast: dict[Any, tuple] = {}  # wrt as given -> jacobian_eval's entry (see _jacobian_entry)
+
+    @property
+    def backend(self) -> str:
+        """The former spelling of :attr:`compiled`: ``"c"`` (True), ``"vm"`` (False) or ``"auto"``."""
+        return {True: "c", False: "vm"}.get(self.compiled, "auto")
 
     def __reduce__(self):
-        """Pickled as its recipe (model, kind, backend, options): a worker process rebuilds
+        """Pickled as its recipe (model, kind, compiled, options): a worker process rebuilds
         it through its own ``model.map`` cache (compiled pieces from its disk cache)."""
-        return (_rebuild, (self.model, self.kind, self.backend, self.options))
+        return (_rebuild, (self.model, self.kind, self.compiled, self.options))
 
     def __repr__(self) -> str:
         opts = ", ".join(f"{k}={v!r}" for k, v in sorted(self.options.items()))
-        return f"ReturnMap({self.model!r}, kind={self.kind!r}, backend={self.backend!r}{', ' if opts else ''}{opts})"
+        return f"ReturnMap({self.model!r}, kind={self.kind!r}, compiled={self.compiled!r}{', ' if opts else ''}{opts})"
 
     # ------------------------------------------------------------------ construction
     def _once(self, key: tuple, builder: Callable[[], Any]) -> Any:
@@ -157,11 +183,10 @@ class ReturnMap:
         f = self._lean_function
         return dict(zip(f.name_out(), inline_call(f, [X, u, p])))
 
-    def _compiled(self, f: ca.Function):
-        """``f`` as a :class:`~slipcas.backends.compiled.NativeFunction` (compiled, cached)."""
-        from slipcas.backends.compiled import NativeFunction
-
-        return NativeFunction(f)
+    def _evaluator(self, key: tuple, f: ca.Function) -> Evaluator:
+        """``f``'s :func:`~slipcas.backends.evaluator` for :attr:`compiled`, decided once
+        (the AAS map counts as cheap to compile)."""
+        return self._once(("evaluator",) + key, lambda: evaluator(f, self.compiled, cheap=self.kind == "approx"))
 
     def _stride_function(self) -> ca.Function:
         """``(X, u, p) -> (X_next, valid, status)``: the outputs a numeric stride needs."""
@@ -173,24 +198,23 @@ class ReturnMap:
 
         return self._once(("stride",), build)
 
-    def _native_stride(self):
-        return self._once(("stride_native",), lambda: self._compiled(self._stride_function()))
-
     # ------------------------------------------------------------------ numeric
-    def evaluate(self, X, u, p) -> tuple[np.ndarray, int]:
+    def try_step(self, X, u, p) -> tuple[np.ndarray, int]:
         """``(X_next, status)`` of one stride without raising on a failed stride (the
         arguments are still checked). ``status`` is a :class:`~slipcas.Status` code, 0 when
-        the stride completed; ``X_next`` is then finite."""
+        the stride completed; ``X_next`` (m, m/s) is then finite."""
         X, u, p = self.model.check_arguments(X, u, p)
-        if self.backend == "c":
-            Xn, _, status = self._native_stride()(X, u, p)
-            Xn, status = np.asarray(Xn, dtype=float), int(status[0])
-        else:
-            Xn, _, status = self._stride_function()(X, u, p)
-            Xn, status = np.asarray(Xn.full(), dtype=float).reshape(-1), int(status)
+        Xn, _, status = self._evaluator(("stride",), self._stride_function())(X, u, p)
+        status = int(status)
         if status == Status.OK and not np.all(np.isfinite(Xn)):
             status = int(Status.SOLVER_FAILED)
         return Xn, status
+
+    def evaluate(self, X, u, p) -> tuple[np.ndarray, int]:
+        """Deprecated name of :meth:`try_step` (``HopperModel.evaluate`` is the one that
+        returns a :class:`~slipcas.StrideResult`)."""
+        warn_deprecated("ReturnMap.evaluate is deprecated, use ReturnMap.try_step (the same (X_next, status))")
+        return self.try_step(X, u, p)
 
     def step(self, X, u, p) -> np.ndarray:
         """The next apex ``[z, ydot]`` (m, m/s) after one stride from apex ``X``
@@ -204,7 +228,7 @@ class ReturnMap:
         StepError
             The subclass of the map's status for a stride that cannot complete.
         """
-        Xn, status = self.evaluate(X, u, p)
+        Xn, status = self.try_step(X, u, p)
         if status != Status.OK:
             X, u, p = self.model.check_arguments(X, u, p)
             values = {"z": X[0], "ydot": X[1]}
@@ -257,9 +281,9 @@ class ReturnMap:
         valid, status)`` with one dense block ``J_X`` (2 x 2), ``J_u`` (2 x 3), ``J_p``
         (2 x 2) per name in ``wrt`` (in the order X, u, p).
 
-        Built on the inlined map (:func:`slipcas.backends.inline.inline_call`); with
-        ``backend="c"`` the returned Function is the compiled library (loaded with
-        ``casadi.external``). For many fast numeric calls use :meth:`jacobian_eval`,
+        Built on the inlined map (:func:`slipcas.backends.inline.inline_call`); when it is
+        evaluated compiled (:attr:`compiled`) the returned Function is the compiled library
+        (loaded with ``casadi.external``). For many fast numeric calls use :meth:`jacobian_eval`,
         which calls the compiled code without CasADi's call overhead.
 
         ``directions`` (exact map): evaluate the blocks through the map's forward tangent of
@@ -278,23 +302,18 @@ class ReturnMap:
         if directions is not None:
             directions = _positive_int("directions", directions)
         f = self._jacobian_vm(wrt, directions)
-        if self.backend == "c":
-            from slipcas.backends.compiled import compile_function
-
-            return self._once(("jac_external", wrt), lambda: compile_function(f))
+        if self._evaluator(("jac", wrt, directions), f).compiled:
+            return self._once(("jac_external", wrt, directions), lambda: compile_function(f))
         return f
 
     def _jacobian_entry(self, wrt):
-        """``(callable, native, names, shapes)`` of :meth:`jacobian_eval` for ``wrt``
-        (validated once, then found by a plain dict lookup)."""
+        """``(evaluator, names, shapes)`` of :meth:`jacobian_eval` for ``wrt`` (validated
+        once, then found by a plain dict lookup)."""
         entry = self._fast.get(wrt)
         if entry is None:
             key = check_wrt(wrt)
-            f = self._jacobian_vm(key)
-            native = self.backend == "c"
-            call = self._once(("jac_native", key), lambda: self._compiled(f)) if native else f
-            shapes = [(2, BLOCK_SIZES[w]) for w in key]
-            entry = (call, native, [f"J_{w}" for w in key], shapes)
+            ev = self._evaluator(("jac", key, None), self._jacobian_vm(key))
+            entry = (ev, [f"J_{w}" for w in key], [(2, BLOCK_SIZES[w]) for w in key])
             self._fast[wrt] = entry
         return entry
 
@@ -302,33 +321,28 @@ class ReturnMap:
         """Numeric :meth:`jacobian`: a dict with ``X_next`` (2,), ``J_X`` / ``J_u`` / ``J_p``
         (numpy arrays, rows ``z, ydot``) for the names in ``wrt``, and ``status`` (int).
         Does not raise on a failed stride (check ``status``); the arguments are not checked
-        beyond their sizes (the fast path: with ``backend="c"`` a call costs the compiled
-        code plus a few microseconds)."""
-        call, native, names, shapes = self._jacobian_entry(wrt if isinstance(wrt, tuple) else (wrt,) if isinstance(wrt, str) else tuple(wrt))
-        if native:  # the thread's output buffers: each kept value is copied once
-            vals = call.raw(X, u, p)
-            out: dict[str, Any] = {"X_next": vals[0].copy()}
-            for name, shape, v in zip(names, shapes, vals[1:]):
-                out[name] = v.reshape(shape, order="F").copy()
-            out["status"] = int(vals[-1][0])
-            return out
-        vals = [r.full() for r in call(X, u, p)]
-        out = {"X_next": np.ravel(vals[0])}
+        beyond their sizes (the fast path: compiled, a call costs the compiled code plus a
+        few microseconds)."""
+        key = wrt if isinstance(wrt, tuple) else (wrt,) if isinstance(wrt, str) else tuple(wrt)
+        ev, names, shapes = self._jacobian_entry(key)
+        vals = ev.raw(X, u, p)  # compiled: the thread's output buffers, so each kept value is copied once
+        out: dict[str, Any] = {"X_next": vals[0].copy()}
         for name, shape, v in zip(names, shapes, vals[1:]):
-            out[name] = np.reshape(v, shape, order="F")
-        out["status"] = int(np.ravel(vals[-1])[0])
+            out[name] = v.reshape(shape, order="F").copy()
+        out["status"] = int(vals[-1][0])
         return out
 
     # ------------------------------------------------------------------ batches
     def batch(self, n: int, threads: int = 1) -> Callable:
         """The stride ``(X, u, p) -> (X_next, valid, status)`` over ``n`` columns: call it
         with ``X`` (2, n), ``u`` (3, n), ``p`` (2, n) arrays; it returns numpy arrays
-        ``X_next`` (2, n), ``valid`` (n,) and ``status`` (n,). Failed columns have
+        ``X_next`` (2, n), ``valid`` (n,) and ``status`` (n,) (int). Failed columns have
         ``status != 0`` (nothing is raised).
 
-        ``backend="c"``: one compiled library (the map's C code once, a loop over the
-        columns; ``threads > 1`` splits the columns into that many chunks run in parallel threads);
-        ``backend="vm"``: ``casadi.Function.map`` (``threads > 1``: CasADi's thread map).
+        Compiled: one compiled library (the map's C code once, a loop over the columns;
+        ``threads > 1`` splits the columns into that many chunks run in parallel threads);
+        on the VM: ``casadi.Function.map`` (``threads > 1``: CasADi's thread map). See
+        :meth:`slipcas.backends.evaluator.Evaluator.batch`.
 
         Raises
         ------
@@ -337,7 +351,8 @@ class ReturnMap:
         """
         n = _positive_int("n", n)
         threads = _positive_int("threads", threads)
-        return self._once(("batch", n, threads), lambda: _Batch(self, n, threads))
+        stride = self._evaluator(("stride",), self._stride_function())
+        return self._once(("batch", n, threads), lambda: _StrideBatch(stride.batch(n, threads)))
 
     @property
     def batch_function(self) -> ca.Function:
@@ -351,46 +366,13 @@ def _positive_int(name: str, value: Any) -> int:
     return int(value)
 
 
-class _Batch:
-    """A mapped stride Function and its fastest caller (see :meth:`ReturnMap.batch`).
+class _StrideBatch:
+    """:meth:`ReturnMap.batch`: the stride's :class:`~slipcas.backends.evaluator.Batch`
+    with the map's shapes (inputs checked as ``(rows, n)``, ``status`` as int)."""
 
-    ``backend="c"``: the columns are split into ``threads`` chunks, each evaluated by one
-    compiled ``Function.map`` over the chunk through
-    :class:`~slipcas.backends.compiled.NativeFunction` (``ctypes`` releases the GIL during the
-    call, so the chunks run in parallel; CasADi's OpenMP map is not used because CasADi
-    builds without OpenMP fall back to serial).
-    """
-
-    def __init__(self, rmap: ReturnMap, n: int, threads: int):
-        f = rmap._stride_function()
-        self.n = n
-        self.threads = min(threads, n)
-        self.chunk = -(-n // self.threads)
-        if rmap.backend == "c":
-            from slipcas.backends.compiled import NativeFunction
-
-            self.function = f.map(rmap._name(f"batch{self.chunk}"), "serial", self.chunk, [], [])
-            self._call = NativeFunction(self.function)
-            self._native = True
-            self._pool = None
-            if self.threads > 1:
-                from concurrent.futures import ThreadPoolExecutor
-
-                self._pool = ThreadPoolExecutor(self.threads, thread_name_prefix="slipcas-batch")
-        else:
-            self.function = f.map(n, "thread", threads) if threads > 1 else f.map(n)
-            self._call = self.function
-            self._native = False
-
-    def _chunk(self, X, u, p, a):
-        b = min(a + self.chunk, self.n)
-        pad = self.chunk - (b - a)
-        cols = [np.concatenate([M[:, a:b], np.repeat(M[:, b - 1:b], pad, axis=1)], axis=1) if pad else M[:, a:b]
-                for M in (X, u, p)]
-        Xn, valid, status = self._call(*cols)
-        Xn = np.asarray(Xn, dtype=float).reshape(2, self.chunk, order="F")
-        m = b - a
-        return Xn[:, :m], np.ravel(valid)[:m], np.ravel(status)[:m]
+    def __init__(self, batch):
+        self.batch = batch
+        self.n = batch.n
 
     def __call__(self, X, u, p):
         X = np.asarray(X, dtype=float)
@@ -399,15 +381,5 @@ class _Batch:
         for name, a, rows in (("X", X, 2), ("u", u, 3), ("p", p, 2)):
             if a.shape != (rows, self.n):
                 raise ArgumentError(f"batch: {name} must have shape ({rows}, {self.n}), got {a.shape}")
-        if not self._native:
-            Xn, valid, status = [np.asarray(r.full()) for r in self._call(X, u, p)]
-            return Xn.reshape(2, self.n), np.ravel(valid), np.ravel(status).astype(int)
-        starts = range(0, self.n, self.chunk)
-        if self._pool is None:
-            parts = [self._chunk(X, u, p, a) for a in starts]
-        else:
-            parts = list(self._pool.map(lambda a: self._chunk(X, u, p, a), starts))
-        Xn = np.concatenate([q[0] for q in parts], axis=1)
-        valid = np.concatenate([q[1] for q in parts])
-        status = np.concatenate([q[2] for q in parts]).astype(int)
-        return Xn, valid, status
+        Xn, valid, status = self.batch(X, u, p)
+        return Xn, valid, status.astype(int)

@@ -28,9 +28,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 
-import casadi as ca
 import numpy as np
 
+from slipcas.backends.evaluator import Evaluator, evaluator
 from slipcas.control.adaptive.update_law import (  # noqa: F401  (re-exported: the names of this module's API)
     DAMPED,
     DEFAULT_MAP_OPTIONS,
@@ -47,7 +47,6 @@ from slipcas.control.adaptive.update_law import (  # noqa: F401  (re-exported: t
     packed_law_function,
     predictor_function,
 )
-from slipcas.backends.evaluator import Evaluator, evaluator
 from slipcas.errors import ArgumentError
 from slipcas.models.base import as_vector
 from slipcas.vocabulary import check_compiled, renamed_argument

@@ -50,6 +50,7 @@ from slipcas.control.adaptive.update_law import (
     limit_step,
 )
 from slipcas.errors import ArgumentError
+from slipcas.maps.hybrid import finite_all
 from slipcas.models.base import options_key
 
 __all__ = ["ESTIMATORS", "EstimatorStatus", "ESTIMATOR_STATUS_TEXT", "ESTIMATOR_INPUTS", "ESTIMATOR_OUTPUTS",
@@ -133,18 +134,11 @@ def estimator_predictor_function(model, kind: str, **map_options: Any) -> ca.Fun
     return model.cached_function(("estimator_predictor", kind, options_key(model, kind, map_options)), build)
 
 
-def _finite(e) -> Any:
-    ok = ca.MX(1)
-    for i in range(e.numel()):
-        ok = ca.logic_and(ok, ca.logic_and(e[i] == e[i], ca.fabs(e[i]) < math.inf))
-    return ok
-
-
 def _spd(M) -> Any:
     """1 when the 2 x 2 ``M`` is finite, symmetric (to 1e-9 relative) and positive definite."""
     sym = ca.fabs(M[0, 1] - M[1, 0]) <= 1e-9 * ca.fmax(ca.fabs(M[0, 0]) + ca.fabs(M[1, 1]), 1e-300)
     det = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
-    return ca.logic_and(ca.logic_and(_finite(ca.vec(M)), sym), ca.logic_and(M[0, 0] > 0, det > 0))
+    return ca.logic_and(ca.logic_and(finite_all(ca.vec(M)), sym), ca.logic_and(M[0, 0] > 0, det > 0))
 
 
 def _inv2(M):
@@ -181,26 +175,26 @@ def _build(kind: str) -> ca.Function:
     lam, max_rel_step, adapt = ca.MX.sym("forgetting"), ca.MX.sym("max_rel_step"), ca.MX.sym("adapt")
     lo, hi = B[:, 0], B[:, 1]
     bounds_ok = ca.logic_and(
-        _finite(ca.vec(B)),
+        finite_all(ca.vec(B)),
         ca.logic_and(ca.logic_and(0 < B[0, 0], B[0, 0] < B[0, 1]), ca.logic_and(0 <= B[1, 0], B[1, 0] < B[1, 1])))
     estimate_ok = ca.logic_and(
-        _finite(p),
+        finite_all(p),
         ca.logic_and(ca.logic_and(lo[0] <= p[0], p[0] <= hi[0]), ca.logic_and(lo[1] <= p[1], p[1] <= hi[1])))
     cov_ok = _spd(P)
     if kind == "ekf":
         P_minus = P + Q
-        cov_ok = ca.logic_and(cov_ok, ca.logic_and(_finite(ca.vec(Q)), ca.logic_and(Q[0, 0] >= 0, Q[1, 1] >= 0)))
+        cov_ok = ca.logic_and(cov_ok, ca.logic_and(finite_all(ca.vec(Q)), ca.logic_and(Q[0, 0] >= 0, Q[1, 1] >= 0)))
     else:
         P_minus = P / lam
         cov_ok = ca.logic_and(cov_ok, ca.logic_and(lam > 0, lam <= 1))
     P_minus = (P_minus + P_minus.T) / 2
-    in_ok = _finite(ca.vertcat(X, u))
+    in_ok = finite_all(ca.vertcat(X, u))
     nan2 = ca.DM([math.nan, math.nan])
-    pred_ok = ca.logic_and(in_ok, ca.logic_and(valid == 1, _finite(X_pred)))
-    meas_ok = _finite(Xn)
-    jac_ok = ca.logic_and(_finite(ca.vec(J)), _finite(ca.vec(A)))
+    pred_ok = ca.logic_and(in_ok, ca.logic_and(valid == 1, finite_all(X_pred)))
+    meas_ok = finite_all(Xn)
+    jac_ok = ca.logic_and(finite_all(ca.vec(J)), finite_all(ca.vec(A)))
     e = Xn - X_pred
-    A0 = ca.if_else(_finite(ca.vec(A)), A, ca.DM.zeros(2, 2))
+    A0 = ca.if_else(finite_all(ca.vec(A)), A, ca.DM.zeros(2, 2))
     Re = R + ca.mtimes([A0, RX, A0.T])
     Re = (Re + Re.T) / 2
     # covariance matching: an innovation far outside its covariance (normalised innovation
@@ -220,7 +214,7 @@ def _build(kind: str) -> ca.Function:
     IKJ = ca.DM.eye(2) - ca.mtimes(K, J)
     P_new = ca.mtimes([IKJ, P_minus, IKJ.T]) + ca.mtimes([K, Re, K.T])
     P_new = (P_new + P_new.T) / 2
-    new_ok = ca.logic_and(_finite(clipped), _spd(P_new))
+    new_ok = ca.logic_and(finite_all(clipped), _spd(P_new))
 
     S_ = EstimatorStatus
     status = ca.MX(int(S_.UPDATED))

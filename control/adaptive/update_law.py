@@ -41,6 +41,7 @@ import casadi as ca
 import numpy as np
 
 from slipcas.backends.inline import inline_call
+from slipcas.maps.hybrid import finite_all
 from slipcas.models.base import options_key
 from slipcas.models.registry import _BUILTIN, model_class
 from slipcas.vocabulary import renamed_argument
@@ -230,13 +231,6 @@ def limit_step(p, step, max_rel_step, lo, hi):
     return step, clipped, ca.logic_or(capped, was_clipped)
 
 
-def _finite(e: ca.MX) -> ca.MX:
-    ok = ca.MX(1)
-    for i in range(e.numel()):
-        ok = ca.logic_and(ok, ca.logic_and(e[i] == e[i], ca.fabs(e[i]) < math.inf))
-    return ok
-
-
 def _solve2(A: ca.MX, b: ca.MX) -> ca.MX:
     """``A^-1 b`` for a 2 x 2 ``A`` by Cramer's rule."""
     det = A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]
@@ -308,20 +302,20 @@ def _build_law() -> ca.Function:
     lo, hi = B[:, 0], B[:, 1]
     # the constructor's checks of AdaptiveController (check_bounds, p0), as statuses
     bounds_ok = ca.logic_and(
-        _finite(ca.vec(B)),
+        finite_all(ca.vec(B)),
         ca.logic_and(ca.logic_and(0 < B[0, 0], B[0, 0] < B[0, 1]),
                      ca.logic_and(0 <= B[1, 0], B[1, 0] < B[1, 1])),
     )
     estimate_ok = ca.logic_and(
-        _finite(p),
+        finite_all(p),
         ca.logic_and(ca.logic_and(lo[0] <= p[0], p[0] <= hi[0]), ca.logic_and(lo[1] <= p[1], p[1] <= hi[1])),
     )
 
-    in_ok = _finite(ca.vertcat(X, u))
+    in_ok = finite_all(ca.vertcat(X, u))
     nan2 = ca.DM([math.nan, math.nan])
-    pred_ok = ca.logic_and(in_ok, ca.logic_and(valid == 1, _finite(X_pred)))
-    meas_ok = _finite(Xn)
-    jac_ok = _finite(ca.vec(J))
+    pred_ok = ca.logic_and(in_ok, ca.logic_and(valid == 1, finite_all(X_pred)))
+    meas_ok = finite_all(Xn)
+    jac_ok = finite_all(ca.vec(J))
     e = Xn - X_pred
 
     scale = ca.fmax(ca.fabs(p), 1.0)
@@ -335,7 +329,7 @@ def _build_law() -> ca.Function:
     dq = ca.if_else(plain, dq_plain, dq_damped)
     step = gain * dq * scale
     step, clipped, limited = limit_step(p, step, max_rel_step, lo, hi)
-    new_ok = _finite(clipped)
+    new_ok = finite_all(clipped)
 
     # the status chain, first failing check wins
     U, D, DIS = int(UpdateStatus.UPDATED), int(UpdateStatus.DAMPED), int(UpdateStatus.DISABLED)
@@ -457,7 +451,7 @@ def _build(model, predictor: str, opts: dict[str, Any], gain: float, bounds, max
         names.append("bounds")
     else:
         B = ca.MX(ca.DM(np.asarray(bounds, dtype=float)))
-    in_ok = _finite(ca.vertcat(X, u))
+    in_ok = finite_all(ca.vertcat(X, u))
     Xs = ca.if_else(in_ok, X, ca.DM(list(_SAFE_X)))
     us = ca.if_else(in_ok, u, ca.DM([0.0, model.rho0, model.rho0]))
     X_pred, J, valid = pred(Xs, us, p)

@@ -189,3 +189,23 @@ def test_controller_reports_its_evaluation(slip, monkeypatch):
     X0, u = [1.5, 2.0], [-0.2, 0.95, 1.0]
     for a, b in zip(ctl.predict(X0, u), ctl_c.predict(X0, u)):
         np.testing.assert_allclose(a, b, rtol=1e-12)
+
+
+def test_batch_compiles_only_the_mapped_function():
+    """A batch of a Function nobody evaluates alone compiles its map, not the Function (an
+    exact map's batch must not pay for a second library)."""
+    from slipcas.backends import batch
+
+    x, s = ca.SX.sym("x", 2), ca.SX.sym("s")
+    f = ca.Function("evaluator_test_batch_only", [x, s], [x * s, ca.sumsqr(x)], ["x", "s"], ["y", "q"])
+    b = batch(f, 4, True)
+    assert b.compiled and batch(f, 4, True) is b
+    assert compiled_mod.library_ok(compiled_mod.library_path(f.map(4)))
+    assert not compiled_mod.library_ok(compiled_mod.library_path(f))
+    xs, ss = np.arange(8.0).reshape(2, 4), np.array([1.0, -2.0, 0.5, 3.0])
+    out = b(xs, ss)
+    np.testing.assert_allclose(out.y, xs * ss, rtol=1e-15)
+    np.testing.assert_allclose(out.q, (xs ** 2).sum(0), rtol=1e-15)
+    vm = batch(f, 4, False)
+    assert not vm.compiled and vm.reason == "compiled=False"
+    np.testing.assert_allclose(vm(xs, ss).q, out.q, rtol=1e-15)

@@ -7,6 +7,6 @@ by :mod:`slipcas.backends.compiled` (also reachable as ``slipcas.compiled``), an
 The function :func:`evaluator` shadows its module's name as an attribute of this package:
 import the module's other names with ``from slipcas.backends.evaluator import Evaluator``.
 """
-from slipcas.backends.evaluator import Batch, Evaluator, Outputs, evaluator
+from slipcas.backends.evaluator import Batch, Evaluator, Outputs, batch, evaluator
 
-__all__ = ["Batch", "Evaluator", "Outputs", "evaluator"]
+__all__ = ["Batch", "Evaluator", "Outputs", "batch", "evaluator"]

@@ -32,7 +32,8 @@ wrong size raises :class:`~slipcas.ArgumentError` on both paths.
 
 Many columns
 ------------
-``ev.batch(n, threads=1)`` evaluates the Function over ``n`` columns (``Function.map``):
+``batch(f, n, compiled, threads=1)`` (or ``ev.batch(n, threads)``) evaluates ``f`` over ``n``
+columns (``Function.map``; only the mapped Function is compiled):
 input ``i`` as a ``(rows_i, cols_i * n)`` array (column ``j``, or block ``j`` of ``cols_i``
 columns, is evaluation ``j``), outputs ``(rows, cols * n)`` arrays, except that a 1 x 1
 output gives ``(n,)``. Compiled, ``threads > 1`` splits the columns into that many chunks run
@@ -62,7 +63,7 @@ from slipcas.backends.compiled import InputSpec, NativeFunction
 from slipcas.errors import ArgumentError, CompileError, UnsafeCacheError
 from slipcas.vocabulary import check_compiled
 
-__all__ = ["Batch", "Evaluator", "Outputs", "evaluator"]
+__all__ = ["Batch", "Evaluator", "Outputs", "batch", "evaluator"]
 
 #: the attribute of a ``casadi.Function`` that holds its evaluators
 _STORE = "_slipcas_evaluators"
@@ -146,8 +147,6 @@ class Evaluator:
         self._spec = InputSpec(function)
         self._sparsity_in = [function.sparsity_in(i) for i in range(function.n_in())]
         self._outputs = _outputs_class(function)
-        self._batches: dict[tuple[int, int], Batch] = {}
-        self._lock = threading.RLock()
 
     def __repr__(self) -> str:
         return f"Evaluator({self.name}, compiled={self.compiled}, reason={self.reason!r})"
@@ -202,18 +201,13 @@ class Evaluator:
         return [np.array(r.nonzeros(), dtype=float) for r in self._vm(args)]
 
     def batch(self, n: int, threads: int = 1) -> "Batch":
-        """The Function over ``n`` columns (module docstring), cached per ``(n, threads)``.
-
-        Raises
-        ------
-        ArgumentError
-            ``n`` or ``threads`` is not a positive integer.
-        """
-        n, threads = _positive_int("n", n), _positive_int("threads", threads)
-        with self._lock:
-            if (n, threads) not in self._batches:
-                self._batches[(n, threads)] = Batch(self, n, threads)
-            return self._batches[(n, threads)]
+        """:func:`batch` of this Evaluator's Function, on the same path: compiled (its map
+        compiled too, as ``compiled=True`` if that was asked, else as a cheap ``"auto"``) or
+        the VM."""
+        again: bool | str = False
+        if self.compiled:
+            again = True if self.requested is True else "auto"
+        return batch(self.function, n, again, threads=threads, cheap=True)
 
 
 def _positive_int(name: str, value: Any) -> int:
@@ -223,37 +217,36 @@ def _positive_int(name: str, value: Any) -> int:
 
 
 class Batch:
-    """An :class:`Evaluator`'s Function over ``n`` columns (:meth:`Evaluator.batch`).
+    """A Function over ``n`` columns (:func:`batch`; module docstring for the shapes).
 
     Attributes
     ----------
+    function : casadi.Function
+        The Function evaluated on each column.
     n, threads, chunk : int
-        Columns, threads and columns per compiled call (``ceil(n / threads)``).
+        Columns, threads and columns per call (``ceil(n / threads)`` compiled, ``n`` on the VM).
     compiled : bool
         True when the mapped Function runs as compiled C.
+    reason : str
+        Why (the reason of the mapped Function's :class:`Evaluator`).
     """
 
-    def __init__(self, ev: Evaluator, n: int, threads: int):
-        f = ev.function
+    def __init__(self, f: ca.Function, n: int, threads: int, part: Evaluator, chunk: int):
+        self.function = f
         self.n = n
-        self.threads = min(threads, n)
-        self.chunk = -(-n // self.threads) if ev.compiled else n
-        if ev.compiled:
-            mapped = f.map(self.chunk)
-            again = True if ev.requested is True else "auto"
-            self._part = evaluator(mapped, again, cheap=True)
-        else:
-            mapped = f.map(n, "thread", self.threads) if self.threads > 1 else f.map(n)
-            self._part = evaluator(mapped, False)
-        self.compiled = self._part.compiled
+        self.threads = threads
+        self._part = part
+        self.compiled = part.compiled
+        self.reason = part.reason
+        self.chunk = chunk
         self._pool = None
-        if self._part.compiled and self.chunk < n:
-            self._pool = ThreadPoolExecutor(self.threads, thread_name_prefix="slipcas-batch")
+        if self.compiled and self.chunk < n:
+            self._pool = ThreadPoolExecutor(threads, thread_name_prefix="slipcas-batch")
         self._cols_in = [f.size2_in(i) for i in range(f.n_in())]
-        self._whole = InputSpec(f.map(n)) if self.chunk < n else self._part._spec
+        self._whole = InputSpec(f.map(n)) if self.chunk < n else part._spec
         self._rows_in = [f.size1_in(i) for i in range(f.n_in())]
         self._scalar_out = [f.size_out(i) == (1, 1) for i in range(f.n_out())]
-        self._outputs = ev._outputs
+        self._outputs = _outputs_class(f)
 
     def _columns(self, args: tuple) -> list[np.ndarray]:
         if len(args) != len(self._cols_in):
@@ -343,6 +336,67 @@ def _auto(store: dict, f: ca.Function, cheap: bool) -> Evaluator:
     return _kept(store, ("c", why), lambda: Evaluator(f, "auto", why, native))
 
 
+def _check_function(function: Any) -> None:
+    if not isinstance(function, ca.Function):
+        raise ArgumentError(f"evaluator needs a casadi.Function, got {type(function).__name__}")
+
+
+def batch(function: ca.Function, n: int, compiled: bool | Literal["auto"] = "auto", *, threads: int = 1,
+          cheap: bool = False) -> Batch:
+    """``function`` over ``n`` columns (``Function.map``), compiled or on the VM.
+
+    Only the mapped Function is compiled (``function`` itself is not): compiled, the map
+    over ``ceil(n / threads)`` columns, called once per chunk of columns (in ``threads``
+    parallel threads when ``threads > 1``, the last chunk padded); on the VM, the map over
+    ``n`` columns (CasADi's thread map when ``threads > 1``). ``compiled`` and ``cheap``
+    decide as for :func:`evaluator`, for the mapped Function.
+
+    Parameters
+    ----------
+    function : casadi.Function
+        The Function of one column.
+    n : int
+        Columns per call.
+    compiled : True, False or "auto"
+        See :func:`evaluator`.
+    threads : int
+        Parallel threads of compiled evaluation (chunks of columns) or of CasADi's thread map.
+    cheap : bool
+        See :func:`evaluator`.
+
+    Returns
+    -------
+    Batch
+        Called with input ``i`` as a ``(rows_i, cols_i * n)`` array; returns an
+        :class:`Outputs` tuple of ``(rows, cols * n)`` arrays, ``(n,)`` for a 1 x 1 output.
+        Cached on ``function`` per ``(n, threads)`` and decision.
+
+    Raises
+    ------
+    ArgumentError
+        A bad ``function``, ``n``, ``threads`` or ``compiled``.
+    CompileError, UnsafeCacheError
+        As for :func:`evaluator` with ``compiled=True``.
+    """
+    _check_function(function)
+    n, threads = _positive_int("n", n), _positive_int("threads", threads)
+    compiled = check_compiled(compiled)
+    threads = min(threads, n)
+    with _LOCK:
+        store = _store(function)
+        part = None
+        if compiled is not False:
+            size = -(-n // threads)
+            part = evaluator(_kept(store, ("map", size), lambda: function.map(size)), compiled, cheap=cheap)
+        if part is None or not part.compiled:
+            vm = _kept(store, ("map", n, threads),
+                       lambda: function.map(n, "thread", threads) if threads > 1 else function.map(n))
+            part = evaluator(vm, False) if part is None else _kept(
+                _store(vm), ("vm", part.reason), lambda: Evaluator(vm, part.requested, part.reason))
+        chunk = -(-n // threads) if part.compiled else n
+        return _kept(store, ("batch", n, threads, id(part)), lambda: Batch(function, n, threads, part, chunk))
+
+
 def evaluator(function: ca.Function, compiled: bool | Literal["auto"] = "auto", *,
               cheap: bool = False) -> Evaluator:
     """The :class:`Evaluator` of ``function`` for the choice ``compiled``.
@@ -372,8 +426,7 @@ def evaluator(function: ca.Function, compiled: bool | Literal["auto"] = "auto", 
     UnsafeCacheError
         ``compiled=True`` and the compiled-library cache cannot be trusted.
     """
-    if not isinstance(function, ca.Function):
-        raise ArgumentError(f"evaluator needs a casadi.Function, got {type(function).__name__}")
+    _check_function(function)
     compiled = check_compiled(compiled)
     with _LOCK:
         store = _store(function)

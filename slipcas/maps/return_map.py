@@ -34,6 +34,7 @@ import numpy as np
 
 from slipcas.backends.compiled import compile_function
 from slipcas.backends.evaluator import Evaluator, evaluator
+from slipcas.backends.evaluator import batch as column_batch
 from slipcas.backends.inline import inline_call
 from slipcas.errors import ArgumentError, Status, error_for_status
 from slipcas.vocabulary import check_compiled, warn_deprecated
@@ -342,7 +343,7 @@ class ReturnMap:
         Compiled: one compiled library (the map's C code once, a loop over the columns;
         ``threads > 1`` splits the columns into that many chunks run in parallel threads);
         on the VM: ``casadi.Function.map`` (``threads > 1``: CasADi's thread map). See
-        :meth:`slipcas.backends.evaluator.Evaluator.batch`.
+        :func:`slipcas.backends.evaluator.batch` (only the mapped stride is compiled).
 
         Raises
         ------
@@ -351,8 +352,9 @@ class ReturnMap:
         """
         n = _positive_int("n", n)
         threads = _positive_int("threads", threads)
-        stride = self._evaluator(("stride",), self._stride_function())
-        return self._once(("batch", n, threads), lambda: _StrideBatch(stride.batch(n, threads)))
+        stride = self._stride_function()
+        return self._once(("batch", n, threads), lambda: _StrideBatch(
+            column_batch(stride, n, self.compiled, threads=threads, cheap=self.kind == "approx")))
 
     @property
     def batch_function(self) -> ca.Function:

@@ -38,6 +38,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from slipcas.backends.evaluator import evaluator
 from slipcas.backends.inline import inline_call
 from slipcas.control.adaptive.update_law import (
     DISABLED,
@@ -296,6 +297,8 @@ class CovarianceEstimator:
         self.R = _cov2("estimator_options['R']", options.get("R", DEFAULT_MEASUREMENT_COV), "m^2, m^2/s^2")
         self.f_pred = estimator_predictor_function(model, predictor, **pred_opts)
         self.f_law = estimator_law_function(kind)
+        self._predictor = evaluator(self.f_pred, False)
+        self._law = evaluator(self.f_law, False)
         self.reset()
 
     def reset(self) -> None:
@@ -303,8 +306,9 @@ class CovarianceEstimator:
         self.R_X = np.zeros((2, 2))
 
     def predict(self, X, u, p):
-        Xp, J, A, valid = self.f_pred(X, u, p)
-        return (np.asarray(Xp.full()).ravel(), np.asarray(J.full()), np.asarray(A.full()), float(valid))
+        """``(X_pred (2,), J (2, 2), A (2, 2), valid)`` of the predictor (CasADi VM)."""
+        X_pred, J, A, valid = self._predictor(X, u, p)
+        return X_pred, J, A, float(valid)
 
     def update(self, X, u, X_next, p, bounds, max_rel_step: float, adapt: bool, X_cov=None):
         """One stride: ``(p_new, status code, outputs dict)``; ``P`` and the start-apex
@@ -320,9 +324,9 @@ class CovarianceEstimator:
                 X_pred, J, A, valid = self.predict(X, u, p)
             except RuntimeError:
                 pass
-        out = self.f_law(X, u, X_pred, J, A, valid, X_next, R, self.R_X, p, self.P, bounds, self.Q,
+        out = self._law(X, u, X_pred, J, A, valid, X_next, R, self.R_X, p, self.P, bounds, self.Q,
                          self.forgetting, max_rel_step, 1.0 if adapt else 0.0)
-        vals = dict(zip(ESTIMATOR_OUTPUTS, (np.asarray(o.full()) for o in out)))
+        vals = dict(zip(ESTIMATOR_OUTPUTS, out))
         self.P = vals["P_new"]
         self.R_X = R if np.all(np.isfinite(R)) else np.zeros((2, 2))
         return vals["p_new"].ravel(), int(vals["status"].item()), vals

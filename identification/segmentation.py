@@ -43,7 +43,7 @@ import numpy as np
 from scipy.ndimage import median_filter
 from scipy.signal import butter, find_peaks, sosfiltfilt
 
-from .log_io import TIME_UNITS, HopLog, HopLogError, UnitError
+from .log_io import TIME_UNITS, HopLog, HopLogError, UnitError, log_origin
 
 __all__ = [
     "Stride",
@@ -555,10 +555,6 @@ def _bottom(t, z, zf, i0, i1, rho0):
 
 
 # ------------------------------------------------------------------------ exclusions
-def _fmt_t(x: float) -> str:
-    return f"{x:.3f} s"
-
-
 def _classify(t, z, zf, zdf, a, b, rho0, sigma, final_touchdown: bool) -> list[Exclusion]:
     """Split the excluded sample range ``[a, b)`` into held / lift / motion / rest parts."""
     if b <= a:
@@ -620,6 +616,276 @@ def _glitches(t, z, med_ref, mask) -> list[Exclusion]:
 
 
 # ------------------------------------------------------------------------ segment
+@dataclass
+class _Samples:
+    """The log prepared for segmentation (SI units): raw and outlier-free heights."""
+
+    t: np.ndarray
+    z_raw: np.ndarray
+    z: np.ndarray  # outliers replaced by interpolation
+    zf: np.ndarray  # low-passed z
+    zdf: np.ndarray  # its derivative, m/s
+    out_mask: np.ndarray
+    med_ref: np.ndarray
+    sigma: float
+    g_eff: float
+    curvature: float
+
+    @property
+    def n(self) -> int:
+        return len(self.t)
+
+
+@dataclass
+class _Stance:
+    """A below-rho0 run ``[j0, j1)`` between the flight that ends there and the one that
+    starts there."""
+
+    j0: int
+    j1: int
+    before: Flight
+    after: Flight
+
+
+def _prepare(log: HopLog, g: float, cutoff: float, check: bool,
+             max_acceleration: float) -> _Samples:
+    """Noise level, outliers, unit check and the low-passed height."""
+    t, z_raw = log.t, log.z
+    sigma = noise_level(z_raw)
+    out_mask = find_outliers(t, z_raw, sigma, max_acceleration)
+    good = ~out_mask
+    z = z_raw.copy()
+    if out_mask.any():
+        z[out_mask] = np.interp(t[out_mask], t[good], z_raw[good])
+    g_eff, a = g, math.nan
+    if check:
+        a, n_fl = check_units(HopLog(log.path, t, z, log.rows, log.meta, log.row_label), g, sigma)
+        if n_fl and abs(a / g - 1) > 0.01:  # the rig's flights really curve differently
+            g_eff = a
+    zf = lowpass(t, z, cutoff)
+    return _Samples(t=t, z_raw=z_raw, z=z, zf=zf, zdf=np.gradient(zf, t), out_mask=out_mask,
+                    med_ref=median_filter(z_raw, size=_MEDIAN_WIDTH, mode="nearest"),
+                    sigma=sigma, g_eff=g_eff, curvature=a)
+
+
+def _find_flights(log: HopLog, sm: _Samples, rho0: float):
+    """The above-rho0 runs and the ballistic flights in them, sorted by start."""
+    above = _runs(sm.zf > rho0)
+    if not above:
+        j = int(np.argmax(sm.zf))
+        raise log.error(
+            j, f"apex below rho0: the highest point of the log is z={sm.zf[j]:.4g} m, below "
+               f"rho0={rho0:g} m, so the robot never leaves the ground (wrong rho0 or a "
+               f"height offset in the log?)")
+    good = ~sm.out_mask
+    sig_t = max(sm.sigma, 1e-6)
+    flights: list[Flight] = []
+    for i0, i1 in above:
+        flights.extend(_flights_in_run(sm.t, sm.z_raw, good, i0, i1, sm.n, sm.g_eff, sig_t))
+    flights.sort(key=lambda f: f.t_start)
+    return above, flights
+
+
+def _n_minima(zdf: np.ndarray, j0: int, j1: int) -> int:
+    """Number of local minima of the height on ``[j0, j1)`` (speed turning upward)."""
+    return int(np.sum((zdf[j0:j1 - 1] < 0) & (zdf[j0 + 1:j1] >= 0)))
+
+
+def _find_stances(sm: _Samples, rho0: float, above, flights) -> list[_Stance]:
+    """Below-rho0 runs with one compression and one rebound between two flights."""
+    run_end_flight, run_start_flight = {}, {}
+    for i0, i1 in above:
+        cands = [f for f in flights if i0 <= f.i0 < i1]
+        if cands:
+            if cands[-1].touchdown:
+                run_end_flight[i1] = cands[-1]
+            if cands[0].liftoff:
+                run_start_flight[i0] = cands[0]
+    stances = []
+    for j0, j1 in _runs(sm.zf <= rho0):
+        fb, fa = run_end_flight.get(j0), run_start_flight.get(j1)
+        # a single minimum: resting on the leg oscillates several times
+        if fb is not None and fa is not None and _n_minima(sm.zdf, j0, j1) <= 1:
+            stances.append(_Stance(j0, j1, fb, fa))
+    return stances
+
+
+class _Usable:
+    """Whether a flight ends a stride: an apex in its span, at least ``min_hop`` above
+    ``rho0``, and next to a stance."""
+
+    def __init__(self, stances: list[_Stance], rho0: float, min_hop: float):
+        self.in_chain = {id(f) for st in stances for f in (st.before, st.after)}
+        self.rho0, self.min_hop = rho0, min_hop
+
+    def __call__(self, f: Flight) -> bool:
+        return f.has_apex and f.h - self.rho0 >= self.min_hop and id(f) in self.in_chain
+
+
+def _dropped_reason(sm: _Samples, st: _Stance, dt_med: float) -> str | None:
+    """Why the stride over ``st`` cannot be used (outlier, sample gap), or None."""
+    t = sm.t
+    ta, tn = st.before.t_apex, st.after.t_apex
+    out_idx = np.flatnonzero(sm.out_mask)
+    bad_out = out_idx[(t[out_idx] >= ta) & (t[out_idx] <= tn)]
+    if bad_out.size:
+        return f"stride dropped: contains outlier at t={t[bad_out[0]]:.3f} s"
+    lo = max(st.j0 - 1, 0)
+    gaps = np.flatnonzero(np.diff(t[lo:st.j1 + 1]) > 3 * dt_med)
+    if gaps.size:
+        k = lo + int(gaps[0])
+        return (f"stride dropped: {1e3 * (t[k + 1] - t[k]):.0f} ms sample gap in stance at "
+                f"t={t[k]:.3f} s")
+    return None
+
+
+def _build_strides(log: HopLog, sm: _Samples, rho0: float, stances: list[_Stance],
+                   usable: _Usable):
+    """Strides over every stance between two usable flights; the dropped ones reported.
+
+    Returns ``(strides, dropped exclusions, mask of the samples of used stances)``.
+    """
+    t, zf = sm.t, sm.zf
+    strides: list[Stride] = []
+    dropped: list[Exclusion] = []
+    stance_used = np.zeros(sm.n, bool)
+    dt_med = float(np.median(np.diff(t)))
+    for st in stances:
+        if not (usable(st.before) and usable(st.after)):
+            continue
+        if st.j1 - st.j0 < MIN_STANCE_SAMPLES:
+            raise log.error(
+                st.j0, f"sample rate {log.sample_rate:.4g} Hz too low to resolve stance: the "
+                       f"stance starting here spans only {st.j1 - st.j0} samples (need >= "
+                       f"{MIN_STANCE_SAMPLES}); log at a higher rate")
+        ta, tn = st.before.t_apex, st.after.t_apex
+        why = _dropped_reason(sm, st, dt_med)
+        if why is not None:
+            dropped.append(Exclusion(ta, tn, why, "stride"))
+            continue
+        tb, zb = _bottom(t, sm.z, zf, st.j0, st.j1, rho0)
+        strides.append(Stride(
+            t_apex=ta, h=st.before.h, t_bottom=tb, z_bottom=zb, t_next=tn, h_next=st.after.h,
+            t_touchdown=_crossing(t, zf, st.j0, rho0), t_liftoff=_crossing(t, zf, st.j1, rho0),
+            i_apex=int(np.searchsorted(t, ta)), i_next=int(np.searchsorted(t, tn, side="right")) - 1,
+        ))
+        stance_used[st.j0:st.j1] = True
+    return strides, dropped, stance_used
+
+
+def _label_samples(sm: _Samples, rho0: float, flights, stances, usable: _Usable,
+                   stance_used, dropped):
+    """Masks of the samples of hops lower than min_hop and of the other unused samples."""
+    t, zf, n = sm.t, sm.zf, sm.n
+    in_use = stance_used.copy()
+    for f in flights:
+        if usable(f):
+            in_use[f.i0:f.i1] = True
+    for ex in dropped:  # dropped strides are reported as such, not classified again
+        in_use[(t >= ex.t_start) & (t <= ex.t_end)] = True
+    small = np.zeros(n, bool)
+    for f in flights:
+        if not usable(f) and f.has_apex and id(f) in usable.in_chain:
+            small[f.i0:f.i1] = True
+    for st in stances:
+        if not stance_used[st.j0:st.j1].any() and not (usable(st.before) and usable(st.after)):
+            small[st.j0:st.j1] = True
+    small &= ~in_use
+    other = ~in_use & ~small
+    for f in flights:  # reported as ballistic without an apex
+        if not f.has_apex:
+            other[f.i0:f.i1] = False
+    _claim_flight_edges(other, zf, rho0, flights)
+    return small, other
+
+
+def _claim_flight_edges(other, zf, rho0, flights) -> None:
+    """Clear ``other`` on the ends of each flight up to its rho0 crossings (in place)."""
+    n = other.size
+    for f in flights:
+        lo = f.i0
+        while lo > 0 and other[lo - 1] and zf[lo - 1] > rho0 and f.liftoff:
+            lo -= 1
+            other[lo] = False
+        hi = f.i1
+        while hi < n and other[hi] and zf[hi] > rho0 and f.touchdown:
+            other[hi] = False
+            hi += 1
+
+
+def _other_parts(sm: _Samples, rho0: float, flights, other) -> list[Exclusion]:
+    """Held / lift / motion / rest parts of the unused samples.
+
+    A held part that a ballistic flight follows ends at that flight's apex (the
+    release from rest).
+    """
+    t = sm.t
+    touchdown_ends = {f.i1 for f in flights if f.touchdown}
+    flight_starts = {f.i0: f for f in flights}
+    out: list[Exclusion] = []
+    for i0, i1 in _runs(other):
+        if i1 - i0 < 3 or t[i1 - 1] - t[i0] < 0.01:  # flight edge samples, not a part
+            continue
+        parts = _classify(t, sm.z, sm.zf, sm.zdf, i0, i1, rho0, sm.sigma,
+                          final_touchdown=any(abs(i0 - e) <= 3 for e in touchdown_ends))
+        nxt = flight_starts.get(i1)
+        if (parts and parts[-1].kind == "held" and nxt is not None and nxt.has_apex
+                and parts[-1].t_end < nxt.t_apex <= nxt.t_end):
+            last = parts[-1]
+            parts[-1] = Exclusion(last.t_start, nxt.t_apex, last.reason, last.kind)
+        out.extend(parts)
+    return out
+
+
+def _exclusions(sm: _Samples, rho0: float, min_hop: float, flights, small, other,
+                dropped) -> list[Exclusion]:
+    """Every excluded part and dropped stride, sorted by start time."""
+    t = sm.t
+    excluded = list(dropped)
+    for i0, i1 in _merge_runs(_runs(small), 3):
+        excluded.append(Exclusion(float(t[i0]), float(t[i1 - 1]),
+                                  f"hops lower than min_hop = {1e3 * min_hop:g} mm above rho0 "
+                                  f"(settling)", "small_hops"))
+    excluded.extend(_other_parts(sm, rho0, flights, other))
+    for f in flights:
+        if not f.has_apex:
+            excluded.append(Exclusion(f.t_start, f.t_end, "ballistic but no apex in the span "
+                                      "(thrown or pushed down; not usable as a stride end)",
+                                      "no_apex"))
+    excluded.extend(_glitches(t, sm.z_raw, sm.med_ref, sm.out_mask))
+    excluded.sort(key=lambda e: (e.t_start, e.t_end))
+    return excluded
+
+
+_BREAKS = ("held", "lift", "motion", "rest", "no_apex")
+
+
+def _number_sequences(strides: list[Stride], excluded: list[Exclusion]) -> None:
+    """Number the hopping bouts: a non-hopping part between two strides starts a new one."""
+    breaks = sorted(e.t_start for e in excluded if e.kind in _BREAKS)
+    seq, prev = 0, None
+    for s in strides:
+        if prev is not None and any(prev.t_next <= b <= s.t_apex for b in breaks):
+            seq += 1
+        s.sequence = seq
+        prev = s
+
+
+def _no_stride_error(log: HopLog, rho0: float, min_hop: float, flights, stances,
+                     usable: _Usable, excluded) -> HopLogError:
+    """The error for a log without a complete stride, with what was found and excluded."""
+    t0 = log_origin(log.t)
+    summary = "; ".join(f"{e.reason} [{e.t_start - t0:.2f}-{e.t_end - t0:.2f} s"
+                        f"{' from the first sample' if t0 else ''}]" for e in excluded[:6])
+    return log.error(
+        None,
+        f"no complete stride (apex, stance, apex) in {log.row_label}s {log.rows[0]}-{log.rows[-1]}: "
+        f"{len(flights)} ballistic flight(s) above rho0={rho0:g} m, "
+        f"{sum(usable(f) for f in flights)} with an apex at "
+        f"least {min_hop * 1e3:g} mm above rho0, {len(stances)} stance(s) between flights"
+        + (f"; excluded: {summary}" if summary else ""))
+
+
 def segment(
     log: HopLog,
     rho0: float,
@@ -664,182 +930,24 @@ def segment(
         resolve a stance (fewer than :data:`MIN_STANCE_SAMPLES` samples); no complete
         stride (the message lists what was excluded).
     """
-    t, z_raw = log.t, log.z
-    n = len(t)
+    n = len(log.t)
     if n < 20:
         raise log.error(None, f"only {n} samples: no complete stride")
-    sigma = noise_level(z_raw)
-    out_mask = find_outliers(t, z_raw, sigma, max_acceleration)
-    good = ~out_mask
-    med_ref = median_filter(z_raw, size=_MEDIAN_WIDTH, mode="nearest")
-    z = z_raw.copy()
-    if out_mask.any():
-        z[out_mask] = np.interp(t[out_mask], t[good], z_raw[good])
-    g_eff, a = g, math.nan
-    if check:
-        a, n_fl = check_units(HopLog(log.path, t, z, log.rows, log.meta, log.row_label), g, sigma)
-        if n_fl and abs(a / g - 1) > 0.01:  # the rig's flights really curve differently
-            g_eff = a
-    zf = lowpass(t, z, cutoff)
-    zdf = np.gradient(zf, t)
-    fs = log.sample_rate
-    sig_t = max(sigma, 1e-6)
-
-    above = _runs(zf > rho0)
-    if not above:
-        j = int(np.argmax(zf))
-        raise log.error(
-            j, f"apex below rho0: the highest point of the log is z={zf[j]:.4g} m, below "
-               f"rho0={rho0:g} m, so the robot never leaves the ground (wrong rho0 or a "
-               f"height offset in the log?)")
-    flights: list[Flight] = []
-    for i0, i1 in above:
-        flights.extend(_flights_in_run(t, z_raw, good, i0, i1, n, g_eff, sig_t))
-    flights.sort(key=lambda f: f.t_start)
-
-    # stances: a below-rho0 run between a flight ending at it and one starting at it
-    below = _runs(zf <= rho0)
-    run_end_flight = {}
-    run_start_flight = {}
-    for i0, i1 in above:
-        cands = [f for f in flights if i0 <= f.i0 < i1]
-        if cands:
-            last, first = cands[-1], cands[0]
-            if last.touchdown:
-                run_end_flight[i1] = last
-            if first.liftoff:
-                run_start_flight[i0] = first
-    stances = []  # (j0, j1, f_before, f_after)
-    for j0, j1 in below:
-        fb, fa = run_end_flight.get(j0), run_start_flight.get(j1)
-        if fb is None or fa is None:
-            continue
-        # one compression, one rebound: a single minimum (resting oscillates several times)
-        n_min = int(np.sum((zdf[j0:j1 - 1] < 0) & (zdf[j0 + 1:j1] >= 0)))
-        if n_min <= 1:
-            stances.append((j0, j1, fb, fa))
-    in_chain = {id(f) for _, _, fb, fa in stances for f in (fb, fa)}
-
-    def usable(f):
-        return f.has_apex and f.h - rho0 >= min_hop and id(f) in in_chain
-
-    excluded: list[Exclusion] = []
-    strides: list[Stride] = []
-    stance_used = np.zeros(n, bool)
-    dt_med = float(np.median(np.diff(t)))
-    out_idx = np.flatnonzero(out_mask)
-    for j0, j1, fb, fa in stances:
-        if not (usable(fb) and usable(fa)):
-            continue
-        if j1 - j0 < MIN_STANCE_SAMPLES:
-            raise log.error(
-                j0, f"sample rate {fs:.4g} Hz too low to resolve stance: the stance starting "
-                    f"here spans only {j1 - j0} samples (need >= {MIN_STANCE_SAMPLES}); log at "
-                    f"a higher rate")
-        ta, tn = fb.t_apex, fa.t_apex
-        bad_out = out_idx[(t[out_idx] >= ta) & (t[out_idx] <= tn)]
-        gaps = np.flatnonzero(np.diff(t[max(j0 - 1, 0):j1 + 1]) > 3 * dt_med)
-        if bad_out.size:
-            excluded.append(Exclusion(ta, tn, f"stride dropped: contains outlier at "
-                                      f"t={t[bad_out[0]]:.3f} s", "stride"))
-            continue
-        if gaps.size:
-            k = max(j0 - 1, 0) + int(gaps[0])
-            excluded.append(Exclusion(ta, tn, f"stride dropped: {1e3 * (t[k + 1] - t[k]):.0f} ms "
-                                      f"sample gap in stance at t={t[k]:.3f} s", "stride"))
-            continue
-        tb, zb = _bottom(t, z, zf, j0, j1, rho0)
-        strides.append(Stride(
-            t_apex=ta, h=fb.h, t_bottom=tb, z_bottom=zb, t_next=tn, h_next=fa.h,
-            t_touchdown=_crossing(t, zf, j0, rho0), t_liftoff=_crossing(t, zf, j1, rho0),
-            i_apex=int(np.searchsorted(t, ta)), i_next=int(np.searchsorted(t, tn, side="right")) - 1,
-        ))
-        stance_used[j0:j1] = True
-
-    # -- label samples: in use (flight with a usable apex, or a used stance), dropped, other
-    in_use = stance_used.copy()
-    for f in flights:
-        if usable(f):
-            in_use[f.i0:f.i1] = True
-    for ex in excluded:  # dropped strides are reported as such, not classified again
-        in_use[(t >= ex.t_start) & (t <= ex.t_end)] = True
-    # small hops: flights below min_hop and the stances between them
-    small = np.zeros(n, bool)
-    for f in flights:
-        if not usable(f) and f.has_apex and id(f) in in_chain:
-            small[f.i0:f.i1] = True
-    for j0, j1, fb, fa in stances:
-        if not stance_used[j0:j1].any() and (not usable(fb) or not usable(fa)):
-            small[j0:j1] = True
-    small &= ~in_use
-    other = ~in_use & ~small
-    for f in flights:  # reported as ballistic without an apex, below
-        if not f.has_apex:
-            other[f.i0:f.i1] = False
-    # the ends of a ballistic flight up to the rho0 crossing belong to that flight
-    for f in flights:
-        lo = f.i0
-        while lo > 0 and other[lo - 1] and zf[lo - 1] > rho0 and f.liftoff:
-            lo -= 1
-            other[lo] = False
-        hi = f.i1
-        while hi < n and other[hi] and zf[hi] > rho0 and f.touchdown:
-            other[hi] = False
-            hi += 1
-    for i0, i1 in _merge_runs(_runs(small), 3):
-        excluded.append(Exclusion(float(t[i0]), float(t[i1 - 1]),
-                                  f"hops lower than min_hop = {1e3 * min_hop:g} mm above rho0 "
-                                  f"(settling)", "small_hops"))
-    touchdown_ends = {f.i1 for f in flights if f.touchdown}
-    flight_starts = {f.i0: f for f in flights}
-    for i0, i1 in _runs(other):
-        if i1 - i0 < 3 or t[i1 - 1] - t[i0] < 0.01:  # flight edge samples, not a part
-            continue
-        # a ballistic flight that begins where the held part ends: the release is its apex
-        parts = _classify(t, z, zf, zdf, i0, i1, rho0, sigma,
-                          final_touchdown=any(abs(i0 - e) <= 3 for e in touchdown_ends))
-        nxt = flight_starts.get(i1)
-        if (parts and parts[-1].kind == "held" and nxt is not None and nxt.has_apex
-                and parts[-1].t_end < nxt.t_apex <= nxt.t_end):
-            last = parts[-1]
-            parts[-1] = Exclusion(last.t_start, nxt.t_apex, last.reason, last.kind)
-        excluded.extend(parts)
-    for f in flights:
-        if not f.has_apex:
-            excluded.append(Exclusion(f.t_start, f.t_end, "ballistic but no apex in the span "
-                                      "(thrown or pushed down; not usable as a stride end)",
-                                      "no_apex"))
-    excluded.extend(_glitches(t, z_raw, med_ref, out_mask))
-    excluded.sort(key=lambda e: (e.t_start, e.t_end))
-
-    # sequences: strides chained apex to apex belong to one bout; an excluded
-    # non-hopping part (held, lift, motion, rest) between two strides starts a new one
-    breaks = sorted(e.t_start for e in excluded if e.kind in ("held", "lift", "motion", "rest",
-                                                              "no_apex"))
-    seq, prev = 0, None
-    for s in strides:
-        if prev is not None and any(prev.t_next <= b <= s.t_apex for b in breaks):
-            seq += 1
-        s.sequence = seq
-        prev = s
-
-    seg = Segmentation(log=log, z_filtered=zf, zd_filtered=zdf, strides=strides, cutoff=cutoff,
-                       excluded=excluded, flights=flights, outliers=np.flatnonzero(out_mask),
-                       noise=sigma, g_eff=g_eff, rho0=rho0, g=g, min_hop=min_hop,
-                       curvature_measured=a,
-                       gaps=[(float(t[i]), float(t[i + 1]))
-                             for i in np.flatnonzero(np.diff(t) > 3 * dt_med)])
+    sm = _prepare(log, g, cutoff, check, max_acceleration)
+    above, flights = _find_flights(log, sm, rho0)
+    stances = _find_stances(sm, rho0, above, flights)
+    usable = _Usable(stances, rho0, min_hop)
+    strides, dropped, stance_used = _build_strides(log, sm, rho0, stances, usable)
+    small, other = _label_samples(sm, rho0, flights, stances, usable, stance_used, dropped)
+    excluded = _exclusions(sm, rho0, min_hop, flights, small, other, dropped)
+    _number_sequences(strides, excluded)
     if not strides:
-        n_ok = sum(usable(f) for f in flights)
-        from .log_io import log_origin
-
-        t0 = log_origin(t)
-        summary = "; ".join(f"{e.reason} [{e.t_start - t0:.2f}-{e.t_end - t0:.2f} s"
-                            f"{' from the first sample' if t0 else ''}]" for e in excluded[:6])
-        raise log.error(
-            None,
-            f"no complete stride (apex, stance, apex) in {log.row_label}s {log.rows[0]}-{log.rows[-1]}: "
-            f"{len(flights)} ballistic flight(s) above rho0={rho0:g} m, {n_ok} with an apex at "
-            f"least {min_hop * 1e3:g} mm above rho0, {len(stances)} stance(s) between flights"
-            + (f"; excluded: {summary}" if summary else ""))
-    return seg
+        raise _no_stride_error(log, rho0, min_hop, flights, stances, usable, excluded)
+    t = sm.t
+    dt_med = float(np.median(np.diff(t)))
+    return Segmentation(log=log, z_filtered=sm.zf, zd_filtered=sm.zdf, strides=strides,
+                        cutoff=cutoff, excluded=excluded, flights=flights,
+                        outliers=np.flatnonzero(sm.out_mask), noise=sm.sigma, g_eff=sm.g_eff,
+                        rho0=rho0, g=g, min_hop=min_hop, curvature_measured=sm.curvature,
+                        gaps=[(float(t[i]), float(t[i + 1]))
+                              for i in np.flatnonzero(np.diff(t) > 3 * dt_med)])

@@ -15,7 +15,9 @@ form:
 - **move** (``"move"``): no still part; the body is carried up at once with a
   minimum-jerk lift plus a 1.5 Hz wobble of a centimetre, then held briefly and released;
 - **midflight** (``"midflight"``): caught soon after the apex (30 % of the latest catch
-  that stops above rho0), so the flight that ends in the hand holds little of its descent.
+  that stops above rho0), so the flight that ends in the hand holds little of its descent;
+- **ground** (``"ground"``): not caught in flight but picked up from the leg at the
+  bottom of the stance after the last counted apex (minimum-jerk lift from there).
 
 The other catches come at 75-95 % of that latest time: the hand stops the body 8 mm or
 more above ``rho0``, so no hand motion is mistaken for a stance.

@@ -26,6 +26,7 @@ class Robot:
     def __init__(self, model, p, change_at, p_after):
         self.model, self.n = model, 0
         self.p_before, self.change_at, self.p_after = np.asarray(p), change_at, np.asarray(p_after)
+        self.last = {}  # optional: the event times (s) of the latest stride, recorded by simulate()
 
     @property
     def p(self):  # optional: lets simulate() record the true parameters

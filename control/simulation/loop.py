@@ -14,7 +14,6 @@ raises.
 from __future__ import annotations
 
 import csv
-import inspect
 import io
 import math
 from dataclasses import dataclass
@@ -25,7 +24,8 @@ import numpy as np
 from slipcas.control.simulation import outcome
 from slipcas.control.simulation.goals import GoalSchedule, as_goal_schedule
 from slipcas.control.simulation.plants import ModelPlant, plant_from_model
-from slipcas.errors import SensorError, StepError
+from slipcas.control.simulation.protocols import Controller, LoopController, Plant, as_controller, as_plant
+from slipcas.control.simulation.step import Stride, closed_loop_step
 
 __all__ = ["SimulationResult", "simulate", "plant_from_model", "ModelPlant"]
 
@@ -111,12 +111,12 @@ class SimulationResult:
 
     def tracking_error(self) -> np.ndarray:
         """Per stride ``100 |X[n+1] - goal[n]| / |goal[n]|`` (%), the argument of (3.15)."""
-        return 100 * np.linalg.norm(self.X[1:] - self.goal, axis=1) / np.linalg.norm(self.goal, axis=1)
+        return outcome.tracking_error(self.X[1:], self.goal)
 
     def estimate_error(self) -> np.ndarray:
         """Per stride ``100 |p_hat[n+1] - p_true[n]| / p_true[n]`` (%), columns ``k, d``:
         the arguments of (3.13), (3.14)."""
-        return 100 * np.abs(self.p_hat[1:] - self.p_true) / np.abs(self.p_true)
+        return outcome.estimate_error(self.p_hat[1:], self.p_true)
 
     def sse(self) -> dict[str, float]:
         """Steady-state errors (3.13)-(3.15) in percent, taken at the last completed stride.
@@ -332,22 +332,80 @@ class SimulationResult:
         return {k: np.concatenate(v) for k, v in parts.items()}
 
 
-def _observe_takes_update(controller, name: str = "update") -> bool:
-    try:
-        return name in inspect.signature(controller.observe).parameters
-    except (TypeError, ValueError, AttributeError):
-        return False
+class _Record:
+    """The per-stride lists of a run, and the :class:`SimulationResult` they make."""
+
+    _ROWS = ("goal", "u", "p_true", "X_pred", "error", "adapted", "update_status", "control_status", "cond",
+             "t_td", "t_b", "t_lo", "t_stride")
+    _EVENTS = ("t_td", "t_b", "t_lo", "t_stride")
+
+    def __init__(self, controller: LoopController, X0: np.ndarray, adapt_from: int, label: str):
+        self.controller, self.adapt_from, self.label = controller, int(adapt_from), label
+        self.rows: dict[str, list] = {k: [] for k in self._ROWS}
+        self.X = [X0.copy()]
+        self.p_hat = [controller.estimate()]
+        self.p_cov = [controller.covariance()]
+        self.times = [0.0]
+        self.status, self.message, self.failed_u = OK, "", None
+
+    def add(self, step: Stride, goal, adapting: bool) -> None:
+        """Record the completed stride ``step`` towards ``goal``."""
+        X_pred, error, update_status, cond = step.report()
+        rec = self.rows
+        rec["goal"].append(np.asarray(goal, dtype=float))
+        rec["u"].append(step.u)
+        rec["p_true"].append(step.p_true)
+        rec["X_pred"].append(X_pred)
+        rec["error"].append(error)
+        rec["adapted"].append(adapting)
+        rec["update_status"].append(update_status)
+        rec["control_status"].append(step.control_status)
+        rec["cond"].append(cond)
+        for key in self._EVENTS:
+            rec[key].append(float(step.events.get(key, math.nan)))
+        self.times.append(self.times[-1] + outcome.stride_time(rec["t_stride"][-1]))
+        self.X.append(step.X_next.copy())
+        self.p_hat.append(self.controller.estimate())
+        self.p_cov.append(self.controller.covariance())
+
+    def end(self, step: Stride) -> None:
+        """The run ends with the failed stride ``step``."""
+        self.status, self.message, self.failed_u = step.status, step.message, step.failed_u
+
+    def result(self) -> SimulationResult:
+        rec = self.rows
+        arr = {k: np.array(v, dtype=float) for k, v in rec.items()
+               if k not in ("update_status", "control_status", "adapted")}
+        n = len(rec["goal"])
+
+        def shaped(key, cols):
+            return arr[key].reshape(n, cols) if n else np.zeros((0, cols))
+
+        return SimulationResult(
+            X=np.array(self.X), goal=shaped("goal", 2), u=shaped("u", 3), p_hat=np.array(self.p_hat),
+            p_true=shaped("p_true", 2), X_pred=shaped("X_pred", 2), error=shaped("error", 2),
+            adapted=np.array(rec["adapted"], dtype=bool), update_status=list(rec["update_status"]),
+            control_status=list(rec["control_status"]), cond=arr["cond"],
+            t_td=arr["t_td"], t_b=arr["t_b"], t_lo=arr["t_lo"], t_stride=arr["t_stride"],
+            t=np.array(self.times), status=self.status, message=self.message, adapt_from=self.adapt_from,
+            control_names=self.controller.control_names, label=self.label, failed_u=self.failed_u,
+            p_cov=np.array(self.p_cov),
+        )
 
 
-def _p_cov(controller) -> np.ndarray:
-    c = getattr(controller, "p_cov", None)
-    c = np.full((2, 2), np.nan) if c is None else np.asarray(c, dtype=float)
-    return c if c.shape == (2, 2) else np.full((2, 2), np.nan)
+def _check_start(X0, strides) -> tuple[np.ndarray, int]:
+    strides = int(strides)
+    if strides < 0:
+        raise ValueError(f"strides must be non-negative, got {strides}")
+    X = np.asarray(X0, dtype=float).reshape(-1)
+    if X.size != 2 or not np.all(np.isfinite(X)) or X[0] <= 0:
+        raise ValueError(f"X0 must be a finite apex [z > 0, ydot] (m, m/s), got {X0!r}")
+    return X, strides
 
 
 def simulate(
-    controller,
-    plant: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    controller: Controller,
+    plant: Plant,
     X0: Sequence[float],
     goals,
     strides: int,
@@ -359,16 +417,20 @@ def simulate(
 
     Parameters
     ----------
-    controller
-        Has ``control(X, X_goal) -> u``, ``observe(X, u, X_next)`` and ``p``
-        (an :class:`~slipcas.control.AdaptiveController`). ``observe`` is called after
-        every stride; before ``adapt_from`` with ``update=False`` if it accepts that
-        keyword (to record predictions), otherwise not at all.
-    plant : callable
-        ``(X, u) -> X_next`` (m, m/s). If it has attributes ``p`` (true ``[k, d]`` of the
-        next stride) and ``last`` (dict with ``t_td, t_b, t_lo, t_stride`` in s), they
-        are recorded. It signals a fall by raising :class:`slipcas.StepError` (or
-        ``ValueError``) or returning a non-finite apex.
+    controller : Controller
+        Has ``control(X, X_goal) -> u``, ``observe(X, u, X_next)`` and ``p`` (the protocol
+        :class:`~slipcas.control.simulation.protocols.Controller`, e.g. an
+        :class:`~slipcas.control.AdaptiveController`). ``observe`` is called after every
+        stride from ``adapt_from`` on; before it with ``update=False`` if it takes that
+        keyword (to record predictions; :class:`~slipcas.control.simulation.protocols.RecordingController`),
+        otherwise not at all (a run that never adapts needs no ``observe``).
+    plant : Plant
+        ``(X, u) -> X_next`` (m, m/s) (the protocol
+        :class:`~slipcas.control.simulation.protocols.Plant`). If it has attributes ``p``
+        (true ``[k, d]`` of the next stride) and ``last`` (dict with ``t_td, t_b, t_lo,
+        t_stride`` in s) when the run starts, they are recorded
+        (:class:`~slipcas.control.simulation.protocols.ReportingPlant`). It signals a fall by raising
+        :class:`slipcas.StepError` (or ``ValueError``) or returning a non-finite apex.
     X0 : array (2,)
         Initial apex ``[z, ydot]`` (m, m/s).
     goals
@@ -387,95 +449,27 @@ def simulate(
     Returns
     -------
     SimulationResult
+
+    Raises
+    ------
+    slipcas.ArgumentError
+        Before the first stride: the controller lacks ``control`` or ``p`` (or ``observe``
+        in a run that adapts), or the plant is not callable; bad ``X0``, ``goals`` or ``strides``.
     """
     schedule: GoalSchedule = as_goal_schedule(goals)
-    strides = int(strides)
-    if strides < 0:
-        raise ValueError(f"strides must be non-negative, got {strides}")
-    X = np.asarray(X0, dtype=float).reshape(-1)
-    if X.size != 2 or not np.all(np.isfinite(X)) or X[0] <= 0:
-        raise ValueError(f"X0 must be a finite apex [z > 0, ydot] (m, m/s), got {X0!r}")
-    with_update = _observe_takes_update(controller)
-    with_cov = _observe_takes_update(controller, "X_cov")
-    model = getattr(controller, "model", None)
-    names = tuple(getattr(model, "control_names", ("u0", "u1", "u2")))
-    rec: dict[str, list] = {k: [] for k in ("goal", "u", "p_true", "X_pred", "error", "adapted",
-                                            "update_status", "control_status", "cond",
-                                            "t_td", "t_b", "t_lo", "t_stride")}
-    Xs = [X.copy()]
-    p_hat = [np.asarray(controller.p, dtype=float).copy()]
-    p_cov = [_p_cov(controller)]
-    times = [0.0]
-    status, message, failed_u = OK, "", None
-    nan2 = np.full(2, np.nan)
-
-    def result() -> SimulationResult:
-        arr = {k: np.array(v, dtype=float) for k, v in rec.items()
-               if k not in ("update_status", "control_status", "adapted")}
-        n = len(rec["goal"])
-
-        def shaped(key, cols):
-            return arr[key].reshape(n, cols) if n else np.zeros((0, cols))
-
-        return SimulationResult(
-            X=np.array(Xs), goal=shaped("goal", 2), u=shaped("u", 3), p_hat=np.array(p_hat),
-            p_true=shaped("p_true", 2), X_pred=shaped("X_pred", 2), error=shaped("error", 2),
-            adapted=np.array(rec["adapted"], dtype=bool), update_status=list(rec["update_status"]),
-            control_status=list(rec["control_status"]), cond=arr["cond"],
-            t_td=arr["t_td"], t_b=arr["t_b"], t_lo=arr["t_lo"], t_stride=arr["t_stride"],
-            t=np.array(times), status=status, message=message, adapt_from=int(adapt_from),
-            control_names=names, label=label, failed_u=failed_u, p_cov=np.array(p_cov),
-        )
-
+    X, strides = _check_start(X0, strides)
+    ctl = as_controller(controller, observes=adapt_from < strides)
+    pl = as_plant(plant)
+    record = _Record(ctl, X, adapt_from, label)
     for n in range(strides):
-        goal = schedule(n, times[-1])
-        p_true = np.asarray(getattr(plant, "p", nan2), dtype=float).reshape(-1)[:2]
-        try:
-            u = np.asarray(controller.control(X, goal), dtype=float).reshape(-1)
-        except (StepError, ValueError, RuntimeError, ArithmeticError) as exc:
-            status, message = outcome.controller_failure(exc), str(exc)
-            break
-        if u.size != 3 or not np.all(np.isfinite(u)):
-            status, message = outcome.NON_FINITE_CONTROL, repr(u)
-            break
-        ctl_status = getattr(controller, "last_control", {}).get("status", OK)
-        try:
-            X_next = np.asarray(plant(X, u), dtype=float).reshape(-1)
-        except (StepError, SensorError, ValueError) as exc:
-            status, message, failed_u = outcome.fall_from_error(exc), str(exc), u
-            break
+        goal = schedule(n, record.times[-1])
         adapting = n >= adapt_from
-        fall = str(outcome.check_apex(X_next if X_next.size == 2 else nan2)[0])
-        if fall:
-            if with_update:  # let the controller see (and reject) it, for the record
-                controller.observe(X, u, X_next if X_next.size == 2 else nan2, update=adapting)
-            status, message, failed_u = fall, f"X_next = {X_next!r}", u
+        step = closed_loop_step(ctl, pl, X, goal, adapting)
+        if not step.completed:
+            record.end(step)
             break
-        info = None
-        if adapting or with_update:
-            est = getattr(plant, "last_estimate", None)  # a measured apex with its covariance
-            kw = {"X_cov": est.cov} if with_cov and getattr(est, "cov", None) is not None else {}
-            info = (controller.observe(X, u, X_next, update=adapting, **kw) if with_update
-                    else controller.observe(X, u, X_next))
-        last = getattr(plant, "last", None) or {}
-        rec["goal"].append(np.asarray(goal, dtype=float))
-        rec["u"].append(u)
-        rec["p_true"].append(p_true if p_true.size == 2 else nan2)
-        rec["X_pred"].append(getattr(info, "X_pred", nan2))
-        rec["error"].append(getattr(info, "error", X_next - nan2))
-        rec["adapted"].append(adapting)
-        rec["update_status"].append(getattr(info, "status", "n/a"))
-        rec["control_status"].append(ctl_status)
-        rec["cond"].append(getattr(info, "cond", math.nan))
-        for key in ("t_td", "t_b", "t_lo", "t_stride"):
-            rec[key].append(float(last.get(key, math.nan)))
-        dt = rec["t_stride"][-1]
-        times.append(times[-1] + outcome.stride_time(dt))
-        X = X_next
-        Xs.append(X.copy())
-        p_hat.append(np.asarray(controller.p, dtype=float).copy())
-        p_cov.append(_p_cov(controller))
-        if stop is not None and stop(result()):
+        record.add(step, goal, adapting)
+        X = step.X_next
+        if stop is not None and stop(record.result()):
             break
-    return result()
-
+    return record.result()

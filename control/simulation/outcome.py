@@ -25,7 +25,8 @@ from slipcas.errors import ERROR_BY_STATUS, SensorError, Status, StepError
 
 __all__ = ["OK", "INFEASIBLE", "FAILED", "CONVERGED", "STRIDE_CAP", "NON_FINITE_CONTROL", "PLANT_REJECTED",
            "NOT_FINITE", "NOT_ABOVE_GROUND", "SENSOR_FAILED", "UNKNOWN_STRIDE_TIME", "controller_failure",
-           "fall_from_error", "fall_from_status", "check_apex", "deadbeat_control", "deadbeat_step"]
+           "fall_from_error", "fall_from_status", "check_apex", "check_control", "check_plant", "tracking_error",
+           "estimate_error", "deadbeat_control", "deadbeat_step"]
 
 #: a run (or a stride's control) that went as planned
 OK = "ok"
@@ -90,6 +91,37 @@ def check_apex(X_next: np.ndarray) -> np.ndarray:
     finite = np.all(np.isfinite(cols), axis=0)
     out = np.where(apex_usable(cols), "", np.where(~finite, NOT_FINITE, NOT_ABOVE_GROUND))
     return out if X.ndim == 2 else out.reshape(-1)[:1]
+
+
+def check_control(u: np.ndarray) -> np.ndarray:
+    """Per column of a control ``u`` (3,) or (3, n): ``""`` when it can be applied (three
+    finite numbers), else :data:`NON_FINITE_CONTROL`."""
+    U = np.asarray(u, dtype=float)
+    if U.ndim == 2:
+        return np.where(np.all(np.isfinite(U), axis=0), "", NON_FINITE_CONTROL)
+    return np.array(["" if U.size == 3 and np.all(np.isfinite(U)) else NON_FINITE_CONTROL])
+
+
+def check_plant(X_next: np.ndarray, status=None) -> np.ndarray:
+    """Per column of a plant's ``X_next`` (2,) or (2, n) and its map ``status`` (None: a plant
+    that raises instead): ``""`` when the run goes on, else why it ends
+    (:func:`fall_from_status` for a non-zero status, then :func:`check_apex`)."""
+    out = check_apex(X_next)
+    if status is None:
+        return out
+    st = np.asarray(status).reshape(-1)
+    return np.array([fall_from_status(int(s)) if s != 0 else o for s, o in zip(st, out)], dtype=object)
+
+
+def tracking_error(X: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """``100 |X - goal| / |goal|`` (%) per row of (..., 2) apexes: the argument of (3.15)."""
+    return 100 * np.linalg.norm(X - goal, axis=-1) / np.linalg.norm(goal, axis=-1)
+
+
+def estimate_error(p_hat: np.ndarray, p_true: np.ndarray) -> np.ndarray:
+    """``100 |p_hat - p_true| / p_true`` (%) per entry of (..., 2) estimates ``[k, d]``: the
+    arguments of (3.13), (3.14)."""
+    return 100 * np.abs(p_hat - p_true) / np.abs(p_true)
 
 
 def deadbeat_control(deadbeat, X: Sequence[float], X_goal: Sequence[float], p: Sequence[float]):

@@ -14,11 +14,12 @@ from typing import Sequence
 
 import numpy as np
 
+from slipcas.control.simulation.robot import ApexNoise, Encoder, RobotPlant
 from slipcas.errors import ArgumentError
 from slipcas.models.base import as_vector
 from slipcas.vocabulary import renamed_argument
 
-__all__ = ["ModelPlant", "plant_from_model", "RobotPlant", "Encoder", "ApexNoise"]
+__all__ = ["ModelPlant", "MapPlant", "plant_from_model", "RobotPlant", "Encoder", "ApexNoise"]
 
 
 #: the simulators a :class:`ModelPlant` can run
@@ -124,6 +125,28 @@ class ModelPlant:
         return np.array(X_next, dtype=float)
 
 
+class MapPlant:
+    """A return map as a plant: ``plant(X, u) = return_map.step(X, u, p_true)``.
+
+    Parameters
+    ----------
+    return_map : ReturnMap
+        ``model.map(...)``; its ``step`` raises :class:`slipcas.StepError` for a failed stride.
+    p_true : array (2,)
+        True ``[k, d]`` (N/m, N s/m), also reported as :attr:`p`.
+    """
+
+    def __init__(self, return_map, p_true: Sequence[float]):
+        self.map = return_map
+        self.p = np.asarray(p_true, dtype=float)
+
+    def __repr__(self) -> str:
+        return f"MapPlant({self.map!r}, p_true={self.p.tolist()})"
+
+    def __call__(self, X: Sequence[float], u: Sequence[float]) -> np.ndarray:
+        return self.map.step(X, u, self.p)
+
+
 def plant_from_model(model, p_true: Sequence[float], change_at: int | None = None,
                      p_after: Sequence[float] | None = None, kind: str = "exact",
                      steps: int | None = None, method: str | None = None) -> ModelPlant:
@@ -133,5 +156,3 @@ def plant_from_model(model, p_true: Sequence[float], change_at: int | None = Non
         kind = method
     return ModelPlant(model, p_true, change_at=change_at, p_after=p_after, kind=kind, steps=steps)
 
-
-from slipcas.control.simulation.robot import ApexNoise, Encoder, RobotPlant  # noqa: E402

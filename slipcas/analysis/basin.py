@@ -11,13 +11,21 @@ unreachable goal is not converged.
 from __future__ import annotations
 
 import math
+import pickle
 from dataclasses import dataclass
 
 import numpy as np
 
 from slipcas.analysis.io import Result
+from slipcas.cluster import run_tasks
+from slipcas.control.adaptive.controller import AdaptiveController
+from slipcas.control.deadbeat.solver import Deadbeat
+from slipcas.control.simulation.plants import MapPlant
+from slipcas.control.simulation.protocols import FixedEstimate, LoopController, as_controller, as_plant
+from slipcas.control.simulation.step import closed_loop_step
 from slipcas.errors import ArgumentError, SlipcasError
 from slipcas.models.base import as_vector
+from slipcas.progress import Progress
 
 
 @dataclass
@@ -99,19 +107,27 @@ def _grid(name, values, unit):
     return g
 
 
-def _run(controller, adaptive, X, Xg, ph, pt, plant, strides, tol, scale) -> tuple[int, float]:
-    """One closed-loop run: the first stride after which the apex stays within ``tol`` of
-    the goal (-1: never) and the final relative error (inf when a stride failed)."""
+def _loop_controller(controller, adaptive: bool, ph) -> LoopController:
+    """The cell's controller as the closed loop calls it: the adaptive one starting from
+    ``ph`` (learning every stride), or the deadbeat one with the fixed estimate ``ph``."""
     if adaptive:
         controller.p = ph
+        return as_controller(controller)
+    return as_controller(FixedEstimate(controller, ph), observes=False)
+
+
+def _run(controller, adaptive, X, Xg, ph, pt, plant, strides, tol, scale) -> tuple[int, float]:
+    """One closed-loop run (:func:`~slipcas.control.simulation.step.closed_loop_step`): the
+    first stride after which the apex stays within ``tol`` of the goal (-1: never) and the
+    final relative error (inf when a stride failed)."""
     inside, e = -1, math.inf
     try:
+        ctl, pl = _loop_controller(controller, adaptive, ph), as_plant(MapPlant(plant, pt))
         for n in range(1, strides + 1):
-            u = controller.control(X, Xg) if adaptive else controller(X, Xg, ph)
-            Xn = plant.step(X, u, pt)
-            if adaptive:
-                controller.observe(X, u, Xn)
-            X = Xn
+            step = closed_loop_step(ctl, pl, X, Xg, adapting=adaptive)
+            if not step.completed:
+                return -1, math.inf
+            X = step.X_next
             e = float(np.linalg.norm(X - Xg)) / scale
             inside = (n if inside < 0 else inside) if e <= tol else -1
     except (SlipcasError, ValueError):
@@ -126,9 +142,6 @@ def _controller_and_factory(controller, executor):
     """``(controller, factory)``: a controller given as itself (factory None; not with an
     executor: it holds compiled Functions that are not sent) or as a picklable
     zero-argument factory (built here once, and once per worker process)."""
-    from slipcas.control.adaptive import AdaptiveController
-    from slipcas.control.deadbeat import Deadbeat
-
     if isinstance(controller, (Deadbeat, AdaptiveController)):
         if executor is not None:
             raise ArgumentError("with executor=, give controller as a picklable factory, e.g. "
@@ -143,8 +156,6 @@ def _controller_and_factory(controller, executor):
 
 
 def _built(factory):
-    import pickle
-
     key = pickle.dumps(factory)
     if key not in _FROM_FACTORY:
         _FROM_FACTORY[key] = factory()
@@ -166,8 +177,6 @@ def _cells(task) -> list[tuple[int, float]]:
 
 def _rows(factory, adaptive, rows, Xg, pt, plant, strides, tol, scale, executor, bar, first, err, conv):
     """Run ``rows`` (per row: start apexes and estimates) on ``executor``; fill the arrays."""
-    from slipcas.cluster import run_tasks
-
     tasks = [(factory, adaptive, starts, ests, Xg, pt, plant, strides, tol, scale) for starts, ests in rows]
     for i, out in enumerate(run_tasks(_cells, tasks, executor, bar, what="basin cells", size=lambda t: len(t[2]))):
         for j, (f, e) in enumerate(out):
@@ -177,9 +186,6 @@ def _rows(factory, adaptive, rows, Xg, pt, plant, strides, tol, scale, executor,
 
 def _controller_kind(controller) -> bool:
     """True for an adaptive controller, False for a deadbeat one, else ArgumentError."""
-    from slipcas.control.adaptive import AdaptiveController
-    from slipcas.control.deadbeat import Deadbeat
-
     if isinstance(controller, AdaptiveController):
         return True
     if isinstance(controller, Deadbeat):
@@ -251,8 +257,6 @@ def basin(controller, X_goal, p_true, z_grid, ydot_grid, p_hat=None, plant=None,
     conv = np.zeros((zg.size, yg.size), bool)
     first = np.full((zg.size, yg.size), -1, int)
     err = np.full((zg.size, yg.size), np.inf)
-    from slipcas.progress import Progress
-
     bar = Progress(conv.size, label="basin cells", enabled=progress)
     saved_p = controller.p if adaptive else None
     try:
@@ -356,8 +360,6 @@ def parameter_basin(controller, X0, X_goal, p_true, k_ratios, d_ratios, plant=No
     scale = float(np.linalg.norm(Xg))
     shape = (kr.size, dr.size)
     conv, first, err = np.zeros(shape, bool), np.full(shape, -1, int), np.full(shape, np.inf)
-    from slipcas.progress import Progress
-
     bar = Progress(conv.size, label="parameter basin cells", enabled=progress)
     saved_p = controller.p if adaptive else None
     try:

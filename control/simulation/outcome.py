@@ -106,11 +106,12 @@ def check_plant(X_next: np.ndarray, status=None) -> np.ndarray:
     """Per column of a plant's ``X_next`` (2,) or (2, n) and its map ``status`` (None: a plant
     that raises instead): ``""`` when the run goes on, else why it ends
     (:func:`fall_from_status` for a non-zero status, then :func:`check_apex`)."""
-    out = check_apex(X_next)
-    if status is None:
-        return out
-    st = np.asarray(status).reshape(-1)
-    return np.array([fall_from_status(int(s)) if s != 0 else o for s, o in zip(st, out)], dtype=object)
+    out = check_apex(X_next).astype(object)
+    if status is not None:
+        st = np.asarray(status).reshape(-1)
+        for i in np.nonzero(st != 0)[0]:
+            out[i] = fall_from_status(int(st[i]))
+    return out
 
 
 def tracking_error(X: np.ndarray, goal: np.ndarray) -> np.ndarray:

@@ -30,7 +30,11 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from slipcas.control.adaptive.controller import CONFIGURATIONS, warm_factor
+from slipcas.control.adaptive.update_law import UpdateStatus, default_bounds, update_function
+from slipcas.control.deadbeat.solver import Deadbeat, warm_guess
 from slipcas.control.simulation import outcome
+from slipcas.models.registry import model_class
 
 __all__ = ["ChunkTask", "run_chunk", "is_steady", "PLANT_STEPS", "STEADY_TOL", "ESTIMATE_TOL"]
 
@@ -122,8 +126,6 @@ _CACHE: dict[tuple, Any] = {}
 def make_model(name: str, constants: tuple = ()):
     """The study's model: the registered model ``name`` with ``constants`` (``m``,
     ``rho0``, ``g`` as ``(name, value)`` pairs; default: its default constants)."""
-    from slipcas.models.registry import model_class
-
     key = ("model", name, tuple(constants))
     if key not in _CACHE:
         _CACHE[key] = model_class(name)(**dict(constants))
@@ -156,10 +158,6 @@ def pieces(model_name: str, config: str, width: int, compiled: bool, gain: float
     key = ("pieces", model_name, config, width, compiled, gain, tuple(constants))
     if key in _CACHE:
         return _CACHE[key]
-    from slipcas.control.adaptive.controller import CONFIGURATIONS
-    from slipcas.control.adaptive.update_law import update_function
-    from slipcas.control.deadbeat.solver import Deadbeat
-
     model = make_model(model_name, constants)
     predictor, db_map, adapt = CONFIGURATIONS[config]
     opts = dict(model.default_approx_options) if db_map == "approx" else {}
@@ -196,6 +194,164 @@ def _fallback_control(db, X, goal, p, previous=None, jacobian=None):
     return u, status == outcome.INFEASIBLE, None, command, B
 
 
+class _Runs:
+    """A chunk's runs: their inputs (columns: one per run) and the per-run results."""
+
+    def __init__(self, task: ChunkTask):
+        n_runs = len(task.index)
+        params = np.asarray(task.params, dtype=float)
+        self.n = n_runs
+        self.goal = params[:, 0:2].T
+        self.p_true = params[:, 2:4].T
+        p_hat0 = self.p_true * params[:, 4:6].T
+        # the controller's default box of each run's initial estimate (default_bounds, all runs at once)
+        self.bounds = np.stack([default_bounds(p_hat0[:, r]).ravel(order="F") for r in range(n_runs)], axis=1) \
+            if n_runs else np.zeros((4, 0))
+        self.p_start = np.clip(p_hat0, self.bounds[0:2], self.bounds[2:4])
+        # per run results (the final apex and estimate; the SSEs from them at the end)
+        self.res = {k: np.full(n_runs, np.nan) for k in ("sse_a", "sse_k", "sse_d", "z", "ydot", "k_hat", "d_hat")}
+        self.res.update({k: np.zeros(n_runs, dtype=int) for k in ("strides", "infeasible", "damped", "skipped",
+                                                                  "warm")})
+        self.status: list[str] = [""] * n_runs
+        self.queue = 0
+
+    def next(self) -> int:
+        """The next run to start (-1: none left)."""
+        if self.queue >= self.n:
+            return -1
+        self.queue += 1
+        return self.queue - 1
+
+    def columns(self, index) -> dict[str, np.ndarray | list]:
+        """The per-run columns, with the SSEs (%) at the last completed stride (none: NaN)."""
+        res = self.res
+        done = res["strides"] > 0
+        Xf = np.vstack([res["z"], res["ydot"]])[:, done]
+        pf = np.vstack([res["k_hat"], res["d_hat"]])[:, done]
+        res["sse_a"][done] = outcome.tracking_error(Xf.T, self.goal[:, done].T)
+        res["sse_k"][done], res["sse_d"][done] = outcome.estimate_error(pf, self.p_true[:, done])
+        out: dict[str, Any] = {"index": np.asarray(index), "status": self.status}
+        out.update(res)
+        return out
+
+
+class _Lockstep:
+    """``width`` slots running runs of a chunk in lock-step: per slot the run it holds
+    (-1: none) and that run's apex, goal, truth, estimate, box and the deadbeat's unknowns
+    and Broyden matrix of the previous strides; a slot whose run ends takes the next one."""
+
+    def __init__(self, task: ChunkTask, P: dict, runs: _Runs):
+        W = task.width
+        self.task, self.P, self.runs, self.W = task, P, runs, W
+        self.slot_run = np.full(W, -1)
+        self.X = np.ones((2, W))
+        self.G = np.ones((2, W))
+        self.Pt = np.ones((2, W))
+        self.Ph = np.ones((2, W))
+        self.B = np.tile(np.array([[1.0], [0.0], [2.0], [1.0]]), (1, W))  # column-major 2x2 per column
+        self.n_str = np.zeros(W, dtype=int)
+        n_v = self.n_v = P["fallback"].n
+        self.V = np.full((n_v, W), np.nan)  # the deadbeat's unknowns of each slot's previous stride ...
+        self.V0 = np.full((n_v, W), np.nan)  # ... and of the one before (the warm start's extrapolation)
+        self.Bv = np.full((n_v, n_v * W), np.nan)  # the exact deadbeat's Broyden matrix of each slot's previous stride
+        self.factor = warm_factor(task.gain, CONFIGURATIONS[task.config][2])
+        for s in range(W):
+            self.load(s)
+
+    def busy(self) -> bool:
+        return bool(np.any(self.slot_run >= 0))
+
+    def load(self, s: int) -> None:
+        """Slot ``s`` takes the next run (none left: it idles)."""
+        r = self.slot_run[s] = self.runs.next()
+        if r < 0:
+            return
+        runs = self.runs
+        self.X[:, s] = runs.goal[:, r]
+        self.G[:, s] = runs.goal[:, r]
+        self.Pt[:, s] = runs.p_true[:, r]
+        self.Ph[:, s] = runs.p_start[:, r]
+        self.B[:, s] = runs.bounds[:, r]
+        self.V[:, s] = np.nan
+        self.V0[:, s] = np.nan
+        self.Bv[:, s * self.n_v:(s + 1) * self.n_v] = np.nan
+        self.n_str[s] = 0
+
+    def finish(self, s: int, why: str) -> None:
+        """The run of slot ``s`` ends with the status ``why``; the slot takes the next run."""
+        r = self.slot_run[s]
+        res = self.runs.res
+        self.runs.status[r] = why
+        res["strides"][r] = self.n_str[s]
+        res["z"][r], res["ydot"][r] = self.X[0, s], self.X[1, s]
+        res["k_hat"][r], res["d_hat"][r] = self.Ph[0, s], self.Ph[1, s]
+        self.load(s)
+
+    def _end(self, live: np.ndarray, why: np.ndarray) -> np.ndarray:
+        """End the live slots whose outcome ``why`` is not ``""``; the slots still live."""
+        for s in np.nonzero(live & (why != ""))[0]:
+            self.finish(s, str(why[s]))
+        return live & (why == "")
+
+    def stride(self) -> None:
+        """One stride of every busy slot: control, plant, update, then steady state or the cap."""
+        act = self.slot_run >= 0
+        u, v_new, warm, B_new, why = self._control(act)
+        live = self._end(act, why)  # (slots refilled by finish() keep their fresh state; not live below)
+        live = self._end(live, outcome.check_control(u))
+        uu = np.where(np.isfinite(u), u, 0.0)
+        X_next, pl_status = self.P["plant"](self.X, uu, self.Pt)
+        live = self._end(live, outcome.check_plant(X_next, pl_status))
+        W = self.W
+        p_new, _e, _J, upd_status = self.P["update"](self.X, uu, X_next, self.Ph, self.B.reshape(2, 2 * W, order="F"))[:4]
+        idx = np.nonzero(live)[0]
+        if len(idx):
+            self._advance(idx, X_next, p_new, upd_status.ravel(), warm, v_new, B_new)
+
+    def _control(self, act: np.ndarray):
+        """The deadbeat's controls of every slot (Newton, warm-started), the Python fallback
+        where Newton failed: ``(u, unknowns, warm, Broyden matrices, why)`` (``why``: a
+        controller failure per slot, else ``""``)."""
+        task, n_v = self.task, self.n_v
+        guess = warm_guess(self.V, self.V0, self.factor) if task.warm_start else np.full_like(self.V, np.nan)
+        B_in = self.Bv if task.warm_start else np.full_like(self.Bv, np.nan)
+        u, v_new, db_status, warm, B_new = self.P["deadbeat"](self.X, self.G, self.Ph, guess, B_in)
+        warm = warm.ravel()
+        why = np.full(self.W, "", dtype=object)
+        for s in np.nonzero(act & (db_status.ravel() != 0))[0]:
+            cols = slice(s * n_v, (s + 1) * n_v)
+            u_s, infeasible, failure, v_s, B_f = _fallback_control(
+                self.P["fallback"], self.X[:, s], self.G[:, s], self.Ph[:, s],
+                guess[:, s] if task.warm_start else None, B_in[:, cols] if task.warm_start else None)
+            if failure is not None:
+                why[s] = failure
+                continue
+            u[:, s], v_new[:, s], B_new[:, cols], warm[s] = u_s, v_s, B_f, 0
+            self.runs.res["infeasible"][self.slot_run[s]] += int(infeasible)
+        return u, v_new, warm, B_new, why
+
+    def _advance(self, idx, X_next, p_new, upd_status, warm, v_new, B_new) -> None:
+        """The slots ``idx`` completed the stride: count it, take its apex, estimate and
+        unknowns, and end the runs at steady state or the stride cap."""
+        task, res, n_v, W = self.task, self.runs.res, self.n_v, self.W
+        runs = self.slot_run[idx]
+        res["damped"][runs] += (upd_status[idx] == UpdateStatus.DAMPED)
+        res["skipped"][runs] += (upd_status[idx] >= UpdateStatus.SKIP_MEASUREMENT)
+        res["warm"][runs] += (warm[idx] == 1)
+        steady = is_steady(self.X[:, idx], X_next[:, idx], self.Ph[:, idx], p_new[:, idx], task.tol,
+                           task.estimate_tol)
+        self.X[:, idx] = X_next[:, idx]
+        self.Ph[:, idx] = p_new[:, idx]
+        self.V0[:, idx] = np.where(np.isfinite(v_new[:, idx]), self.V[:, idx], np.nan)
+        self.V[:, idx] = v_new[:, idx]
+        # slot s: columns s n .. s n + n - 1
+        self.Bv.reshape(n_v, W, n_v)[:, idx, :] = np.asarray(B_new).reshape(n_v, W, n_v)[:, idx, :]
+        self.n_str[idx] += 1
+        capped = self.n_str[idx] >= task.max_strides
+        for j in np.nonzero(steady | capped)[0]:
+            self.finish(idx[j], CONVERGED if steady[j] else STRIDE_CAP)
+
+
 def run_chunk(task: ChunkTask) -> dict[str, np.ndarray | list]:
     """Run every run of ``task`` to steady state or the cap; return per-run columns.
 
@@ -209,130 +365,9 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray | list]:
         warm-started deadbeat was kept); SSEs are taken at the last completed stride (NaN
         without one).
     """
-    from slipcas.control.adaptive.controller import CONFIGURATIONS, warm_factor
-    from slipcas.control.adaptive.update_law import UpdateStatus, default_bounds
-    from slipcas.control.deadbeat.solver import warm_guess
-
     P = pieces(task.model, task.config, task.width, task.compiled, task.gain, task.constants)
-    n_runs = len(task.index)
-    W = task.width
-    params = np.asarray(task.params, dtype=float)
-    goal_all = params[:, 0:2].T
-    ptrue_all = params[:, 2:4].T
-    phat0_all = ptrue_all * params[:, 4:6].T
-    # the controller's default box of each run's initial estimate (default_bounds, all runs at once)
-    bounds_all = np.stack([default_bounds(phat0_all[:, r]).ravel(order="F") for r in range(n_runs)], axis=1) \
-        if n_runs else np.zeros((4, 0))
-    phat_start = np.clip(phat0_all, bounds_all[0:2], bounds_all[2:4])
-    # per run results (the final apex and estimate; the SSEs from them at the end)
-    res = {k: np.full(n_runs, np.nan) for k in ("sse_a", "sse_k", "sse_d", "z", "ydot", "k_hat", "d_hat")}
-    res.update({k: np.zeros(n_runs, dtype=int) for k in ("strides", "infeasible", "damped", "skipped", "warm")})
-    status: list[str] = [""] * n_runs
-    # slot state
-    slot_run = np.full(W, -1)
-    X = np.ones((2, W))
-    G = np.ones((2, W))
-    Pt = np.ones((2, W))
-    Ph = np.ones((2, W))
-    B = np.tile(np.array([[1.0], [0.0], [2.0], [1.0]]), (1, W))  # column-major 2x2 per column
-    n_str = np.zeros(W, dtype=int)
-    n_v = P["fallback"].n
-    V = np.full((n_v, W), np.nan)  # the deadbeat's unknowns of each slot's previous stride ...
-    V0 = np.full((n_v, W), np.nan)  # ... and of the one before (the warm start's extrapolation)
-    Bv = np.full((n_v, n_v * W), np.nan)  # the exact deadbeat's Broyden matrix of each slot's previous stride
-    factor = warm_factor(task.gain, CONFIGURATIONS[task.config][2])
-    queue = 0
-
-    def load(s: int) -> None:
-        nonlocal queue
-        if queue >= n_runs:
-            slot_run[s] = -1
-            return
-        r = queue
-        queue += 1
-        slot_run[s] = r
-        X[:, s] = goal_all[:, r]
-        G[:, s] = goal_all[:, r]
-        Pt[:, s] = ptrue_all[:, r]
-        Ph[:, s] = phat_start[:, r]
-        B[:, s] = bounds_all[:, r]
-        V[:, s] = np.nan
-        V0[:, s] = np.nan
-        Bv[:, s * n_v:(s + 1) * n_v] = np.nan
-        n_str[s] = 0
-
-    def finish(s: int, why: str) -> None:
-        r = slot_run[s]
-        status[r] = why
-        res["strides"][r] = n_str[s]
-        res["z"][r], res["ydot"][r] = X[0, s], X[1, s]
-        res["k_hat"][r], res["d_hat"][r] = Ph[0, s], Ph[1, s]
-        load(s)
-
-    for s in range(W):
-        load(s)
-    while np.any(slot_run >= 0):
-        act = slot_run >= 0
-        guess = warm_guess(V, V0, factor) if task.warm_start else np.full_like(V, np.nan)
-        B_in = Bv if task.warm_start else np.full_like(Bv, np.nan)
-        u, v_new, db_status, warm, B_new = P["deadbeat"](X, G, Ph, guess, B_in)
-        db_status = db_status.ravel()
-        warm = warm.ravel()
-        ended = np.zeros(W, dtype=bool)
-        for s in np.nonzero(act & (db_status != 0))[0]:
-            prev = guess[:, s] if task.warm_start else None
-            cols = slice(s * n_v, (s + 1) * n_v)
-            B_s = B_in[:, cols] if task.warm_start else None
-            u_s, infeasible, failure, v_s, B_f = _fallback_control(P["fallback"], X[:, s], G[:, s], Ph[:, s], prev,
-                                                                   B_s)
-            if failure is not None:
-                ended[s] = True
-                finish(s, failure)
-                continue
-            u[:, s] = u_s
-            v_new[:, s] = v_s
-            B_new[:, cols] = B_f
-            warm[s] = 0
-            res["infeasible"][slot_run[s]] += int(infeasible)
-        # (slots refilled by finish() above keep their fresh state; they are skipped below)
-        live = act & ~ended
-        bad_u = ~np.all(np.isfinite(u), axis=0)
-        for s in np.nonzero(live & bad_u)[0]:
-            ended[s] = True
-            finish(s, outcome.NON_FINITE_CONTROL)
-        live = act & ~ended
-        uu = np.where(np.isfinite(u), u, 0.0)
-        X_next, pl_status = P["plant"](X, uu, Pt)
-        pl_status = pl_status.ravel()
-        fell = live & ((pl_status != 0) | ~outcome.apex_usable(X_next))
-        for s in np.nonzero(fell)[0]:
-            st = int(pl_status[s])
-            finish(s, outcome.fall_from_status(st) if st != 0 else str(outcome.check_apex(X_next[:, s])[0]))
-        live = live & ~fell
-        p_new, _e, _J, upd_status = P["update"](X, uu, X_next, Ph, B.reshape(2, 2 * W, order="F"))[:4]
-        upd_status = upd_status.ravel()
-        idx = np.nonzero(live)[0]
-        if len(idx) == 0:
-            continue
-        runs = slot_run[idx]
-        res["damped"][runs] += (upd_status[idx] == UpdateStatus.DAMPED)
-        res["skipped"][runs] += (upd_status[idx] >= UpdateStatus.SKIP_MEASUREMENT)
-        res["warm"][runs] += (warm[idx] == 1)
-        steady = is_steady(X[:, idx], X_next[:, idx], Ph[:, idx], p_new[:, idx], task.tol, task.estimate_tol)
-        X[:, idx] = X_next[:, idx]
-        Ph[:, idx] = p_new[:, idx]
-        V0[:, idx] = np.where(np.isfinite(v_new[:, idx]), V[:, idx], np.nan)
-        V[:, idx] = v_new[:, idx]
-        Bv.reshape(n_v, W, n_v)[:, idx, :] = np.asarray(B_new).reshape(n_v, W, n_v)[:, idx, :]  # slot s: columns s n .. s n + n - 1
-        n_str[idx] += 1
-        capped = n_str[idx] >= task.max_strides
-        for j in np.nonzero(steady | capped)[0]:
-            finish(idx[j], CONVERGED if steady[j] else STRIDE_CAP)
-    # SSEs at the last completed stride (none: NaN), from each run's final apex and estimate
-    done = res["strides"] > 0
-    Xf, pf = np.vstack([res["z"], res["ydot"]])[:, done], np.vstack([res["k_hat"], res["d_hat"]])[:, done]
-    res["sse_a"][done] = 100 * np.linalg.norm(Xf - goal_all[:, done], axis=0) / np.linalg.norm(goal_all[:, done], axis=0)
-    res["sse_k"][done], res["sse_d"][done] = 100 * np.abs(pf - ptrue_all[:, done]) / np.abs(ptrue_all[:, done])
-    out: dict[str, Any] = {"index": np.asarray(task.index), "status": status}
-    out.update(res)
-    return out
+    runs = _Runs(task)
+    slots = _Lockstep(task, P, runs)
+    while slots.busy():
+        slots.stride()
+    return runs.columns(task.index)

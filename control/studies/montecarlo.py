@@ -38,14 +38,27 @@ import io
 import json
 import os
 import shlex
+import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
-from slipcas.control.studies.engine import ESTIMATE_TOL, PLANT_STEPS, STEADY_TOL, ChunkTask, run_chunk
+from slipcas.cluster import check_executor, executor_from, lost_reason, ship_compiled, worker_count
+from slipcas.control.studies.engine import (
+    ESTIMATE_TOL,
+    PLANT_STEPS,
+    STEADY_TOL,
+    ChunkTask,
+    make_model,
+    pieces,
+    run_chunk,
+)
+from slipcas.control.studies.report import summarize, write_outputs
 from slipcas.errors import ArgumentError, SlipcasError
+from slipcas.progress import Progress
 
 __all__ = ["SIZES", "CONFIG_NAMES", "COLUMNS", "grid_axes", "grid_params", "run_study", "StudyResult",
            "StudyFolderBusy", "StudyWorkerDied", "StudyRowsEdited", "resume_command"]
@@ -450,8 +463,6 @@ def read_runs(path) -> dict[str, np.ndarray]:
 def _prepare(model_name: str, configs, width: int, compiled: bool, gain: float, constants=()) -> None:
     """Build (and compile) every configuration's pieces in this process first, so worker
     processes load the compiled libraries from the disk cache instead of racing to build them."""
-    from slipcas.control.studies.engine import pieces
-
     for config in configs:
         pieces(model_name, config, width, compiled, gain, constants)
 
@@ -553,9 +564,6 @@ def run_study(
     slipcas.cluster.InsecureScheduler
         ``executor`` is an address that is not loopback ``tcp://`` (nothing is done).
     """
-    from slipcas.cluster import check_executor
-    from slipcas.control.studies.engine import make_model
-
     check_executor(executor)  # an unsafe address is refused before anything is written
     model, constants = _model_spec(model)
     configs = list(CONFIG_NAMES if configs is None else configs)
@@ -567,8 +575,6 @@ def run_study(
     n_grid = int(np.prod([len(a) for a in axes]))
     runs = _select(n_grid, sample, seed)
     if jobs is None and executor is not None:
-        from slipcas.cluster import worker_count
-
         jobs = worker_count(executor)  # a Dask cluster: its workers set the default chunk size
     jobs = int(jobs or os.cpu_count() or 1)
     if chunk_size is None:
@@ -588,8 +594,6 @@ def run_study(
     if out.exists() and not out.is_dir():
         raise ValueError(f"out {out} is a file, not a folder")
     out.mkdir(parents=True, exist_ok=True)
-    from slipcas.cluster import executor_from
-
     lock = _lock(out)
     try:
         with executor_from(executor) as cluster:
@@ -600,14 +604,21 @@ def run_study(
         lock.close()
 
 
-def _run_locked(out, model, size, configs, axes, runs, jobs, executor, chunk_size, width, max_strides, compiled,
-                sample, seed, tol, estimate_tol, gain, progress, figures, max_chunks,
-                constants=(), warm_start=True, client=None, ship=True) -> StudyResult:
-    import time
+@dataclass
+class _Plan:
+    """What a (resumed) study still has to do: every chunk, the chunks left, the runs done
+    earlier, the study's meta and a note on edited rows (``""``: none)."""
 
-    from slipcas.control.studies.report import summarize, write_outputs
-    from slipcas.progress import Progress
+    meta: dict
+    all_tasks: list
+    tasks: list
+    resumed: int
+    note: str
 
+
+def _plan(out, model, size, configs, axes, runs, chunk_size, width, max_strides, compiled, sample, seed, tol,
+          estimate_tol, gain, max_chunks, constants, warm_start) -> _Plan:
+    """The study's meta and chunks, checked against what ``out`` already holds (:func:`_resume`)."""
     meta = _meta(model, size, configs, max_strides, chunk_size, width, sample, seed, tol, estimate_tol, gain)
     if constants:  # only for a model instance: folders of the default models keep their meta
         meta["constants"] = dict(constants)
@@ -621,84 +632,106 @@ def _run_locked(out, model, size, configs, axes, runs, jobs, executor, chunk_siz
     if edited:
         note = (f"note: runs.csv rows of chunk(s) {', '.join(edited)} were edited since they were written "
                 f"(checksum mismatch); recomputed them")
-        import warnings
-
         warnings.warn(f"{out / RUNS_CSV}: rows of chunk(s) {', '.join(edited)} were edited since they were "
                       f"written (their checksum in {DONE} does not match); computing them again",
-                      StudyRowsEdited, stacklevel=3)
-    tasks = [t for t in all_tasks if _chunk_key(t.config, t.chunk) not in done]
-    if max_chunks is not None:
-        tasks = tasks[:max_chunks]
-    todo = sum(len(t.index) for t in tasks)
-    resumed = len(runs) * len(configs) - sum(len(t.index) for t in all_tasks
-                                             if _chunk_key(t.config, t.chunk) not in done)
-    t0 = time.perf_counter()
-    runs_done = 0
-    computed: list[tuple[ChunkTask, dict]] = []
-    label = f"study {model} {size if isinstance(size, str) else 'custom'}"
-    if resumed:
-        label += f" (resumed, {resumed} runs already done)"
-    with Progress(todo, label=label, enabled=bool(progress), force=progress == "force",
-                  min_interval=0.25 if progress != "force" else 30.0) as bar:
-        if tasks:
-            if compiled:
-                _prepare(model, sorted({t.config for t in tasks}), width, compiled, gain, constants)
-                if client is not None and ship:
-                    from slipcas.cluster import ship_compiled
+                      StudyRowsEdited, stacklevel=4)
+    left = [t for t in all_tasks if _chunk_key(t.config, t.chunk) not in done]
+    resumed = len(runs) * len(configs) - sum(len(t.index) for t in left)
+    tasks = left if max_chunks is None else left[:max_chunks]
+    return _Plan(meta, all_tasks, tasks, resumed, note)
 
-                    ship_compiled(client)  # the workers install these instead of compiling them
-            own = None
-            if executor is None and jobs > 1:
-                own = executor = cf.ProcessPoolExecutor(max_workers=jobs)
+
+class _Saver:
+    """Appends each finished chunk to ``runs.csv`` and keeps its rows for the table."""
+
+    def __init__(self, out: Path, bar):
+        self.out, self.bar = out, bar
+        self.computed: list[tuple[ChunkTask, dict]] = []
+        self.runs_done = 0
+
+    def save(self, task: ChunkTask, result: dict) -> None:
+        n = _append_chunk(self.out, task, result)
+        self.computed.append((task, result))
+        self.runs_done += n
+        self.bar.update(n)
+
+
+def _run_pool(executor, tasks, saver: _Saver) -> str | None:
+    """Run ``tasks`` on ``executor``, saving each chunk as it finishes; the reason the pool
+    or the scheduler was lost (None: every chunk finished)."""
+    futures = {executor.submit(run_chunk, t): t for t in tasks}
+    pending = set(futures)
+    broken = None
+    while pending:
+        finished, pending = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+        for fut in finished:
             try:
-                if executor is None:
-                    for t in tasks:
-                        result = run_chunk(t)
-                        n = _append_chunk(out, t, result)
-                        computed.append((t, result))
-                        runs_done += n
-                        bar.update(n)
-                else:
-                    futures = {executor.submit(run_chunk, t): t for t in tasks}
-                    pending = set(futures)
-                    broken = None
-                    while pending:
-                        finished, pending = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
-                        for fut in finished:
-                            try:
-                                result = fut.result()
-                            except BaseException as exc:
-                                from slipcas.cluster import lost_reason
+                result = fut.result()
+            except BaseException as exc:
+                why = lost_reason(exc)
+                if why is None:
+                    raise
+                broken = why
+                if not isinstance(exc, cf.process.BrokenProcessPool):
+                    pending = set()  # the scheduler is gone: save what is done and stop
+                continue  # a broken pool: its other futures fail at once too
+            saver.save(futures[fut], result)
+    return broken
 
-                                why = lost_reason(exc)
-                                if why is None:
-                                    raise
-                                broken = why
-                                if isinstance(exc, cf.process.BrokenProcessPool):
-                                    continue  # the pool's other futures fail at once too
-                                pending = set()  # the scheduler is gone: save what is done and stop
-                                continue
-                            n = _append_chunk(out, futures[fut], result)
-                            computed.append((futures[fut], result))
-                            runs_done += n
-                            bar.update(n)
-                    if broken is not None:
-                        saved = resumed + runs_done
-                        total = len(runs) * len(configs)
-                        cmd = resume_command(meta, out)
-                        raise StudyWorkerDied(
-                            f"{broken}; {saved} of {total} runs are saved in {out}; resume with: {cmd}",
-                            cmd) from None
-            finally:
-                if own is not None:
-                    own.shutdown(wait=True, cancel_futures=True)
+
+def _compute(plan: _Plan, saver: _Saver, model, jobs, executor, width, compiled, gain, constants, client,
+             ship) -> None:
+    """Run the plan's chunks (in this process, the given executor or an own process pool).
+
+    Raises
+    ------
+    StudyWorkerDied
+        The pool or the scheduler was lost (the finished chunks are saved).
+    """
+    if compiled:
+        _prepare(model, sorted({t.config for t in plan.tasks}), width, compiled, gain, constants)
+        if client is not None and ship:
+            ship_compiled(client)  # the workers install these instead of compiling them
+    if executor is None and jobs <= 1:
+        for t in plan.tasks:
+            saver.save(t, run_chunk(t))
+        return
+    own = cf.ProcessPoolExecutor(max_workers=jobs) if executor is None else None
+    try:
+        broken = _run_pool(executor if own is None else own, plan.tasks, saver)
+    finally:
+        if own is not None:
+            own.shutdown(wait=True, cancel_futures=True)
+    if broken is not None:
+        saved = plan.resumed + saver.runs_done
+        total = sum(len(t.index) for t in plan.all_tasks)
+        cmd = resume_command(plan.meta, saver.out)
+        raise StudyWorkerDied(f"{broken}; {saved} of {total} runs are saved in {saver.out}; resume with: {cmd}",
+                              cmd) from None
+
+
+def _run_locked(out, model, size, configs, axes, runs, jobs, executor, chunk_size, width, max_strides, compiled,
+                sample, seed, tol, estimate_tol, gain, progress, figures, max_chunks,
+                constants=(), warm_start=True, client=None, ship=True) -> StudyResult:
+    plan = _plan(out, model, size, configs, axes, runs, chunk_size, width, max_strides, compiled, sample, seed,
+                 tol, estimate_tol, gain, max_chunks, constants, warm_start)
+    t0 = time.perf_counter()
+    label = f"study {model} {size if isinstance(size, str) else 'custom'}"
+    if plan.resumed:
+        label += f" (resumed, {plan.resumed} runs already done)"
+    with Progress(sum(len(t.index) for t in plan.tasks), label=label, enabled=bool(progress),
+                  force=progress == "force", min_interval=0.25 if progress != "force" else 30.0) as bar:
+        saver = _Saver(out, bar)
+        if plan.tasks:
+            _compute(plan, saver, model, jobs, executor, width, compiled, gain, constants, client, ship)
     wall = time.perf_counter() - t0
     # the table from the rows: in memory when this call computed every chunk (the same
     # rows as runs.csv holds, rows_of_chunks), else read back (a resumed study)
-    rows = rows_of_chunks(computed) if len(computed) == len(all_tasks) else read_runs(out / RUNS_CSV)
+    computed = saver.computed
+    rows = rows_of_chunks(computed) if len(computed) == len(plan.all_tasks) else read_runs(out / RUNS_CSV)
     table = summarize(rows, configs)
     text, figs = write_outputs(out, model, size, rows, table, figures=figures, total_runs=len(runs))
-    if note:
-        text = note + "\n\n" + text
-    return StudyResult(out=out, rows=rows, table=table, text=text, wall_time=wall, runs_done=runs_done, figures=figs,
-                       model=model)
+    if plan.note:
+        text = plan.note + "\n\n" + text
+    return StudyResult(out=out, rows=rows, table=table, text=text, wall_time=wall, runs_done=saver.runs_done,
+                       figures=figs, model=model)

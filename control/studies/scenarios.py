@@ -117,10 +117,6 @@ class ScenarioResult:
     results: dict = field(default_factory=dict)
     plant: str = "exact"
 
-    def final_errors(self) -> dict[str, dict[str, float]]:
-        """``{config: {"sse_a", "sse_k", "sse_d"}}`` (%) at the last stride."""
-        return {c: r.sse() for c, r in self.results.items()}
-
     def recovery(self) -> dict[str, int | None]:
         """Breakage scenarios: strides after the breakage until the configuration's
         target error stays below :data:`RECOVERY_TOL` % (AAS and non-adaptive: ``SSE_a``;

@@ -5,11 +5,14 @@
     u_n = controller.control(X_n, X*_n);  X_{n+1} = plant(X_n, u_n);
     controller.observe(X_n, u_n, X_{n+1})   (updating only from stride adapt_from on)
 
-and returns a :class:`SimulationResult`. The plant is any callable ``(X, u) -> X_next``
-(a robot, another simulator, :func:`slipcas.control.simulation.plants.plant_from_model`). A fall
-(the plant raises :class:`slipcas.StepError`, returns a non-finite apex or ``z <= 0``)
-or a controller failure ends the run with the reason in ``result.status``; it never
-raises.
+(one :func:`~slipcas.control.simulation.step.closed_loop_step` per stride) and returns a
+:class:`SimulationResult`. The controller and the plant are what the protocols
+:class:`~slipcas.control.simulation.protocols.Controller` and
+:class:`~slipcas.control.simulation.protocols.Plant` declare: the plant is any callable
+``(X, u) -> X_next`` (a robot, another simulator,
+:func:`slipcas.control.simulation.plants.plant_from_model`). A fall (the plant raises
+:class:`slipcas.StepError`, returns a non-finite apex or ``z <= 0``) or a controller failure
+ends the run with the reason in ``result.status``; it never raises.
 """
 from __future__ import annotations
 

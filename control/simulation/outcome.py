@@ -106,7 +106,14 @@ def check_plant(X_next: np.ndarray, status=None) -> np.ndarray:
     """Per column of a plant's ``X_next`` (2,) or (2, n) and its map ``status`` (None: a plant
     that raises instead): ``""`` when the run goes on, else why it ends
     (:func:`fall_from_status` for a non-zero status, then :func:`check_apex`)."""
-    out = check_apex(X_next).astype(object)
+    X = np.asarray(X_next, dtype=float)
+    if X.ndim == 2:  # the columns' apex check only where an apex is not usable (rare)
+        out = np.full(X.shape[1], "", dtype=object)
+        bad = ~apex_usable(X)
+        if bad.any():
+            out[bad] = check_apex(X[:, bad])
+    else:
+        out = check_apex(X).astype(object)
     if status is not None:
         st = np.asarray(status).reshape(-1)
         for i in np.nonzero(st != 0)[0]:

@@ -59,7 +59,7 @@ import time
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, Iterable, Sequence, Union
+from typing import Any, Callable, Iterable, Sequence, Union
 
 import casadi as ca
 import numpy as np
@@ -608,6 +608,7 @@ def build_problem(
     liftoff: str = "stopper",
     cutoff: float = 30.0,
     min_hop: float = 0.005,
+    on_stage: Callable[[str], None] | None = None,
     **read_options,
 ) -> Problem:
     """Check the arguments, read and segment the logs, set up the least-squares problem
@@ -627,7 +628,9 @@ def build_problem(
         raise ValueError(f"fit must be one of {FITS}, got {fit!r}")
     if liftoff not in hop_model.LIFTOFF_MODES:
         raise ValueError(f"liftoff must be one of {hop_model.LIFTOFF_MODES}, got {liftoff!r}")
+    (on_stage or _no_stage)("read")
     hop_logs = _coerce_logs(logs, read_options)
+    (on_stage or _no_stage)("segment")
     segs = [_segment(lg, rho0, cutoff, min_hop, g) for lg in hop_logs]
     fit_r = not (ml is not None and ml[0] == 0.0)
     n_free = 3 if fit_r else 2
@@ -661,6 +664,7 @@ def identify(
     min_hop: float = 0.005,
     x0: Sequence[float] | None = None,
     solver: str = "lm",
+    on_stage: Callable[[str], None] | None = None,
     **read_options,
 ) -> IdentificationResult:
     """Identify ``k/m``, ``d/m``, ``r`` and, with one mass, ``k`` (N/m), ``d`` (N s/m), ``m`` (kg).
@@ -697,6 +701,9 @@ def identify(
     solver : {"lm", "ipopt", "scipy"}
         Bounded Levenberg-Marquardt (default), Ipopt, or ``scipy.optimize.least_squares``
         (trf; the peer of ``benchmarks/identify.py``).
+    on_stage : callable, optional
+        Called with the name of each stage as it starts (``"read"``, ``"segment"``,
+        ``"fit"``, ``"intervals"``), e.g. to drive a progress bar.
     **read_options
         Passed to the log reader: ``time_column``, ``height_column``, ``time_unit``,
         ``height_unit``, ``counts_per_m``, ``height_offset``.
@@ -718,13 +725,19 @@ def identify(
     if solver not in SOLVERS:
         raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
     prob = build_problem(logs, rho0, m_leg, use_bottom, fit, m=m, g=g, liftoff=liftoff,
-                         cutoff=cutoff, min_hop=min_hop, **read_options)
+                         cutoff=cutoff, min_hop=min_hop, on_stage=on_stage, **read_options)
+    (on_stage or _no_stage)("fit")
     if fit == "trajectory" and x0 is None:  # start from the heights fit on the same strides
         hp = Problem(prob.segmentations, prob.rho0, prob.g, True, "heights", prob.liftoff,
                      prob.fit_r, m_leg=prob.m_leg, m=prob.m)
         x0 = _solve_weighted(hp, None, solver)["x"]
     sol = _solve_weighted(prob, x0, solver)
+    (on_stage or _no_stage)("intervals")
     return _result(prob, sol, time.perf_counter() - t_start)
+
+
+def _no_stage(name: str) -> None:
+    """The default ``on_stage``: nothing."""
 
 
 def _solve_weighted(prob: Problem, x0, solver: str) -> dict:

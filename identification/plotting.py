@@ -2,9 +2,11 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from matplotlib.ticker import FuncFormatter
 
 from slipcas.atomic import replacing
 
@@ -83,7 +85,7 @@ def plot_stride(result, path: str | Path, stride: int = 0) -> str:
     mode = ("trajectory" if result.fit == "trajectory" else
             "apex + bottom heights" if result.use_bottom else "apex heights only")
     if math.isfinite(result.k):
-        par = f"k = {result.k:.0f} N/m, d = {result.d:.2f} N s/m, m = {result.m:.3f} kg"
+        par = f"k = {result.k:.0f} N/m, d = {result.d:.2f} N s/m, {_mass_text(result.m, _given_mass(result))}"
     else:
         par = (f"k/m = {theta[0]:.1f} 1/s², d/m = {theta[1]:.3f} 1/s "
                f"(m not identifiable)")
@@ -134,36 +136,46 @@ def _check_plot_path(path) -> Path:
 
 
 #: Seconds of log per row of the overview plot (long logs wrap onto several rows).
-ROW_SECONDS = 15.0
+ROW_SECONDS = 5.0
 #: At most this many rows; longer logs get longer rows.
 MAX_ROWS = 8
+#: Width of the overview [in]: one column of a paper, every font at least 7 pt.
+OVERVIEW_WIDTH = 3.5
+#: Font sizes of the overview [pt].
+_FS, _FS_SMALL = 7.5, 7.0
+#: Characters per line of the exclusion list at :data:`OVERVIEW_WIDTH` (monospace, 7 pt).
+_LIST_CHARS = 54
 
 
-def _overview_row(ax, seg, t, z, ta, model, th, rho0, window, ylim, first):
-    """Draw the part of the overview in ``window`` (s) on ``ax``."""
-    w0, w1 = window
-    ymin, ymax, pad = ylim
-    inw = (t >= w0) & (t <= w1)
-    ax.plot(t[inw], z[inw], ".", ms=1.2, color="0.55", label="measured height (raw) [m]", zorder=2)
-    lab_fl = "ballistic flight [m]"
+def _in_window(a: float, b: float, window) -> bool:
+    """Whether the span [a, b] (s) meets ``window``."""
+    return not (b < window[0] or a > window[1])
+
+
+def _draw_flights_and_stances(ax, seg, t, z, window) -> None:
+    lab_fl = "ballistic flight"
     for f in seg.flights:
-        if f.t_end < w0 or f.t_start > w1:
+        if not _in_window(f.t_start, f.t_end, window):
             continue
         zz = z[f.i0:f.i1].copy()
         bad = seg.outliers[(seg.outliers >= f.i0) & (seg.outliers < f.i1)] - f.i0
         zz[bad] = np.nan  # the line skips removed outliers
-        ax.plot(t[f.i0:f.i1], zz, "-", lw=1.0, color="C0", label=lab_fl, zorder=3)
+        ax.plot(t[f.i0:f.i1], zz, "-", lw=0.9, color="C0", label=lab_fl, zorder=3)
         lab_fl = None
     lab_st = "stance (used)"
     for s in seg.strides:
-        if s.t_liftoff < w0 or s.t_touchdown > w1:
-            continue
-        ax.axvspan(s.t_touchdown, s.t_liftoff, color="#4a90e2", alpha=0.13, lw=0, label=lab_st, zorder=1)
-        lab_st = None
+        if _in_window(s.t_touchdown, s.t_liftoff, window):
+            ax.axvspan(s.t_touchdown, s.t_liftoff, color="#4a90e2", alpha=0.13, lw=0, label=lab_st, zorder=1)
+            lab_st = None
+
+
+def _draw_excluded(ax, seg, window, ylim) -> None:
+    """Shade every excluded span; name it above the data when it is wide enough."""
+    w0, w1 = window
+    _ymin, ymax, pad = ylim
     seen = set()
-    span = w1 - w0
     for e in seg.excluded:
-        if e.kind == "glitch" or e.t_end < w0 or e.t_start > w1:
+        if e.kind == "glitch" or not _in_window(e.t_start, e.t_end, window):
             continue
         col, lab = _KIND_STYLE.get(e.kind, ("#9013fe", e.kind or "excluded"))
         hatch = "///" if e.kind == "stride" else None
@@ -171,52 +183,197 @@ def _overview_row(ax, seg, t, z, ta, model, th, rho0, window, ylim, first):
                    alpha=0.16 if hatch is None else 0.08, hatch=hatch, lw=0, zorder=0,
                    label=f"excluded: {lab}" if lab not in seen else None)
         seen.add(lab)
-        narrow = (e.t_end - e.t_start) < 0.06 * span
-        xm = 0.5 * (max(e.t_start, w0) + min(e.t_end, w1))
-        if narrow:
-            ax.text(xm, ymax + 2.9 * pad, lab, rotation=90, ha="center", va="top", fontsize=6,
-                    color=col, clip_on=True)
-        else:
-            ax.text(xm, ymax + 0.6 * pad, lab, ha="center", va="bottom", fontsize=7, color=col,
+        if (min(e.t_end, w1) - max(e.t_start, w0)) > 0.22 * (w1 - w0):  # room for the name
+            xm = 0.5 * (max(e.t_start, w0) + min(e.t_end, w1))
+            ax.text(xm, ymax + 0.6 * pad, lab, ha="center", va="bottom", fontsize=_FS_SMALL, color=col,
                     clip_on=True)
+
+
+def _draw_outliers_and_gaps(ax, seg, t, z, window, ylim) -> None:
+    w0, w1 = window
+    ymin, ymax, pad = ylim
     out = seg.outliers[(t[seg.outliers] >= w0) & (t[seg.outliers] <= w1)] if seg.outliers.size else []
     if len(out):
-        ax.plot(t[out], z[out], "x", ms=7, mew=1.5, color="k", label="outlier (removed) [m]", zorder=5)
+        ax.plot(t[out], z[out], "x", ms=5, mew=1.2, color="k", label="outlier (removed)", zorder=5)
         for i in out:
             ax.annotate(f"glitch {z[i] - seg.z_filtered[i]:+.3f} m", (t[i], min(z[i], ymax + 2 * pad)),
-                        xytext=(4, -10), textcoords="offset points", fontsize=7)
+                        xytext=(4, -10), textcoords="offset points", fontsize=_FS_SMALL)
     lab_gap = "sample gap"
     for g0, g1 in getattr(seg, "gaps", []):
         if w0 <= g0 <= w1:
             ax.axvspan(g0, g1, color="#bd10e0", alpha=0.5, lw=0, label=lab_gap, zorder=1)
             ax.annotate(f"gap {1e3 * (g1 - g0):.0f} ms", (g1, ymin), xytext=(2, 2),
-                        textcoords="offset points", fontsize=7, color="#bd10e0")
+                        textcoords="offset points", fontsize=_FS_SMALL, color="#bd10e0")
             lab_gap = None
+
+
+@dataclass
+class _Overlay:
+    """The fitted model drawn over the overview: its curves from each measured apex
+    ``[(t, z), ...]`` (s, m), ``[k, d, m]`` (None: no model) and the given mass (kg) if any."""
+
+    curves: list
+    theta: np.ndarray | None = None
+    m_given: float | None = None
+
+
+def _draw_events_and_model(ax, seg, ta, overlay: _Overlay, window) -> None:
+    w0, w1 = window
     tav = [(a, b) for a, b in ta if w0 <= a <= w1]
     if tav:
-        ax.plot([a for a, _ in tav], [b for _, b in tav], "^", ms=6, mfc="none", mec="C3", mew=1.3,
-                label="apex (measured) [m]", zorder=6)
+        ax.plot([a for a, _ in tav], [b for _, b in tav], "^", ms=4.5, mfc="none", mec="C3", mew=1.0,
+                label="apex (measured)", zorder=6)
     bots = [(s.t_bottom, s.z_bottom) for s in seg.strides if w0 <= s.t_bottom <= w1]
     if bots:
-        ax.plot([a for a, _ in bots], [b for _, b in bots], "v", ms=6, mfc="none", mec="C2", mew=1.3,
-                label="bottom (measured) [m]", zorder=6)
-    lab_m = None if th is None else (f"model (k={th[0]:.0f} N/m, d={th[1]:.2f} N s/m, "
-                                     f"m={th[2]:.3f} kg) from each measured apex [m]")
-    for tm, zm in model:
+        ax.plot([a for a, _ in bots], [b for _, b in bots], "v", ms=4.5, mfc="none", mec="C2", mew=1.0,
+                label="bottom (measured)", zorder=6)
+    th = overlay.theta
+    lab_m = None if th is None else (f"model from each measured apex\n(k = {th[0]:.0f} N/m, "
+                                     f"d = {th[1]:.2f} N s/m, {_mass_text(th[2], overlay.m_given)})")
+    for tm, zm in overlay.curves:
         if tm[-1] < w0 or tm[0] > w1:
             continue
-        ax.plot(tm, zm, "--", lw=1.0, color="C3", zorder=4, label=lab_m)
+        ax.plot(tm, zm, "--", lw=0.9, color="C3", zorder=4, label=lab_m)
         lab_m = None
-    ax.axhline(rho0, ls=":", lw=0.9, color="0.25")
-    ax.annotate(f"ρ0 = {rho0:g} m (touchdown)", (w0, rho0), xytext=(3, 2), textcoords="offset points",
-                fontsize=7, color="0.25", va="bottom")
+
+
+def _given_mass(result) -> float | None:
+    """The body mass given to the identification (kg), or None when it was estimated."""
+    return getattr(result, "m_given", None) if getattr(result, "mass_reference", None) == "m" else None
+
+
+def _mass_text(m: float, given: float | None) -> str:
+    """``m = 2.578 kg`` for an estimate, ``m = 3 kg (given)`` for a given mass."""
+    return f"m = {given:g} kg (given)" if given is not None else f"m = {m:.3f} kg"
+
+
+def _overview_row(ax, seg, t, z, ta, overlay: _Overlay, rho0, window, ylim):
+    """Draw the part of the overview in ``window`` (s) on ``ax``: raw samples, flights,
+    stances, exclusions, outliers, gaps, apexes, bottoms and the model."""
+    w0, w1 = window
+    ymin, ymax, pad = ylim
+    inw = (t >= w0) & (t <= w1)
+    ax.plot(t[inw], z[inw], ".", ms=0.8, color="0.55", label="measured height (raw)", zorder=2)
+    _draw_flights_and_stances(ax, seg, t, z, window)
+    _draw_excluded(ax, seg, window, ylim)
+    _draw_outliers_and_gaps(ax, seg, t, z, window, ylim)
+    _draw_events_and_model(ax, seg, ta, overlay, window)
+    ax.axhline(rho0, ls=":", lw=0.8, color="0.25")
+    ax.annotate(f"ρ0 = {rho0:g} m", (w1, rho0), xytext=(-2, 2), textcoords="offset points",
+                fontsize=_FS_SMALL, color="0.25", va="bottom", ha="right")
     ax.set_ylim(ymin - pad, ymax + 3.0 * pad)
     ax.set_xlim(w0, w1)
+    ax.tick_params(labelsize=_FS)
     ax.grid(alpha=0.25)
 
 
+def _exclusion_lines(seg, t0: float) -> list[str]:
+    """One line per excluded span (grouped by kind when there are many), wrapped to the width."""
+    import textwrap
+
+    lines = [f"{e.t_start - t0:.3f}–{e.t_end - t0:.3f} s: {e.reason}" for e in seg.excluded]
+    if len(lines) > 8:
+        groups: dict = {}
+        for e in seg.excluded:
+            groups.setdefault(_KIND_STYLE.get(e.kind, ("", e.kind))[1], []).append(e)
+        lines = [f"{k}: {len(v)} span(s), {sum(x.t_end - x.t_start for x in v):.2f} s in total; "
+                 f"e.g. {v[0].reason} at {v[0].t_start - t0:.3f} s" for k, v in groups.items()]
+    wrapped = []
+    for line in lines or ["nothing"]:
+        wrapped += textwrap.wrap(line, _LIST_CHARS, subsequent_indent="  ")
+    return wrapped
+
+
+def _overview_model(seg, theta, m_leg, g, rho0, liftoff) -> list:
+    """The model's height from each stride's measured apex: ``[(t, z), ...]`` (s, m)."""
+    if theta is None:
+        return []
+    c = [rho0, float(m_leg), g]
+    model = []
+    for s in seg.strides:
+        tau = np.linspace(0.0, s.t_next - s.t_apex, 200)
+        model.append((s.t_apex + tau, hop_model.sample_stride(tau, s.h, theta, c, liftoff)))
+    return model
+
+
+def _overview_rows(fig, gs, seg, n_rows, overlay: _Overlay, rho0) -> list:
+    """The height-vs-time rows of the overview, one per :data:`ROW_SECONDS` of log."""
+    t, z = seg.log.t, seg.log.z
+    row_len = float(t[-1] - t[0]) / n_rows
+    ymin, ymax = float(np.min(z)), float(np.max(z))
+    ylim = (ymin, ymax, 0.08 * (ymax - ymin))
+    ta = sorted({(s.t_apex, s.h) for s in seg.strides} | {(s.t_next, s.h_next) for s in seg.strides})
+    t0 = log_origin(t)
+    axes = []
+    for r in range(n_rows):
+        ax = fig.add_subplot(gs[r])
+        w0 = t[0] + r * row_len
+        w1 = t[-1] if r == n_rows - 1 else w0 + row_len
+        _overview_row(ax, seg, t, z, ta, overlay, rho0, (w0 - 0.01 * row_len, w1 + 0.01 * row_len), ylim)
+        ax.set_ylabel("height z [m]", fontsize=_FS)
+        if t0:  # epoch stamps: ticks in log-relative seconds, no +1.7e9 offset
+            ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _pos: f"{x - t0:g}"))
+        axes.append(ax)
+    axes[-1].set_xlabel(f"time since the first sample t - t0 [s]\n(t0 = {t0:.3f} s in the log)" if t0
+                        else "time t [s]", fontsize=_FS)
+    return axes
+
+
+def _overview_legend(fig, axes, y: float) -> int:
+    """One legend entry per label (rows repeat them), in one column from height ``y``
+    (figure fraction) down; returns the number of entries."""
+    from matplotlib.lines import Line2D
+
+    uniq: dict = {}
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            uniq.setdefault(lab, h)
+    if "measured height (raw)" in uniq:  # the samples' dots are too small to see in a legend
+        uniq["measured height (raw)"] = Line2D([], [], ls="none", marker=".", ms=4, color="0.55")
+    fig.legend(list(uniq.values()), list(uniq.keys()), loc="upper left", bbox_to_anchor=(0.0, y),
+               fontsize=_FS_SMALL, ncol=1, frameon=False, handlelength=1.6, borderaxespad=0.2,
+               labelspacing=0.3)
+    return len(uniq)
+
+
+def _overview_figure(segmentation, theta=None, m_leg=None, g=9.81, rho0=None, liftoff="stopper",
+                     m_given: float | None = None):
+    """The overview as a matplotlib Figure (not saved): :data:`OVERVIEW_WIDTH` wide, rows of
+    height against time, then the legend and the list of exclusions below them."""
+    import matplotlib.pyplot as plt
+
+    seg = segmentation
+    rho0 = float(seg.rho0 if rho0 is None else rho0)
+    th = None if theta is None else np.asarray(theta, dtype=float).ravel()
+    t = seg.log.t
+    n_rows = int(min(max(math.ceil(float(t[-1] - t[0]) / ROW_SECONDS - 0.15), 1), MAX_ROWS))
+    overlay = _Overlay(_overview_model(seg, th, m_leg, g, rho0, liftoff), th, m_given)
+    lines = _exclusion_lines(seg, log_origin(t))
+    line_h = _FS_SMALL * 1.45 / 72  # one text line [in]
+    top, row_h, xlab = 0.45, 1.25, 0.5 if log_origin(t) else 0.4
+    fig = plt.figure(figsize=(OVERVIEW_WIDTH, top + n_rows * row_h))
+    gs = fig.add_gridspec(n_rows, 1, left=0.6 / OVERVIEW_WIDTH, right=0.97, hspace=0.35)
+    axes = _overview_rows(fig, gs, seg, n_rows, overlay, rho0)
+    labels = {lab for ax in axes for lab in ax.get_legend_handles_labels()[1]}
+    legend_h = line_h * (len(labels) + (1.5 if th is not None else 0.5))  # the model's label: 2 lines
+    list_h = line_h * (len(lines) + 1.5)
+    height = top + n_rows * row_h + xlab + legend_h + list_h
+    fig.set_size_inches(OVERVIEW_WIDTH, height)
+    gs.update(top=1 - top / height, bottom=(xlab + legend_h + list_h) / height)
+    nseq = seg.n_sequences
+    fig.suptitle(f"{Path(seg.log.path).name}: {len(seg.strides)} strides in {nseq} sequence"
+                 f"{'s' if nseq != 1 else ''}, {len(seg.excluded)} exclusions\nnoise "
+                 f"{1e3 * seg.noise:.2f} mm, {seg.log.sample_rate:.0f} Hz", fontsize=_FS,
+                 y=1 - 0.05 / height, va="top")
+    _overview_legend(fig, axes, (legend_h + list_h) / height)
+    fig.text(0.02, list_h / height, "excluded:\n" + "\n".join(lines), va="top", ha="left",
+             fontsize=_FS_SMALL, family="monospace")
+    return fig
+
+
 def plot_overview(segmentation, path: str | Path, theta=None, m_leg: float | None = None,
-                  g: float = 9.81, rho0: float | None = None, liftoff: str = "stopper") -> str:
+                  g: float = 9.81, rho0: float | None = None, liftoff: str = "stopper",
+                  m_given: float | None = None) -> str:
     """Whole-log overview: height vs time with flights, stances, apexes, bottoms and exclusions.
 
     Parameters
@@ -236,6 +393,9 @@ def plot_overview(segmentation, path: str | Path, theta=None, m_leg: float | Non
         Touchdown height, m (default: the segmentation's).
     liftoff : {"stopper", "force"}
         Liftoff model of the overlay.
+    m_given : float, optional
+        The body mass given to the identification, kg: the legend shows it as given
+        (``m = 3 kg (given)``) instead of as an estimate.
 
     Returns
     -------
@@ -262,63 +422,10 @@ def plot_overview(segmentation, path: str | Path, theta=None, m_leg: float | Non
         matplotlib.use("Agg", force=True)
     import matplotlib.pyplot as plt
 
-    seg = segmentation
-    t, z = seg.log.t, seg.log.z
-    dur = float(t[-1] - t[0])
-    n_rows = int(min(max(math.ceil(dur / ROW_SECONDS - 0.15), 1), MAX_ROWS))
-    row_len = dur / n_rows
-    fig = plt.figure(figsize=(16, 2.9 * n_rows + 1.9))
-    gs = fig.add_gridspec(n_rows + 1, 1, height_ratios=[2.9] * n_rows + [1.6])
-    axes = [fig.add_subplot(gs[i]) for i in range(n_rows)]
-    axl = fig.add_subplot(gs[n_rows])
-    ymin, ymax = float(np.min(z)), float(np.max(z))
-    pad = 0.08 * (ymax - ymin)
-    model = []
-    if theta is not None:
-        c = [rho0, float(m_leg), g]
-        for s in seg.strides:
-            tau = np.linspace(0.0, s.t_next - s.t_apex, 200)
-            model.append((s.t_apex + tau, hop_model.sample_stride(tau, s.h, th, c, liftoff)))
-    ta = sorted({(s.t_apex, s.h) for s in seg.strides} | {(s.t_next, s.h_next) for s in seg.strides})
-    t0 = log_origin(t)
-    for r, ax in enumerate(axes):
-        w0 = t[0] + r * row_len
-        w1 = t[-1] if r == n_rows - 1 else w0 + row_len
-        _overview_row(ax, seg, t, z, ta, model, th if theta is not None else None, rho0,
-                      (w0 - 0.01 * row_len, w1 + 0.01 * row_len), (ymin, ymax, pad), first=(r == 0))
-        ax.set_ylabel("height z [m]")
-        if t0:  # epoch stamps: ticks in log-relative seconds, no +1.7e9 offset
-            from matplotlib.ticker import FuncFormatter
-
-            ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _pos: f"{x - t0:g}"))
-        if r == n_rows - 1:
-            ax.set_xlabel(f"time since the first sample t - t0 [s] (t0 = {t0:.3f} s in the log)" if t0
-                          else "time t [s]")
-    handles, labels = axes[0].get_legend_handles_labels()
-    nseq = seg.n_sequences
-    axes[0].set_title(f"{Path(seg.log.path).name}: {len(seg.strides)} strides in {nseq} sequence"
-                      f"{'s' if nseq != 1 else ''}, {len(seg.excluded)} exclusions; noise "
-                      f"{1e3 * seg.noise:.2f} mm, {seg.log.sample_rate:.0f} Hz", fontsize=10)
-    # reasons, one line each (grouped by kind when there are many)
-    axl.axis("off")
-    lines = [f"{e.t_start - t0:7.3f}–{e.t_end - t0:7.3f} s  {e.reason}" for e in seg.excluded]
-    if len(lines) > 8:
-        groups: dict = {}
-        for e in seg.excluded:
-            key = _KIND_STYLE.get(e.kind, ("", e.kind))[1]
-            groups.setdefault(key, []).append(e)
-        lines = [f"{k}: {len(v)} span(s), {sum(x.t_end - x.t_start for x in v):.2f} s in total; "
-                 f"e.g. {v[0].reason} at {v[0].t_start - t0:.3f} s" for k, v in groups.items()]
-    axl.text(0.0, 1.0, "excluded:\n" + ("\n".join(lines) or "nothing"), transform=axl.transAxes,
-             va="top", ha="left", fontsize=7, family="monospace")
-    # one legend entry per label (rows repeat them)
-    uniq = dict(zip(labels, handles))
-    axl.legend(list(uniq.values()), list(uniq.keys()), loc="upper right", fontsize=7, ncol=2,
-               framealpha=0.9)
-    fig.tight_layout()
+    fig = _overview_figure(segmentation, theta, m_leg, g, rho0, liftoff, m_given)
     try:
         with replacing(p) as tmp:
-            fig.savefig(tmp, dpi=110)
+            fig.savefig(tmp, dpi=300)
     finally:
         plt.close(fig)
     return str(p)

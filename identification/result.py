@@ -345,7 +345,7 @@ class IdentificationResult:
             if fn is None:  # pragma: no cover - until the data side lands
                 continue
             out.append(str(fn(seg, target, theta=theta, m_leg=ml, g=self.g, rho0=self.rho0,
-                              liftoff=self.liftoff)))
+                              liftoff=self.liftoff, m_given=self.m_given if self.mass_reference == "m" else None)))
         return out
 
     def _ensure_segmentations(self) -> list:

@@ -2,7 +2,12 @@
 
 Silent unless stderr is a terminal, or ``force`` is set (for logs: then one plain line
 per redraw, no carriage returns). :class:`Progress` is the small interface the callers
-use; tqdm does the counting, rate, time left and redraw throttling.
+use; tqdm does the counting, rate, time left and redraw throttling. :class:`Stages` is a
+bar over the named stages of one piece of work (read, segment, fit, ...).
+
+Every ``progress=`` argument of the package takes ``True`` (a bar on a terminal),
+``False`` (none) or ``"force"`` (a bar also when stderr is piped, one line per redraw);
+:func:`mode` reads it, and ``Progress(n, enabled=progress)`` understands all three.
 """
 from __future__ import annotations
 
@@ -10,9 +15,21 @@ import io
 import os
 import sys
 import time
-from typing import IO
+from typing import IO, Sequence, Union
 
 from tqdm import tqdm
+
+#: What a ``progress=`` argument takes: True (on a terminal), False (never), "force" (also piped).
+ProgressMode = Union[bool, str]
+
+
+def mode(progress: ProgressMode) -> tuple[bool, bool]:
+    """``(enabled, force)`` of a ``progress=`` value (True, False or ``"force"``)."""
+    if isinstance(progress, str):
+        if progress != "force":
+            raise ValueError(f"progress must be True, False or 'force', got {progress!r}")
+        return True, True
+    return bool(progress), False
 
 
 class _LineStream:
@@ -48,8 +65,8 @@ class Progress:
         Number of items.
     label : str
         Shown before the bar.
-    enabled : bool
-        Turn the bar off entirely.
+    enabled : bool or "force"
+        Turn the bar off entirely (False); ``"force"`` is ``force=True``.
     force : bool
         Draw even when the stream is not a terminal (one line per redraw, for logs).
     stream : file-like, optional
@@ -58,8 +75,10 @@ class Progress:
         Least time between redraws, s.
     """
 
-    def __init__(self, total: int, label: str = "", enabled: bool = True, force: bool = False,
+    def __init__(self, total: int, label: str = "", enabled: ProgressMode = True, force: bool = False,
                  stream: IO[str] | None = None, min_interval: float = 0.25):
+        enabled, forced = mode(enabled)
+        force = force or forced
         self.total = max(int(total), 0)
         self.label = label
         self.stream = stream or sys.stderr
@@ -67,11 +86,12 @@ class Progress:
         self.enabled = bool(enabled and (tty or force))
         self.done = 0
         self.start = time.perf_counter()
-        sized = tty and _columns(self.stream) > 0  # a terminal of 0 columns (script, CI) drew nothing
+        # a terminal of 0 x 0 (script, CI) drew nothing: tqdm read -1 rows for sys.stderr
+        sized = tty and _columns(self.stream) > 0
         self._bar = tqdm(total=self.total, desc=label or None, file=self.stream if tty else _LineStream(self.stream),
                          disable=not self.enabled, mininterval=min_interval,
                          maxinterval=max(10.0, min_interval), dynamic_ncols=sized, ncols=None if sized else 100,
-                         unit="it", leave=True)
+                         nrows=None if sized else 20, unit="it", leave=True)
 
     def __enter__(self) -> "Progress":
         return self
@@ -92,3 +112,41 @@ class Progress:
     def close(self) -> None:
         """Draw the final state and end the bar's line (idempotent)."""
         self._bar.close()
+
+
+class Stages(Progress):
+    """A bar over the named stages of one piece of work: ``with Stages(["read", "fit"],
+    "identify", enabled=progress) as st: st.stage("read"); ...; st.stage("fit"); ...``.
+
+    :meth:`stage` counts the stage before it done and shows the new one's name; leaving the
+    ``with`` block counts the last one. Redraws at every stage (stages are few and slow).
+
+    Parameters
+    ----------
+    stages : sequence of str
+        Stage names, in order (a stage may be started more than once: e.g. one per file).
+    label : str
+        Shown before the stage name.
+    enabled, force, stream
+        As :class:`Progress`.
+    """
+
+    def __init__(self, stages: Sequence[str], label: str = "", enabled: ProgressMode = True,
+                 force: bool = False, stream: IO[str] | None = None):
+        super().__init__(len(stages), label=label, enabled=enabled, force=force, stream=stream,
+                         min_interval=0.0)
+        self._running = False
+
+    def stage(self, stage: str) -> None:
+        """Count the running stage done (if any) and show ``stage`` as the one running."""
+        if self._running:
+            self.update(1)
+        self._running = True
+        self._bar.set_description_str(f"{self.label}: {stage}" if self.label else stage)
+
+    def close(self) -> None:
+        """Count the running stage done and end the bar's line (idempotent)."""
+        if self._running:
+            self._running = False
+            self.update(min(1, self.total - self.done))
+        super().close()

@@ -47,8 +47,8 @@ ROW = re.compile(r"^(nonadaptive|aas|esm|exact)\s+(\S+)\s+(\S+)\s+(\S+)(?:\s+(\S
 
 
 def read_csv(path):
-    with open(path, newline="") as fh:
-        rows = list(csv.DictReader(fh))
+    with open(path, newline="") as fh:  # the header carries units: "z [m]" is column z
+        rows = [{k.split(" [")[0]: v for k, v in r.items()} for r in csv.DictReader(fh)]
     runs = {}
     for r in rows:
         runs.setdefault(r["label"], []).append(r)

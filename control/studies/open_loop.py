@@ -152,6 +152,7 @@ def draw(results: dict[str, OpenLoopResult], path) -> None:
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     fig, ax = plt.subplots(1, 2, figsize=(10, 3.6))
     for name, r in results.items():
@@ -163,6 +164,7 @@ def draw(results: dict[str, OpenLoopResult], path) -> None:
     ax[1].set_ylabel("apex speed ydot [m/s]")
     for a in ax:
         a.set_xlabel("apex (stride)")
+        a.xaxis.set_major_locator(MaxNLocator(integer=True, min_n_ticks=1))
         a.grid(alpha=0.3)
         a.legend(fontsize=7)
     fig.suptitle("Open-loop running, -25 deg touchdown, 7 N m through stance (thesis section 4.3)")

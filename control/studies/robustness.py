@@ -36,6 +36,7 @@ from typing import Sequence
 import numpy as np
 
 from slipcas.errors import ArgumentError
+from slipcas.progress import Progress
 
 __all__ = ["AXES", "SIZES", "RobustnessResult", "run_robustness", "save", "load", "summary", "plot"]
 
@@ -54,6 +55,12 @@ SIZES = {
     "full": (5, 60, ("nonadaptive", "aas", "esm", "exact"), ("newton", "rls", "ekf"), None),
 }
 COLUMNS = ["axis", "level", "config", "estimator", "seed", "status", "sse_a", "sse_k", "sse_d", "jit_k", "jit_d"]
+#: Unit of each column of the CSV (in its header: ``sse_a [%]``); the level's unit depends on
+#: the axis and is the column ``level_unit`` beside it (:data:`AXES`).
+UNITS = {"sse_a": "%", "sse_k": "%", "sse_d": "%", "jit_k": "N/m", "jit_d": "N s/m"}
+#: The CSV header: :data:`COLUMNS` with their units, and ``level_unit`` after ``level``.
+HEADER = [f"{c} [{UNITS[c]}]" if c in UNITS else c for c in COLUMNS[:2]] + ["level_unit"] + [
+    f"{c} [{UNITS[c]}]" if c in UNITS else c for c in COLUMNS[2:]]
 
 
 @dataclass
@@ -143,8 +150,9 @@ def run_robustness(model="tdslip", size: str = "tiny", axes: Sequence[str] | Non
         Axes of :data:`AXES` to run (default all that apply to the model).
     seeds, strides : int, optional
         Override the size's seeds per point and strides per run.
-    progress : bool
-        Show a tqdm progress bar.
+    progress : bool or "force"
+        A progress bar over the runs on stderr when it is a terminal (``"force"``: also when
+        piped, one line per redraw; False: none).
     executor : concurrent.futures.Executor, distributed.Client or str, optional
         Run the closed loops there (a process pool, a Dask client's executor; see
         :mod:`slipcas.cluster`); rows come back in the same order, so the result is the
@@ -157,8 +165,6 @@ def run_robustness(model="tdslip", size: str = "tiny", axes: Sequence[str] | Non
     slipcas.cluster.ClusterLost
         The executor failed (scheduler lost, pool died); nothing is kept.
     """
-    from tqdm import tqdm
-
     from slipcas.models.registry import model_from_name
 
     if size not in SIZES:
@@ -189,26 +195,28 @@ def run_robustness(model="tdslip", size: str = "tiny", axes: Sequence[str] | Non
                                                      axes=axes, configs=list(configs), estimators=list(estimators)))
     from slipcas.cluster import run_tasks
 
-    with tqdm(total=len(tasks), desc=f"robustness {model}", disable=not progress, unit="run") as bar:
+    with Progress(len(tasks), label=f"robustness {model}", enabled=progress) as bar:
         result.rows = run_tasks(_one_task, [(m, a, lv, c, e, s, n_strides) for a, lv, c, e, s in tasks], executor,
                                 bar, what="robustness runs")
     return result
 
 
 def save(result: RobustnessResult, csv_path: str | Path, json_path: str | Path | None = None) -> None:
-    """Write the rows as CSV and (optionally) the settings and the table as JSON."""
+    """Write the rows as CSV (header :data:`HEADER`: names with units) and (optionally) the
+    settings and the table as JSON."""
     with open(csv_path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=COLUMNS)
-        w.writeheader()
+        w = csv.writer(fh)
+        w.writerow(HEADER)
         for r in result.rows:
-            w.writerow({k: r[k] for k in COLUMNS})
+            w.writerow([r[k] for k in COLUMNS[:2]] + [AXES.get(r["axis"], (None, ""))[1]] + [r[k] for k in COLUMNS[2:]])
     if json_path is not None:
         Path(json_path).write_text(json.dumps(dict(meta=result.meta, table=result.table()), indent=1,
                                               default=float))
 
 
 def load(csv_path: str | Path, model: str | None = None) -> RobustnessResult:
-    """A :class:`RobustnessResult` from a CSV written by :func:`save`.
+    """A :class:`RobustnessResult` from a CSV written by :func:`save` (its header with units,
+    or the plain names of earlier versions).
 
     Raises
     ------
@@ -216,7 +224,7 @@ def load(csv_path: str | Path, model: str | None = None) -> RobustnessResult:
         The file lacks a column of :data:`COLUMNS`.
     """
     with open(csv_path, newline="") as fh:
-        rows = list(csv.DictReader(fh))
+        rows = [{_column_name(k): v for k, v in r.items() if k != "level_unit"} for r in csv.DictReader(fh)]
     if rows and set(COLUMNS) - set(rows[0]):
         raise ArgumentError(f"{csv_path}: missing column(s) {sorted(set(COLUMNS) - set(rows[0]))}")
     for r in rows:
@@ -225,6 +233,11 @@ def load(csv_path: str | Path, model: str | None = None) -> RobustnessResult:
         for k in COLUMNS[6:]:
             r[k] = float(r[k])
     return RobustnessResult(model=model or "", rows=rows)
+
+
+def _column_name(header: str) -> str:
+    """``"sse_a [%]"`` -> ``"sse_a"`` (a name without a unit stays as it is)."""
+    return header.split(" [", 1)[0].strip() if header else header
 
 
 def summary(result: RobustnessResult) -> str:

@@ -1,9 +1,12 @@
 """Figures of a running log, like the thesis' Figs. 4.13 and 4.15-4.19, and of a running fit."""
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
+from matplotlib.ticker import MaxNLocator
 
 from slipcas.atomic import replacing
 
@@ -67,7 +70,147 @@ def _save(fig, path: Path, plt) -> str:
     return str(path)
 
 
-def plot_gait(seg, metrics, directory: str | Path, targets: dict | None = None) -> list[str]:
+@dataclass
+class _GaitData:
+    """What every gait figure draws from: the log, its strides' apexes and touchdowns."""
+
+    seg: object
+    metrics: object
+    name: str
+    apex_t: np.ndarray
+    apex_y: np.ndarray
+    apex_z: np.ndarray
+    td_t: np.ndarray
+    td_y: np.ndarray
+    td_z: np.ndarray
+
+    @classmethod
+    def of(cls, seg, metrics) -> "_GaitData":
+        log, st = seg.log, seg.strides
+        td_t = np.array([s.t_td for s in st])
+        return cls(seg, metrics, Path(log.path).name,
+                   np.array([s.apex.t_apex for s in st] + [st[-1].apex_next.t_apex]),
+                   np.array([s.apex.y_apex for s in st] + [st[-1].apex_next.y_apex]),
+                   np.array([s.apex.X[0] for s in st] + [st[-1].apex_next.X[0]]),
+                   td_t, np.interp(td_t, log.t, log.y), np.interp(td_t, log.t, log.z))
+
+    @property
+    def y0(self) -> float:
+        return float(self.apex_y[0])
+
+
+def _legend_below(ax, ncol: int) -> None:
+    """The legend under the axes (off every curve)."""
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=ncol, frameon=False)
+
+
+def _fig_height_vs_position(plt, g: _GaitData):
+    t, y, z = g.seg.log.t, g.seg.log.y, g.seg.log.z
+    h = g.metrics.headline
+    fig, ax = plt.subplots(figsize=(11, 4.0))
+    used = np.zeros(t.size, bool)
+    used[np.searchsorted(t, g.apex_t[0]):np.searchsorted(t, g.apex_t[-1])] = True
+    ax.plot(y[~used] - g.y0, z[~used], ".", ms=1.5, color="0.7", label="excluded samples [m]")
+    ax.plot(y[used] - g.y0, z[used], "-", lw=1.0, color="C0", label="hip (COM) path [m]")
+    ax.plot(g.apex_y - g.y0, g.apex_z, "+", color="C3", ms=8, mew=1.5, label="apex (flight fit)")
+    ax.plot(g.td_y - g.y0, g.td_z, "o", mfc="none", mec="C2", ms=6, label="touchdown")
+    ax.set_xlabel("horizontal position y − y(first apex) [m]")
+    ax.set_ylabel("height z [m]")
+    ax.set_title(f"{g.name}: height vs horizontal position ({len(g.seg.strides)} strides, stride length "
+                 f"{h['stride_length']:.3f} m, apex {h['apex_height']:.3f} m)", fontsize=10)
+    ax.grid(alpha=0.3)
+    _legend_below(ax, 4)
+    return fig
+
+
+def _fig_height_vs_time(plt, g: _GaitData):
+    seg, t, z = g.seg, g.seg.log.t, g.seg.log.z
+    fig, ax = plt.subplots(figsize=(11, 4.2))
+    _shade_excluded(ax, seg)
+    ax.plot(t, z, "-", lw=0.9, color="C0", label="hip height z [m]")
+    ax.plot(g.apex_t, g.apex_z, "+", color="C3", ms=9, mew=1.6, label="apex (+)")
+    ax.plot(g.td_t, g.td_z, "o", mfc="none", mec="C2", ms=6, label="touchdown (o)")
+    z_td = seg.rho0 * np.cos(np.mean([s.theta_td for s in seg.strides]))
+    ax.axhline(z_td, ls=":", color="0.3", lw=0.9, label=f"ρ0 cos θ_td = {z_td:.3f} m")
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("height z [m]")
+    ax.set_title(f"{g.name}: height vs time, hop frequency {g.metrics.headline['hop_frequency']:.2f} Hz",
+                 fontsize=10)
+    ax.grid(alpha=0.3)
+    _legend_below(ax, 6)
+    return fig
+
+
+def _fig_position_vs_time(plt, g: _GaitData):
+    seg, t, y = g.seg, g.seg.log.t, g.seg.log.y
+    h = g.metrics.headline
+    fig, ax = plt.subplots(figsize=(8, 4))
+    _shade_excluded(ax, seg)
+    ax.plot(t, y - g.y0, "-", lw=1.0, color="C0", label="horizontal position [m]")
+    tt = np.array([g.apex_t[0], g.apex_t[-1]])
+    ax.plot(tt, h["speed"] * (tt - g.apex_t[0]), "--", color="C3", lw=1.0,
+            label=f"mean speed {h['speed']:.3f} m/s")
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("horizontal position y − y(first apex) [m]")
+    ax.set_title(f"{g.name}: horizontal position vs time", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left")
+    return fig
+
+
+def _fig_leg_length(plt, g: _GaitData):
+    seg, log = g.seg, g.seg.log
+    st, h = seg.strides, g.metrics.headline
+    fig, ax = plt.subplots(figsize=(11, 4.2))
+    _shade_excluded(ax, seg)
+    if log.rho is not None:
+        L, lab = log.rho, "leg length ρ (logged) [m]"
+    else:
+        L = np.where(seg.contact, log.z / np.cos(log.theta), seg.rho0)
+        lab = "leg length ρ = z / cos θ (4.5), ρ0 in flight [m]"
+    ax.plot(log.t, L, "-", lw=0.9, color="C0", label=lab)
+    ax.plot([s.t_b for s in st], [s.rho_min for s in st], "v", color="C3", ms=5,
+            label=f"shortest leg (mean compression {h['max_compression']:.1f} % of ρ0)")
+    ax.axhline(seg.rho0, ls=":", color="0.3", lw=0.9, label=f"ρ0 = {seg.rho0:g} m")
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("leg length ρ [m]")
+    ax.set_title(f"{g.name}: leg length vs time", fontsize=10)
+    ax.grid(alpha=0.3)
+    _legend_below(ax, 3)
+    return fig
+
+
+def _fig_duty_cycle(plt, g: _GaitData):
+    h = g.metrics.headline
+    fig, ax = plt.subplots(figsize=(9, 4.4))
+    idx = np.arange(len(g.seg.strides))
+    stance = g.metrics.column("stance_time") * 1e3
+    flight = g.metrics.column("flight_time") * 1e3
+    ax.bar(idx, stance, color="C1", label="stance [ms]")
+    ax.bar(idx, flight, bottom=stance, color="C0", alpha=0.7, label="flight [ms]")
+    ax.axhline(np.mean(stance), color="C1", ls="--", lw=1, label="mean stance")
+    ax.axhline(np.mean(stance + flight), color="C0", ls="--", lw=1, label="mean stride")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True, min_n_ticks=1))
+    ax.set_xlabel("stride number")
+    ax.set_ylabel("duration [ms]")
+    ax.set_title(f"{g.name}: mean stance {1e3 * h['stance_time']:.1f} ms, flight {1e3 * h['flight_time']:.1f} "
+                 f"ms, duty cycle {h['duty_cycle']:.3f}", fontsize=10)
+    _legend_below(ax, 4)
+    ax.grid(alpha=0.3, axis="y")
+    return fig
+
+
+_GAIT_DRAWERS = {
+    "height_vs_position": _fig_height_vs_position,
+    "height_vs_time": _fig_height_vs_time,
+    "position_vs_time": _fig_position_vs_time,
+    "leg_length": _fig_leg_length,
+    "duty_cycle": _fig_duty_cycle,
+}
+
+
+def plot_gait(seg, metrics, directory: str | Path, targets: dict | None = None,
+              on_figure: Callable[[str], None] | None = None) -> list[str]:
     """Write the five gait figures of one segmented log (see :data:`GAIT_FIGURES`).
 
     Parameters
@@ -78,6 +221,9 @@ def plot_gait(seg, metrics, directory: str | Path, targets: dict | None = None) 
         Existing folder.
     targets : dict, optional
         Figure key -> path overriding :func:`gait_figure_names` (e.g. temporary files).
+    on_figure : callable, optional
+        Called with each figure's key (:data:`GAIT_FIGURES`) before it is drawn (a
+        progress bar).
 
     Returns
     -------
@@ -85,113 +231,15 @@ def plot_gait(seg, metrics, directory: str | Path, targets: dict | None = None) 
         The files written.
     """
     plt = _plt()
-    log = seg.log
-    t, y, z = log.t, log.y, log.z
-    st = seg.strides
-    h = metrics.headline
-    name = Path(log.path).name
-    paths = targets or gait_figure_names(log.path, directory)
-    apex_t = np.array([s.apex.t_apex for s in st] + [st[-1].apex_next.t_apex])
-    apex_y = np.array([s.apex.y_apex for s in st] + [st[-1].apex_next.y_apex])
-    apex_z = np.array([s.apex.X[0] for s in st] + [st[-1].apex_next.X[0]])
-    td_t = np.array([s.t_td for s in st])
-    td_z = np.interp(td_t, t, z)
-    td_y = np.interp(td_t, t, y)
-    y0 = apex_y[0]
+    paths = targets or gait_figure_names(seg.log.path, directory)
+    data = _GaitData.of(seg, metrics)
     out = []
-
-    # 4.13 / 4.17 height vs horizontal position
-    fig, ax = plt.subplots(figsize=(11, 3.6))
-    used = np.zeros(t.size, bool)
-    used[np.searchsorted(t, apex_t[0]):np.searchsorted(t, apex_t[-1])] = True
-    ax.plot(y[~used] - y0, z[~used], ".", ms=1.5, color="0.7", label="excluded samples [m]")
-    ax.plot(y[used] - y0, z[used], "-", lw=1.0, color="C0", label="hip (COM) path [m]")
-    ax.plot(apex_y - y0, apex_z, "+", color="C3", ms=8, mew=1.5, label="apex (flight fit)")
-    ax.plot(td_y - y0, td_z, "o", mfc="none", mec="C2", ms=6, label="touchdown")
-    ax.set_xlabel("horizontal position y − y(first apex) [m]")
-    ax.set_ylabel("height z [m]")
-    ax.set_title(f"{name}: height vs horizontal position ({len(st)} strides, stride length "
-                 f"{h['stride_length']:.3f} m, apex {h['apex_height']:.3f} m)", fontsize=10)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right", ncol=4)
-    fig.tight_layout()
-    out.append(_save(fig, Path(paths["height_vs_position"]), plt))
-
-    # 4.15 height vs time
-    fig, ax = plt.subplots(figsize=(11, 3.8))
-    _shade_excluded(ax, seg)
-    ax.plot(t, z, "-", lw=0.9, color="C0", label="hip height z [m]")
-    ax.plot(apex_t, apex_z, "+", color="C3", ms=9, mew=1.6, label="apex (+)")
-    ax.plot(td_t, td_z, "o", mfc="none", mec="C2", ms=6, label="touchdown (o)")
-    z_td = seg.rho0 * np.cos(np.mean([s.theta_td for s in st]))
-    ax.axhline(z_td, ls=":", color="0.3", lw=0.9)
-    ax.annotate(f"ρ0 cos θ_td = {z_td:.3f} m", (t[0], z_td), xytext=(3, 3), textcoords="offset points",
-                fontsize=8, color="0.3")
-    ax.set_xlabel("time t [s]")
-    ax.set_ylabel("height z [m]")
-    ax.set_title(f"{name}: height vs time, hop frequency {h['hop_frequency']:.2f} Hz", fontsize=10)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right", ncol=4)
-    fig.tight_layout()
-    out.append(_save(fig, Path(paths["height_vs_time"]), plt))
-
-    # 4.16 horizontal position vs time
-    fig, ax = plt.subplots(figsize=(8, 4))
-    _shade_excluded(ax, seg)
-    ax.plot(t, y - y0, "-", lw=1.0, color="C0", label="horizontal position [m]")
-    tt = np.array([apex_t[0], apex_t[-1]])
-    ax.plot(tt, h["speed"] * (tt - apex_t[0]), "--", color="C3", lw=1.0,
-            label=f"mean speed {h['speed']:.3f} m/s")
-    ax.set_xlabel("time t [s]")
-    ax.set_ylabel("horizontal position y − y(first apex) [m]")
-    ax.set_title(f"{name}: horizontal position vs time", fontsize=10)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="upper left")
-    fig.tight_layout()
-    out.append(_save(fig, Path(paths["position_vs_time"]), plt))
-
-    # 4.18 leg length vs time
-    fig, ax = plt.subplots(figsize=(11, 3.8))
-    _shade_excluded(ax, seg)
-    if log.rho is not None:
-        L, lab = log.rho, "leg length ρ (logged) [m]"
-    else:
-        L = np.where(seg.contact, z / np.cos(log.theta), seg.rho0)
-        lab = "leg length ρ = z / cos θ (4.5), ρ0 in flight [m]"
-    ax.plot(t, L, "-", lw=0.9, color="C0", label=lab)
-    ax.plot([s.t_b for s in st], [s.rho_min for s in st], "v", color="C3", ms=5,
-            label=f"shortest leg (mean compression {h['max_compression']:.1f} % of ρ0)")
-    ax.axhline(seg.rho0, ls=":", color="0.3", lw=0.9)
-    ax.annotate(f"ρ0 = {seg.rho0:g} m", (t[0], seg.rho0), xytext=(3, -10), textcoords="offset points",
-                fontsize=8, color="0.3")
-    ax.set_xlabel("time t [s]")
-    ax.set_ylabel("leg length ρ [m]")
-    ax.set_title(f"{name}: leg length vs time", fontsize=10)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
-    fig.tight_layout()
-    out.append(_save(fig, Path(paths["leg_length"]), plt))
-
-    # 4.19 duty cycle
-    fig, ax = plt.subplots(figsize=(9, 4))
-    idx = np.arange(len(st))
-    stance = metrics.column("stance_time") * 1e3
-    flight = metrics.column("flight_time") * 1e3
-    ax.bar(idx, stance, color="C1", label="stance [ms]")
-    ax.bar(idx, flight, bottom=stance, color="C0", alpha=0.7, label="flight [ms]")
-    ax.axhline(np.mean(stance), color="C1", ls="--", lw=1)
-    ax.axhline(np.mean(stance + flight), color="C0", ls="--", lw=1)
-    from matplotlib.ticker import MaxNLocator
-
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_xlabel("stride number")
-    ax.set_ylabel("duration [ms]")
-    ax.set_title(f"{name}: mean stance {1e3 * h['stance_time']:.1f} ms, flight {1e3 * h['flight_time']:.1f} "
-                 f"ms, duty cycle {h['duty_cycle']:.3f}", fontsize=10)
-    ax.legend(fontsize=8, loc="lower right")
-    ax.grid(alpha=0.3, axis="y")
-    fig.tight_layout()
-    out.append(_save(fig, Path(paths["duty_cycle"]), plt))
+    for key, drawer in _GAIT_DRAWERS.items():
+        if on_figure is not None:
+            on_figure(key)
+        fig = drawer(plt, data)
+        fig.tight_layout()
+        out.append(_save(fig, Path(paths[key]), plt))
     return out
 
 
@@ -213,6 +261,7 @@ def plot_running_fit(result, path: str | Path) -> str:
     axes[2].axhline(-2, ls=":", color="0.4")
     axes[2].set_ylabel("normalised\nresidual [-]")
     axes[2].set_xlabel("stride (all logs)")
+    axes[2].xaxis.set_major_locator(MaxNLocator(integer=True, min_n_ticks=1))
     axes[2].legend(fontsize=8)
     for ax in axes:
         ax.axhline(0, color="0.3", lw=0.8)

@@ -105,6 +105,16 @@ def plot_viability(res, ax=None):
     return ax
 
 
+def _strides_colorbar(ax, mesh, data) -> None:
+    """A colour bar of stride counts: whole strides, each count a band of its own."""
+    from matplotlib.ticker import MaxNLocator
+
+    finite = data[np.isfinite(data)]
+    if finite.size:
+        mesh.set_clim(float(finite.min()) - 0.5, float(finite.max()) + 0.5)
+    ax.figure.colorbar(mesh, ax=ax, label="strides to converge (grey: never)", ticks=MaxNLocator(integer=True, min_n_ticks=1))
+
+
 def plot_basin(res, ax=None):
     """The basin as an image over the initial apex grid: strides to converge (colour),
     never converged (grey)."""
@@ -115,7 +125,7 @@ def plot_basin(res, ax=None):
     m = ax.pcolormesh(res.ydot_grid, res.z_grid, np.ma.masked_invalid(data), cmap=cmap, shading="nearest")
     import matplotlib.pyplot as plt
 
-    ax.figure.colorbar(m, ax=ax, label="strides to converge (grey: never)")
+    _strides_colorbar(ax, m, data)
     ax.plot([res.X_goal[1]], [res.X_goal[0]], "r*", ms=12, label="goal")
     ax.set_xlabel("initial forward speed ydot (m/s)")
     ax.set_ylabel("initial apex height z (m)")
@@ -135,7 +145,7 @@ def plot_parameter_basin(res, ax=None):
     cmap = __import__("matplotlib").colormaps["viridis"].copy()
     cmap.set_bad("#d9d9d9")
     m = ax.pcolormesh(res.d_ratio_grid, res.k_ratio_grid, np.ma.masked_invalid(data), cmap=cmap, shading="nearest")
-    ax.figure.colorbar(m, ax=ax, label="strides to converge (grey: never)")
+    _strides_colorbar(ax, m, data)
     ax.plot([1.0], [1.0], "r*", ms=12, label="no error")
     ax.set_xlabel("initial estimate d_hat / d (dimensionless)")
     ax.set_ylabel("initial estimate k_hat / k (dimensionless)")

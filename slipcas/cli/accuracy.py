@@ -9,14 +9,14 @@ deadbeat controller would command), evaluates every AAS variant and prints the m
 from __future__ import annotations
 
 import argparse
-import sys
-import time
 from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
 from slipcas.cli._common import CliError, nonneg_int, output_file, positive_int, staged
+from slipcas.cli._progress import add_progress_arguments, progress_mode
 from slipcas.models.registry import model_class, model_names
+from slipcas.progress import Progress, ProgressMode
 
 if TYPE_CHECKING:  # casadi and the maps are imported only once the arguments are checked
     import casadi as ca
@@ -46,35 +46,41 @@ def _eval(f: "ca.Function", X, u, p) -> dict:
     return {"X_next": np.asarray(res["X_next"]).T, "valid": np.asarray(res["valid"]).ravel() > 0.5}
 
 
-def sample_strides(model, n: int, seed: int = 0, progress: bool = True) -> dict:
+def sample_strides(model, n: int, seed: int = 0, progress: ProgressMode = True) -> dict:
     """``n`` strides valid for the exact map, with the next apex inside the goal ranges.
 
-    Returns a dict of arrays ``X, u, p`` (rows) and ``X_exact`` (exact next apex).
+    Returns a dict of arrays ``X, u, p`` (rows) and ``X_exact`` (exact next apex);
+    ``progress`` (True, False or "force") draws a bar over the valid strides found.
     """
     if int(n) < 1:
         raise ValueError(f"n (number of strides) must be at least 1, got {n}")
     rng = np.random.default_rng(seed)
     fe = model.exact_map()
-    r = model.ranges
     keep = {"X": [], "u": [], "p": [], "X_exact": []}
-    got, tried, t0 = 0, 0, time.time()
-    while got < n:
-        X, u, p = sample_candidates(model, _BATCH, rng)
-        res = _eval(fe, X, u, p)
-        Xn = res["X_next"]
-        ok = res["valid"] & np.all(np.isfinite(Xn), axis=1)
-        ok &= (Xn[:, 0] >= r["z"][0]) & (Xn[:, 0] <= r["z"][1])
-        ok &= (Xn[:, 1] >= r["ydot"][0]) & (Xn[:, 1] <= r["ydot"][1])
-        for key, arr in (("X", X), ("u", u), ("p", p), ("X_exact", Xn)):
-            keep[key].append(arr[ok])
-        got += int(ok.sum())
-        tried += _BATCH
-        if progress:
-            print(f"  sampled {min(got, n)}/{n} valid strides ({tried} tried, "
-                  f"{time.time() - t0:.1f} s)", file=sys.stderr, flush=True)
-        if tried > 200 * max(n, 10):
-            raise RuntimeError("could not sample enough valid strides")
+    got, tried = 0, 0
+    with Progress(n, label=f"{model.name}: valid strides", enabled=progress) as bar:
+        while got < n:
+            got, tried = _sample_batch(model, fe, rng, keep, got, tried, n, bar)
     return {k: np.concatenate(v)[:n] for k, v in keep.items()}
+
+
+def _sample_batch(model, fe, rng, keep: dict, got: int, tried: int, n: int, bar) -> tuple[int, int]:
+    """One batch of candidates: the valid ones appended to ``keep``; ``(got, tried)`` after it."""
+    r = model.ranges
+    X, u, p = sample_candidates(model, _BATCH, rng)
+    res = _eval(fe, X, u, p)
+    Xn = res["X_next"]
+    ok = res["valid"] & np.all(np.isfinite(Xn), axis=1)
+    ok &= (Xn[:, 0] >= r["z"][0]) & (Xn[:, 0] <= r["z"][1])
+    ok &= (Xn[:, 1] >= r["ydot"][0]) & (Xn[:, 1] <= r["ydot"][1])
+    for key, arr in (("X", X), ("u", u), ("p", p), ("X_exact", Xn)):
+        keep[key].append(arr[ok])
+    bar.update(min(got + int(ok.sum()), n) - min(got, n))
+    got += int(ok.sum())
+    tried += _BATCH
+    if tried > 200 * max(n, 10):
+        raise RuntimeError("could not sample enough valid strides")
+    return got, tried
 
 
 def variant_errors(model, strides: dict, variant: str) -> dict:
@@ -134,7 +140,7 @@ def plot(model, strides: dict, errors: dict, path: str, bins: int = 12) -> None:
 
 
 def run(model_name: str, samples: int, variants: Sequence[str] | None, out: str | None,
-        seed: int = 0, progress: bool = True) -> dict:
+        seed: int = 0, progress: ProgressMode = True) -> dict:
     """Sample, compare, print a table; return ``{variant: errors}``.
 
     Raises ``ValueError`` for an unknown model or variant or ``samples < 1`` (before any work).
@@ -149,8 +155,6 @@ def run(model_name: str, samples: int, variants: Sequence[str] | None, out: str 
         if v not in VARIANTS[model_name]:
             raise ValueError(f"unknown variant {v!r} for {model_name}; known: {', '.join(VARIANTS[model_name])}")
     model = cls()
-    if progress:
-        print(f"{model!r}: sampling {samples} strides over {model.ranges}", file=sys.stderr)
     strides = sample_strides(model, samples, seed=seed, progress=progress)
     errors = {}
     print(f"\n{model.name}: relative error of the next apex, AAS variant vs exact map "
@@ -195,7 +199,7 @@ def register(subparsers) -> None:
     p.add_argument("--out", type=output_file(*PLOT_SUFFIXES), default=None, metavar="FILE.png",
                    help="error plot (vs theta_td in deg, k in N/m); .png, .pdf or .svg")
     p.add_argument("--seed", type=nonneg_int, default=0, help="random seed (non-negative integer)")
-    p.add_argument("--quiet", action="store_true", help="no progress output on stderr")
+    add_progress_arguments(p)
     p.set_defaults(func=_main)
 
 
@@ -206,5 +210,5 @@ def _main(args: argparse.Namespace) -> int:
         if v not in VARIANTS[args.model]:
             raise CliError(f"argument --variant: unknown variant {v!r} for {args.model}; "
                            f"choose from {', '.join(VARIANTS[args.model])}")
-    run(args.model, args.samples, args.variant, args.out, seed=args.seed, progress=not args.quiet)
+    run(args.model, args.samples, args.variant, args.out, seed=args.seed, progress=progress_mode(args))
     return 0

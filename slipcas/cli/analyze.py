@@ -5,18 +5,18 @@ import argparse
 import math
 from pathlib import Path
 
+from slipcas.cli._cluster import add_arguments as add_cluster_arguments
 from slipcas.cli._common import (
     CliError,
     add_model_arguments,
     check_output,
     check_output_dir,
-    choice,
     finite_float,
     model_from_args,
     positive_float,
     positive_int,
 )
-from slipcas.cli._cluster import add_arguments as add_cluster_arguments
+from slipcas.cli._progress import add_progress_arguments, progress_mode
 from slipcas.models.registry import model_names
 
 UNITS = ("Units: apex height z [m], forward speed ydot [m/s], spring k [N/m], damping d [N s/m], "
@@ -40,7 +40,7 @@ def _common(p: argparse.ArgumentParser, backend: str = "vm") -> None:
     p.add_argument("--plot", type=str, default=None, metavar="OUT.png", help="write a figure (.png, .pdf, .svg)")
     p.add_argument("--out", type=str, default=None, metavar="FOLDER",
                    help="save the result as FOLDER/<analysis>.npz (reload with slipcas.analysis.load_result)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_progress_arguments(p)
 
 
 def _gait_args(p: argparse.ArgumentParser) -> None:
@@ -139,76 +139,60 @@ def _checks(args) -> None:
         raise CliError(f"argument --X0: apex height Z must be positive [m], got {args.X0[0]:g}")
 
 
-def run(args) -> int:
-    """Run ``slipcas analyze`` with the parsed ``args``; return the exit code (0 done, 2 bad
-    argument; docs/guide/cli.rst lists every code)."""
-    _checks(args)
+def _grids(args) -> dict:
+    """Every ``START STOP N`` grid of the analysis (None where not given), checked."""
     grids = {}
     for name, unit in (("values", "param"), ("z", "m"), ("theta", "rad"), ("ydot", "m/s"),
                        ("k_ratios", "dimensionless"), ("d_ratios", "dimensionless")):
         if hasattr(args, name):
             grids[name] = _grid(getattr(args, name), f"--{name.replace('_', '-')}", unit)
-    if args.analysis == "viability" and args.vibly:
-        args.model, args.mass, args.rho0, args.g = "slip", VIBLY["mass"], VIBLY["rho0"], 9.81
-    try:
-        model = model_from_args(args)
-    except ValueError as exc:
-        raise CliError(str(exc)) from None
-    target = None
+    return grids
+
+
+def _target(args, model) -> dict | None:
+    """The apex to meet with ``--free`` (``{"z": ..., "ydot": ...}``), or None; CliError for
+    --free without a target, a target without --free or an unknown control."""
     if getattr(args, "free", None) is not None:
         if args.free not in model.control_names:
             raise CliError(f"argument --free: must be one of {list(model.control_names)}, got {args.free!r}")
         target = {k: v for k, v in (("z", args.target_z), ("ydot", args.target_ydot)) if v is not None}
         if not target:
             raise CliError("argument --free: give --target-z and/or --target-ydot to meet")
-    elif getattr(args, "target_z", None) is not None or getattr(args, "target_ydot", None) is not None:
+        return target
+    if getattr(args, "target_z", None) is not None or getattr(args, "target_ydot", None) is not None:
         raise CliError("argument --target-z/--target-ydot: needs --free CONTROL")
-    if args.analysis == "continuation":
-        known = ["k", "d", *model.control_names]
-        choice(*known)  # for the message below
-        if args.param not in known:
-            raise CliError(f"argument --param: must be one of {known}, got {args.param!r}")
-        if grids["values"] is None:
-            raise CliError("argument --values: required (START STOP N)")
-    mid = {k: sum(v) / 2 for k, v in model.ranges.items()}
-    p = list(args.p) if args.p is not None else [mid["k"], mid["d"]]
-    import slipcas
-    from slipcas import analysis
+    return None
 
-    rmap = model.map(args.map, backend=args.backend)
-    progress = not args.quiet
-    from slipcas import cluster
+
+def _check_continuation(args, model, grids) -> None:
+    known = ["k", "d", *model.control_names]
+    if args.param not in known:
+        raise CliError(f"argument --param: must be one of {known}, got {args.param!r}")
+    if grids["values"] is None:
+        raise CliError("argument --values: required (START STOP N)")
+
+
+def _analyse(args, model, p, grids, target):
+    """The analysis' result (exceptions of the analysis pass through)."""
+    from slipcas import analysis
     from slipcas.cli import _cluster as cli_cluster
 
-    if args.analysis in ("viability", "basin"):
-        cli_cluster.check_args(args)
-    try:
-        if args.analysis == "fixed-point":
-            res = analysis.find_fixed_point(rmap, args.u or model.example_control(), p, X0=args.X0,
-                                            free=args.free, target=target)
-        elif args.analysis == "continuation":
-            res = analysis.continuation(rmap, args.u or model.example_control(), p, args.param, grids["values"],
-                                        X0=args.X0, free=args.free, target=target, progress=progress)
-        elif args.analysis == "viability":
-            with cli_cluster.from_args(args) as where:
-                res = _viability(args, model, rmap, p, grids, progress, where.executor)
-        else:
-            with cli_cluster.from_args(args) as where:
-                res = _basin(args, model, rmap, p, grids, progress, where.executor)
-    except cluster.ClusterLost as exc:
-        import sys
+    rmap = model.map(args.map, backend=args.backend)
+    progress = progress_mode(args)
+    if args.analysis == "fixed-point":
+        return analysis.find_fixed_point(rmap, args.u or model.example_control(), p, X0=args.X0,
+                                         free=args.free, target=target)
+    if args.analysis == "continuation":
+        return analysis.continuation(rmap, args.u or model.example_control(), p, args.param, grids["values"],
+                                     X0=args.X0, free=args.free, target=target, progress=progress)
+    with cli_cluster.from_args(args) as where:
+        if args.analysis == "viability":
+            return _viability(args, model, rmap, p, grids, progress, where.executor)
+        return _basin(args, model, rmap, p, grids, progress, where.executor)
 
-        print(f"slipcas analyze {args.analysis}: error: {' '.join(str(exc).split())}", file=sys.stderr)
-        return 1
-    except (slipcas.StepError, analysis.NoFixedPoint, analysis.NoViableCell) as exc:
-        import sys
 
-        print(f"slipcas analyze {args.analysis}: {type(exc).__name__}: {' '.join(str(exc).split())}",
-              file=sys.stderr)
-        return 1
-    except ValueError as exc:
-        raise CliError(str(exc)) from None
-    print(res.summary())
+def _write(args, res) -> None:
+    """--out (the result as .npz) and --plot (its figure)."""
     if args.out:
         Path(args.out).mkdir(parents=True, exist_ok=True)
         path = res.save(Path(args.out) / f"{args.analysis.replace('-', '_')}.npz")
@@ -223,6 +207,45 @@ def run(args) -> int:
         plt.savefig(args.plot, dpi=120)
         plt.close("all")
         print(f"wrote {args.plot}")
+
+
+def run(args) -> int:
+    """Run ``slipcas analyze`` with the parsed ``args``; return the exit code (0 done, 2 bad
+    argument; docs/guide/cli.rst lists every code)."""
+    import sys
+
+    import slipcas
+    from slipcas import analysis, cluster
+    from slipcas.cli import _cluster as cli_cluster
+
+    _checks(args)
+    grids = _grids(args)
+    if args.analysis == "viability" and args.vibly:
+        args.model, args.mass, args.rho0, args.g = "slip", VIBLY["mass"], VIBLY["rho0"], 9.81
+    try:
+        model = model_from_args(args)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    target = _target(args, model)
+    if args.analysis == "continuation":
+        _check_continuation(args, model, grids)
+    mid = {k: sum(v) / 2 for k, v in model.ranges.items()}
+    p = list(args.p) if args.p is not None else [mid["k"], mid["d"]]
+    if args.analysis in ("viability", "basin"):
+        cli_cluster.check_args(args)
+    try:
+        res = _analyse(args, model, p, grids, target)
+    except cluster.ClusterLost as exc:
+        print(f"slipcas analyze {args.analysis}: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 1
+    except (slipcas.StepError, analysis.NoFixedPoint, analysis.NoViableCell) as exc:
+        print(f"slipcas analyze {args.analysis}: {type(exc).__name__}: {' '.join(str(exc).split())}",
+              file=sys.stderr)
+        return 1
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    print(res.summary())
+    _write(args, res)
     return 0
 
 

@@ -13,8 +13,10 @@ import tempfile
 from pathlib import Path
 
 from slipcas.cli._common import add_model_arguments, fail, model_from_args
+from slipcas.cli._progress import add_progress_arguments, progress_mode
 from slipcas.errors import SlipcasError
 from slipcas.models.registry import model_class, model_names
+from slipcas.progress import Stages
 
 DESCRIPTION = """\
 Write plain C99 (no dynamic memory, only libm) for one hopper model into OUT:
@@ -136,6 +138,7 @@ def register(subparsers) -> None:
                         "scaled to --mass, --rho0, --g)")
     e.add_argument("--d", type=_number, default=None,
                    help="plant damping of the example [N s/m] (default likewise)")
+    add_progress_arguments(p)
     p.set_defaults(func=run)
 
     def one_line_error(message: str):  # argparse's own errors: one line too, exit 2
@@ -167,30 +170,27 @@ def _check_out(text: str) -> Path:
     return out
 
 
-def _checked(args):
-    """Everything ``generate`` needs, checked (``_BadArgument`` naming the option)."""
-    from slipcas.codegen import DEFAULT_FUNCTIONS, FUNCTIONS, check_fallback_control
+def _functions(args) -> list[str] | None:
+    """--functions as a list of known keys (None: the default set)."""
+    from slipcas.codegen import FUNCTIONS
+
+    if args.functions is None:
+        return None
+    functions = [f.strip() for f in args.functions.split(",") if f.strip()]
+    unknown = [f for f in functions if f not in FUNCTIONS]
+    if unknown:
+        raise _BadArgument(f"--functions: unknown {', '.join(unknown)}; known: {', '.join(FUNCTIONS)}")
+    if not functions:
+        raise _BadArgument("--functions: name at least one function")
+    return functions
+
+
+def _limits(args, model):
+    """The deadbeat limits of the --theta-min ... options, checked against ``model``."""
     from slipcas.control.deadbeat.limits import DeadbeatLimits
 
-    functions = None
-    if args.functions is not None:
-        functions = [f.strip() for f in args.functions.split(",") if f.strip()]
-        unknown = [f for f in functions if f not in FUNCTIONS]
-        if unknown:
-            raise _BadArgument(f"--functions: unknown {', '.join(unknown)}; known: {', '.join(FUNCTIONS)}")
-        if not functions:
-            raise _BadArgument("--functions: name at least one function")
-    out = _check_out(args.out)
-    try:
-        model = model_from_args(args)
-    except ValueError as exc:
-        raise _BadArgument(f"model constants (--mass, --rho0, --g, --m-leg, --torque-profile): {exc}") from None
-    if not 0 < args.gain <= 1:
-        raise _BadArgument(f"--gain: must lie in (0, 1], got {args.gain}")
-    if not args.max_rel_step > 0:
-        raise _BadArgument(f"--max-rel-step: must be positive, got {args.max_rel_step}")
     given = {}
-    for opt, (field, unit) in LIMIT_OPTIONS.items():
+    for opt, (field, _unit) in LIMIT_OPTIONS.items():
         v = getattr(args, field)
         if v is None:
             continue
@@ -206,40 +206,73 @@ def _checked(args):
         for opt, (field, _u) in LIMIT_OPTIONS.items():
             msg = msg.replace(f"limits.{field}", opt)
         raise _BadArgument(msg) from None
+    return limits
+
+
+def _example_p(args, model) -> list[float] | None:
+    """The example plant's [k, d] from --k/--d (None: the export's defaults)."""
+    if args.k is None and args.d is None:
+        return None
+    if args.k is not None and not args.k > 0:
+        raise _BadArgument(f"--k: spring stiffness must be positive (N/m), got {args.k}")
+    if args.d is not None and args.d < 0:
+        raise _BadArgument(f"--d: damping must be non-negative (N s/m), got {args.d}")
+    from slipcas.codegen import example_defaults
+
+    base = example_defaults(model)["p_true"]
+    return [args.k if args.k is not None else base[0], args.d if args.d is not None else base[1]]
+
+
+#: Functions each firmware controller needs.
+_FIRMWARE_NEEDS = {"aas": {"deadbeat", "adaptive_update", "exact_map"}, "exact": {"exact_step", "exact_map"}}
+
+
+def _check_firmware(args, functions: list[str] | None) -> None:
+    """--firmware, --firmware-controller (resolved in ``args``), --firmware-strides."""
+    from slipcas.codegen import DEFAULT_FUNCTIONS
+
+    if args.firmware is None:
+        if args.firmware_controller is not None:
+            raise _BadArgument("--firmware-controller: needs --firmware BOARD")
+        return
+    keys = set(functions) if functions is not None else set(DEFAULT_FUNCTIONS)
+    ctl = args.firmware_controller
+    if ctl is None:
+        ctl = next((c for c in ("aas", "exact") if _FIRMWARE_NEEDS[c] <= keys), None)
+        if ctl is None:
+            raise _BadArgument("--firmware: --functions must include deadbeat, adaptive_update, exact_map (aas "
+                               "controller) or exact_map, exact_step (exact controller)")
+    if not _FIRMWARE_NEEDS[ctl] <= keys:
+        raise _BadArgument(f"--firmware ({ctl} controller): --functions must include "
+                           f"{', '.join(sorted(_FIRMWARE_NEEDS[ctl]))}")
+    if not 1 <= args.firmware_strides <= 10_000:
+        raise _BadArgument(f"--firmware-strides: must lie in [1, 10000], got {args.firmware_strides}")
+    args.firmware_controller = ctl
+
+
+def _checked(args):
+    """Everything ``generate`` needs, checked (``_BadArgument`` naming the option)."""
+    from slipcas.codegen import check_fallback_control
+
+    functions = _functions(args)
+    out = _check_out(args.out)
+    try:
+        model = model_from_args(args)
+    except ValueError as exc:
+        raise _BadArgument(f"model constants (--mass, --rho0, --g, --m-leg, --torque-profile): {exc}") from None
+    if not 0 < args.gain <= 1:
+        raise _BadArgument(f"--gain: must lie in (0, 1], got {args.gain}")
+    if not args.max_rel_step > 0:
+        raise _BadArgument(f"--max-rel-step: must be positive, got {args.max_rel_step}")
+    limits = _limits(args, model)
     fallback = None
     if args.fallback_control is not None:
         try:
             fallback = check_fallback_control(model, args.fallback_control)
         except ValueError as exc:
             raise _BadArgument(f"--fallback-control: {exc}") from None
-    example_p = None
-    if args.k is not None or args.d is not None:
-        k = args.k if args.k is not None else None
-        if k is not None and not k > 0:
-            raise _BadArgument(f"--k: spring stiffness must be positive (N/m), got {k}")
-        if args.d is not None and args.d < 0:
-            raise _BadArgument(f"--d: damping must be non-negative (N s/m), got {args.d}")
-        from slipcas.codegen import example_defaults
-
-        base = example_defaults(model)["p_true"]
-        example_p = [k if k is not None else base[0], args.d if args.d is not None else base[1]]
-    if args.firmware is not None:
-        keys = set(functions) if functions is not None else set(DEFAULT_FUNCTIONS)
-        need = {"aas": {"deadbeat", "adaptive_update", "exact_map"}, "exact": {"exact_step", "exact_map"}}
-        ctl = args.firmware_controller
-        if ctl is None and not (need["aas"] <= keys or need["exact"] <= keys):
-            raise _BadArgument("--firmware: --functions must include deadbeat, adaptive_update, exact_map (aas "
-                               "controller) or exact_map, exact_step (exact controller)")
-        if ctl is None:
-            ctl = "aas" if need["aas"] <= keys else "exact"
-        if not need[ctl] <= keys:
-            raise _BadArgument(f"--firmware ({ctl} controller): --functions must include "
-                               f"{', '.join(sorted(need[ctl]))}")
-        if not 1 <= args.firmware_strides <= 10_000:
-            raise _BadArgument(f"--firmware-strides: must lie in [1, 10000], got {args.firmware_strides}")
-        args.firmware_controller = ctl
-    elif args.firmware_controller is not None:
-        raise _BadArgument("--firmware-controller: needs --firmware BOARD")
+    example_p = _example_p(args, model)
+    _check_firmware(args, functions)
     return dict(model=model, out=out, functions=functions, limits=limits, fallback=fallback,
                 example_p=example_p)
 
@@ -249,23 +282,32 @@ def run(args) -> int:
     argument; docs/guide/cli.rst lists every code)."""
     from slipcas.codegen import generate
 
-    try:
-        c = _checked(args)
-    except _BadArgument as exc:
-        return fail("codegen", str(exc))
-    try:
-        out = generate(c["model"], c["out"], functions=c["functions"], gain=args.gain,
-                       max_rel_step=args.max_rel_step, hop_liftoff=args.hop_liftoff, limits=c["limits"],
-                       fallback_control=c["fallback"], example_p=c["example_p"], precision=args.precision)
-    except (ValueError, OSError) as e:
-        return fail("codegen", str(e))
-    if args.firmware is not None:
-        from slipcas.codegen.firmware import write_firmware
-
+    with Stages(["check", "export C", *(["firmware"] if args.firmware else [])], "codegen",
+                enabled=progress_mode(args)) as bar:
+        bar.stage("check")
         try:
-            write_firmware(out, args.firmware, controller=args.firmware_controller, strides=args.firmware_strides)
+            c = _checked(args)
+        except _BadArgument as exc:
+            bar.close()
+            return fail("codegen", str(exc))
+        bar.stage("export C")
+        try:
+            out = generate(c["model"], c["out"], functions=c["functions"], gain=args.gain,
+                           max_rel_step=args.max_rel_step, hop_liftoff=args.hop_liftoff, limits=c["limits"],
+                           fallback_control=c["fallback"], example_p=c["example_p"], precision=args.precision)
         except (ValueError, OSError) as e:
-            return fail("codegen", f"--firmware: {e}")
+            bar.close()
+            return fail("codegen", str(e))
+        if args.firmware is not None:
+            from slipcas.codegen.firmware import write_firmware
+
+            bar.stage("firmware")
+            try:
+                write_firmware(out, args.firmware, controller=args.firmware_controller,
+                               strides=args.firmware_strides)
+            except (ValueError, OSError) as e:
+                bar.close()
+                return fail("codegen", f"--firmware: {e}")
     keys = ", ".join(e.key for e in out.exports)
     if args.precision == "single":
         keys += " (single precision)"

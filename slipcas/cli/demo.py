@@ -8,6 +8,8 @@ import time
 from pathlib import Path
 
 from slipcas.cli._common import output_dir
+from slipcas.cli._progress import add_progress_arguments, progress_mode
+from slipcas.progress import Stages
 
 DEMO_SCENARIOS = ("fig3.3", "fig3.7", "exact-adaptive")
 
@@ -28,6 +30,7 @@ def register(subparsers) -> None:
     p.add_argument("--out", type=output_dir, metavar="DIR", default="slipcas-demo",
                    help="folder for the figures and CSVs (created; default ./slipcas-demo); checked "
                         "before anything runs")
+    add_progress_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -56,8 +59,14 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     model = slipcas.Slip()
     results = {}
+    with Stages(DEMO_SCENARIOS, "demo", enabled=progress_mode(args)) as bar:
+        for name in DEMO_SCENARIOS:
+            bar.stage(name)
+            results[name] = run_and_write(name, str(out / f"{name}.png"), str(out / f"{name}.csv"), model=model,
+                                          echo=False)
     for name in DEMO_SCENARIOS:
-        results[name] = run_and_write(name, str(out / f"{name}.png"), str(out / f"{name}.csv"), model=model)
+        for path in (out / f"{name}.png", out / f"{name}.csv"):
+            print(f"wrote {path}")
     print()
     print("SLIP, k = 1200 N/m, d = 8 N s/m, estimate starts 20 % high; 3 non-adaptive strides,")
     print("then adaptive; goal [1.5 m, 2.0 m/s], stepped to [1.7 m, 2.6 m/s] after 4.55 s; errors at the")

@@ -17,6 +17,8 @@ from slipcas.cli._common import (
     positive_float,
     staged,
 )
+from slipcas.cli._progress import add_progress_arguments, progress_mode
+from slipcas.progress import Stages
 
 DESCRIPTION = """\
 Gait of a planar running log: hop frequency [Hz], horizontal speed [m/s], stride length
@@ -100,6 +102,7 @@ def register(subparsers) -> None:
                    help="write the metrics (hop_frequency [Hz], speed [m/s], ... and per stride)")
     add_log_arguments(p)
     add_bag_arguments(p, running=True)
+    add_progress_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -115,27 +118,31 @@ def run(args: argparse.Namespace) -> int:
     if args.log is not None and args.example:
         raise CliError("--example: give either LOG.csv or --example")
     path = args.log or str(example_run_logs()[0])
-    try:
-        log = read_run_log(path, **read_options(args))
-        seg = segment_run(log, args.rho0, g=args.g)
-        gm = gait_metrics(seg, m=args.mass)
-    except (RunLogError, ValueError) as exc:
-        return fail("gait", str(exc))
+    figs = gait_figure_names(path, args.plot) if args.plot is not None else {}
+    finals = [*figs.values(), *([args.json] if args.json is not None else [])]
+    stages = ["read", "segment", "metrics", *(f"figure {k}" for k in figs), *(["json"] if args.json else [])]
+    with Stages(stages, "gait", enabled=progress_mode(args)) as bar:
+        try:
+            bar.stage("read")
+            log = read_run_log(path, **read_options(args))
+            bar.stage("segment")
+            seg = segment_run(log, args.rho0, g=args.g)
+            bar.stage("metrics")
+            gm = gait_metrics(seg, m=args.mass)
+        except (RunLogError, ValueError) as exc:
+            bar.close()
+            return fail("gait", str(exc))
+        if figs:
+            Path(args.plot).mkdir(parents=True, exist_ok=True)
+        if finals:
+            with staged(*finals) as temps:
+                if figs:
+                    plot_gait(seg, gm, args.plot, targets=dict(zip(figs, temps[:len(figs)])),
+                              on_figure=lambda key: bar.stage(f"figure {key}"))
+                if args.json is not None:
+                    bar.stage("json")
+                    gm.to_json(temps[-1])
     print(gm.text())
-    finals: list = []
-    figs = {}
-    if args.plot is not None:
-        Path(args.plot).mkdir(parents=True, exist_ok=True)
-        figs = gait_figure_names(path, args.plot)
-        finals += list(figs.values())
-    if args.json is not None:
-        finals.append(args.json)
-    if finals:
-        with staged(*finals) as temps:
-            if figs:
-                plot_gait(seg, gm, args.plot, targets=dict(zip(figs, temps[:len(figs)])))
-            if args.json is not None:
-                gm.to_json(temps[-1])
-        for f in finals:
-            print(f"wrote {f}")
+    for f in finals:
+        print(f"wrote {f}")
     return 0

@@ -22,7 +22,10 @@ from slipcas.cli._common import (
     nonneg_float,
     nonneg_int,
     positive_float,
+    staged,
 )
+from slipcas.cli._progress import add_progress_arguments, progress_mode
+from slipcas.progress import Stages
 
 DESCRIPTION = """\
 Identify a hopping robot's leg from vertical-hop (drop-test) logs (thesis section 4.2).
@@ -154,6 +157,7 @@ def register(subparsers) -> None:
 
     add_log_arguments(r, with_time=False)
     add_bag_arguments(p, running=True)
+    add_progress_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -183,7 +187,45 @@ def run(args: argparse.Namespace) -> int:
     argument; docs/guide/cli.rst lists every code)."""
     if args.running:
         return _run_running(args)
-    from slipcas.identification import EXAMPLE_M_LEG, EXAMPLE_RHO0, HopLogError, example_logs, identify
+    from slipcas.identification import HopLogError, identify
+
+    logs = _hop_logs(args)
+    _check(args)
+    m_leg = None if args.m_leg is None else (args.m_leg, args.m_leg_sd or 0.0)
+    mass = None if args.mass is None else (args.mass, args.mass_sd or 0.0)
+    read = {k: getattr(args, k) for k in ("time_column", "height_column", "time_unit",
+                                          "height_unit", "counts_per_m", "height_offset")
+            if getattr(args, k) is not None}
+    read.update(hop_bag_options(args))
+    stages = [*IDENTIFY_STAGES, *(["plot"] if args.plot else []), *(["json"] if args.json else [])]
+    with Stages(stages, "identify", enabled=progress_mode(args)) as bar:
+        try:
+            res = identify(logs, rho0=args.rho0, m_leg=m_leg, use_bottom=not args.no_bottom,
+                           fit=args.fit, m=mass, g=args.g, liftoff=args.liftoff,
+                           cutoff=args.cutoff, min_hop=args.min_hop, solver=args.solver,
+                           on_stage=bar.stage, **read)
+        except (HopLogError, ValueError) as exc:  # bad log, unit error, bad combination
+            bar.close()
+            return fail("identify", str(exc))
+        if args.plot is not None and args.stride >= res.n_strides:
+            bar.close()
+            print(res.summary())
+            return fail("identify", f"--stride: {args.stride} out of range (0..{res.n_strides - 1})")
+        written: list[str] = []
+        code = _write_outputs(res, args.plot, args.json, args.stride, written, bar.stage)
+    print(res.summary())
+    for final in written:
+        print(f"wrote {final}")
+    return code or _verdict(res)
+
+
+#: Stages of a hop-log identification, as its progress bar shows them.
+IDENTIFY_STAGES = ("read", "segment", "fit", "intervals")
+
+
+def _hop_logs(args: argparse.Namespace) -> list[str]:
+    """The LOG.csv paths, with the shipped logs and their rho0 and m_leg for --example."""
+    from slipcas.identification import EXAMPLE_M_LEG, EXAMPLE_RHO0, example_logs
 
     logs = list(args.logs)
     if args.example:
@@ -192,54 +234,44 @@ def run(args: argparse.Namespace) -> int:
             args.rho0 = EXAMPLE_RHO0
         if args.m_leg is None and args.mass is None:
             args.m_leg = EXAMPLE_M_LEG
-    _check(args)
-    m_leg = None if args.m_leg is None else (args.m_leg, args.m_leg_sd or 0.0)
-    mass = None if args.mass is None else (args.mass, args.mass_sd or 0.0)
-    read = {k: getattr(args, k) for k in ("time_column", "height_column", "time_unit",
-                                          "height_unit", "counts_per_m", "height_offset")
-            if getattr(args, k) is not None}
-    read.update(hop_bag_options(args))
-    try:
-        res = identify(logs, rho0=args.rho0, m_leg=m_leg, use_bottom=not args.no_bottom,
-                       fit=args.fit, m=mass, g=args.g, liftoff=args.liftoff,
-                       cutoff=args.cutoff, min_hop=args.min_hop, solver=args.solver, **read)
-    except (HopLogError, ValueError) as exc:  # bad log, unit error, bad combination
-        return fail("identify", str(exc))
-    print(res.summary())
-    if args.plot is not None and args.stride >= res.n_strides:
-        return fail("identify", f"--stride: {args.stride} out of range (0..{res.n_strides - 1})")
-    code = _write_outputs(res, args.plot, args.json, args.stride)
-    if code:
-        return code
+    return logs
+
+
+def _verdict(res) -> int:
+    """Exit code of a result: 0 identified, 1 not (its reasons on stderr)."""
     if not res.identified:
         print("slipcas identify: not identified: " + "; ".join(res.reasons), file=sys.stderr)
         return 1
     return 0
 
 
-def _write_outputs(res, plot: str | None, json_path: str | None, stride: int) -> int:
-    """Render every output to a temporary file first, then move them all into place."""
+def _write_outputs(res, plot: str | None, json_path: str | None, stride: int, written: list,
+                   on_stage=None) -> int:
+    """Render every output to a temporary file first, then move them all into place (their
+    names appended to ``written``); ``on_stage("plot")``, ``on_stage("json")`` as each starts."""
+    on_stage = on_stage or (lambda _name: None)
     staged: list[tuple[str, str]] = []
     try:
         if plot is not None:
             folder = Path(plot).resolve().parent
             tmp_dir = tempfile.mkdtemp(prefix=".slipcas-", dir=folder)
             tmp_plot = str(Path(tmp_dir) / Path(plot).name)
-            written = res.plot(tmp_plot, stride=stride)
-            for w in written:
+            on_stage("plot")
+            for w in res.plot(tmp_plot, stride=stride):
                 staged.append((w, str(Path(plot).parent / Path(w).name)))
         if json_path is not None:
             fd, tmp = tempfile.mkstemp(prefix=".slipcas-", suffix=".json",
                                        dir=Path(json_path).resolve().parent)
             os.close(fd)
             staged.append((tmp, json_path))
+            on_stage("json")
             res.to_json(tmp)
         from slipcas.atomic import umask_mode
 
         for tmp, final in staged:
             os.chmod(tmp, umask_mode())  # the user's umask, not mkstemp's 0600
             os.replace(tmp, final)
-            print(f"wrote {final}")
+            written.append(final)
         staged = []
     except OSError as exc:
         return fail("identify", f"cannot write output: {exc}")
@@ -258,7 +290,6 @@ def _run_running(args: argparse.Namespace) -> int:
     """``identify --running``: k and d from running logs (exit 2 for a bad log; nothing written)."""
     from slipcas.cli.gait import read_options
     from slipcas.identification import RunLogError, example_run_logs, identify_running
-    from slipcas.models.registry import model_class
 
     logs = list(args.logs) + ([str(p) for p in example_run_logs()] if args.example else [])
     if not logs:
@@ -266,36 +297,50 @@ def _run_running(args: argparse.Namespace) -> int:
     for opt in ("m_leg", "m_leg_sd", "mass_sd", "counts_per_m", "height_offset", "height_column"):
         if getattr(args, opt) is not None:
             raise CliError(f"--{opt.replace('_', '-')}: applies to hop logs, not with --running")
+    model = _running_model(args)
+    finals = [f for f in (args.plot, args.json) if f is not None]
+    with Stages(["read and fit", *(["plot"] if args.plot else []), *(["json"] if args.json else [])],
+                "identify --running", enabled=progress_mode(args)) as bar:
+        bar.stage("read and fit")
+        try:
+            res = identify_running(logs, model=model, map=args.map, torque_gain=args.torque_gain,
+                                   angle_bias=args.angle_bias, torque=args.torque, **read_options(args))
+        except (RunLogError, ValueError) as exc:
+            bar.close()
+            return fail("identify", str(exc))
+        _write_running_outputs(res, args.plot, args.json, bar.stage)
+    print(res.summary())
+    for f in finals:
+        print(f"wrote {f}")
+    return _verdict(res)
+
+
+def _running_model(args: argparse.Namespace):
+    """The model of ``identify --running`` (--model, --mass, --rho0, --g, --torque-profile)."""
+    from slipcas.models.registry import model_class
+
     kw = {"m": args.mass if args.mass is not None else 2.58,
           "rho0": args.rho0 if args.rho0 is not None else 0.225, "g": args.g}
     if args.torque_profile != "ramp":
         kw["torque_profile"] = args.torque_profile
     try:
-        try:
-            model = model_class(args.model)(**kw)
-        except TypeError:
-            raise CliError(f"--torque-profile: the {args.model} model has no torque profile") from None
-        res = identify_running(logs, model=model, map=args.map, torque_gain=args.torque_gain,
-                               angle_bias=args.angle_bias, torque=args.torque, **read_options(args))
-    except CliError:
-        raise
-    except (RunLogError, ValueError) as exc:
-        return fail("identify", str(exc))
-    print(res.summary())
-    finals = [f for f in (args.plot, args.json) if f is not None]
-    if finals:
-        from slipcas.cli._common import staged
-        from slipcas.identification.running.plotting import plot_running_fit
+        return model_class(args.model)(**kw)
+    except TypeError:
+        raise CliError(f"--torque-profile: the {args.model} model has no torque profile") from None
 
-        with staged(*finals) as temps:
-            temps = list(temps)
-            if args.plot is not None:
-                plot_running_fit(res, temps.pop(0))
-            if args.json is not None:
-                res.to_json(temps.pop(0))
-        for f in finals:
-            print(f"wrote {f}")
-    if not res.identified:
-        print("slipcas identify: not identified: " + "; ".join(res.reasons), file=sys.stderr)
-        return 1
-    return 0
+
+def _write_running_outputs(res, plot: str | None, json_path: str | None, on_stage) -> None:
+    """The running fit's figure and JSON, all or nothing."""
+    finals = [f for f in (plot, json_path) if f is not None]
+    if not finals:
+        return
+    from slipcas.identification.running.plotting import plot_running_fit
+
+    with staged(*finals) as temps:
+        temps = list(temps)
+        if plot is not None:
+            on_stage("plot")
+            plot_running_fit(res, temps.pop(0))
+        if json_path is not None:
+            on_stage("json")
+            res.to_json(temps.pop(0))

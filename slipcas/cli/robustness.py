@@ -9,8 +9,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from slipcas.cli._common import CliError, check_output_dir, choice, fail, positive_int, staged
 from slipcas.cli._cluster import add_arguments as add_cluster_arguments
+from slipcas.cli._common import CliError, check_output_dir, choice, fail, positive_int, staged
+from slipcas.cli._progress import add_progress_arguments, progress_mode
 
 DESCRIPTION = """\
 Run the configurations nonadaptive / aas / esm / exact with the estimators newton (3.8) /
@@ -44,6 +45,7 @@ def register(subparsers) -> None:
     p.add_argument("--strides", type=positive_int, default=None, help="strides per run (override the size)")
     p.add_argument("--out", default="robustness", help="output folder (default ./robustness)")
     p.add_argument("--no-figure", action="store_true", help="do not draw robustness.png")
+    add_progress_arguments(p)
     add_cluster_arguments(p)
     p.set_defaults(func=run)
 
@@ -75,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         with cli_cluster.from_args(args) as where:
             res = run_robustness(args.model, size=args.size, axes=axes, seeds=args.seeds, strides=args.strides,
-                                 executor=where.executor)
+                                 progress=progress_mode(args), executor=where.executor)
     except cluster.ClusterLost as exc:
         fail("robustness", str(exc))
         return 1

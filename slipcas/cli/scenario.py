@@ -10,6 +10,8 @@ from __future__ import annotations
 import argparse
 
 from slipcas.cli._common import check_output, fail, output_file, positive_int, staged
+from slipcas.cli._progress import add_progress_arguments, progress_mode
+from slipcas.progress import Stages
 
 #: file types of --out (matplotlib infers the format from the suffix)
 FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
@@ -39,11 +41,13 @@ def register(subparsers) -> None:
     p.add_argument("--out", type=output_file(*FIGURE_SUFFIXES), metavar="FILE.png", default=None,
                    help="figure to write, .png, .pdf or .svg (default NAME.png in the current folder)")
     p.add_argument("--csv", type=output_file(".csv"), metavar="FILE.csv", default=None,
-                   help="write every stride of every run (apex m, m/s; k N/m; d N s/m; times s)")
+                   help="write every stride of every run (units in the header: apex m, m/s; k N/m; d N s/m; "
+                        "times s)")
     p.add_argument("--plant", choices=("exact", "reference"), default="exact",
                    help="plant: exact map at 16 RK8 steps (default) or scipy DOP853 reference")
     p.add_argument("--strides", type=positive_int, default=None, help="override the number of strides")
     p.add_argument("--no-figure", action="store_true", help="do not draw the figure")
+    add_progress_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -76,22 +80,55 @@ def run_open_loop_scenario(out: str | None, csv_path: str | None, strides: int |
     return 0
 
 
+#: Unit of each column of a scenario CSV (the controls' from the model); none: dimensionless
+#: or text.
+CSV_UNITS = {
+    "t": "s", "z": "m", "ydot": "m/s", "z_goal": "m", "ydot_goal": "m/s",
+    "k_hat": "N/m", "d_hat": "N s/m", "k_true": "N/m", "d_true": "N s/m", "z_pred": "m", "ydot_pred": "m/s",
+    "e_z": "m", "e_ydot": "m/s", "z_next": "m", "ydot_next": "m/s", "k_hat_next": "N/m", "d_hat_next": "N s/m",
+    "t_td": "s", "t_b": "s", "t_lo": "s", "t_stride": "s", "err_a_pct": "%", "err_k_pct": "%", "err_d_pct": "%",
+}
+
+
+def csv_header_with_units(header: str, model) -> str:
+    """The header line of a scenario CSV with each column's unit: ``z [m]``, ``theta_td [rad]``."""
+    units = {**CSV_UNITS, **dict(zip(model.control_names, model.control_units))}
+    return ",".join(f"{c} [{units[c]}]" if c in units else c for c in header.strip().split(","))
+
+
+def _write_csv_with_units(res, path: str) -> None:
+    """``res.to_csv(path)`` with the units in the header line."""
+    res.to_csv(path)
+    with open(path, newline="") as fh:
+        header, rest = fh.readline(), fh.read()
+    with open(path, "w", newline="") as fh:
+        fh.write(csv_header_with_units(header, res.model) + "\n" + rest)
+
+
 def run_and_write(name: str, out: str | None, csv_path: str | None, plant: str = "exact",
-                  strides: int | None = None, figure: bool = True, model=None):
+                  strides: int | None = None, figure: bool = True, model=None, progress=False,
+                  echo: bool = True):
     """Run scenario ``name``, write the figure and CSV (all or nothing; an unwritable
-    output raises :class:`~slipcas.cli._common.CliError`); return the ScenarioResult."""
+    output raises :class:`~slipcas.cli._common.CliError`); return the ScenarioResult.
+
+    ``progress`` (True, False or "force") draws a bar over the stages (run, figure, CSV);
+    ``echo`` prints a ``wrote PATH`` line per file written."""
+    from slipcas.control.studies.scenario_plots import draw
     from slipcas.control.studies.scenarios import run_scenario
 
-    res = run_scenario(name, plant=plant, strides=strides, model=model)
     fig_path = out if figure else None
-    with staged(fig_path, csv_path) as (tmp_fig, tmp_csv):
-        if tmp_fig is not None:
-            from slipcas.control.studies.scenario_plots import draw
-
-            draw(res, tmp_fig)
-        if tmp_csv is not None:
-            res.to_csv(tmp_csv)
-    for path in (fig_path, csv_path):
+    stages = ["run", *(["figure"] if fig_path else []), *(["csv"] if csv_path else [])]
+    with Stages(stages, f"scenario {name}", enabled=progress) as bar:
+        bar.stage("run")
+        res = run_scenario(name, plant=plant, strides=strides, model=model)
+        with staged(fig_path, csv_path) as (tmp_fig, tmp_csv):
+            if tmp_fig is not None:
+                bar.stage("figure")
+                draw(res, tmp_fig)
+            if tmp_csv is not None:
+                bar.stage("csv")
+                _write_csv_with_units(res, tmp_csv)
+    for path in (fig_path, csv_path) if echo else ():
         if path is not None:
             print(f"wrote {path}")
     return res
@@ -119,6 +156,6 @@ def run(args: argparse.Namespace) -> int:
     if args.name == SCENARIO_NAME:  # the open loop: no controller, its gait and where it falls
         return run_open_loop_scenario(out, args.csv, args.strides)
     res = run_and_write(args.name, out, args.csv, plant=args.plant, strides=args.strides,
-                        figure=not args.no_figure)
+                        figure=not args.no_figure, progress=progress_mode(args))
     print(summary_table(res))
     return 0 if all(r.ok for r in res.results.values()) else 1

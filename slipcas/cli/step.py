@@ -6,6 +6,7 @@ import argparse
 import numpy as np
 
 from slipcas.cli._common import CliError, finite_float
+from slipcas.cli._progress import add_progress_arguments
 from slipcas.models.registry import model_from_name, model_names
 
 
@@ -25,6 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--u", nargs=3, type=finite_float, metavar=("U1", "U2", "U3"), help="controls (see above)")
     p.add_argument("--p", nargs=2, type=finite_float, metavar=("K", "D"), help="[k N/m, d N s/m] (default: mid-range)")
     p.add_argument("--approx", action="store_true", help="use the approximate analytic map (AAS)")
+    add_progress_arguments(p)
     p.set_defaults(func=run)
 
 

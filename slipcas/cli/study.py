@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import argparse
 
-from slipcas.cli._common import CliError, fail, nonneg_int, output_dir, positive_int
 from slipcas.cli._cluster import add_arguments as add_cluster_arguments
+from slipcas.cli._common import CliError, fail, nonneg_int, output_dir, positive_int
+from slipcas.cli._progress import add_progress_arguments, progress_mode
 from slipcas.models.registry import model_names
 
 DESCRIPTION = """\
@@ -64,7 +65,7 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=nonneg_int, default=0, help="seed of --sample (default 0)")
     p.add_argument("--no-compile", action="store_true", help="evaluate with the CasADi VM instead of compiled C")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_progress_arguments(p)
     add_cluster_arguments(p, jobs=False)
     p.set_defaults(func=run)
 
@@ -73,11 +74,10 @@ def register(subparsers) -> None:
 def run(args) -> int:
     """Run ``slipcas study`` with the parsed ``args``; return the exit code (0 done, 2 bad
     argument; docs/guide/cli.rst lists every code)."""
-    from slipcas.cli._common import check_output_dir
-    from slipcas.control.studies.montecarlo import StudyFolderBusy, StudyWorkerDied, run_study
-
     from slipcas import cluster
     from slipcas.cli import _cluster as cli_cluster
+    from slipcas.cli._common import check_output_dir
+    from slipcas.control.studies.montecarlo import StudyFolderBusy, StudyWorkerDied, run_study
 
     out = args.out or f"study_{args.model}_{args.size}"
     msg = check_output_dir(out, "--out")
@@ -91,7 +91,7 @@ def run(args) -> int:
                             executor=where.client if dask else None,
                             chunk_size=args.chunk_size, max_strides=args.max_strides,
                             compiled=False if args.no_compile else "auto", sample=args.sample, seed=args.seed,
-                            progress=not args.quiet, figures=not args.no_figures)
+                            progress=progress_mode(args), figures=not args.no_figures)
     except CliError:
         raise
     except (ValueError, StudyFolderBusy) as exc:

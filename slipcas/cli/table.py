@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from slipcas.cli._cluster import add_arguments as add_cluster_arguments
 from slipcas.cli._common import (
     CliError,
     add_model_arguments,
@@ -20,7 +21,7 @@ from slipcas.cli._common import (
     positive_float,
     staged,
 )
-from slipcas.cli._cluster import add_arguments as add_cluster_arguments
+from slipcas.cli._progress import add_progress_arguments, progress_mode
 from slipcas.models.registry import model_names
 
 #: file types of --plot (matplotlib infers the format from the suffix)
@@ -91,7 +92,7 @@ def register(subparsers) -> None:
     p.add_argument("--plot", type=output_file(*PLOT_SUFFIXES), default=None, metavar="OUT.png",
                    help="heat maps of the controls over the goal grid at the middle current apex "
                         "(.png, .pdf or .svg)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_progress_arguments(p)
     add_cluster_arguments(p)
     p.set_defaults(func=run)
 
@@ -141,7 +142,7 @@ def run(args) -> int:
                                 tau_max=args.tau_max, t_f_min=args.tf_min, t_f_max=args.tf_max)
         with cli_cluster.from_args(args) as where:
             table = build_table(model, *grids, p=(k, d), map=args.map, limits=limits,
-                                fallback=not args.no_fallback, progress=not args.quiet, executor=where.executor)
+                                fallback=not args.no_fallback, progress=progress_mode(args), executor=where.executor)
     except cluster.ClusterLost as e:
         fail("table", str(e))
         return 1

@@ -86,7 +86,8 @@ class Progress:
         self.enabled = bool(enabled and (tty or force))
         self.done = 0
         self.start = time.perf_counter()
-        # a terminal of 0 x 0 (script, CI) drew nothing: tqdm read -1 rows for sys.stderr
+        # a terminal of 0 x 0 (script, CI): tqdm reads -1 rows for sys.stderr and draws nothing,
+        # so such a terminal gets a fixed size
         sized = tty and _columns(self.stream) > 0
         self._bar = tqdm(total=self.total, desc=label or None, file=self.stream if tty else _LineStream(self.stream),
                          disable=not self.enabled, mininterval=min_interval,

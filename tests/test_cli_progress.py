@@ -122,3 +122,25 @@ def test_piped_nothing_and_with_progress_one_line_per_redraw():
 def test_quiet_draws_nothing_on_a_terminal():
     code, err = _run([*GAIT, "--quiet"], tty=True)
     assert code == 0 and "gait:" not in err, repr(err)
+
+
+@pytest.mark.slow  # a whole identification (~5 s)
+def test_identify_shows_its_stages_with_progress(capsys):
+    assert main(["identify", "--example", "--progress"]) == 0
+    err = capsys.readouterr().err
+    stages = [s for s in ("read", "segment", "fit", "intervals") if f"identify: {s}" in err]
+    assert stages == ["read", "segment", "fit", "intervals"], err
+    assert "4/4" in err.splitlines()[-1]
+
+
+@pytest.mark.slow  # builds the exact map (~5 s on a loaded machine)
+def test_accuracy_draws_its_bar_only_when_asked(capsys):
+    from slipcas.cli.accuracy import sample_strides
+    from slipcas.models.registry import model_from_name
+
+    model = model_from_name("slip")
+    sample_strides(model, 5, progress=True)  # stderr is captured: no terminal, nothing drawn
+    assert capsys.readouterr().err == ""
+    sample_strides(model, 5, progress="force")
+    lines = capsys.readouterr().err.splitlines()
+    assert lines and "5/5" in lines[-1] and "valid strides" in lines[-1]

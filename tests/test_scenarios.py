@@ -180,6 +180,8 @@ def test_demo(tmp_path, capsys, monkeypatch, draw, request):
     out = capsys.readouterr().out
     for name in ("fig3.3", "fig3.7", "exact-adaptive"):
         assert (out_dir / f"{name}.png").exists() and (out_dir / f"{name}.csv").exists()
+        header = (out_dir / f"{name}.csv").read_text().splitlines()[0].split(",")
+        assert {"t [s]", "z [m]", "ydot [m/s]", "theta_td [rad]", "k_hat [N/m]", "d_hat [N s/m]"} <= set(header)
         if draw:
             assert_png(out_dir / f"{name}.png")
     if not draw:

@@ -281,8 +281,9 @@ def run(args) -> int:
     """Run ``slipcas codegen`` with the parsed ``args``; return the exit code (0 done, 2 bad
     argument; docs/guide/cli.rst lists every code)."""
     from slipcas.codegen import generate
+    from slipcas.codegen.exports import GENERATE_STAGES
 
-    with Stages(["check", "export C", *(["firmware"] if args.firmware else [])], "codegen",
+    with Stages(["check", *GENERATE_STAGES, *(["firmware"] if args.firmware else [])], "codegen",
                 enabled=progress_mode(args)) as bar:
         bar.stage("check")
         try:
@@ -290,11 +291,11 @@ def run(args) -> int:
         except _BadArgument as exc:
             bar.close()
             return fail("codegen", str(exc))
-        bar.stage("export C")
         try:
             out = generate(c["model"], c["out"], functions=c["functions"], gain=args.gain,
                            max_rel_step=args.max_rel_step, hop_liftoff=args.hop_liftoff, limits=c["limits"],
-                           fallback_control=c["fallback"], example_p=c["example_p"], precision=args.precision)
+                           fallback_control=c["fallback"], example_p=c["example_p"], precision=args.precision,
+                           on_stage=bar.stage)
         except (ValueError, OSError) as e:
             bar.close()
             return fail("codegen", str(e))

@@ -50,7 +50,7 @@ import math
 import os
 import shutil
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 import casadi as ca
 import numpy as np
@@ -366,12 +366,17 @@ def build_exports(model, functions: Sequence[str] | None = None, approx_options:
     return out
 
 
+#: Stages of :func:`generate`, as its ``on_stage`` reports them.
+GENERATE_STAGES = ("build functions", "example inputs", "write C")
+
+
 def generate(model, out_dir: str | os.PathLike, functions: Sequence[str] | None = None,
              approx_options: dict | None = None, exact_options: dict | None = None, limits=None,
              fallback_control: Sequence[float] | None = None, gain: float = 0.5,
              max_rel_step: float = 0.5, rcond: float = 1e-6, hop_liftoff: str = "stopper",
              example: bool = True, example_p: Sequence[float] | None = None,
-             map_options: dict | None = None, precision: str = "double") -> GeneratedCode:
+             map_options: dict | None = None, precision: str = "double",
+             on_stage: Callable[[str], None] | None = None) -> GeneratedCode:
     """Write the C export of ``model``'s controller functions into ``out_dir``.
 
     Parameters
@@ -414,6 +419,9 @@ def generate(model, out_dir: str | os.PathLike, functions: Sequence[str] | None 
         promoted to double: ``-Wdouble-promotion`` clean), and every solve's stopping rule
         and check uses the single-precision tolerances of :mod:`slipcas.precision` (each
         status means the same in both precisions). The function names are the same.
+    on_stage : callable, optional
+        Called with the name of each stage as it starts (:data:`GENERATE_STAGES`), e.g. to
+        drive a progress bar.
 
     Raises
     ------
@@ -433,8 +441,11 @@ def generate(model, out_dir: str | os.PathLike, functions: Sequence[str] | None 
         raise ValueError(f"out_dir {out} is a file, not a folder")
     check_precision(precision)
     _check_settings(model, gain, max_rel_step, rcond, hop_liftoff, limits)
+    stage = on_stage or (lambda _name: None)
+    stage("build functions")
     exports = build_exports(model, functions, approx_options, exact_options, limits, fallback_control, gain,
                             max_rel_step, rcond, hop_liftoff, precision=precision)
+    stage("example inputs")
     ex = example_inputs(model, exports, example_p, fallback_control, approx_options, limits) if example else None
     prefix = f"slipcas_{model.name}"
     gen = ca.CodeGenerator(f"{prefix}_casadi.c", {**CODEGEN_OPTIONS, "casadi_real": C_REAL[precision]})
@@ -460,6 +471,7 @@ def generate(model, out_dir: str | os.PathLike, functions: Sequence[str] | None 
         shutil.rmtree(tmp)
     tmp.mkdir()
     files = []
+    stage("write C")
     try:
         gen.generate(str(tmp) + os.sep)
         for ext in ("c", "h"):

@@ -166,3 +166,28 @@ def test_a_given_mass_is_shown_as_given_not_as_an_estimate(hop_seg):
         plt.close(fig)
     assert hop_plotting._mass_text(3.0000000000000004, 3.0) == "m = 3 kg (given)"
     assert hop_plotting._mass_text(2.5781, None) == "m = 2.578 kg"
+
+
+@pytest.mark.slow  # an identification (~3 s)
+def test_identify_with_a_given_mass_says_given_in_text_and_figures(tmp_path, monkeypatch):
+    import matplotlib.figure
+
+    from slipcas.identification import EXAMPLE_RHO0, example_logs, identify
+
+    res = identify(example_logs()[:2], rho0=EXAMPLE_RHO0, m=3.0)
+    text = res.summary()
+    m_row = next(ln for ln in text.splitlines() if ln.strip().startswith("m "))
+    assert "(given)" in m_row and "3.0000000" not in text and "[3, 3]" not in text
+    drawn = []
+    real = matplotlib.figure.Figure.savefig
+
+    def keep(self, *a, **k):
+        drawn.append(self)
+        return real(self, *a, **k)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", keep)
+    res.plot(str(tmp_path / "fit.png"))
+    titles = [ax.get_title() for ax in drawn[0].axes]
+    assert any("m = 3 kg (given)" in t for t in titles), titles
+    legends = [t.get_text() for f in drawn[1:] for leg in f.legends for t in leg.get_texts()]
+    assert any("m = 3 kg (given)" in t for t in legends), legends

@@ -153,7 +153,7 @@ def _in_window(a: float, b: float, window) -> bool:
 
 
 def _draw_flights_and_stances(ax, seg, t, z, window) -> None:
-    lab_fl = "ballistic flight"
+    lab_fl = "ballistic flight [m]"
     for f in seg.flights:
         if not _in_window(f.t_start, f.t_end, window):
             continue
@@ -194,7 +194,7 @@ def _draw_outliers_and_gaps(ax, seg, t, z, window, ylim) -> None:
     ymin, ymax, pad = ylim
     out = seg.outliers[(t[seg.outliers] >= w0) & (t[seg.outliers] <= w1)] if seg.outliers.size else []
     if len(out):
-        ax.plot(t[out], z[out], "x", ms=5, mew=1.2, color="k", label="outlier (removed)", zorder=5)
+        ax.plot(t[out], z[out], "x", ms=5, mew=1.2, color="k", label="outlier (removed) [m]", zorder=5)
         for i in out:
             ax.annotate(f"glitch {z[i] - seg.z_filtered[i]:+.3f} m", (t[i], min(z[i], ymax + 2 * pad)),
                         xytext=(4, -10), textcoords="offset points", fontsize=_FS_SMALL)
@@ -222,13 +222,13 @@ def _draw_events_and_model(ax, seg, ta, overlay: _Overlay, window) -> None:
     tav = [(a, b) for a, b in ta if w0 <= a <= w1]
     if tav:
         ax.plot([a for a, _ in tav], [b for _, b in tav], "^", ms=4.5, mfc="none", mec="C3", mew=1.0,
-                label="apex (measured)", zorder=6)
+                label="apex (measured) [m]", zorder=6)
     bots = [(s.t_bottom, s.z_bottom) for s in seg.strides if w0 <= s.t_bottom <= w1]
     if bots:
         ax.plot([a for a, _ in bots], [b for _, b in bots], "v", ms=4.5, mfc="none", mec="C2", mew=1.0,
-                label="bottom (measured)", zorder=6)
+                label="bottom (measured) [m]", zorder=6)
     th = overlay.theta
-    lab_m = None if th is None else (f"model from each measured apex\n(k = {th[0]:.0f} N/m, "
+    lab_m = None if th is None else (f"model from each measured apex [m]\n(k = {th[0]:.0f} N/m, "
                                      f"d = {th[1]:.2f} N s/m, {_mass_text(th[2], overlay.m_given)})")
     for tm, zm in overlay.curves:
         if tm[-1] < w0 or tm[0] > w1:
@@ -253,7 +253,7 @@ def _overview_row(ax, seg, t, z, ta, overlay: _Overlay, rho0, window, ylim):
     w0, w1 = window
     ymin, ymax, pad = ylim
     inw = (t >= w0) & (t <= w1)
-    ax.plot(t[inw], z[inw], ".", ms=0.8, color="0.55", label="measured height (raw)", zorder=2)
+    ax.plot(t[inw], z[inw], ".", ms=0.8, color="0.55", label="measured height (raw) [m]", zorder=2)
     _draw_flights_and_stances(ax, seg, t, z, window)
     _draw_excluded(ax, seg, window, ylim)
     _draw_outliers_and_gaps(ax, seg, t, z, window, ylim)
@@ -328,8 +328,8 @@ def _overview_legend(fig, axes, y: float) -> int:
     for ax in axes:
         for h, lab in zip(*ax.get_legend_handles_labels()):
             uniq.setdefault(lab, h)
-    if "measured height (raw)" in uniq:  # the samples' dots are too small to see in a legend
-        uniq["measured height (raw)"] = Line2D([], [], ls="none", marker=".", ms=4, color="0.55")
+    if "measured height (raw) [m]" in uniq:  # the samples' dots are too small to see in a legend
+        uniq["measured height (raw) [m]"] = Line2D([], [], ls="none", marker=".", ms=4, color="0.55")
     fig.legend(list(uniq.values()), list(uniq.keys()), loc="upper left", bbox_to_anchor=(0.0, y),
                fontsize=_FS_SMALL, ncol=1, frameon=False, handlelength=1.6, borderaxespad=0.2,
                labelspacing=0.3)

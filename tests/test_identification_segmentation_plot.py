@@ -28,7 +28,7 @@ def test_svg_has_units_reasons_and_model(seg, tmp_path):
     out = plot_overview(seg, tmp_path / "o.svg", theta=[2350, 6.09, 2.58], m_leg=0.3)
     txt = open(out).read()
     for words in ("height z [m]", "time t [s]", "held still (no ballistic motion)",
-                  "stride dropped: contains outlier", "glitch", "k=2350 N/m", "apex (measured) [m]",
+                  "stride dropped: contains outlier", "glitch", "k = 2350 N/m", "apex (measured) [m]",
                   "bottom (measured) [m]", "ρ0 = 0.225 m"):
         assert words in txt, words
 

@@ -118,6 +118,7 @@ def test_piped_nothing_and_with_progress_one_line_per_redraw():
     assert "3/3" in lines[-1]
 
 
+@pytest.mark.slow  # a third run of the command (the first two are in the default set)
 @pytest.mark.skipif(not hasattr(pty, "openpty"), reason="needs a pseudo-terminal")
 def test_quiet_draws_nothing_on_a_terminal():
     code, err = _run([*GAIT, "--quiet"], tty=True)

@@ -108,11 +108,13 @@ def test_a_long_command_draws_a_bar_on_a_terminal():
     assert "gait: metrics" in err and "3/3" in err and "\r" in err, repr(err)
 
 
-def test_piped_nothing_and_with_progress_one_line_per_redraw():
-    code, err = _run(GAIT, tty=False)
-    assert code == 0 and err == "", err
-    code, err = _run([*GAIT, "--progress"], tty=False)
-    assert code == 0 and "\r" not in err
+def test_piped_nothing_and_with_progress_one_line_per_redraw(capsys):
+    """In-process: pytest's captured stderr is no terminal, as a pipe."""
+    assert main(GAIT) == 0
+    assert capsys.readouterr().err == ""
+    assert main([*GAIT, "--progress"]) == 0
+    err = capsys.readouterr().err
+    assert "\r" not in err
     lines = err.splitlines()
     assert len(lines) >= 3 and all(ln.startswith("gait") for ln in lines), lines
     assert "3/3" in lines[-1]

@@ -36,9 +36,9 @@ def _errors(res) -> np.ndarray:
     return 100 * np.abs(np.array([res.k / TRUTH["k"], res.d / TRUTH["d"], res.m / TRUTH["m"]]) - 1)
 
 
-def integer_ms(seeds: int, out: list[str]) -> None:
+def integer_ms(seeds: int, out: list[str], offset: int = 0) -> None:
     exact, rounded = [], []
-    for seed in range(seeds):
+    for seed in range(offset, offset + seeds):
         s = synthesize_hop_log(sample_rate=500.0, jitter=0.2e-3, seed=seed, m_leg=M_LEG, **TRUTH)
         log = s.log
         a = identify([HopLog.from_arrays(log.t, log.z, name=f"exact{seed}")], rho0=RHO0, m_leg=M_LEG)
@@ -51,7 +51,7 @@ def integer_ms(seeds: int, out: list[str]) -> None:
         out.append(f"  seed {seed}: exact stamps k/d/m error {np.round(exact[-1], 2).tolist()} %, "
                    f"integer ms {np.round(rounded[-1], 2).tolist()} %")
     e, r = np.max(exact, axis=0), np.max(rounded, axis=0)
-    out.append(f"item 3: worst k/d/m error over {seeds} logs: exact {np.round(e, 2).tolist()} %, "
+    out.append(f"item 3: worst k/d/m error over {seeds} logs (seeds {offset}-{offset + seeds - 1}): exact {np.round(e, 2).tolist()} %, "
                f"integer ms {np.round(r, 2).tolist()} %, ratio {np.round(r / e, 2).tolist()} (target <= 1.3)")
 
 
@@ -78,12 +78,14 @@ def rates(rate_list: list[float], out: list[str]) -> None:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seeds", type=int, default=4)
+    ap.add_argument("--seed-offset", type=int, default=0,
+                    help="first seed of the integer-ms logs (another set of logs)")
     ap.add_argument("--rates", default="1e3,1e6,3.6e6")
     ap.add_argument("--skip", choices=("3", "5"), default=None)
     args = ap.parse_args()
     out: list[str] = [f"python {sys.version.split()[0]}, numpy {np.__version__}"]
     if args.skip != "3":
-        integer_ms(args.seeds, out)
+        integer_ms(args.seeds, out, args.seed_offset)
     if args.skip != "5":
         rates([float(r) for r in args.rates.split(",")], out)
     text = "\n".join(out)

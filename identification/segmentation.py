@@ -398,23 +398,70 @@ def check_units(log: HopLog, g: float = 9.81, sigma: float | None = None) -> tup
 
 
 # ------------------------------------------------------------------------ flights
-def _fixed_fit(tt, zz, g):
-    """Fit ``z = A + B s - g s^2/2`` (s = t - mean): returns A, B, tc, residuals."""
+def stamp_resolution(t: np.ndarray) -> float:
+    """Resolution ``q`` (s) of irregular, rounded time stamps; 0 for exact stamps.
+
+    A logger that stores ``millis()`` rounds every sample time to whole ms, so all stamp
+    differences are integer multiples of 1 ms while the samples themselves fall anywhere
+    inside their ms.  ``q`` is the largest decimal step (1 s down to 1 ns) of which every
+    positive stamp difference is an integer multiple, provided the differences take at
+    least two values (irregular sampling); a log whose differences are all equal is
+    sampled on its clock's ticks and its stamps are taken as exact (``q = 0``), as are
+    stamps of no common decimal step.
+    """
+    d = np.diff(np.asarray(t, float))
+    d = d[d > 0]
+    if d.size < 2:
+        return 0.0
+    scale = max(float(np.max(np.abs(t))), float(np.max(d)))
+    for k in range(10):
+        q = 10.0 ** -k
+        if q > np.min(d) + 1e-9 * scale:
+            continue
+        steps = np.round(d / q)
+        tol = max(1e-3, 64 * np.finfo(float).eps * scale / q)
+        if np.all(steps >= 1) and np.max(np.abs(d / q - steps)) <= tol:
+            return q if np.ptp(steps) > 0 else 0.0
+    return 0.0
+
+
+def _sample_sd(s, B, g, sigma, q):
+    """Per-sample height standard deviation (m) of a flight whose stamps are rounded to
+    ``q`` (s): ``sqrt(sigma^2 + zdot^2 q^2/12)`` with ``zdot = B - g s`` (effective
+    variance: a stamp error ``dt`` moves the sample by ``zdot dt``)."""
+    return np.sqrt(sigma**2 + (B - g * s) ** 2 * (q * q / 12.0))
+
+
+def _fixed_fit(tt, zz, g, sigma=1.0, q=0.0):
+    """Fit ``z = A + B s - g s^2/2`` (s = t - mean): returns A, B, tc, residuals (m) and
+    the per-sample standard deviations (m) they are weighted by.
+
+    With a stamp resolution ``q > 0`` the fit is weighted least squares with the
+    effective variance of :func:`_sample_sd` (refined twice from the fit's own slope);
+    with ``q = 0`` it is the ordinary fit and every standard deviation is ``sigma``.
+    """
     tc = float(tt.mean())
     s = tt - tc
     y = zz + 0.5 * g * s**2
     B, A = np.polyfit(s, y, 1) if s.size > 1 else (0.0, float(y[0]))
-    return A, B, tc, y - (A + B * s)
+    sd = np.full(s.size, float(sigma))
+    if q > 0 and s.size > 1:
+        for _ in range(3):
+            sd = _sample_sd(s, B, g, sigma, q)
+            B, A = np.polyfit(s, y, 1, w=1.0 / sd)
+    return A, B, tc, y - (A + B * s), sd
 
 
-def _free_curvature(tt, zz):
-    """Free parabola curvature magnitude (m/s^2) and its standard error."""
+def _free_curvature(tt, zz, sd=None):
+    """Free parabola curvature magnitude (m/s^2) and its standard error; weighted by the
+    per-sample standard deviations ``sd`` (m) when given."""
     s = tt - tt.mean()
     if s.size < 5:
         return math.nan, math.inf
-    X = np.column_stack([s**2, s, np.ones_like(s)])
-    coef, res, *_ = np.linalg.lstsq(X, zz, rcond=None)
-    r = zz - X @ coef
+    w = np.ones_like(s) if sd is None else 1.0 / np.asarray(sd)
+    X = np.column_stack([s**2, s, np.ones_like(s)]) * w[:, None]
+    coef, *_ = np.linalg.lstsq(X, zz * w, rcond=None)
+    r = zz * w - X @ coef
     dof = max(s.size - 3, 1)
     s2 = float(r @ r) / dof
     try:
@@ -424,7 +471,48 @@ def _free_curvature(tt, zz):
     return float(-2 * coef[0]), float(2 * math.sqrt(max(cov[0, 0], 0.0)))
 
 
-def _grow(t, z, idx, g, sigma, backward):
+@dataclass
+class _Ballistic:
+    """The flight tests on one span: the fixed-curvature fit, its residual RMS (m), the
+    free-fit curvature and standard error (m/s^2), and the first failed test (or None)."""
+
+    A: float
+    B: float
+    tc: float
+    rms: float
+    curvature: float
+    curvature_se: float
+    failed: str | None
+
+
+def _ballistic(tt, zz, g, sigma, q) -> _Ballistic:
+    """Test whether samples ``(tt, zz)`` are a flight of curvature ``g``: the residuals of
+    the fixed-curvature parabola within :data:`_RESID_RMS` (RMS) and :data:`_RESID_MAX`
+    (largest) standard deviations, and the free-fit curvature within 5 standard errors
+    + 3 % of ``g``.  A failed test is stated with its numbers."""
+    A, B, tc, res, sd = _fixed_fit(tt, zz, g, sigma, q)
+    u = res / sd
+    urms, umax = float(np.sqrt(np.mean(u**2))), float(np.max(np.abs(u)))
+    noise = f"sd {1e3 * sigma:.2g} mm noise" + (f" + {1e3 * q:g} ms stamp rounding" if q else "")
+    a, se = _free_curvature(tt, zz, sd if q > 0 else None)
+    failed = None
+    if urms > _RESID_RMS:
+        failed = (f"residuals of the parabola of curvature -g = {-g:.4g} m/s² are {urms:.3g} sd "
+                  f"rms, limit {_RESID_RMS:g} sd ({noise})")
+    elif umax > _RESID_MAX:
+        failed = (f"largest residual of the parabola of curvature -g = {-g:.4g} m/s² is "
+                  f"{umax:.3g} sd, limit {_RESID_MAX:g} sd ({noise})")
+    elif math.isfinite(a) and abs(a - g) > 5 * se + 0.03 * g:
+        failed = (f"free-fit curvature {-a:.3g} +- {se:.2g} m/s² differs from -g = {-g:.4g} "
+                  f"m/s² by {abs(a - g):.2g} m/s², more than 5 standard errors + 3 % of g "
+                  f"({5 * se + 0.03 * g:.2g} m/s²)")
+    if failed and math.isfinite(a) and not failed.startswith("free-fit"):
+        failed += f"; free-fit curvature {-a:.3g} +- {se:.2g} m/s²"
+    rms = float(np.sqrt(np.mean(res**2)))
+    return _Ballistic(A, B, tc, rms, a, se, failed)
+
+
+def _grow(t, z, idx, g, sigma, backward, q=0.0):
     """Ballistic part of ``idx`` grown from its end (``backward``) or start; index array or None."""
     m = idx.size
     if m < 6:
@@ -433,12 +521,13 @@ def _grow(t, z, idx, g, sigma, backward):
     lo, hi = (m - k, m) if backward else (0, k)
     for _ in range(60):
         sel = idx[lo:hi]
-        A, B, tc, res = _fixed_fit(t[sel], z[sel], g)
+        A, B, tc, res, _ = _fixed_fit(t[sel], z[sel], g, sigma, q)
         if lo == 0 and hi == m:
             break
         other = idx[:lo][::-1] if backward else idx[hi:]
         s = t[other] - tc
-        bad = np.abs(z[other] - (A + B * s - 0.5 * g * s**2)) > _GROW_BAD * sigma
+        lim = _GROW_BAD * _sample_sd(s, B, g, sigma, q)
+        bad = np.abs(z[other] - (A + B * s - 0.5 * g * s**2)) > lim
         cnt = bad[:-2].astype(int) + bad[1:-1] + bad[2:] if bad.size >= 3 else bad.astype(int) * 2
         stop = np.flatnonzero(cnt >= 2)
         ok = int(stop[0]) if stop.size else other.size
@@ -450,30 +539,29 @@ def _grow(t, z, idx, g, sigma, backward):
         else:
             hi += ok
     sel = idx[lo:hi]
-    A, B, tc, res = _fixed_fit(t[sel], z[sel], g)
-    if np.sqrt(np.mean(res**2)) > _RESID_RMS * sigma or np.max(np.abs(res)) > _RESID_MAX * sigma:
+    _, _, _, res, sd = _fixed_fit(t[sel], z[sel], g, sigma, q)
+    u = res / sd
+    if np.sqrt(np.mean(u**2)) > _RESID_RMS or np.max(np.abs(u)) > _RESID_MAX:
         return None
     return sel
 
 
-def _flight_from(t, z, sel, g, sigma, touchdown, liftoff) -> Flight | None:
-    """The flight on samples ``sel``, or None if they are not ballistic.
+def _flight_from(t, z, sel, g, sigma, touchdown, liftoff, q=0.0) -> Flight | None:
+    """The flight on samples ``sel``, or None if they are not ballistic (:func:`_ballistic`).
 
     The residual and curvature tests use all of ``sel``.  The apex is then fitted on the
     ballistic samples only: a flight that does not start at a liftoff (released from
     the hand) is surely ballistic only after its apex, so samples before it are left out
     of the apex fit (held samples next to the release are within noise of the parabola
     but all above it, and would bias the apex up); likewise after the apex for a flight
-    that does not end at a touchdown (caught).
+    that does not end at a touchdown (caught).  Stamps rounded to ``q`` (s) weight every
+    fit by the effective variance (:func:`_sample_sd`).
     """
-    tt, zz = t[sel], z[sel]
-    A, B, tc, res = _fixed_fit(tt, zz, g)
-    rms = float(np.sqrt(np.mean(res**2)))
-    if rms > _RESID_RMS * sigma or float(np.max(np.abs(res))) > _RESID_MAX * sigma:
+    tt = t[sel]
+    bal = _ballistic(tt, z[sel], g, sigma, q)
+    if bal.failed:
         return None
-    a, se = _free_curvature(tt, zz)
-    if math.isfinite(a) and abs(a - g) > 5 * se + 0.03 * g:
-        return None
+    A, B, tc = bal.A, bal.B, bal.tc
     fit = sel
     for _ in range(4):
         ta = tc + B / g
@@ -485,18 +573,19 @@ def _flight_from(t, z, sel, g, sigma, touchdown, liftoff) -> Flight | None:
         if keep.all() or keep.sum() < _MIN_FLIGHT_SAMPLES:
             break
         fit = fit[keep]
-        A, B, tc, _ = _fixed_fit(t[fit], z[fit], g)
+        A, B, tc, *_ = _fixed_fit(t[fit], z[fit], g, sigma, q)
     ta = tc + B / g
     h = A + B**2 / (2 * g)
     tol = 0.025
     has_apex = bool(tt[0] - tol <= ta <= tt[-1] + tol)
     return Flight(i0=int(sel[0]), i1=int(sel[-1]) + 1, t_start=float(tt[0]), t_end=float(tt[-1]),
-                  t_apex=float(ta), h=float(h), curvature=a, curvature_se=se, rms=rms,
+                  t_apex=float(ta), h=float(h), curvature=bal.curvature,
+                  curvature_se=bal.curvature_se, rms=bal.rms,
                   touchdown=touchdown, liftoff=liftoff, has_apex=has_apex)
 
 
-def _flights_in_run(t, z, good, i0, i1, n, g, sigma) -> list[Flight]:
-    """Ballistic spans of the above-rho0 run ``[i0, i1)``."""
+def _flights_in_run(t, z, good, i0, i1, n, g, sigma, q=0.0) -> list[Flight]:
+    """Ballistic spans of the above-rho0 run ``[i0, i1)`` (stamps rounded to ``q``, s)."""
     idx = np.arange(i0, i1)
     idx = idx[good[i0:i1]]
     starts_at_stance = i0 > 0
@@ -505,22 +594,22 @@ def _flights_in_run(t, z, good, i0, i1, n, g, sigma) -> list[Flight]:
     inner = idx[int(starts_at_stance):idx.size - int(ends_at_stance)] if idx.size > 4 else idx
     if inner.size < _MIN_FLIGHT_SAMPLES or t[inner[-1]] - t[inner[0]] < _MIN_FLIGHT_TIME:
         return []
-    f = _flight_from(t, z, inner, g, sigma, ends_at_stance, starts_at_stance)
+    f = _flight_from(t, z, inner, g, sigma, ends_at_stance, starts_at_stance, q)
     if f is not None:
         return [f]
     out = []
-    pre = _grow(t, z, inner, g, sigma, backward=False) if starts_at_stance else None
-    suf = _grow(t, z, inner, g, sigma, backward=True) if ends_at_stance else None
+    pre = _grow(t, z, inner, g, sigma, False, q) if starts_at_stance else None
+    suf = _grow(t, z, inner, g, sigma, True, q) if ends_at_stance else None
     if pre is not None and suf is not None and pre[-1] >= suf[0]:
         pre, suf = None, np.union1d(pre, suf)
-        f = _flight_from(t, z, suf, g, sigma, True, True)
+        f = _flight_from(t, z, suf, g, sigma, True, True, q)
         return [f] if f is not None else []
     if pre is not None:
-        f = _flight_from(t, z, pre, g, sigma, pre[-1] == inner[-1] and ends_at_stance, True)
+        f = _flight_from(t, z, pre, g, sigma, pre[-1] == inner[-1] and ends_at_stance, True, q)
         if f is not None:
             out.append(f)
     if suf is not None:
-        f = _flight_from(t, z, suf, g, sigma, True, suf[0] == inner[0] and starts_at_stance)
+        f = _flight_from(t, z, suf, g, sigma, True, suf[0] == inner[0] and starts_at_stance, q)
         if f is not None:
             out.append(f)
     return out
@@ -555,22 +644,15 @@ def _bottom(t, z, zf, i0, i1, rho0):
 
 
 # ------------------------------------------------------------------------ exclusions
-def _fmt_t(x: float) -> str:
-    return f"{x:.3f} s"
-
-
-def _classify(t, z, zf, zdf, a, b, rho0, sigma, final_touchdown: bool) -> list[Exclusion]:
-    """Split the excluded sample range ``[a, b)`` into held / lift / motion / rest parts."""
-    if b <= a:
-        return []
+def _merged_parts(t, zf, zdf, a, b, rho0) -> list[list[int]]:
+    """Parts ``[p0, p1, label]`` of ``[a, b)`` (label 0 below rho0, 1 still above, 2 moving
+    above), parts shorter than :data:`_MIN_PART` merged into their neighbours."""
     below = zf[a:b] < rho0
     still = np.abs(zdf[a:b]) < _STILL_SPEED
-    # labels: 0 rest (below rho0), 1 held (still above), 2 moving above
     lab = np.where(below, 0, np.where(still, 1, 2))
-    # merge parts shorter than _MIN_PART into the previous part
     cuts = np.concatenate([[0], np.flatnonzero(np.diff(lab)) + 1, [b - a]])
     parts = [[int(c0), int(c1), int(lab[c0])] for c0, c1 in zip(cuts[:-1], cuts[1:])]
-    merged = []
+    merged: list[list[int]] = []
     for p in parts:
         dur = t[a + p[1] - 1] - t[a + p[0]]
         if merged and (dur < _MIN_PART or merged[-1][2] == p[2]):
@@ -580,30 +662,62 @@ def _classify(t, z, zf, zdf, a, b, rho0, sigma, final_touchdown: bool) -> list[E
     if len(merged) > 1 and t[a + merged[0][1] - 1] - t[a + merged[0][0]] < _MIN_PART:
         merged[1][0] = merged[0][0]
         merged.pop(0)
+    return merged
+
+
+def _below_part(t0, t1, n_min, rho0, first_after_touchdown) -> Exclusion:
+    """A part below ``rho0`` lasting ``t1 - t0`` (s) with ``n_min`` minima."""
+    dur = t1 - t0
+    if dur >= _REST_MIN or n_min > 1:
+        why = ("resting on the leg (no liftoff)" if first_after_touchdown else "resting on the leg")
+        test = (f"{dur:.2f} s below rho0 = {rho0:g} m, a stance lasts less than {_REST_MIN:g} s"
+                if dur >= _REST_MIN else
+                f"{n_min} minima below rho0 = {rho0:g} m, a stance has one")
+        return Exclusion(t0, t1, f"{why}: {test}", "rest")
+    return Exclusion(t0, t1, f"stance next to a non-ballistic flight: {dur:.2f} s below rho0 = "
+                     f"{rho0:g} m with one minimum, but the flight beside it failed the flight "
+                     f"tests (see the span next to it)", "motion")
+
+
+def _moving_part(t, z, zf, i, j, g, sigma, q) -> Exclusion:
+    """A part above ``rho0`` in motion, samples ``[i, j)``: the flight test it fails."""
+    t0, t1 = float(t[i]), float(t[j - 1])
+    rise = float(zf[j - 1] - zf[i])
+    if t1 - t0 < _LIFT_MIN:
+        what, kind = "pushed or not ballistic", "motion"
+    else:
+        what = ("hand lift" if rise > 0.01 else "lowered by hand" if rise < -0.01 else
+                "moved by hand")
+        kind = "lift" if what == "hand lift" else "motion"
+    if j - i < 5:
+        test = f"{j - i} samples, too few for the flight tests (5)"
+    else:
+        test = _ballistic(t[i:j], z[i:j], g, sigma, q).failed or (
+            f"ballistic only in parts shorter than {1e3 * _MIN_FLIGHT_TIME:g} ms or "
+            f"{_MIN_FLIGHT_SAMPLES} samples, or not reaching rho0 at either end")
+    dur = f"{t1 - t0:.2f} s, shorter than {_LIFT_MIN:g} s; " if kind == "motion" and \
+        what.startswith("pushed") else ""
+    return Exclusion(t0, t1, f"{what} ({dur}{1e3 * rise:+.0f} mm): not a flight: {test}", kind)
+
+
+def _classify(t, z, zf, zdf, a, b, rho0, sigma, g=9.81, q=0.0,
+              final_touchdown: bool = False) -> list[Exclusion]:
+    """Split the excluded sample range ``[a, b)`` into held / lift / motion / rest parts,
+    each reason stating the test that excluded it and its numbers."""
+    if b <= a:
+        return []
     out = []
-    for k, (p0, p1, lb) in enumerate(merged):
+    for k, (p0, p1, lb) in enumerate(_merged_parts(t, zf, zdf, a, b, rho0)):
         i, j = a + p0, a + p1
         t0, t1 = float(t[i]), float(t[j - 1])
-        n_min = int(np.sum((zdf[i:j - 1] < 0) & (zdf[i + 1:j] >= 0)))
-        if lb == 0 and (t1 - t0 >= _REST_MIN or n_min > 1):
-            why = ("resting on the leg (no liftoff)" if final_touchdown and k == 0 else
-                   "resting on the leg")
-            out.append(Exclusion(t0, t1, why, "rest"))
-        elif lb == 0:  # one short dip: a stance whose neighbouring flight is not ballistic
-            out.append(Exclusion(t0, t1, "stance next to a non-ballistic flight", "motion"))
+        if lb == 0:
+            n_min = int(np.sum((zdf[i:j - 1] < 0) & (zdf[i + 1:j] >= 0)))
+            out.append(_below_part(t0, t1, n_min, rho0, final_touchdown and k == 0))
         elif lb == 1:
-            out.append(Exclusion(t0, t1, "held still (no ballistic motion)", "held"))
+            out.append(Exclusion(t0, t1, f"held still (no ballistic motion): filtered speed "
+                                 f"below {_STILL_SPEED:g} m/s for {t1 - t0:.2f} s", "held"))
         else:
-            a_fit, _ = _free_curvature(t[i:j], z[i:j]) if j - i >= 5 else (math.nan, 0)
-            rise = float(zf[j - 1] - zf[i])
-            if t1 - t0 < _LIFT_MIN:
-                what, kind = "pushed or not ballistic", "motion"
-            else:
-                what = ("hand lift" if rise > 0.01 else "lowered by hand" if rise < -0.01 else
-                        "moved by hand")
-                kind = "lift" if what == "hand lift" else "motion"
-            curv = f"curvature {-a_fit:+.2g} m/s² ≠ -g" if math.isfinite(a_fit) else "not ballistic"
-            out.append(Exclusion(t0, t1, f"{what} ({curv}, {1e3 * rise:+.0f} mm)", kind))
+            out.append(_moving_part(t, z, zf, i, j, g, sigma, q))
     return out
 
 
@@ -684,6 +798,7 @@ def segment(
     zdf = np.gradient(zf, t)
     fs = log.sample_rate
     sig_t = max(sigma, 1e-6)
+    q = stamp_resolution(t)  # s; 0 for exact stamps
 
     above = _runs(zf > rho0)
     if not above:
@@ -694,7 +809,7 @@ def segment(
                f"height offset in the log?)")
     flights: list[Flight] = []
     for i0, i1 in above:
-        flights.extend(_flights_in_run(t, z_raw, good, i0, i1, n, g_eff, sig_t))
+        flights.extend(_flights_in_run(t, z_raw, good, i0, i1, n, g_eff, sig_t, q))
     flights.sort(key=lambda f: f.t_start)
 
     # stances: a below-rho0 run between a flight ending at it and one starting at it
@@ -796,7 +911,7 @@ def segment(
         if i1 - i0 < 3 or t[i1 - 1] - t[i0] < 0.01:  # flight edge samples, not a part
             continue
         # a ballistic flight that begins where the held part ends: the release is its apex
-        parts = _classify(t, z, zf, zdf, i0, i1, rho0, sigma,
+        parts = _classify(t, z, zf, zdf, i0, i1, rho0, sigma, g_eff, q,
                           final_touchdown=any(abs(i0 - e) <= 3 for e in touchdown_ends))
         nxt = flight_starts.get(i1)
         if (parts and parts[-1].kind == "held" and nxt is not None and nxt.has_apex

@@ -47,7 +47,8 @@ def test_case_segmented_like_the_truth(name, tmp_path):
 def test_held_then_released_first_apex_is_the_release(tmp_path):
     seg, truth = seg_of("held_release", 1, tmp_path)
     held = [e for e in seg.excluded if e.kind == "held"]
-    assert len(held) == 1 and held[0].reason == "held still (no ballistic motion)"
+    assert len(held) == 1 and held[0].reason.startswith(
+        "held still (no ballistic motion): filtered speed below 0.03 m/s for ")
     t_rel = truth.drops[0]["t_release"]
     assert abs(held[0].t_end - t_rel) < SPAN_TOL
     first = seg.strides[0]
@@ -61,7 +62,8 @@ def test_several_drops_are_separate_sequences(tmp_path):
     assert sorted(set(seqs)) == [0, 1, 2] and seqs == sorted(seqs)
     lifts = [e for e in seg.excluded if e.kind == "lift"]
     assert len(lifts) == 2
-    assert all(e.reason.startswith("hand lift (curvature") and "m/s²" in e.reason for e in lifts)
+    assert all(e.reason.startswith("hand lift (+") and "not a flight: residuals" in e.reason
+               and "limit 2 sd" in e.reason and "free-fit curvature" in e.reason for e in lifts)
     for s0, s1 in zip(seg.strides, seg.strides[1:]):
         if s1.sequence == s0.sequence:
             assert s1.t_apex == s0.t_next  # chained apex to apex within a drop

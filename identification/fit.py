@@ -65,6 +65,8 @@ import casadi as ca
 import numpy as np
 from scipy import stats
 
+from slipcas.estimation.apex import MIN_FLIGHT_SAMPLES, FlightFitError, apex_from_flight
+
 from . import hop_model
 from .lm import levenberg_marquardt
 from .log_io import HopLog, HopLogError, as_hop_logs, log_origin
@@ -265,31 +267,35 @@ def _segment(log: HopLog, rho0: float, cutoff: float, min_hop: float, g: float) 
 # -- noise level from the flight parabolas -----------------------------------------------
 def _apex_stderr(t: np.ndarray, z: np.ndarray, sel: np.ndarray, g: float) -> tuple[float, float]:
     """Standard error (m) of a flight's apex height and the residual std (m) of its raw
-    samples ``sel``, for the segmentation's estimator: the vertex ``h = A + B^2/(2 g)`` of
-    the least-squares parabola ``z = A + B s - g s^2/2`` of fixed curvature ``g``."""
-    if sel.size < 5:
+    samples ``sel``: :func:`slipcas.estimation.apex.apex_from_flight` on the samples as
+    they are (no rejection, no curvature test: the segmentation has made both)."""
+    if sel.size < MIN_FLIGHT_SAMPLES:
         return math.nan, math.nan
-    s = t[sel] - t[sel].mean()
-    y = z[sel] + 0.5 * g * s**2
-    X = np.column_stack([np.ones_like(s), s])
-    coef, *_ = np.linalg.lstsq(X, y, rcond=None)
-    res = y - X @ coef
-    s2 = float(res @ res) / max(s.size - 2, 1)
-    cov = s2 * np.linalg.inv(X.T @ X)
-    grad = np.array([1.0, coef[1] / g])
-    return float(math.sqrt(max(grad @ cov @ grad, 0.0))), math.sqrt(s2)
+    try:
+        est = apex_from_flight(t[sel], np.zeros(sel.size), z[sel], g, reject=1e9,
+                               curvature_tol=1e9)
+    except FlightFitError:
+        return math.nan, math.nan
+    return float(est.stderr[0]), float(est.sigma[1])
+
+
+def _flight_of(seg, t_apex: float):
+    """The segmentation's flight whose apex is at ``t_apex`` (s), or None."""
+    flights = getattr(seg, "flights", None)
+    if not flights:
+        return None
+    f = min(flights, key=lambda f: abs(f.t_apex - t_apex))
+    return f if abs(f.t_apex - t_apex) < 1e-6 else None
 
 
 def _flight_samples(seg, t_apex: float, rho0: float) -> np.ndarray:
     """Indices of the raw samples of the flight whose apex is at ``t_apex`` (s)."""
     t, z = seg.log.t, seg.log.z
-    flights = getattr(seg, "flights", None)
-    if flights:
-        f = min(flights, key=lambda f: abs(f.t_apex - t_apex))
-        if abs(f.t_apex - t_apex) < 1e-6:
-            sel = np.arange(f.i0, f.i1)
-            out = getattr(seg, "outliers", None)
-            return np.setdiff1d(sel, out) if out is not None and len(out) else sel
+    f = _flight_of(seg, t_apex)
+    if f is not None:
+        sel = np.arange(f.i0, f.i1)
+        out = getattr(seg, "outliers", None)
+        return np.setdiff1d(sel, out) if out is not None and len(out) else sel
     i = int(np.clip(np.searchsorted(t, t_apex), 0, t.size - 1))
     lo = hi = i
     while lo > 0 and z[lo - 1] > rho0:
@@ -297,6 +303,20 @@ def _flight_samples(seg, t_apex: float, rho0: float) -> np.ndarray:
     while hi < t.size - 1 and z[hi + 1] > rho0:
         hi += 1
     return np.arange(lo + 1, hi)
+
+
+def _apex_noise(seg, t_apex: float, rho0: float, g: float) -> tuple[float, float]:
+    """Standard error of the apex height at ``t_apex`` and the raw-sample residual std (m).
+
+    A flight of the segmentation carries both from its own fit, which weights every
+    sample by its effective variance when the stamps are rounded (the height error
+    ``zdot dt`` of a stamp error ``dt`` is largest near touchdown and liftoff); other
+    flights are fitted here with equal weights.
+    """
+    f = _flight_of(seg, t_apex)
+    if f is not None and math.isfinite(getattr(f, "h_se", math.nan)):
+        return float(f.h_se), float(f.rms)
+    return _apex_stderr(seg.log.t, seg.log.z, _flight_samples(seg, t_apex, rho0), g)
 
 
 @dataclass
@@ -486,11 +506,10 @@ class Problem:
         parabolas, and the median raw-sample noise std of the flights (m)."""
         se_h, se_n, s_samp = [], [], []
         for seg in self.segmentations:
-            t, z = seg.log.t, seg.log.z
             g_fl = getattr(seg, "g_eff", None) or self.g
             for s in seg.strides:
-                a, sa = _apex_stderr(t, z, _flight_samples(seg, s.t_apex, self.rho0), g_fl)
-                b, sb = _apex_stderr(t, z, _flight_samples(seg, s.t_next, self.rho0), g_fl)
+                a, sa = _apex_noise(seg, s.t_apex, self.rho0, g_fl)
+                b, sb = _apex_noise(seg, s.t_next, self.rho0, g_fl)
                 se_h.append(a)
                 se_n.append(b)
                 s_samp += [sa, sb]

@@ -143,7 +143,8 @@ class Flight:
     ``curvature``: free-fit curvature magnitude (m/s^2) and its standard error
     ``curvature_se``; ``rms``: residual RMS of the fixed-curvature fit, m;
     ``touchdown``/``liftoff``: the span reaches the stance that follows / starts at the
-    stance before; ``has_apex``: the vertex lies within the span.
+    stance before; ``has_apex``: the vertex lies within the span; ``h_se``: standard
+    error of ``h`` (m), from the fit's residuals and its per-sample weights.
     """
 
     i0: int
@@ -158,6 +159,7 @@ class Flight:
     touchdown: bool
     liftoff: bool
     has_apex: bool
+    h_se: float = math.nan
 
 
 @dataclass
@@ -471,6 +473,24 @@ def _free_curvature(tt, zz, sd=None):
     return float(-2 * coef[0]), float(2 * math.sqrt(max(cov[0, 0], 0.0)))
 
 
+def _vertex_se(s, res, sd, B, g) -> float:
+    """Standard error (m) of the vertex height ``A + B^2/(2 g)`` of the (weighted) fit
+    :func:`_fixed_fit` with residuals ``res`` and weights ``1/sd^2`` at ``s = t - tc``
+    (s); the weights' scale is estimated from the residuals (``n - 2`` degrees of
+    freedom), so with equal weights this is the ordinary least-squares standard error."""
+    if s.size < 5:
+        return math.nan
+    w = 1.0 / sd**2
+    X = np.column_stack([np.ones_like(s), s])
+    try:
+        inv = np.linalg.inv(X.T @ (X * w[:, None]))
+    except np.linalg.LinAlgError:
+        return math.nan
+    grad = np.array([1.0, B / g])
+    scale = float(w @ res**2) / (s.size - 2)
+    return float(math.sqrt(max(scale * (grad @ inv @ grad), 0.0)))
+
+
 @dataclass
 class _Ballistic:
     """The flight tests on one span: the fixed-curvature fit, its residual RMS (m), the
@@ -574,6 +594,7 @@ def _flight_from(t, z, sel, g, sigma, touchdown, liftoff, q=0.0) -> Flight | Non
             break
         fit = fit[keep]
         A, B, tc, *_ = _fixed_fit(t[fit], z[fit], g, sigma, q)
+    A, B, tc, res, sd = _fixed_fit(t[fit], z[fit], g, sigma, q)
     ta = tc + B / g
     h = A + B**2 / (2 * g)
     tol = 0.025
@@ -581,7 +602,8 @@ def _flight_from(t, z, sel, g, sigma, touchdown, liftoff, q=0.0) -> Flight | Non
     return Flight(i0=int(sel[0]), i1=int(sel[-1]) + 1, t_start=float(tt[0]), t_end=float(tt[-1]),
                   t_apex=float(ta), h=float(h), curvature=bal.curvature,
                   curvature_se=bal.curvature_se, rms=bal.rms,
-                  touchdown=touchdown, liftoff=liftoff, has_apex=has_apex)
+                  touchdown=touchdown, liftoff=liftoff, has_apex=has_apex,
+                  h_se=_vertex_se(t[fit] - tc, res, sd, B, g))
 
 
 def _flights_in_run(t, z, good, i0, i1, n, g, sigma, q=0.0) -> list[Flight]:

@@ -71,7 +71,7 @@ from . import hop_model
 from .lm import levenberg_marquardt
 from .log_io import HopLog, HopLogError, as_hop_logs, log_origin
 from .result import IdentificationResult, assess_labels
-from .segmentation import Segmentation, segment
+from .segmentation import Segmentation, segment, stamp_resolution
 
 __all__ = ["identify", "Problem", "build_problem", "FITS", "SOLVERS", "PHI_NAMES",
            "MIN_STRIDES", "NOISE_RATIO_MAX", "OUTLIER_SD", "PHI_BOUNDS"]
@@ -770,8 +770,8 @@ def _interval(logv: float, se: float, tq: float) -> list[float]:
         return [float(np.exp(logv - tq * se)), float(np.exp(logv + tq * se))]
 
 
-def _result(prob: Problem, sol: dict, elapsed: float) -> IdentificationResult:
-    x = sol["x"]
+def _covariance(prob: Problem, x):
+    """Residuals, Gauss-Newton covariance of ``phi`` and the fit's statistics at ``x``."""
     r, J, all_valid = prob.residuals_and_jacobian(x)
     n, p = r.size, prob.n_free
     dof = max(n - p, 1)
@@ -780,12 +780,14 @@ def _result(prob: Problem, sol: dict, elapsed: float) -> IdentificationResult:
     U, sv, Vt = np.linalg.svd(J, full_matrices=False)
     cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf
     cov_free = s2 * (Vt.T / sv**2) @ Vt if sv[-1] > 0 else np.full((p, p), np.inf)
-    tq = float(stats.t.ppf(0.975, dof))
-    phi = prob.full_phi(x)
     cov_phi = np.zeros((3, 3))
     cov_phi[np.ix_(prob.free, prob.free)] = cov_free
+    return dict(r=r, all_valid=all_valid, n=n, ssr=ssr, s2=s2, cond=cond, cov_phi=cov_phi,
+                tq=float(stats.t.ppf(0.975, dof)))
 
-    # identifiable quantities: k/m, d/m (logs are phi[0], phi[1]) and r
+
+def _ratios(prob: Problem, phi, cov_phi, tq) -> dict:
+    """``k/m``, ``d/m`` and ``r``: ``[value, se, lo, hi]`` (the identifiable quantities)."""
     ratios = {}
     for i, name in ((0, "k/m"), (1, "d/m")):
         se = math.sqrt(max(cov_phi[i, i], 0.0))
@@ -799,11 +801,12 @@ def _result(prob: Problem, sol: dict, elapsed: float) -> IdentificationResult:
                        hi / (1 + hi) if math.isfinite(hi) else 1.0]
     else:
         ratios["r"] = [1.0, 0.0, 1.0, 1.0]
+    return ratios
 
-    # absolute values: u = [phi0, phi1, phi2, log(given mass)], linear maps in the logs
-    cov_u = np.zeros((4, 4))
-    cov_u[:3, :3] = cov_phi
-    m_leg_model = None
+
+def _absolute(prob: Problem, phi, cov_phi, tq) -> dict:
+    """``k, d, m`` with the given mass: linear maps of ``u = [phi0, phi1, phi2, log(mass)]``;
+    NaN without a mass reference."""
     if prob.m is not None:
         ref, mass_ref = "m", prob.m
         A = np.array([[1, 0, 0, 1], [0, 1, 0, 1], [0, 0, 0, 1]], float)
@@ -811,28 +814,27 @@ def _result(prob: Problem, sol: dict, elapsed: float) -> IdentificationResult:
         ref, mass_ref = "m_leg", prob.m_leg
         A = np.array([[1, 0, 1, 1], [0, 1, 1, 1], [0, 0, 1, 1]], float)
     else:
-        ref, mass_ref, A = None, None, None
-    if A is not None:
-        cov_u[3, 3] = (mass_ref[1] / mass_ref[0]) ** 2
-        u = np.array([phi[0], phi[1], phi[2] if prob.fit_r else 0.0, math.log(mass_ref[0])])
-        logabs = A @ u
-        cov_log = A @ cov_u @ A.T
-        theta = np.exp(logabs)
-        se_log = np.sqrt(np.maximum(np.diag(cov_log), 0.0))
-        ci95 = np.array([_interval(lv, s, tq) for lv, s in zip(logabs, se_log)])
-        stderr = theta * se_log
-        cov = cov_log * np.outer(theta, theta)
-        m_leg_model = (theta[2] / math.exp(phi[2]) if prob.fit_r else 0.0)
-    else:
-        theta = np.full(3, np.nan)
-        cov_log = np.full((3, 3), np.nan)
-        se_log = stderr = np.full(3, np.nan)
-        ci95 = np.full((3, 2), np.nan)
-        cov = np.full((3, 3), np.nan)
-        m_leg_model = 0.0
-    with np.errstate(invalid="ignore", divide="ignore"):
-        corr = cov_log / np.outer(se_log, se_log)
+        nan3 = np.full(3, np.nan)
+        return dict(ref=None, mass_ref=None, theta=nan3, cov_log=np.full((3, 3), np.nan),
+                    se_log=nan3, stderr=nan3, ci95=np.full((3, 2), np.nan),
+                    cov=np.full((3, 3), np.nan), m_leg_model=0.0)
+    cov_u = np.zeros((4, 4))
+    cov_u[:3, :3] = cov_phi
+    cov_u[3, 3] = (mass_ref[1] / mass_ref[0]) ** 2
+    u = np.array([phi[0], phi[1], phi[2] if prob.fit_r else 0.0, math.log(mass_ref[0])])
+    logabs = A @ u
+    cov_log = A @ cov_u @ A.T
+    theta = np.exp(logabs)
+    se_log = np.sqrt(np.maximum(np.diag(cov_log), 0.0))
+    return dict(ref=ref, mass_ref=mass_ref, theta=theta, cov_log=cov_log, se_log=se_log,
+                stderr=theta * se_log,
+                ci95=np.array([_interval(lv, s, tq) for lv, s in zip(logabs, se_log)]),
+                cov=cov_log * np.outer(theta, theta),
+                m_leg_model=theta[2] / math.exp(phi[2]) if prob.fit_r else 0.0)
 
+
+def _per_stride(prob: Problem, x, r) -> list[dict]:
+    """Measured and fitted heights of every stride (and its trajectory rms)."""
     zb, hn = prob.stride_heights(x)
     per = []
     for i, s in enumerate(prob.strides):
@@ -845,33 +847,50 @@ def _result(prob: Problem, sol: dict, elapsed: float) -> IdentificationResult:
         per_rms = np.sqrt(np.bincount(prob.sample_stride, r**2) / np.maximum(cnt, 1))
         for i, q in enumerate(per):
             q["rms_trajectory"] = float(per_rms[i])
+    return per
 
-    noise, reasons = _checks(prob, sol, x, r, per, ratios, ci95, all_valid, theta)
-    labels = assess_labels(prob, theta, ci95, ratios, cond, ref, mass_ref)
-    excluded = []
-    for seg in prob.segmentations:
-        for e in getattr(seg, "excluded", None) or []:
-            excluded.append({"log": seg.log.path, "t_start": float(e.t_start),
-                             "t_end": float(e.t_end), "reason": str(e.reason),
-                             "t0": log_origin(seg.log.t)})
+
+def _excluded(prob: Problem) -> list[dict]:
+    """Every excluded span of every log."""
+    return [{"log": seg.log.path, "t_start": float(e.t_start), "t_end": float(e.t_end),
+             "reason": str(e.reason), "t0": log_origin(seg.log.t)}
+            for seg in prob.segmentations for e in getattr(seg, "excluded", None) or []]
+
+
+def _solver_record(sol: dict, x, elapsed: float, all_valid: bool, prob: Problem) -> dict:
+    return {"name": sol.get("solver", "lm"), "status": sol["status"],
+            "success": sol["success"], "iterations": sol["iterations"],
+            "nlp_time": sol["time"], "total_time": elapsed, "all_strides_valid": all_valid,
+            "x0": [float(v) for v in sol["x0"]], "x": [float(v) for v in x],
+            "weights_apex_bottom": [float(v) for v in prob.weights],
+            "group_std_apex_bottom": [float(v) for v in sol.get("group_std", [np.nan] * 2)]}
+
+
+def _result(prob: Problem, sol: dict, elapsed: float) -> IdentificationResult:
+    x = sol["x"]
+    st = _covariance(prob, x)
+    phi, cov_phi, tq = prob.full_phi(x), st["cov_phi"], st["tq"]
+    ratios = _ratios(prob, phi, cov_phi, tq)
+    ab = _absolute(prob, phi, cov_phi, tq)
+    theta, ci95 = ab["theta"], ab["ci95"]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = ab["cov_log"] / np.outer(ab["se_log"], ab["se_log"])
+    per = _per_stride(prob, x, st["r"])
+    noise, reasons = _checks(prob, sol, x, st["r"], per, ratios, ci95, st["all_valid"], theta)
+    labels = assess_labels(prob, theta, ci95, ratios, st["cond"], ab["ref"], ab["mass_ref"])
     return IdentificationResult(
         k=float(theta[0]), d=float(theta[1]), m=float(theta[2]),
-        stderr=stderr, ci95=ci95, cov=cov, corr=corr, ratios=ratios,
-        identifiable=labels, verdict="", condition_number=cond,
-        rho0=prob.rho0, m_leg=float(m_leg_model), g=prob.g, use_bottom=prob.use_bottom,
+        stderr=ab["stderr"], ci95=ci95, cov=ab["cov"], corr=corr, ratios=ratios,
+        identifiable=labels, verdict="", condition_number=st["cond"],
+        rho0=prob.rho0, m_leg=float(ab["m_leg_model"]), g=prob.g, use_bottom=prob.use_bottom,
         fit=prob.fit, liftoff=prob.liftoff,
         m_given=None if prob.m is None else float(prob.m[0]),
-        n_logs=len(prob.segmentations), n_strides=len(prob.strides), n_residuals=n,
-        sigma=math.sqrt(s2), ssr=ssr, t_quantile=tq,
-        solver={"name": sol.get("solver", "lm"), "status": sol["status"],
-                "success": sol["success"], "iterations": sol["iterations"],
-                "nlp_time": sol["time"], "total_time": elapsed, "all_strides_valid": all_valid,
-                "x0": [float(v) for v in sol["x0"]], "x": [float(v) for v in x],
-                "weights_apex_bottom": [float(v) for v in prob.weights],
-                "group_std_apex_bottom": [float(v) for v in sol.get("group_std", [np.nan] * 2)]},
+        n_logs=len(prob.segmentations), n_strides=len(prob.strides), n_residuals=st["n"],
+        sigma=math.sqrt(st["s2"]), ssr=st["ssr"], t_quantile=tq,
+        solver=_solver_record(sol, x, elapsed, st["all_valid"], prob),
         strides=per, logs=[seg.log.path for seg in prob.segmentations],
-        identified=not reasons, reasons=reasons, excluded=excluded, noise=noise,
-        mass_reference=ref, m_leg_given=None if prob.m_leg is None else list(prob.m_leg),
+        identified=not reasons, reasons=reasons, excluded=_excluded(prob), noise=noise,
+        mass_reference=ab["ref"], m_leg_given=None if prob.m_leg is None else list(prob.m_leg),
         m_sd=None if prob.m is None else float(prob.m[1]),
         phi=[float(v) for v in phi], cov_phi=cov_phi,
         read_options=dict(getattr(prob, "read_options", {})),
@@ -882,6 +901,18 @@ def _result(prob: Problem, sol: dict, elapsed: float) -> IdentificationResult:
 
 def _checks(prob: Problem, sol: dict, x, r, per, ratios, ci95, all_valid, theta):
     """Noise levels (dict) and the list of reasons why the fit cannot be trusted."""
+    reasons = _solver_reasons(prob, sol, x, all_valid)
+    noise: dict = {}
+    reasons += _apex_noise_reasons(prob, per, noise)
+    reasons += _trajectory_reasons(prob, r, noise)
+    reasons += _plausibility_reasons(prob, x, ratios)
+    reasons += _stance_time_reasons(prob, x, noise)
+    reasons += _span_reasons(prob, ratios)
+    return noise, reasons
+
+
+def _solver_reasons(prob: Problem, sol: dict, x, all_valid) -> list[str]:
+    """Convergence, the search box, the model completing every stride, enough strides."""
     reasons: list[str] = []
     name = sol.get("solver", "lm")
     if not sol["success"]:
@@ -900,40 +931,58 @@ def _checks(prob: Problem, sol: dict, x, r, per, ratios, ci95, all_valid, theta)
         reasons.append("the fitted model does not complete every stride")
     if len(prob.strides) < MIN_STRIDES:
         reasons.append(f"only {len(prob.strides)} stride(s); need at least {MIN_STRIDES}")
+    return reasons
 
+
+def _apex_noise_reasons(prob: Problem, per, noise: dict) -> list[str]:
+    """Apex residuals against the noise the flight parabolas explain (fills ``noise``)."""
+    reasons: list[str] = []
     se_h, se_n, s_samp = prob.apex_noise()
     r_apex = np.array([q["r_apex"] for q in per])
     ratio_d = np.array([(q["h_next"] - prob.rho0) / max(q["h"] - prob.rho0, 1e-9) for q in per])
     sd_exp = np.sqrt(se_n**2 + (ratio_d * se_h) ** 2)
     ok = np.isfinite(sd_exp) & (sd_exp > 0)
-    noise = {"sample_std": s_samp, "apex_expected_std": float(np.sqrt(np.mean(sd_exp[ok]**2)))
-             if ok.any() else math.nan, "apex_rms": float(np.sqrt(np.mean(r_apex**2)))}
-    if ok.sum() >= 2:
-        z = r_apex[ok] / sd_exp[ok]
-        ratio = float(np.sqrt(np.mean(z**2)))
-        noise["apex_ratio"] = ratio
-        if ratio > NOISE_RATIO_MAX:
-            reasons.append(
-                f"apex residuals {noise['apex_rms'] * 1e3:.3g} mm rms are {ratio:.1f} x the "
-                f"{noise['apex_expected_std'] * 1e3:.3g} mm the flight parabolas' noise explains "
-                f"(limit {NOISE_RATIO_MAX:g} x): the model does not describe these strides")
-        worst = int(np.argmax(np.abs(z)))
-        if abs(z[worst]) > OUTLIER_SD:
-            q = [p_ for p_, o in zip(per, ok) if o][worst]
-            reasons.append(
-                f"stride at t = {q['t_apex']:.3f} s of {q['log']} misses its next apex by "
-                f"{q['r_apex'] * 1e3:+.3g} mm = {z[worst]:+.1f} expected sd (limit "
-                f"{OUTLIER_SD:g}): an unexcluded disturbance or a wrong segmentation")
-    if prob.fit == "trajectory" and math.isfinite(s_samp) and s_samp > 0:
-        rms = float(np.sqrt(np.mean(r**2)))
-        noise["trajectory_rms"] = rms
-        noise["trajectory_ratio"] = rms / s_samp
-        if rms / s_samp > NOISE_RATIO_MAX:
-            reasons.append(
-                f"trajectory residuals {rms * 1e3:.3g} mm rms are {rms / s_samp:.1f} x the "
-                f"{s_samp * 1e3:.3g} mm sample noise of the flights (limit {NOISE_RATIO_MAX:g} x)")
+    noise["stamp_resolution"] = max((stamp_resolution(seg.log.t) for seg in prob.segmentations),
+                                    default=0.0)
+    noise.update({"sample_std": s_samp, "apex_expected_std": float(np.sqrt(np.mean(sd_exp[ok]**2)))
+                  if ok.any() else math.nan, "apex_rms": float(np.sqrt(np.mean(r_apex**2)))})
+    if ok.sum() < 2:
+        return reasons
+    z = r_apex[ok] / sd_exp[ok]
+    ratio = float(np.sqrt(np.mean(z**2)))
+    noise["apex_ratio"] = ratio
+    if ratio > NOISE_RATIO_MAX:
+        reasons.append(
+            f"apex residuals {noise['apex_rms'] * 1e3:.3g} mm rms are {ratio:.1f} x the "
+            f"{noise['apex_expected_std'] * 1e3:.3g} mm the flight parabolas' noise explains "
+            f"(limit {NOISE_RATIO_MAX:g} x): the model does not describe these strides")
+    worst = int(np.argmax(np.abs(z)))
+    if abs(z[worst]) > OUTLIER_SD:
+        q = [p_ for p_, o in zip(per, ok) if o][worst]
+        reasons.append(
+            f"stride at t = {q['t_apex']:.3f} s of {q['log']} misses its next apex by "
+            f"{q['r_apex'] * 1e3:+.3g} mm = {z[worst]:+.1f} expected sd (limit "
+            f"{OUTLIER_SD:g}): an unexcluded disturbance or a wrong segmentation")
+    return reasons
 
-    # plausibility
+
+def _trajectory_reasons(prob: Problem, r, noise: dict) -> list[str]:
+    """Trajectory residuals against the flights' sample noise (``fit="trajectory"``)."""
+    s_samp = noise.get("sample_std", math.nan)
+    if not (prob.fit == "trajectory" and math.isfinite(s_samp) and s_samp > 0):
+        return []
+    rms = float(np.sqrt(np.mean(r**2)))
+    noise["trajectory_rms"] = rms
+    noise["trajectory_ratio"] = rms / s_samp
+    if rms / s_samp <= NOISE_RATIO_MAX:
+        return []
+    return [f"trajectory residuals {rms * 1e3:.3g} mm rms are {rms / s_samp:.1f} x the "
+            f"{s_samp * 1e3:.3g} mm sample noise of the flights (limit {NOISE_RATIO_MAX:g} x)"]
+
+
+def _plausibility_reasons(prob: Problem, x, ratios) -> list[str]:
+    """Damping ratio and mass ratio within their plausible ranges."""
+    reasons: list[str] = []
     kappa, delta = ratios["k/m"][0], ratios["d/m"][0]
     zeta = delta / (2 * math.sqrt(kappa))
     if zeta >= ZETA_PLAUSIBLE:
@@ -947,16 +996,28 @@ def _checks(prob: Problem, sol: dict, x, r, per, ratios, ci95, all_valid, theta)
             reasons.append(f"m/m_leg = {rho:.4g} (r = {ratios['r'][0]:.6g}) is implausible "
                            f"(outside [{MASS_RATIO_PLAUSIBLE[0]:g}, {MASS_RATIO_PLAUSIBLE[1]:g}])"
                            f"{hint}")
+    return reasons
+
+
+def _stance_time_reasons(prob: Problem, x, noise: dict) -> list[str]:
+    """Model stance durations against the measured ones (a diagnostic: skipped if the
+    model cannot evaluate them)."""
     try:
         t_model = prob.stance_times(x)
         t_meas = np.array([s.t_stance for s in prob.strides])
         mis = float(np.median(np.abs(t_model - t_meas) / t_meas))
-        noise["stance_time_mismatch"] = mis
-        if mis > STANCE_TIME_MISMATCH:
-            reasons.append(f"model stance durations differ from the measured ones by "
-                           f"{100 * mis:.0f} % (median; limit {100 * STANCE_TIME_MISMATCH:.0f} %)")
     except Exception:  # noqa: BLE001 - a diagnostic only
-        pass
+        return []
+    noise["stance_time_mismatch"] = mis
+    if mis <= STANCE_TIME_MISMATCH:
+        return []
+    return [f"model stance durations differ from the measured ones by "
+            f"{100 * mis:.0f} % (median; limit {100 * STANCE_TIME_MISMATCH:.0f} %)"]
+
+
+def _span_reasons(prob: Problem, ratios) -> list[str]:
+    """Ratios whose 95 % interval spans more than :data:`RATIO_SPAN_MAX`."""
+    reasons: list[str] = []
     for nm in ("k/m", "d/m", "r"):
         v, _, lo, hi = ratios[nm]
         if nm == "r" and not prob.fit_r:
@@ -967,4 +1028,4 @@ def _checks(prob: Problem, sol: dict, x, r, per, ratios, ci95, all_valid, theta)
         if not math.isfinite(span) or span > RATIO_SPAN_MAX:
             reasons.append(f"{nm} is not determined by these data (95 % interval "
                            f"[{lo:.4g}, {hi:.4g}])")
-    return noise, reasons
+    return reasons

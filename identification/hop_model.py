@@ -94,6 +94,41 @@ def _root(fun, lo, hi):
 
 
 @lru_cache(maxsize=None)
+def _liftoff_stopper(h, s_stop, a, w, c1, c2, rho0):
+    """Stopper liftoff: the body back at ``rho0`` at stance time ``s_stop``.  Returns
+    ``(t_lo, z_lo, zd_lo, s_c, zd_c, fly_ok)``."""
+    _, zd_lo = _stance(s_stop, a, w, c1, c2)
+    return s_stop, rho0, zd_lo, 0 * h, zd_lo, zd_lo > 0
+
+
+def _liftoff_force(s_b, s_stop, a, w, c1, c2, k, d, rho0, g):
+    """Force liftoff: ``F = k (c1 - u) - d ud = 0`` between the bottom (``F > 0``) and
+    ``s_stop`` (``F <= 0``), then ballistic up to ``rho0`` (time ``s_c``, speed ``zd_c``).
+    Returns ``(t_lo, z_lo, zd_lo, s_c, zd_c, fly_ok)``."""
+    def g_force(s):
+        u, ud = _stance(s, a, w, c1, c2)
+        udd = -2 * a * ud - w**2 * u - a**2 * u  # u'' = -(d/m) u' - (k/m) u
+        return -(k * (c1 - u) - d * ud), -(-k * ud - d * udd)
+
+    t_lo = _root(g_force, s_b, s_stop)
+    u_lo, zd_lo = _stance(t_lo, a, w, c1, c2)
+    z_lo = rho0 - c1 + u_lo
+    v2 = zd_lo**2 - 2 * g * (rho0 - z_lo)
+    fly_ok = ca.logic_and(zd_lo > 0, v2 > 0)
+    zd_c = ca.sqrt(ca.fmax(v2, 0))
+    return t_lo, z_lo, zd_lo, (zd_lo - zd_c) / g, zd_c, fly_ok
+
+
+def _stride_functions(liftoff: str, ins, stride_outs, events):
+    """The stride and events Functions of ``(h, theta, c)``."""
+    valid = stride_outs[2]
+    stride_f = ca.Function(f"vertical_stride_{liftoff}", ins, stride_outs, ["h", "theta", "c"],
+                           ["z_bottom", "h_next", "valid", "t_bottom", "t_stride"])
+    events_f = ca.Function(f"vertical_events_{liftoff}", ins, [events, valid],
+                           ["h", "theta", "c"], ["events", "valid"])
+    return stride_f, events_f
+
+
 def _build(liftoff: str):
     if liftoff not in LIFTOFF_MODES:
         raise ValueError(f"liftoff must be one of {LIFTOFF_MODES}, got {liftoff!r}")
@@ -131,26 +166,10 @@ def _build(liftoff: str):
     rebound_ok = u_top >= c1
 
     if liftoff == "stopper":
-        t_lo = s_stop
-        _, zd_lo = _stance(t_lo, a, w, c1, c2)
-        z_lo = rho0
-        s_c = 0 * h
-        zd_c = zd_lo
-        fly_ok = zd_lo > 0
+        t_lo, z_lo, zd_lo, s_c, zd_c, fly_ok = _liftoff_stopper(h, s_stop, a, w, c1, c2, rho0)
     else:
-        # force condition F = k (c1 - u) - d ud = 0, F > 0 at the bottom, F <= 0 at s_stop
-        def g_force(s):
-            u, ud = _stance(s, a, w, c1, c2)
-            udd = -2 * a * ud - w**2 * u - a**2 * u  # u'' = -(d/m) u' - (k/m) u
-            return -(k * (c1 - u) - d * ud), -(-k * ud - d * udd)
-
-        t_lo = _root(g_force, s_b, s_stop)
-        u_lo, zd_lo = _stance(t_lo, a, w, c1, c2)
-        z_lo = rho0 - c1 + u_lo
-        v2 = zd_lo**2 - 2 * g * (rho0 - z_lo)
-        fly_ok = ca.logic_and(zd_lo > 0, v2 > 0)
-        zd_c = ca.sqrt(ca.fmax(v2, 0))
-        s_c = (zd_lo - zd_c) / g
+        t_lo, z_lo, zd_lo, s_c, zd_c, fly_ok = _liftoff_force(s_b, s_stop, a, w, c1, c2,
+                                                              k, d, rho0, g)
 
     zd_plus = zd_c * m / (m + m_leg)
     h_next = rho0 + zd_plus**2 / (2 * g)
@@ -163,21 +182,8 @@ def _build(liftoff: str):
     valid = ca.logic_and(valid, ca.logic_and(ca.logic_and(rho0 > 0, m_leg < ca.inf), g > 0))
     events = ca.vertcat(t_fall, t_lo, z_lo, zd_lo, s_c, zd_plus, a, w, c1, c2)
     t_stride = t_fall + t_lo + s_c + zd_plus / g
-    stride_f = ca.Function(
-        f"vertical_stride_{liftoff}",
-        [h, theta, c],
-        [z_bottom, h_next, valid, s_b, t_stride],
-        ["h", "theta", "c"],
-        ["z_bottom", "h_next", "valid", "t_bottom", "t_stride"],
-    )
-    events_f = ca.Function(
-        f"vertical_events_{liftoff}",
-        [h, theta, c],
-        [events, valid],
-        ["h", "theta", "c"],
-        ["events", "valid"],
-    )
-    return stride_f, events_f
+    return _stride_functions(liftoff, [h, theta, c], [z_bottom, h_next, valid, s_b, t_stride],
+                             events)
 
 
 def stride_function(liftoff: str = "stopper") -> ca.Function:

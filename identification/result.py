@@ -200,21 +200,35 @@ class IdentificationResult:
         """A human-readable table of estimates, intervals, excluded spans and the verdict."""
         mode = ("trajectory (all samples)" if self.fit == "trajectory" else
                 "apex + bottom heights" if self.use_bottom else "apex heights only")
-        if self.mass_reference == "m_leg":
-            ml = self.m_leg_given
-            mass = f"m_leg = {ml[0]:g}" + (f" +- {ml[1]:g}" if ml[1] else "") + " kg (given)"
-        elif self.mass_reference == "m":
-            mass = (f"m = {self.m_given:g}" + (f" +- {self.m_sd:g}" if self.m_sd else "")
-                    + f" kg (given), implied m_leg = {self.m_leg:.4g} kg")
-        else:
-            mass = "m_leg = 0 (no mass given)"
         lines = [
             f"Vertical-hop identification: {self.n_strides} strides from {self.n_logs} log(s), "
             f"fit: {mode}",
-            f"  rho0 = {self.rho0:g} m, {mass}, g = {self.g:g} m/s^2, liftoff = {self.liftoff}",
-            f"  {'quantity':<9}{'estimate':>12}{'std.err':>11}{'95 % interval':>26}  unit",
-            "  determined by the heights:",
+            f"  rho0 = {self.rho0:g} m, {self._mass_text()}, g = {self.g:g} m/s^2, "
+            f"liftoff = {self.liftoff}",
         ]
+        lines += self._table_lines() + self._diagnostic_lines() + self._excluded_lines()
+        if not self.solver.get("all_strides_valid", True):
+            lines.append("  WARNING: the fitted model does not complete every stride")
+        if self.identified:
+            lines.append(f"  verdict: {self.verdict}")
+        else:
+            lines.append("  verdict: NOT IDENTIFIED (numbers above for diagnosis only):")
+            lines.extend(f"    - {r}" for r in self.reasons)
+        return "\n".join(lines)
+
+    def _mass_text(self) -> str:
+        if self.mass_reference == "m_leg":
+            ml = self.m_leg_given
+            return f"m_leg = {ml[0]:g}" + (f" +- {ml[1]:g}" if ml[1] else "") + " kg (given)"
+        if self.mass_reference == "m":
+            return (f"m = {self.m_given:g}" + (f" +- {self.m_sd:g}" if self.m_sd else "")
+                    + f" kg (given), implied m_leg = {self.m_leg:.4g} kg")
+        return "m_leg = 0 (no mass given)"
+
+    def _table_lines(self) -> list[str]:
+        """The estimates table: ratios, absolute values, correlations."""
+        lines = [f"  {'quantity':<9}{'estimate':>12}{'std.err':>11}{'95 % interval':>26}  unit",
+                 "  determined by the heights:"]
 
         def row(n, v, se, lo, hi, label):
             u = PARAM_UNITS[n]
@@ -235,10 +249,19 @@ class IdentificationResult:
             pairs = [("k", "d", 0, 1), ("k", "m", 0, 2), ("d", "m", 1, 2)]
             txt = ", ".join(f"{a}-{b} {c[i, j]:+.3f}" for a, b, i, j in pairs if np.isfinite(c[i, j]))
             lines.append(f"  correlations (of the logs): {txt}")
+        return lines
+
+    def _diagnostic_lines(self) -> list[str]:
+        """Residual spreads, the noise the flight parabolas explain, the solver."""
+        lines = []
         gs = self.solver.get("group_std_apex_bottom")
         if gs and all(v is not None and math.isfinite(v) for v in gs):
             lines.append(f"  unweighted residual std: apex {gs[0] * 1e3:.3g} mm, bottom "
                          f"{gs[1] * 1e3:.3g} mm (groups weighted by their inverse)")
+        q = self.noise.get("stamp_resolution")
+        if q:
+            lines.append(f"  time stamps rounded to {q * 1e3:g} ms: flight samples weighted by "
+                         f"their effective variance sigma^2 + zdot^2 q^2/12")
         ne = self.noise.get("apex_expected_std")
         if ne is not None and math.isfinite(ne):
             lines.append(f"  apex residuals {self.noise['apex_rms'] * 1e3:.3g} mm rms vs "
@@ -246,21 +269,19 @@ class IdentificationResult:
         lines.append(f"  residual std {self.sigma * 1e3:.3g} mm over {self.n_residuals} residuals; "
                      f"{self.solver.get('name', 'lm')}: {self.solver['status']} in "
                      f"{self.solver['iterations']} iterations")
-        if self.excluded:
-            lines.append(f"  excluded from the fit ({len(self.excluded)} span(s)):")
-            for e in self.excluded:
-                t0 = float(e.get("t0", 0.0))  # epoch stamps: log-relative, the absolute beside
-                at = f" (at {e['t_start']:.3f} s in the log)" if t0 else ""
-                lines.append(f"    {Path(str(e['log'])).name}: {e['t_start'] - t0:.3f}-{e['t_end'] - t0:.3f} s"
-                             f"{at}  {e['reason']}")
-        if not self.solver.get("all_strides_valid", True):
-            lines.append("  WARNING: the fitted model does not complete every stride")
-        if self.identified:
-            lines.append(f"  verdict: {self.verdict}")
-        else:
-            lines.append("  verdict: NOT IDENTIFIED (numbers above for diagnosis only):")
-            lines.extend(f"    - {r}" for r in self.reasons)
-        return "\n".join(lines)
+        return lines
+
+    def _excluded_lines(self) -> list[str]:
+        """Every excluded span, in log-relative seconds (epoch stamps: absolute beside)."""
+        if not self.excluded:
+            return []
+        lines = [f"  excluded from the fit ({len(self.excluded)} span(s)):"]
+        for e in self.excluded:
+            t0 = float(e.get("t0", 0.0))
+            at = f" (at {e['t_start']:.3f} s in the log)" if t0 else ""
+            lines.append(f"    {Path(str(e['log'])).name}: {e['t_start'] - t0:.3f}-{e['t_end'] - t0:.3f} s"
+                         f"{at}  {e['reason']}")
+        return lines
 
     # -- JSON -----------------------------------------------------------------------
     def to_json(self, path: str | Path | None = None) -> str:

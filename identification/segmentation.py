@@ -61,6 +61,7 @@ __all__ = [
     "MIN_STANCE_SAMPLES",
     "MAX_ACCELERATION",
     "CURVATURE_TOLERANCE",
+    "stamp_resolution",
 ]
 
 #: A stance must span at least this many samples to be resolved.
@@ -420,11 +421,16 @@ def stamp_resolution(t: np.ndarray) -> float:
         q = 10.0 ** -k
         if q > np.min(d) + 1e-9 * scale:
             continue
-        steps = np.round(d / q)
         tol = max(1e-3, 64 * np.finfo(float).eps * scale / q)
-        if np.all(steps >= 1) and np.max(np.abs(d / q - steps)) <= tol:
-            return q if np.ptp(steps) > 0 else 0.0
+        if _multiples(d[:4096], q, tol) and _multiples(d, q, tol):  # a cheap test first
+            return q if np.ptp(np.round(d / q)) > 0 else 0.0
     return 0.0
+
+
+def _multiples(d, q, tol) -> bool:
+    """Every entry of ``d`` within ``tol`` steps of a positive integer multiple of ``q``."""
+    steps = np.round(d / q)
+    return bool(np.all(steps >= 1) and np.max(np.abs(d / q - steps)) <= tol)
 
 
 def _sample_sd(s, B, g, sigma, q):

@@ -1,9 +1,10 @@
-"""Identification on ordinary logger output (issue 28, items 3 and 5): prints the numbers.
+"""Identification on ordinary logger output (integer-ms stamps, sample rate): prints the numbers.
 
 Item 3, integer-millisecond stamps: jittered 500 Hz single-drop logs (the package's
 independent simulator, ``synthesize_hop_log``), identified once with the exact stamps and
 once with the stamps as a logger writing ``millis()`` stores them (rounded down to whole
-ms); prints the k, d, m errors of both and their ratio (the issue asks for at most 1.3).
+ms); prints the k, d, m errors of both and their ratio (the target is at most 1.3).
+``--seed-offset`` starts at another seed, for a second set of logs.
 
 Item 5, sample rate: the same hops logged at 1 kHz, 1 MHz and 3.6 MHz (noise scaled so
 the noise per 1 kHz window is the same), identified alike; wall time and peak memory of
@@ -12,7 +13,7 @@ rows).
 
 Run::
 
-    MPLBACKEND=Agg python benchmarks/identify_logger.py [--seeds 4] [--rates 1e3,1e6,3.6e6]
+    MPLBACKEND=Agg python benchmarks/identify_logger.py [--seeds 4] [--seed-offset 0] [--rates 1e3,1e6,3.6e6]
 
 Output is also written to benchmarks/results/identify_logger.txt.
 """

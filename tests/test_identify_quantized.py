@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from slipcas.identification import HopLog, identify, synthesize_hop_log
+from slipcas.identification.fit import _apex_stderr
 from slipcas.identification.segmentation import (
     _ballistic,
     _classify,
@@ -165,3 +166,15 @@ def test_curvature_test_states_estimate_error_and_limit():
     assert why.startswith("free-fit curvature -8.8")
     assert "m/s² differs from -g = -9.81 m/s² by" in why
     assert "more than 5 standard errors + 3 % of g (" in why
+
+
+def test_fallback_apex_stderr_is_the_estimation_apex_fit():
+    # flights the segmentation did not fit (no matching Flight) go through
+    # slipcas.estimation.apex; with equal weights both give the OLS vertex error
+    rng = np.random.default_rng(4)
+    t = np.sort(rng.uniform(0, 0.3, 80))
+    z = 0.3 + 1.2 * t - 0.5 * G * t**2 + 2e-4 * rng.standard_normal(t.size)
+    se, s = _apex_stderr(t, z, np.arange(t.size), G)
+    f = _flight_from(t, z, np.arange(t.size), G, 2e-4, True, True, 0.0)
+    assert se == pytest.approx(f.h_se, rel=1e-9) and s == pytest.approx(f.rms * math.sqrt(80 / 78), rel=1e-9)
+    assert all(math.isnan(v) for v in _apex_stderr(t, z, np.arange(4), G))

@@ -111,13 +111,18 @@ def test_one_and_two_drops_of_one_rig_agree_within_their_intervals():
         assert r1.ci95[i][0] <= b <= r1.ci95[i][1] or r2.ci95[i][0] <= a <= r2.ci95[i][1], name
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(reason="integer-millisecond stamps: the fast release flights fail the flight "
-                          "residual test until the flight fits model the time quantization",
-                   strict=False)
-def test_integer_millisecond_stamps_keep_all_strides():
-    truth = build_multidrop(seed=1, rate=500.0, jitter=2e-4)
-    truth.t = np.round(truth.t * 1e3) / 1e3
+@pytest.mark.parametrize("seed, rate", [
+    (1, 500.0),
+    *[pytest.param(s, 500.0, marks=pytest.mark.slow) for s in (0, 2, 3, 4)]])
+@pytest.mark.parametrize("stamp", ["millis", "rounded"])
+def test_integer_millisecond_stamps_keep_all_strides(seed, rate, stamp):
+    """A logger writing millis() (truncated) or rounded milliseconds: the fast release
+    flights must still pass the flight tests (their timing scatter is modelled), so every
+    stride beside a hand lift is kept (without the model 13-19 of the 20 were). The loop's
+    jitter (0.1 ms) never puts two samples into one millisecond: duplicate stamps are an
+    error of the log reader."""
+    truth = build_multidrop(seed=seed, rate=rate, jitter=1e-4)
+    truth.t = (np.floor if stamp == "millis" else np.round)(truth.t * 1e3) / 1e3
     assert _stride_problems(_segment(truth), truth) == []
 
 

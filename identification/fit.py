@@ -65,7 +65,9 @@ import casadi as ca
 import numpy as np
 from scipy import stats
 
+from slipcas.backends.evaluator import evaluator
 from slipcas.estimation.apex import MIN_FLIGHT_SAMPLES, FlightFitError, apex_from_flight
+from slipcas.vocabulary import check_compiled, warn_deprecated
 
 from . import hop_model
 from .lm import levenberg_marquardt
@@ -109,20 +111,12 @@ GRID_STRIDES = 16
 
 
 @lru_cache(maxsize=None)
-def _grid_function(liftoff: str):
+def _grid_function(liftoff: str) -> ca.Function:
     """The stride map over the whole initial-guess grid (one fixed size, built once;
-    compiled like :func:`_chunk_evaluator`)."""
+    evaluated like the residual chunks, through :func:`slipcas.backends.evaluator`)."""
     f = hop_model.stride_function(liftoff).map(GRID_KAPPA.size * GRID_ZETA.size * GRID_STRIDES)
     ins = f.mx_in()
-    f = ca.Function(f"{f.name()}_grid", ins, f.call(ins)[:3], f.name_in(), f.name_out()[:3])
-    if COMPILE:
-        try:
-            from slipcas.backends.compiled import NativeFunction
-
-            return NativeFunction(f)
-        except Exception:  # noqa: BLE001 - no compiler: the CasADi VM
-            pass
-    return f
+    return ca.Function(f"{f.name()}_grid", ins, f.call(ins)[:3], f.name_in(), f.name_out()[:3])
 
 
 # -- residual Functions ------------------------------------------------------------------
@@ -156,25 +150,30 @@ def _heights_chunk(liftoff: str, fit_r: bool, with_jac: bool) -> ca.Function:
                        ["phi", "H", "c"], names)
 
 
-@lru_cache(maxsize=None)
-def _chunk_evaluator(liftoff: str, fit_r: bool, with_jac: bool):
-    """:func:`_heights_chunk` compiled to native code (:class:`slipcas.backends.compiled.NativeFunction`,
-    built once per machine and cached on disk, about 3x faster per call than the CasADi
-    virtual machine), or the CasADi Function itself when no C compiler works."""
-    f = _heights_chunk(liftoff, fit_r, with_jac)
-    if COMPILE:  # residual-only calls (scipy's fun, diagnostics) get their own library
-        try:
-            from slipcas.backends.compiled import NativeFunction
-
-            return NativeFunction(f)
-        except Exception:  # noqa: BLE001 - no compiler, no write access: use the VM
-            pass
-    return f
+def _evaluate(f: ca.Function, compiled: bool | str):
+    """``f`` as :func:`slipcas.backends.evaluator` evaluates it: compiled to native code
+    (built once per machine and cached on disk, about 3x faster per call than the CasADi
+    virtual machine) when ``compiled`` allows it; these Functions are cheap to compile."""
+    return evaluator(f, compiled, cheap=True)
 
 
-#: Compile the heights residual chunks with the system C compiler (falls back to CasADi's
-#: virtual machine if that fails).
-COMPILE = True
+def __getattr__(name: str):
+    if name == "COMPILE":
+        warn_deprecated("slipcas.identification.fit.COMPILE is deprecated: pass "
+                        "compiled=True/False/'auto' to identify()")
+        return True
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _compiled_choice(compiled) -> bool | str:
+    """``compiled`` checked; a ``COMPILE`` flag a caller set on this module still counts."""
+    flag = globals().get("COMPILE")
+    if flag is not None:
+        warn_deprecated("slipcas.identification.fit.COMPILE is deprecated: pass "
+                        "compiled=True/False/'auto' to identify()", stacklevel=4)
+        if compiled == "auto":
+            compiled = "auto" if flag else False
+    return check_compiled(compiled)
 
 
 @lru_cache(maxsize=None)
@@ -339,6 +338,8 @@ class Problem:
     m_leg: tuple | None = None
     m: tuple | None = None
     weights: np.ndarray = field(default_factory=lambda: np.ones(2))
+    #: how the residual Functions are evaluated (:func:`slipcas.backends.evaluator`)
+    compiled: bool | str = "auto"
 
     def __post_init__(self):
         st = [s for seg in self.segmentations for s in seg.strides]
@@ -401,7 +402,7 @@ class Problem:
     # -- residuals --------------------------------------------------------------------------
     def _strides_at(self, x, with_jac: bool):
         """Model ``z_bottom, h_next, valid`` (and their ``phi`` Jacobians) of every stride."""
-        f = _chunk_evaluator(self.liftoff, self.fit_r, with_jac)
+        f = _evaluate(_heights_chunk(self.liftoff, self.fit_r, with_jac), self.compiled)
         phi = self._phi_in(x)
         outs = [f(phi, Hc, self.c2) for Hc in self._H_chunks]
         n = len(self.H)
@@ -539,7 +540,7 @@ class Problem:
         K, Z = (a.ravel() for a in np.meshgrid(kappa0 * GRID_KAPPA, GRID_ZETA, indexing="ij"))
         th = np.vstack([K, 2 * Z * np.sqrt(K), np.ones_like(K)])
         ng, ns = th.shape[1], sub.size
-        zb, hn, valid = (np.asarray(v).reshape(ng, ns) for v in _grid_function(self.liftoff)(
+        zb, hn, valid = (np.asarray(v).reshape(ng, ns) for v in _evaluate(_grid_function(self.liftoff), self.compiled)(
             np.tile(self.H[sub], ng).reshape(1, -1), np.repeat(th, ns, axis=1),
             np.tile([[self.rho0], [0.0], [g]], (1, ng * ns)))[:3])
         q = hn - self.rho0  # rise without the collision loss
@@ -628,6 +629,7 @@ def build_problem(
     cutoff: float = 30.0,
     min_hop: float = 0.005,
     on_stage: Callable[[str], None] | None = None,
+    compiled: bool | str = "auto",
     **read_options,
 ) -> Problem:
     """Check the arguments, read and segment the logs, set up the least-squares problem
@@ -647,6 +649,7 @@ def build_problem(
         raise ValueError(f"fit must be one of {FITS}, got {fit!r}")
     if liftoff not in hop_model.LIFTOFF_MODES:
         raise ValueError(f"liftoff must be one of {hop_model.LIFTOFF_MODES}, got {liftoff!r}")
+    compiled = _compiled_choice(compiled)
     (on_stage or _no_stage)("read")
     hop_logs = _coerce_logs(logs, read_options)
     (on_stage or _no_stage)("segment")
@@ -662,7 +665,7 @@ def build_problem(
             f"{n_free + 1} needed to estimate {n_free} parameters with error bars",
         )
     prob = Problem(segs, float(rho0), float(g), bool(use_bottom), fit, liftoff, fit_r,
-                   m_leg=ml, m=mm)
+                   m_leg=ml, m=mm, compiled=compiled)
     prob.read_options = {k: v for k, v in read_options.items()
                          if v is not None and k != "name"}
     prob.segment_options = {"cutoff": float(cutoff), "min_hop": float(min_hop)}
@@ -684,6 +687,7 @@ def identify(
     x0: Sequence[float] | None = None,
     solver: str = "lm",
     on_stage: Callable[[str], None] | None = None,
+    compiled: bool | str = "auto",
     **read_options,
 ) -> IdentificationResult:
     """Identify ``k/m``, ``d/m``, ``r`` and, with one mass, ``k`` (N/m), ``d`` (N s/m), ``m`` (kg).
@@ -723,6 +727,10 @@ def identify(
     on_stage : callable, optional
         Called with the name of each stage as it starts (``"read"``, ``"segment"``,
         ``"fit"``, ``"intervals"``), e.g. to drive a progress bar.
+    compiled : {"auto", True, False}
+        How the stride model is evaluated: compiled C (built once per machine and cached),
+        CasADi's virtual machine, or C when a compiler is found (the default); the numbers
+        are the same to rounding (:func:`slipcas.backends.evaluator`).
     **read_options
         Passed to the log reader: ``time_column``, ``height_column``, ``time_unit``,
         ``height_unit``, ``counts_per_m``, ``height_offset``.
@@ -744,7 +752,8 @@ def identify(
     if solver not in SOLVERS:
         raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
     prob = build_problem(logs, rho0, m_leg, use_bottom, fit, m=m, g=g, liftoff=liftoff,
-                         cutoff=cutoff, min_hop=min_hop, on_stage=on_stage, **read_options)
+                         cutoff=cutoff, min_hop=min_hop, on_stage=on_stage, compiled=compiled,
+                         **read_options)
     (on_stage or _no_stage)("fit")
     if fit == "trajectory" and x0 is None:  # start from the heights fit on the same strides
         hp = Problem(prob.segmentations, prob.rho0, prob.g, True, "heights", prob.liftoff,

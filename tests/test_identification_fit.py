@@ -181,3 +181,21 @@ def test_invalid_arguments():
         identify(logs, rho0=RHO0, m_leg=float("nan"))
     with pytest.raises(ValueError, match="fit"):
         identify(logs, rho0=RHO0, m_leg=0.3, fit="apex")
+
+
+def test_compiled_and_vm_identify_alike_and_the_old_flag_warns(monkeypatch):
+    """``compiled=`` is the one word: the VM and compiled C give the same estimate; the
+    module flag ``COMPILE`` still counts, with a deprecation naming ``compiled=``."""
+    import slipcas.identification.fit as fit
+    from slipcas import ArgumentError
+
+    logs = make_logs(2350.0, 6.09, 2.58, 0.3, n_logs=1)
+    vm = identify(logs, rho0=0.225, m_leg=0.3, compiled=False)
+    c = identify(logs, rho0=0.225, m_leg=0.3, compiled=True)
+    np.testing.assert_allclose(c.theta, vm.theta, rtol=1e-9)
+    with pytest.raises(ArgumentError, match="compiled must be True, False or 'auto'"):
+        identify(logs, rho0=0.225, m_leg=0.3, compiled="yes")
+    monkeypatch.setattr(fit, "COMPILE", False, raising=False)
+    with pytest.warns(DeprecationWarning, match="compiled="):
+        old = identify(logs, rho0=0.225, m_leg=0.3)
+    np.testing.assert_allclose(old.theta, vm.theta, rtol=1e-9)

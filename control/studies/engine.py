@@ -30,6 +30,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from slipcas.backends.evaluator import batch
 from slipcas.control.adaptive.controller import CONFIGURATIONS, warm_factor
 from slipcas.control.adaptive.update_law import UpdateStatus, default_bounds, update_function
 from slipcas.control.deadbeat.solver import Deadbeat, warm_guess
@@ -132,25 +133,6 @@ def make_model(name: str, constants: tuple = ()):
     return _CACHE[key]
 
 
-class _Call:
-    """A Function mapped over ``width`` columns, compiled or VM, returning numpy arrays."""
-
-    def __init__(self, f: ca.Function, width: int, compiled: bool):
-        self.f = f.map(width)
-        self.native = None
-        if compiled:
-            from slipcas.backends.compiled import NativeFunction
-
-            self.native = NativeFunction(self.f)
-        self.shapes = [self.f.size_out(i) for i in range(self.f.n_out())]
-
-    def __call__(self, *args):
-        if self.native is not None:
-            outs = self.native(*args)
-            return [np.asarray(o, dtype=float).reshape(s, order="F") for o, s in zip(outs, self.shapes)]
-        return [np.asarray(o.full()) for o in self.f(*args)]
-
-
 def pieces(model_name: str, config: str, width: int, compiled: bool, gain: float = 0.5,
            constants: tuple = ()) -> dict:
     """Per process cache of the three mapped Functions of a configuration and the Python
@@ -170,9 +152,9 @@ def pieces(model_name: str, config: str, width: int, compiled: bool, gain: float
     upd = update_function(model, predictor, gain=gain, adapt=adapt)
     res = {
         "model": model,
-        "deadbeat": _Call(db.warm_function(carry_jacobian=True), width, compiled),
-        "plant": _Call(plant, width, compiled),
-        "update": _Call(upd, width, compiled),
+        "deadbeat": batch(db.warm_function(carry_jacobian=True), width, compiled),
+        "plant": batch(plant, width, compiled),
+        "update": batch(upd, width, compiled),
         "fallback": db,
     }
     _CACHE[key] = res

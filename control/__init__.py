@@ -23,6 +23,8 @@ _EXPORTS = {
     "UpdateInfo": "slipcas.control.adaptive.controller",
     "UpdateStatus": "slipcas.control.adaptive.update_law",
     "simulate": "slipcas.control.simulation.loop",
+    "Controller": "slipcas.control.simulation.protocols",
+    "Plant": "slipcas.control.simulation.protocols",
     "SimulationResult": "slipcas.control.simulation.loop",
     "RobotPlant": "slipcas.control.simulation.robot",
     "run_study": "slipcas.control.studies.montecarlo",

@@ -848,9 +848,13 @@ def _absolute(prob: Problem, phi, cov_phi, tq) -> dict:
     cov_log = A @ cov_u @ A.T
     theta = np.exp(logabs)
     se_log = np.sqrt(np.maximum(np.diag(cov_log), 0.0))
+    ci95 = np.array([_interval(lv, s, tq) for lv, s in zip(logabs, se_log)])
+    if ref == "m":  # the given mass as given (exp(log(m)) is m only to rounding)
+        theta[2] = mass_ref[0]
+        if mass_ref[1] == 0:
+            ci95[2] = mass_ref[0]
     return dict(ref=ref, mass_ref=mass_ref, theta=theta, cov_log=cov_log, se_log=se_log,
-                stderr=theta * se_log,
-                ci95=np.array([_interval(lv, s, tq) for lv, s in zip(logabs, se_log)]),
+                stderr=theta * se_log, ci95=ci95,
                 cov=cov_log * np.outer(theta, theta),
                 m_leg_model=theta[2] / math.exp(phi[2]) if prob.fit_r else 0.0)
 

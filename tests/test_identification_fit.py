@@ -199,3 +199,16 @@ def test_compiled_and_vm_identify_alike_and_the_old_flag_warns(monkeypatch):
     with pytest.warns(DeprecationWarning, match="compiled="):
         old = identify(logs, rho0=0.225, m_leg=0.3)
     np.testing.assert_allclose(old.theta, vm.theta, rtol=1e-9)
+
+
+def test_a_given_mass_is_reported_as_given_exactly(tmp_path):
+    """A given body mass comes back as the number given (not 3.0000000000000004), in the
+    result, its JSON and its summary."""
+    import json
+
+    logs = make_logs(2350.0, 6.09, 3.0, 0.3, n_logs=1)
+    r = identify(logs, rho0=0.225, m=3.0)
+    assert r.m == 3.0 and list(r.ci95[2]) == [3.0, 3.0] and r.identifiable["m"] == "given"
+    d = json.loads(r.to_json(tmp_path / "r.json"))
+    assert d["m"] == 3.0 and d["ci95"][2] == [3.0, 3.0]
+    assert "3.0000000000000004" not in r.summary() and "(given)" in r.summary()

@@ -36,6 +36,8 @@ Everything here can be exported with CasADi's C code generator.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 
@@ -782,46 +784,76 @@ def build_exact_tangent(model, k: int, steps: int = DEFAULT_STEPS, looped: bool 
                        ["X", "u", "p", "dX", "du", "dp"], list(MAP_OUTPUTS) + names_t)
 
 
-def _assemble(model, steps: int, looped: bool, energy: bool, ev, X, u, p, event_jacobian: str = "rate",
-              tol: Tolerances = DOUBLE) -> dict:
-    """The exact map's outputs by name, assembled with the evaluator ``ev``
-    (:mod:`slipcas.maps.tangent`): plain MX, or :class:`~slipcas.maps.tangent.Dual`
-    values carrying tangents. The map's one assembly."""
-    if not energy:
-        model = WithoutEnergy(model)
+def _bottom_residual(x, u, p):
+    """The bottom event: ``rho_d`` (m/s) rising through 0."""
+    return x[3]
+
+
+@dataclass(frozen=True)
+class _Pieces:
+    """The Functions one assembly of the exact map calls: the stance nodes and their checks,
+    the event refinements and bracket searches, and the closed-form helpers."""
+
+    main: ca.Function
+    checks: ca.Function
+    refine_b: ca.Function
+    rf_b: Any
+    refine_lo: ca.Function
+    rf_lo: Any
+    search_b: ca.Function
+    search_lo: ca.Function
+    continued: ca.Function
+    touchdown: ca.Function
+    guess_b: ca.Function
+    guess_lo: ca.Function
+    liftoff_residual: ca.Function
+    cartesian: ca.Function
+    argument_ok: ca.Function
+
+
+def _pieces(model, steps: int, looped: bool, event_jacobian: str, tol: Tolerances) -> _Pieces:
+    """Build (or read from the model's cache) the pieces of :func:`_assemble`."""
     main = stance_nodes(model, steps, looped)
     n_nodes = main.size2_out(0) + 1  # + the probe node past the segment's end
     checks_fn = segment_checks(model, n_nodes)
-    ev_bottom = lambda x, u, p: x[3]  # noqa: E731
-    refine_b, rf_b = _refinement(model, "bottom_time", ev_bottom, REFINE_STEPS, looped, event_jacobian, tol)
+    refine_b, rf_b = _refinement(model, "bottom_time", _bottom_residual, REFINE_STEPS, looped, event_jacobian, tol)
     refine_lo, rf_lo = _refinement(model, "liftoff_time", model.liftoff_residual, REFINE_STEPS, looped,
                                    event_jacobian, tol)
     search_b = first_crossing(model, "bottom_bracket", lambda x, u, p: -x[3], n_nodes)
     search_lo = first_crossing(model, "liftoff_bracket", model.liftoff_residual, n_nodes,
                                stop=lambda x, u, p: x[3])
     continued = _continued(model, liftoff_continuation(model))
-
     # closed-form helpers as SX Functions
     Xs, us, ps = ca.SX.sym("X", 2), ca.SX.sym("u", 3), ca.SX.sym("p", 2)
     xs = ca.SX.sym("x", 6)
     x_td_s, t_td_s, drop_s = touchdown_state(model, Xs, us)
-    f_td = ca.Function("touchdown", [Xs, us], [x_td_s, t_td_s, drop_s])
-    f_guess_b = ca.Function("bottom_guess", [xs, ps], [bottom_time_guess(model, xs, ps)])
-    f_guess_lo = ca.Function("liftoff_guess", [xs, us, ps], [liftoff_time_guess(model, xs, us, ps, tol.tiny)])
-    f_h = ca.Function("liftoff_residual", [xs, us, ps], [model.liftoff_residual(xs, us, ps)])
     ydot_s, zdot_s, z_s = cartesian_velocity(model.stopper_collision(xs))  # (4.3) at liftoff
-    f_cart = ca.Function("cartesian", [xs], [ydot_s, zdot_s, z_s])
-    f_argok = ca.Function(
-        "argument_ok", [Xs, us, ps],
-        [ca.logic_and(ca.logic_and(model.argument_ok(us, ps), Xs[0] > 0), finite_all(Xs, us, ps))],
+    return _Pieces(
+        main, checks_fn, refine_b, rf_b, refine_lo, rf_lo, search_b, search_lo, continued,
+        touchdown=ca.Function("touchdown", [Xs, us], [x_td_s, t_td_s, drop_s]),
+        guess_b=ca.Function("bottom_guess", [xs, ps], [bottom_time_guess(model, xs, ps)]),
+        guess_lo=ca.Function("liftoff_guess", [xs, us, ps], [liftoff_time_guess(model, xs, us, ps, tol.tiny)]),
+        liftoff_residual=ca.Function("liftoff_residual", [xs, us, ps], [model.liftoff_residual(xs, us, ps)]),
+        cartesian=ca.Function("cartesian", [xs], [ydot_s, zdot_s, z_s]),
+        argument_ok=ca.Function(
+            "argument_ok", [Xs, us, ps],
+            [ca.logic_and(ca.logic_and(model.argument_ok(us, ps), Xs[0] > 0), finite_all(Xs, us, ps))],
+        ),
     )
-    N = nominal
-    x_td, t_td, drop = ev.call(f_td, [X, u], want=(0, 1))
 
-    def event(x0, t0, guess, refine, rf, event_fn, search, residual, residual_tol, continue_search=False):
+
+class _Assembly:
+    """One assembly of the exact map with the evaluator ``ev`` over the inputs ``u``, ``p``:
+    the stance events (:meth:`event`) and the status checks (:meth:`checks`)."""
+
+    def __init__(self, model, steps: int, ev, pieces: _Pieces, u, p, tol: Tolerances):
+        self.model, self.steps, self.ev, self.pc, self.u, self.p, self.tol = model, steps, ev, pieces, u, p, tol
+
+    def event(self, x0, t0, guess, refine, rf, event_fn, search, residual, residual_tol, continue_search=False):
         """Nodes over the guessed duration and a probe past it; Newton inside the first
         bracket; the fall checks up to the event (or the segment's natural end)."""
-        nodes, times = ev.call(main, [x0, t0, guess, u, p], want=(0, 1))
+        ev, u, p, N = self.ev, self.u, self.p, nominal
+        nodes, times = ev.call(self.pc.main, [x0, t0, guess, u, p], want=(0, 1))
         t_end = t0 + guess
         x_end = nodes[:, -1]
         d_probe = MAX_REFINE * guess
@@ -831,68 +863,92 @@ def _assemble(model, steps: int, looped: bool, energy: bool, ev, X, u, p, event_
         nodes = ev.hcat([nodes, x_probe])
         times = ev.hcat([times, N(t_end) + N(d_probe)])
         found, x_a, t_a, h_a, seed, _, stop_before, t_stop = ev.call(search, [nodes, times, u, p], want=(1, 2))
-        th_more, rho_more = ca.MX(0), ca.MX(model.rho0)
+        th_more, rho_more = ca.MX(0), ca.MX(self.model.rho0)
         if continue_search:
-            need = ca.logic_and(ca.logic_not(ca.logic_or(N(found), N(stop_before))), N(x_probe)[3] > 0)
-            h_cont = CONTINUATION_STRIDE * guess / steps
-            # from the last main node: the long probe step is searched again finely
-            more = ev.call(continued, [need, x_end, t_end, h_cont, u, p], want=(1, 2))
             main_out = [found, x_a, t_a, h_a, seed, stop_before, t_stop]
-            found, x_a, t_a, h_a, seed, stop_before, t_stop = (
-                ev.if_else(need, a, b) for a, b in zip(more[:7], main_out))
-            th_more, rho_more = ca.if_else(need, N(more[7]), 0), ca.if_else(need, N(more[8]), model.rho0)
+            main_out, th_more, rho_more = self._continued(main_out, x_probe, x_end, t_end, guess)
+            found, x_a, t_a, h_a, seed, stop_before, t_stop = main_out
         delta, x_ev = ev.root(rf, refine, event_fn, seed, x_a, t_a, u, p)
         t_ev = t_a + delta
         found, stop_before, h_a, delta_n = N(found), N(stop_before), N(h_a), N(delta)
-        slack = tol.bracket_slack * h_a
+        slack = self.tol.bracket_slack * h_a
         inside = ca.logic_and(delta_n >= -slack, delta_n <= h_a + slack)
         converged = ca.logic_and(ca.fabs(residual(N(x_ev))) < residual_tol, inside)
         accepted = ca.logic_and(ca.logic_and(found, ca.logic_not(stop_before)), converged)
         # if no event, the segment is checked up to its natural end (a fall explains it)
         t_check = ca.if_else(accepted, N(t_ev), ca.if_else(stop_before, N(t_stop), ca.inf))
-        th, rho_min = checks_fn(N(nodes), N(times), t_check, N(x_a), N(x_ev), delta_n, accepted)
+        th, rho_min = self.pc.checks(N(nodes), N(times), t_check, N(x_a), N(x_ev), delta_n, accepted)
         th, rho_min = ca.fmax(th, th_more), ca.fmin(rho_min, rho_more)
         return dict(x=x_ev, t=t_ev, found=found, converged=converged, accepted=accepted,
                     stop_before=stop_before, theta=th, rho_min=rho_min)
 
+    def _continued(self, main_out, x_probe, x_end, t_end, guess):
+        """The search continued from the last main node (the long probe step searched again
+        finely) where the main nodes found no bracket and the leg still extends."""
+        ev, N = self.ev, nominal
+        found, stop_before = main_out[0], main_out[5]
+        need = ca.logic_and(ca.logic_not(ca.logic_or(N(found), N(stop_before))), N(x_probe)[3] > 0)
+        h_cont = CONTINUATION_STRIDE * guess / self.steps
+        more = ev.call(self.pc.continued, [need, x_end, t_end, h_cont, self.u, self.p], want=(1, 2))
+        out = [ev.if_else(need, a, b) for a, b in zip(more[:7], main_out)]
+        return out, ca.if_else(need, N(more[7]), 0), ca.if_else(need, N(more[8]), self.model.rho0)
+
+    def checks(self, X, x_td, drop, ev_b, ev_lo, zdot_lo, X_next, t_stride) -> list:
+        """The status checks of the stride, in the order :func:`status_chain` reads them."""
+        model, pc, N = self.model, self.pc, nominal
+        Xn, un, pn = N(X), N(self.u), N(self.p)
+        b_ok = ev_b["accepted"]
+        fall_free_b = ev_b["rho_min"] > HIP_MIN_LEG * model.rho0
+        # the liftoff segment's checks mean something only once the bottom is found
+        rho_lo_min = ca.if_else(b_ok, ev_lo["rho_min"], model.rho0)
+        th_lo_max = ca.if_else(b_ok, ev_lo["theta"], 0)
+        overdamped = ca.logic_or(
+            ev_lo["stop_before"],
+            ca.logic_and(ca.logic_not(ev_lo["found"]), pn[1] ** 2 >= 4 * pn[0] * model.m),
+        )
+        xtd, xb, xlo, tb, tlo = N(x_td), N(ev_b["x"]), N(ev_lo["x"]), N(ev_b["t"]), N(ev_lo["t"])
+        return [
+            (pc.argument_ok(Xn, un, pn), Status.INVALID_ARGUMENT),
+            (N(drop) > 0, Status.APEX_BELOW_TOUCHDOWN),
+            (xtd[3] < 0, Status.NO_COMPRESSION),
+            (ca.logic_and(fall_free_b, rho_lo_min > HIP_MIN_LEG * model.rho0), Status.HIP_HITS_GROUND),
+            (ca.logic_and(ev_b["theta"] < math.pi / 2, th_lo_max < math.pi / 2), Status.LEG_ANGLE_OUT_OF_RANGE),
+            (ev_b["found"], Status.NO_BOTTOM),
+            (ca.logic_and(ev_b["converged"], tb > 0), Status.SOLVER_FAILED),
+            (pc.liftoff_residual(xb, un, pn) > 0, Status.NO_LIFTOFF),
+            (ca.logic_or(ev_lo["accepted"], ca.logic_not(overdamped)), Status.OVERDAMPED),
+            (ev_lo["found"], Status.NO_LIFTOFF),
+            (ca.logic_and(ca.logic_and(ev_lo["converged"], tlo > tb), xlo[3] > 0), Status.SOLVER_FAILED),
+            (N(zdot_lo) > 0, Status.NO_NEXT_APEX),
+            (finite_all(N(X_next), ca.vertcat(N(t_stride))), Status.SOLVER_FAILED),
+        ]
+
+
+def _assemble(model, steps: int, looped: bool, energy: bool, ev, X, u, p, event_jacobian: str = "rate",
+              tol: Tolerances = DOUBLE) -> dict:
+    """The exact map's outputs by name, assembled with the evaluator ``ev``
+    (:mod:`slipcas.maps.tangent`): plain MX, or :class:`~slipcas.maps.tangent.Dual`
+    values carrying tangents. The map's one assembly."""
+    if not energy:
+        model = WithoutEnergy(model)
+    pc = _pieces(model, steps, looped, event_jacobian, tol)
+    asm = _Assembly(model, steps, ev, pc, u, p, tol)
+    N = nominal
+    x_td, t_td, drop = ev.call(pc.touchdown, [X, u], want=(0, 1))
     zero = ca.MX(0)
-    (Tb0,) = ev.call(f_guess_b, [x_td, p], want=(0,))
-    ev_b = event(x_td, zero, Tb0, refine_b, rf_b, ev_bottom, search_b, lambda x: x[3], tol.event_residual)
+    (Tb0,) = ev.call(pc.guess_b, [x_td, p], want=(0,))
+    ev_b = asm.event(x_td, zero, Tb0, pc.refine_b, pc.rf_b, _bottom_residual, pc.search_b, lambda x: x[3],
+                     tol.event_residual)
     x_b, t_b = ev_b["x"], ev_b["t"]
-    (Tl0,) = ev.call(f_guess_lo, [x_b, u, p], want=(0,))
-    ev_lo = event(x_b, t_b, Tl0, refine_lo, rf_lo, model.liftoff_residual, search_lo, lambda x: f_h(x, N(u), N(p)),
-                  tol.event_residual * model.rho0, continue_search=True)
+    (Tl0,) = ev.call(pc.guess_lo, [x_b, u, p], want=(0,))
+    ev_lo = asm.event(x_b, t_b, Tl0, pc.refine_lo, pc.rf_lo, model.liftoff_residual, pc.search_lo,
+                      lambda x: pc.liftoff_residual(x, N(u), N(p)), tol.event_residual * model.rho0,
+                      continue_search=True)
     x_lo, t_lo = ev_lo["x"], ev_lo["t"]
-    ydot_lo, zdot_lo, z_lo = ev.call(f_cart, [x_lo], want=(0, 1, 2))
+    ydot_lo, zdot_lo, z_lo = ev.call(pc.cartesian, [x_lo], want=(0, 1, 2))
     z_next = z_lo + zdot_lo**2 / (2 * model.g)
     X_next = ev.vcat([z_next, ydot_lo])
     t_stride = t_td + t_lo + zdot_lo / model.g
-    Xn, un, pn = N(X), N(u), N(p)
-    b_ok = ev_b["accepted"]
-    fall_free_b = ev_b["rho_min"] > HIP_MIN_LEG * model.rho0
-    # the liftoff segment's checks mean something only once the bottom is found
-    rho_lo_min = ca.if_else(b_ok, ev_lo["rho_min"], model.rho0)
-    th_lo_max = ca.if_else(b_ok, ev_lo["theta"], 0)
-    overdamped = ca.logic_or(
-        ev_lo["stop_before"],
-        ca.logic_and(ca.logic_not(ev_lo["found"]), pn[1] ** 2 >= 4 * pn[0] * model.m),
-    )
-    xtd, xb, xlo, tb, tlo = N(x_td), N(x_b), N(x_lo), N(t_b), N(t_lo)
-    checks = [
-        (f_argok(Xn, un, pn), Status.INVALID_ARGUMENT),
-        (N(drop) > 0, Status.APEX_BELOW_TOUCHDOWN),
-        (xtd[3] < 0, Status.NO_COMPRESSION),
-        (ca.logic_and(fall_free_b, rho_lo_min > HIP_MIN_LEG * model.rho0), Status.HIP_HITS_GROUND),
-        (ca.logic_and(ev_b["theta"] < math.pi / 2, th_lo_max < math.pi / 2), Status.LEG_ANGLE_OUT_OF_RANGE),
-        (ev_b["found"], Status.NO_BOTTOM),
-        (ca.logic_and(ev_b["converged"], tb > 0), Status.SOLVER_FAILED),
-        (f_h(xb, un, pn) > 0, Status.NO_LIFTOFF),
-        (ca.logic_or(ev_lo["accepted"], ca.logic_not(overdamped)), Status.OVERDAMPED),
-        (ev_lo["found"], Status.NO_LIFTOFF),
-        (ca.logic_and(ca.logic_and(ev_lo["converged"], tlo > tb), xlo[3] > 0), Status.SOLVER_FAILED),
-        (N(zdot_lo) > 0, Status.NO_NEXT_APEX),
-        (finite_all(N(X_next), ca.vertcat(N(t_stride))), Status.SOLVER_FAILED),
-    ]
-    valid, status = status_chain(checks)
+    valid, status = status_chain(asm.checks(X, x_td, drop, ev_b, ev_lo, zdot_lo, X_next, t_stride))
     return dict(X_next=X_next, t_td=t_td, t_b=t_b, t_lo=t_lo, t_stride=t_stride, x_td=x_td, x_b=x_b, x_lo=x_lo,
                 valid=valid, status=status)

@@ -1,9 +1,10 @@
 """Dispatcher for the approximate analytic return maps (the thesis' AAS).
 
-``model.approx_map(**options)`` calls :func:`normalize_options` then
-:func:`build_approx_map`. The maps are closed-form CasADi SX expressions (no
-integrator, no rootfinder) with the exact map's signature: inputs ``X`` (2), ``u`` (3),
-``p`` (2); outputs ``X_next, t_td, t_b, t_lo, t_stride, x_td, x_b, x_lo, valid, status``.
+``model.approx_map(**options)`` builds :class:`ApproxMapOptions` (which validates them and
+is the map's cache key) then calls :func:`build_approx_map`. The maps are closed-form
+CasADi SX expressions (no integrator, no rootfinder) with the exact map's signature:
+inputs ``X`` (2), ``u`` (3), ``p`` (2); outputs
+``X_next, t_td, t_b, t_lo, t_stride, x_td, x_b, x_lo, valid, status``.
 
 Options (all optional). Without a ``variant`` the map starts from the model's
 :attr:`~slipcas.models.base.HopperModel.default_approx_options` (SLIP: the thesis' map;
@@ -61,11 +62,13 @@ from __future__ import annotations
 
 import importlib
 import math
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, Callable
 
 import casadi as ca
 
-from slipcas.precision import precision_option
+from slipcas.errors import ArgumentError
+from slipcas.precision import check_precision, precision_option
 
 COMMON_DEFAULTS: dict[str, Any] = {
     "gamma": 2.0,
@@ -131,24 +134,152 @@ BUILDERS = {"slip": "slipcas.maps.approx.slip:build_slip_approx_map",
 def _model_key(model) -> str:
     # the model's AAS family (a subclass of Slip with its own name keeps SLIP's AAS)
     name = getattr(model, "approx_family", None) or getattr(model, "name", None)
-    if name not in DEFAULTS:
-        raise ValueError(f"no approximate map for model {name!r} (known: {sorted(DEFAULTS)})")
+    _check_family(name)
     return name
+
+
+def _check_family(name: Any) -> None:
+    if name not in DEFAULTS:
+        raise ArgumentError(f"no approximate map for model {name!r} (known: {sorted(DEFAULTS)})")
 
 
 def _as_bool(name: str, v: Any) -> bool:
     if isinstance(v, bool) or v in (0, 1):
         return bool(v)
-    raise ValueError(f"option {name} must be a bool, got {v!r}")
+    raise ArgumentError(f"option {name} must be a bool, got {v!r}")
 
 
 def _as_int(name: str, v: Any, lo: int, hi: int) -> int:
     if isinstance(v, bool) or not isinstance(v, (int,)) and not (isinstance(v, float) and v.is_integer()):
-        raise ValueError(f"option {name} must be an integer in [{lo}, {hi}], got {v!r}")
+        raise ArgumentError(f"option {name} must be an integer in [{lo}, {hi}], got {v!r}")
     v = int(v)
     if not lo <= v <= hi:
-        raise ValueError(f"option {name} must be an integer in [{lo}, {hi}], got {v}")
+        raise ArgumentError(f"option {name} must be an integer in [{lo}, {hi}], got {v}")
     return v
+
+
+def _as_gamma(name: str, v: Any) -> float:
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        raise ArgumentError(f"option gamma must be a positive number, got {v!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise ArgumentError(f"option gamma must be a positive number, got {v!r}")
+    return v
+
+
+def _as_tolerance(name: str, v: Any) -> float:
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        raise ArgumentError(f"option {name} must be a positive number or inf, got {v!r}") from None
+    if not v > 0:  # also refuses NaN; inf switches the check off
+        raise ArgumentError(f"option {name} must be a positive number or inf, got {v!r}")
+    return v
+
+
+def _as_choice(name: str, v: Any) -> Any:
+    if v not in _CHOICES[name]:
+        raise ArgumentError(f"option {name} must be one of {list(_CHOICES[name])}, got {v!r}")
+    return v
+
+
+#: the check of each option: ``(name, value) -> value`` in its canonical type, or ArgumentError
+_CHECKS: dict[str, Callable[[str, Any], Any]] = {
+    "gamma": _as_gamma,
+    "energy_tolerance": _as_tolerance,
+    "momentum_tolerance": _as_tolerance,
+    "iterations": lambda name, v: _as_int(name, v, 0, 20),
+    "liftoff_newton": lambda name, v: _as_int(name, v, 0, 10),
+    "gravity_correction": _as_bool,
+    "radial_gravity": _as_bool,
+    **{name: _as_choice for name in _CHOICES},
+}
+
+
+def _check_option(name: str, v: Any) -> Any:
+    check = _CHECKS.get(name)
+    return v if check is None else check(name, v)
+
+
+def _start_values(model, family: str, options: dict[str, Any]) -> dict[str, Any]:
+    """The options before the caller's own: the thesis' defaults, then the caller's
+    ``variant`` (popped from ``options``) or else the model's own default map."""
+    out = dict(DEFAULTS[family])
+    if "variant" not in options:  # the model's own default map, unless the user names a variant
+        defaults = dict(getattr(model, "default_approx_options", {}) or {})
+        if "variant" in defaults:
+            out.update(VARIANTS[family][defaults.pop("variant")][0])
+        out.update(defaults)
+        return out
+    variant = options.pop("variant")
+    if variant not in VARIANTS[family]:
+        raise ArgumentError(f"option variant must be one of {sorted(VARIANTS[family])} for {family}, got {variant!r}")
+    out.update(VARIANTS[family][variant][0])
+    return out
+
+
+@dataclass(frozen=True)
+class ApproxMapOptions:
+    """The complete, validated options of an AAS map (see the module docstring), every
+    default written out: equal maps have equal options, so an instance is the map's cache
+    key. Build one from a caller's keywords with :meth:`from_options` (variants and the
+    model's :attr:`~slipcas.models.base.HopperModel.default_approx_options` applied);
+    constructing it directly validates every field, and a field left None takes the
+    thesis' default of the ``family`` (``"slip"`` or ``"tdslip"``).
+
+    Raises
+    ------
+    ArgumentError
+        A ``ValueError`` naming an unknown option, variant or a bad value.
+    """
+
+    family: str
+    gamma: float | None = None
+    iterations: int | None = None
+    gravity_correction: bool | None = None
+    radial_gravity: bool | None = None
+    liftoff_momentum: str | None = None
+    liftoff_newton: int | None = None
+    liftoff_state: str | None = None
+    liftoff_rate: str | None = None
+    energy_tolerance: float | None = None
+    momentum_tolerance: float | None = None
+    #: TD-SLIP only (None for SLIP)
+    torque_average: str | None = None
+    precision: str = "double"
+
+    def __post_init__(self) -> None:
+        _check_family(self.family)
+        check_precision(self.precision)
+        names = DEFAULTS[self.family]
+        if "torque_average" not in names and self.torque_average is not None:
+            raise ArgumentError(f"unknown option 'torque_average' for the {self.family} approximate map "
+                                f"(known: {sorted(names)})")
+        for name, default in names.items():
+            value = getattr(self, name)
+            object.__setattr__(self, name, _check_option(name, default if value is None else value))
+
+    @classmethod
+    def from_options(cls, model, options: dict[str, Any] | None = None) -> "ApproxMapOptions":
+        """The options of ``model``'s AAS map from the caller's ``options`` (the keywords of
+        :meth:`~slipcas.models.base.HopperModel.approx_map`, possibly with a ``variant``)."""
+        family = _model_key(model)
+        options = dict(options or {})
+        precision = precision_option(options.pop("precision", None)).get("precision", "double")
+        values = _start_values(model, family, options)
+        for name, v in options.items():
+            if name not in values:
+                raise ArgumentError(f"unknown option {name!r} for the {family} approximate map (known: {sorted(values)})")
+            values[name] = _check_option(name, v)
+        return cls(family=family, precision=precision, **values)
+
+    def as_dict(self) -> dict[str, Any]:
+        """Every option of the model's map by name (``precision`` only when single): the
+        dict :func:`normalize_options` returns and the builders take."""
+        out = {name: getattr(self, name) for name in DEFAULTS[self.family]}
+        out.update(precision_option(self.precision))
+        return out
 
 
 def normalize_options(model, options: dict[str, Any]) -> dict[str, Any]:
@@ -164,60 +295,15 @@ def normalize_options(model, options: dict[str, Any]) -> dict[str, Any]:
     Returns
     -------
     dict
-        Every option of the model with its value (a canonical cache key).
+        Every option of the model with its value (a canonical cache key):
+        ``ApproxMapOptions.from_options(model, options).as_dict()``.
 
     Raises
     ------
-    ValueError
-        Naming the option for an unknown name, variant or a bad value.
+    ArgumentError
+        A ``ValueError`` naming the option for an unknown name, variant or a bad value.
     """
-    key = _model_key(model)
-    options = dict(options)
-    precision = precision_option(options.pop("precision", None))
-    out = dict(DEFAULTS[key])
-    if "variant" not in options:  # the model's own default map, unless the user names a variant
-        defaults = dict(getattr(model, "default_approx_options", {}) or {})
-        if "variant" in defaults:
-            out.update(VARIANTS[key][defaults.pop("variant")][0])
-        out.update(defaults)
-    if "variant" in options:
-        variant = options.pop("variant")
-        if variant not in VARIANTS[key]:
-            raise ValueError(
-                f"option variant must be one of {sorted(VARIANTS[key])} for {key}, got {variant!r}"
-            )
-        out.update(VARIANTS[key][variant][0])
-    for name, v in options.items():
-        if name not in out:
-            raise ValueError(
-                f"unknown option {name!r} for the {key} approximate map (known: {sorted(out)})"
-            )
-        if name == "gamma":
-            try:
-                v = float(v)
-            except (TypeError, ValueError):
-                raise ValueError(f"option gamma must be a positive number, got {v!r}") from None
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"option gamma must be a positive number, got {v!r}")
-        elif name in ("energy_tolerance", "momentum_tolerance"):
-            try:
-                v = float(v)
-            except (TypeError, ValueError):
-                raise ValueError(f"option {name} must be a positive number or inf, got {v!r}") from None
-            if not v > 0:  # also refuses NaN; inf switches the check off
-                raise ValueError(f"option {name} must be a positive number or inf, got {v!r}")
-        elif name == "iterations":
-            v = _as_int(name, v, 0, 20)
-        elif name == "liftoff_newton":
-            v = _as_int(name, v, 0, 10)
-        elif name in ("gravity_correction", "radial_gravity"):
-            v = _as_bool(name, v)
-        elif name in _CHOICES:
-            if v not in _CHOICES[name]:
-                raise ValueError(f"option {name} must be one of {list(_CHOICES[name])}, got {v!r}")
-        out[name] = v
-    out.update(precision)
-    return out
+    return ApproxMapOptions.from_options(model, options).as_dict()
 
 
 def build_approx_map(model, **opts: Any) -> ca.Function:

@@ -36,22 +36,84 @@ Everything here can be exported with CasADi's C code generator.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import casadi as ca
 
-from slipcas.errors import Status
+from slipcas.errors import ArgumentError, Status
 from slipcas.maps.hybrid import cartesian_velocity, finite_all, status_chain, touchdown_state
 from slipcas.maps.integrate import integrate_fixed, rk8_step
 from slipcas.maps.outputs import MAP_OUTPUTS, map_function
 from slipcas.maps.tangent import Dual, NominalEvaluator, TangentEvaluator, nominal
-from slipcas.precision import DOUBLE, Tolerances, tolerances
+from slipcas.precision import DOUBLE, Tolerances, check_precision, precision_option, tolerances
 
 #: fixed RK8 steps per stance segment (per torque sub-interval for TD-SLIP)
 DEFAULT_STEPS = 8
 #: evaluate the RK8 steps as a loop over one step Function (see build_exact_map)
 LOOPED = False
+
+
+@dataclass(frozen=True)
+class ExactMapOptions:
+    """The complete, validated options of the exact map (:func:`build_exact_map`), every
+    default written out: equal maps have equal options, so an instance is the map's cache
+    key. Construction validates; :meth:`from_options` also refuses unknown names.
+
+    Attributes
+    ----------
+    steps : int
+        RK8 steps per stance segment (default :data:`DEFAULT_STEPS`; None means it).
+    looped : bool
+        The steps as a loop over one step Function (see :func:`build_exact_map`).
+    precision : {"double", "single"}
+        The arithmetic of the event solves' stopping rules (None means double).
+    energy : bool
+        False: the energy integrals left out of the stance (:class:`WithoutEnergy`).
+
+    Raises
+    ------
+    ArgumentError
+        A ``ValueError`` naming the option and its bad value.
+    """
+
+    steps: int | None = DEFAULT_STEPS
+    looped: bool = LOOPED
+    precision: str | None = "double"
+    energy: bool = True
+
+    #: the options :meth:`from_options` (the ``map_options("exact", ...)`` dict) knows
+    NAMES: ClassVar[tuple[str, ...]] = ("looped", "precision", "steps")
+
+    def __post_init__(self) -> None:
+        steps = DEFAULT_STEPS if self.steps is None else self.steps
+        if (isinstance(steps, bool) or not isinstance(steps, numbers.Real) or not float(steps).is_integer()
+                or steps < 1):
+            raise ArgumentError(f"steps must be a positive integer, got {steps!r}")
+        if self.looped not in (True, False):
+            raise ArgumentError(f"looped must be True or False, got {self.looped!r}")
+        precision = "double" if self.precision is None else check_precision(self.precision)
+        if not isinstance(self.energy, bool):
+            raise ArgumentError(f"energy must be True or False, got {self.energy!r}")
+        object.__setattr__(self, "steps", int(steps))
+        object.__setattr__(self, "looped", bool(self.looped))
+        object.__setattr__(self, "precision", precision)
+
+    @classmethod
+    def from_options(cls, options: dict[str, Any] | None = None, energy: bool = True) -> "ExactMapOptions":
+        """The options from a dict of :attr:`NAMES` (``energy`` apart: it is not a map option of
+        :meth:`~slipcas.models.base.HopperModel.map_options`)."""
+        options = dict(options or {})
+        unknown = sorted(set(options) - set(cls.NAMES))
+        if unknown:
+            raise ArgumentError(f"unknown option(s) {unknown} for the exact map (known: {list(cls.NAMES)})")
+        return cls(options.get("steps"), options.get("looped", LOOPED), options.get("precision"), energy)
+
+    def as_dict(self) -> dict[str, Any]:
+        """``steps``, ``looped`` and (only when single) ``precision``: the dict
+        :meth:`~slipcas.models.base.HopperModel.map_options` returns."""
+        return {"steps": self.steps, "looped": self.looped, **precision_option(self.precision)}
 #: RK8 steps of the short closing segment on which each event time is solved (and of the
 #: probe step): the segment is at most one step of its stance segment long (the probe's
 #: bracket: a little past the guess), so one RK8 step integrates it about as accurately as

@@ -29,7 +29,7 @@ from slipcas.errors import (
     SlipcasError,
     SolverFailed,
 )
-from slipcas.models.parameters import check_parameters
+from slipcas.models.arguments import check_parameters
 
 #: the leg collapsing below this fraction of rho0 counts as the hip reaching the ground
 COLLAPSE_FRACTION = 0.05

@@ -20,6 +20,8 @@ from typing import Callable, Sequence
 
 import casadi as ca
 
+from slipcas.maps.cache import BuildCache
+
 __all__ = ["Dual", "NominalEvaluator", "TangentEvaluator", "nominal", "with_tangents"]
 
 
@@ -137,19 +139,14 @@ class TangentEvaluator(NominalEvaluator):
 
     def __init__(self, k: int):
         self.k = int(k)
-        self._cache: dict = {}
-
-    def _tangent_function(self, key, build):
-        if key not in self._cache:
-            self._cache[key] = build()
-        return self._cache[key]
+        self._functions = BuildCache()
 
     def call(self, f: ca.Function, args: Sequence, want: Sequence[int] = ()) -> list:
         carries = [isinstance(a, Dual) and a.d is not None for a in args]
         if not any(carries) or not want:
             return [Dual(o) for o in super().call(f, args)]
         key = ("call", f.name(), id(f), tuple(carries), tuple(want))
-        ft = self._tangent_function(key, lambda: with_tangents(f, carries, want, self.k))
+        ft = self._functions.get(key, lambda: with_tangents(f, carries, want, self.k))
         seeds = [_seed_matrix(a) for a, c in zip(args, carries) if c]
         out = ft(*[nominal(a) for a in args], *seeds)
         out = list(out) if isinstance(out, (list, tuple)) else [out]
@@ -167,7 +164,7 @@ class TangentEvaluator(NominalEvaluator):
         args = [x_a, t_a, u, p]
         carries = [isinstance(a, Dual) and a.d is not None for a in args]
         key = ("root", refine.name(), id(refine), tuple(carries))
-        ft = self._tangent_function(key, lambda: _closing_tangents(refine, event, carries, self.k))
+        ft = self._functions.get(key, lambda: _closing_tangents(refine, event, carries, self.k))
         seeds = [_seed_matrix(a) for a, c in zip(args, carries) if c]
         x_ev, d_x, d_delta = ft(delta, *[nominal(a) for a in args], *seeds)
         return (Dual(delta, _unseed(d_delta, ca.Sparsity.dense(1, 1), self.k)),

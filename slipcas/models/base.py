@@ -1,85 +1,36 @@
-"""The hopper model base: constants, the one definition of the stance dynamics, and
-the numeric front-ends (:meth:`HopperModel.step`, :meth:`HopperModel.trajectory`)
-over the CasADi return maps.
+"""The hopper model base: constants, the one definition of the stance dynamics, and the
+hooks through which controllers, tables and code generation learn a model's differences.
 
 Maps are *methods over a model*: :mod:`slipcas.maps.exact` and :mod:`slipcas.maps.approx.common`
-build ``casadi.Function`` objects from the symbolic pieces defined here, and the
-model caches them.
+build ``casadi.Function`` objects from the symbolic pieces defined here. A model gets its
+map factory (``exact_map``, ``approx_map``, ``map``, ``map_options``, ``cached_function``:
+:class:`~slipcas.maps.factory.MapFactory`) and its numeric front end (``check_arguments``,
+``evaluate``, ``step``, ``trajectory``: :class:`~slipcas.maps.front_end.NumericFrontEnd`)
+from its base classes; the maps are cached on the model by their option dataclasses.
 """
 from __future__ import annotations
 
 import abc
 import math
-import numbers
-import threading
 from typing import Any, ClassVar, Sequence
 
 import casadi as ca
 import numpy as np
 
-from slipcas.errors import ArgumentError, Status, error_for_status
-from slipcas.maps.outputs import StrideResult
-from slipcas.precision import precision_option
-from slipcas.vocabulary import resolve_kind
+from slipcas.errors import ArgumentError
+from slipcas.maps.cache import BuildCache
+from slipcas.maps.factory import MapFactory, options_key
+from slipcas.maps.front_end import NumericFrontEnd
+from slipcas.models.arguments import as_vector
+from slipcas.models.arguments import finite_float as _finite_float
+
+__all__ = ["DEFAULT_TAU_MAX", "STANCE_STATE", "HopperModel", "as_vector", "options_key"]
 
 ArrayLike = Sequence[float] | np.ndarray
 
 #: state integrated in stance: leg angle (rad), its rate (rad/s), leg length (m),
 #: its rate (m/s), energy dissipated by the damper (J), work done by the hip (J)
 STANCE_STATE = ("theta", "theta_d", "rho", "rho_d", "E_damp", "W_hip")
-
-
-def _finite_float(name: str, value: Any) -> float:
-    if isinstance(value, (str, bytes)):
-        raise ArgumentError(f"{name} must be a real number, got the text {value!r}")
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ArgumentError(f"{name} must be a real number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ArgumentError(f"{name} must be finite, got {v}")
-    return v
-
-
-def _short(value: Any, limit: int = 80) -> str:
-    text = repr(value)
-    return text if len(text) <= limit else text[: limit - 3] + "..."
-
-
-def as_vector(name: str, value: Any, size: int, labels: Sequence[str]) -> np.ndarray:
-    """A finite float vector of the given size, or :class:`~slipcas.ArgumentError`
-    (a ``ValueError``) naming the argument.
-
-    Text (``"1.5"``, ``["1", "2"]``), ragged nesting (``[[1.5], [2, 3]]``), objects that are
-    not numbers and a wrong number of entries are refused; a nested sequence of the right
-    total size (``[[1.5, 2.0]]``) is flattened.
-    """
-    expected = f"{size} real numbers {list(labels)}"
-    try:
-        raw = np.asarray(value)
-    except (TypeError, ValueError):  # ragged nesting on numpy >= 1.24
-        raise ArgumentError(f"{name} must be {expected}, got a ragged sequence {_short(value)}") from None
-    if raw.dtype == object:
-        raise ArgumentError(f"{name} must be {expected}, got a ragged or non-numeric {_short(value)}")
-    if raw.dtype.kind in "USa":
-        raise ArgumentError(f"{name} must be {expected}, got text {_short(value)}")
-    if raw.dtype.kind not in "biuf":  # complex, dates, ...
-        raise ArgumentError(f"{name} must be {expected}, got {raw.dtype.name} values {_short(value)}")
-    arr = raw.astype(float).reshape(-1)
-    if arr.size != size:
-        raise ArgumentError(f"{name} must have {size} entries {list(labels)}, got {arr.size}")
-    for lab, v in zip(labels, arr):
-        if not math.isfinite(v):
-            raise ArgumentError(f"{name}[{lab}] must be finite, got {v}")
-    return arr
-
-
-def options_key(model: Any, kind: str, options: dict | None) -> tuple:
-    """A cache key for map ``options``: sorted ``(name, value)`` pairs with every default made
-    explicit (:meth:`HopperModel.map_options`), so equal maps get equal keys."""
-    normalize = getattr(model, "map_options", None)
-    opts = normalize(kind, options) if normalize is not None else dict(options or {})
-    return tuple(sorted(opts.items()))
 
 
 #: the hip torque limit (N m) every part of the package assumes unless told otherwise: the
@@ -91,7 +42,7 @@ def options_key(model: Any, kind: str, options: dict | None) -> tuple:
 DEFAULT_TAU_MAX = 20.0
 
 
-class HopperModel(abc.ABC):
+class HopperModel(MapFactory, NumericFrontEnd, abc.ABC):
     """A planar spring-mass hopper with point mass ``m`` (kg), leg rest length
     ``rho0`` (m), gravity ``g`` (m/s^2) and leg mass ``m_leg`` (kg, default 0), which only
     enters the stopper collision at liftoff (:meth:`stopper_collision`, thesis (4.3)).
@@ -135,8 +86,7 @@ class HopperModel(abc.ABC):
         object.__setattr__(self, "rho0", rho0)
         object.__setattr__(self, "g", g)
         object.__setattr__(self, "m_leg", m_leg)
-        self._maps: dict[tuple, Any] = {}
-        self._maps_lock = threading.RLock()
+        self._maps = BuildCache()
 
     def __setattr__(self, name: str, value: Any) -> None:
         if name in type(self).constants:
@@ -163,16 +113,14 @@ class HopperModel(abc.ABC):
     def __repr__(self) -> str:
         return f"{type(self).__name__}(m={self.m!r}, rho0={self.rho0!r}, g={self.g!r}{self._m_leg_text()})"
 
-    def __getstate__(self):  # CasADi Functions are rebuilt after unpickling
-        state = dict(self.__dict__)
-        state["_maps"] = {}
-        state.pop("_maps_lock", None)
-        return state
-
     def __setstate__(self, state: dict) -> None:
+        """After unpickling or copying: an empty cache of its own (CasADi Functions are
+        rebuilt on demand); pickles without ``m_leg`` get 0."""
+        state = dict(state)
         state.setdefault("m_leg", 0.0)
+        state.pop("_maps_lock", None)
+        state["_maps"] = BuildCache()
         self.__dict__.update(state)
-        self.__dict__["_maps_lock"] = threading.RLock()
 
     # ------------------------------------------------------------------ symbolic
     @abc.abstractmethod
@@ -338,255 +286,6 @@ class HopperModel(abc.ABC):
         Default: as they are."""
         return list(u), list(self.control_names), list(self.control_units)
 
-    # ------------------------------------------------------------------ checks
-    def check_arguments(self, X: ArrayLike, u: ArrayLike, p: ArrayLike):
-        """Validate numeric arguments; return them as float arrays.
-
-        Raises
-        ------
-        ValueError
-            Naming the argument: wrong size, NaN/Inf, ``k <= 0``, ``d < 0``,
-            ``z <= 0``, a leg angle outside (-pi/2, pi/2), and model-specific limits.
-        """
-        X = as_vector("X", X, 2, ("z", "ydot"))
-        u = as_vector("u", u, 3, self.control_names)
-        p = as_vector("p", p, 2, ("k", "d"))
-        if X[0] <= 0:
-            raise ArgumentError(f"X[z] (apex height, m) must be positive, got {X[0]}")
-        if p[0] <= 0:
-            raise ArgumentError(f"p[k] (spring, N/m) must be positive, got {p[0]}")
-        if p[1] < 0:
-            raise ArgumentError(f"p[d] (damping, N s/m) must be non-negative, got {p[1]}")
-        if not -math.pi / 2 < u[0] < math.pi / 2:
-            raise ArgumentError(f"u[theta_td] (rad) must lie in (-pi/2, pi/2), got {u[0]}")
-        self._check_controls(u)
-        return X, u, p
-
     def _check_controls(self, u: np.ndarray) -> None:
-        """Model-specific control checks (raise ValueError)."""
-
-    # ------------------------------------------------------------------ maps
-    def map_options(self, kind: str, options: dict | None = None) -> dict[str, Any]:
-        """The complete, validated options of a map, every default made explicit.
-
-        Use ``tuple(sorted(model.map_options(kind, opts).items()))`` in cache keys of
-        Functions derived from a map, so that ``{}`` and ``{"steps": 8}`` (the default
-        written out) share one Function and one compiled library.
-
-        Parameters
-        ----------
-        kind : {"exact", "approx"}
-            :meth:`exact_map` (options ``steps``, ``looped``) or :meth:`approx_map`
-            (see :mod:`slipcas.maps.approx.common`; a ``variant`` is expanded).
-        options : dict, optional
-            The caller's options.
-
-        Raises
-        ------
-        ArgumentError
-            A ``ValueError`` naming an unknown option or a bad value.
-        """
-        options = dict(options or {})
-        if kind == "approx":
-            from slipcas.maps.approx.common import normalize_options
-
-            return normalize_options(self, options)
-        if kind != "exact":
-            raise ArgumentError(f"kind must be 'exact' or 'approx', got {kind!r}")
-        from slipcas.maps.exact import DEFAULT_STEPS
-
-        unknown = sorted(set(options) - {"steps", "looped", "precision"})
-        if unknown:
-            raise ArgumentError(f"unknown option(s) {unknown} for the exact map (known: ['looped', 'precision', "
-                                "'steps'])")
-        steps = options.get("steps")
-        steps = DEFAULT_STEPS if steps is None else steps
-        if (isinstance(steps, bool) or not isinstance(steps, numbers.Real) or not float(steps).is_integer()
-                or steps < 1):
-            raise ArgumentError(f"steps must be a positive integer, got {steps!r}")
-        looped = options.get("looped", False)
-        if looped not in (True, False):
-            raise ArgumentError(f"looped must be True or False, got {looped!r}")
-        return {"steps": int(steps), "looped": bool(looped), **precision_option(options.get("precision"))}
-
-    def exact_map(self, steps: int | None = None, looped: bool = False, energy: bool = True,
-                  precision: str | None = None) -> ca.Function:
-        """The exact apex-to-apex return map (the thesis' ESM) as a ``casadi.Function``.
-
-        Inputs ``X`` (2), ``u`` (3), ``p`` (2); outputs ``X_next`` (2), event times
-        ``t_td`` (apex to touchdown, s), ``t_b``, ``t_lo`` (from touchdown, s),
-        ``t_stride`` (apex to apex, s), the stance states ``x_td``, ``x_b``, ``x_lo``
-        (:data:`STANCE_STATE`; ``x_lo`` before the stopper collision), ``valid`` (1/0) and ``status`` (:class:`Status`).
-
-        Parameters
-        ----------
-        steps : int, optional
-            RK8 steps per stance segment (default :data:`slipcas.maps.exact.DEFAULT_STEPS`).
-        looped : bool
-            Build the steps as a loop over one step Function instead of one unrolled
-            expression: identical numbers, generated C ~10x smaller and compiled in
-            seconds, cheaper TD-SLIP Jacobians; the unrolled form evaluates fastest.
-        energy : bool
-            False: leave the energy integrals ``E_damp``, ``W_hip`` out of the stance
-            (rows 4 and 5 of ``x_td``, ``x_b``, ``x_lo`` are then 0). ``X_next``, the event
-            times, the other stance states and ``status`` are identical to the last bit,
-            and derivatives cost about 9 % less: what the Jacobians, the deadbeat and the
-            study's plant use (:class:`slipcas.maps.exact.WithoutEnergy`).
-        precision : {"double", "single"}, optional
-            The arithmetic the event solves' stopping rules and checks are chosen for
-            (:mod:`slipcas.precision`; default double). ``"single"`` is for a float C
-            export; evaluated here (in double) it is a map with looser event tolerances.
-
-        Built once per option set and cached.
-        """
-        from slipcas.maps.exact import build_exact_map
-
-        opts = self.map_options("exact", {"steps": steps, "looped": looped, "precision": precision})
-        if not isinstance(energy, bool):
-            raise ArgumentError(f"energy must be True or False, got {energy!r}")
-        prec = opts.get("precision", "double")
-        key = (("exact", opts["steps"], opts["looped"]) + (() if energy else ("without_energy",))
-               + (() if prec == "double" else (prec,)))
-        return self.cached_function(
-            key, lambda: build_exact_map(self, opts["steps"], opts["looped"], energy, precision=prec))
-
-    def exact_tangent(self, directions: int, steps: int | None = None, looped: bool = False,
-                      energy: bool = True, precision: str | None = None) -> ca.Function:
-        """The exact map with forward tangents along ``directions`` seed columns:
-        ``(X, u, p, dX, du, dp) -> (the map's outputs, dX_next, dt_td, ..., dx_lo)``
-        (:func:`slipcas.maps.exact.build_exact_tangent`). Equal to CasADi's AD of
-        :meth:`exact_map` to rounding, at about half the cost for up to four directions.
-        Options as for :meth:`exact_map`; built once per option set and cached."""
-        from slipcas.maps.exact import build_exact_tangent
-
-        opts = self.map_options("exact", {"steps": steps, "looped": looped, "precision": precision})
-        if not isinstance(energy, bool):
-            raise ArgumentError(f"energy must be True or False, got {energy!r}")
-        if isinstance(directions, bool) or not isinstance(directions, int) or directions < 1:
-            raise ArgumentError(f"directions must be a positive int, got {directions!r}")
-        prec = opts.get("precision", "double")
-        key = (("exact_tangent", directions, opts["steps"], opts["looped"]) + (() if energy else ("without_energy",))
-               + (() if prec == "double" else (prec,)))
-        return self.cached_function(
-            key, lambda: build_exact_tangent(self, directions, opts["steps"], opts["looped"], energy, precision=prec))
-
-    def approx_map(self, **options) -> ca.Function:
-        """The approximate analytic return map (the thesis' AAS), same signature as
-        :meth:`exact_map`. Options are model specific (see :mod:`slipcas.maps.approx.common`)."""
-        from slipcas.maps.approx.common import build_approx_map
-
-        opts = self.map_options("approx", options)
-        key = ("approx",) + tuple(sorted(opts.items()))
-        return self.cached_function(key, lambda: build_approx_map(self, **opts))
-
-    def map(self, kind: str = "exact", backend: str = "vm", **options) -> Any:
-        """The return map as a :class:`~slipcas.maps.return_map.ReturnMap`: ``.step``,
-        ``.function``, ``.jacobian(wrt)`` (inlined, compiled with ``backend="c"``) and
-        ``.batch(n)``. One object per (kind, options, backend), cached and thread-safe.
-
-        Parameters
-        ----------
-        kind : {"exact", "approx"}
-            The exact map (options ``steps``, ``looped``) or the AAS map.
-        backend : {"vm", "c"}
-            CasADi's virtual machine, or C compiled by the system compiler (cached).
-        **options
-            The map's options (see :meth:`map_options`).
-
-        Raises
-        ------
-        ArgumentError
-            A ``ValueError`` naming a bad ``kind``, ``backend`` or option.
-        """
-        from slipcas.maps.return_map import BACKENDS, ReturnMap
-
-        if backend not in BACKENDS:
-            raise ArgumentError(f"backend must be 'vm' or 'c', got {backend!r}")
-        opts = self.map_options(kind, options)
-        key = ("return_map", kind, backend) + tuple(sorted(opts.items()))
-        return self.cached_function(key, lambda: ReturnMap(self, kind, backend, opts))
-
-    def cached_function(self, key: tuple, builder) -> Any:
-        """Cache any Function (or other object) derived from this model, built once by
-        ``builder()`` (used by controllers). Thread-safe: concurrent callers with the same
-        key get the same object."""
-        with self._maps_lock:
-            if key not in self._maps:
-                self._maps[key] = builder()
-            return self._maps[key]
-
-    # ------------------------------------------------------------------ numeric
-    def evaluate(self, X: ArrayLike, u: ArrayLike, p: ArrayLike, kind: str = "exact",
-                 approx: bool | None = None, **options) -> StrideResult:
-        """Evaluate a map numerically.
-
-        Parameters
-        ----------
-        X : array (2,)
-            Apex state ``[z, ydot]`` (m, m/s).
-        u : array (3,)
-            Controls (see ``control_names``).
-        p : array (2,)
-            ``[k, d]`` (N/m, N s/m).
-        kind : {"exact", "approx"}
-            Which map: the exact map (ESM) or the approximate analytic one (AAS).
-        approx : bool, optional
-            Deprecated spelling of ``kind="approx"``.
-        **options
-            Options of that map (:meth:`map_options`).
-
-        Returns
-        -------
-        StrideResult
-            Every output of the map by name (:mod:`slipcas.maps.outputs`).
-
-        Raises
-        ------
-        ValueError
-            For bad arguments (naming them).
-        StepError
-            The subclass of the map's status for a stride that cannot complete.
-        """
-        kind = resolve_kind(kind, approx)
-        X, u, p = self.check_arguments(X, u, p)
-        f = self.approx_map(**options) if kind == "approx" else self.exact_map(**options)
-        res = StrideResult.from_outputs(f(X=X, u=u, p=p))
-        if res.status != Status.OK or not np.all(np.isfinite(res.X_next)):
-            values = {"z": X[0], "ydot": X[1]}
-            values.update({n: v for n, v in zip(self.control_names, u)})
-            values.update({"k": p[0], "d": p[1]})
-            raise error_for_status(int(res.status) or Status.SOLVER_FAILED, values)
-        return res
-
-    def step(self, X: ArrayLike, u: ArrayLike, p: ArrayLike, approx: bool | None = None,
-             kind: str = "exact") -> np.ndarray:
-        """The next apex ``[z, ydot]`` (m, m/s) after one stride.
-
-        Parameters
-        ----------
-        X : array (2,)
-            Apex state ``[z, ydot]`` (m, m/s).
-        u : array (3,)
-            Controls (see ``control_names``).
-        p : array (2,)
-            ``[k, d]`` (N/m, N s/m).
-        approx : bool, optional
-            ``True``: the approximate analytic map (same as ``kind="approx"``; kept
-            because the conventions name it).
-        kind : {"exact", "approx"}
-            Which map.
-        """
-        if approx is not None:  # the documented public spelling: no warning here
-            kind = "approx" if approx else "exact"
-        return self.evaluate(X, u, p, kind=kind).X_next
-
-    def trajectory(self, X: ArrayLike, u: ArrayLike, p: ArrayLike, samples: int = 200) -> dict:
-        """Dense samples of one exact stride, apex to apex, for plots.
-
-        Returns a dict of arrays ``t`` (s from the first apex), ``y``, ``z`` (m,
-        hip position with the first apex at ``y = 0``), ``ydot``, ``zdot`` (m/s),
-        ``phase`` (``"flight"`` / ``"stance"``) and the scalar event times.
-        """
-        from slipcas.maps.trajectory import stride_trajectory
-
-        return stride_trajectory(self, X, u, p, samples=samples)
+        """Model-specific control checks (raise ValueError) of
+        :meth:`~slipcas.maps.front_end.NumericFrontEnd.check_arguments`."""

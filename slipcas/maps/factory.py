@@ -15,7 +15,7 @@ from typing import Any, Callable, Hashable
 import casadi as ca
 
 from slipcas.errors import ArgumentError
-from slipcas.maps.approx.common import ApproxMapOptions, build_approx_map
+from slipcas.maps.approx.common import ApproxMapOptions, approx_family, build_approx_map
 from slipcas.maps.cache import BuildCache
 from slipcas.maps.exact import ExactMapOptions, build_exact_map, build_exact_tangent
 from slipcas.maps.return_map import BACKENDS, ReturnMap
@@ -75,6 +75,14 @@ class MapFactory:
         """
         return map_options_record(self, kind, options).as_dict()
 
+    def _options(self, kind: str, options: dict | None, energy: bool = True) -> ExactMapOptions | ApproxMapOptions:
+        """The options dataclass (the cache key) of the map, read through :meth:`map_options`,
+        which a model may extend (TD-SLIP refuses the AAS map of its constant torque)."""
+        opts = self.map_options(kind, options)
+        if kind == "approx":
+            return ApproxMapOptions(approx_family(self), **opts)
+        return ExactMapOptions.from_options(opts, energy)
+
     def exact_map(self, steps: int | None = None, looped: bool = False, energy: bool = True,
                   precision: str | None = None) -> ca.Function:
         """The exact apex-to-apex return map (the thesis' ESM) as a ``casadi.Function``.
@@ -111,7 +119,7 @@ class MapFactory:
         ArgumentError
             A ``ValueError`` naming a bad option.
         """
-        opts = ExactMapOptions(steps, looped, precision, energy)
+        opts = self._options("exact", {"steps": steps, "looped": looped, "precision": precision}, energy)
         return self.cached_function(
             ("exact", opts), lambda: build_exact_map(self, opts.steps, opts.looped, opts.energy,
                                                      precision=opts.precision))
@@ -123,7 +131,7 @@ class MapFactory:
         (:func:`slipcas.maps.exact.build_exact_tangent`). Equal to CasADi's AD of
         :meth:`exact_map` to rounding, at about half the cost for up to four directions.
         Options as for :meth:`exact_map`; built once per option set and cached."""
-        opts = ExactMapOptions(steps, looped, precision, energy)
+        opts = self._options("exact", {"steps": steps, "looped": looped, "precision": precision}, energy)
         if isinstance(directions, bool) or not isinstance(directions, int) or directions < 1:
             raise ArgumentError(f"directions must be a positive int, got {directions!r}")
         return self.cached_function(
@@ -142,7 +150,7 @@ class MapFactory:
         ArgumentError
             A ``ValueError`` naming an unknown option, variant or a bad value.
         """
-        opts = ApproxMapOptions.from_options(self, options)
+        opts = self._options("approx", options)
         return self.cached_function(("approx", opts), lambda: build_approx_map(self, **opts.as_dict()))
 
     def map(self, kind: str = "exact", backend: str = "vm", **options) -> Any:
@@ -166,7 +174,7 @@ class MapFactory:
         """
         if backend not in BACKENDS:
             raise ArgumentError(f"backend must be 'vm' or 'c', got {backend!r}")
-        opts = map_options_record(self, kind, options)
+        opts = self._options(kind, options)
         return self.cached_function(("return_map", kind, backend, opts),
                                     lambda: ReturnMap(self, kind, backend, opts.as_dict()))
 

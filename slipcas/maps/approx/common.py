@@ -131,8 +131,10 @@ BUILDERS = {"slip": "slipcas.maps.approx.slip:build_slip_approx_map",
             "tdslip": "slipcas.maps.approx.tdslip:build_tdslip_approx_map"}
 
 
-def _model_key(model) -> str:
-    # the model's AAS family (a subclass of Slip with its own name keeps SLIP's AAS)
+def approx_family(model) -> str:
+    """The AAS family of ``model`` (``"slip"`` or ``"tdslip"``): its
+    :attr:`~slipcas.models.base.HopperModel.approx_family`, else its ``name`` (a subclass of
+    Slip with its own name keeps SLIP's AAS); ArgumentError when there is none."""
     name = getattr(model, "approx_family", None) or getattr(model, "name", None)
     _check_family(name)
     return name
@@ -264,7 +266,7 @@ class ApproxMapOptions:
     def from_options(cls, model, options: dict[str, Any] | None = None) -> "ApproxMapOptions":
         """The options of ``model``'s AAS map from the caller's ``options`` (the keywords of
         :meth:`~slipcas.models.base.HopperModel.approx_map`, possibly with a ``variant``)."""
-        family = _model_key(model)
+        family = approx_family(model)
         options = dict(options or {})
         precision = precision_option(options.pop("precision", None)).get("precision", "double")
         values = _start_values(model, family, options)
@@ -310,5 +312,5 @@ def build_approx_map(model, **opts: Any) -> ca.Function:
     """Build the AAS return map of ``model`` (a ``casadi.Function`` named
     ``<model>_approx_map``); ``opts`` as returned by :func:`normalize_options`."""
     opts = normalize_options(model, opts)
-    module, attr = BUILDERS[_model_key(model)].split(":")
+    module, attr = BUILDERS[approx_family(model)].split(":")
     return getattr(importlib.import_module(module), attr)(model, **opts)

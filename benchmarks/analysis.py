@@ -2,11 +2,11 @@
 
 1. Viability kernel of vibly's SLIP setting (m = 80 kg, rho0 = 1 m, k = 8200 N/m, no
    damping, fixed energy; 180 apex heights x 161 touchdown angles): cells per second of
-   the compiled batched exact map (``model.map("exact", backend="c").batch``, 1 and 2
+   the compiled batched exact map (``model.map("exact", compiled=True).batch``, 1 and 2
    threads) and of the brute force with the scipy reference stride (DOP853 with events at
    rtol = atol = 1e-10, cell by cell), the ratio, and the share of cells on which the two
    kernels agree.
-2. ``ReturnMap.jacobian(("p",))`` with ``backend="c"`` (called through
+2. ``ReturnMap.jacobian(("p",))`` with ``compiled=True`` (called through
    ``ReturnMap.jacobian_eval``) against central differences of the scipy reference stride
    (4 strides at rtol = atol = 1e-10), per model, for the unrolled and the looped exact map,
    on the same strides, timed alternately stride by stride (best of 3 each).
@@ -116,7 +116,7 @@ def bench_jacobian(strides: int, fd_strides: int) -> None:
         matched, e_sp = matched_steps(model, cases)
         for steps in sorted({DEFAULT_STEPS, matched}, reverse=True):
             for looped in (False, True):
-                rmap = model.map("exact", backend="c", looped=looped, steps=steps)
+                rmap = model.map("exact", compiled=True, looped=looped, steps=steps)
                 rmap.jacobian_eval(*cases[0], wrt=("p",))  # compile / load
                 t_c, t_fd, ratios = [], [], []
                 for c in timed:

@@ -43,7 +43,7 @@ def per_call(fn, cases, repeat=1):
 
 def jacobian_function(model, steps, looped):
     """The public fast path: ``ReturnMap.jacobian(("p",))`` (the inlined map, only the p
-    block); the VM Function (``backend="vm"``)."""
+    block); the VM Function (``compiled=False``)."""
     return model.map("exact", steps=steps, looped=looped).jacobian(("p",))
 
 
@@ -75,7 +75,7 @@ def main() -> None:
             f = model.exact_map(steps)
             fc = NativeFunction(f)
             jacs = {lp: jacobian_function(model, steps, lp) for lp in (False, True)}
-            rmaps = {lp: model.map("exact", backend="c", steps=steps, looped=lp) for lp in (False, True)}
+            rmaps = {lp: model.map("exact", compiled=True, steps=steps, looped=lp) for lp in (False, True)}
             jcs = {lp: (lambda *c, r=r: r.jacobian_eval(*c, wrt=("p",))) for lp, r in rmaps.items()}
             for j in jcs.values():  # compile or load the library (hashing a big Function) before timing
                 j(*cases[0])

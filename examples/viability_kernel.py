@@ -30,7 +30,7 @@ def main(out: str = "viability_kernel.png") -> int:
     E = 80.0 * 5.5**2 / 2 + 80.0 * 9.81 * 0.85  # J
     z = np.linspace(0.1, 1.0, 37)[:-1] * E / (80.0 * 9.81)  # apex heights (m) below the energy's top
     th = np.sort(-np.radians(np.linspace(-10.0, 70.0, 41)))  # touchdown angles (rad)
-    res = viability(heavy, z, th, p, E, backend="vm", progress=False)
+    res = viability(heavy, z, th, p, E, compiled=False, progress=False)
     print(res.summary())
     ok = True
     rng = np.random.default_rng(0)

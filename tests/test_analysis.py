@@ -51,7 +51,7 @@ def ref_fixed_point(model, u, p, X0, solve=True):
 # ------------------------------------------------------------------ ReturnMap
 def test_return_map_is_cached_and_steps_like_the_model(slip):
     r = slip.map("exact")
-    assert slip.map() is r and slip.map("exact", steps=8, backend="vm") is r
+    assert slip.map() is r and slip.map("exact", steps=8, compiled=False) is r
     assert slip.map("approx") is not r
     u = [-0.15, 0.95, 1.0]
     np.testing.assert_array_equal(r.step(X_GOAL, u, P_SLIP), slip.step(X_GOAL, u, P_SLIP))
@@ -109,7 +109,7 @@ def test_one_return_map_from_four_threads(slip):
     rng = np.random.default_rng(3)
     cases = [(X_GOAL * rng.uniform(0.97, 1.03, 2), np.array([-0.12, 0.95, 1.0]) * [rng.uniform(0.9, 1.1), 1, 1],
               P_SLIP * rng.uniform(0.9, 1.1, 2)) for _ in range(12)]
-    for rmap in (slip.map("approx", backend="c"), slip.map("exact")):
+    for rmap in (slip.map("approx", compiled=True), slip.map("exact")):
         single = [(rmap.step(*c), rmap.jacobian_eval(*c, wrt=("p",))["J_p"]) for c in cases]
         results: dict[int, list] = {}
         barrier = threading.Barrier(4)
@@ -238,7 +238,7 @@ def test_small_viability_grid_equals_scipy_brute_force(vibly_model):
     model, S = vibly_model
     z = S["z_grid"][::15]  # 12 states, 11 actions
     th = S["theta_grid"][::16]
-    res = viability(model, z, th, [S["k"], 0.0], S["energy"], backend="vm", progress=False)
+    res = viability(model, z, th, [S["k"], 0.0], S["energy"], compiled=False, progress=False)
     zn = brute_force_cells(model, z, th, S["k"], S["energy"])
     viable_ref, kernel_ref = brute_force_kernel(z, zn)
     np.testing.assert_array_equal(np.isnan(zn), res.failed)
@@ -264,12 +264,12 @@ def test_grid_with_no_viable_cell(vibly_model, tmp_path):
     model, S = vibly_model
     z = np.linspace(0.3, 0.5, 3)  # below the touchdown height rho0*cos(theta) of every angle here
     th = np.linspace(-0.3, -0.1, 3)
-    res = viability(model, z, th, [S["k"], 0.0], 2000.0, backend="vm", progress=False)
+    res = viability(model, z, th, [S["k"], 0.0], 2000.0, compiled=False, progress=False)
     assert res.failed.all() and not res.kernel.any()
     back = load_result(res.save(tmp_path / "v.npz"))
     np.testing.assert_array_equal(back.failed, res.failed)
     with pytest.raises(NoViableCell, match=r"no viable cell on the 3 x 3 grid"):
-        viability(model, z, th, [S["k"], 0.0], 2000.0, backend="vm", progress=False, require=True)
+        viability(model, z, th, [S["k"], 0.0], 2000.0, compiled=False, progress=False, require=True)
 
 
 @pytest.mark.parametrize("kw, message", [
@@ -289,7 +289,7 @@ def test_viability_bad_arguments(vibly_model, kw, message):
     args.update(kw)
     with pytest.raises(slipcas.ArgumentError, match=message):
         viability(model, args.pop("z_grid"), args.pop("action_grid"), args.pop("p"), args.pop("energy"),
-                  backend="vm", progress=False, **args)
+                  compiled=False, progress=False, **args)
 
 
 # ------------------------------------------------------------------ basins and files
@@ -371,10 +371,10 @@ def test_cli_no_fixed_point_exits_1_with_one_line(capsys):
 
 
 def test_compiled_jacobian_eval_returns_its_own_arrays(slip):
-    """``jacobian_eval`` with ``backend="c"`` reads the compiled code's reused output buffers
+    """``jacobian_eval`` with ``compiled=True`` reads the compiled code's reused output buffers
     (``NativeFunction.raw``): what it returns must be copies, unchanged by the next call,
     and equal to the VM's numbers."""
-    c_map, vm_map = slip.map("approx", backend="c"), slip.map("approx")
+    c_map, vm_map = slip.map("approx", compiled=True), slip.map("approx")
     u = np.array([-0.12, 0.95, 1.0])
     first = c_map.jacobian_eval(X_GOAL, u, P_SLIP, ("X", "p"))
     kept = {k: np.copy(v) for k, v in first.items()}
@@ -385,3 +385,13 @@ def test_compiled_jacobian_eval_returns_its_own_arrays(slip):
     assert first["J_p"].shape == (2, 2) and first["X_next"].shape == (2,) and first["status"] == 0
     for k in ("X_next", "J_X", "J_p"):
         np.testing.assert_allclose(first[k], ref[k], rtol=1e-13, atol=1e-15, err_msg=k)
+
+
+def test_map_backend_spelling_is_deprecated_and_the_same_map(slip):
+    """``model.map(backend=)`` is the former spelling of ``compiled=``: it warns, naming
+    the replacement, and returns the same cached map."""
+    with pytest.warns(DeprecationWarning, match="use compiled=True"):
+        old = slip.map("approx", backend="c")
+    assert old is slip.map("approx", compiled=True) and old.compiled is True
+    with pytest.raises(slipcas.ArgumentError, match="backend must be 'vm' or 'c'"):
+        slip.map("approx", backend="gpu")

@@ -166,7 +166,7 @@ def test_return_map_try_step_and_the_deprecated_evaluate(slip):
     X0, u, p = [1.5, 2.0], [-0.2, 0.95, 1.0], [1400.0, 9.0]
     want = slip.evaluate(X0, u, p, kind="approx").X_next
     for backend in ("vm", "c"):
-        rmap = slip.map("approx", backend=backend)
+        rmap = slip.map("approx", compiled=backend == "c")
         assert rmap.compiled is (backend == "c") and rmap.backend == backend
         Xn, status = rmap.try_step(X0, u, p)
         assert status == 0 and Xn.shape == (2,)

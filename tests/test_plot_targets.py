@@ -30,7 +30,7 @@ def results():
     cont = analysis.continuation(rmap, U_PERIODIC, P, "k", [1400.0, 1420.0], X0=X_GOAL, progress=False)
     E = model.m * (X_GOAL[1] ** 2 / 2 + model.g * X_GOAL[0])
     via = analysis.viability(model, np.linspace(1.2, 1.8, 3), np.linspace(-0.4, -0.1, 3), [1400.0, 0.0], E,
-                             backend="vm", progress=False)
+                             compiled=False, progress=False)
     table = build_table(model, (1.45, 1.55, 2), (1.9, 2.1, 2), (1.5, 1.5, 1), (2.0, 2.0, 1),
                         p=(1400.0, 9.0), map="approx", progress=False)
     return {"fixed point": (fp, 1), "floquet": (fl, 1), "continuation": (cont, 3), "viability": (via, 1),

@@ -123,7 +123,6 @@ def plot_basin(res, ax=None):
     cmap = __import__("matplotlib").colormaps["viridis"].copy()
     cmap.set_bad("#d9d9d9")
     m = ax.pcolormesh(res.ydot_grid, res.z_grid, np.ma.masked_invalid(data), cmap=cmap, shading="nearest")
-    import matplotlib.pyplot as plt
 
     _strides_colorbar(ax, m, data)
     ax.plot([res.X_goal[1]], [res.X_goal[0]], "r*", ms=12, label="goal")
@@ -138,7 +137,6 @@ def plot_basin(res, ax=None):
 def plot_parameter_basin(res, ax=None):
     """A parameter basin as an image over the initial estimate errors ``d_hat/d`` and
     ``k_hat/k``: strides to converge (colour), never converged (grey)."""
-    import matplotlib.pyplot as plt
 
     ax = _axes(ax, (6.4, 4.8))
     data = np.where(res.converged, res.strides_to_converge.astype(float), np.nan)

@@ -28,6 +28,7 @@ from slipcas.analysis.errors import NoViableCell
 from slipcas.analysis.io import Result
 from slipcas.errors import ArgumentError, Status
 from slipcas.models.base import as_vector
+from slipcas.vocabulary import renamed_argument
 
 
 def apex_speed(model, z, energy: float) -> np.ndarray:
@@ -175,15 +176,16 @@ def _batch_cells(task) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def viability(model, z_grid, action_grid, p, energy: float, controls=None, kind: str = "exact",
-              backend: str = "c", threads: int = 1, chunk: int = 1000, progress: bool = True,
-              require: bool = False, map_options: dict | None = None, executor=None) -> ViabilityResult:
+              compiled: bool | str = True, threads: int = 1, chunk: int = 1000, progress: bool = True,
+              require: bool = False, map_options: dict | None = None, executor=None,
+              backend: str | None = None) -> ViabilityResult:
     """The viability kernel of the apex map of ``model`` over apex heights ``z_grid`` (m)
     and touchdown angles ``action_grid`` (rad) at energy ``energy`` (J).
 
     Parameters
     ----------
     model : HopperModel or ReturnMap
-        The model (its ``model.map(kind, backend, **map_options)`` is used), or a map.
+        The model (its ``model.map(kind, compiled, **map_options)`` is used), or a map.
     z_grid : array (N,)
         Increasing apex heights (m).
     action_grid : array (M,)
@@ -195,18 +197,23 @@ def viability(model, z_grid, action_grid, p, energy: float, controls=None, kind:
     controls : array (3,), optional
         The controls with entry 0 replaced by each action; default
         ``model.passive_controls`` (SLIP: ``[theta, rho0, rho0]``).
-    kind, backend : str
-        Which map and how it runs (see :meth:`~slipcas.models.base.HopperModel.map`).
+    kind : str
+        Which map (see :meth:`~slipcas.models.base.HopperModel.map`).
+    compiled : {True, False, "auto"}
+        How the map runs: compiled C (default), CasADi's virtual machine, or C when a
+        compiler is found.
     map_options : dict, optional
         The map's options (e.g. ``{"steps": 6}``).
     threads : int
-        Threads of the batched map (``backend="c"``).
+        Threads of the batched map (compiled).
     chunk : int
         Columns per batched call.
     progress : bool
         A tqdm progress bar over the chunks.
     require : bool
         Raise :class:`NoViableCell` when the kernel is empty.
+    backend : {"c", "vm"}, optional
+        Deprecated spelling of ``compiled``.
     executor : concurrent.futures.Executor, distributed.Client or str, optional
         Evaluate the chunks there (a process pool, a Dask client's executor; see
         :mod:`slipcas.cluster`); the map is sent as its recipe and rebuilt (from the
@@ -221,7 +228,10 @@ def viability(model, z_grid, action_grid, p, energy: float, controls=None, kind:
     """
     from slipcas.maps.return_map import ReturnMap
 
-    rmap = model if isinstance(model, ReturnMap) else model.map(kind, backend=backend, **(map_options or {}))
+    if backend is not None:
+        renamed_argument("viability", "backend", "compiled")
+        compiled = {"c": True, "vm": False}.get(backend, backend)
+    rmap = model if isinstance(model, ReturnMap) else model.map(kind, compiled=compiled, **(map_options or {}))
     model = rmap.model
     zg = _grid("z_grid", z_grid, "m")
     ag = _grid("action_grid", action_grid, "rad")
@@ -252,7 +262,7 @@ def viability(model, z_grid, action_grid, p, energy: float, controls=None, kind:
     reachable = np.isfinite(ydot)
     z_flat, a_flat, y_flat = Z.ravel(), A.ravel(), np.where(reachable, ydot, 1.0).ravel()
     n = z_flat.size
-    chunk = int(chunk) if rmap.backend == "c" else int(min(chunk, n))  # one compiled size for every grid
+    chunk = int(chunk) if rmap.compiled is True else int(min(chunk, n))  # one compiled size for every grid
     rmap.batch(chunk, threads=threads)  # built (compiled) here first, before any task runs
     z_next = np.full(n, np.nan)
     y_next = np.full(n, np.nan)

@@ -177,7 +177,7 @@ def _analyse(args, model, p, grids, target):
     from slipcas import analysis
     from slipcas.cli import _cluster as cli_cluster
 
-    rmap = model.map(args.map, backend=args.backend)
+    rmap = model.map(args.map, compiled=args.backend == "c")
     progress = progress_mode(args)
     if args.analysis == "fixed-point":
         return analysis.find_fixed_point(rmap, args.u or model.example_control(), p, X0=args.X0,
@@ -300,7 +300,7 @@ def _basin(args, model, rmap, p, grids, progress, executor=None):
     if grids["k_ratios"] is not None:
         start = np.array(args.start) if args.start is not None else goal * np.array([1.02, 0.97])
         return analysis.parameter_basin(ctrl, start, goal, p, grids["k_ratios"], grids["d_ratios"],
-                                        plant=model.map("exact", backend=args.backend), strides=args.strides,
+                                        plant=model.map("exact", compiled=args.backend == "c"), strides=args.strides,
                                         tol=args.tol, progress=progress, executor=executor)
-    return analysis.basin(ctrl, goal, p, z, y, p_hat=p_hat, plant=model.map("exact", backend=args.backend),
+    return analysis.basin(ctrl, goal, p, z, y, p_hat=p_hat, plant=model.map("exact", compiled=args.backend == "c"),
                           strides=args.strides, tol=args.tol, progress=progress, executor=executor)

@@ -18,7 +18,8 @@ from slipcas.errors import ArgumentError
 from slipcas.maps.approx.common import ApproxMapOptions, approx_family, build_approx_map
 from slipcas.maps.cache import BuildCache
 from slipcas.maps.exact import ExactMapOptions, build_exact_map, build_exact_tangent
-from slipcas.maps.return_map import BACKENDS, ReturnMap
+from slipcas.maps.return_map import BACKENDS, ReturnMap, as_compiled
+from slipcas.vocabulary import warn_deprecated
 
 __all__ = ["MapFactory", "map_options_record", "options_key"]
 
@@ -153,30 +154,39 @@ class MapFactory:
         opts = self._options("approx", options)
         return self.cached_function(("approx", opts), lambda: build_approx_map(self, **opts.as_dict()))
 
-    def map(self, kind: str = "exact", backend: str = "vm", **options) -> Any:
+    def map(self, kind: str = "exact", compiled: bool | str = False, backend: str | None = None,
+            **options) -> Any:
         """The return map as a :class:`~slipcas.maps.return_map.ReturnMap`: ``.step``,
-        ``.function``, ``.jacobian(wrt)`` (inlined, compiled with ``backend="c"``) and
-        ``.batch(n)``. One object per (kind, options, backend), cached and thread-safe.
+        ``.function``, ``.jacobian(wrt)`` (inlined, compiled with ``compiled=True``) and
+        ``.batch(n)``. One object per (kind, options, compiled), cached and thread-safe.
 
         Parameters
         ----------
         kind : {"exact", "approx"}
             The exact map (options ``steps``, ``looped``) or the AAS map.
-        backend : {"vm", "c"}
-            CasADi's virtual machine, or C compiled by the system compiler (cached).
+        compiled : {False, True, "auto"}
+            CasADi's virtual machine, C compiled by the system compiler (cached), or C when
+            a compiler is found (:func:`slipcas.backends.evaluator`).
+        backend : {"vm", "c"}, optional
+            Deprecated spelling of ``compiled`` (``"c"`` is ``True``, ``"vm"`` ``False``).
         **options
             The map's options (see :meth:`map_options`).
 
         Raises
         ------
         ArgumentError
-            A ``ValueError`` naming a bad ``kind``, ``backend`` or option.
+            A ``ValueError`` naming a bad ``kind``, ``compiled`` or option.
         """
-        if backend not in BACKENDS:
-            raise ArgumentError(f"backend must be 'vm' or 'c', got {backend!r}")
+        if backend is not None:
+            if backend not in BACKENDS:
+                raise ArgumentError(f"backend must be 'vm' or 'c', got {backend!r}")
+            warn_deprecated("model.map(backend=...) is deprecated: use compiled=True "
+                            "(backend='c') or compiled=False (backend='vm')")
+            compiled = backend == "c"
+        compiled = as_compiled(compiled)
         opts = self._options(kind, options)
-        return self.cached_function(("return_map", kind, backend, opts),
-                                    lambda: ReturnMap(self, kind, backend, opts.as_dict()))
+        return self.cached_function(("return_map", kind, compiled, opts),
+                                    lambda: ReturnMap(self, kind, compiled, opts.as_dict()))
 
     def cached_function(self, key: Hashable, builder: Callable[[], Any]) -> Any:
         """Cache any Function (or other object) derived from this model, built once by

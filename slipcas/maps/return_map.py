@@ -91,10 +91,7 @@ def _rebuild(model, kind: str, compiled: Any, options: dict) -> "ReturnMap":
     compiled = as_compiled(compiled)
     key = (pickle.dumps(model), kind, compiled, tuple(sorted(options.items())))
     if key not in _REBUILT:
-        if compiled == "auto":
-            _REBUILT[key] = ReturnMap(model, kind, compiled, options)
-        else:
-            _REBUILT[key] = model.map(kind, backend="c" if compiled else "vm", **options)
+        _REBUILT[key] = model.map(kind, compiled=compiled, **options)
     return _REBUILT[key]
 
 

@@ -280,7 +280,7 @@ def test_grid_with_no_viable_cell(vibly_model, tmp_path):
     (dict(action_grid=[-2.0, 0.0]), r"\(-pi/2, pi/2\)"),
     (dict(energy=float("inf")), "energy must be positive and finite"),
     (dict(energy=0.0), "energy must be positive and finite"),
-    (dict(p=[-1.0, 0.0]), "k > 0"),
+    (dict(p=[-1.0, 0.0]), r"p\[k\] \(spring, N/m\) must be positive"),
     (dict(chunk=0), "chunk must be a positive integer"),
 ])
 def test_viability_bad_arguments(vibly_model, kw, message):

@@ -128,7 +128,7 @@ def test_sensor_failure_ends_a_simulation(tdslip):
     (dict(sensor="encoder"), "sensor must be an Encoder, an ApexNoise or None"),
     (dict(kind="robot"), "kind must be 'exact' or 'reference'"),
     (dict(m_leg=-1.0), "m_leg must be a non-negative finite number"),
-    (dict(p_true=[-1.0, 3.0]), "p_true must be"),
+    (dict(p_true=[-1.0, 3.0]), r"p_true\[k\] \(spring, N/m\) must be positive"),
 ])
 def test_bad_plant_arguments(tdslip, kw, msg):
     args = dict(p_true=P)

@@ -48,6 +48,7 @@ from slipcas.control.adaptive.update_law import (  # noqa: F401  (re-exported: t
     predictor_function,
 )
 from slipcas.errors import ArgumentError
+from slipcas.models.arguments import check_parameters
 from slipcas.models.base import as_vector
 from slipcas.vocabulary import check_compiled, renamed_argument
 
@@ -229,10 +230,7 @@ class AdaptiveController:
 
         self.estimator = check_estimator(estimator)
         p0 = as_vector("p0", p0, 2, ("k", "d"))
-        if p0[0] <= 0:
-            raise ValueError(f"p0[k] (spring, N/m) must be positive, got {p0[0]}")
-        if p0[1] < 0:
-            raise ValueError(f"p0[d] (damping, N s/m) must be non-negative, got {p0[1]}")
+        check_parameters(p0[0], p0[1], name="p0")
         check_predictor(predictor)
         check_predictor(deadbeat, "deadbeat")
         gain, max_rel_step, rcond = check_settings(gain, max_rel_step, rcond)

@@ -26,6 +26,7 @@ import numpy as np
 
 from slipcas.errors import ArgumentError, SensorError
 from slipcas.estimation.apex import MIN_FLIGHT_SAMPLES, ApexEstimate, FlightFitError, apex_from_flight
+from slipcas.models.arguments import check_parameters
 from slipcas.models.base import DEFAULT_TAU_MAX, as_vector
 
 __all__ = ["ApexNoise", "Encoder", "Flight", "RobotPlant", "SensorError", "THESIS_TAU_MAX",
@@ -266,8 +267,7 @@ class RobotPlant:
         if kind not in ("exact", "reference"):
             raise ArgumentError(f"kind must be 'exact' or 'reference', got {kind!r}")
         self.p_true = as_vector("p_true", p_true, 2, ("k", "d"))
-        if self.p_true[0] <= 0 or self.p_true[1] < 0:
-            raise ArgumentError(f"p_true must be [k > 0 N/m, d >= 0 N s/m], got {self.p_true.tolist()}")
+        check_parameters(*self.p_true, name="p_true")
         m_leg = model.m_leg if m_leg is None else _nonneg("m_leg", m_leg, "kg")
         self.model = with_leg_mass(model, m_leg)
         try:

@@ -24,6 +24,7 @@ from slipcas.control.simulation.plants import MapPlant
 from slipcas.control.simulation.protocols import FixedEstimate, LoopController, as_controller, as_plant
 from slipcas.control.simulation.step import closed_loop_step
 from slipcas.errors import ArgumentError, SlipcasError
+from slipcas.models.arguments import check_parameters
 from slipcas.models.base import as_vector
 from slipcas.progress import Progress
 
@@ -247,8 +248,8 @@ def basin(controller, X_goal, p_true, z_grid, ydot_grid, p_hat=None, plant=None,
     Xg = as_vector("X_goal", X_goal, 2, ("z", "ydot"))
     pt = as_vector("p_true", p_true, 2, ("k", "d"))
     ph = pt.copy() if p_hat is None else as_vector("p_hat", p_hat, 2, ("k", "d"))
-    if pt[0] <= 0 or pt[1] < 0 or ph[0] <= 0 or ph[1] < 0:
-        raise ArgumentError("p_true and p_hat must have k > 0 (N/m) and d >= 0 (N s/m)")
+    check_parameters(*pt, name="p_true")
+    check_parameters(*ph, name="p_hat")
     zg = _grid("z_grid", z_grid, "m")
     yg = _grid("ydot_grid", ydot_grid, "m/s")
     _check_run(strides, tol)
@@ -351,8 +352,7 @@ def parameter_basin(controller, X0, X_goal, p_true, k_ratios, d_ratios, plant=No
     X0 = as_vector("X0", X0, 2, ("z", "ydot"))
     Xg = as_vector("X_goal", X_goal, 2, ("z", "ydot"))
     pt = as_vector("p_true", p_true, 2, ("k", "d"))
-    if pt[0] <= 0 or pt[1] < 0:
-        raise ArgumentError("p_true must have k > 0 (N/m) and d >= 0 (N s/m)")
+    check_parameters(*pt, name="p_true")
     kr = _grid("k_ratios", k_ratios, "dimensionless")
     dr = _grid("d_ratios", d_ratios, "dimensionless")
     _check_run(strides, tol)

@@ -27,6 +27,7 @@ import numpy as np
 from slipcas.analysis.errors import NoViableCell
 from slipcas.analysis.io import Result
 from slipcas.errors import ArgumentError, Status
+from slipcas.models.arguments import check_parameters
 from slipcas.models.base import as_vector
 from slipcas.vocabulary import renamed_argument
 
@@ -240,8 +241,7 @@ def viability(model, z_grid, action_grid, p, energy: float, controls=None, kind:
     if not np.all(np.abs(ag) < math.pi / 2):
         raise ArgumentError("action_grid (touchdown angles) must lie in (-pi/2, pi/2) rad")
     p = as_vector("p", p, 2, ("k", "d"))
-    if p[0] <= 0 or p[1] < 0:
-        raise ArgumentError(f"p must have k > 0 (N/m) and d >= 0 (N s/m), got {p.tolist()}")
+    check_parameters(p[0], p[1])
     try:
         energy = float(energy)
     except (TypeError, ValueError):

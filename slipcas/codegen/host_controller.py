@@ -26,6 +26,7 @@ from typing import Sequence
 import numpy as np
 
 from slipcas.codegen.native import NativeExport
+from slipcas.models.arguments import as_vector, check_parameters
 
 __all__ = ["ExportedController"]
 
@@ -61,9 +62,8 @@ class ExportedController:
         missing = [k for k in need if k not in native.exports]
         if missing:
             raise ValueError(f"the export has no {', '.join(missing)} (needed by the {kind} controller)")
-        p0 = np.asarray(p0, dtype=float).reshape(-1)
-        if p0.size != 2 or not np.all(np.isfinite(p0)) or p0[0] <= 0 or p0[1] < 0:
-            raise ValueError(f"p0 must be [k > 0 (N/m), d >= 0 (N s/m)], got {p0.tolist()}")
+        p0 = as_vector("p0", p0, 2, ("k", "d"))
+        check_parameters(*p0, name="p0")
         self.native, self.model, self.kind = native, model, kind
         if bounds is None:
             bounds = ((0.01 * p0[0], 100 * p0[0]), (0.0, 100 * max(p0[1], 1.0)))

@@ -156,7 +156,7 @@ def test_nlp_fallback_reaches_goal_from_a_poor_start():
     m = TdSlip()
     db = Deadbeat(m)
     X, Xg, p = np.array([0.3, 1.5]), np.array([0.31, 1.55]), np.array([4800.0, 8.0])
-    res = db._fallback(X, Xg, p, np.array([-0.9, 0.0, 0.25]), "forced")
+    res = db.fallback_solve(X, Xg, p, np.array([-0.9, 0.0, 0.25]), "forced")
     assert res.method == "nlp"
     assert rel_err(m.step(X, res.u, p, approx=True), Xg) < 1e-10
 

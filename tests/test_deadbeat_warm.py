@@ -133,7 +133,8 @@ def test_exact_warm_start_needs_no_exact_jacobian(rel):
     ref = db.solve(X, G, p)
     warm = db.solve(X, G, p, previous=ref.command * (1 + rel))
     assert warm.warm and warm.jacobians == 0
-    assert 0 < warm.newton_iterations <= BROYDEN_STEPS or rel == 0.0
+    assert 0 < warm.broyden_iterations <= BROYDEN_STEPS or rel == 0.0
+    assert warm.newton_iterations == 0 and warm.iterations == warm.broyden_iterations
     reached = _apex(model, "exact", db, X, warm.u, p)
     assert np.max(np.abs(reached - G)) / np.linalg.norm(G) <= POLISH_ABSTOL
     np.testing.assert_allclose(warm.u, ref.u, rtol=0, atol=1e-9)
@@ -143,23 +144,29 @@ def test_broyden_steps_that_do_not_converge_hand_over_to_newton(monkeypatch):
     """With one Broyden step allowed, a start 2 % off does not converge: Newton from the better
     of the start and the step takes over (Jacobians evaluated) and the warm result is still
     kept, the same in the VM and in the code-generatable Function."""
-    import slipcas.control.deadbeat.solver as solver
+    import slipcas.control.deadbeat.graph as graph
+    from slipcas.control.deadbeat.fallback import newton_from
 
-    monkeypatch.setattr(solver, "BROYDEN_STEPS", 1)
+    monkeypatch.setattr(graph, "BROYDEN_STEPS", 1)
     model = slipcas.Slip()  # a fresh model: its cached Functions are built with one step
     db = _db(model, "exact")
     (X, G, p), = random_goal_cases(model, 1, seed=5, rel=0.03)
     ref = db.solve(X, G, p)
     start = ref.command * 1.02
-    *_, done, steps, v_best, _B = db._fns["polish"](X, G, p, start, np.full((db.n, db.n), np.nan))
+    polish = db.graph.polish
+    pol = graph.named(polish, polish(X, G, p, start, np.full((db.n, db.n), np.nan)))
+    done, steps, v_best = pol["done"], pol["steps"], pol["v_best"]
     assert int(done) == 0 and int(steps) == 1
     # Newton starts at the Broyden step with the smaller residual: no more Jacobians than from the start
-    stride = db._fns["stride"]
-    r_start, r_best = (np.max(np.abs(np.asarray(stride(v, X, G, p)[2]))) for v in (start, v_best))
+    stride = db.graph.stride
+    r_start, r_best = (np.max(np.abs(np.asarray(graph.named(stride, stride(v, X, G, p))["r"]))) for v in (start, v_best))
     assert r_best <= r_start
     warm = db.solve(X, G, p, previous=start)
-    assert warm.warm and warm.jacobians > 0 and warm.newton_iterations > 1
-    assert warm.jacobians <= db._run_from(X, G, p, start)["jacobians"]
+    # one Broyden step, then Newton: each counted once, and together the linear solves
+    assert warm.warm and warm.jacobians > 0 and warm.broyden_iterations == 1 and warm.newton_iterations >= 1
+    assert warm.iterations == warm.newton_iterations + warm.broyden_iterations
+    assert warm.jacobians == warm.newton_iterations + 1  # one Newton solve: one Jacobian per step and one more
+    assert warm.jacobians <= newton_from(db.graph, X, G, p, start)["jacobians"]
     np.testing.assert_allclose(warm.u, ref.u, rtol=0, atol=1e-9)
     u, v, status, kept = db.warm_function()(X, G, p, start)
     assert int(status) == 0 and int(kept) == 1
@@ -184,7 +191,7 @@ def test_exact_warm_start_carries_its_broyden_matrix_to_the_next_stride():
     plain = db.solve(X2, G, p2, previous=second.command)
     carried = db.solve(X2, G, p2, previous=second.command, jacobian=second.broyden_matrix)
     assert carried.warm and carried.jacobians == 0
-    assert carried.newton_iterations <= plain.newton_iterations
+    assert carried.iterations <= plain.iterations
     reached = _apex(model, "exact", db, X2, carried.u, p2)
     assert np.linalg.norm(reached - G) / np.linalg.norm(G) <= TOLERANCE["exact"]
     np.testing.assert_allclose(carried.u, plain.u, rtol=0, atol=1e-9)

@@ -113,9 +113,9 @@ def test_exact_deadbeat_newton_jacobian_equals_ad_of_the_residual(tdslip, slip):
         db = Deadbeat(model, map="exact")
         n = db.n
         v, X, Xg, p = ca.MX.sym("v", n), ca.MX.sym("X", 2), ca.MX.sym("Xg", 2), ca.MX.sym("p", 2)
-        r = db._stride(v, X, Xg, p)["r"]
+        r = db.equations.stride(v, X, Xg, p)["r"]
         ad = ca.Function("ad", [v, X, Xg, p], [ca.jacobian(r, v), r])
-        tan = ca.Function("tan", [v, X, Xg, p], [db._stride_jacobian(v, X, Xg, p)[k] for k in ("J", "r")])
+        tan = ca.Function("tan", [v, X, Xg, p], [db.equations.stride_jacobian(v, X, Xg, p)[k] for k in ("J", "r")])
         for Xc, uc, pc in valid_strides(model, 4, seed=13):
             res = db.solve(Xc, Xc, pc)
             for vc in (res.command, res.command * 1.01):

@@ -563,9 +563,10 @@ def _solve_rows(task) -> dict:
     method = np.full(m_rows, "newton", dtype=object)
     reason = np.full(m_rows, "", dtype=object)
     pad = np.vstack([rows, np.repeat(rows[-1:], chunk - m_rows, axis=0)])
-    out = db.batch(chunk)(pad[:, :2].T, pad[:, 2:].T, np.tile(p[:, None], (1, chunk)))
-    out = [np.asarray(o).reshape(-1, chunk)[:, :m_rows] for o in out]
-    v0, vs, us, Xn, err, _, _, _, status = out
+    batch = db.batch(chunk)
+    outs = batch(pad[:, :2].T, pad[:, 2:].T, np.tile(p[:, None], (1, chunk)))
+    out = {k: np.asarray(o).reshape(-1, chunk)[:, :m_rows] for k, o in zip(batch.name_out(), outs)}
+    v0, vs, us, Xn, err, status = (out[k] for k in ("v0", "v", "u", "X_next", "err", "status"))
     ok = status[0] == 0
     u[ok], Xr[ok], v[ok], res[ok] = us.T[ok], Xn.T[ok], vs.T[ok], err[0][ok]
     for j in np.flatnonzero(~ok):
@@ -575,7 +576,7 @@ def _solve_rows(task) -> dict:
             method[j], reason[j] = "infeasible", f"Newton {why} (fallback off)"
             continue
         try:
-            rr = db._fallback(X, Xg, p, v0[:, j], why)
+            rr = db.fallback_solve(X, Xg, p, v0[:, j], why)
             u[j], Xr[j], v[j], res[j], method[j] = rr.u, rr.X_reached, rr.command, rr.residual, "nlp"
         except InfeasibleGoal as e:
             method[j], reason[j] = "infeasible", e.reason

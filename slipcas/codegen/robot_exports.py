@@ -14,6 +14,7 @@ import casadi as ca
 import numpy as np
 
 from slipcas.codegen.spec import Port
+from slipcas.maps.hybrid import finite_all
 
 __all__ = ["ROBOT_FUNCTIONS", "APEX_WINDOW", "ApexStatus", "apex_estimate_function", "robot_export"]
 
@@ -105,11 +106,11 @@ def _exact_deadbeat(model, exact_options, limits, fallback):
     db = Deadbeat(model, map="exact", limits=limits, map_options=exact_options)
     X, Xg, p = ca.MX.sym("X", 2), ca.MX.sym("X_goal", 2), ca.MX.sym("p", 2)
     name = f"slipcas_{model.name}_exact_deadbeat"
-    warm = db._fns["warm"]
+    warm = db.graph.warm
     vp = ca.MX.sym("v_prev", db.n)
     out = dict(zip(warm.name_out(), warm(X, Xg, p, vp)))
     u, status = out["u"], out["status"]
-    ok = ca.logic_and(status == 0, _finite(u))
+    ok = ca.logic_and(status == 0, finite_all(u))
     u_safe = ca.if_else(ok, u, ca.DM(fallback))
     v_out = ca.if_else(ok, out["v"], ca.DM.nan(db.n, 1))
     return db, ca.Function(name, [X, Xg, p, vp], [u_safe, v_out, status],
@@ -234,7 +235,7 @@ def robot_export(key: str, model, exact_options: dict, limits, fallback_control,
         X, u, Xn = ca.MX.sym("X", 2), ca.MX.sym("u", 3), ca.MX.sym("X_next", 2)
         R, RX, p, P = ca.MX.sym("R", 2, 2), ca.MX.sym("R_X", 2, 2), ca.MX.sym("p_hat", 2), ca.MX.sym("P", 2, 2)
         B, Q = ca.MX.sym("bounds", 2, 2), ca.MX.sym("Q", 2, 2)
-        in_ok = ca.logic_and(_finite(X), _finite(u))
+        in_ok = ca.logic_and(finite_all(X), finite_all(u))
         Xs = ca.if_else(in_ok, X, ca.DM([1.0, 1.0]))
         us = ca.if_else(in_ok, u, ca.DM(fb))
         Xp, J, A, valid = pred(Xs, us, p)
@@ -267,13 +268,6 @@ def robot_export(key: str, model, exact_options: dict, limits, fallback_control,
              Port("limited", (1, 1), "1 if the step was capped or clipped")],
             "ESTIMATOR")
     raise ValueError(f"unknown robot export {key!r}")
-
-
-def _finite(e):
-    ok = ca.MX(1)
-    for i in range(e.numel()):
-        ok = ca.logic_and(ok, ca.logic_and(e[i] == e[i], ca.fabs(e[i]) < math.inf))
-    return ok
 
 
 _UPDATE_DOC = {

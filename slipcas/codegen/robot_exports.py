@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import enum
 import math
+from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from slipcas.codegen.spec import Port
+from slipcas.codegen.spec import Export, Port
 from slipcas.maps.hybrid import finite_all
 
 __all__ = ["ROBOT_FUNCTIONS", "APEX_WINDOW", "ApexStatus", "apex_estimate_function", "robot_export"]
@@ -127,147 +129,200 @@ def _update(model, exact_options, gain, max_rel_step, rcond):
                            tangent_directions=len(model.deadbeat_unknowns))
 
 
+@dataclass(frozen=True)
+class _Context:
+    """What every robot export is built from, and the ports several of them share."""
+
+    key: str
+    model: Any
+    exact_options: dict
+    limits: Any
+    fb: Any  # the checked fallback control
+    gain: float
+    max_rel_step: float
+    rcond: float
+
+    @property
+    def prefix(self) -> str:
+        return f"slipcas_{self.model.name}"
+
+    @property
+    def udoc(self) -> str:
+        return ", ".join(f"{n} [{u}]" for n, u in zip(self.model.control_names, self.model.control_units))
+
+    @property
+    def fbs(self) -> str:
+        return ", ".join(f"{v:.6g}" for v in self.fb)
+
+    def X_in(self) -> Port:
+        return Port("X", (2, 1), "apex before the stride [z (m), ydot (m/s)]")
+
+    def vprev_in(self) -> Port:
+        vdoc = ", ".join(self.model.deadbeat_unknowns)
+        return Port("v_prev", (len(self.model.deadbeat_unknowns), 1),
+                    f"the last call's output v [{vdoc}]; NaN on the first stride")
+
+    def v_out(self) -> Port:
+        vdoc = ", ".join(self.model.deadbeat_unknowns)
+        return Port("v", (len(self.model.deadbeat_unknowns), 1),
+                    f"the unknowns solved for [{vdoc}]: pass as the next call's v_prev (NaN with a non-zero status, "
+                    "so the next call starts from the AAS solution)")
+
+    def bounds_in(self) -> Port:
+        return Port("bounds", (2, 2), "box of the estimate, column-major [k_min, d_min, k_max, d_max] "
+                                      "(N/m, N s/m)")
+
+
 def robot_export(key: str, model, exact_options: dict, limits, fallback_control, gain: float,
                  max_rel_step: float, rcond: float):
     """The :class:`~slipcas.codegen.spec.Export` of one of :data:`ROBOT_FUNCTIONS`."""
     from slipcas.codegen.exports import check_fallback_control
-    from slipcas.codegen.spec import Export
 
-    prefix = f"slipcas_{model.name}"
-    names, units = model.control_names, model.control_units
-    udoc = ", ".join(f"{n} [{u}]" for n, u in zip(names, units))
+    builders = {"apex_estimate": _apex_export, "exact_deadbeat": _exact_deadbeat_export,
+                "exact_update": _exact_update_export, "exact_step": _exact_step_export,
+                "rls_update": _estimator_export, "ekf_update": _estimator_export}
     fb = check_fallback_control(model, fallback_control)
-    fbs = ", ".join(f"{v:.6g}" for v in fb)
-    X_in = Port("X", (2, 1), "apex before the stride [z (m), ydot (m/s)]")
-    vdoc = ", ".join(model.deadbeat_unknowns)
-    vprev_in = Port("v_prev", (len(model.deadbeat_unknowns), 1),
-                    f"the last call's output v [{vdoc}]; NaN on the first stride")
-    v_out = Port("v", (len(model.deadbeat_unknowns), 1),
-                 f"the unknowns solved for [{vdoc}]: pass as the next call's v_prev (NaN with a non-zero status, "
-                 "so the next call starts from the AAS solution)")
-    bounds_in = Port("bounds", (2, 2), "box of the estimate, column-major [k_min, d_min, k_max, d_max] "
-                                       "(N/m, N s/m)")
-    if key == "apex_estimate":
-        W = APEX_WINDOW
-        f = apex_estimate_function(model.g, W, f"{prefix}_apex_estimate")
-        return Export(
-            key, f,
-            f"Apex state [z, ydot] of one flight from the first n of {W} sampled hip positions: the "
-            f"least-squares fit of y linear and z a parabola of curvature g = {model.g:g} m/s^2 "
-            "(slipcas.estimation.apex_from_flight without its outlier rejection and ballistic check), "
-            "noise estimated from the residuals.",
-            [Port("t", (W, 1), "sample times (s), strictly increasing over the first n"),
-             Port("y", (W, 1), "horizontal hip positions (m)"),
-             Port("z", (W, 1), "hip heights (m)"),
-             Port("n", (1, 1), f"number of samples used (the first n; {APEX_MIN_SAMPLES} <= n <= {W})")],
-            [Port("X", (2, 1), "apex [z (m), ydot (m/s)]"),
-             Port("cov", (2, 2), "covariance of X (m^2, m^2/s^2), column-major, diagonal"),
-             Port("t_apex", (1, 1), "apex time (s, the clock of t)")],
-            "APEX")
-    if key == "exact_deadbeat":
-        db, f = _exact_deadbeat(model, exact_options, limits, fb)
-        return Export(
-            key, f,
-            f"Deadbeat control (3.1) of the {model.name} model by inverting the exact map "
-            "(as slipcas.control.Deadbeat(map='exact').warm_function): Broyden steps from the last stride's "
-            "unknowns v_prev (fast_newton when they do not converge); fast_newton from the AAS deadbeat's "
-            "solution (the energy-balance seed when that fails) on the first stride (v_prev NaN) or when the "
-            "warm-started solve fails.",
-            [Port("X", (2, 1), "current apex [z (m), ydot (m/s)]"),
-             Port("X_goal", (2, 1), "goal apex [z* (m), ydot* (m/s)]"),
-             Port("p", (2, 1), "parameter estimate [k (N/m), d (N s/m)]"), vprev_in],
-            [Port("u", (3, 1), f"control [{udoc}]; with a non-zero status the fallback [{fbs}] (never NaN)"),
-             v_out],
-            "DEADBEAT",
-            notes=[f"Limits: {model.deadbeat_limits_text(db.limits)}.", "No Ipopt fallback: act on the status."])
-    if key == "exact_update":
-        f = _update(model, exact_options, gain, max_rel_step, rcond)
-        order = [n for n in f.name_out() if n != "status"] + ["status"]
-        fun = _status_last(f"{prefix}_exact_update", f, order)
-        return Export(
-            key, fun,
-            f"One update (3.4)-(3.8) with the exact-map predictor (ESM), gain K_e = {gain:g}, step cap "
-            f"{max_rel_step:g}, rcond {rcond:g}: slipcas.control.AdaptiveController(predictor='exact').observe.",
-            [X_in, Port("u", (3, 1), "control applied"),
-             Port("X_next", (2, 1), "measured apex after the stride [z (m), ydot (m/s)]"),
-             Port("p_hat", (2, 1), "current estimate [k (N/m), d (N s/m)]"), bounds_in],
-            [Port(n, tuple(fun.sparsity_out(i).shape), _UPDATE_DOC[n]) for i, n in enumerate(order) if n != "status"],
-            "UPDATE")
-    if key == "exact_step":
-        db, fdb = _exact_deadbeat(model, exact_options, limits, fb)
-        upd = _update(model, exact_options, gain, max_rel_step, rcond)
-        X, Xg, Xl, ul = ca.MX.sym("X", 2), ca.MX.sym("X_goal", 2), ca.MX.sym("X_last", 2), ca.MX.sym("u_last", 3)
-        p, B = ca.MX.sym("p_hat", 2), ca.MX.sym("bounds", 2, 2)
-        out = dict(zip(upd.name_out(), upd.call([Xl, ul, X, p, B])))
-        p_new = out["p_new"]
-        vp = ca.MX.sym("v_prev", db.n)
-        u, v, st = fdb(X, Xg, p_new, vp)
-        fun = ca.Function(f"{prefix}_exact_step", [X, Xg, Xl, ul, p, B, vp],
-                          [u, p_new, ca.densify(out["status"]), v, st],
-                          ["X", "X_goal", "X_last", "u_last", "p_hat", "bounds", "v_prev"],
-                          ["u", "p_new", "update_status", "v", "status"])
-        return Export(
-            key, fun,
-            "The whole 'exact' controller step at an apex: update the estimate from the last stride with "
-            "the exact-map predictor (exact_update), then the exact deadbeat (exact_deadbeat) for the goal "
-            "on the new estimate, warm-started from the last stride's unknowns v_prev.",
-            [Port("X", (2, 1), "measured apex now [z (m), ydot (m/s)]"),
-             Port("X_goal", (2, 1), "goal of the next apex [z* (m), ydot* (m/s)]"),
-             Port("X_last", (2, 1), "measured apex before the last stride [z (m), ydot (m/s)]"),
-             Port("u_last", (3, 1), "control applied in the last stride"),
-             Port("p_hat", (2, 1), "estimate before the update [k (N/m), d (N s/m)]"), bounds_in, vprev_in],
-            [Port("u", (3, 1), f"next control [{udoc}]; the fallback [{fbs}] with a non-zero status"),
-             Port("p_new", (2, 1), "updated estimate [k (N/m), d (N s/m)]"),
-             Port("update_status", (1, 1), "the update's status (SLIPCAS_UPDATE_* codes)"), v_out],
-            "DEADBEAT",
-            notes=[f"Limits: {model.deadbeat_limits_text(db.limits)}."])
-    if key in ("rls_update", "ekf_update"):
-        from slipcas.control.adaptive.estimators import (
-            DEFAULT_FORGETTING,
-            ESTIMATOR_OUTPUTS,
-            estimator_law_function,
-            estimator_predictor_function,
-        )
+    if key not in builders:
+        raise ValueError(f"unknown robot export {key!r}")
+    return builders[key](_Context(key, model, exact_options, limits, fb, gain, max_rel_step, rcond))
 
-        kind = key.split("_")[0]
-        pred = estimator_predictor_function(model, "exact", **exact_options)
-        law = estimator_law_function(kind)
-        X, u, Xn = ca.MX.sym("X", 2), ca.MX.sym("u", 3), ca.MX.sym("X_next", 2)
-        R, RX, p, P = ca.MX.sym("R", 2, 2), ca.MX.sym("R_X", 2, 2), ca.MX.sym("p_hat", 2), ca.MX.sym("P", 2, 2)
-        B, Q = ca.MX.sym("bounds", 2, 2), ca.MX.sym("Q", 2, 2)
-        in_ok = ca.logic_and(finite_all(X), finite_all(u))
-        Xs = ca.if_else(in_ok, X, ca.DM([1.0, 1.0]))
-        us = ca.if_else(in_ok, u, ca.DM(fb))
-        Xp, J, A, valid = pred(Xs, us, p)
-        outs = dict(zip(ESTIMATOR_OUTPUTS, law.call([X, u, Xp, J, A, valid, Xn, R, RX, p, P, B, Q,
-                                                     ca.MX(DEFAULT_FORGETTING), ca.MX(max_rel_step), ca.MX(1.0)])))
-        order = ["p_new", "P_new", "e", "X_pred", "S", "step", "limited"]
-        fun = ca.Function(f"{prefix}_{key}", [X, u, Xn, R, RX, p, P, B, Q],
-                          [ca.densify(outs[n]) for n in order] + [ca.densify(outs["status"])],
-                          ["X", "u", "X_next", "R", "R_X", "p_hat", "P", "bounds", "Q"], order + ["status"])
-        what = ("extended Kalman filter with a random walk of covariance Q" if kind == "ekf"
-                else f"recursive least squares with forgetting {DEFAULT_FORGETTING:g} (Q unused)")
-        return Export(
-            key, fun,
-            f"One stride of the {what} on p = [k, d] with the exact-map predictor and its AD Jacobians "
-            "(slipcas.control.adaptive.estimators), step cap "
-            f"{max_rel_step:g} relative, clipped to the bounds.",
-            [X_in, Port("u", (3, 1), "control applied"),
-             Port("X_next", (2, 1), "measured apex after the stride [z (m), ydot (m/s)]"),
-             Port("R", (2, 2), "covariance of X_next (m^2, m^2/s^2), column-major (apex_estimate's cov)"),
-             Port("R_X", (2, 2), "covariance of X (the previous stride's R)"),
-             Port("p_hat", (2, 1), "current estimate [k (N/m), d (N s/m)]"),
-             Port("P", (2, 2), "its covariance ((N/m)^2, (N s/m)^2), column-major"), bounds_in,
-             Port("Q", (2, 2), "random-walk covariance per stride ((N/m)^2, (N s/m)^2)")],
-            [Port("p_new", (2, 1), "new estimate (= p_hat when skipped)"),
-             Port("P_new", (2, 2), "its covariance: the error bars"),
-             Port("e", (2, 1), "innovation X_next - X_pred [m, m/s]; NaN if no prediction"),
-             Port("X_pred", (2, 1), "exact-map prediction g(X, u, p_hat) [m, m/s]"),
-             Port("S", (2, 2), "innovation covariance"),
-             Port("step", (2, 1), "applied change p_new - p_hat"),
-             Port("limited", (1, 1), "1 if the step was capped or clipped")],
-            "ESTIMATOR")
-    raise ValueError(f"unknown robot export {key!r}")
+
+def _apex_export(c: _Context):
+    W = APEX_WINDOW
+    f = apex_estimate_function(c.model.g, W, f"{c.prefix}_apex_estimate")
+    return Export(
+        c.key, f,
+        f"Apex state [z, ydot] of one flight from the first n of {W} sampled hip positions: the "
+        f"least-squares fit of y linear and z a parabola of curvature g = {c.model.g:g} m/s^2 "
+        "(slipcas.estimation.apex_from_flight without its outlier rejection and ballistic check), "
+        "noise estimated from the residuals.",
+        [Port("t", (W, 1), "sample times (s), strictly increasing over the first n"),
+         Port("y", (W, 1), "horizontal hip positions (m)"),
+         Port("z", (W, 1), "hip heights (m)"),
+         Port("n", (1, 1), f"number of samples used (the first n; {APEX_MIN_SAMPLES} <= n <= {W})")],
+        [Port("X", (2, 1), "apex [z (m), ydot (m/s)]"),
+         Port("cov", (2, 2), "covariance of X (m^2, m^2/s^2), column-major, diagonal"),
+         Port("t_apex", (1, 1), "apex time (s, the clock of t)")],
+        "APEX")
+
+
+def _exact_deadbeat_export(c: _Context):
+    db, f = _exact_deadbeat(c.model, c.exact_options, c.limits, c.fb)
+    return Export(
+        c.key, f,
+        f"Deadbeat control (3.1) of the {c.model.name} model by inverting the exact map "
+        "(as slipcas.control.Deadbeat(map='exact').warm_function): Broyden steps from the last stride's "
+        "unknowns v_prev (fast_newton when they do not converge); fast_newton from the AAS deadbeat's "
+        "solution (the energy-balance seed when that fails) on the first stride (v_prev NaN) or when the "
+        "warm-started solve fails.",
+        [Port("X", (2, 1), "current apex [z (m), ydot (m/s)]"),
+         Port("X_goal", (2, 1), "goal apex [z* (m), ydot* (m/s)]"),
+         Port("p", (2, 1), "parameter estimate [k (N/m), d (N s/m)]"), c.vprev_in()],
+        [Port("u", (3, 1), f"control [{c.udoc}]; with a non-zero status the fallback [{c.fbs}] (never NaN)"),
+         c.v_out()],
+        "DEADBEAT",
+        notes=[f"Limits: {c.model.deadbeat_limits_text(db.limits)}.", "No Ipopt fallback: act on the status."])
+
+
+def _exact_update_export(c: _Context):
+    f = _update(c.model, c.exact_options, c.gain, c.max_rel_step, c.rcond)
+    order = [n for n in f.name_out() if n != "status"] + ["status"]
+    fun = _status_last(f"{c.prefix}_exact_update", f, order)
+    return Export(
+        c.key, fun,
+        f"One update (3.4)-(3.8) with the exact-map predictor (ESM), gain K_e = {c.gain:g}, step cap "
+        f"{c.max_rel_step:g}, rcond {c.rcond:g}: slipcas.control.AdaptiveController(predictor='exact').observe.",
+        [c.X_in(), Port("u", (3, 1), "control applied"),
+         Port("X_next", (2, 1), "measured apex after the stride [z (m), ydot (m/s)]"),
+         Port("p_hat", (2, 1), "current estimate [k (N/m), d (N s/m)]"), c.bounds_in()],
+        [Port(n, tuple(fun.sparsity_out(i).shape), _UPDATE_DOC[n]) for i, n in enumerate(order) if n != "status"],
+        "UPDATE")
+
+
+def _exact_step_export(c: _Context):
+    db, fdb = _exact_deadbeat(c.model, c.exact_options, c.limits, c.fb)
+    upd = _update(c.model, c.exact_options, c.gain, c.max_rel_step, c.rcond)
+    X, Xg, Xl, ul = ca.MX.sym("X", 2), ca.MX.sym("X_goal", 2), ca.MX.sym("X_last", 2), ca.MX.sym("u_last", 3)
+    p, B = ca.MX.sym("p_hat", 2), ca.MX.sym("bounds", 2, 2)
+    out = dict(zip(upd.name_out(), upd.call([Xl, ul, X, p, B])))
+    p_new = out["p_new"]
+    vp = ca.MX.sym("v_prev", db.n)
+    u, v, st = fdb(X, Xg, p_new, vp)
+    fun = ca.Function(f"{c.prefix}_exact_step", [X, Xg, Xl, ul, p, B, vp],
+                      [u, p_new, ca.densify(out["status"]), v, st],
+                      ["X", "X_goal", "X_last", "u_last", "p_hat", "bounds", "v_prev"],
+                      ["u", "p_new", "update_status", "v", "status"])
+    return Export(
+        c.key, fun,
+        "The whole 'exact' controller step at an apex: update the estimate from the last stride with "
+        "the exact-map predictor (exact_update), then the exact deadbeat (exact_deadbeat) for the goal "
+        "on the new estimate, warm-started from the last stride's unknowns v_prev.",
+        [Port("X", (2, 1), "measured apex now [z (m), ydot (m/s)]"),
+         Port("X_goal", (2, 1), "goal of the next apex [z* (m), ydot* (m/s)]"),
+         Port("X_last", (2, 1), "measured apex before the last stride [z (m), ydot (m/s)]"),
+         Port("u_last", (3, 1), "control applied in the last stride"),
+         Port("p_hat", (2, 1), "estimate before the update [k (N/m), d (N s/m)]"), c.bounds_in(), c.vprev_in()],
+        [Port("u", (3, 1), f"next control [{c.udoc}]; the fallback [{c.fbs}] with a non-zero status"),
+         Port("p_new", (2, 1), "updated estimate [k (N/m), d (N s/m)]"),
+         Port("update_status", (1, 1), "the update's status (SLIPCAS_UPDATE_* codes)"), c.v_out()],
+        "DEADBEAT",
+        notes=[f"Limits: {c.model.deadbeat_limits_text(db.limits)}."])
+
+
+def _estimator_function(c: _Context, kind: str) -> ca.Function:
+    """``(X, u, X_next, R, R_X, p_hat, P, bounds, Q) -> (p_new, P_new, e, X_pred, S, step,
+    limited, status)``: one stride of the ``kind`` (rls, ekf) estimator on the exact map."""
+    from slipcas.control.adaptive.estimators import (
+        DEFAULT_FORGETTING,
+        ESTIMATOR_OUTPUTS,
+        estimator_law_function,
+        estimator_predictor_function,
+    )
+
+    pred = estimator_predictor_function(c.model, "exact", **c.exact_options)
+    law = estimator_law_function(kind)
+    X, u, Xn = ca.MX.sym("X", 2), ca.MX.sym("u", 3), ca.MX.sym("X_next", 2)
+    R, RX, p, P = ca.MX.sym("R", 2, 2), ca.MX.sym("R_X", 2, 2), ca.MX.sym("p_hat", 2), ca.MX.sym("P", 2, 2)
+    B, Q = ca.MX.sym("bounds", 2, 2), ca.MX.sym("Q", 2, 2)
+    in_ok = ca.logic_and(finite_all(X), finite_all(u))
+    Xs = ca.if_else(in_ok, X, ca.DM([1.0, 1.0]))
+    us = ca.if_else(in_ok, u, ca.DM(c.fb))
+    Xp, J, A, valid = pred(Xs, us, p)
+    outs = dict(zip(ESTIMATOR_OUTPUTS, law.call([X, u, Xp, J, A, valid, Xn, R, RX, p, P, B, Q,
+                                                 ca.MX(DEFAULT_FORGETTING), ca.MX(c.max_rel_step), ca.MX(1.0)])))
+    order = ["p_new", "P_new", "e", "X_pred", "S", "step", "limited"]
+    return ca.Function(f"{c.prefix}_{c.key}", [X, u, Xn, R, RX, p, P, B, Q],
+                       [ca.densify(outs[n]) for n in order] + [ca.densify(outs["status"])],
+                       ["X", "u", "X_next", "R", "R_X", "p_hat", "P", "bounds", "Q"], order + ["status"])
+
+
+def _estimator_export(c: _Context):
+    from slipcas.control.adaptive.estimators import DEFAULT_FORGETTING
+
+    kind = c.key.split("_")[0]
+    fun = _estimator_function(c, kind)
+    what = ("extended Kalman filter with a random walk of covariance Q" if kind == "ekf"
+            else f"recursive least squares with forgetting {DEFAULT_FORGETTING:g} (Q unused)")
+    return Export(
+        c.key, fun,
+        f"One stride of the {what} on p = [k, d] with the exact-map predictor and its AD Jacobians "
+        "(slipcas.control.adaptive.estimators), step cap "
+        f"{c.max_rel_step:g} relative, clipped to the bounds.",
+        [c.X_in(), Port("u", (3, 1), "control applied"),
+         Port("X_next", (2, 1), "measured apex after the stride [z (m), ydot (m/s)]"),
+         Port("R", (2, 2), "covariance of X_next (m^2, m^2/s^2), column-major (apex_estimate's cov)"),
+         Port("R_X", (2, 2), "covariance of X (the previous stride's R)"),
+         Port("p_hat", (2, 1), "current estimate [k (N/m), d (N s/m)]"),
+         Port("P", (2, 2), "its covariance ((N/m)^2, (N s/m)^2), column-major"), c.bounds_in(),
+         Port("Q", (2, 2), "random-walk covariance per stride ((N/m)^2, (N s/m)^2)")],
+        [Port("p_new", (2, 1), "new estimate (= p_hat when skipped)"),
+         Port("P_new", (2, 2), "its covariance: the error bars"),
+         Port("e", (2, 1), "innovation X_next - X_pred [m, m/s]; NaN if no prediction"),
+         Port("X_pred", (2, 1), "exact-map prediction g(X, u, p_hat) [m, m/s]"),
+         Port("S", (2, 2), "innovation covariance"),
+         Port("step", (2, 1), "applied change p_new - p_hat"),
+         Port("limited", (1, 1), "1 if the step was capped or clipped")],
+        "ESTIMATOR")
 
 
 _UPDATE_DOC = {

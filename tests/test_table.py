@@ -112,3 +112,48 @@ def test_cli_help_states_units(capsys):
     text = capsys.readouterr().out
     for unit in ("[m]", "[m/s]", "[N/m]", "[N s/m]", "[rad]", "[N m]", "[s]"):
         assert unit in text
+
+
+def test_build_advances_its_progress_bar_per_chunk_and_chunks_change_nothing(monkeypatch):
+    """The bar steps once per task of cells (not once at the end), drawn into a log stream;
+    the controls do not depend on how the grid is cut into tasks."""
+    import io
+
+    from slipcas.control.deadbeat import table as tmod
+    from slipcas.progress import Progress
+
+    stream, updates = io.StringIO(), []
+
+    class LogBar(Progress):
+        def __init__(self, total, label="", enabled=True, **_):
+            super().__init__(total, label, enabled=enabled, force=True, stream=stream, min_interval=0.0)
+
+        def update(self, n=1):
+            updates.append(n)
+            super().update(n)
+
+    monkeypatch.setattr(tmod, "Progress", LogBar)
+    monkeypatch.setattr(tmod, "exact_miss", lambda *a, **k: {})  # not under test here (an exact-map build)
+    box = dict(z=(1.45, 1.55, 2), ydot=(1.9, 2.1, 2), z_goal=(1.4, 1.6, 3), ydot_goal=(1.8, 2.2, 3))
+    m = Slip()
+    tab = build_table(m, map="approx", fallback=False, **box)
+    n = 36
+    assert tmod.chunk_size(n) == tmod.MIN_CHUNK and len(updates) == -(-n // tmod.MIN_CHUNK) >= 3
+    assert sum(updates) == n and updates[0] == tmod.MIN_CHUNK
+    assert len([ln for ln in stream.getvalue().splitlines() if "slip table" in ln]) >= 3
+    # the whole grid in one batched call gives the same controls
+    db = tmod.Deadbeat(m, map="approx")
+    grid = np.stack(np.meshgrid(*tab.axes, indexing="ij"), axis=-1).reshape(-1, 4)
+    batch = db.batch(n)
+    out = dict(zip(batch.name_out(), batch(grid[:, :2].T, grid[:, 2:].T, np.tile(tab.p[:, None], (1, n)))))
+    ok = np.asarray(out["status"]).ravel() == 0
+    assert ok.any()
+    np.testing.assert_array_equal(np.asarray(out["u"]).T[ok], tab.u.reshape(-1, 3)[ok])
+    assert np.all(np.isnan(tab.u.reshape(-1, 3)[~ok]))
+
+
+@pytest.mark.parametrize("n, chunk", [(1, 1), (16, 16), (36, 16), (625, 32), (10**6, 2000)])
+def test_chunk_size(n, chunk):
+    from slipcas.control.deadbeat.table import chunk_size
+
+    assert chunk_size(n) == chunk

@@ -25,9 +25,11 @@ the exact map and stores the largest miss in ``info["exact_miss"]``.
 from __future__ import annotations
 
 import csv
+import functools
 import itertools
 import json
 import math
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -44,6 +46,10 @@ __all__ = ["DeadbeatTable", "LookupInfo", "TableFileError", "build_table"]
 AXES = ("z", "ydot", "z_goal", "ydot_goal")
 AXIS_UNITS = ("m", "m/s", "m", "m/s")
 _CHUNK = 2000
+#: a table build is split into about this many tasks (the progress bar's steps) ...
+PROGRESS_CHUNKS = 20
+#: ... of at least this many cells each (the batched solve's overhead per call is small)
+MIN_CHUNK = 16
 #: feasible cells checked on the exact map after a build (``info["exact_miss"]``)
 MISS_CHECK_CELLS = 32
 METHODS = ("newton", "nlp", "infeasible")
@@ -234,15 +240,7 @@ class DeadbeatTable:
                 raise TableFileError(f"{path}: field {name!r} is unreadable (truncated file?): {exc}") from None
 
         with z:
-            try:
-                meta = json.loads(str(get("meta")))
-            except json.JSONDecodeError as exc:
-                raise TableFileError(f"{path}: field 'meta' is not valid JSON: {exc}") from None
-            if not isinstance(meta, dict):
-                raise TableFileError(f"{path}: field 'meta' must be a JSON object")
-            for key in ("model", "constants", "map"):
-                if key not in meta:
-                    raise TableFileError(f"{path}: field 'meta' lacks {key!r}")
+            meta = _parse_meta(path, get("meta"))
             arrays = {name: get(name) for name in ("p", "u", "X_reached", "residual", "method", "reason")}
             axes = [get(f"axis_{a}") for a in AXES]
             rho_lo_eff = get("rho_lo_eff", required=False)
@@ -264,10 +262,16 @@ class DeadbeatTable:
         cell, NaN exactly in the cells marked infeasible, inside the physical ranges (leg
         angle in (-pi/2, pi/2) rad; SLIP lengths in (0, rho0] m; TD-SLIP ``t_f > 0`` s).
         """
+        bad = functools.partial(_bad_field, source)
+        self._validate_meta(bad)
+        shape = self._validate_axes(bad)
+        self._validate_arrays(bad, shape)
+        ok = self._validate_controls(bad)
+        if self._model_class().has_latch:
+            self._validate_latch(bad, shape, ok)
 
-        def bad(name: str, msg: str) -> TableFileError:
-            return TableFileError(f"{source}: field {name!r}: {msg}")
-
+    def _validate_meta(self, bad) -> None:
+        """Model name, map kind, constants and ``p``."""
         from slipcas.models.registry import model_names
 
         if self.__dict__.get("_model") is None and self.model_name not in model_names():
@@ -283,6 +287,9 @@ class DeadbeatTable:
         p = np.asarray(self.p)
         if p.shape != (2,) or p.dtype.kind not in "fi" or not np.all(np.isfinite(p)) or p[0] <= 0 or p[1] < 0:
             raise bad("p", f"must be [k > 0 N/m, d >= 0 N s/m], got {p!r}")
+
+    def _validate_axes(self, bad) -> tuple:
+        """The axes; returns the grid's shape."""
         shape = []
         for name, unit, ax in zip(AXES, AXIS_UNITS, self.axes):
             ax = np.asarray(ax)
@@ -293,7 +300,10 @@ class DeadbeatTable:
             if name.startswith("z") and ax[0] <= 0:
                 raise bad(f"axis_{name}", f"apex heights must be positive [m], got {ax[0]}")
             shape.append(ax.size)
-        shape = tuple(shape)
+        return tuple(shape)
+
+    def _validate_arrays(self, bad, shape: tuple) -> None:
+        """The shapes and dtypes of the per-cell arrays."""
         for name, arr, tail in (("u", self.u, (3,)), ("X_reached", self.X_reached, (2,)),
                                 ("residual", self.residual, ()), ("method", self.method, ()),
                                 ("reason", self.reason, ())):
@@ -304,6 +314,9 @@ class DeadbeatTable:
                 raise bad(name, f"must hold strings, got dtype {arr.dtype}")
             if name in ("u", "X_reached", "residual") and arr.dtype.kind != "f":
                 raise bad(name, f"must hold floats, got dtype {arr.dtype}")
+
+    def _validate_controls(self, bad) -> np.ndarray:
+        """The controls against the methods and the physical ranges; returns the feasible cells."""
         u = np.asarray(self.u)
         if np.any(np.isinf(u)):
             raise bad("u", "holds an infinite control")
@@ -323,14 +336,17 @@ class DeadbeatTable:
             problem = self.model.control_range_problem(uf)
             if problem is not None:
                 raise bad("u", problem)
-        if self._model_class().has_latch:
-            if self.rho_lo_eff is None:
-                raise bad("rho_lo_eff", "is missing (required for a SLIP table)")
-            lo = np.asarray(self.rho_lo_eff)
-            if lo.shape != shape or lo.dtype.kind != "f":
-                raise bad("rho_lo_eff", f"shape {lo.shape} does not match the axes, expected {shape}")
-            if np.any(~np.isfinite(lo[ok])):
-                raise bad("rho_lo_eff", "not finite in a feasible cell")
+        return ok
+
+    def _validate_latch(self, bad, shape: tuple, ok: np.ndarray) -> None:
+        """``rho_lo_eff`` of a table of a model with a latch."""
+        if self.rho_lo_eff is None:
+            raise bad("rho_lo_eff", "is missing (required for a SLIP table)")
+        lo = np.asarray(self.rho_lo_eff)
+        if lo.shape != shape or lo.dtype.kind != "f":
+            raise bad("rho_lo_eff", f"shape {lo.shape} does not match the axes, expected {shape}")
+        if np.any(~np.isfinite(lo[ok])):
+            raise bad("rho_lo_eff", "not finite in a feasible cell")
 
     # ------------------------------------------------------------------ lookup
     def _corners(self, q: np.ndarray):
@@ -525,6 +541,24 @@ class DeadbeatTable:
         )
 
 
+def _bad_field(source: str, name: str, msg: str) -> TableFileError:
+    return TableFileError(f"{source}: field {name!r}: {msg}")
+
+
+def _parse_meta(path: Path, raw) -> dict:
+    """The ``meta`` field of a table file: a JSON object with ``model``, ``constants``, ``map``."""
+    try:
+        meta = json.loads(str(raw))
+    except json.JSONDecodeError as exc:
+        raise TableFileError(f"{path}: field 'meta' is not valid JSON: {exc}") from None
+    if not isinstance(meta, dict):
+        raise TableFileError(f"{path}: field 'meta' must be a JSON object")
+    for key in ("model", "constants", "map"):
+        if key not in meta:
+            raise TableFileError(f"{path}: field 'meta' lacks {key!r}")
+    return meta
+
+
 def _axis(name: str, spec) -> np.ndarray:
     lo, hi, n = spec
     n = int(n)
@@ -622,17 +656,8 @@ def build_table(model, z=None, ydot=None, z_goal=None, ydot_goal=None, p=None, m
         With ``info["exact_miss"]``: the largest relative miss of the goal height and
         speed on the exact map at up to :data:`MISS_CHECK_CELLS` feasible grid cells.
     """
-    r = model.ranges
-    specs = [z, ydot, z_goal, ydot_goal]
-    keys = ("z", "ydot", "z", "ydot")
-    axes = [_axis(n, s if s is not None else (*r[k], 5)) for n, s, k in zip(AXES, specs, keys)]
-    if p is None:
-        p = [sum(r["k"]) / 2, sum(r["d"]) / 2]
-    p = as_vector("p", p, 2, ("k", "d"))
-    if p[0] <= 0:
-        raise ValueError(f"p[k] (spring, N/m) must be positive, got {p[0]}")
-    if p[1] < 0:
-        raise ValueError(f"p[d] (damping, N s/m) must be non-negative, got {p[1]}")
+    axes = _grid_axes(model, [z, ydot, z_goal, ydot_goal])
+    p = _check_p(model, p)
     if options:
         renamed_argument("build_table", "**options", "map_options")
     map_options = {**(map_options or {}), **options}
@@ -640,38 +665,12 @@ def build_table(model, z=None, ydot=None, z_goal=None, ydot_goal=None, p=None, m
     recipe = (model, map, limits, fallback, map_options)  # each worker builds its own Deadbeat from it
     shape = tuple(len(a) for a in axes)
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 4)
-    n = grid.shape[0]
-    u = np.full((n, 3), np.nan)
-    Xr = np.full((n, 2), np.nan)
-    v = np.full((n, db.n), np.nan)
-    res = np.full(n, np.nan)
-    method = np.full(n, "newton", dtype=object)
-    reason = np.full(n, "", dtype=object)
-    import time
-
     t0 = time.perf_counter()
-    chunk = min(_CHUNK, n)
-    db.batch(chunk)  # built (compiled) here first, before any task runs
-    tasks = [(db if executor is None else recipe, grid[start:start + chunk], p, chunk)
-             for start in range(0, n, chunk)]
-    with Progress(n, label=f"{model.name} table", enabled=progress) as bar:
-        from slipcas.cluster import run_tasks
-
-        outs = run_tasks(_solve_rows, tasks, executor, bar, what="table cells", size=lambda t: len(t[1]))
-    for start, out in zip(range(0, n, chunk), outs):
-        sl = slice(start, start + len(out["method"]))
-        u[sl], Xr[sl], v[sl], res[sl], method[sl], reason[sl] = (out[k] for k in
-                                                                  ("u", "X", "v", "res", "method", "reason"))
-    rho_lo_eff = None
-    if model.has_latch:
-        edge = db.latch_edge()
-        ok = np.all(np.isfinite(u), axis=1)
-        L = np.full(n, np.nan)
-        if ok.any():
-            fm = edge.map(int(ok.sum()))
-            L[ok] = np.asarray(fm(grid[ok, :2].T, u[ok, 0][None, :], np.tile(p[:, None], (1, int(ok.sum()))))).ravel()
-        rho_lo_eff = (L + np.minimum(v[:, 1], 0)).reshape(shape)
+    cells = _solve_grid(db, recipe, grid, p, executor, progress, f"{model.name} table")
+    u, method = cells["u"], cells["method"]
+    rho_lo_eff = _rho_lo_eff(db, grid, u, cells["v"], p).reshape(shape) if model.has_latch else None
     seconds = time.perf_counter() - t0
+    n = grid.shape[0]
     info = dict(cells=n, newton=int((method == "newton").sum()), nlp=int((method == "nlp").sum()),
                 infeasible=int((method == "infeasible").sum()), rate_cells_per_s=n / seconds if seconds else 0.0,
                 limits={k: getattr(db.limits, k) for k in db.limits.__dataclass_fields__},
@@ -680,14 +679,70 @@ def build_table(model, z=None, ydot=None, z_goal=None, ydot_goal=None, p=None, m
         info["map_options"] = dict(map_options)
     table = DeadbeatTable(
         model_name=model.name, constants=_model_constants(model), p=p, map_kind=map,
-        axes=axes, u=u.reshape(shape + (3,)), X_reached=Xr.reshape(shape + (2,)), residual=res.reshape(shape),
-        method=method.reshape(shape).astype("<U10"), reason=reason.reshape(shape).astype(str),
-        rho_lo_eff=rho_lo_eff, build_seconds=seconds, info=info,
+        axes=axes, u=u.reshape(shape + (3,)), X_reached=cells["X"].reshape(shape + (2,)),
+        residual=cells["res"].reshape(shape), method=method.reshape(shape).astype("<U10"),
+        reason=cells["reason"].reshape(shape).astype(str), rho_lo_eff=rho_lo_eff, build_seconds=seconds, info=info,
     )
     table.__dict__["_model"] = model  # refine=True reuses its built maps
     if not map_options and fallback:
         table.__dict__["_deadbeat"] = db
     return table
+
+
+def _grid_axes(model, specs: list) -> list[np.ndarray]:
+    """The four axes from ``(min, max, count)`` specs (None: ``model.ranges`` with 5 points)."""
+    r = model.ranges
+    keys = ("z", "ydot", "z", "ydot")
+    return [_axis(n, s if s is not None else (*r[k], 5)) for n, s, k in zip(AXES, specs, keys)]
+
+
+def _check_p(model, p) -> np.ndarray:
+    """``p = [k > 0, d >= 0]`` (default: the middle of ``model.ranges``)."""
+    if p is None:
+        r = model.ranges
+        p = [sum(r["k"]) / 2, sum(r["d"]) / 2]
+    p = as_vector("p", p, 2, ("k", "d"))
+    if p[0] <= 0:
+        raise ValueError(f"p[k] (spring, N/m) must be positive, got {p[0]}")
+    if p[1] < 0:
+        raise ValueError(f"p[d] (damping, N s/m) must be non-negative, got {p[1]}")
+    return p
+
+
+def chunk_size(n: int) -> int:
+    """Cells per task of a table of ``n`` cells: about ``n /`` :data:`PROGRESS_CHUNKS`
+    (the progress bar advances per task), at least :data:`MIN_CHUNK`, at most
+    :data:`_CHUNK` (the batched solve's width)."""
+    return max(1, min(_CHUNK, n, max(MIN_CHUNK, -(-n // PROGRESS_CHUNKS))))
+
+
+def _solve_grid(db: Deadbeat, recipe: tuple, grid: np.ndarray, p: np.ndarray, executor, progress: bool,
+                label: str) -> dict:
+    """Every cell of ``grid`` (rows ``[z, ydot, z*, ydot*]``) in tasks of :func:`chunk_size`
+    rows (here, or on ``executor``), a progress bar advanced as each task finishes: the
+    arrays ``u, X, v, res, method, reason`` over the cells."""
+    from slipcas.cluster import run_tasks
+
+    n = grid.shape[0]
+    chunk = chunk_size(n)
+    db.batch(chunk)  # built (compiled) here first, before any task runs
+    starts = range(0, n, chunk)
+    tasks = [(db if executor is None else recipe, grid[start:start + chunk], p, chunk) for start in starts]
+    with Progress(n, label=label, enabled=progress) as bar:
+        outs = run_tasks(_solve_rows, tasks, executor, bar, what="table cells", size=lambda t: len(t[1]))
+    return {k: np.concatenate([out[k] for out in outs]) for k in ("u", "X", "v", "res", "method", "reason")}
+
+
+def _rho_lo_eff(db: Deadbeat, grid: np.ndarray, u: np.ndarray, v: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """The effective latch length (m) per cell of a model with a latch: the force-liftoff
+    length plus the negative part of the leg command (NaN in infeasible cells)."""
+    edge = db.latch_edge()
+    ok = np.all(np.isfinite(u), axis=1)
+    L = np.full(grid.shape[0], np.nan)
+    if ok.any():
+        fm = edge.map(int(ok.sum()))
+        L[ok] = np.asarray(fm(grid[ok, :2].T, u[ok, 0][None, :], np.tile(p[:, None], (1, int(ok.sum()))))).ravel()
+    return L + np.minimum(v[:, 1], 0)
 
 
 def _jsonable(obj) -> bool:

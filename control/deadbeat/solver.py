@@ -21,6 +21,9 @@ they do not converge) and starts from the energy seed only when that fails; a wa
 Newton fails or the solution breaks the :class:`DeadbeatLimits`, a small Ipopt NLP
 minimises the apex error subject to the limits, then Newton polishes its solution; if
 the goal is still not reached to tolerance, :class:`InfeasibleGoal` is raised with the closest reachable apex.
+
+This module is the numeric front end; the solve itself is :mod:`~slipcas.control.deadbeat.graph`
+(``Deadbeat.graph``), the fallback :mod:`~slipcas.control.deadbeat.fallback`.
 """
 from __future__ import annotations
 

@@ -230,3 +230,63 @@ def test_carry_jacobian_must_be_a_bool(bad):
     db = _db(slipcas.Slip(), "approx")
     with pytest.raises(ValueError, match="carry_jacobian must be True or False"):
         db.warm_function(carry_jacobian=bad)
+
+
+@pytest.mark.parametrize("model", MODELS, ids=lambda m: m.name)
+def test_counts_mean_newton_steps_broyden_steps_and_their_sum(model):
+    """AAS map: Newton only (``broyden_iterations`` 0, ``iterations == newton_iterations``),
+    one Jacobian per Newton step and one more per Newton solve; the seeded solve's count is
+    the rootfinder's own from the seed."""
+    from slipcas.control.deadbeat.fallback import newton_from
+
+    db = _db(model, "approx")
+    (X, G, p), = random_goal_cases(model, 1, seed=7, rel=0.03)
+    cold = db.solve(X, G, p)
+    seed = np.asarray(db.graph.seed(X, G, p)).ravel()
+    ref = newton_from(db.graph, X, G, p, seed)
+    assert cold.newton_iterations == ref["newton_iterations"] > 0
+    assert cold.broyden_iterations == 0 and cold.iterations == cold.newton_iterations
+    assert cold.jacobians == cold.newton_iterations + 1
+    np.testing.assert_array_equal(cold.u, ref["u"])
+    # a warm start that fails (another goal's unknowns far off) then the seed: both counted
+    warm = db.solve(X, G, p, previous=cold.command * np.r_[1.0, 40.0, 1.0][:db.n])
+    assert not warm.warm and warm.newton_iterations > cold.newton_iterations
+    assert warm.jacobians == warm.newton_iterations + 2  # two Newton solves
+    np.testing.assert_array_equal(warm.u, cold.u)
+
+
+@pytest.mark.parametrize("model", MODELS, ids=lambda m: m.name)
+def test_python_reads_the_graph_it_exports(model):
+    """The VM front end's result is the code-generatable graph's (``graph.warm_carry``, what
+    the compiled path and the C export run), warm and cold; the graph is a frozen record whose
+    outputs are named."""
+    import dataclasses
+
+    from slipcas.control.deadbeat.graph import SOLVE_OUTPUTS, DeadbeatGraph, named
+
+    db = _db(model, "approx")
+    g = db.graph
+    assert isinstance(g, DeadbeatGraph) and tuple(g.solve.name_out()) == SOLVE_OUTPUTS
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        g.solve = None
+    n = db.n
+    for X, G, p in random_goal_cases(model, 3, seed=9, rel=0.03):
+        cold = db.solve(X, G, p)
+        for prev, res in ((np.full(n, np.nan), cold), (cold.command, db.solve(X, G, p, previous=cold.command))):
+            out = named(g.warm_carry, g.warm_carry(X, G, p, prev, np.full((n, n), np.nan)))
+            assert int(out["status"]) == 0 and bool(int(out["warm"])) == res.warm
+            np.testing.assert_array_equal(np.asarray(out["u"]).ravel(), res.u)
+            np.testing.assert_array_equal(np.asarray(out["v"]).ravel(), res.command)
+
+
+def test_fallback_solve_checks_its_arguments():
+    model = MODELS[0]
+    db = _db(model, "approx")
+    (X, G, p), = random_goal_cases(model, 1, seed=3, rel=0.03)
+    with pytest.raises(ValueError, match="start must be 2 numbers"):
+        db.fallback_solve(X, G, p, [0.1, 0.0, 0.0])
+    with pytest.raises(ValueError, match="X_goal"):
+        db.fallback_solve(X, [np.nan, 2.0], p, [0.1, 0.0])
+    res = db.fallback_solve(X, G, p, db.solve(X, G, p).command, "forced")
+    assert res.method == "nlp" and res.residual <= TOLERANCE["approx"]
+    assert res.iterations == res.newton_iterations and res.broyden_iterations == 0

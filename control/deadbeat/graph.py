@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
+import numpy as np
 
 from slipcas.control.deadbeat.equations import DeadbeatEquations
 from slipcas.control.deadbeat.status import DeadbeatStatus
@@ -133,7 +134,10 @@ class DeadbeatGraph:
         :attr:`warm_carry` with one more output ``trace``: per attempt (the warm start,
         on the exact map the start from the AAS solution, the seed) the entries
         :data:`TRACE_SLOT` and the ``n`` entries of Newton's start (zero where Newton did
-        not run). Not exported (the VM front end reads it).
+        not run); its outputs packed into one vector (one conversion per call), read by
+        name with :meth:`unpack`. Not exported (the VM front end reads it).
+    traced_layout : tuple
+        ``(name, shape)`` of each packed output of :attr:`traced`, in order.
     latch_edge : casadi.Function or None
         Models with a latch: ``(X, theta, p) -> L_f`` (m).
     """
@@ -154,12 +158,24 @@ class DeadbeatGraph:
     warm_function: ca.Function
     warm_function_carry: ca.Function
     traced: ca.Function
+    traced_layout: tuple
     latch_edge: ca.Function | None
 
     @property
     def n(self) -> int:
         """Number of unknowns."""
         return self.seed.size1_out(0)
+
+    def unpack(self, packed) -> dict:
+        """The outputs of :attr:`traced` by name (numpy arrays of their shapes, column-major)
+        from its one packed output."""
+        flat = np.asarray(packed, dtype=float).ravel()
+        out, at = {}, 0
+        for name, shape in self.traced_layout:
+            size = shape[0] * shape[1]
+            out[name] = flat[at:at + size].reshape(shape, order="F")
+            at += size
+        return out
 
 
 def deadbeat_graph(eq: DeadbeatEquations) -> DeadbeatGraph:
@@ -252,12 +268,22 @@ def _build(eq: DeadbeatEquations) -> DeadbeatGraph:
             solve = seeded
         chains[traced] = (from_start, solve, _warm(tag, from_start, solve, cold, n, traced))
     (from_warm_carry, solve, warm_carry), (_, _, traced_fn) = chains[False], chains[True]
+    packed, layout = _packed(traced_fn)
     return DeadbeatGraph(
         newton=st.newton, stride=st.stride, seed=st.seed, check_at=st.check_at, check=st.check,
         newton_checked=st.full, polish=polish, from_warm_carry=from_warm_carry, solve=solve,
-        traced=traced_fn, latch_edge=_latch_edge_function(eq), warm_carry=warm_carry,
+        traced=packed, traced_layout=layout, latch_edge=_latch_edge_function(eq), warm_carry=warm_carry,
         **_publics(name, st.sy, solve, warm_carry, from_warm_carry),
     )
+
+
+def _packed(f: ca.Function) -> tuple[ca.Function, tuple]:
+    """``f`` with its outputs stacked into one dense vector, and their ``(name, shape)``."""
+    ins = [ca.MX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
+    outs = f.call(ins)
+    layout = tuple((f.name_out(i), (f.size1_out(i), f.size2_out(i))) for i in range(f.n_out()))
+    packed = ca.vertcat(*[ca.vec(ca.densify(o)) for o in outs])
+    return ca.Function(f"{f.name()}_packed", ins, [packed], list(f.name_in()), ["packed"]), layout
 
 
 def _stages(name: str, eq: DeadbeatEquations) -> _Checks:

@@ -290,8 +290,7 @@ class Deadbeat:
             out = {k: np.array(val, dtype=float).ravel() for k, val in zip(self.graph.warm_carry.name_out(), vals)}
             out["B"] = out["B"].reshape(n, n, order="F")
             return out, _UNKNOWN
-        traced = self.graph.traced
-        out = {k: np.asarray(val.full(), dtype=float) for k, val in zip(traced.name_out(), traced(X, X_goal, p, prev, B))}
+        out = self.graph.unpack(self.graph.traced(X, X_goal, p, prev, B).full())
         B_out = out.pop("B")
         out = {k: val.ravel() for k, val in out.items()}
         out["B"] = B_out

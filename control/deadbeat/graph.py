@@ -18,9 +18,10 @@ is not written a second time in Python.
 """
 from __future__ import annotations
 
+import functools
 import math
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, field
+from typing import Any, Callable
 
 import casadi as ca
 import numpy as np
@@ -138,6 +139,8 @@ class DeadbeatGraph:
         name with :meth:`unpack`. Not exported (the VM front end reads it).
     traced_layout : tuple
         ``(name, shape)`` of each packed output of :attr:`traced`, in order.
+    build_traced : callable
+        ``() -> (traced, traced_layout)`` (built on first use of :attr:`traced`).
     latch_edge : casadi.Function or None
         Models with a latch: ``(X, theta, p) -> L_f`` (m).
     """
@@ -157,9 +160,22 @@ class DeadbeatGraph:
     warm: ca.Function
     warm_function: ca.Function
     warm_function_carry: ca.Function
-    traced: ca.Function
-    traced_layout: tuple
     latch_edge: ca.Function | None
+    build_traced: Callable[[], tuple] = field(repr=False, compare=False)
+
+    @functools.cached_property
+    def _traced(self) -> tuple:
+        return self.build_traced()
+
+    @property
+    def traced(self) -> ca.Function:
+        """See the class' attributes (built on first use: the compiled path never needs it)."""
+        return self._traced[0]
+
+    @property
+    def traced_layout(self) -> tuple:
+        """See the class' attributes."""
+        return self._traced[1]
 
     @property
     def n(self) -> int:
@@ -255,8 +271,8 @@ def _build(eq: DeadbeatEquations) -> DeadbeatGraph:
         aas_eq = aas_equations(eq)
         aas = deadbeat_graph(aas_eq)
         polish = _broyden_polish(name, eq, st.stride, aas_eq)
-    chains = {}
-    for traced in (False, True):
+    def chain(traced: bool) -> tuple:
+        """The strategy: the solve from a start, the cold solve and the whole (warm) solve."""
         tag = name + ("_traced" if traced else "")
         from_start = (_polish_or_newton(tag, polish, st, traced) if exact else _newton_from(tag, st, traced))
         seeded = _seeded(tag, st, traced)
@@ -266,13 +282,13 @@ def _build(eq: DeadbeatEquations) -> DeadbeatGraph:
             solve = ca.Function(f"{name}_solve", [X, Xg, p], cold(X, Xg, p)[:-1], list(_IN), list(SOLVE_OUTPUTS))
         else:
             solve = seeded
-        chains[traced] = (from_start, solve, _warm(tag, from_start, solve, cold, n, traced))
-    (from_warm_carry, solve, warm_carry), (_, _, traced_fn) = chains[False], chains[True]
-    packed, layout = _packed(traced_fn)
+        return from_start, solve, _warm(tag, from_start, solve, cold, n, traced)
+
+    from_warm_carry, solve, warm_carry = chain(False)
     return DeadbeatGraph(
         newton=st.newton, stride=st.stride, seed=st.seed, check_at=st.check_at, check=st.check,
         newton_checked=st.full, polish=polish, from_warm_carry=from_warm_carry, solve=solve,
-        traced=packed, traced_layout=layout, latch_edge=_latch_edge_function(eq), warm_carry=warm_carry,
+        build_traced=lambda: _packed(chain(True)[2]), latch_edge=_latch_edge_function(eq), warm_carry=warm_carry,
         **_publics(name, st.sy, solve, warm_carry, from_warm_carry),
     )
 

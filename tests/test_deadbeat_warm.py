@@ -290,3 +290,14 @@ def test_fallback_solve_checks_its_arguments():
     res = db.fallback_solve(X, G, p, db.solve(X, G, p).command, "forced")
     assert res.method == "nlp" and res.residual <= TOLERANCE["approx"]
     assert res.iterations == res.newton_iterations and res.broyden_iterations == 0
+
+
+def test_deadbeat_pickles_as_its_arguments():
+    import pickle
+
+    model = MODELS[1]
+    db = _db(model, "approx")
+    copy = pickle.loads(pickle.dumps(db))
+    (X, G, p), = random_goal_cases(model, 1, seed=4, rel=0.03)
+    assert copy.limits == db.limits and copy.map_options == db.map_options and copy.fallback == db.fallback
+    np.testing.assert_array_equal(copy.solve(X, G, p).u, db.solve(X, G, p).u)

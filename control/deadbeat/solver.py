@@ -205,6 +205,12 @@ class Deadbeat:
         self.graph: DeadbeatGraph = deadbeat_graph(self.equations)
         self._nlp = IpoptFallback(self.equations, self.graph)
 
+    def __reduce__(self):
+        """Pickled as its arguments: the unpickled copy builds (or finds in its model's cache)
+        the same graph."""
+        return (_rebuild, (self.model, dict(map=self.map_kind, limits=self.limits, compiled=self.compiled,
+                                            fallback=self.fallback, map_options=self.map_options)))
+
     # ------------------------------------------------------------------ Functions
     def latch_edge(self):
         """Models with a latch (``model.has_latch``, e.g. SLIP) only: ``(X, theta, p) -> L_f``
@@ -424,6 +430,10 @@ class Deadbeat:
                               method=method, branch="inject" if v[1] >= 0 else "remove", iterations=total,
                               command=v, warm=warm, newton_iterations=counts.newton, jacobians=counts.jacobians,
                               broyden_matrix=B, broyden_iterations=counts.broyden)
+
+
+def _rebuild(model, kwargs: dict) -> Deadbeat:
+    return Deadbeat(model, **kwargs)
 
 
 def warm_guess(last, before=None, factor: float = 0.0) -> np.ndarray:

@@ -143,7 +143,7 @@ def main() -> None:
 
             def counted(X, X_goal, control=control, ctl=ctl):
                 u = control(X, X_goal)
-                its.append(ctl.last_control.get("newton_iterations"))
+                its.append(ctl.last_control.get("iterations"))
                 jacs.append(ctl.last_control.get("jacobians"))
                 return u
 

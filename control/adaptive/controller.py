@@ -191,10 +191,12 @@ class AdaptiveController:
         Outcome of the latest :meth:`observe`.
     last_control : dict
         ``{"status": "ok" | "infeasible", "message": str, "warm": bool,
-        "newton_iterations": int or None, "jacobians": int or None}`` of the latest
-        :meth:`control` (``warm``: the warm-started solve was kept; iterations (linear
-        solves) and Jacobian evaluations of the inverted map of every solve of the call,
-        None on the compiled path).
+        "iterations": int or None, "newton_iterations": int or None,
+        "broyden_iterations": int or None, "jacobians": int or None}`` of the latest
+        :meth:`control` (``warm``: the warm-started solve was kept; the counts of
+        :class:`~slipcas.control.deadbeat.solver.DeadbeatResult` summed over every solve of
+        the call: ``iterations`` the linear solves, Newton's and Broyden's steps apart,
+        Jacobian evaluations; None on the compiled path).
 
     Examples
     --------
@@ -379,7 +381,9 @@ class AdaptiveController:
             self._previous, self._before = res.command.copy(), last
             self._broyden = res.broyden_matrix
         self.last_control = {"status": status, "message": message, "warm": bool(res is not None and res.warm),
+                             "iterations": None if res is None else res.iterations,
                              "newton_iterations": None if res is None else res.newton_iterations,
+                             "broyden_iterations": None if res is None else res.broyden_iterations,
                              "jacobians": None if res is None else res.jacobians}
         return u
 

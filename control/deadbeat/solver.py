@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from slipcas.backends.evaluator import evaluator
 from slipcas.control.deadbeat.equations import SEED_ANGLE_MIN, DeadbeatEquations
 from slipcas.control.deadbeat.fallback import NLP_COST_SCALE, IpoptFallback, newton_iterations
 from slipcas.control.deadbeat.graph import (
@@ -51,6 +52,7 @@ from slipcas.control.deadbeat.graph import (
 )
 from slipcas.control.deadbeat.limits import DeadbeatLimits
 from slipcas.control.deadbeat.status import DeadbeatStatus, InfeasibleGoal
+from slipcas.models.arguments import check_parameters
 from slipcas.models.base import HopperModel, as_vector
 from slipcas.precision import tolerances
 from slipcas.vocabulary import check_compiled, check_kind, renamed_argument
@@ -153,10 +155,10 @@ class Deadbeat:
     limits : DeadbeatLimits, optional
         Actuator limits (defaults per model, see :class:`DeadbeatLimits`).
     compiled : True, False or "auto"
-        Evaluate the Newton solve through C code (:class:`slipcas.backends.compiled.NativeFunction`,
+        Evaluate the Newton solve through C code (:func:`slipcas.backends.evaluator`,
         compiled once and cached on disk) instead of the CasADi VM. Default False;
         ``"auto"``: C for the AAS map, and for the exact map when it is already in the
-        disk cache (:func:`slipcas.backends.compiled.use_native`).
+        disk cache (:func:`slipcas.backends.compiled.auto_choice`).
     fallback : bool
         Run the Ipopt fallback when Newton fails (default True); without it a failed
         Newton raises :class:`InfeasibleGoal` at once (used for fast table builds).
@@ -264,22 +266,18 @@ class Deadbeat:
             raise ValueError(f"X[z] (apex height, m) must be positive, got {X[0]}")
         if X_goal[0] <= 0:
             raise ValueError(f"X_goal[z] (goal apex height, m) must be positive, got {X_goal[0]}")
-        if p[0] <= 0:
-            raise ValueError(f"p[k] (spring, N/m) must be positive, got {p[0]}")
-        if p[1] < 0:
-            raise ValueError(f"p[d] (damping, N s/m) must be non-negative, got {p[1]}")
+        check_parameters(p[0], p[1])
         return X, X_goal, p
 
     def _compiled_solve(self):
-        """The compiled ``graph.warm_carry`` when ``compiled`` asks for it (built on first
-        use; ``"auto"``: see :func:`slipcas.backends.compiled.use_native`), else None (the
-        CasADi VM runs ``graph.traced``)."""
+        """The evaluator of ``graph.warm_carry`` when ``compiled`` asks for compiled C
+        (:func:`slipcas.backends.evaluator`; built on first use; one library serves warm
+        and cold solves: the warm Function runs the seeded solve for a NaN previous), else
+        None: the CasADi VM runs ``graph.traced``, which also records the iteration counts."""
         if self._native is None and self.compiled is not False:
-            from slipcas.backends.compiled import NativeFunction, use_native
-
-            # one library for both: the warm Function runs the seeded solve for a NaN previous
-            if use_native(self.compiled, self.graph.warm_carry, cheap=self.map_kind == "approx", what="deadbeat"):
-                self._native = NativeFunction(self.graph.warm_carry)
+            ev = evaluator(self.graph.warm_carry, self.compiled, cheap=self.map_kind == "approx")
+            if ev.compiled:
+                self._native = ev
             else:
                 self.compiled = False
         return self._native
@@ -292,8 +290,8 @@ class Deadbeat:
         B = np.full((n, n), np.nan) if previous is None or jacobian is None else jacobian
         native = self._compiled_solve()
         if native is not None:
-            vals = native(X, X_goal, p, prev, B.ravel(order="F"))
-            out = {k: np.array(val, dtype=float).ravel() for k, val in zip(self.graph.warm_carry.name_out(), vals)}
+            vals = native(X, X_goal, p, prev, B)
+            out = {k: np.atleast_1d(np.asarray(v, dtype=float)).ravel() for k, v in vals.as_dict().items()}
             out["B"] = out["B"].reshape(n, n, order="F")
             return out, _UNKNOWN
         out = self.graph.unpack(self.graph.traced(X, X_goal, p, prev, B).full())

@@ -36,8 +36,8 @@ from pathlib import Path
 import numpy as np
 
 from slipcas.control.deadbeat.solver import Deadbeat, DeadbeatLimits, DeadbeatStatus, InfeasibleGoal
-from slipcas.errors import SlipcasError
-from slipcas.models.base import as_vector
+from slipcas.errors import ArgumentError, SlipcasError
+from slipcas.models.arguments import as_vector, check_parameters
 from slipcas.progress import Progress
 from slipcas.vocabulary import renamed_argument
 
@@ -285,8 +285,12 @@ class DeadbeatTable:
             if not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
                 raise bad(f"meta.constants.{key}", f"must be a positive number [{unit}], got {v!r}")
         p = np.asarray(self.p)
-        if p.shape != (2,) or p.dtype.kind not in "fi" or not np.all(np.isfinite(p)) or p[0] <= 0 or p[1] < 0:
+        if p.shape != (2,) or p.dtype.kind not in "fi":
             raise bad("p", f"must be [k > 0 N/m, d >= 0 N s/m], got {p!r}")
+        try:
+            check_parameters(p[0], p[1])
+        except ArgumentError as exc:
+            raise bad("p", str(exc)) from None
 
     def _validate_axes(self, bad) -> tuple:
         """The axes; returns the grid's shape."""
@@ -702,10 +706,7 @@ def _check_p(model, p) -> np.ndarray:
         r = model.ranges
         p = [sum(r["k"]) / 2, sum(r["d"]) / 2]
     p = as_vector("p", p, 2, ("k", "d"))
-    if p[0] <= 0:
-        raise ValueError(f"p[k] (spring, N/m) must be positive, got {p[0]}")
-    if p[1] < 0:
-        raise ValueError(f"p[d] (damping, N s/m) must be non-negative, got {p[1]}")
+    check_parameters(p[0], p[1])
     return p
 
 

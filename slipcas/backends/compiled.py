@@ -734,28 +734,3 @@ def auto_choice(f: ca.Function, cheap: bool) -> tuple[bool, str]:
     return True, f"compiled with {cc} (cheap to compile)"
 
 
-def use_native(compiled: bool | str, f: ca.Function, cheap: bool, what: str = "function") -> bool:
-    """Whether a component asked for ``compiled`` should evaluate ``f`` as compiled C.
-
-    ``True`` -> yes (the caller fails if it cannot); ``False`` -> no; ``"auto"`` -> the rule
-    of :func:`auto_choice` (without its compiler check when ``cheap``: the build reports a
-    missing compiler); an unsafe cache folder counts as "no" with a ``RuntimeWarning``
-    naming ``what``. :func:`slipcas.backends.evaluator` applies the same rule and records
-    the reason.
-    """
-    from slipcas.vocabulary import check_compiled
-
-    compiled = check_compiled(compiled)
-    if compiled != "auto":
-        return bool(compiled)
-    if os.environ.get("SLIPCAS_NO_COMPILE", "") not in ("", "0"):
-        return False
-    if cheap:
-        return True
-    try:
-        return library_ok(library_path(f))
-    except UnsafeCacheError as exc:
-        import warnings
-
-        warnings.warn(f"compiled {what} not used: {exc}", RuntimeWarning, stacklevel=3)
-        return False

@@ -6,7 +6,9 @@ Controllers take a model and a map; simulations take any plant callable
 """
 from __future__ import annotations
 
-import importlib
+from typing import TYPE_CHECKING
+
+from slipcas._lazy import lazy_exports
 
 #: public name -> module that defines it (imported on first use: importing slipcas.control
 #: builds no CasADi graph)
@@ -37,17 +39,25 @@ _SUBPACKAGES = {"deadbeat": "slipcas.control.deadbeat", "adaptive": "slipcas.con
                 "simulation": "slipcas.control.simulation", "studies": "slipcas.control.studies",
                 "plants": "slipcas.control.simulation.plants"}
 
-__all__ = sorted(_EXPORTS)
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS, _SUBPACKAGES)
 
-
-def __getattr__(name):
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(_EXPORTS[name]), name)
-    if name in _SUBPACKAGES:
-        return importlib.import_module(_SUBPACKAGES[name])
-    raise AttributeError(f"module 'slipcas.control' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    """Every public name, also the lazily imported ones (for ``dir()`` and tab completion)."""
-    return sorted(set(globals()) | set(__all__) | set(_SUBPACKAGES))
+if TYPE_CHECKING:  # the same names, for type checkers (``X as X``: re-exported)
+    from slipcas.control.adaptive.controller import AdaptiveController as AdaptiveController
+    from slipcas.control.adaptive.controller import UpdateInfo as UpdateInfo
+    from slipcas.control.adaptive.update_law import UpdateStatus as UpdateStatus
+    from slipcas.control.deadbeat.limits import DeadbeatLimits as DeadbeatLimits
+    from slipcas.control.deadbeat.solver import Deadbeat as Deadbeat
+    from slipcas.control.deadbeat.solver import DeadbeatResult as DeadbeatResult
+    from slipcas.control.deadbeat.solver import DeadbeatStatus as DeadbeatStatus
+    from slipcas.control.deadbeat.solver import InfeasibleGoal as InfeasibleGoal
+    from slipcas.control.deadbeat.table import DeadbeatTable as DeadbeatTable
+    from slipcas.control.deadbeat.table import TableFileError as TableFileError
+    from slipcas.control.deadbeat.table import build_table as build_table
+    from slipcas.control.simulation.loop import SimulationResult as SimulationResult
+    from slipcas.control.simulation.loop import simulate as simulate
+    from slipcas.control.simulation.protocols import Controller as Controller
+    from slipcas.control.simulation.protocols import Plant as Plant
+    from slipcas.control.simulation.robot import RobotPlant as RobotPlant
+    from slipcas.control.studies.montecarlo import StudyResult as StudyResult
+    from slipcas.control.studies.montecarlo import run_study as run_study
+    from slipcas.control.studies.scenarios import run_scenario as run_scenario

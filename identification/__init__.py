@@ -23,15 +23,62 @@ from __future__ import annotations
 
 from importlib import resources
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from .fit import identify
-from .log_io import HopLog, HopLogError, UnitError, as_hop_log, as_hop_logs, read_hop_log
-from .result import IdentificationResult
-from .running import GaitMetrics, RunLog, RunLogError, gait, gait_metrics, read_run_log, segment_run
-from .running.stride_fit import RunningIdentificationResult, identify_running
-from .running.synthetic import EXAMPLE_RUN_TRUTH, synthesize_run_log
-from .segmentation import Exclusion, Segmentation, segment
-from .synthetic import synthesize_hop_log
+from slipcas._lazy import lazy_exports
+
+#: public name -> the module that defines it (imported on first use)
+_EXPORTS = {
+    "identify": "slipcas.identification.fit",
+    "HopLog": "slipcas.identification.log_io",
+    "HopLogError": "slipcas.identification.log_io",
+    "UnitError": "slipcas.identification.log_io",
+    "as_hop_log": "slipcas.identification.log_io",
+    "as_hop_logs": "slipcas.identification.log_io",
+    "read_hop_log": "slipcas.identification.log_io",
+    "IdentificationResult": "slipcas.identification.result",
+    "GaitMetrics": "slipcas.identification.running",
+    "RunLog": "slipcas.identification.running",
+    "RunLogError": "slipcas.identification.running",
+    "gait": "slipcas.identification.running",
+    "gait_metrics": "slipcas.identification.running",
+    "read_run_log": "slipcas.identification.running",
+    "segment_run": "slipcas.identification.running",
+    "RunningIdentificationResult": "slipcas.identification.running.stride_fit",
+    "identify_running": "slipcas.identification.running.stride_fit",
+    "EXAMPLE_RUN_TRUTH": "slipcas.identification.running.synthetic",
+    "synthesize_run_log": "slipcas.identification.running.synthetic",
+    "Exclusion": "slipcas.identification.segmentation",
+    "Segmentation": "slipcas.identification.segmentation",
+    "segment": "slipcas.identification.segmentation",
+    "synthesize_hop_log": "slipcas.identification.synthetic",
+}
+__getattr__, __dir__, _ALL = lazy_exports(__name__, _EXPORTS)
+
+if TYPE_CHECKING:  # the same names, for type checkers
+    from slipcas.identification.fit import identify
+    from slipcas.identification.log_io import (
+        HopLog,
+        HopLogError,
+        UnitError,
+        as_hop_log,
+        as_hop_logs,
+        read_hop_log,
+    )
+    from slipcas.identification.result import IdentificationResult
+    from slipcas.identification.running import (
+        GaitMetrics,
+        RunLog,
+        RunLogError,
+        gait,
+        gait_metrics,
+        read_run_log,
+        segment_run,
+    )
+    from slipcas.identification.running.stride_fit import RunningIdentificationResult, identify_running
+    from slipcas.identification.running.synthetic import EXAMPLE_RUN_TRUTH, synthesize_run_log
+    from slipcas.identification.segmentation import Exclusion, Segmentation, segment
+    from slipcas.identification.synthetic import synthesize_hop_log
 
 __all__ = [
     "read_hop_log",

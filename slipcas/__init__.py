@@ -4,75 +4,65 @@ Conventions (state order, signs, units) are on the documentation's conventions p
 (``docs/conventions.rst``):
 apex state ``X = [z, ydot]`` (m, m/s), parameters ``p = [k, d]`` (N/m, N s/m).
 """
+from typing import TYPE_CHECKING
+
 from slipcas import _legacy
+from slipcas._lazy import lazy_exports
 from slipcas._version import __version__
-from slipcas.errors import (
-    ApexBelowTouchdown,
-    ArgumentError,
-    CompileError,
-    HipHitsGround,
-    LegAngleOutOfRange,
-    NoBottom,
-    NoCompression,
-    NoLiftoff,
-    NoNextApex,
-    OutsideApproximation,
-    Overdamped,
-    SensorError,
-    SlipcasError,
-    SolverFailed,
-    Status,
-    StepError,
-    UnsafeCacheError,
-)
-
-__all__ = [
-    "__version__",
-    "Slip",
-    "TdSlip",
-    "StrideResult",
-    "ReturnMap",
-    "Status",
-    "SlipcasError",
-    "ArgumentError",
-    "CompileError",
-    "UnsafeCacheError",
-    "SensorError",
-    "StepError",
-    "ApexBelowTouchdown",
-    "NoCompression",
-    "NoBottom",
-    "NoLiftoff",
-    "HipHitsGround",
-    "LegAngleOutOfRange",
-    "NoNextApex",
-    "SolverFailed",
-    "OutsideApproximation",
-    "Overdamped",
-]
-
 
 _legacy.install()  # old module paths (slipcas.exact_map, ...) keep importing
 
-#: Subpackages reachable as attributes (``slipcas.control``) without an explicit import.
-_SUBPACKAGES = ("control", "identification", "models", "maps", "backends", "codegen", "cli", "compiled", "analysis")
+#: public name -> the module that defines it (imported on first use: importing slipcas
+#: builds no CasADi graph)
+_EXPORTS = {
+    "Slip": "slipcas.models.slip",
+    "TdSlip": "slipcas.models.tdslip",
+    "StrideResult": "slipcas.maps.outputs",
+    "ReturnMap": "slipcas.maps.return_map",
+    "ApexBelowTouchdown": "slipcas.errors",
+    "ArgumentError": "slipcas.errors",
+    "CompileError": "slipcas.errors",
+    "HipHitsGround": "slipcas.errors",
+    "LegAngleOutOfRange": "slipcas.errors",
+    "NoBottom": "slipcas.errors",
+    "NoCompression": "slipcas.errors",
+    "NoLiftoff": "slipcas.errors",
+    "NoNextApex": "slipcas.errors",
+    "OutsideApproximation": "slipcas.errors",
+    "Overdamped": "slipcas.errors",
+    "SensorError": "slipcas.errors",
+    "SlipcasError": "slipcas.errors",
+    "SolverFailed": "slipcas.errors",
+    "Status": "slipcas.errors",
+    "StepError": "slipcas.errors",
+    "UnsafeCacheError": "slipcas.errors",
+}
+#: subpackages reachable as attributes (``slipcas.control``) without an explicit import
+_SUBPACKAGES = {name: f"slipcas.{name}" for name in (
+    "control", "identification", "models", "maps", "backends", "codegen", "cli", "compiled", "analysis")}
 
+__getattr__, __dir__, _ALL = lazy_exports(__name__, _EXPORTS, _SUBPACKAGES)
+__all__ = ["__version__", *_ALL]
 
-#: public names defined in modules that import casadi (imported on first use)
-_LAZY = {"Slip": "slipcas.models.slip", "TdSlip": "slipcas.models.tdslip", "StrideResult": "slipcas.maps.outputs",
-         "ReturnMap": "slipcas.maps.return_map"}
-
-
-def __getattr__(name):  # lazy: importing slipcas does not build CasADi graphs
-    import importlib
-
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    if name in _SUBPACKAGES:
-        return importlib.import_module(f"slipcas.{name}")
-    raise AttributeError(f"module 'slipcas' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    """Every public name, also the lazily imported ones (for ``dir()`` and tab completion)."""
-    return sorted(set(globals()) | set(__all__) | set(_SUBPACKAGES))
+if TYPE_CHECKING:  # the same names, for type checkers (``X as X``: re-exported)
+    from slipcas.errors import ApexBelowTouchdown as ApexBelowTouchdown
+    from slipcas.errors import ArgumentError as ArgumentError
+    from slipcas.errors import CompileError as CompileError
+    from slipcas.errors import HipHitsGround as HipHitsGround
+    from slipcas.errors import LegAngleOutOfRange as LegAngleOutOfRange
+    from slipcas.errors import NoBottom as NoBottom
+    from slipcas.errors import NoCompression as NoCompression
+    from slipcas.errors import NoLiftoff as NoLiftoff
+    from slipcas.errors import NoNextApex as NoNextApex
+    from slipcas.errors import OutsideApproximation as OutsideApproximation
+    from slipcas.errors import Overdamped as Overdamped
+    from slipcas.errors import SensorError as SensorError
+    from slipcas.errors import SlipcasError as SlipcasError
+    from slipcas.errors import SolverFailed as SolverFailed
+    from slipcas.errors import Status as Status
+    from slipcas.errors import StepError as StepError
+    from slipcas.errors import UnsafeCacheError as UnsafeCacheError
+    from slipcas.maps.outputs import StrideResult as StrideResult
+    from slipcas.maps.return_map import ReturnMap as ReturnMap
+    from slipcas.models.slip import Slip as Slip
+    from slipcas.models.tdslip import TdSlip as TdSlip

@@ -8,9 +8,28 @@ limits in :mod:`~slipcas.control.deadbeat.limits`, and precomputed deadbeat tabl
 :mod:`~slipcas.control.deadbeat.table`."""
 from __future__ import annotations
 
-from slipcas.control.deadbeat.limits import DeadbeatLimits
-from slipcas.control.deadbeat.solver import Deadbeat, DeadbeatResult, DeadbeatStatus, InfeasibleGoal
-from slipcas.control.deadbeat.table import DeadbeatTable, LookupInfo, TableFileError, build_table
+from typing import TYPE_CHECKING
+
+from slipcas._lazy import lazy_exports
+
+#: public name -> the module that defines it (imported on first use)
+_EXPORTS = {
+    "DeadbeatLimits": "slipcas.control.deadbeat.limits",
+    "Deadbeat": "slipcas.control.deadbeat.solver",
+    "DeadbeatResult": "slipcas.control.deadbeat.solver",
+    "DeadbeatStatus": "slipcas.control.deadbeat.solver",
+    "InfeasibleGoal": "slipcas.control.deadbeat.solver",
+    "DeadbeatTable": "slipcas.control.deadbeat.table",
+    "LookupInfo": "slipcas.control.deadbeat.table",
+    "TableFileError": "slipcas.control.deadbeat.table",
+    "build_table": "slipcas.control.deadbeat.table",
+}
+__getattr__, __dir__, _ALL = lazy_exports(__name__, _EXPORTS)
+
+if TYPE_CHECKING:  # the same names, for type checkers
+    from slipcas.control.deadbeat.limits import DeadbeatLimits
+    from slipcas.control.deadbeat.solver import Deadbeat, DeadbeatResult, DeadbeatStatus, InfeasibleGoal
+    from slipcas.control.deadbeat.table import DeadbeatTable, LookupInfo, TableFileError, build_table
 
 __all__ = ["Deadbeat", "DeadbeatLimits", "DeadbeatResult", "DeadbeatStatus", "InfeasibleGoal",
            "DeadbeatTable", "LookupInfo", "TableFileError", "build_table"]

@@ -7,6 +7,21 @@ by :mod:`slipcas.backends.compiled` (also reachable as ``slipcas.compiled``), an
 The function :func:`evaluator` shadows its module's name as an attribute of this package:
 import the module's other names with ``from slipcas.backends.evaluator import Evaluator``.
 """
-from slipcas.backends.evaluator import Batch, Evaluator, Outputs, batch, evaluator
+from typing import TYPE_CHECKING
+
+from slipcas._lazy import lazy_exports
+
+#: public name -> the module that defines it (imported on first use)
+_EXPORTS = {
+    "Batch": "slipcas.backends.evaluator",
+    "Evaluator": "slipcas.backends.evaluator",
+    "Outputs": "slipcas.backends.evaluator",
+    "batch": "slipcas.backends.evaluator",
+    "evaluator": "slipcas.backends.evaluator",
+}
+__getattr__, __dir__, _ALL = lazy_exports(__name__, _EXPORTS, eager=("evaluator",))
+
+if TYPE_CHECKING:  # the same names, for type checkers
+    from slipcas.backends.evaluator import Batch, Evaluator, Outputs, batch, evaluator
 
 __all__ = ["Batch", "Evaluator", "Outputs", "batch", "evaluator"]

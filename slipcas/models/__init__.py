@@ -7,24 +7,22 @@ options). Nothing outside this package checks a model's name.
 """
 from __future__ import annotations
 
-import importlib
+from typing import TYPE_CHECKING
 
-from slipcas.models.registry import model_class, model_from_name, model_names, register_model
+from slipcas._lazy import lazy_exports
 
 #: names defined in modules that import casadi (imported on first use, so that the CLI can
 #: refuse a bad argument before casadi is loaded)
-_LAZY = {"HopperModel": "slipcas.models.base", "Slip": "slipcas.models.slip", "TdSlip": "slipcas.models.tdslip"}
+_EXPORTS = {"HopperModel": "slipcas.models.base", "Slip": "slipcas.models.slip", "TdSlip": "slipcas.models.tdslip",
+            "model_class": "slipcas.models.registry", "model_from_name": "slipcas.models.registry",
+            "model_names": "slipcas.models.registry", "register_model": "slipcas.models.registry"}
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)
 
-__all__ = ["HopperModel", "Slip", "TdSlip", "model_class", "model_from_name", "model_names",
-           "register_model"]
-
-
-def __getattr__(name):
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'slipcas.models' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    """Every public name, also the lazily imported ones."""
-    return sorted(set(globals()) | set(__all__))
+if TYPE_CHECKING:  # the same names, for type checkers (``X as X``: re-exported)
+    from slipcas.models.base import HopperModel as HopperModel
+    from slipcas.models.registry import model_class as model_class
+    from slipcas.models.registry import model_from_name as model_from_name
+    from slipcas.models.registry import model_names as model_names
+    from slipcas.models.registry import register_model as register_model
+    from slipcas.models.slip import Slip as Slip
+    from slipcas.models.tdslip import TdSlip as TdSlip

@@ -46,8 +46,8 @@ from typing import Any, Callable, Iterator, Sequence
 from slipcas.errors import ArgumentError, SlipcasError
 
 __all__ = ["InsecureScheduler", "ClusterLost", "Cluster", "is_loopback", "check_scheduler", "executor_from",
-           "check_executor", "open_cluster", "ship_compiled", "install_shipped", "run_tasks", "add_arguments", "from_args",
-           "cli_flags", "lost_message"]
+           "check_executor", "open_cluster", "ship_compiled", "install_shipped", "run_tasks",
+           "lost_message"]
 
 SCHEMES = ("tcp://", "tls://")
 
@@ -397,7 +397,7 @@ def ship_compiled(client, entries: list[dict] | None = None) -> int:
     if not entries:
         return 0
     key = hashlib.sha256("".join(sorted(e["sha256"] for e in entries)).encode()).hexdigest()[:16]
-    client.register_plugin(_ShippedLibraries(entries), name=f"slipcas-compiled-{key}")
+    client.register_plugin(_shipped_libraries_class()(entries), name=f"slipcas-compiled-{key}")
     return len(entries)
 
 
@@ -434,22 +434,31 @@ def install_shipped(entries: list[dict], where: str = "this worker") -> list[str
     return installed
 
 
-def _plugin_base():
-    try:
-        from distributed.diagnostics.plugin import WorkerPlugin
-    except ImportError:  # pragma: no cover - without distributed nothing is shipped
-        return object
-    return WorkerPlugin
+def _shipped_libraries_class() -> type:
+    """The Dask worker plugin class that installs the client's compiled libraries on a
+    worker's start (:func:`install_shipped`). Built on first use, so that importing this
+    module does not import ``distributed`` (a second or more); pickled by reference as
+    ``slipcas.cluster._ShippedLibraries`` (the module's ``__getattr__`` builds it there too)."""
+    cls = globals().get("_ShippedLibraries")
+    if cls is not None:
+        return cls
+    from distributed.diagnostics.plugin import WorkerPlugin
+
+    class _ShippedLibraries(WorkerPlugin):
+        idempotent = True
+
+        def __init__(self, entries: list[dict]):
+            self.entries = entries
+
+        def setup(self, worker=None):
+            install_shipped(self.entries, where=f"worker {getattr(worker, 'address', '?')}")
+
+    _ShippedLibraries.__qualname__ = "_ShippedLibraries"
+    globals()["_ShippedLibraries"] = _ShippedLibraries
+    return _ShippedLibraries
 
 
-class _ShippedLibraries(_plugin_base()):  # type: ignore[misc]
-    """Dask worker plugin: installs the client's compiled libraries on a worker's start
-    (:func:`install_shipped`)."""
-
-    idempotent = True
-
-    def __init__(self, entries: list[dict]):
-        self.entries = entries
-
-    def setup(self, worker=None):
-        install_shipped(self.entries, where=f"worker {getattr(worker, 'address', '?')}")
+def __getattr__(name: str):
+    if name == "_ShippedLibraries":  # unpickling a plugin on a worker
+        return _shipped_libraries_class()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

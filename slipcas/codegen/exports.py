@@ -58,6 +58,7 @@ import numpy as np
 from slipcas.backends.inline import inline_call
 from slipcas.codegen import templates as T
 from slipcas.codegen.c_text import single_c, strict_c
+from slipcas.codegen.defaults import check_fallback_control, default_fallback_control, example_defaults
 from slipcas.codegen.finite_guard import guard
 from slipcas.codegen.robot_exports import ROBOT_FUNCTIONS, robot_example_inputs, robot_export
 from slipcas.codegen.spec import (
@@ -70,6 +71,10 @@ from slipcas.codegen.spec import (
     Port,
     read_manifest,
 )
+from slipcas.control.adaptive.update_law import update_function
+from slipcas.control.deadbeat.solver import Deadbeat
+from slipcas.identification.hop_model import stride_function
+from slipcas.models.base import HopperModel
 from slipcas.precision import check_precision
 from slipcas.vocabulary import renamed_argument
 
@@ -78,13 +83,6 @@ C_REAL = {"double": "double", "single": "float"}
 
 __all__ = ["build_exports", "generate", "example_inputs", "default_fallback_control",
            "example_defaults", "check_fallback_control"]
-
-def _densify_function(name: str, f: ca.Function, in_names: Sequence[str] | None = None) -> ca.Function:
-    """``f`` renamed, with dense outputs (called through an MX wrapper)."""
-    ins = [ca.MX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
-    outs = [ca.densify(o) for o in f.call(ins)]
-    return ca.Function(name, ins, outs, list(in_names or f.name_in()), f.name_out())
-
 
 def _ports_apex(model) -> list[Port]:
     names, units = model.control_names, model.control_units
@@ -140,44 +138,7 @@ def _jac_export(model, key: str, kind: str, approx_options: dict, exact_options:
     )
 
 
-def default_fallback_control(model) -> list[float]:
-    """The finite control ``deadbeat`` returns with a non-zero status (the model's
-    ``fallback_control()``): SLIP ``[-0.2 rad, rho0, rho0]``, TD-SLIP ``[-0.25 rad, 0 N m,
-    0.1 s]``. A placeholder that is safe to pass around, not a control to rely on: act on
-    the status."""
-    return list(model.fallback_control())
-
-
-def check_fallback_control(model, fallback_control) -> list[float]:
-    """``fallback_control`` as 3 floats, checked: finite, ``|theta_td| < pi/2`` rad; SLIP
-    ``0 < rho_td, rho_lo <= rho0`` (m); TD-SLIP ``t_f > 0`` (s). None: the default.
-
-    Raises
-    ------
-    ValueError
-        Naming ``fallback_control`` and the entry.
-    """
-    if fallback_control is None:
-        return default_fallback_control(model)
-    try:
-        v = [float(x) for x in fallback_control]
-    except (TypeError, ValueError):
-        raise ValueError(f"fallback_control must be 3 numbers, got {fallback_control!r}") from None
-    names = list(model.control_names)
-    if len(v) != 3:
-        raise ValueError(f"fallback_control must be 3 numbers ({', '.join(names)}), got {len(v)}")
-    for n, x, unit in zip(names, v, model.control_units):
-        if not math.isfinite(x):
-            raise ValueError(f"fallback_control {n} ({unit}) must be finite, got {x}")
-    if not abs(v[0]) < math.pi / 2:
-        raise ValueError(f"fallback_control theta_td (rad) must lie in (-pi/2, pi/2), got {v[0]}")
-    model.check_control_entries("fallback_control", v)
-    return v
-
-
 def _deadbeat_export(model, approx_options: dict, limits, fallback_control) -> Export:
-    from slipcas.control.deadbeat.solver import Deadbeat
-
     db = Deadbeat(model, map="approx", limits=limits, map_options=approx_options)
     f = db.function()
     X, Xg, p = ca.MX.sym("X", 2), ca.MX.sym("X_goal", 2), ca.MX.sym("p", 2)
@@ -205,8 +166,6 @@ def _deadbeat_export(model, approx_options: dict, limits, fallback_control) -> E
 
 
 def _deadbeat_warm_export(model, approx_options: dict, limits, fallback_control) -> Export:
-    from slipcas.control.deadbeat.solver import Deadbeat
-
     db = Deadbeat(model, map="approx", limits=limits, map_options=approx_options)
     f = db.warm_function()
     n = db.n
@@ -241,8 +200,6 @@ def _deadbeat_warm_export(model, approx_options: dict, limits, fallback_control)
 
 
 def _update_export(model, approx_options: dict, gain: float, max_rel_step: float, rcond: float) -> Export:
-    from slipcas.control.adaptive.update_law import update_function
-
     f = update_function(model, predictor="approx", gain=gain, bounds=None, max_rel_step=max_rel_step,
                         rcond=rcond, approx_options=approx_options)
     # put status last (the wrapper returns it), keep every other output in order
@@ -281,8 +238,6 @@ def _update_export(model, approx_options: dict, gain: float, max_rel_step: float
 
 
 def _hop_exports(liftoff: str, model_name: str) -> list[Export]:
-    from slipcas.identification.hop_model import stride_function
-
     f = stride_function(liftoff)
     h, th, c = ca.SX.sym("h"), ca.SX.sym("theta", 3), ca.SX.sym("c", 3)
     zb, hn, valid, tb, ts = f(h, th, c)
@@ -325,12 +280,7 @@ def build_exports(model, functions: Sequence[str] | None = None, approx_options:
         renamed_argument("build_exports", "map_options", "approx_options")
         approx_options = map_options if approx_options is None else approx_options
 
-    keys = list(DEFAULT_FUNCTIONS if functions is None else functions)
-    unknown = [k for k in keys if k not in FUNCTIONS]
-    if unknown:
-        raise ValueError(f"functions: unknown {unknown}; known: {list(FUNCTIONS)}")
-    if not keys:
-        raise ValueError("functions must name at least one function")
+    keys = _check_functions(functions)
     _check_model(model)
     check_precision(precision)
     if approx_options is None:
@@ -340,30 +290,53 @@ def build_exports(model, functions: Sequence[str] | None = None, approx_options:
     if precision != "double":  # the tolerances of every solve and check chosen for float
         approx_options = {**approx_options, "precision": precision}
         exact_options = {**exact_options, "precision": precision}
+    settings = dict(approx_options=approx_options, exact_options=exact_options, limits=limits,
+                    fallback_control=fallback_control, gain=gain, max_rel_step=max_rel_step, rcond=rcond)
     out: list[Export] = []
     hop = None
     for key in FUNCTIONS:
         if key not in keys:
             continue
-        if key in ("approx_map", "exact_map"):
-            out.append(_map_export(model, key, key.split("_")[0], approx_options, exact_options))
-        elif key in ("approx_jac_p", "exact_jac_p"):
-            out.append(_jac_export(model, key, key.split("_")[0], approx_options, exact_options))
-        elif key == "deadbeat":
-            out.append(_deadbeat_export(model, approx_options, limits, fallback_control))
-        elif key == "deadbeat_warm":
-            out.append(_deadbeat_warm_export(model, approx_options, limits, fallback_control))
-        elif key == "adaptive_update":
-            out.append(_update_export(model, approx_options, gain, max_rel_step, rcond))
-        elif key in ROBOT_FUNCTIONS:
-            out.append(robot_export(key, model, exact_options, limits, fallback_control, gain, max_rel_step, rcond))
-        else:
+        if key in ("hop_stride", "hop_jac_theta"):
             hop = hop or {e.key: e for e in _hop_exports(hop_liftoff, model.name)}
             out.append(hop[key])
+        else:
+            out.append(_controller_export(model, key, **settings))
     fb = check_fallback_control(model, fallback_control)
     for e in out:  # status 0 means finite outputs; u, p_new, P_new finite on every status
         e.function = guard(e.function, e.status_table, model, fb)
     return out
+
+
+def _check_functions(functions: Sequence[str] | None) -> list[str]:
+    """The keys to export (default :data:`DEFAULT_FUNCTIONS`); ValueError for an unknown
+    key or none."""
+    keys = list(DEFAULT_FUNCTIONS if functions is None else functions)
+    unknown = [k for k in keys if k not in FUNCTIONS]
+    if unknown:
+        raise ValueError(f"functions: unknown {unknown}; known: {list(FUNCTIONS)}")
+    if not keys:
+        raise ValueError("functions must name at least one function")
+    return keys
+
+
+def _controller_export(model, key: str, approx_options: dict, exact_options: dict, limits, fallback_control,
+                       gain: float, max_rel_step: float, rcond: float) -> Export:
+    """The export of ``key``: a map, its Jacobian, a deadbeat, the update or a robot-loop
+    function (the vertical-hop ones are :func:`_hop_exports`)."""
+    if key in ("approx_map", "exact_map"):
+        return _map_export(model, key, key.split("_")[0], approx_options, exact_options)
+    if key in ("approx_jac_p", "exact_jac_p"):
+        return _jac_export(model, key, key.split("_")[0], approx_options, exact_options)
+    if key == "deadbeat":
+        return _deadbeat_export(model, approx_options, limits, fallback_control)
+    if key == "deadbeat_warm":
+        return _deadbeat_warm_export(model, approx_options, limits, fallback_control)
+    if key == "adaptive_update":
+        return _update_export(model, approx_options, gain, max_rel_step, rcond)
+    if key in ROBOT_FUNCTIONS:
+        return robot_export(key, model, exact_options, limits, fallback_control, gain, max_rel_step, rcond)
+    raise ValueError(f"functions: no export for {key!r}")
 
 
 def generate(model, out_dir: str | os.PathLike, functions: Sequence[str] | None = None,
@@ -490,8 +463,6 @@ def generate(model, out_dir: str | os.PathLike, functions: Sequence[str] | None 
 
 def _check_model(model) -> None:
     """The export needs a model with an AAS map (the on-board deadbeat and update)."""
-    from slipcas.models.base import HopperModel
-
     if not isinstance(model, HopperModel) or getattr(model, "approx_family", None) is None:
         raise ValueError(f"model must be a HopperModel with an AAS map (a Slip or TdSlip), got {model!r}")
 
@@ -516,36 +487,6 @@ def _check_settings(model, gain, max_rel_step, rcond, hop_liftoff, limits) -> No
         limits.resolved(model)
 
 
-def example_defaults(model, p: Sequence[float] | None = None) -> dict[str, list[float]]:
-    """Inputs of ``example_main.c`` for this model: ``X`` (m, m/s), ``X_goal``, ``p_hat``
-    (the estimate), ``p_true`` (the plant's parameters, N/m and N s/m).
-
-    Without ``p`` the thesis' reference ranges (Table 3.1 / 3.3, for the class' default
-    ``m``, ``rho0``, ``g``) are carried over to this model's constants in the AAS'
-    dimensionless units (lengths / rho0, speeds / sqrt(g rho0), ``k rho0/(m g)``,
-    ``d sqrt(rho0/g)/m``): mid-range plant, a goal 10 % of the range away, an estimate
-    off by -20 % (k) and +25 % (d). With ``p = [k, d]`` the plant is ``p`` itself.
-    """
-    r = model.ranges
-    ref = type(model)()
-    z_s = model.rho0 / ref.rho0
-    v_s = math.sqrt(model.g * model.rho0 / (ref.g * ref.rho0))
-    k_s = (model.m * model.g / model.rho0) / (ref.m * ref.g / ref.rho0)
-    d_s = (model.m * math.sqrt(model.g / model.rho0)) / (ref.m * math.sqrt(ref.g / ref.rho0))
-    mid = lambda key: 0.5 * (r[key][0] + r[key][1])  # noqa: E731
-    span = lambda key: r[key][1] - r[key][0]  # noqa: E731
-    X = [mid("z") * z_s, mid("ydot") * v_s]
-    goal = [X[0] + 0.1 * span("z") * z_s, X[1] + 0.1 * span("ydot") * v_s]
-    if p is None:
-        p_true = [mid("k") * k_s, mid("d") * d_s]
-    else:
-        p_true = [float(v) for v in p]
-        if len(p_true) != 2 or not all(math.isfinite(v) for v in p_true) or p_true[0] <= 0 or p_true[1] < 0:
-            raise ValueError(f"example_p must be [k > 0 (N/m), d >= 0 (N s/m)], finite, got {p!r}")
-    p_hat = [0.8 * p_true[0], 1.25 * p_true[1]]
-    return {"X": X, "X_goal": goal, "p_hat": p_hat, "p_true": p_true}
-
-
 def example_inputs(model, exports: Sequence[Export], p: Sequence[float] | None = None,
                    fallback_control: Sequence[float] | None = None, approx_options: dict | None = None,
                    limits=None) -> dict[str, list[float]]:
@@ -562,8 +503,6 @@ def example_inputs(model, exports: Sequence[Export], p: Sequence[float] | None =
     X_next0 = list(d["X_goal"])
     needs_u = {"approx_map", "approx_jac_p", "exact_map", "exact_jac_p", "adaptive_update"}
     if keys & needs_u and "deadbeat" not in keys:
-        from slipcas.control.deadbeat.solver import Deadbeat
-
         try:
             db = Deadbeat(model, map="approx", limits=limits, map_options=_aas_options(model, approx_options))
             u0 = [float(v) for v in db(d["X"], d["X_goal"], ph)]
@@ -575,16 +514,12 @@ def example_inputs(model, exports: Sequence[Export], p: Sequence[float] | None =
             X_next0 = [float(v) for v in np.asarray(out["X_next"]).ravel()]
     d["u0"], d["X_next0"] = u0, X_next0
     if "deadbeat_warm" in keys:  # the bench's warm start: the unknowns of this very stride (steady state)
-        from slipcas.control.deadbeat.solver import Deadbeat
-
         db = Deadbeat(model, map="approx", limits=limits, map_options=_aas_options(model, approx_options))
         try:
             d["v_warm"] = [float(v) for v in db.solve(d["X"], d["X_goal"], ph).command]
         except (ValueError, RuntimeError):
             d["v_warm"] = [math.nan] * db.n
     if keys & {"exact_deadbeat", "exact_step"}:  # the bench's warm start: the last stride's unknowns
-        from slipcas.control.deadbeat.solver import Deadbeat
-
         db = Deadbeat(model, map="exact", limits=limits, map_options={"looped": True})
         try:
             d["v_exact"] = [float(v) for v in db.solve(d["X"], d["X_goal"], ph).command]

@@ -23,36 +23,20 @@ skipped update): they come with a non-zero status.
 """
 from __future__ import annotations
 
-import functools
-
 import casadi as ca
-import numpy as np
 
+from slipcas.codegen.defaults import example_defaults
+from slipcas.codegen.status import not_finite_status
+from slipcas.control.adaptive.estimators import default_covariance
 from slipcas.maps.hybrid import finite_all
 
 __all__ = ["not_finite_status", "guard", "safe_estimate"]
-
-
-@functools.lru_cache(maxsize=None)
-def not_finite_status() -> dict[str, int]:
-    """The status that replaces 0 when an output is not finite, per status table."""
-    from slipcas.codegen.robot_exports import ApexStatus
-    from slipcas.control.adaptive.estimators import EstimatorStatus
-    from slipcas.control.adaptive.update_law import UpdateStatus
-    from slipcas.control.deadbeat.solver import DeadbeatStatus
-    from slipcas.errors import Status
-
-    return {"MAP": int(Status.SOLVER_FAILED), "DEADBEAT": int(DeadbeatStatus.NOT_FINITE),
-            "UPDATE": int(UpdateStatus.SKIP_PREDICTION), "ESTIMATOR": int(EstimatorStatus.SKIP_PREDICTION),
-            "HOP": 1, "APEX": int(ApexStatus.NOT_FINITE)}
 
 
 def safe_estimate(model) -> list[float]:
     """A finite ``[k (N/m), d (N s/m)]`` for a ``p_new`` whose ``p_hat`` was not finite:
     the centre of the model's reference range (thesis Table 3.1 / 3.3, scaled to its
     constants; TD-SLIP ``[4800, 9]``)."""
-    from slipcas.codegen.exports import example_defaults
-
     return [float(v) for v in example_defaults(model)["p_true"]]
 
 
@@ -83,8 +67,6 @@ def guard(function: ca.Function, table: str, model, fallback_control=None) -> ca
         cands = [outs["p_new"]] + ([p_hat] if p_hat is not None else []) + [ca.DM(safe_estimate(model))]
         outs["p_new"] = _first_finite(*cands)
     if "P_new" in outs:
-        from slipcas.control.adaptive.estimators import default_covariance
-
         P_in = arg.get("P")
         cands = [outs["P_new"]] + ([P_in] if P_in is not None else []) + [ca.DM(default_covariance(safe_estimate(model)))]
         outs["P_new"] = _first_finite(*cands)

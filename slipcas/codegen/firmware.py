@@ -28,12 +28,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
 
+import casadi as ca
 import numpy as np
 
 from slipcas.codegen import firmware_c as C
+from slipcas.codegen.c_text import single_c, strict_c
+from slipcas.codegen.defaults import example_defaults
 from slipcas.codegen.firmware_c import BOARDS, LINE_TAG, Board
-from slipcas.codegen.spec import MANIFEST, GeneratedCode
+from slipcas.codegen.spec import CODEGEN_OPTIONS, MANIFEST, GeneratedCode
 from slipcas.errors import SlipcasError
+from slipcas.maps.exact import rk8_step_function
 
 __all__ = ["BOARDS", "FirmwareError", "ToolMissing", "FirmwareBuild", "FirmwareRun", "check_tools",
            "default_loop", "write_firmware", "build_firmware", "run_firmware", "parse_output", "board",
@@ -281,11 +285,6 @@ def write_rk8_bench(model, folder: str | os.PathLike, board_name: str = "mps2-an
     export) and the hand-written C step of the same equations
     (:func:`slipcas.codegen.firmware_c.rk8_hand_c`), each timed on the board from a
     mid-stance state of the model's example stride. Returns the C sources to build."""
-    import casadi as ca
-
-    from slipcas.codegen.spec import CODEGEN_OPTIONS
-    from slipcas.maps.exact import rk8_step_function
-
     b = board(board_name)
     single = precision == "single"
     d = Path(folder)
@@ -301,8 +300,6 @@ def write_rk8_bench(model, folder: str | os.PathLike, board_name: str = "mps2-an
     cg.add(f)
     cg.generate(str(d) + os.sep)
     # the export's own rewrite of CasADi's text (float math and literals in single)
-    from slipcas.codegen.c_text import single_c, strict_c
-
     src = d / f"{name}.c"
     text = strict_c(src.read_text())
     src.write_text(single_c(text) if single else text)
@@ -325,8 +322,6 @@ def write_rk8_bench(model, folder: str | os.PathLike, board_name: str = "mps2-an
 def default_loop_inputs(model) -> dict:
     """A typical control and parameters of ``model`` for the RK8 benchmark (SI): ``u``
     (the model's ``example_control()``) and ``p`` (the export example's plant)."""
-    from slipcas.codegen.exports import example_defaults
-
     return {"u": list(model.example_control()), "p": example_defaults(model)["p_true"]}
 
 
@@ -407,44 +402,56 @@ def parse_output(text: str, instructions_per_tick: float = 40.0) -> FirmwareRun:
         The firmware faulted, never began, or stopped before its ``FW end`` line (the
         last lines printed are quoted).
     """
-    begin, end, calib, loop, strides = None, None, {}, {}, []
+    lines = {"begin": None, "end": None, "calib": {}, "loop": {}}
+    strides = []
     for line in text.splitlines():
-        parts = line.split()
-        if not parts or parts[0] != LINE_TAG or len(parts) < 2:
+        parsed = _parse_line(line)
+        if parsed is None:
             continue
-        kind = parts[1]
-        fields = {}
-        for tok in parts[2:]:
-            if "=" not in tok:
-                raise FirmwareError(f"firmware output: bad field {tok!r} in line {line!r}")
-            k, v = tok.split("=", 1)
-            fields[k] = _value(v)
+        kind, fields = parsed
         if kind == "fault":
             raise FirmwareError("the firmware faulted on the board (HardFault / UsageFault / ...): "
                                 + _tail(text))
-        if kind == "begin":
-            begin = fields
-        elif kind == "calib":
-            calib = fields
-        elif kind in ("stride", "loop"):  # numbers but the counters are arrays (one element: no comma)
-            for k, v in fields.items():
-                if k != "k" and not k.startswith(("st.", "t.", "sp.")):
-                    try:
-                        fields[k] = np.atleast_1d(np.asarray(v, dtype=float))
-                    except (TypeError, ValueError):
-                        raise FirmwareError(f"firmware output: {k}={v!r} is not numbers in line {line!r}") from None
-            if kind == "stride":
-                strides.append(fields)
-            else:
-                loop = fields
-        elif kind == "end":
-            end = fields
-    if begin is None:
+        if kind == "stride":
+            strides.append(fields)
+        elif kind in lines:
+            lines[kind] = fields
+    if lines["begin"] is None:
         raise FirmwareError("the firmware printed no 'FW begin' line: " + _tail(text))
-    if end is None:
+    if lines["end"] is None:
         raise FirmwareError(f"the firmware stopped after {len(strides)} strides without its 'FW end' line: "
                             + _tail(text))
-    return FirmwareRun(begin, strides, end, calib, text, instructions_per_tick=instructions_per_tick, loop=loop)
+    return FirmwareRun(lines["begin"], strides, lines["end"], lines["calib"], text,
+                       instructions_per_tick=instructions_per_tick, loop=lines["loop"])
+
+
+def _parse_line(line: str) -> tuple[str, dict] | None:
+    """``(kind, fields)`` of one ``FW <kind> key=value ...`` line (None for any other line);
+    the arrays of ``stride`` and ``loop`` lines as float arrays."""
+    parts = line.split()
+    if not parts or parts[0] != LINE_TAG or len(parts) < 2:
+        return None
+    kind = parts[1]
+    fields = {}
+    for tok in parts[2:]:
+        if "=" not in tok:
+            raise FirmwareError(f"firmware output: bad field {tok!r} in line {line!r}")
+        k, v = tok.split("=", 1)
+        fields[k] = _value(v)
+    if kind in ("stride", "loop"):
+        _as_arrays(fields, line)
+    return kind, fields
+
+
+def _as_arrays(fields: dict, line: str) -> None:
+    """The numbers of a ``stride`` / ``loop`` line as 1-d float arrays (one element: no
+    comma), in place; the counters ``k``, ``st.*``, ``t.*``, ``sp.*`` stay ints."""
+    for k, v in fields.items():
+        if k != "k" and not k.startswith(("st.", "t.", "sp.")):
+            try:
+                fields[k] = np.atleast_1d(np.asarray(v, dtype=float))
+            except (TypeError, ValueError):
+                raise FirmwareError(f"firmware output: {k}={v!r} is not numbers in line {line!r}") from None
 
 
 def _tail(text: str, n: int = 5) -> str:

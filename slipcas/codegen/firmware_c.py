@@ -13,6 +13,8 @@ import math
 from dataclasses import dataclass
 from typing import Sequence
 
+from slipcas.maps.tableau import N_STAGES, A, B, C
+
 __all__ = ["Board", "BOARDS", "startup_c", "linker_script", "runtime_h", "runtime_c", "firmware_main",
            "rk8_hand_c", "rk8_hand_h", "rk8_main", "firmware_mk", "c_literal", "LINE_TAG"]
 
@@ -359,121 +361,35 @@ def firmware_main(gen, board: Board, controller: str, loop: dict, single: bool =
     measured region), one ``FW stride`` per stride (inputs, outputs, ``st.<fn>`` statuses,
     ``t.<fn>`` SysTick ticks and ``sp.<fn>`` stack bytes of each call), ``FW end``.
     """
-    prefix = gen.prefix
     keys = {e.key for e in gen.exports}
-    by = {e.key: e for e in gen.exports}
-    real = "casadi_real"
-    goals = loop["goals"]
-    n = len(goals)
+    _check_loop_functions(controller, keys)
+    n = len(loop["goals"])
     if controller == "aas":
-        need = {"deadbeat", "adaptive_update", "exact_map"}
-    elif controller == "exact":
-        need = {"exact_step", "exact_map"}
+        locs, body = _aas_locals(gen), _aas_loop(gen)
     else:
+        locs, body = _exact_locals(gen), _exact_loop(gen)
+    return (_fw_head(gen, board, controller, n) + "\n\n" + _fw_declarations(loop, single) + "\n\n"
+            + _fw_main(gen, board, controller, single, locs, body))
+
+
+#: what each closed loop of :func:`firmware_main` calls
+_LOOP_NEEDS = {"aas": {"deadbeat", "adaptive_update", "exact_map"}, "exact": {"exact_step", "exact_map"}}
+#: the C type of every array of the harness
+_REAL = "casadi_real"
+
+
+def _check_loop_functions(controller: str, keys: set[str]) -> None:
+    """ValueError unless ``controller`` is a known loop and the export has its functions."""
+    if controller not in _LOOP_NEEDS:
         raise ValueError(f"controller must be 'aas' or 'exact', got {controller!r}")
-    missing = sorted(need - keys)
+    missing = sorted(_LOOP_NEEDS[controller] - keys)
     if missing:
         raise ValueError(f"the {controller} firmware loop needs {', '.join(missing)} in the export")
-    goal_init = ",\n  ".join("{" + _init(g, single) + "}" for g in goals)
-    decl = [
-        f"static const {real} fw_goals[FW_STRIDES][2] = {{\n  {goal_init}\n}};",
-        f"static const {real} fw_X0[2] = {{{_init(loop['X0'], single)}}};",
-        f"static const {real} fw_p_true[2] = {{{_init(loop['p_true'], single)}}};",
-        f"static const {real} fw_p_hat0[2] = {{{_init(loop['p_hat0'], single)}}};",
-        f"static const {real} fw_bounds[4] = {{{_init(loop['bounds'], single)}}};",
-    ]
-    calls = []  # (label, C call) in stride order
-    body = []
-    if controller == "aas":
-        upd = by["adaptive_update"]
-        upd_outs = [f"o_{p.name}" for p in upd.outputs]
-        locs = [f"  {real} X[2], u[3], u_good[3], p_hat[2], X_next[2], t_stride[1], goal[2];"]
-        locs += [f"  {real} {o}[{p.size}];" for o, p in zip(upd_outs, upd.outputs)]
-        if "approx_map" in keys:
-            locs.append(f"  {real} X_pred[2], t_pred_s[1];")
-        body += ["  for (i = 0; i < 2; ++i) { X[i] = fw_X0[i]; p_hat[i] = fw_p_hat0[i]; }",
-                 "  for (i = 0; i < 3; ++i) u_good[i] = 0;",
-                 "  have_good = 0;",
-                 "  for (k = 0; k < FW_STRIDES; ++k) {",
-                 "    int s_db, s_map, s_upd, s_pred = 0;",
-                 "    uint64_t t_db, t_map, t_upd, t_pred = 0;",
-                 "    uint32_t sp_db, sp_map, sp_upd, sp_pred = 0;",
-                 "    goal[0] = fw_goals[k][0]; goal[1] = fw_goals[k][1];",
-                 f"    FW_MEASURE(t_db, sp_db, s_db = {prefix}_deadbeat_eval(X, goal, p_hat, u));",
-                 "    if (s_db == 0) { for (i = 0; i < 3; ++i) u_good[i] = u[i]; have_good = 1; }",
-                 "    else if (have_good) { for (i = 0; i < 3; ++i) u[i] = u_good[i]; }"]
-        if "approx_map" in keys:
-            body.append(f"    FW_MEASURE(t_pred, sp_pred, s_pred = {prefix}_approx_map_eval(X, u, p_hat, X_pred, t_pred_s));")
-        body += [f"    FW_MEASURE(t_map, sp_map, s_map = {prefix}_exact_map_eval(X, u, fw_p_true, X_next, t_stride));",
-                 f"    FW_MEASURE(t_upd, sp_upd, s_upd = {prefix}_adaptive_update_eval(X, u, X_next, p_hat, fw_bounds, "
-                 f"{', '.join(upd_outs)}));",
-                 f'    printf("{LINE_TAG} stride k=%d", k);']
-        for nm, var, sz in (("X", "X", 2), ("goal", "goal", 2), ("p_hat", "p_hat", 2), ("u", "u", 3),
-                            ("X_next", "X_next", 2), ("t_stride", "t_stride", 1), ("p_new", "o_p_new", 2),
-                            ("e", "o_e", 2)):
-            body += ["  " + s for s in _print_array(nm, var, sz)]
-        if "approx_map" in keys:
-            body += ["  " + s for s in _print_array("X_pred", "X_pred", 2)]
-        body.append('    printf(" st.deadbeat=%d st.exact_map=%d st.adaptive_update=%d", s_db, s_map, s_upd);')
-        body.append('    printf(" t.deadbeat=%lu t.exact_map=%lu t.adaptive_update=%lu", (unsigned long) t_db, '
-                    '(unsigned long) t_map, (unsigned long) t_upd);')
-        body.append('    printf(" sp.deadbeat=%lu sp.exact_map=%lu sp.adaptive_update=%lu", (unsigned long) sp_db, '
-                    '(unsigned long) sp_map, (unsigned long) sp_upd);')
-        if "approx_map" in keys:
-            body.append('    printf(" st.approx_map=%d t.approx_map=%lu sp.approx_map=%lu", s_pred, '
-                        '(unsigned long) t_pred, (unsigned long) sp_pred);')
-        else:
-            body.append("    (void) s_pred; (void) t_pred; (void) sp_pred;")
-        body += ['    printf("\\n");',
-                 "    if (s_map != 0) { end = \"plant_failed\"; ++k; break; }",
-                 "    for (i = 0; i < 2; ++i) { p_hat[i] = o_p_new[i]; X[i] = X_next[i]; }",
-                 "  }"]
-        calls = locs
-    else:
-        st = by["exact_step"]
-        nv = next(p.size for p in st.inputs if p.name == "v_prev")
-        calls = [f"  {real} X[2], X_last[2], u_last[3], u[3], u_good[3], p_hat[2], p_new[2], upd_st[1], "
-                 f"X_next[2], t_stride[1], goal[2], v_prev[{nv}], v[{nv}];",
-                 f"  {real} v_nan[{nv}], u_cold[3], p_cold[2], upd_cold[1], v_cold[{nv}];"]
-        body += ["  for (i = 0; i < 2; ++i) { X[i] = fw_X0[i]; p_hat[i] = fw_p_hat0[i]; X_last[i] = NAN; }",
-                 f"  for (i = 0; i < 3; ++i) {{ u_last[i] = NAN; u_good[i] = 0; }}",
-                 f"  for (i = 0; i < {nv}; ++i) {{ v_prev[i] = NAN; v_nan[i] = NAN; }}",
-                 "  have_good = 0;",
-                 "  for (k = 0; k < FW_STRIDES; ++k) {",
-                 "    int s_step, s_map, s_cold = 0;",
-                 "    uint64_t t_step, t_map, t_cold = 0;",
-                 "    uint32_t sp_step, sp_map, sp_cold = 0;",
-                 "    goal[0] = fw_goals[k][0]; goal[1] = fw_goals[k][1];",
-                 f"    FW_MEASURE(t_step, sp_step, s_step = {prefix}_exact_step_eval(X, goal, X_last, u_last, p_hat, "
-                 "fw_bounds, v_prev, u, p_new, upd_st, v));",
-                 "    if (s_step == 0) { for (i = 0; i < 3; ++i) u_good[i] = u[i]; have_good = 1; }",
-                 "    else if (have_good) { for (i = 0; i < 3; ++i) u[i] = u_good[i]; }",
-                 "    /* the first stride's cost with a last stride: the same step cold (v_prev NaN), not applied */",
-                 "    if (k > 0) {",
-                 f"      FW_MEASURE(t_cold, sp_cold, s_cold = {prefix}_exact_step_eval(X, goal, X_last, u_last, p_hat, "
-                 "fw_bounds, v_nan, u_cold, p_cold, upd_cold, v_cold));",
-                 "    }",
-                 f"    FW_MEASURE(t_map, sp_map, s_map = {prefix}_exact_map_eval(X, u, fw_p_true, X_next, t_stride));",
-                 f'    printf("{LINE_TAG} stride k=%d", k);']
-        for nm, var, sz in (("X", "X", 2), ("goal", "goal", 2), ("X_last", "X_last", 2), ("u_last", "u_last", 3),
-                            ("p_hat", "p_hat", 2), ("v_prev", "v_prev", nv), ("u", "u", 3), ("p_new", "p_new", 2),
-                            ("v", "v", nv), ("X_next", "X_next", 2), ("t_stride", "t_stride", 1)):
-            body += ["  " + s for s in _print_array(nm, var, sz)]
-        body += ['    printf(" st.exact_step=%d st.update=%d st.exact_map=%d", s_step, (int) upd_st[0], s_map);',
-                 '    printf(" t.exact_step=%lu t.exact_map=%lu", (unsigned long) t_step, (unsigned long) t_map);',
-                 '    printf(" sp.exact_step=%lu sp.exact_map=%lu", (unsigned long) sp_step, (unsigned long) sp_map);',
-                 '    if (k > 0) printf(" st.exact_step_cold=%d t.exact_step_cold=%lu sp.exact_step_cold=%lu", s_cold, '
-                 '(unsigned long) t_cold, (unsigned long) sp_cold);',
-                 '    printf("\\n");',
-                 "    if (s_map != 0) { end = \"plant_failed\"; ++k; break; }",
-                 "    for (i = 0; i < 2; ++i) { X_last[i] = X[i]; p_hat[i] = p_new[i]; X[i] = X_next[i]; }",
-                 "    for (i = 0; i < 3; ++i) u_last[i] = u[i];",
-                 f"    for (i = 0; i < {nv}; ++i) v_prev[i] = v[i];",
-                 "  }"]
-    funcs = ", ".join(sorted(keys))
-    prec = "single" if single else "double"
-    loop_print = "\n".join(_print_array("X0", "fw_X0", 2) + _print_array("p_true", "fw_p_true", 2)
-                           + _print_array("p_hat0", "fw_p_hat0", 2) + _print_array("bounds", "fw_bounds", 4))
+
+
+def _fw_head(gen, board: Board, controller: str, n: int) -> str:
+    """The file's comment and includes, through ``#define FW_STRIDES``."""
+    funcs = ", ".join(sorted(e.key for e in gen.exports))
     return f"""/* firmware_main.c -- the slipcas {gen.model_name} {controller.upper()} controller in a closed loop on
  * QEMU {board.name} ({board.cpu}), the exported exact map as the plant, {n} strides.
  * Written by `slipcas codegen --firmware {board.name}`; functions of this export: {funcs}.
@@ -486,14 +402,30 @@ def firmware_main(gen, board: Board, controller: str, loop: dict, single: bool =
 #include <stdio.h>
 
 #include "fw_runtime.h"
-#include "{prefix}.h"
+#include "{gen.prefix}.h"
 
-#define FW_STRIDES {n}
+#define FW_STRIDES {n}"""
 
-{chr(10).join(decl)}
 
-int main(void) {{
-{chr(10).join(calls)}
+def _fw_declarations(loop: dict, single: bool) -> str:
+    """The loop's constant inputs as static arrays (goals, X0, p_true, p_hat0, bounds)."""
+    goal_init = ",\n  ".join("{" + _init(g, single) + "}" for g in loop["goals"])
+    return "\n".join([
+        f"static const {_REAL} fw_goals[FW_STRIDES][2] = {{\n  {goal_init}\n}};",
+        f"static const {_REAL} fw_X0[2] = {{{_init(loop['X0'], single)}}};",
+        f"static const {_REAL} fw_p_true[2] = {{{_init(loop['p_true'], single)}}};",
+        f"static const {_REAL} fw_p_hat0[2] = {{{_init(loop['p_hat0'], single)}}};",
+        f"static const {_REAL} fw_bounds[4] = {{{_init(loop['bounds'], single)}}};",
+    ])
+
+
+def _fw_main(gen, board: Board, controller: str, single: bool, locs: list[str], body: list[str]) -> str:
+    """``main``: the locals, the ``begin`` / ``loop`` / ``calib`` lines, the loop, ``end``."""
+    prec = "single" if single else "double"
+    loop_print = "\n".join(_print_array("X0", "fw_X0", 2) + _print_array("p_true", "fw_p_true", 2)
+                           + _print_array("p_hat0", "fw_p_hat0", 2) + _print_array("bounds", "fw_bounds", 4))
+    return f"""int main(void) {{
+{chr(10).join(locs)}
   int i, k, have_good;
   const char *end = "done";
   uint64_t t_empty;
@@ -514,13 +446,134 @@ int main(void) {{
 """
 
 
+def _update_outputs(gen) -> list:
+    """The ``adaptive_update`` export's output ports."""
+    return next(e for e in gen.exports if e.key == "adaptive_update").outputs
+
+
+def _aas_locals(gen) -> list[str]:
+    """The AAS loop's arrays (the update's outputs as ``o_<name>``)."""
+    outs = _update_outputs(gen)
+    locs = [f"  {_REAL} X[2], u[3], u_good[3], p_hat[2], X_next[2], t_stride[1], goal[2];"]
+    locs += [f"  {_REAL} o_{p.name}[{p.size}];" for p in outs]
+    if "approx_map" in {e.key for e in gen.exports}:
+        locs.append(f"  {_REAL} X_pred[2], t_pred_s[1];")
+    return locs
+
+
+def _aas_loop(gen) -> list[str]:
+    """The AAS loop: deadbeat (the last good control on a failure), the prediction when
+    ``approx_map`` is exported, the plant, the update, the stride's line."""
+    prefix = gen.prefix
+    pred = "approx_map" in {e.key for e in gen.exports}
+    upd_outs = [f"o_{p.name}" for p in _update_outputs(gen)]
+    body = ["  for (i = 0; i < 2; ++i) { X[i] = fw_X0[i]; p_hat[i] = fw_p_hat0[i]; }",
+            "  for (i = 0; i < 3; ++i) u_good[i] = 0;",
+            "  have_good = 0;",
+            "  for (k = 0; k < FW_STRIDES; ++k) {",
+            "    int s_db, s_map, s_upd, s_pred = 0;",
+            "    uint64_t t_db, t_map, t_upd, t_pred = 0;",
+            "    uint32_t sp_db, sp_map, sp_upd, sp_pred = 0;",
+            "    goal[0] = fw_goals[k][0]; goal[1] = fw_goals[k][1];",
+            f"    FW_MEASURE(t_db, sp_db, s_db = {prefix}_deadbeat_eval(X, goal, p_hat, u));",
+            "    if (s_db == 0) { for (i = 0; i < 3; ++i) u_good[i] = u[i]; have_good = 1; }",
+            "    else if (have_good) { for (i = 0; i < 3; ++i) u[i] = u_good[i]; }"]
+    if pred:
+        body.append(f"    FW_MEASURE(t_pred, sp_pred, s_pred = {prefix}_approx_map_eval(X, u, p_hat, X_pred, t_pred_s));")
+    body += [f"    FW_MEASURE(t_map, sp_map, s_map = {prefix}_exact_map_eval(X, u, fw_p_true, X_next, t_stride));",
+             f"    FW_MEASURE(t_upd, sp_upd, s_upd = {prefix}_adaptive_update_eval(X, u, X_next, p_hat, fw_bounds, "
+             f"{', '.join(upd_outs)}));",
+             f'    printf("{LINE_TAG} stride k=%d", k);']
+    return body + _aas_stride_line(pred) + [
+        '    printf("\\n");',
+        "    if (s_map != 0) { end = \"plant_failed\"; ++k; break; }",
+        "    for (i = 0; i < 2; ++i) { p_hat[i] = o_p_new[i]; X[i] = X_next[i]; }",
+        "  }"]
+
+
+def _aas_stride_line(pred: bool) -> list[str]:
+    """The fields of an AAS stride's line: arrays, statuses, ticks, stack bytes."""
+    body = []
+    for nm, var, sz in (("X", "X", 2), ("goal", "goal", 2), ("p_hat", "p_hat", 2), ("u", "u", 3),
+                        ("X_next", "X_next", 2), ("t_stride", "t_stride", 1), ("p_new", "o_p_new", 2),
+                        ("e", "o_e", 2)):
+        body += ["  " + s for s in _print_array(nm, var, sz)]
+    if pred:
+        body += ["  " + s for s in _print_array("X_pred", "X_pred", 2)]
+    body.append('    printf(" st.deadbeat=%d st.exact_map=%d st.adaptive_update=%d", s_db, s_map, s_upd);')
+    body.append('    printf(" t.deadbeat=%lu t.exact_map=%lu t.adaptive_update=%lu", (unsigned long) t_db, '
+                '(unsigned long) t_map, (unsigned long) t_upd);')
+    body.append('    printf(" sp.deadbeat=%lu sp.exact_map=%lu sp.adaptive_update=%lu", (unsigned long) sp_db, '
+                '(unsigned long) sp_map, (unsigned long) sp_upd);')
+    if pred:
+        body.append('    printf(" st.approx_map=%d t.approx_map=%lu sp.approx_map=%lu", s_pred, '
+                    '(unsigned long) t_pred, (unsigned long) sp_pred);')
+    else:
+        body.append("    (void) s_pred; (void) t_pred; (void) sp_pred;")
+    return body
+
+
+def _exact_unknowns(gen) -> int:
+    """Size of ``exact_step``'s ``v_prev`` (the exact deadbeat's unknowns)."""
+    st = next(e for e in gen.exports if e.key == "exact_step")
+    return next(p.size for p in st.inputs if p.name == "v_prev")
+
+
+def _exact_locals(gen) -> list[str]:
+    """The exact loop's arrays (``*_cold``: the step measured without a warm start)."""
+    nv = _exact_unknowns(gen)
+    return [f"  {_REAL} X[2], X_last[2], u_last[3], u[3], u_good[3], p_hat[2], p_new[2], upd_st[1], "
+            f"X_next[2], t_stride[1], goal[2], v_prev[{nv}], v[{nv}];",
+            f"  {_REAL} v_nan[{nv}], u_cold[3], p_cold[2], upd_cold[1], v_cold[{nv}];"]
+
+
+def _exact_loop(gen) -> list[str]:
+    """The exact loop: ``exact_step`` (the last good control on a failure), the same step
+    cold from the second stride on (measured, not applied), the plant, the stride's line."""
+    prefix, nv = gen.prefix, _exact_unknowns(gen)
+    body = ["  for (i = 0; i < 2; ++i) { X[i] = fw_X0[i]; p_hat[i] = fw_p_hat0[i]; X_last[i] = NAN; }",
+            "  for (i = 0; i < 3; ++i) { u_last[i] = NAN; u_good[i] = 0; }",
+            f"  for (i = 0; i < {nv}; ++i) {{ v_prev[i] = NAN; v_nan[i] = NAN; }}",
+            "  have_good = 0;",
+            "  for (k = 0; k < FW_STRIDES; ++k) {",
+            "    int s_step, s_map, s_cold = 0;",
+            "    uint64_t t_step, t_map, t_cold = 0;",
+            "    uint32_t sp_step, sp_map, sp_cold = 0;",
+            "    goal[0] = fw_goals[k][0]; goal[1] = fw_goals[k][1];",
+            f"    FW_MEASURE(t_step, sp_step, s_step = {prefix}_exact_step_eval(X, goal, X_last, u_last, p_hat, "
+            "fw_bounds, v_prev, u, p_new, upd_st, v));",
+            "    if (s_step == 0) { for (i = 0; i < 3; ++i) u_good[i] = u[i]; have_good = 1; }",
+            "    else if (have_good) { for (i = 0; i < 3; ++i) u[i] = u_good[i]; }",
+            "    /* the first stride's cost with a last stride: the same step cold (v_prev NaN), not applied */",
+            "    if (k > 0) {",
+            f"      FW_MEASURE(t_cold, sp_cold, s_cold = {prefix}_exact_step_eval(X, goal, X_last, u_last, p_hat, "
+            "fw_bounds, v_nan, u_cold, p_cold, upd_cold, v_cold));",
+            "    }",
+            f"    FW_MEASURE(t_map, sp_map, s_map = {prefix}_exact_map_eval(X, u, fw_p_true, X_next, t_stride));",
+            f'    printf("{LINE_TAG} stride k=%d", k);']
+    for nm, var, sz in (("X", "X", 2), ("goal", "goal", 2), ("X_last", "X_last", 2), ("u_last", "u_last", 3),
+                        ("p_hat", "p_hat", 2), ("v_prev", "v_prev", nv), ("u", "u", 3), ("p_new", "p_new", 2),
+                        ("v", "v", nv), ("X_next", "X_next", 2), ("t_stride", "t_stride", 1)):
+        body += ["  " + s for s in _print_array(nm, var, sz)]
+    return body + [
+        '    printf(" st.exact_step=%d st.update=%d st.exact_map=%d", s_step, (int) upd_st[0], s_map);',
+        '    printf(" t.exact_step=%lu t.exact_map=%lu", (unsigned long) t_step, (unsigned long) t_map);',
+        '    printf(" sp.exact_step=%lu sp.exact_map=%lu", (unsigned long) sp_step, (unsigned long) sp_map);',
+        '    if (k > 0) printf(" st.exact_step_cold=%d t.exact_step_cold=%lu sp.exact_step_cold=%lu", s_cold, '
+        '(unsigned long) t_cold, (unsigned long) sp_cold);',
+        '    printf("\\n");',
+        "    if (s_map != 0) { end = \"plant_failed\"; ++k; break; }",
+        "    for (i = 0; i < 2; ++i) { X_last[i] = X[i]; p_hat[i] = p_new[i]; X[i] = X_next[i]; }",
+        "    for (i = 0; i < 3; ++i) u_last[i] = u[i];",
+        f"    for (i = 0; i < {nv}; ++i) v_prev[i] = v[i];",
+        "  }"]
+
+
 def rk8_hand_c(single: bool = False) -> str:
     """``fw_rk8.c``: a minimal hand-written RK8 (DOP853 tableau, 12 stages) step of the
     stance of CONVENTIONS.md -- state [theta, theta_d, rho, rho_d, E_d, W_tau] as the
     exported map's, hip torque ``tau0 (1 - t/t_f)`` switched by ``on`` -- the floor the
     benchmark compares the exported RK8 step with."""
-    from slipcas.maps.tableau import A, B, C, N_STAGES
-
     real = "float" if single else "double"
     sfx = "f" if single else ""
     sin, cos = ("sinf", "cosf") if single else ("sin", "cos")

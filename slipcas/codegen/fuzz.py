@@ -23,7 +23,7 @@ import subprocess
 from pathlib import Path
 from typing import Sequence
 
-from slipcas.codegen.spec import Export, GeneratedCode
+from slipcas.codegen.spec import GeneratedCode
 
 __all__ = ["ALWAYS_FINITE", "SANITIZE", "fuzz_source", "write_fuzz", "run_fuzz"]
 
@@ -55,26 +55,32 @@ def _c_array(name: str, values: Sequence[float]) -> str:
 
 def fuzz_source(gen: GeneratedCode, calls: int = 10000, seed: int = 1) -> str:
     """The text of ``fuzz_main.c`` for ``gen`` (every export, ``calls`` calls each)."""
-    prefix = gen.prefix
     ex = gen.example or {}
     blocks, tables = [], []
     for e in gen.exports:
-        arrays = []
+        names = []
         for j, p in enumerate(e.inputs):
-            tname = f"typ_{e.key}_{j}"
-            tables.append(_c_array(tname, _typical(ex, p.name, p.size)))
-            arrays.append((p, tname))
-        decl_in = "\n".join(f"    casadi_real in{j}[{p.size}];" for j, (p, _) in enumerate(arrays))
-        fill = "\n".join(f"    fill(in{j}, {t}, {p.size}, mode, pick - {sum(q.size for q, _ in arrays[:j])});"
-                         for j, (p, t) in enumerate(arrays))
-        total = sum(p.size for p, _ in arrays)
-        decl_out = "\n".join(f"    casadi_real out{j}[{p.size}];" for j, p in enumerate(e.outputs))
-        args = ", ".join([f"in{j}" for j in range(len(arrays))] + [f"out{j}" for j in range(len(e.outputs))])
-        checks = []
-        for j, p in enumerate(e.outputs):
-            must = "1" if p.name in ALWAYS_FINITE else "(s == 0)"
-            checks.append(f"    if ({must} && !all_finite(out{j}, {p.size})) {{ bad_out = \"{p.name}\"; }}")
-        blocks.append(f"""  {{
+            names.append(f"typ_{e.key}_{j}")
+            tables.append(_c_array(names[-1], _typical(ex, p.name, p.size)))
+        blocks.append(_fuzz_block(gen.prefix, e, names))
+    return _fuzz_support(gen.prefix, calls, seed) + "\n" + _fuzz_main(calls, tables, blocks)
+
+
+def _fuzz_block(prefix: str, e, typical: list[str]) -> str:
+    """``main``'s block of one export: ``calls`` calls on inputs filled from the tables
+    ``typical`` (one per input), each output checked, the count line printed."""
+    arrays = list(zip(e.inputs, typical))
+    decl_in = "\n".join(f"    casadi_real in{j}[{p.size}];" for j, (p, _) in enumerate(arrays))
+    fill = "\n".join(f"    fill(in{j}, {t}, {p.size}, mode, pick - {sum(q.size for q, _ in arrays[:j])});"
+                     for j, (p, t) in enumerate(arrays))
+    total = sum(p.size for p, _ in arrays)
+    decl_out = "\n".join(f"    casadi_real out{j}[{p.size}];" for j, p in enumerate(e.outputs))
+    args = ", ".join([f"in{j}" for j in range(len(arrays))] + [f"out{j}" for j in range(len(e.outputs))])
+    checks = []
+    for j, p in enumerate(e.outputs):
+        must = "1" if p.name in ALWAYS_FINITE else "(s == 0)"
+        checks.append(f"    if ({must} && !all_finite(out{j}, {p.size})) {{ bad_out = \"{p.name}\"; }}")
+    return f"""  {{
     long n_ok = 0, n_bad = 0, i;
     for (i = 0; i < calls; ++i) {{
 {decl_in}
@@ -94,7 +100,12 @@ def fuzz_source(gen: GeneratedCode, calls: int = 10000, seed: int = 1) -> str:
     }}
     printf("fuzz {e.key} calls %ld ok %ld bad %ld\\n", calls, n_ok, n_bad);
     if (n_bad) failed = 1;
-  }}""")
+  }}"""
+
+
+def _fuzz_support(prefix: str, calls: int, seed: int) -> str:
+    """The file's comment, includes and helpers: the xorshift generator ``rnd``, the
+    ``extreme`` values, ``fill`` (an input near its example) and ``all_finite``."""
     return f"""/* fuzz_main.c -- random and extreme inputs for every function of this export
  * (slipcas.codegen.fuzz): status 0 must come with finite outputs; u, p_new, P_new must be
  * finite on every status. Usage: fuzz_main [calls per function]  (default {calls})
@@ -154,8 +165,12 @@ static int all_finite(const casadi_real* x, int n) {{
   for (j = 0; j < n; ++j) if (!isfinite(x[j])) return 0;
   return 1;
 }}
+"""
 
-{chr(10).join(tables)}
+
+def _fuzz_main(calls: int, tables: list[str], blocks: list[str]) -> str:
+    """The example tables and ``main``: every function's block in turn."""
+    return f"""{chr(10).join(tables)}
 
 int main(int argc, char** argv) {{
   long calls = argc > 1 ? strtol(argv[1], NULL, 10) : {calls};
@@ -164,6 +179,7 @@ int main(int argc, char** argv) {{
   return failed;
 }}
 """
+
 
 
 def write_fuzz(gen: GeneratedCode, calls: int = 10000, seed: int = 1) -> Path:

@@ -129,7 +129,7 @@ def _update(model, exact_options, gain, max_rel_step, rcond):
 def robot_export(key: str, model, exact_options: dict, limits, fallback_control, gain: float,
                  max_rel_step: float, rcond: float):
     """The :class:`~slipcas.codegen.spec.Export` of one of :data:`ROBOT_FUNCTIONS`."""
-    from slipcas.codegen.exports import check_fallback_control
+    from slipcas.codegen.defaults import check_fallback_control
     from slipcas.codegen.spec import Export
 
     prefix = f"slipcas_{model.name}"

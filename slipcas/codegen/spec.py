@@ -1,8 +1,8 @@
 """What an export is, independent of what it exports: the function list, :class:`Port`,
-:class:`Export`, :class:`GeneratedCode`, the status tables of the generated C, the manifest
-and C formatting. :mod:`slipcas.codegen.templates` and :mod:`slipcas.codegen.native` need
-only this module; :mod:`slipcas.codegen.exports` builds the Functions from the models and
-controllers (the only place of the core folder that imports the upper layers).
+:class:`Export`, :class:`GeneratedCode`, the manifest and C formatting. It imports no other
+module of :mod:`slipcas.codegen` (they all import it); the status tables of the generated C
+are :mod:`slipcas.codegen.status`'s, the Functions are built by
+:mod:`slipcas.codegen.exports`.
 """
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from typing import Any, Sequence
 import casadi as ca
 
 __all__ = ["FUNCTIONS", "DEFAULT_FUNCTIONS", "AAS_FUNCTIONS", "EXACT_FUNCTIONS", "MANIFEST", "CODEGEN_OPTIONS", "Port",
-           "Export", "GeneratedCode", "STATUS_TABLES", "EVAL_FAILED", "read_manifest", "fmt_c"]
+           "Export", "GeneratedCode", "EVAL_FAILED", "read_manifest", "fmt_c"]
 
 #: every exportable function, in the order they appear in the files
 FUNCTIONS = ("approx_map", "approx_jac_p", "deadbeat", "deadbeat_warm", "adaptive_update", "exact_map",
@@ -74,7 +74,7 @@ class Export:
     inputs, outputs : list of Port
         Documentation of each port (``outputs`` excludes ``status``).
     status_table : str
-        Key of :data:`STATUS_TABLES` that the ``status`` output uses.
+        Key of :func:`slipcas.codegen.status.status_tables` that the ``status`` output uses.
     """
 
     key: str
@@ -85,60 +85,6 @@ class Export:
     status_table: str
     notes: list[str] = field(default_factory=list)
 
-
-def _status_tables() -> dict[str, list[tuple[str, int, str]]]:
-    from slipcas.codegen.robot_exports import APEX_STATUS_DOC, ApexStatus
-    from slipcas.control.adaptive.estimators import EstimatorStatus
-    from slipcas.control.adaptive.update_law import UpdateStatus
-    from slipcas.control.deadbeat.solver import DeadbeatStatus
-    from slipcas.errors import ERROR_BY_STATUS, Status
-
-    est_doc = {"UPDATED": "Kalman / RLS update applied",
-               "INVALID_COVARIANCE": "P (or Q, or the forgetting factor) not finite / not symmetric positive "
-                                     "definite: estimate and covariance unchanged",
-               "SKIP_INNOVATION": "innovation covariance S not positive definite: estimate unchanged, P "
-                                  "grows by the time update"}
-    maps = [("OK", 0, "stride completed")] + [
-        (s.name, int(s), ERROR_BY_STATUS[int(s)].reason) for s in Status if s != Status.OK
-    ]
-    db_doc = {
-        "OK": "goal reached to tolerance within the limits",
-        "INVALID_INPUT": "non-finite input, k <= 0, d < 0, z <= 0 or z_goal <= 0",
-        "NOT_FINITE": "the Newton solve produced NaN/Inf",
-        "MAP_FAILED": "the AAS map's own status is non-zero at the solution",
-        "RESIDUAL": "Newton diverged or stopped above tolerance",
-        "LIMITS": "the solution violates the deadbeat limits",
-    }
-    upd_doc = {
-        "UPDATED": "plain update (3.8) applied",
-        "DAMPED": "ill-conditioned Jacobian: damped least-squares step applied",
-        "DISABLED": "prediction only, estimate unchanged",
-        "SKIP_MEASUREMENT": "X_next not finite: estimate unchanged",
-        "SKIP_PREDICTION": "X or u not finite, or the prediction failed: estimate unchanged",
-        "SKIP_JACOBIAN": "Jacobian not finite or zero: estimate unchanged",
-        "INVALID_BOUNDS": "bounds not finite or not 0 < k_min < k_max, 0 <= d_min < d_max: estimate "
-                          "unchanged",
-        "INVALID_ESTIMATE": "p_hat not finite or outside the bounds: estimate unchanged",
-    }
-    return {
-        "MAP": maps,
-        "DEADBEAT": [(s.name, int(s), db_doc.get(s.name, "")) for s in DeadbeatStatus],
-        "UPDATE": [(s.name, int(s), upd_doc.get(s.name, "")) for s in UpdateStatus],
-        "HOP": [("OK", 0, "stride completes"),
-                ("INVALID", 1, "h <= rho0, overdamped stance, no rebound to liftoff, or bad argument")],
-        "APEX": [(a.name, int(a), APEX_STATUS_DOC[a.name]) for a in ApexStatus],
-        "ESTIMATOR": [(e.name, int(e), est_doc.get(e.name, upd_doc.get(e.name, ""))) for e in EstimatorStatus],
-    }
-
-
-class _LazyTables(dict):
-    def __missing__(self, key):
-        self.update(_status_tables())
-        return dict.__getitem__(self, key)
-
-
-#: status code tables: name -> [(code name, value, meaning)]
-STATUS_TABLES: dict[str, list[tuple[str, int, str]]] = _LazyTables()
 
 #: value of ``eval`` functions when the CasADi call itself reports an error
 EVAL_FAILED = -1

@@ -7,7 +7,8 @@ import math
 import textwrap
 from typing import Sequence
 
-from slipcas.codegen.spec import EVAL_FAILED, STATUS_TABLES, Export, fmt_c
+from slipcas.codegen.spec import EVAL_FAILED, Export, fmt_c
+from slipcas.codegen.status import status_tables
 
 
 def _wrap(text: str, indent: str = " *   ", width: int = 96) -> str:
@@ -34,7 +35,7 @@ def _status_block() -> str:
              " * CasADi functions, as a double). Shared by all slipcas models. */",
              f"#define SLIPCAS_EVAL_FAILED ({EVAL_FAILED})  /* the CasADi call itself returned an error */"]
     for table in ("MAP", "DEADBEAT", "UPDATE", "HOP", "APEX", "ESTIMATOR"):
-        rows = STATUS_TABLES[table]
+        rows = status_tables()[table]
         lines.append("")
         for name, value, doc in rows:
             lines.append(f"#define SLIPCAS_{table}_{name} {value}  /* {doc} */")
@@ -159,6 +160,11 @@ def _print_outputs(e: Export, names: Sequence[str]) -> list[str]:
     return lines
 
 
+#: the robot loop's exports (:mod:`slipcas.codegen.robot_exports`) and their example inputs
+_ROBOT_KEYS = {"apex_estimate", "exact_deadbeat", "exact_update", "exact_step", "rls_update", "ekf_update"}
+_ROBOT_INPUTS = ("t_win", "y_win", "z_win", "n_win", "R_cov", "R_X", "P_cov", "Q_cov")
+
+
 def example_main(model, exports: Sequence[Export], ex: dict) -> str:
     """``example_main.c`` for exactly the functions of this export, on the inputs ``ex``
     (:func:`slipcas.codegen.example_inputs`). With ``deadbeat``, ``adaptive_update`` and a
@@ -169,32 +175,56 @@ def example_main(model, exports: Sequence[Export], ex: dict) -> str:
     keys = set(by)
     plant = "exact_map" if "exact_map" in keys else ("approx_map" if "approx_map" in keys else None)
     stride = {"deadbeat", "adaptive_update"} <= keys and plant is not None
-    decl, body = [], []
-    decl += [_init("X", ex["X"]), _init("X_goal", ex["X_goal"]), _init("p_hat", ex["p_hat"]),
-             _init("p_true", ex["p_true"]), _init("u", ex["u0"]), _init("X_next", ex["X_next0"])]
+    own_u = "deadbeat" if "deadbeat" in keys else ("exact_deadbeat" if "exact_deadbeat" in keys else None)
+    decl = _example_decls(exports, ex)
+    body = ["  /* the controller's default box for an initial estimate p_hat (column-major 2 x 2) */",
+            "  bounds[0] = 0.01 * p_hat[0];", "  bounds[1] = 0.0;", "  bounds[2] = 100.0 * p_hat[0];",
+            "  bounds[3] = 100.0 * fmax(p_hat[1], 1.0);"]
+    ctl_decl, ctl_body, v_last = _example_control(prefix, by, own_u)
+    decl += ctl_decl
+    body += ctl_body
+    body += _example_calls(prefix, exports, own_u, plant, stride, v_last)
+    if "adaptive_update" in keys:
+        body += _example_update(prefix, by["adaptive_update"])
+    return _example_file(model, exports, ex, _example_what(model, plant, stride), decl, body)
+
+
+def _warm_unknowns(by: dict) -> int | None:
+    """Size of ``v_prev`` of the first warm-started export (None: none exported)."""
+    warm_key = next((k for k in ("deadbeat_warm", "exact_deadbeat", "exact_step") if k in by), None)
+    if warm_key is None:
+        return None
+    return next(p_.size for p_ in by[warm_key].inputs if p_.name == "v_prev")
+
+
+def _example_decls(exports: Sequence[Export], ex: dict) -> list[str]:
+    """The example's inputs, ``bounds``, ``v_prev`` (NaN: the first stride) and one output
+    array per port of every export that does not write ``u`` itself."""
+    by = {e.key: e for e in exports}
+    decl = [_init("X", ex["X"]), _init("X_goal", ex["X_goal"]), _init("p_hat", ex["p_hat"]),
+            _init("p_true", ex["p_true"]), _init("u", ex["u0"]), _init("X_next", ex["X_next0"])]
     decl += [_init("h", ex["h"]), _init("theta", ex["theta"]), _init("c", ex["c"])]
-    robot_keys = keys & {"apex_estimate", "exact_deadbeat", "exact_update", "exact_step", "rls_update", "ekf_update"}
-    if robot_keys:  # the robot loop's inputs (slipcas.codegen.robot_exports)
-        decl += [_init(v, ex[v]) for v in ("t_win", "y_win", "z_win", "n_win", "R_cov", "R_X", "P_cov", "Q_cov")]
+    if set(by) & _ROBOT_KEYS:  # the robot loop's inputs (slipcas.codegen.robot_exports)
+        decl += [_init(v, ex[v]) for v in _ROBOT_INPUTS]
     decl.append("  casadi_real bounds[4];")
     decl.append("  int s, failed = 0, i;")
-    warm_key = next((k for k in ("deadbeat_warm", "exact_deadbeat", "exact_step") if k in keys), None)
-    if warm_key is not None:  # the first stride: no previous unknowns
-        n_v = next(p_.size for p_ in by[warm_key].inputs if p_.name == "v_prev")
+    n_v = _warm_unknowns(by)
+    if n_v is not None:  # the first stride: no previous unknowns
         decl.append(_init("v_prev", [math.nan] * n_v))
     for e in exports:
-        if e.key == "deadbeat" or (e.key == "exact_deadbeat" and "deadbeat" not in keys):  # writes u itself
+        if e.key == "deadbeat" or (e.key == "exact_deadbeat" and "deadbeat" not in by):  # writes u itself
             continue
         for port in e.outputs:
             decl.append(f"  casadi_real o_{e.key}_{port.name}[{port.size}];")
-    body.append("  /* the controller's default box for an initial estimate p_hat (column-major 2 x 2) */")
-    body += ["  bounds[0] = 0.01 * p_hat[0];", "  bounds[1] = 0.0;", "  bounds[2] = 100.0 * p_hat[0];",
-             "  bounds[3] = 100.0 * fmax(p_hat[1], 1.0);"]
-    own_u = "deadbeat" if "deadbeat" in keys else ("exact_deadbeat" if "exact_deadbeat" in keys else None)
-    # the unknowns of this stride's exact deadbeat: the warm start of exact_step at the next apex
-    v_last = "v_prev"
+    return decl
+
+
+def _example_control(prefix: str, by: dict, own_u: str | None) -> tuple[list[str], list[str], str]:
+    """The control of the example stride: ``(declarations, lines, v_last)``, ``v_last`` the
+    array of this stride's exact-deadbeat unknowns (the warm start of ``exact_step``)."""
+    decl, body, v_last = [], [], "v_prev"
     if own_u == "exact_deadbeat":
-        decl.append(f"  casadi_real v_last[{n_v}];")
+        decl.append(f"  casadi_real v_last[{_warm_unknowns(by)}];")
         body.append(f"  s = {prefix}_exact_deadbeat_eval(X, X_goal, p_hat, v_prev, u, v_last);")
         body.append('  printf("exact_deadbeat_status %d\\n", s);')
         v_last = "v_last"
@@ -204,14 +234,27 @@ def example_main(model, exports: Sequence[Export], ex: dict) -> str:
     else:
         body.append("  /* no deadbeat in this export: u is the control slipcas computed for these inputs */")
     body.append('  printf("u %.17g %.17g %.17g\\n", (double) u[0], (double) u[1], (double) u[2]);')
-    args = {"X": "X", "u": "u", "p": "p_true", "X_goal": "X_goal", "X_next": "X_next", "p_hat": "p_hat",
-            "bounds": "bounds", "h": "h", "theta": "theta", "c": "c", "v_prev": "v_prev"}
-    args.update({"X_last": "X", "u_last": "u", "t": "t_win", "y": "y_win", "z": "z_win", "n": "n_win",
-                 "R": "R_cov", "R_X": "R_X", "P": "P_cov", "Q": "Q_cov"})
+    return decl, body, v_last
+
+
+#: the C variable of each input port name in example_main.c
+_EXAMPLE_ARGS = {"X": "X", "u": "u", "p": "p_true", "X_goal": "X_goal", "X_next": "X_next", "p_hat": "p_hat",
+                 "bounds": "bounds", "h": "h", "theta": "theta", "c": "c", "v_prev": "v_prev",
+                 "X_last": "X", "u_last": "u", "t": "t_win", "y": "y_win", "z": "z_win", "n": "n_win",
+                 "R": "R_cov", "R_X": "R_X", "P": "P_cov", "Q": "Q_cov"}
+
+
+def _example_calls(prefix: str, exports: Sequence[Export], own_u: str | None, plant: str | None,
+                   stride: bool, v_last: str) -> list[str]:
+    """One call and its printed outputs per export besides the control and the update; the
+    plant's ``X_next`` becomes the stride's next apex."""
+    keys = {e.key for e in exports}
+    args = _EXAMPLE_ARGS
     # the exact controller step at the next apex: the plant's X_next is the measured apex now
     step_args = dict(args, X="X_next", X_last="X", u_last="u", v_prev=v_last)
     if "exact_deadbeat" in keys and own_u != "exact_deadbeat":
         step_args["v_prev"] = "o_exact_deadbeat_v"
+    body = []
     for e in exports:
         if e.key in ("deadbeat", "adaptive_update") or e.key == own_u:
             continue
@@ -224,30 +267,49 @@ def example_main(model, exports: Sequence[Export], ex: dict) -> str:
         body.append("  if (s < 0) failed = 1;")
         body += _print_outputs(e, outs)
         if e.key == plant:
-            body.append(f'  printf("plant {plant}\\n");')
-            body.append('  printf("plant_status %d\\n", s);')
-            body.append(f"  for (i = 0; i < 2; ++i) X_next[i] = o_{plant}_X_next[i];")
-            body.append('  printf("X_next %.17g %.17g\\n", (double) X_next[0], (double) X_next[1]);')
-            if stride:
-                body.append("  if (s != SLIPCAS_MAP_OK) return 1;")
-    if "adaptive_update" in keys:
-        e = by["adaptive_update"]
-        outs = [f"o_adaptive_update_{p.name}" for p in e.outputs]
-        body.append(f"  s = {prefix}_adaptive_update_eval(X, u, X_next, p_hat, bounds, {', '.join(outs)});")
-        body.append('  printf("update_status %d\\n", s);')
-        body.append("  if (s < 0) failed = 1;")
-        short = {"X_pred": 2, "e": 2, "J": 4, "p_new": 2}
-        for name, n in short.items():
-            fmt = " ".join(["%.17g"] * n)
-            vals = ", ".join(f"(double) o_adaptive_update_{name}[{i}]" for i in range(n))
-            body.append(f'  printf("{name} {fmt}\\n", {vals});')
-        body.append('  printf("limited %d\\n", (int) o_adaptive_update_limited[0]);')
-    what = ("one adaptive stride of the {m} controller:\n"
+            body += _example_plant(plant, stride)
+    return body
+
+
+def _example_plant(plant: str, stride: bool) -> list[str]:
+    """After the plant's call: its status and the next apex (the stride stops on a failure)."""
+    body = [f'  printf("plant {plant}\\n");',
+            '  printf("plant_status %d\\n", s);',
+            f"  for (i = 0; i < 2; ++i) X_next[i] = o_{plant}_X_next[i];",
+            '  printf("X_next %.17g %.17g\\n", (double) X_next[0], (double) X_next[1]);']
+    if stride:
+        body.append("  if (s != SLIPCAS_MAP_OK) return 1;")
+    return body
+
+
+def _example_update(prefix: str, e: Export) -> list[str]:
+    """The adaptive update of the stride and its printed outputs."""
+    outs = [f"o_adaptive_update_{p.name}" for p in e.outputs]
+    body = [f"  s = {prefix}_adaptive_update_eval(X, u, X_next, p_hat, bounds, {', '.join(outs)});",
+            '  printf("update_status %d\\n", s);',
+            "  if (s < 0) failed = 1;"]
+    for name, n in {"X_pred": 2, "e": 2, "J": 4, "p_new": 2}.items():
+        fmt = " ".join(["%.17g"] * n)
+        vals = ", ".join(f"(double) o_adaptive_update_{name}[{i}]" for i in range(n))
+        body.append(f'  printf("{name} {fmt}\\n", {vals});')
+    body.append('  printf("limited %d\\n", (int) o_adaptive_update_limited[0]);')
+    return body
+
+
+def _example_what(model, plant: str | None, stride: bool) -> str:
+    """The first line(s) of the file's comment: what the example runs."""
+    if not stride:
+        return f"one call of each function of this {model.name} export"
+    return ("one adaptive stride of the {m} controller:\n"
             " *   u      = deadbeat(X, X_goal, p_hat)          (AAS inversion)\n"
             " *   X_next = plant(X, u, p_true)                 (pretend plant: the {pl})\n"
             " *   p_new  = adaptive_update(X, u, X_next, p_hat, bounds)").format(
-                m=model.name, pl=(plant or "").replace("_", " ")) if stride else (
-            f"one call of each function of this {model.name} export")
+                m=model.name, pl=(plant or "").replace("_", " "))
+
+
+def _example_file(model, exports: Sequence[Export], ex: dict, what: str, decl: list[str], body: list[str]) -> str:
+    """The file around the declarations and the calls: comment, includes, argument parsing."""
+    prefix = f"slipcas_{model.name}"
     funcs = ", ".join(e.key for e in exports)
     return f"""/* example_main.c -- {what}
  * Functions in this export: {funcs}.
@@ -299,24 +361,34 @@ def bench_main(model, exports: Sequence[Export], ex: dict) -> str:
     timed in C with ``clock_gettime``."""
     prefix = f"slipcas_{model.name}"
     vals = _bench_inputs(model, ex)
-    if {e.key for e in exports} & {"apex_estimate", "exact_deadbeat", "exact_update", "exact_step", "rls_update",
-                                   "ekf_update"}:
-        vals.update({v: ex[v] for v in ("t_win", "y_win", "z_win", "n_win", "R_cov", "R_X", "P_cov", "Q_cov")})
+    if {e.key for e in exports} & _ROBOT_KEYS:
+        vals.update({v: ex[v] for v in _ROBOT_INPUTS})
     decl = "\n".join(_init(k, v) for k, v in vals.items())
-    keys = {e.key for e in exports}
-    blocks = []
-    out_decl = []
+    out_decl, blocks = _bench_calls(prefix, exports)
+    blocks += _bench_steps(prefix, {e.key for e in exports})
+    return _bench_file(prefix, decl, out_decl, blocks, _bench_setup(prefix, {e.key for e in exports}))
+
+
+def _bench_args(e: Export) -> list[str]:
+    """The C arguments of ``e``'s inputs in bench_main.c."""
+    # the deadbeat runs on the estimate p_hat, as in the controller step
+    rename = {"t": "t_win", "y": "y_win", "z": "z_win", "n": "n_win", "R": "R_cov", "P": "P_cov", "Q": "Q_cov",
+              "X_last": "X", "u_last": "u"}
+    if e.key == "exact_step":
+        rename["X"] = "X_goal"  # the measured apex now: a stride from X under u
+    if e.key in ("exact_deadbeat", "exact_step"):
+        rename["v_prev"] = "v_exact"  # the last stride's unknowns
+    return ["p_hat" if (e.key in ("deadbeat", "deadbeat_warm", "exact_deadbeat") and p.name == "p")
+            else rename.get(p.name, p.name)
+            for p in e.inputs]
+
+
+def _bench_calls(prefix: str, exports: Sequence[Export]) -> tuple[list[str], list[str]]:
+    """``(output declarations, BENCH lines)``: one timed call per export (and the first
+    stride, without a warm start, of the exact deadbeat and step)."""
+    blocks, out_decl = [], []
     for e in exports:
-        # the deadbeat runs on the estimate p_hat, as in the controller step
-        rename = {"t": "t_win", "y": "y_win", "z": "z_win", "n": "n_win", "R": "R_cov", "P": "P_cov", "Q": "Q_cov",
-                  "X_last": "X", "u_last": "u"}
-        if e.key == "exact_step":
-            rename["X"] = "X_goal"  # the measured apex now: a stride from X under u
-        if e.key in ("exact_deadbeat", "exact_step"):
-            rename["v_prev"] = "v_exact"  # the last stride's unknowns
-        args = ["p_hat" if (e.key in ("deadbeat", "deadbeat_warm", "exact_deadbeat") and p.name == "p")
-                else rename.get(p.name, p.name)
-                for p in e.inputs]
+        args = _bench_args(e)
         outs = []
         for p in e.outputs:
             nm = f"o_{e.key}_{p.name}"
@@ -327,6 +399,13 @@ def bench_main(model, exports: Sequence[Export], ex: dict) -> str:
         if e.key in ("exact_deadbeat", "exact_step"):  # the first stride: no warm start
             cold = [("v_none" if a == "v_exact" else a) for a in args]
             blocks.append(f'  BENCH("{e.key}_first", sink += {prefix}_{e.key}_eval({", ".join(cold + outs)}));')
+    return out_decl, blocks
+
+
+def _bench_steps(prefix: str, keys: set[str]) -> list[str]:
+    """The BENCH lines of the apex-time controller step (deadbeat + update, and with a
+    separate ``approx_jac_p`` call)."""
+    blocks = []
     if {"deadbeat", "adaptive_update"} <= keys:
         blocks.append(
             '  BENCH("controller_step", sink += '
@@ -340,6 +419,11 @@ def bench_main(model, exports: Sequence[Export], ex: dict) -> str:
             f"{prefix}_approx_jac_p_eval(X, u, p_hat, s_X_pred, s_J); sink += "
             f"{prefix}_adaptive_update_eval(X, u, X_next, p_hat, bounds, s_p_new, NULL, NULL, NULL, NULL, NULL, NULL, NULL));"
         )
+    return blocks
+
+
+def _bench_setup(prefix: str, keys: set[str]) -> str:
+    """The calls before timing that set ``u`` and ``X_next``."""
     setup = ""
     if "deadbeat" in keys:
         setup += f"  {prefix}_deadbeat_eval(X, X_goal, p_hat, u);\n"
@@ -347,6 +431,11 @@ def bench_main(model, exports: Sequence[Export], ex: dict) -> str:
         setup += f"  {prefix}_exact_deadbeat_eval(X, X_goal, p_hat, v_none, u, o_exact_deadbeat_v);\n"
     if "approx_map" in keys:
         setup += f"  {prefix}_approx_map_eval(X, u, p, X_next, NULL);\n"
+    return setup
+
+
+def _bench_file(prefix: str, decl: str, out_decl: list[str], blocks: list[str], setup: str) -> str:
+    """The file: comment, the BENCH macro (best of 5 loops of at least ``min_s``), main."""
     return f"""/* bench_main.c -- nanoseconds per call of each exported function, timed in C.
  * Usage: bench_main [min_seconds_per_function]   (default 0.2)
  * Prints "bench <function> <ns per call> <calls>" lines: the best of 5 timed loops of <calls>.

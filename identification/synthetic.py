@@ -338,31 +338,91 @@ def synthesize_hop_log(
                   sample_rate=sample_rate, noise=noise, encoder_cpr=encoder_cpr,
                   decoding=decoding, pulley_ratio=pulley_ratio, boom_length=boom_length,
                   pivot_height=pivot_height, seed=seed)
+    _check_session(params, heights, hold=hold, rest=rest, lift=lift, jitter=jitter, time_unit=time_unit,
+                   height_unit=height_unit, counts_per_m=counts_per_m)
+    rng = np.random.default_rng(seed)
+    ses = _session(k, d, m, rho0, m_leg, g, heights, liftoff, hold, rest, lift, settle)
+    ts = _sample_times(rng, ses.t_end, sample_rate, jitter)
+    # flights (apex +- 40 % of the fall) for random glitches and gaps
+    flights = [(a - 0.4 * math.sqrt(2 * (hh - rho0) / g), a + 0.4 * math.sqrt(2 * (hh - rho0) / g))
+               for a, hh in ses.hop_apexes if hh - rho0 > 0.02]
+    if isinstance(gaps, (int, np.integer)):
+        picks = rng.choice(len(flights), size=min(int(gaps), len(flights)), replace=False)
+        gaps = [(float(rng.uniform(*flights[j])), 0.02) for j in sorted(picks)]
+    gaps = _check_pairs("gaps", gaps, 2)
+    keep = np.ones(ts.size, bool)
+    for tg, dur in gaps:
+        keep &= ~((ts >= tg) & (ts < tg + dur))
+    ts = ts[keep]
+    z_true = _true_heights(ses.segs, ts)
+    z_noisy = z_true + noise * rng.standard_normal(ts.size)
+    glitches = _glitch_spans(rng, glitches, flights, ts)
+    for tg, dur, jump in glitches:
+        z_noisy[(ts >= tg) & (ts < tg + max(dur, 1e-9))] += jump
+        ses.excluded.append((tg, tg + dur, "glitch"))
+    z_meas, read_options, extra = _measure(z_noisy, height_unit, columns, counts_per_m, encoder_cpr, decoding,
+                                           pulley_ratio, boom_length, pivot_height)
+    params.update(extra)
+    params.update(hold=hold, rest=rest, lift=lift, jitter=jitter, gaps=gaps, glitches=glitches)
+    out = SyntheticHopLog(t=ts, z=z_meas, z_true=z_true, apexes=ses.apexes, bottoms=ses.bottoms,
+                          params=params, excluded=sorted(ses.excluded), read_options=read_options)
+    if path is not None:
+        meta = _csv_meta(params, heights, read_options, height_unit)
+        out.path = write_hop_csv(path, ts, z_meas, time_unit, height_unit, meta,
+                                 counts_per_m=read_options.get("counts_per_m"),
+                                 height_offset=read_options.get("height_offset", 0.0),
+                                 columns=columns)
+    return out
+
+
+def _check_session(params: dict, heights: tuple, *, hold, rest, lift, jitter, time_unit, height_unit,
+                   counts_per_m) -> None:
+    """ValueError naming the first bad argument of :func:`synthesize_hop_log`."""
     for name in ("k", "m", "rho0", "g", "sample_rate", "boom_length"):
         v = params[name]
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
             raise ValueError(f"{name} must be a positive finite number, got {v!r}")
-    if not (d >= 0 and m_leg >= 0 and noise >= 0):
+    if not (params["d"] >= 0 and params["m_leg"] >= 0 and params["noise"] >= 0):
         raise ValueError("d, m_leg and noise must be >= 0")
     if not heights:
         raise ValueError("apex0 must hold at least one height")
     for h in heights:
-        if not (math.isfinite(h) and h > rho0):
-            raise ValueError(f"apex0={h} must be above rho0={rho0}")
+        if not (math.isfinite(h) and h > params["rho0"]):
+            raise ValueError(f"apex0={h} must be above rho0={params['rho0']}")
     for name, v in (("hold", hold), ("rest", rest), ("lift", lift), ("jitter", jitter)):
         if not (math.isfinite(v) and v >= 0):
             raise ValueError(f"{name} must be >= 0 (s), got {v!r}")
     if len(heights) > 1 and (rest <= 0 or lift <= 0):
         raise ValueError("several drops need rest > 0 and lift > 0 (s)")
+    _check_units(time_unit, height_unit, counts_per_m)
+
+
+def _check_units(time_unit, height_unit, counts_per_m) -> None:
+    """ValueError for a unit or encoder scale of the CSV that :func:`write_hop_csv` cannot write."""
     if time_unit not in ("s", "ms", "us"):
         raise ValueError(f"time_unit must be 's', 'ms' or 'us', got {time_unit!r}")
     if height_unit not in ("m", "mm", "counts"):
         raise ValueError(f"height_unit must be 'm', 'mm' or 'counts', got {height_unit!r}")
     if counts_per_m is not None and not (math.isfinite(counts_per_m) and counts_per_m > 0):
         raise ValueError(f"counts_per_m must be positive, got {counts_per_m!r}")
-    rng = np.random.default_rng(seed)
 
-    # -- the session: (held) release, hops, rest, hand lift, held, release, ...
+
+@dataclass
+class _Session:
+    """The simulated session: height pieces ``segs`` (start time, function of t), the
+    apexes and bottoms of every drop, the excluded spans, the apexes between two stances
+    and the end of the log (s)."""
+
+    segs: list
+    apexes: np.ndarray
+    bottoms: np.ndarray
+    excluded: list
+    hop_apexes: list
+    t_end: float
+
+
+def _session(k, d, m, rho0, m_leg, g, heights, liftoff, hold, rest, lift, settle) -> _Session:
+    """The session: (held) release, hops, rest, hand lift, held, release, ..."""
     segs, apexes, bottoms, excluded, hop_apexes = [], [], [], [], []
     t = 0.0
     t_rest = t_end = None
@@ -387,24 +447,21 @@ def synthesize_hop_log(
         hop_apexes.extend(ap[1:])  # apexes between two stances (not the release)
     t_end += settle
     excluded.append((t_rest, t_end, "rest"))
-    apexes, bottoms = np.vstack(apexes), np.vstack(bottoms)
+    return _Session(segs, np.vstack(apexes), np.vstack(bottoms), excluded, hop_apexes, t_end)
 
+
+def _sample_times(rng, t_end: float, sample_rate: float, jitter: float) -> np.ndarray:
+    """Sample times from a random phase to ``t_end`` (s), jittered (sorted, kept in range)."""
     t0 = rng.uniform(0, 1 / sample_rate)
     ts = t0 + np.arange(int(math.floor((t_end - t0) * sample_rate)) + 1) / sample_rate
     if jitter > 0:
         ts = np.sort(ts + rng.normal(0.0, jitter, ts.size))
         ts = ts[(ts >= 0) & (ts <= t_end)]
-    # flights (apex +- 40 % of the fall) for random glitches and gaps
-    flights = [(a - 0.4 * math.sqrt(2 * (hh - rho0) / g), a + 0.4 * math.sqrt(2 * (hh - rho0) / g))
-               for a, hh in hop_apexes if hh - rho0 > 0.02]
-    if isinstance(gaps, (int, np.integer)):
-        picks = rng.choice(len(flights), size=min(int(gaps), len(flights)), replace=False)
-        gaps = [(float(rng.uniform(*flights[j])), 0.02) for j in sorted(picks)]
-    gaps = _check_pairs("gaps", gaps, 2)
-    keep = np.ones(ts.size, bool)
-    for tg, dur in gaps:
-        keep &= ~((ts >= tg) & (ts < tg + dur))
-    ts = ts[keep]
+    return ts
+
+
+def _true_heights(segs: list, ts: np.ndarray) -> np.ndarray:
+    """The true height at ``ts``: each sample from the piece it falls in."""
     starts = np.array([st for st, _ in segs])
     idx = np.searchsorted(starts, ts, side="right") - 1
     z_true = np.empty_like(ts)
@@ -412,18 +469,28 @@ def synthesize_hop_log(
         sel = idx == i
         if sel.any():
             z_true[sel] = fun(ts[sel])
-    z_noisy = z_true + noise * rng.standard_normal(ts.size)
+    return z_true
+
+
+def _glitch_spans(rng, glitches, flights: list, ts: np.ndarray) -> tuple:
+    """The glitches as checked ``(t, duration, jump)`` triples; a number of glitches is
+    placed on samples in random flights (+0.11 m for 1 ms)."""
     if isinstance(glitches, (int, np.integer)):
         picks = rng.choice(len(flights), size=min(int(glitches), len(flights)), replace=False)
         glitches = []
         for j in sorted(picks):  # on a sample, so that the glitch is in the data
             i = min(int(np.searchsorted(ts, rng.uniform(*flights[j]))), ts.size - 1)
             glitches.append((float(ts[i]) - 1e-7, 1e-3, 0.11))
-    glitches = _check_pairs("glitches", glitches, 3)
-    for tg, dur, jump in glitches:
-        z_noisy[(ts >= tg) & (ts < tg + max(dur, 1e-9))] += jump
-        excluded.append((tg, tg + dur, "glitch"))
+    return _check_pairs("glitches", glitches, 3)
+
+
+def _measure(z_noisy, height_unit, columns, counts_per_m, encoder_cpr, decoding, pulley_ratio, boom_length,
+             pivot_height) -> tuple[np.ndarray, dict, dict]:
+    """``(z_meas, read_options, params)``: the logged height (linear-encoder counts or the
+    boom encoder's quantisation), the options :func:`read_hop_log` needs for the CSV and
+    the parameters the measurement adds."""
     read_options: dict = {}
+    extra: dict = {}
     if height_unit == "counts":
         cpm = counts_per_m or 1.0 / height_resolution(encoder_cpr, decoding, pulley_ratio, boom_length)
         counts = np.round((z_noisy - pivot_height) * cpm)
@@ -433,36 +500,34 @@ def synthesize_hop_log(
         read_options["time_column"] = columns[0]
     if columns[1].lower() not in ("z", "height"):
         read_options["height_column"] = columns[1]
-        params.update(counts_per_m=float(cpm))
+        extra["counts_per_m"] = float(cpm)
     else:
         dphi = 2 * math.pi / (encoder_cpr * decoding * pulley_ratio)
         phi = np.arcsin(np.clip((z_noisy - pivot_height) / boom_length, -1, 1))
         z_meas = pivot_height + boom_length * np.sin(np.round(phi / dphi) * dphi)
-    params.update(hold=hold, rest=rest, lift=lift, jitter=jitter, gaps=gaps, glitches=glitches)
-    out = SyntheticHopLog(t=ts, z=z_meas, z_true=z_true, apexes=apexes, bottoms=bottoms,
-                          params=params, excluded=sorted(excluded), read_options=read_options)
-    if path is not None:
-        meta = {"source": "slipcas.identification.synthesize_hop_log (synthetic)"}
-        meta.update({f"true_{n}": params[n] for n in ("k", "d", "m", "rho0", "m_leg", "g")})
-        meta.update({n: params[n] for n in ("liftoff", "sample_rate", "noise", "encoder_cpr",
-                                            "decoding", "pulley_ratio", "boom_length", "seed")})
-        if len(heights) > 1 or hold > 0:
-            meta.update(drops=len(heights), hold=hold)
-        if glitches:
-            meta["glitches"] = "; ".join(f"t={a:.4f} s {c:+.3f} m for {1e3 * b:.1f} ms"
-                                         for a, b, c in glitches)
-        if gaps:
-            meta["gaps"] = "; ".join(f"t={a:.4f} s for {1e3 * b:.1f} ms" for a, b in gaps)
-        if jitter:
-            meta["jitter"] = jitter
-        if height_unit == "counts":
-            meta.update(counts_per_m=read_options["counts_per_m"],
-                        height_offset=read_options["height_offset"])
-        out.path = write_hop_csv(path, ts, z_meas, time_unit, height_unit, meta,
-                                 counts_per_m=read_options.get("counts_per_m"),
-                                 height_offset=read_options.get("height_offset", 0.0),
-                                 columns=columns)
-    return out
+    return z_meas, read_options, extra
+
+
+def _csv_meta(params: dict, heights: tuple, read_options: dict, height_unit: str) -> dict:
+    """The ``# key: value`` lines of the CSV: the truth and the session's recipe."""
+    meta = {"source": "slipcas.identification.synthesize_hop_log (synthetic)"}
+    meta.update({f"true_{n}": params[n] for n in ("k", "d", "m", "rho0", "m_leg", "g")})
+    meta.update({n: params[n] for n in ("liftoff", "sample_rate", "noise", "encoder_cpr",
+                                        "decoding", "pulley_ratio", "boom_length", "seed")})
+    hold, glitches, gaps, jitter = params["hold"], params["glitches"], params["gaps"], params["jitter"]
+    if len(heights) > 1 or hold > 0:
+        meta.update(drops=len(heights), hold=hold)
+    if glitches:
+        meta["glitches"] = "; ".join(f"t={a:.4f} s {c:+.3f} m for {1e3 * b:.1f} ms"
+                                     for a, b, c in glitches)
+    if gaps:
+        meta["gaps"] = "; ".join(f"t={a:.4f} s for {1e3 * b:.1f} ms" for a, b in gaps)
+    if jitter:
+        meta["jitter"] = jitter
+    if height_unit == "counts":
+        meta.update(counts_per_m=read_options["counts_per_m"],
+                    height_offset=read_options["height_offset"])
+    return meta
 
 
 #: Recipe of the shipped example logs (``identification/data``): Table 4.2 values,

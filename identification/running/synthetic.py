@@ -161,11 +161,49 @@ def synthesize_run_log(
     """
     rng = np.random.default_rng(seed)
     p = np.asarray(p, float)
-    g, rho0 = model.g, model.rho0
     Xg = np.asarray(X_goal, float)
+    X = np.asarray(X0, float) if X0 is not None else None
+    run = _run_strides(model, p, rng, strides, X, Xg, u, t_f, excite, start)
+    t, y, z, th, rho, tau, contact = _sample_run(model, run, u, rate)
+    n = t.size
+    q = quant
+    ym = y + rng.normal(0, noise, n)
+    zm = z + rng.normal(0, noise, n)
+    if q:
+        ym, zm, rho = (np.round(a / q) * q for a in (ym, zm, rho))
+    qa = 2 * math.pi / angle_counts
+    thm = np.round(th / qa) * qa
+    taum = tau + rng.normal(0, tau_noise, n) * (tau != 0)
+    params = dict(model=repr(model), p=p.tolist(), strides=strides, X_goal=list(Xg),
+                  u=None if u is None else list(map(float, u)), t_f=t_f, excite=list(excite), rate=rate,
+                  noise=noise, quant=quant, angle_counts=angle_counts, tau_noise=tau_noise, seed=seed)
+    out = SyntheticRunLog(t=t, y=ym, z=zm, theta=thm, tau=taum, rho=rho, contact=contact, apex=run.apex,
+                          events=np.array(run.events).reshape(-1, 4),
+                          controls=np.array(run.controls).reshape(-1, 3), failure=run.failure, params=params)
+    if path is not None:
+        write_run_csv(out, path)
+    return out
+
+
+@dataclass
+class _Run:
+    """The simulated strides: true apexes ``(t, y, z, ydot)``, events, controls, one
+    piece per stance (its splines and times) and why the run ended early (or None)."""
+
+    apex: np.ndarray
+    events: list
+    controls: list
+    pieces: list
+    failure: str | None
+
+
+def _run_strides(model, p, rng, strides, X, Xg, u, t_f, excite, start) -> _Run:
+    """Simulate the strides (feedback around the periodic gait plus excitation, or the
+    fixed control ``u``) until ``strides`` or a fall."""
+    g = model.g
     if u is None:
         us, K = periodic_gait(model, p, Xg, t_f)
-    X = np.asarray(X0, float) if X0 is not None else Xg + rng.normal(0, [0.003, 0.03])
+    X = X if X is not None else Xg + rng.normal(0, [0.003, 0.03])
     t_a, y_a = start, 0.0
     apex, events, controls, pieces = [(t_a, y_a, X[0], X[1])], [], [], []
     failure = None
@@ -200,8 +238,14 @@ def synthesize_run_log(
         t_a = t_a_next
         X = np.asarray(Xn, float)
         apex.append((t_a, y_a, X[0], X[1]))
-    apex = np.array(apex)
-    fall = failure is not None
+    return _Run(np.array(apex), events, controls, pieces, failure)
+
+
+def _sample_run(model, run: _Run, u, rate: float) -> tuple[np.ndarray, ...]:
+    """The true ``t, y, z, theta, rho, tau, contact`` sampled at ``rate`` Hz: flights
+    ballistic, the swing interpolated, stances from their splines, a fall collapsing."""
+    apex, pieces, controls = run.apex, run.pieces, run.controls
+    fall = run.failure is not None
     t = np.arange(0.0, apex[-1, 0] + (0.4 if fall else 0.05), 1.0 / rate)
     n = t.size
     y, z, th, rho, tau, contact = (np.zeros(n) for _ in range(6))
@@ -210,61 +254,61 @@ def synthesize_run_log(
     th_next = [c[0] for c in controls] + [controls[-1][0] if controls else (u[0] if u is not None else -0.3)]
     if fall and u is not None:
         th_next[-1] = float(u[0])
+    out = (y, z, th, rho, tau, contact)
     for i, ti in enumerate(t):
         jj = int(j[i])
-        k_ap = max(jj, 0)
-        if jj < 0 or jj >= len(pieces) or ti < pieces[jj]["t_td"]:  # descent from apex k_ap
-            dt = ti - ta[k_ap]
-            y[i], z[i] = apex[k_ap, 1] + apex[k_ap, 3] * dt, apex[k_ap, 2] - g * dt * dt / 2
-            th[i], rho[i] = th_next[min(k_ap, len(th_next) - 1)], rho0
-            if k_ap > 0 and k_ap - 1 < len(pieces):  # swing after the previous liftoff
-                pc = pieces[k_ap - 1]
-                t_sw = pc["t_lo"] + (ta[k_ap] - pc["t_lo"]) / 2
-                if ti < t_sw:
-                    th[i] = pc["theta_lo"] + (th[i] - pc["theta_lo"]) * (ti - pc["t_lo"]) / (t_sw - pc["t_lo"])
-            if fall and jj >= len(pieces):
-                zc = min(rho0 * math.cos(th[i]), apex[-1, 2])
-                if z[i] < zc or (apex[-1, 2] <= rho0 * math.cos(th[i]) and ti > ta[-1]):
-                    # the failed stride: the robot collapses on its leg from touchdown
-                    t_c = ta[-1] + math.sqrt(max(2 * (apex[-1, 2] - zc) / g, 0.0))
-                    frac = min((ti - t_c) / 0.15, 1.0)
-                    z[i] = zc + (0.04 - zc) * frac
-                    y[i] = apex[-1, 1] + apex[-1, 3] * (t_c - ta[-1]) + 0.3 * apex[-1, 3] * (ti - t_c)
-                    rho[i], contact[i] = z[i] / math.cos(th[i]), 1.0
-            continue
-        pc = pieces[jj]
-        if ti <= pc["t_lo"]:  # stance
-            tl = ti - pc["t_a"]
-            yy, zz = float(pc["spl"][0](tl)), float(pc["spl"][1](tl))
-            dy = yy - (pc["y_toe"] - pc["y0"])
-            y[i], z[i] = pc["y0"] + yy, zz
-            th[i], rho[i], contact[i] = math.atan2(dy, zz), math.hypot(dy, zz), 1.0
-            tau[i] = float(model.torque_samples(np.array([ti - pc["t_td"]]), pc["u"])[0])
-            pc["theta_lo"] = th[i]
+        if jj < 0 or jj >= len(pieces) or ti < pieces[jj]["t_td"]:  # descent from apex max(jj, 0)
+            _descent_sample(model, out, i, ti, jj, apex, pieces, th_next, fall)
+        elif ti <= pieces[jj]["t_lo"]:  # stance
+            _stance_sample(model, out, i, ti, pieces[jj])
         else:  # ascent to apex jj + 1
+            pc = pieces[jj]
             dt = ti - ta[jj + 1]
-            y[i], z[i] = apex[jj + 1, 1] + apex[jj + 1, 3] * dt, apex[jj + 1, 2] - g * dt * dt / 2
+            y[i], z[i] = apex[jj + 1, 1] + apex[jj + 1, 3] * dt, apex[jj + 1, 2] - model.g * dt * dt / 2
             t_sw = pc["t_lo"] + (ta[jj + 1] - pc["t_lo"]) / 2
             f = min((ti - pc["t_lo"]) / (t_sw - pc["t_lo"]), 1.0)
             th_lo = pc.get("theta_lo", pc["u"][0])
-            th[i], rho[i] = th_lo + (th_next[jj + 1] - th_lo) * f, rho0
-    q = quant
-    ym = y + rng.normal(0, noise, n)
-    zm = z + rng.normal(0, noise, n)
-    if q:
-        ym, zm, rho = (np.round(a / q) * q for a in (ym, zm, rho))
-    qa = 2 * math.pi / angle_counts
-    thm = np.round(th / qa) * qa
-    taum = tau + rng.normal(0, tau_noise, n) * (tau != 0)
-    params = dict(model=repr(model), p=p.tolist(), strides=strides, X_goal=list(Xg),
-                  u=None if u is None else list(map(float, u)), t_f=t_f, excite=list(excite), rate=rate,
-                  noise=noise, quant=quant, angle_counts=angle_counts, tau_noise=tau_noise, seed=seed)
-    out = SyntheticRunLog(t=t, y=ym, z=zm, theta=thm, tau=taum, rho=rho, contact=contact, apex=apex,
-                          events=np.array(events).reshape(-1, 4), controls=np.array(controls).reshape(-1, 3),
-                          failure=failure, params=params)
-    if path is not None:
-        write_run_csv(out, path)
-    return out
+            th[i], rho[i] = th_lo + (th_next[jj + 1] - th_lo) * f, model.rho0
+    return (t, *out)
+
+
+def _descent_sample(model, out, i, ti, jj, apex, pieces, th_next, fall) -> None:
+    """Sample ``i`` in the flight down from apex ``max(jj, 0)`` (the leg swinging forward
+    after the previous liftoff; after a failed stride the robot collapsing on its leg)."""
+    y, z, th, rho, _tau, contact = out
+    g, rho0 = model.g, model.rho0
+    ta = apex[:, 0]
+    k_ap = max(jj, 0)
+    dt = ti - ta[k_ap]
+    y[i], z[i] = apex[k_ap, 1] + apex[k_ap, 3] * dt, apex[k_ap, 2] - g * dt * dt / 2
+    th[i], rho[i] = th_next[min(k_ap, len(th_next) - 1)], rho0
+    if k_ap > 0 and k_ap - 1 < len(pieces):  # swing after the previous liftoff
+        pc = pieces[k_ap - 1]
+        t_sw = pc["t_lo"] + (ta[k_ap] - pc["t_lo"]) / 2
+        if ti < t_sw:
+            th[i] = pc["theta_lo"] + (th[i] - pc["theta_lo"]) * (ti - pc["t_lo"]) / (t_sw - pc["t_lo"])
+    if fall and jj >= len(pieces):
+        zc = min(rho0 * math.cos(th[i]), apex[-1, 2])
+        if z[i] < zc or (apex[-1, 2] <= rho0 * math.cos(th[i]) and ti > ta[-1]):
+            # the failed stride: the robot collapses on its leg from touchdown
+            t_c = ta[-1] + math.sqrt(max(2 * (apex[-1, 2] - zc) / g, 0.0))
+            frac = min((ti - t_c) / 0.15, 1.0)
+            z[i] = zc + (0.04 - zc) * frac
+            y[i] = apex[-1, 1] + apex[-1, 3] * (t_c - ta[-1]) + 0.3 * apex[-1, 3] * (ti - t_c)
+            rho[i], contact[i] = z[i] / math.cos(th[i]), 1.0
+
+
+def _stance_sample(model, out, i, ti, pc: dict) -> None:
+    """Sample ``i`` in the stance ``pc``: body from the splines, leg from toe to hip, the
+    hip torque; records the leg angle at liftoff in ``pc``."""
+    y, z, th, rho, tau, contact = out
+    tl = ti - pc["t_a"]
+    yy, zz = float(pc["spl"][0](tl)), float(pc["spl"][1](tl))
+    dy = yy - (pc["y_toe"] - pc["y0"])
+    y[i], z[i] = pc["y0"] + yy, zz
+    th[i], rho[i], contact[i] = math.atan2(dy, zz), math.hypot(dy, zz), 1.0
+    tau[i] = float(model.torque_samples(np.array([ti - pc["t_td"]]), pc["u"])[0])
+    pc["theta_lo"] = th[i]
 
 
 def write_run_csv(log: SyntheticRunLog, path: str | Path, meta: dict | None = None) -> str:

@@ -665,25 +665,42 @@ def as_hop_log(obj: Any, **read_options) -> HopLog:
     HopLogError
         The data are not a usable log.
     """
+    opts = _log_options(read_options)
+    if isinstance(obj, HopLog) or _is_synthetic(obj):
+        return _from_si_log(obj, opts)
+    if isinstance(obj, (str, Path)):
+        opts.pop("name", None)
+        return read_hop_log(obj, **opts)
+    if hasattr(obj, "columns") and not isinstance(obj, np.ndarray):
+        return _from_frame(obj, opts)
+    return _from_array_log(obj, opts)
+
+
+def _log_options(read_options: dict) -> dict:
+    """The read options given (not None, a zero ``height_offset`` dropped); TypeError for
+    an unknown one."""
     opts = {k: v for k, v in read_options.items() if v is not None}
     if opts.get("height_offset") == 0.0:
         opts.pop("height_offset")
     unknown = set(opts) - set(_READ_OPTIONS) - {"name"}
     if unknown:
         raise TypeError(f"unknown read option(s) {sorted(unknown)}; expected {list(_READ_OPTIONS)}")
-    if isinstance(obj, HopLog) or _is_synthetic(obj):
-        given = sorted(k for k in opts if k != "name")
-        if given:
-            raise TypeError(f"read options {given} apply to files, arrays and data frames, but a "
-                            f"{type(obj).__name__} is already in SI units")
-        if isinstance(obj, HopLog):
-            return obj
-        return HopLog.from_arrays(obj.t, obj.z, name=opts.get("name", obj.path or "<synthetic>"))
-    if isinstance(obj, (str, Path)):
-        opts.pop("name", None)
-        return read_hop_log(obj, **opts)
-    if hasattr(obj, "columns") and not isinstance(obj, np.ndarray):
-        return _from_frame(obj, opts)
+    return opts
+
+
+def _from_si_log(obj, opts: dict) -> HopLog:
+    """A ``HopLog`` as is, a ``SyntheticHopLog``'s samples; TypeError for read options."""
+    given = sorted(k for k in opts if k != "name")
+    if given:
+        raise TypeError(f"read options {given} apply to files, arrays and data frames, but a "
+                        f"{type(obj).__name__} is already in SI units")
+    if isinstance(obj, HopLog):
+        return obj
+    return HopLog.from_arrays(obj.t, obj.z, name=opts.get("name", obj.path or "<synthetic>"))
+
+
+def _from_array_log(obj, opts: dict) -> HopLog:
+    """A ``(t, z)`` pair or an ``(n, 2)`` array as a log; TypeError for anything else."""
     for col in ("time_column", "height_column", "topic", "field", "stamp"):
         if col in opts:
             raise TypeError(f"{col} applies to files and data frames, not to arrays")

@@ -158,37 +158,52 @@ def _extract(msg, steps, field_text: str) -> float:
     where = ""
     for kind, key in steps:
         if kind == "attr":
-            if not dataclasses.is_dataclass(v):
-                raise _FieldProblem(f"{where} is a {type(v).__name__}, it has no fields: drop "
-                                    f"'.{key}' (numeric fields of {_type_name(msg)}: "
-                                    f"{', '.join(_numeric_paths(msg))})")
-            if key not in _fields(v):
-                fields = [where + "." + p for p in _numeric_paths(v)] if where else _numeric_paths(msg)
-                raise _FieldProblem(
-                    f"no field {key!r}" + (f" in {where} ({_type_name(v)})" if where else "")
-                    + f" of {_type_name(msg)}; its numeric fields: " + (", ".join(fields) or "none"))
-            v = getattr(v, key)
+            v = _field_step(msg, v, key, where)
             where = f"{where}.{key}" if where else key
             continue
         if not isinstance(v, (np.ndarray, list, tuple)):
             raise _FieldProblem(f"{where} ({_type_name(v)}) is not an array: drop [{key}]")
-        if kind == "name":
-            parent = _parent(msg, steps, where)
-            names = list(getattr(parent, "name", None) or []) if parent is not None else []
-            if not names:
-                raise _FieldProblem(f"{where}[{key}]: the message has no 'name' array to look "
-                                    f"{key!r} up in; give an index, e.g. {where}[0]")
-            if key not in names:
-                raise _FieldProblem(f"no joint {key!r} in {where}; the message's names: "
-                                    + ", ".join(map(str, names)))
-            idx = names.index(key)
-        else:
-            idx = key
+        idx = _index_of(msg, steps, where, kind, key)
         if not -len(v) <= idx < len(v):
             raise _FieldProblem(f"{where}[{key}]: index {idx} out of range, {where} holds "
                                 f"{len(v)} value(s)")
         v = v[idx]
         where = f"{where}[{key}]"
+    return _as_number(msg, v, where)
+
+
+def _field_step(msg, v, key: str, where: str):
+    """Field ``key`` of ``v`` (the part ``where`` of ``msg``)."""
+    if not dataclasses.is_dataclass(v):
+        raise _FieldProblem(f"{where} is a {type(v).__name__}, it has no fields: drop "
+                            f"'.{key}' (numeric fields of {_type_name(msg)}: "
+                            f"{', '.join(_numeric_paths(msg))})")
+    if key not in _fields(v):
+        fields = [where + "." + p for p in _numeric_paths(v)] if where else _numeric_paths(msg)
+        raise _FieldProblem(
+            f"no field {key!r}" + (f" in {where} ({_type_name(v)})" if where else "")
+            + f" of {_type_name(msg)}; its numeric fields: " + (", ".join(fields) or "none"))
+    return getattr(v, key)
+
+
+def _index_of(msg, steps, where: str, kind: str, key) -> int:
+    """The index of ``[key]`` in the array ``where``: ``key`` itself, or for a joint name its
+    place in the message's ``name`` array."""
+    if kind != "name":
+        return key
+    parent = _parent(msg, steps, where)
+    names = list(getattr(parent, "name", None) or []) if parent is not None else []
+    if not names:
+        raise _FieldProblem(f"{where}[{key}]: the message has no 'name' array to look "
+                            f"{key!r} up in; give an index, e.g. {where}[0]")
+    if key not in names:
+        raise _FieldProblem(f"no joint {key!r} in {where}; the message's names: "
+                            + ", ".join(map(str, names)))
+    return names.index(key)
+
+
+def _as_number(msg, v, where: str) -> float:
+    """``v`` (the value at ``where`` in ``msg``) as a float, or what it is instead."""
     if isinstance(v, np.ndarray) and v.dtype.kind in "biuf":
         raise _FieldProblem(f"{where} is an array of {v.size} number(s): pick one, e.g. "
                             f"{where}[0]" + (f" or {where}[{msg.name[0]}]"
@@ -278,13 +293,7 @@ def read_bag_series(
 
     error = error or HopLogError
     p = Path(path)
-    if stamp is not None and stamp not in STAMPS:
-        raise error(p, None, f"stamp={stamp!r}: use 'header' or 'receive' (CLI --stamp)")
-    if not p.exists():
-        raise error(p, None, "no such file or folder")
-    if p.is_dir() and not (p / "metadata.yaml").is_file():
-        raise error(p, None, "a folder without metadata.yaml is not a ROS 2 bag (give the bag "
-                    "folder, or its .db3/.mcap file)")
+    _check_bag_path(p, stamp, error)
     AnyReader, Stores, get_typestore = _rosbags(p, error)
     parsed = {}
     for key, (topic, field) in wanted.items():
@@ -301,71 +310,111 @@ def read_bag_series(
         topics = reader.topics
         conns = []
         for key, (topic, field) in wanted.items():
-            if topic is None:
-                raise error(p, None, f"no topic given for {field!r} (topic=, CLI --topic); the "
-                            f"bag's topics: {_topic_list(topics)}")
-            if topic not in topics:
-                raise error(p, None, f"no topic {topic!r} in the bag (topic=, CLI --topic); its "
-                            f"topics: {_topic_list(topics)}")
-            info = topics[topic]
-            if info.msgtype is None:
-                raise error(p, None, f"topic {topic!r} carries several message types; record one "
-                            f"type per topic")
-            if info.msgcount == 0:
-                raise error(p, None, f"topic {topic!r} ({info.msgtype}) has no messages")
-            try:
-                reader.typestore.get_msgdef(info.msgtype)
-            except Exception:
-                raise error(p, None, f"unknown message type {info.msgtype!r} on topic {topic!r}: "
-                            f"the bag carries no definition of it and it is not a standard ROS "
-                            f"type") from None
-            want_type = parsed[key][0]
-            if want_type is not None and not _same_type(want_type, info.msgtype):
-                raise error(p, None, f"field {field!r}: topic {topic!r} carries {info.msgtype}, "
-                            f"not {want_type}")
+            info = _checked_topic(reader, topics, topic, field, parsed[key][0], p, error)
             conns += [c for c in info.connections if c not in conns]
         by_topic: dict[str, list[str]] = {}
         for key, (topic, _) in wanted.items():
             by_topic.setdefault(topic, []).append(key)
-        stamps: dict[str, list[int]] = {t: [] for t in by_topic}
-        values: dict[str, list[float]] = {k: [] for k in wanted}
-        use: dict[str, str] = {}
-        count: dict[str, int] = {t: 0 for t in by_topic}
         try:
-            for con, t_recv, raw in reader.messages(connections=conns):
-                if con.topic not in by_topic:
-                    continue
-                try:
-                    msg = reader.deserialize(raw, con.msgtype)
-                except Exception as exc:
-                    raise error(p, None, f"cannot decode a {con.msgtype} message on {con.topic!r} "
-                                f"(message {count[con.topic] + 1}): {exc}") from None
-                count[con.topic] += 1
-                n = count[con.topic]
-                if con.topic not in use:
-                    has_header = "header" in _fields(msg) and hasattr(msg.header, "stamp")
-                    if stamp == "header" and not has_header:
-                        raise error(p, None, f"topic {con.topic!r} ({con.msgtype}) has no header "
-                                    f"stamp: use the receive time (stamp='receive', CLI --stamp "
-                                    f"receive)")
-                    use[con.topic] = stamp or ("header" if has_header else "receive")
-                if use[con.topic] == "header":
-                    st = msg.header.stamp
-                    stamps[con.topic].append(int(st.sec) * 1_000_000_000 + int(st.nanosec))
-                else:
-                    stamps[con.topic].append(int(t_recv))
-                for key in by_topic[con.topic]:
-                    try:
-                        values[key].append(_extract(msg, parsed[key][1], wanted[key][1]))
-                    except _FieldProblem as exc:
-                        raise error(p, n, f"topic {con.topic!r}, field {wanted[key][1]!r}: {exc}",
-                                    "sample") from None
+            stamps, values, use = _read_messages(reader, conns, by_topic, wanted, parsed, stamp, p, error)
         except Exception as exc:
             if isinstance(exc, error) or type(exc).__module__.startswith("slipcas"):
                 raise
             raise _bad_bag(p, exc, error) from None
     finally:
         reader.close()
+    _check_stamps(stamps, use, p, error)
+    series = {k: (np.asarray(stamps[wanted[k][0]], dtype=np.int64), np.asarray(v, dtype=float))
+              for k, v in values.items()}
+    info = {"format": _bag_kind(p), "stamp": use,
+            "types": {t: topics[t].msgtype for t in by_topic}}
+    return series, info
+
+
+def _check_bag_path(p: Path, stamp: str | None, error) -> None:
+    """``error`` for a bad ``stamp`` or a path that cannot be a bag."""
+    if stamp is not None and stamp not in STAMPS:
+        raise error(p, None, f"stamp={stamp!r}: use 'header' or 'receive' (CLI --stamp)")
+    if not p.exists():
+        raise error(p, None, "no such file or folder")
+    if p.is_dir() and not (p / "metadata.yaml").is_file():
+        raise error(p, None, "a folder without metadata.yaml is not a ROS 2 bag (give the bag "
+                    "folder, or its .db3/.mcap file)")
+
+
+def _checked_topic(reader, topics, topic: str | None, field: str, want_type: str | None, p: Path, error):
+    """The bag's info on ``topic``: there, one known message type (``want_type`` when the
+    field names one), some messages; ``error`` listing what the bag holds otherwise."""
+    if topic is None:
+        raise error(p, None, f"no topic given for {field!r} (topic=, CLI --topic); the "
+                    f"bag's topics: {_topic_list(topics)}")
+    if topic not in topics:
+        raise error(p, None, f"no topic {topic!r} in the bag (topic=, CLI --topic); its "
+                    f"topics: {_topic_list(topics)}")
+    info = topics[topic]
+    if info.msgtype is None:
+        raise error(p, None, f"topic {topic!r} carries several message types; record one "
+                    f"type per topic")
+    if info.msgcount == 0:
+        raise error(p, None, f"topic {topic!r} ({info.msgtype}) has no messages")
+    try:
+        reader.typestore.get_msgdef(info.msgtype)
+    except Exception:
+        raise error(p, None, f"unknown message type {info.msgtype!r} on topic {topic!r}: "
+                    f"the bag carries no definition of it and it is not a standard ROS "
+                    f"type") from None
+    if want_type is not None and not _same_type(want_type, info.msgtype):
+        raise error(p, None, f"field {field!r}: topic {topic!r} carries {info.msgtype}, "
+                    f"not {want_type}")
+    return info
+
+
+def _read_messages(reader, conns, by_topic: dict, wanted, parsed, stamp: str | None, p: Path, error):
+    """``(stamps per topic (ns), values per key, stamp source per topic)`` of every message
+    on ``conns``, in order."""
+    stamps: dict[str, list[int]] = {t: [] for t in by_topic}
+    values: dict[str, list[float]] = {k: [] for k in wanted}
+    use: dict[str, str] = {}
+    count: dict[str, int] = {t: 0 for t in by_topic}
+    for con, t_recv, raw in reader.messages(connections=conns):
+        if con.topic not in by_topic:
+            continue
+        try:
+            msg = reader.deserialize(raw, con.msgtype)
+        except Exception as exc:
+            raise error(p, None, f"cannot decode a {con.msgtype} message on {con.topic!r} "
+                        f"(message {count[con.topic] + 1}): {exc}") from None
+        count[con.topic] += 1
+        n = count[con.topic]
+        if con.topic not in use:
+            use[con.topic] = _stamp_source(msg, con, stamp, p, error)
+        if use[con.topic] == "header":
+            st = msg.header.stamp
+            stamps[con.topic].append(int(st.sec) * 1_000_000_000 + int(st.nanosec))
+        else:
+            stamps[con.topic].append(int(t_recv))
+        for key in by_topic[con.topic]:
+            try:
+                values[key].append(_extract(msg, parsed[key][1], wanted[key][1]))
+            except _FieldProblem as exc:
+                raise error(p, n, f"topic {con.topic!r}, field {wanted[key][1]!r}: {exc}",
+                            "sample") from None
+    return stamps, values, use
+
+
+def _stamp_source(msg, con, stamp: str | None, p: Path, error) -> str:
+    """``"header"`` or ``"receive"`` for the topic of ``msg``: ``stamp`` when given (a
+    header asked for must be there), else the header when the message has one."""
+    has_header = "header" in _fields(msg) and hasattr(msg.header, "stamp")
+    if stamp == "header" and not has_header:
+        raise error(p, None, f"topic {con.topic!r} ({con.msgtype}) has no header "
+                    f"stamp: use the receive time (stamp='receive', CLI --stamp "
+                    f"receive)")
+    return stamp or ("header" if has_header else "receive")
+
+
+def _check_stamps(stamps: dict, use: dict, p: Path, error) -> None:
+    """``error`` for a topic without messages or whose header stamps are all the same."""
     for topic, st in stamps.items():
         if not st:
             raise error(p, None, f"topic {topic!r} has no messages")
@@ -373,11 +422,6 @@ def read_bag_series(
             raise error(p, None, f"the header stamps of topic {topic!r} are all {st[0]} ns (the "
                         f"publisher does not set them): use the receive time (stamp='receive', "
                         f"CLI --stamp receive)")
-    series = {k: (np.asarray(stamps[wanted[k][0]], dtype=np.int64), np.asarray(v, dtype=float))
-              for k, v in values.items()}
-    info = {"format": _bag_kind(p), "stamp": use,
-            "types": {t: topics[t].msgtype for t in by_topic}}
-    return series, info
 
 
 # ------------------------------------------------------------------ hop logs

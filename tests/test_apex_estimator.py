@@ -1,4 +1,4 @@
-"""slipcas.estimation.apex_from_flight against seeded ballistic flights (issue 15, item 1):
+"""slipcas.estimation.apex_from_flight against seeded ballistic flights:
 1 kHz, 0.2 mm quantisation, 0.2 mm noise; accuracy, calibrated covariance, outliers, and
 every failure path with its message."""
 import math

@@ -403,7 +403,7 @@ def test_cli_writes_and_refuses(tmp_path, capsys):
     assert main(["codegen", "--model", "slip", "--out", str(out), "--functions", "approx_map,hop_stride"]) == 0
     assert (out / "slipcas_slip.h").exists() and (out / "slipcas_slip_casadi.c").exists()
     assert (out / "Makefile").exists() and (out / "README.md").exists()
-    assert (out / "example_main.c").exists()  # every export has its example (issue 12, point 8)
+    assert (out / "example_main.c").exists()  # every export has its example
     header = (out / "slipcas_slip.h").read_text()
     assert "slipcas_slip_approx_map_eval" in header and "N s/m" in header and "SLIPCAS_MAP_NO_LIFTOFF" in header
     assert main(["codegen", "--model", "slip", "--out", str(tmp_path / "x"), "--functions", "nope"]) == 2
@@ -411,7 +411,7 @@ def test_cli_writes_and_refuses(tmp_path, capsys):
     assert main(["codegen", "--model", "tdslip", "--out", str(tmp_path / "y"), "--gain", "3"]) == 2
 
 
-# ---------------------------------------------------------------------------- issue 12 (3, 5)
+# ---------------------------------------------------------------------------- the checks in C
 def test_c_flags_absurd_approx_stride_and_bad_bounds(aas):
     """The AAS self-checks and the update's bounds checks are in the Function, so in C."""
     from slipcas.control.adaptive.update_law import UpdateStatus, default_bounds

@@ -1,6 +1,6 @@
 """Every export builds with its own Makefile, stale files of earlier exports go (only
 those slipcas wrote), full summaries, the example on the export's own parameters, CLI
-options for limits and fallback checked before any work (issue 12, point 8)."""
+options for limits and fallback checked before any work."""
 from __future__ import annotations
 
 import os
@@ -41,7 +41,7 @@ def _run_example(folder) -> dict[str, list[float]]:
 @pytest.fixture(scope="module")
 def reexport(tmp_path_factory):
     """A controller export, a user's own file, then a subset export into the same folder
-    (the issue's case: the old example_main.c needed the deadbeat and no longer linked)."""
+    (an example_main.c that calls only the functions of the subset, so that it links)."""
     model = slipcas.Slip()
     out = tmp_path_factory.mktemp("reexport")
     first = generate(model, out, functions=("approx_map", "deadbeat", "adaptive_update"))

@@ -178,7 +178,7 @@ FUZZ_CASES = [
 def test_fuzz_finite_on_every_status(name, precision, functions, tmp_path):
     """>= 10,000 random and extreme calls per function (NaN, +-inf, 0, -1, the largest
     finite number, 1e300, denormals), ASan + UBSan: no offending call, no sanitizer report;
-    the cases of the issue (k = 1e300, g or m 1e300 or denormal, NaN / inf p_hat) among
+    the extreme cases (k = 1e300, g or m 1e300 or denormal, NaN / inf p_hat) among
     them by construction. The AAS set of two model/precision pairs in the default set (a
     few seconds each), the rest slow (the exact pieces take minutes to build with ASan)."""
     gen = generate(MODELS[name], tmp_path / "c", functions=functions, precision=precision)

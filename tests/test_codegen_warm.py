@@ -1,7 +1,7 @@
-"""The warm-started C deadbeat (``deadbeat_warm`` export, issue 17): compiled and loaded
+"""The warm-started C deadbeat (``deadbeat_warm`` export): compiled and loaded
 back through ctypes, it equals the Python solve warm and cold, falls back to the seed for
-a NaN or nonsense previous control, and its ``v`` output feeds the next call; the old
-3-input ``deadbeat`` stays as it was, and example_main calls the new one."""
+a NaN or nonsense previous control, and its ``v`` output feeds the next call; the
+3-input ``deadbeat`` is unchanged, and example_main calls ``deadbeat_warm``."""
 from __future__ import annotations
 
 import shutil

@@ -35,7 +35,7 @@ except FW.ToolMissing as exc:
     TOOLS = str(exc)
 needs_tools = pytest.mark.skipif(bool(TOOLS), reason=TOOLS or "tools present")
 
-#: the strict firmware setting of issue 26 (plus -Wdouble-promotion in single precision)
+#: the strict firmware setting (plus -Wdouble-promotion in single precision)
 STRICT = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic")
 #: the AAS loop's functions (approx_map: the prediction, timed too; exact_map: the plant)
 LOOP_FUNCTIONS = ("approx_map", "deadbeat", "adaptive_update", "exact_map")

@@ -41,7 +41,7 @@ def test_two_reference_logs(two_logs, tmp_path):
 
 @pytest.mark.slow
 def test_forty_reference_logs_and_aas_bias():
-    """The issue's must-show: 40 seeded logs of 35 strides, each fitted alone."""
+    """40 seeded logs of 35 strides, each fitted alone."""
     model = robot_model()
     est, cover, bias = [], [], []
     for seed in range(40):

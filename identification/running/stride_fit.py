@@ -358,6 +358,37 @@ def identify_running(
     if map not in ("exact", "approx"):
         raise ValueError(f"map must be 'exact' or 'approx', got {map!r}")
     runs = as_run_logs(logs, **read_options)
+    names, gain_idx, bias_idx = _fit_names(model, torque_gain, angle_bias)
+    segs = [segment_run(r, model.rho0, g=model.g) for r in runs]
+    data = _stride_data(model, segs, torque)
+    N = data.n
+    q0, lb, ub = _start_and_bounds(model, p0, data, torque_gain, angle_bias)
+
+    def solve(kind):
+        fn = _jac_function(model, kind, gain_idx, bias_idx, wrt_X=False).map(N, "thread", 2)
+        fn_w = _jac_function(model, kind, gain_idx, bias_idx, wrt_X=True).map(N, "thread", 2)
+        return _fit_once(fn, fn_w, data.Xa, data.U, data.Xb, data.Ca, data.Cb, data.Cu, q0, lb, ub, max_iter)
+
+    q, r, J, ok, Xp, Lt, res, iters = solve(map)
+    st = _statistics(q, r, J, N)
+    labels = _assess(names, q, st["ci"])
+    reasons, verdict = _verdict(names, labels, res, ok, st["cond"], st["s2"])
+    excluded = [{"log": seg.log.path, "t_start": e.t_start, "t_end": e.t_end, "reason": e.reason,
+                 "kind": e.kind} for seg in segs for e in seg.excluded]
+    approx = _compare_maps(solve, map, q, st["dof"]) if compare_approx else {}
+    return RunningIdentificationResult(
+        k=float(q[0]), d=float(q[1]), names=names, estimate=q, stderr=st["se"], ci95=st["ci"], cov=st["cov"],
+        corr=st["corr"], identifiable=labels, verdict=verdict, identified=not reasons, reasons=reasons, map=map,
+        model=repr(model), n_logs=len(runs), n_strides=N, sigma=math.sqrt(st["s2"]),
+        condition_number=st["cond"], t_quantile=st["tq"],
+        solver={"name": "lm", "status": res.status, "iterations": iters, "evaluations": res.evaluations,
+                "time": res.time},
+        strides=_stride_rows(data, Xp, Lt), logs=[r.path for r in runs], excluded=excluded, approx=approx)
+
+
+def _fit_names(model, torque_gain: bool, angle_bias: bool) -> tuple[list[str], int | None, int | None]:
+    """The fitted parameters' names and the control indices of the torque gain and the
+    angle bias (None when not fitted)."""
     names = ["k", "d"]
     gain_idx = bias_idx = None
     if torque_gain:
@@ -368,7 +399,29 @@ def identify_running(
     if angle_bias:
         bias_idx = model.control_names.index("theta_td")
         names.append("angle_bias")
-    segs = [segment_run(r, model.rho0, g=model.g) for r in runs]
+    return names, gain_idx, bias_idx
+
+
+@dataclass
+class _StrideData:
+    """The strides of every log as columns: apexes ``Xa`` -> ``Xb`` (2 x N), controls ``U``
+    (3 x N), their covariances (N x ...), and ``(log index, stride index, stride)``."""
+
+    Xa: np.ndarray
+    Xb: np.ndarray
+    Ca: np.ndarray
+    Cb: np.ndarray
+    U: np.ndarray
+    Cu: np.ndarray
+    meta: list
+
+    @property
+    def n(self) -> int:
+        return len(self.meta)
+
+
+def _stride_data(model, segs, torque) -> _StrideData:
+    """Apexes, controls and covariances of every stride of ``segs``."""
     Xa, Xb, Ca, Cb, U, Cu, meta = [], [], [], [], [], [], []
     for li, seg in enumerate(segs):
         for si, s in enumerate(seg.strides):
@@ -380,11 +433,15 @@ def identify_running(
             U.append(u)
             Cu.append(cu)
             meta.append((li, si, s))
-    N = len(Xa)
-    Xa, Xb, U = np.array(Xa).T, np.array(Xb).T, np.array(U).T
-    Ca, Cb, Cu = np.array(Ca), np.array(Cb), np.array(Cu)
-    t_st = np.mean([s.t_stance for _, _, s in meta])
+    return _StrideData(np.array(Xa).T, np.array(Xb).T, np.array(Ca), np.array(Cb), np.array(U).T,
+                       np.array(Cu), meta)
+
+
+def _start_and_bounds(model, p0, data: _StrideData, torque_gain: bool, angle_bias: bool):
+    """``(q0, lb, ub)``: the start (default ``k = m (pi / mean stance time)**2``, ``d`` 2 %
+    of critical damping) and the box of the fit; ValueError for a bad ``p0``."""
     if p0 is None:
+        t_st = np.mean([s.t_stance for _, _, s in data.meta])
         k0 = model.m * (math.pi / t_st) ** 2
         p0 = (k0, 0.04 * math.sqrt(k0 * model.m))
     p0 = np.asarray(p0, dtype=float)
@@ -396,13 +453,12 @@ def identify_running(
          ([0.2] if angle_bias else [])
     q0, lb, ub = np.array(q0), np.array(lb), np.array(ub)
     q0[1] = max(q0[1], 1e-3)
+    return q0, lb, ub
 
-    def solve(kind):
-        fn = _jac_function(model, kind, gain_idx, bias_idx, wrt_X=False).map(N, "thread", 2)
-        fn_w = _jac_function(model, kind, gain_idx, bias_idx, wrt_X=True).map(N, "thread", 2)
-        return _fit_once(fn, fn_w, Xa, U, Xb, Ca, Cb, Cu, q0, lb, ub, max_iter)
 
-    q, r, J, ok, Xp, Lt, res, iters = solve(map)
+def _statistics(q: np.ndarray, r: np.ndarray, J: np.ndarray, N: int) -> dict:
+    """Residual variance, covariance, standard errors, 95 % intervals (Student t) and
+    correlations of the estimate ``q`` from ``N`` strides (2 residuals each)."""
     nq = q.size
     dof = max(2 * N - nq, 1)
     s2 = float(r @ r) / dof
@@ -416,7 +472,12 @@ def identify_running(
     tq = float(stats.t.ppf(0.975, dof))
     ci = np.column_stack([q - tq * se, q + tq * se])
     corr = cov / np.outer(se, se) if np.all(se > 0) else np.full_like(cov, math.nan)
-    labels = _assess(names, q, ci)
+    return {"dof": dof, "s2": s2, "cond": cond, "cov": cov, "se": se, "tq": tq, "ci": ci, "corr": corr}
+
+
+def _verdict(names, labels: dict, res, ok: bool, cond: float, s2: float) -> tuple[list[str], str]:
+    """``(reasons, verdict)``: why the fit does not identify the parameters (empty when it
+    does) and the one-line verdict."""
     reasons = []
     if not res.success:
         reasons.append(f"the solver did not converge ({res.status})")
@@ -428,36 +489,32 @@ def identify_running(
     if math.sqrt(s2) > 5:
         reasons.append(f"residuals {math.sqrt(s2):.2g} times what the apex and control covariances explain: the "
                        f"model, its constants (m, rho0) or the controls read from the log do not fit")
-    identified = not reasons
-    if not identified:
-        verdict = "not identified: " + "; ".join(reasons)
-    else:
-        bad = [n for n in names if labels[n] != "identified"]
-        verdict = ("identified: all 95 % intervals within +-5 %" if not bad else
-                   "identified, but " + "; ".join(f"{n}: {labels[n]}" for n in bad))
-    sd = np.sqrt(np.stack([np.diag(np.linalg.inv(Lt[i].T @ Lt[i])) for i in range(N)]))
+    if reasons:
+        return reasons, "not identified: " + "; ".join(reasons)
+    bad = [n for n in names if labels[n] != "identified"]
+    return reasons, ("identified: all 95 % intervals within +-5 %" if not bad else
+                     "identified, but " + "; ".join(f"{n}: {labels[n]}" for n in bad))
+
+
+def _stride_rows(data: _StrideData, Xp: np.ndarray, Lt) -> list[dict]:
+    """One row per stride: inputs, prediction, residual and residual in standard deviations."""
+    sd = np.sqrt(np.stack([np.diag(np.linalg.inv(Lt[i].T @ Lt[i])) for i in range(data.n)]))
     rows = []
-    for i, (li, si, s) in enumerate(meta):
-        e = Xb[:, i] - Xp[:, i]
-        rows.append({"log": li, "stride": si, "t_apex": s.apex.t_apex, "X": Xa[:, i], "u": U[:, i],
-                     "X_next": Xb[:, i], "X_pred": Xp[:, i], "residual": e, "r_norm": e / sd[i]})
-    excluded = [{"log": seg.log.path, "t_start": e.t_start, "t_end": e.t_end, "reason": e.reason,
-                 "kind": e.kind} for seg in segs for e in seg.excluded]
-    approx: dict = {}
-    if compare_approx:
-        other = "approx" if map == "exact" else "exact"
-        try:
-            qa, ra, _, oka, _, _, resa, _ = solve(other)
-            approx = {"map": other, "k": float(qa[0]), "d": float(qa[1]),
-                      "k_bias_percent": 100 * (qa[0] - q[0]) / q[0],
-                      "d_bias_percent": 100 * (qa[1] - q[1]) / q[1],
-                      "sigma": math.sqrt(float(ra @ ra) / dof), "status": resa.status, "valid": bool(oka)}
-        except (SlipcasError, ValueError, RuntimeError) as exc:
-            approx = {"map": other, "error": " ".join(str(exc).split())}
-    return RunningIdentificationResult(
-        k=float(q[0]), d=float(q[1]), names=names, estimate=q, stderr=se, ci95=ci, cov=cov, corr=corr,
-        identifiable=labels, verdict=verdict, identified=identified, reasons=reasons, map=map,
-        model=repr(model), n_logs=len(runs), n_strides=N, sigma=math.sqrt(s2), condition_number=cond,
-        t_quantile=tq, solver={"name": "lm", "status": res.status, "iterations": iters,
-                               "evaluations": res.evaluations, "time": res.time},
-        strides=rows, logs=[r.path for r in runs], excluded=excluded, approx=approx)
+    for i, (li, si, s) in enumerate(data.meta):
+        e = data.Xb[:, i] - Xp[:, i]
+        rows.append({"log": li, "stride": si, "t_apex": s.apex.t_apex, "X": data.Xa[:, i], "u": data.U[:, i],
+                     "X_next": data.Xb[:, i], "X_pred": Xp[:, i], "residual": e, "r_norm": e / sd[i]})
+    return rows
+
+
+def _compare_maps(solve, map: str, q: np.ndarray, dof: int) -> dict:
+    """The fit with the other map and its bias against ``q`` (or the error it raised)."""
+    other = "approx" if map == "exact" else "exact"
+    try:
+        qa, ra, _, oka, _, _, resa, _ = solve(other)
+        return {"map": other, "k": float(qa[0]), "d": float(qa[1]),
+                "k_bias_percent": 100 * (qa[0] - q[0]) / q[0],
+                "d_bias_percent": 100 * (qa[1] - q[1]) / q[1],
+                "sigma": math.sqrt(float(ra @ ra) / dof), "status": resa.status, "valid": bool(oka)}
+    except (SlipcasError, ValueError, RuntimeError) as exc:
+        return {"map": other, "error": " ".join(str(exc).split())}

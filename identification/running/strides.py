@@ -213,8 +213,7 @@ def segment_run(
     for name, v in (("rho0", rho0), ("g", g)):
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
             raise ValueError(f"{name} must be a positive number, got {v!r}")
-    t, z, y, th = log.t, log.z, log.y, log.theta
-    sigma = noise_level(z)
+    sigma = noise_level(log.z)
     margin = max(4 * sigma, 1e-3) if margin is None else float(margin)
     fall_height = 0.4 * rho0 if fall_height is None else float(fall_height)
     curv = math.nan
@@ -227,16 +226,47 @@ def segment_run(
     contact, source = _contact(log, rho0, margin)
     contact = _clean(contact)
     runs = _runs(contact)
-    excluded: list[Exclusion] = []
-    flights = []
+    excl = _Exclusions(log)
+    fits, flights = _fit_flights(log, runs, g, excl)
+    strides = _strides(log, runs, fits, rho0, g, fall_height, excl)
+    _start_stop(log.t, strides, excl)
+    excluded = [e for e in excl.spans if not _covered(e, excl.spans)]
+    excluded.sort(key=lambda e: e.t_start)
+    seg = RunSegmentation(log=log, strides=strides, excluded=excluded, contact=contact, flights=flights,
+                          noise=sigma, rho0=float(rho0), g=float(g), contact_source=source, curvature=curv)
+    if not strides:
+        n_fl = sum(1 for f in flights if f[2] is not None)
+        n_st = sum(1 for r in runs if r[2])
+        kinds = sorted({e.kind for e in excluded})
+        raise NoStrides(log.path, int(log.rows[0]),
+                        f"no strides found (apex, stance, apex): {n_fl} ballistic flight(s), {n_st} "
+                        f"contact span(s) by the {source}; excluded: {', '.join(kinds) or 'nothing'}. "
+                        f"Is rho0 = {rho0:g} m the leg length, and does the log hold running?",
+                        log.row_label)
+    return seg
 
-    def excl(i0, i1, reason, kind):
+
+class _Exclusions:
+    """The excluded spans of a log, each named by its rows."""
+
+    def __init__(self, log: RunLog):
+        self.log = log
+        self.spans: list[Exclusion] = []
+
+    def __call__(self, i0: int, i1: int, reason: str, kind: str) -> None:
+        """Exclude samples ``i0`` to ``i1 - 1``."""
+        t, log = self.log.t, self.log
         i1 = max(i1 - 1, i0)
-        excluded.append(Exclusion(float(t[i0]), float(t[i1]),
-                                  f"{reason} ({log.row_label}s {log.rows[i0]}-{log.rows[i1]})", kind))
+        self.spans.append(Exclusion(float(t[i0]), float(t[i1]),
+                                    f"{reason} ({log.row_label}s {log.rows[i0]}-{log.rows[i1]})", kind))
 
-    # fit every flight
+
+def _fit_flights(log: RunLog, runs, g: float, excl: _Exclusions) -> tuple[dict, list]:
+    """The apex fit of every flight (its edge samples dropped): ``(fits by run index,
+    [(a, b, estimate or None, why not)])``; a flight that is not ballistic is excluded."""
+    t, y, z = log.t, log.y, log.z
     fits: dict[int, ApexEstimate | None] = {}
+    flights = []
     for k, (a, b, on) in enumerate(runs):
         if on:
             continue
@@ -254,22 +284,33 @@ def segment_run(
         flights.append((a, b, est, why))
         if est is None:
             excl(a, b, f"flight not ballistic: {why}", "not_ballistic")
+    return fits, flights
 
-    def with_apex(k):
-        est = fits.get(k)
-        if est is None:
-            return None
-        a, b, _ = runs[k]
-        tol = 0.05 * (t[b - 1] - t[a]) + 3 * (t[min(b, t.size - 1)] - t[b - 1] if b < t.size else t[1] - t[0])
-        return est if t[a] - tol <= est.t_apex <= t[b - 1] + tol else None
 
-    def quantum(a):
-        d = np.abs(np.diff(a))
-        d = d[d > 1e-12 * max(1.0, float(np.max(np.abs(a))))]
-        return float(d.min()) if d.size else 0.0
+def _apex_in_flight(t: np.ndarray, runs, fits: dict, k: int) -> ApexEstimate | None:
+    """The fit of flight ``k`` when its apex lies in the flight (to a tolerance), else None."""
+    est = fits.get(k)
+    if est is None:
+        return None
+    a, b, _ = runs[k]
+    tol = 0.05 * (t[b - 1] - t[a]) + 3 * (t[min(b, t.size - 1)] - t[b - 1] if b < t.size else t[1] - t[0])
+    return est if t[a] - tol <= est.t_apex <= t[b - 1] + tol else None
 
-    q_th = quantum(th)
-    var_rho = quantum(log.rho) ** 2 / 12 if log.rho is not None else 0.0
+
+def _quantum(a: np.ndarray) -> float:
+    """The smallest non-zero step between samples (the sensor's resolution)."""
+    d = np.abs(np.diff(a))
+    d = d[d > 1e-12 * max(1.0, float(np.max(np.abs(a))))]
+    return float(d.min()) if d.size else 0.0
+
+
+def _strides(log: RunLog, runs, fits: dict, rho0: float, g: float, fall_height: float,
+             excl: _Exclusions) -> list[RunStride]:
+    """Every stance between two fitted apexes as a stride; the other stances excluded
+    (fall, rest, edge of the log, no apex). Consecutive strides share a ``sequence``."""
+    t, z = log.t, log.z
+    q_th = _quantum(log.theta)
+    var_rho = _quantum(log.rho) ** 2 / 12 if log.rho is not None else 0.0
     strides: list[RunStride] = []
     seq, last_ok = 0, None
     for k, (a, b, on) in enumerate(runs):
@@ -286,62 +327,63 @@ def segment_run(
         if k == 0 or k == len(runs) - 1:
             excl(a, b, "contact at the edge of the log", "edge")
             continue
-        before, after = with_apex(k - 1), with_apex(k + 1)
+        before, after = _apex_in_flight(t, runs, fits, k - 1), _apex_in_flight(t, runs, fits, k + 1)
         if before is None or after is None:
             which = "before" if before is None else "after"
             excl(a, b, f"stance without a fitted apex {which} it", "no_apex")
             continue
-        fa, fb, _ = runs[k - 1]
-        # touchdown: the flight parabola reaches the leg's touchdown height
-        n_set = max(min(5, (fb - fa) // 3), 1)
-        theta_td = float(np.median(th[fb - n_set:fb]))
-        var_th = max(q_th**2 / 12, float(np.var(th[fb - n_set:fb])) / n_set)
-        rho_td = float(np.median(log.rho[fb - n_set:fb])) if log.rho is not None else math.nan
-        L_td = rho_td if log.rho is not None else rho0
-        z_td = L_td * math.cos(theta_td)
-        drop = before.X[0] - z_td
-        t_td = before.t_apex + math.sqrt(2 * drop / g) if drop > 0 else float(t[a])
-        if not (t[a - 1] - 2e-3 <= t_td <= t[a] + 5 * (t[a] - t[a - 1])):
-            t_td = 0.5 * (t[a - 1] + t[a])
-        t_lo = 0.5 * (t[b - 1] + t[b])
-        L = log.rho[a:b] if log.rho is not None else z[a:b] / np.cos(th[a:b])
-        t_b, rho_min = _bottom(t[a:b], L)
-        st = t[a:b] - t_td
-        taus = log.tau[a:b].copy() if log.tau is not None else np.zeros(0)
         if last_ok is not None and last_ok != k - 2:
             seq += 1
         last_ok = k
-        strides.append(RunStride(
-            apex=before, apex_next=after, t_td=float(t_td), t_b=t_b, t_lo=float(t_lo), rho_min=rho_min,
-            theta_td=theta_td, theta_lo=float(th[b - 1]), rho_td=rho_td,
-            rho_lo=float(log.rho[b - 1]) if log.rho is not None else math.nan,
-            t_stance_samples=st, tau_samples=taus, i_td=a, i_lo=b - 1, sequence=seq,
-            var_theta_td=var_th, var_rho=var_rho))
-    # start and stop
-    if strides:
-        i_first = int(np.searchsorted(t, strides[0].apex.t_apex))
-        if i_first > 0:
-            excl(0, i_first, "start: before the first apex of a stride", "start")
-        i_last = int(np.searchsorted(t, strides[-1].apex_next.t_apex))
-        if i_last < t.size - 1:
-            excl(i_last, t.size, "stop: after the last apex of a stride", "stop")
-    def covered(e):  # a start/stop span that a fall or a rest already reports
-        return e.kind in ("start", "stop") and any(
-            o is not e and o.kind not in ("start", "stop")
-            and min(o.t_end, e.t_end) - max(o.t_start, e.t_start) >= 0.9 * (e.t_end - e.t_start)
-            for o in excluded)
+        strides.append(_stride(log, runs, k, before, after, rho0, g, q_th, var_rho, seq))
+    return strides
 
-    excluded = [e for e in excluded if not covered(e)]
-    excluded.sort(key=lambda e: e.t_start)
-    seg = RunSegmentation(log=log, strides=strides, excluded=excluded, contact=contact, flights=flights,
-                          noise=sigma, rho0=float(rho0), g=float(g), contact_source=source, curvature=curv)
+
+def _stride(log: RunLog, runs, k: int, before: ApexEstimate, after: ApexEstimate, rho0: float, g: float,
+            q_th: float, var_rho: float, seq: int) -> RunStride:
+    """The stride of stance ``k``: touchdown where the flight parabola reaches the leg's
+    touchdown height, bottom from the leg lengths, liftoff between the samples."""
+    t, z, th = log.t, log.z, log.theta
+    a, b, _ = runs[k]
+    fa, fb, _ = runs[k - 1]
+    n_set = max(min(5, (fb - fa) // 3), 1)
+    theta_td = float(np.median(th[fb - n_set:fb]))
+    var_th = max(q_th**2 / 12, float(np.var(th[fb - n_set:fb])) / n_set)
+    rho_td = float(np.median(log.rho[fb - n_set:fb])) if log.rho is not None else math.nan
+    L_td = rho_td if log.rho is not None else rho0
+    z_td = L_td * math.cos(theta_td)
+    drop = before.X[0] - z_td
+    t_td = before.t_apex + math.sqrt(2 * drop / g) if drop > 0 else float(t[a])
+    if not (t[a - 1] - 2e-3 <= t_td <= t[a] + 5 * (t[a] - t[a - 1])):
+        t_td = 0.5 * (t[a - 1] + t[a])
+    t_lo = 0.5 * (t[b - 1] + t[b])
+    L = log.rho[a:b] if log.rho is not None else z[a:b] / np.cos(th[a:b])
+    t_b, rho_min = _bottom(t[a:b], L)
+    st = t[a:b] - t_td
+    taus = log.tau[a:b].copy() if log.tau is not None else np.zeros(0)
+    return RunStride(
+        apex=before, apex_next=after, t_td=float(t_td), t_b=t_b, t_lo=float(t_lo), rho_min=rho_min,
+        theta_td=theta_td, theta_lo=float(th[b - 1]), rho_td=rho_td,
+        rho_lo=float(log.rho[b - 1]) if log.rho is not None else math.nan,
+        t_stance_samples=st, tau_samples=taus, i_td=a, i_lo=b - 1, sequence=seq,
+        var_theta_td=var_th, var_rho=var_rho)
+
+
+def _start_stop(t: np.ndarray, strides: list[RunStride], excl: _Exclusions) -> None:
+    """Exclude the log before the first stride's apex and after the last one's."""
     if not strides:
-        n_fl = sum(1 for f in flights if f[2] is not None)
-        n_st = sum(1 for r in runs if r[2])
-        kinds = sorted({e.kind for e in excluded})
-        raise NoStrides(log.path, int(log.rows[0]),
-                        f"no strides found (apex, stance, apex): {n_fl} ballistic flight(s), {n_st} "
-                        f"contact span(s) by the {source}; excluded: {', '.join(kinds) or 'nothing'}. "
-                        f"Is rho0 = {rho0:g} m the leg length, and does the log hold running?",
-                        log.row_label)
-    return seg
+        return
+    i_first = int(np.searchsorted(t, strides[0].apex.t_apex))
+    if i_first > 0:
+        excl(0, i_first, "start: before the first apex of a stride", "start")
+    i_last = int(np.searchsorted(t, strides[-1].apex_next.t_apex))
+    if i_last < t.size - 1:
+        excl(i_last, t.size, "stop: after the last apex of a stride", "stop")
+
+
+def _covered(e: Exclusion, excluded: list[Exclusion]) -> bool:
+    """A start/stop span that a fall or a rest already reports."""
+    return e.kind in ("start", "stop") and any(
+        o is not e and o.kind not in ("start", "stop")
+        and min(o.t_end, e.t_end) - max(o.t_start, e.t_start) >= 0.9 * (e.t_end - e.t_start)
+        for o in excluded)

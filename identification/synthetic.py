@@ -496,15 +496,15 @@ def _measure(z_noisy, height_unit, columns, counts_per_m, encoder_cpr, decoding,
         counts = np.round((z_noisy - pivot_height) * cpm)
         z_meas = counts / cpm + pivot_height
         read_options = {"counts_per_m": float(cpm), "height_offset": float(pivot_height)}
-    if columns[0].lower() not in ("time", "t", "timestamp"):
-        read_options["time_column"] = columns[0]
-    if columns[1].lower() not in ("z", "height"):
-        read_options["height_column"] = columns[1]
         extra["counts_per_m"] = float(cpm)
     else:
         dphi = 2 * math.pi / (encoder_cpr * decoding * pulley_ratio)
         phi = np.arcsin(np.clip((z_noisy - pivot_height) / boom_length, -1, 1))
         z_meas = pivot_height + boom_length * np.sin(np.round(phi / dphi) * dphi)
+    if columns[0].lower() not in ("time", "t", "timestamp"):
+        read_options["time_column"] = columns[0]
+    if columns[1].lower() not in ("z", "height"):
+        read_options["height_column"] = columns[1]
     return z_meas, read_options, extra
 
 

@@ -251,3 +251,24 @@ def test_as_hop_logs_single_and_many(tmp_path):
         as_hop_logs([])
     with pytest.raises(TypeError, match="cannot use a float"):
         as_hop_logs(1.5)
+
+
+def test_synthetic_counts_with_default_columns_are_on_the_count_grid(tmp_path):
+    """height_unit="counts" quantises the height linearly (counts_per_m), whatever the
+    column names; the CSV reads back to the same heights."""
+    log = synthesize_hop_log(tmp_path / "c.csv", seed=5, height_unit="counts", counts_per_m=5000.0)
+    counts = (log.z - log.params["pivot_height"]) * 5000.0
+    assert np.max(np.abs(counts - np.round(counts))) < 1e-6
+    assert log.params["counts_per_m"] == 5000.0
+    back = read_hop_log(log.path, **log.read_options)
+    assert np.allclose(back.z, log.z, atol=1e-9)
+
+
+def test_synthetic_metres_with_own_column_names(tmp_path):
+    """Metres under other column names: the boom encoder's heights, the names in read_options."""
+    log = synthesize_hop_log(tmp_path / "m.csv", seed=5, columns=("time_s", "hip"))
+    ref = synthesize_hop_log(seed=5)
+    assert np.array_equal(log.z, ref.z)
+    assert log.read_options == {"time_column": "time_s", "height_column": "hip"}
+    back = read_hop_log(log.path, **log.read_options)
+    assert np.allclose(back.z, log.z, atol=1e-6)

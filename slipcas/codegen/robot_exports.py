@@ -176,7 +176,7 @@ class _Context:
 def robot_export(key: str, model, exact_options: dict, limits, fallback_control, gain: float,
                  max_rel_step: float, rcond: float):
     """The :class:`~slipcas.codegen.spec.Export` of one of :data:`ROBOT_FUNCTIONS`."""
-    from slipcas.codegen.exports import check_fallback_control
+    from slipcas.codegen.defaults import check_fallback_control
 
     builders = {"apex_estimate": _apex_export, "exact_deadbeat": _exact_deadbeat_export,
                 "exact_update": _exact_update_export, "exact_step": _exact_step_export,

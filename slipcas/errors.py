@@ -27,6 +27,13 @@ class Status(enum.IntEnum):
     OUTSIDE_APPROXIMATION = 10
     OVERDAMPED = 11
 
+    @property
+    def meaning(self) -> str:
+        """What this status means (also the comment beside its code in the generated C)."""
+        return _STATUS_MEANING[self.name]
+
+
+
 
 class SlipcasError(Exception):
     """Base class of every error slipcas raises on purpose.
@@ -190,3 +197,8 @@ class SensorError(SlipcasError, RuntimeError):
     """A measurement that cannot give a state: a robot plant's flight with too few valid
     sensor samples, or samples the apex estimator refuses (not ballistic, too many outliers).
     Not a fall: the hopper is fine, its apex is unknown. The message names the stride and why."""
+
+
+#: what each map :class:`Status` means (the reason of the error it raises)
+_STATUS_MEANING = {"OK": "stride completed",
+                   **{s.name: ERROR_BY_STATUS[int(s)].reason for s in Status if s != Status.OK}}

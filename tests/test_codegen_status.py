@@ -32,11 +32,18 @@ class _Bare(enum.IntEnum):
     B = 1
 
 
-def test_status_meaning_reads_the_member_then_the_fallback():
-    assert status_meaning(_Described.B, {"B": "ignored"}) == "second"
-    assert status_meaning(_Bare.B, {"B": "from the fallback"}) == "from the fallback"
-    assert status_meaning(_Bare.A, {"B": "x"}) == ""
-    assert status_meaning(_Bare.A) == ""
+def test_status_meaning_reads_the_member():
+    """The meaning is written once, beside the enum's members; an enum without one is a
+    programming error, not an empty comment in the C header."""
+    assert status_meaning(_Described.B) == "second"
+    with pytest.raises(AttributeError):
+        status_meaning(_Bare.A)
+
+
+def test_meanings_stand_beside_each_enum():
+    """Each package enum carries its meanings (no table of meanings in codegen)."""
+    for codes in (Status, DeadbeatStatus, UpdateStatus, ApexStatus, EstimatorStatus):
+        assert all(isinstance(s.meaning, str) and s.meaning for s in codes), codes
 
 
 @pytest.mark.parametrize("table, codes", [("MAP", Status), ("DEADBEAT", DeadbeatStatus), ("UPDATE", UpdateStatus),

@@ -45,6 +45,7 @@ from slipcas.control.adaptive.update_law import (
     SKIP_JACOBIAN,
     SKIP_MEASUREMENT,
     SKIP_PREDICTION,
+    UPDATE_STATUS_MEANING,
     UPDATED,
     UpdateStatus,
     check_predictor,
@@ -85,6 +86,22 @@ class EstimatorStatus(enum.IntEnum):
     INVALID_ESTIMATE = int(UpdateStatus.INVALID_ESTIMATE)
     INVALID_COVARIANCE = 8
     SKIP_INNOVATION = 9
+
+    @property
+    def meaning(self) -> str:
+        """What this status means (also the comment beside its code in the generated C)."""
+        return ESTIMATOR_STATUS_MEANING[self.name]
+
+
+#: what each :class:`EstimatorStatus` means
+ESTIMATOR_STATUS_MEANING = {
+    **UPDATE_STATUS_MEANING,
+    "UPDATED": "Kalman / RLS update applied",
+    "INVALID_COVARIANCE": "P (or Q, or the forgetting factor) not finite / not symmetric positive "
+                          "definite: estimate and covariance unchanged",
+    "SKIP_INNOVATION": "innovation covariance S not positive definite: estimate unchanged, P "
+                       "grows by the time update",
+}
 
 
 #: ``UpdateInfo.status`` text of each :class:`EstimatorStatus`

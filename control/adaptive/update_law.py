@@ -83,6 +83,25 @@ class UpdateStatus(enum.IntEnum):
     INVALID_BOUNDS = 6
     INVALID_ESTIMATE = 7
 
+    @property
+    def meaning(self) -> str:
+        """What this status means (also the comment beside its code in the generated C)."""
+        return UPDATE_STATUS_MEANING[self.name]
+
+
+#: what each :class:`UpdateStatus` means
+UPDATE_STATUS_MEANING = {
+    "UPDATED": "plain update (3.8) applied",
+    "DAMPED": "ill-conditioned Jacobian: damped least-squares step applied",
+    "DISABLED": "prediction only, estimate unchanged",
+    "SKIP_MEASUREMENT": "X_next not finite: estimate unchanged",
+    "SKIP_PREDICTION": "X or u not finite, or the prediction failed: estimate unchanged",
+    "SKIP_JACOBIAN": "Jacobian not finite or zero: estimate unchanged",
+    "INVALID_BOUNDS": "bounds not finite or not 0 < k_min < k_max, 0 <= d_min < d_max: estimate "
+                      "unchanged",
+    "INVALID_ESTIMATE": "p_hat not finite or outside the bounds: estimate unchanged",
+}
+
 
 #: texts of the statuses the Python controller has no counterpart for (it raises
 #: ``ValueError`` at construction instead)

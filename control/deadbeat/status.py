@@ -23,6 +23,22 @@ class DeadbeatStatus(enum.IntEnum):
     RESIDUAL = 4  # Newton diverged or stopped above tolerance
     LIMITS = 5  # the solution violates the DeadbeatLimits
 
+    @property
+    def meaning(self) -> str:
+        """What this status means (also the comment beside its code in the generated C)."""
+        return DEADBEAT_STATUS_MEANING[self.name]
+
+
+#: what each :class:`DeadbeatStatus` means
+DEADBEAT_STATUS_MEANING = {
+    "OK": "goal reached to tolerance within the limits",
+    "INVALID_INPUT": "non-finite input, k <= 0, d < 0, z <= 0 or z_goal <= 0",
+    "NOT_FINITE": "the Newton solve produced NaN/Inf",
+    "MAP_FAILED": "the AAS map's own status is non-zero at the solution",
+    "RESIDUAL": "Newton diverged or stopped above tolerance",
+    "LIMITS": "the solution violates the deadbeat limits",
+}
+
 
 class InfeasibleGoal(SlipcasError, ValueError):
     """The goal apex is not reachable in one stride within the limits.

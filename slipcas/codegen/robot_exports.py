@@ -36,6 +36,13 @@ class ApexStatus(enum.IntEnum):
     NOT_FINITE = 2
     BAD_TIMES = 3
 
+    @property
+    def meaning(self) -> str:
+        """What this status means (also the comment beside its code in the generated C)."""
+        return APEX_STATUS_DOC[self.name]
+
+
+
 
 APEX_STATUS_DOC = {
     "OK": "apex estimated from the first n samples",

@@ -16,9 +16,30 @@ thesis' 4.13, 4.15-4.19), :mod:`.synthetic` (logs from the package's own simulat
 """
 from __future__ import annotations
 
-from .gait import METRIC_UNITS, GaitMetrics, gait_metrics
-from .log_io import RunLog, RunLogError, as_run_logs, read_run_log
-from .strides import NoStrides, RunSegmentation, RunStride, segment_run
+from typing import TYPE_CHECKING
+
+from slipcas._lazy import lazy_exports
+
+#: public name -> the module that defines it (imported on first use)
+_EXPORTS = {
+    "METRIC_UNITS": "slipcas.identification.running.gait",
+    "GaitMetrics": "slipcas.identification.running.gait",
+    "gait_metrics": "slipcas.identification.running.gait",
+    "RunLog": "slipcas.identification.running.log_io",
+    "RunLogError": "slipcas.identification.running.log_io",
+    "as_run_logs": "slipcas.identification.running.log_io",
+    "read_run_log": "slipcas.identification.running.log_io",
+    "NoStrides": "slipcas.identification.running.strides",
+    "RunSegmentation": "slipcas.identification.running.strides",
+    "RunStride": "slipcas.identification.running.strides",
+    "segment_run": "slipcas.identification.running.strides",
+}
+__getattr__, __dir__, _ALL = lazy_exports(__name__, _EXPORTS)
+
+if TYPE_CHECKING:  # the same names, for type checkers
+    from slipcas.identification.running.gait import METRIC_UNITS, GaitMetrics, gait_metrics
+    from slipcas.identification.running.log_io import RunLog, RunLogError, as_run_logs, read_run_log
+    from slipcas.identification.running.strides import NoStrides, RunSegmentation, RunStride, segment_run
 
 __all__ = ["read_run_log", "RunLog", "RunLogError", "as_run_logs", "segment_run", "RunSegmentation",
            "RunStride", "NoStrides", "gait", "gait_metrics", "GaitMetrics", "METRIC_UNITS"]

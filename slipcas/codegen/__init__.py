@@ -13,20 +13,48 @@ folder: the only part of ``slipcas/`` that imports :mod:`slipcas.control` and
 """
 from __future__ import annotations
 
-from slipcas.codegen.defaults import check_fallback_control, default_fallback_control, example_defaults
-from slipcas.codegen.exports import build_exports, example_inputs, generate
-from slipcas.codegen.spec import (
-    AAS_FUNCTIONS,
-    DEFAULT_FUNCTIONS,
-    EVAL_FAILED,
-    FUNCTIONS,
-    MANIFEST,
-    Export,
-    GeneratedCode,
-    Port,
-    read_manifest,
-)
-from slipcas.codegen.status import STATUS_TABLES, status_meaning, status_tables
+from typing import TYPE_CHECKING
+
+from slipcas._lazy import lazy_exports
+
+#: public name -> the module that defines it (imported on first use)
+_EXPORTS = {
+    "check_fallback_control": "slipcas.codegen.defaults",
+    "default_fallback_control": "slipcas.codegen.defaults",
+    "example_defaults": "slipcas.codegen.defaults",
+    "build_exports": "slipcas.codegen.exports",
+    "example_inputs": "slipcas.codegen.exports",
+    "generate": "slipcas.codegen.exports",
+    "AAS_FUNCTIONS": "slipcas.codegen.spec",
+    "DEFAULT_FUNCTIONS": "slipcas.codegen.spec",
+    "EVAL_FAILED": "slipcas.codegen.spec",
+    "FUNCTIONS": "slipcas.codegen.spec",
+    "MANIFEST": "slipcas.codegen.spec",
+    "Export": "slipcas.codegen.spec",
+    "GeneratedCode": "slipcas.codegen.spec",
+    "Port": "slipcas.codegen.spec",
+    "read_manifest": "slipcas.codegen.spec",
+    "STATUS_TABLES": "slipcas.codegen.status",
+    "status_meaning": "slipcas.codegen.status",
+    "status_tables": "slipcas.codegen.status",
+}
+__getattr__, __dir__, _ALL = lazy_exports(__name__, _EXPORTS)
+
+if TYPE_CHECKING:  # the same names, for type checkers
+    from slipcas.codegen.defaults import check_fallback_control, default_fallback_control, example_defaults
+    from slipcas.codegen.exports import build_exports, example_inputs, generate
+    from slipcas.codegen.spec import (
+        AAS_FUNCTIONS,
+        DEFAULT_FUNCTIONS,
+        EVAL_FAILED,
+        FUNCTIONS,
+        MANIFEST,
+        Export,
+        GeneratedCode,
+        Port,
+        read_manifest,
+    )
+    from slipcas.codegen.status import STATUS_TABLES, status_meaning, status_tables
 
 __all__ = ["generate", "build_exports", "example_defaults", "example_inputs", "check_fallback_control",
            "default_fallback_control", "FUNCTIONS", "DEFAULT_FUNCTIONS", "AAS_FUNCTIONS", "MANIFEST",

@@ -8,13 +8,28 @@
 """
 from __future__ import annotations
 
-from slipcas.estimation.apex import (
-    MIN_FLIGHT_SAMPLES,
-    ApexEstimate,
-    FlightFitError,
-    NotBallistic,
-    apex_from_flight,
-)
+from typing import TYPE_CHECKING
+
+from slipcas._lazy import lazy_exports
+
+#: public name -> the module that defines it (imported on first use)
+_EXPORTS = {
+    "MIN_FLIGHT_SAMPLES": "slipcas.estimation.apex",
+    "ApexEstimate": "slipcas.estimation.apex",
+    "FlightFitError": "slipcas.estimation.apex",
+    "NotBallistic": "slipcas.estimation.apex",
+    "apex_from_flight": "slipcas.estimation.apex",
+}
+__getattr__, __dir__, _ALL = lazy_exports(__name__, _EXPORTS)
+
+if TYPE_CHECKING:  # the same names, for type checkers
+    from slipcas.estimation.apex import (
+        MIN_FLIGHT_SAMPLES,
+        ApexEstimate,
+        FlightFitError,
+        NotBallistic,
+        apex_from_flight,
+    )
 
 __all__ = ["apex_from_flight", "ApexEstimate", "FlightFitError", "NotBallistic",
            "MIN_FLIGHT_SAMPLES"]

@@ -25,6 +25,7 @@ _EXPORTS = {
     "METRIC_UNITS": "slipcas.identification.running.gait",
     "GaitMetrics": "slipcas.identification.running.gait",
     "gait_metrics": "slipcas.identification.running.gait",
+    "gait": "slipcas.identification.running.gait",
     "RunLog": "slipcas.identification.running.log_io",
     "RunLogError": "slipcas.identification.running.log_io",
     "as_run_logs": "slipcas.identification.running.log_io",
@@ -34,31 +35,13 @@ _EXPORTS = {
     "RunStride": "slipcas.identification.running.strides",
     "segment_run": "slipcas.identification.running.strides",
 }
-__getattr__, __dir__, _ALL = lazy_exports(__name__, _EXPORTS)
+__getattr__, __dir__, _ALL = lazy_exports(__name__, _EXPORTS, eager=("gait",))
 
 if TYPE_CHECKING:  # the same names, for type checkers
-    from slipcas.identification.running.gait import METRIC_UNITS, GaitMetrics, gait_metrics
+    from slipcas.identification.running.gait import METRIC_UNITS, GaitMetrics, gait, gait_metrics
     from slipcas.identification.running.log_io import RunLog, RunLogError, as_run_logs, read_run_log
     from slipcas.identification.running.strides import NoStrides, RunSegmentation, RunStride, segment_run
 
 __all__ = ["read_run_log", "RunLog", "RunLogError", "as_run_logs", "segment_run", "RunSegmentation",
            "RunStride", "NoStrides", "gait", "gait_metrics", "GaitMetrics", "METRIC_UNITS"]
 
-
-def gait(log, rho0: float, m: float | None = None, g: float = 9.81, **read_options) -> GaitMetrics:
-    """Gait metrics of one running log (a path or a :class:`RunLog`).
-
-    Parameters
-    ----------
-    log : str, pathlib.Path or RunLog
-    rho0 : float
-        Leg rest length, m.
-    m : float, optional
-        Body mass, kg (energy change in J instead of J/kg).
-    g : float
-        Gravity, m/s^2.
-    **read_options
-        Passed to :func:`read_run_log` for a path.
-    """
-    (run,) = as_run_logs(log, **read_options)
-    return gait_metrics(segment_run(run, rho0, g=g), m=m)

@@ -27,6 +27,8 @@ from typing import TYPE_CHECKING
 
 from slipcas._lazy import lazy_exports
 
+from .running.synthetic import EXAMPLE_RUNS
+
 #: public name -> the module that defines it (imported on first use)
 _EXPORTS = {
     "identify": "slipcas.identification.fit",
@@ -167,8 +169,6 @@ def example_run_logs(kind: str = "identify") -> list[Path]:
         (``run_tdslip_feedback_<i>.csv``); ``"open-loop"``: the thesis' open-loop run
         (section 4.3: -25 deg, constant 7 N m) until it falls (``run_thesis_open_loop.csv``).
     """
-    from .running.synthetic import EXAMPLE_RUNS
-
     if kind not in RUN_EXAMPLE_KINDS:
         raise ValueError(f"kind must be one of {RUN_EXAMPLE_KINDS}, got {kind!r}")
     base = resources.files(__name__) / "data"

@@ -65,7 +65,7 @@ import casadi as ca
 import numpy as np
 from scipy import stats
 
-from slipcas.backends.evaluator import evaluator
+from slipcas.backends.evaluation import evaluator
 from slipcas.estimation.apex import MIN_FLIGHT_SAMPLES, FlightFitError, apex_from_flight
 from slipcas.vocabulary import check_compiled, warn_deprecated
 

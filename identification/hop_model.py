@@ -37,6 +37,7 @@ import casadi as ca
 import numpy as np
 
 from slipcas.errors import ArgumentError
+from slipcas.models.base import _finite_float
 
 __all__ = [
     "LIFTOFF_MODES",
@@ -93,7 +94,6 @@ def _root(fun, lo, hi):
     return s
 
 
-@lru_cache(maxsize=None)
 def _liftoff_stopper(h, s_stop, a, w, c1, c2, rho0):
     """Stopper liftoff: the body back at ``rho0`` at stance time ``s_stop``.  Returns
     ``(t_lo, z_lo, zd_lo, s_c, zd_c, fly_ok)``."""
@@ -129,7 +129,9 @@ def _stride_functions(liftoff: str, ins, stride_outs, events):
     return stride_f, events_f
 
 
+@lru_cache(maxsize=None)
 def _build(liftoff: str):
+    """The stride and events Functions of one liftoff mode (built once per mode)."""
     if liftoff not in LIFTOFF_MODES:
         raise ValueError(f"liftoff must be one of {LIFTOFF_MODES}, got {liftoff!r}")
     h = ca.SX.sym("h")
@@ -245,8 +247,6 @@ def check_constants(rho0: float, m_leg: float, g: float) -> tuple[float, float, 
     """``(rho0, m_leg, g)`` as floats, or :class:`~slipcas.ArgumentError` (a ``ValueError``)
     naming the argument: ``rho0`` (m) and ``g`` (m/s^2) finite and positive, ``m_leg`` (kg)
     finite and non-negative."""
-    from slipcas.models.base import _finite_float
-
     rho0, m_leg, g = _finite_float("rho0", rho0), _finite_float("m_leg", m_leg), _finite_float("g", g)
     if rho0 <= 0:
         raise ArgumentError(f"rho0 (leg rest length, m) must be positive, got {rho0}")

@@ -11,7 +11,8 @@ from matplotlib.ticker import FuncFormatter
 from slipcas.atomic import replacing
 
 from . import hop_model
-from .log_io import log_origin
+from .log_io import log_origin, read_hop_log
+from .segmentation import segment
 
 __all__ = ["plot_stride", "plot_overview", "OVERVIEW_FORMATS"]
 
@@ -20,8 +21,6 @@ def _locate(result, stride: int):
     """Segmentation and stride object for the result's stride index."""
     segs = result._segmentations
     if segs is None:  # e.g. after from_json: re-read and segment the logs
-        from .log_io import read_hop_log
-        from .segmentation import segment
 
         segs = [segment(read_hop_log(p), result.rho0) for p in result.logs]
         result._segmentations = segs

@@ -9,6 +9,12 @@ from pathlib import Path
 import numpy as np
 
 from slipcas.atomic import replacing
+from slipcas.figures import short_repr
+
+from . import plotting
+from .log_io import read_hop_log
+from .plotting import plot_stride
+from .segmentation import segment
 
 __all__ = ["IdentificationResult", "assess_labels", "PARAM_NAMES", "PARAM_UNITS",
            "RATIO_NAMES"]
@@ -192,8 +198,6 @@ class IdentificationResult:
         return self
 
     def __repr__(self) -> str:
-        from slipcas.figures import short_repr
-
         return short_repr(self, ["k", "d", "m", "identified", "n_strides"])
 
     def summary(self) -> str:
@@ -333,8 +337,6 @@ class IdentificationResult:
         list of str
             The files written, the stride plot first.
         """
-        from .plotting import plot_stride
-
         self._ensure_segmentations()
         if not 0 <= stride < self.n_strides:
             raise IndexError(f"stride {stride} out of range (0..{self.n_strides - 1})")
@@ -353,8 +355,6 @@ class IdentificationResult:
 
     def plot_overview(self, path: str | Path) -> list[str]:
         """Write the whole-log overview plot of every log with the fitted model overlaid."""
-        from . import plotting
-
         segs = self._ensure_segmentations()
         if np.all(np.isfinite(self.theta)):  # absolute values: the same model curves
             theta, ml = self.theta, self.m_leg
@@ -373,8 +373,6 @@ class IdentificationResult:
         """The segmentations (re-read and re-segmented from the log files after
         :meth:`from_json`, with the same read and segmentation options)."""
         if self._segmentations is None:
-            from .log_io import read_hop_log
-            from .segmentation import segment
 
             segs = []
             for p in self.logs:

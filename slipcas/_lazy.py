@@ -15,6 +15,7 @@ otherwise leave the module, not the function, as the package attribute.
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import sys
 from typing import Any, Callable, Iterable, Mapping
 
@@ -54,3 +55,24 @@ def lazy_exports(package: str, exports: Mapping[str, str], subpackages: Mapping[
         return sorted(set(vars(module)) | set(exports) | set(subpackages))
 
     return __getattr__, __dir__, sorted(exports)
+
+
+def lazy_import(name: str) -> Any:
+    """The module ``name``, executed on its first attribute access
+    (:class:`importlib.util.LazyLoader`): how the command line declares the layers it runs
+    at module level yet refuses a bad argument before any of them (casadi, scipy) loads.
+    A module imported already is returned as it is."""
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.find_spec(name)
+    if spec is None or spec.loader is None:
+        raise ModuleNotFoundError(f"no module named {name!r}", name=name)
+    loader = importlib.util.LazyLoader(spec.loader)
+    spec.loader = loader
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    loader.exec_module(module)
+    parent, _, child = name.rpartition(".")
+    if parent and not hasattr(sys.modules[parent], child):  # as an import binds it
+        setattr(sys.modules[parent], child, module)
+    return module

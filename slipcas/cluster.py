@@ -43,7 +43,12 @@ import sys
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterator, Sequence
 
-from slipcas.errors import ArgumentError, SlipcasError
+from slipcas._lazy import lazy_import
+from slipcas.errors import ArgumentError, CompileError, SlipcasError
+
+#: compiled libraries (casadi), loaded when a chunk is shipped: checking a scheduler
+#: address or the cluster flags loads nothing
+_compiled = lazy_import("slipcas.backends.compiled")
 
 __all__ = ["InsecureScheduler", "ClusterLost", "Cluster", "is_loopback", "check_scheduler", "executor_from",
            "check_executor", "open_cluster", "ship_compiled", "install_shipped", "run_tasks",
@@ -375,14 +380,12 @@ def lost_message(exc: SlipcasError, command: str, flags: Sequence[str]) -> str:
 
 # ---------------------------------------------------------------- compiled pieces
 def _payload() -> list[dict]:
-    from slipcas.backends.compiled import host_tag, libraries_in_use, recorded_sha256
-
     entries = []
-    for lib, name in libraries_in_use():
-        sha = recorded_sha256(lib)
+    for lib, name in _compiled.libraries_in_use():
+        sha = _compiled.recorded_sha256(lib)
         if sha is None:
             continue
-        entries.append(dict(file=lib.name, function=name, sha256=sha, data=lib.read_bytes(), host=host_tag(),
+        entries.append(dict(file=lib.name, function=name, sha256=sha, data=lib.read_bytes(), host=_compiled.host_tag(),
                             machine=platform.machine()))
     return entries
 
@@ -413,17 +416,15 @@ def install_shipped(entries: list[dict], where: str = "this worker") -> list[str
     return the names installed now. A platform other than the sender's installs nothing
     (this machine compiles for itself); a library whose bytes do not match its SHA-256
     is refused. Each case is logged on stderr."""
-    from slipcas.backends.compiled import host_tag, install_library
-    from slipcas.errors import CompileError
 
     installed = []
     for e in entries:
-        if e.get("host") != host_tag() or e.get("machine") != platform.machine():
+        if e.get("host") != _compiled.host_tag() or e.get("machine") != platform.machine():
             _log(f"{where}: the shipped libraries were built for another platform ({e.get('machine')}, CPU tag "
-                 f"{e.get('host')}; this is {platform.machine()}, CPU tag {host_tag()}): compiling for itself")
+                 f"{e.get('host')}; this is {platform.machine()}, CPU tag {_compiled.host_tag()}): compiling for itself")
             return installed
         try:
-            _, new = install_library(e["file"], e["data"], e["sha256"], e.get("function", ""))
+            _, new = _compiled.install_library(e["file"], e["data"], e["sha256"], e.get("function", ""))
         except CompileError as exc:
             _log(f"{where}: {exc}; it compiles that library for itself")
             continue

@@ -19,6 +19,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from slipcas.atomic import replacing
 from slipcas.errors import ArgumentError
 
 __all__ = ["FIGURE_FORMATS", "check_figure_path", "plot_to", "short_repr"]
@@ -86,7 +87,6 @@ def plot_to(target, draw: Callable[[list], Any], panels: int = 1, figsize=(6.4, 
     if isinstance(target, (str, Path)) or hasattr(target, "__fspath__"):
         from matplotlib.figure import Figure  # no pyplot state, no GUI backend needed
 
-        from slipcas.atomic import replacing
 
         path = check_figure_path(target)
         fig = Figure(figsize=figsize, layout="constrained")

@@ -68,3 +68,24 @@ def test_validators_of_common():
     with pytest.raises(c.CliError, match="--n: must be a positive integer"):
         c.check(c.positive_int, -2, "--n")
     assert c.check(c.positive_int, None, "--n") is None
+
+
+def test_listing_imports_no_subcommand_and_summaries_match():
+    """``slipcas --help`` lists every subcommand from one-line summaries without importing
+    any subcommand module (nor casadi); each summary is the line its module registers."""
+    import argparse
+    import subprocess
+    import sys
+
+    import slipcas.cli as cli
+
+    code = ("import sys, slipcas.cli as c\n"
+            "try:\n    c.main(['--help'])\nexcept SystemExit:\n    pass\n"
+            "print(sorted(m for m in sys.modules if m.startswith('slipcas.cli.') and not "
+            "m.split('.')[-1].startswith('_')), 'casadi' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip().splitlines()[-1] == "[] False"
+    full = cli.build_parser()
+    sub = next(a for a in full._actions if isinstance(a, argparse._SubParsersAction))
+    assert {c.dest: c.help for c in sub._choices_actions} == cli.SUMMARIES
+    assert sorted(cli.SUMMARIES) == cli.subcommands()

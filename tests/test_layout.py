@@ -177,3 +177,33 @@ def test_package_inits_are_lazy_in_one_style():
                 assert getattr(module, n) is not None, f"{name}.{n}"
             checked += 1
     assert checked >= 10
+
+
+#: the imports of the package that stay inside functions, each with its reason: the log
+#: readers dispatch to the bag reader and the synthetic log, which build on the readers'
+#: records (a cycle at module level); the model registry imports no casadi
+LOCAL_IMPORTS = {
+    ("identification/log_io.py", ".rosbag_io"), ("identification/log_io.py", ".synthetic"),
+    ("identification/rosbag_io.py", ".log_io"), ("identification/rosbag_io.py", ".running.log_io"),
+    ("identification/running/log_io.py", "..log_io"), ("identification/running/log_io.py", "..rosbag_io"),
+    ("identification/synthetic.py", ".log_io"), ("slipcas/models/registry.py", "slipcas.models.base"),
+}
+
+
+def test_dependencies_are_visible_at_module_level():
+    """Who uses whom is read off the top of each module: the package imports its own
+    modules at module level (upper layers included: codegen, analysis and cli import
+    control and identification there), except the few cycles named in LOCAL_IMPORTS."""
+    found = set()
+    for folder in ("slipcas", "control", "identification"):
+        for path in sorted((ROOT / folder).rglob("*.py")):
+            for fn in ast.walk(ast.parse(path.read_text())):
+                if not isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    continue
+                for node in ast.walk(fn):
+                    if isinstance(node, ast.ImportFrom) and (node.level or (node.module or "").startswith("slipcas")):
+                        found.add((path.relative_to(ROOT).as_posix(), "." * node.level + (node.module or "")))
+                    elif isinstance(node, ast.Import):
+                        found |= {(path.relative_to(ROOT).as_posix(), a.name) for a in node.names
+                                  if a.name.startswith("slipcas")}
+    assert found - LOCAL_IMPORTS == set()

@@ -58,7 +58,9 @@ def test_identify_json_follows_the_umask(tmp_path, monkeypatch, umask, capsys):
         def to_json(self, path):
             Path(path).write_text("{}\n")
 
-    assert _write_outputs(Res(), None, str(tmp_path / "fit.json"), 0) == 0
+    written: list = []
+    assert _write_outputs(Res(), None, str(tmp_path / "fit.json"), 0, written) == 0
+    assert written == [str(tmp_path / "fit.json")]
     assert _mode(tmp_path / "fit.json") == 0o666 & ~umask
 
 

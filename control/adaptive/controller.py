@@ -30,7 +30,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from slipcas.backends.evaluator import Evaluator, evaluator
+from slipcas.backends.evaluation import Evaluator, evaluator
+from slipcas.control.adaptive.estimators import ESTIMATOR_STATUS_TEXT, CovarianceEstimator, check_estimator
 from slipcas.control.adaptive.update_law import (  # noqa: F401  (re-exported: the names of this module's API)
     DAMPED,
     DEFAULT_MAP_OPTIONS,
@@ -47,6 +48,8 @@ from slipcas.control.adaptive.update_law import (  # noqa: F401  (re-exported: t
     packed_law_function,
     predictor_function,
 )
+from slipcas.control.deadbeat.solver import Deadbeat, InfeasibleGoal, warm_guess
+from slipcas.control.simulation.outcome import FAILED, deadbeat_step
 from slipcas.errors import ArgumentError
 from slipcas.models.arguments import check_parameters
 from slipcas.models.base import as_vector
@@ -228,8 +231,6 @@ class AdaptiveController:
         estimator_options: dict | None = None,
         warm_start: bool = True,
     ):
-        from slipcas.control.adaptive.estimators import check_estimator
-
         self.estimator = check_estimator(estimator)
         p0 = as_vector("p0", p0, 2, ("k", "d"))
         check_parameters(p0[0], p0[1], name="p0")
@@ -267,8 +268,6 @@ class AdaptiveController:
         self._law = evaluator(packed_law_function(), "auto" if self._predictor.compiled else False, cheap=True)
         self._cov_estimator = None
         if self.estimator != "newton":  # rls / ekf (slipcas.control.adaptive.estimators)
-            from slipcas.control.adaptive.estimators import CovarianceEstimator
-
             self._cov_estimator = CovarianceEstimator(model, self.estimator, predictor, pred_opts, p0,
                                                       estimator_options)
         self._limits = limits
@@ -324,7 +323,7 @@ class AdaptiveController:
 
     @property
     def predictor_evaluator(self) -> Evaluator:
-        """The :class:`~slipcas.backends.evaluator.Evaluator` of the predictor Function
+        """The :class:`~slipcas.backends.evaluation.Evaluator` of the predictor Function
         ``(X, u, p) -> (X_pred, J, valid)``: whether it runs compiled, and why."""
         return self._predictor
 
@@ -332,8 +331,6 @@ class AdaptiveController:
     def deadbeat(self):
         """The :class:`slipcas.control.Deadbeat` used by :meth:`control` (built lazily)."""
         if self._deadbeat is None:
-            from slipcas.control.deadbeat.solver import Deadbeat
-
             opts = self.approx_options if self.deadbeat_map == "approx" else self.exact_options
             kw = {} if self._limits is None else {"limits": self._limits}
             self._deadbeat = Deadbeat(self.model, map=self.deadbeat_map, compiled=self._deadbeat_compiled,
@@ -363,8 +360,6 @@ class AdaptiveController:
             returned and :attr:`last_control` says so; if there is none,
             :class:`slipcas.control.InfeasibleGoal` propagates.
         """
-        from slipcas.control.deadbeat.solver import InfeasibleGoal, warm_guess
-        from slipcas.control.simulation.outcome import FAILED, deadbeat_step
 
         previous = jacobian = None
         if self.warm_start and self._previous is not None:
@@ -462,8 +457,6 @@ class AdaptiveController:
         return info
 
     def _observe_cov(self, X, u, X_next, update, X_cov, p_before) -> UpdateInfo:
-        from slipcas.control.adaptive.estimators import ESTIMATOR_STATUS_TEXT
-
         est = self._cov_estimator
         p_new, status, v = est.update(X, u, X_next, self._p, self.bounds, self.max_rel_step,
                                       self.adapt and update, X_cov)

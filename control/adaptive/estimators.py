@@ -38,7 +38,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from slipcas.backends.evaluator import evaluator
+from slipcas.backends.evaluation import evaluator
 from slipcas.backends.inline import inline_call
 from slipcas.control.adaptive.update_law import (
     DISABLED,

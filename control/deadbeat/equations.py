@@ -14,6 +14,8 @@ import casadi as ca
 from slipcas.backends.inline import inline_call
 from slipcas.control.deadbeat.energy import apex_energy, neutral_angle_guess
 from slipcas.control.deadbeat.limits import DeadbeatLimits
+from slipcas.maps.approx.common import normalize_options
+from slipcas.maps.approx.slip import frozen_exponential, rho_at, slip_stance
 from slipcas.maps.exact import TANGENT_OUTPUTS
 from slipcas.maps.outputs import MAP_OUTPUTS, output_index
 from slipcas.models.base import HopperModel
@@ -159,8 +161,6 @@ def _approx_latch_edge(model, map_fn: ca.Function, options: dict) -> ca.Function
     SLIP AAS' length condition (2.37) acts before the force condition (2.36), for
     ``rho_td = rho0``. With ``liftoff_newton = 0`` the AAS compares the latch with the
     frozen-exponential (2.29) at the force-liftoff time, otherwise with the unfrozen one."""
-    from slipcas.maps.approx.common import normalize_options
-    from slipcas.maps.approx.slip import frozen_exponential, rho_at, slip_stance
 
     opts = normalize_options(model, options)
 

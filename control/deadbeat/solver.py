@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from slipcas.backends.evaluator import evaluator
+from slipcas.backends.evaluation import evaluator
 from slipcas.control.deadbeat.equations import SEED_ANGLE_MIN, DeadbeatEquations
 from slipcas.control.deadbeat.fallback import NLP_COST_SCALE, IpoptFallback, newton_iterations
 from slipcas.control.deadbeat.graph import (

@@ -35,9 +35,12 @@ from pathlib import Path
 
 import numpy as np
 
+from slipcas.cluster import run_tasks
 from slipcas.control.deadbeat.solver import Deadbeat, DeadbeatLimits, DeadbeatStatus, InfeasibleGoal
 from slipcas.errors import ArgumentError, SlipcasError
+from slipcas.figures import plot_to, short_repr
 from slipcas.models.arguments import as_vector, check_parameters
+from slipcas.models.registry import model_class, model_names
 from slipcas.progress import Progress
 from slipcas.vocabulary import renamed_argument
 
@@ -143,8 +146,6 @@ class DeadbeatTable:
         built = self.__dict__.get("_model")
         if built is not None:
             return type(built)
-        from slipcas.models.registry import model_class
-
         return model_class(self.model_name)
 
     @property
@@ -272,8 +273,6 @@ class DeadbeatTable:
 
     def _validate_meta(self, bad) -> None:
         """Model name, map kind, constants and ``p``."""
-        from slipcas.models.registry import model_names
-
         if self.__dict__.get("_model") is None and self.model_name not in model_names():
             raise bad("meta.model", f"must be {' or '.join(repr(n) for n in model_names())}, got {self.model_name!r}")
         if self.map_kind not in ("approx", "exact"):
@@ -501,8 +500,6 @@ class DeadbeatTable:
 
     # ------------------------------------------------------------------ plot
     def __repr__(self) -> str:
-        from slipcas.figures import short_repr
-
         shape = "x".join(str(len(a)) for a in self.axes)
         return (short_repr(self, ["model_name", "map_kind", "p"])[:-1] +
                 f", grid={shape}, feasible={int(np.sum(self.feasible))}/{self.feasible.size})")
@@ -516,8 +513,6 @@ class DeadbeatTable:
         path returned) or matplotlib axes (drawn into, returned); see
         :func:`slipcas.figures.plot_to`.
         """
-        from slipcas.figures import plot_to
-
         return plot_to(target, lambda axs: self._draw(axs, X), panels=3, figsize=(14, 4.4), dpi=110)
 
     def _draw(self, axs, X=None) -> None:
@@ -722,8 +717,6 @@ def _solve_grid(db: Deadbeat, recipe: tuple, grid: np.ndarray, p: np.ndarray, ex
     """Every cell of ``grid`` (rows ``[z, ydot, z*, ydot*]``) in tasks of :func:`chunk_size`
     rows (here, or on ``executor``), a progress bar advanced as each task finishes: the
     arrays ``u, X, v, res, method, reason`` over the cells."""
-    from slipcas.cluster import run_tasks
-
     n = grid.shape[0]
     chunk = chunk_size(n)
     db.batch(chunk)  # built (compiled) here first, before any task runs

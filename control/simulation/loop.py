@@ -28,7 +28,9 @@ from slipcas.control.simulation import outcome
 from slipcas.control.simulation.goals import GoalSchedule, as_goal_schedule
 from slipcas.control.simulation.plants import ModelPlant, plant_from_model
 from slipcas.control.simulation.protocols import Controller, LoopController, Plant, as_controller, as_plant
+from slipcas.control.simulation.result_plot import plot_result
 from slipcas.control.simulation.step import Stride, closed_loop_step
+from slipcas.figures import short_repr
 
 __all__ = ["SimulationResult", "simulate", "plant_from_model", "ModelPlant"]
 
@@ -163,8 +165,6 @@ class SimulationResult:
 
     # ------------------------------------------------------------------ figure
     def __repr__(self) -> str:
-        from slipcas.figures import short_repr
-
         return short_repr(self, ["label", "status", "n_strides", "adapt_from"])
 
     def plot(self, path=None, figsize: tuple[float, float] = (6.4, 7.2), dpi: int = 130):
@@ -193,8 +193,6 @@ class SimulationResult:
         slipcas.ArgumentError
             A ValueError naming ``path`` if its extension is not a figure format or its folder does not exist.
         """
-        from slipcas.control.simulation.result_plot import plot_result
-
         return plot_result(self, path, figsize=figsize, dpi=dpi)
 
     # ------------------------------------------------------------------ export

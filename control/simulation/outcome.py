@@ -21,6 +21,7 @@ from typing import Sequence
 
 import numpy as np
 
+from slipcas.control.deadbeat.solver import InfeasibleGoal
 from slipcas.errors import ERROR_BY_STATUS, SensorError, Status, StepError
 
 __all__ = ["OK", "INFEASIBLE", "FAILED", "CONVERGED", "STRIDE_CAP", "NON_FINITE_CONTROL", "PLANT_REJECTED",
@@ -166,8 +167,6 @@ def deadbeat_step(deadbeat, X: Sequence[float], X_goal: Sequence[float], p: Sequ
         when the closest reachable apex was used (the next stride then starts from the
         energy seed).
     """
-    from slipcas.control.deadbeat.solver import InfeasibleGoal
-
     try:
         res = deadbeat.solve(X, X_goal, p, previous, jacobian)
     except InfeasibleGoal as exc:

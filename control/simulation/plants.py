@@ -16,6 +16,7 @@ import numpy as np
 
 from slipcas.control.simulation.robot import ApexNoise, Encoder, RobotPlant
 from slipcas.errors import ArgumentError
+from slipcas.maps.reference import reference_stride
 from slipcas.models.base import as_vector
 from slipcas.vocabulary import renamed_argument
 
@@ -115,8 +116,6 @@ class ModelPlant:
             self.last = {k: getattr(out, k) for k in ("t_td", "t_b", "t_lo", "t_stride")}
             X_next = out.X_next
         else:
-            from slipcas.maps.reference import reference_stride
-
             X, u, p = self.model.check_arguments(X, u, p)
             r = reference_stride(self.model, X, u, p)
             self.last = {"t_td": r.t_td, "t_b": r.t_b, "t_lo": r.t_lo, "t_stride": r.t_stride}

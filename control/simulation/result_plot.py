@@ -11,7 +11,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
     from slipcas.control.simulation.loop import SimulationResult
 
-from slipcas.figures import FIGURE_FORMATS, check_figure_path  # noqa: F401  (re-exported)
+from slipcas.figures import FIGURE_FORMATS, check_figure_path, plot_to  # noqa: F401  (re-exported)
 
 
 def draw_result(res: "SimulationResult", fig: "Figure | list") -> None:
@@ -56,7 +56,5 @@ def draw_result(res: "SimulationResult", fig: "Figure | list") -> None:
 def plot_result(res: "SimulationResult", path=None, figsize=(6.4, 7.2), dpi: int = 130):
     """The figure of :meth:`SimulationResult.plot` (see there): ``path`` is the target of
     :func:`slipcas.figures.plot_to` (None, a file path or matplotlib axes)."""
-    from slipcas.figures import plot_to
-
     return plot_to(path, lambda axes: draw_result(res, axes), panels=4, figsize=figsize, dpi=dpi,
                    layout=(4, 1))

@@ -26,6 +26,7 @@ import numpy as np
 
 from slipcas.errors import ArgumentError, SensorError
 from slipcas.estimation.apex import MIN_FLIGHT_SAMPLES, ApexEstimate, FlightFitError, apex_from_flight
+from slipcas.maps.reference import reference_stride
 from slipcas.models.arguments import check_parameters
 from slipcas.models.base import DEFAULT_TAU_MAX, as_vector
 
@@ -340,8 +341,6 @@ class RobotPlant:
             t_td, t_b, t_lo, t_stride = res.t_td, res.t_b, res.t_lo, res.t_stride
             X_next, x_lo = np.asarray(res.X_next, float), np.asarray(res.x_lo, float)
         else:
-            from slipcas.maps.reference import reference_stride
-
             Xc, uc, pc = model.check_arguments(X_now, ua, self.p_true)
             r = reference_stride(model, Xc, uc, pc)
             t_td, t_b, t_lo, t_stride = r.t_td, r.t_b, r.t_lo, r.t_stride

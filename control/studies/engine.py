@@ -30,7 +30,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from slipcas.backends.evaluator import batch
+from slipcas.backends.evaluation import batch
 from slipcas.control.adaptive.controller import CONFIGURATIONS, warm_factor
 from slipcas.control.adaptive.update_law import UpdateStatus, default_bounds, update_function
 from slipcas.control.deadbeat.solver import Deadbeat, warm_guess

@@ -46,6 +46,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from slipcas.backends.compiled import compiler
 from slipcas.cluster import check_executor, executor_from, lost_reason, ship_compiled, worker_count
 from slipcas.control.studies.engine import (
     ESTIMATE_TOL,
@@ -56,8 +57,11 @@ from slipcas.control.studies.engine import (
     pieces,
     run_chunk,
 )
-from slipcas.control.studies.report import summarize, write_outputs
+from slipcas.control.studies.report import plot_study, summarize, write_outputs
 from slipcas.errors import ArgumentError, SlipcasError
+from slipcas.figures import short_repr
+from slipcas.models.base import HopperModel
+from slipcas.models.registry import model_class, model_names
 from slipcas.progress import Progress
 
 __all__ = ["SIZES", "CONFIG_NAMES", "COLUMNS", "grid_axes", "grid_params", "run_study", "StudyResult",
@@ -153,8 +157,6 @@ class StudyResult:
     model: str = ""
 
     def __repr__(self) -> str:
-        from slipcas.figures import short_repr
-
         return short_repr(self, ["model", "out", "runs_done", "wall_time"])
 
     def plot(self, folder: str | Path | None = None) -> list[Path]:
@@ -178,8 +180,6 @@ class StudyResult:
         slipcas.ArgumentError
             A ValueError naming ``folder`` if it is not an existing folder.
         """
-        from slipcas.control.studies.report import plot_study
-
         target = Path(self.out if folder is None else folder)
         if not target.is_dir():
             raise ArgumentError(f"folder {str(target)!r}: not an existing folder")
@@ -199,8 +199,6 @@ def _model_spec(model) -> tuple[str, tuple]:
     """``(name, constants)`` of a study's model: a registered name (default constants,
     ``()``) or a :class:`HopperModel` instance of a registered class (its ``m``, ``rho0``,
     ``g``, which the worker processes rebuild it from)."""
-    from slipcas.models.base import HopperModel
-    from slipcas.models.registry import model_class, model_names
 
     def model_registered(name):
         return model_class(name) if name in model_names() else None
@@ -583,8 +581,6 @@ def run_study(
     width = int(min(width, chunk_size))
     if compiled == "auto":
         try:
-            from slipcas.backends.compiled import compiler
-
             compiler()
             compiled = len(runs) > 200 and os.environ.get("SLIPCAS_NO_COMPILE", "") in ("", "0")
         except RuntimeError:

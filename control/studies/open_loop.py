@@ -20,6 +20,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+import slipcas
+from slipcas.control.plants import RobotPlant
+from slipcas.control.simulation.loop import simulate
 from slipcas.errors import ArgumentError
 
 __all__ = ["OPEN_LOOP_SETUPS", "THESIS_GAIT", "OpenLoopResult", "run_open_loop", "THETA_TD", "TORQUE"]
@@ -97,9 +100,6 @@ def run_open_loop(setup: str = "robot", strides: int = 30, sensor=None, seed: in
     ArgumentError
         An unknown setup or ``strides < 1``.
     """
-    import slipcas
-    from slipcas.control.plants import RobotPlant
-    from slipcas.control.simulation.loop import simulate
 
     if setup not in OPEN_LOOP_SETUPS:
         raise ArgumentError(f"setup must be one of {list(OPEN_LOOP_SETUPS)}, got {setup!r}")

@@ -35,7 +35,11 @@ from typing import Sequence
 
 import numpy as np
 
+from slipcas.cluster import run_tasks
+from slipcas.control import AdaptiveController, simulate
+from slipcas.control.plants import ApexNoise, Encoder, RobotPlant
 from slipcas.errors import ArgumentError
+from slipcas.models.registry import model_from_name
 from slipcas.progress import Progress
 
 __all__ = ["AXES", "SIZES", "RobustnessResult", "run_robustness", "save", "load", "summary", "plot"]
@@ -90,8 +94,6 @@ class RobustnessResult:
 
 
 def _plant_kwargs(axis: str, level: float, model) -> dict:
-    from slipcas.control.plants import ApexNoise, Encoder
-
     kw = dict(sensor=None, tau_max=math.inf)
     if axis == "noise":
         kw["sensor"] = ApexNoise(level * 5e-3, level * 0.05) if level else None
@@ -107,8 +109,6 @@ def _plant_kwargs(axis: str, level: float, model) -> dict:
 
 
 def _one(model, axis, level, config, est, seed, strides) -> dict:
-    from slipcas.control import AdaptiveController, simulate
-    from slipcas.control.plants import RobotPlant
 
     lo = {k: v for k, v in model.ranges.items()}
     goal = np.array([np.mean(lo["z"]), np.mean(lo["ydot"])])
@@ -165,8 +165,6 @@ def run_robustness(model="tdslip", size: str = "tiny", axes: Sequence[str] | Non
     slipcas.cluster.ClusterLost
         The executor failed (scheduler lost, pool died); nothing is kept.
     """
-    from slipcas.models.registry import model_from_name
-
     if size not in SIZES:
         raise ArgumentError(f"size must be one of {list(SIZES)}, got {size!r}")
     m = model_from_name(model) if isinstance(model, str) else model
@@ -193,8 +191,6 @@ def run_robustness(model="tdslip", size: str = "tiny", axes: Sequence[str] | Non
                         tasks.append((a, lv, c, e, s))
     result = RobustnessResult(model=model, meta=dict(model=model, size=size, seeds=n_seeds, strides=n_strides,
                                                      axes=axes, configs=list(configs), estimators=list(estimators)))
-    from slipcas.cluster import run_tasks
-
     with Progress(len(tasks), label=f"robustness {model}", enabled=progress) as bar:
         result.rows = run_tasks(_one_task, [(m, a, lv, c, e, s, n_strides) for a, lv, c, e, s in tasks], executor,
                                 bar, what="robustness runs")

@@ -29,6 +29,7 @@ from slipcas.control.adaptive.controller import CONFIG_LABELS, AdaptiveControlle
 from slipcas.control.simulation.goals import sinusoid_goal, step_goal
 from slipcas.control.simulation.loop import simulate
 from slipcas.control.simulation.plants import plant_from_model
+from slipcas.models.registry import model_class
 
 __all__ = ["Scenario", "ScenarioResult", "SCENARIOS", "run_scenario", "summary_table",
            "PLANT_STEPS", "RECOVERY_TOL"]
@@ -146,8 +147,6 @@ ADAPT_STRIDES = {"slip": 20, "tdslip": 18}
 
 
 def _adapt(name, model, config, thesis, fig_t):
-    from slipcas.models.registry import model_class
-
     label = model_class(model).label
     return Scenario(name, model, "adapt", (config, "nonadaptive"), ADAPT_STRIDES[model],
                     f"{label}: 20 % error in k, d; non-adaptive, then {CONFIG_LABELS[config].split(' (')[0]}"

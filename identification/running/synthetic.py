@@ -25,6 +25,7 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 from scipy.optimize import fsolve
 
+import slipcas
 from slipcas.atomic import replacing
 from slipcas.errors import StepError
 
@@ -105,8 +106,6 @@ def thesis_open_loop(model=None):
     """The thesis' open-loop run (section 4.3): the robot (``TdSlip(m=2.58, rho0=0.225,
     torque_profile="constant")``, k = 2350 N/m, d = 6.09 N s/m), touchdown angle -25 deg
     and a constant hip torque of 7 N m through the stance.  Returns ``(model, p, u)``."""
-    import slipcas
-
     model = model or slipcas.TdSlip(m=2.58, rho0=0.225, torque_profile="constant")
     return model, np.array([2350.0, 6.09]), np.array([-25 * math.pi / 180, 7.0, 10.0])
 
@@ -345,8 +344,6 @@ def write_example_run_logs(directory: str | Path, strides: int = 18) -> list[str
     of the thesis robot (TD-SLIP, torque ramp, ``strides`` strides each, for
     :func:`~slipcas.identification.identify_running`) and the thesis' open-loop run (-25
     deg, constant 7 N m, from the apex ``[0.27 m, 1.41 m/s]`` until it falls)."""
-    import slipcas
-
     tr = EXAMPLE_RUN_TRUTH
     out = []
     for name, (kind, opt) in EXAMPLE_RUNS.items():

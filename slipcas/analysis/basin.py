@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from slipcas.analysis.io import Result
+from slipcas.analysis.plots import plot_basin, plot_parameter_basin
 from slipcas.cluster import run_tasks
 from slipcas.control.adaptive.controller import AdaptiveController
 from slipcas.control.deadbeat.solver import Deadbeat
@@ -24,6 +25,7 @@ from slipcas.control.simulation.plants import MapPlant
 from slipcas.control.simulation.protocols import FixedEstimate, LoopController, as_controller, as_plant
 from slipcas.control.simulation.step import closed_loop_step
 from slipcas.errors import ArgumentError, SlipcasError
+from slipcas.figures import plot_to
 from slipcas.models.arguments import check_parameters
 from slipcas.models.base import as_vector
 from slipcas.progress import Progress
@@ -82,8 +84,6 @@ class BasinResult(Result):
         ``target``: None (a new figure, returned), a file path (.png/.pdf/.svg, written; the
         path returned) or matplotlib axes (drawn into, returned); see :func:`slipcas.figures.plot_to`.
         ``ax=`` is the older name of an axes target."""
-        from slipcas.analysis.plots import plot_basin
-        from slipcas.figures import plot_to
 
         return plot_to(ax if target is None else target, lambda a: plot_basin(self, ax=a[0]))
 
@@ -326,8 +326,6 @@ class ParameterBasinResult(Result):
         ``target``: None (a new figure, returned), a file path (.png/.pdf/.svg, written; the
         path returned) or matplotlib axes (drawn into, returned); see :func:`slipcas.figures.plot_to`.
         ``ax=`` is the older name of an axes target."""
-        from slipcas.analysis.plots import plot_parameter_basin
-        from slipcas.figures import plot_to
 
         return plot_to(ax if target is None else target, lambda a: plot_parameter_basin(self, ax=a[0]))
 

@@ -15,8 +15,11 @@ import numpy as np
 from slipcas.analysis.errors import NoFixedPoint
 from slipcas.analysis.fixed_point import find_fixed_point
 from slipcas.analysis.io import Result
+from slipcas.analysis.plots import plot_continuation
 from slipcas.errors import ArgumentError
+from slipcas.figures import plot_to
 from slipcas.models.base import as_vector
+from slipcas.progress import Progress
 
 
 @dataclass
@@ -84,8 +87,6 @@ class ContinuationResult(Result):
         ``target``: None (a new figure, returned), a file path (.png/.pdf/.svg, written; the
         path returned) or matplotlib axes (drawn into, returned); see :func:`slipcas.figures.plot_to`.
         ``axes=`` is the older name of an axes target."""
-        from slipcas.analysis.plots import plot_continuation
-        from slipcas.figures import plot_to
 
         return plot_to(axes if target is None else target, lambda a: plot_continuation(self, axes=a), panels=3,
                        figsize=(13.0, 4.0))
@@ -154,8 +155,6 @@ def continuation(rmap, u, p, parameter: str, values, X0=None, free: str | None =
     fold = np.zeros(n, bool)
     flip = np.zeros(n, bool)
     res = np.full(n, np.nan)
-    from slipcas.progress import Progress
-
     bar = Progress(n, label=f"continuation in {parameter}", enabled=progress)
     guess_X = None if X0 is None else as_vector("X0", X0, 2, ("z", "ydot"))
     guess_u = u.copy()

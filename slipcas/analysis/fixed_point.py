@@ -20,7 +20,9 @@ import numpy as np
 
 from slipcas.analysis.errors import NoFixedPoint
 from slipcas.analysis.io import Result
+from slipcas.analysis.plots import plot_multipliers
 from slipcas.errors import ArgumentError, Status
+from slipcas.figures import plot_to
 from slipcas.models.base import as_vector
 
 STATE_NAMES = ("z", "ydot")
@@ -94,8 +96,6 @@ class FixedPoint(Result):
         ``target``: None (a new figure, returned), a file path (.png/.pdf/.svg, written; the
         path returned) or matplotlib axes (drawn into, returned); see :func:`slipcas.figures.plot_to`.
         ``ax=`` is the older name of an axes target."""
-        from slipcas.analysis.plots import plot_multipliers
-        from slipcas.figures import plot_to
 
         return plot_to(ax if target is None else target,
                        lambda a: plot_multipliers([self.multipliers], ax=a[0], title=self.summary().split(";")[0]),

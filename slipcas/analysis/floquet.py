@@ -20,8 +20,12 @@ import numpy as np
 
 from slipcas.analysis.fixed_point import sorted_multipliers
 from slipcas.analysis.io import Result
+from slipcas.analysis.plots import plot_multipliers
 from slipcas.backends.inline import inline_call
+from slipcas.control.adaptive.update_law import update_function
 from slipcas.errors import ArgumentError, Status, error_for_status
+from slipcas.figures import plot_to
+from slipcas.maps.return_map import ReturnMap
 from slipcas.models.base import as_vector, options_key
 
 
@@ -73,8 +77,6 @@ class FloquetResult(Result):
         ``target``: None (a new figure, returned), a file path (.png/.pdf/.svg, written; the
         path returned) or matplotlib axes (drawn into, returned); see :func:`slipcas.figures.plot_to`.
         ``ax=`` is the older name of an axes target."""
-        from slipcas.analysis.plots import plot_multipliers
-        from slipcas.figures import plot_to
 
         return plot_to(ax if target is None else target,
                        lambda a: plot_multipliers([self.multipliers], ax=a[0], title=self.label), figsize=(4.8, 4.5))
@@ -107,8 +109,6 @@ def floquet(rmap, X, u, p) -> FloquetResult:
 def _plant_map(model, plant, default_kind: str, default_options: dict):
     """The plant's map Function and a cache key that names it by content (kind, options,
     model class and constants), so equal plants share one closed-loop Function."""
-    from slipcas.maps.return_map import ReturnMap
-
     if plant is None:
         plant = model.map(default_kind, **default_options)
     if not isinstance(plant, ReturnMap):
@@ -184,8 +184,6 @@ def adaptive_multipliers(controller, X_goal, p_true, plant=None) -> FloquetResul
     plant : ReturnMap, optional
         Default: the exact map of the controller's model.
     """
-    from slipcas.control.adaptive.update_law import update_function
-
     model = controller.model
     Xg = as_vector("X_goal", X_goal, 2, ("z", "ydot"))
     pt = as_vector("p_true", p_true, 2, ("k", "d"))

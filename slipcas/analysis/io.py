@@ -10,6 +10,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from slipcas.errors import ArgumentError
+from slipcas.figures import short_repr
 
 #: result classes by their ``kind`` tag (filled by :class:`Result` subclasses)
 RESULT_TYPES: dict[str, type] = {}
@@ -39,8 +40,6 @@ class Result:
 
     def __repr__(self) -> str:
         """One line: the fields, arrays by shape (not every value)."""
-        from slipcas.figures import short_repr
-
         return short_repr(self, [f.name for f in dataclasses.fields(self)])
 
     def save(self, path: str | Path) -> Path:

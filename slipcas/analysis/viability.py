@@ -26,9 +26,14 @@ import numpy as np
 
 from slipcas.analysis.errors import NoViableCell
 from slipcas.analysis.io import Result
+from slipcas.analysis.plots import plot_viability
+from slipcas.cluster import run_tasks
 from slipcas.errors import ArgumentError, Status
+from slipcas.figures import plot_to
+from slipcas.maps.return_map import ReturnMap
 from slipcas.models.arguments import check_parameters
 from slipcas.models.base import as_vector
+from slipcas.progress import Progress
 from slipcas.vocabulary import renamed_argument
 
 
@@ -143,8 +148,6 @@ class ViabilityResult(Result):
         ``target``: None (a new figure, returned), a file path (.png/.pdf/.svg, written; the
         path returned) or matplotlib axes (drawn into, returned); see :func:`slipcas.figures.plot_to`.
         ``ax=`` is the older name of an axes target."""
-        from slipcas.analysis.plots import plot_viability
-        from slipcas.figures import plot_to
 
         return plot_to(ax if target is None else target, lambda a: plot_viability(self, ax=a[0]))
 
@@ -227,8 +230,6 @@ def viability(model, z_grid, action_grid, p, energy: float, controls=None, kind:
     NoViableCell
         ``require=True`` and no state is viable.
     """
-    from slipcas.maps.return_map import ReturnMap
-
     if backend is not None:
         renamed_argument("viability", "backend", "compiled")
         compiled = {"c": True, "vm": False}.get(backend, backend)
@@ -267,8 +268,6 @@ def viability(model, z_grid, action_grid, p, energy: float, controls=None, kind:
     z_next = np.full(n, np.nan)
     y_next = np.full(n, np.nan)
     status = np.zeros(n, dtype=int)
-    from slipcas.progress import Progress
-
     t0 = time.perf_counter()
     bar = Progress(n, label="viability cells", enabled=progress)
     tasks = []
@@ -282,8 +281,6 @@ def viability(model, z_grid, action_grid, p, energy: float, controls=None, kind:
         U[0] = a_flat[idx]
         P = np.tile(p[:, None], (1, chunk))
         tasks.append((rmap, chunk, threads, X, U, P, b - a))
-    from slipcas.cluster import run_tasks
-
     outs = run_tasks(_batch_cells, tasks, executor, bar, what="viability cells", size=lambda t: t[-1])
     for a, (zn, yn, st) in zip(range(0, n, chunk), outs):
         b = a + zn.size

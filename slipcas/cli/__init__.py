@@ -16,9 +16,39 @@ from slipcas import __version__
 from slipcas.cli._common import CliError, Parser, fail
 from slipcas.errors import CompileError, UnsafeCacheError
 
+#: one line per subcommand, as ``slipcas --help`` lists them (each module's ``register``
+#: gives the same line; a test checks): the listing needs no subcommand module imported
+SUMMARIES = {
+    "accuracy": "accuracy of the approximate analytic maps (AAS) against the exact map",
+    "analyze": "fixed points, multipliers, continuation, viability and basins of gaits",
+    "codegen": "export approx/exact maps, deadbeat and adaptive update as plain C (SI units)",
+    "demo": "headline adaptive-control scenarios: figures and an error table",
+    "gait": "gait metrics [Hz, m/s, m, s, %%] and figures of a planar running log",
+    "identify": "identify k/m, d/m, r and k [N/m], d [N s/m], m [kg] from hop CSV logs",
+    "robustness": "adaptive control on the robot plant: noise and mismatch study",
+    "scenario": "adaptive-control example simulations of the thesis (Figs. 3.3-3.16) with figures",
+    "step": "simulate one apex-to-apex stride and print the next apex and event times",
+    "study": "adaptive-control Monte Carlo study (thesis Tables 3.2/3.4, Figs. 3.4/3.8/3.11/3.15)",
+    "table": "deadbeat control table over current/goal apex grids (CSV + npz, SI units)",
+}
 
-def build_parser() -> argparse.ArgumentParser:
-    """The ``slipcas`` parser with every subcommand (one module of this package each)."""
+
+def subcommands() -> list[str]:
+    """The subcommand modules of this package (found without importing them)."""
+    return sorted(i.name for i in pkgutil.iter_modules(__path__) if not i.name.startswith("_"))
+
+
+def _chosen(argv: Sequence[str]) -> str | None:
+    """The subcommand ``argv`` names (its first word that is not an option), if any."""
+    first = next((a for a in argv if not a.startswith("-")), None)
+    return first if first in subcommands() else None
+
+
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The ``slipcas`` parser. Without ``argv``: every subcommand in full (one module of
+    this package each). With ``argv``: in full only the subcommand it names, the others as
+    their one-line summaries, so that a command imports the modules of that subcommand
+    only (``slipcas --help`` imports none)."""
     parser = Parser(
         prog="slipcas",
         description=(
@@ -29,13 +59,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"slipcas {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="<subcommand>")
-    for info in sorted(pkgutil.iter_modules(__path__), key=lambda i: i.name):
-        if info.name.startswith("_"):
-            continue
-        module = importlib.import_module(f"{__name__}.{info.name}")
-        register = getattr(module, "register", None)
-        if register is not None:
-            register(sub)
+    chosen = None if argv is None else _chosen(argv)
+    for name in subcommands():
+        if argv is None or name == chosen:
+            importlib.import_module(f"{__name__}.{name}").register(sub)
+        else:
+            sub.add_parser(name, help=SUMMARIES.get(name, ""))
     return parser
 
 
@@ -46,7 +75,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     stderr and return 2 instead of raising ``SystemExit``, so tests can call this in-process;
     ``--help`` and ``--version`` still raise ``SystemExit(0)`` as argparse does.
     """
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv)
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # a usage error (already printed on one line), or --help/--version

@@ -35,7 +35,10 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator
 
+import slipcas.cli as cli_package  # its build_parser, read when called (the package imports this module)
+from slipcas.atomic import umask_mode
 from slipcas.errors import SlipcasError
+from slipcas.models.registry import model_class
 
 __all__ = [
     "CliError", "Parser", "fail", "flag_text", "check",
@@ -82,8 +85,6 @@ _CLI_NOTE = re.compile(r"\s*\(CLI ([^()]*)\)")
 def _flags(command: str) -> dict[str, tuple[str, str]]:
     """``dest -> (long flag, metavar)`` of every option of ``slipcas COMMAND``."""
     if command not in _FLAGS:
-        from slipcas.cli import build_parser
-
         def walk(p, acc):
             for a in p._actions:
                 if isinstance(a, argparse._SubParsersAction):
@@ -95,7 +96,7 @@ def _flags(command: str) -> dict[str, tuple[str, str]]:
                     acc[a.dest] = (long[0], mv)
             return acc
 
-        sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+        sub = next(a for a in cli_package.build_parser()._actions if isinstance(a, argparse._SubParsersAction))
         for name, p in sub.choices.items():
             _FLAGS[name] = walk(p, {})
     return _FLAGS.get(command.split()[0], {})
@@ -328,8 +329,6 @@ def staged(*paths: str | os.PathLike | None) -> Iterator[list[str | None]]:
             os.close(fd)
             temps.append(tmp)
         yield temps
-        from slipcas.atomic import umask_mode
-
         for tmp, p in zip(temps, paths):
             if tmp is not None:
                 os.chmod(tmp, umask_mode())  # the user's umask, not mkstemp's 0600
@@ -367,8 +366,6 @@ def add_model_arguments(p: argparse.ArgumentParser) -> None:
 def model_from_args(args: argparse.Namespace):
     """The :class:`~slipcas.Slip` or :class:`~slipcas.TdSlip` named by ``args.model`` with
     the constants of :func:`add_model_arguments` (ValueError for bad values)."""
-    from slipcas.models.registry import model_class
-
     cls = model_class(args.model)
     kw = {"g": args.g}
     if args.mass is not None:

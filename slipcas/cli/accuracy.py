@@ -13,10 +13,14 @@ from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
+from slipcas._lazy import lazy_import
 from slipcas.cli._common import CliError, nonneg_int, output_file, positive_int, staged
 from slipcas.cli._progress import add_progress_arguments, progress_mode
 from slipcas.models.registry import model_class, model_names
 from slipcas.progress import Progress, ProgressMode
+
+# the layers this command runs, loaded when first used: a bad argument is refused first
+_maps_approx_common = lazy_import("slipcas.maps.approx.common")
 
 if TYPE_CHECKING:  # casadi and the maps are imported only once the arguments are checked
     import casadi as ca
@@ -145,7 +149,7 @@ def run(model_name: str, samples: int, variants: Sequence[str] | None, out: str 
 
     Raises ``ValueError`` for an unknown model or variant or ``samples < 1`` (before any work).
     """
-    from slipcas.maps.approx.common import VARIANTS
+    VARIANTS = _maps_approx_common.VARIANTS
 
     cls = model_class(model_name)  # ValueError naming the model
     if int(samples) < 1:
@@ -204,7 +208,7 @@ def register(subparsers) -> None:
 
 
 def _main(args: argparse.Namespace) -> int:
-    from slipcas.maps.approx.common import VARIANTS
+    VARIANTS = _maps_approx_common.VARIANTS
 
     for v in args.variant or ():
         if v not in VARIANTS[args.model]:

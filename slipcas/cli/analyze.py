@@ -5,6 +5,10 @@ import argparse
 import math
 from pathlib import Path
 
+import slipcas
+from slipcas import analysis, cluster
+from slipcas._lazy import lazy_import
+from slipcas.cli import _cluster as cli_cluster
 from slipcas.cli._cluster import add_arguments as add_cluster_arguments
 from slipcas.cli._common import (
     CliError,
@@ -18,6 +22,9 @@ from slipcas.cli._common import (
 )
 from slipcas.cli._progress import add_progress_arguments, progress_mode
 from slipcas.models.registry import model_names
+
+# the layers this command runs, loaded when first used: a bad argument is refused first
+_control = lazy_import("slipcas.control")
 
 UNITS = ("Units: apex height z [m], forward speed ydot [m/s], spring k [N/m], damping d [N s/m], "
          "energy [J], touchdown angle theta_td [rad] (negative: toe ahead of the hip); SLIP controls "
@@ -174,9 +181,6 @@ def _check_continuation(args, model, grids) -> None:
 
 def _analyse(args, model, p, grids, target):
     """The analysis' result (exceptions of the analysis pass through)."""
-    from slipcas import analysis
-    from slipcas.cli import _cluster as cli_cluster
-
     rmap = model.map(args.map, compiled=args.backend == "c")
     progress = progress_mode(args)
     if args.analysis == "fixed-point":
@@ -214,10 +218,6 @@ def run(args) -> int:
     argument; docs/guide/cli.rst lists every code)."""
     import sys
 
-    import slipcas
-    from slipcas import analysis, cluster
-    from slipcas.cli import _cluster as cli_cluster
-
     _checks(args)
     grids = _grids(args)
     if args.analysis == "viability" and args.vibly:
@@ -250,8 +250,6 @@ def run(args) -> int:
 
 
 def _viability(args, model, rmap, p, grids, progress, executor=None):
-    from slipcas import analysis
-
     if args.vibly:
         E = VIBLY["mass"] * (VIBLY["ydot_apex"] ** 2 / 2 + model.g * VIBLY["z_apex"])
         import numpy as np
@@ -277,8 +275,7 @@ def _basin(args, model, rmap, p, grids, progress, executor=None):
 
     import numpy as np
 
-    from slipcas import analysis
-    from slipcas.control import AdaptiveController, Deadbeat
+    AdaptiveController, Deadbeat = _control.AdaptiveController, _control.Deadbeat
 
     mid = {k: sum(v) / 2 for k, v in model.ranges.items()}
     goal = np.array(args.goal) if args.goal is not None else np.array([mid["z"], mid["ydot"]])

@@ -12,11 +12,18 @@ import sys
 import tempfile
 from pathlib import Path
 
+from slipcas._lazy import lazy_import
 from slipcas.cli._common import add_model_arguments, fail, model_from_args
 from slipcas.cli._progress import add_progress_arguments, progress_mode
 from slipcas.errors import SlipcasError
 from slipcas.models.registry import model_class, model_names
 from slipcas.progress import Stages
+
+# the layers this command runs, loaded when first used: a bad argument is refused first
+_codegen = lazy_import("slipcas.codegen")
+_codegen_exports = lazy_import("slipcas.codegen.exports")
+_codegen_firmware = lazy_import("slipcas.codegen.firmware")
+_control_deadbeat_limits = lazy_import("slipcas.control.deadbeat.limits")
 
 DESCRIPTION = """\
 Write plain C99 (no dynamic memory, only libm) for one hopper model into OUT:
@@ -172,7 +179,7 @@ def _check_out(text: str) -> Path:
 
 def _functions(args) -> list[str] | None:
     """--functions as a list of known keys (None: the default set)."""
-    from slipcas.codegen import FUNCTIONS
+    FUNCTIONS = _codegen.FUNCTIONS
 
     if args.functions is None:
         return None
@@ -187,7 +194,7 @@ def _functions(args) -> list[str] | None:
 
 def _limits(args, model):
     """The deadbeat limits of the --theta-min ... options, checked against ``model``."""
-    from slipcas.control.deadbeat.limits import DeadbeatLimits
+    DeadbeatLimits = _control_deadbeat_limits.DeadbeatLimits
 
     given = {}
     for opt, (field, _unit) in LIMIT_OPTIONS.items():
@@ -217,7 +224,7 @@ def _example_p(args, model) -> list[float] | None:
         raise _BadArgument(f"--k: spring stiffness must be positive (N/m), got {args.k}")
     if args.d is not None and args.d < 0:
         raise _BadArgument(f"--d: damping must be non-negative (N s/m), got {args.d}")
-    from slipcas.codegen import example_defaults
+    example_defaults = _codegen.example_defaults
 
     base = example_defaults(model)["p_true"]
     return [args.k if args.k is not None else base[0], args.d if args.d is not None else base[1]]
@@ -229,7 +236,7 @@ _FIRMWARE_NEEDS = {"aas": {"deadbeat", "adaptive_update", "exact_map"}, "exact":
 
 def _check_firmware(args, functions: list[str] | None) -> None:
     """--firmware, --firmware-controller (resolved in ``args``), --firmware-strides."""
-    from slipcas.codegen import DEFAULT_FUNCTIONS
+    DEFAULT_FUNCTIONS = _codegen.DEFAULT_FUNCTIONS
 
     if args.firmware is None:
         if args.firmware_controller is not None:
@@ -252,7 +259,7 @@ def _check_firmware(args, functions: list[str] | None) -> None:
 
 def _checked(args):
     """Everything ``generate`` needs, checked (``_BadArgument`` naming the option)."""
-    from slipcas.codegen import check_fallback_control
+    check_fallback_control = _codegen.check_fallback_control
 
     functions = _functions(args)
     out = _check_out(args.out)
@@ -280,8 +287,8 @@ def _checked(args):
 def run(args) -> int:
     """Run ``slipcas codegen`` with the parsed ``args``; return the exit code (0 done, 2 bad
     argument; docs/guide/cli.rst lists every code)."""
-    from slipcas.codegen import generate
-    from slipcas.codegen.exports import GENERATE_STAGES
+    generate = _codegen.generate
+    GENERATE_STAGES = _codegen_exports.GENERATE_STAGES
 
     with Stages(["check", *GENERATE_STAGES, *(["firmware"] if args.firmware else [])], "codegen",
                 enabled=progress_mode(args)) as bar:
@@ -300,7 +307,7 @@ def run(args) -> int:
             bar.close()
             return fail("codegen", str(e))
         if args.firmware is not None:
-            from slipcas.codegen.firmware import write_firmware
+            write_firmware = _codegen_firmware.write_firmware
 
             bar.stage("firmware")
             try:

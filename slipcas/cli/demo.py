@@ -7,8 +7,10 @@ import sys
 import time
 from pathlib import Path
 
+import slipcas
 from slipcas.cli._common import output_dir
 from slipcas.cli._progress import add_progress_arguments, progress_mode
+from slipcas.cli.scenario import run_and_write
 from slipcas.progress import Stages
 
 DEMO_SCENARIOS = ("fig3.3", "fig3.7", "exact-adaptive")
@@ -47,9 +49,6 @@ def table(results: dict) -> str:
 def run(args: argparse.Namespace) -> int:
     """Run ``slipcas demo`` with the parsed ``args``; return the exit code (0 done, 2 bad
     argument; docs/guide/cli.rst lists every code)."""
-    import slipcas
-    from slipcas.cli.scenario import run_and_write
-
     out = Path(args.out)
     try:
         out.mkdir(parents=True, exist_ok=True)

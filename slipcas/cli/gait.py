@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from slipcas._lazy import lazy_import
 from slipcas.cli._bag import add_bag_arguments, log_input, run_bag_options
 from slipcas.cli._common import (
     CliError,
@@ -19,6 +20,11 @@ from slipcas.cli._common import (
 )
 from slipcas.cli._progress import add_progress_arguments, progress_mode
 from slipcas.progress import Stages
+
+# the layers this command runs, loaded when first used: a bad argument is refused first
+_identification = lazy_import("slipcas.identification")
+_identification_running = lazy_import("slipcas.identification.running")
+_identification_running_plotting = lazy_import("slipcas.identification.running.plotting")
 
 DESCRIPTION = """\
 Gait of a planar running log: hop frequency [Hz], horizontal speed [m/s], stride length
@@ -109,9 +115,9 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run ``slipcas gait`` with the parsed ``args``; return the exit code (0 done, 2 bad
     argument; docs/guide/cli.rst lists every code)."""
-    from slipcas.identification import RunLogError, example_run_logs
-    from slipcas.identification.running import gait_metrics, read_run_log, segment_run
-    from slipcas.identification.running.plotting import gait_figure_names, plot_gait
+    RunLogError, example_run_logs = _identification.RunLogError, _identification.example_run_logs
+    gait_metrics, read_run_log, segment_run = _identification_running.gait_metrics, _identification_running.read_run_log, _identification_running.segment_run
+    gait_figure_names, plot_gait = _identification_running_plotting.gait_figure_names, _identification_running_plotting.plot_gait
 
     if args.log is None and not args.example:
         raise CliError("LOG.csv: no log given; give LOG.csv or --example")

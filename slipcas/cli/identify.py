@@ -13,6 +13,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from slipcas._lazy import lazy_import
+from slipcas.atomic import umask_mode
 from slipcas.cli._bag import add_bag_arguments, hop_bag_options, log_input
 from slipcas.cli._common import (
     CliError,
@@ -25,7 +27,13 @@ from slipcas.cli._common import (
     staged,
 )
 from slipcas.cli._progress import add_progress_arguments, progress_mode
+from slipcas.cli.gait import add_log_arguments, read_options
+from slipcas.models.registry import model_class
 from slipcas.progress import Stages
+
+# the layers this command runs, loaded when first used: a bad argument is refused first
+_identification = lazy_import("slipcas.identification")
+_identification_running_plotting = lazy_import("slipcas.identification.running.plotting")
 
 DESCRIPTION = """\
 Identify a hopping robot's leg from vertical-hop (drop-test) logs (thesis section 4.2).
@@ -153,8 +161,6 @@ def register(subparsers) -> None:
                    help="also fit a bias [rad] added to the logged touchdown angles")
     r.add_argument("--torque", nargs=2, type=finite_float, metavar=("TAU0", "T_F"), default=None,
                    help="torque controls tau0 [N m] and t_f [s] for logs without a tau column")
-    from slipcas.cli.gait import add_log_arguments
-
     add_log_arguments(r, with_time=False)
     add_bag_arguments(p, running=True)
     add_progress_arguments(p)
@@ -187,7 +193,7 @@ def run(args: argparse.Namespace) -> int:
     argument; docs/guide/cli.rst lists every code)."""
     if args.running:
         return _run_running(args)
-    from slipcas.identification import HopLogError, identify
+    HopLogError, identify = _identification.HopLogError, _identification.identify
 
     logs = _hop_logs(args)
     _check(args)
@@ -225,7 +231,7 @@ IDENTIFY_STAGES = ("read", "segment", "fit", "intervals")
 
 def _hop_logs(args: argparse.Namespace) -> list[str]:
     """The LOG.csv paths, with the shipped logs and their rho0 and m_leg for --example."""
-    from slipcas.identification import EXAMPLE_M_LEG, EXAMPLE_RHO0, example_logs
+    EXAMPLE_M_LEG, EXAMPLE_RHO0, example_logs = _identification.EXAMPLE_M_LEG, _identification.EXAMPLE_RHO0, _identification.example_logs
 
     logs = list(args.logs)
     if args.example:
@@ -266,8 +272,6 @@ def _write_outputs(res, plot: str | None, json_path: str | None, stride: int, wr
             staged.append((tmp, json_path))
             on_stage("json")
             res.to_json(tmp)
-        from slipcas.atomic import umask_mode
-
         for tmp, final in staged:
             os.chmod(tmp, umask_mode())  # the user's umask, not mkstemp's 0600
             os.replace(tmp, final)
@@ -288,8 +292,7 @@ def _write_outputs(res, plot: str | None, json_path: str | None, stride: int, wr
 
 def _run_running(args: argparse.Namespace) -> int:
     """``identify --running``: k and d from running logs (exit 2 for a bad log; nothing written)."""
-    from slipcas.cli.gait import read_options
-    from slipcas.identification import RunLogError, example_run_logs, identify_running
+    RunLogError, example_run_logs, identify_running = _identification.RunLogError, _identification.example_run_logs, _identification.identify_running
 
     logs = list(args.logs) + ([str(p) for p in example_run_logs()] if args.example else [])
     if not logs:
@@ -317,8 +320,6 @@ def _run_running(args: argparse.Namespace) -> int:
 
 def _running_model(args: argparse.Namespace):
     """The model of ``identify --running`` (--model, --mass, --rho0, --g, --torque-profile)."""
-    from slipcas.models.registry import model_class
-
     kw = {"m": args.mass if args.mass is not None else 2.58,
           "rho0": args.rho0 if args.rho0 is not None else 0.225, "g": args.g}
     if args.torque_profile != "ramp":
@@ -334,7 +335,7 @@ def _write_running_outputs(res, plot: str | None, json_path: str | None, on_stag
     finals = [f for f in (plot, json_path) if f is not None]
     if not finals:
         return
-    from slipcas.identification.running.plotting import plot_running_fit
+    plot_running_fit = _identification_running_plotting.plot_running_fit
 
     with staged(*finals) as temps:
         temps = list(temps)

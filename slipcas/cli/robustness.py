@@ -9,9 +9,16 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from slipcas import cluster
+from slipcas._lazy import lazy_import
+from slipcas.cli import _cluster as cli_cluster
 from slipcas.cli._cluster import add_arguments as add_cluster_arguments
 from slipcas.cli._common import CliError, check_output_dir, choice, fail, positive_int, staged
 from slipcas.cli._progress import add_progress_arguments, progress_mode
+from slipcas.models.registry import model_class
+
+# the layers this command runs, loaded when first used: a bad argument is refused first
+_control_studies_robustness = lazy_import("slipcas.control.studies.robustness")
 
 DESCRIPTION = """\
 Run the configurations nonadaptive / aas / esm / exact with the estimators newton (3.8) /
@@ -51,7 +58,7 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from slipcas.control.studies.robustness import AXES, plot, run_robustness, save, summary
+    AXES, plot, run_robustness, save, summary = _control_studies_robustness.AXES, _control_studies_robustness.plot, _control_studies_robustness.run_robustness, _control_studies_robustness.save, _control_studies_robustness.summary
 
     axes = None
     if args.axes is not None:
@@ -60,8 +67,6 @@ def run(args: argparse.Namespace) -> int:
         if bad or not axes:
             return fail("robustness", f"--axes: unknown axis {bad[0] if bad else args.axes!r}; known: "
                                       f"{','.join(AXES)}")
-        from slipcas.models.registry import model_class
-
         if "tau_max" in axes and "N m" not in model_class(args.model).control_units:
             return fail("robustness", f"--axes: tau_max needs a torque control; {args.model} has none "
                                       "(use --model tdslip)")
@@ -70,9 +75,6 @@ def run(args: argparse.Namespace) -> int:
     msg = check_output_dir(args.out, "--out")
     if msg:
         return fail("robustness", msg)
-    from slipcas import cluster
-    from slipcas.cli import _cluster as cli_cluster
-
     cli_cluster.check_args(args)
     try:
         with cli_cluster.from_args(args) as where:

@@ -9,9 +9,16 @@ from __future__ import annotations
 
 import argparse
 
+from slipcas._lazy import lazy_import
 from slipcas.cli._common import check_output, fail, output_file, positive_int, staged
 from slipcas.cli._progress import add_progress_arguments, progress_mode
 from slipcas.progress import Stages
+
+# the layers this command runs, loaded when first used: a bad argument is refused first
+_control_studies = lazy_import("slipcas.control.studies")
+_control_studies_open_loop = lazy_import("slipcas.control.studies.open_loop")
+_control_studies_scenario_plots = lazy_import("slipcas.control.studies.scenario_plots")
+_control_studies_scenarios = lazy_import("slipcas.control.studies.scenarios")
 
 #: file types of --out (matplotlib infers the format from the suffix)
 FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
@@ -54,8 +61,8 @@ def register(subparsers) -> None:
 
 
 def list_text() -> str:
-    from slipcas.control.studies.open_loop import SCENARIO_NAME, SCENARIO_TITLE
-    from slipcas.control.studies.scenarios import SCENARIOS
+    SCENARIO_NAME, SCENARIO_TITLE = _control_studies_open_loop.SCENARIO_NAME, _control_studies_open_loop.SCENARIO_TITLE
+    SCENARIOS = _control_studies_scenarios.SCENARIOS
 
     width = max(len(n) for n in [*SCENARIOS, SCENARIO_NAME])
     return "\n".join([f"{n:{width}s}  {sc.title}" for n, sc in SCENARIOS.items()]
@@ -64,7 +71,7 @@ def list_text() -> str:
 
 def run_open_loop_scenario(out: str | None, csv_path: str | None, strides: int | None) -> int:
     """``open-loop-4.3``: every setup of :mod:`slipcas.control.studies.open_loop` until it falls."""
-    from slipcas.control.studies import open_loop
+    open_loop = _control_studies.open_loop
 
     results = open_loop.run_all(strides)
     with staged(out, csv_path) as (tmp_fig, tmp_csv):
@@ -113,8 +120,8 @@ def run_and_write(name: str, out: str | None, csv_path: str | None, plant: str =
 
     ``progress`` (True, False or "force") draws a bar over the stages (run, figure, CSV);
     ``echo`` prints a ``wrote PATH`` line per file written."""
-    from slipcas.control.studies.scenario_plots import draw
-    from slipcas.control.studies.scenarios import run_scenario
+    draw = _control_studies_scenario_plots.draw
+    run_scenario = _control_studies_scenarios.run_scenario
 
     fig_path = out if figure else None
     stages = ["run", *(["figure"] if fig_path else []), *(["csv"] if csv_path else [])]
@@ -137,14 +144,14 @@ def run_and_write(name: str, out: str | None, csv_path: str | None, plant: str =
 def run(args: argparse.Namespace) -> int:
     """Run ``slipcas scenario`` with the parsed ``args``; return the exit code (0 done, 2 bad
     argument; docs/guide/cli.rst lists every code)."""
-    from slipcas.control.studies.scenarios import SCENARIOS, summary_table
+    SCENARIOS, summary_table = _control_studies_scenarios.SCENARIOS, _control_studies_scenarios.summary_table
 
     if args.list:
         print(list_text())
         return 0
     if not args.name:
         return fail("scenario", "give a scenario NAME or --list")
-    from slipcas.control.studies.open_loop import SCENARIO_NAME
+    SCENARIO_NAME = _control_studies_open_loop.SCENARIO_NAME
 
     if args.name not in SCENARIOS and args.name != SCENARIO_NAME:
         return fail("scenario", f"unknown scenario {args.name!r}; known: {', '.join([*SCENARIOS, SCENARIO_NAME])}")

@@ -5,6 +5,7 @@ import argparse
 
 import numpy as np
 
+import slipcas
 from slipcas.cli._common import CliError, finite_float
 from slipcas.cli._progress import add_progress_arguments
 from slipcas.models.registry import model_from_name, model_names
@@ -39,8 +40,6 @@ def run(args) -> int:
         raise CliError(f"argument --X: apex height Z must be positive [m], got {args.X[0]:g}")
     if args.p is not None and (args.p[0] <= 0 or args.p[1] < 0):
         raise CliError(f"argument --p: need K > 0 [N/m] and D >= 0 [N s/m], got {args.p[0]:g} {args.p[1]:g}")
-    import slipcas
-
     model = model_from_name(args.model)
     mid = {k: sum(v) / 2 for k, v in model.ranges.items()}
     X = args.X or [mid["z"], mid["ydot"]]

@@ -8,10 +8,18 @@ from __future__ import annotations
 
 import argparse
 
+from slipcas import cluster
+from slipcas._lazy import lazy_import
+from slipcas.cli import _cluster as cli_cluster
 from slipcas.cli._cluster import add_arguments as add_cluster_arguments
-from slipcas.cli._common import CliError, fail, nonneg_int, output_dir, positive_int
+from slipcas.cli._common import CliError, check_output_dir, fail, nonneg_int, output_dir, positive_int
 from slipcas.cli._progress import add_progress_arguments, progress_mode
+from slipcas.cluster import Cluster
+from slipcas.errors import UnsafeCacheError
 from slipcas.models.registry import model_names
+
+# the layers this command runs, loaded when first used: a bad argument is refused first
+_control_studies_montecarlo = lazy_import("slipcas.control.studies.montecarlo")
 
 DESCRIPTION = """\
 Run the systematic adaptive-control study: every configuration (nonadaptive, aas,
@@ -74,10 +82,7 @@ def register(subparsers) -> None:
 def run(args) -> int:
     """Run ``slipcas study`` with the parsed ``args``; return the exit code (0 done, 2 bad
     argument; docs/guide/cli.rst lists every code)."""
-    from slipcas import cluster
-    from slipcas.cli import _cluster as cli_cluster
-    from slipcas.cli._common import check_output_dir
-    from slipcas.control.studies.montecarlo import StudyFolderBusy, StudyWorkerDied, run_study
+    StudyFolderBusy, StudyWorkerDied, run_study = _control_studies_montecarlo.StudyFolderBusy, _control_studies_montecarlo.StudyWorkerDied, _control_studies_montecarlo.run_study
 
     out = args.out or f"study_{args.model}_{args.size}"
     msg = check_output_dir(out, "--out")
@@ -103,8 +108,6 @@ def run(args) -> int:
         fail("study", str(exc))
         return 1
     except OSError as exc:
-        from slipcas.errors import UnsafeCacheError
-
         if isinstance(exc, UnsafeCacheError):  # the compiled cache, not --out
             raise
         fail("study", f"cannot write into {out}: {exc.strerror or exc}")
@@ -117,6 +120,5 @@ def run(args) -> int:
 def _no_cluster():
     import contextlib
 
-    from slipcas.cluster import Cluster
 
     return contextlib.nullcontext(Cluster(None))

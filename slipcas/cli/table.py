@@ -8,6 +8,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from slipcas import cluster
+from slipcas._lazy import lazy_import
+from slipcas.cli import _cluster as cli_cluster
 from slipcas.cli._cluster import add_arguments as add_cluster_arguments
 from slipcas.cli._common import (
     CliError,
@@ -23,6 +26,9 @@ from slipcas.cli._common import (
 )
 from slipcas.cli._progress import add_progress_arguments, progress_mode
 from slipcas.models.registry import model_names
+
+# the layers this command runs, loaded when first used: a bad argument is refused first
+_control = lazy_import("slipcas.control")
 
 #: file types of --plot (matplotlib infers the format from the suffix)
 PLOT_SUFFIXES = (".png", ".pdf", ".svg")
@@ -128,9 +134,7 @@ def run(args) -> int:
     msg = check_output(str(npz), "--out")
     if msg:
         return fail("table", msg)
-    from slipcas import cluster
-    from slipcas.cli import _cluster as cli_cluster
-    from slipcas.control import DeadbeatLimits, build_table
+    DeadbeatLimits, build_table = _control.DeadbeatLimits, _control.build_table
 
     cli_cluster.check_args(args)
     try:

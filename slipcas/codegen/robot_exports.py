@@ -15,7 +15,18 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from slipcas.codegen.defaults import check_fallback_control
 from slipcas.codegen.spec import Export, Port
+from slipcas.control.adaptive.estimators import (
+    DEFAULT_FORGETTING,
+    ESTIMATOR_OUTPUTS,
+    default_covariance,
+    default_process_noise,
+    estimator_law_function,
+    estimator_predictor_function,
+)
+from slipcas.control.adaptive.update_law import update_function
+from slipcas.control.deadbeat.solver import Deadbeat
 from slipcas.maps.hybrid import finite_all
 
 __all__ = ["ROBOT_FUNCTIONS", "APEX_WINDOW", "ApexStatus", "apex_estimate_function", "robot_export"]
@@ -110,8 +121,6 @@ def _exact_deadbeat(model, exact_options, limits, fallback):
     not converge; when ``v_prev`` has a non-finite entry (the first stride) or that solve
     fails a check, the same steps from the AAS deadbeat's solution, then Newton from the
     energy seed). ``u`` is the fallback control and ``v`` NaN whenever ``status`` is not 0."""
-    from slipcas.control.deadbeat.solver import Deadbeat
-
     db = Deadbeat(model, map="exact", limits=limits, map_options=exact_options)
     X, Xg, p = ca.MX.sym("X", 2), ca.MX.sym("X_goal", 2), ca.MX.sym("p", 2)
     name = f"slipcas_{model.name}_exact_deadbeat"
@@ -127,8 +136,6 @@ def _exact_deadbeat(model, exact_options, limits, fallback):
 
 
 def _update(model, exact_options, gain, max_rel_step, rcond):
-    from slipcas.control.adaptive.update_law import update_function
-
     # J_p through the tangent of the exact deadbeat's directions: one copy of its code in an
     # export that holds both (TD-SLIP: 3 directions instead of a second, 2-direction tangent)
     return update_function(model, predictor="exact", gain=gain, bounds=None, max_rel_step=max_rel_step,
@@ -183,8 +190,6 @@ class _Context:
 def robot_export(key: str, model, exact_options: dict, limits, fallback_control, gain: float,
                  max_rel_step: float, rcond: float):
     """The :class:`~slipcas.codegen.spec.Export` of one of :data:`ROBOT_FUNCTIONS`."""
-    from slipcas.codegen.defaults import check_fallback_control
-
     builders = {"apex_estimate": _apex_export, "exact_deadbeat": _exact_deadbeat_export,
                 "exact_update": _exact_update_export, "exact_step": _exact_step_export,
                 "rls_update": _estimator_export, "ekf_update": _estimator_export}
@@ -279,13 +284,6 @@ def _exact_step_export(c: _Context):
 def _estimator_function(c: _Context, kind: str) -> ca.Function:
     """``(X, u, X_next, R, R_X, p_hat, P, bounds, Q) -> (p_new, P_new, e, X_pred, S, step,
     limited, status)``: one stride of the ``kind`` (rls, ekf) estimator on the exact map."""
-    from slipcas.control.adaptive.estimators import (
-        DEFAULT_FORGETTING,
-        ESTIMATOR_OUTPUTS,
-        estimator_law_function,
-        estimator_predictor_function,
-    )
-
     pred = estimator_predictor_function(c.model, "exact", **c.exact_options)
     law = estimator_law_function(kind)
     X, u, Xn = ca.MX.sym("X", 2), ca.MX.sym("u", 3), ca.MX.sym("X_next", 2)
@@ -304,8 +302,6 @@ def _estimator_function(c: _Context, kind: str) -> ca.Function:
 
 
 def _estimator_export(c: _Context):
-    from slipcas.control.adaptive.estimators import DEFAULT_FORGETTING
-
     kind = c.key.split("_")[0]
     fun = _estimator_function(c, kind)
     what = ("extended Kalman filter with a random walk of covariance Q" if kind == "ekf"
@@ -350,8 +346,6 @@ def robot_example_inputs(model, d: dict) -> dict:
     +-0.1 mm pattern of noise), ``n_win`` (100 samples used), measurement covariances
     ``R_cov``, ``R_X`` (0.1 mm, 1 mm/s), and the estimators' ``P_cov``, ``Q_cov``
     (column-major)."""
-    from slipcas.control.adaptive.estimators import default_covariance, default_process_noise
-
     W, n = APEX_WINDOW, 100
     X = d["X"]
     tt = np.arange(W) / 1000.0

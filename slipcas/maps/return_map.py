@@ -33,8 +33,8 @@ import casadi as ca
 import numpy as np
 
 from slipcas.backends.compiled import compile_function
-from slipcas.backends.evaluator import Evaluator, evaluator
-from slipcas.backends.evaluator import batch as column_batch
+from slipcas.backends.evaluation import Evaluator, evaluator
+from slipcas.backends.evaluation import batch as column_batch
 from slipcas.backends.inline import inline_call
 from slipcas.errors import ArgumentError, Status, error_for_status
 from slipcas.vocabulary import check_compiled, warn_deprecated
@@ -340,7 +340,7 @@ class ReturnMap:
         Compiled: one compiled library (the map's C code once, a loop over the columns;
         ``threads > 1`` splits the columns into that many chunks run in parallel threads);
         on the VM: ``casadi.Function.map`` (``threads > 1``: CasADi's thread map). See
-        :func:`slipcas.backends.evaluator.batch` (only the mapped stride is compiled).
+        :func:`slipcas.backends.evaluation.batch` (only the mapped stride is compiled).
 
         Raises
         ------
@@ -366,7 +366,7 @@ def _positive_int(name: str, value: Any) -> int:
 
 
 class _StrideBatch:
-    """:meth:`ReturnMap.batch`: the stride's :class:`~slipcas.backends.evaluator.Batch`
+    """:meth:`ReturnMap.batch`: the stride's :class:`~slipcas.backends.evaluation.Batch`
     with the map's shapes (inputs checked as ``(rows, n)``, ``status`` as int)."""
 
     def __init__(self, batch):

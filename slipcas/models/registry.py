@@ -40,7 +40,7 @@ def register_model(cls: type) -> type:
     ArgumentError
         ``cls`` is not a HopperModel subclass with a ``name``, or another class has the name.
     """
-    from slipcas.models.base import HopperModel
+    from slipcas.models.base import HopperModel  # noqa: F811 - the registry itself imports no casadi
 
     if not (isinstance(cls, type) and issubclass(cls, HopperModel)) or not isinstance(getattr(cls, "name", None), str):
         raise ArgumentError(f"cls must be a HopperModel subclass with a name, got {cls!r}")

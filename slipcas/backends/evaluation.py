@@ -73,7 +73,7 @@ _LOCK = threading.RLock()
 
 class Outputs(tuple):
     """A Function's outputs: a tuple in output order, also readable by name
-    (``out["X_next"]`` or ``out.X_next``). See :mod:`slipcas.backends.evaluator`."""
+    (``out["X_next"]`` or ``out.X_next``). See :mod:`slipcas.backends.evaluation`."""
 
     __slots__ = ()
     names: tuple[str, ...] = ()

@@ -8,9 +8,9 @@ import time
 from pathlib import Path
 
 import slipcas
+from slipcas.cli import scenario
 from slipcas.cli._common import output_dir
 from slipcas.cli._progress import add_progress_arguments, progress_mode
-from slipcas.cli.scenario import run_and_write
 from slipcas.progress import Stages
 
 DEMO_SCENARIOS = ("fig3.3", "fig3.7", "exact-adaptive")
@@ -61,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
     with Stages(DEMO_SCENARIOS, "demo", enabled=progress_mode(args)) as bar:
         for name in DEMO_SCENARIOS:
             bar.stage(name)
-            results[name] = run_and_write(name, str(out / f"{name}.png"), str(out / f"{name}.csv"), model=model,
+            results[name] = scenario.run_and_write(name, str(out / f"{name}.png"), str(out / f"{name}.csv"), model=model,
                                           echo=False)
     for name in DEMO_SCENARIOS:
         for path in (out / f"{name}.png", out / f"{name}.csv"):

@@ -1,0 +1,102 @@
+"""The layers of the package, bottom up, written once: ``tests/test_layout.py`` checks the
+imports of the code against them and ``docs/figures/make_figures.py`` draws them.
+
+A module may import, at module level, the modules of its own package and of any package
+of a lower rank; never one above. The ranks are the design: the maps take any model object
+they are given, the controllers take a map or any plant, and the command line, the C export
+and the gait analysis sit on top of everything they drive.
+"""
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+#: (layer name, packages in it bottom up); a package's rank is its position in this list
+LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("foundation", ("slipcas.errors", "slipcas.vocabulary", "slipcas.precision", "slipcas.arguments",
+                    "slipcas.atomic", "slipcas.progress", "slipcas.figures", "slipcas._lazy",
+                    "slipcas._version", "slipcas._legacy", "slipcas._layout")),
+    ("evaluation", ("slipcas.backends", "slipcas.cluster")),
+    ("maps", ("slipcas.maps",)),
+    ("models", ("slipcas.models", "slipcas.estimation")),
+    ("control", ("slipcas.control.deadbeat", "slipcas.control.simulation", "slipcas.control.adaptive",
+                 "slipcas.control.studies", "slipcas.control")),
+    ("identification", ("slipcas.identification", "slipcas.identification.running")),
+    ("analysis and C export", ("slipcas.analysis", "slipcas.codegen")),
+    ("command line", ("slipcas.cli", "slipcas.__main__", "slipcas")),
+)
+
+#: source folder of each top package (``control/`` and ``identification/`` are installed
+#: inside ``slipcas``)
+FOLDERS = {"slipcas": "slipcas", "slipcas.control": "control", "slipcas.identification": "identification"}
+
+
+def rank(package: str) -> int:
+    """Position of ``package`` in :data:`LAYERS` (flattened, bottom up)."""
+    order = [p for _, pkgs in LAYERS for p in pkgs]
+    return order.index(package)
+
+
+def layer_of(package: str) -> str:
+    """The name of the layer that holds ``package``."""
+    return next(name for name, pkgs in LAYERS if package in pkgs)
+
+
+def modules(root: Path) -> dict[str, Path]:
+    """Every module of the package under the repository ``root``: dotted name -> file."""
+    out = {}
+    for pkg, folder in FOLDERS.items():
+        for path in sorted((root / folder).rglob("*.py")):
+            parts = path.relative_to(root / folder).with_suffix("").parts
+            out[".".join((pkg, *parts)).removesuffix(".__init__")] = path
+    return out
+
+
+def package_of(module: str) -> str:
+    """The package of :data:`LAYERS` that holds ``module`` (the longest listed prefix)."""
+    listed = sorted((p for _, pkgs in LAYERS for p in pkgs), key=len, reverse=True)
+    return next(p for p in listed if module == p or module.startswith(p + "."))
+
+
+def module_imports(path: Path, name: str) -> set[str]:
+    """The package modules that the module ``name`` (file ``path``) imports at module level
+    (``if TYPE_CHECKING:`` blocks included, functions and classes not)."""
+    tree = ast.parse(path.read_text())
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found: set[str] = set()
+
+    def visit(nodes):
+        for node in nodes:
+            if isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    parts = package.split(".")
+                    base = ".".join(parts[:len(parts) - node.level + 1] + ([base] if base else []))
+                found.add(base)
+            elif isinstance(node, ast.Import):
+                found.update(a.name for a in node.names)
+            elif isinstance(node, (ast.If, ast.Try)):
+                visit(node.body)
+                visit(getattr(node, "orelse", []))
+                for h in getattr(node, "handlers", []):
+                    visit(h.body)
+            elif isinstance(node, ast.Assign) and isinstance(node.value, ast.Call) \
+                    and getattr(node.value.func, "id", "") == "lazy_import" and node.value.args \
+                    and isinstance(node.value.args[0], ast.Constant):
+                found.add(node.value.args[0].value)
+
+    visit(tree.body)
+    return {m for m in found if m == "slipcas" or m.startswith("slipcas.")}
+
+
+def import_graph(root: Path) -> dict[tuple[str, str], int]:
+    """``(package, imported package) -> number of module-level imports`` between
+    different packages of :data:`LAYERS`."""
+    edges: dict[tuple[str, str], int] = {}
+    for name, path in modules(root).items():
+        src = package_of(name)
+        for target in module_imports(path, name):
+            dst = package_of(target)
+            if dst != src:
+                edges[(src, dst)] = edges.get((src, dst), 0) + 1
+    return edges

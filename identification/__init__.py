@@ -25,9 +25,10 @@ from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from slipcas._lazy import lazy_exports
+from slipcas._lazy import lazy_exports, lazy_import
 
-from .running.synthetic import EXAMPLE_RUNS
+#: the recipes of the shipped running logs, loaded when first listed
+_running_synthetic = lazy_import("slipcas.identification.running.synthetic")
 
 #: public name -> the module that defines it (imported on first use)
 _EXPORTS = {
@@ -172,4 +173,4 @@ def example_run_logs(kind: str = "identify") -> list[Path]:
     if kind not in RUN_EXAMPLE_KINDS:
         raise ValueError(f"kind must be one of {RUN_EXAMPLE_KINDS}, got {kind!r}")
     base = resources.files(__name__) / "data"
-    return [Path(str(base / n)) for n, (k, _) in EXAMPLE_RUNS.items() if kind in (k, "all")]
+    return [Path(str(base / n)) for n, (k, _) in _running_synthetic.EXAMPLE_RUNS.items() if kind in (k, "all")]

@@ -1,8 +1,8 @@
 """The layers of the package, bottom up, written once: ``tests/test_layout.py`` checks the
 imports of the code against them and ``docs/figures/make_figures.py`` draws them.
 
-A module may import, at module level, the modules of its own package and of any package
-of a lower rank; never one above. The ranks are the design: the maps take any model object
+A module may import, at module level, the modules of its own layer and of any layer below
+it; never one above. The ranks are the design: the maps take any model object
 they are given, the controllers take a map or any plant, and the command line, the C export
 and the gait analysis sit on top of everything they drive.
 """
@@ -13,9 +13,9 @@ from pathlib import Path
 
 #: (layer name, packages in it bottom up); a package's rank is its position in this list
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("foundation", ("slipcas.errors", "slipcas.vocabulary", "slipcas.precision", "slipcas.arguments",
-                    "slipcas.atomic", "slipcas.progress", "slipcas.figures", "slipcas._lazy",
-                    "slipcas._version", "slipcas._legacy", "slipcas._layout")),
+    ("foundation", ("slipcas._version", "slipcas._lazy", "slipcas.errors", "slipcas.vocabulary",
+                    "slipcas.precision", "slipcas.arguments", "slipcas.atomic", "slipcas.progress",
+                    "slipcas.figures", "slipcas._legacy", "slipcas._layout")),
     ("evaluation", ("slipcas.backends", "slipcas.cluster")),
     ("maps", ("slipcas.maps",)),
     ("models", ("slipcas.models", "slipcas.estimation")),
@@ -23,7 +23,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
                  "slipcas.control.studies", "slipcas.control")),
     ("identification", ("slipcas.identification", "slipcas.identification.running")),
     ("analysis and C export", ("slipcas.analysis", "slipcas.codegen")),
-    ("command line", ("slipcas.cli", "slipcas.__main__", "slipcas")),
+    ("command line", ("slipcas", "slipcas.cli", "slipcas.__main__")),
 )
 
 #: source folder of each top package (``control/`` and ``identification/`` are installed
@@ -32,9 +32,8 @@ FOLDERS = {"slipcas": "slipcas", "slipcas.control": "control", "slipcas.identifi
 
 
 def rank(package: str) -> int:
-    """Position of ``package`` in :data:`LAYERS` (flattened, bottom up)."""
-    order = [p for _, pkgs in LAYERS for p in pkgs]
-    return order.index(package)
+    """Position of the layer that holds ``package`` in :data:`LAYERS` (0: the bottom)."""
+    return next(i for i, (_, pkgs) in enumerate(LAYERS) if package in pkgs)
 
 
 def layer_of(package: str) -> str:
@@ -55,12 +54,17 @@ def modules(root: Path) -> dict[str, Path]:
 def package_of(module: str) -> str:
     """The package of :data:`LAYERS` that holds ``module`` (the longest listed prefix)."""
     listed = sorted((p for _, pkgs in LAYERS for p in pkgs), key=len, reverse=True)
-    return next(p for p in listed if module == p or module.startswith(p + "."))
+    for p in listed:
+        if module == p or module.startswith(p + "."):
+            return p
+    raise KeyError(f"{module} is in no package of slipcas._layout.LAYERS: add it to its layer")
 
 
 def module_imports(path: Path, name: str) -> set[str]:
-    """The package modules that the module ``name`` (file ``path``) imports at module level
-    (``if TYPE_CHECKING:`` blocks included, functions and classes not)."""
+    """The package modules that the module ``name`` (file ``path``) imports at module level,
+    lazily declared ones (``lazy_import("...")``) included; functions and classes not, nor
+    a package ``__init__``'s ``if TYPE_CHECKING:`` block (the names it re-exports, imported
+    only by type checkers)."""
     tree = ast.parse(path.read_text())
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     found: set[str] = set()
@@ -76,6 +80,8 @@ def module_imports(path: Path, name: str) -> set[str]:
             elif isinstance(node, ast.Import):
                 found.update(a.name for a in node.names)
             elif isinstance(node, (ast.If, ast.Try)):
+                if path.name == "__init__.py" and getattr(getattr(node, "test", None), "id", "") == "TYPE_CHECKING":
+                    continue
                 visit(node.body)
                 visit(getattr(node, "orelse", []))
                 for h in getattr(node, "handlers", []):

@@ -207,3 +207,18 @@ def test_dependencies_are_visible_at_module_level():
                         found |= {(path.relative_to(ROOT).as_posix(), a.name) for a in node.names
                                   if a.name.startswith("slipcas")}
     assert found - LOCAL_IMPORTS == set()
+
+
+def test_layers_as_written_in_slipcas_layout():
+    """Every module belongs to a package of ``slipcas._layout.LAYERS`` and imports, at module
+    level (lazily declared imports included), only its own layer and the layers below; the
+    design page's figure is drawn from the same graph."""
+    from slipcas import _layout
+
+    mods = _layout.modules(ROOT)
+    assert all(_layout.package_of(m) for m in mods)
+    up = [f"{a} ({_layout.layer_of(a)}) imports {b} ({_layout.layer_of(b)})"
+          for (a, b) in _layout.import_graph(ROOT) if _layout.rank(b) > _layout.rank(a)]
+    assert up == []
+    # and the graph is not empty: the check reads real imports
+    assert ("slipcas.maps", "slipcas.backends") in _layout.import_graph(ROOT)

@@ -15,7 +15,7 @@ from slipcas.maps.approx.common import DEFAULTS, ApproxMapOptions
 from slipcas.maps.cache import BuildCache
 from slipcas.maps.exact import DEFAULT_STEPS, ExactMapOptions
 from slipcas.maps.reference import reference_stride
-from slipcas.models.arguments import check_parameters
+from slipcas.arguments import check_parameters
 
 
 def test_exact_options_write_every_default_and_are_equal_keys():

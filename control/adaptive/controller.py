@@ -51,7 +51,7 @@ from slipcas.control.adaptive.update_law import (  # noqa: F401  (re-exported: t
 from slipcas.control.deadbeat.solver import Deadbeat, InfeasibleGoal, warm_guess
 from slipcas.control.simulation.outcome import FAILED, deadbeat_step
 from slipcas.errors import ArgumentError
-from slipcas.models.arguments import check_parameters
+from slipcas.arguments import check_parameters
 from slipcas.models.base import as_vector
 from slipcas.vocabulary import check_compiled, renamed_argument
 

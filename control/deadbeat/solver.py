@@ -52,7 +52,7 @@ from slipcas.control.deadbeat.graph import (
 )
 from slipcas.control.deadbeat.limits import DeadbeatLimits
 from slipcas.control.deadbeat.status import DeadbeatStatus, InfeasibleGoal
-from slipcas.models.arguments import check_parameters
+from slipcas.arguments import check_parameters
 from slipcas.models.base import HopperModel, as_vector
 from slipcas.precision import tolerances
 from slipcas.vocabulary import check_compiled, check_kind, renamed_argument

@@ -27,7 +27,7 @@ import numpy as np
 from slipcas.errors import ArgumentError, SensorError
 from slipcas.estimation.apex import MIN_FLIGHT_SAMPLES, ApexEstimate, FlightFitError, apex_from_flight
 from slipcas.maps.reference import reference_stride
-from slipcas.models.arguments import check_parameters
+from slipcas.arguments import check_parameters
 from slipcas.models.base import DEFAULT_TAU_MAX, as_vector
 
 __all__ = ["ApexNoise", "Encoder", "Flight", "RobotPlant", "SensorError", "THESIS_TAU_MAX",

@@ -20,10 +20,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-import slipcas
-from slipcas.control.plants import RobotPlant
 from slipcas.control.simulation.loop import simulate
+from slipcas.control.simulation.robot import RobotPlant
 from slipcas.errors import ArgumentError
+from slipcas.models.tdslip import TdSlip
 
 __all__ = ["OPEN_LOOP_SETUPS", "THESIS_GAIT", "OpenLoopResult", "run_open_loop", "THETA_TD", "TORQUE"]
 
@@ -106,7 +106,7 @@ def run_open_loop(setup: str = "robot", strides: int = 30, sensor=None, seed: in
     if int(strides) < 1:
         raise ArgumentError(f"strides must be at least 1, got {strides!r}")
     consts, p_true, m_leg = OPEN_LOOP_SETUPS[setup]
-    model = slipcas.TdSlip(torque_profile="constant", **consts)
+    model = TdSlip(torque_profile="constant", **consts)
     plant = RobotPlant(model, p_true, m_leg=m_leg, tau_max=TORQUE, sensor=sensor, seed=seed)
     ctl = _FixedControl(model, [THETA_TD, TORQUE, 10.0])  # t_f far beyond liftoff: on all stance
     res = simulate(ctl, plant, X0, goals=X0, strides=int(strides), adapt_from=int(strides) + 1)

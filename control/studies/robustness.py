@@ -36,8 +36,9 @@ from typing import Sequence
 import numpy as np
 
 from slipcas.cluster import run_tasks
-from slipcas.control import AdaptiveController, simulate
-from slipcas.control.plants import ApexNoise, Encoder, RobotPlant
+from slipcas.control.adaptive.controller import AdaptiveController
+from slipcas.control.simulation.loop import simulate
+from slipcas.control.simulation.robot import ApexNoise, Encoder, RobotPlant
 from slipcas.errors import ArgumentError
 from slipcas.models.registry import model_from_name
 from slipcas.progress import Progress

@@ -24,12 +24,13 @@ from typing import Callable
 
 import numpy as np
 
-import slipcas
 from slipcas.control.adaptive.controller import CONFIG_LABELS, AdaptiveController
 from slipcas.control.simulation.goals import sinusoid_goal, step_goal
 from slipcas.control.simulation.loop import simulate
 from slipcas.control.simulation.plants import plant_from_model
 from slipcas.models.registry import model_class
+from slipcas.models.slip import Slip
+from slipcas.models.tdslip import TdSlip
 
 __all__ = ["Scenario", "ScenarioResult", "SCENARIOS", "run_scenario", "summary_table",
            "PLANT_STEPS", "RECOVERY_TOL"]
@@ -40,10 +41,10 @@ PLANT_STEPS = 16
 RECOVERY_TOL = 0.1
 
 SETUP = {
-    "slip": {"cls": slipcas.Slip, "p": np.array([1200.0, 8.0]), "goal": np.array([1.5, 2.0]),
+    "slip": {"cls": Slip, "p": np.array([1200.0, 8.0]), "goal": np.array([1.5, 2.0]),
              "step_to": np.array([1.7, 2.6]), "step_time": 4.55, "adapt_from": 3, "break_at": 3,
              "sin_mean": np.array([1.5, 2.0]), "sin_amp": np.array([0.15, 0.5]), "sin_period": 8.0},
-    "tdslip": {"cls": slipcas.TdSlip, "p": np.array([4800.0, 9.0]), "goal": np.array([0.30, 1.5]),
+    "tdslip": {"cls": TdSlip, "p": np.array([4800.0, 9.0]), "goal": np.array([0.30, 1.5]),
                "step_to": np.array([0.33, 1.7]), "step_time": 2.5, "adapt_from": 4, "break_at": 3,
                "sin_mean": np.array([0.30, 1.5]), "sin_amp": np.array([0.03, 0.2]), "sin_period": 4.0},
 }

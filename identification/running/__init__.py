@@ -11,7 +11,7 @@ from the apex-to-apex strides with the exact map.
     res = identify_running(example_run_logs(), model=slipcas.TdSlip(m=2.58, rho0=0.225))
 
 Modules: :mod:`.log_io` (CSV and arrays), :mod:`.strides` (events, exclusions),
-:mod:`.gait` (metrics), :mod:`.stride_fit` (the identification), :mod:`.plotting` (figures like the
+:mod:`.metrics` (the gait metrics; :func:`gait` in :mod:`.summary`), :mod:`.stride_fit` (the identification), :mod:`.plotting` (figures like the
 thesis' 4.13, 4.15-4.19), :mod:`.synthetic` (logs from the package's own simulation).
 """
 from __future__ import annotations
@@ -22,10 +22,10 @@ from slipcas._lazy import lazy_exports
 
 #: public name -> the module that defines it (imported on first use)
 _EXPORTS = {
-    "METRIC_UNITS": "slipcas.identification.running.gait",
-    "GaitMetrics": "slipcas.identification.running.gait",
-    "gait_metrics": "slipcas.identification.running.gait",
-    "gait": "slipcas.identification.running.gait",
+    "METRIC_UNITS": "slipcas.identification.running.metrics",
+    "GaitMetrics": "slipcas.identification.running.metrics",
+    "gait_metrics": "slipcas.identification.running.metrics",
+    "gait": "slipcas.identification.running.summary",
     "RunLog": "slipcas.identification.running.log_io",
     "RunLogError": "slipcas.identification.running.log_io",
     "as_run_logs": "slipcas.identification.running.log_io",
@@ -35,12 +35,13 @@ _EXPORTS = {
     "RunStride": "slipcas.identification.running.strides",
     "segment_run": "slipcas.identification.running.strides",
 }
-__getattr__, __dir__, _ALL = lazy_exports(__name__, _EXPORTS, eager=("gait",))
+__getattr__, __dir__, _ALL = lazy_exports(__name__, _EXPORTS)
 
 if TYPE_CHECKING:  # the same names, for type checkers
-    from slipcas.identification.running.gait import METRIC_UNITS, GaitMetrics, gait, gait_metrics
+    from slipcas.identification.running.metrics import METRIC_UNITS, GaitMetrics, gait_metrics
     from slipcas.identification.running.log_io import RunLog, RunLogError, as_run_logs, read_run_log
     from slipcas.identification.running.strides import NoStrides, RunSegmentation, RunStride, segment_run
+    from slipcas.identification.running.summary import gait
 
 __all__ = ["read_run_log", "RunLog", "RunLogError", "as_run_logs", "segment_run", "RunSegmentation",
            "RunStride", "NoStrides", "gait", "gait_metrics", "GaitMetrics", "METRIC_UNITS"]

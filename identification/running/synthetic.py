@@ -25,9 +25,9 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 from scipy.optimize import fsolve
 
-import slipcas
 from slipcas.atomic import replacing
 from slipcas.errors import StepError
+from slipcas.models.tdslip import TdSlip
 
 from .log_io import RunLog
 
@@ -106,7 +106,7 @@ def thesis_open_loop(model=None):
     """The thesis' open-loop run (section 4.3): the robot (``TdSlip(m=2.58, rho0=0.225,
     torque_profile="constant")``, k = 2350 N/m, d = 6.09 N s/m), touchdown angle -25 deg
     and a constant hip torque of 7 N m through the stance.  Returns ``(model, p, u)``."""
-    model = model or slipcas.TdSlip(m=2.58, rho0=0.225, torque_profile="constant")
+    model = model or TdSlip(m=2.58, rho0=0.225, torque_profile="constant")
     return model, np.array([2350.0, 6.09]), np.array([-25 * math.pi / 180, 7.0, 10.0])
 
 
@@ -349,7 +349,7 @@ def write_example_run_logs(directory: str | Path, strides: int = 18) -> list[str
     for name, (kind, opt) in EXAMPLE_RUNS.items():
         path = Path(directory) / name
         if kind == "identify":
-            model = slipcas.TdSlip(m=tr["m"], rho0=tr["rho0"])
+            model = TdSlip(m=tr["m"], rho0=tr["rho0"])
             synthesize_run_log(model, [tr["k"], tr["d"]], strides=strides, path=path, **opt)
         else:
             model, p, u = thesis_open_loop()

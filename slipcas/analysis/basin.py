@@ -18,6 +18,7 @@ import numpy as np
 
 from slipcas.analysis.io import Result
 from slipcas.analysis.plots import plot_basin, plot_parameter_basin
+from slipcas.arguments import check_parameters
 from slipcas.cluster import run_tasks
 from slipcas.control.adaptive.controller import AdaptiveController
 from slipcas.control.deadbeat.solver import Deadbeat
@@ -26,7 +27,6 @@ from slipcas.control.simulation.protocols import FixedEstimate, LoopController, 
 from slipcas.control.simulation.step import closed_loop_step
 from slipcas.errors import ArgumentError, SlipcasError
 from slipcas.figures import plot_to
-from slipcas.models.arguments import check_parameters
 from slipcas.models.base import as_vector
 from slipcas.progress import Progress
 

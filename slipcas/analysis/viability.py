@@ -27,11 +27,11 @@ import numpy as np
 from slipcas.analysis.errors import NoViableCell
 from slipcas.analysis.io import Result
 from slipcas.analysis.plots import plot_viability
+from slipcas.arguments import check_parameters
 from slipcas.cluster import run_tasks
 from slipcas.errors import ArgumentError, Status
 from slipcas.figures import plot_to
 from slipcas.maps.return_map import ReturnMap
-from slipcas.models.arguments import check_parameters
 from slipcas.models.base import as_vector
 from slipcas.progress import Progress
 from slipcas.vocabulary import renamed_argument

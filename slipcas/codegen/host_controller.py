@@ -25,8 +25,8 @@ from typing import Sequence
 
 import numpy as np
 
+from slipcas.arguments import as_vector, check_parameters
 from slipcas.codegen.native import NativeExport
-from slipcas.models.arguments import as_vector, check_parameters
 
 __all__ = ["ExportedController"]
 

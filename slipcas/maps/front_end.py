@@ -12,10 +12,10 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from slipcas.arguments import as_vector, check_parameters
 from slipcas.errors import ArgumentError, Status, error_for_status
 from slipcas.maps.outputs import StrideResult
 from slipcas.maps.trajectory import stride_trajectory
-from slipcas.models.arguments import as_vector, check_parameters
 from slipcas.vocabulary import resolve_kind
 
 __all__ = ["NumericFrontEnd"]

@@ -17,6 +17,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
+from slipcas.arguments import check_parameters
 from slipcas.errors import (
     ApexBelowTouchdown,
     ArgumentError,
@@ -29,7 +30,6 @@ from slipcas.errors import (
     SlipcasError,
     SolverFailed,
 )
-from slipcas.models.arguments import check_parameters
 
 #: the leg collapsing below this fraction of rho0 counts as the hip reaching the ground
 COLLAPSE_FRACTION = 0.05

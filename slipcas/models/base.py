@@ -17,12 +17,12 @@ from typing import Any, ClassVar, Sequence
 import casadi as ca
 import numpy as np
 
+from slipcas.arguments import as_vector
+from slipcas.arguments import finite_float as _finite_float
 from slipcas.errors import ArgumentError
 from slipcas.maps.cache import BuildCache
 from slipcas.maps.factory import MapFactory, options_key
 from slipcas.maps.front_end import NumericFrontEnd
-from slipcas.models.arguments import as_vector
-from slipcas.models.arguments import finite_float as _finite_float
 
 __all__ = ["DEFAULT_TAU_MAX", "STANCE_STATE", "HopperModel", "as_vector", "options_key"]
 

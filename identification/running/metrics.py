@@ -11,8 +11,7 @@ import numpy as np
 from slipcas.atomic import replacing
 
 from ..result import _jsonable
-from .log_io import as_run_logs
-from .strides import RunSegmentation, segment_run
+from .strides import RunSegmentation
 
 __all__ = ["GaitMetrics", "gait_metrics", "METRIC_UNITS"]
 
@@ -141,22 +140,3 @@ def gait_metrics(seg: RunSegmentation, m: float | None = None) -> GaitMetrics:
                 for e in seg.excluded]
     return GaitMetrics(log=seg.log.path, rho0=rho0, m=m, strides=rows, summary=summary, headline=head,
                        excluded=excluded)
-
-
-def gait(log, rho0: float, m: float | None = None, g: float = 9.81, **read_options) -> GaitMetrics:
-    """Gait metrics of one running log (a path or a :class:`RunLog`).
-
-    Parameters
-    ----------
-    log : str, pathlib.Path or RunLog
-    rho0 : float
-        Leg rest length, m.
-    m : float, optional
-        Body mass, kg (energy change in J instead of J/kg).
-    g : float
-        Gravity, m/s^2.
-    **read_options
-        Passed to :func:`read_run_log` for a path.
-    """
-    (run,) = as_run_logs(log, **read_options)
-    return gait_metrics(segment_run(run, rho0, g=g), m=m)

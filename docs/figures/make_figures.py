@@ -192,45 +192,69 @@ def torque_ramp(out: Path, model, ref) -> None:
     plt.close(fig)
 
 
-#: the layers of the package, bottom up: (title, modules, colour)
-LAYERS = [
-    ("slipcas.models", "base (HopperModel: stance equations, hooks), slip (Slip), tdslip (TdSlip),\n"
-                       "registry (models by name), sampling      + slipcas.errors, slipcas.vocabulary",
-     "#dbe9f6"),
-    ("slipcas.maps", "exact (RK8 + fast_newton), integrate, tableau, hybrid   approx/ (common, slip, tdslip:\n"
-                     "AAS)   outputs (MAP_OUTPUTS, StrideResult)   return_map (ReturnMap)   reference (scipy)\n"
-                     "trajectory", "#d5efd5"),
-    ("backends | estimation", "backends: compiled (NativeFunction: generated C via ctypes, disk cache,\n"
-                              "use_native), inline (inline_call)     estimation: apex (apex_from_flight)",
-     "#fbe8c8"),
-    ("control  |  identification",
-     "control: deadbeat/ (solver, energy, limits, table)  adaptive/ (controller, update_law,\n"
-     "estimators)  simulation/ (loop, outcome, plants, robot, goals)  studies/ (montecarlo, engine,\n"
-     "report, scenarios, robustness, open_loop)   identification: hop logs (fit, ...), running/",
-     "#f6d5d5"),
-    ("codegen | analysis | cli", "codegen/ (spec, exports, robot_exports, templates, native: plain C)\n"
-                                 "analysis/ (fixed points, Floquet, continuation, viability, basins)\n"
-                                 "cli/ (slipcas <subcommand>)", "#e3dcf2"),
-]
-
-
 def architecture(out: Path) -> None:
-    """The layers, bottom up; an arrow means the layer above uses the one below."""
-    fig, ax = plt.subplots(figsize=(10.5, 5.6))
-    h, gap = 0.9, 0.25
-    for i, (title, mods, colour) in enumerate(LAYERS):
+    """The layers as the code has them: :data:`slipcas._layout.LAYERS` bottom up, each
+    package a box naming its modules, each line an import at module level from a package to
+    one in a lower layer (read from the source by :func:`slipcas._layout.import_graph`)."""
+    from slipcas import _layout
+
+    root = Path(__file__).resolve().parents[2]
+    mods = _layout.modules(root)
+    edges = _layout.import_graph(root)
+    fig, ax = plt.subplots(figsize=(11.5, 7.2))
+    h, gap, width = 1.0, 0.55, 12.0
+    boxes: dict[str, tuple[float, float, float]] = {}  # package -> (x, y, w)
+    colours = ["#eeeeee", "#fbe8c8", "#d5efd5", "#dbe9f6", "#f6d5d5", "#f6e3d5", "#e3dcf2", "#dde8e0"]
+    for i, (layer, packages) in enumerate(_layout.LAYERS):
         y = i * (h + gap)
-        ax.add_patch(plt.Rectangle((0, y), 10, h, facecolor=colour, edgecolor="0.3", lw=1.2))
-        ax.text(0.15, y + h / 2, title, fontsize=11, fontweight="bold", va="center")
-        ax.text(2.45, y + h / 2, mods, fontsize=8.3, va="center", family="monospace")
-        if i:
-            _arrow(ax, (9.6, y), (9.6, y - gap), "0.3", lw=1.2)
-    ax.set_xlim(-0.1, 10.1)
-    ax.set_ylim(-0.1, len(LAYERS) * (h + gap))
+        shown = [p for p in packages if any(_layout.package_of(m) == p for m in mods)]
+        if layer == "foundation":
+            shown = [" ".join(p.split(".")[-1] for p in shown)]
+        w = width / len(shown)
+        ax.text(-0.1, y + h / 2, layer, fontsize=9, fontweight="bold", ha="right", va="center")
+        for j, p in enumerate(shown):
+            x = j * w
+            ax.add_patch(plt.Rectangle((x + 0.05, y), w - 0.1, h, facecolor=colours[i % len(colours)],
+                                       edgecolor="0.35", lw=1.0))
+            if layer == "foundation":
+                ax.text(x + w / 2, y + h / 2, "slipcas: " + p, fontsize=7.5, ha="center", va="center")
+                for q in packages:
+                    boxes[q] = (x, y, w)
+                continue
+            boxes[p] = (x, y, w)
+            names = sorted({m.split(".")[-1] for m in mods if _layout.package_of(m) == p
+                            and m != p and not m.split(".")[-1].startswith("_")})
+            if not names:
+                names = [{"slipcas": "(public names, imported on first use)",
+                          "slipcas.control": "(public names)", "slipcas.__main__": "(python -m slipcas)"}
+                         .get(p, "(one module)")]
+            lines, line = [], ""
+            for n in names:
+                if len(line) + len(n) > max(12, int(w * 10)):
+                    lines.append(line.rstrip())
+                    line = ""
+                line += n + " "
+            lines.append(line.rstrip())
+            ax.text(x + w / 2, y + h - 0.08, p.removeprefix("slipcas."), fontsize=8, fontweight="bold",
+                    ha="center", va="top")
+            ax.text(x + w / 2, y + h - 0.34, "\n".join(lines[:4]), fontsize=5.2, ha="center", va="top",
+                    family="monospace", color="0.25")
+    for (src, dst), n in edges.items():
+        if src not in boxes or dst not in boxes or boxes[src][1] == boxes[dst][1] \
+                or _layout.layer_of(dst) == "foundation":  # every layer uses the foundation
+            continue
+        (xs, ys, ws), (xd, yd, wd) = boxes[src], boxes[dst]
+        ax.annotate("", xy=(xd + wd / 2, yd + h), xytext=(xs + ws / 2, ys),
+                    arrowprops=dict(arrowstyle="-|>", color="0.4", lw=0.4 + 0.15 * min(n, 8), alpha=0.45,
+                                    shrinkA=0, shrinkB=0))
+    ax.set_xlim(-2.6, width + 0.1)
+    ax.set_ylim(-0.2, len(_layout.LAYERS) * (h + gap))
     ax.axis("off")
-    ax.set_title("slipcas layers (arrows: uses); each box is a folder, each name a module", fontsize=11)
+    ax.set_title("slipcas as the code has it: layers bottom up, a box per package, an arrow where a package "
+                 "imports another\n(width: number of imports; every layer also uses the foundation; drawn "
+                 "from the source by slipcas._layout, which tests/test_layout.py checks)", fontsize=9.5)
     fig.tight_layout()
-    fig.savefig(out / "architecture.png", dpi=110)
+    fig.savefig(out / "architecture.png", dpi=130)
     plt.close(fig)
 
 

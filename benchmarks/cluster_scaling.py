@@ -65,7 +65,8 @@ def empty_task(task, result_bytes: bytes):
 
 def _tasks(model, n_runs, chunk_size, configs):
     from slipcas.control.studies.engine import make_model
-    from slipcas.control.studies.montecarlo import _select, _tasks as study_tasks, grid_axes
+    from slipcas.control.studies.montecarlo import _select, grid_axes
+    from slipcas.control.studies.montecarlo import _tasks as study_tasks
 
     axes = grid_axes(make_model(model), "full")
     runs = _select(int(np.prod([len(a) for a in axes])), n_runs, 0)

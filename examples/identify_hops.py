@@ -18,7 +18,6 @@ Exits non-zero on failure.
 from __future__ import annotations
 
 # sphinx_gallery_thumbnail_number = 3
-
 import sys
 from pathlib import Path
 

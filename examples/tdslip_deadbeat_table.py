@@ -13,7 +13,6 @@ each apex.
 from __future__ import annotations
 
 # sphinx_gallery_thumbnail_number = 2
-
 import argparse
 from pathlib import Path
 

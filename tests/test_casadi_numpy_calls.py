@@ -9,7 +9,6 @@ import warnings
 import casadi as ca
 import numpy as np
 import pytest
-
 from conftest import PACKAGE_DIRS, casadi_numpy_calls_fail_in_the_package
 
 pytestmark = pytest.mark.skipif(not casadi_numpy_calls_fail_in_the_package(),

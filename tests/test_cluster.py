@@ -7,8 +7,6 @@ from __future__ import annotations
 import hashlib
 import json
 import socket
-import sys
-from pathlib import Path
 
 import pytest
 
@@ -89,7 +87,7 @@ def test_bad_cluster_flags_one_line(argv, words, tmp_path, monkeypatch, capsys):
 
 
 def test_loopback_is_read_from_the_text():
-    from slipcas.cluster import check_scheduler, InsecureScheduler, is_loopback, split_address
+    from slipcas.cluster import InsecureScheduler, check_scheduler, is_loopback, split_address
 
     for host in ("127.0.0.1", "127.9.8.7", "::1", "localhost", "LOCALHOST"):
         assert is_loopback(host), host
@@ -121,7 +119,7 @@ def small_library(tmp_path, monkeypatch):
     """A small compiled Function in a private client cache: (function, library path)."""
     import casadi as ca
 
-    from slipcas.backends.compiled import compiler, build_library
+    from slipcas.backends.compiled import build_library, compiler
 
     try:
         compiler()

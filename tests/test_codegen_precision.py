@@ -217,8 +217,8 @@ def test_fuzz_catches_a_broken_function(tmp_path):
     """The fuzz harness itself: a function that returns NaN with status 0 is reported."""
     import casadi as ca
 
-    from slipcas.codegen.spec import Export, GeneratedCode, Port
     from slipcas.codegen import templates as T
+    from slipcas.codegen.spec import Export, GeneratedCode, Port
 
     x = ca.SX.sym("X", 2)
     bad = ca.Function("slipcas_slip_approx_map", [x], [ca.sqrt(x[0] - 10), ca.SX(0)], ["X"], ["y", "status"])

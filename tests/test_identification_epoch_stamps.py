@@ -7,7 +7,6 @@ import re
 import matplotlib
 
 matplotlib.use("Agg")
-import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from slipcas.identification import (  # noqa: E402

@@ -10,12 +10,12 @@ import threading
 import pytest
 
 import slipcas
+from slipcas.arguments import check_parameters
 from slipcas.errors import ArgumentError, SlipcasError
 from slipcas.maps.approx.common import DEFAULTS, ApproxMapOptions
 from slipcas.maps.cache import BuildCache
 from slipcas.maps.exact import DEFAULT_STEPS, ExactMapOptions
 from slipcas.maps.reference import reference_stride
-from slipcas.arguments import check_parameters
 
 
 def test_exact_options_write_every_default_and_are_equal_keys():

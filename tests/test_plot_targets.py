@@ -13,7 +13,6 @@ import pytest  # noqa: E402
 import slipcas  # noqa: E402
 from slipcas import analysis  # noqa: E402
 
-
 P = [1400.0, 9.0]
 X_GOAL = np.array([1.5, 2.0])
 U_PERIODIC = [-0.05161723386, 0.9303484624, 1.0]  # makes X_GOAL periodic for P (tests/test_analysis.py)

@@ -30,6 +30,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from slipcas.arguments import check_parameters
 from slipcas.backends.evaluation import Evaluator, evaluator
 from slipcas.control.adaptive.estimators import ESTIMATOR_STATUS_TEXT, CovarianceEstimator, check_estimator
 from slipcas.control.adaptive.update_law import (  # noqa: F401  (re-exported: the names of this module's API)
@@ -51,7 +52,6 @@ from slipcas.control.adaptive.update_law import (  # noqa: F401  (re-exported: t
 from slipcas.control.deadbeat.solver import Deadbeat, InfeasibleGoal, warm_guess
 from slipcas.control.simulation.outcome import FAILED, deadbeat_step
 from slipcas.errors import ArgumentError
-from slipcas.arguments import check_parameters
 from slipcas.models.base import as_vector
 from slipcas.vocabulary import check_compiled, renamed_argument
 

@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from slipcas.arguments import check_parameters
 from slipcas.backends.evaluation import evaluator
 from slipcas.control.deadbeat.equations import SEED_ANGLE_MIN, DeadbeatEquations
 from slipcas.control.deadbeat.fallback import NLP_COST_SCALE, IpoptFallback, newton_iterations
@@ -52,7 +53,6 @@ from slipcas.control.deadbeat.graph import (
 )
 from slipcas.control.deadbeat.limits import DeadbeatLimits
 from slipcas.control.deadbeat.status import DeadbeatStatus, InfeasibleGoal
-from slipcas.arguments import check_parameters
 from slipcas.models.base import HopperModel, as_vector
 from slipcas.precision import tolerances
 from slipcas.vocabulary import check_compiled, check_kind, renamed_argument

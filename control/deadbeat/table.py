@@ -35,11 +35,11 @@ from pathlib import Path
 
 import numpy as np
 
+from slipcas.arguments import as_vector, check_parameters
 from slipcas.cluster import run_tasks
 from slipcas.control.deadbeat.solver import Deadbeat, DeadbeatLimits, DeadbeatStatus, InfeasibleGoal
 from slipcas.errors import ArgumentError, SlipcasError
 from slipcas.figures import plot_to, short_repr
-from slipcas.arguments import as_vector, check_parameters
 from slipcas.models.registry import model_class, model_names
 from slipcas.progress import Progress
 from slipcas.vocabulary import renamed_argument

@@ -24,10 +24,10 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from slipcas.arguments import check_parameters
 from slipcas.errors import ArgumentError, SensorError
 from slipcas.estimation.apex import MIN_FLIGHT_SAMPLES, ApexEstimate, FlightFitError, apex_from_flight
 from slipcas.maps.reference import reference_stride
-from slipcas.arguments import check_parameters
 from slipcas.models.base import DEFAULT_TAU_MAX, as_vector
 
 __all__ = ["ApexNoise", "Encoder", "Flight", "RobotPlant", "SensorError", "THESIS_TAU_MAX",

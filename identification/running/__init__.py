@@ -38,8 +38,8 @@ _EXPORTS = {
 __getattr__, __dir__, _ALL = lazy_exports(__name__, _EXPORTS)
 
 if TYPE_CHECKING:  # the same names, for type checkers
-    from slipcas.identification.running.metrics import METRIC_UNITS, GaitMetrics, gait_metrics
     from slipcas.identification.running.log_io import RunLog, RunLogError, as_run_logs, read_run_log
+    from slipcas.identification.running.metrics import METRIC_UNITS, GaitMetrics, gait_metrics
     from slipcas.identification.running.strides import NoStrides, RunSegmentation, RunStride, segment_run
     from slipcas.identification.running.summary import gait
 

@@ -1,8 +1,8 @@
 """``gait()``: the gait metrics of one running log, read, segmented and measured in one call."""
 from __future__ import annotations
 
-from .metrics import GaitMetrics, gait_metrics
 from .log_io import as_run_logs
+from .metrics import GaitMetrics, gait_metrics
 from .strides import segment_run
 
 __all__ = ["gait"]

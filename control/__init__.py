@@ -10,36 +10,13 @@ from typing import TYPE_CHECKING
 
 from slipcas._lazy import lazy_exports
 
-#: public name -> module that defines it (imported on first use: importing slipcas.control
-#: builds no CasADi graph)
-_EXPORTS = {
-    "Deadbeat": "slipcas.control.deadbeat.solver",
-    "DeadbeatLimits": "slipcas.control.deadbeat.limits",
-    "DeadbeatResult": "slipcas.control.deadbeat.solver",
-    "DeadbeatStatus": "slipcas.control.deadbeat.solver",
-    "InfeasibleGoal": "slipcas.control.deadbeat.solver",
-    "DeadbeatTable": "slipcas.control.deadbeat.table",
-    "TableFileError": "slipcas.control.deadbeat.table",
-    "build_table": "slipcas.control.deadbeat.table",
-    "AdaptiveController": "slipcas.control.adaptive.controller",
-    "UpdateInfo": "slipcas.control.adaptive.controller",
-    "UpdateStatus": "slipcas.control.adaptive.update_law",
-    "simulate": "slipcas.control.simulation.loop",
-    "Controller": "slipcas.control.simulation.protocols",
-    "Plant": "slipcas.control.simulation.protocols",
-    "SimulationResult": "slipcas.control.simulation.loop",
-    "RobotPlant": "slipcas.control.simulation.robot",
-    "run_study": "slipcas.control.studies.montecarlo",
-    "StudyResult": "slipcas.control.studies.montecarlo",
-    "run_scenario": "slipcas.control.studies.scenarios",
-}
 #: subpackages (``slipcas.control.plants`` is the public path of
 #: :mod:`slipcas.control.simulation.plants`)
 _SUBPACKAGES = {"deadbeat": "slipcas.control.deadbeat", "adaptive": "slipcas.control.adaptive",
                 "simulation": "slipcas.control.simulation", "studies": "slipcas.control.studies",
                 "plants": "slipcas.control.simulation.plants"}
 
-__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS, _SUBPACKAGES)
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _SUBPACKAGES)
 
 if TYPE_CHECKING:  # the same names, for type checkers (``X as X``: re-exported)
     from slipcas.control.adaptive.controller import AdaptiveController as AdaptiveController

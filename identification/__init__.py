@@ -30,58 +30,34 @@ from slipcas._lazy import lazy_exports, lazy_import
 #: the recipes of the shipped running logs, loaded when first listed
 _running_synthetic = lazy_import("slipcas.identification.running.synthetic")
 
-#: public name -> the module that defines it (imported on first use)
-_EXPORTS = {
-    "identify": "slipcas.identification.fit",
-    "HopLog": "slipcas.identification.log_io",
-    "HopLogError": "slipcas.identification.log_io",
-    "UnitError": "slipcas.identification.log_io",
-    "as_hop_log": "slipcas.identification.log_io",
-    "as_hop_logs": "slipcas.identification.log_io",
-    "read_hop_log": "slipcas.identification.log_io",
-    "IdentificationResult": "slipcas.identification.result",
-    "GaitMetrics": "slipcas.identification.running",
-    "RunLog": "slipcas.identification.running",
-    "RunLogError": "slipcas.identification.running",
-    "gait": "slipcas.identification.running",
-    "gait_metrics": "slipcas.identification.running",
-    "read_run_log": "slipcas.identification.running",
-    "segment_run": "slipcas.identification.running",
-    "RunningIdentificationResult": "slipcas.identification.running.stride_fit",
-    "identify_running": "slipcas.identification.running.stride_fit",
-    "EXAMPLE_RUN_TRUTH": "slipcas.identification.running.synthetic",
-    "synthesize_run_log": "slipcas.identification.running.synthetic",
-    "Exclusion": "slipcas.identification.segmentation",
-    "Segmentation": "slipcas.identification.segmentation",
-    "segment": "slipcas.identification.segmentation",
-    "synthesize_hop_log": "slipcas.identification.synthetic",
-}
-__getattr__, __dir__, _ALL = lazy_exports(__name__, _EXPORTS)
+__getattr__, __dir__, _ALL = lazy_exports(__name__)
 
-if TYPE_CHECKING:  # the same names, for type checkers
-    from slipcas.identification.fit import identify
-    from slipcas.identification.log_io import (
-        HopLog,
-        HopLogError,
-        UnitError,
-        as_hop_log,
-        as_hop_logs,
-        read_hop_log,
+if TYPE_CHECKING:  # the public names (``X as X``: re-exported), read by lazy_exports and type checkers
+    from slipcas.identification.fit import identify as identify
+    from slipcas.identification.log_io import HopLog as HopLog
+    from slipcas.identification.log_io import HopLogError as HopLogError
+    from slipcas.identification.log_io import UnitError as UnitError
+    from slipcas.identification.log_io import as_hop_log as as_hop_log
+    from slipcas.identification.log_io import as_hop_logs as as_hop_logs
+    from slipcas.identification.log_io import read_hop_log as read_hop_log
+    from slipcas.identification.result import IdentificationResult as IdentificationResult
+    from slipcas.identification.running import GaitMetrics as GaitMetrics
+    from slipcas.identification.running import RunLog as RunLog
+    from slipcas.identification.running import RunLogError as RunLogError
+    from slipcas.identification.running import gait as gait
+    from slipcas.identification.running import gait_metrics as gait_metrics
+    from slipcas.identification.running import read_run_log as read_run_log
+    from slipcas.identification.running import segment_run as segment_run
+    from slipcas.identification.running.stride_fit import (
+        RunningIdentificationResult as RunningIdentificationResult,
     )
-    from slipcas.identification.result import IdentificationResult
-    from slipcas.identification.running import (
-        GaitMetrics,
-        RunLog,
-        RunLogError,
-        gait,
-        gait_metrics,
-        read_run_log,
-        segment_run,
-    )
-    from slipcas.identification.running.stride_fit import RunningIdentificationResult, identify_running
-    from slipcas.identification.running.synthetic import EXAMPLE_RUN_TRUTH, synthesize_run_log
-    from slipcas.identification.segmentation import Exclusion, Segmentation, segment
-    from slipcas.identification.synthetic import synthesize_hop_log
+    from slipcas.identification.running.stride_fit import identify_running as identify_running
+    from slipcas.identification.running.synthetic import EXAMPLE_RUN_TRUTH as EXAMPLE_RUN_TRUTH
+    from slipcas.identification.running.synthetic import synthesize_run_log as synthesize_run_log
+    from slipcas.identification.segmentation import Exclusion as Exclusion
+    from slipcas.identification.segmentation import Segmentation as Segmentation
+    from slipcas.identification.segmentation import segment as segment
+    from slipcas.identification.synthetic import synthesize_hop_log as synthesize_hop_log
 
 __all__ = [
     "read_hop_log",

@@ -12,36 +12,11 @@ from slipcas._version import __version__
 
 _legacy.install()  # old module paths (slipcas.exact_map, ...) keep importing
 
-#: public name -> the module that defines it (imported on first use: importing slipcas
-#: builds no CasADi graph)
-_EXPORTS = {
-    "Slip": "slipcas.models.slip",
-    "TdSlip": "slipcas.models.tdslip",
-    "StrideResult": "slipcas.maps.outputs",
-    "ReturnMap": "slipcas.maps.return_map",
-    "ApexBelowTouchdown": "slipcas.errors",
-    "ArgumentError": "slipcas.errors",
-    "CompileError": "slipcas.errors",
-    "HipHitsGround": "slipcas.errors",
-    "LegAngleOutOfRange": "slipcas.errors",
-    "NoBottom": "slipcas.errors",
-    "NoCompression": "slipcas.errors",
-    "NoLiftoff": "slipcas.errors",
-    "NoNextApex": "slipcas.errors",
-    "OutsideApproximation": "slipcas.errors",
-    "Overdamped": "slipcas.errors",
-    "SensorError": "slipcas.errors",
-    "SlipcasError": "slipcas.errors",
-    "SolverFailed": "slipcas.errors",
-    "Status": "slipcas.errors",
-    "StepError": "slipcas.errors",
-    "UnsafeCacheError": "slipcas.errors",
-}
 #: subpackages reachable as attributes (``slipcas.control``) without an explicit import
 _SUBPACKAGES = {name: f"slipcas.{name}" for name in (
     "control", "identification", "models", "maps", "backends", "codegen", "cli", "compiled", "analysis")}
 
-__getattr__, __dir__, _ALL = lazy_exports(__name__, _EXPORTS, _SUBPACKAGES)
+__getattr__, __dir__, _ALL = lazy_exports(__name__, _SUBPACKAGES)
 __all__ = ["__version__", *_ALL]
 
 if TYPE_CHECKING:  # the same names, for type checkers (``X as X``: re-exported)

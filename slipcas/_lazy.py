@@ -1,12 +1,16 @@
 """Public names of a package imported on first use: the one style of the package
 ``__init__`` files.
 
-A package lists its public names and the module that defines each; importing the package
-imports none of them (no CasADi graph, no scipy), and ``from package import name`` or
-``package.name`` imports the defining module then::
+A package imports its public names under ``if TYPE_CHECKING:`` (what type checkers read)
+and hands the rest to :func:`lazy_exports`, which reads that block as the table of where
+each name is defined; importing the package imports none of them (no CasADi graph, no
+scipy), and ``from package import name`` or ``package.name`` imports the defining module
+then::
 
-    _EXPORTS = {"Deadbeat": "slipcas.control.deadbeat.solver", ...}
-    __getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)
+    __getattr__, __dir__, __all__ = lazy_exports(__name__)
+
+    if TYPE_CHECKING:
+        from slipcas.control.deadbeat.solver import Deadbeat as Deadbeat
 
 A public function that shares its module's name (``slipcas.analysis.viability``, the
 function, in the module of that name) goes in ``eager``: importing the submodule would
@@ -14,30 +18,49 @@ otherwise leave the module, not the function, as the package attribute.
 """
 from __future__ import annotations
 
+import ast
 import importlib
 import importlib.util
 import sys
+from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping
 
 
-def lazy_exports(package: str, exports: Mapping[str, str], subpackages: Mapping[str, str] | None = None,
-                 eager: Iterable[str] = ()) -> tuple[Callable[[str], Any], Callable[[], list[str]], list[str]]:
-    """``(__getattr__, __dir__, __all__)`` for the package named ``package``.
+def _declared(package: str, path: str) -> dict[str, str]:
+    """Name -> defining module of the imports in the ``if TYPE_CHECKING:`` block of the
+    package ``__init__`` at ``path`` (relative imports resolved against ``package``)."""
+    tree = ast.parse(Path(path).read_text())
+    out: dict[str, str] = {}
+    for node in tree.body:
+        if isinstance(node, ast.If) and getattr(node.test, "id", "") == "TYPE_CHECKING":
+            for imp in node.body:
+                if isinstance(imp, ast.ImportFrom):
+                    base = imp.module or ""
+                    if imp.level:
+                        parts = package.split(".")
+                        base = ".".join(parts[:len(parts) - imp.level + 1] + ([base] if base else []))
+                    out.update({a.asname or a.name: base for a in imp.names})
+    return out
+
+
+def lazy_exports(package: str, subpackages: Mapping[str, str] | None = None, eager: Iterable[str] = ()
+                 ) -> tuple[Callable[[str], Any], Callable[[], list[str]], list[str]]:
+    """``(__getattr__, __dir__, __all__)`` for the package named ``package``, whose public
+    names are the imports of its ``if TYPE_CHECKING:`` block (written once: type checkers
+    read them as imports, this function as the table of where each name is defined).
 
     Parameters
     ----------
     package : str
         The package's ``__name__``.
-    exports : mapping
-        Public name -> the module that defines it.
     subpackages : mapping, optional
         Attribute -> module reachable as an attribute without an explicit import.
     eager : iterable of str
-        Names of ``exports`` bound at once (a function named like its module).
+        Names bound at once (a function named like its module).
     """
-    exports = dict(exports)
-    subpackages = dict(subpackages or {})
     module = sys.modules[package]
+    exports = _declared(package, module.__file__)
+    subpackages = dict(subpackages or {})
     for name in eager:
         setattr(module, name, getattr(importlib.import_module(exports[name]), name))
 

@@ -11,7 +11,29 @@ import enum
 from typing import Any, Mapping
 
 
-class Status(enum.IntEnum):
+class StatusCode(enum.IntEnum):
+    """Status codes that say what they mean: ``member.meaning``, from the table given once,
+    beside the enum, to :func:`describe` (also the comments of the generated C headers)."""
+
+    @property
+    def meaning(self) -> str:
+        """What this status means."""
+        return _MEANINGS[type(self)][self.name]
+
+
+_MEANINGS: dict[type, dict[str, str]] = {}
+
+
+def describe(codes: type[StatusCode], meanings: Mapping[str, str]) -> type[StatusCode]:
+    """Register what each member of ``codes`` means (every member needs a text)."""
+    missing = [c.name for c in codes if not meanings.get(c.name)]
+    if missing:
+        raise ValueError(f"{codes.__name__}: no meaning for {missing}")
+    _MEANINGS[codes] = dict(meanings)
+    return codes
+
+
+class Status(StatusCode):
     """Status codes returned by the ``status`` output of every map (also in C)."""
 
     OK = 0
@@ -26,11 +48,6 @@ class Status(enum.IntEnum):
     SOLVER_FAILED = 9
     OUTSIDE_APPROXIMATION = 10
     OVERDAMPED = 11
-
-    @property
-    def meaning(self) -> str:
-        """What this status means (also the comment beside its code in the generated C)."""
-        return _STATUS_MEANING[self.name]
 
 
 
@@ -202,3 +219,4 @@ class SensorError(SlipcasError, RuntimeError):
 #: what each map :class:`Status` means (the reason of the error it raises)
 _STATUS_MEANING = {"OK": "stride completed",
                    **{s.name: ERROR_BY_STATUS[int(s)].reason for s in Status if s != Status.OK}}
+describe(Status, _STATUS_MEANING)

@@ -86,3 +86,18 @@ def test_codegen_modules_import_each_other_without_a_cycle():
             visit(m, [])
     assert graph["spec"] == set()  # the bottom of the package: it imports no other codegen module
 
+
+
+def test_describe_refuses_a_code_without_a_meaning():
+    import enum  # noqa: F401
+
+    from slipcas.errors import StatusCode, describe
+
+    class Codes(StatusCode):
+        OK = 0
+        BAD = 1
+
+    with pytest.raises(ValueError, match=r"Codes: no meaning for \['BAD'\]"):
+        describe(Codes, {"OK": "fine"})
+    describe(Codes, {"OK": "fine", "BAD": "not fine"})
+    assert Codes.BAD.meaning == "not fine"

@@ -135,27 +135,24 @@ def test_kept_paths_are_in_the_moved_table(old):
 NOT_LIBRARY_PACKAGES = {"slipcas.cli"}
 
 
-def _init_exports(path: Path) -> tuple[set[str], set[str], bool]:
-    """The names of ``_EXPORTS``, those imported under ``if TYPE_CHECKING:``, and whether
-    the package uses ``lazy_exports``."""
+def _init_exports(path: Path) -> tuple[set[str], bool]:
+    """The names imported under ``if TYPE_CHECKING:`` and whether the package uses
+    ``lazy_exports``."""
     tree = ast.parse(path.read_text())
-    exports: set[str] = set()
     typed: set[str] = set()
     uses = False
     for node in tree.body:
-        if isinstance(node, ast.Assign) and any(getattr(t, "id", "") == "_EXPORTS" for t in node.targets):
-            exports = {k.value for k in node.value.keys}
         if isinstance(node, ast.If) and getattr(node.test, "id", "") == "TYPE_CHECKING":
             typed = {a.asname or a.name for n in node.body if isinstance(n, ast.ImportFrom) for a in n.names}
         if isinstance(node, ast.Assign) and "lazy_exports" in ast.unparse(node.value):
             uses = True
-    return exports, typed, uses
+    return typed, uses
 
 
 def test_package_inits_are_lazy_in_one_style():
-    """Every package ``__init__`` that exports names imports them on first use through
-    ``slipcas._lazy.lazy_exports`` and lists the same names for type checkers; every
-    exported name resolves to an object defined where the table says."""
+    """Every package ``__init__`` that exports names declares them once, as imports under
+    ``if TYPE_CHECKING:`` that ``slipcas._lazy.lazy_exports`` resolves on first use; every
+    declared name and every name of ``__all__`` resolves."""
     import importlib
 
     checked = 0
@@ -165,16 +162,16 @@ def test_package_inits_are_lazy_in_one_style():
             name = ".".join((pkg, *rel))
             if name in NOT_LIBRARY_PACKAGES:
                 continue
-            exports, typed, uses = _init_exports(init)
-            if not exports:
+            typed, uses = _init_exports(init)
+            if not typed:
                 assert "import" not in "".join(
                     ln for ln in init.read_text().splitlines(True) if ln.startswith(("from slipcas", "from ."))), name
                 continue
             assert uses, f"{name} does not use lazy_exports"
-            assert typed == exports, f"{name}: TYPE_CHECKING names differ from _EXPORTS"
             module = importlib.import_module(name)
-            for n in exports:
+            for n in typed:
                 assert getattr(module, n) is not None, f"{name}.{n}"
+            assert all(hasattr(module, n) for n in module.__all__), name
             checked += 1
     assert checked >= 10
 

@@ -7,52 +7,27 @@ from typing import TYPE_CHECKING
 
 from slipcas._lazy import lazy_exports
 
-#: public name -> the module that defines it (imported on first use)
-_EXPORTS = {
-    "CONFIG_LABELS": "slipcas.control.adaptive.controller",
-    "CONFIGURATIONS": "slipcas.control.adaptive.controller",
-    "AdaptiveController": "slipcas.control.adaptive.controller",
-    "UpdateInfo": "slipcas.control.adaptive.controller",
-    "DAMPED": "slipcas.control.adaptive.update_law",
-    "DEFAULT_MAP_OPTIONS": "slipcas.control.adaptive.update_law",
-    "DISABLED": "slipcas.control.adaptive.update_law",
-    "SKIP_JACOBIAN": "slipcas.control.adaptive.update_law",
-    "SKIP_MEASUREMENT": "slipcas.control.adaptive.update_law",
-    "SKIP_PREDICTION": "slipcas.control.adaptive.update_law",
-    "STATUS_TEXT": "slipcas.control.adaptive.update_law",
-    "UPDATED": "slipcas.control.adaptive.update_law",
-    "UpdateStatus": "slipcas.control.adaptive.update_law",
-    "default_bounds": "slipcas.control.adaptive.update_law",
-    "law_function": "slipcas.control.adaptive.update_law",
-    "packed_law_function": "slipcas.control.adaptive.update_law",
-    "predictor_function": "slipcas.control.adaptive.update_law",
-    "update_function": "slipcas.control.adaptive.update_law",
-}
-__getattr__, __dir__, _ALL = lazy_exports(__name__, _EXPORTS)
+__getattr__, __dir__, _ALL = lazy_exports(__name__)
 
-if TYPE_CHECKING:  # the same names, for type checkers
-    from slipcas.control.adaptive.controller import (
-        CONFIG_LABELS,
-        CONFIGURATIONS,
-        AdaptiveController,
-        UpdateInfo,
-    )
-    from slipcas.control.adaptive.update_law import (
-        DAMPED,
-        DEFAULT_MAP_OPTIONS,
-        DISABLED,
-        SKIP_JACOBIAN,
-        SKIP_MEASUREMENT,
-        SKIP_PREDICTION,
-        STATUS_TEXT,
-        UPDATED,
-        UpdateStatus,
-        default_bounds,
-        law_function,
-        packed_law_function,
-        predictor_function,
-        update_function,
-    )
+if TYPE_CHECKING:  # the public names (``X as X``: re-exported), read by lazy_exports and type checkers
+    from slipcas.control.adaptive.controller import CONFIG_LABELS as CONFIG_LABELS
+    from slipcas.control.adaptive.controller import CONFIGURATIONS as CONFIGURATIONS
+    from slipcas.control.adaptive.controller import AdaptiveController as AdaptiveController
+    from slipcas.control.adaptive.controller import UpdateInfo as UpdateInfo
+    from slipcas.control.adaptive.update_law import DAMPED as DAMPED
+    from slipcas.control.adaptive.update_law import DEFAULT_MAP_OPTIONS as DEFAULT_MAP_OPTIONS
+    from slipcas.control.adaptive.update_law import DISABLED as DISABLED
+    from slipcas.control.adaptive.update_law import SKIP_JACOBIAN as SKIP_JACOBIAN
+    from slipcas.control.adaptive.update_law import SKIP_MEASUREMENT as SKIP_MEASUREMENT
+    from slipcas.control.adaptive.update_law import SKIP_PREDICTION as SKIP_PREDICTION
+    from slipcas.control.adaptive.update_law import STATUS_TEXT as STATUS_TEXT
+    from slipcas.control.adaptive.update_law import UPDATED as UPDATED
+    from slipcas.control.adaptive.update_law import UpdateStatus as UpdateStatus
+    from slipcas.control.adaptive.update_law import default_bounds as default_bounds
+    from slipcas.control.adaptive.update_law import law_function as law_function
+    from slipcas.control.adaptive.update_law import packed_law_function as packed_law_function
+    from slipcas.control.adaptive.update_law import predictor_function as predictor_function
+    from slipcas.control.adaptive.update_law import update_function as update_function
 
 __all__ = ["AdaptiveController", "CONFIGURATIONS", "CONFIG_LABELS", "UpdateInfo", "UpdateStatus",
            "STATUS_TEXT", "UPDATED", "DAMPED", "DISABLED", "SKIP_MEASUREMENT", "SKIP_PREDICTION",

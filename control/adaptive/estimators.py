@@ -31,7 +31,6 @@ algebra, no solver), so it exports to C like the law (3.8).
 """
 from __future__ import annotations
 
-import enum
 import math
 from typing import Any
 
@@ -51,7 +50,7 @@ from slipcas.control.adaptive.update_law import (
     check_predictor,
     limit_step,
 )
-from slipcas.errors import ArgumentError
+from slipcas.errors import ArgumentError, StatusCode, describe
 from slipcas.maps.hybrid import finite_all
 from slipcas.models.base import options_key
 
@@ -72,7 +71,7 @@ CHI2_95 = 5.991464547107979
 DEFAULT_MEASUREMENT_COV = np.diag([1e-4**2, 1e-3**2])
 
 
-class EstimatorStatus(enum.IntEnum):
+class EstimatorStatus(StatusCode):
     """``status`` output of the ``rls`` / ``ekf`` estimator Functions: the codes of
     :class:`~slipcas.control.adaptive.update_law.UpdateStatus` (``DAMPED`` is not used) and
     two of the covariance."""
@@ -87,11 +86,6 @@ class EstimatorStatus(enum.IntEnum):
     INVALID_COVARIANCE = 8
     SKIP_INNOVATION = 9
 
-    @property
-    def meaning(self) -> str:
-        """What this status means (also the comment beside its code in the generated C)."""
-        return ESTIMATOR_STATUS_MEANING[self.name]
-
 
 #: what each :class:`EstimatorStatus` means
 ESTIMATOR_STATUS_MEANING = {
@@ -102,6 +96,7 @@ ESTIMATOR_STATUS_MEANING = {
     "SKIP_INNOVATION": "innovation covariance S not positive definite: estimate unchanged, P "
                        "grows by the time update",
 }
+describe(EstimatorStatus, ESTIMATOR_STATUS_MEANING)
 
 
 #: ``UpdateInfo.status`` text of each :class:`EstimatorStatus`

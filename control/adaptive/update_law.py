@@ -33,7 +33,6 @@ predictor maps use ``fast_newton`` only, so the Function exports to C with
 """
 from __future__ import annotations
 
-import enum
 import math
 from typing import Any, Sequence
 
@@ -41,6 +40,7 @@ import casadi as ca
 import numpy as np
 
 from slipcas.backends.inline import inline_call
+from slipcas.errors import StatusCode, describe
 from slipcas.maps.hybrid import finite_all
 from slipcas.models.base import options_key
 from slipcas.models.registry import _BUILTIN, model_class
@@ -71,7 +71,7 @@ SKIP_PREDICTION = "skipped: prediction failed"
 SKIP_JACOBIAN = "skipped: Jacobian not finite"
 
 
-class UpdateStatus(enum.IntEnum):
+class UpdateStatus(StatusCode):
     """``status`` output of ``adaptive_update`` (the :class:`UpdateInfo` statuses)."""
 
     UPDATED = 0
@@ -82,11 +82,6 @@ class UpdateStatus(enum.IntEnum):
     SKIP_JACOBIAN = 5
     INVALID_BOUNDS = 6
     INVALID_ESTIMATE = 7
-
-    @property
-    def meaning(self) -> str:
-        """What this status means (also the comment beside its code in the generated C)."""
-        return UPDATE_STATUS_MEANING[self.name]
 
 
 #: what each :class:`UpdateStatus` means
@@ -101,6 +96,7 @@ UPDATE_STATUS_MEANING = {
                       "unchanged",
     "INVALID_ESTIMATE": "p_hat not finite or outside the bounds: estimate unchanged",
 }
+describe(UpdateStatus, UPDATE_STATUS_MEANING)
 
 
 #: texts of the statuses the Python controller has no counterpart for (it raises

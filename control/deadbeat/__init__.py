@@ -12,24 +12,18 @@ from typing import TYPE_CHECKING
 
 from slipcas._lazy import lazy_exports
 
-#: public name -> the module that defines it (imported on first use)
-_EXPORTS = {
-    "DeadbeatLimits": "slipcas.control.deadbeat.limits",
-    "Deadbeat": "slipcas.control.deadbeat.solver",
-    "DeadbeatResult": "slipcas.control.deadbeat.solver",
-    "DeadbeatStatus": "slipcas.control.deadbeat.solver",
-    "InfeasibleGoal": "slipcas.control.deadbeat.solver",
-    "DeadbeatTable": "slipcas.control.deadbeat.table",
-    "LookupInfo": "slipcas.control.deadbeat.table",
-    "TableFileError": "slipcas.control.deadbeat.table",
-    "build_table": "slipcas.control.deadbeat.table",
-}
-__getattr__, __dir__, _ALL = lazy_exports(__name__, _EXPORTS)
+__getattr__, __dir__, _ALL = lazy_exports(__name__)
 
-if TYPE_CHECKING:  # the same names, for type checkers
-    from slipcas.control.deadbeat.limits import DeadbeatLimits
-    from slipcas.control.deadbeat.solver import Deadbeat, DeadbeatResult, DeadbeatStatus, InfeasibleGoal
-    from slipcas.control.deadbeat.table import DeadbeatTable, LookupInfo, TableFileError, build_table
+if TYPE_CHECKING:  # the public names (``X as X``: re-exported), read by lazy_exports and type checkers
+    from slipcas.control.deadbeat.limits import DeadbeatLimits as DeadbeatLimits
+    from slipcas.control.deadbeat.solver import Deadbeat as Deadbeat
+    from slipcas.control.deadbeat.solver import DeadbeatResult as DeadbeatResult
+    from slipcas.control.deadbeat.solver import DeadbeatStatus as DeadbeatStatus
+    from slipcas.control.deadbeat.solver import InfeasibleGoal as InfeasibleGoal
+    from slipcas.control.deadbeat.table import DeadbeatTable as DeadbeatTable
+    from slipcas.control.deadbeat.table import LookupInfo as LookupInfo
+    from slipcas.control.deadbeat.table import TableFileError as TableFileError
+    from slipcas.control.deadbeat.table import build_table as build_table
 
 __all__ = ["Deadbeat", "DeadbeatLimits", "DeadbeatResult", "DeadbeatStatus", "InfeasibleGoal",
            "DeadbeatTable", "LookupInfo", "TableFileError", "build_table"]

@@ -3,17 +3,16 @@ code-generatable graph (:mod:`~slipcas.control.deadbeat.graph`) and the
 :class:`InfeasibleGoal` error of the numeric front end (:class:`~slipcas.control.Deadbeat`)."""
 from __future__ import annotations
 
-import enum
 import math
 
 import numpy as np
 
-from slipcas.errors import SlipcasError
+from slipcas.errors import SlipcasError, StatusCode, describe
 
 __all__ = ["DeadbeatStatus", "InfeasibleGoal"]
 
 
-class DeadbeatStatus(enum.IntEnum):
+class DeadbeatStatus(StatusCode):
     """``status`` output of :meth:`Deadbeat.function` (first failing check wins)."""
 
     OK = 0
@@ -22,11 +21,6 @@ class DeadbeatStatus(enum.IntEnum):
     MAP_FAILED = 3  # the map's own status is non-zero at the solution
     RESIDUAL = 4  # Newton diverged or stopped above tolerance
     LIMITS = 5  # the solution violates the DeadbeatLimits
-
-    @property
-    def meaning(self) -> str:
-        """What this status means (also the comment beside its code in the generated C)."""
-        return DEADBEAT_STATUS_MEANING[self.name]
 
 
 #: what each :class:`DeadbeatStatus` means
@@ -38,6 +32,7 @@ DEADBEAT_STATUS_MEANING = {
     "RESIDUAL": "Newton diverged or stopped above tolerance",
     "LIMITS": "the solution violates the deadbeat limits",
 }
+describe(DeadbeatStatus, DEADBEAT_STATUS_MEANING)
 
 
 class InfeasibleGoal(SlipcasError, ValueError):

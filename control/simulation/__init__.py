@@ -10,44 +10,27 @@ from typing import TYPE_CHECKING
 
 from slipcas._lazy import lazy_exports
 
-#: public name -> the module that defines it (imported on first use)
-_EXPORTS = {
-    "GoalSchedule": "slipcas.control.simulation.goals",
-    "as_goal_schedule": "slipcas.control.simulation.goals",
-    "sinusoid_goal": "slipcas.control.simulation.goals",
-    "step_goal": "slipcas.control.simulation.goals",
-    "SimulationResult": "slipcas.control.simulation.loop",
-    "simulate": "slipcas.control.simulation.loop",
-    "ModelPlant": "slipcas.control.simulation.plants",
-    "plant_from_model": "slipcas.control.simulation.plants",
-    "Controller": "slipcas.control.simulation.protocols",
-    "MeasuringPlant": "slipcas.control.simulation.protocols",
-    "Plant": "slipcas.control.simulation.protocols",
-    "RecordingController": "slipcas.control.simulation.protocols",
-    "ReportingPlant": "slipcas.control.simulation.protocols",
-    "UpdateReport": "slipcas.control.simulation.protocols",
-    "as_controller": "slipcas.control.simulation.protocols",
-    "as_plant": "slipcas.control.simulation.protocols",
-    "Stride": "slipcas.control.simulation.step",
-    "closed_loop_step": "slipcas.control.simulation.step",
-}
-__getattr__, __dir__, _ALL = lazy_exports(__name__, _EXPORTS)
+__getattr__, __dir__, _ALL = lazy_exports(__name__)
 
-if TYPE_CHECKING:  # the same names, for type checkers
-    from slipcas.control.simulation.goals import GoalSchedule, as_goal_schedule, sinusoid_goal, step_goal
-    from slipcas.control.simulation.loop import SimulationResult, simulate
-    from slipcas.control.simulation.plants import ModelPlant, plant_from_model
-    from slipcas.control.simulation.protocols import (
-        Controller,
-        MeasuringPlant,
-        Plant,
-        RecordingController,
-        ReportingPlant,
-        UpdateReport,
-        as_controller,
-        as_plant,
-    )
-    from slipcas.control.simulation.step import Stride, closed_loop_step
+if TYPE_CHECKING:  # the public names (``X as X``: re-exported), read by lazy_exports and type checkers
+    from slipcas.control.simulation.goals import GoalSchedule as GoalSchedule
+    from slipcas.control.simulation.goals import as_goal_schedule as as_goal_schedule
+    from slipcas.control.simulation.goals import sinusoid_goal as sinusoid_goal
+    from slipcas.control.simulation.goals import step_goal as step_goal
+    from slipcas.control.simulation.loop import SimulationResult as SimulationResult
+    from slipcas.control.simulation.loop import simulate as simulate
+    from slipcas.control.simulation.plants import ModelPlant as ModelPlant
+    from slipcas.control.simulation.plants import plant_from_model as plant_from_model
+    from slipcas.control.simulation.protocols import Controller as Controller
+    from slipcas.control.simulation.protocols import MeasuringPlant as MeasuringPlant
+    from slipcas.control.simulation.protocols import Plant as Plant
+    from slipcas.control.simulation.protocols import RecordingController as RecordingController
+    from slipcas.control.simulation.protocols import ReportingPlant as ReportingPlant
+    from slipcas.control.simulation.protocols import UpdateReport as UpdateReport
+    from slipcas.control.simulation.protocols import as_controller as as_controller
+    from slipcas.control.simulation.protocols import as_plant as as_plant
+    from slipcas.control.simulation.step import Stride as Stride
+    from slipcas.control.simulation.step import closed_loop_step as closed_loop_step
 
 __all__ = ["simulate", "SimulationResult", "ModelPlant", "plant_from_model", "GoalSchedule",
            "as_goal_schedule", "step_goal", "sinusoid_goal", "Controller", "RecordingController", "Plant",

@@ -8,44 +8,24 @@ from typing import TYPE_CHECKING
 
 from slipcas._lazy import lazy_exports
 
-#: public name -> the module that defines it (imported on first use)
-_EXPORTS = {
-    "ChunkTask": "slipcas.control.studies.engine",
-    "is_steady": "slipcas.control.studies.engine",
-    "run_chunk": "slipcas.control.studies.engine",
-    "COLUMNS": "slipcas.control.studies.montecarlo",
-    "CONFIG_NAMES": "slipcas.control.studies.montecarlo",
-    "SIZES": "slipcas.control.studies.montecarlo",
-    "StudyFolderBusy": "slipcas.control.studies.montecarlo",
-    "StudyResult": "slipcas.control.studies.montecarlo",
-    "StudyWorkerDied": "slipcas.control.studies.montecarlo",
-    "run_study": "slipcas.control.studies.montecarlo",
-    "SCENARIOS": "slipcas.control.studies.scenarios",
-    "Scenario": "slipcas.control.studies.scenarios",
-    "ScenarioResult": "slipcas.control.studies.scenarios",
-    "run_scenario": "slipcas.control.studies.scenarios",
-    "summary_table": "slipcas.control.studies.scenarios",
-}
-__getattr__, __dir__, _ALL = lazy_exports(__name__, _EXPORTS)
+__getattr__, __dir__, _ALL = lazy_exports(__name__)
 
-if TYPE_CHECKING:  # the same names, for type checkers
-    from slipcas.control.studies.engine import ChunkTask, is_steady, run_chunk
-    from slipcas.control.studies.montecarlo import (
-        COLUMNS,
-        CONFIG_NAMES,
-        SIZES,
-        StudyFolderBusy,
-        StudyResult,
-        StudyWorkerDied,
-        run_study,
-    )
-    from slipcas.control.studies.scenarios import (
-        SCENARIOS,
-        Scenario,
-        ScenarioResult,
-        run_scenario,
-        summary_table,
-    )
+if TYPE_CHECKING:  # the public names (``X as X``: re-exported), read by lazy_exports and type checkers
+    from slipcas.control.studies.engine import ChunkTask as ChunkTask
+    from slipcas.control.studies.engine import is_steady as is_steady
+    from slipcas.control.studies.engine import run_chunk as run_chunk
+    from slipcas.control.studies.montecarlo import COLUMNS as COLUMNS
+    from slipcas.control.studies.montecarlo import CONFIG_NAMES as CONFIG_NAMES
+    from slipcas.control.studies.montecarlo import SIZES as SIZES
+    from slipcas.control.studies.montecarlo import StudyFolderBusy as StudyFolderBusy
+    from slipcas.control.studies.montecarlo import StudyResult as StudyResult
+    from slipcas.control.studies.montecarlo import StudyWorkerDied as StudyWorkerDied
+    from slipcas.control.studies.montecarlo import run_study as run_study
+    from slipcas.control.studies.scenarios import SCENARIOS as SCENARIOS
+    from slipcas.control.studies.scenarios import Scenario as Scenario
+    from slipcas.control.studies.scenarios import ScenarioResult as ScenarioResult
+    from slipcas.control.studies.scenarios import run_scenario as run_scenario
+    from slipcas.control.studies.scenarios import summary_table as summary_table
 
 __all__ = ["run_study", "StudyResult", "StudyFolderBusy", "StudyWorkerDied", "SIZES", "CONFIG_NAMES",
            "COLUMNS", "ChunkTask", "run_chunk", "is_steady", "SCENARIOS", "Scenario", "ScenarioResult",

@@ -20,28 +20,21 @@ from typing import TYPE_CHECKING
 
 from slipcas._lazy import lazy_exports
 
-#: public name -> the module that defines it (imported on first use)
-_EXPORTS = {
-    "METRIC_UNITS": "slipcas.identification.running.metrics",
-    "GaitMetrics": "slipcas.identification.running.metrics",
-    "gait_metrics": "slipcas.identification.running.metrics",
-    "gait": "slipcas.identification.running.summary",
-    "RunLog": "slipcas.identification.running.log_io",
-    "RunLogError": "slipcas.identification.running.log_io",
-    "as_run_logs": "slipcas.identification.running.log_io",
-    "read_run_log": "slipcas.identification.running.log_io",
-    "NoStrides": "slipcas.identification.running.strides",
-    "RunSegmentation": "slipcas.identification.running.strides",
-    "RunStride": "slipcas.identification.running.strides",
-    "segment_run": "slipcas.identification.running.strides",
-}
-__getattr__, __dir__, _ALL = lazy_exports(__name__, _EXPORTS)
+__getattr__, __dir__, _ALL = lazy_exports(__name__)
 
-if TYPE_CHECKING:  # the same names, for type checkers
-    from slipcas.identification.running.log_io import RunLog, RunLogError, as_run_logs, read_run_log
-    from slipcas.identification.running.metrics import METRIC_UNITS, GaitMetrics, gait_metrics
-    from slipcas.identification.running.strides import NoStrides, RunSegmentation, RunStride, segment_run
-    from slipcas.identification.running.summary import gait
+if TYPE_CHECKING:  # the public names (``X as X``: re-exported), read by lazy_exports and type checkers
+    from slipcas.identification.running.log_io import RunLog as RunLog
+    from slipcas.identification.running.log_io import RunLogError as RunLogError
+    from slipcas.identification.running.log_io import as_run_logs as as_run_logs
+    from slipcas.identification.running.log_io import read_run_log as read_run_log
+    from slipcas.identification.running.metrics import METRIC_UNITS as METRIC_UNITS
+    from slipcas.identification.running.metrics import GaitMetrics as GaitMetrics
+    from slipcas.identification.running.metrics import gait_metrics as gait_metrics
+    from slipcas.identification.running.strides import NoStrides as NoStrides
+    from slipcas.identification.running.strides import RunSegmentation as RunSegmentation
+    from slipcas.identification.running.strides import RunStride as RunStride
+    from slipcas.identification.running.strides import segment_run as segment_run
+    from slipcas.identification.running.summary import gait as gait
 
 __all__ = ["read_run_log", "RunLog", "RunLogError", "as_run_logs", "segment_run", "RunSegmentation",
            "RunStride", "NoStrides", "gait", "gait_metrics", "GaitMetrics", "METRIC_UNITS"]

@@ -9,37 +9,27 @@ from typing import TYPE_CHECKING
 
 from slipcas._lazy import lazy_exports
 
-#: public name -> the module that defines it (imported on first use)
-_EXPORTS = {
-    "BasinResult": "slipcas.analysis.basin",
-    "ParameterBasinResult": "slipcas.analysis.basin",
-    "basin": "slipcas.analysis.basin",
-    "parameter_basin": "slipcas.analysis.basin",
-    "ContinuationResult": "slipcas.analysis.continuation",
-    "continuation": "slipcas.analysis.continuation",
-    "NoFixedPoint": "slipcas.analysis.errors",
-    "NoViableCell": "slipcas.analysis.errors",
-    "FixedPoint": "slipcas.analysis.fixed_point",
-    "find_fixed_point": "slipcas.analysis.fixed_point",
-    "FloquetResult": "slipcas.analysis.floquet",
-    "adaptive_multipliers": "slipcas.analysis.floquet",
-    "deadbeat_multipliers": "slipcas.analysis.floquet",
-    "floquet": "slipcas.analysis.floquet",
-    "load_result": "slipcas.analysis.io",
-    "ViabilityResult": "slipcas.analysis.viability",
-    "apex_speed": "slipcas.analysis.viability",
-    "viability": "slipcas.analysis.viability",
-}
-__getattr__, __dir__, _ALL = lazy_exports(__name__, _EXPORTS, eager=("basin", "continuation", "floquet", "viability"))
+__getattr__, __dir__, _ALL = lazy_exports(__name__, eager=("basin", "continuation", "floquet", "viability"))
 
-if TYPE_CHECKING:  # the same names, for type checkers
-    from slipcas.analysis.basin import BasinResult, ParameterBasinResult, basin, parameter_basin
-    from slipcas.analysis.continuation import ContinuationResult, continuation
-    from slipcas.analysis.errors import NoFixedPoint, NoViableCell
-    from slipcas.analysis.fixed_point import FixedPoint, find_fixed_point
-    from slipcas.analysis.floquet import FloquetResult, adaptive_multipliers, deadbeat_multipliers, floquet
-    from slipcas.analysis.io import load_result
-    from slipcas.analysis.viability import ViabilityResult, apex_speed, viability
+if TYPE_CHECKING:  # the public names (``X as X``: re-exported), read by lazy_exports and type checkers
+    from slipcas.analysis.basin import BasinResult as BasinResult
+    from slipcas.analysis.basin import ParameterBasinResult as ParameterBasinResult
+    from slipcas.analysis.basin import basin as basin
+    from slipcas.analysis.basin import parameter_basin as parameter_basin
+    from slipcas.analysis.continuation import ContinuationResult as ContinuationResult
+    from slipcas.analysis.continuation import continuation as continuation
+    from slipcas.analysis.errors import NoFixedPoint as NoFixedPoint
+    from slipcas.analysis.errors import NoViableCell as NoViableCell
+    from slipcas.analysis.fixed_point import FixedPoint as FixedPoint
+    from slipcas.analysis.fixed_point import find_fixed_point as find_fixed_point
+    from slipcas.analysis.floquet import FloquetResult as FloquetResult
+    from slipcas.analysis.floquet import adaptive_multipliers as adaptive_multipliers
+    from slipcas.analysis.floquet import deadbeat_multipliers as deadbeat_multipliers
+    from slipcas.analysis.floquet import floquet as floquet
+    from slipcas.analysis.io import load_result as load_result
+    from slipcas.analysis.viability import ViabilityResult as ViabilityResult
+    from slipcas.analysis.viability import apex_speed as apex_speed
+    from slipcas.analysis.viability import viability as viability
 
 __all__ = [
     "BasinResult",

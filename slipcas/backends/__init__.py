@@ -8,17 +8,13 @@ from typing import TYPE_CHECKING
 
 from slipcas._lazy import lazy_exports
 
-#: public name -> the module that defines it (imported on first use)
-_EXPORTS = {
-    "Batch": "slipcas.backends.evaluation",
-    "Evaluator": "slipcas.backends.evaluation",
-    "Outputs": "slipcas.backends.evaluation",
-    "batch": "slipcas.backends.evaluation",
-    "evaluator": "slipcas.backends.evaluation",
-}
-__getattr__, __dir__, _ALL = lazy_exports(__name__, _EXPORTS)
+__getattr__, __dir__, _ALL = lazy_exports(__name__)
 
-if TYPE_CHECKING:  # the same names, for type checkers
-    from slipcas.backends.evaluation import Batch, Evaluator, Outputs, batch, evaluator
+if TYPE_CHECKING:  # the public names (``X as X``: re-exported), read by lazy_exports and type checkers
+    from slipcas.backends.evaluation import Batch as Batch
+    from slipcas.backends.evaluation import Evaluator as Evaluator
+    from slipcas.backends.evaluation import Outputs as Outputs
+    from slipcas.backends.evaluation import batch as batch
+    from slipcas.backends.evaluation import evaluator as evaluator
 
 __all__ = ["Batch", "Evaluator", "Outputs", "batch", "evaluator"]

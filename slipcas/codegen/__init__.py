@@ -17,44 +17,27 @@ from typing import TYPE_CHECKING
 
 from slipcas._lazy import lazy_exports
 
-#: public name -> the module that defines it (imported on first use)
-_EXPORTS = {
-    "check_fallback_control": "slipcas.codegen.defaults",
-    "default_fallback_control": "slipcas.codegen.defaults",
-    "example_defaults": "slipcas.codegen.defaults",
-    "build_exports": "slipcas.codegen.exports",
-    "example_inputs": "slipcas.codegen.exports",
-    "generate": "slipcas.codegen.exports",
-    "AAS_FUNCTIONS": "slipcas.codegen.spec",
-    "DEFAULT_FUNCTIONS": "slipcas.codegen.spec",
-    "EVAL_FAILED": "slipcas.codegen.spec",
-    "FUNCTIONS": "slipcas.codegen.spec",
-    "MANIFEST": "slipcas.codegen.spec",
-    "Export": "slipcas.codegen.spec",
-    "GeneratedCode": "slipcas.codegen.spec",
-    "Port": "slipcas.codegen.spec",
-    "read_manifest": "slipcas.codegen.spec",
-    "STATUS_TABLES": "slipcas.codegen.status",
-    "status_meaning": "slipcas.codegen.status",
-    "status_tables": "slipcas.codegen.status",
-}
-__getattr__, __dir__, _ALL = lazy_exports(__name__, _EXPORTS)
+__getattr__, __dir__, _ALL = lazy_exports(__name__)
 
-if TYPE_CHECKING:  # the same names, for type checkers
-    from slipcas.codegen.defaults import check_fallback_control, default_fallback_control, example_defaults
-    from slipcas.codegen.exports import build_exports, example_inputs, generate
-    from slipcas.codegen.spec import (
-        AAS_FUNCTIONS,
-        DEFAULT_FUNCTIONS,
-        EVAL_FAILED,
-        FUNCTIONS,
-        MANIFEST,
-        Export,
-        GeneratedCode,
-        Port,
-        read_manifest,
-    )
-    from slipcas.codegen.status import STATUS_TABLES, status_meaning, status_tables
+if TYPE_CHECKING:  # the public names (``X as X``: re-exported), read by lazy_exports and type checkers
+    from slipcas.codegen.defaults import check_fallback_control as check_fallback_control
+    from slipcas.codegen.defaults import default_fallback_control as default_fallback_control
+    from slipcas.codegen.defaults import example_defaults as example_defaults
+    from slipcas.codegen.exports import build_exports as build_exports
+    from slipcas.codegen.exports import example_inputs as example_inputs
+    from slipcas.codegen.exports import generate as generate
+    from slipcas.codegen.spec import AAS_FUNCTIONS as AAS_FUNCTIONS
+    from slipcas.codegen.spec import DEFAULT_FUNCTIONS as DEFAULT_FUNCTIONS
+    from slipcas.codegen.spec import EVAL_FAILED as EVAL_FAILED
+    from slipcas.codegen.spec import FUNCTIONS as FUNCTIONS
+    from slipcas.codegen.spec import MANIFEST as MANIFEST
+    from slipcas.codegen.spec import Export as Export
+    from slipcas.codegen.spec import GeneratedCode as GeneratedCode
+    from slipcas.codegen.spec import Port as Port
+    from slipcas.codegen.spec import read_manifest as read_manifest
+    from slipcas.codegen.status import STATUS_TABLES as STATUS_TABLES
+    from slipcas.codegen.status import status_meaning as status_meaning
+    from slipcas.codegen.status import status_tables as status_tables
 
 __all__ = ["generate", "build_exports", "example_defaults", "example_inputs", "check_fallback_control",
            "default_fallback_control", "FUNCTIONS", "DEFAULT_FUNCTIONS", "AAS_FUNCTIONS", "MANIFEST",

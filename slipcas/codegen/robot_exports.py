@@ -7,7 +7,6 @@ listed in :data:`ROBOT_FUNCTIONS` (also in :data:`slipcas.codegen.spec.FUNCTIONS
 """
 from __future__ import annotations
 
-import enum
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -27,6 +26,7 @@ from slipcas.control.adaptive.estimators import (
 )
 from slipcas.control.adaptive.update_law import update_function
 from slipcas.control.deadbeat.solver import Deadbeat
+from slipcas.errors import StatusCode, describe
 from slipcas.maps.hybrid import finite_all
 
 __all__ = ["ROBOT_FUNCTIONS", "APEX_WINDOW", "ApexStatus", "apex_estimate_function", "robot_export"]
@@ -39,18 +39,13 @@ APEX_WINDOW = 128
 APEX_MIN_SAMPLES = 6
 
 
-class ApexStatus(enum.IntEnum):
+class ApexStatus(StatusCode):
     """``status`` of ``apex_estimate``."""
 
     OK = 0
     TOO_FEW = 1
     NOT_FINITE = 2
     BAD_TIMES = 3
-
-    @property
-    def meaning(self) -> str:
-        """What this status means (also the comment beside its code in the generated C)."""
-        return APEX_STATUS_DOC[self.name]
 
 
 
@@ -61,6 +56,7 @@ APEX_STATUS_DOC = {
     "NOT_FINITE": "a sample among the first n is NaN/Inf (drop it before the call): nothing estimated",
     "BAD_TIMES": "the first n sample times are not strictly increasing: nothing estimated",
 }
+describe(ApexStatus, APEX_STATUS_DOC)
 
 
 def apex_estimate_function(g: float, window: int = APEX_WINDOW, name: str = "apex_estimate") -> ca.Function:

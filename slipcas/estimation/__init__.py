@@ -12,24 +12,14 @@ from typing import TYPE_CHECKING
 
 from slipcas._lazy import lazy_exports
 
-#: public name -> the module that defines it (imported on first use)
-_EXPORTS = {
-    "MIN_FLIGHT_SAMPLES": "slipcas.estimation.apex",
-    "ApexEstimate": "slipcas.estimation.apex",
-    "FlightFitError": "slipcas.estimation.apex",
-    "NotBallistic": "slipcas.estimation.apex",
-    "apex_from_flight": "slipcas.estimation.apex",
-}
-__getattr__, __dir__, _ALL = lazy_exports(__name__, _EXPORTS)
+__getattr__, __dir__, _ALL = lazy_exports(__name__)
 
-if TYPE_CHECKING:  # the same names, for type checkers
-    from slipcas.estimation.apex import (
-        MIN_FLIGHT_SAMPLES,
-        ApexEstimate,
-        FlightFitError,
-        NotBallistic,
-        apex_from_flight,
-    )
+if TYPE_CHECKING:  # the public names (``X as X``: re-exported), read by lazy_exports and type checkers
+    from slipcas.estimation.apex import MIN_FLIGHT_SAMPLES as MIN_FLIGHT_SAMPLES
+    from slipcas.estimation.apex import ApexEstimate as ApexEstimate
+    from slipcas.estimation.apex import FlightFitError as FlightFitError
+    from slipcas.estimation.apex import NotBallistic as NotBallistic
+    from slipcas.estimation.apex import apex_from_flight as apex_from_flight
 
 __all__ = ["apex_from_flight", "ApexEstimate", "FlightFitError", "NotBallistic",
            "MIN_FLIGHT_SAMPLES"]

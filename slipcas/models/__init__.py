@@ -11,12 +11,7 @@ from typing import TYPE_CHECKING
 
 from slipcas._lazy import lazy_exports
 
-#: names defined in modules that import casadi (imported on first use, so that the CLI can
-#: refuse a bad argument before casadi is loaded)
-_EXPORTS = {"HopperModel": "slipcas.models.base", "Slip": "slipcas.models.slip", "TdSlip": "slipcas.models.tdslip",
-            "model_class": "slipcas.models.registry", "model_from_name": "slipcas.models.registry",
-            "model_names": "slipcas.models.registry", "register_model": "slipcas.models.registry"}
-__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)
+__getattr__, __dir__, __all__ = lazy_exports(__name__)
 
 if TYPE_CHECKING:  # the same names, for type checkers (``X as X``: re-exported)
     from slipcas.models.base import HopperModel as HopperModel

@@ -41,12 +41,21 @@ def layer_of(package: str) -> str:
     return next(name for name, pkgs in LAYERS if package in pkgs)
 
 
-def modules(root: Path) -> dict[str, Path]:
-    """Every module of the package under the repository ``root``: dotted name -> file."""
+def modules(root: Path | None = None) -> dict[str, Path]:
+    """Every module of the package: dotted name -> file. ``root``: a repository checkout
+    (its ``slipcas/``, ``control/`` and ``identification/`` folders); default: wherever the
+    installed packages are."""
+    import importlib
+
+    folders = ({pkg: root / folder for pkg, folder in FOLDERS.items()} if root is not None else
+               {pkg: Path(importlib.import_module(pkg).__file__).parent for pkg in FOLDERS})
     out = {}
-    for pkg, folder in FOLDERS.items():
-        for path in sorted((root / folder).rglob("*.py")):
-            parts = path.relative_to(root / folder).with_suffix("").parts
+    for pkg, folder in folders.items():
+        others = [f for p, f in folders.items() if p != pkg and f.is_relative_to(folder)]
+        for path in sorted(folder.rglob("*.py")):
+            if any(path.is_relative_to(o) for o in others):
+                continue
+            parts = path.relative_to(folder).with_suffix("").parts
             out[".".join((pkg, *parts)).removesuffix(".__init__")] = path
     return out
 
@@ -95,7 +104,7 @@ def module_imports(path: Path, name: str) -> set[str]:
     return {m for m in found if m == "slipcas" or m.startswith("slipcas.")}
 
 
-def import_graph(root: Path) -> dict[tuple[str, str], int]:
+def import_graph(root: Path | None = None) -> dict[tuple[str, str], int]:
     """``(package, imported package) -> number of module-level imports`` between
     different packages of :data:`LAYERS`."""
     edges: dict[tuple[str, str], int] = {}

@@ -198,9 +198,8 @@ def architecture(out: Path) -> None:
     one in a lower layer (read from the source by :func:`slipcas._layout.import_graph`)."""
     from slipcas import _layout
 
-    root = Path(__file__).resolve().parents[2]
-    mods = _layout.modules(root)
-    edges = _layout.import_graph(root)
+    mods = _layout.modules()  # the installed package, wherever the docs are built from
+    edges = _layout.import_graph()
     fig, ax = plt.subplots(figsize=(11.5, 7.2))
     h, gap, width = 1.0, 0.55, 12.0
     boxes: dict[str, tuple[float, float, float]] = {}  # package -> (x, y, w)

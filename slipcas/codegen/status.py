@@ -18,7 +18,7 @@ from slipcas.control.adaptive.update_law import UpdateStatus
 from slipcas.control.deadbeat.solver import DeadbeatStatus
 from slipcas.errors import Status
 
-__all__ = ["status_meaning", "status_tables", "not_finite_status", "StatusRow", "STATUS_TABLES"]
+__all__ = ["status_meaning", "status_tables", "not_finite_status", "STATUS_TABLES"]
 
 #: one row of a status table: (code name, value, meaning)
 StatusRow = tuple[str, int, str]

@@ -21,19 +21,19 @@ from slipcas.errors import Status
 __all__ = ["status_meaning", "status_tables", "not_finite_status", "STATUS_TABLES"]
 
 #: one row of a status table: (code name, value, meaning)
-StatusRow = tuple[str, int, str]
+_StatusRow = tuple[str, int, str]
 
 def status_meaning(status: enum.IntEnum) -> str:
     """What ``status`` means: the ``meaning`` its enum defines beside its members."""
     return status.meaning
 
 
-def _rows(codes: type[enum.IntEnum]) -> list[StatusRow]:
+def _rows(codes: type[enum.IntEnum]) -> list[_StatusRow]:
     return [(s.name, int(s), status_meaning(s)) for s in codes]
 
 
 @functools.cache
-def status_tables() -> dict[str, list[StatusRow]]:
+def status_tables() -> dict[str, list[_StatusRow]]:
     """Every status table of the generated C: table key (:attr:`Export.status_table
     <slipcas.codegen.spec.Export>`) -> ``[(code name, value, meaning), ...]``."""
     return {
@@ -48,7 +48,7 @@ def status_tables() -> dict[str, list[StatusRow]]:
 
 
 #: the tables of :func:`status_tables` as a module constant
-STATUS_TABLES: dict[str, list[StatusRow]] = status_tables()
+STATUS_TABLES: dict[str, list[_StatusRow]] = status_tables()
 
 
 @functools.cache

@@ -59,7 +59,7 @@ import time
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence, Union
+from typing import Any, Callable, Iterable, Union
 
 import casadi as ca
 import numpy as np
@@ -67,7 +67,8 @@ from scipy import stats
 
 from slipcas.backends.evaluator import evaluator
 from slipcas.estimation.apex import MIN_FLIGHT_SAMPLES, FlightFitError, apex_from_flight
-from slipcas.vocabulary import check_compiled, warn_deprecated
+from slipcas.models.arguments import ArrayLike
+from slipcas.vocabulary import Compiled, check_compiled, warn_deprecated
 
 from . import hop_model
 from .lm import levenberg_marquardt
@@ -150,7 +151,7 @@ def _heights_chunk(liftoff: str, fit_r: bool, with_jac: bool) -> ca.Function:
                        ["phi", "H", "c"], names)
 
 
-def _evaluate(f: ca.Function, compiled: bool | str):
+def _evaluate(f: ca.Function, compiled: Compiled):
     """``f`` as :func:`slipcas.backends.evaluator` evaluates it: compiled to native code
     (built once per machine and cached on disk, about 3x faster per call than the CasADi
     virtual machine) when ``compiled`` allows it; these Functions are cheap to compile."""
@@ -165,7 +166,7 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def _compiled_choice(compiled) -> bool | str:
+def _compiled_choice(compiled) -> Compiled:
     """``compiled`` checked; a ``COMPILE`` flag a caller set on this module still counts."""
     flag = globals().get("COMPILE")
     if flag is not None:
@@ -339,11 +340,14 @@ class Problem:
     m: tuple | None = None
     weights: np.ndarray = field(default_factory=lambda: np.ones(2))
     #: how the residual Functions are evaluated (:func:`slipcas.backends.evaluator`)
-    compiled: bool | str = "auto"
+    compiled: Compiled = "auto"
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         st = [s for seg in self.segmentations for s in seg.strides]
         self.strides = st
+        #: the read and segmentation options the logs were read with (set by identify)
+        self.read_options: dict[str, Any] = {}
+        self.segment_options: dict[str, float] = {}
         self.stride_log = [seg.log.path for seg in self.segmentations for _ in seg.strides]
         self.H = np.array([s.h for s in st])
         self.ZB = np.array([s.z_bottom for s in st])
@@ -383,7 +387,7 @@ class Problem:
     def n_free(self) -> int:
         return len(self.free)
 
-    def full_phi(self, x: Sequence[float]) -> np.ndarray:
+    def full_phi(self, x: ArrayLike) -> np.ndarray:
         """``phi`` (3) from the free parameters (``log(m/m_leg) = inf`` when ``m_leg = 0``)."""
         phi = np.full(3, np.inf)
         phi[list(self.free)] = x
@@ -423,20 +427,20 @@ class Problem:
         Js = [w[0] * Jh] + ([w[1] * Jz] if self.use_bottom else [])
         return r, np.vstack(Js)[:, list(self.free)], v.ravel() > 0.5
 
-    def residuals(self, x: Sequence[float]) -> np.ndarray:
+    def residuals(self, x: ArrayLike) -> np.ndarray:
         """Weighted residuals (m) at the free parameters ``x``."""
         if self.fit == "heights":
             return self._heights_rj(x, False)[0]
         return np.asarray(self._f(self._phi_in(x), *self._data)[0]).ravel()
 
-    def jacobian(self, x: Sequence[float]) -> np.ndarray:
+    def jacobian(self, x: ArrayLike) -> np.ndarray:
         """Exact Jacobian of :meth:`residuals` with respect to ``x``."""
         if self.fit == "heights":
             return self._heights_rj(x, True)[1]
         J = np.asarray(self._fj(self._phi_in(x), *self._data)[1])
         return J[:, list(self.free)]
 
-    def residuals_and_jacobian(self, x: Sequence[float]) -> tuple[np.ndarray, np.ndarray, bool]:
+    def residuals_and_jacobian(self, x: ArrayLike) -> tuple[np.ndarray, np.ndarray, bool]:
         """``(r, J, valid)`` in one evaluation; ``valid`` if the model completes every stride."""
         if self.fit == "heights":
             r, J, v = self._heights_rj(x, True)
@@ -444,22 +448,22 @@ class Problem:
         r, J, v = self._fj(self._phi_in(x), *self._data)
         return (np.asarray(r).ravel(), np.asarray(J)[:, list(self.free)], float(v) > 0.5)
 
-    def valid(self, x: Sequence[float]) -> np.ndarray:
+    def valid(self, x: ArrayLike) -> np.ndarray:
         """Per-stride validity flags of the model at ``x``."""
         return self._strides_at(x, False)[2].ravel() > 0.5
 
-    def model_theta(self, x: Sequence[float]) -> tuple[np.ndarray, float]:
+    def model_theta(self, x: ArrayLike) -> tuple[np.ndarray, float]:
         """``([k/m, d/m, 1], m_leg/m)``: :mod:`.hop_model` arguments per kg of body mass."""
         phi = self.full_phi(x)
         return np.array([math.exp(phi[0]), math.exp(phi[1]), 1.0]), (
             math.exp(-phi[2]) if self.fit_r else 0.0)
 
-    def stride_heights(self, x: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+    def stride_heights(self, x: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """Model ``(z_bottom, h_next)`` (m) of every stride at the free parameters ``x``."""
         zb, hn, _ = self._strides_at(x, False)
         return zb.ravel(), hn.ravel()
 
-    def stance_times(self, x: Sequence[float]) -> np.ndarray:
+    def stance_times(self, x: ArrayLike) -> np.ndarray:
         """Model touchdown-to-back-at-rho0 time of every stride (s)."""
         theta, ml = self.model_theta(x)
         f = _events_chunk(self.liftoff)
@@ -483,7 +487,7 @@ class Problem:
         return _trajectory_functions(n, len(self.TAU), tuple(self.sample_stride.tolist()),
                                      self.liftoff, self.fit_r)
 
-    def set_group_weights(self, x: Sequence[float]) -> np.ndarray:
+    def set_group_weights(self, x: ArrayLike) -> np.ndarray:
         """Weight apex and bottom residuals by the inverse of their group standard deviation
         at ``x`` (normalised to the pooled one), for a two-stage weighted fit.
 
@@ -505,7 +509,9 @@ class Problem:
     def apex_noise(self) -> tuple[np.ndarray, np.ndarray, float]:
         """Per stride: standard error of ``h`` and of ``h_next`` (m) from the flight
         parabolas, and the median raw-sample noise std of the flights (m)."""
-        se_h, se_n, s_samp = [], [], []
+        se_h: list[float] = []
+        se_n: list[float] = []
+        samples: list[float] = []
         for seg in self.segmentations:
             g_fl = getattr(seg, "g_eff", None) or self.g
             for s in seg.strides:
@@ -513,8 +519,8 @@ class Problem:
                 b, sb = _apex_noise(seg, s.t_next, self.rho0, g_fl)
                 se_h.append(a)
                 se_n.append(b)
-                s_samp += [sa, sb]
-        s_samp = np.array(s_samp)
+                samples += [sa, sb]
+        s_samp = np.array(samples)
         s_samp = s_samp[np.isfinite(s_samp)]
         return np.array(se_h), np.array(se_n), float(np.median(s_samp)) if s_samp.size else math.nan
 
@@ -560,7 +566,7 @@ class Problem:
         return phi[list(self.free)]
 
     # -- solving ----------------------------------------------------------------------------
-    def solve(self, x0: Sequence[float] | None = None, solver: str = "lm",
+    def solve(self, x0: ArrayLike | None = None, solver: str = "lm",
               max_iter: int = 100) -> dict:
         """Solve from ``x0``; returns ``x``, ``status``, ``success``, ``iterations``, ``time``.
 
@@ -629,7 +635,7 @@ def build_problem(
     cutoff: float = 30.0,
     min_hop: float = 0.005,
     on_stage: Callable[[str], None] | None = None,
-    compiled: bool | str = "auto",
+    compiled: Compiled = "auto",
     **read_options,
 ) -> Problem:
     """Check the arguments, read and segment the logs, set up the least-squares problem
@@ -684,10 +690,10 @@ def identify(
     liftoff: str = "stopper",
     cutoff: float = 30.0,
     min_hop: float = 0.005,
-    x0: Sequence[float] | None = None,
+    x0: ArrayLike | None = None,
     solver: str = "lm",
     on_stage: Callable[[str], None] | None = None,
-    compiled: bool | str = "auto",
+    compiled: Compiled = "auto",
     **read_options,
 ) -> IdentificationResult:
     """Identify ``k/m``, ``d/m``, ``r`` and, with one mass, ``k`` (N/m), ``d`` (N s/m), ``m`` (kg).

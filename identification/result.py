@@ -219,6 +219,7 @@ class IdentificationResult:
     def _mass_text(self) -> str:
         if self.mass_reference == "m_leg":
             ml = self.m_leg_given
+            assert ml is not None  # the m_leg reference is the given m_leg
             return f"m_leg = {ml[0]:g}" + (f" +- {ml[1]:g}" if ml[1] else "") + " kg (given)"
         if self.mass_reference == "m":
             return (f"m = {self.m_given:g}" + (f" +- {self.m_sd:g}" if self.m_sd else "")
@@ -239,11 +240,12 @@ class IdentificationResult:
             return f"  {n:<9}{v:>12.6g}{se:>11.3g}{f'[{lo:.5g}, {hi:.5g}]':>26}  {u}"
 
         for n in RATIO_NAMES:
-            lines.append(row(n, *self.ratios[n], self.identifiable.get(n, "")))
+            v, se, lo, hi = self.ratios[n]
+            lines.append(row(n, v, se, lo, hi, self.identifiable.get(n, "")))
         lines.append("  absolute (scaled by the given mass):")
         for i, n in enumerate(PARAM_NAMES):
-            lines.append(row(n, self.theta[i], self.stderr[i], *self.ci95[i],
-                             self.identifiable.get(n, "")))
+            lo, hi = self.ci95[i]
+            lines.append(row(n, self.theta[i], self.stderr[i], lo, hi, self.identifiable.get(n, "")))
         if math.isfinite(self.k) and np.all(np.isfinite(self.corr[:2, :2])):
             c = self.corr
             pairs = [("k", "d", 0, 1), ("k", "m", 0, 2), ("d", "m", 1, 2)]

@@ -629,7 +629,8 @@ def _flights_in_run(t, z, good, i0, i1, n, g, sigma, q=0.0) -> list[Flight]:
     pre = _grow(t, z, inner, g, sigma, False, q) if starts_at_stance else None
     suf = _grow(t, z, inner, g, sigma, True, q) if ends_at_stance else None
     if pre is not None and suf is not None and pre[-1] >= suf[0]:
-        pre, suf = None, np.union1d(pre, suf)
+        suf = np.union1d(pre, suf)
+        pre = None
         f = _flight_from(t, z, suf, g, sigma, True, True, q)
         return [f] if f is not None else []
     if pre is not None:

@@ -14,16 +14,23 @@ Also :func:`short_repr`, the one-line ``repr`` of results (sizes, not every arra
 """
 from __future__ import annotations
 
+import os
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Sequence, Union
 
 import numpy as np
 
 from slipcas.errors import ArgumentError
 
-__all__ = ["FIGURE_FORMATS", "check_figure_path", "plot_to", "short_repr"]
+if TYPE_CHECKING:  # (matplotlib is imported only to draw)
+    from matplotlib.axes import Axes
+
+__all__ = ["FIGURE_FORMATS", "PlotTarget", "check_figure_path", "plot_to", "short_repr"]
 
 FIGURE_FORMATS = (".png", ".pdf", ".svg")
+
+#: the ``target`` of every result's ``plot``: None, a file path, an Axes or a sequence of Axes
+PlotTarget = Union[None, str, "os.PathLike[str]", "Axes", Sequence["Axes"]]
 
 
 def check_figure_path(path) -> Path:
@@ -47,7 +54,7 @@ def _is_axes(obj) -> bool:
     return isinstance(obj, Axes)
 
 
-def plot_to(target, draw: Callable[[list], Any], panels: int = 1, figsize=(6.4, 4.8), dpi: int = 120,
+def plot_to(target: PlotTarget, draw: Callable[[list], Any], panels: int = 1, figsize=(6.4, 4.8), dpi: int = 120,
             layout: tuple[int, int] | None = None):
     """Draw ``draw(axes)`` (a list of ``panels`` axes) on ``target`` (see the module text).
 

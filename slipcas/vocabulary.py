@@ -24,16 +24,19 @@ controller) keep working until slipcas ``REMOVED_IN`` (:mod:`slipcas._version`) 
 from __future__ import annotations
 
 import warnings
-from typing import Any
+from typing import Any, Literal
 
 from slipcas._version import REMOVED_IN
 from slipcas.errors import ArgumentError
 
-__all__ = ["MAP_KINDS", "check_kind", "resolve_kind", "check_compiled", "renamed_argument",
+__all__ = ["MAP_KINDS", "Compiled", "check_kind", "resolve_kind", "check_compiled", "renamed_argument",
            "warn_deprecated"]
 
 #: the two map kinds
 MAP_KINDS = ("exact", "approx")
+
+#: the ``compiled=`` argument: compiled C (True), the CasADi VM (False) or ``"auto"``
+Compiled = bool | Literal["auto"]
 
 
 def check_kind(kind: Any, name: str = "kind") -> str:
@@ -54,10 +57,12 @@ def resolve_kind(kind: Any, approx: bool | None = None, name: str = "kind") -> s
     return check_kind(kind, name)
 
 
-def check_compiled(compiled: Any, name: str = "compiled") -> bool | str:
+def check_compiled(compiled: Any, name: str = "compiled") -> Compiled:
     """``compiled`` if it is ``True``, ``False`` or ``"auto"``."""
-    if compiled is True or compiled is False or compiled == "auto":
+    if compiled is True or compiled is False:
         return compiled
+    if compiled == "auto":
+        return "auto"
     raise ArgumentError(f"{name} must be True, False or 'auto', got {compiled!r}")
 
 

@@ -26,7 +26,7 @@ compiling is allowed, else the VM) and maps its status code to the text of :attr
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
@@ -48,9 +48,13 @@ from slipcas.control.adaptive.update_law import (  # noqa: F401  (re-exported: t
     predictor_function,
 )
 from slipcas.errors import ArgumentError
-from slipcas.models.arguments import check_parameters
-from slipcas.models.base import as_vector
-from slipcas.vocabulary import check_compiled, renamed_argument
+from slipcas.models.arguments import ArrayLike, check_parameters
+from slipcas.models.base import HopperModel, as_vector
+from slipcas.vocabulary import Compiled, check_compiled, renamed_argument
+
+if TYPE_CHECKING:  # (the deadbeat is built on first use)
+    from slipcas.control.deadbeat.limits import DeadbeatLimits
+    from slipcas.control.deadbeat.solver import Deadbeat
 
 __all__ = ["AdaptiveController", "CONFIGURATIONS", "UpdateInfo", "predictor_function", "warm_factor"]
 
@@ -207,8 +211,8 @@ class AdaptiveController:
 
     def __init__(
         self,
-        model,
-        p0: Sequence[float],
+        model: HopperModel,
+        p0: ArrayLike,
         predictor: str = "approx",
         deadbeat: str = "approx",
         gain: float = 0.5,
@@ -216,9 +220,9 @@ class AdaptiveController:
         bounds: Sequence[Sequence[float]] | None = None,
         max_rel_step: float = 0.5,
         rcond: float = 1e-6,
-        limits=None,
-        compiled: bool | str = "auto",
-        deadbeat_compiled: bool | str = False,
+        limits: DeadbeatLimits | None = None,
+        compiled: Compiled = "auto",
+        deadbeat_compiled: Compiled = False,
         approx_options: dict | None = None,
         exact_options: dict | None = None,
         map_options: dict | None = None,
@@ -271,7 +275,7 @@ class AdaptiveController:
                                                       estimator_options)
         self._limits = limits
         self._deadbeat_compiled = check_compiled(deadbeat_compiled, "deadbeat_compiled")
-        self._deadbeat = None  # built on first control(): the Deadbeat module may be slow to import
+        self._deadbeat: Deadbeat | None = None  # built on first control(): the Deadbeat module may be slow to import
         self.warm_start = bool(warm_start)
         self._broyden = None  # ... the exact deadbeat's Broyden matrix of the previous stride ...
         self._previous = None  # the deadbeat's unknowns of the previous stride (the warm start) ...
@@ -283,7 +287,7 @@ class AdaptiveController:
 
     # ------------------------------------------------------------------ construction
     @classmethod
-    def from_config(cls, config: str, model, p0: Sequence[float], **options: Any) -> "AdaptiveController":
+    def from_config(cls, config: str, model: HopperModel, p0: ArrayLike, **options: Any) -> "AdaptiveController":
         """The controller of a study configuration.
 
         Parameters
@@ -304,7 +308,7 @@ class AdaptiveController:
         return self._p.copy()
 
     @p.setter
-    def p(self, value: Sequence[float]) -> None:
+    def p(self, value: ArrayLike) -> None:
         v = as_vector("p", value, 2, ("k", "d"))
         self._p = np.clip(v, self.bounds[:, 0], self.bounds[:, 1])
 
@@ -327,15 +331,14 @@ class AdaptiveController:
         return self._predictor
 
     @property
-    def deadbeat(self):
+    def deadbeat(self) -> Deadbeat:
         """The :class:`slipcas.control.Deadbeat` used by :meth:`control` (built lazily)."""
         if self._deadbeat is None:
             from slipcas.control.deadbeat.solver import Deadbeat
 
             opts = self.approx_options if self.deadbeat_map == "approx" else self.exact_options
-            kw = {} if self._limits is None else {"limits": self._limits}
-            self._deadbeat = Deadbeat(self.model, map=self.deadbeat_map, compiled=self._deadbeat_compiled,
-                                      map_options=opts, **kw)
+            self._deadbeat = Deadbeat(self.model, map=self.deadbeat_map, limits=self._limits,
+                                      compiled=self._deadbeat_compiled, map_options=opts)
         return self._deadbeat
 
     def __repr__(self) -> str:
@@ -343,7 +346,7 @@ class AdaptiveController:
                 f"deadbeat={self.deadbeat_map!r}, gain={self.gain}, adapt={self.adapt})")
 
     # ------------------------------------------------------------------ control
-    def control(self, X: Sequence[float], X_goal: Sequence[float]) -> np.ndarray:
+    def control(self, X: ArrayLike, X_goal: ArrayLike) -> np.ndarray:
         """The deadbeat control for the current estimate (3.1).
 
         Parameters
@@ -384,7 +387,7 @@ class AdaptiveController:
         return u
 
     # ------------------------------------------------------------------ prediction
-    def predict(self, X: Sequence[float], u: Sequence[float], p: Sequence[float] | None = None):
+    def predict(self, X: ArrayLike, u: ArrayLike, p: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray, bool]:
         """The predictor's next apex and Jacobian.
 
         Returns
@@ -409,7 +412,7 @@ class AdaptiveController:
             return np.full((2, 2), np.nan)
         return self._cov_estimator.P.copy()
 
-    def observe(self, X: Sequence[float], u: Sequence[float], X_next: Sequence[float],
+    def observe(self, X: ArrayLike, u: ArrayLike, X_next: ArrayLike,
                 update: bool = True, X_cov: Sequence[Sequence[float]] | None = None) -> UpdateInfo:
         """One update of (3.8) from a completed stride.
 
@@ -461,6 +464,7 @@ class AdaptiveController:
         from slipcas.control.adaptive.estimators import ESTIMATOR_STATUS_TEXT
 
         est = self._cov_estimator
+        assert est is not None  # called by observe only for an rls / ekf estimator
         p_new, status, v = est.update(X, u, X_next, self._p, self.bounds, self.max_rel_step,
                                       self.adapt and update, X_cov)
         self._p = p_new

@@ -42,6 +42,7 @@ import numpy as np
 
 from slipcas.backends.inline import inline_call
 from slipcas.maps.hybrid import finite_all
+from slipcas.models.arguments import ArrayLike
 from slipcas.models.base import options_key
 from slipcas.models.registry import _BUILTIN, model_class
 from slipcas.vocabulary import renamed_argument
@@ -112,7 +113,7 @@ K_MIN_FACTOR, K_MAX_FACTOR, D_MAX_FACTOR, D_MAX_FLOOR = 0.01, 100.0, 100.0, 1.0
 _SAFE_X = (1.0, 1.0)
 
 
-def default_bounds(p0: Sequence[float]) -> np.ndarray:
+def default_bounds(p0: ArrayLike) -> np.ndarray:
     """The controller's default box for an initial estimate ``p0 = [k, d]``:
     ``k`` in ``[0.01 k0, 100 k0]`` (N/m), ``d`` in ``[0, 100 max(d0, 1)]`` (N s/m).
 
@@ -428,7 +429,7 @@ def update_function(
     opts = dict(approx_options) if predictor == "approx" else dict(exact_options or {})
     if bounds is not None:
         check_bounds(bounds)
-    key = ("update_law", predictor, options_key(model, predictor, opts), gain, None if bounds is None
+    key: tuple = ("update_law", predictor, options_key(model, predictor, opts), gain, None if bounds is None
            else tuple(np.asarray(bounds, dtype=float).ravel()), max_rel_step, rcond, bool(adapt))
     if tangent_directions is not None and predictor == "exact":
         key += (("tangent_directions", int(tangent_directions)),)

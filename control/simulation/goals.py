@@ -50,8 +50,10 @@ def step_goal(before: Sequence[float], after: Sequence[float], at_stride: int | 
     if (at_stride is None) == (at_time is None):
         raise ValueError("give exactly one of at_stride, at_time")
 
+    at = at_time if at_time is not None else np.inf  # exactly one of at_stride, at_time is given
+
     def schedule(n: int, t: float) -> np.ndarray:
-        switched = n >= at_stride if at_stride is not None else t >= at_time
+        switched = n >= at_stride if at_stride is not None else t >= at
         return (a if switched else b).copy()
 
     return schedule

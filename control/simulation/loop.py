@@ -19,16 +19,26 @@ from __future__ import annotations
 import csv
 import io
 import math
+import os
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import IO, Any, Callable
 
 import numpy as np
 
 from slipcas.control.simulation import outcome
 from slipcas.control.simulation.goals import GoalSchedule, as_goal_schedule
 from slipcas.control.simulation.plants import ModelPlant, plant_from_model
-from slipcas.control.simulation.protocols import Controller, LoopController, Plant, as_controller, as_plant
+from slipcas.control.simulation.protocols import (
+    ControlLaw,
+    Controller,
+    LoopController,
+    Plant,
+    as_controller,
+    as_plant,
+)
 from slipcas.control.simulation.step import Stride, closed_loop_step
+from slipcas.figures import PlotTarget
+from slipcas.models.arguments import ArrayLike
 
 __all__ = ["SimulationResult", "simulate", "plant_from_model", "ModelPlant"]
 
@@ -167,7 +177,7 @@ class SimulationResult:
 
         return short_repr(self, ["label", "status", "n_strides", "adapt_from"])
 
-    def plot(self, path=None, figsize: tuple[float, float] = (6.4, 7.2), dpi: int = 130):
+    def plot(self, path: PlotTarget = None, figsize: tuple[float, float] = (6.4, 7.2), dpi: int = 130) -> Any:
         """Apex height and forward speed against the goals, and the estimate ``k_hat``,
         ``d_hat`` against the plant's true values (when the plant reports them), per stride.
 
@@ -222,7 +232,7 @@ class SimulationResult:
             out.append(row)
         return out
 
-    def to_csv(self, path=None, header: bool = True) -> str:
+    def to_csv(self, path: str | os.PathLike[str] | IO[str] | None = None, header: bool = True) -> str:
         """Write the per-stride table as CSV; return the text.
 
         Columns: ``label, stride, t`` (s, apex time), ``z, ydot`` (apex, m, m/s),
@@ -258,7 +268,7 @@ class SimulationResult:
         return text
 
     @classmethod
-    def from_csv(cls, path) -> "SimulationResult":
+    def from_csv(cls, path: str | os.PathLike[str]) -> "SimulationResult":
         """Read back a result written by :meth:`to_csv` (one run per file).
 
         Every per-stride array is restored (floats round-trip exactly: they are
@@ -317,7 +327,7 @@ class SimulationResult:
         dict
             Arrays ``t`` (s), ``y``, ``z`` (m), ``ydot``, ``zdot`` (m/s), ``stance`` (bool).
         """
-        parts = {k: [] for k in ("t", "y", "z", "ydot", "zdot", "stance")}
+        parts: dict[str, list[np.ndarray]] = {k: [] for k in ("t", "y", "z", "ydot", "zdot", "stance")}
         y0 = 0.0
         for n in range(self.n_strides):
             p = self.p_true[n] if np.all(np.isfinite(self.p_true[n])) else self.p_hat[n]
@@ -349,7 +359,8 @@ class _Record:
         self.p_hat = [controller.estimate()]
         self.p_cov = [controller.covariance()]
         self.times = [0.0]
-        self.status, self.message, self.failed_u = OK, "", None
+        self.status, self.message = OK, ""
+        self.failed_u: np.ndarray | None = None
 
     def add(self, step: Stride, goal, adapting: bool) -> None:
         """Record the completed stride ``step`` towards ``goal``."""
@@ -365,9 +376,9 @@ class _Record:
         rec["control_status"].append(step.control_status)
         rec["cond"].append(cond)
         for key in self._EVENTS:
-            rec[key].append(float(step.events.get(key, math.nan)))
+            rec[key].append(float((step.events or {}).get(key, math.nan)))
         self.times.append(self.times[-1] + outcome.stride_time(rec["t_stride"][-1]))
-        self.X.append(step.X_next.copy())
+        self.X.append(step.apex().copy())
         self.p_hat.append(self.controller.estimate())
         self.p_cov.append(self.controller.covariance())
 
@@ -407,9 +418,9 @@ def _check_start(X0, strides) -> tuple[np.ndarray, int]:
 
 
 def simulate(
-    controller: Controller,
+    controller: Controller | ControlLaw,
     plant: Plant,
-    X0: Sequence[float],
+    X0: ArrayLike,
     goals,
     strides: int,
     adapt_from: int = 0,
@@ -426,7 +437,8 @@ def simulate(
         :class:`~slipcas.control.AdaptiveController`). ``observe`` is called after every
         stride from ``adapt_from`` on; before it with ``update=False`` if it takes that
         keyword (to record predictions; :class:`~slipcas.control.simulation.protocols.RecordingController`),
-        otherwise not at all (a run that never adapts needs no ``observe``).
+        otherwise not at all (a run that never adapts needs no ``observe``: a
+        :class:`~slipcas.control.simulation.protocols.ControlLaw` is enough).
     plant : Plant
         ``(X, u) -> X_next`` (m, m/s) (the protocol
         :class:`~slipcas.control.simulation.protocols.Plant`). If it has attributes ``p``
@@ -472,7 +484,7 @@ def simulate(
             record.end(step)
             break
         record.add(step, goal, adapting)
-        X = step.X_next
+        X = step.apex()
         if stop is not None and stop(record.result()):
             break
     return record.result()

@@ -17,11 +17,11 @@ One stride is
 from __future__ import annotations
 
 import math
-from typing import Sequence
 
 import numpy as np
 
 from slipcas.errors import ERROR_BY_STATUS, SensorError, Status, StepError
+from slipcas.models.arguments import ArrayLike
 
 __all__ = ["OK", "INFEASIBLE", "FAILED", "CONVERGED", "STRIDE_CAP", "NON_FINITE_CONTROL", "PLANT_REJECTED",
            "NOT_FINITE", "NOT_ABOVE_GROUND", "SENSOR_FAILED", "UNKNOWN_STRIDE_TIME", "controller_failure",
@@ -132,7 +132,7 @@ def estimate_error(p_hat: np.ndarray, p_true: np.ndarray) -> np.ndarray:
     return 100 * np.abs(p_hat - p_true) / np.abs(p_true)
 
 
-def deadbeat_control(deadbeat, X: Sequence[float], X_goal: Sequence[float], p: Sequence[float]):
+def deadbeat_control(deadbeat, X: ArrayLike, X_goal: ArrayLike, p: ArrayLike):
     """The controller's control for one stride: ``deadbeat(X, X_goal, p)``, or the control
     of the closest reachable apex when the goal is infeasible.
 
@@ -151,7 +151,7 @@ def deadbeat_control(deadbeat, X: Sequence[float], X_goal: Sequence[float], p: S
     return deadbeat_step(deadbeat, X, X_goal, p)[:3]
 
 
-def deadbeat_step(deadbeat, X: Sequence[float], X_goal: Sequence[float], p: Sequence[float], previous=None,
+def deadbeat_step(deadbeat, X: ArrayLike, X_goal: ArrayLike, p: ArrayLike, previous=None,
                   jacobian=None):
     """:func:`deadbeat_control` warm-started from ``previous`` (the unknowns of the previous
     stride) and ``jacobian`` (its Broyden matrix, see :meth:`slipcas.control.Deadbeat.solve`),

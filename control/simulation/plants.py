@@ -10,12 +10,11 @@ torque limit, servo error and a measured apex (:class:`Encoder`, :class:`ApexNoi
 """
 from __future__ import annotations
 
-from typing import Sequence
-
 import numpy as np
 
 from slipcas.control.simulation.robot import ApexNoise, Encoder, RobotPlant
 from slipcas.errors import ArgumentError
+from slipcas.models.arguments import ArrayLike
 from slipcas.models.base import as_vector
 from slipcas.vocabulary import renamed_argument
 
@@ -67,8 +66,8 @@ class ModelPlant:
         invalid controls.
     """
 
-    def __init__(self, model, p_true: Sequence[float], change_at: int | None = None,
-                 p_after: Sequence[float] | None = None, kind: str = "exact", steps: int | None = None,
+    def __init__(self, model, p_true: ArrayLike, change_at: int | None = None,
+                 p_after: ArrayLike | None = None, kind: str = "exact", steps: int | None = None,
                  method: str | None = None):
         if method is not None:
             renamed_argument("ModelPlant", "method", "kind")
@@ -89,13 +88,13 @@ class ModelPlant:
             model.exact_map(steps=steps)  # build now, not inside the first stride
 
     def __repr__(self) -> str:
-        extra = "" if self.change_at is None else f", change_at={self.change_at}, p_after={self.p_after.tolist()}"
+        extra = "" if self.change_at is None or self.p_after is None else f", change_at={self.change_at}, p_after={self.p_after.tolist()}"
         return (f"ModelPlant({self.model!r}, p_true={self.p_before.tolist()}{extra}, kind={self.kind!r}, "
                 f"steps={self.steps!r})")
 
     def params_at(self, n: int) -> np.ndarray:
         """True ``[k, d]`` of stride ``n``."""
-        if self.change_at is not None and n >= self.change_at:
+        if self.change_at is not None and self.p_after is not None and n >= self.change_at:
             return self.p_after.copy()
         return self.p_before.copy()
 
@@ -108,7 +107,7 @@ class ModelPlant:
         self.n = 0
         self.last = {}
 
-    def __call__(self, X: Sequence[float], u: Sequence[float]) -> np.ndarray:
+    def __call__(self, X: ArrayLike, u: ArrayLike) -> np.ndarray:
         p = self.p
         if self.kind == "exact":
             out = self.model.evaluate(X, u, p, steps=self.steps) if self.steps else self.model.evaluate(X, u, p)
@@ -136,19 +135,19 @@ class MapPlant:
         True ``[k, d]`` (N/m, N s/m), also reported as :attr:`p`.
     """
 
-    def __init__(self, return_map, p_true: Sequence[float]):
+    def __init__(self, return_map, p_true: ArrayLike):
         self.map = return_map
         self.p = np.asarray(p_true, dtype=float)
 
     def __repr__(self) -> str:
         return f"MapPlant({self.map!r}, p_true={self.p.tolist()})"
 
-    def __call__(self, X: Sequence[float], u: Sequence[float]) -> np.ndarray:
+    def __call__(self, X: ArrayLike, u: ArrayLike) -> np.ndarray:
         return self.map.step(X, u, self.p)
 
 
-def plant_from_model(model, p_true: Sequence[float], change_at: int | None = None,
-                     p_after: Sequence[float] | None = None, kind: str = "exact",
+def plant_from_model(model, p_true: ArrayLike, change_at: int | None = None,
+                     p_after: ArrayLike | None = None, kind: str = "exact",
                      steps: int | None = None, method: str | None = None) -> ModelPlant:
     """A :class:`ModelPlant` (see there for the parameters)."""
     if method is not None:

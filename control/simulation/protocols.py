@@ -23,13 +23,14 @@ it, before the first stride; a missing optional one gets its documented default
 from __future__ import annotations
 
 import inspect
-from typing import Any, Mapping, Protocol, Sequence, runtime_checkable
+from typing import Any, Callable, Mapping, Protocol, runtime_checkable
 
 import numpy as np
 
 from slipcas.errors import ArgumentError
+from slipcas.models.arguments import ArrayLike
 
-__all__ = ["Controller", "RecordingController", "Plant", "ReportingPlant", "MeasuringPlant", "UpdateReport",
+__all__ = ["ControlLaw", "Controller", "RecordingController", "Plant", "ReportingPlant", "MeasuringPlant", "UpdateReport",
            "LoopController", "LoopPlant", "FixedEstimate", "as_controller", "as_plant", "DEFAULT_CONTROL_NAMES"]
 
 #: the control names of a controller without a ``model`` (``model.control_names``)
@@ -74,13 +75,9 @@ class MeasuringPlant(Plant, Protocol):
 
 
 @runtime_checkable
-class Controller(Protocol):
-    """A controller: a control per stride and an estimate it may learn (the
-    :class:`~slipcas.control.AdaptiveController` is one).
-
-    ``observe`` is called after each stride from ``adapt_from`` on; a controller in a run that
-    never adapts (``adapt_from >= strides``) may leave it out.
-    """
+class ControlLaw(Protocol):
+    """What a run that never adapts (``adapt_from >= strides``) needs of a controller: a
+    :class:`Controller` without ``observe``."""
 
     #: the estimate ``[k_hat, d_hat]`` (N/m, N s/m) used for the next stride
     p: np.ndarray
@@ -88,6 +85,17 @@ class Controller(Protocol):
     def control(self, X: np.ndarray, X_goal: np.ndarray) -> np.ndarray:
         """The control ``u`` (3,) that takes the apex ``X`` to ``X_goal`` (m, m/s); raising
         (``StepError``, ``ValueError``, ``RuntimeError``, ``ArithmeticError``) ends the run."""
+
+
+@runtime_checkable
+class Controller(ControlLaw, Protocol):
+    """A controller: a control per stride and an estimate it may learn (the
+    :class:`~slipcas.control.AdaptiveController` is one).
+
+    ``p`` and ``control`` are those of :class:`ControlLaw`. ``observe`` is called after each
+    stride from ``adapt_from`` on; a controller in a run that never adapts
+    (``adapt_from >= strides``) may leave it out (it is then a :class:`ControlLaw`).
+    """
 
     def observe(self, X: np.ndarray, u: np.ndarray, X_next: np.ndarray) -> Any:
         """Learn from the completed stride ``X --u--> X_next``; returns None or an
@@ -151,6 +159,7 @@ class LoopController:
     Parameters
     ----------
     controller : Controller
+        (or a :class:`ControlLaw`, without ``observe``, when not ``observes``)
     observes : bool
         Whether the run calls ``observe`` (it adapts on some stride).
 
@@ -160,8 +169,9 @@ class LoopController:
         ``control`` or ``p`` is missing, or ``observe`` when ``observes``.
     """
 
-    def __init__(self, controller: Controller, observes: bool = True):
-        self.wrapped = controller
+    def __init__(self, controller: Controller | ControlLaw, observes: bool = True):
+        #: the controller (Any: its optional members are read only where it has them)
+        self.wrapped: Any = controller
         self._control = _method(controller, "control", "controller", "(X, X_goal) -> u", "every stride calls")
         if not hasattr(controller, "p"):
             raise ArgumentError(f"controller {controller!r} has no attribute p (the estimate [k_hat, d_hat], "
@@ -170,7 +180,7 @@ class LoopController:
         if observes or callable(fn):
             fn = _method(controller, "observe", "controller", "(X, u, X_next)",
                          "a run that adapts calls after each stride")
-        self._observe = fn
+        self._observe: Callable[..., Any] | None = fn
         kw = _keywords(fn) if fn is not None else set()
         #: ``observe`` takes ``update=``: called after every stride (also a fall) to record predictions
         self.records = "update" in kw
@@ -202,10 +212,13 @@ class LoopController:
         """Call ``observe`` as the controller takes it: with ``update=adapting`` (and
         ``X_cov`` when given and taken) if it records, else only when ``adapting``; returns
         its report (None when not called)."""
+        fn = self._observe
+        if fn is None:  # no observe: a run that never adapts
+            return None
         if self.records:
             kw = {"X_cov": X_cov} if self._takes_cov and X_cov is not None else {}
-            return self._observe(X, u, X_next, update=adapting, **kw)
-        return self._observe(X, u, X_next) if adapting else None
+            return fn(X, u, X_next, update=adapting, **kw)
+        return fn(X, u, X_next) if adapting else None
 
 
 class LoopPlant:
@@ -222,7 +235,8 @@ class LoopPlant:
         if not callable(plant):
             raise ArgumentError(f"plant {plant!r} has no method __call__(X, u) -> X_next, which every stride "
                                 "calls; see slipcas.control.simulation.Plant")
-        self.wrapped = plant
+        #: the plant (Any: its optional members are read only where it has them)
+        self.wrapped: Any = plant
         self._reports_p = hasattr(plant, "p")
         self._reports_events = hasattr(plant, "last")
         self._measures = isinstance(plant, MeasuringPlant)
@@ -251,7 +265,7 @@ class FixedEstimate:
     estimate ``p`` (N/m, N s/m), e.g. a :class:`~slipcas.control.Deadbeat` (no ``observe``:
     for runs that do not adapt)."""
 
-    def __init__(self, deadbeat, p: Sequence[float]):
+    def __init__(self, deadbeat, p: ArrayLike):
         self.deadbeat = deadbeat
         self.p = np.asarray(p, dtype=float)
         self.model = getattr(deadbeat, "model", None)
@@ -261,7 +275,7 @@ class FixedEstimate:
         return self.deadbeat(X, X_goal, self.p)
 
 
-def as_controller(controller: Controller | LoopController, observes: bool = True) -> LoopController:
+def as_controller(controller: Controller | ControlLaw | LoopController, observes: bool = True) -> LoopController:
     """``controller`` as the loop calls it (:class:`LoopController`; itself if it is one)."""
     return controller if isinstance(controller, LoopController) else LoopController(controller, observes)
 
@@ -271,7 +285,7 @@ def as_plant(plant: Plant | LoopPlant) -> LoopPlant:
     return plant if isinstance(plant, LoopPlant) else LoopPlant(plant)
 
 
-def report_fields(info: Any, X_next: Sequence[float]) -> tuple[np.ndarray, np.ndarray, str, float]:
+def report_fields(info: Any, X_next: ArrayLike) -> tuple[np.ndarray, np.ndarray, str, float]:
     """``(X_pred, error, status, cond)`` of an ``observe`` report; without an
     :class:`UpdateReport`: NaN, NaN, ``"n/a"``, NaN."""
     if isinstance(info, UpdateReport):

@@ -2,7 +2,7 @@
 forward speed against the goals, and the parameter estimate against the truth."""
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -11,7 +11,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
     from slipcas.control.simulation.loop import SimulationResult
 
-from slipcas.figures import FIGURE_FORMATS, check_figure_path  # noqa: F401  (re-exported)
+from slipcas.figures import FIGURE_FORMATS, PlotTarget, check_figure_path  # noqa: F401  (re-exported)
 
 
 def draw_result(res: "SimulationResult", fig: "Figure | list") -> None:
@@ -53,7 +53,8 @@ def draw_result(res: "SimulationResult", fig: "Figure | list") -> None:
     axes[0].figure.align_ylabels(axes)
 
 
-def plot_result(res: "SimulationResult", path=None, figsize=(6.4, 7.2), dpi: int = 130):
+def plot_result(res: "SimulationResult", path: PlotTarget = None, figsize: tuple[float, float] = (6.4, 7.2),
+                dpi: int = 130) -> Any:
     """The figure of :meth:`SimulationResult.plot` (see there): ``path`` is the target of
     :func:`slipcas.figures.plot_to` (None, a file path or matplotlib axes)."""
     from slipcas.figures import plot_to

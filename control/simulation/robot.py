@@ -20,13 +20,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
 from slipcas.errors import ArgumentError, SensorError
 from slipcas.estimation.apex import MIN_FLIGHT_SAMPLES, ApexEstimate, FlightFitError, apex_from_flight
-from slipcas.models.arguments import check_parameters
+from slipcas.models.arguments import ArrayLike, check_parameters
 from slipcas.models.base import DEFAULT_TAU_MAX, as_vector
 
 __all__ = ["ApexNoise", "Encoder", "Flight", "RobotPlant", "SensorError", "THESIS_TAU_MAX",
@@ -69,8 +69,8 @@ class Flight:
         """Time of the apex (s)."""
         return self.t_lo + self.zdot_lo / self.g
 
-    def position(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Hip ``(y, z)`` (m) at times ``t`` (s) of this flight."""
+    def position(self, t: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Hip ``(y, z)`` (m) at the times ``t`` (s, a float or an array) of this flight."""
         s = np.asarray(t, float) - self.t_lo
         return self.y_lo + self.ydot * s, self.z_lo + self.zdot_lo * s - self.g * s**2 / 2
 
@@ -260,14 +260,14 @@ class RobotPlant:
         From a call, when the sensor cannot measure the apex.
     """
 
-    def __init__(self, model, p_true: Sequence[float], m_leg: float | None = None,
-                 tau_max: float = THESIS_TAU_MAX, angle_error: float | Sequence[float] = 0.0,
+    def __init__(self, model, p_true: ArrayLike, m_leg: float | None = None,
+                 tau_max: float = THESIS_TAU_MAX, angle_error: float | ArrayLike = 0.0,
                  sensor: Encoder | ApexNoise | None = Encoder(), seed: int | None = None,
                  kind: str = "exact"):
         if kind not in ("exact", "reference"):
             raise ArgumentError(f"kind must be 'exact' or 'reference', got {kind!r}")
         self.p_true = as_vector("p_true", p_true, 2, ("k", "d"))
-        check_parameters(*self.p_true, name="p_true")
+        check_parameters(self.p_true[0], self.p_true[1], name="p_true")
         m_leg = model.m_leg if m_leg is None else _nonneg("m_leg", m_leg, "kg")
         self.model = with_leg_mass(model, m_leg)
         try:
@@ -317,7 +317,7 @@ class RobotPlant:
         self.last_estimate: ApexEstimate | None = None
         self.X_true: list[np.ndarray] = []
 
-    def applied_control(self, u: Sequence[float]) -> tuple[np.ndarray, bool]:
+    def applied_control(self, u: ArrayLike) -> tuple[np.ndarray, bool]:
         """The control the robot applies for the command ``u``: servoed touchdown angle (bias
         plus a noise draw), torques clipped to ``tau_max``; and whether one was clipped."""
         ua = np.array(u, dtype=float).reshape(-1)
@@ -331,7 +331,7 @@ class RobotPlant:
                 ua[i] = math.copysign(self.tau_max, ua[i])
         return ua, saturated
 
-    def __call__(self, X: Sequence[float], u: Sequence[float]) -> np.ndarray:
+    def __call__(self, X: ArrayLike, u: ArrayLike) -> np.ndarray:
         model = self.model
         X_now = self.X_true[-1] if self.X_true else np.asarray(X, float).reshape(-1)
         ua, saturated = self.applied_control(u)

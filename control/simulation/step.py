@@ -66,9 +66,15 @@ class Stride:
     def completed(self) -> bool:
         return not self.status
 
+    def apex(self) -> np.ndarray:
+        """``X_next`` of a completed stride (``RuntimeError`` when the stride failed)."""
+        if self.X_next is None:
+            raise RuntimeError(f"the stride did not complete ({self.status})")
+        return self.X_next
+
     def report(self) -> tuple[np.ndarray, np.ndarray, str, float]:
         """``(X_pred, error, update status, cond)`` of the estimator's report."""
-        return report_fields(self.info, self.X_next)
+        return report_fields(self.info, self.apex())
 
 
 def closed_loop_step(controller: LoopController, plant: LoopPlant, X: np.ndarray, goal: np.ndarray,

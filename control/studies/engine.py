@@ -272,7 +272,7 @@ class _Lockstep:
     def _end(self, live: np.ndarray, why: np.ndarray) -> np.ndarray:
         """End the live slots whose outcome ``why`` is not ``""``; the slots still live."""
         for s in np.nonzero(live & (why != ""))[0]:
-            self.finish(s, str(why[s]))
+            self.finish(int(s), str(why[s]))
         return live & (why == "")
 
     def stride(self) -> None:

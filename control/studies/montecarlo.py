@@ -319,7 +319,7 @@ def _valid_row(row: list[str]) -> bool:
     return row[0] in CONFIG_NAMES
 
 
-def _resume(out: Path, meta: dict, tasks: Sequence[ChunkTask]) -> set[str]:
+def _resume(out: Path, meta: dict, tasks: Sequence[ChunkTask]) -> tuple[set[str], list[str]]:
     """``(done, edited)``: finished chunk keys of an earlier run with the same arguments,
     checked against ``runs.csv`` (a chunk is done only if ``done.txt`` lists it and
     ``runs.csv`` holds each of its runs exactly once with the checksum ``done.txt``

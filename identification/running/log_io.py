@@ -139,7 +139,8 @@ class RunLog(SampledLog):
         raw = {"time": t, "y": y, "z": z, "theta": theta, "tau": tau, "rho": rho, "contact": contact}
         units = {"time": time_unit, "length": length_unit, "angle": angle_unit, "torque": torque_unit,
                  "flag": ""}
-        cols, n = {}, None
+        cols: dict[str, np.ndarray] = {}
+        n: int | None = None
         for q, v in raw.items():
             if v is None:
                 continue
@@ -154,6 +155,8 @@ class RunLog(SampledLog):
                 raise RunLogError(name, None, f"{q} has {a.size} samples but time has {n}", "sample")
             n = a.size
             cols[q] = a
+        if n is None:
+            raise RunLogError(name, None, "no arrays given (time t, y and z are required)", "sample")
         scales = {q: _scale(name, None, _KIND[q], units[_KIND[q]], q, "sample") for q in cols}
         meta = {"time_unit": time_unit, "height_unit": length_unit, "angle_unit": angle_unit,
                 "torque_unit": torque_unit}

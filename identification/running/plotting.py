@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 from matplotlib.ticker import MaxNLocator
@@ -11,6 +11,11 @@ from matplotlib.ticker import MaxNLocator
 from slipcas.atomic import replacing
 
 from ..plotting import _KIND_STYLE
+from .gait import GaitMetrics
+from .strides import RunSegmentation
+
+if TYPE_CHECKING:  # (the fit module imports casadi: not needed to draw)
+    from .stride_fit import RunningIdentificationResult
 
 __all__ = ["GAIT_FIGURES", "gait_figure_names", "plot_gait", "plot_running_fit"]
 
@@ -74,8 +79,8 @@ def _save(fig, path: Path, plt) -> str:
 class _GaitData:
     """What every gait figure draws from: the log, its strides' apexes and touchdowns."""
 
-    seg: object
-    metrics: object
+    seg: RunSegmentation
+    metrics: GaitMetrics
     name: str
     apex_t: np.ndarray
     apex_y: np.ndarray
@@ -85,7 +90,7 @@ class _GaitData:
     td_z: np.ndarray
 
     @classmethod
-    def of(cls, seg, metrics) -> "_GaitData":
+    def of(cls, seg: RunSegmentation, metrics: GaitMetrics) -> "_GaitData":
         log, st = seg.log, seg.strides
         td_t = np.array([s.t_td for s in st])
         return cls(seg, metrics, Path(log.path).name,
@@ -209,7 +214,7 @@ _GAIT_DRAWERS = {
 }
 
 
-def plot_gait(seg, metrics, directory: str | Path, targets: dict | None = None,
+def plot_gait(seg: RunSegmentation, metrics: GaitMetrics, directory: str | Path, targets: dict | None = None,
               on_figure: Callable[[str], None] | None = None) -> list[str]:
     """Write the five gait figures of one segmented log (see :data:`GAIT_FIGURES`).
 
@@ -243,7 +248,7 @@ def plot_gait(seg, metrics, directory: str | Path, targets: dict | None = None,
     return out
 
 
-def plot_running_fit(result, path: str | Path) -> str:
+def plot_running_fit(result: RunningIdentificationResult, path: str | Path) -> str:
     """Per-stride next-apex residuals of a :class:`~.fit.RunningIdentificationResult`
     (z in mm, ydot in mm/s, and normalised), with the fitted values in the title."""
     plt = _plt()

@@ -14,13 +14,14 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping
 
 import numpy as np
 
 from slipcas.analysis.errors import NoFixedPoint
 from slipcas.analysis.io import Result
 from slipcas.errors import ArgumentError, Status
+from slipcas.models.arguments import ArrayLike
 from slipcas.models.base import as_vector
 
 STATE_NAMES = ("z", "ydot")
@@ -199,13 +200,14 @@ def _seeds(model, X0) -> list[np.ndarray]:
     if X0 is not None:
         return [as_vector("X0", X0, 2, STATE_NAMES)]
     r = model.ranges
-    zs = np.linspace(*r["z"], 3)
-    ys = np.linspace(*r["ydot"], 3)
+    (z_lo, z_hi), (ydot_lo, ydot_hi) = r["z"], r["ydot"]
+    zs = np.linspace(z_lo, z_hi, 3)
+    ys = np.linspace(ydot_lo, ydot_hi, 3)
     mid = [np.array([zs[1], ys[1]])]
     return mid + [np.array([z, y]) for z in zs for y in ys if not (z == zs[1] and y == ys[1])]
 
 
-def find_fixed_point(rmap, u: Sequence[float], p: Sequence[float], X0: Sequence[float] | None = None,
+def find_fixed_point(rmap, u: ArrayLike, p: ArrayLike, X0: ArrayLike | None = None,
                      free: str | None = None, target: Mapping[str, float] | None = None,
                      tol: float = TOLERANCE, max_iter: int = MAX_ITER) -> FixedPoint:
     """A periodic gait of the apex map for controls ``u`` and parameters ``p``.
@@ -251,7 +253,7 @@ def find_fixed_point(rmap, u: Sequence[float], p: Sequence[float], X0: Sequence[
     seeds = _seeds(model, X0)
     if X0 is not None:
         model.check_arguments(seeds[0], u, p)
-    best = (math.inf, None)
+    best_norm, best_X = math.inf, None
     for X in seeds:
         w = X.copy() if j is None else np.append(X, u[j])
         for i, v in zip(idx, vals):
@@ -259,13 +261,13 @@ def find_fixed_point(rmap, u: Sequence[float], p: Sequence[float], X0: Sequence[
         sol, norm, it = _newton(rmap, w, u, p, j, idx, vals, tol, max_iter)
         if sol is not None:
             return _result(rmap, sol, u, p, j, free, target, it)
-        if norm < best[0]:
-            best = (norm, X)
-    where = "every seed's stride failed" if best[1] is None else (
-        f"best residual {best[0]:.3g} from the seed z={best[1][0]:.4g} m, ydot={best[1][1]:.4g} m/s")
+        if norm < best_norm:
+            best_norm, best_X = norm, X
+    where = "every seed's stride failed" if best_X is None else (
+        f"best residual {best_norm:.3g} from the seed z={best_X[0]:.4g} m, ydot={best_X[1]:.4g} m/s")
     raise NoFixedPoint(
         f"no fixed point of the {model.name} {rmap.kind} map for u={u.tolist()}, p={p.tolist()}"
-        f"{'' if free is None else f' with {free} free to meet {dict(target)}'}: Newton did not converge "
+        f"{'' if free is None else f' with {free} free to meet {dict(target or {})}'}: Newton did not converge "
         f"to {tol:g} ({where})"
     )
 

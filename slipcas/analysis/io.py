@@ -12,7 +12,7 @@ import numpy as np
 from slipcas.errors import ArgumentError
 
 #: result classes by their ``kind`` tag (filled by :class:`Result` subclasses)
-RESULT_TYPES: dict[str, type] = {}
+RESULT_TYPES: dict[str, type[Result]] = {}
 
 
 def _plain(v: Any) -> Any:
@@ -29,6 +29,8 @@ class Result:
     """Mixin of the analysis dataclasses: :meth:`save` and :meth:`load` (``.npz``)."""
 
     kind: ClassVar[str] = ""
+    #: set by ``@dataclass`` on each subclass (declared so that type checkers see a dataclass)
+    __dataclass_fields__: ClassVar[dict[str, Any]]
 
     def __init_subclass__(cls, **kw):
         super().__init_subclass__(**kw)
@@ -57,7 +59,8 @@ class Result:
                 arrays[f.name] = v
             else:
                 meta[f.name] = _plain(v)
-        np.savez_compressed(path, __meta__=np.array(json.dumps(meta)), **arrays)
+        # (numpy's stub reads **arrays as possibly naming its allow_pickle flag)
+        np.savez_compressed(path, __meta__=np.array(json.dumps(meta)), **arrays)  # type: ignore[arg-type]
         return path
 
     @classmethod
@@ -72,7 +75,7 @@ class Result:
         return load_result(path, cls)
 
 
-def load_result(path: str | Path, expected: type | None = None):
+def load_result(path: str | Path, expected: type[Result] | None = None) -> Result:
     """Read any analysis result written by ``save`` (the class comes from the file).
 
     Raises

@@ -53,7 +53,7 @@ from __future__ import annotations
 import threading
 import warnings
 from concurrent.futures import ThreadPoolExecutor
-from typing import Any, Callable, Literal
+from typing import Any, Callable, Literal, TypeVar
 
 import casadi as ca
 import numpy as np
@@ -61,7 +61,7 @@ import numpy as np
 from slipcas.backends import compiled as _compiled
 from slipcas.backends.compiled import InputSpec, NativeFunction
 from slipcas.errors import ArgumentError, CompileError, UnsafeCacheError
-from slipcas.vocabulary import check_compiled
+from slipcas.vocabulary import Compiled, check_compiled
 
 __all__ = ["Batch", "Evaluator", "Outputs", "batch", "evaluator"]
 
@@ -133,7 +133,7 @@ class Evaluator:
         The compiled library (None on the VM).
     """
 
-    def __init__(self, function: ca.Function, requested: bool | str, reason: str,
+    def __init__(self, function: ca.Function, requested: Compiled, reason: str,
                  native: NativeFunction | None = None):
         self.function = function
         self.requested = requested
@@ -204,7 +204,7 @@ class Evaluator:
         """:func:`batch` of this Evaluator's Function, on the same path: compiled (its map
         compiled too, as ``compiled=True`` if that was asked, else as a cheap ``"auto"``) or
         the VM."""
-        again: bool | str = False
+        again: Compiled = False
         if self.compiled:
             again = True if self.requested is True else "auto"
         return batch(self.function, n, again, threads=threads, cheap=True)
@@ -284,7 +284,10 @@ def _store(f: ca.Function) -> dict:
     return store
 
 
-def _kept(store: dict, key: tuple, build: Callable[[], Evaluator]) -> Evaluator:
+_Kept = TypeVar("_Kept")
+
+
+def _kept(store: dict, key: tuple, build: Callable[[], _Kept]) -> _Kept:
     if key not in store:
         store[key] = build()
     return store[key]

@@ -44,7 +44,7 @@ import casadi as ca
 
 from slipcas.errors import ArgumentError, Status
 from slipcas.maps.hybrid import cartesian_velocity, finite_all, status_chain, touchdown_state
-from slipcas.maps.integrate import integrate_fixed, rk8_step
+from slipcas.maps.integrate import Rhs, integrate_fixed, rk8_step
 from slipcas.maps.outputs import MAP_OUTPUTS, map_function
 from slipcas.maps.tangent import Dual, NominalEvaluator, TangentEvaluator, nominal
 from slipcas.precision import DOUBLE, Tolerances, check_precision, precision_option, tolerances
@@ -78,9 +78,11 @@ class ExactMapOptions:
         A ``ValueError`` naming the option and its bad value.
     """
 
-    steps: int | None = DEFAULT_STEPS
+    # (the stored, validated types: construction also takes None for steps and precision, a
+    # float steps with an integer value and 0/1 for looped, and stores them as these)
+    steps: int = DEFAULT_STEPS
     looped: bool = LOOPED
-    precision: str | None = "double"
+    precision: str = "double"
     energy: bool = True
 
     #: the options :meth:`from_options` (the ``map_options("exact", ...)`` dict) knows
@@ -108,7 +110,8 @@ class ExactMapOptions:
         unknown = sorted(set(options) - set(cls.NAMES))
         if unknown:
             raise ArgumentError(f"unknown option(s) {unknown} for the exact map (known: {list(cls.NAMES)})")
-        return cls(options.get("steps"), options.get("looped", LOOPED), options.get("precision"), energy)
+        return cls(options.get("steps", DEFAULT_STEPS), options.get("looped", LOOPED),
+                   options.get("precision", "double"), energy)
 
     def as_dict(self) -> dict[str, Any]:
         """``steps``, ``looped`` and (only when single) ``precision``: the dict
@@ -296,8 +299,13 @@ def segment_nodes(model, x0, t0, T, u, p, steps: int) -> list:
         return integrate_fixed(lambda t, x: model.stance_rhs(t, x, u, p), x0, t0, T, steps)
     nodes = [x0]
     for t_i, h_i, on_i in zip(*plan[:3]):
-        nodes.append(rk8_step(lambda t, x, on_i=on_i: model.stance_rhs(t, x, u, p, on_i), nodes[-1], t_i, h_i))
+        nodes.append(rk8_step(_switched_rhs(model, u, p, on_i), nodes[-1], t_i, h_i))
     return nodes
+
+
+def _switched_rhs(model, u, p, on) -> Rhs:
+    """The stance right-hand side ``(t, x)`` with the torque switch ``on`` of one step."""
+    return lambda t, x: model.stance_rhs(t, x, u, p, on)
 
 
 def rk8_step_function(model) -> ca.Function:
@@ -427,7 +435,7 @@ def _stance_nodes_selected(model, steps: int) -> ca.Function:
 def _selected_nodes(model, x0, t0, T, u, p, steps: int) -> list:
     nodes = [x0]
     for t_i, h_i, on_i in zip(*selected_schedule(model, t0, T, u, steps)[:3]):
-        nodes.append(rk8_step(lambda t, x, on_i=on_i: model.stance_rhs(t, x, u, p, on_i), nodes[-1], t_i, h_i))
+        nodes.append(rk8_step(_switched_rhs(model, u, p, on_i), nodes[-1], t_i, h_i))
     return nodes
 
 
@@ -833,8 +841,8 @@ def build_exact_tangent(model, k: int, steps: int = DEFAULT_STEPS, looped: bool 
     half the cost: every piece is one graph of its values and tangents."""
     X, u, p = ca.MX.sym("X", 2), ca.MX.sym("u", 3), ca.MX.sym("p", 2)
     dX, du, dp = ca.MX.sym("dX", 2, k), ca.MX.sym("du", 3, k), ca.MX.sym("dp", 2, k)
-    duals = [Dual(v, [d[:, j] for j in range(k)]) for v, d in ((X, dX), (u, du), (p, dp))]
-    out = _assemble(model, steps, looped, energy, TangentEvaluator(k), *duals, tol=tolerances(precision))
+    Xd, ud, pd = (Dual(v, [d[:, j] for j in range(k)]) for v, d in ((X, dX), (u, du), (p, dp)))
+    out = _assemble(model, steps, looped, energy, TangentEvaluator(k), Xd, ud, pd, tol=tolerances(precision))
     outs = [nominal(out[name]) for name in MAP_OUTPUTS]
     tans = []
     for name in TANGENT_OUTPUTS:

@@ -10,7 +10,7 @@ the cache keys of the maps; the cache is the model's own :class:`~slipcas.maps.c
 """
 from __future__ import annotations
 
-from typing import Any, Callable, Hashable
+from typing import TYPE_CHECKING, Any, Callable, Hashable, cast
 
 import casadi as ca
 
@@ -20,6 +20,9 @@ from slipcas.maps.cache import BuildCache
 from slipcas.maps.exact import ExactMapOptions, build_exact_map, build_exact_tangent
 from slipcas.maps.return_map import BACKENDS, ReturnMap, as_compiled
 from slipcas.vocabulary import warn_deprecated
+
+if TYPE_CHECKING:  # (the models build on this mixin)
+    from slipcas.models.base import HopperModel
 
 __all__ = ["MapFactory", "map_options_record", "options_key"]
 
@@ -84,6 +87,12 @@ class MapFactory:
             return ApproxMapOptions(approx_family(self), **opts)
         return ExactMapOptions.from_options(opts, energy)
 
+    def _exact_options(self, options: dict | None, energy: bool = True) -> ExactMapOptions:
+        return ExactMapOptions.from_options(self.map_options("exact", options), energy)
+
+    def _approx_options(self, options: dict | None) -> ApproxMapOptions:
+        return ApproxMapOptions(approx_family(self), **self.map_options("approx", options))
+
     def exact_map(self, steps: int | None = None, looped: bool = False, energy: bool = True,
                   precision: str | None = None) -> ca.Function:
         """The exact apex-to-apex return map (the thesis' ESM) as a ``casadi.Function``.
@@ -120,7 +129,7 @@ class MapFactory:
         ArgumentError
             A ``ValueError`` naming a bad option.
         """
-        opts = self._options("exact", {"steps": steps, "looped": looped, "precision": precision}, energy)
+        opts = self._exact_options({"steps": steps, "looped": looped, "precision": precision}, energy)
         return self.cached_function(
             ("exact", opts), lambda: build_exact_map(self, opts.steps, opts.looped, opts.energy,
                                                      precision=opts.precision))
@@ -132,7 +141,7 @@ class MapFactory:
         (:func:`slipcas.maps.exact.build_exact_tangent`). Equal to CasADi's AD of
         :meth:`exact_map` to rounding, at about half the cost for up to four directions.
         Options as for :meth:`exact_map`; built once per option set and cached."""
-        opts = self._options("exact", {"steps": steps, "looped": looped, "precision": precision}, energy)
+        opts = self._exact_options({"steps": steps, "looped": looped, "precision": precision}, energy)
         if isinstance(directions, bool) or not isinstance(directions, int) or directions < 1:
             raise ArgumentError(f"directions must be a positive int, got {directions!r}")
         return self.cached_function(
@@ -151,11 +160,11 @@ class MapFactory:
         ArgumentError
             A ``ValueError`` naming an unknown option, variant or a bad value.
         """
-        opts = self._options("approx", options)
+        opts = self._approx_options(options)
         return self.cached_function(("approx", opts), lambda: build_approx_map(self, **opts.as_dict()))
 
     def map(self, kind: str = "exact", compiled: bool | str = False, backend: str | None = None,
-            **options) -> Any:
+            **options: Any) -> ReturnMap:
         """The return map as a :class:`~slipcas.maps.return_map.ReturnMap`: ``.step``,
         ``.function``, ``.jacobian(wrt)`` (inlined, compiled with ``compiled=True``) and
         ``.batch(n)``. One object per (kind, options, compiled), cached and thread-safe.
@@ -186,7 +195,7 @@ class MapFactory:
         compiled = as_compiled(compiled)
         opts = self._options(kind, options)
         return self.cached_function(("return_map", kind, compiled, opts),
-                                    lambda: ReturnMap(self, kind, compiled, opts.as_dict()))
+                                    lambda: ReturnMap(cast("HopperModel", self), kind, compiled, opts.as_dict()))
 
     def cached_function(self, key: Hashable, builder: Callable[[], Any]) -> Any:
         """Cache any Function (or other object) derived from this model, built once by

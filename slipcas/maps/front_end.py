@@ -8,27 +8,28 @@ control checks stay on the model (its ``_check_controls`` hook).
 from __future__ import annotations
 
 import math
-from typing import Callable, Sequence
+from typing import Any, Callable, ClassVar
 
 import numpy as np
 
 from slipcas.errors import ArgumentError, Status, error_for_status
 from slipcas.maps.outputs import StrideResult
 from slipcas.maps.trajectory import stride_trajectory
-from slipcas.models.arguments import as_vector, check_parameters
+from slipcas.models.arguments import ArrayLike, as_vector, check_parameters
 from slipcas.vocabulary import resolve_kind
 
 __all__ = ["NumericFrontEnd"]
-
-ArrayLike = Sequence[float] | np.ndarray
 
 
 class NumericFrontEnd:
     """Numeric evaluation of a model's maps (needs the model's ``control_names``,
     ``_check_controls``, ``exact_map`` and ``approx_map``)."""
 
-    control_names: tuple[str, str, str]
+    control_names: ClassVar[tuple[str, str, str]]
     _check_controls: Callable[[np.ndarray], None]
+    #: the model's map builders (``kind``-specific keywords; return casadi Functions)
+    exact_map: Callable[..., Any]
+    approx_map: Callable[..., Any]
 
     def check_arguments(self, X: ArrayLike, u: ArrayLike, p: ArrayLike):
         """Validate numeric arguments; return them as float arrays.

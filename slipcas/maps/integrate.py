@@ -27,7 +27,7 @@ def rk8_step(rhs: Rhs, x: ca.SX, t: ca.SX, h: ca.SX) -> ca.SX:
     x, t, h : casadi.SX
         State, time at the start of the step (s), and step length (s).
     """
-    k = []
+    k: list[ca.SX] = []
     for i in range(N_STAGES):
         xi = x
         for j, a in enumerate(A[i]):

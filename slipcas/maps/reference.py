@@ -165,7 +165,8 @@ class _CartesianStance:
         self.t_cap = 50 * math.pi * math.sqrt(self.m / k)  # many natural periods: no event -> failure
         self.bottom = _Event(lambda t, s, *_: s[0] * s[2] + s[1] * s[3], 1)
         self.force = _Event(self._force, -1)
-        self.length = _Event(lambda t, s, *_: math.hypot(s[0], s[1]) - self.rho_lo, 1)
+        latch_at = math.nan if self.rho_lo is None else self.rho_lo  # (the event is used only with a latch)
+        self.length = _Event(lambda t, s, *_: math.hypot(s[0], s[1]) - latch_at, 1)
         # rho*rho_d: the leg stops extending
         self.extension_end = _Event(lambda t, s, *_: s[0] * s[2] + s[1] * s[3], -1)
         self.falls = [_Event(lambda t, s, *_: s[1], -1),

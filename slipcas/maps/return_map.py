@@ -27,7 +27,7 @@ compiled evaluation keeps per-thread work arrays.
 from __future__ import annotations
 
 import threading
-from typing import Any, Callable, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 import casadi as ca
 import numpy as np
@@ -37,7 +37,11 @@ from slipcas.backends.evaluator import Evaluator, evaluator
 from slipcas.backends.evaluator import batch as column_batch
 from slipcas.backends.inline import inline_call
 from slipcas.errors import ArgumentError, Status, error_for_status
-from slipcas.vocabulary import check_compiled, warn_deprecated
+from slipcas.models.arguments import ArrayLike
+from slipcas.vocabulary import Compiled, check_compiled, warn_deprecated
+
+if TYPE_CHECKING:  # (models import the maps)
+    from slipcas.models.base import HopperModel
 
 #: the exact map's Jacobians of up to this many columns (all: 7) come from its forward
 #: tangents (:meth:`~slipcas.models.base.HopperModel.exact_tangent`): exact for the
@@ -76,7 +80,7 @@ def check_wrt(wrt: Any) -> tuple[str, ...]:
 _REBUILT: dict[tuple, "ReturnMap"] = {}
 
 
-def as_compiled(value: Any) -> bool | str:
+def as_compiled(value: Any) -> Compiled:
     """``compiled`` from ``True``, ``False``, ``"auto"`` or the former spelling ``"c"`` /
     ``"vm"`` (what :meth:`~slipcas.models.base.HopperModel.map` passes as ``backend``)."""
     if isinstance(value, str) and value in BACKENDS:
@@ -120,7 +124,7 @@ class ReturnMap:
         As given (``compiled`` as True, False or "auto").
     """
 
-    def __init__(self, model, kind: str, compiled: bool | str, options: dict[str, Any]):
+    def __init__(self, model: HopperModel, kind: str, compiled: bool | str, options: dict[str, Any]):
         self.model = model
         self.kind = kind
         self.compiled = as_compiled(compiled)
@@ -132,7 +136,7 @@ class ReturnMap:
     @property
     def backend(self) -> str:
         """The former spelling of :attr:`compiled`: ``"c"`` (True), ``"vm"`` (False) or ``"auto"``."""
-        return {True: "c", False: "vm"}.get(self.compiled, "auto")
+        return "auto" if self.compiled == "auto" else ("c" if self.compiled else "vm")
 
     def __reduce__(self):
         """Pickled as its recipe (model, kind, compiled, options): a worker process rebuilds
@@ -197,7 +201,7 @@ class ReturnMap:
         return self._once(("stride",), build)
 
     # ------------------------------------------------------------------ numeric
-    def try_step(self, X, u, p) -> tuple[np.ndarray, int]:
+    def try_step(self, X: ArrayLike, u: ArrayLike, p: ArrayLike) -> tuple[np.ndarray, int]:
         """``(X_next, status)`` of one stride without raising on a failed stride (the
         arguments are still checked). ``status`` is a :class:`~slipcas.Status` code, 0 when
         the stride completed; ``X_next`` (m, m/s) is then finite."""
@@ -208,13 +212,13 @@ class ReturnMap:
             status = int(Status.SOLVER_FAILED)
         return Xn, status
 
-    def evaluate(self, X, u, p) -> tuple[np.ndarray, int]:
+    def evaluate(self, X: ArrayLike, u: ArrayLike, p: ArrayLike) -> tuple[np.ndarray, int]:
         """Deprecated name of :meth:`try_step` (``HopperModel.evaluate`` is the one that
         returns a :class:`~slipcas.StrideResult`)."""
         warn_deprecated("ReturnMap.evaluate is deprecated, use ReturnMap.try_step (the same (X_next, status))")
         return self.try_step(X, u, p)
 
-    def step(self, X, u, p) -> np.ndarray:
+    def step(self, X: ArrayLike, u: ArrayLike, p: ArrayLike) -> np.ndarray:
         """The next apex ``[z, ydot]`` (m, m/s) after one stride from apex ``X``
         (``[z, ydot]``, m, m/s) under controls ``u`` and parameters ``p = [k, d]``
         (N/m, N s/m).
@@ -315,7 +319,7 @@ class ReturnMap:
             self._fast[wrt] = entry
         return entry
 
-    def jacobian_eval(self, X, u, p, wrt: Sequence[str] = BLOCKS) -> dict[str, Any]:
+    def jacobian_eval(self, X: ArrayLike, u: ArrayLike, p: ArrayLike, wrt: Sequence[str] = BLOCKS) -> dict[str, Any]:
         """Numeric :meth:`jacobian`: a dict with ``X_next`` (2,), ``J_X`` / ``J_u`` / ``J_p``
         (numpy arrays, rows ``z, ydot``) for the names in ``wrt``, and ``status`` (int).
         Does not raise on a failed stride (check ``status``); the arguments are not checked

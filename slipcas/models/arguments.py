@@ -13,7 +13,10 @@ import numpy as np
 
 from slipcas.errors import ArgumentError
 
-__all__ = ["as_vector", "check_parameters", "finite_float"]
+__all__ = ["ArrayLike", "as_vector", "check_parameters", "finite_float"]
+
+#: a vector argument: a sequence of floats or a numpy array (read with :func:`as_vector`)
+ArrayLike = Sequence[float] | np.ndarray
 
 
 def finite_float(name: str, value: Any) -> float:

@@ -26,8 +26,6 @@ from slipcas.models.arguments import finite_float as _finite_float
 
 __all__ = ["DEFAULT_TAU_MAX", "STANCE_STATE", "HopperModel", "as_vector", "options_key"]
 
-ArrayLike = Sequence[float] | np.ndarray
-
 #: state integrated in stance: leg angle (rad), its rate (rad/s), leg length (m),
 #: its rate (m/s), energy dissipated by the damper (J), work done by the hip (J)
 STANCE_STATE = ("theta", "theta_d", "rho", "rho_d", "E_damp", "W_hip")
@@ -68,6 +66,12 @@ class HopperModel(MapFactory, NumericFrontEnd, abc.ABC):
     #: physical constants fixed at construction: every cached map and compiled library
     #: has them built in, so they cannot be assigned afterwards (build a new model)
     constants: ClassVar[tuple[str, ...]] = ("m", "rho0", "g", "m_leg")
+    #: body mass (kg), leg rest length (m), gravity (m/s^2), leg mass (kg): set once in
+    #: ``__init__`` (see :attr:`constants`)
+    m: float
+    rho0: float
+    g: float
+    m_leg: float
 
     def __init__(self, m: float, rho0: float, g: float = 9.81, m_leg: float = 0.0):
         m = _finite_float("m", m)

@@ -32,7 +32,7 @@ def valid_strides(model, n: int, seed: int = 0, accept=None):
     status is 0) holds."""
     rng = np.random.default_rng(seed)
     f = model.exact_map()
-    out = []
+    out: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
     while len(out) < n:
         X, u, p = random_stride(model, rng)
         ok = accept(X, u, p) if accept else int(f(X=X, u=u, p=p)["status"]) == 0

@@ -58,6 +58,8 @@ class TdSlip(HopperModel):
     }
     time_varying = True
     constants = ("m", "rho0", "g", "m_leg", "torque_profile")
+    #: the hip-torque shape in stance (one of :attr:`TORQUE_PROFILES`)
+    torque_profile: str
     #: the hip-torque shapes :meth:`torque` knows
     TORQUE_PROFILES = ("ramp", "constant")
 

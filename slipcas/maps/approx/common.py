@@ -137,7 +137,7 @@ def approx_family(model) -> str:
     Slip with its own name keeps SLIP's AAS); ArgumentError when there is none."""
     name = getattr(model, "approx_family", None) or getattr(model, "name", None)
     _check_family(name)
-    return name
+    return str(name)
 
 
 def _check_family(name: Any) -> None:

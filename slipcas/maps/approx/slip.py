@@ -48,6 +48,7 @@ Improvements over the thesis (options, off by default):
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import casadi as ca
 
@@ -268,7 +269,7 @@ def scales(model, p):
     return kappa, c, lam, model.m * model.g * model.rho0
 
 
-def stance_state(s, t, theta_td, opts, p_rate, rho_d=None, rho=None):
+def stance_state(s, t, theta_td, opts, p_rate, rho_d=None, rho=None) -> tuple[Any, Any, Any, Any]:
     """Dimensionless ``(theta, theta_d, rho, rho_d)`` of the AAS at ``t``."""
     rho = rho_at(s, t) if rho is None else rho
     rho_d = rhod_at(s, t) if rho_d is None else rho_d

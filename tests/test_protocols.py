@@ -13,6 +13,7 @@ import pytest
 from slipcas import ApexBelowTouchdown, ArgumentError, SensorError, Status
 from slipcas.control import simulate
 from slipcas.control.simulation import (
+    ControlLaw,
     Controller,
     MeasuringPlant,
     Plant,
@@ -155,7 +156,9 @@ def test_a_plant_that_is_not_callable_is_refused_by_name():
 
 
 def test_a_run_that_never_adapts_needs_no_observe():
-    r = simulate(NoObserve(), MyRobot(Rig()), [1.0, 1.0], [2.0, 3.0], 3, adapt_from=3)
+    ctl = NoObserve()
+    assert isinstance(ctl, ControlLaw) and not isinstance(ctl, Controller)  # the protocol it meets
+    r = simulate(ctl, MyRobot(Rig()), [1.0, 1.0], [2.0, 3.0], 3, adapt_from=3)
     assert r.ok and r.n_strides == 3 and not r.adapted.any()
 
 

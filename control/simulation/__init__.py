@@ -6,10 +6,11 @@
 (:mod:`~slipcas.control.simulation.goals`) and the result figure (:mod:`~slipcas.control.simulation.result_plot`)."""
 from __future__ import annotations
 
-from slipcas.control.simulation.goals import GoalSchedule, as_goal_schedule, sinusoid_goal, step_goal
+from slipcas.control.simulation.goals import Goals, GoalSchedule, as_goal_schedule, sinusoid_goal, step_goal
 from slipcas.control.simulation.loop import SimulationResult, simulate
 from slipcas.control.simulation.plants import ModelPlant, plant_from_model
 from slipcas.control.simulation.protocols import (
+    ControlLaw,
     Controller,
     MeasuringPlant,
     Plant,
@@ -21,7 +22,7 @@ from slipcas.control.simulation.protocols import (
 )
 from slipcas.control.simulation.step import Stride, closed_loop_step
 
-__all__ = ["simulate", "SimulationResult", "ModelPlant", "plant_from_model", "GoalSchedule",
-           "as_goal_schedule", "step_goal", "sinusoid_goal", "Controller", "RecordingController", "Plant",
+__all__ = ["simulate", "SimulationResult", "ModelPlant", "plant_from_model", "GoalSchedule", "Goals",
+           "as_goal_schedule", "step_goal", "sinusoid_goal", "ControlLaw", "Controller", "RecordingController", "Plant",
            "ReportingPlant", "MeasuringPlant", "UpdateReport", "as_controller", "as_plant", "Stride",
            "closed_loop_step"]

@@ -8,13 +8,16 @@ constant goal or a per-stride sequence into one; :func:`step_goal` and
 from __future__ import annotations
 
 import math
-from typing import Callable, Sequence
+from typing import Callable, Sequence, Union
 
 import numpy as np
 
-__all__ = ["GoalSchedule", "as_goal_schedule", "step_goal", "sinusoid_goal"]
+__all__ = ["GoalSchedule", "Goals", "as_goal_schedule", "step_goal", "sinusoid_goal"]
 
+#: the goal ``[z*, ydot*]`` (m, m/s) of stride ``n`` that starts at time ``t`` (s)
 GoalSchedule = Callable[[int, float], np.ndarray]
+#: what ``simulate(goals=)`` takes: one goal, one goal per stride (N, 2), or a schedule
+Goals = Union[Sequence[float], Sequence[Sequence[float]], np.ndarray, GoalSchedule]
 
 
 def _goal(name: str, value) -> np.ndarray:
@@ -24,7 +27,7 @@ def _goal(name: str, value) -> np.ndarray:
     return g
 
 
-def as_goal_schedule(goals) -> GoalSchedule:
+def as_goal_schedule(goals: Goals) -> GoalSchedule:
     """A schedule from a constant ``[z*, ydot*]``, an ``(N, 2)`` sequence (stride ``n``
     gets row ``min(n, N-1)``) or a callable ``(n, t)`` (returned checked)."""
     if callable(goals):

@@ -26,7 +26,7 @@ from typing import IO, Any, Callable
 import numpy as np
 
 from slipcas.control.simulation import outcome
-from slipcas.control.simulation.goals import GoalSchedule, as_goal_schedule
+from slipcas.control.simulation.goals import Goals, GoalSchedule, as_goal_schedule
 from slipcas.control.simulation.plants import ModelPlant, plant_from_model
 from slipcas.control.simulation.protocols import (
     ControlLaw,
@@ -39,6 +39,7 @@ from slipcas.control.simulation.protocols import (
 from slipcas.control.simulation.step import Stride, closed_loop_step
 from slipcas.figures import PlotTarget
 from slipcas.models.arguments import ArrayLike
+from slipcas.models.base import HopperModel
 
 __all__ = ["SimulationResult", "simulate", "plant_from_model", "ModelPlant"]
 
@@ -316,7 +317,7 @@ class SimulationResult:
             control_names=names, label=rows[0]["label"],
         )
 
-    def trajectory(self, model, samples: int = 60) -> dict[str, np.ndarray]:
+    def trajectory(self, model: HopperModel, samples: int = 60) -> dict[str, np.ndarray]:
         """The continuous hip trajectory of every completed stride, for plots.
 
         Each stride is re-simulated by ``model.trajectory`` (exact map) from the recorded
@@ -421,7 +422,7 @@ def simulate(
     controller: Controller | ControlLaw,
     plant: Plant,
     X0: ArrayLike,
-    goals,
+    goals: Goals,
     strides: int,
     adapt_from: int = 0,
     label: str = "",

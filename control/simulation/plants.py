@@ -14,8 +14,9 @@ import numpy as np
 
 from slipcas.control.simulation.robot import ApexNoise, Encoder, RobotPlant
 from slipcas.errors import ArgumentError
+from slipcas.maps.return_map import ReturnMap
 from slipcas.models.arguments import ArrayLike
-from slipcas.models.base import as_vector
+from slipcas.models.base import HopperModel, as_vector
 from slipcas.vocabulary import renamed_argument
 
 __all__ = ["ModelPlant", "MapPlant", "plant_from_model", "RobotPlant", "Encoder", "ApexNoise"]
@@ -66,7 +67,7 @@ class ModelPlant:
         invalid controls.
     """
 
-    def __init__(self, model, p_true: ArrayLike, change_at: int | None = None,
+    def __init__(self, model: HopperModel, p_true: ArrayLike, change_at: int | None = None,
                  p_after: ArrayLike | None = None, kind: str = "exact", steps: int | None = None,
                  method: str | None = None):
         if method is not None:
@@ -135,7 +136,7 @@ class MapPlant:
         True ``[k, d]`` (N/m, N s/m), also reported as :attr:`p`.
     """
 
-    def __init__(self, return_map, p_true: ArrayLike):
+    def __init__(self, return_map: ReturnMap, p_true: ArrayLike):
         self.map = return_map
         self.p = np.asarray(p_true, dtype=float)
 
@@ -146,7 +147,7 @@ class MapPlant:
         return self.map.step(X, u, self.p)
 
 
-def plant_from_model(model, p_true: ArrayLike, change_at: int | None = None,
+def plant_from_model(model: HopperModel, p_true: ArrayLike, change_at: int | None = None,
                      p_after: ArrayLike | None = None, kind: str = "exact",
                      steps: int | None = None, method: str | None = None) -> ModelPlant:
     """A :class:`ModelPlant` (see there for the parameters)."""

@@ -27,7 +27,7 @@ import numpy as np
 from slipcas.errors import ArgumentError, SensorError
 from slipcas.estimation.apex import MIN_FLIGHT_SAMPLES, ApexEstimate, FlightFitError, apex_from_flight
 from slipcas.models.arguments import ArrayLike, check_parameters
-from slipcas.models.base import DEFAULT_TAU_MAX, as_vector
+from slipcas.models.base import DEFAULT_TAU_MAX, HopperModel, as_vector
 
 __all__ = ["ApexNoise", "Encoder", "Flight", "RobotPlant", "SensorError", "THESIS_TAU_MAX",
            "with_leg_mass"]
@@ -200,7 +200,7 @@ class Encoder:
             raise SensorError(f"stride {stride}: bad sensor samples, the apex fit refused them: {exc}") from exc
 
 
-def with_leg_mass(model, m_leg: float):
+def with_leg_mass(model: HopperModel, m_leg: float) -> HopperModel:
     """A copy of ``model`` (same class and constants) with leg mass ``m_leg`` (kg)."""
     if float(m_leg) == model.m_leg:
         return model
@@ -260,7 +260,7 @@ class RobotPlant:
         From a call, when the sensor cannot measure the apex.
     """
 
-    def __init__(self, model, p_true: ArrayLike, m_leg: float | None = None,
+    def __init__(self, model: HopperModel, p_true: ArrayLike, m_leg: float | None = None,
                  tau_max: float = THESIS_TAU_MAX, angle_error: float | ArrayLike = 0.0,
                  sensor: Encoder | ApexNoise | None = Encoder(), seed: int | None = None,
                  kind: str = "exact"):

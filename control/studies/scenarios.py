@@ -29,6 +29,7 @@ from slipcas.control.adaptive.controller import CONFIG_LABELS, AdaptiveControlle
 from slipcas.control.simulation.goals import sinusoid_goal, step_goal
 from slipcas.control.simulation.loop import simulate
 from slipcas.control.simulation.plants import plant_from_model
+from slipcas.models.base import HopperModel
 
 __all__ = ["Scenario", "ScenarioResult", "SCENARIOS", "run_scenario", "summary_table",
            "PLANT_STEPS", "RECOVERY_TOL"]
@@ -181,7 +182,8 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in [
 ]}
 
 
-def run_scenario(name: str, plant: str = "exact", strides: int | None = None, model=None) -> ScenarioResult:
+def run_scenario(name: str, plant: str = "exact", strides: int | None = None,
+                 model: HopperModel | None = None) -> ScenarioResult:
     """Run every configuration of scenario ``name``.
 
     Parameters

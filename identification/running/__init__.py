@@ -16,6 +16,9 @@ thesis' 4.13, 4.15-4.19), :mod:`.synthetic` (logs from the package's own simulat
 """
 from __future__ import annotations
 
+import os
+from typing import Any
+
 from .gait import METRIC_UNITS, GaitMetrics, gait_metrics
 from .log_io import RunLog, RunLogError, as_run_logs, read_run_log
 from .strides import NoStrides, RunSegmentation, RunStride, segment_run
@@ -24,7 +27,8 @@ __all__ = ["read_run_log", "RunLog", "RunLogError", "as_run_logs", "segment_run"
            "RunStride", "NoStrides", "gait", "gait_metrics", "GaitMetrics", "METRIC_UNITS"]
 
 
-def gait(log, rho0: float, m: float | None = None, g: float = 9.81, **read_options) -> GaitMetrics:
+def gait(log: str | os.PathLike[str] | RunLog, rho0: float, m: float | None = None, g: float = 9.81,
+         **read_options: Any) -> GaitMetrics:
     """Gait metrics of one running log (a path or a :class:`RunLog`).
 
     Parameters

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import abc
 import math
-from typing import Any, ClassVar, Sequence
+from typing import Any, Callable, ClassVar, Sequence
 
 import casadi as ca
 import numpy as np
@@ -24,7 +24,12 @@ from slipcas.maps.front_end import NumericFrontEnd
 from slipcas.models.arguments import as_vector
 from slipcas.models.arguments import finite_float as _finite_float
 
-__all__ = ["DEFAULT_TAU_MAX", "STANCE_STATE", "HopperModel", "as_vector", "options_key"]
+__all__ = ["DEFAULT_TAU_MAX", "STANCE_STATE", "Expr", "HopperModel", "as_vector", "options_key"]
+
+#: what the model's symbolic hooks take and return: a CasADi expression (SX or MX; the graph
+#: builders are generic over both) or a plain number (the numeric reference evaluates the
+#: same hooks on floats), so Any to a type checker
+Expr = Any
 
 #: state integrated in stance: leg angle (rad), its rate (rad/s), leg length (m),
 #: its rate (m/s), energy dissipated by the damper (J), work done by the hip (J)
@@ -128,28 +133,28 @@ class HopperModel(MapFactory, NumericFrontEnd, abc.ABC):
 
     # ------------------------------------------------------------------ symbolic
     @abc.abstractmethod
-    def touchdown_length(self, u):
+    def touchdown_length(self, u: Expr) -> Expr:
         """Leg length at touchdown (m) as an expression of the controls."""
 
-    def torque(self, t, u, on=1):
+    def torque(self, t: Expr, u: Expr, on: Expr = 1) -> Expr:
         """Hip torque (N m) at stance time ``t`` (s since touchdown), times the switch
         ``on`` (1/0, may be symbolic) that selects the ramp's active part. Zero by default."""
         return 0 * t
 
-    def torque_end_time(self, u):
+    def torque_end_time(self, u: Expr) -> Expr | None:
         """Stance time (s) at which the hip torque switches off, or None if it has no kink."""
         return None
 
     @abc.abstractmethod
-    def liftoff_residual(self, x, u, p):
+    def liftoff_residual(self, x: Expr, u: Expr, p: Expr) -> Expr:
         """A length (m), positive in stance after bottom, that falls through zero at
         liftoff."""
 
     @abc.abstractmethod
-    def argument_ok(self, u, p):
+    def argument_ok(self, u: Expr, p: Expr) -> Expr:
         """Symbolic 1/0: the controls and parameters are admissible."""
 
-    def leg_force(self, x, p):
+    def leg_force(self, x: Expr, p: Expr) -> Expr:
         """Leg force along the leg, compression positive (N): ``k(rho0-rho) - d rho_d``."""
         return p[0] * (self.rho0 - x[2]) - p[1] * x[3]
 
@@ -158,7 +163,7 @@ class HopperModel(MapFactory, NumericFrontEnd, abc.ABC):
         """``m/(m + m_leg)``: the factor (4.3) of the stopper collision on the radial speed."""
         return self.m / (self.m + self.m_leg)
 
-    def stopper_collision(self, x):
+    def stopper_collision(self, x: Expr) -> Expr:
         """The stance state just after the stopper collision at liftoff (thesis (4.3)).
 
         Right before liftoff the extending body hits the leg's stopper and lifts the leg
@@ -173,7 +178,7 @@ class HopperModel(MapFactory, NumericFrontEnd, abc.ABC):
         r = self.liftoff_ratio
         return ca.vertcat(x[0], x[1], x[2], r * x[3], x[4], x[5])
 
-    def stopper_loss(self, x):
+    def stopper_loss(self, x: Expr) -> Expr:
         """Kinetic energy (J) of the body lost in the stopper collision at the liftoff state
         ``x``: ``m rho_d**2 (1 - r**2)/2`` with ``r = m/(m + m_leg)`` (0 when ``m_leg = 0``)."""
         if not self.m_leg:
@@ -181,7 +186,7 @@ class HopperModel(MapFactory, NumericFrontEnd, abc.ABC):
         r = self.liftoff_ratio
         return self.m * x[3] ** 2 * (1 - r**2) / 2
 
-    def stance_rhs(self, t, x, u, p, torque_on=1):
+    def stance_rhs(self, t: Expr, x: Expr, u: Expr, p: Expr, torque_on: Expr = 1) -> Expr:
         """Time derivative of the stance state :data:`STANCE_STATE`."""
         theta, theta_d, rho, rho_d = x[0], x[1], x[2], x[3]
         k, d = p[0], p[1]
@@ -225,36 +230,38 @@ class HopperModel(MapFactory, NumericFrontEnd, abc.ABC):
         CLI's default for ``slipcas step``)."""
         raise NotImplementedError(f"{type(self).__name__} defines no example control")
 
-    def latch_length(self, u):
+    def latch_length(self, u: Expr) -> Expr | None:
         """Leg length (m) at which the leg latches and lifts off before its force vanishes,
         as an expression of the controls, or None when the model has no latch."""
         return None
 
-    def passive_controls(self, theta, t_s):
+    def passive_controls(self, theta: Expr, t_s: Expr) -> Expr:
         """Controls (3) at touchdown angle ``theta`` (rad) that inject and remove no actuator
         energy (the deadbeat seed's reference stride); ``t_s`` (s) is a stance-time guess."""
         raise NotImplementedError(f"{type(self).__name__} defines no passive controls")
 
-    def deadbeat_controls(self, v, latch_edge):
+    def deadbeat_controls(self, v: Expr, latch_edge: Callable[[Expr], Expr]) -> Expr:
         """Controls (3) from the deadbeat unknowns ``v``; ``latch_edge(theta)`` gives the
         force-liftoff leg length (m) of the inverted map (built only when called).
         Default: the unknowns are the controls."""
         return ca.vertcat(*[v[i] for i in range(3)])
 
-    def deadbeat_margins(self, v, u, t_lo, x_b, limits):
+    def deadbeat_margins(self, v: Expr, u: Expr, t_lo: Expr, x_b: Expr,
+                         limits: Any) -> tuple[list[Expr], Expr | None]:
         """Model-specific limit margins (each >= 0 when respected, in its own unit) and the
         extra residual of the deadbeat system (None when the unknowns are just the two apex
         equations' worth). ``t_lo`` (s) and ``x_b`` (stance state at bottom) are the map's."""
         return [], None
 
-    def deadbeat_seed(self, theta, ok, dE, sweep, t_lo, t_s, latch_edge):
+    def deadbeat_seed(self, theta: Expr, ok: Expr, dE: Expr, sweep: Expr, t_lo: Expr, t_s: Expr, p: Expr,
+                      latch_edge: Callable[[Expr], Expr]) -> Expr:
         """Energy-balance seed of the deadbeat unknowns at touchdown angle ``theta`` (rad):
         ``dE`` (J) is the energy the stride must gain relative to the passive stride, which
         sweeps ``sweep`` (rad) in stance and lifts off after ``t_lo`` (s); ``ok`` (1/0) says
-        that stride completed; ``t_s`` (s) is the stance-time guess."""
+        that stride completed; ``t_s`` (s) is the stance-time guess; ``p`` is ``[k, d]``."""
         raise NotImplementedError(f"{type(self).__name__} defines no deadbeat seed")
 
-    def deadbeat_bounds(self, limits) -> tuple[list[float], list[float]]:
+    def deadbeat_bounds(self, limits: Any) -> tuple[list[float], list[float]]:
         """Lower and upper bounds of the deadbeat unknowns for the Ipopt fallback."""
         raise NotImplementedError(f"{type(self).__name__} defines no deadbeat bounds")
 
@@ -265,7 +272,7 @@ class HopperModel(MapFactory, NumericFrontEnd, abc.ABC):
         return dict(theta_min=-math.pi / 3, theta_max=math.pi / 6, rho_min=0.6 * self.rho0,
                     latch_margin=0.01 * self.rho0, tau_max=DEFAULT_TAU_MAX, t_f_min=0.02, t_f_max=0.3)
 
-    def deadbeat_limits_text(self, limits) -> str:
+    def deadbeat_limits_text(self, limits: Any) -> str:
         """One line naming the limits a deadbeat control of this model respects (for docs of
         generated code)."""
         return (f"theta_td in [{limits.theta_min:.6g}, {limits.theta_max:.6g}] rad, "

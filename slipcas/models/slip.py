@@ -1,11 +1,13 @@
 """The damped SLIP with leg-length control (LLC)."""
 from __future__ import annotations
 
+from typing import Any, Callable, Sequence
+
 import casadi as ca
 import numpy as np
 
 from slipcas.errors import ArgumentError
-from slipcas.models.base import HopperModel
+from slipcas.models.base import Expr, HopperModel
 
 
 def slip_controls(model, theta, s, latch_edge):
@@ -79,14 +81,14 @@ class Slip(HopperModel):
     def __init__(self, m: float = 1.0, rho0: float = 1.0, g: float = 9.81, m_leg: float = 0.0):
         super().__init__(m=m, rho0=rho0, g=g, m_leg=m_leg)
 
-    def touchdown_length(self, u):
+    def touchdown_length(self, u: Expr) -> Expr:
         return u[1]
 
-    def liftoff_residual(self, x, u, p):
+    def liftoff_residual(self, x: Expr, u: Expr, p: Expr) -> Expr:
         force_len = (self.rho0 - x[2]) - p[1] / p[0] * x[3]
         return ca.fmin(force_len, u[2] - x[2])
 
-    def argument_ok(self, u, p):
+    def argument_ok(self, u: Expr, p: Expr) -> Expr:
         return ca.logic_and(
             ca.logic_and(p[0] > 0, p[1] >= 0),
             ca.logic_and(
@@ -113,7 +115,7 @@ class Slip(HopperModel):
         """Leg lengths in :attr:`typical_controls` are in units of ``rho0``."""
         return (1.0, self.rho0, self.rho0)
 
-    def sample_typical_controls(self, theta, p, rng):
+    def sample_typical_controls(self, theta: np.ndarray, p: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """One of ``rho_td`` / ``rho_lo`` shortened by up to 15 % / 5 % of ``rho0``."""
         n = len(theta)
         delta = rng.uniform(-0.05, 0.15, n) * self.rho0
@@ -125,30 +127,32 @@ class Slip(HopperModel):
         """``[-0.2 rad, 0.97 rho0, rho0]``."""
         return [-0.2, 0.97 * self.rho0, self.rho0]
 
-    def latch_length(self, u):
+    def latch_length(self, u: Expr) -> Expr | None:
         return u[2]
 
-    def passive_controls(self, theta, t_s):
+    def passive_controls(self, theta: Expr, t_s: Expr) -> Expr:
         return ca.vertcat(theta, self.rho0, self.rho0)
 
-    def deadbeat_controls(self, v, latch_edge):
+    def deadbeat_controls(self, v: Expr, latch_edge: Callable[[Expr], Expr]) -> Expr:
         """Unknowns ``[theta_td, s]``: the signed leg command ``s`` (m) of
         :func:`slip_controls`."""
         return slip_controls(self, v[0], v[1], _lazy(v[1] >= 0, self.rho0, lambda: latch_edge(v[0])))
 
-    def deadbeat_margins(self, v, u, t_lo, x_b, limits):
+    def deadbeat_margins(self, v: Expr, u: Expr, t_lo: Expr, x_b: Expr,
+                         limits: Any) -> tuple[list[Expr], Expr | None]:
         L = limits
         return [u[1] - L.rho_min, u[2] - L.rho_min, u[2] - x_b[2] - L.latch_margin], None
 
-    def deadbeat_seed(self, theta, ok, dE, sweep, t_lo, t_s, p, latch_edge):
+    def deadbeat_seed(self, theta: Expr, ok: Expr, dE: Expr, sweep: Expr, t_lo: Expr, t_s: Expr, p: Expr,
+                      latch_edge: Callable[[Expr], Expr]) -> Expr:
         s = slip_command_seed(self, p[0], dE, _lazy(dE >= 0, self.rho0, lambda: latch_edge(theta)))
         return ca.vertcat(theta, ca.if_else(ok, s, 0))
 
-    def deadbeat_bounds(self, limits):
+    def deadbeat_bounds(self, limits: Any) -> tuple[list[float], list[float]]:
         L = limits
         return [L.theta_min, L.rho_min - self.rho0], [L.theta_max, self.rho0 - L.rho_min]
 
-    def deadbeat_limits_text(self, limits) -> str:
+    def deadbeat_limits_text(self, limits: Any) -> str:
         L = limits
         return (f"theta_td in [{L.theta_min:.6g}, {L.theta_max:.6g}] rad, leg lengths >= {L.rho_min:.6g} m, "
                 f"latch margin {L.latch_margin:.6g} m")
@@ -162,12 +166,12 @@ class Slip(HopperModel):
             return f"leg lengths rho_td, rho_lo outside (0, rho0 = {self.rho0:g}] m"
         return None
 
-    def check_control_entries(self, argument: str, v) -> None:
+    def check_control_entries(self, argument: str, v: Sequence[float]) -> None:
         for n, x in zip(self.control_names[1:], v[1:]):
             if not 0 < x <= self.rho0:
                 raise ValueError(f"{argument} {n} (m) must lie in (0, rho0 = {self.rho0}], got {x}")
 
-    def display_controls(self, u: list):
+    def display_controls(self, u: list) -> tuple[list, list[str], list[str]]:
         """The signed leg command: ``rho0 - rho_td`` and ``rho0 - rho_lo`` (one picture for
         both branches)."""
         return [u[0], self.rho0 - u[1], self.rho0 - u[2]], ["theta_td", "rho0 - rho_td", "rho0 - rho_lo"], \

@@ -2,12 +2,14 @@
 from __future__ import annotations
 
 import math
+from typing import Any, Callable, Sequence
 
 import casadi as ca
 import numpy as np
 
 from slipcas.errors import ArgumentError
-from slipcas.models.base import HopperModel
+from slipcas.models.arguments import ArrayLike
+from slipcas.models.base import Expr, HopperModel
 
 
 def tdslip_torque_seed(dE, dtheta):
@@ -87,22 +89,22 @@ class TdSlip(HopperModel):
                 f"TdSlip(torque_profile='ramp')")
         return super().map_options(kind, options)
 
-    def touchdown_length(self, u):
+    def touchdown_length(self, u: Expr) -> Expr:
         return self.rho0 + 0 * u[0]
 
-    def torque(self, t, u, on=1):
+    def torque(self, t: Expr, u: Expr, on: Expr = 1) -> Expr:
         if self.torque_profile == "constant":
             return on * u[1] + 0 * t
         return on * u[1] * (1 - t / u[2])
 
-    def torque_samples(self, t, u) -> np.ndarray:
+    def torque_samples(self, t: ArrayLike, u: ArrayLike) -> np.ndarray:
         """Hip torque (N m) at stance times ``t`` (s from touchdown, array), zero after ``t_f``."""
         t = np.asarray(t, dtype=float)
         on = (t >= 0) & (t <= float(u[2]))
         shape = np.ones_like(t) if self.torque_profile == "constant" else 1 - t / float(u[2])
         return np.where(on, float(u[1]) * shape, 0.0)
 
-    def torque_controls(self, t, tau, t_stance: float) -> tuple[float, float]:
+    def torque_controls(self, t: ArrayLike, tau: ArrayLike, t_stance: float) -> tuple[float, float]:
         """``(tau0, t_f)`` (N m, s) of this model's torque profile fitted to measured hip
         torques ``tau`` (N m) at stance times ``t`` (s from touchdown) of a stance lasting
         ``t_stance`` (s): a least-squares line through the samples where the torque is on
@@ -122,13 +124,13 @@ class TdSlip(HopperModel):
             return float(icpt), 10.0 * t_stance
         return float(icpt), float(-icpt / slope)
 
-    def torque_end_time(self, u):
+    def torque_end_time(self, u: Expr) -> Expr | None:
         return u[2]
 
-    def liftoff_residual(self, x, u, p):
+    def liftoff_residual(self, x: Expr, u: Expr, p: Expr) -> Expr:
         return (self.rho0 - x[2]) - p[1] / p[0] * x[3]
 
-    def argument_ok(self, u, p):
+    def argument_ok(self, u: Expr, p: Expr) -> Expr:
         return ca.logic_and(
             ca.logic_and(p[0] > 0, p[1] >= 0),
             ca.logic_and(u[2] > 0, ca.fabs(u[0]) < np.pi / 2),
@@ -146,7 +148,7 @@ class TdSlip(HopperModel):
     deadbeat_unknowns = ("theta_td", "tau0", "t_f")
     typical_controls = {"theta_td": (-0.45, -0.1), "tau0": (0.0, 10.0), "t_f": (0.04, 0.15)}
 
-    def sample_typical_controls(self, theta, p, rng):
+    def sample_typical_controls(self, theta: np.ndarray, p: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """``tau0`` in [0, 10] N m and ``t_f`` within +-25 % of the half natural period
         ``pi sqrt(m/k)``."""
         n = len(theta)
@@ -158,29 +160,31 @@ class TdSlip(HopperModel):
         """``[-0.3 rad, 3 N m, 0.09 s]``."""
         return [-0.3, 3.0, 0.09]
 
-    def passive_controls(self, theta, t_s):
+    def passive_controls(self, theta: Expr, t_s: Expr) -> Expr:
         return ca.vertcat(theta, 0, t_s)
 
-    def deadbeat_controls(self, v, latch_edge):
+    def deadbeat_controls(self, v: Expr, latch_edge: Callable[[Expr], Expr]) -> Expr:
         """Unknowns ``[theta_td, tau0, t_f]`` are the controls."""
         return ca.vertcat(v[0], v[1], v[2])
 
-    def deadbeat_margins(self, v, u, t_lo, x_b, limits):
+    def deadbeat_margins(self, v: Expr, u: Expr, t_lo: Expr, x_b: Expr,
+                         limits: Any) -> tuple[list[Expr], Expr | None]:
         """Torque and ramp-duration limits; the third equation ``t_f = t_lo`` (the ramp ends
         at liftoff) in units of ``sqrt(rho0/g)``."""
         L = limits
         tscale = math.sqrt(self.rho0 / self.g)
         return [L.tau_max - ca.fabs(v[1]), v[2] - L.t_f_min, L.t_f_max - v[2]], (v[2] - t_lo) / tscale
 
-    def deadbeat_seed(self, theta, ok, dE, sweep, t_lo, t_s, p, latch_edge):
+    def deadbeat_seed(self, theta: Expr, ok: Expr, dE: Expr, sweep: Expr, t_lo: Expr, t_s: Expr, p: Expr,
+                      latch_edge: Callable[[Expr], Expr]) -> Expr:
         tau0 = tdslip_torque_seed(dE, sweep)
         return ca.vertcat(theta, ca.if_else(ok, tau0, 0), ca.if_else(ok, t_lo, t_s))
 
-    def deadbeat_bounds(self, limits):
+    def deadbeat_bounds(self, limits: Any) -> tuple[list[float], list[float]]:
         L = limits
         return [L.theta_min, -L.tau_max, L.t_f_min], [L.theta_max, L.tau_max, L.t_f_max]
 
-    def deadbeat_limits_text(self, limits) -> str:
+    def deadbeat_limits_text(self, limits: Any) -> str:
         L = limits
         return (f"theta_td in [{L.theta_min:.6g}, {L.theta_max:.6g}] rad, |tau0| <= {L.tau_max:.6g} N m, "
                 f"t_f in [{L.t_f_min:.6g}, {L.t_f_max:.6g}] s, bottom leg length >= {L.rho_min:.6g} m")
@@ -194,6 +198,6 @@ class TdSlip(HopperModel):
             return "torque ramp duration t_f must be positive [s]"
         return None
 
-    def check_control_entries(self, argument: str, v) -> None:
+    def check_control_entries(self, argument: str, v: Sequence[float]) -> None:
         if not v[2] > 0:
             raise ValueError(f"{argument} t_f (s) must be positive, got {v[2]}")

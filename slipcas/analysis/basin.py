@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import pickle
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -24,10 +25,13 @@ from slipcas.control.simulation.plants import MapPlant
 from slipcas.control.simulation.protocols import FixedEstimate, LoopController, as_controller, as_plant
 from slipcas.control.simulation.step import closed_loop_step
 from slipcas.errors import ArgumentError, SlipcasError
+from slipcas.figures import PlotTarget
 from slipcas.models.arguments import check_parameters
 from slipcas.models.base import as_vector
 from slipcas.progress import Progress
 
+if TYPE_CHECKING:  # (matplotlib is imported only to draw)
+    from matplotlib.axes import Axes
 
 @dataclass
 class BasinResult(Result):
@@ -76,7 +80,7 @@ class BasinResult(Result):
         return (f"basin of {self.controller}: {int(self.converged.sum())}/{self.converged.size} initial apexes "
                 f"converge to z={self.X_goal[0]:.4g} m, ydot={self.X_goal[1]:.4g} m/s within {self.strides} strides")
 
-    def plot(self, target=None, *, ax=None):
+    def plot(self, target: PlotTarget = None, *, ax: Axes | None = None) -> Any:
         """The basin as an image over the initial apex grid.
 
         ``target``: None (a new figure, returned), a file path (.png/.pdf/.svg, written; the
@@ -320,7 +324,7 @@ class ParameterBasinResult(Result):
         return (f"parameter basin of {self.controller}: {int(self.converged.sum())}/{self.converged.size} initial "
                 f"estimates converge from z={self.X0[0]:.4g} m, ydot={self.X0[1]:.4g} m/s within {self.strides} strides")
 
-    def plot(self, target=None, *, ax=None):
+    def plot(self, target: PlotTarget = None, *, ax: Axes | None = None) -> Any:
         """The basin as an image over the estimate errors.
 
         ``target``: None (a new figure, returned), a file path (.png/.pdf/.svg, written; the

@@ -9,6 +9,7 @@ NaN (the branch is lost, e.g. past a fold).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
 
@@ -16,8 +17,13 @@ from slipcas.analysis.errors import NoFixedPoint
 from slipcas.analysis.fixed_point import find_fixed_point
 from slipcas.analysis.io import Result
 from slipcas.errors import ArgumentError
+from slipcas.figures import PlotTarget
+from slipcas.maps.return_map import ReturnMap
+from slipcas.models.arguments import ArrayLike
 from slipcas.models.base import as_vector
 
+if TYPE_CHECKING:  # (matplotlib is imported only to draw)
+    from matplotlib.axes import Axes
 
 @dataclass
 class ContinuationResult(Result):
@@ -78,7 +84,7 @@ class ContinuationResult(Result):
                 f"{int(f.sum())}/{f.size} gaits, {int(self.stable.sum())} stable, "
                 f"{int(self.fold.sum())} fold(s), {int(self.flip.sum())} flip(s)")
 
-    def plot(self, target=None, *, axes=None):
+    def plot(self, target: PlotTarget = None, *, axes: Sequence[Axes] | None = None) -> Any:
         """Apex and multipliers against the parameter, and in the complex plane (3 panels).
 
         ``target``: None (a new figure, returned), a file path (.png/.pdf/.svg, written; the
@@ -102,7 +108,8 @@ def _crossings(lam_prev: np.ndarray, lam: np.ndarray, level: float) -> bool:
     return beyond(lam_prev) != beyond(lam)
 
 
-def continuation(rmap, u, p, parameter: str, values, X0=None, free: str | None = None, target=None,
+def continuation(rmap: ReturnMap, u: ArrayLike, p: ArrayLike, parameter: str, values: ArrayLike,
+                 X0: ArrayLike | None = None, free: str | None = None, target: Mapping[str, float] | None = None,
                  progress: bool = False) -> ContinuationResult:
     """Follow a fixed point of ``rmap`` along ``parameter`` over ``values``.
 

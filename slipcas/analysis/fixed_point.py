@@ -14,15 +14,20 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
 from slipcas.analysis.errors import NoFixedPoint
 from slipcas.analysis.io import Result
 from slipcas.errors import ArgumentError, Status
+from slipcas.figures import PlotTarget
+from slipcas.maps.return_map import ReturnMap
 from slipcas.models.arguments import ArrayLike
 from slipcas.models.base import as_vector
+
+if TYPE_CHECKING:  # (matplotlib is imported only to draw)
+    from matplotlib.axes import Axes
 
 STATE_NAMES = ("z", "ydot")
 #: Newton stops when ``max|map(X) - X|`` (m, m/s) and the target error fall below this
@@ -89,7 +94,7 @@ class FixedPoint(Result):
                 f"multipliers [{mult}] ({'stable' if self.stable else 'not stable'}); "
                 f"residual {self.residual:.2e}")
 
-    def plot(self, target=None, *, ax=None):
+    def plot(self, target: PlotTarget = None, *, ax: Axes | None = None) -> Any:
         """The multipliers in the complex plane with the unit circle.
 
         ``target``: None (a new figure, returned), a file path (.png/.pdf/.svg, written; the
@@ -207,7 +212,7 @@ def _seeds(model, X0) -> list[np.ndarray]:
     return mid + [np.array([z, y]) for z in zs for y in ys if not (z == zs[1] and y == ys[1])]
 
 
-def find_fixed_point(rmap, u: ArrayLike, p: ArrayLike, X0: ArrayLike | None = None,
+def find_fixed_point(rmap: ReturnMap, u: ArrayLike, p: ArrayLike, X0: ArrayLike | None = None,
                      free: str | None = None, target: Mapping[str, float] | None = None,
                      tol: float = TOLERANCE, max_iter: int = MAX_ITER) -> FixedPoint:
     """A periodic gait of the apex map for controls ``u`` and parameters ``p``.

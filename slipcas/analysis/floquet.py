@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
@@ -22,8 +23,13 @@ from slipcas.analysis.fixed_point import sorted_multipliers
 from slipcas.analysis.io import Result
 from slipcas.backends.inline import inline_call
 from slipcas.errors import ArgumentError, Status, error_for_status
+from slipcas.figures import PlotTarget
+from slipcas.maps.return_map import ReturnMap
+from slipcas.models.arguments import ArrayLike
 from slipcas.models.base import as_vector, options_key
 
+if TYPE_CHECKING:  # (matplotlib is imported only to draw)
+    from matplotlib.axes import Axes
 
 @dataclass
 class FloquetResult(Result):
@@ -67,7 +73,7 @@ class FloquetResult(Result):
         """``max |multiplier|``."""
         return float(np.max(np.abs(self.multipliers)))
 
-    def plot(self, target=None, *, ax=None):
+    def plot(self, target: PlotTarget = None, *, ax: Axes | None = None) -> Any:
         """The multipliers in the complex plane with the unit circle.
 
         ``target``: None (a new figure, returned), a file path (.png/.pdf/.svg, written; the
@@ -86,7 +92,7 @@ def _result(X, J, Xn, label) -> FloquetResult:
                          residual=float(np.max(np.abs(np.asarray(Xn) - X))), label=label)
 
 
-def floquet(rmap, X, u, p) -> FloquetResult:
+def floquet(rmap: ReturnMap, X: ArrayLike, u: ArrayLike, p: ArrayLike) -> FloquetResult:
     """Multipliers of the apex map ``rmap`` at apex ``X`` (m, m/s) under controls ``u``
     and parameters ``p = [k, d]`` (N/m, N s/m): eigenvalues of ``d map / d X`` (AD).
 
@@ -107,8 +113,6 @@ def floquet(rmap, X, u, p) -> FloquetResult:
 def _plant_map(model, plant, default_kind: str, default_options: dict):
     """The plant's map Function and a cache key that names it by content (kind, options,
     model class and constants), so equal plants share one closed-loop Function."""
-    from slipcas.maps.return_map import ReturnMap
-
     if plant is None:
         plant = model.map(default_kind, **default_options)
     if not isinstance(plant, ReturnMap):

@@ -21,16 +21,20 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from slipcas.analysis.errors import NoViableCell
 from slipcas.analysis.io import Result
 from slipcas.errors import ArgumentError, Status
+from slipcas.figures import PlotTarget
 from slipcas.models.arguments import check_parameters
 from slipcas.models.base import as_vector
 from slipcas.vocabulary import renamed_argument
 
+if TYPE_CHECKING:  # (matplotlib is imported only to draw)
+    from matplotlib.axes import Axes
 
 def apex_speed(model, z, energy: float) -> np.ndarray:
     """Forward apex speed ``sqrt(2 (E/m - g z))`` (m/s) at height ``z`` (m) and energy
@@ -137,7 +141,7 @@ class ViabilityResult(Result):
                 f"states ({span}), {self.viable.sum()}/{self.cells} viable cells, {self.failed.sum()} failing; "
                 f"energy drift {self.energy_drift:.1e}; {self.cells_per_second:,.0f} cells/s")
 
-    def plot(self, target=None, *, ax=None):
+    def plot(self, target: PlotTarget = None, *, ax: Axes | None = None) -> Any:
         """The grid as an image: failing, non-viable and viable cells.
 
         ``target``: None (a new figure, returned), a file path (.png/.pdf/.svg, written; the

@@ -27,7 +27,7 @@ import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, ClassVar, Union
+from typing import Any, ClassVar, Union, overload
 
 import numpy as np
 
@@ -105,6 +105,12 @@ class SampledLog:
     ``row_label`` fields and set :attr:`error_class`."""
 
     error_class: ClassVar[type] = HopLogError
+    # the fields every subclass has (declared here for type checkers; the dataclass
+    # subclasses define them)
+    path: str
+    t: np.ndarray
+    rows: np.ndarray
+    row_label: str
 
     @property
     def name(self) -> str:
@@ -212,6 +218,10 @@ class HopLog(SampledLog):
 
 
 # ------------------------------------------------------------------------ units
+@overload
+def _norm_unit(u: str) -> str: ...
+@overload
+def _norm_unit(u: None) -> None: ...
 def _norm_unit(u: str | None) -> str | None:
     if u is None:
         return None
@@ -249,7 +259,9 @@ def _height_scale(path, row, unit, counts_per_m, arg, row_label="row") -> float:
     if counts_per_m is not None:
         raise HopLogError(path, None, f"counts_per_m={counts_per_m!r} given but the height unit "
                           f"is {u!r}, not counts (set height_unit='counts')", row_label)
-    return HEIGHT_UNITS[u]
+    scale = HEIGHT_UNITS[u]
+    assert scale is not None  # (counts are handled above)
+    return scale
 
 
 def _check_offset(path, height_offset) -> float:

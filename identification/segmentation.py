@@ -38,12 +38,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.ndimage import median_filter
 from scipy.signal import butter, find_peaks, sosfiltfilt
 
 from .log_io import TIME_UNITS, HopLog, HopLogError, UnitError, log_origin
+
+if TYPE_CHECKING:  # (the running package builds on this module)
+    from .running.log_io import RunLog
 
 __all__ = [
     "Stride",
@@ -379,7 +383,7 @@ def _unit_diagnosis(a: float, g: float, t_unit: str, z_unit: str) -> str:
     return " Or: ".join(parts) + fix
 
 
-def check_units(log: HopLog, g: float = 9.81, sigma: float | None = None) -> tuple[float, int]:
+def check_units(log: HopLog | RunLog, g: float = 9.81, sigma: float | None = None) -> tuple[float, int]:
     """Raise :class:`UnitError` if the flights' curvature disagrees with ``g`` by > 10 %.
 
     Returns ``(curvature m/s^2, number of flights measured)``; ``(nan, 0)`` when no

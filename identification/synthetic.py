@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 from scipy.optimize import brentq
@@ -334,10 +334,10 @@ def synthesize_hop_log(
         :func:`read_hop_log` needs in ``read_options``.
     """
     heights = tuple(float(h) for h in np.atleast_1d(np.asarray(apex0, dtype=float)))
-    params = dict(k=k, d=d, m=m, rho0=rho0, m_leg=m_leg, g=g, apex0=apex0, liftoff=liftoff,
-                  sample_rate=sample_rate, noise=noise, encoder_cpr=encoder_cpr,
-                  decoding=decoding, pulley_ratio=pulley_ratio, boom_length=boom_length,
-                  pivot_height=pivot_height, seed=seed)
+    params: dict[str, Any] = dict(k=k, d=d, m=m, rho0=rho0, m_leg=m_leg, g=g, apex0=apex0, liftoff=liftoff,
+                                  sample_rate=sample_rate, noise=noise, encoder_cpr=encoder_cpr,
+                                  decoding=decoding, pulley_ratio=pulley_ratio, boom_length=boom_length,
+                                  pivot_height=pivot_height, seed=seed)
     _check_session(params, heights, hold=hold, rest=rest, lift=lift, jitter=jitter, time_unit=time_unit,
                    height_unit=height_unit, counts_per_m=counts_per_m)
     rng = np.random.default_rng(seed)
@@ -349,21 +349,21 @@ def synthesize_hop_log(
     if isinstance(gaps, (int, np.integer)):
         picks = rng.choice(len(flights), size=min(int(gaps), len(flights)), replace=False)
         gaps = [(float(rng.uniform(*flights[j])), 0.02) for j in sorted(picks)]
-    gaps = _check_pairs("gaps", gaps, 2)
+    gap_spans = _check_pairs("gaps", gaps, 2)
     keep = np.ones(ts.size, bool)
-    for tg, dur in gaps:
+    for tg, dur in gap_spans:
         keep &= ~((ts >= tg) & (ts < tg + dur))
     ts = ts[keep]
     z_true = _true_heights(ses.segs, ts)
     z_noisy = z_true + noise * rng.standard_normal(ts.size)
-    glitches = _glitch_spans(rng, glitches, flights, ts)
-    for tg, dur, jump in glitches:
+    glitch_spans = _glitch_spans(rng, glitches, flights, ts)
+    for tg, dur, jump in glitch_spans:
         z_noisy[(ts >= tg) & (ts < tg + max(dur, 1e-9))] += jump
         ses.excluded.append((tg, tg + dur, "glitch"))
     z_meas, read_options, extra = _measure(z_noisy, height_unit, columns, counts_per_m, encoder_cpr, decoding,
                                            pulley_ratio, boom_length, pivot_height)
     params.update(extra)
-    params.update(hold=hold, rest=rest, lift=lift, jitter=jitter, gaps=gaps, glitches=glitches)
+    params.update(hold=hold, rest=rest, lift=lift, jitter=jitter, gaps=gap_spans, glitches=glitch_spans)
     out = SyntheticHopLog(t=ts, z=z_meas, z_true=z_true, apexes=ses.apexes, bottoms=ses.bottoms,
                           params=params, excluded=sorted(ses.excluded), read_options=read_options)
     if path is not None:
@@ -423,9 +423,11 @@ class _Session:
 
 def _session(k, d, m, rho0, m_leg, g, heights, liftoff, hold, rest, lift, settle) -> _Session:
     """The session: (held) release, hops, rest, hand lift, held, release, ..."""
-    segs, apexes, bottoms, excluded, hop_apexes = [], [], [], [], []
+    segs: list[tuple[float, Any]] = []  # (start time s, the height function from then on)
+    excluded: list[tuple[float, float, str]] = []
+    apexes, bottoms, hop_apexes = [], [], []
     t = 0.0
-    t_rest = t_end = None
+    t_rest = t_end = math.nan  # (set by the first drop's stride simulation)
     for i, h in enumerate(heights):
         thrown = i == 0 and hold <= 0
         if i > 0:
@@ -510,7 +512,7 @@ def _measure(z_noisy, height_unit, columns, counts_per_m, encoder_cpr, decoding,
 
 def _csv_meta(params: dict, heights: tuple, read_options: dict, height_unit: str) -> dict:
     """The ``# key: value`` lines of the CSV: the truth and the session's recipe."""
-    meta = {"source": "slipcas.identification.synthesize_hop_log (synthetic)"}
+    meta: dict[str, Any] = {"source": "slipcas.identification.synthesize_hop_log (synthetic)"}
     meta.update({f"true_{n}": params[n] for n in ("k", "d", "m", "rho0", "m_leg", "g")})
     meta.update({n: params[n] for n in ("liftoff", "sample_rate", "noise", "encoder_cpr",
                                         "decoding", "pulley_ratio", "boom_length", "seed")})
@@ -532,12 +534,12 @@ def _csv_meta(params: dict, heights: tuple, read_options: dict, height_unit: str
 
 #: Recipe of the shipped example logs (``identification/data``): Table 4.2 values,
 #: ``m_leg = 0.3 kg`` (our assumption), five throws from 0.36 to 0.44 m, 1 kHz, 0.2 mm noise.
-EXAMPLE_RECIPE = [dict(k=2350.0, d=6.09, m=2.58, rho0=0.225, m_leg=0.3, apex0=0.36 + 0.02 * i,
-                       seed=4200 + i) for i in range(5)]
+EXAMPLE_RECIPE: list[dict[str, Any]] = [
+    dict(k=2350.0, d=6.09, m=2.58, rho0=0.225, m_leg=0.3, apex0=0.36 + 0.02 * i, seed=4200 + i) for i in range(5)]
 
 #: Recipe of the shipped raw-logger examples: the same robot dropped by hand as on a real
 #: rig - held still, let go, resting, carried up again; a glitch, jitter, a gap.
-RAW_EXAMPLE_RECIPE = {
+RAW_EXAMPLE_RECIPE: dict[str, dict[str, Any]] = {
     # 500 Hz logger, ms and mm columns, 4 drops, 50 us jitter, a 20 ms gap, one glitch
     "raw_drops_500hz.csv": dict(k=2350.0, d=6.09, m=2.58, rho0=0.225, m_leg=0.3,
                                 apex0=(0.40, 0.37, 0.43, 0.39), hold=0.6, sample_rate=500.0,
@@ -557,8 +559,8 @@ def write_example_logs(directory: str | Path, raw: bool = True) -> list[str]:
     (``raw=True``) the raw-logger files of :data:`RAW_EXAMPLE_RECIPE`."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    out = [synthesize_hop_log(directory / f"hop_table42_{i}.csv", **kw).path
+    out = [str(synthesize_hop_log(directory / f"hop_table42_{i}.csv", **kw).path)
            for i, kw in enumerate(EXAMPLE_RECIPE)]
     if raw:
-        out += [synthesize_hop_log(directory / name, **kw).path for name, kw in RAW_EXAMPLE_RECIPE.items()]
+        out += [str(synthesize_hop_log(directory / name, **kw).path) for name, kw in RAW_EXAMPLE_RECIPE.items()]
     return out

@@ -7,6 +7,7 @@ Not code-generatable (Ipopt), so not part of :mod:`~slipcas.control.deadbeat.gra
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -32,7 +33,7 @@ def newton_from(graph: DeadbeatGraph, X, X_goal, p, v0) -> dict:
     vs = rf(v0, np.concatenate([X, X_goal, p]))
     iterations = newton_iterations(rf)
     res = graph.check(X, X_goal, p, v0, vs)
-    out = {k: np.asarray(val.full(), dtype=float).ravel() for k, val in zip(CHECK_OUTPUTS, res)}
+    out: dict[str, Any] = {k: np.asarray(val.full(), dtype=float).ravel() for k, val in zip(CHECK_OUTPUTS, res)}
     out["newton_iterations"] = iterations
     # fast_newton evaluates residual and Jacobian once per iteration and once more
     out["jacobians"] = None if iterations is None else iterations + 1

@@ -276,8 +276,8 @@ def _build(eq: DeadbeatEquations) -> DeadbeatGraph:
         tag = name + ("_traced" if traced else "")
         from_start = (_polish_or_newton(tag, polish, st, traced) if exact else _newton_from(tag, st, traced))
         seeded = _seeded(tag, st, traced)
-        cold = _cold(tag, aas.solve, from_start, seeded, n, traced) if exact else None
-        if exact and not traced:
+        cold = _cold(tag, aas.solve, from_start, seeded, n, traced) if aas is not None else None
+        if cold is not None and not traced:  # (the exact map's: aas and cold exist)
             X, Xg, p = st.sy.X, st.sy.X_goal, st.sy.p
             solve = ca.Function(f"{name}_solve", [X, Xg, p], cold(X, Xg, p)[:-1], list(_IN), list(SOLVE_OUTPUTS))
         else:

@@ -4,6 +4,10 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # (the limits are plain numbers: no model import needed to hold them)
+    from slipcas.models.base import HopperModel
 
 
 @dataclass(frozen=True)
@@ -37,7 +41,7 @@ class DeadbeatLimits:
     t_f_min: float | None = None
     t_f_max: float | None = None
 
-    def resolved(self, model) -> "DeadbeatLimits":
+    def resolved(self, model: HopperModel) -> "DeadbeatLimits":
         """A copy with every ``None`` replaced by the default for ``model``; checks values.
 
         Raises

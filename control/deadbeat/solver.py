@@ -30,6 +30,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import casadi as ca
 import numpy as np
 
 from slipcas.backends.evaluator import evaluator
@@ -52,7 +53,7 @@ from slipcas.control.deadbeat.graph import (
 )
 from slipcas.control.deadbeat.limits import DeadbeatLimits
 from slipcas.control.deadbeat.status import DeadbeatStatus, InfeasibleGoal
-from slipcas.models.arguments import check_parameters
+from slipcas.models.arguments import ArrayLike, check_parameters
 from slipcas.models.base import HopperModel, as_vector
 from slipcas.precision import tolerances
 from slipcas.vocabulary import check_compiled, check_kind, renamed_argument
@@ -176,7 +177,7 @@ class Deadbeat:
     >>> u = db([1.5, 2.0], [1.55, 2.1], [1200.0, 8.0])   # doctest: +SKIP
     """
 
-    def __init__(self, model, map: str = "approx", limits: DeadbeatLimits | None = None,
+    def __init__(self, model: HopperModel, map: str = "approx", limits: DeadbeatLimits | None = None,
                  compiled: bool | str = False, fallback: bool = True, map_options: dict | None = None,
                  **options: Any):
         check_kind(map, "map")
@@ -214,7 +215,7 @@ class Deadbeat:
                                             fallback=self.fallback, map_options=self.map_options)))
 
     # ------------------------------------------------------------------ Functions
-    def latch_edge(self):
+    def latch_edge(self) -> ca.Function:
         """Models with a latch (``model.has_latch``, e.g. SLIP) only: ``(X, theta, p) -> L_f``
         (m), the force-liftoff leg length of the chosen map with the latch unused; a latch
         ``rho_lo >= L_f`` changes nothing."""
@@ -222,7 +223,7 @@ class Deadbeat:
             raise ValueError("latch_edge is defined for the SLIP model only (models with a latch)")
         return self.graph.latch_edge
 
-    def function(self):
+    def function(self) -> ca.Function:
         """The code-generatable deadbeat solve ``(X, X_goal, p) -> (u, status)``.
 
         ``status`` is a :class:`DeadbeatStatus` (0 when the goal is reached to
@@ -231,7 +232,7 @@ class Deadbeat:
         """
         return self.graph.function
 
-    def warm_function(self, carry_jacobian: bool = False):
+    def warm_function(self, carry_jacobian: bool = False) -> ca.Function:
         """The code-generatable warm-started solve ``(X, X_goal, p, v_prev) -> (u, v, status,
         warm)``; with ``carry_jacobian`` ``(X, X_goal, p, v_prev, B_prev) -> (u, v, status,
         warm, B)``, where ``B`` is the exact map's Broyden matrix at the end of the warm
@@ -250,7 +251,7 @@ class Deadbeat:
             raise ValueError(f"carry_jacobian must be True or False, got {carry_jacobian!r}")
         return self.graph.warm_function_carry if carry_jacobian else self.graph.warm_function
 
-    def batch(self, n: int, parallel: str = "serial"):
+    def batch(self, n: int, parallel: str = "serial") -> ca.Function:
         """The cold solve (``graph.solve``) mapped over ``n`` columns (for tables): inputs
         ``X``, ``X_goal``, ``p`` as (2, n) matrices; outputs (by name, see
         :data:`~slipcas.control.deadbeat.graph.SOLVE_OUTPUTS`) ``v0``, ``v``, ``u``,
@@ -291,7 +292,8 @@ class Deadbeat:
         native = self._compiled_solve()
         if native is not None:
             vals = native(X, X_goal, p, prev, B)
-            out = {k: np.atleast_1d(np.asarray(v, dtype=float)).ravel() for k, v in vals.as_dict().items()}
+            out: dict[str, np.ndarray] = {k: np.atleast_1d(np.asarray(v, dtype=float)).ravel()
+                                          for k, v in vals.as_dict().items()}
             out["B"] = out["B"].reshape(n, n, order="F")
             return out, _UNKNOWN
         out = self.graph.unpack(self.graph.traced(X, X_goal, p, prev, B).full())
@@ -318,7 +320,8 @@ class Deadbeat:
             counts = counts + _Counts(newton, int(steps), jac)
         return counts
 
-    def solve(self, X, X_goal, p, previous=None, jacobian=None) -> DeadbeatResult:
+    def solve(self, X: ArrayLike, X_goal: ArrayLike, p: ArrayLike, previous: ArrayLike | None = None,
+              jacobian: np.ndarray | None = None) -> DeadbeatResult:
         """The deadbeat control and how it was found.
 
         Parameters
@@ -354,7 +357,8 @@ class Deadbeat:
             raise InfeasibleGoal(f"Newton failed ({newton_reason}), fallback disabled", X_goal)
         return self.fallback_solve(X, X_goal, p, out["v0"], newton_reason, _spent=counts)
 
-    def fallback_solve(self, X, X_goal, p, start, reason: str = "", _spent: "_Counts | None" = None) -> DeadbeatResult:
+    def fallback_solve(self, X: ArrayLike, X_goal: ArrayLike, p: ArrayLike, start: ArrayLike, reason: str = "",
+                       _spent: "_Counts | None" = None) -> DeadbeatResult:
         """The Ipopt fallback (:class:`~slipcas.control.deadbeat.fallback.IpoptFallback`)
         from ``start`` (the unknowns the failed solve started from, ``v0`` of
         :meth:`batch`), then Newton from its optimum: a result with ``method="nlp"``.
@@ -414,7 +418,7 @@ class Deadbeat:
                              f"{list(self.model.deadbeat_unknowns)}), got {v.size}")
         return v if np.all(np.isfinite(v)) else None
 
-    def __call__(self, X, X_goal, p, previous=None) -> np.ndarray:
+    def __call__(self, X: ArrayLike, X_goal: ArrayLike, p: ArrayLike, previous: ArrayLike | None = None) -> np.ndarray:
         """The deadbeat control ``u`` (3,) for one stride from ``X`` to ``X_goal``
         (see :meth:`solve`)."""
         return self.solve(X, X_goal, p, previous).u

@@ -65,11 +65,12 @@ class InfeasibleGoal(SlipcasError, ValueError):
     def __init__(self, reason: str, X_goal, closest_X=None, closest_u=None, error: float = math.inf):
         self.reason = reason
         self.X_goal = np.asarray(X_goal, dtype=float)
-        self.closest_X = None if closest_X is None else np.asarray(closest_X, dtype=float)
+        cx = None if closest_X is None else np.asarray(closest_X, dtype=float)
+        self.closest_X = cx
         self.closest_u = None if closest_u is None else np.asarray(closest_u, dtype=float)
         self.error = float(error)
-        where = "" if closest_X is None else (
-            f"; closest reachable apex z={self.closest_X[0]:.6g} m, ydot={self.closest_X[1]:.6g} m/s "
+        where = "" if cx is None else (
+            f"; closest reachable apex z={cx[0]:.6g} m, ydot={cx[1]:.6g} m/s "
             f"(relative error {self.error:.3g})"
         )
         super().__init__(

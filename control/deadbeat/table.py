@@ -30,14 +30,18 @@ import itertools
 import json
 import math
 import time
+from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from slipcas.control.deadbeat.solver import Deadbeat, DeadbeatLimits, DeadbeatStatus, InfeasibleGoal
 from slipcas.errors import ArgumentError, SlipcasError
-from slipcas.models.arguments import as_vector, check_parameters
+from slipcas.figures import PlotTarget
+from slipcas.models.arguments import ArrayLike, as_vector, check_parameters
+from slipcas.models.base import HopperModel
 from slipcas.progress import Progress
 from slipcas.vocabulary import renamed_argument
 
@@ -371,7 +375,7 @@ class DeadbeatTable:
             wts.append(float(np.clip((v - ax[i]) / (ax[i + 1] - ax[i]), 0.0, 1.0)))
         return idx, wts
 
-    def __call__(self, X, X_goal, refine: bool = False) -> np.ndarray:
+    def __call__(self, X: ArrayLike, X_goal: ArrayLike, refine: bool = False) -> np.ndarray:
         """The interpolated control ``u`` (3,) for apex ``X`` and goal ``X_goal`` (m, m/s).
 
         Next to an infeasible cell: interpolated over the feasible surrounding cells, or
@@ -381,7 +385,7 @@ class DeadbeatTable:
         u, self.last_lookup = self.lookup(X, X_goal, refine=refine)
         return u
 
-    def lookup(self, X, X_goal, refine: bool = False) -> tuple[np.ndarray, LookupInfo]:
+    def lookup(self, X: ArrayLike, X_goal: ArrayLike, refine: bool = False) -> tuple[np.ndarray, LookupInfo]:
         """The control ``u`` (3,) for apex ``X`` and goal ``X_goal`` (m, m/s), and how it
         was found (:class:`LookupInfo`).
 
@@ -433,18 +437,18 @@ class DeadbeatTable:
             raise InfeasibleGoal(
                 f"every surrounding table cell is infeasible ({where}; {len(cells)} cell(s), reason: "
                 f"{'; '.join(reasons)}); try refine=True to solve the deadbeat exactly", X_goal)
-        w = np.array(weights)
+        wv = np.array(weights)
         vals = np.array([self.u[c] for c in cells])  # (n, 3)
         if self.rho_lo_eff is not None:
             vals = np.column_stack([vals, [self.rho_lo_eff[c] for c in cells]])
         if n_bad:
-            vals = self._fill_corners(vals, feas, np.array(corner_bits, dtype=float), w)
-        acc = w @ vals[:, :3]
+            vals = self._fill_corners(vals, feas, np.array(corner_bits, dtype=float), wv)
+        acc = wv @ vals[:, :3]
         if self.rho_lo_eff is not None:
             rho0 = self.constants["rho0"]
             all_inject = bool(np.all(vals[feas, 2] >= rho0))
             acc[1] = min(acc[1], rho0)
-            acc[2] = rho0 if all_inject else min(float(w @ vals[:, 3]), rho0)
+            acc[2] = rho0 if all_inject else min(float(wv @ vals[:, 3]), rho0)
         return acc, LookupInfo("feasible_corners" if n_bad else "interpolated", len(cells), n_bad)
 
     @staticmethod
@@ -466,14 +470,14 @@ class DeadbeatTable:
         return out
 
     @property
-    def model(self):
+    def model(self) -> HopperModel:
         """The :class:`~slipcas.Slip` / :class:`~slipcas.TdSlip` the table was built for
         (the builder's own instance, whose maps are already built, when there is one); an
         attribute, like :attr:`p` and :attr:`map_kind`."""
         built = self.__dict__.get("_model")
         if built is not None:
             return built
-        kw = {k: float(self.constants[k]) for k in ("m", "rho0", "g", "m_leg") if k in self.constants}
+        kw: dict[str, Any] = {k: float(self.constants[k]) for k in ("m", "rho0", "g", "m_leg") if k in self.constants}
         if "torque_profile" in self.constants:
             kw["torque_profile"] = str(self.constants["torque_profile"])
         self.__dict__["_model"] = self._model_class()(**kw)
@@ -507,7 +511,7 @@ class DeadbeatTable:
         return (short_repr(self, ["model_name", "map_kind", "p"])[:-1] +
                 f", grid={shape}, feasible={int(np.sum(self.feasible))}/{self.feasible.size})")
 
-    def plot(self, target=None, X=None):
+    def plot(self, target: PlotTarget = None, X: ArrayLike | None = None) -> Any:
         """Heat maps of the controls over the goal grid ``(z*, ydot*)`` for the current
         apex ``X`` nearest to ``X`` (default: the middle of the grid); infeasible goals
         grey (3 panels).
@@ -623,9 +627,11 @@ def _solve_rows(task) -> dict:
     return dict(u=u, X=Xr, v=v, res=res, method=method, reason=reason)
 
 
-def build_table(model, z=None, ydot=None, z_goal=None, ydot_goal=None, p=None, map: str = "exact",
-                limits: DeadbeatLimits | None = None, fallback: bool = True, progress: bool = True,
-                map_options: dict | None = None, executor=None, **options) -> DeadbeatTable:
+def build_table(model: HopperModel, z: ArrayLike | None = None, ydot: ArrayLike | None = None,
+                z_goal: ArrayLike | None = None, ydot_goal: ArrayLike | None = None, p: ArrayLike | None = None,
+                map: str = "exact", limits: DeadbeatLimits | None = None, fallback: bool = True,
+                progress: bool = True, map_options: dict | None = None, executor: Executor | None = None,
+                **options: Any) -> DeadbeatTable:
     """Solve the deadbeat control on every cell of a 4-D grid.
 
     Parameters

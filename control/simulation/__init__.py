@@ -36,7 +36,13 @@ _EXPORTS = {
 __getattr__, __dir__, _ALL = lazy_exports(__name__, _EXPORTS)
 
 if TYPE_CHECKING:  # the same names, for type checkers
-    from slipcas.control.simulation.goals import Goals, GoalSchedule, as_goal_schedule, sinusoid_goal, step_goal
+    from slipcas.control.simulation.goals import (
+        Goals,
+        GoalSchedule,
+        as_goal_schedule,
+        sinusoid_goal,
+        step_goal,
+    )
     from slipcas.control.simulation.loop import SimulationResult, simulate
     from slipcas.control.simulation.plants import ModelPlant, plant_from_model
     from slipcas.control.simulation.protocols import (

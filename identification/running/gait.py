@@ -3,15 +3,17 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from slipcas.atomic import replacing
 
 from ..result import _jsonable
-from .log_io import as_run_logs
+from .log_io import RunLog, as_run_logs
 from .strides import RunSegmentation, segment_run
 
 __all__ = ["GaitMetrics", "gait_metrics", "METRIC_UNITS"]
@@ -143,7 +145,8 @@ def gait_metrics(seg: RunSegmentation, m: float | None = None) -> GaitMetrics:
                        excluded=excluded)
 
 
-def gait(log, rho0: float, m: float | None = None, g: float = 9.81, **read_options) -> GaitMetrics:
+def gait(log: str | os.PathLike[str] | RunLog, rho0: float, m: float | None = None, g: float = 9.81,
+         **read_options: Any) -> GaitMetrics:
     """Gait metrics of one running log (a path or a :class:`RunLog`).
 
     Parameters

@@ -31,6 +31,7 @@ from scipy import stats
 
 from slipcas.atomic import replacing
 from slipcas.errors import SlipcasError
+from slipcas.models.base import HopperModel
 
 from ..lm import levenberg_marquardt
 from ..result import HALF_WIDTH_BAD, HALF_WIDTH_GOOD, _half_width, _jsonable
@@ -59,13 +60,13 @@ def _torque_cov(model, t, tau, u: np.ndarray, names) -> dict:
     if n < 4:
         return {}
     s2 = float(r @ r) / (n - 2)
-    J = []
+    columns = []
     for i, h in ((i0, 1e-4 * max(1.0, abs(u[i0]))), (i1, 1e-5)):
         up, um = u.copy(), u.copy()
         up[i] += h
         um[i] -= h
-        J.append((model.torque_samples(t, up) - model.torque_samples(t, um)) / (2 * h))
-    J = np.column_stack(J)
+        columns.append((model.torque_samples(t, up) - model.torque_samples(t, um)) / (2 * h))
+    J = np.column_stack(columns)
     C = s2 * np.linalg.pinv(J.T @ J)
     return {"tau0": float(C[0, 0]), "t_f": float(C[1, 1])}
 
@@ -304,7 +305,7 @@ def _assess(names, est, ci):
 
 def identify_running(
     logs: Any,
-    model,
+    model: HopperModel,
     *,
     map: str = "exact",
     p0: Sequence[float] | None = None,
@@ -447,11 +448,11 @@ def _start_and_bounds(model, p0, data: _StrideData, torque_gain: bool, angle_bia
     p0 = np.asarray(p0, dtype=float)
     if p0.shape != (2,) or not np.all(np.isfinite(p0)) or p0[0] <= 0 or p0[1] < 0:
         raise ValueError(f"p0 must be (k > 0 [N/m], d >= 0 [N s/m]), got {p0!r}")
-    q0 = list(p0) + ([1.0] if torque_gain else []) + ([0.0] if angle_bias else [])
-    lb = [p0[0] / 20, 1e-6] + ([0.2] if torque_gain else []) + ([-0.2] if angle_bias else [])
-    ub = [p0[0] * 20, 2 * math.sqrt(20 * p0[0] * model.m)] + ([5.0] if torque_gain else []) + \
-         ([0.2] if angle_bias else [])
-    q0, lb, ub = np.array(q0), np.array(lb), np.array(ub)
+    start = list(p0) + ([1.0] if torque_gain else []) + ([0.0] if angle_bias else [])
+    lower = [p0[0] / 20, 1e-6] + ([0.2] if torque_gain else []) + ([-0.2] if angle_bias else [])
+    upper = [p0[0] * 20, 2 * math.sqrt(20 * p0[0] * model.m)] + ([5.0] if torque_gain else []) + \
+        ([0.2] if angle_bias else [])
+    q0, lb, ub = np.array(start), np.array(lower), np.array(upper)
     q0[1] = max(q0[1], 1e-3)
     return q0, lb, ub
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 import casadi as ca
 import numpy as np
@@ -27,6 +27,8 @@ from scipy.optimize import fsolve
 
 from slipcas.atomic import replacing
 from slipcas.errors import StepError
+from slipcas.models.arguments import ArrayLike
+from slipcas.models.base import HopperModel
 
 from .log_io import RunLog
 
@@ -112,8 +114,8 @@ def thesis_open_loop(model=None):
 
 
 def synthesize_run_log(
-    model,
-    p: Sequence[float],
+    model: HopperModel,
+    p: ArrayLike,
     *,
     strides: int = 35,
     X0: Sequence[float] | None = None,
@@ -331,7 +333,7 @@ def write_run_csv(log: SyntheticRunLog, path: str | Path, meta: dict | None = No
 
 
 #: The shipped example running logs: file name -> (kind, how it was made).
-EXAMPLE_RUNS = {
+EXAMPLE_RUNS: dict[str, tuple[str, dict[str, Any]]] = {
     "run_tdslip_feedback_0.csv": ("identify", dict(seed=1)),
     "run_tdslip_feedback_1.csv": ("identify", dict(seed=2)),
     "run_thesis_open_loop.csv": ("open-loop", dict(seed=3)),

@@ -430,7 +430,7 @@ def generate(model, out_dir: str | os.PathLike, functions: Sequence[str] | None 
         f"{prefix}.h": T.wrapper_header(model, exports, work),
         f"{prefix}.c": T.wrapper_source(model, exports, work),
     }
-    if example:
+    if ex is not None:  # (example=True)
         texts["example_main.c"] = T.example_main(model, exports, ex)
         texts["bench_main.c"] = T.bench_main(model, exports, ex)
         texts["Makefile"] = T.makefile(model)

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any, Callable, Sequence, Union
 
 import numpy as np
 
+from slipcas.atomic import replacing
 from slipcas.errors import ArgumentError
 
 if TYPE_CHECKING:  # (matplotlib is imported only to draw)
@@ -93,7 +94,6 @@ def plot_to(target: PlotTarget, draw: Callable[[list], Any], panels: int = 1, fi
     if isinstance(target, (str, Path)) or hasattr(target, "__fspath__"):
         from matplotlib.figure import Figure  # no pyplot state, no GUI backend needed
 
-        from slipcas.atomic import replacing
 
         path = check_figure_path(target)
         fig = Figure(figsize=figsize, layout="constrained")

@@ -26,11 +26,12 @@ compiling is allowed, else the VM) and maps its status code to the text of :attr
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
-from slipcas.backends.evaluator import Evaluator, evaluator
+from slipcas.backends.evaluation import Evaluator, evaluator
+from slipcas.control.adaptive.estimators import ESTIMATOR_STATUS_TEXT, CovarianceEstimator, check_estimator
 from slipcas.control.adaptive.update_law import (  # noqa: F401  (re-exported: the names of this module's API)
     DAMPED,
     DEFAULT_MAP_OPTIONS,
@@ -47,14 +48,13 @@ from slipcas.control.adaptive.update_law import (  # noqa: F401  (re-exported: t
     packed_law_function,
     predictor_function,
 )
+from slipcas.control.deadbeat.limits import DeadbeatLimits
+from slipcas.control.deadbeat.solver import Deadbeat, InfeasibleGoal, warm_guess
+from slipcas.control.simulation.outcome import FAILED, deadbeat_step
 from slipcas.errors import ArgumentError
 from slipcas.models.arguments import ArrayLike, check_parameters
 from slipcas.models.base import HopperModel, as_vector
 from slipcas.vocabulary import Compiled, check_compiled, renamed_argument
-
-if TYPE_CHECKING:  # (the deadbeat is built on first use)
-    from slipcas.control.deadbeat.limits import DeadbeatLimits
-    from slipcas.control.deadbeat.solver import Deadbeat
 
 __all__ = ["AdaptiveController", "CONFIGURATIONS", "UpdateInfo", "predictor_function", "warm_factor"]
 
@@ -232,8 +232,6 @@ class AdaptiveController:
         estimator_options: dict | None = None,
         warm_start: bool = True,
     ):
-        from slipcas.control.adaptive.estimators import check_estimator
-
         self.estimator = check_estimator(estimator)
         p0 = as_vector("p0", p0, 2, ("k", "d"))
         check_parameters(p0[0], p0[1], name="p0")
@@ -271,8 +269,6 @@ class AdaptiveController:
         self._law = evaluator(packed_law_function(), "auto" if self._predictor.compiled else False, cheap=True)
         self._cov_estimator = None
         if self.estimator != "newton":  # rls / ekf (slipcas.control.adaptive.estimators)
-            from slipcas.control.adaptive.estimators import CovarianceEstimator
-
             self._cov_estimator = CovarianceEstimator(model, self.estimator, predictor, pred_opts, p0,
                                                       estimator_options)
         self._limits = limits
@@ -328,7 +324,7 @@ class AdaptiveController:
 
     @property
     def predictor_evaluator(self) -> Evaluator:
-        """The :class:`~slipcas.backends.evaluator.Evaluator` of the predictor Function
+        """The :class:`~slipcas.backends.evaluation.Evaluator` of the predictor Function
         ``(X, u, p) -> (X_pred, J, valid)``: whether it runs compiled, and why."""
         return self._predictor
 
@@ -336,8 +332,6 @@ class AdaptiveController:
     def deadbeat(self) -> Deadbeat:
         """The :class:`slipcas.control.Deadbeat` used by :meth:`control` (built lazily)."""
         if self._deadbeat is None:
-            from slipcas.control.deadbeat.solver import Deadbeat
-
             opts = self.approx_options if self.deadbeat_map == "approx" else self.exact_options
             self._deadbeat = Deadbeat(self.model, map=self.deadbeat_map, limits=self._limits,
                                       compiled=self._deadbeat_compiled, map_options=opts)
@@ -366,8 +360,6 @@ class AdaptiveController:
             returned and :attr:`last_control` says so; if there is none,
             :class:`slipcas.control.InfeasibleGoal` propagates.
         """
-        from slipcas.control.deadbeat.solver import InfeasibleGoal, warm_guess
-        from slipcas.control.simulation.outcome import FAILED, deadbeat_step
 
         previous = jacobian = None
         if self.warm_start and self._previous is not None:
@@ -465,8 +457,6 @@ class AdaptiveController:
         return info
 
     def _observe_cov(self, X, u, X_next, update, X_cov, p_before) -> UpdateInfo:
-        from slipcas.control.adaptive.estimators import ESTIMATOR_STATUS_TEXT
-
         est = self._cov_estimator
         assert est is not None  # called by observe only for an rls / ekf estimator
         p_new, status, v = est.update(X, u, X_next, self._p, self.bounds, self.max_rel_step,

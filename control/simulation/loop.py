@@ -36,8 +36,9 @@ from slipcas.control.simulation.protocols import (
     as_controller,
     as_plant,
 )
+from slipcas.control.simulation.result_plot import plot_result
 from slipcas.control.simulation.step import Stride, closed_loop_step
-from slipcas.figures import PlotTarget
+from slipcas.figures import PlotTarget, short_repr
 from slipcas.models.arguments import ArrayLike
 from slipcas.models.base import HopperModel
 
@@ -174,8 +175,6 @@ class SimulationResult:
 
     # ------------------------------------------------------------------ figure
     def __repr__(self) -> str:
-        from slipcas.figures import short_repr
-
         return short_repr(self, ["label", "status", "n_strides", "adapt_from"])
 
     def plot(self, path: PlotTarget = None, figsize: tuple[float, float] = (6.4, 7.2), dpi: int = 130) -> Any:
@@ -204,8 +203,6 @@ class SimulationResult:
         slipcas.ArgumentError
             A ValueError naming ``path`` if its extension is not a figure format or its folder does not exist.
         """
-        from slipcas.control.simulation.result_plot import plot_result
-
         return plot_result(self, path, figsize=figsize, dpi=dpi)
 
     # ------------------------------------------------------------------ export

@@ -20,6 +20,7 @@ import math
 
 import numpy as np
 
+from slipcas.control.deadbeat.solver import InfeasibleGoal
 from slipcas.errors import ERROR_BY_STATUS, SensorError, Status, StepError
 from slipcas.models.arguments import ArrayLike
 
@@ -166,8 +167,6 @@ def deadbeat_step(deadbeat, X: ArrayLike, X_goal: ArrayLike, p: ArrayLike, previ
         when the closest reachable apex was used (the next stride then starts from the
         energy seed).
     """
-    from slipcas.control.deadbeat.solver import InfeasibleGoal
-
     try:
         res = deadbeat.solve(X, X_goal, p, previous, jacobian)
     except InfeasibleGoal as exc:

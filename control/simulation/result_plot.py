@@ -11,7 +11,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
     from slipcas.control.simulation.loop import SimulationResult
 
-from slipcas.figures import FIGURE_FORMATS, PlotTarget, check_figure_path  # noqa: F401  (re-exported)
+from slipcas.figures import FIGURE_FORMATS, PlotTarget, check_figure_path, plot_to  # noqa: F401  (re-exported)  # noqa: F401  (re-exported)
 
 
 def draw_result(res: "SimulationResult", fig: "Figure | list") -> None:
@@ -57,7 +57,5 @@ def plot_result(res: "SimulationResult", path: PlotTarget = None, figsize: tuple
                 dpi: int = 130) -> Any:
     """The figure of :meth:`SimulationResult.plot` (see there): ``path`` is the target of
     :func:`slipcas.figures.plot_to` (None, a file path or matplotlib axes)."""
-    from slipcas.figures import plot_to
-
     return plot_to(path, lambda axes: draw_result(res, axes), panels=4, figsize=figsize, dpi=dpi,
                    layout=(4, 1))

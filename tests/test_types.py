@@ -80,7 +80,7 @@ def test_the_list_holds_every_module_that_defines_a_public_name():
 
 def test_mypy_is_clean_on_the_public_modules(request):
     pytest.importorskip("mypy", reason="mypy is in the test extra")
-    cache = request.config.cache
+    cache = getattr(request.config, "cache", None)  # (None under -p no:cacheprovider)
     base = Path(cache.mkdir("mypy")) if cache is not None else request.getfixturevalue("tmp_path")
     try:
         tree = _installed_layout(base / "tree")

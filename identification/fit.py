@@ -65,9 +65,9 @@ import casadi as ca
 import numpy as np
 from scipy import stats
 
+from slipcas.arguments import ArrayLike
 from slipcas.backends.evaluation import evaluator
 from slipcas.estimation.apex import MIN_FLIGHT_SAMPLES, FlightFitError, apex_from_flight
-from slipcas.models.arguments import ArrayLike
 from slipcas.vocabulary import Compiled, check_compiled, warn_deprecated
 
 from . import hop_model

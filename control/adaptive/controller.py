@@ -30,6 +30,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from slipcas.arguments import ArrayLike, check_parameters
 from slipcas.backends.evaluation import Evaluator, evaluator
 from slipcas.control.adaptive.estimators import ESTIMATOR_STATUS_TEXT, CovarianceEstimator, check_estimator
 from slipcas.control.adaptive.update_law import (  # noqa: F401  (re-exported: the names of this module's API)
@@ -52,7 +53,6 @@ from slipcas.control.deadbeat.limits import DeadbeatLimits
 from slipcas.control.deadbeat.solver import Deadbeat, InfeasibleGoal, warm_guess
 from slipcas.control.simulation.outcome import FAILED, deadbeat_step
 from slipcas.errors import ArgumentError
-from slipcas.models.arguments import ArrayLike, check_parameters
 from slipcas.models.base import HopperModel, as_vector
 from slipcas.vocabulary import Compiled, check_compiled, renamed_argument
 

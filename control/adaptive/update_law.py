@@ -40,9 +40,9 @@ from typing import Any, Sequence
 import casadi as ca
 import numpy as np
 
+from slipcas.arguments import ArrayLike
 from slipcas.backends.inline import inline_call
 from slipcas.maps.hybrid import finite_all
-from slipcas.models.arguments import ArrayLike
 from slipcas.models.base import options_key
 from slipcas.models.registry import _BUILTIN, model_class
 from slipcas.vocabulary import renamed_argument

@@ -37,11 +37,11 @@ from typing import Any
 
 import numpy as np
 
+from slipcas.arguments import ArrayLike, as_vector, check_parameters
 from slipcas.cluster import run_tasks
 from slipcas.control.deadbeat.solver import Deadbeat, DeadbeatLimits, DeadbeatStatus, InfeasibleGoal
 from slipcas.errors import ArgumentError, SlipcasError
 from slipcas.figures import PlotTarget, plot_to, short_repr
-from slipcas.models.arguments import ArrayLike, as_vector, check_parameters
 from slipcas.models.base import HopperModel
 from slipcas.models.registry import model_class, model_names
 from slipcas.progress import Progress

@@ -25,6 +25,7 @@ from typing import IO, Any, Callable
 
 import numpy as np
 
+from slipcas.arguments import ArrayLike
 from slipcas.control.simulation import outcome
 from slipcas.control.simulation.goals import Goals, GoalSchedule, as_goal_schedule
 from slipcas.control.simulation.plants import ModelPlant, plant_from_model
@@ -39,7 +40,6 @@ from slipcas.control.simulation.protocols import (
 from slipcas.control.simulation.result_plot import plot_result
 from slipcas.control.simulation.step import Stride, closed_loop_step
 from slipcas.figures import PlotTarget, short_repr
-from slipcas.models.arguments import ArrayLike
 from slipcas.models.base import HopperModel
 
 __all__ = ["SimulationResult", "simulate", "plant_from_model", "ModelPlant"]

@@ -20,9 +20,9 @@ import math
 
 import numpy as np
 
+from slipcas.arguments import ArrayLike
 from slipcas.control.deadbeat.solver import InfeasibleGoal
 from slipcas.errors import ERROR_BY_STATUS, SensorError, Status, StepError
-from slipcas.models.arguments import ArrayLike
 
 __all__ = ["OK", "INFEASIBLE", "FAILED", "CONVERGED", "STRIDE_CAP", "NON_FINITE_CONTROL", "PLANT_REJECTED",
            "NOT_FINITE", "NOT_ABOVE_GROUND", "SENSOR_FAILED", "UNKNOWN_STRIDE_TIME", "controller_failure",

@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from slipcas.arguments import ArrayLike
 from slipcas.control.simulation.robot import ApexNoise, Encoder, RobotPlant
 from slipcas.errors import ArgumentError
 from slipcas.maps.reference import reference_stride
 from slipcas.maps.return_map import ReturnMap
-from slipcas.models.arguments import ArrayLike
 from slipcas.models.base import HopperModel, as_vector
 from slipcas.vocabulary import renamed_argument
 

@@ -27,8 +27,8 @@ from typing import Any, Callable, Mapping, Protocol, runtime_checkable
 
 import numpy as np
 
+from slipcas.arguments import ArrayLike
 from slipcas.errors import ArgumentError
-from slipcas.models.arguments import ArrayLike
 
 __all__ = ["ControlLaw", "Controller", "RecordingController", "Plant", "ReportingPlant", "MeasuringPlant", "UpdateReport",
            "LoopController", "LoopPlant", "FixedEstimate", "as_controller", "as_plant", "DEFAULT_CONTROL_NAMES"]

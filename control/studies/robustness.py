@@ -31,13 +31,14 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
 from slipcas.cluster import run_tasks
-from slipcas.control import AdaptiveController, simulate
-from slipcas.control.plants import ApexNoise, Encoder, RobotPlant
+from slipcas.control.adaptive.controller import AdaptiveController
+from slipcas.control.simulation.loop import simulate
+from slipcas.control.simulation.robot import ApexNoise, Encoder, RobotPlant
 from slipcas.errors import ArgumentError
 from slipcas.models.registry import model_from_name
 from slipcas.progress import Progress
@@ -94,7 +95,7 @@ class RobustnessResult:
 
 
 def _plant_kwargs(axis: str, level: float, model) -> dict:
-    kw = dict(sensor=None, tau_max=math.inf)
+    kw: dict[str, Any] = dict(sensor=None, tau_max=math.inf)
     if axis == "noise":
         kw["sensor"] = ApexNoise(level * 5e-3, level * 0.05) if level else None
     elif axis == "encoder":

@@ -17,10 +17,10 @@ from slipcas.analysis.errors import NoFixedPoint
 from slipcas.analysis.fixed_point import find_fixed_point
 from slipcas.analysis.io import Result
 from slipcas.analysis.plots import plot_continuation
+from slipcas.arguments import ArrayLike
 from slipcas.errors import ArgumentError
 from slipcas.figures import PlotTarget, plot_to
 from slipcas.maps.return_map import ReturnMap
-from slipcas.models.arguments import ArrayLike
 from slipcas.models.base import as_vector
 from slipcas.progress import Progress
 

@@ -21,10 +21,10 @@ import numpy as np
 from slipcas.analysis.errors import NoFixedPoint
 from slipcas.analysis.io import Result
 from slipcas.analysis.plots import plot_multipliers
+from slipcas.arguments import ArrayLike
 from slipcas.errors import ArgumentError, Status
 from slipcas.figures import PlotTarget, plot_to
 from slipcas.maps.return_map import ReturnMap
-from slipcas.models.arguments import ArrayLike
 from slipcas.models.base import as_vector
 
 if TYPE_CHECKING:  # (matplotlib is imported only to draw)

@@ -22,12 +22,12 @@ import numpy as np
 from slipcas.analysis.fixed_point import sorted_multipliers
 from slipcas.analysis.io import Result
 from slipcas.analysis.plots import plot_multipliers
+from slipcas.arguments import ArrayLike
 from slipcas.backends.inline import inline_call
 from slipcas.control.adaptive.update_law import update_function
 from slipcas.errors import ArgumentError, Status, error_for_status
 from slipcas.figures import PlotTarget, plot_to
 from slipcas.maps.return_map import ReturnMap
-from slipcas.models.arguments import ArrayLike
 from slipcas.models.base import as_vector, options_key
 
 if TYPE_CHECKING:  # (matplotlib is imported only to draw)

@@ -12,10 +12,10 @@ from typing import Any, Callable, ClassVar
 
 import numpy as np
 
+from slipcas.arguments import ArrayLike, as_vector, check_parameters
 from slipcas.errors import ArgumentError, Status, error_for_status
 from slipcas.maps.outputs import StrideResult
 from slipcas.maps.trajectory import stride_trajectory
-from slipcas.models.arguments import ArrayLike, as_vector, check_parameters
 from slipcas.vocabulary import resolve_kind
 
 __all__ = ["NumericFrontEnd"]

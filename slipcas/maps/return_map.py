@@ -32,12 +32,12 @@ from typing import TYPE_CHECKING, Any, Callable, Sequence
 import casadi as ca
 import numpy as np
 
+from slipcas.arguments import ArrayLike
 from slipcas.backends.compiled import compile_function
 from slipcas.backends.evaluation import Evaluator, evaluator
 from slipcas.backends.evaluation import batch as column_batch
 from slipcas.backends.inline import inline_call
 from slipcas.errors import ArgumentError, Status, error_for_status
-from slipcas.models.arguments import ArrayLike
 from slipcas.vocabulary import Compiled, check_compiled, warn_deprecated
 
 if TYPE_CHECKING:  # (models import the maps)

@@ -7,8 +7,8 @@ from typing import Any, Callable, Sequence
 import casadi as ca
 import numpy as np
 
+from slipcas.arguments import ArrayLike
 from slipcas.errors import ArgumentError
-from slipcas.models.arguments import ArrayLike
 from slipcas.models.base import Expr, HopperModel
 
 

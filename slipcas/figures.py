@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Sequence, Union
+from typing import TYPE_CHECKING, Any, Callable, Sequence, TypeGuard, Union
 
 import numpy as np
 
@@ -47,7 +47,7 @@ def check_figure_path(path) -> Path:
     return p
 
 
-def _is_axes(obj) -> bool:
+def _is_axes(obj: object) -> TypeGuard[Axes]:
     try:
         from matplotlib.axes import Axes
     except ImportError:  # pragma: no cover
@@ -105,13 +105,13 @@ def plot_to(target: PlotTarget, draw: Callable[[list], Any], panels: int = 1, fi
         if panels == 1:
             draw([target])
             return target
-        fig, spec = target.figure, target.get_subplotspec()
+        parent, spec = target.figure, target.get_subplotspec()
         if spec is None:
             raise ArgumentError("target: these axes are not part of a grid; give a sequence of "
                                 f"{panels} axes instead")
         target.remove()
         grid = spec.subgridspec(rows, cols)
-        axes = [fig.add_subplot(grid[i // cols, i % cols]) for i in range(panels)]
+        axes = [parent.add_subplot(grid[i // cols, i % cols]) for i in range(panels)]
         draw(axes)
         return axes
     if isinstance(target, Sequence) and all(_is_axes(a) for a in target):

@@ -17,10 +17,12 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: the public modules: those defining the names of the three public ``__init__`` files (their
 #: imports and lazy ``_EXPORTS`` tables) and the subpackages users import from (models, maps,
-#: backends, estimation, analysis, codegen's ``generate``), as paths of the installed layout
+#: backends, estimation, analysis, codegen's ``generate``) and the two whose types the public
+#: signatures use (ArrayLike, PlotTarget), as paths of the installed layout
 #: (``slipcas/control`` is the checkout's ``control/``). Their imports are read for types only.
 PUBLIC = (
     "slipcas/__init__.py", "slipcas/errors.py", "slipcas/vocabulary.py", "slipcas/precision.py",
+    "slipcas/arguments.py", "slipcas/figures.py",
     "slipcas/models", "slipcas/maps", "slipcas/backends", "slipcas/estimation", "slipcas/analysis",
     "slipcas/codegen/__init__.py", "slipcas/codegen/exports.py",
     "slipcas/control/__init__.py", "slipcas/control/simulation", "slipcas/control/adaptive",

@@ -11,7 +11,7 @@ from matplotlib.ticker import MaxNLocator
 from slipcas.atomic import replacing
 
 from ..plotting import _KIND_STYLE
-from .gait import GaitMetrics
+from .metrics import GaitMetrics
 from .strides import RunSegmentation
 
 if TYPE_CHECKING:  # (the fit module imports casadi: not needed to draw)

@@ -10,7 +10,7 @@ the cache keys of the maps; the cache is the model's own :class:`~slipcas.maps.c
 """
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Callable, Hashable, cast
+from typing import Any, Callable, Hashable
 
 import casadi as ca
 
@@ -20,9 +20,6 @@ from slipcas.maps.cache import BuildCache
 from slipcas.maps.exact import ExactMapOptions, build_exact_map, build_exact_tangent
 from slipcas.maps.return_map import BACKENDS, ReturnMap, as_compiled
 from slipcas.vocabulary import warn_deprecated
-
-if TYPE_CHECKING:  # (the models build on this mixin)
-    from slipcas.models.base import HopperModel
 
 __all__ = ["MapFactory", "map_options_record", "options_key"]
 
@@ -195,7 +192,7 @@ class MapFactory:
         compiled = as_compiled(compiled)
         opts = self._options(kind, options)
         return self.cached_function(("return_map", kind, compiled, opts),
-                                    lambda: ReturnMap(cast("HopperModel", self), kind, compiled, opts.as_dict()))
+                                    lambda: ReturnMap(self, kind, compiled, opts.as_dict()))
 
     def cached_function(self, key: Hashable, builder: Callable[[], Any]) -> Any:
         """Cache any Function (or other object) derived from this model, built once by

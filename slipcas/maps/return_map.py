@@ -27,7 +27,7 @@ compiled evaluation keeps per-thread work arrays.
 from __future__ import annotations
 
 import threading
-from typing import TYPE_CHECKING, Any, Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import casadi as ca
 import numpy as np
@@ -39,9 +39,6 @@ from slipcas.backends.evaluation import batch as column_batch
 from slipcas.backends.inline import inline_call
 from slipcas.errors import ArgumentError, Status, error_for_status
 from slipcas.vocabulary import Compiled, check_compiled, warn_deprecated
-
-if TYPE_CHECKING:  # (models import the maps)
-    from slipcas.models.base import HopperModel
 
 #: the exact map's Jacobians of up to this many columns (all: 7) come from its forward
 #: tangents (:meth:`~slipcas.models.base.HopperModel.exact_tangent`): exact for the
@@ -124,7 +121,8 @@ class ReturnMap:
         As given (``compiled`` as True, False or "auto").
     """
 
-    def __init__(self, model: HopperModel, kind: str, compiled: bool | str, options: dict[str, Any]):
+    # (model: a HopperModel; Any here, as the models' layer sits above the maps')
+    def __init__(self, model: Any, kind: str, compiled: bool | str, options: dict[str, Any]):
         self.model = model
         self.kind = kind
         self.compiled = as_compiled(compiled)

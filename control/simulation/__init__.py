@@ -13,6 +13,7 @@ from slipcas._lazy import lazy_exports
 __getattr__, __dir__, _ALL = lazy_exports(__name__)
 
 if TYPE_CHECKING:  # the public names (``X as X``: re-exported), read by lazy_exports and type checkers
+    from slipcas.control.simulation.goals import Goals as Goals
     from slipcas.control.simulation.goals import GoalSchedule as GoalSchedule
     from slipcas.control.simulation.goals import as_goal_schedule as as_goal_schedule
     from slipcas.control.simulation.goals import sinusoid_goal as sinusoid_goal
@@ -21,6 +22,7 @@ if TYPE_CHECKING:  # the public names (``X as X``: re-exported), read by lazy_ex
     from slipcas.control.simulation.loop import simulate as simulate
     from slipcas.control.simulation.plants import ModelPlant as ModelPlant
     from slipcas.control.simulation.plants import plant_from_model as plant_from_model
+    from slipcas.control.simulation.protocols import ControlLaw as ControlLaw
     from slipcas.control.simulation.protocols import Controller as Controller
     from slipcas.control.simulation.protocols import MeasuringPlant as MeasuringPlant
     from slipcas.control.simulation.protocols import Plant as Plant
@@ -32,7 +34,7 @@ if TYPE_CHECKING:  # the public names (``X as X``: re-exported), read by lazy_ex
     from slipcas.control.simulation.step import Stride as Stride
     from slipcas.control.simulation.step import closed_loop_step as closed_loop_step
 
-__all__ = ["simulate", "SimulationResult", "ModelPlant", "plant_from_model", "GoalSchedule",
-           "as_goal_schedule", "step_goal", "sinusoid_goal", "Controller", "RecordingController", "Plant",
+__all__ = ["simulate", "SimulationResult", "ModelPlant", "plant_from_model", "GoalSchedule", "Goals",
+           "as_goal_schedule", "step_goal", "sinusoid_goal", "ControlLaw", "Controller", "RecordingController", "Plant",
            "ReportingPlant", "MeasuringPlant", "UpdateReport", "as_controller", "as_plant", "Stride",
            "closed_loop_step"]

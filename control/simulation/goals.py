@@ -8,13 +8,16 @@ constant goal or a per-stride sequence into one; :func:`step_goal` and
 from __future__ import annotations
 
 import math
-from typing import Callable, Sequence
+from typing import Callable, Sequence, Union
 
 import numpy as np
 
-__all__ = ["GoalSchedule", "as_goal_schedule", "step_goal", "sinusoid_goal"]
+__all__ = ["GoalSchedule", "Goals", "as_goal_schedule", "step_goal", "sinusoid_goal"]
 
+#: the goal ``[z*, ydot*]`` (m, m/s) of stride ``n`` that starts at time ``t`` (s)
 GoalSchedule = Callable[[int, float], np.ndarray]
+#: what ``simulate(goals=)`` takes: one goal, one goal per stride (N, 2), or a schedule
+Goals = Union[Sequence[float], Sequence[Sequence[float]], np.ndarray, GoalSchedule]
 
 
 def _goal(name: str, value) -> np.ndarray:
@@ -24,7 +27,7 @@ def _goal(name: str, value) -> np.ndarray:
     return g
 
 
-def as_goal_schedule(goals) -> GoalSchedule:
+def as_goal_schedule(goals: Goals) -> GoalSchedule:
     """A schedule from a constant ``[z*, ydot*]``, an ``(N, 2)`` sequence (stride ``n``
     gets row ``min(n, N-1)``) or a callable ``(n, t)`` (returned checked)."""
     if callable(goals):
@@ -50,8 +53,10 @@ def step_goal(before: Sequence[float], after: Sequence[float], at_stride: int | 
     if (at_stride is None) == (at_time is None):
         raise ValueError("give exactly one of at_stride, at_time")
 
+    at = at_time if at_time is not None else np.inf  # exactly one of at_stride, at_time is given
+
     def schedule(n: int, t: float) -> np.ndarray:
-        switched = n >= at_stride if at_stride is not None else t >= at_time
+        switched = n >= at_stride if at_stride is not None else t >= at
         return (a if switched else b).copy()
 
     return schedule

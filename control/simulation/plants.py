@@ -10,14 +10,14 @@ torque limit, servo error and a measured apex (:class:`Encoder`, :class:`ApexNoi
 """
 from __future__ import annotations
 
-from typing import Sequence
-
 import numpy as np
 
+from slipcas.arguments import ArrayLike
 from slipcas.control.simulation.robot import ApexNoise, Encoder, RobotPlant
 from slipcas.errors import ArgumentError
 from slipcas.maps.reference import reference_stride
-from slipcas.models.base import as_vector
+from slipcas.maps.return_map import ReturnMap
+from slipcas.models.base import HopperModel, as_vector
 from slipcas.vocabulary import renamed_argument
 
 __all__ = ["ModelPlant", "MapPlant", "plant_from_model", "RobotPlant", "Encoder", "ApexNoise"]
@@ -68,8 +68,8 @@ class ModelPlant:
         invalid controls.
     """
 
-    def __init__(self, model, p_true: Sequence[float], change_at: int | None = None,
-                 p_after: Sequence[float] | None = None, kind: str = "exact", steps: int | None = None,
+    def __init__(self, model: HopperModel, p_true: ArrayLike, change_at: int | None = None,
+                 p_after: ArrayLike | None = None, kind: str = "exact", steps: int | None = None,
                  method: str | None = None):
         if method is not None:
             renamed_argument("ModelPlant", "method", "kind")
@@ -90,13 +90,13 @@ class ModelPlant:
             model.exact_map(steps=steps)  # build now, not inside the first stride
 
     def __repr__(self) -> str:
-        extra = "" if self.change_at is None else f", change_at={self.change_at}, p_after={self.p_after.tolist()}"
+        extra = "" if self.change_at is None or self.p_after is None else f", change_at={self.change_at}, p_after={self.p_after.tolist()}"
         return (f"ModelPlant({self.model!r}, p_true={self.p_before.tolist()}{extra}, kind={self.kind!r}, "
                 f"steps={self.steps!r})")
 
     def params_at(self, n: int) -> np.ndarray:
         """True ``[k, d]`` of stride ``n``."""
-        if self.change_at is not None and n >= self.change_at:
+        if self.change_at is not None and self.p_after is not None and n >= self.change_at:
             return self.p_after.copy()
         return self.p_before.copy()
 
@@ -109,7 +109,7 @@ class ModelPlant:
         self.n = 0
         self.last = {}
 
-    def __call__(self, X: Sequence[float], u: Sequence[float]) -> np.ndarray:
+    def __call__(self, X: ArrayLike, u: ArrayLike) -> np.ndarray:
         p = self.p
         if self.kind == "exact":
             out = self.model.evaluate(X, u, p, steps=self.steps) if self.steps else self.model.evaluate(X, u, p)
@@ -135,19 +135,19 @@ class MapPlant:
         True ``[k, d]`` (N/m, N s/m), also reported as :attr:`p`.
     """
 
-    def __init__(self, return_map, p_true: Sequence[float]):
+    def __init__(self, return_map: ReturnMap, p_true: ArrayLike):
         self.map = return_map
         self.p = np.asarray(p_true, dtype=float)
 
     def __repr__(self) -> str:
         return f"MapPlant({self.map!r}, p_true={self.p.tolist()})"
 
-    def __call__(self, X: Sequence[float], u: Sequence[float]) -> np.ndarray:
+    def __call__(self, X: ArrayLike, u: ArrayLike) -> np.ndarray:
         return self.map.step(X, u, self.p)
 
 
-def plant_from_model(model, p_true: Sequence[float], change_at: int | None = None,
-                     p_after: Sequence[float] | None = None, kind: str = "exact",
+def plant_from_model(model: HopperModel, p_true: ArrayLike, change_at: int | None = None,
+                     p_after: ArrayLike | None = None, kind: str = "exact",
                      steps: int | None = None, method: str | None = None) -> ModelPlant:
     """A :class:`ModelPlant` (see there for the parameters)."""
     if method is not None:

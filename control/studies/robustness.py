@@ -31,7 +31,7 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -95,7 +95,7 @@ class RobustnessResult:
 
 
 def _plant_kwargs(axis: str, level: float, model) -> dict:
-    kw = dict(sensor=None, tau_max=math.inf)
+    kw: dict[str, Any] = dict(sensor=None, tau_max=math.inf)
     if axis == "noise":
         kw["sensor"] = ApexNoise(level * 5e-3, level * 0.05) if level else None
     elif axis == "encoder":

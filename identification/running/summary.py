@@ -1,13 +1,18 @@
 """``gait()``: the gait metrics of one running log, read, segmented and measured in one call."""
 from __future__ import annotations
 
-from .log_io import as_run_logs
+import os
+from typing import Any
+
+from .log_io import RunLog, as_run_logs
 from .metrics import GaitMetrics, gait_metrics
 from .strides import segment_run
 
 __all__ = ["gait"]
 
-def gait(log, rho0: float, m: float | None = None, g: float = 9.81, **read_options) -> GaitMetrics:
+
+def gait(log: str | os.PathLike[str] | RunLog, rho0: float, m: float | None = None, g: float = 9.81,
+         **read_options: Any) -> GaitMetrics:
     """Gait metrics of one running log (a path or a :class:`RunLog`).
 
     Parameters

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import pickle
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -26,10 +27,12 @@ from slipcas.control.simulation.plants import MapPlant
 from slipcas.control.simulation.protocols import FixedEstimate, LoopController, as_controller, as_plant
 from slipcas.control.simulation.step import closed_loop_step
 from slipcas.errors import ArgumentError, SlipcasError
-from slipcas.figures import plot_to
+from slipcas.figures import PlotTarget, plot_to
 from slipcas.models.base import as_vector
 from slipcas.progress import Progress
 
+if TYPE_CHECKING:  # (matplotlib is imported only to draw)
+    from matplotlib.axes import Axes
 
 @dataclass
 class BasinResult(Result):
@@ -78,7 +81,7 @@ class BasinResult(Result):
         return (f"basin of {self.controller}: {int(self.converged.sum())}/{self.converged.size} initial apexes "
                 f"converge to z={self.X_goal[0]:.4g} m, ydot={self.X_goal[1]:.4g} m/s within {self.strides} strides")
 
-    def plot(self, target=None, *, ax=None):
+    def plot(self, target: PlotTarget = None, *, ax: Axes | None = None) -> Any:
         """The basin as an image over the initial apex grid.
 
         ``target``: None (a new figure, returned), a file path (.png/.pdf/.svg, written; the
@@ -248,8 +251,8 @@ def basin(controller, X_goal, p_true, z_grid, ydot_grid, p_hat=None, plant=None,
     Xg = as_vector("X_goal", X_goal, 2, ("z", "ydot"))
     pt = as_vector("p_true", p_true, 2, ("k", "d"))
     ph = pt.copy() if p_hat is None else as_vector("p_hat", p_hat, 2, ("k", "d"))
-    check_parameters(*pt, name="p_true")
-    check_parameters(*ph, name="p_hat")
+    check_parameters(pt[0], pt[1], name="p_true")
+    check_parameters(ph[0], ph[1], name="p_hat")
     zg = _grid("z_grid", z_grid, "m")
     yg = _grid("ydot_grid", ydot_grid, "m/s")
     _check_run(strides, tol)
@@ -320,7 +323,7 @@ class ParameterBasinResult(Result):
         return (f"parameter basin of {self.controller}: {int(self.converged.sum())}/{self.converged.size} initial "
                 f"estimates converge from z={self.X0[0]:.4g} m, ydot={self.X0[1]:.4g} m/s within {self.strides} strides")
 
-    def plot(self, target=None, *, ax=None):
+    def plot(self, target: PlotTarget = None, *, ax: Axes | None = None) -> Any:
         """The basin as an image over the estimate errors.
 
         ``target``: None (a new figure, returned), a file path (.png/.pdf/.svg, written; the
@@ -350,7 +353,7 @@ def parameter_basin(controller, X0, X_goal, p_true, k_ratios, d_ratios, plant=No
     X0 = as_vector("X0", X0, 2, ("z", "ydot"))
     Xg = as_vector("X_goal", X_goal, 2, ("z", "ydot"))
     pt = as_vector("p_true", p_true, 2, ("k", "d"))
-    check_parameters(*pt, name="p_true")
+    check_parameters(pt[0], pt[1], name="p_true")
     kr = _grid("k_ratios", k_ratios, "dimensionless")
     dr = _grid("d_ratios", d_ratios, "dimensionless")
     _check_run(strides, tol)

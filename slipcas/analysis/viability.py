@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -30,12 +31,14 @@ from slipcas.analysis.plots import plot_viability
 from slipcas.arguments import check_parameters
 from slipcas.cluster import run_tasks
 from slipcas.errors import ArgumentError, Status
-from slipcas.figures import plot_to
+from slipcas.figures import PlotTarget, plot_to
 from slipcas.maps.return_map import ReturnMap
 from slipcas.models.base import as_vector
 from slipcas.progress import Progress
 from slipcas.vocabulary import renamed_argument
 
+if TYPE_CHECKING:  # (matplotlib is imported only to draw)
+    from matplotlib.axes import Axes
 
 def apex_speed(model, z, energy: float) -> np.ndarray:
     """Forward apex speed ``sqrt(2 (E/m - g z))`` (m/s) at height ``z`` (m) and energy
@@ -142,7 +145,7 @@ class ViabilityResult(Result):
                 f"states ({span}), {self.viable.sum()}/{self.cells} viable cells, {self.failed.sum()} failing; "
                 f"energy drift {self.energy_drift:.1e}; {self.cells_per_second:,.0f} cells/s")
 
-    def plot(self, target=None, *, ax=None):
+    def plot(self, target: PlotTarget = None, *, ax: Axes | None = None) -> Any:
         """The grid as an image: failing, non-viable and viable cells.
 
         ``target``: None (a new figure, returned), a file path (.png/.pdf/.svg, written; the

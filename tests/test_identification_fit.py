@@ -195,7 +195,7 @@ def test_compiled_and_vm_identify_alike_and_the_old_flag_warns(monkeypatch):
     np.testing.assert_allclose(c.theta, vm.theta, rtol=1e-9)
     with pytest.raises(ArgumentError, match="compiled must be True, False or 'auto'"):
         identify(logs, rho0=0.225, m_leg=0.3, compiled="yes")
-    monkeypatch.setattr(fit, "COMPILE", False, raising=False)
+    monkeypatch.setitem(vars(fit), "COMPILE", False)  # undone by deleting it again
     with pytest.warns(DeprecationWarning, match="compiled="):
         old = identify(logs, rho0=0.225, m_leg=0.3)
     np.testing.assert_allclose(old.theta, vm.theta, rtol=1e-9)

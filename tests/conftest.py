@@ -105,6 +105,16 @@ SLOW_FOR_BUDGET = {
     "tests/test_codegen_precision.py::test_fuzz_finite_on_every_status[slip-double-aas]": "the TD-SLIP single fuzz",
     "tests/test_codegen_precision.py::test_single_maps_match_double_python[tdslip]": "the SLIP case",
     "tests/test_approx_options.py::test_accuracy_command_small_run": "test_cli_matrix's accuracy cases",
+    "tests/test_cluster.py::test_robustness_on_cluster_is_byte_identical": "the study on the cluster",
+    "tests/test_robot_constants_cli.py::test_table_with_leg_mass_reaches_the_goal_of_the_robot":
+        "the codegen case with leg mass",
+    "tests/test_cache_cli_errors.py::test_viability_with_its_cache_under_a_file_blames_the_cache":
+        "the other commands' cache cases",
+    "tests/test_identification_fit_verdicts.py::test_input_types_give_the_same_fit": "the log-format tests",
+    "tests/test_exact_map_tangent.py::test_exact_deadbeat_newton_jacobian_equals_ad_of_the_residual":
+        "the tangent-against-AD tests",
+    "tests/test_firmware.py::test_aas_loop_on_qemu_matches_host[tdslip-mps2-an386-double]": "the single case",
+    "tests/test_codegen_precision.py::test_issue_cases_are_finite[double]": "the single case",
 }
 
 

@@ -106,6 +106,8 @@ SLOW_FOR_BUDGET = {
     "tests/test_codegen_precision.py::test_single_maps_match_double_python[tdslip]": "the SLIP case",
     "tests/test_approx_options.py::test_accuracy_command_small_run": "test_cli_matrix's accuracy cases",
     "tests/test_cluster.py::test_robustness_on_cluster_is_byte_identical": "the study on the cluster",
+    "tests/test_cluster.py::test_study_on_cluster_is_byte_identical":
+        "the worker-killed study (identical to the pool's) and the TLS study",
     "tests/test_robot_constants_cli.py::test_table_with_leg_mass_reaches_the_goal_of_the_robot":
         "the codegen case with leg mass",
     "tests/test_cache_cli_errors.py::test_viability_with_its_cache_under_a_file_blames_the_cache":

@@ -158,10 +158,13 @@ def _evaluate(f: ca.Function, compiled: Compiled):
     return evaluator(f, compiled, cheap=True)
 
 
+#: what reading or setting the former module flag ``COMPILE`` says
+_COMPILE_DEPRECATED = "slipcas.identification.fit.COMPILE is deprecated: pass compiled=True/False/'auto' to identify()"
+
+
 def __getattr__(name: str):
     if name == "COMPILE":
-        warn_deprecated("slipcas.identification.fit.COMPILE is deprecated: pass "
-                        "compiled=True/False/'auto' to identify()")
+        warn_deprecated(_COMPILE_DEPRECATED)
         return True
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
@@ -170,8 +173,7 @@ def _compiled_choice(compiled) -> Compiled:
     """``compiled`` checked; a ``COMPILE`` flag a caller set on this module still counts."""
     flag = globals().get("COMPILE")
     if flag is not None:
-        warn_deprecated("slipcas.identification.fit.COMPILE is deprecated: pass "
-                        "compiled=True/False/'auto' to identify()", stacklevel=4)
+        warn_deprecated(_COMPILE_DEPRECATED, stacklevel=4)
         if compiled == "auto":
             compiled = "auto" if flag else False
     return check_compiled(compiled)

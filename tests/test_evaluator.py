@@ -149,6 +149,25 @@ def test_auto_decides_and_records_why(monkeypatch, tmp_path):
     assert isinstance(slow, Evaluator) and evaluator(f, "auto") is slow
 
 
+def test_auto_serializes_a_function_once_however_often_it_is_asked(monkeypatch, tmp_path):
+    """``"auto"`` looks for the library under a hash of the Function's serialization; a loop
+    asking for the evaluator on every call (identify's residuals) must not serialize the
+    Function again each time (an exact-map chunk serializes in milliseconds). The cached
+    hash gives the same library path as hashing anew."""
+    monkeypatch.setenv("SLIPCAS_CACHE", str(tmp_path / "cache"))
+    f = _closed_form()
+    first = compiled_mod.library_path(f)
+    calls = []
+    original = f.serialize
+    monkeypatch.setattr(f, "serialize", lambda *a: calls.append(a) or original(*a), raising=False)
+    for cheap in (False, True, False):
+        for _ in range(5):
+            evaluator(f, "auto", cheap=cheap)
+    assert calls == []
+    assert compiled_mod.library_path(f) == first == compiled_mod.library_path(_closed_form())
+    assert compiled_mod.library_path(f, ("-O1",)) != first  # the flags still count
+
+
 def test_auto_falls_back_loudly_when_the_build_fails(monkeypatch, tmp_path):
     monkeypatch.setenv("SLIPCAS_CACHE", str(tmp_path / "cache"))
     monkeypatch.setenv("CC", "false")  # a "compiler" that always fails

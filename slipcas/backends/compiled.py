@@ -206,11 +206,28 @@ def compile_function(f: ca.Function, flags: tuple[str, ...] = DEFAULT_FLAGS) -> 
         return _LOADED[key]
 
 
+#: the attribute of a ``casadi.Function`` that keeps the hash of its serialization
+_SERIAL_HASH = "_slipcas_serial_sha1"
+
+
+def _serial_hash(f: ca.Function) -> "hashlib._Hash":
+    """SHA-1 state after ``f``'s serialization, kept on the Function: a Function does not
+    change, and serializing a large one (an exact-map chunk) takes milliseconds, which
+    ``compiled="auto"`` would otherwise spend on every call that asks for its evaluator."""
+    h = getattr(f, _SERIAL_HASH, None)
+    if h is None:
+        h = hashlib.sha1(f.serialize().encode())
+        setattr(f, _SERIAL_HASH, h)
+    return h
+
+
 def library_path(f: ca.Function, flags: tuple[str, ...] = DEFAULT_FLAGS) -> Path:
-    """Where :func:`build_library` keeps ``f`` compiled with ``flags`` (it may not exist)."""
+    """Where :func:`build_library` keeps ``f`` compiled with ``flags`` (it may not exist).
+    The key hashes the serialization, the flags and (for ``-march=native``) the host."""
     tag = host_tag() if any(fl.startswith(("-march=native", "-mcpu=native")) for fl in flags) else ""
-    key = hashlib.sha1((f.serialize() + "|".join(flags) + tag).encode()).hexdigest()[:16]
-    return cache_dir() / f"{f.name()}_{key}.so"
+    h = _serial_hash(f).copy()
+    h.update(("|".join(flags) + tag).encode())
+    return cache_dir() / f"{f.name()}_{h.hexdigest()[:16]}.so"
 
 
 def record_path(lib: Path) -> Path:

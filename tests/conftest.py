@@ -1,9 +1,26 @@
 import os
+import sys
 import tempfile
 
 import pytest
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+
+def python_writes_bytecode_for_the_suite() -> bool:
+    """Let the suite's Python processes keep bytecode (``__pycache__`` beside the sources,
+    git-ignored) even where ``PYTHONDONTWRITEBYTECODE`` is set, as in many containers. The
+    suite starts some hundred Python processes (the xdist workers, Dask schedulers and
+    workers, ``python -m slipcas`` runs), and each would otherwise compile the package and
+    rewrite the test modules from source again: about 40 s of CPU on 2 cores, a tenth of the
+    suite. Only this process and the processes it starts are affected; returns whether the
+    variable was set."""
+    was_set = os.environ.pop("PYTHONDONTWRITEBYTECODE", None) is not None
+    sys.dont_write_bytecode = False
+    return was_set
+
+
+python_writes_bytecode_for_the_suite()
 
 
 #: the package's source folders (as checked out; the package is installed from them)

@@ -10,7 +10,7 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 def python_writes_bytecode_for_the_suite() -> bool:
     """Let the suite's Python processes keep bytecode (``__pycache__`` beside the sources,
     git-ignored) even where ``PYTHONDONTWRITEBYTECODE`` is set, as in many containers. The
-    suite starts some hundred Python processes (the xdist workers, Dask schedulers and
+    suite starts dozens of Python processes (the xdist workers, Dask schedulers and
     workers, ``python -m slipcas`` runs), and each would otherwise compile the package and
     rewrite the test modules from source again: about 40 s of CPU on 2 cores, a tenth of the
     suite. Only this process and the processes it starts are affected; returns whether the
@@ -95,49 +95,3 @@ def tdslip():
     import slipcas
 
     return slipcas.TdSlip()
-
-
-#: checks moved to the slow set to keep the default set within CI's 3 minutes on 2 cores,
-#: each with what keeps covering it in the default set
-SLOW_FOR_BUDGET = {
-    "tests/test_types.py::test_mypy_is_clean_on_the_public_modules": "mypy cold, 16 s",
-    "tests/test_firmware.py::test_strict_arm_build[wrapper-slip-mps2-an500-double]": "the M4F builds stay",
-    "tests/test_firmware.py::test_strict_arm_build[wrapper-slip-mps2-an500-single]": "the M4F builds stay",
-    "tests/test_firmware.py::test_strict_arm_build[wrapper-tdslip-mps2-an500-double]": "the M4F builds stay",
-    "tests/test_firmware.py::test_strict_arm_build[wrapper-tdslip-mps2-an500-single]": "the M4F builds stay",
-    "tests/test_firmware.py::test_make_firmware_target": "the strict builds and QEMU runs build the same files",
-    "tests/test_codegen.py::test_compiles_without_warnings[slip]": "strict builds in test_codegen_precision",
-    "tests/test_codegen.py::test_compiles_without_warnings[tdslip]": "strict builds in test_codegen_precision",
-    "tests/test_codegen.py::test_exact_map_and_jacobian_match_python[tdslip]": "the host loop and QEMU runs",
-    "tests/test_gallery.py::test_identify_rosbag": "tests/test_rosbag_io.py, test_rosbag_cli.py",
-    "tests/test_adaptive_acceptance.py::test_headline_errors_against_scipy_plant[tdslip]": "the SLIP case",
-    "tests/test_cluster.py::test_shipped_library_installed_on_every_worker": "every cluster run ships them",
-    "tests/test_cluster_faults.py::test_scheduler_killed_stops_with_resume_command_then_resumes":
-        "the worker-killed fault test",
-    "tests/test_cluster_faults.py::test_second_client_refused_then_first_killed_and_rerun_resumes":
-        "the worker-killed fault test",
-    "tests/test_exact_map_tangent.py::test_return_map_jacobian_uses_tangents_and_equals_ad[tdslip]": "the SLIP case",
-    "tests/test_exact_map_tangent.py::test_tangents_equal_ad_of_the_map_and_values_equal_the_map[looped-tdslip]":
-        "the SLIP case",
-    "tests/test_codegen_precision.py::test_fuzz_finite_on_every_status[slip-double-aas]": "the TD-SLIP single fuzz",
-    "tests/test_codegen_precision.py::test_single_maps_match_double_python[tdslip]": "the SLIP case",
-    "tests/test_approx_options.py::test_accuracy_command_small_run": "test_cli_matrix's accuracy cases",
-    "tests/test_cluster.py::test_robustness_on_cluster_is_byte_identical": "the study on the cluster",
-    "tests/test_cluster.py::test_study_on_cluster_is_byte_identical":
-        "the worker-killed study (identical to the pool's) and the TLS study",
-    "tests/test_robot_constants_cli.py::test_table_with_leg_mass_reaches_the_goal_of_the_robot":
-        "the codegen case with leg mass",
-    "tests/test_cache_cli_errors.py::test_viability_with_its_cache_under_a_file_blames_the_cache":
-        "the other commands' cache cases",
-    "tests/test_identification_fit_verdicts.py::test_input_types_give_the_same_fit": "the log-format tests",
-    "tests/test_exact_map_tangent.py::test_exact_deadbeat_newton_jacobian_equals_ad_of_the_residual":
-        "the tangent-against-AD tests",
-    "tests/test_firmware.py::test_aas_loop_on_qemu_matches_host[tdslip-mps2-an386-double]": "the single case",
-    "tests/test_codegen_precision.py::test_issue_cases_are_finite[double]": "the single case",
-}
-
-
-def pytest_collection_modifyitems(config, items):
-    for item in items:
-        if item.nodeid in SLOW_FOR_BUDGET:
-            item.add_marker(pytest.mark.slow)

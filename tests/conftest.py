@@ -1,4 +1,5 @@
 import os
+import re
 import sys
 import tempfile
 
@@ -98,17 +99,13 @@ def tdslip():
 
 
 #: checks that run in the slow set (``-m slow``) to keep the default set within CI's 3 minutes
-#: on 2 cores, each with what keeps covering it in the default set: the Cortex-M7 strict
-#: builds (the Cortex-M4F ones stay), TD-SLIP repeats of SLIP checks, build checks that the
-#: strict builds repeat
+#: on 2 cores, each with what keeps covering it in the default set. ``*`` matches any text.
 SLOW_CASES = {
-    "tests/test_firmware.py::test_strict_arm_build[wrapper-slip-mps2-an500-double]": "the M4F builds stay",
-    "tests/test_firmware.py::test_strict_arm_build[wrapper-slip-mps2-an500-single]": "the M4F builds stay",
-    "tests/test_firmware.py::test_strict_arm_build[wrapper-tdslip-mps2-an500-double]": "the M4F builds stay",
-    "tests/test_firmware.py::test_strict_arm_build[wrapper-tdslip-mps2-an500-single]": "the M4F builds stay",
+    "tests/test_firmware.py::test_strict_arm_build[*-mps2-an500-single]":
+        "the Cortex-M7 (double-precision FPU) in double and the Cortex-M4F in single precision",
+    "tests/test_firmware.py::test_aas_loop_on_qemu_matches_host[*-mps2-an500-single]":
+        "the Cortex-M7 in double and the Cortex-M4F in single precision",
     "tests/test_firmware.py::test_make_firmware_target": "the strict builds and QEMU runs build the same files",
-    "tests/test_codegen.py::test_compiles_without_warnings[slip]": "strict builds in test_codegen_precision",
-    "tests/test_codegen.py::test_compiles_without_warnings[tdslip]": "strict builds in test_codegen_precision",
     "tests/test_gallery.py::test_identify_rosbag": "tests/test_rosbag_io.py, test_rosbag_cli.py",
     "tests/test_adaptive_acceptance.py::test_headline_errors_against_scipy_plant[tdslip]": "the SLIP case",
     "tests/test_exact_map_tangent.py::test_return_map_jacobian_uses_tangents_and_equals_ad[tdslip]": "the SLIP case",
@@ -117,9 +114,10 @@ SLOW_CASES = {
     "tests/test_codegen_precision.py::test_fuzz_finite_on_every_status[slip-double-aas]": "the TD-SLIP single fuzz",
     "tests/test_codegen_precision.py::test_issue_cases_are_finite[double]": "the single case",
 }
+_SLOW_CASES = re.compile("|".join(re.escape(k).replace(r"\*", ".*") for k in SLOW_CASES))
 
 
 def pytest_collection_modifyitems(config, items):
     for item in items:
-        if item.nodeid in SLOW_CASES:
+        if _SLOW_CASES.fullmatch(item.nodeid):
             item.add_marker(pytest.mark.slow)

@@ -171,7 +171,7 @@ def test_readme_is_short_starts_with_the_two_commands_and_links_inside():
     text = (ROOT / "README.md").read_text(encoding="utf-8")
     assert len(text.splitlines()) <= 200
     commands = ('python -m pip install -e . && slipcas demo --out slipcas-demo',
-                'python -m pip install -e ".[test,dask]" && python -m pytest -m "not slow" -q -n 4')
+                'python -m pip install -e ".[test,dask]" && python -m pytest -m "not slow" -q -n auto')
     first_block = text.split("```")[1]
     for command in commands:
         assert command in first_block.splitlines(), command

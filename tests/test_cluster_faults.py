@@ -112,9 +112,10 @@ def test_scheduler_killed_stops_with_resume_command_then_resumes(cluster, refere
     assert f"--scheduler {cluster.address}" in command
     saved = _done(out)
     assert 0 < saved < CHUNKS
-    # the scheduler comes back at the same address with new workers; the printed command resumes
+    # the scheduler comes back at the same address with a new worker (one: the resume needs a
+    # cluster there, not the old one's size); the printed command resumes
     cluster.stop()
-    again = LocalDask(tmp_path / "cluster2")
+    again = LocalDask(tmp_path / "cluster2", n_workers=1)
     again.root.mkdir()
     again.port, again.address = cluster.port, cluster.address
     try:

@@ -168,6 +168,27 @@ def test_auto_serializes_a_function_once_however_often_it_is_asked(monkeypatch, 
     assert compiled_mod.library_path(f, ("-O1",)) != first  # the flags still count
 
 
+def test_auto_once_compiled_does_not_look_at_the_cache_again(monkeypatch, tmp_path):
+    """Once ``"auto"`` has loaded a Function's library, later calls return that evaluator
+    without looking at the disk cache (a loaded library stays valid in the process; the
+    cache lookup costs as much as a small evaluation); ``SLIPCAS_NO_COMPILE`` still counts."""
+    monkeypatch.setenv("SLIPCAS_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(compiled_mod, "announce_compilation", lambda *a: None)
+    f = _closed_form()
+    first = evaluator(f, "auto", cheap=True)
+    assert first.compiled
+
+    def looked(*a, **k):
+        raise AssertionError("the disk cache was consulted again")
+
+    monkeypatch.setattr(compiled_mod, "library_ok", looked)
+    monkeypatch.setattr(compiled_mod, "library_path", looked)
+    assert evaluator(f, "auto", cheap=True) is first and evaluator(f, "auto") is first
+    np.testing.assert_allclose(first(X, M, S)[1], M @ X)
+    monkeypatch.setenv("SLIPCAS_NO_COMPILE", "1")
+    assert not evaluator(f, "auto").compiled
+
+
 def test_auto_falls_back_loudly_when_the_build_fails(monkeypatch, tmp_path):
     monkeypatch.setenv("SLIPCAS_CACHE", str(tmp_path / "cache"))
     monkeypatch.setenv("CC", "false")  # a "compiler" that always fails

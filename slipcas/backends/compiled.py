@@ -724,6 +724,12 @@ def _short(value: Any, limit: int = 80) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
+def compiling_disabled() -> bool:
+    """Whether ``SLIPCAS_NO_COMPILE`` forbids ``compiled="auto"`` to run compiled C (set and
+    not ``0``)."""
+    return os.environ.get("SLIPCAS_NO_COMPILE", "") not in ("", "0")
+
+
 def auto_choice(f: ca.Function, cheap: bool) -> tuple[bool, str]:
     """Whether ``compiled="auto"`` should evaluate ``f`` as compiled C, and why.
 
@@ -737,7 +743,7 @@ def auto_choice(f: ca.Function, cheap: bool) -> tuple[bool, str]:
     UnsafeCacheError
         The cache folder or the cached library cannot be trusted (see :func:`library_ok`).
     """
-    if os.environ.get("SLIPCAS_NO_COMPILE", "") not in ("", "0"):
+    if compiling_disabled():
         return False, "SLIPCAS_NO_COMPILE is set"
     if library_ok(library_path(f)):
         return True, "the library is in the compiled cache"

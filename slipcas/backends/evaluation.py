@@ -45,7 +45,8 @@ Evaluators are cached on the Function object itself (an attribute of the Python 
 so they live and die with it: ``evaluator(f, c) is evaluator(f, c)``, a model's cached maps
 keep their evaluators, and there is no module-level cache to reset. ``"auto"`` decides on
 each call of :func:`evaluator` (a changed ``SLIPCAS_NO_COMPILE`` counts) and returns the
-cached Evaluator of that decision; a build that failed under ``"auto"`` is not retried for
+cached Evaluator of that decision; once it has loaded the library it keeps it without
+looking at the disk cache again (a loaded library stays valid in the process); a build that failed under ``"auto"`` is not retried for
 that Function object (``compiled=True`` retries and raises).
 """
 from __future__ import annotations
@@ -321,6 +322,9 @@ def _auto(store: dict, f: ca.Function, cheap: bool) -> Evaluator:
     failed = store.get("auto_failed")
     if failed is not None:
         return _kept(store, ("vm", failed), lambda: Evaluator(f, "auto", failed))
+    loaded = store.get("auto_compiled")
+    if loaded is not None and not _compiled.compiling_disabled():
+        return loaded  # a loaded library stays valid: no second look at the disk cache
     try:
         use, why = _compiled.auto_choice(f, cheap)
     except UnsafeCacheError as exc:
@@ -336,7 +340,8 @@ def _auto(store: dict, f: ca.Function, cheap: bool) -> Evaluator:
         warnings.warn(f"compiled {f.name()} not used: {exc}", RuntimeWarning, stacklevel=3)
         store["auto_failed"] = f"compiled='auto': compiling failed ({exc})"
         return _auto(store, f, cheap)
-    return _kept(store, ("c", why), lambda: Evaluator(f, "auto", why, native))
+    store["auto_compiled"] = _kept(store, ("c", why), lambda: Evaluator(f, "auto", why, native))
+    return store["auto_compiled"]
 
 
 def _check_function(function: Any) -> None:

@@ -101,10 +101,18 @@ def tdslip():
 #: checks that run in the slow set (``-m slow``) to keep the default set within CI's 3 minutes
 #: on 2 cores, each with what keeps covering it in the default set. ``*`` matches any text.
 SLOW_CASES = {
-    "tests/test_firmware.py::test_strict_arm_build[*-mps2-an500-single]":
-        "the Cortex-M7 (double-precision FPU) in double and the Cortex-M4F in single precision",
-    "tests/test_firmware.py::test_aas_loop_on_qemu_matches_host[*-mps2-an500-single]":
-        "the Cortex-M7 in double and the Cortex-M4F in single precision",
+    "tests/test_firmware.py::test_strict_arm_build[*-mps2-an500-*]":
+        "the Cortex-M4F builds of the same files (the target board); the M7 board in test_systick_counts_instructions",
+    "tests/test_firmware.py::test_aas_loop_on_qemu_matches_*[*-mps2-an500*]": "the Cortex-M4F runs",
+    "tests/test_types.py::test_mypy_is_clean_on_the_public_modules":
+        "nothing: mypy takes 10 s cold, run it with -m slow or tests/test_types.py",
+    "tests/test_cluster.py::test_shipped_library_installed_on_every_worker": "every cluster study ships them",
+    "tests/test_robot_constants_cli.py::test_table_with_leg_mass_reaches_the_goal_of_the_robot":
+        "the codegen case with leg mass",
+    "tests/test_approx_options.py::test_accuracy_command_small_run": "test_cli_matrix's accuracy cases",
+    "tests/test_cache_cli_errors.py::test_viability_with_its_cache_under_a_file_blames_the_cache":
+        "the other commands' cache cases",
+    "tests/test_identification_fit_verdicts.py::test_input_types_give_the_same_fit": "the log-format tests",
     "tests/test_firmware.py::test_make_firmware_target": "the strict builds and QEMU runs build the same files",
     "tests/test_gallery.py::test_identify_rosbag": "tests/test_rosbag_io.py, test_rosbag_cli.py",
     "tests/test_adaptive_acceptance.py::test_headline_errors_against_scipy_plant[tdslip]": "the SLIP case",

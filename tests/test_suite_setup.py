@@ -21,6 +21,7 @@ def test_every_slow_case_names_a_test_of_the_suite():
     """The cases ``conftest.SLOW_CASES`` sends to the slow set name existing test functions
     (a renamed test would otherwise come back into, or silently stay out of, the default set)."""
     import ast
+    import fnmatch
     from pathlib import Path
 
     import conftest
@@ -31,4 +32,4 @@ def test_every_slow_case_names_a_test_of_the_suite():
         assert path.startswith("tests/") and covered_by, case
         defined = {n.name for n in ast.walk(ast.parse((tests / path[len("tests/"):]).read_text()))
                    if isinstance(n, ast.FunctionDef)}
-        assert name.split("[")[0] in defined, case
+        assert any(fnmatch.fnmatchcase(d, name.split("[")[0]) for d in defined), case

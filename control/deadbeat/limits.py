@@ -6,6 +6,8 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from slipcas.arguments import finite_float
+
 if TYPE_CHECKING:  # (the limits are plain numbers: no model import needed to hold them)
     from slipcas.models.base import HopperModel
 
@@ -53,14 +55,7 @@ class DeadbeatLimits:
         values = {}
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            v = defaults[f.name] if v is None else v
-            try:
-                v = float(v)
-            except (TypeError, ValueError):
-                raise ValueError(f"limits.{f.name} must be a number, got {v!r}") from None
-            if not math.isfinite(v):
-                raise ValueError(f"limits.{f.name} must be finite, got {v}")
-            values[f.name] = v
+            values[f.name] = finite_float(f"limits.{f.name}", defaults[f.name] if v is None else v)
         if not -math.pi / 2 < values["theta_min"] < values["theta_max"] < math.pi / 2:
             raise ValueError(
                 "limits.theta_min < limits.theta_max must lie in (-pi/2, pi/2) rad, got "
